@@ -1,0 +1,153 @@
+cmake_minimum_required(VERSION 3.20)
+project(magcal VERSION 0.1.0 DESCRIPTION "In-flight magnetometer calibration (attitude-independent UKF)" LANGUAGES C)
+
+# ---------------------------------------------------------------------------
+# Build options (all of them; nothing is configured by macros in user code)
+# ---------------------------------------------------------------------------
+set(MAGCAL_SCALAR "float" CACHE STRING "Scalar type of the installed library: float (float32, FPU targets) or double (float64, host reference)")
+set_property(CACHE MAGCAL_SCALAR PROPERTY STRINGS float double)
+set(MAGCAL_MAX_MODEL 18 CACHE STRING "Largest model compiled in (9, 12 or 18 states); sizes the filter struct")
+set_property(CACHE MAGCAL_MAX_MODEL PROPERTY STRINGS 9 12 18)
+set(MAGCAL_IGRF_MAX_DEGREE 13 CACHE STRING "Largest IGRF degree compiled into the coefficient table (1..13)")
+if(CMAKE_CROSSCOMPILING)
+  set(_magcal_host_default OFF)
+else()
+  set(_magcal_host_default ON)
+endif()
+option(MAGCAL_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
+option(MAGCAL_BUILD_HOST_SIM "Build host_sim and the benchmarks (host only)" ${_magcal_host_default})
+option(MAGCAL_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(NOT MAGCAL_SCALAR STREQUAL "float" AND NOT MAGCAL_SCALAR STREQUAL "double")
+  message(FATAL_ERROR "MAGCAL_SCALAR must be float or double, not '${MAGCAL_SCALAR}'")
+endif()
+if(NOT MAGCAL_MAX_MODEL MATCHES "^(9|12|18)$")
+  message(FATAL_ERROR "MAGCAL_MAX_MODEL must be 9, 12 or 18, not '${MAGCAL_MAX_MODEL}'")
+endif()
+if(NOT MAGCAL_IGRF_MAX_DEGREE MATCHES "^([1-9]|1[0-3])$")
+  message(FATAL_ERROR "MAGCAL_IGRF_MAX_DEGREE must be 1..13, not '${MAGCAL_IGRF_MAX_DEGREE}'")
+endif()
+
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+# ISO C mode (-std=c99): gcc then does not contract a*b+c into fused
+# multiply-adds, so host and target results agree to rounding.
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(cmake/MagcalFlags.cmake)
+
+# ---------------------------------------------------------------------------
+# Flight libraries. Each flavour (f32, f64) is the same source compiled with
+# its own generated magcal/magcal_config.h. On the host both flavours are
+# built so the tests cover both; magcal::magcal is the one MAGCAL_SCALAR names.
+# ---------------------------------------------------------------------------
+set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c)
+set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c)
+
+function(magcal_add_flavour suffix real)
+  set(gen "${PROJECT_BINARY_DIR}/generated/${suffix}")
+  if(real STREQUAL "double")
+    set(MAGCAL_REAL_IS_DOUBLE 1)
+  else()
+    set(MAGCAL_REAL_IS_DOUBLE 0)
+  endif()
+  set(MAGCAL_REAL_TYPE ${real})
+  configure_file(${PROJECT_SOURCE_DIR}/cmake/magcal_config.h.in ${gen}/magcal/magcal_config.h @ONLY)
+
+  add_library(magcal_${suffix} STATIC ${MAGCAL_FILTER_SOURCES})
+  target_include_directories(magcal_${suffix} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${gen}>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(magcal_${suffix} PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+  if(NOT CMAKE_CROSSCOMPILING OR MAGCAL_LINK_LIBM)
+    target_link_libraries(magcal_${suffix} PUBLIC m)
+  endif()
+
+  set(have_igrf TRUE)
+  foreach(f ${MAGCAL_IGRF_SOURCES})
+    if(NOT EXISTS ${PROJECT_SOURCE_DIR}/${f})
+      set(have_igrf FALSE)
+    endif()
+  endforeach()
+  if(have_igrf)
+    add_library(magcal_igrf_${suffix} STATIC ${MAGCAL_IGRF_SOURCES})
+    target_include_directories(magcal_igrf_${suffix} PUBLIC
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+      $<BUILD_INTERFACE:${gen}>
+      $<INSTALL_INTERFACE:include>)
+    target_link_libraries(magcal_igrf_${suffix} PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+    if(NOT CMAKE_CROSSCOMPILING OR MAGCAL_LINK_LIBM)
+      target_link_libraries(magcal_igrf_${suffix} PUBLIC m)
+    endif()
+  endif()
+endfunction()
+
+if(MAGCAL_SCALAR STREQUAL "double")
+  set(MAGCAL_SELECTED f64)
+else()
+  set(MAGCAL_SELECTED f32)
+endif()
+
+if(CMAKE_CROSSCOMPILING)
+  set(MAGCAL_FLAVOURS ${MAGCAL_SELECTED})
+else()
+  set(MAGCAL_FLAVOURS f32 f64)
+endif()
+foreach(fl ${MAGCAL_FLAVOURS})
+  if(fl STREQUAL "f64")
+    magcal_add_flavour(f64 double)
+  else()
+    magcal_add_flavour(f32 float)
+  endif()
+endforeach()
+
+add_library(magcal::magcal ALIAS magcal_${MAGCAL_SELECTED})
+set_target_properties(magcal_${MAGCAL_SELECTED} PROPERTIES OUTPUT_NAME magcal EXPORT_NAME magcal)
+if(TARGET magcal_igrf_${MAGCAL_SELECTED})
+  add_library(magcal::igrf ALIAS magcal_igrf_${MAGCAL_SELECTED})
+  set_target_properties(magcal_igrf_${MAGCAL_SELECTED} PROPERTIES OUTPUT_NAME magcal_igrf EXPORT_NAME igrf)
+endif()
+
+# ---------------------------------------------------------------------------
+# Install and export: find_package(magcal) gives magcal::magcal (and magcal::igrf)
+# ---------------------------------------------------------------------------
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(_magcal_install_targets magcal_${MAGCAL_SELECTED})
+if(TARGET magcal_igrf_${MAGCAL_SELECTED})
+  list(APPEND _magcal_install_targets magcal_igrf_${MAGCAL_SELECTED})
+endif()
+install(TARGETS ${_magcal_install_targets} EXPORT magcalTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY include/magcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}/magcal/magcal_config.h
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/magcal)
+install(EXPORT magcalTargets NAMESPACE magcal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/magcal)
+configure_package_config_file(cmake/magcalConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/magcalConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/magcal)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/magcalConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/magcalConfig.cmake ${PROJECT_BINARY_DIR}/magcalConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/magcal)
+
+# ---------------------------------------------------------------------------
+# Host tools, tests
+# ---------------------------------------------------------------------------
+if(MAGCAL_BUILD_HOST_SIM OR MAGCAL_BUILD_TESTS)
+  add_subdirectory(test/support)
+endif()
+if(MAGCAL_BUILD_HOST_SIM)
+  add_subdirectory(host_sim)
+  add_subdirectory(bench)
+endif()
+if(MAGCAL_BUILD_TESTS)
+  enable_testing()
+  include(cmake/MagcalTesting.cmake)
+  add_subdirectory(test)
+endif()

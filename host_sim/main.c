@@ -1,0 +1,48 @@
+/* host_sim: drive the magcal flight code on the ground.
+ * Dispatches to one command; argv[0] of the command is its own name. */
+#include <stdio.h>
+#include <string.h>
+
+#include "commands.h"
+
+typedef struct {
+    const char *name;
+    int (*run)(int argc, char **argv);
+    const char *summary;
+} hs_command_t;
+
+static const hs_command_t commands[] = {
+#ifdef HOSTSIM_HAVE_REPLAY
+    {"replay", hs_cmd_replay, "run the calibration filter on a magnetometer/torquer log"},
+#endif
+#ifdef HOSTSIM_HAVE_SCENARIO
+    {"generate", hs_cmd_generate, "write a synthetic log with known truth from a scenario file"},
+#endif
+#ifdef HOSTSIM_HAVE_IGRF
+    {"igrf", hs_cmd_igrf, "evaluate the IGRF-14 field at a time and position"},
+#endif
+    {NULL, NULL, NULL}};
+
+static void usage(FILE *out)
+{
+    fprintf(out, "usage: host_sim COMMAND [options]   (host_sim COMMAND --help for each)\n\ncommands:\n");
+    for (const hs_command_t *c = commands; c->name != NULL; ++c) {
+        fprintf(out, "  %-9s %s\n", c->name, c->summary);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2 || strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0) {
+        usage(argc < 2 ? stderr : stdout);
+        return argc < 2 ? 2 : 0;
+    }
+    for (const hs_command_t *c = commands; c->name != NULL; ++c) {
+        if (strcmp(argv[1], c->name) == 0) {
+            return c->run(argc - 1, argv + 1);
+        }
+    }
+    fprintf(stderr, "host_sim: unknown command '%s'\n", argv[1]);
+    usage(stderr);
+    return 2;
+}

@@ -1,0 +1,18 @@
+# Unit and convergence tests of the filter core; each runs for every flavour
+# and, when cross-compiling, on the emulated target.
+set(_unit_tests
+  test_linalg        # Cholesky and its failure path, 3x3 definiteness
+  test_blocks        # unscented weights, sigma-point transform vs finite differences
+  test_badinput      # every bad input, bad configuration and call error
+  test_convergence   # known-truth convergence, noise floor, NEES over seeds
+)
+foreach(t ${_unit_tests})
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
+    magcal_add_test(NAME ${t} SOURCES ${t}.c LIBS magcal_test_support LABELS unit TIMEOUT 600)
+    foreach(fl ${MAGCAL_FLAVOURS})
+      if(TARGET ${t}_${fl})
+        target_include_directories(${t}_${fl} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+      endif()
+    endforeach()
+  endif()
+endforeach()
