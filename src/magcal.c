@@ -515,7 +515,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     magcal_real_t sum_dz = MAGCAL_R(0.0);
     for (int j = 0; j < n; ++j) {
         magcal_real_t dy[3];
-        corrected_field(&f->S[j * n], n, MAGCAL_R(0.0), b, u, dy);
+        corrected_field(&f->S[(size_t)j * (size_t)n], n, MAGCAL_R(0.0), b, u, dy);
         magcal_real_t a = MAGCAL_R(0.0), c = MAGCAL_R(0.0), zp = MAGCAL_R(0.0), zm = MAGCAL_R(0.0);
         for (int i = 0; i < 3; ++i) {
             dy[i] *= f->gamma;
@@ -570,7 +570,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
 
     /* Shorten the step x + s G nu (s = 1, 1/2, ...) until it is plausible. */
     magcal_real_t step = MAGCAL_R(1.0);
-    magcal_real_t cand[MAGCAL_MAX_STATES];
+    magcal_real_t cand[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
     int ok = 0;
     for (int h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
         for (int i = 0; i < n; ++i) {
@@ -621,7 +621,7 @@ static int is_converged(const magcal_filter_t *f)
 
 magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample, magcal_result_t *result)
 {
-    magcal_result_t local;
+    magcal_result_t local = {MAGCAL_OK, 0u, {MAGCAL_R(0.0)}, MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
     magcal_result_t *r = (result != NULL) ? result : &local;
     if (filt == NULL || sample == NULL) {
         return MAGCAL_ERR_NULL;
@@ -722,7 +722,8 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
     const int n = filt->n;
     memset(est, 0, sizeof(*est));
     est->model = filt->cfg.model;
-    magcal_real_t val[MAGCAL_MAX_STATES], sig[MAGCAL_MAX_STATES];
+    magcal_real_t val[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
+    magcal_real_t sig[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
     for (int i = 0; i < n; ++i) {
         const magcal_real_t sc = state_scale(filt, i);
         val[i] = filt->x[i] * sc;

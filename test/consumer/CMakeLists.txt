@@ -1,0 +1,13 @@
+# Install this build into a scratch prefix, then build and run a separate
+# CMake project that finds the library with find_package(magcal).
+if(CMAKE_CROSSCOMPILING)
+  return()
+endif()
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${PROJECT_BINARY_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/work
+    -DPROJECT_DIR=${CMAKE_CURRENT_SOURCE_DIR}/project
+    -DGENERATOR=${CMAKE_GENERATOR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/run_consumer.cmake)
+set_tests_properties(consumer_find_package PROPERTIES LABELS "consumer" TIMEOUT 300)

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Static analysis of the flight sources (src/, include/) in both scalar
+# flavours: cppcheck and clang-tidy, both must be clean.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=build/lint
+cmake -S . -B "$BUILD" -DCMAKE_EXPORT_COMPILE_COMMANDS=ON -DMAGCAL_BUILD_TESTS=OFF -DMAGCAL_BUILD_HOST_SIM=OFF >/dev/null
+mapfile -t SOURCES < <(ls src/*.c)
+
+for flavour in f32 f64; do
+  echo "cppcheck ($flavour): ${SOURCES[*]}"
+  cppcheck --enable=warning,style,performance,portability --std=c99 --inline-suppr --error-exitcode=1 -q \
+    --suppress=missingIncludeSystem -I include -I "$BUILD/generated/$flavour" "${SOURCES[@]}"
+done
+
+# clang-tidy reads the compile commands, i.e. the selected (float) flavour.
+CHECKS='-*,bugprone-*,cert-*,clang-analyzer-*,misc-*,performance-*,readability-misleading-indentation'
+CHECKS+=',-bugprone-easily-swappable-parameters,-cert-err33-c'
+echo "clang-tidy: ${SOURCES[*]}"
+out=$(clang-tidy -p "$BUILD" --quiet --checks="$CHECKS" "${SOURCES[@]}" 2>/dev/null || true)
+if printf '%s\n' "$out" | grep -E '(warning|error):' ; then
+  echo "lint: clang-tidy reported the findings above" >&2
+  exit 1
+fi
+echo "lint: clean"

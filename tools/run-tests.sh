@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it: installs missing Debian packages, then
+# builds and runs every stage with ctest.
+#   tools/run-tests.sh            all stages
+#   tools/run-tests.sh host       only the named stages (host sanitize cross lint)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+JOBS=$(nproc 2>/dev/null || echo 2)
+stages=("$@")
+[ ${#stages[@]} -gt 0 ] || stages=(host sanitize cross lint)
+
+want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
+banner() { printf '\n==== %s ====\n' "$*"; }
+
+deps=(host)
+want cross && deps+=(cross)
+want lint && deps+=(lint)
+tools/deps.sh "${deps[@]}"
+
+if want host; then
+  banner "host: release build, both scalar flavours, all tests"
+  cmake --preset host-release >/dev/null
+  cmake --build --preset host-release -j "$JOBS"
+  ctest --preset host-release -j "$JOBS"
+fi
+
+if want sanitize; then
+  banner "sanitize: ASan + UBSan build, all host tests"
+  cmake --preset sanitize >/dev/null
+  cmake --build --preset sanitize -j "$JOBS"
+  ctest --preset sanitize -j "$JOBS"
+fi
+
+if want cross && [ -x tools/cross-tests.sh ]; then
+  banner "cross: emulated Cortex-M and RISC-V targets"
+  tools/cross-tests.sh
+fi
+
+if want lint && [ -x tools/lint.sh ]; then
+  banner "lint: cppcheck, clang-tidy"
+  tools/lint.sh
+fi
+echo "run-tests: all requested stages passed (${stages[*]})"
