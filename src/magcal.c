@@ -112,26 +112,33 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
 
 /* Copy a calibration in physical units into a normalised state vector. */
 static void state_from_calibration(magcal_real_t *x, int n, magcal_real_t inv_norm,
-                                   const magcal_real_t bias_nT[3], const magcal_real_t d[6],
-                                   const magcal_real_t k_nT[3][3])
+                                   const magcal_calibration_t *cal)
 {
     for (int i = 0; i < N_BIAS; ++i) {
-        x[IDX_B + i] = bias_nT[i] * inv_norm;
+        x[IDX_B + i] = cal->bias_nT[i] * inv_norm;
     }
     for (int i = 0; i < N_D; ++i) {
-        x[IDX_D + i] = d[i];
+        x[IDX_D + i] = cal->D[i];
     }
     if (n == (int)MAGCAL_MODEL_12) {
         for (int i = 0; i < 3; ++i) {
-            x[IDX_K + i] = k_nT[i][i] * inv_norm;
+            x[IDX_K + i] = cal->K_nT[i][i] * inv_norm;
         }
     } else if (n == (int)MAGCAL_MODEL_18) {
         for (int i = 0; i < 3; ++i) {
             for (int j = 0; j < 3; ++j) {
-                x[IDX_K + 3 * i + j] = k_nT[i][j] * inv_norm;
+                x[IDX_K + 3 * i + j] = cal->K_nT[i][j] * inv_norm;
             }
         }
     }
+}
+
+/* The configured initial estimate as a calibration. */
+static void initial_calibration(const magcal_config_t *c, magcal_calibration_t *cal)
+{
+    memcpy(cal->bias_nT, c->init_bias_nT, sizeof(cal->bias_nT));
+    memcpy(cal->D, c->init_D, sizeof(cal->D));
+    memcpy(cal->K_nT, c->init_K_nT, sizeof(cal->K_nT));
 }
 
 /* out = base * B + D(v) B - b(v) - K(v) u for the state (or state offset) v:
@@ -270,7 +277,9 @@ static magcal_status_t validate_config(const magcal_config_t *c)
                 }
             }
         }
-        state_from_calibration(x, n, MAGCAL_R(1.0) / c->field_norm_nT, c->init_bias_nT, c->init_D, c->init_K_nT);
+        magcal_calibration_t cal;
+        initial_calibration(c, &cal);
+        state_from_calibration(x, n, MAGCAL_R(1.0) / c->field_norm_nT, &cal);
         if (!state_plausible(c, MAGCAL_R(1.0) / c->field_norm_nT, x, n)) {
             return MAGCAL_ERR_CFG_INITIAL_STATE;
         }
@@ -296,7 +305,9 @@ static void start(magcal_filter_t *f)
 {
     const magcal_config_t *c = &f->cfg;
     const int n = f->n;
-    state_from_calibration(f->x, n, f->inv_norm, c->init_bias_nT, c->init_D, c->init_K_nT);
+    magcal_calibration_t cal;
+    initial_calibration(c, &cal);
+    state_from_calibration(f->x, n, f->inv_norm, &cal);
     memset(f->P, 0, sizeof(f->P));
     memset(f->S, 0, sizeof(f->S));
     for (int i = 0; i < n; ++i) {
@@ -658,6 +669,13 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
             filt->t_prev_us = sample->t_us;
             filt->have_time = 1u;
             st = update(filt, sample, u, r);
+        } else if (!filt->have_time) {
+            /* The clock starts at the first sample even if it is rejected
+             * (e.g. lag 1 without duty history): the process noise of the
+             * time until the next sample is then not lost. Later rejected
+             * samples leave the origin, so the next dt spans them. */
+            filt->t_prev_us = sample->t_us;
+            filt->have_time = 1u;
         }
     }
 
@@ -836,7 +854,7 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
             }
         }
     }
-    state_from_calibration(x, n, filt->inv_norm, cal->bias_nT, cal->D, cal->K_nT);
+    state_from_calibration(x, n, filt->inv_norm, cal);
     if (!state_plausible(&filt->cfg, filt->inv_norm, x, n)) {
         return MAGCAL_ERR_LOAD_VALUE;
     }
@@ -853,6 +871,54 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
         }
         filt->P[i * n + i] = s * s;
     }
+    filt->converged = (uint8_t)is_converged(filt);
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal,
+                                       const magcal_real_t *cov, uint32_t cov_len)
+{
+    if (filt == NULL || cal == NULL || cov == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (filt->magic != MAGCAL_MAGIC) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const int n = filt->n;
+    if (cov_len < (uint32_t)(n * n)) {
+        return MAGCAL_ERR_ARG;
+    }
+    magcal_real_t x[MAGCAL_MAX_STATES];
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            if (!magcal_finite(cal->K_nT[i][j])) {
+                return MAGCAL_ERR_LOAD_VALUE;
+            }
+        }
+    }
+    state_from_calibration(x, n, filt->inv_norm, cal);
+    if (!state_plausible(&filt->cfg, filt->inv_norm, x, n)) {
+        return MAGCAL_ERR_LOAD_VALUE;
+    }
+    /* Normalise into the workspace, check it factorises, then commit. */
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j <= i; ++j) {
+            const magcal_real_t v = cov[i * n + j] / (state_scale(filt, i) * state_scale(filt, j));
+            if (!magcal_finite(v)) {
+                return MAGCAL_ERR_LOAD_SIGMA;
+            }
+            filt->S[i * n + j] = v;
+            filt->S[j * n + i] = v;
+        }
+    }
+    magcal_real_t lt[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    if (magcal_la_cholesky(filt->S, lt, n) != 0) {
+        memset(filt->S, 0, sizeof(filt->S));
+        return MAGCAL_ERR_LOAD_SIGMA;
+    }
+    memcpy(filt->x, x, (size_t)n * sizeof(x[0]));
+    memcpy(filt->P, filt->S, (size_t)n * (size_t)n * sizeof(filt->P[0]));
+    memset(filt->S, 0, sizeof(filt->S));
     filt->converged = (uint8_t)is_converged(filt);
     return MAGCAL_OK;
 }

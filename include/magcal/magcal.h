@@ -113,7 +113,7 @@ typedef enum magcal_status {
     MAGCAL_REJ_HREF_SIGMA = -46,        /**< the per-sample reference sigma is negative, NaN or infinite. */
     MAGCAL_REJ_TIME_NOT_INCREASING = -47, /**< t_us is not after the previous sample's; the time origin moves to this sample. */
     MAGCAL_REJ_TIME_JUMP = -48,         /**< t_us is more than max_gap_s after the previous sample; the covariance grows by max_gap_s of process noise and the time origin moves to this sample. */
-    MAGCAL_REJ_NO_DUTY_HISTORY = -49,   /**< duty_lag = 1 and the previous sample gave no valid duty. */
+    MAGCAL_REJ_NO_DUTY_HISTORY = -49,   /**< models 12/18 with duty_lag = 1: the previous sample gave no valid duty. */
     MAGCAL_REJ_OUTLIER = -50,           /**< normalised innovation squared above gate_nis. */
     MAGCAL_REJ_BOUNDS = -51,            /**< the update would leave the plausibility bounds, even shortened. */
     MAGCAL_REJ_COVARIANCE = -52,        /**< the covariance failed to factorise; it was repaired (see magcal_result_t.flags) and the sample skipped. */
@@ -355,6 +355,18 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
 magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *cal,
                             magcal_real_t bias_sigma_nT, magcal_real_t d_sigma,
                             magcal_real_t k_sigma_nT);
+
+/**
+ * Replace the estimate by a known calibration and a full covariance in
+ * physical units (n x n row-major, n = model, state order as in the file
+ * comment; e.g. from a batch solution). cov must be symmetric positive
+ * definite; only its lower triangle is read.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG if
+ *         cov_len < n * n, MAGCAL_ERR_LOAD_VALUE, MAGCAL_ERR_LOAD_SIGMA if cov
+ *         is not finite or not positive definite (the filter is then unchanged).
+ */
+magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal,
+                                       const magcal_real_t *cov, uint32_t cov_len);
 
 /** Index into magcal_counters_t.rejected of a MAGCAL_REJ_* code, or -1 for any other code. */
 int magcal_reject_index(magcal_status_t status);

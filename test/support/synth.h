@@ -15,6 +15,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef struct {
     double bias_nT[3];
     double D[6];       /* D11 D22 D33 D12 D13 D23 */
@@ -66,5 +70,9 @@ void synth_apply_truth(const synth_truth_t *truth, const double b_raw[3], const 
 /* Uniform in [0, 1) and standard normal draws (exposed for tests). */
 double synth_uniform(uint64_t *state);
 double synth_normal(uint64_t *state);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif
