@@ -45,6 +45,9 @@ include(cmake/MagcalFlags.cmake)
 # built so the tests cover both; magcal::magcal is the one MAGCAL_SCALAR names.
 # ---------------------------------------------------------------------------
 set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c)
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_batch.c)
+  list(APPEND MAGCAL_FILTER_SOURCES src/magcal_batch.c)
+endif()
 set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c)
 
 function(magcal_add_flavour suffix real)
