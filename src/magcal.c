@@ -43,6 +43,8 @@
 #define DEF_CONV_D_SIGMA MAGCAL_R(0.002)
 #define DEF_CONV_K_SIGMA_NT MAGCAL_R(100.0)
 #define DEF_CONV_MIN_USED 50u
+#define DEF_DIVERGENCE_REJECTS 30u
+#define DEF_DIVERGENCE_INFLATION MAGCAL_R(100.0)
 
 /* Validation limits of the configuration. */
 #define LIM_FIELD_NORM_MIN MAGCAL_R(1000.0)
@@ -103,6 +105,9 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
     cfg->conv_d_sigma = DEF_CONV_D_SIGMA;
     cfg->conv_k_sigma_nT = DEF_CONV_K_SIGMA_NT;
     cfg->conv_min_used = DEF_CONV_MIN_USED;
+    cfg->divergence_rejects = DEF_DIVERGENCE_REJECTS;
+    cfg->divergence_inflation = DEF_DIVERGENCE_INFLATION;
+    cfg->integrity_check = 1u;
     return is_model(model) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
 
@@ -297,54 +302,106 @@ static magcal_status_t validate_config(const magcal_config_t *c)
     if (!positive(c->conv_bias_sigma_nT) || !positive(c->conv_d_sigma) || !positive(c->conv_k_sigma_nT)) {
         return MAGCAL_ERR_CFG_CONVERGENCE;
     }
+    if (c->divergence_rejects == 0u || !magcal_finite(c->divergence_inflation) ||
+        c->divergence_inflation < MAGCAL_R(1.0)) {
+        return MAGCAL_ERR_CFG_DIVERGENCE;
+    }
     return MAGCAL_OK;
 }
 
-/* Start from the configured initial estimate: P = diag(p0), S = 0. */
-static void start(magcal_filter_t *f)
+/* ------------------------------------------------------------------------
+ * Integrity: checksums over the protected parts of the filter
+ * ------------------------------------------------------------------------ */
+
+/* Fletcher-style sums over 32-bit words, s1 = sum w_i, s2 = sum s1_i
+ * (mod 2^32): any single flipped bit changes s1, and a pair of flips that
+ * cancels in s1 changes s2 unless the words are 2^(32-b) apart. Words are
+ * read with memcpy so the bytes of any type can be summed. */
+static void sum_words(uint32_t sum[2], const void *data, size_t bytes)
 {
-    const magcal_config_t *c = &f->cfg;
-    const int n = f->n;
-    magcal_calibration_t cal;
-    initial_calibration(c, &cal);
-    state_from_calibration(f->x, n, f->inv_norm, &cal);
-    memset(f->P, 0, sizeof(f->P));
-    memset(f->S, 0, sizeof(f->S));
-    for (int i = 0; i < n; ++i) {
-        f->P[i * n + i] = f->p0[i];
+    const unsigned char *p = (const unsigned char *)data;
+    uint32_t s1 = sum[0], s2 = sum[1];
+    for (size_t i = 0; i + sizeof(uint32_t) <= bytes; i += sizeof(uint32_t)) {
+        uint32_t w;
+        memcpy(&w, p + i, sizeof(w));
+        s1 += w;
+        s2 += s1;
     }
-    memset(&f->counters, 0, sizeof(f->counters));
-    f->have_time = 0u;
-    f->t_prev_us = 0;
-    f->prev_duty_valid = 0u;
-    f->converged = 0u;
-    memset(f->prev_duty, 0, sizeof(f->prev_duty));
+    sum[0] = s1;
+    sum[1] = s2;
 }
 
-magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
-{
-    if (filt == NULL || cfg == NULL) {
-        return MAGCAL_ERR_NULL;
-    }
-    filt->magic = 0u;
-    const magcal_status_t st = validate_config(cfg);
-    if (st != MAGCAL_OK) {
-        return st;
-    }
-    memset(filt, 0, sizeof(*filt));
-    filt->cfg = *cfg;
-    const int n = (int)cfg->model;
-    filt->n = (uint8_t)n;
-    filt->inv_norm = MAGCAL_R(1.0) / cfg->field_norm_nT;
-    filt->max_gap_us = (int64_t)(cfg->max_gap_s * (magcal_real_t)US_PER_S);
+#define SUM_SEED_1 0x6D63616Cu /* non-zero seeds: an all-zero block does not sum to zero */
+#define SUM_SEED_2 0x17u
 
-    const magcal_real_t inv = filt->inv_norm;
+static void sum_start(uint32_t sum[2])
+{
+    sum[0] = SUM_SEED_1;
+    sum[1] = SUM_SEED_2;
+}
+
+static void sum_cfg(const magcal_filter_t *f, uint32_t out[2])
+{
+    sum_start(out);
+    sum_words(out, &f->cfg, sizeof(f->cfg));
+}
+
+static void sum_derived(const magcal_filter_t *f, uint32_t out[2])
+{
+    sum_start(out);
+    sum_words(out, &f->k, sizeof(f->k));
+}
+
+/* The estimate: x[0..n), the lower triangle of P, the previous duty. */
+static void sum_state(const magcal_filter_t *f, uint32_t out[2])
+{
+    const uint32_t n = f->k.n;
+    sum_start(out);
+    sum_words(out, f->e.x, (size_t)n * sizeof(f->e.x[0]));
+    for (uint32_t i = 0; i < n; ++i) {
+        sum_words(out, &f->e.P[i * n], (size_t)(i + 1u) * sizeof(f->e.P[0]));
+    }
+    sum_words(out, f->e.prev_duty, sizeof(f->e.prev_duty));
+}
+
+static void sum_checkpoint(const magcal_filter_t *f, uint32_t out[2])
+{
+    sum_start(out);
+    sum_words(out, &f->checkpoint, sizeof(f->checkpoint));
+}
+
+static int sums_equal(const uint32_t a[2], const uint32_t b[2])
+{
+    return a[0] == b[0] && a[1] == b[1];
+}
+
+/* Record the checksum of the estimate after every change of it. */
+static void seal_state(magcal_filter_t *f)
+{
+    sum_state(f, f->sum_state);
+}
+
+/* ------------------------------------------------------------------------
+ * Initialisation
+ * ------------------------------------------------------------------------ */
+
+/* Constants derived from the configuration, in normalised units. */
+static void derive(magcal_filter_t *f)
+{
+    const magcal_config_t *cfg = &f->cfg;
+    const int n = (int)cfg->model;
+    memset(&f->k, 0, sizeof(f->k));
+    f->k.n = (uint32_t)n;
+    f->k.inv_norm = MAGCAL_R(1.0) / cfg->field_norm_nT;
+    f->k.max_gap_us = (int64_t)(cfg->max_gap_s * (magcal_real_t)US_PER_S);
+
+    const magcal_real_t inv = f->k.inv_norm;
     for (int i = 0; i < 3; ++i) {
         const magcal_real_t s = cfg->sensor_noise_nT[i] * inv;
-        filt->noise_var[i] = s * s;
+        f->k.noise_var[i] = s * s;
     }
-    /* Per-state variances in normalised units: process noise rate q (per s),
-     * initial variance p0 and convergence threshold. */
+    /* Per-state variances: process noise rate q (per s), initial variance
+     * p0 and convergence threshold. */
     for (int i = 0; i < n; ++i) {
         magcal_real_t rw, s0, sc;
         if (i < IDX_D) {
@@ -360,24 +417,96 @@ magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
             s0 = cfg->init_k_sigma_nT * inv;
             sc = cfg->conv_k_sigma_nT * inv;
         }
-        filt->q[i] = rw * rw;
-        filt->p0[i] = s0 * s0;
-        filt->conv_var[i] = sc * sc;
+        f->k.q[i] = rw * rw;
+        f->k.p0[i] = s0 * s0;
+        f->k.conv_var[i] = sc * sc;
     }
     /* Scaled unscented weights: lambda = alpha^2 (n + kappa) - n,
      * gamma = sqrt(n + lambda), Wi = 1 / (2 (n + lambda)),
      * Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta. */
-    {
-        const magcal_real_t nr = (magcal_real_t)n;
-        const magcal_real_t a2 = cfg->ukf_alpha * cfg->ukf_alpha;
-        const magcal_real_t lambda = a2 * (nr + cfg->ukf_kappa) - nr;
-        filt->gamma = magcal_sqrt(nr + lambda);
-        filt->wi = MAGCAL_R(0.5) / (nr + lambda);
-        filt->wc0 = lambda / (nr + lambda) + MAGCAL_R(1.0) - a2 + cfg->ukf_beta;
+    const magcal_real_t nr = (magcal_real_t)n;
+    const magcal_real_t a2 = cfg->ukf_alpha * cfg->ukf_alpha;
+    const magcal_real_t lambda = a2 * (nr + cfg->ukf_kappa) - nr;
+    f->k.gamma = magcal_sqrt(nr + lambda);
+    f->k.wi = MAGCAL_R(0.5) / (nr + lambda);
+    f->k.wc0 = lambda / (nr + lambda) + MAGCAL_R(1.0) - a2 + cfg->ukf_beta;
+    sum_derived(f, f->sum_derived);
+}
+
+/* The configured initial estimate and covariance P = diag(p0). */
+static void initial_estimate(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    magcal_calibration_t cal;
+    initial_calibration(&f->cfg, &cal);
+    state_from_calibration(f->e.x, n, f->k.inv_norm, &cal);
+    memset(f->e.P, 0, sizeof(f->e.P));
+    for (int i = 0; i < n; ++i) {
+        f->e.P[i * n + i] = f->k.p0[i];
     }
+}
+
+/* Start afresh: initial estimate, no history, no checkpoint, zero counters. */
+static void start(magcal_filter_t *f)
+{
+    initial_estimate(f);
+    memset(f->S, 0, sizeof(f->S));
+    memset(&f->counters, 0, sizeof(f->counters));
+    memset(&f->checkpoint, 0, sizeof(f->checkpoint));
+    memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
+    f->have_checkpoint = 0u;
+    f->have_time = 0u;
+    f->t_prev_us = 0;
+    f->prev_duty_valid = 0u;
+    f->converged = 0u;
+    f->reject_run = 0u;
+    seal_state(f);
+}
+
+magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
+{
+    if (filt == NULL || cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    filt->magic = 0u;
+    const magcal_status_t st = validate_config(cfg);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    memset(filt, 0, sizeof(*filt));
+    /* memcpy, not assignment: the padding bytes are summed too. */
+    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    sum_cfg(filt, filt->sum_cfg);
+    derive(filt);
     start(filt);
     filt->magic = MAGCAL_MAGIC;
     return MAGCAL_OK;
+}
+
+/* The object went through magcal_init. A magic word with up to
+ * MAGIC_MAX_FLIPS flipped bits is an upset, not an uninitialised object
+ * (a zeroed object differs in every set bit of the magic), so it is
+ * repaired rather than bricking the filter. */
+#define MAGIC_MAX_FLIPS 3
+
+static int initialised(magcal_filter_t *f)
+{
+    uint32_t d = f->magic ^ MAGCAL_MAGIC;
+    int flips = 0;
+    while (d != 0u && flips <= MAGIC_MAX_FLIPS) {
+        d &= d - 1u;
+        ++flips;
+    }
+    if (flips > MAGIC_MAX_FLIPS) {
+        return 0;
+    }
+    f->magic = MAGCAL_MAGIC;
+    return 1;
+}
+
+static int initialised_const(const magcal_filter_t *f)
+{
+    return f->magic == MAGCAL_MAGIC;
 }
 
 magcal_status_t magcal_reset(magcal_filter_t *filt)
@@ -385,11 +514,132 @@ magcal_status_t magcal_reset(magcal_filter_t *filt)
     if (filt == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
+    uint32_t sum[2];
+    sum_cfg(filt, sum);
+    if (!sums_equal(sum, filt->sum_cfg)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    derive(filt);
     start(filt);
     return MAGCAL_OK;
+}
+
+magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config_t *cfg)
+{
+    if (filt == NULL || cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const magcal_status_t st = validate_config(cfg);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    if ((uint32_t)cfg->model != filt->k.n && (uint32_t)cfg->model != (uint32_t)filt->cfg.model) {
+        return MAGCAL_ERR_CFG_MODEL;
+    }
+    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    sum_cfg(filt, filt->sum_cfg);
+    derive(filt);
+    filt->counters.recoveries++;
+    return MAGCAL_OK;
+}
+
+/* Invariants of an estimate: finite and plausible state, positive finite
+ * variances. */
+static int estimate_sane(const magcal_filter_t *f, const magcal_real_t *x, const magcal_real_t *var, int stride)
+{
+    const int n = (int)f->k.n;
+    if (!state_plausible(&f->cfg, f->k.inv_norm, x, n)) {
+        return 0;
+    }
+    for (int i = 0; i < n; ++i) {
+        const magcal_real_t v = var[i * stride];
+        if (!magcal_finite(v) || !(v > MAGCAL_R(0.0))) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Variance inflation of a recovered checkpoint: its age is unknown. */
+#define RECOVERY_INFLATION MAGCAL_R(4.0)
+
+/* Replace a corrupted estimate by the checkpoint (variances inflated, capped
+ * at p0, correlations dropped) or, failing that, the initial estimate. */
+static void recover_estimate(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    uint32_t sum[2];
+    sum_checkpoint(f, sum);
+    if (f->have_checkpoint && sums_equal(sum, f->sum_checkpoint) &&
+        estimate_sane(f, f->checkpoint.x, f->checkpoint.var, 1)) {
+        memcpy(f->e.x, f->checkpoint.x, (size_t)n * sizeof(f->e.x[0]));
+        memset(f->e.P, 0, sizeof(f->e.P));
+        for (int i = 0; i < n; ++i) {
+            const magcal_real_t v = f->checkpoint.var[i] * RECOVERY_INFLATION;
+            f->e.P[i * n + i] = (v < f->k.p0[i]) ? v : f->k.p0[i];
+        }
+    } else {
+        initial_estimate(f);
+    }
+    memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
+    f->prev_duty_valid = 0u;
+    seal_state(f);
+}
+
+magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered)
+{
+    if (recovered != NULL) {
+        *recovered = 0u;
+    }
+    if (filt == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    uint32_t sum[2];
+    int fixed = 0;
+    sum_cfg(filt, sum);
+    if (!sums_equal(sum, filt->sum_cfg)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    sum_derived(filt, sum);
+    if (!sums_equal(sum, filt->sum_derived)) {
+        derive(filt);
+        fixed = 1;
+    }
+    const int n = (int)filt->k.n;
+    sum_state(filt, sum);
+    if (!sums_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->e.x, filt->e.P, n + 1)) {
+        recover_estimate(filt);
+        fixed = 1;
+    }
+    if (fixed) {
+        filt->counters.recoveries++;
+        if (recovered != NULL) {
+            *recovered = 1u;
+        }
+    }
+    return MAGCAL_OK;
+}
+
+/* Keep the current estimate as the recovery checkpoint. */
+static void take_checkpoint(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    memset(&f->checkpoint, 0, sizeof(f->checkpoint));
+    memcpy(f->checkpoint.x, f->e.x, (size_t)n * sizeof(f->e.x[0]));
+    for (int i = 0; i < n; ++i) {
+        f->checkpoint.var[i] = f->e.P[i * n + i];
+    }
+    sum_checkpoint(f, f->sum_checkpoint);
+    f->have_checkpoint = 1u;
 }
 
 /* ------------------------------------------------------------------------
@@ -401,25 +651,25 @@ magcal_status_t magcal_reset(magcal_filter_t *filt)
  * returns to p0. Correlations are lost, the estimate is kept. */
 static void repair_covariance(magcal_filter_t *f)
 {
-    const int n = f->n;
+    const int n = (int)f->k.n;
     for (int i = 0; i < n; ++i) {
-        magcal_real_t v = f->P[i * n + i];
-        if (!magcal_finite(v) || !(v > MAGCAL_R(0.0)) || v > f->p0[i]) {
-            v = f->p0[i];
+        magcal_real_t v = f->e.P[i * n + i];
+        if (!magcal_finite(v) || !(v > MAGCAL_R(0.0)) || v > f->k.p0[i]) {
+            v = f->k.p0[i];
         }
         for (int j = 0; j < n; ++j) {
-            f->P[i * n + j] = MAGCAL_R(0.0);
+            f->e.P[i * n + j] = MAGCAL_R(0.0);
         }
-        f->P[i * n + i] = v;
+        f->e.P[i * n + i] = v;
     }
 }
 
 /* P_ii += q_i dt (random walk; the prediction of the mean is the identity). */
 static void predict(magcal_filter_t *f, magcal_real_t dt)
 {
-    const int n = f->n;
+    const int n = (int)f->k.n;
     for (int i = 0; i < n; ++i) {
-        f->P[i * n + i] += f->q[i] * dt;
+        f->e.P[i * n + i] += f->k.q[i] * dt;
     }
 }
 
@@ -433,7 +683,7 @@ static magcal_status_t check_time(magcal_filter_t *f, int64_t t_us, magcal_real_
     if (t_us <= f->t_prev_us) {
         return MAGCAL_REJ_TIME_NOT_INCREASING;
     }
-    if (d > f->max_gap_us) {
+    if (d > f->k.max_gap_us) {
         return MAGCAL_REJ_TIME_JUMP;
     }
     *dt = (magcal_real_t)d / (magcal_real_t)US_PER_S;
@@ -477,7 +727,7 @@ static magcal_status_t check_sample(const magcal_filter_t *f, const magcal_sampl
     if (!magcal_finite(s->href_sigma_nT) || s->href_sigma_nT < MAGCAL_R(0.0)) {
         return MAGCAL_REJ_HREF_SIGMA;
     }
-    if (f->n > (int)MAGCAL_MODEL_9) {
+    if ((int)f->k.n > (int)MAGCAL_MODEL_9) {
         magcal_status_t why = MAGCAL_OK;
         if (c->duty_lag == 0u) {
             if (!duty_valid(s->duty, &why)) {
@@ -505,19 +755,19 @@ static magcal_status_t check_sample(const magcal_filter_t *f, const magcal_sampl
 static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
                               magcal_result_t *r)
 {
-    const int n = f->n;
-    const magcal_real_t inv = f->inv_norm;
+    const int n = (int)f->k.n;
+    const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
 
     magcal_real_t y0[3];
-    corrected_field(f->x, n, MAGCAL_R(1.0), b, u, y0);
+    corrected_field(f->e.x, n, MAGCAL_R(1.0), b, u, y0);
     const magcal_real_t z0sq = y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2];
     const magcal_real_t z0 = magcal_sqrt(z0sq);
     if (!(z0 > MIN_FIELD_NORMALISED) || !magcal_finite(z0)) {
         return MAGCAL_REJ_NUMERIC;
     }
 
-    if (magcal_la_cholesky(f->P, f->S, n) != 0) {
+    if (magcal_la_cholesky(f->e.P, f->S, n) != 0) {
         repair_covariance(f);
         r->flags |= MAGCAL_FLAG_COV_REPAIRED;
         return MAGCAL_REJ_COVARIANCE;
@@ -529,7 +779,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         corrected_field(&f->S[(size_t)j * (size_t)n], n, MAGCAL_R(0.0), b, u, dy);
         magcal_real_t a = MAGCAL_R(0.0), c = MAGCAL_R(0.0), zp = MAGCAL_R(0.0), zm = MAGCAL_R(0.0);
         for (int i = 0; i < 3; ++i) {
-            dy[i] *= f->gamma;
+            dy[i] *= f->k.gamma;
             a += y0[i] * dy[i];
             c += dy[i] * dy[i];
             zp += (y0[i] + dy[i]) * (y0[i] + dy[i]);
@@ -539,19 +789,19 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         f->dz_minus[j] = (c - MAGCAL_R(2.0) * a) / (magcal_sqrt(zm) + z0);
         sum_dz += f->dz_plus[j] + f->dz_minus[j];
     }
-    const magcal_real_t dzhat = f->wi * sum_dz;
-    magcal_real_t pzz = f->wc0 * dzhat * dzhat;
+    const magcal_real_t dzhat = f->k.wi * sum_dz;
+    magcal_real_t pzz = f->k.wc0 * dzhat * dzhat;
     for (int j = 0; j < n; ++j) {
         const magcal_real_t ep = f->dz_plus[j] - dzhat;
         const magcal_real_t em = f->dz_minus[j] - dzhat;
-        pzz += f->wi * (ep * ep + em * em);
+        pzz += f->k.wi * (ep * ep + em * em);
     }
 
     /* R = (sum_i y0_i^2 sigma_i^2) / |y0|^2 + (s_ref^2 + (rel |H|)^2) / N^2 */
     const magcal_real_t sref = (s->href_sigma_nT > MAGCAL_R(0.0) ? s->href_sigma_nT : f->cfg.ref_sigma_nT) * inv;
     const magcal_real_t srel = f->cfg.ref_sigma_rel * s->href_nT * inv;
-    const magcal_real_t rvar = (y0[0] * y0[0] * f->noise_var[0] + y0[1] * y0[1] * f->noise_var[1] +
-                                y0[2] * y0[2] * f->noise_var[2]) / z0sq +
+    const magcal_real_t rvar = (y0[0] * y0[0] * f->k.noise_var[0] + y0[1] * y0[1] * f->k.noise_var[1] +
+                                y0[2] * y0[2] * f->k.noise_var[2]) / z0sq +
                                sref * sref + srel * srel;
     pzz += rvar;
 
@@ -567,7 +817,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     }
 
     /* G = Pxz / Pzz with Pxz_i = Wi gamma sum_{j<=i} L_ij (dz_j+ - dz_j-) */
-    const magcal_real_t gscale = f->wi * f->gamma / pzz;
+    const magcal_real_t gscale = f->k.wi * f->k.gamma / pzz;
     for (int i = 0; i < n; ++i) {
         magcal_real_t acc = MAGCAL_R(0.0);
         for (int j = 0; j <= i; ++j) {
@@ -585,7 +835,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     int ok = 0;
     for (int h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
         for (int i = 0; i < n; ++i) {
-            cand[i] = f->x[i] + step * f->gain[i] * nu;
+            cand[i] = f->e.x[i] + step * f->gain[i] * nu;
         }
         ok = state_plausible(&f->cfg, inv, cand, n);
         if (!ok) {
@@ -598,7 +848,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     if (step < MAGCAL_R(1.0)) {
         r->flags |= MAGCAL_FLAG_STEP_SHORTENED;
     }
-    memcpy(f->x, cand, (size_t)n * sizeof(cand[0]));
+    memcpy(f->e.x, cand, (size_t)n * sizeof(cand[0]));
 
     /* Covariance with the gain s G (Joseph form for a scalar measurement):
      * P -= (2 s - s^2) G G^T Pzz; s = 1 is the optimal update. */
@@ -606,15 +856,32 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     for (int i = 0; i < n; ++i) {
         const magcal_real_t gi = f->gain[i] * pscale;
         for (int j = 0; j <= i; ++j) {
-            f->P[i * n + j] -= gi * f->gain[j];
-        }
-    }
-    for (int i = 0; i < n; ++i) {
-        for (int j = i + 1; j < n; ++j) {
-            f->P[i * n + j] = f->P[j * n + i];
+            f->e.P[i * n + j] -= gi * f->gain[j];
         }
     }
     return MAGCAL_OK;
+}
+
+/* P_ij *= sqrt(f_i f_j), f_i = min(inflation, p0_i / P_ii) (at least 1):
+ * a congruence with a positive diagonal, so P stays positive definite and
+ * no variance exceeds its initial value. */
+static void inflate_covariance(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    magcal_real_t *sc = f->gain; /* workspace: free between steps */
+    for (int i = 0; i < n; ++i) {
+        const magcal_real_t v = f->e.P[i * n + i];
+        magcal_real_t fi = f->cfg.divergence_inflation;
+        if (v * fi > f->k.p0[i]) {
+            fi = (v < f->k.p0[i]) ? f->k.p0[i] / v : MAGCAL_R(1.0);
+        }
+        sc[i] = magcal_sqrt(fi);
+    }
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j <= i; ++j) {
+            f->e.P[i * n + j] *= sc[i] * sc[j];
+        }
+    }
 }
 
 static int is_converged(const magcal_filter_t *f)
@@ -622,8 +889,8 @@ static int is_converged(const magcal_filter_t *f)
     if (f->counters.used < f->cfg.conv_min_used) {
         return 0;
     }
-    for (int i = 0; i < f->n; ++i) {
-        if (!(f->P[i * f->n + i] <= f->conv_var[i])) {
+    for (int i = 0; i < (int)f->k.n; ++i) {
+        if (!(f->e.P[i * (int)f->k.n + i] <= f->k.conv_var[i])) {
             return 0;
         }
     }
@@ -637,18 +904,29 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     if (filt == NULL || sample == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     memset(r, 0, sizeof(*r));
+    if (filt->cfg.integrity_check != 0u) {
+        uint8_t recovered = 0u;
+        const magcal_status_t chk = magcal_check(filt, &recovered);
+        if (chk != MAGCAL_OK) {
+            r->status = chk;
+            return chk;
+        }
+        if (recovered) {
+            r->flags |= MAGCAL_FLAG_SEU_RECOVERED;
+        }
+    }
     filt->counters.samples++;
 
     const magcal_real_t zero_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
     const magcal_real_t *u = zero_duty;
     magcal_real_t lagged[3];
-    if (filt->n > (int)MAGCAL_MODEL_9) {
+    if ((int)filt->k.n > (int)MAGCAL_MODEL_9) {
         if (filt->cfg.duty_lag != 0u) {
-            memcpy(lagged, filt->prev_duty, sizeof(lagged));
+            memcpy(lagged, filt->e.prev_duty, sizeof(lagged));
             u = lagged;
         } else {
             u = sample->duty;
@@ -684,18 +962,33 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         magcal_status_t why = MAGCAL_OK;
         filt->prev_duty_valid = (uint8_t)duty_valid(sample->duty, &why);
         if (filt->prev_duty_valid) {
-            memcpy(filt->prev_duty, sample->duty, sizeof(filt->prev_duty));
+            memcpy(filt->e.prev_duty, sample->duty, sizeof(filt->e.prev_duty));
         }
     }
 
     if (st == MAGCAL_OK) {
         filt->counters.used++;
+        filt->reject_run = 0u;
+        if (filt->counters.used % MAGCAL_CHECKPOINT_INTERVAL == 0u) {
+            take_checkpoint(filt);
+        }
     } else {
         const int idx = magcal_reject_index(st);
         if (idx >= 0) {
             filt->counters.rejected[idx]++;
         }
+        if (st == MAGCAL_REJ_OUTLIER || st == MAGCAL_REJ_BOUNDS) {
+            /* A long run of rejections means the model no longer matches
+             * (e.g. a bias step beyond the gate): widen the covariance. */
+            if (++filt->reject_run >= filt->cfg.divergence_rejects) {
+                inflate_covariance(filt);
+                filt->reject_run = 0u;
+                filt->counters.inflations++;
+                r->flags |= MAGCAL_FLAG_COV_INFLATED;
+            }
+        }
     }
+    seal_state(filt);
     filt->converged = (uint8_t)is_converged(filt);
     if (filt->converged) {
         r->flags |= MAGCAL_FLAG_CONVERGED;
@@ -706,9 +999,9 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     if (st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER || st == MAGCAL_REJ_BOUNDS || st == MAGCAL_REJ_COVARIANCE) {
         magcal_real_t y[3];
         const magcal_real_t norm = filt->cfg.field_norm_nT;
-        const magcal_real_t inv = filt->inv_norm;
+        const magcal_real_t inv = filt->k.inv_norm;
         const magcal_real_t b[3] = {sample->b_nT[0] * inv, sample->b_nT[1] * inv, sample->b_nT[2] * inv};
-        corrected_field(filt->x, filt->n, MAGCAL_R(1.0), b, u, y);
+        corrected_field(filt->e.x, (int)filt->k.n, MAGCAL_R(1.0), b, u, y);
         for (int i = 0; i < 3; ++i) {
             r->b_cal_nT[i] = y[i] * norm;
         }
@@ -734,18 +1027,18 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
     if (filt == NULL || est == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised_const(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    const int n = filt->n;
+    const int n = (int)filt->k.n;
     memset(est, 0, sizeof(*est));
     est->model = filt->cfg.model;
     magcal_real_t val[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
     magcal_real_t sig[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
     for (int i = 0; i < n; ++i) {
         const magcal_real_t sc = state_scale(filt, i);
-        val[i] = filt->x[i] * sc;
-        const magcal_real_t v = filt->P[i * n + i];
+        val[i] = filt->e.x[i] * sc;
+        const magcal_real_t v = filt->e.P[i * n + i];
         sig[i] = (v > MAGCAL_R(0.0)) ? magcal_sqrt(v) * sc : MAGCAL_R(0.0);
     }
     for (int i = 0; i < N_BIAS; ++i) {
@@ -778,16 +1071,16 @@ magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t
     if (filt == NULL || cov == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised_const(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    const int n = filt->n;
+    const int n = (int)filt->k.n;
     if (cov_len < (uint32_t)(n * n)) {
         return MAGCAL_ERR_ARG;
     }
     for (int i = 0; i < n; ++i) {
         for (int j = 0; j <= i; ++j) {
-            const magcal_real_t v = filt->P[i * n + j] * state_scale(filt, i) * state_scale(filt, j);
+            const magcal_real_t v = filt->e.P[i * n + j] * state_scale(filt, i) * state_scale(filt, j);
             cov[i * n + j] = v;
             cov[j * n + i] = v;
         }
@@ -800,7 +1093,7 @@ magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters
     if (filt == NULL || counters == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised_const(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     *counters = filt->counters;
@@ -813,7 +1106,7 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
     if (filt == NULL || b_raw_nT == NULL || b_cal_nT == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised_const(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     const magcal_real_t zero_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
@@ -823,14 +1116,38 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
             return MAGCAL_ERR_ARG;
         }
     }
-    const magcal_real_t inv = filt->inv_norm;
+    const magcal_real_t inv = filt->k.inv_norm;
     const magcal_real_t b[3] = {b_raw_nT[0] * inv, b_raw_nT[1] * inv, b_raw_nT[2] * inv};
     magcal_real_t y[3];
-    corrected_field(filt->x, filt->n, MAGCAL_R(1.0), b, u, y);
+    corrected_field(filt->e.x, (int)filt->k.n, MAGCAL_R(1.0), b, u, y);
     for (int i = 0; i < 3; ++i) {
         b_cal_nT[i] = y[i] * filt->cfg.field_norm_nT;
     }
     return MAGCAL_OK;
+}
+
+/* Normalised state of a calibration, if finite and plausible. */
+static int calibration_state(const magcal_filter_t *f, const magcal_calibration_t *cal, magcal_real_t *x)
+{
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            if (!magcal_finite(cal->K_nT[i][j])) {
+                return 0;
+            }
+        }
+    }
+    state_from_calibration(x, (int)f->k.n, f->k.inv_norm, cal);
+    return state_plausible(&f->cfg, f->k.inv_norm, x, (int)f->k.n);
+}
+
+/* A loaded or restored estimate becomes the current one and the checkpoint. */
+static void commit_loaded(magcal_filter_t *f)
+{
+    memset(f->S, 0, sizeof(f->S));
+    f->reject_run = 0u;
+    f->converged = (uint8_t)is_converged(f);
+    take_checkpoint(f);
+    seal_state(f);
 }
 
 magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *cal,
@@ -839,40 +1156,39 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
     if (filt == NULL || cal == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     if (!positive(bias_sigma_nT) || !positive(d_sigma) || !positive(k_sigma_nT)) {
         return MAGCAL_ERR_LOAD_SIGMA;
     }
-    const int n = filt->n;
+    const int n = (int)filt->k.n;
     magcal_real_t x[MAGCAL_MAX_STATES];
-    for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) {
-            if (!magcal_finite(cal->K_nT[i][j])) {
-                return MAGCAL_ERR_LOAD_VALUE;
-            }
-        }
-    }
-    state_from_calibration(x, n, filt->inv_norm, cal);
-    if (!state_plausible(&filt->cfg, filt->inv_norm, x, n)) {
+    if (!calibration_state(filt, cal, x)) {
         return MAGCAL_ERR_LOAD_VALUE;
     }
-    memcpy(filt->x, x, (size_t)n * sizeof(x[0]));
-    memset(filt->P, 0, sizeof(filt->P));
+    memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
+    memset(filt->e.P, 0, sizeof(filt->e.P));
     for (int i = 0; i < n; ++i) {
         magcal_real_t s;
         if (i < IDX_D) {
-            s = bias_sigma_nT * filt->inv_norm;
+            s = bias_sigma_nT * filt->k.inv_norm;
         } else if (i < IDX_K) {
             s = d_sigma;
         } else {
-            s = k_sigma_nT * filt->inv_norm;
+            s = k_sigma_nT * filt->k.inv_norm;
         }
-        filt->P[i * n + i] = s * s;
+        filt->e.P[i * n + i] = s * s;
     }
-    filt->converged = (uint8_t)is_converged(filt);
+    commit_loaded(filt);
     return MAGCAL_OK;
+}
+
+/* Factor the full symmetric matrix held in the workspace S in place:
+ * 1 if it is positive definite and finite. */
+static int workspace_is_pd(magcal_filter_t *f)
+{
+    return magcal_la_cholesky(f->S, f->S, (int)f->k.n) == 0;
 }
 
 magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal,
@@ -881,45 +1197,208 @@ magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calib
     if (filt == NULL || cal == NULL || cov == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != MAGCAL_MAGIC) {
+    if (!initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    const int n = filt->n;
+    const int n = (int)filt->k.n;
     if (cov_len < (uint32_t)(n * n)) {
         return MAGCAL_ERR_ARG;
     }
     magcal_real_t x[MAGCAL_MAX_STATES];
-    for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) {
-            if (!magcal_finite(cal->K_nT[i][j])) {
-                return MAGCAL_ERR_LOAD_VALUE;
-            }
-        }
-    }
-    state_from_calibration(x, n, filt->inv_norm, cal);
-    if (!state_plausible(&filt->cfg, filt->inv_norm, x, n)) {
+    if (!calibration_state(filt, cal, x)) {
         return MAGCAL_ERR_LOAD_VALUE;
     }
-    /* Normalise into the workspace, check it factorises, then commit. */
-    for (int i = 0; i < n; ++i) {
-        for (int j = 0; j <= i; ++j) {
-            const magcal_real_t v = cov[i * n + j] / (state_scale(filt, i) * state_scale(filt, j));
-            if (!magcal_finite(v)) {
-                return MAGCAL_ERR_LOAD_SIGMA;
+    /* Normalise into the workspace and check it factorises before commit. */
+    for (int pass = 0; pass < 2; ++pass) {
+        magcal_real_t *dst = (pass == 0) ? filt->S : filt->e.P;
+        for (int i = 0; i < n; ++i) {
+            for (int j = 0; j <= i; ++j) {
+                const magcal_real_t v = cov[i * n + j] / (state_scale(filt, i) * state_scale(filt, j));
+                if (!magcal_finite(v)) {
+                    memset(filt->S, 0, sizeof(filt->S));
+                    return MAGCAL_ERR_LOAD_SIGMA;
+                }
+                dst[i * n + j] = v;
+                dst[j * n + i] = v;
             }
-            filt->S[i * n + j] = v;
-            filt->S[j * n + i] = v;
+        }
+        if (pass == 0 && !workspace_is_pd(filt)) {
+            memset(filt->S, 0, sizeof(filt->S));
+            return MAGCAL_ERR_LOAD_SIGMA;
         }
     }
-    magcal_real_t lt[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-    if (magcal_la_cholesky(filt->S, lt, n) != 0) {
-        memset(filt->S, 0, sizeof(filt->S));
-        return MAGCAL_ERR_LOAD_SIGMA;
+    memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
+    commit_loaded(filt);
+    return MAGCAL_OK;
+}
+
+/* ------------------------------------------------------------------------
+ * Persistence
+ * ------------------------------------------------------------------------ */
+
+#define PERSIST_MAGIC "MCAL"
+#define PERSIST_VERSION 1u
+#define PERSIST_BOM 0x0102u
+#define PERSIST_HEADER_BYTES 16u
+#define PERSIST_CRC_BYTES 4u
+#define CRC32_POLY_REFLECTED 0xEDB88320u
+
+/* CRC-32 (IEEE 802.3, reflected, initial and final xor 0xFFFFFFFF), bitwise:
+ * saving is rare, so no 1 KB table. */
+static uint32_t crc32(const uint8_t *p, uint32_t len)
+{
+    uint32_t crc = 0xFFFFFFFFu;
+    for (uint32_t i = 0; i < len; ++i) {
+        crc ^= p[i];
+        for (int b = 0; b < 8; ++b) {
+            crc = (crc >> 1) ^ (CRC32_POLY_REFLECTED & (0u - (crc & 1u)));
+        }
     }
-    memcpy(filt->x, x, (size_t)n * sizeof(x[0]));
-    memcpy(filt->P, filt->S, (size_t)n * (size_t)n * sizeof(filt->P[0]));
-    memset(filt->S, 0, sizeof(filt->S));
-    filt->converged = (uint8_t)is_converged(filt);
+    return ~crc;
+}
+
+static uint32_t payload_bytes(uint32_t n)
+{
+    return (n + n * (n + 1u) / 2u) * (uint32_t)sizeof(magcal_real_t) + (uint32_t)sizeof(uint32_t);
+}
+
+uint32_t magcal_save_size(const magcal_filter_t *filt)
+{
+    if (filt == NULL || !initialised_const(filt)) {
+        return 0u;
+    }
+    return PERSIST_HEADER_BYTES + payload_bytes(filt->k.n) + PERSIST_CRC_BYTES;
+}
+
+static void put_u16(uint8_t *p, uint16_t v)
+{
+    memcpy(p, &v, sizeof(v));
+}
+
+static void put_u32(uint8_t *p, uint32_t v)
+{
+    memcpy(p, &v, sizeof(v));
+}
+
+static uint16_t get_u16(const uint8_t *p)
+{
+    uint16_t v;
+    memcpy(&v, p, sizeof(v));
+    return v;
+}
+
+static uint32_t get_u32(const uint8_t *p)
+{
+    uint32_t v;
+    memcpy(&v, p, sizeof(v));
+    return v;
+}
+
+magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t len, uint32_t *written)
+{
+    if (written != NULL) {
+        *written = 0u;
+    }
+    if (filt == NULL || buf == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!initialised_const(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const uint32_t n = filt->k.n;
+    const uint32_t total = magcal_save_size(filt);
+    if (len < total) {
+        return MAGCAL_ERR_PERSIST_SPACE;
+    }
+    /* header: magic, version, model, sizeof(real), byte-order mark, reserved, payload bytes */
+    memcpy(buf, PERSIST_MAGIC, 4u);
+    put_u16(buf + 4, (uint16_t)PERSIST_VERSION);
+    buf[6] = (uint8_t)n;
+    buf[7] = (uint8_t)sizeof(magcal_real_t);
+    put_u16(buf + 8, (uint16_t)PERSIST_BOM);
+    put_u16(buf + 10, 0u);
+    put_u32(buf + 12, payload_bytes(n));
+    uint8_t *p = buf + PERSIST_HEADER_BYTES;
+    memcpy(p, filt->e.x, (size_t)n * sizeof(magcal_real_t));
+    p += n * sizeof(magcal_real_t);
+    for (uint32_t i = 0; i < n; ++i) {
+        memcpy(p, &filt->e.P[i * n], (size_t)(i + 1u) * sizeof(magcal_real_t));
+        p += (i + 1u) * sizeof(magcal_real_t);
+    }
+    put_u32(p, filt->counters.used);
+    p += sizeof(uint32_t);
+    put_u32(p, crc32(buf, (uint32_t)(p - buf)));
+    if (written != NULL) {
+        *written = total;
+    }
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32_t len)
+{
+    if (filt == NULL || buf == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (len < PERSIST_HEADER_BYTES) {
+        return MAGCAL_ERR_PERSIST_TRUNCATED;
+    }
+    if (memcmp(buf, PERSIST_MAGIC, 4u) != 0) {
+        return MAGCAL_ERR_PERSIST_FORMAT;
+    }
+    if (get_u16(buf + 4) != PERSIST_VERSION) {
+        return MAGCAL_ERR_PERSIST_VERSION;
+    }
+    if (buf[7] != (uint8_t)sizeof(magcal_real_t) || get_u16(buf + 8) != PERSIST_BOM) {
+        return MAGCAL_ERR_PERSIST_FORMAT;
+    }
+    const uint32_t n = filt->k.n;
+    if ((uint32_t)buf[6] != n) {
+        return MAGCAL_ERR_PERSIST_MODEL;
+    }
+    if (get_u32(buf + 12) != payload_bytes(n)) {
+        return MAGCAL_ERR_PERSIST_FORMAT;
+    }
+    const uint32_t body = PERSIST_HEADER_BYTES + payload_bytes(n);
+    if (len < body + PERSIST_CRC_BYTES) {
+        return MAGCAL_ERR_PERSIST_TRUNCATED;
+    }
+    if (crc32(buf, body) != get_u32(buf + body)) {
+        return MAGCAL_ERR_PERSIST_CRC;
+    }
+    const uint8_t *p = buf + PERSIST_HEADER_BYTES;
+    magcal_real_t x[MAGCAL_MAX_STATES];
+    memcpy(x, p, (size_t)n * sizeof(magcal_real_t));
+    p += n * sizeof(magcal_real_t);
+    if (!state_plausible(&filt->cfg, filt->k.inv_norm, x, (int)n)) {
+        return MAGCAL_ERR_PERSIST_VALUE;
+    }
+    /* Covariance into the workspace (full symmetric), check it factorises. */
+    const uint8_t *cov = p;
+    for (int pass = 0; pass < 2; ++pass) {
+        magcal_real_t *dst = (pass == 0) ? filt->S : filt->e.P;
+        p = cov;
+        for (uint32_t i = 0; i < n; ++i) {
+            for (uint32_t j = 0; j <= i; ++j) {
+                magcal_real_t v;
+                memcpy(&v, p, sizeof(v));
+                p += sizeof(v);
+                dst[i * n + j] = v;
+                dst[j * n + i] = v;
+            }
+        }
+        if (pass == 0 && !workspace_is_pd(filt)) {
+            memset(filt->S, 0, sizeof(filt->S));
+            return MAGCAL_ERR_PERSIST_VALUE;
+        }
+    }
+    memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
+    filt->counters.used = get_u32(p);
+    filt->have_time = 0u;
+    filt->prev_duty_valid = 0u;
+    commit_loaded(filt);
     return MAGCAL_OK;
 }
 
@@ -970,6 +1449,15 @@ const char *magcal_status_str(magcal_status_t status)
     case MAGCAL_REJ_NUMERIC: return "MAGCAL_REJ_NUMERIC";
     case MAGCAL_ERR_LOAD_VALUE: return "MAGCAL_ERR_LOAD_VALUE";
     case MAGCAL_ERR_LOAD_SIGMA: return "MAGCAL_ERR_LOAD_SIGMA";
+    case MAGCAL_ERR_CORRUPT_CONFIG: return "MAGCAL_ERR_CORRUPT_CONFIG";
+    case MAGCAL_ERR_CFG_DIVERGENCE: return "MAGCAL_ERR_CFG_DIVERGENCE";
+    case MAGCAL_ERR_PERSIST_SPACE: return "MAGCAL_ERR_PERSIST_SPACE";
+    case MAGCAL_ERR_PERSIST_TRUNCATED: return "MAGCAL_ERR_PERSIST_TRUNCATED";
+    case MAGCAL_ERR_PERSIST_FORMAT: return "MAGCAL_ERR_PERSIST_FORMAT";
+    case MAGCAL_ERR_PERSIST_VERSION: return "MAGCAL_ERR_PERSIST_VERSION";
+    case MAGCAL_ERR_PERSIST_MODEL: return "MAGCAL_ERR_PERSIST_MODEL";
+    case MAGCAL_ERR_PERSIST_CRC: return "MAGCAL_ERR_PERSIST_CRC";
+    case MAGCAL_ERR_PERSIST_VALUE: return "MAGCAL_ERR_PERSIST_VALUE";
     default: return "MAGCAL_UNKNOWN";
     }
 }

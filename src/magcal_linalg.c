@@ -16,6 +16,11 @@ int magcal_la_cholesky(const magcal_real_t *p, magcal_real_t *lt, int n)
         }
         const magcal_real_t ljj = magcal_sqrt(d);
         const magcal_real_t inv = MAGCAL_R(1.0) / ljj;
+        /* Row j of lt left of the diagonal is L^T below it: zero. (Those
+         * entries of p were last read by earlier columns, so p may be lt.) */
+        for (int i = 0; i < j; ++i) {
+            lt[j * n + i] = MAGCAL_R(0.0);
+        }
         lt[j * n + j] = ljj;
         /* L_ij = (P_ij - sum_{k<j} L_ik L_jk) / L_jj, i > j */
         for (int i = j + 1; i < n; ++i) {

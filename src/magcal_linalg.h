@@ -8,8 +8,9 @@
 /**
  * Cholesky factorisation P = L L^T of a symmetric matrix of which only the
  * lower triangle is read. The factor is written transposed, lt[j*n + i] =
- * L[i][j] for i >= j, so that column j of L is the contiguous row j of lt;
- * entries with i < j are not written.
+ * L[i][j] for i >= j and 0 for i < j, so that column j of L is the
+ * contiguous row j of lt. lt may be p if p holds the full symmetric matrix
+ * (the factorisation then runs in place).
  * @return 0 on success, -1 if a pivot is not positive and finite (P not
  *         positive definite, or not finite); lt is then partly written.
  */

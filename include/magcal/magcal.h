@@ -68,15 +68,19 @@ extern "C" {
 /** Library version, MAJOR * 10000 + MINOR * 100 + PATCH. */
 #define MAGCAL_VERSION 100u
 
+/** Used samples between two checkpoints of the estimate (for upset recovery). */
+#define MAGCAL_CHECKPOINT_INTERVAL 64u
+
 /** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
 #define MAGCAL_REJECT_COUNT 16
 
 /**
  * Status codes. Grouped by range:
- *   -1 .. -9    call errors (nothing was changed),
+ *   -1 .. -9    call errors (nothing was changed; -4 asks for the configuration again),
  *   -10 .. -39  configuration refused by magcal_init (the name gives the field),
  *   -40 .. -55  sample rejected by magcal_step (the estimate is unchanged),
- *   -60 .. -69  refused calibration in magcal_load.
+ *   -60 .. -69  refused calibration in magcal_load,
+ *   -70 .. -79  refused buffer in magcal_save / magcal_restore.
  */
 typedef enum magcal_status {
     MAGCAL_OK = 0, /**< Success; for magcal_step: the sample updated the estimate. */
@@ -85,6 +89,10 @@ typedef enum magcal_status {
     MAGCAL_ERR_NULL = -1,     /**< A required pointer argument is NULL. */
     MAGCAL_ERR_NOT_INIT = -2, /**< The filter object was not initialised by magcal_init. */
     MAGCAL_ERR_ARG = -3,      /**< An argument is out of its documented domain (e.g. non-finite input to magcal_apply). */
+    /** The filter's copy of its configuration failed its checksum (a memory
+     *  upset): nothing was done. Call magcal_recover_config() with the
+     *  configuration; the estimate is kept. */
+    MAGCAL_ERR_CORRUPT_CONFIG = -4,
 
     /* Configuration errors (magcal_init). Each names the field that is wrong. */
     MAGCAL_ERR_CFG_MODEL = -10,          /**< model is not 9, 12 or 18, or larger than MAGCAL_MAX_STATES. */
@@ -102,6 +110,7 @@ typedef enum magcal_status {
     MAGCAL_ERR_CFG_HREF_RANGE = -22,     /**< href_min_nT/href_max_nT not finite, min <= 0 or min >= max. */
     MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite or not positive. */
     MAGCAL_ERR_CFG_CONVERGENCE = -24,    /**< a convergence threshold not finite or not positive. */
+    MAGCAL_ERR_CFG_DIVERGENCE = -25,     /**< divergence_rejects is 0, or divergence_inflation not finite or below 1. */
 
     /* Sample rejections (magcal_step). The estimate x is unchanged. */
     MAGCAL_REJ_B_NONFINITE = -40,       /**< a raw field component is NaN or infinite. */
@@ -121,7 +130,16 @@ typedef enum magcal_status {
 
     /* magcal_load errors. */
     MAGCAL_ERR_LOAD_VALUE = -60,        /**< a calibration value is not finite or outside the plausibility bounds. */
-    MAGCAL_ERR_LOAD_SIGMA = -61         /**< a sigma is not finite or not positive. */
+    MAGCAL_ERR_LOAD_SIGMA = -61,        /**< a sigma is not finite or not positive (or a covariance not positive definite). */
+
+    /* magcal_save / magcal_restore errors (the filter is unchanged). */
+    MAGCAL_ERR_PERSIST_SPACE = -70,     /**< magcal_save: the buffer is smaller than magcal_save_size(). */
+    MAGCAL_ERR_PERSIST_TRUNCATED = -71, /**< magcal_restore: the buffer is shorter than its header says. */
+    MAGCAL_ERR_PERSIST_FORMAT = -72,    /**< magcal_restore: not a magcal buffer, or written with another scalar type or byte order. */
+    MAGCAL_ERR_PERSIST_VERSION = -73,   /**< magcal_restore: format version not supported. */
+    MAGCAL_ERR_PERSIST_MODEL = -74,     /**< magcal_restore: written by a filter with another model. */
+    MAGCAL_ERR_PERSIST_CRC = -75,       /**< magcal_restore: CRC-32 mismatch (corrupted). */
+    MAGCAL_ERR_PERSIST_VALUE = -76      /**< magcal_restore: intact but its estimate is implausible or its covariance not positive definite. */
 } magcal_status_t;
 
 /** Measurement model: the number of states. */
@@ -136,6 +154,8 @@ typedef enum magcal_model {
 #define MAGCAL_FLAG_STEP_SHORTENED 0x02u /**< the update was shortened to stay inside the plausibility bounds. */
 #define MAGCAL_FLAG_COV_REPAIRED 0x04u   /**< the covariance was repaired (its factorisation failed). */
 #define MAGCAL_FLAG_CAL_VALID 0x08u      /**< b_cal_nT and residual_nT hold values for this sample. */
+#define MAGCAL_FLAG_SEU_RECOVERED 0x10u  /**< a corrupted internal state was detected before this sample and recovered (see magcal_check). */
+#define MAGCAL_FLAG_COV_INFLATED 0x20u   /**< divergence_rejects consecutive rejections: the covariance was inflated. */
 
 /**
  * Configuration. Fill with magcal_config_default() and change what differs;
@@ -199,6 +219,19 @@ typedef struct magcal_config {
     magcal_real_t conv_d_sigma;
     magcal_real_t conv_k_sigma_nT;
     uint32_t conv_min_used;
+
+    /** Divergence handling: after this many consecutive outlier/bounds
+     *  rejections the covariance is multiplied by divergence_inflation (each
+     *  variance capped at its initial value), so a real change such as a bias
+     *  step larger than the gate is tracked instead of rejected forever.
+     *  Defaults 30 and 100. */
+    uint32_t divergence_rejects;
+    magcal_real_t divergence_inflation;
+
+    /** 1: check the filter's memory for upsets before every step (checksums
+     *  and invariants, see magcal_check); 0: only when magcal_check is called.
+     *  Default 1. */
+    uint8_t integrity_check;
 } magcal_config_t;
 
 /** One magnetometer sample, the input of magcal_step. */
@@ -249,6 +282,8 @@ typedef struct magcal_counters {
     uint32_t used;    /**< samples that updated the estimate. */
     /** rejected[i] counts status (MAGCAL_REJ_B_NONFINITE - i); see magcal_reject_index(). */
     uint32_t rejected[MAGCAL_REJECT_COUNT];
+    uint32_t recoveries;  /**< corrupted states detected and recovered (memory upsets). */
+    uint32_t inflations;  /**< covariance inflations after a run of rejections. */
 } magcal_counters_t;
 
 /**
@@ -258,24 +293,38 @@ typedef struct magcal_counters {
  */
 typedef struct magcal_filter {
     uint32_t magic;
-    uint8_t n;            /* states of the configured model */
+    /* Protected by checksums (magcal_check): the configuration copy, the
+     * constants derived from it, and the estimate. */
+    uint32_t sum_cfg[2];
+    uint32_t sum_derived[2];
+    uint32_t sum_state[2];
+    uint32_t sum_checkpoint[2];
+    magcal_config_t cfg;
+    struct {
+        int64_t max_gap_us;
+        magcal_real_t inv_norm;
+        magcal_real_t noise_var[3];
+        magcal_real_t q[MAGCAL_MAX_STATES];    /* process noise variance per second */
+        magcal_real_t p0[MAGCAL_MAX_STATES];   /* initial variances, for reset and repair */
+        magcal_real_t conv_var[MAGCAL_MAX_STATES];
+        magcal_real_t gamma, wc0, wi;
+        uint32_t n;                            /* states of the configured model */
+    } k;
+    struct {
+        magcal_real_t x[MAGCAL_MAX_STATES];
+        magcal_real_t P[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* n x n row-major; only the lower triangle is used */
+        magcal_real_t prev_duty[3];
+    } e;
+    struct {
+        magcal_real_t x[MAGCAL_MAX_STATES];
+        magcal_real_t var[MAGCAL_MAX_STATES];
+    } checkpoint;                              /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
+    int64_t t_prev_us;
     uint8_t have_time;
     uint8_t prev_duty_valid;
     uint8_t converged;
-    int64_t t_prev_us;
-    int64_t max_gap_us;
-    magcal_config_t cfg;
-    /* derived constants, normalised units */
-    magcal_real_t inv_norm;
-    magcal_real_t noise_var[3];
-    magcal_real_t q[MAGCAL_MAX_STATES];      /* process noise variance per second */
-    magcal_real_t p0[MAGCAL_MAX_STATES];     /* initial variances, for reset and repair */
-    magcal_real_t conv_var[MAGCAL_MAX_STATES];
-    magcal_real_t gamma, wc0, wi;
-    /* estimate */
-    magcal_real_t x[MAGCAL_MAX_STATES];
-    magcal_real_t P[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* n x n, row-major, lower triangle authoritative */
-    magcal_real_t prev_duty[3];
+    uint8_t have_checkpoint;
+    uint32_t reject_run;                       /* consecutive outlier/bounds rejections */
     magcal_counters_t counters;
     /* workspace of one step (kept here, not on the stack) */
     magcal_real_t S[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* Cholesky factor, row j = column j of L */
@@ -367,6 +416,65 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
  */
 magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal,
                                        const magcal_real_t *cov, uint32_t cov_len);
+
+/**
+ * Check the filter's memory for upsets (single-event upsets in RAM) and
+ * recover. magcal_step does this first when cfg.integrity_check is 1.
+ *
+ * Checked: a Fletcher checksum over the configuration copy, over the
+ * constants derived from it, and over the estimate (state, covariance,
+ * previous duty), updated by every function that changes them; and the
+ * invariants (finite, plausible estimate, positive variances). Recovery:
+ * derived constants are recomputed from the configuration; a corrupted
+ * estimate is replaced by the last checkpoint (taken every
+ * MAGCAL_CHECKPOINT_INTERVAL used samples) with its variances inflated 4
+ * times (capped at the initial ones; correlations are not kept), or, if the
+ * checkpoint is also bad, by
+ * the configured initial estimate. Each recovery is counted
+ * (magcal_counters_t.recoveries). A corrupted configuration copy cannot be
+ * repaired from inside: MAGCAL_ERR_CORRUPT_CONFIG.
+ * @param recovered set to 1 if something was recovered, else 0 (may be NULL).
+ * @return MAGCAL_OK (intact or recovered), MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
+ *         MAGCAL_ERR_CORRUPT_CONFIG.
+ */
+magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered);
+
+/**
+ * Replace a corrupted configuration copy (after MAGCAL_ERR_CORRUPT_CONFIG) by
+ * cfg, which must be the configuration the filter was initialised with
+ * (same model). The estimate, covariance and counters are kept.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, a MAGCAL_ERR_CFG_*
+ *         code if cfg is invalid or of another model (MAGCAL_ERR_CFG_MODEL).
+ */
+magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config_t *cfg);
+
+/**
+ * Bytes magcal_save writes for this filter's model and scalar type.
+ * Buffer format (version 1, native byte order and float format): a 16-byte
+ * header {"MCAL" magic, u16 version, u8 model, u8 sizeof(magcal_real_t),
+ * u16 byte-order mark 0x0102, u16 reserved, u32 payload bytes}, the payload
+ * {state x[n], covariance lower triangle row by row (n (n + 1) / 2), in the
+ * filter's normalised units, u32 used-sample count}, then the CRC-32 (IEEE
+ * 802.3, reflected, of header and payload).
+ * @return the size, or 0 if filt is NULL or not initialised.
+ */
+uint32_t magcal_save_size(const magcal_filter_t *filt);
+
+/**
+ * Save what is needed to resume (estimate, covariance) into buf, for
+ * non-volatile memory. *written (may be NULL) receives the bytes written.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_PERSIST_SPACE.
+ */
+magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t len, uint32_t *written);
+
+/**
+ * Restore an estimate saved by magcal_save into an initialised filter of the
+ * same model (e.g. after a reboot: magcal_init, then magcal_restore). Time
+ * history is not restored: the next sample starts the clock.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a
+ *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged).
+ */
+magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32_t len);
 
 /** Index into magcal_counters_t.rejected of a MAGCAL_REJ_* code, or -1 for any other code. */
 int magcal_reject_index(magcal_status_t status);

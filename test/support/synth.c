@@ -85,6 +85,7 @@ void synth_init(synth_t *s, const synth_config_t *cfg)
         random_duties(s);
     }
     s->next_duty_change_s = cfg->duty_hold_s;
+    s->next_step_s = cfg->step_period_s;
 }
 
 /* Rotate v by the unit quaternion q (scalar first): v' = q v q*. */
@@ -174,16 +175,40 @@ void synth_next(synth_t *s, synth_sample_t *out)
         u_eff[i] = c->lag ? s->prev_duty[i] : s->duty[i];
     }
 
+    /* Bias of this sample: constant + drift + steps so far. */
+    if (c->step_period_s > 0.0 && t >= s->next_step_s) {
+        double d[3] = {synth_normal(&s->rng), synth_normal(&s->rng), synth_normal(&s->rng)};
+        normalise3(d);
+        for (int i = 0; i < 3; ++i) {
+            s->step_offset_nT[i] += c->step_nT * d[i];
+        }
+        s->next_step_s += c->step_period_s;
+    }
+    double bias[3];
+    for (int i = 0; i < 3; ++i) {
+        bias[i] = c->truth.bias_nT[i] + c->bias_drift_nT_s[i] * t + s->step_offset_nT[i];
+    }
+
     /* B = (I + D)^-1 (A H + b + K u_eff + eps) */
     double v[3], eps[3];
     for (int i = 0; i < 3; ++i) {
         eps[i] = c->noise_nT[i] * synth_normal(&s->rng);
-        v[i] = h_sensor[i] + c->truth.bias_nT[i] + eps[i] +
+        v[i] = h_sensor[i] + bias[i] + eps[i] +
                c->truth.K_nT[i][0] * u_eff[0] + c->truth.K_nT[i][1] * u_eff[1] + c->truth.K_nT[i][2] * u_eff[2];
+    }
+    out->outlier = 0;
+    if (c->outlier_prob > 0.0 && synth_uniform(&s->rng) < c->outlier_prob) {
+        double d[3] = {synth_normal(&s->rng), synth_normal(&s->rng), synth_normal(&s->rng)};
+        normalise3(d);
+        for (int i = 0; i < 3; ++i) {
+            v[i] += c->outlier_nT * d[i];
+        }
+        out->outlier = 1;
     }
     double m[3][3];
     sym_from6(c->truth.D, m);
     solve3(m, v, out->b_nT);
+    memcpy(out->bias_nT, bias, sizeof(bias));
 
     out->t_us = (int64_t)llround(t * 1e6);
     memcpy(out->duty, s->duty, sizeof(out->duty));

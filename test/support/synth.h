@@ -33,6 +33,14 @@ typedef struct {
     double duty_hold_s;      /* duties change every duty_hold_s seconds; 0: torquers off */
     int lag;                 /* 0 or 1 */
     synth_truth_t truth;
+    /* Faults (all off when zero): linear bias drift, a bias step of
+     * step_nT in a random direction every step_period_s, and outliers of
+     * outlier_nT in a random direction with probability outlier_prob. */
+    double bias_drift_nT_s[3];
+    double step_period_s;
+    double step_nT;
+    double outlier_prob;
+    double outlier_nT;
 } synth_config_t;
 
 typedef struct {
@@ -42,6 +50,8 @@ typedef struct {
     double href_nT;     /* |H| */
     double h_sensor[3]; /* true A H in the sensor frame (noise-free) */
     double floor_nT;    /* |A H + eps| - |H|: the residual a perfect calibration leaves */
+    double bias_nT[3];  /* true bias at this sample (drift and steps included) */
+    int outlier;        /* 1 if an outlier was added to this sample */
 } synth_sample_t;
 
 typedef struct {
@@ -53,6 +63,8 @@ typedef struct {
     double duty[3];
     double prev_duty[3];
     double next_duty_change_s;
+    double step_offset_nT[3]; /* sum of the bias steps so far */
+    double next_step_s;
 } synth_t;
 
 /* Typical truth: bias of a few thousand nT, 2-3 % scale, ~1 deg

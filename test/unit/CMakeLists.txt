@@ -5,6 +5,9 @@ set(_unit_tests
   test_blocks        # unscented weights, sigma-point transform vs finite differences
   test_badinput      # every bad input, bad configuration and call error
   test_convergence   # known-truth convergence, noise floor, NEES over seeds
+  test_persistence   # save/restore round trip and every refused buffer
+  test_upsets        # bit flips across the filter object: detection and recovery
+  test_divergence    # a bias step beyond the gate is tracked, not rejected forever
 )
 foreach(t ${_unit_tests})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)

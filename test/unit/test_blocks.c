@@ -32,13 +32,13 @@ static void test_weights(void **state)
             assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
             const double n = (double)models[m];
             const double lambda = n * 0.0 + kappas[k]; /* alpha = 1: lambda = kappa */
-            const double wm0 = 1.0 - 2.0 * n * (double)f.wi;
-            assert_true(f.wi > 0);
+            const double wm0 = 1.0 - 2.0 * n * (double)f.k.wi;
+            assert_true(f.k.wi > 0);
             assert_true(wm0 >= -1e-6);
-            assert_true(f.wc0 >= 0);
+            assert_true(f.k.wc0 >= 0);
             ASSERT_NEAR(wm0, lambda / (n + lambda), 1e-6);
-            ASSERT_NEAR((double)f.gamma * (double)f.gamma, n + lambda, 1e-4);
-            ASSERT_NEAR((double)f.wc0, lambda / (n + lambda) + 2.0, 1e-6);
+            ASSERT_NEAR((double)f.k.gamma * (double)f.k.gamma, n + lambda, 1e-4);
+            ASSERT_NEAR((double)f.k.wc0, lambda / (n + lambda) + 2.0, 1e-6);
         }
     }
 }

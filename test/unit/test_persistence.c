@@ -1,0 +1,242 @@
+/* Persistence: magcal_save / magcal_restore round trip, and every refused
+ * buffer (truncated, corrupted, wrong version, wrong model, wrong format,
+ * implausible content) with the filter left unchanged. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "magcal/magcal.h"
+#include "synth.h"
+
+#define BUF_MAX 4096
+#define WARMUP 1500
+#define HEADER 16u
+
+static magcal_filter_t saved_from, target, snapshot;
+
+static void feed(magcal_filter_t *f, synth_t *gen, int count)
+{
+    for (int k = 0; k < count; ++k) {
+        synth_sample_t s;
+        synth_next(gen, &s);
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        (void)magcal_step(f, &m, NULL);
+    }
+}
+
+/* A warmed-up 18-state filter (or 12-state when that is the largest compiled). */
+static magcal_model_t model_under_test(void)
+{
+    return (MAGCAL_MAX_STATES >= 18) ? MAGCAL_MODEL_18 : MAGCAL_MODEL_12;
+}
+
+static uint32_t save_warm(uint8_t *buf, magcal_config_t *cfg)
+{
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 77u, 1);
+    synth_init(&gen, &sc);
+    magcal_config_default(cfg, model_under_test());
+    assert_int_equal(magcal_init(&saved_from, cfg), MAGCAL_OK);
+    feed(&saved_from, &gen, WARMUP);
+    uint32_t written = 0;
+    assert_int_equal(magcal_save(&saved_from, buf, BUF_MAX, &written), MAGCAL_OK);
+    assert_int_equal(written, magcal_save_size(&saved_from));
+    return written;
+}
+
+/* The test's own CRC-32 (IEEE, reflected), to forge buffers with a valid CRC. */
+static uint32_t crc32_ref(const uint8_t *p, uint32_t len)
+{
+    uint32_t crc = 0xFFFFFFFFu;
+    for (uint32_t i = 0; i < len; ++i) {
+        crc ^= p[i];
+        for (int b = 0; b < 8; ++b) {
+            crc = (crc & 1u) ? (crc >> 1) ^ 0xEDB88320u : crc >> 1;
+        }
+    }
+    return ~crc;
+}
+
+static void fix_crc(uint8_t *buf, uint32_t len)
+{
+    const uint32_t crc = crc32_ref(buf, len - 4u);
+    memcpy(buf + len - 4u, &crc, sizeof(crc));
+}
+
+static void assert_same_estimate(const magcal_filter_t *a, const magcal_filter_t *b)
+{
+    magcal_estimate_t ea, eb;
+    magcal_real_t ca[18 * 18], cb[18 * 18];
+    assert_int_equal(magcal_get_estimate(a, &ea), MAGCAL_OK);
+    assert_int_equal(magcal_get_estimate(b, &eb), MAGCAL_OK);
+    assert_memory_equal(&ea, &eb, sizeof(ea));
+    assert_int_equal(magcal_get_covariance(a, ca, 18 * 18), MAGCAL_OK);
+    assert_int_equal(magcal_get_covariance(b, cb, 18 * 18), MAGCAL_OK);
+    const int n = (int)ea.model;
+    assert_memory_equal(ca, cb, (size_t)(n * n) * sizeof(ca[0]));
+}
+
+static void test_round_trip(void **state)
+{
+    (void)state;
+    static uint8_t buf[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm(buf, &cfg);
+    const int n = (int)cfg.model;
+    assert_int_equal(len, HEADER + (uint32_t)(n + n * (n + 1) / 2) * sizeof(magcal_real_t) + 4u + 4u);
+
+    /* A reboot: a fresh filter, then restore. */
+    assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, buf, len), MAGCAL_OK);
+    assert_same_estimate(&saved_from, &target);
+    magcal_counters_t c1, c2;
+    magcal_get_counters(&saved_from, &c1);
+    magcal_get_counters(&target, &c2);
+    assert_int_equal(c1.used, c2.used);
+
+    /* Both continue on the same data and stay together (the restored one
+     * restarts its clock, so only the first prediction differs slightly). */
+    synth_config_t sc;
+    synth_t g1, g2;
+    synth_default_config(&sc, 78u, 1);
+    synth_init(&g1, &sc);
+    synth_init(&g2, &sc);
+    feed(&saved_from, &g1, 500);
+    feed(&target, &g2, 500);
+    magcal_estimate_t e1, e2;
+    magcal_get_estimate(&saved_from, &e1);
+    magcal_get_estimate(&target, &e2);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs((double)e1.bias_nT[i] - (double)e2.bias_nT[i]) < 0.1 * (double)e1.bias_sigma_nT[i]);
+    }
+}
+
+/* Restore of a bad buffer returns its status and changes nothing. */
+static void expect_refused(const magcal_config_t *cfg, const uint8_t *buf, uint32_t len, magcal_status_t want)
+{
+    memcpy(&target, &snapshot, sizeof(target));
+    assert_int_equal(magcal_restore(&target, buf, len), want);
+    assert_same_estimate(&target, &snapshot);
+    (void)cfg;
+}
+
+static void test_refused_buffers(void **state)
+{
+    (void)state;
+    static uint8_t good[BUF_MAX], bad[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm(good, &cfg);
+    assert_int_equal(magcal_init(&snapshot, &cfg), MAGCAL_OK);
+
+    /* Truncated: shorter than the header, and one byte short. */
+    expect_refused(&cfg, good, HEADER - 1u, MAGCAL_ERR_PERSIST_TRUNCATED);
+    expect_refused(&cfg, good, len - 1u, MAGCAL_ERR_PERSIST_TRUNCATED);
+
+    /* Corrupted: every single-bit flip in the payload is caught by the CRC. */
+    for (uint32_t byte = HEADER; byte < len; byte += 7u) {
+        memcpy(bad, good, len);
+        bad[byte] ^= (uint8_t)(1u << (byte % 8u));
+        expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_CRC);
+    }
+    /* Not a magcal buffer. */
+    memcpy(bad, good, len);
+    bad[0] = 'X';
+    expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_FORMAT);
+    /* Wrong version. */
+    memcpy(bad, good, len);
+    bad[4] = 2;
+    bad[5] = 0;
+    expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VERSION);
+    /* Written with the other scalar type, or the other byte order. */
+    memcpy(bad, good, len);
+    bad[7] = (uint8_t)(sizeof(magcal_real_t) == 4u ? 8u : 4u);
+    expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_FORMAT);
+    memcpy(bad, good, len);
+    {
+        const uint8_t t = bad[8];
+        bad[8] = bad[9];
+        bad[9] = t;
+    }
+    expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_FORMAT);
+    /* Wrong model: a 9-state filter refuses the buffer. */
+    {
+        magcal_config_t c9;
+        magcal_config_default(&c9, MAGCAL_MODEL_9);
+        static magcal_filter_t f9, f9_copy;
+        assert_int_equal(magcal_init(&f9, &c9), MAGCAL_OK);
+        memcpy(&f9_copy, &f9, sizeof(f9));
+        assert_int_equal(magcal_restore(&f9, good, len), MAGCAL_ERR_PERSIST_MODEL);
+        assert_same_estimate(&f9, &f9_copy);
+    }
+    /* Intact (valid CRC) but implausible: a bias of 10^6 nT. */
+    memcpy(bad, good, len);
+    {
+        const magcal_real_t big = (magcal_real_t)(1e6 / 50000.0);
+        memcpy(bad + HEADER, &big, sizeof(big));
+        fix_crc(bad, len);
+        expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VALUE);
+    }
+    /* Intact but the covariance is not positive definite (first variance negative). */
+    memcpy(bad, good, len);
+    {
+        const int n = (int)cfg.model;
+        const magcal_real_t neg = (magcal_real_t)-1e-6;
+        memcpy(bad + HEADER + (uint32_t)n * sizeof(magcal_real_t), &neg, sizeof(neg));
+        fix_crc(bad, len);
+        expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VALUE);
+    }
+    /* Intact but a non-finite state value. */
+    memcpy(bad, good, len);
+    {
+        const magcal_real_t nan = (magcal_real_t)NAN;
+        memcpy(bad + HEADER + 4u * sizeof(magcal_real_t), &nan, sizeof(nan));
+        fix_crc(bad, len);
+        expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VALUE);
+    }
+    /* The good buffer is accepted by the same filter. */
+    memcpy(&target, &snapshot, sizeof(target));
+    assert_int_equal(magcal_restore(&target, good, len), MAGCAL_OK);
+    assert_same_estimate(&target, &saved_from);
+}
+
+static void test_save_errors(void **state)
+{
+    (void)state;
+    static uint8_t buf[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm(buf, &cfg);
+    uint32_t written = 123u;
+    assert_int_equal(magcal_save(&saved_from, buf, len - 1u, &written), MAGCAL_ERR_PERSIST_SPACE);
+    assert_int_equal(written, 0u);
+    assert_int_equal(magcal_save(NULL, buf, len, &written), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_save(&saved_from, NULL, len, &written), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_restore(NULL, buf, len), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_restore(&saved_from, NULL, len), MAGCAL_ERR_NULL);
+    static magcal_filter_t zeroed;
+    memset(&zeroed, 0, sizeof(zeroed));
+    assert_int_equal(magcal_save(&zeroed, buf, len, &written), MAGCAL_ERR_NOT_INIT);
+    assert_int_equal(magcal_restore(&zeroed, buf, len), MAGCAL_ERR_NOT_INIT);
+    assert_int_equal(magcal_save_size(&zeroed), 0u);
+    assert_int_equal(magcal_save_size(NULL), 0u);
+    assert_int_equal(magcal_save(&saved_from, buf, len, NULL), MAGCAL_OK);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_round_trip),
+        cmocka_unit_test(test_refused_buffers),
+        cmocka_unit_test(test_save_errors),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
