@@ -48,11 +48,6 @@
 extern "C" {
 #endif
 
-#ifndef MAGCAL_IGRF_FIRST_EPOCH
-/** First compiled epoch (build option; 1900 = the whole IGRF-14 range). */
-#define MAGCAL_IGRF_FIRST_EPOCH 1900
-#endif
-
 /* The limits below are double constants; in a float build cast them to
  * magcal_real_t before comparing (-Wdouble-promotion). */
 
