@@ -977,9 +977,11 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         if (idx >= 0) {
             filt->counters.rejected[idx]++;
         }
-        if (st == MAGCAL_REJ_OUTLIER || st == MAGCAL_REJ_BOUNDS) {
-            /* A long run of rejections means the model no longer matches
-             * (e.g. a bias step beyond the gate): widen the covariance. */
+        if (st == MAGCAL_REJ_OUTLIER) {
+            /* A long run of outliers means the model no longer matches
+             * (e.g. a bias step beyond the gate): widen the covariance.
+             * Bounds rejections do not count: widening would only push the
+             * estimate further against the bounds. */
             if (++filt->reject_run >= filt->cfg.divergence_rejects) {
                 inflate_covariance(filt);
                 filt->reject_run = 0u;

@@ -155,7 +155,7 @@ typedef enum magcal_model {
 #define MAGCAL_FLAG_COV_REPAIRED 0x04u   /**< the covariance was repaired (its factorisation failed). */
 #define MAGCAL_FLAG_CAL_VALID 0x08u      /**< b_cal_nT and residual_nT hold values for this sample. */
 #define MAGCAL_FLAG_SEU_RECOVERED 0x10u  /**< a corrupted internal state was detected before this sample and recovered (see magcal_check). */
-#define MAGCAL_FLAG_COV_INFLATED 0x20u   /**< divergence_rejects consecutive rejections: the covariance was inflated. */
+#define MAGCAL_FLAG_COV_INFLATED 0x20u   /**< divergence_rejects consecutive outliers: the covariance was inflated. */
 
 /**
  * Configuration. Fill with magcal_config_default() and change what differs;
@@ -220,7 +220,7 @@ typedef struct magcal_config {
     magcal_real_t conv_k_sigma_nT;
     uint32_t conv_min_used;
 
-    /** Divergence handling: after this many consecutive outlier/bounds
+    /** Divergence handling: after this many consecutive outlier
      *  rejections the covariance is multiplied by divergence_inflation (each
      *  variance capped at its initial value), so a real change such as a bias
      *  step larger than the gate is tracked instead of rejected forever.
@@ -324,7 +324,7 @@ typedef struct magcal_filter {
     uint8_t prev_duty_valid;
     uint8_t converged;
     uint8_t have_checkpoint;
-    uint32_t reject_run;                       /* consecutive outlier/bounds rejections */
+    uint32_t reject_run;                       /* consecutive outlier rejections */
     magcal_counters_t counters;
     /* workspace of one step (kept here, not on the stack) */
     magcal_real_t S[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* Cholesky factor, row j = column j of L */
