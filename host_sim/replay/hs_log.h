@@ -1,0 +1,142 @@
+/* hs_log: the CSV log reader of host_sim replay.
+ *
+ * Format (docs/replay.md has the user's version):
+ *   - '#' comment lines and blank lines anywhere; the first other line is the
+ *     header; columns are found by name (case-insensitive, surrounding blanks
+ *     ignored), in any order; unknown columns are ignored; no quoting.
+ *   - time: `t` (s, strictly increasing) or `utc` (ISO 8601) from which t is
+ *     derived (seconds since the first sample).
+ *   - `bx,by,bz`: raw field (nT after --scale); empty or `nan` = missing sample.
+ *   - `ux,uy,uz`: torquer duty in [-1, 1] (after --duty-scale), optional.
+ *   - reference: `href` (nT), or `lat,lon,alt` (geodetic deg, deg, km) with
+ *     `utc`, from which |H| is computed with IGRF-14; optional `href_sigma_nT`.
+ *
+ * Lines that cannot be used are reported on the diagnostic stream as
+ * "FILE:LINE: problem", skipped and counted by kind; the rest of the log is
+ * still read. A missing required column, an empty or non-text file stop the
+ * read with a negative status before any row is kept. */
+#ifndef HS_LOG_H
+#define HS_LOG_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+/* Logical columns; hs_log_column_name() gives their default header names. */
+typedef enum {
+    HS_COL_T = 0,
+    HS_COL_UTC,
+    HS_COL_BX,
+    HS_COL_BY,
+    HS_COL_BZ,
+    HS_COL_UX,
+    HS_COL_UY,
+    HS_COL_UZ,
+    HS_COL_HREF,
+    HS_COL_HREF_SIGMA,
+    HS_COL_LAT,
+    HS_COL_LON,
+    HS_COL_ALT,
+    HS_COL_COUNT
+} hs_col_t;
+
+/* Where the reference magnitude comes from. */
+typedef enum {
+    HS_REF_AUTO = 0, /* href if the column exists, else IGRF from lat/lon/alt/utc */
+    HS_REF_HREF,     /* the href column */
+    HS_REF_IGRF      /* IGRF-14 at lat/lon/alt/utc */
+} hs_ref_mode_t;
+
+/* Kinds of skipped lines. */
+typedef enum {
+    HS_BAD_FIELDS = 0, /* wrong number of fields */
+    HS_BAD_NUMBER,     /* text in a numeric field */
+    HS_BAD_NAN,        /* empty or NaN where a value is required (t, href, position) */
+    HS_BAD_ABSURD,     /* a value no instrument or orbit can produce */
+    HS_BAD_TIME,       /* time not after the previous line's */
+    HS_BAD_UTC,        /* unreadable utc */
+    HS_BAD_REF,        /* reference field could not be computed */
+    HS_BAD_COUNT
+} hs_bad_t;
+
+/* Status of hs_log_read. */
+typedef enum {
+    HS_LOG_OK = 0,
+    HS_LOG_ERR_OPEN = -1,    /* the file cannot be opened */
+    HS_LOG_ERR_EMPTY = -2,   /* no header line */
+    HS_LOG_ERR_NOT_CSV = -3, /* binary content or a header that is not comma-separated names */
+    HS_LOG_ERR_COLUMN = -4,  /* a required column is missing (or mapped to a missing name) */
+    HS_LOG_ERR_NO_IGRF = -5, /* the reference must come from IGRF but it is not built in */
+    HS_LOG_ERR_MEMORY = -6,  /* out of memory */
+    HS_LOG_ERR_OPTION = -7   /* inconsistent reader options */
+} hs_log_status_t;
+
+/* Reader options. hs_log_options_default() gives the identity. */
+typedef struct {
+    const char *names[HS_COL_COUNT]; /* header name of each logical column */
+    double b_scale;                  /* nT per count of bx,by,bz (default 1) */
+    double duty_scale;               /* duty per count of ux,uy,uz (default 1) */
+    int b_axis[3];                   /* sensor axis i = b_sign[i] * file axis b_axis[i] */
+    int b_sign[3];
+    int u_axis[3];                   /* the same for the coils */
+    int u_sign[3];
+    hs_ref_mode_t ref;
+    int max_messages;                /* diagnostics printed per read before going quiet (default 20) */
+} hs_log_options_t;
+
+/* One usable line of the log, after mapping, scaling and axis permutation. */
+typedef struct {
+    long line;           /* line number in the file (1-based) */
+    double t_s;          /* time as in the file (t), or seconds since the first utc */
+    int64_t t_us;        /* t_s in integer microseconds */
+    double b_nT[3];      /* NaN components: missing sample */
+    double duty[3];      /* 0 when the log has no duty columns */
+    double href_nT;
+    double href_sigma_nT; /* 0: none given */
+} hs_log_row_t;
+
+typedef struct {
+    hs_log_row_t *rows;
+    size_t n;
+    size_t cap;
+    int have_duty;        /* ux,uy,uz present */
+    int have_href_sigma;  /* a reference-sigma column present */
+    int ref_from_igrf;    /* href computed from the position */
+    int time_from_utc;    /* t derived from utc */
+    long lines;           /* lines in the file */
+    size_t missing;       /* rows kept with a missing field sample */
+    size_t bad[HS_BAD_COUNT];
+    size_t bad_total;
+    long first_bad_line[HS_BAD_COUNT];
+} hs_log_t;
+
+void hs_log_options_default(hs_log_options_t *opt);
+/* Default header name of a logical column ("bx"). */
+const char *hs_log_column_name(hs_col_t col);
+/* Logical column of a default name, or -1. */
+int hs_log_column_by_name(const char *name);
+/* Short description of a bad-line kind ("wrong number of fields"). */
+const char *hs_log_bad_str(hs_bad_t kind);
+/* Key of a bad-line kind for JSON ("fields"). */
+const char *hs_log_bad_key(hs_bad_t kind);
+
+/* Parse "-y,x,z" into axis indices and signs. Returns 0 or -1. */
+int hs_log_parse_axes(const char *text, int axis[3], int sign[3]);
+
+/* Read a log. diag receives the diagnostics (may be NULL). log is filled
+ * (and must be released with hs_log_free) whatever the status. */
+hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_log_t *log,
+                            FILE *diag);
+void hs_log_free(hs_log_t *log);
+
+/* Whether IGRF references can be computed in this build. */
+int hs_ref_available(void);
+/* |H| (nT) from IGRF-14 at a geodetic position and a decimal year. 0 or -1. */
+int hs_ref_igrf(double year, double lat_deg, double lon_deg, double alt_km, double *href_nT);
+
+/* Parse an ISO 8601 UTC time ("2017-06-23T07:02:55.000Z", also with a space
+ * instead of T, without a zone, with an offset; see hs_time.h) into seconds
+ * since 1970-01-01 and the decimal year. 0 or -1. */
+int hs_log_parse_utc(const char *text, double *unix_s, double *decimal_year);
+
+#endif

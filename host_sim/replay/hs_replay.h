@@ -1,0 +1,177 @@
+/* hs_replay: internals of `host_sim replay` shared by its parts and tests.
+ *
+ *   hs_replay_opts.c  command line and options files
+ *   hs_log*.c         the CSV log reader (hs_log.h)
+ *   hs_replay_run.c   the filter run and the residuals
+ *   hs_replay_out.c   summary.json, estimates.csv, the human summary
+ *   hs_replay_plot.c  the gnuplot figures
+ *   hs_replay.c       hs_cmd_replay, tying them together */
+#ifndef HS_REPLAY_H
+#define HS_REPLAY_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#include "hs_log.h"
+#include "magcal/magcal.h"
+
+#define HS_REPLAY_MAX_OPTION_FILES 4
+#define HS_REPLAY_DEFAULT_OUT "replay_out"
+
+/* Options of a run. Numeric filter settings left at NAN take the filter's
+ * default (magcal_config_default), which --help prints. */
+typedef struct {
+    const char *log_path;
+    const char *out_dir;
+    hs_log_options_t log;
+    int model;            /* 9, 12, 18; 0 = automatic */
+    int lag;              /* 0 or 1 */
+    double noise_nT[3];
+    double ref_sigma_nT;
+    double ref_sigma_rel;
+    double bias_rw;       /* nT / sqrt(s) */
+    double d_rw;          /* 1 / sqrt(s) */
+    double k_rw;          /* nT / sqrt(s) */
+    double gate_nis;
+    double init_bias_sigma_nT;
+    double init_d_sigma;
+    double init_k_sigma_nT;
+    double sensor_range_nT;
+    double max_gap_s;
+    int quiet;
+    int plots;            /* 1: write PNGs (default) */
+    int progress;         /* -1 automatic (stderr is a terminal and the log is long), 0, 1 */
+    const char *truth_path; /* --truth: a generator truth file to compare with, or NULL */
+    const char *option_files[HS_REPLAY_MAX_OPTION_FILES];
+    int n_option_files;
+    /* storage of the tokens read from options files (freed by hs_replay_opts_free) */
+    char **owned;
+    size_t n_owned;
+} hs_replay_opts_t;
+
+/* Exit statuses of hs_cmd_replay. */
+#define HS_EXIT_OK 0
+#define HS_EXIT_USAGE 2    /* bad option */
+#define HS_EXIT_INPUT 3    /* the log cannot be used (missing column, empty, not CSV) */
+#define HS_EXIT_OUTPUT 4   /* the outputs cannot be written */
+#define HS_EXIT_FILTER 5   /* the filter refused its configuration */
+
+void hs_replay_opts_default(hs_replay_opts_t *o);
+/* Parse argv (argv[0] is the command name). Returns 0 to run, 1 when --help
+ * was printed (exit 0), or HS_EXIT_USAGE after a message on err. */
+int hs_replay_parse_args(int argc, char **argv, hs_replay_opts_t *o, FILE *err);
+void hs_replay_opts_free(hs_replay_opts_t *o);
+void hs_replay_print_help(FILE *out);
+/* The filter configuration of the options for a model (after automatic choice). */
+magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_config_t *cfg);
+
+/* Per-sample record kept for the outputs. */
+typedef struct {
+    double t_s;
+    int status;            /* magcal_status_t of the step */
+    int measured;          /* a usable measurement (passes the input checks) */
+    int valid;             /* measured and not rejected by the filter as an outlier */
+    double href_nT;
+    double raw_nT;         /* |B_raw| - href */
+    double online_nT;      /* |B_cal| - href with the estimate before this sample */
+    double final_nT;       /* |B_cal| - href with the final estimate */
+    double norm_innov;     /* innovation / its predicted sigma (signed), NAN if not computed */
+    double bcal_norm_nT;   /* |B_cal| with the estimate after this sample */
+    int flagged;           /* valid, but beyond the gate with the final estimate */
+} hs_replay_point_t;
+
+/* Determination of a parameter: posterior sigma against its prior. */
+typedef enum { HS_DET_GOOD = 0, HS_DET_WEAK, HS_DET_NONE } hs_det_t;
+
+typedef struct {
+    int model;
+    int lag;
+    int model_auto;             /* the model was chosen automatically */
+    magcal_config_t cfg;
+    size_t samples;             /* rows given to the filter */
+    magcal_counters_t counters;
+    magcal_estimate_t est;
+    double cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    hs_replay_point_t *pts;
+    size_t n_pts;
+    size_t n_valid;
+    double rms_raw, rms_final, rms_online;  /* over valid samples */
+    double rms_raw_used, rms_final_used;    /* over samples the filter used */
+    double rms_final_all;                   /* over every measured sample, outliers included */
+    size_t n_measured;
+    size_t n_flagged_final;      /* measured samples beyond the gate with the final estimate */
+    int converged;
+    double converged_at_s;      /* since when it stayed converged, NAN if not at the end */
+    double first_converged_s;   /* first time the flag was set, NAN if never */
+    /* field direction in the sensor frame over the used samples */
+    double mean_dir[3];
+    double dir_spread_deg;      /* RMS angle of the raw field from its mean direction */
+    double bias_along_nT, bias_along_sigma_nT;
+    double scale_along, scale_along_sigma;
+    /* The same filter run over the log in reverse time order: where a
+     * parameter is determined, both runs agree within their sigmas. */
+    magcal_estimate_t bwd_est;
+    magcal_counters_t bwd_counters;
+    double bwd_cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    double bwd_bias_along_nT, bwd_bias_along_sigma_nT;
+    double bwd_scale_along, bwd_scale_along_sigma;
+    int along_bias_determined;  /* forward and backward agree and the sigma is well below the prior */
+    int along_scale_determined;
+    /* parameter determination, in state order (b, D, K as the model has) */
+    hs_det_t det[MAGCAL_MAX_STATES];
+    double sigma_ratio[MAGCAL_MAX_STATES];   /* final sigma / prior sigma */
+    double fwd_bwd_z[MAGCAL_MAX_STATES];     /* |forward - backward| / combined sigma */
+    double bwd_sigma_ratio[MAGCAL_MAX_STATES]; /* backward sigma / prior sigma */
+    double prior_z[MAGCAL_MAX_STATES];       /* |estimate - initial| / prior sigma */
+    int inconsistent[MAGCAL_MAX_STATES];     /* fwd_bwd_z above HS_DET_FWD_BWD_Z, or the
+                                                backward run left the sigma near the prior */
+    int implausible[MAGCAL_MAX_STATES];      /* prior_z above HS_DET_PRIOR_Z */
+    /* --truth: the true parameters in state order and the error in sigmas */
+    int have_truth;
+    double truth[MAGCAL_MAX_STATES];
+    double truth_z[MAGCAL_MAX_STATES];
+    int truth_beyond;           /* parameters more than 3 sigma from the truth */
+    double truth_floor_nT;      /* noise_floor_nT of the truth file, NAN if absent */
+    double run_time_s;
+} hs_replay_result_t;
+
+/* Prior sigma ratio above which a parameter is reported as not determined,
+ * and above which as weakly determined. */
+#define HS_DET_NONE_RATIO 0.5
+#define HS_DET_WEAK_RATIO 0.1
+/* Forward and backward estimates further apart than this many combined
+ * sigmas: the parameter is not determined (or changed during the log). */
+#define HS_DET_FWD_BWD_Z 3.0
+/* An estimate further than this many prior sigmas from its initial value
+ * lies outside what the prior calls plausible. */
+#define HS_DET_PRIOR_Z 3.0
+/* --truth: an estimate further than this many of its sigmas from the truth is marked. */
+#define HS_TRUTH_Z 3.0
+
+/* Run the filter over the log. est_csv (may be NULL) receives estimates.csv
+ * row by row. Returns 0, or HS_EXIT_FILTER after a message on err. */
+int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv,
+                  hs_replay_result_t *res, FILE *err);
+void hs_replay_result_free(hs_replay_result_t *res);
+
+/* Read a generator truth file (bias_final_nT or bias_nT, D, K_nT,
+ * noise_floor_nT) and compare the estimate with it. 0, or -1 after a
+ * message on err. */
+int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err);
+
+/* State names ("b_x", "D11", "K12") for a model. */
+const char *hs_replay_state_name(int model, int i);
+/* Value and sigma of state i of an estimate. */
+double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, double *sigma);
+
+/* Outputs. Each returns 0 or -1. */
+void hs_replay_write_estimates_header(FILE *f);
+int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
+                                 const hs_replay_result_t *res);
+int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *res);
+void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
+                             const hs_replay_result_t *res);
+/* The plots (gnuplot). Returns the number of PNGs written, -1 if gnuplot failed. */
+int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err);
+
+#endif

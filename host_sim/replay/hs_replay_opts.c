@@ -1,0 +1,501 @@
+/* hs_replay_opts: command line and options files of host_sim replay. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+#include "hs_replay.h"
+
+void hs_replay_opts_default(hs_replay_opts_t *o)
+{
+    memset(o, 0, sizeof(*o));
+    hs_log_options_default(&o->log);
+    o->out_dir = HS_REPLAY_DEFAULT_OUT;
+    o->model = 0;
+    o->lag = 0;
+    for (int i = 0; i < 3; ++i) {
+        o->noise_nT[i] = NAN;
+    }
+    o->ref_sigma_nT = NAN;
+    o->ref_sigma_rel = NAN;
+    o->bias_rw = NAN;
+    o->d_rw = NAN;
+    o->k_rw = NAN;
+    o->gate_nis = NAN;
+    o->init_bias_sigma_nT = NAN;
+    o->init_d_sigma = NAN;
+    o->init_k_sigma_nT = NAN;
+    o->sensor_range_nT = NAN;
+    o->max_gap_s = NAN;
+    o->plots = 1;
+    o->progress = -1;
+}
+
+void hs_replay_opts_free(hs_replay_opts_t *o)
+{
+    for (size_t i = 0; i < o->n_owned; ++i) {
+        free(o->owned[i]);
+    }
+    free(o->owned);
+    o->owned = NULL;
+    o->n_owned = 0;
+}
+
+static magcal_real_t pick(double opt, magcal_real_t dflt)
+{
+    return isnan(opt) ? dflt : (magcal_real_t)opt;
+}
+
+magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_config_t *cfg)
+{
+    magcal_status_t st = magcal_config_default(cfg, (magcal_model_t)model);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    cfg->duty_lag = (uint8_t)o->lag;
+    for (int i = 0; i < 3; ++i) {
+        cfg->sensor_noise_nT[i] = pick(o->noise_nT[i], cfg->sensor_noise_nT[i]);
+    }
+    cfg->ref_sigma_nT = pick(o->ref_sigma_nT, cfg->ref_sigma_nT);
+    cfg->ref_sigma_rel = pick(o->ref_sigma_rel, cfg->ref_sigma_rel);
+    cfg->bias_rw_nT_sqrt_s = pick(o->bias_rw, cfg->bias_rw_nT_sqrt_s);
+    cfg->d_rw_sqrt_s = pick(o->d_rw, cfg->d_rw_sqrt_s);
+    cfg->k_rw_nT_sqrt_s = pick(o->k_rw, cfg->k_rw_nT_sqrt_s);
+    cfg->gate_nis = pick(o->gate_nis, cfg->gate_nis);
+    cfg->init_bias_sigma_nT = pick(o->init_bias_sigma_nT, cfg->init_bias_sigma_nT);
+    cfg->init_d_sigma = pick(o->init_d_sigma, cfg->init_d_sigma);
+    cfg->init_k_sigma_nT = pick(o->init_k_sigma_nT, cfg->init_k_sigma_nT);
+    cfg->sensor_range_nT = pick(o->sensor_range_nT, cfg->sensor_range_nT);
+    cfg->max_gap_s = pick(o->max_gap_s, cfg->max_gap_s);
+    return MAGCAL_OK;
+}
+
+void hs_replay_print_help(FILE *out)
+{
+    magcal_config_t c;
+    magcal_config_default(&c, MAGCAL_MODEL_18);
+    fprintf(out,
+            "usage: host_sim replay LOG.csv [options]\n"
+            "\n"
+            "Run the magnetometer calibration filter over a telemetry log and write\n"
+            "summary.json, estimates.csv, residuals.csv and PNG plots to the output folder.\n"
+            "Options are read in order; a later one overrides an earlier one.\n"
+            "\n"
+            "Log format (see docs/replay.md): CSV with a header, '#' comments allowed,\n"
+            "columns by name in any order: t (s) or utc (ISO 8601); bx,by,bz (nT, sensor\n"
+            "frame; empty or nan = missing sample); optional ux,uy,uz (torquer duty in\n"
+            "[-1, 1]); href (|H|, nT) or lat,lon,alt (deg, deg, km) with utc for IGRF-14;\n"
+            "optional href_sigma_nT (1-sigma of href per sample, nT).\n"
+            "\n"
+            "Output:\n"
+            "  --out DIR            output folder, created if needed (default %s)\n"
+            "  --options FILE       read further options from FILE (whitespace-separated,\n"
+            "                       '#' starts a comment); options after it override it\n"
+            "  --no-plots           do not run gnuplot\n"
+            "  --truth FILE         a truth JSON of host_sim generate: show the true values,\n"
+            "                       the error in sigmas, and the truth in the plots\n"
+            "  --quiet              no human summary on stdout, no progress, only errors\n"
+            "  --progress, --no-progress\n"
+            "                       progress on stderr (default: when stderr is a terminal\n"
+            "                       and the log has more than 20,000 rows)\n"
+            "\n"
+            "Filter:\n"
+            "  --model 9|12|18      states: 9 = bias + symmetric D; 12 = + diagonal torquer\n"
+            "                       coupling K; 18 = + full 3x3 K (default: 18 if the log has\n"
+            "                       duty columns that vary, else 9)\n"
+            "  --lag 0|1            0: the duty of a row acted on that row's reading; 1: the\n"
+            "                       previous row's duty did (default 0)\n"
+            "  --noise S | SX,SY,SZ sensor white noise, 1 sigma per axis, nT (default %g)\n"
+            "  --ref-sigma S        reference-field error, 1 sigma, nT, for rows without a\n"
+            "                       href_sigma_nT value (default %g)\n"
+            "  --ref-sigma-rel F    reference error proportional to |H|, fraction (default %g)\n"
+            "  --process-noise B,D,K\n"
+            "                       random walk of the bias (nT/sqrt(s)), of each D element\n"
+            "                       (1/sqrt(s)) and of each K element (nT/sqrt(s))\n"
+            "                       (default %g,%g,%g); also --bias-rw, --d-rw, --k-rw\n"
+            "  --gate G             reject a sample when its normalised innovation squared\n"
+            "                       exceeds G (chi-square 1 dof; default %g = %g sigma)\n"
+            "  --init-sigma B,D,K   initial 1-sigma of bias (nT), D (-) and K (nT per duty)\n"
+            "                       (default %g,%g,%g); these are also the 'plausible range'\n"
+            "                       against which parameters are called not determined\n"
+            "  --sensor-range R     |component| beyond R nT is saturated (default %g)\n"
+            "  --max-gap S          a gap longer than S seconds restarts the time base\n"
+            "                       (default %g)\n"
+            "\n"
+            "Reading foreign logs:\n"
+            "  --map NAME=COL[,NAME=COL...]\n"
+            "                       take logical column NAME (t utc bx by bz ux uy uz href\n"
+            "                       href_sigma_nT lat lon alt) from the file's column COL\n"
+            "  --scale S            nT per count of bx,by,bz (default 1)\n"
+            "  --duty-scale S       duty per count of ux,uy,uz, e.g. 1/full-scale PWM\n"
+            "                       (default 1)\n"
+            "  --axes A,B,C         sensor frame from file axes, e.g. -y,x,z means sensor\n"
+            "                       x = -file y, sensor y = file x (default x,y,z)\n"
+            "  --duty-axes A,B,C    the same for the coils (default x,y,z)\n"
+            "  --ref auto|href|igrf reference |H|: the href column, or IGRF-14 at lat/lon/alt/\n"
+            "                       utc (default auto: href if present)\n"
+            "\n"
+            "Exit status: 0 done; 2 bad option; 3 the log cannot be used (missing column,\n"
+            "empty, not CSV); 4 outputs not writable; 5 filter configuration refused.\n"
+            "Bad lines are reported as FILE:LINE, skipped and counted; the rest is used.\n",
+            HS_REPLAY_DEFAULT_OUT, (double)c.sensor_noise_nT[0], (double)c.ref_sigma_nT,
+            (double)c.ref_sigma_rel, (double)c.bias_rw_nT_sqrt_s, (double)c.d_rw_sqrt_s,
+            (double)c.k_rw_nT_sqrt_s, (double)c.gate_nis, sqrt((double)c.gate_nis),
+            (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
+            (double)c.sensor_range_nT, (double)c.max_gap_s);
+}
+
+/* ---- parsing helpers ---------------------------------------------------- */
+
+static int parse_double(const char *s, double *v)
+{
+    char *end = NULL;
+    errno = 0;
+    double x = strtod(s, &end);
+    if (end == s || *end != '\0' || errno == ERANGE || !isfinite(x)) {
+        return -1;
+    }
+    *v = x;
+    return 0;
+}
+
+/* Parse a list of n comma-separated numbers (or exactly one if one_ok). */
+static int parse_list(const char *s, double *v, int n, int one_ok)
+{
+    char buf[256];
+    if (strlen(s) >= sizeof buf) {
+        return -1;
+    }
+    strcpy(buf, s);
+    int k = 0;
+    char *save = NULL;
+    for (char *tok = strtok_r(buf, ",", &save); tok != NULL; tok = strtok_r(NULL, ",", &save)) {
+        if (k >= n || parse_double(tok, &v[k]) != 0) {
+            return -1;
+        }
+        ++k;
+    }
+    if (k == 1 && one_ok) {
+        for (int i = 1; i < n; ++i) {
+            v[i] = v[0];
+        }
+        return 0;
+    }
+    return (k == n) ? 0 : -1;
+}
+
+static char *keep(hs_replay_opts_t *o, const char *s, size_t len)
+{
+    char **grown = realloc(o->owned, (o->n_owned + 1) * sizeof(*grown));
+    if (grown == NULL) {
+        return NULL;
+    }
+    o->owned = grown;
+    char *copy = malloc(len + 1);
+    if (copy == NULL) {
+        return NULL;
+    }
+    memcpy(copy, s, len);
+    copy[len] = '\0';
+    o->owned[o->n_owned++] = copy;
+    return copy;
+}
+
+static int parse_map(hs_replay_opts_t *o, const char *arg, FILE *err)
+{
+    const char *p = arg;
+    while (*p != '\0') {
+        const char *comma = strchr(p, ',');
+        size_t len = comma ? (size_t)(comma - p) : strlen(p);
+        char *item = keep(o, p, len);
+        if (item == NULL) {
+            return -1;
+        }
+        char *eq = strchr(item, '=');
+        if (eq == NULL || eq == item || eq[1] == '\0') {
+            fprintf(err, "replay: --map: '%s' is not NAME=COLUMN\n", item);
+            return -1;
+        }
+        *eq = '\0';
+        int c = hs_log_column_by_name(item);
+        if (c < 0) {
+            fprintf(err,
+                    "replay: --map: unknown column '%s' (one of t utc bx by bz ux uy uz href "
+                    "href_sigma_nT lat lon alt)\n",
+                    item);
+            return -1;
+        }
+        o->log.names[c] = eq + 1;
+        p += len;
+        if (*p == ',') {
+            ++p;
+        }
+    }
+    return 0;
+}
+
+static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, int depth);
+
+/* Read an options file into tokens and parse them. */
+static int read_options_file(const char *path, hs_replay_opts_t *o, FILE *err, int depth)
+{
+    if (depth > 0) {
+        fprintf(err, "replay: %s: --options cannot be nested\n", path);
+        return -1;
+    }
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        fprintf(err, "replay: --options %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    if (o->n_option_files < HS_REPLAY_MAX_OPTION_FILES) {
+        o->option_files[o->n_option_files++] = path;
+    }
+    char **toks = NULL;
+    int ntok = 0;
+    char *line = NULL;
+    size_t cap = 0;
+    int rc = 0;
+    while (getline(&line, &cap, f) >= 0) {
+        char *hash = strchr(line, '#');
+        if (hash != NULL) {
+            *hash = '\0';
+        }
+        char *p = line;
+        for (;;) {
+            while (*p != '\0' && isspace((unsigned char)*p)) {
+                ++p;
+            }
+            if (*p == '\0') {
+                break;
+            }
+            char *start = p;
+            while (*p != '\0' && !isspace((unsigned char)*p)) {
+                ++p;
+            }
+            char *tok = keep(o, start, (size_t)(p - start));
+            char **grown = (tok != NULL) ? realloc(toks, (size_t)(ntok + 1) * sizeof(*toks)) : NULL;
+            if (grown == NULL) {
+                fprintf(err, "replay: --options %s: out of memory\n", path);
+                rc = -1;
+                break;
+            }
+            toks = grown;
+            toks[ntok++] = tok;
+        }
+        if (rc != 0) {
+            break;
+        }
+    }
+    free(line);
+    fclose(f);
+    if (rc == 0) {
+        rc = parse_tokens(ntok, toks, o, err, depth + 1);
+    }
+    free(toks);
+    return rc;
+}
+
+/* Parse option tokens (no command name). Returns 0, 1 for help, -1 on error. */
+static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, int depth)
+{
+    for (int i = 0; i < argc; ++i) {
+        const char *a = argv[i];
+        const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
+        double x;
+        double l3[3];
+#define NEED_VALUE()                                                   \
+    do {                                                               \
+        if (v == NULL) {                                               \
+            fprintf(err, "replay: %s needs a value\n", a);             \
+            return -1;                                                 \
+        }                                                              \
+        ++i;                                                           \
+    } while (0)
+#define BAD_VALUE(what)                                                \
+    do {                                                               \
+        fprintf(err, "replay: %s %s: %s\n", a, v, what);               \
+        return -1;                                                     \
+    } while (0)
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            return 1;
+        } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
+            o->quiet = 1;
+        } else if (strcmp(a, "--no-plots") == 0) {
+            o->plots = 0;
+        } else if (strcmp(a, "--plots") == 0) {
+            o->plots = 1;
+        } else if (strcmp(a, "--progress") == 0) {
+            o->progress = 1;
+        } else if (strcmp(a, "--no-progress") == 0) {
+            o->progress = 0;
+        } else if (strcmp(a, "--out") == 0 || strcmp(a, "-o") == 0) {
+            NEED_VALUE();
+            o->out_dir = v;
+        } else if (strcmp(a, "--truth") == 0) {
+            NEED_VALUE();
+            o->truth_path = v;
+        } else if (strcmp(a, "--options") == 0) {
+            NEED_VALUE();
+            if (read_options_file(v, o, err, depth) != 0) {
+                return -1;
+            }
+        } else if (strcmp(a, "--model") == 0) {
+            NEED_VALUE();
+            if (strcmp(v, "9") == 0 || strcmp(v, "12") == 0 || strcmp(v, "18") == 0) {
+                o->model = atoi(v);
+            } else if (strcmp(v, "auto") == 0) {
+                o->model = 0;
+            } else {
+                BAD_VALUE("must be 9, 12 or 18");
+            }
+        } else if (strcmp(a, "--lag") == 0) {
+            NEED_VALUE();
+            if (strcmp(v, "0") != 0 && strcmp(v, "1") != 0) {
+                BAD_VALUE("must be 0 or 1");
+            }
+            o->lag = atoi(v);
+        } else if (strcmp(a, "--noise") == 0) {
+            NEED_VALUE();
+            if (parse_list(v, l3, 3, 1) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
+                BAD_VALUE("must be one or three positive numbers (nT)");
+            }
+            memcpy(o->noise_nT, l3, sizeof l3);
+        } else if (strcmp(a, "--ref-sigma") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || x < 0) {
+                BAD_VALUE("must be a non-negative number (nT)");
+            }
+            o->ref_sigma_nT = x;
+        } else if (strcmp(a, "--ref-sigma-rel") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || x < 0) {
+                BAD_VALUE("must be a non-negative fraction");
+            }
+            o->ref_sigma_rel = x;
+        } else if (strcmp(a, "--process-noise") == 0) {
+            NEED_VALUE();
+            if (parse_list(v, l3, 3, 0) != 0 || l3[0] < 0 || l3[1] < 0 || l3[2] < 0) {
+                BAD_VALUE("must be three non-negative numbers B,D,K");
+            }
+            o->bias_rw = l3[0];
+            o->d_rw = l3[1];
+            o->k_rw = l3[2];
+        } else if (strcmp(a, "--bias-rw") == 0 || strcmp(a, "--d-rw") == 0 ||
+                   strcmp(a, "--k-rw") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || x < 0) {
+                BAD_VALUE("must be a non-negative number");
+            }
+            if (a[2] == 'b') {
+                o->bias_rw = x;
+            } else if (a[2] == 'd') {
+                o->d_rw = x;
+            } else {
+                o->k_rw = x;
+            }
+        } else if (strcmp(a, "--gate") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || x < 1) {
+                BAD_VALUE("must be a number >= 1 (normalised innovation squared)");
+            }
+            o->gate_nis = x;
+        } else if (strcmp(a, "--init-sigma") == 0) {
+            NEED_VALUE();
+            if (parse_list(v, l3, 3, 0) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
+                BAD_VALUE("must be three positive numbers B,D,K");
+            }
+            o->init_bias_sigma_nT = l3[0];
+            o->init_d_sigma = l3[1];
+            o->init_k_sigma_nT = l3[2];
+        } else if (strcmp(a, "--sensor-range") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || !(x > 0)) {
+                BAD_VALUE("must be a positive number (nT)");
+            }
+            o->sensor_range_nT = x;
+        } else if (strcmp(a, "--max-gap") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || !(x > 0)) {
+                BAD_VALUE("must be a positive number (s)");
+            }
+            o->max_gap_s = x;
+        } else if (strcmp(a, "--map") == 0) {
+            NEED_VALUE();
+            if (parse_map(o, v, err) != 0) {
+                return -1;
+            }
+        } else if (strcmp(a, "--scale") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || x == 0.0) {
+                BAD_VALUE("must be a non-zero number (nT per count)");
+            }
+            o->log.b_scale = x;
+        } else if (strcmp(a, "--duty-scale") == 0) {
+            NEED_VALUE();
+            if (parse_double(v, &x) != 0 || x == 0.0) {
+                BAD_VALUE("must be a non-zero number (duty per count)");
+            }
+            o->log.duty_scale = x;
+        } else if (strcmp(a, "--axes") == 0) {
+            NEED_VALUE();
+            if (hs_log_parse_axes(v, o->log.b_axis, o->log.b_sign) != 0) {
+                BAD_VALUE("must be a permutation of x,y,z with optional signs, e.g. -y,x,z");
+            }
+        } else if (strcmp(a, "--duty-axes") == 0) {
+            NEED_VALUE();
+            if (hs_log_parse_axes(v, o->log.u_axis, o->log.u_sign) != 0) {
+                BAD_VALUE("must be a permutation of x,y,z with optional signs, e.g. -y,x,z");
+            }
+        } else if (strcmp(a, "--ref") == 0) {
+            NEED_VALUE();
+            if (strcmp(v, "auto") == 0) {
+                o->log.ref = HS_REF_AUTO;
+            } else if (strcmp(v, "href") == 0) {
+                o->log.ref = HS_REF_HREF;
+            } else if (strcmp(v, "igrf") == 0) {
+                o->log.ref = HS_REF_IGRF;
+            } else {
+                BAD_VALUE("must be auto, href or igrf");
+            }
+        } else if (a[0] == '-' && a[1] != '\0') {
+            fprintf(err, "replay: unknown option '%s' (host_sim replay --help)\n", a);
+            return -1;
+        } else {
+            if (depth > 0) {
+                fprintf(err, "replay: options file: unexpected '%s' (a log is named on the "
+                             "command line)\n",
+                        a);
+                return -1;
+            }
+            if (o->log_path != NULL) {
+                fprintf(err, "replay: more than one log given ('%s' and '%s')\n", o->log_path, a);
+                return -1;
+            }
+            o->log_path = a;
+        }
+#undef NEED_VALUE
+#undef BAD_VALUE
+    }
+    return 0;
+}
+
+int hs_replay_parse_args(int argc, char **argv, hs_replay_opts_t *o, FILE *err)
+{
+    int rc = parse_tokens(argc - 1, argv + 1, o, err, 0);
+    if (rc == 1) {
+        return 1;
+    }
+    if (rc != 0) {
+        return HS_EXIT_USAGE;
+    }
+    if (o->log_path == NULL) {
+        fprintf(err, "replay: no log given (usage: host_sim replay LOG.csv [options]; --help)\n");
+        return HS_EXIT_USAGE;
+    }
+    return 0;
+}

@@ -1,0 +1,45 @@
+# Tests of host_sim replay (HOST_ONLY, float64: host_sim links magcal_f64).
+if(NOT TARGET hostsim_replay)
+  return()
+endif()
+set(_rt_inc ${PROJECT_SOURCE_DIR}/host_sim ${CMAKE_CURRENT_SOURCE_DIR})
+
+# The log reader: format, mapping, scaling, every kind of bad input.
+magcal_add_test(NAME replay_reader SOURCES test_reader.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
+# The command: exit codes, outputs, options files, bad lines end to end.
+magcal_add_test(NAME replay_cli SOURCES test_cli.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)
+# The real skCube log of examples/skcube with its options file.
+magcal_add_test(NAME replay_skcube SOURCES test_skcube.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
+foreach(t replay_reader replay_cli replay_skcube)
+  if(TARGET ${t}_f64)
+    target_include_directories(${t}_f64 PRIVATE ${_rt_inc})
+  endif()
+endforeach()
+
+# End to end on every shipped scenario preset: generate, replay, compare
+# with the truth. One executable per preset (same source).
+if(TARGET hostsim_scenario)
+  foreach(preset tumble bdot pwm_lag1 slow faults)
+    set(_labels replay)
+    if(preset STREQUAL "slow")
+      # Fails with the current filter (see the replay report): the estimate
+      # is far outside its sigmas on this weakly observable preset.
+      list(APPEND _labels known_filter_issue)
+    endif()
+    magcal_add_test(NAME replay_e2e_${preset} SOURCES test_e2e.c rt_util.c rt_generate.c
+      FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS ${_labels} TIMEOUT 60)
+    if(TARGET replay_e2e_${preset}_f64)
+      target_include_directories(replay_e2e_${preset}_f64 PRIVATE ${_rt_inc})
+      target_compile_definitions(replay_e2e_${preset}_f64 PRIVATE RT_PRESET="${preset}")
+    endif()
+  endforeach()
+  # Foreign column names, raw counts and a permuted axis order give the same calibration.
+  magcal_add_test(NAME replay_mapping SOURCES test_mapping.c rt_util.c rt_generate.c
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 60)
+  if(TARGET replay_mapping_f64)
+    target_include_directories(replay_mapping_f64 PRIVATE ${_rt_inc})
+  endif()
+endif()

@@ -1,0 +1,143 @@
+/* Helpers of the replay tests (see rt_util.h). */
+#define _POSIX_C_SOURCE 200809L
+
+#include "rt_util.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <fcntl.h>
+
+#include "commands.h"
+#include "hs_json.h"
+
+char *rt_read_file(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) {
+        return NULL;
+    }
+    size_t cap = 4096, n = 0;
+    char *buf = malloc(cap);
+    if (buf == NULL) {
+        fclose(f);
+        return NULL;
+    }
+    for (;;) {
+        if (n + 1024 >= cap) {
+            char *grown = realloc(buf, cap * 2);
+            if (grown == NULL) {
+                free(buf);
+                fclose(f);
+                return NULL;
+            }
+            buf = grown;
+            cap *= 2;
+        }
+        size_t got = fread(buf + n, 1, cap - n - 1, f);
+        if (got == 0) {
+            break;
+        }
+        n += got;
+    }
+    buf[n] = '\0';
+    fclose(f);
+    return buf;
+}
+
+int rt_write_file(const char *path, const char *text)
+{
+    FILE *f = fopen(path, "wb");
+    if (f == NULL) {
+        return -1;
+    }
+    fputs(text, f);
+    return fclose(f);
+}
+
+int rt_file_exists(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0;
+}
+
+int rt_json_numbers(const char *json, const char *key, double *out, int max)
+{
+    return hs_json_numbers(json, key, out, max);
+}
+
+double rt_json_sub(const char *json, const char *key, const char *sub)
+{
+    return hs_json_sub(json, key, sub);
+}
+
+int rt_json_array_has(const char *json, const char *key, const char *name)
+{
+    return hs_json_array_has(json, key, name);
+}
+
+const char *rt_tmpdir(void)
+{
+    static char dir[64];
+    if (dir[0] == '\0') {
+        strcpy(dir, "/tmp/magcal_replay_test_XXXXXX");
+        if (mkdtemp(dir) == NULL) {
+            strcpy(dir, "/tmp");
+        }
+    }
+    return dir;
+}
+
+const char *rt_source_dir(void)
+{
+    const char *s = getenv("MAGCAL_SOURCE_DIR");
+    return s != NULL ? s : ".";
+}
+
+const char *rt_path(const char *dir, const char *name)
+{
+    static char ring[8][1024];
+    static int k = 0;
+    char *b = ring[k++ % 8];
+    snprintf(b, sizeof ring[0], "%s/%s", dir, name);
+    return b;
+}
+
+int rt_run_command(int (*cmd)(int, char **), const char *stdout_path, const char *const *argv)
+{
+    int argc = 0;
+    while (argv[argc] != NULL) {
+        ++argc;
+    }
+    char **copy = calloc((size_t)argc + 1, sizeof(*copy));
+    for (int i = 0; i < argc; ++i) {
+        copy[i] = strdup(argv[i]);
+    }
+    int saved = -1;
+    if (stdout_path != NULL) {
+        fflush(stdout);
+        saved = dup(STDOUT_FILENO);
+        int fd = open(stdout_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        dup2(fd, STDOUT_FILENO);
+        close(fd);
+    }
+    int rc = cmd(argc, copy);
+    if (saved >= 0) {
+        fflush(stdout);
+        dup2(saved, STDOUT_FILENO);
+        close(saved);
+    }
+    for (int i = 0; i < argc; ++i) {
+        free(copy[i]);
+    }
+    free(copy);
+    return rc;
+}
+
+int rt_run_replay(const char *stdout_path, const char *const *argv)
+{
+    return rt_run_command(hs_cmd_replay, stdout_path, argv);
+}
