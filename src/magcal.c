@@ -275,13 +275,6 @@ static magcal_status_t validate_config(const magcal_config_t *c)
     {
         magcal_real_t x[MAGCAL_MAX_STATES];
         const int n = (int)c->model;
-        for (int i = 0; i < 3; ++i) {
-            for (int j = 0; j < 3; ++j) {
-                if (!magcal_finite(c->init_K_nT[i][j])) {
-                    return MAGCAL_ERR_CFG_INITIAL_STATE;
-                }
-            }
-        }
         magcal_calibration_t cal;
         initial_calibration(c, &cal);
         state_from_calibration(x, n, MAGCAL_R(1.0) / c->field_norm_nT, &cal);
@@ -489,7 +482,7 @@ magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
  * repaired rather than bricking the filter. */
 #define MAGIC_MAX_FLIPS 3
 
-static int initialised(magcal_filter_t *f)
+static int initialised_const(const magcal_filter_t *f)
 {
     uint32_t d = f->magic ^ MAGCAL_MAGIC;
     int flips = 0;
@@ -497,16 +490,17 @@ static int initialised(magcal_filter_t *f)
         d &= d - 1u;
         ++flips;
     }
-    if (flips > MAGIC_MAX_FLIPS) {
+    return flips <= MAGIC_MAX_FLIPS;
+}
+
+/* As initialised_const, and repair the magic word. */
+static int initialised(magcal_filter_t *f)
+{
+    if (!initialised_const(f)) {
         return 0;
     }
     f->magic = MAGCAL_MAGIC;
     return 1;
-}
-
-static int initialised_const(const magcal_filter_t *f)
-{
-    return f->magic == MAGCAL_MAGIC;
 }
 
 magcal_status_t magcal_reset(magcal_filter_t *filt)
@@ -679,11 +673,12 @@ static magcal_status_t check_time(magcal_filter_t *f, int64_t t_us, magcal_real_
     if (!f->have_time) {
         return MAGCAL_OK;
     }
-    const int64_t d = t_us - f->t_prev_us;
     if (t_us <= f->t_prev_us) {
         return MAGCAL_REJ_TIME_NOT_INCREASING;
     }
-    if (d > f->k.max_gap_us) {
+    /* Unsigned: the difference of two int64 may not fit in an int64. */
+    const uint64_t d = (uint64_t)t_us - (uint64_t)f->t_prev_us;
+    if (d > (uint64_t)f->k.max_gap_us) {
         return MAGCAL_REJ_TIME_JUMP;
     }
     *dt = (magcal_real_t)d / (magcal_real_t)US_PER_S;
@@ -1128,16 +1123,10 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
     return MAGCAL_OK;
 }
 
-/* Normalised state of a calibration, if finite and plausible. */
+/* Normalised state of a calibration, if finite and plausible (K entries
+ * the model lacks are not read). */
 static int calibration_state(const magcal_filter_t *f, const magcal_calibration_t *cal, magcal_real_t *x)
 {
-    for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) {
-            if (!magcal_finite(cal->K_nT[i][j])) {
-                return 0;
-            }
-        }
-    }
     state_from_calibration(x, (int)f->k.n, f->k.inv_norm, cal);
     return state_plausible(&f->cfg, f->k.inv_norm, x, (int)f->k.n);
 }

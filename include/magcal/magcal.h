@@ -43,6 +43,10 @@
  *         magcal_status_t st = magcal_step(&filt, &s, &r);
  *         // st == MAGCAL_OK: sample used; r.b_cal_nT is the calibrated field
  *
+ * A filter object whose magic word has up to 3 flipped bits (a memory
+ * upset) is still recognised as initialised; the functions that modify the
+ * object also repair the word.
+ *
  * All storage is inside magcal_filter_t (no heap, no globals), so several
  * filters can run side by side. Functions are reentrant for distinct filter
  * objects; none is safe to call concurrently on the same object.
@@ -104,11 +108,11 @@ typedef enum magcal_status {
     MAGCAL_ERR_CFG_GATE = -16,           /**< gate_nis not finite or below 1. */
     MAGCAL_ERR_CFG_UKF = -17,            /**< ukf_alpha, ukf_beta, ukf_kappa give a negative weight or are not finite. */
     MAGCAL_ERR_CFG_INITIAL_SIGMA = -18,  /**< an initial sigma is not finite or not positive. */
-    MAGCAL_ERR_CFG_INITIAL_STATE = -19,  /**< the initial estimate is not finite or outside the plausibility bounds. */
-    MAGCAL_ERR_CFG_BOUNDS = -20,         /**< plausibility bounds inconsistent (eig_min >= eig_max, eig_min <= 0, non-positive maxima). */
+    MAGCAL_ERR_CFG_INITIAL_STATE = -19,  /**< the initial estimate (the entries the model uses) is not finite or outside the plausibility bounds. */
+    MAGCAL_ERR_CFG_BOUNDS = -20,         /**< plausibility bounds not finite or inconsistent: need max_bias_nT > 0, max_k_nT > 0, 0 < eig_min < 1 < eig_max (the identity must be plausible). */
     MAGCAL_ERR_CFG_SENSOR_RANGE = -21,   /**< sensor_range_nT not finite or not positive. */
     MAGCAL_ERR_CFG_HREF_RANGE = -22,     /**< href_min_nT/href_max_nT not finite, min <= 0 or min >= max. */
-    MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite or not positive. */
+    MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite, not positive or above 1e12 s (it must fit in int64 microseconds). */
     MAGCAL_ERR_CFG_CONVERGENCE = -24,    /**< a convergence threshold not finite or not positive. */
     MAGCAL_ERR_CFG_DIVERGENCE = -25,     /**< divergence_rejects is 0, or divergence_inflation not finite or below 1. */
 
@@ -126,10 +130,10 @@ typedef enum magcal_status {
     MAGCAL_REJ_OUTLIER = -50,           /**< normalised innovation squared above gate_nis. */
     MAGCAL_REJ_BOUNDS = -51,            /**< the update would leave the plausibility bounds, even shortened. */
     MAGCAL_REJ_COVARIANCE = -52,        /**< the covariance failed to factorise; it was repaired (see magcal_result_t.flags) and the sample skipped. */
-    MAGCAL_REJ_NUMERIC = -53,           /**< a non-finite or degenerate intermediate (e.g. corrected field of zero length); nothing was changed. */
+    MAGCAL_REJ_NUMERIC = -53,           /**< a non-finite or degenerate intermediate (e.g. corrected field of zero length); the estimate is unchanged (as for every rejection after the input checks, the covariance has grown by the process noise of the elapsed time). */
 
     /* magcal_load errors. */
-    MAGCAL_ERR_LOAD_VALUE = -60,        /**< a calibration value is not finite or outside the plausibility bounds. */
+    MAGCAL_ERR_LOAD_VALUE = -60,        /**< a calibration value the model uses is not finite or outside the plausibility bounds. */
     MAGCAL_ERR_LOAD_SIGMA = -61,        /**< a sigma is not finite or not positive (or a covariance not positive definite). */
 
     /* magcal_save / magcal_restore errors (the filter is unchanged). */
@@ -191,7 +195,7 @@ typedef struct magcal_config {
     magcal_real_t ukf_beta;
     magcal_real_t ukf_kappa;
 
-    /** Initial estimate (nT, -, nT per duty). Default zero. K entries a model lacks are ignored. */
+    /** Initial estimate (nT, -, nT per duty). Default zero. K entries a model lacks are not read. */
     magcal_real_t init_bias_nT[3];
     magcal_real_t init_D[6];
     magcal_real_t init_K_nT[3][3];
@@ -200,7 +204,7 @@ typedef struct magcal_config {
     magcal_real_t init_d_sigma;
     magcal_real_t init_k_sigma_nT;
 
-    /** Plausibility bounds on the estimate. Defaults: |b_i| <= 20,000 nT, eigenvalues of I + D in [0.5, 2], |K_ij| <= 20,000 nT. */
+    /** Plausibility bounds on the estimate. Defaults: |b_i| <= 20,000 nT, eigenvalues of I + D strictly inside (0.5, 2), |K_ij| <= 20,000 nT. */
     magcal_real_t max_bias_nT;
     magcal_real_t eig_min;
     magcal_real_t eig_max;
@@ -251,7 +255,10 @@ typedef struct magcal_sample {
 typedef struct magcal_result {
     magcal_status_t status;     /**< same as the return value of magcal_step. */
     uint32_t flags;             /**< MAGCAL_FLAG_* bits. */
-    magcal_real_t b_cal_nT[3];  /**< calibrated field with the estimate after this step (valid if MAGCAL_FLAG_CAL_VALID). */
+    /** Calibrated field with the estimate after this step. Valid (flag
+     *  MAGCAL_FLAG_CAL_VALID) when the sample's inputs were valid: status
+     *  MAGCAL_OK, MAGCAL_REJ_OUTLIER, MAGCAL_REJ_BOUNDS or MAGCAL_REJ_COVARIANCE. */
+    magcal_real_t b_cal_nT[3];
     magcal_real_t residual_nT;  /**< |b_cal| - href after this step (valid if MAGCAL_FLAG_CAL_VALID). */
     magcal_real_t innovation_nT; /**< href - predicted magnitude before the update (0 if not computed). */
     magcal_real_t nis;          /**< innovation^2 / its predicted variance (0 if not computed). */
@@ -273,7 +280,7 @@ typedef struct magcal_estimate {
 typedef struct magcal_calibration {
     magcal_real_t bias_nT[3];
     magcal_real_t D[6];
-    magcal_real_t K_nT[3][3]; /**< entries the model lacks are ignored. */
+    magcal_real_t K_nT[3][3]; /**< entries the model lacks are not read. */
 } magcal_calibration_t;
 
 /** Sample counters since init or reset. */
@@ -343,15 +350,16 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
 /**
  * Validate cfg, copy it into filt and start from the configured initial
  * estimate and uncertainty.
- * @return MAGCAL_OK, MAGCAL_ERR_NULL, or the MAGCAL_ERR_CFG_* code of the
- *         first invalid field (filt is then left not initialised).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, or a MAGCAL_ERR_CFG_* code naming an
+ *         invalid field (if several are invalid, one of them; filt is then
+ *         left not initialised).
  */
 magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg);
 
 /**
  * Restart from the configured initial estimate and uncertainty; counters
  * and time history are cleared.
- * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_CORRUPT_CONFIG.
  */
 magcal_status_t magcal_reset(magcal_filter_t *filt);
 
@@ -360,7 +368,9 @@ magcal_status_t magcal_reset(magcal_filter_t *filt);
  * MAGCAL_REJ_* code the sample was not used, the estimate is unchanged
  * (the covariance may have grown by the process noise of the elapsed time),
  * and the reason was counted. result may be NULL.
- * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a MAGCAL_REJ_* code.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
+ *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_check; nothing was done), or a
+ *         MAGCAL_REJ_* code.
  */
 magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample,
                             magcal_result_t *result);
@@ -442,7 +452,8 @@ magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered);
 /**
  * Replace a corrupted configuration copy (after MAGCAL_ERR_CORRUPT_CONFIG) by
  * cfg, which must be the configuration the filter was initialised with
- * (same model). The estimate, covariance and counters are kept.
+ * (same model). The estimate, covariance and counters are kept (the
+ * recoveries counter is incremented).
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, a MAGCAL_ERR_CFG_*
  *         code if cfg is invalid or of another model (MAGCAL_ERR_CFG_MODEL).
  */
