@@ -2,7 +2,7 @@
 # libraries (the host reference) and adds one static library per command.
 add_executable(host_sim main.c)
 target_link_libraries(host_sim PRIVATE magcal_host_flags)
-foreach(part igrf scenario replay batch)
+foreach(part igrf scenario batch replay)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     add_subdirectory(${part})
     target_link_libraries(host_sim PRIVATE hostsim_${part})

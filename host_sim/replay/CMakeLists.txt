@@ -20,3 +20,8 @@ target_link_libraries(hostsim_replay PUBLIC magcal_f64 hostsim_time PRIVATE magc
 if(TARGET magcal_igrf_f64)
   target_link_libraries(hostsim_replay PUBLIC magcal_igrf_f64)
 endif()
+# --batch and the Cramer-Rao bound beside --truth (host_sim/batch)
+if(TARGET hostsim_batch)
+  target_link_libraries(hostsim_replay PUBLIC hostsim_batch)
+  target_compile_definitions(hostsim_replay PRIVATE HS_REPLAY_HAVE_BATCH=1 HS_BATCH_WITH_LOG=1)
+endif()

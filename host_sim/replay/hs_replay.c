@@ -9,6 +9,9 @@
 
 #include "../commands.h"
 #include "hs_replay.h"
+#ifdef HS_REPLAY_HAVE_BATCH
+#include "hs_batch.h"
+#endif
 
 #define HS_DIR_MODE 0777
 
@@ -132,6 +135,16 @@ int hs_cmd_replay(int argc, char **argv)
         hs_replay_compare_truth(o.truth_path, &res, stderr) != 0) {
         rc = HS_EXIT_INPUT;
     }
+#ifdef HS_REPLAY_HAVE_BATCH
+    if (rc == HS_EXIT_OK && res.have_truth) {
+        /* the bound of this log at the truth, with the filter's noise model */
+        hs_crb_model_t m = {res.model,
+                            {(double)res.cfg.sensor_noise_nT[0], (double)res.cfg.sensor_noise_nT[1],
+                             (double)res.cfg.sensor_noise_nT[2]},
+                            (double)res.cfg.ref_sigma_nT, (double)res.cfg.ref_sigma_rel};
+        res.have_crb = hs_crb_log(&m, o.lag, res.truth, &log, res.crb_sigma, NULL) == 0;
+    }
+#endif
     if (rc == HS_EXIT_OK) {
         if (hs_replay_write_summary_json(p_sum, &o, &log, &res) != 0) {
             fprintf(stderr, "replay: cannot write %s\n", p_sum);

@@ -42,6 +42,7 @@ typedef struct {
     int plots;            /* 1: write PNGs (default) */
     int progress;         /* -1 automatic (stderr is a terminal and the log is long), 0, 1 */
     const char *truth_path; /* --truth: a generator truth file to compare with, or NULL */
+    int batch;              /* --batch: report the batch TWOSTEP solution instead of the filter's */
     const char *option_files[HS_REPLAY_MAX_OPTION_FILES];
     int n_option_files;
     /* storage of the tokens read from options files (freed by hs_replay_opts_free) */
@@ -132,6 +133,15 @@ typedef struct {
     double truth_z[MAGCAL_MAX_STATES];
     int truth_beyond;           /* parameters more than 3 sigma from the truth */
     double truth_floor_nT;      /* noise_floor_nT of the truth file, NAN if absent */
+    /* --truth: the Cramer-Rao bound of the log at the truth (INFINITY: not observable) */
+    int have_crb;
+    double crb_sigma[MAGCAL_MAX_STATES];
+    /* --batch: the final estimate is the batch solution (host_sim/batch) */
+    int batch;
+    int batch_status;           /* magcal_status_t of magcal_batch_solve */
+    size_t batch_accepted;      /* samples in the final solve */
+    size_t batch_gated;         /* samples left out by the residual gate */
+    double batch_rho[3];        /* determination of b, D, K (magcal_batch_info_t) */
     double run_time_s;
 } hs_replay_result_t;
 

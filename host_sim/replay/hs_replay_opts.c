@@ -97,7 +97,12 @@ void hs_replay_print_help(FILE *out)
             "                       '#' starts a comment); options after it override it\n"
             "  --no-plots           do not run gnuplot\n"
             "  --truth FILE         a truth JSON of host_sim generate: show the true values,\n"
-            "                       the error in sigmas, and the truth in the plots\n"
+            "                       the error in sigmas, the Cramer-Rao bound, and the truth\n"
+            "                       in the plots\n"
+            "  --batch              report the batch TWOSTEP solution (magcal_batch.h, then\n"
+            "                       re-solved without the samples beyond the gate) and its\n"
+            "                       covariance instead of the filter's final estimate; the\n"
+            "                       per-sample outputs still come from the filter pass\n"
             "  --quiet              no human summary on stdout, no progress, only errors\n"
             "  --progress, --no-progress\n"
             "                       progress on stderr (default: when stderr is a terminal\n"
@@ -336,6 +341,8 @@ static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, i
         } else if (strcmp(a, "--out") == 0 || strcmp(a, "-o") == 0) {
             NEED_VALUE();
             o->out_dir = v;
+        } else if (strcmp(a, "--batch") == 0) {
+            o->batch = 1;
         } else if (strcmp(a, "--truth") == 0) {
             NEED_VALUE();
             o->truth_path = v;

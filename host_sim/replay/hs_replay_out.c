@@ -4,6 +4,9 @@
 #include <string.h>
 
 #include "hs_replay.h"
+#ifdef HS_REPLAY_HAVE_BATCH
+#include "magcal/magcal_batch.h"
+#endif
 
 #define HS_N_BIAS 3
 #define HS_N_D 6
@@ -253,8 +256,36 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
             fprintf(f, "%s\"%s\": ", i ? ", " : "", hs_replay_state_name(res->model, i));
             json_num(f, res->truth_z[i]);
         }
-        fprintf(f, "}}");
+        fprintf(f, "}");
+        if (res->have_crb) {
+            fprintf(f, ", \"crb_sigma\": {");
+            for (int i = 0; i < res->model; ++i) {
+                fprintf(f, "%s\"%s\": ", i ? ", " : "", hs_replay_state_name(res->model, i));
+                json_num(f, res->crb_sigma[i]);
+            }
+            fprintf(f, "}, \"error_over_crb\": {");
+            for (int i = 0; i < res->model; ++i) {
+                double s;
+                const double x = hs_replay_state_value(&res->est, res->model, i, &s);
+                fprintf(f, "%s\"%s\": ", i ? ", " : "", hs_replay_state_name(res->model, i));
+                json_num(f, (x - res->truth[i]) / res->crb_sigma[i]);
+            }
+            fprintf(f, "}");
+        }
+        fprintf(f, "}");
     }
+#ifdef HS_REPLAY_HAVE_BATCH
+    if (res->batch) {
+        fprintf(f, ",\n  \"batch\": {\"status\": \"%s\", \"accepted\": %zu, \"gated\": %zu, \"rho\": [",
+                magcal_batch_status_str((magcal_status_t)res->batch_status), res->batch_accepted,
+                res->batch_gated);
+        for (int i = 0; i < 3; ++i) {
+            fprintf(f, "%s", i ? ", " : "");
+            json_num(f, res->batch_rho[i]);
+        }
+        fprintf(f, "]}");
+    }
+#endif
     fprintf(f, ",\n  \"run_time_s\": ");
     json_num(f, res->run_time_s);
     fprintf(f, "\n}\n");
@@ -364,10 +395,15 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
             }
             strcat(why, ")");
         }
-        char truth[64] = "";
+        char truth[96] = "";
         if (res->have_truth) {
             snprintf(truth, sizeof truth, "   truth %+.6g (%+.1f sigma%s)", res->truth[i],
                      res->truth_z[i], fabs(res->truth_z[i]) > HS_TRUTH_Z ? " !" : "");
+            if (res->have_crb && isfinite(res->crb_sigma[i])) {
+                const size_t used = strlen(truth);
+                snprintf(truth + used, sizeof truth - used, " CRB %.3g, error/CRB %+.2f",
+                         res->crb_sigma[i], (v - res->truth[i]) / res->crb_sigma[i]);
+            }
         }
         fprintf(out, "    %-4s %-30s %5.2f  %6.1f    %s%s%s\n", name, val, res->sigma_ratio[i],
                 res->fwd_bwd_z[i], det_word(res->det[i]), why, truth);

@@ -10,6 +10,9 @@
 
 #include "hs_json.h"
 #include "hs_replay.h"
+#ifdef HS_REPLAY_HAVE_BATCH
+#include "hs_batch.h"
+#endif
 
 #define HS_PROGRESS_MIN_ROWS 20000
 #define HS_PROGRESS_STEPS 100
@@ -396,6 +399,41 @@ int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv,
             }
         }
     }
+#ifdef HS_REPLAY_HAVE_BATCH
+    /* --batch: the batch solution of the whole log replaces the filter's
+     * final estimate and covariance; everything after uses it. */
+    if (o->batch) {
+        static hs_batch_result_t br; /* ~3 kB, off the stack */
+        res->batch = 1;
+        const int ok = hs_batch_run_log(&res->cfg, NULL, log, &br) == 0;
+        res->batch_status = (int)br.status;
+        res->batch_accepted = br.info.accepted;
+        res->batch_gated = br.n_gated;
+        res->batch_rho[0] = (double)br.info.rho_bias;
+        res->batch_rho[1] = (double)br.info.rho_d;
+        res->batch_rho[2] = (double)br.info.rho_k;
+        if (!ok) {
+            fprintf(err, "replay: --batch: %s (determination b %.2g, D %.2g, K %.2g)\n",
+                    magcal_batch_status_str(br.status), res->batch_rho[0], res->batch_rho[1],
+                    res->batch_rho[2]);
+            return HS_EXIT_FILTER;
+        }
+        magcal_calibration_t cal;
+        memcpy(cal.bias_nT, br.est.bias_nT, sizeof cal.bias_nT);
+        memcpy(cal.D, br.est.D, sizeof cal.D);
+        memcpy(cal.K_nT, br.est.K_nT, sizeof cal.K_nT);
+        magcal_real_t bc[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+        for (int i = 0; i < model * model; ++i) {
+            bc[i] = (magcal_real_t)br.cov[i];
+        }
+        const magcal_status_t ls = magcal_load_covariance(&filt, &cal, bc, (uint32_t)(model * model));
+        if (ls != MAGCAL_OK) {
+            fprintf(err, "replay: --batch: the filter refused the batch solution: %s\n",
+                    magcal_status_str(ls));
+            return HS_EXIT_FILTER;
+        }
+    }
+#endif
     res->samples = log->n;
     magcal_get_counters(&filt, &res->counters);
     magcal_get_estimate(&filt, &res->est);

@@ -1,0 +1,355 @@
+/* hs_batch: Fisher information / Cramer-Rao bound and the batch solver
+ * over samples in memory (see hs_batch.h). */
+#include "hs_batch.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define HS_N_BIAS 3
+#define HS_IDX_D 3
+#define HS_IDX_K 9
+
+void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], const double k_nT[3][3],
+                       double *x)
+{
+    for (int i = 0; i < 3; ++i) {
+        x[i] = bias_nT[i];
+    }
+    for (int i = 0; i < 6; ++i) {
+        x[HS_IDX_D + i] = d[i];
+    }
+    if (model == 12) {
+        for (int i = 0; i < 3; ++i) {
+            x[HS_IDX_K + i] = k_nT[i][i];
+        }
+    } else if (model == 18) {
+        for (int i = 0; i < 9; ++i) {
+            x[HS_IDX_K + i] = k_nT[i / 3][i % 3];
+        }
+    }
+}
+
+/* y = (I + D) B - b - K u at x. */
+static void corrected(int model, const double *x, const double b[3], const double u[3], double y[3])
+{
+    const double *d = &x[HS_IDX_D];
+    y[0] = b[0] + d[0] * b[0] + d[3] * b[1] + d[4] * b[2] - x[0];
+    y[1] = b[1] + d[3] * b[0] + d[1] * b[1] + d[5] * b[2] - x[1];
+    y[2] = b[2] + d[4] * b[0] + d[5] * b[1] + d[2] * b[2] - x[2];
+    if (model == 12) {
+        for (int i = 0; i < 3; ++i) {
+            y[i] -= x[HS_IDX_K + i] * u[i];
+        }
+    } else if (model == 18) {
+        for (int i = 0; i < 3; ++i) {
+            y[i] -= x[HS_IDX_K + 3 * i] * u[0] + x[HS_IDX_K + 3 * i + 1] * u[1] + x[HS_IDX_K + 3 * i + 2] * u[2];
+        }
+    }
+}
+
+int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *grad, double *r_var)
+{
+    double y[3];
+    corrected(m->model, x, s->b_nT, s->u_eff, y);
+    const double yy = y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
+    if (!(yy > 0.0) || !isfinite(yy)) {
+        return -1;
+    }
+    const double yn = sqrt(yy);
+    const double e[3] = {y[0] / yn, y[1] / yn, y[2] / yn};
+    const double *b = s->b_nT;
+    /* dh/db_i = -yhat_i */
+    for (int i = 0; i < 3; ++i) {
+        grad[i] = -e[i];
+    }
+    /* dh/dD_ii = yhat_i B_i; dh/dD_pq = yhat_p B_q + yhat_q B_p */
+    grad[HS_IDX_D + 0] = e[0] * b[0];
+    grad[HS_IDX_D + 1] = e[1] * b[1];
+    grad[HS_IDX_D + 2] = e[2] * b[2];
+    grad[HS_IDX_D + 3] = e[0] * b[1] + e[1] * b[0];
+    grad[HS_IDX_D + 4] = e[0] * b[2] + e[2] * b[0];
+    grad[HS_IDX_D + 5] = e[1] * b[2] + e[2] * b[1];
+    /* dh/dK_ij = -yhat_i u_j */
+    if (m->model == 12) {
+        for (int i = 0; i < 3; ++i) {
+            grad[HS_IDX_K + i] = -e[i] * s->u_eff[i];
+        }
+    } else if (m->model == 18) {
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                grad[HS_IDX_K + 3 * i + j] = -e[i] * s->u_eff[j];
+            }
+        }
+    }
+    /* R = yhat^T Sigma yhat + s_ref^2 + (rel |H|)^2 */
+    const double sref = s->href_sigma_nT > 0.0 ? s->href_sigma_nT : m->ref_sigma_nT;
+    const double srel = m->ref_sigma_rel * s->href_nT;
+    double r = sref * sref + srel * srel;
+    for (int i = 0; i < 3; ++i) {
+        r += e[i] * e[i] * m->noise_nT[i] * m->noise_nT[i];
+    }
+    *r_var = r;
+    return r > 0.0 ? 0 : -1;
+}
+
+static int sample_finite(const hs_crb_sample_t *s)
+{
+    for (int i = 0; i < 3; ++i) {
+        if (!isfinite(s->b_nT[i]) || !isfinite(s->u_eff[i])) {
+            return 0;
+        }
+    }
+    return isfinite(s->href_nT) && isfinite(s->href_sigma_nT);
+}
+
+int hs_crb_fisher(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, size_t n_samples,
+                  double *j_out, size_t *used)
+{
+    const int n = m->model;
+    if (n != 9 && n != 12 && n != 18) {
+        return -1;
+    }
+    memset(j_out, 0, (size_t)(n * n) * sizeof(double));
+    size_t cnt = 0;
+    for (size_t k = 0; k < n_samples; ++k) {
+        if (!sample_finite(&s[k])) {
+            continue;
+        }
+        double g[HS_CRB_MAX_N], r;
+        if (hs_crb_row(m, x, &s[k], g, &r) != 0) {
+            continue;
+        }
+        for (int i = 0; i < n; ++i) {
+            const double gi = g[i] / r;
+            for (int j = 0; j < n; ++j) {
+                j_out[i * n + j] += gi * g[j];
+            }
+        }
+        cnt++;
+    }
+    if (used != NULL) {
+        *used = cnt;
+    }
+    return 0;
+}
+
+int hs_crb_bound(const double *j, int n, double *cov_out, double *sigma_out)
+{
+    /* Cholesky J = L L^T (row-major L), then columns of J^-1. */
+    double l[HS_CRB_MAX_N * HS_CRB_MAX_N];
+    if (n <= 0 || n > HS_CRB_MAX_N) {
+        return -1;
+    }
+    memset(l, 0, sizeof l);
+    for (int c = 0; c < n; ++c) {
+        double d = j[c * n + c];
+        for (int k = 0; k < c; ++k) {
+            d -= l[c * n + k] * l[c * n + k];
+        }
+        if (!(d > 0.0) || !isfinite(d)) {
+            return -1;
+        }
+        l[c * n + c] = sqrt(d);
+        for (int r = c + 1; r < n; ++r) {
+            double s = j[r * n + c];
+            for (int k = 0; k < c; ++k) {
+                s -= l[r * n + k] * l[c * n + k];
+            }
+            l[r * n + c] = s / l[c * n + c];
+        }
+    }
+    double col[HS_CRB_MAX_N];
+    for (int c = 0; c < n; ++c) {
+        for (int i = 0; i < n; ++i) {
+            double s = (i == c) ? 1.0 : 0.0;
+            for (int k = 0; k < i; ++k) {
+                s -= l[i * n + k] * col[k];
+            }
+            col[i] = s / l[i * n + i];
+        }
+        for (int i = n - 1; i >= 0; --i) {
+            double s = col[i];
+            for (int k = i + 1; k < n; ++k) {
+                s -= l[k * n + i] * col[k];
+            }
+            col[i] = s / l[i * n + i];
+        }
+        for (int i = 0; i < n; ++i) {
+            if (cov_out != NULL) {
+                cov_out[i * n + c] = col[i];
+            }
+            if (i == c && sigma_out != NULL) {
+                sigma_out[i] = sqrt(col[i]);
+            }
+        }
+    }
+    return 0;
+}
+
+int hs_crb_bound_observable(const double *j, int n, double *sigma_out, int *observable)
+{
+    int idx[HS_CRB_MAX_N], r = 0;
+    double jr[HS_CRB_MAX_N * HS_CRB_MAX_N], sr[HS_CRB_MAX_N];
+    if (n <= 0 || n > HS_CRB_MAX_N) {
+        return -1;
+    }
+    for (int i = 0; i < n; ++i) {
+        const int obs = j[i * n + i] > 0.0;
+        if (observable != NULL) {
+            observable[i] = obs;
+        }
+        sigma_out[i] = (double)INFINITY;
+        if (obs) {
+            idx[r++] = i;
+        }
+    }
+    for (int a = 0; a < r; ++a) {
+        for (int b = 0; b < r; ++b) {
+            jr[a * r + b] = j[idx[a] * n + idx[b]];
+        }
+    }
+    if (r == 0 || hs_crb_bound(jr, r, NULL, sr) != 0) {
+        return -1;
+    }
+    for (int a = 0; a < r; ++a) {
+        sigma_out[idx[a]] = sr[a];
+    }
+    return 0;
+}
+
+/* Residual |y| - |H| of sample k with the calibration x and its variance R
+ * (the filter's), with the lag as the batch applies it. 0 if the sample is
+ * one the batch accepts, -1 if not. */
+typedef struct {
+    double prev_u[3];
+    int prev_ok;
+} hs_lag_t;
+
+static int sample_residual(const magcal_config_t *cfg, const double *x, const magcal_sample_t *s, hs_lag_t *lag,
+                           double *res_nT, double *r_var)
+{
+    const int n = (int)cfg->model;
+    double b[3], u[3] = {0, 0, 0}, cur_u[3];
+    int ok = isfinite((double)s->href_nT) && s->href_nT >= cfg->href_min_nT && s->href_nT <= cfg->href_max_nT;
+    for (int i = 0; i < 3; ++i) {
+        b[i] = (double)s->b_nT[i];
+        cur_u[i] = (double)s->duty[i];
+        ok = ok && isfinite(b[i]) && fabs(b[i]) <= (double)cfg->sensor_range_nT;
+    }
+    const int cur_ok = isfinite(cur_u[0]) && isfinite(cur_u[1]) && isfinite(cur_u[2]) && fabs(cur_u[0]) <= 1.0 &&
+                       fabs(cur_u[1]) <= 1.0 && fabs(cur_u[2]) <= 1.0;
+    if (n > 9) {
+        if (cfg->duty_lag) {
+            ok = ok && lag->prev_ok;
+            memcpy(u, lag->prev_u, sizeof u);
+        } else {
+            ok = ok && cur_ok;
+            memcpy(u, cur_u, sizeof u);
+        }
+    }
+    lag->prev_ok = cur_ok;
+    memcpy(lag->prev_u, cur_u, sizeof lag->prev_u);
+    if (!ok) {
+        return -1;
+    }
+    hs_crb_model_t m = {n, {(double)cfg->sensor_noise_nT[0], (double)cfg->sensor_noise_nT[1],
+                            (double)cfg->sensor_noise_nT[2]},
+                        (double)cfg->ref_sigma_nT, (double)cfg->ref_sigma_rel};
+    hs_crb_sample_t c;
+    memcpy(c.b_nT, b, sizeof b);
+    memcpy(c.u_eff, u, sizeof u);
+    c.href_nT = (double)s->href_nT;
+    c.href_sigma_nT = (double)s->href_sigma_nT;
+    double g[HS_CRB_MAX_N];
+    if (hs_crb_row(&m, x, &c, g, r_var) != 0) {
+        return -1;
+    }
+    double y[3];
+    corrected(n, x, b, u, y);
+    *res_nT = sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2]) - c.href_nT;
+    return 0;
+}
+
+static void calibration_to_x(int n, const magcal_calibration_t *cal, double *x)
+{
+    double kd[3][3];
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            kd[i][j] = (double)cal->K_nT[i][j];
+        }
+    }
+    const double bd[3] = {(double)cal->bias_nT[0], (double)cal->bias_nT[1], (double)cal->bias_nT[2]};
+    const double dd[6] = {(double)cal->D[0], (double)cal->D[1], (double)cal->D[2],
+                          (double)cal->D[3], (double)cal->D[4], (double)cal->D[5]};
+    hs_crb_pack_state(n, bd, dd, (const double(*)[3])kd, x);
+}
+
+int hs_batch_run(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const magcal_sample_t *s,
+                 size_t n_samples, hs_batch_result_t *res)
+{
+    static magcal_batch_t bt; /* ~30 kB: off the stack */
+    const int n = (int)cfg->model;
+    magcal_calibration_t cal;
+    magcal_real_t cov[HS_CRB_MAX_N * HS_CRB_MAX_N];
+    double x[HS_CRB_MAX_N];
+    memset(res, 0, sizeof(*res));
+    /* Pass 0 uses every sample; passes 1.. re-solve without the samples
+     * whose residual with the previous solution exceeds the filter's gate
+     * (res^2 / R > gate_nis), until the gated set no longer changes. */
+    size_t prev_gated = (size_t)-1;
+    for (int pass = 0; pass <= HS_BATCH_GATE_PASSES; ++pass) {
+        res->status = magcal_batch_init(&bt, cfg, opts);
+        if (res->status != MAGCAL_OK) {
+            return -1;
+        }
+        hs_lag_t lag = {{0, 0, 0}, 0};
+        size_t gated = 0;
+        for (size_t k = 0; k < n_samples; ++k) {
+            int use = 1;
+            if (pass > 0) {
+                double r, rv;
+                if (sample_residual(cfg, x, &s[k], &lag, &r, &rv) == 0 && r * r > (double)cfg->gate_nis * rv) {
+                    use = 0;
+                    gated++;
+                }
+            }
+            if (use) {
+                (void)magcal_batch_add(&bt, &s[k]);
+            } else {
+                /* keep the duty history of the batch in step */
+                magcal_sample_t dummy = s[k];
+                dummy.b_nT[0] = (magcal_real_t)NAN;
+                (void)magcal_batch_add(&bt, &dummy);
+            }
+        }
+        res->status = magcal_batch_solve(&bt, &cal, cov, (uint32_t)(HS_CRB_MAX_N * HS_CRB_MAX_N));
+        (void)magcal_batch_get_info(&bt, &res->info);
+        if (res->status != MAGCAL_OK) {
+            return -1;
+        }
+        res->n_gated = gated;
+        calibration_to_x(n, &cal, x);
+        if (gated == prev_gated) {
+            break;
+        }
+        prev_gated = gated;
+    }
+    (void)magcal_batch_get_estimate(&bt, &res->est);
+    for (int i = 0; i < n * n; ++i) {
+        res->cov[i] = (double)cov[i];
+    }
+    /* residual over the samples the batch accepts, final estimate */
+    double ss = 0.0;
+    hs_lag_t lag = {{0, 0, 0}, 0};
+    for (size_t k = 0; k < n_samples; ++k) {
+        double r, rv;
+        if (sample_residual(cfg, x, &s[k], &lag, &r, &rv) != 0) {
+            continue;
+        }
+        ss += r * r;
+        res->n_rms++;
+    }
+    res->rms_final_nT = res->n_rms > 0 ? sqrt(ss / (double)res->n_rms) : (double)NAN;
+    return 0;
+}

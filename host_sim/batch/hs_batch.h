@@ -1,0 +1,120 @@
+/* hs_batch: host-side helpers of the batch initialiser (host only, double).
+ *
+ *  - hs_crb_*: the Fisher information of a set of samples at a known truth
+ *    and the Cramer-Rao bound sqrt(diag(J^-1)), for the replay (when a truth
+ *    JSON is given) and the accuracy benchmark.
+ *  - hs_batch_run*: the flight batch solver (magcal_batch.h, float64 build)
+ *    over samples in memory or over the rows a replay reads, returning the
+ *    estimate and sigmas in the shape the replay writes (magcal_estimate_t:
+ *    bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT) with the full
+ *    covariance.
+ *
+ * Measurement model of the bound (the filter's, magcal.h and src/magcal.c):
+ *   h_k(x) = |y_k|, y_k = (I + D) B_k - b - K u_k (nT),
+ *   R_k = y_k^T Sigma y_k / |y_k|^2 + s_ref,k^2 + (ref_sigma_rel |H_k|)^2,
+ *   J = sum_k (dh_k/dx)^T (dh_k/dx) / R_k, x in physical units and state
+ *   order (b nT, D, K nT per duty), evaluated at the truth. dh/dx = yhat^T dy/dx:
+ *   dy/db_i = -e_i, dy/dD_ii = B_i e_i, dy/dD_pq = B_q e_p + B_p e_q,
+ *   dy/dK_ij = -u_j e_i.
+ * Every function returning int returns 0 on success and -1 on error. */
+#ifndef HS_BATCH_H
+#define HS_BATCH_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "magcal/magcal.h"
+#include "magcal/magcal_batch.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define HS_CRB_MAX_N 18
+
+/* One sample for the bound: the raw reading, the duty that acted on it
+ * (lag already applied) and the reference magnitude (and its sigma, 0 = use
+ * the model's ref_sigma_nT). */
+typedef struct {
+    double b_nT[3];
+    double u_eff[3];
+    double href_nT;
+    double href_sigma_nT;
+} hs_crb_sample_t;
+
+/* The noise model and the number of states. */
+typedef struct {
+    int model;            /* 9, 12, 18 */
+    double noise_nT[3];   /* sensor noise, one sigma per axis */
+    double ref_sigma_nT;  /* reference-field error */
+    double ref_sigma_rel; /* reference error proportional to |H| */
+} hs_crb_model_t;
+
+/* Truth in state order for a model from bias, D (D11 D22 D33 D12 D13 D23)
+ * and K (row = sensor axis): n = model values written into x. */
+void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], const double k_nT[3][3],
+                       double *x);
+
+/* Jacobian row dh/dx (n values) and R of one sample at x. -1 if |y| = 0. */
+int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *grad,
+               double *r_var);
+
+/* Fisher information J (n x n row-major, physical units) of n_samples samples at x.
+ * Samples with a non-finite value are skipped; *used (may be NULL) counts the others. */
+int hs_crb_fisher(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, size_t n_samples,
+                  double *j_out, size_t *used);
+
+/* cov = J^-1 (n x n) and sigma = sqrt(diag(J^-1)); -1 if J is not positive definite.
+ * cov_out or sigma_out may be NULL. */
+int hs_crb_bound(const double *j, int n, double *cov_out, double *sigma_out);
+
+/* The bound over the observable states only: states with J_ii = 0 (e.g. K
+ * when the duties are always 0) get sigma = INFINITY and observable[i] = 0
+ * (observable may be NULL); the others are bounded by the inverse of their
+ * sub-matrix (exact when the unobservable rows are zero). -1 if that
+ * sub-matrix is not positive definite. */
+int hs_crb_bound_observable(const double *j, int n, double *sigma_out, int *observable);
+
+/* Result of a batch run, in the replay's shape. */
+typedef struct {
+    magcal_status_t status;   /* of magcal_batch_solve (or of init) */
+    magcal_batch_info_t info;
+    magcal_estimate_t est;    /* bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT */
+    double cov[HS_CRB_MAX_N * HS_CRB_MAX_N]; /* n x n, physical units */
+    double rms_final_nT;      /* RMS of |B_cal| - |H| over the usable samples (outliers too), final estimate */
+    size_t n_rms;
+    size_t n_gated;           /* samples left out of the final solve by the residual gate */
+} hs_batch_result_t;
+
+/* Passes of the host batch after the first, each re-solving without the
+ * samples beyond the filter's gate (cfg->gate_nis) with the previous
+ * solution: the ground has all the samples, so outliers need not reach
+ * the solution (in flight, magcal_batch_step uses the filter's gate). */
+#define HS_BATCH_GATE_PASSES 3
+
+/* Run the batch over samples (time order; the lag of cfg is applied as in
+ * magcal_step), then the gated passes. opts may be NULL. Returns 0 when the
+ * solve succeeded, -1 otherwise (res->status says why). */
+int hs_batch_run(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const magcal_sample_t *s,
+                 size_t n_samples, hs_batch_result_t *res);
+
+#ifdef HS_BATCH_WITH_LOG
+#include "hs_log.h"
+/* The same over the rows of a replay log (hs_log_read): row b_nT, duty,
+ * href_nT, href_sigma_nT, t_us. */
+int hs_batch_run_log(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const hs_log_t *log,
+                     hs_batch_result_t *res);
+/* Bound over the rows of a log at the truth x (state order, physical
+ * units), with the lag (0/1) applied to the duties (model 9: duties
+ * ignored). Rows with a missing reading are skipped. sigma_out gets n
+ * values (INFINITY where not observable, see hs_crb_bound_observable);
+ * fisher_out (may be NULL) n x n. */
+int hs_crb_log(const hs_crb_model_t *m, int lag, const double *x, const hs_log_t *log, double *sigma_out,
+               double *fisher_out);
+#endif
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

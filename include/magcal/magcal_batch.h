@@ -1,0 +1,319 @@
+/**
+ * @file magcal_batch.h
+ * @brief Batch TWOSTEP initialiser (Alonso and Shuster 2002) in constant
+ *        memory, extended with the torquer terms; and a warm start of the
+ *        unscented filter from its estimate and covariance.
+ *
+ * ## What it solves
+ *
+ * The sensor model, state order, units and calibrated field are those of
+ * magcal.h. With B the raw reading, H the reference magnitude, u the duty
+ * that acted on the reading (after the configured lag) and all fields
+ * divided by cfg.field_norm_nT, the attitude-independent measurement is
+ *
+ *     z = |B|^2 - |H|^2 - tr(Sigma)
+ *       = l^T theta - beta + v,                  beta = |b|^2,
+ *
+ * with the regressor l and the linear parameters theta (in this order)
+ *
+ *     E = 2D + D^2 (6)   regressor -(B1^2, B2^2, B3^2, 2B1B2, 2B1B3, 2B2B3)
+ *     c = (I + D) b (3)  regressor  2 B
+ *     M = (I + D) K (9)  regressor  2 B_i u_j            (models 12, 18)
+ *     g = K^T b (3)      regressor -2 u                  (models 12, 18)
+ *     Q = K^T K (6)      regressor -(u1^2, u2^2, u3^2, 2u1u2, 2u1u3, 2u2u3)
+ *
+ * since |b + K u|^2 = |b|^2 + 2 g^T u + u^T Q u. g and Q are nuisance
+ * unknowns of the linear step only: the refinement writes every block as
+ * the function theta(x) of the n states, so the solution and its covariance
+ * have exactly the n states of the model. The 9-state model has 9
+ * linear parameters, the 12- and 18-state models 27 (for model 12 the
+ * linear step treats M as a full matrix and Q, g as free: over-
+ * parameterised but linear; the refinement then uses the 12 true states).
+ * With y = (I + D) B - c = A H + eps (exact for the measured B), the noise
+ * of |B|^2 - |H|^2 is 2 (A H)^T eps + |eps|^2 (plus the reference error):
+ * its mean is +tr(Sigma), which z subtracts (the reference notes, section
+ * 2, give -tr(Sigma); with y containing eps the sign is +). Its variance,
+ * with the fixed weights used here (A H approximated by |H| along the raw
+ * direction), is
+ *
+ *     var(v) = 4 |H|^2 (Bhat^T Sigma Bhat + s_ref^2) + 2 tr(Sigma^2).
+ *
+ * ## Constant memory: how both steps get their data
+ *
+ * magcal_batch_add() folds each sample into weighted running means and
+ * centred co-moments (West's weighted form of Welford's update) of the
+ * augmented vector a = [l; z]: mean += (w / W) (a - mean),
+ * C += w (a - mean_old)(a - mean_new)^T. No sample is stored.
+ *
+ * Step 1 (centred linear estimate): the |b|^2 term is a constant, so it
+ * drops out of the centred problem, C_ll theta = C_lz (Cholesky). That is
+ * exactly the centred TWOSTEP estimate. D is recovered from E by a Jacobi
+ * eigen-decomposition E = U diag(s) U^T (at most MAGCAL_BATCH_JACOBI_SWEEPS
+ * sweeps), D = U diag(sqrt(1 + s_i) - 1) U^T, b = (I + D)^-1 c,
+ * K = (I + D)^-1 M (model 12 keeps its diagonal).
+ *
+ * Step 2 (Gauss-Newton on the full likelihood, weights fixed): the cost
+ *
+ *     J(x) = sum_k w_k (z_k - l_k^T theta(x) + beta(x))^2
+ *          = [theta; -1]^T C [theta; -1] + W (zbar - lbar^T theta + beta)^2
+ *
+ * depends on the samples only through C, the means and W, so every
+ * iteration runs on the stored statistics: with T = d theta / dx (exact
+ * by central differences, theta is quadratic in x) and q = T^T lbar - d beta/dx,
+ *
+ *     F = T^T C_ll T + W q q^T,
+ *     F dx = T^T (C_lz - C_ll theta) + W q (zbar - lbar^T theta + beta).
+ *
+ * This removes the centring bias of step 1 and gives the covariance
+ * F^-1 (normalised units; converted to nT on output), i.e. the inverse of
+ * the Fisher information of the data at the estimate. It runs at most
+ * MAGCAL_BATCH_MAX_ITER iterations, stopping when dx^T F dx is below
+ * 1e-4 (a step of 1 % of a sigma).
+ *
+ * ## Errors in variables
+ *
+ * The regressors are built from the noisy B, so the centred co-moments
+ * contain the noise covariance of each sample's entries; left in, it biases
+ * the scale factors by about -(sigma/|H|)^2 times a geometry factor (-1.7
+ * sigma at 1,000 nT noise, -0.2 sigma at 100 nT, 6,000 samples). The
+ * accumulator keeps, apart from C, the weighted sum of an unbiased estimate
+ * of that covariance (adjusted least squares: alpha(B)^T Sigma alpha(B) -
+ * 2 tr(G Sigma G Sigma) per pair of noisy entries, see src/magcal_batch.c)
+ * and subtracts it for the solve; -B_i^2 + sigma_i^2 replaces -B_i^2 in the
+ * means. Sigma is the configured sensor noise.
+ *
+ * ## Degenerate data
+ *
+ * The determination of parameter j is rho_j = 1 / (F_jj (F^-1)_jj) in
+ * (0, 1]: the share of the information on x_j not explained by the other
+ * parameters (1 - R^2 of its Jacobian column on the others). If the
+ * smallest rho over b and D is below opts.min_info_ratio the solve returns
+ * MAGCAL_BATCH_ERR_ROTATION (too little rotation / field change); over the
+ * K terms, MAGCAL_BATCH_ERR_TORQUER (torquers never varied independently).
+ * The same groups are tested on the linear step (scaled Cholesky pivots of
+ * C_ll, which are the same kind of ratio for the linear parameters), so the
+ * status is reported before a meaningless refinement is attempted.
+ *
+ * ## Precision
+ *
+ * The statistics are accumulated in normalised units, centred, with weights
+ * divided by the nominal weight of the configured noise, so in float32 the
+ * entries are of order 1 to N. Measured float32 against float64 (model 18,
+ * bench_batch_precision): largest estimate difference 0.002 sigma at 3,000
+ * samples, 0.005 at 11,400, 0.03 at 50,000, 0.3 at 200,000 (the rounding of
+ * the running sums grows with N): keep n_collect at or below ~50,000 in
+ * float32. Sigmas agree to 1e-5. The residual cost is never evaluated from
+ * the moments (in float32 it cancels catastrophically); no step needs it.
+ *
+ * ## Rules
+ *
+ * All storage is in the caller-owned magcal_batch_t (no heap, no globals,
+ * no recursion, small stack). Every function returns a magcal_status_t:
+ * MAGCAL_OK, the call errors of magcal.h, the MAGCAL_REJ_* input checks of
+ * magcal_step (for magcal_batch_add), or one of the MAGCAL_BATCH_* codes
+ * below (range -80 .. -89, after magcal.h's -70 .. -79; magcal_batch_status_str()
+ * names them).
+ */
+#ifndef MAGCAL_MAGCAL_BATCH_H
+#define MAGCAL_MAGCAL_BATCH_H
+
+#include <stdint.h>
+
+#include "magcal/magcal.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Batch status codes (magcal_status_t values). */
+#define MAGCAL_BATCH_ERR_TOO_FEW ((magcal_status_t)-80)   /**< fewer samples than opts.min_samples (or than parameters). */
+#define MAGCAL_BATCH_ERR_ROTATION ((magcal_status_t)-81)  /**< b or D not determined: too little rotation or field change. */
+#define MAGCAL_BATCH_ERR_TORQUER ((magcal_status_t)-82)   /**< K not determined: torquers constant, off, or varied with the field. */
+#define MAGCAL_BATCH_ERR_NONPHYSICAL ((magcal_status_t)-83) /**< the solution has 1 + s_i <= 0 or leaves the plausibility bounds. */
+#define MAGCAL_BATCH_ERR_NUMERIC ((magcal_status_t)-84)   /**< a factorisation failed or a value is not finite. */
+#define MAGCAL_BATCH_ERR_NOT_SOLVED ((magcal_status_t)-85) /**< no successful solve yet (magcal_batch_load). */
+
+/** Largest number of linear parameters theta and of augmented entries [l; z]. */
+#define MAGCAL_BATCH_MAX_LIN ((MAGCAL_MAX_STATES) > 9 ? 27 : 9)
+#define MAGCAL_BATCH_MAX_AUG (MAGCAL_BATCH_MAX_LIN + 1)
+/** Largest number of entries of [l; z] that carry sensor noise (E, c, M, z). */
+#define MAGCAL_BATCH_MAX_NOISY ((MAGCAL_MAX_STATES) > 9 ? 19 : 10)
+/** Jacobi sweeps of the 3x3 eigen-decomposition (converges in 4-6). */
+#define MAGCAL_BATCH_JACOBI_SWEEPS 12
+/** Gauss-Newton iterations at most (the stop on dx^T F dx is 1e-4). */
+#define MAGCAL_BATCH_MAX_ITER 10
+
+/** Phases of the warm start (magcal_batch_step). */
+typedef enum magcal_batch_phase {
+    MAGCAL_BATCH_COLLECTING = 0, /**< samples go to the batch and to the (cold) filter. */
+    MAGCAL_BATCH_LOADED = 1,     /**< the batch estimate was loaded into the filter. */
+    MAGCAL_BATCH_FAILED = 2      /**< the filter refused the solution (magcal_load_covariance); it goes on with its own estimate. */
+} magcal_batch_phase_t;
+
+/** Options. magcal_batch_options_default() gives the documented defaults. */
+typedef struct magcal_batch_options {
+    /** Warm start: samples to collect before solving (magcal_batch_step). Default 3000. */
+    uint32_t n_collect;
+    /** Fewest accepted samples magcal_batch_solve works with. Default 100. */
+    uint32_t min_samples;
+    /** Smallest determination rho (see the file comment) per group. Default 1e-3. */
+    magcal_real_t min_info_ratio;
+    /** Warm start: skip samples the running filter, once converged, gated out as outliers. Default 1. */
+    uint8_t skip_filter_outliers;
+} magcal_batch_options_t;
+
+/** Diagnostics of the last solve. */
+typedef struct magcal_batch_info {
+    uint32_t accepted;             /**< samples folded into the statistics. */
+    uint32_t rejected;             /**< samples refused by the input checks. */
+    uint32_t iterations;           /**< Gauss-Newton iterations run. */
+    magcal_status_t solve_status;  /**< last result of magcal_batch_solve (MAGCAL_BATCH_ERR_NOT_SOLVED before). */
+    magcal_batch_phase_t phase;
+    magcal_real_t rho_bias;        /**< smallest determination over b (refined; linear step if it failed there). */
+    magcal_real_t rho_d;           /**< over D. */
+    magcal_real_t rho_k;           /**< over K (1 for model 9). */
+    magcal_real_t last_step;       /**< dx^T F dx of the last iteration. */
+} magcal_batch_info_t;
+
+/**
+ * The batch accumulator and solver. Caller-owned; members are private.
+ * sizeof(magcal_batch_t) is printed by bench/accuracy.
+ */
+typedef struct magcal_batch {
+    uint32_t magic;
+    uint8_t n;          /* states of the model */
+    uint8_t p;          /* linear parameters */
+    uint8_t prev_duty_valid;
+    uint8_t phase;
+    magcal_config_t cfg;
+    magcal_batch_options_t opt;
+    magcal_real_t inv_norm;
+    magcal_real_t noise_var[3];   /* normalised */
+    magcal_real_t trace_sigma;    /* tr(Sigma), normalised */
+    magcal_real_t trace_sigma2;   /* tr(Sigma^2) */
+    magcal_real_t w_nominal;      /* weight of a nominal sample; weights are stored divided by it */
+    magcal_real_t prev_duty[3];
+    uint32_t accepted, rejected, iterations;
+    magcal_status_t solve_status;
+    magcal_real_t rho[3];
+    magcal_real_t last_step;
+    /* sufficient statistics */
+    magcal_real_t wsum;                                          /* W */
+    magcal_real_t mean[MAGCAL_BATCH_MAX_AUG];                    /* [lbar; zbar] */
+    magcal_real_t com[MAGCAL_BATCH_MAX_AUG * MAGCAL_BATCH_MAX_AUG]; /* C, row-major, lower triangle authoritative */
+    magcal_real_t eiv[MAGCAL_BATCH_MAX_NOISY * MAGCAL_BATCH_MAX_NOISY]; /* errors-in-variables correction of C, noisy entries */
+    /* solution */
+    magcal_real_t x[MAGCAL_MAX_STATES];                          /* normalised state */
+    magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];    /* F^-1, normalised */
+    /* workspace (kept here, not on the stack) */
+    magcal_real_t work_a[MAGCAL_BATCH_MAX_LIN * MAGCAL_BATCH_MAX_LIN];
+    magcal_real_t work_l[MAGCAL_BATCH_MAX_LIN * MAGCAL_BATCH_MAX_LIN];
+    magcal_real_t tjac[MAGCAL_BATCH_MAX_AUG * MAGCAL_MAX_STATES]; /* [T; d beta/dx], (p + 1) x n */
+    magcal_real_t ct[MAGCAL_BATCH_MAX_LIN * MAGCAL_MAX_STATES];   /* C_ll T */
+    magcal_real_t theta[MAGCAL_BATCH_MAX_AUG];
+    magcal_real_t theta_p[MAGCAL_BATCH_MAX_AUG];
+    magcal_real_t theta_m[MAGCAL_BATCH_MAX_AUG];
+    magcal_real_t vec[MAGCAL_BATCH_MAX_AUG];
+    magcal_real_t alpha[MAGCAL_BATCH_MAX_AUG * 3]; /* noise gradients of one sample (errors-in-variables correction) */
+    magcal_real_t rhs[MAGCAL_MAX_STATES];
+} magcal_batch_t;
+
+/**
+ * Fill opts with the defaults documented in magcal_batch_options_t.
+ * @return MAGCAL_OK or MAGCAL_ERR_NULL.
+ */
+magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts);
+
+/**
+ * Validate the filter configuration cfg (model, lag, normalisation, noise,
+ * reference sigma, bounds and input ranges are used; the process noise
+ * and UKF fields are not) and the options, and start empty. opts may be
+ * NULL for the defaults.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, a MAGCAL_ERR_CFG_* code (as
+ *         magcal_init), or MAGCAL_ERR_ARG for invalid options
+ *         (min_info_ratio not in (0, 1), min_samples or n_collect of 0).
+ */
+magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *cfg,
+                                  const magcal_batch_options_t *opts);
+
+/**
+ * Empty the statistics and the solution (configuration kept).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
+ */
+magcal_status_t magcal_batch_reset(magcal_batch_t *batch);
+
+/**
+ * Fold one sample into the statistics (O(p^2) operations, no storage).
+ * The duty lag is applied as in magcal_step. Time is not used.
+ * @return MAGCAL_OK (sample used), MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or
+ *         the MAGCAL_REJ_* code of the failed input check (B not finite or
+ *         saturated, duty, reference magnitude or sigma invalid, no duty
+ *         history with lag 1); a refused sample changes nothing but the
+ *         duty history and the rejected count.
+ */
+magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *sample);
+
+/**
+ * Solve (linear step, then Gauss-Newton on the stored statistics) and
+ * write the calibration and its covariance in physical units (n x n
+ * row-major, state order of magcal.h, n = model) into cal and cov.
+ * The statistics are kept: more samples may be added and solved again.
+ * cov may be NULL (cov_len is then ignored).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG
+ *         (cov_len < n * n), MAGCAL_BATCH_ERR_TOO_FEW, _ROTATION, _TORQUER,
+ *         _NONPHYSICAL, _NUMERIC. On an error cal and cov are not written.
+ */
+magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal,
+                                   magcal_real_t *cov, uint32_t cov_len);
+
+/**
+ * The last successful solution as an estimate with one-sigma values
+ * (converged is set to 1).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_BATCH_ERR_NOT_SOLVED.
+ */
+magcal_status_t magcal_batch_get_estimate(const magcal_batch_t *batch, magcal_estimate_t *est);
+
+/**
+ * Load the last successful solution with its full covariance into a
+ * filter initialised with the same model (magcal_load_covariance). The
+ * batch's workspace is used for the conversion; the solution is kept.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT (either object),
+ *         MAGCAL_ERR_ARG (different model), MAGCAL_BATCH_ERR_NOT_SOLVED, or
+ *         the code of magcal_load_covariance.
+ */
+magcal_status_t magcal_batch_load(magcal_batch_t *batch, magcal_filter_t *filt);
+
+/**
+ * Warm start. While collecting, each sample goes to magcal_step (the cold
+ * filter keeps its clock and duty history and is the fallback) and, if
+ * the filter found it a usable measurement (and, with skip_filter_outliers,
+ * the filter is not both converged and gating it out as an outlier), to
+ * magcal_batch_add. When
+ * opts.n_collect samples are in, the batch is solved and loaded into the
+ * filter, replacing the filter's estimate from the same data (no sample
+ * is counted twice). If the solve fails (degenerate data so far, e.g. slow
+ * rotation), collection goes on and the solve is tried again at every
+ * further n_collect accepted samples, on all the data since the start;
+ * the cold filter runs meanwhile. If the filter refuses the solution the
+ * phase becomes MAGCAL_BATCH_FAILED and the filter simply continues.
+ * After LOADED or FAILED every call is magcal_step.
+ * @return the status of magcal_step for this sample (the batch outcome is
+ *         in magcal_batch_get_info), or MAGCAL_ERR_NULL/MAGCAL_ERR_NOT_INIT.
+ */
+magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt,
+                                  const magcal_sample_t *sample, magcal_result_t *result);
+
+/**
+ * Diagnostics (counts, phase, last solve status, determinations).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
+ */
+magcal_status_t magcal_batch_get_info(const magcal_batch_t *batch, magcal_batch_info_t *info);
+
+/** Name of a MAGCAL_BATCH_* code, else magcal_status_str(status). Never NULL. */
+const char *magcal_batch_status_str(magcal_status_t status);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MAGCAL_MAGCAL_BATCH_H */

@@ -1,0 +1,634 @@
+/* Batch TWOSTEP initialiser on synthetic data with known truth
+ * (test/support/synth.h): every model within 3 sigma of truth, exact
+ * recovery without noise, the degenerate-data statuses, and the warm start
+ * of the filter against a cold start. Fixed seeds throughout. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "magcal/magcal.h"
+#include "magcal/magcal_batch.h"
+#include "near.h"
+#include "synth.h"
+
+#define MAX_N 18
+#define N_SOLVE 4000        /* samples of the known-truth solves */
+#define N_WARM_TOTAL 6000   /* warm-start comparison: samples in all */
+#define N_WARM_COLLECT 1500 /* of which the batch collects */
+#define Z_MAX 3.0
+#define PI 3.14159265358979323846
+
+static magcal_batch_t batch;
+static magcal_filter_t filt_cold, filt_warm;
+
+static void to_sample(const synth_sample_t *s, magcal_sample_t *out)
+{
+    memset(out, 0, sizeof(*out));
+    out->t_us = s->t_us;
+    for (int i = 0; i < 3; ++i) {
+        out->b_nT[i] = (magcal_real_t)s->b_nT[i];
+        out->duty[i] = (magcal_real_t)s->duty[i];
+    }
+    out->href_nT = (magcal_real_t)s->href_nT;
+}
+
+/* Truth in state order for a model. */
+static void pack_truth(int n, const synth_truth_t *t, double *x)
+{
+    for (int i = 0; i < 3; ++i) {
+        x[i] = t->bias_nT[i];
+    }
+    for (int i = 0; i < 6; ++i) {
+        x[3 + i] = t->D[i];
+    }
+    if (n == 12) {
+        for (int i = 0; i < 3; ++i) {
+            x[9 + i] = t->K_nT[i][i];
+        }
+    } else if (n == 18) {
+        for (int i = 0; i < 9; ++i) {
+            x[9 + i] = t->K_nT[i / 3][i % 3];
+        }
+    }
+}
+
+static void pack_cal(int n, const magcal_calibration_t *c, double *x)
+{
+    for (int i = 0; i < 3; ++i) {
+        x[i] = (double)c->bias_nT[i];
+    }
+    for (int i = 0; i < 6; ++i) {
+        x[3 + i] = (double)c->D[i];
+    }
+    if (n == 12) {
+        for (int i = 0; i < 3; ++i) {
+            x[9 + i] = (double)c->K_nT[i][i];
+        }
+    } else if (n == 18) {
+        for (int i = 0; i < 9; ++i) {
+            x[9 + i] = (double)c->K_nT[i / 3][i % 3];
+        }
+    }
+}
+
+static void synth_for_model(int n, uint64_t seed, synth_config_t *sc)
+{
+    synth_default_config(sc, seed, n > 9);
+    if (n == 9) {
+        sc->duty_hold_s = 0.0;
+    }
+    if (n == 12) {
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                if (i != j) {
+                    sc->truth.K_nT[i][j] = 0.0;
+                }
+            }
+        }
+    }
+}
+
+static void batch_config(int n, double noise_nT, double ref_nT, magcal_config_t *cfg)
+{
+    assert_int_equal(magcal_config_default(cfg, (magcal_model_t)n), MAGCAL_OK);
+    for (int i = 0; i < 3; ++i) {
+        cfg->sensor_noise_nT[i] = (magcal_real_t)noise_nT;
+    }
+    cfg->ref_sigma_nT = (magcal_real_t)ref_nT;
+}
+
+/* Solve a synthetic run; returns the solve status, fills est/cov. */
+static magcal_status_t solve_synth(const synth_config_t *sc, const magcal_config_t *cfg, int n_samples,
+                                   magcal_calibration_t *cal, magcal_real_t *cov)
+{
+    assert_int_equal(magcal_batch_init(&batch, cfg, NULL), MAGCAL_OK);
+    synth_t gen;
+    synth_init(&gen, sc);
+    for (int k = 0; k < n_samples; ++k) {
+        synth_sample_t s;
+        magcal_sample_t m;
+        synth_next(&gen, &s);
+        to_sample(&s, &m);
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    return magcal_batch_solve(&batch, cal, cov, MAX_N * MAX_N);
+}
+
+static void check_within_sigma(int n)
+{
+    if (n > MAGCAL_MAX_STATES) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(n, 11u + (uint64_t)n, &sc);
+    /* The sensor noise; the synthetic |H| is exact, so the reference
+     * sigma is (nearly) zero. */
+    magcal_config_t cfg;
+    batch_config(n, 100.0, 1e-3, &cfg);
+    magcal_calibration_t cal;
+    static magcal_real_t cov[MAX_N * MAX_N];
+    const magcal_status_t st = solve_synth(&sc, &cfg, N_SOLVE, &cal, cov);
+    assert_int_equal(st, MAGCAL_OK);
+    double x[MAX_N], t[MAX_N], zmax = 0.0, chi2 = 0.0;
+    pack_cal(n, &cal, x);
+    pack_truth(n, &sc.truth, t);
+    for (int i = 0; i < n; ++i) {
+        const double sg = sqrt((double)cov[i * n + i]);
+        assert_true(sg > 0.0);
+        const double z = (x[i] - t[i]) / sg;
+        if (fabs(z) > zmax) {
+            zmax = fabs(z);
+        }
+        chi2 += z * z;
+        print_message("  z[%d] = %+.4f\n", i, z);
+        if (!(fabs(z) <= Z_MAX)) {
+            fail_msg("model %d state %d: estimate %.6g truth %.6g sigma %.3g (z = %.2f)", n, i, x[i], t[i], sg, z);
+        }
+    }
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    print_message("model %d: max |z| %.2f, sum z^2 %.1f (n = %d), %u GN iterations, rho b %.3g D %.3g K %.3g\n", n,
+                  zmax, chi2, n, (unsigned)info.iterations, (double)info.rho_bias, (double)info.rho_d, (double)info.rho_k);
+    assert_true(info.iterations >= 1u && info.iterations <= MAGCAL_BATCH_MAX_ITER);
+}
+
+static void test_within_sigma_9(void **state)
+{
+    (void)state;
+    check_within_sigma(9);
+}
+
+static void test_within_sigma_12(void **state)
+{
+    (void)state;
+    check_within_sigma(12);
+}
+
+static void test_within_sigma_18(void **state)
+{
+    (void)state;
+    check_within_sigma(18);
+}
+
+/* Without noise the solution is the truth: to ~1e-6 relative in double
+ * (the scale of each group: 1 for D, |b| and |K| in nT), ~1e-3 in float. */
+static void check_exact(int n)
+{
+    if (n > MAGCAL_MAX_STATES) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(n, 5u, &sc);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 0.0;
+    }
+    magcal_config_t cfg;
+    batch_config(n, 0.01, 0.0, &cfg);
+    magcal_calibration_t cal;
+    static magcal_real_t cov[MAX_N * MAX_N];
+    assert_int_equal(solve_synth(&sc, &cfg, 2000, &cal, cov), MAGCAL_OK);
+    double x[MAX_N], t[MAX_N];
+    pack_cal(n, &cal, x);
+    pack_truth(n, &sc.truth, t);
+    const double tol_rel = MAGCAL_REAL_IS_DOUBLE ? 1e-6 : 2e-3;
+    const double sc_b = 50000.0; /* errors relative to the field norm for b, K */
+    double worst = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double scale = (i >= 3 && i < 9) ? 1.0 : sc_b;
+        const double rel = fabs(x[i] - t[i]) / scale;
+        if (rel > worst) {
+            worst = rel;
+        }
+        if (!(rel <= tol_rel)) {
+            fail_msg("model %d state %d: %.9g vs truth %.9g (relative %.3g)", n, i, x[i], t[i], rel);
+        }
+    }
+    print_message("model %d noise-free: worst relative error %.3g\n", n, worst);
+}
+
+static void test_exact_9(void **state)
+{
+    (void)state;
+    check_exact(9);
+}
+
+static void test_exact_12(void **state)
+{
+    (void)state;
+    check_exact(12);
+}
+
+static void test_exact_18(void **state)
+{
+    (void)state;
+    check_exact(18);
+}
+
+/* No rotation: the field keeps one direction in the sensor frame while
+ * its magnitude sweeps 20,000-50,000 nT. Only the projections on that
+ * direction are observable: ROTATION for every model. */
+static void check_no_rotation(int n)
+{
+    if (n > MAGCAL_MAX_STATES) {
+        skip();
+    }
+    synth_truth_t truth;
+    synth_default_truth(&truth, n > 9);
+    magcal_config_t cfg;
+    batch_config(n, 100.0, 1e-3, &cfg);
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    uint64_t rng = 99u;
+    const double dir[3] = {0.48, -0.6, 0.64};
+    double duty[3] = {0.0, 0.0, 0.0};
+    for (int k = 0; k < 3000; ++k) {
+        const double h = 35000.0 + 15000.0 * sin(2.0 * PI * (double)k / 1500.0);
+        if (k % 7 == 0) {
+            for (int i = 0; i < 3; ++i) {
+                duty[i] = 2.0 * synth_uniform(&rng) - 1.0;
+            }
+        }
+        /* B = (I + D)^-1 (h dir + b + K u + eps), I + D inverted to first
+         * order is enough: the statement is about the geometry. */
+        double v[3], b[3];
+        for (int i = 0; i < 3; ++i) {
+            v[i] = h * dir[i] + truth.bias_nT[i] + 100.0 * synth_normal(&rng);
+            for (int j = 0; j < 3; ++j) {
+                v[i] += truth.K_nT[i][j] * duty[j];
+            }
+        }
+        const double d[3][3] = {{truth.D[0], truth.D[3], truth.D[4]},
+                                {truth.D[3], truth.D[1], truth.D[5]},
+                                {truth.D[4], truth.D[5], truth.D[2]}};
+        for (int i = 0; i < 3; ++i) {
+            b[i] = v[i] - (d[i][0] * v[0] + d[i][1] * v[1] + d[i][2] * v[2]);
+        }
+        magcal_sample_t m;
+        memset(&m, 0, sizeof(m));
+        m.t_us = (int64_t)k * 1000000;
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)b[i];
+            m.duty[i] = (magcal_real_t)duty[i];
+        }
+        m.href_nT = (magcal_real_t)h;
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    magcal_calibration_t cal;
+    memset(&cal, 0x5a, sizeof(cal));
+    const magcal_calibration_t untouched = cal;
+    static magcal_real_t cov[MAX_N * MAX_N];
+    const magcal_status_t st = magcal_batch_solve(&batch, &cal, cov, MAX_N * MAX_N);
+    assert_int_equal(st, MAGCAL_BATCH_ERR_ROTATION);
+    assert_memory_equal(&cal, &untouched, sizeof(cal)); /* no meaningless estimate written */
+    magcal_estimate_t est;
+    assert_int_equal(magcal_batch_get_estimate(&batch, &est), MAGCAL_BATCH_ERR_NOT_SOLVED);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    magcal_batch_options_t opt;
+    assert_int_equal(magcal_batch_options_default(&opt), MAGCAL_OK);
+    assert_true(info.rho_bias < opt.min_info_ratio || info.rho_d < opt.min_info_ratio);
+}
+
+static void test_no_rotation_9(void **state)
+{
+    (void)state;
+    check_no_rotation(9);
+}
+
+static void test_no_rotation_18(void **state)
+{
+    (void)state;
+    check_no_rotation(18);
+}
+
+/* Torquers never varied: K u is a second constant bias: TORQUER. */
+static void check_constant_torquers(int n)
+{
+    if (n > MAGCAL_MAX_STATES) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(n, 21u, &sc);
+    sc.duty_hold_s = 1e9; /* drawn once, then held */
+    magcal_config_t cfg;
+    batch_config(n, 100.0, 1e-3, &cfg);
+    magcal_calibration_t cal;
+    static magcal_real_t cov[MAX_N * MAX_N];
+    assert_int_equal(solve_synth(&sc, &cfg, 3000, &cal, cov), MAGCAL_BATCH_ERR_TORQUER);
+    /* the same rotation with varying duties solves */
+    synth_for_model(n, 21u, &sc);
+    assert_int_equal(solve_synth(&sc, &cfg, 3000, &cal, cov), MAGCAL_OK);
+}
+
+static void test_constant_torquers_12(void **state)
+{
+    (void)state;
+    check_constant_torquers(12);
+}
+
+static void test_constant_torquers_18(void **state)
+{
+    (void)state;
+    check_constant_torquers(18);
+}
+
+/* Unbiased at high noise: 1,000 nT per axis (3 % of |H|), where the noisy
+ * regressors (errors in variables) bias an uncorrected fit of the scale
+ * factors by about -1.7 sigma at 6,000 samples; with the adjusted moments
+ * the mean normalised error over 60 seeds stays within 0.6 (its standard
+ * error is 0.13), and the scatter matches the covariance (RMS z 0.75-1.3). */
+#define N_BIAS_SEEDS 60
+static void test_unbiased_high_noise(void **state)
+{
+    (void)state;
+    double sum[9] = {0}, sum2[9] = {0};
+    for (int s = 0; s < N_BIAS_SEEDS; ++s) {
+        synth_config_t sc;
+        synth_for_model(9, 100u + (uint64_t)s, &sc);
+        for (int i = 0; i < 3; ++i) {
+            sc.noise_nT[i] = 1000.0;
+        }
+        magcal_config_t cfg;
+        batch_config(9, 1000.0, 0.0, &cfg);
+        magcal_calibration_t cal;
+        static magcal_real_t cov[MAX_N * MAX_N];
+        assert_int_equal(solve_synth(&sc, &cfg, 6000, &cal, cov), MAGCAL_OK);
+        double x[MAX_N], t[MAX_N];
+        pack_cal(9, &cal, x);
+        pack_truth(9, &sc.truth, t);
+        for (int i = 0; i < 9; ++i) {
+            const double z = (x[i] - t[i]) / sqrt((double)cov[i * 9 + i]);
+            sum[i] += z;
+            sum2[i] += z * z;
+        }
+    }
+    for (int i = 0; i < 9; ++i) {
+        const double mean = sum[i] / N_BIAS_SEEDS, rms = sqrt(sum2[i] / N_BIAS_SEEDS);
+        print_message("state %d: mean z %+.2f, RMS z %.2f\n", i, mean, rms);
+        assert_true(fabs(mean) < 0.6);
+        assert_true(rms > 0.75 && rms < 1.3);
+    }
+}
+
+static void test_too_few(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    batch_config(9, 100.0, 100.0, &cfg);
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    magcal_calibration_t cal;
+    assert_int_equal(magcal_batch_solve(&batch, &cal, NULL, 0u), MAGCAL_BATCH_ERR_TOO_FEW);
+    assert_string_equal(magcal_batch_status_str(MAGCAL_BATCH_ERR_TOO_FEW), "MAGCAL_BATCH_ERR_TOO_FEW");
+    assert_string_equal(magcal_batch_status_str(MAGCAL_OK), "MAGCAL_OK");
+}
+
+/* Bad inputs are refused with the filter's codes and change nothing. */
+static void test_rejects(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < 18) {
+        skip();
+    }
+    magcal_config_t cfg;
+    batch_config(18, 100.0, 100.0, &cfg);
+    assert_int_equal(magcal_batch_init(&batch, NULL, NULL), MAGCAL_ERR_NULL);
+    magcal_batch_options_t opt;
+    assert_int_equal(magcal_batch_options_default(&opt), MAGCAL_OK);
+    opt.min_info_ratio = (magcal_real_t)0.0;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, &opt), MAGCAL_ERR_ARG);
+    cfg.field_norm_nT = (magcal_real_t)10.0;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_ERR_CFG_FIELD_NORM);
+    batch_config(18, 100.0, 100.0, &cfg);
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    magcal_sample_t m;
+    memset(&m, 0, sizeof(m));
+    m.b_nT[0] = (magcal_real_t)30000.0;
+    m.href_nT = (magcal_real_t)30000.0;
+    m.duty[1] = (magcal_real_t)1.5;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_DUTY_RANGE);
+    m.duty[1] = (magcal_real_t)0.5;
+    m.href_nT = (magcal_real_t)5000.0;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_HREF_RANGE);
+    m.href_nT = (magcal_real_t)30000.0;
+    m.b_nT[2] = (magcal_real_t)200000.0;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_B_RANGE);
+    m.b_nT[2] = (magcal_real_t)NAN;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_B_NONFINITE);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.accepted, 0);
+    assert_int_equal(info.rejected, 4);
+    m.b_nT[2] = (magcal_real_t)0.0;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.accepted, 1);
+}
+
+/* Sum over states of ((x - truth) / sigma_truth_scale)^2 with the final
+ * covariance of a filter, and the RMS of the calibrated residual over the
+ * last samples. */
+typedef struct {
+    double nees;
+    double rms_nT;
+    double max_abs_z;
+    int converged;
+} filter_score_t;
+
+static void score_filter(const magcal_filter_t *f, int n, const synth_config_t *sc, filter_score_t *out)
+{
+    magcal_estimate_t est;
+    assert_int_equal(magcal_get_estimate(f, &est), MAGCAL_OK);
+    static magcal_real_t cov[MAX_N * MAX_N];
+    assert_int_equal(magcal_get_covariance(f, cov, MAX_N * MAX_N), MAGCAL_OK);
+    magcal_calibration_t cal;
+    memcpy(cal.bias_nT, est.bias_nT, sizeof(cal.bias_nT));
+    memcpy(cal.D, est.D, sizeof(cal.D));
+    memcpy(cal.K_nT, est.K_nT, sizeof(cal.K_nT));
+    double x[MAX_N], t[MAX_N];
+    pack_cal(n, &cal, x);
+    pack_truth(n, &sc->truth, t);
+    out->max_abs_z = 0.0;
+    out->nees = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double z = (x[i] - t[i]) / sqrt((double)cov[i * n + i]);
+        out->nees += z * z;
+        if (fabs(z) > out->max_abs_z) {
+            out->max_abs_z = fabs(z);
+        }
+    }
+    out->converged = est.converged;
+    /* residual over a fresh stretch of the same configuration */
+    synth_config_t c2 = *sc;
+    c2.seed = sc->seed + 1000u;
+    synth_t gen;
+    synth_init(&gen, &c2);
+    double ss = 0.0;
+    const int m = 1000;
+    for (int k = 0; k < m; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        magcal_real_t b[3], u[3], o[3];
+        for (int i = 0; i < 3; ++i) {
+            b[i] = (magcal_real_t)s.b_nT[i];
+            u[i] = (magcal_real_t)s.duty[i];
+        }
+        assert_int_equal(magcal_apply(f, b, n > 9 ? u : NULL, o), MAGCAL_OK);
+        const double r = sqrt((double)o[0] * (double)o[0] + (double)o[1] * (double)o[1] + (double)o[2] * (double)o[2]) -
+                         s.href_nT;
+        ss += r * r;
+    }
+    out->rms_nT = sqrt(ss / (double)m);
+}
+
+static void check_warm_start(int n)
+{
+    if (n > MAGCAL_MAX_STATES) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(n, 31u, &sc);
+    magcal_config_t cfg;
+    batch_config(n, 100.0, 1e-3, &cfg);
+    assert_int_equal(magcal_init(&filt_cold, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_init(&filt_warm, &cfg), MAGCAL_OK);
+    magcal_batch_options_t opt;
+    assert_int_equal(magcal_batch_options_default(&opt), MAGCAL_OK);
+    opt.n_collect = N_WARM_COLLECT;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, &opt), MAGCAL_OK);
+    synth_t gen;
+    synth_init(&gen, &sc);
+    int loaded_at = -1, cold_conv_at = -1;
+    for (int k = 0; k < N_WARM_TOTAL; ++k) {
+        synth_sample_t s;
+        magcal_sample_t m;
+        magcal_result_t r;
+        synth_next(&gen, &s);
+        to_sample(&s, &m);
+        (void)magcal_step(&filt_cold, &m, &r);
+        if (cold_conv_at < 0 && (r.flags & MAGCAL_FLAG_CONVERGED)) {
+            cold_conv_at = k;
+        }
+        (void)magcal_batch_step(&batch, &filt_warm, &m, NULL);
+        magcal_batch_info_t info;
+        assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+        if (loaded_at < 0 && info.phase == MAGCAL_BATCH_LOADED) {
+            loaded_at = k;
+        }
+        assert_true(info.phase != MAGCAL_BATCH_FAILED);
+    }
+    assert_true(loaded_at >= N_WARM_COLLECT - 1);
+    filter_score_t cold, warm;
+    score_filter(&filt_cold, n, &sc, &cold);
+    score_filter(&filt_warm, n, &sc, &warm);
+    print_message("model %d: batch loaded at sample %d; cold converged at %d; NEES cold %.1f warm %.1f; "
+                  "residual cold %.2f warm %.2f nT\n",
+                  n, loaded_at, cold_conv_at, cold.nees, warm.nees, cold.rms_nT, warm.rms_nT);
+    assert_true(warm.converged);
+    assert_true(warm.max_abs_z <= Z_MAX + 0.5);
+    /* at least as well: residual no worse than the cold filter's (1 %) */
+    assert_true(warm.rms_nT <= cold.rms_nT * 1.01);
+}
+
+static void test_warm_start_9(void **state)
+{
+    (void)state;
+    check_warm_start(9);
+}
+
+static void test_warm_start_18(void **state)
+{
+    (void)state;
+    check_warm_start(18);
+}
+
+/* Warm start with degenerate data first: 1,500 samples with the field fixed
+ * in the sensor frame, then tumbling. The first solve (at 1,500) reports
+ * ROTATION and collection goes on; the second (at 3,000, all data) loads. */
+static void test_warm_start_retry(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_for_model(9, 41u, &sc);
+    magcal_config_t cfg;
+    batch_config(9, 100.0, 1e-3, &cfg);
+    assert_int_equal(magcal_init(&filt_warm, &cfg), MAGCAL_OK);
+    magcal_batch_options_t opt;
+    assert_int_equal(magcal_batch_options_default(&opt), MAGCAL_OK);
+    opt.n_collect = 1500u;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, &opt), MAGCAL_OK);
+    uint64_t rng = 5u;
+    const double dir[3] = {0.6, 0.0, 0.8};
+    const synth_truth_t *t = &sc.truth;
+    magcal_batch_info_t info;
+    for (int k = 0; k < 1500; ++k) {
+        const double h = 35000.0 + 15000.0 * sin(2.0 * PI * (double)k / 1500.0);
+        double v[3];
+        for (int i = 0; i < 3; ++i) {
+            v[i] = h * dir[i] + t->bias_nT[i] + 100.0 * synth_normal(&rng);
+        }
+        const double d[3][3] = {{t->D[0], t->D[3], t->D[4]}, {t->D[3], t->D[1], t->D[5]}, {t->D[4], t->D[5], t->D[2]}};
+        /* B = (I + D)^-1 v by the fixed point B = v - D B (|D| << 1) */
+        double bb[3] = {v[0], v[1], v[2]};
+        for (int it = 0; it < 12; ++it) {
+            double nb[3];
+            for (int i = 0; i < 3; ++i) {
+                nb[i] = v[i] - (d[i][0] * bb[0] + d[i][1] * bb[1] + d[i][2] * bb[2]);
+            }
+            memcpy(bb, nb, sizeof(bb));
+        }
+        magcal_sample_t m;
+        memset(&m, 0, sizeof(m));
+        m.t_us = (int64_t)k * 1000000;
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)bb[i];
+        }
+        m.href_nT = (magcal_real_t)h;
+        (void)magcal_batch_step(&batch, &filt_warm, &m, NULL);
+    }
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.phase, MAGCAL_BATCH_COLLECTING);
+    assert_int_equal(info.solve_status, MAGCAL_BATCH_ERR_ROTATION);
+    synth_t gen;
+    synth_init(&gen, &sc);
+    for (int k = 0; k < 1500; ++k) {
+        synth_sample_t s;
+        magcal_sample_t m;
+        synth_next(&gen, &s);
+        to_sample(&s, &m);
+        m.t_us += (int64_t)1500 * 1000000;
+        (void)magcal_batch_step(&batch, &filt_warm, &m, NULL);
+    }
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.phase, MAGCAL_BATCH_LOADED);
+    assert_int_equal(info.solve_status, MAGCAL_OK);
+    assert_int_equal(info.accepted, 3000);
+    /* the filter now holds the batch solution: within 3 sigma of the truth */
+    magcal_estimate_t est;
+    assert_int_equal(magcal_get_estimate(&filt_warm, &est), MAGCAL_OK);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs((double)est.bias_nT[i] - t->bias_nT[i]) <= Z_MAX * (double)est.bias_sigma_nT[i]);
+    }
+    for (int i = 0; i < 6; ++i) {
+        assert_true(fabs((double)est.D[i] - t->D[i]) <= Z_MAX * (double)est.D_sigma[i]);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_within_sigma_9),      cmocka_unit_test(test_within_sigma_12),
+        cmocka_unit_test(test_within_sigma_18),     cmocka_unit_test(test_exact_9),
+        cmocka_unit_test(test_exact_12),            cmocka_unit_test(test_exact_18),
+        cmocka_unit_test(test_no_rotation_9),       cmocka_unit_test(test_no_rotation_18),
+        cmocka_unit_test(test_constant_torquers_12), cmocka_unit_test(test_constant_torquers_18),
+        cmocka_unit_test(test_unbiased_high_noise), cmocka_unit_test(test_too_few),             cmocka_unit_test(test_rejects),
+        cmocka_unit_test(test_warm_start_9),        cmocka_unit_test(test_warm_start_18),
+        cmocka_unit_test(test_warm_start_retry),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
