@@ -21,14 +21,14 @@ if want host; then
   banner "host: release build, both scalar flavours, all tests"
   cmake --preset host-release >/dev/null
   cmake --build --preset host-release -j "$JOBS"
-  ctest --preset host-release -j "$JOBS" -LE known_filter_issue
+  ctest --preset host-release -j "$JOBS"
 fi
 
 if want sanitize; then
   banner "sanitize: ASan + UBSan build, all host tests"
   cmake --preset sanitize >/dev/null
   cmake --build --preset sanitize -j "$JOBS"
-  ctest --preset sanitize -j "$JOBS" -LE "soak|known_filter_issue"   # the year-long soak runs in the host stage
+  ctest --preset sanitize -j "$JOBS" -LE soak   # the year-long soak runs in the host stage
 fi
 
 if want cross && [ -x tools/cross-tests.sh ]; then

@@ -43,6 +43,7 @@ typedef struct {
     int progress;         /* -1 automatic (stderr is a terminal and the log is long), 0, 1 */
     const char *truth_path; /* --truth: a generator truth file to compare with, or NULL */
     int batch;              /* --batch: report the batch TWOSTEP solution instead of the filter's */
+    long warm_start;        /* --warm-start N: batch-initialise the filter after N samples (0: cold start) */
     const char *option_files[HS_REPLAY_MAX_OPTION_FILES];
     int n_option_files;
     /* storage of the tokens read from options files (freed by hs_replay_opts_free) */
@@ -142,8 +143,16 @@ typedef struct {
     size_t batch_accepted;      /* samples in the final solve */
     size_t batch_gated;         /* samples left out by the residual gate */
     double batch_rho[3];        /* determination of b, D, K (magcal_batch_info_t) */
+    /* --warm-start: the batch solution loaded into the filter during the run */
+    long warm_start;            /* samples to collect, 0 when off */
+    int warm_loaded;            /* 1 if the batch estimate was loaded */
+    double warm_loaded_at_s;    /* time of the sample at which it was loaded */
+    int warm_status;            /* magcal_status_t of the last batch solve */
     double run_time_s;
 } hs_replay_result_t;
+
+/* Default of --warm-start (samples; the batch solver's own default). */
+#define HS_DEFAULT_WARM_START 3000
 
 /* Prior sigma ratio above which a parameter is reported as not determined,
  * and above which as weakly determined. */

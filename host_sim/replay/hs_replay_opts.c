@@ -32,6 +32,7 @@ void hs_replay_opts_default(hs_replay_opts_t *o)
     o->sensor_range_nT = NAN;
     o->max_gap_s = NAN;
     o->plots = 1;
+    o->warm_start = HS_DEFAULT_WARM_START;
     o->progress = -1;
 }
 
@@ -130,6 +131,11 @@ void hs_replay_print_help(FILE *out)
             "  --sensor-range R     |component| beyond R nT is saturated (default %g)\n"
             "  --max-gap S          a gap longer than S seconds restarts the time base\n"
             "                       (default %g)\n"
+            "  --warm-start N       collect N samples, solve the batch TWOSTEP problem on them\n"
+            "                       and start the filter from that estimate and covariance\n"
+            "                       (magcal_batch_step; retried every N samples while the\n"
+            "                       data are degenerate); 0 = cold start from the prior.\n"
+            "                       A log shorter than N samples is a cold start. (default %d)\n"
             "\n"
             "Reading foreign logs:\n"
             "  --map NAME=COL[,NAME=COL...]\n"
@@ -151,7 +157,7 @@ void hs_replay_print_help(FILE *out)
             (double)c.ref_sigma_rel, (double)c.bias_rw_nT_sqrt_s, (double)c.d_rw_sqrt_s,
             (double)c.k_rw_nT_sqrt_s, (double)c.gate_nis, sqrt((double)c.gate_nis),
             (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
-            (double)c.sensor_range_nT, (double)c.max_gap_s);
+            (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START);
 }
 
 /* ---- parsing helpers ---------------------------------------------------- */
@@ -343,6 +349,15 @@ static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, i
             o->out_dir = v;
         } else if (strcmp(a, "--batch") == 0) {
             o->batch = 1;
+        } else if (strcmp(a, "--warm-start") == 0) {
+            NEED_VALUE();
+            char *end = NULL;
+            const long n = strtol(v, &end, 10);
+            if (end == v || *end != '\0' || n < 0) {
+                fprintf(err, "replay: --warm-start needs a number of samples >= 0, not '%s'\n", v);
+                return -1;
+            }
+            o->warm_start = n;
         } else if (strcmp(a, "--truth") == 0) {
             NEED_VALUE();
             o->truth_path = v;

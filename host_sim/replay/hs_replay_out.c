@@ -4,9 +4,7 @@
 #include <string.h>
 
 #include "hs_replay.h"
-#ifdef HS_REPLAY_HAVE_BATCH
 #include "magcal/magcal_batch.h"
-#endif
 
 #define HS_N_BIAS 3
 #define HS_N_D 6
@@ -286,6 +284,10 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
         fprintf(f, "]}");
     }
 #endif
+    fprintf(f, ",\n  \"warm_start\": {\"samples\": %ld, \"loaded\": %s, \"loaded_at_s\": ", res->warm_start,
+            res->warm_loaded ? "true" : "false");
+    json_num(f, res->warm_loaded_at_s);
+    fprintf(f, ", \"status\": \"%s\"}", magcal_batch_status_str((magcal_status_t)res->warm_status));
     fprintf(f, ",\n  \"run_time_s\": ");
     json_num(f, res->run_time_s);
     fprintf(f, "\n}\n");
@@ -439,6 +441,13 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
                      "(final / floor = %.3f)\n",
                 res->truth_beyond, res->model, HS_TRUTH_Z, res->truth_floor_nT,
                 res->rms_final / res->truth_floor_nT);
+    }
+    if (res->warm_start > 0 && res->warm_loaded) {
+        fprintf(out, "\n  warm start: batch TWOSTEP solution of the first %ld samples loaded at t = %.1f s\n",
+                res->warm_start, res->warm_loaded_at_s);
+    } else if (res->warm_start > 0) {
+        fprintf(out, "\n  warm start: not loaded (%s); the filter started from the prior\n",
+                magcal_batch_status_str((magcal_status_t)res->warm_status));
     }
     if (res->converged) {
         fprintf(out, "\n  converged: yes, since t = %.1f s\n", res->converged_at_s);

@@ -10,6 +10,7 @@
 
 #include "hs_json.h"
 #include "hs_replay.h"
+#include "magcal/magcal_batch.h"
 #ifdef HS_REPLAY_HAVE_BATCH
 #include "hs_batch.h"
 #endif
@@ -200,15 +201,45 @@ static double state_prior(const magcal_config_t *cfg, int model, int i, double *
     return (double)cfg->init_K_nT[r][c];
 }
 
+/* The warm start (--warm-start N): samples go through magcal_batch_step,
+ * which collects N of them, solves the batch problem and loads its estimate
+ * and covariance into the filter; with N = 0 they go to magcal_step. */
+typedef struct {
+    magcal_batch_t batch;
+    int on;
+} warm_t;
+
+static int warm_init(warm_t *w, const magcal_config_t *cfg, long n_collect)
+{
+    w->on = 0;
+    if (n_collect <= 0) {
+        return 0;
+    }
+    magcal_batch_options_t bo;
+    magcal_batch_options_default(&bo);
+    bo.n_collect = (uint32_t)n_collect;
+    if (magcal_batch_init(&w->batch, cfg, &bo) != MAGCAL_OK) {
+        return -1;
+    }
+    w->on = 1;
+    return 0;
+}
+
+static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sample_t *s, magcal_result_t *r)
+{
+    return w->on ? magcal_batch_step(&w->batch, f, s, r) : magcal_step(f, s, r);
+}
+
 /* The filter over the log in reverse order (time mirrored; the duty that
  * acted on each reading is given directly, so the lag is 0). */
 static void run_backward(const hs_replay_opts_t *o, const hs_log_t *log, hs_replay_result_t *res)
 {
     static magcal_filter_t bf; /* kept off the stack */
+    static warm_t bw;
     magcal_config_t cfg = res->cfg;
     cfg.duty_lag = 0;
     memset(&res->bwd_est, 0, sizeof res->bwd_est);
-    if (magcal_init(&bf, &cfg) != MAGCAL_OK || log->n == 0) {
+    if (magcal_init(&bf, &cfg) != MAGCAL_OK || log->n == 0 || warm_init(&bw, &cfg, o->warm_start) != 0) {
         return;
     }
     int64_t t_end = log->rows[log->n - 1].t_us;
@@ -227,7 +258,7 @@ static void run_backward(const hs_replay_opts_t *o, const hs_log_t *log, hs_repl
         }
         s.href_nT = (magcal_real_t)row->href_nT;
         s.href_sigma_nT = (magcal_real_t)row->href_sigma_nT;
-        (void)magcal_step(&bf, &s, NULL);
+        (void)warm_step(&bw, &bf, &s, NULL);
     }
     magcal_get_estimate(&bf, &res->bwd_est);
     magcal_get_counters(&bf, &res->bwd_counters);
@@ -301,10 +332,17 @@ int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv,
     if (st == MAGCAL_OK) {
         st = magcal_init(&filt, &res->cfg);
     }
+    static warm_t warm;
+    if (st == MAGCAL_OK && warm_init(&warm, &res->cfg, o->warm_start) != 0) {
+        st = MAGCAL_ERR_ARG;
+    }
     if (st != MAGCAL_OK) {
         fprintf(err, "replay: the filter refused the configuration: %s\n", magcal_status_str(st));
         return HS_EXIT_FILTER;
     }
+    res->warm_start = warm.on ? o->warm_start : 0;
+    res->warm_loaded_at_s = NAN;
+    res->warm_status = (int)MAGCAL_BATCH_ERR_NOT_SOLVED;
     res->pts = calloc(log->n > 0 ? log->n : 1, sizeof(*res->pts));
     if (res->pts == NULL) {
         fprintf(err, "replay: out of memory\n");
@@ -351,7 +389,17 @@ int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv,
         s.href_sigma_nT = (magcal_real_t)row->href_sigma_nT;
         magcal_result_t r;
         memset(&r, 0, sizeof r);
-        st = magcal_step(&filt, &s, &r);
+        st = warm_step(&warm, &filt, &s, &r);
+        if (warm.on && !res->warm_loaded) {
+            magcal_batch_info_t bi;
+            if (magcal_batch_get_info(&warm.batch, &bi) == MAGCAL_OK) {
+                res->warm_status = (int)bi.solve_status;
+                if (bi.phase == MAGCAL_BATCH_LOADED) {
+                    res->warm_loaded = 1;
+                    res->warm_loaded_at_s = row->t_s;
+                }
+            }
+        }
         p->status = (int)st;
         p->measured = !status_is_input_invalid(st) && isfinite(p->raw_nT) &&
                       (!uses_duty || u_eff != NULL);

@@ -24,11 +24,6 @@ endforeach()
 if(TARGET hostsim_scenario)
   foreach(preset tumble bdot pwm_lag1 slow faults)
     set(_labels replay)
-    if(preset STREQUAL "slow")
-      # Fails with the current filter (see the replay report): the estimate
-      # is far outside its sigmas on this weakly observable preset.
-      list(APPEND _labels known_filter_issue)
-    endif()
     magcal_add_test(NAME replay_e2e_${preset} SOURCES test_e2e.c rt_util.c rt_generate.c
       FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS ${_labels} TIMEOUT 60)
     if(TARGET replay_e2e_${preset}_f64)
