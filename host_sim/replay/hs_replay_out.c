@@ -445,8 +445,11 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
     if (res->warm_start > 0 && res->warm_loaded) {
         fprintf(out, "\n  warm start: batch TWOSTEP solution of the first %ld samples loaded at t = %.1f s\n",
                 res->warm_start, res->warm_loaded_at_s);
+    } else if (res->warm_start > 0 && res->warm_status == (int)MAGCAL_BATCH_ERR_NOT_SOLVED) {
+        fprintf(out, "\n  warm start: none (fewer than %ld usable samples); the filter started from the prior\n",
+                res->warm_start);
     } else if (res->warm_start > 0) {
-        fprintf(out, "\n  warm start: not loaded (%s); the filter started from the prior\n",
+        fprintf(out, "\n  warm start: not loaded (batch solve: %s); the filter started from the prior\n",
                 magcal_batch_status_str((magcal_status_t)res->warm_status));
     }
     if (res->converged) {
