@@ -52,6 +52,15 @@
 #define LIM_NOISE_MAX_NT MAGCAL_R(10000.0)
 #define LIM_REF_REL_MAX MAGCAL_R(0.1)
 #define LIM_ALPHA_MAX MAGCAL_R(2.0)
+/* Sigmas (initial, loaded, convergence thresholds) and random walks are kept
+ * in ranges whose normalised squares are normal numbers in float32 for any
+ * field_norm_nT, so no variance over- or underflows. */
+#define LIM_SIGMA_NT_MIN MAGCAL_R(1e-3)
+#define LIM_SIGMA_NT_MAX MAGCAL_R(1e7)
+#define LIM_D_SIGMA_MIN MAGCAL_R(1e-9)
+#define LIM_D_SIGMA_MAX MAGCAL_R(10.0)
+#define LIM_RW_NT_MAX MAGCAL_R(1e4)
+#define LIM_D_RW_MAX MAGCAL_R(1.0)
 
 /* The update is shortened by halving at most this many times to stay
  * inside the plausibility bounds. */
@@ -223,6 +232,13 @@ static int non_negative(magcal_real_t v)
     return magcal_finite(v) && v >= MAGCAL_R(0.0);
 }
 
+/* One-sigma values of the three groups within their documented ranges. */
+static int sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t k_nT)
+{
+    return in_range(bias_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX) && in_range(d, LIM_D_SIGMA_MIN, LIM_D_SIGMA_MAX) &&
+           in_range(k_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX);
+}
+
 static magcal_status_t validate_config(const magcal_config_t *c)
 {
     if (!is_model(c->model)) {
@@ -243,8 +259,9 @@ static magcal_status_t validate_config(const magcal_config_t *c)
         !in_range(c->ref_sigma_rel, MAGCAL_R(0.0), LIM_REF_REL_MAX)) {
         return MAGCAL_ERR_CFG_REF_SIGMA;
     }
-    if (!non_negative(c->bias_rw_nT_sqrt_s) || !non_negative(c->d_rw_sqrt_s) ||
-        !non_negative(c->k_rw_nT_sqrt_s)) {
+    if (!in_range(c->bias_rw_nT_sqrt_s, MAGCAL_R(0.0), LIM_RW_NT_MAX) ||
+        !in_range(c->d_rw_sqrt_s, MAGCAL_R(0.0), LIM_D_RW_MAX) ||
+        !in_range(c->k_rw_nT_sqrt_s, MAGCAL_R(0.0), LIM_RW_NT_MAX)) {
         return MAGCAL_ERR_CFG_PROCESS_NOISE;
     }
     if (!magcal_finite(c->gate_nis) || c->gate_nis < MAGCAL_R(1.0)) {
@@ -265,7 +282,7 @@ static magcal_status_t validate_config(const magcal_config_t *c)
             return MAGCAL_ERR_CFG_UKF;
         }
     }
-    if (!positive(c->init_bias_sigma_nT) || !positive(c->init_d_sigma) || !positive(c->init_k_sigma_nT)) {
+    if (!sigmas_in_range(c->init_bias_sigma_nT, c->init_d_sigma, c->init_k_sigma_nT)) {
         return MAGCAL_ERR_CFG_INITIAL_SIGMA;
     }
     if (!positive(c->max_bias_nT) || !positive(c->max_k_nT) || !positive(c->eig_min) ||
@@ -292,7 +309,7 @@ static magcal_status_t validate_config(const magcal_config_t *c)
     if (!positive(c->max_gap_s) || c->max_gap_s > MAGCAL_R(1e12)) {
         return MAGCAL_ERR_CFG_TIME;
     }
-    if (!positive(c->conv_bias_sigma_nT) || !positive(c->conv_d_sigma) || !positive(c->conv_k_sigma_nT)) {
+    if (!sigmas_in_range(c->conv_bias_sigma_nT, c->conv_d_sigma, c->conv_k_sigma_nT)) {
         return MAGCAL_ERR_CFG_CONVERGENCE;
     }
     if (c->divergence_rejects == 0u || !magcal_finite(c->divergence_inflation) ||
@@ -658,12 +675,32 @@ static void repair_covariance(magcal_filter_t *f)
     }
 }
 
+/* Normalised variance range of state i (the sigma ranges, squared). */
+static void variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
+{
+    if (i >= IDX_D && i < IDX_K) {
+        *lo = LIM_D_SIGMA_MIN * LIM_D_SIGMA_MIN;
+        *hi = LIM_D_SIGMA_MAX * LIM_D_SIGMA_MAX;
+    } else {
+        const magcal_real_t a = LIM_SIGMA_NT_MIN * f->k.inv_norm, b = LIM_SIGMA_NT_MAX * f->k.inv_norm;
+        *lo = a * a;
+        *hi = b * b;
+    }
+}
+
 /* P_ii += q_i dt (random walk; the prediction of the mean is the identity). */
 static void predict(magcal_filter_t *f, magcal_real_t dt)
 {
     const int n = (int)f->k.n;
     for (int i = 0; i < n; ++i) {
-        f->e.P[i * n + i] += f->k.q[i] * dt;
+        /* A variance grows up to the top of its range and no further (only
+         * growth is skipped, so P stays positive definite). */
+        magcal_real_t lo, hi;
+        variance_range(f, i, &lo, &hi);
+        const magcal_real_t v = f->e.P[i * n + i] + f->k.q[i] * dt;
+        if (v <= hi) {
+            f->e.P[i * n + i] = v;
+        }
     }
 }
 
@@ -1118,8 +1155,12 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
     magcal_real_t y[3];
     corrected_field(filt->e.x, (int)filt->k.n, MAGCAL_R(1.0), b, u, y);
     for (int i = 0; i < 3; ++i) {
-        b_cal_nT[i] = y[i] * filt->cfg.field_norm_nT;
+        y[i] *= filt->cfg.field_norm_nT;
+        if (!magcal_finite(y[i])) {
+            return MAGCAL_ERR_ARG; /* the input is so large that the result overflows */
+        }
     }
+    memcpy(b_cal_nT, y, sizeof(y));
     return MAGCAL_OK;
 }
 
@@ -1150,7 +1191,7 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
     if (!initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    if (!positive(bias_sigma_nT) || !positive(d_sigma) || !positive(k_sigma_nT)) {
+    if (!sigmas_in_range(bias_sigma_nT, d_sigma, k_sigma_nT)) {
         return MAGCAL_ERR_LOAD_SIGMA;
     }
     const int n = (int)filt->k.n;
@@ -1175,11 +1216,19 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
     return MAGCAL_OK;
 }
 
-/* Factor the full symmetric matrix held in the workspace S in place:
- * 1 if it is positive definite and finite. */
+/* Factor the full symmetric matrix held in the workspace S in place: 1 if
+ * its variances are within their ranges and it is positive definite. */
 static int workspace_is_pd(magcal_filter_t *f)
 {
-    return magcal_la_cholesky(f->S, f->S, (int)f->k.n) == 0;
+    const int n = (int)f->k.n;
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t lo, hi;
+        variance_range(f, i, &lo, &hi);
+        if (!in_range(f->S[i * n + i], lo, hi)) {
+            return 0;
+        }
+    }
+    return magcal_la_cholesky(f->S, f->S, n) == 0;
 }
 
 magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal,

@@ -327,21 +327,30 @@ magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t po
         return igrf_fail(out, st);
     }
     /* rho = sqrt(x^2 + y^2), r = sqrt(rho^2 + z^2); sin th = rho / r,
-     * cos th = z / r; cos ph = x / rho, sin ph = y / rho (lon 0 on the axis). */
-    rho = IGRF_SQRT(pos_km[0] * pos_km[0] + pos_km[1] * pos_km[1]);
+     * cos th = z / r; cos ph = x / rho, sin ph = y / rho (lon 0 on the axis).
+     * x and y are scaled by m = max(|x|, |y|) first: near the polar axis
+     * x^2 + y^2 would underflow and cos ph, sin ph would not be a unit pair. */
+    {
+        const magcal_real_t ax = IGRF_FABS(pos_km[0]), ay = IGRF_FABS(pos_km[1]);
+        const magcal_real_t m = (ax > ay) ? ax : ay;
+        if (m > IGRF_REAL(0)) {
+            const magcal_real_t xs = pos_km[0] / m, ys = pos_km[1] / m;
+            const magcal_real_t h = IGRF_SQRT(xs * xs + ys * ys);
+            rho = m * h;
+            p.cos_ph = xs / h;
+            p.sin_ph = ys / h;
+        } else {
+            rho = IGRF_REAL(0);
+            p.cos_ph = IGRF_REAL(1);
+            p.sin_ph = IGRF_REAL(0);
+        }
+    }
     p.r_km = IGRF_SQRT(rho * rho + pos_km[2] * pos_km[2]);
     if (p.r_km < IGRF_REAL(MAGCAL_IGRF_MIN_RADIUS_KM) || p.r_km > IGRF_REAL(MAGCAL_IGRF_MAX_RADIUS_KM)) {
         return igrf_fail(out, MAGCAL_IGRF_ERR_RADIUS);
     }
     p.sin_th = rho / p.r_km;
     p.cos_th = pos_km[2] / p.r_km;
-    if (rho > IGRF_REAL(0)) {
-        p.cos_ph = pos_km[0] / rho;
-        p.sin_ph = pos_km[1] / rho;
-    } else {
-        p.cos_ph = IGRF_REAL(1);
-        p.sin_ph = IGRF_REAL(0);
-    }
     return igrf_finish(year, &p, degree, out);
 }
 

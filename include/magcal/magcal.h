@@ -104,16 +104,16 @@ typedef enum magcal_status {
     MAGCAL_ERR_CFG_FIELD_NORM = -12,     /**< field_norm_nT not finite or outside [1000, 200000]. */
     MAGCAL_ERR_CFG_SENSOR_NOISE = -13,   /**< a sensor_noise_nT entry not finite or outside (0, 10000]. */
     MAGCAL_ERR_CFG_REF_SIGMA = -14,      /**< ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */
-    MAGCAL_ERR_CFG_PROCESS_NOISE = -15,  /**< a random-walk density negative or not finite. */
+    MAGCAL_ERR_CFG_PROCESS_NOISE = -15,  /**< a random walk not finite or outside [0, 1e4] nT/sqrt(s) (bias, K) or [0, 1] 1/sqrt(s) (D). */
     MAGCAL_ERR_CFG_GATE = -16,           /**< gate_nis not finite or below 1. */
     MAGCAL_ERR_CFG_UKF = -17,            /**< ukf_alpha, ukf_beta, ukf_kappa give a negative weight or are not finite. */
-    MAGCAL_ERR_CFG_INITIAL_SIGMA = -18,  /**< an initial sigma is not finite or not positive. */
+    MAGCAL_ERR_CFG_INITIAL_SIGMA = -18,  /**< an initial sigma not finite or outside [1e-3, 1e7] nT (bias, K) or [1e-9, 10] (D). */
     MAGCAL_ERR_CFG_INITIAL_STATE = -19,  /**< the initial estimate (the entries the model uses) is not finite or outside the plausibility bounds. */
     MAGCAL_ERR_CFG_BOUNDS = -20,         /**< plausibility bounds not finite or inconsistent: need max_bias_nT > 0, max_k_nT > 0, 0 < eig_min < 1 < eig_max (the identity must be plausible). */
     MAGCAL_ERR_CFG_SENSOR_RANGE = -21,   /**< sensor_range_nT not finite or not positive. */
     MAGCAL_ERR_CFG_HREF_RANGE = -22,     /**< href_min_nT/href_max_nT not finite, min <= 0 or min >= max. */
     MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite, not positive or above 1e12 s (it must fit in int64 microseconds). */
-    MAGCAL_ERR_CFG_CONVERGENCE = -24,    /**< a convergence threshold not finite or not positive. */
+    MAGCAL_ERR_CFG_CONVERGENCE = -24,    /**< a convergence threshold not finite or outside the initial-sigma ranges. */
     MAGCAL_ERR_CFG_DIVERGENCE = -25,     /**< divergence_rejects is 0, or divergence_inflation not finite or below 1. */
 
     /* Sample rejections (magcal_step). The estimate x is unchanged. */
@@ -134,7 +134,7 @@ typedef enum magcal_status {
 
     /* magcal_load errors. */
     MAGCAL_ERR_LOAD_VALUE = -60,        /**< a calibration value the model uses is not finite or outside the plausibility bounds. */
-    MAGCAL_ERR_LOAD_SIGMA = -61,        /**< a sigma is not finite or not positive (or a covariance not positive definite). */
+    MAGCAL_ERR_LOAD_SIGMA = -61,        /**< a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */
 
     /* magcal_save / magcal_restore errors (the filter is unchanged). */
     MAGCAL_ERR_PERSIST_SPACE = -70,     /**< magcal_save: the buffer is smaller than magcal_save_size(). */
@@ -143,7 +143,7 @@ typedef enum magcal_status {
     MAGCAL_ERR_PERSIST_VERSION = -73,   /**< magcal_restore: format version not supported. */
     MAGCAL_ERR_PERSIST_MODEL = -74,     /**< magcal_restore: written by a filter with another model. */
     MAGCAL_ERR_PERSIST_CRC = -75,       /**< magcal_restore: CRC-32 mismatch (corrupted). */
-    MAGCAL_ERR_PERSIST_VALUE = -76      /**< magcal_restore: intact but its estimate is implausible or its covariance not positive definite. */
+    MAGCAL_ERR_PERSIST_VALUE = -76      /**< magcal_restore: intact but its estimate is implausible, a variance outside the initial-sigma ranges, or its covariance not positive definite. */
 } magcal_status_t;
 
 /** Measurement model: the number of states. */
@@ -400,7 +400,7 @@ magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters
  * duty is the duty that acted on this sample (apply the lag yourself); it
  * may be NULL for "no torquer current". b_cal may alias b_raw.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG if an
- *         input is not finite (b_cal is then left unchanged).
+ *         input or the result is not finite (b_cal is then left unchanged).
  */
 magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_raw_nT[3],
                              const magcal_real_t duty[3], magcal_real_t b_cal_nT[3]);

@@ -146,8 +146,9 @@ static void test_one_year(void **state)
     magcal_get_counters(&f, &c);
     print_message("used %u, outliers %u, bounds %u, inflations %u; %ld hourly checks, %ld outside 3 sigma "
                   "(worst %.2f sigma)\n",
-                  c.used, c.rejected[magcal_reject_index(MAGCAL_REJ_OUTLIER)],
-                  c.rejected[magcal_reject_index(MAGCAL_REJ_BOUNDS)], c.inflations, checks, outside, worst_z);
+                  (unsigned)c.used, (unsigned)c.rejected[magcal_reject_index(MAGCAL_REJ_OUTLIER)],
+                  (unsigned)c.rejected[magcal_reject_index(MAGCAL_REJ_BOUNDS)], (unsigned)c.inflations, checks,
+                  outside, worst_z);
     assert_int_equal(nonfinite, 0);
     assert_int_equal(numeric, 0);
     /* Each check is a 3-axis test at 3 sigma (0.8 % expected outside for a

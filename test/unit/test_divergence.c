@@ -78,7 +78,8 @@ static void test_bias_step_is_tracked(void **state)
     run(30u, &o);
     print_message("with divergence handling: %u used, %u outliers after the step, %u inflations, "
                   "final bias error %.2f sigma\n",
-                  o.used_after_step, o.outliers_after_step, o.inflations, o.final_error_sigma);
+                  (unsigned)o.used_after_step, (unsigned)o.outliers_after_step, (unsigned)o.inflations,
+                  o.final_error_sigma);
     assert_true(o.inflations >= 1u);
     assert_true(o.final_error_sigma <= 3.0);
     assert_true(o.used_after_step > (uint32_t)(0.9 * (N_SAMPLES - STEP_AT_S)));
@@ -89,8 +90,8 @@ static void test_without_handling_rejects_forever(void **state)
     (void)state;
     outcome_t o;
     run(UINT32_MAX, &o);
-    print_message("without: %u used, %u outliers after the step, final bias error %.1f sigma\n", o.used_after_step,
-                  o.outliers_after_step, o.final_error_sigma);
+    print_message("without: %u used, %u outliers after the step, final bias error %.1f sigma\n",
+                  (unsigned)o.used_after_step, (unsigned)o.outliers_after_step, o.final_error_sigma);
     assert_int_equal(o.inflations, 0u);
     /* Most samples are gated out and the few that pass cannot move a
      * confident estimate to the new bias. */
