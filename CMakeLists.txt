@@ -112,6 +112,19 @@ foreach(fl ${MAGCAL_FLAVOURS})
   endif()
 endforeach()
 
+# Fixed-point filter (integer only, every target; no magcal_real_t):
+# include/magcal/magcal_q31.h. It includes magcal.h for the status codes,
+# hence the generated header of the selected flavour on its include path.
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_q31.c)
+  add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c)
+  target_include_directories(magcal_q31 PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(magcal_q31 PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+  add_library(magcal::q31 ALIAS magcal_q31)
+endif()
+
 add_library(magcal::magcal ALIAS magcal_${MAGCAL_SELECTED})
 set_target_properties(magcal_${MAGCAL_SELECTED} PROPERTIES OUTPUT_NAME magcal EXPORT_NAME magcal)
 if(TARGET magcal_igrf_${MAGCAL_SELECTED})
@@ -127,6 +140,9 @@ include(CMakePackageConfigHelpers)
 set(_magcal_install_targets magcal_${MAGCAL_SELECTED})
 if(TARGET magcal_igrf_${MAGCAL_SELECTED})
   list(APPEND _magcal_install_targets magcal_igrf_${MAGCAL_SELECTED})
+endif()
+if(TARGET magcal_q31)
+  list(APPEND _magcal_install_targets magcal_q31)
 endif()
 install(TARGETS ${_magcal_install_targets} EXPORT magcalTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

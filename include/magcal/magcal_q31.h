@@ -1,0 +1,237 @@
+/**
+ * @file magcal_q31.h
+ * @brief Fixed-point (integer only) build of the calibration filter, for
+ *        processors without an FPU. Library magcal_q31; parallel to magcal.h.
+ *
+ * Same estimator as magcal.h (read its file comment for the model and the
+ * state order): an attitude-independent unscented Kalman filter on the
+ * scalar measurement |(I + D) B - b - K u| = |H|, models 9, 12 and 18, the
+ * same input checks, innovation gate, plausibility bounds with step
+ * shortening, covariance repair and divergence inflation, and the same
+ * magcal_status_t codes. Not provided: persistence, checkpoints and memory
+ * upset checks (magcal_save/restore/check), magcal_load.
+ *
+ * What differs is the arithmetic: int32 values, int64 intermediates, no
+ * floating point anywhere (no float or double type, no soft-float helper
+ * routine is linked). Every operation saturates on overflow, never wraps.
+ * Quantities are fixed-point numbers "Qm": the integer v stands for
+ * v / 2^m. docs/fixed-point.md gives the range of every internal quantity
+ * and why its format was chosen.
+ *
+ * ## Square-root form
+ *
+ * The covariance is never formed. The filter keeps the lower-triangular
+ * Cholesky factor of the covariance of the *scaled* state x_i / s0_i (s0_i
+ * the initial one-sigma of state i), so every entry of the factor lies in
+ * [-1, 1] (Q31) while no variance exceeds its initial value. The sigma
+ * points use its columns directly; the measurement update is a rank-1
+ * Cholesky downdate; process noise is added exactly, by rank-1 updates, but
+ * only once MAGCAL_Q31_PROCESS_PERIOD_US of elapsed time has accumulated
+ * (and on a time jump): it costs as much as four steps, and with the
+ * default random walks 300 s of it is below 1 % of a converged variance.
+ * A downdate that would lose positive definiteness is a factorisation
+ * failure (MAGCAL_REJ_COVARIANCE, the factor is repaired to its diagonal).
+ * docs/fixed-point.md explains the choices and gives the measured
+ * agreement with float32 and the cost.
+ *
+ * ## Inputs, as a magnetometer delivers them
+ *
+ *   - raw field: counts (int32), times cfg.lsb_nT_q16 nT per count;
+ *   - duties: Q15 in an int32 (32768 = full duty +1, -32768 = -1);
+ *   - |H|: nT in Q8 (uint32, up to 16.7e6 nT); time: microseconds, int64.
+ *
+ * Out-of-range inputs are rejected with the MAGCAL_REJ_* code of the float
+ * filter. Values the fixed-point ranges cannot hold (a corrected field
+ * longer than MAGCAL_Q31_MAX_FIELD_NORMALISED times the nominal field, an
+ * innovation variance beyond its Q format) give MAGCAL_REJ_NUMERIC: never
+ * a wrapped or garbage result.
+ *
+ *     magcal_q31_config_t cfg;
+ *     static magcal_q31_filter_t filt;
+ *     magcal_q31_config_default(&cfg, MAGCAL_MODEL_18);
+ *     cfg.lsb_nT_q16 = 10u << 16;          // 10 nT per count
+ *     cfg.sensor_range_counts = 10000u;     // saturation at +/-100,000 nT
+ *     if (magcal_q31_init(&filt, &cfg) != MAGCAL_OK) { ... }
+ *     magcal_q31_sample_t s = { t_us, {cx, cy, cz}, {ux, uy, uz}, href_nT << 8 };
+ *     magcal_q31_result_t r;
+ *     magcal_status_t st = magcal_q31_step(&filt, &s, &r);
+ */
+#ifndef MAGCAL_MAGCAL_Q31_H
+#define MAGCAL_MAGCAL_Q31_H
+
+#include <stdint.h>
+
+#include "magcal/magcal.h" /* magcal_status_t, magcal_model_t, magcal_counters_t, MAGCAL_FLAG_* */
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Largest model of the fixed-point filter (sizes magcal_q31_filter_t). */
+#define MAGCAL_Q31_MAX_STATES 18
+
+/** Process noise is added when this much time has accumulated (us, 300 s), and on a time jump. */
+#define MAGCAL_Q31_PROCESS_PERIOD_US 300000000
+
+/** Corrected fields longer than this many times field_norm_nT are beyond the Q28 range: MAGCAL_REJ_NUMERIC. */
+#define MAGCAL_Q31_MAX_FIELD_NORMALISED 7
+
+/** Full duty (+1) in Q15. */
+#define MAGCAL_Q31_DUTY_ONE 32768
+
+/**
+ * Configuration: integers only. Units and Q formats are in the names
+ * (_q16: value * 2^16, _q30: value * 2^30; _u: micro-units, _p: pico-units).
+ * magcal_q31_init validates it (limits in brackets; a field outside them
+ * gives the MAGCAL_ERR_CFG_* code of the float filter) and keeps a copy.
+ */
+typedef struct magcal_q31_config {
+    magcal_model_t model;  /**< 9, 12 or 18. */
+    uint8_t duty_lag;      /**< 0 or 1, as in magcal_config_t. */
+    uint32_t lsb_nT_q16;   /**< nT per count, Q16 [1 (1.5e-5 nT) .. 1000 nT]. Default 1 nT (with the default range: +/-100,000 nT). */
+    uint32_t field_norm_nT; /**< normalising field [1000, 200000]. Default 50,000. */
+    uint32_t sensor_noise_nT[3]; /**< one sigma per axis [1, 10000]. Default 100. */
+    uint32_t ref_sigma_nT; /**< reference error [0, 10000]. Default 100. */
+    uint32_t ref_sigma_rel_q31; /**< reference error relative to |H|, Q31 [0, 0.1]. Default 0. */
+    uint32_t bias_rw_unT_sqrt_s; /**< bias random walk, 1e-6 nT per sqrt(s). Default 10,000 (0.01). */
+    uint32_t d_rw_p_sqrt_s;      /**< D random walk, 1e-12 per sqrt(s). Default 100,000 (1e-7). */
+    uint32_t k_rw_unT_sqrt_s;    /**< K random walk, 1e-6 nT per sqrt(s). Default 10,000 (0.01). */
+    uint32_t gate_nis_q16;  /**< gate on the NIS, Q16 [1, 10000]. Default 25. */
+    int32_t ukf_alpha_q16;  /**< (0, 2]. Default 1. */
+    int32_t ukf_beta_q16;   /**< [0, 16]. Default 2. */
+    int32_t ukf_kappa_q16;  /**< [-n + 1, 64]; the weights must be non-negative. Default 0. */
+    int32_t init_bias_nT[3];   /**< initial estimate. Default 0. */
+    int32_t init_D_q30[6];     /**< D11 D22 D33 D12 D13 D23, Q30. Default 0. */
+    int32_t init_K_nT[3][3];   /**< nT per full duty; entries a model lacks are not read. */
+    uint32_t init_bias_sigma_nT; /**< [1, field_norm). Default 5,000. */
+    uint32_t init_d_sigma_q30;   /**< (0, 1), Q30. Default 0.05. */
+    uint32_t init_k_sigma_nT;    /**< [1, field_norm). Default 2,000. */
+    uint32_t max_bias_nT;   /**< |b_i| bound [1, 4 field_norm]. Default 20,000. */
+    uint32_t eig_min_q30;   /**< eigenvalues of I + D inside (eig_min, eig_max): 0 < min < 1 < max < 4, Q30. Default 0.5, 2. */
+    uint32_t eig_max_q30;
+    uint32_t max_k_nT;      /**< |K_ij| bound [1, 4 field_norm]. Default 20,000. */
+    uint32_t sensor_range_counts; /**< |count| beyond this is saturated (MAGCAL_REJ_B_RANGE); range * lsb <= 2 field_norm. Default 100,000. */
+    uint32_t href_min_nT;   /**< valid |H| (0 < min < max <= 4 field_norm). Defaults 10,000, 100,000. */
+    uint32_t href_max_nT;
+    uint32_t max_gap_s;     /**< a longer gap is a time jump [1, 1e6]. Default 86,400. */
+    uint32_t conv_bias_sigma_nT; /**< convergence thresholds (> 0). Defaults 50, 0.002 (Q30), 100, 50. */
+    uint32_t conv_d_sigma_q30;
+    uint32_t conv_k_sigma_nT;
+    uint32_t conv_min_used;
+    uint32_t divergence_rejects;   /**< > 0. Default 30. */
+    uint32_t divergence_inflation; /**< integer factor [1, 10000]. Default 100. */
+} magcal_q31_config_t;
+
+/** One sample in sensor units. */
+typedef struct magcal_q31_sample {
+    int64_t t_us;          /**< microseconds, monotonic clock. */
+    int32_t b_counts[3];   /**< raw reading, counts. */
+    int32_t duty_q15[3];   /**< commanded duty, Q15, [-32768, 32768]. Ignored by model 9. */
+    uint32_t href_nT_q8;   /**< |H| in nT, Q8 (1/256 nT; an integer nT is href << 8). */
+} magcal_q31_sample_t;
+
+/** What magcal_q31_step did (fields as in magcal_result_t, nT in Q8, NIS in Q16). */
+typedef struct magcal_q31_result {
+    magcal_status_t status;
+    uint32_t flags;           /**< MAGCAL_FLAG_* */
+    int32_t b_cal_nT_q8[3];   /**< calibrated field, nT Q8 (valid with MAGCAL_FLAG_CAL_VALID). */
+    int32_t residual_nT_q8;   /**< |b_cal| - href, nT Q8. */
+    int32_t innovation_nT_q8; /**< href - predicted magnitude, nT Q8 (0 if not computed). */
+    uint32_t nis_q16;         /**< NIS, Q16, saturated (0 if not computed). */
+} magcal_q31_result_t;
+
+/** Estimate with one-sigma uncertainties: nT in Q8 (b, K), D in Q30. */
+typedef struct magcal_q31_estimate {
+    magcal_model_t model;
+    int32_t bias_nT_q8[3];
+    int32_t bias_sigma_nT_q8[3];
+    int32_t D_q30[6];
+    int32_t D_sigma_q30[6];
+    int32_t K_nT_q8[3][3];
+    int32_t K_sigma_nT_q8[3][3];
+    uint8_t converged;
+} magcal_q31_estimate_t;
+
+/** The filter: caller-owned, members private. */
+typedef struct magcal_q31_filter {
+    uint32_t magic;
+    magcal_q31_config_t cfg;
+    struct {
+        uint32_t n;
+        int64_t max_gap_us;
+        int64_t lsb_q16;                      /* nT per count, Q16 */
+        int64_t count_gain;                   /* counts -> Q28: lsb_q16 2^32 / N (Q20) */
+        int64_t href_gain;                    /* nT Q8 -> Q28: 2^40 / N (Q20) */
+        int32_t s0_q31[MAGCAL_Q31_MAX_STATES];   /* initial sigma, normalised, Q31 */
+        int32_t gs0_q28[MAGCAL_Q31_MAX_STATES];  /* gamma * s0, Q28 */
+        int64_t qrate_q62[MAGCAL_Q31_MAX_STATES]; /* scaled random-walk variance per s, Q62 */
+        int64_t conv_var_q62[MAGCAL_Q31_MAX_STATES]; /* scaled convergence variance, Q62 */
+        int64_t noise_var_q48[3];             /* normalised sensor variance, Q48 */
+        int64_t ref_var_q48;                  /* normalised reference variance, Q48 */
+        int32_t wi_q31, wigamma_q31, wc0_q16;
+        int32_t max_b_q28, max_k_q28, eig_min_q28, eig_max_q28;
+        uint64_t gate_q48;
+    } k;
+    int32_t x_q28[MAGCAL_Q31_MAX_STATES];     /* normalised state, Q28 */
+    int32_t L_q31[MAGCAL_Q31_MAX_STATES * MAGCAL_Q31_MAX_STATES]; /* scaled Cholesky factor, lower, row-major */
+    uint64_t var_q58[MAGCAL_Q31_MAX_STATES];  /* diagonal of the scaled covariance, Q58 */
+    int32_t prev_duty_q15[3];
+    int64_t t_prev_us;
+    int64_t pn_acc_us;                        /* elapsed time whose process noise is not yet added */
+    uint8_t have_time, prev_duty_valid, converged;
+    uint32_t reject_run;
+    magcal_counters_t counters;
+    /* workspace of one step */
+    int32_t dzp_q28[MAGCAL_Q31_MAX_STATES];
+    int32_t dzm_q28[MAGCAL_Q31_MAX_STATES];
+    int32_t da_q28[MAGCAL_Q31_MAX_STATES];
+    int32_t w_q31[MAGCAL_Q31_MAX_STATES];
+    int32_t cand_q28[MAGCAL_Q31_MAX_STATES];
+} magcal_q31_filter_t;
+
+/** Defaults documented in magcal_q31_config_t. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_CFG_MODEL (cfg still filled). */
+magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model_t model);
+
+/** Validate, copy, start from the initial estimate. @return MAGCAL_OK, MAGCAL_ERR_NULL, a MAGCAL_ERR_CFG_* code. */
+magcal_status_t magcal_q31_init(magcal_q31_filter_t *filt, const magcal_q31_config_t *cfg);
+
+/** Restart from the initial estimate; counters and time cleared. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
+magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt);
+
+/**
+ * Process one sample, as magcal_step. result may be NULL. Inputs: counts
+ * (int32), duties Q15, |H| nT Q8 (see magcal_q31_sample_t); internally
+ * normalised Q28 (docs/fixed-point.md). Overflow: every intermediate
+ * saturates; one that cannot be represented (corrected field >=
+ * MAGCAL_Q31_MAX_FIELD_NORMALISED field norms, innovation variance >= 64
+ * field norms squared) gives MAGCAL_REJ_NUMERIC with the estimate
+ * unchanged; result fields saturate at their Q range.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a MAGCAL_REJ_*
+ *         code: B_RANGE, DUTY_RANGE, HREF_RANGE, TIME_NOT_INCREASING,
+ *         TIME_JUMP, NO_DUTY_HISTORY, OUTLIER, BOUNDS, COVARIANCE, NUMERIC
+ *         (integers have no NaN: the *_NONFINITE codes do not occur).
+ */
+magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_sample_t *sample,
+                                magcal_q31_result_t *result);
+
+/** Current estimate and one-sigma: b, K in nT Q8, D in Q30 (saturated at
+ *  +/-8.4e6 nT and +/-2). @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
+magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_q31_estimate_t *est);
+
+/** Sample counters. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
+magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_counters_t *counters);
+
+/**
+ * Calibrate a raw reading: b_cal = (I + D) B - b - K u, nT Q8 (saturated).
+ * duty_q15 may be NULL (no torquer current).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG
+ *         (a count beyond sensor_range_counts or a duty beyond +/-1).
+ */
+magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3],
+                                 const int32_t duty_q15[3], int32_t b_cal_nT_q8[3]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MAGCAL_MAGCAL_Q31_H */

@@ -1,0 +1,1138 @@
+/* Fixed-point build of the attitude-independent UKF (see magcal_q31.h for
+ * the behaviour and docs/fixed-point.md for the ranges). Integer only.
+ *
+ * Formats used below (normalised = divided by field_norm_nT):
+ *   fields, state x, sigma-point offsets, dz, innovation: Q28 (|v| < 8)
+ *   scaled Cholesky factor L (covariance of x_i / s0_i):  Q31 (|v| <= 1)
+ *   innovation variance Pzz, noise variances:            Q48 in int64
+ *   normalised innovation nu / sigma_z:                  Q24 (|v| < 128) */
+#include "magcal/magcal_q31.h"
+
+#include <stddef.h>
+#include <string.h>
+
+#include "magcal_q31_math.h"
+
+#define Q31_MAGIC 0x4D435131u /* "MCQ1" */
+
+#define IDX_B 0
+#define IDX_D 3
+#define IDX_K 9
+#define N_BIAS 3
+#define N_D 6
+#define NMAX MAGCAL_Q31_MAX_STATES
+
+#define Q16_ONE 65536
+#define Q28_SHIFT 28
+#define Q30_SHIFT 30
+#define Q31_SHIFT 31
+#define Q8_FROM_Q28 20               /* nT Q8 = x_q28 * N / 2^20 */
+#define DUTY_Q15_TO_Q28 13
+#define CONV_SHIFT 20                /* fractional bits of the input conversion gains */
+#define US_PER_S 1000000
+#define POW5_6 15625                 /* 10^6 = 2^6 5^6 */
+#define POW5_12 244140625            /* 10^12 = 2^12 5^12 */
+
+/* Defaults (see magcal_q31_config_t). */
+#define DEF_LSB_Q16 65536u
+#define DEF_FIELD_NORM_NT 50000u
+#define DEF_NOISE_NT 100u
+#define DEF_REF_SIGMA_NT 100u
+#define DEF_BIAS_RW_U 10000u
+#define DEF_D_RW_P 100000u
+#define DEF_K_RW_U 10000u
+#define DEF_GATE_Q16 (25u * 65536u)
+#define DEF_INIT_BIAS_SIGMA_NT 5000u
+#define DEF_INIT_D_SIGMA_Q30 53687091u /* 0.05 */
+#define DEF_INIT_K_SIGMA_NT 2000u
+#define DEF_MAX_BIAS_NT 20000u
+#define DEF_EIG_MIN_Q30 536870912u     /* 0.5 */
+#define DEF_EIG_MAX_Q30 2147483648u    /* 2 */
+#define DEF_MAX_K_NT 20000u
+#define DEF_RANGE_COUNTS 100000u
+#define DEF_HREF_MIN_NT 10000u
+#define DEF_HREF_MAX_NT 100000u
+#define DEF_MAX_GAP_S 86400u
+#define DEF_CONV_BIAS_NT 50u
+#define DEF_CONV_D_Q30 2147484u        /* 0.002 */
+#define DEF_CONV_K_NT 100u
+#define DEF_CONV_MIN_USED 50u
+#define DEF_DIV_REJECTS 30u
+#define DEF_DIV_INFLATION 100u
+
+/* Validation limits. */
+#define LIM_LSB_Q16_MAX (1000u * 65536u)
+#define LIM_NORM_MIN 1000u
+#define LIM_NORM_MAX 200000u
+#define LIM_NOISE_MAX 10000u
+#define LIM_REL_MAX_Q31 214748365u     /* 0.1 */
+#define LIM_GATE_MAX_Q16 (10000u * 65536u)
+#define LIM_ALPHA_MAX_Q16 (2 * Q16_ONE)
+#define LIM_BETA_MAX_Q16 (16 * Q16_ONE)
+#define LIM_KAPPA_MAX_Q16 (64 * Q16_ONE)
+#define LIM_RANGE_FIELDS 2u            /* range * lsb <= 2 field_norm */
+#define LIM_BOUND_FIELDS 4u            /* bias, K, href bounds <= 4 field_norm */
+#define LIM_GAP_MAX_S 1000000u
+#define LIM_INFLATION_MAX 10000u
+#define LIM_ENTRY_Q28 ((int32_t)4 << 28) /* |entry| of I + D - eig I beyond 4: implausible */
+
+#define RANK1_MANT_BITS 29 /* bits of the rotation coefficients in chol_rank1 */
+#define MAX_STEP_HALVINGS 4
+/* sqrt(2 s - s^2) for s = 1, 1/2, ..., 1/16, Q31: the downdate of a shortened step */
+static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {
+    2147483647, 1859775393, 1420470954, 1039636118, 747266183};
+
+#define PXZ_Q 43 /* cross covariance sums */
+#define NU_Q 24  /* normalised innovation */
+#define MIN_FIELD_Q28 268435 /* 1e-3 normalised */
+#define MAX_FIELD_Q28 ((int32_t)MAGCAL_Q31_MAX_FIELD_NORMALISED << 28)
+#define MAX_PZZ_Q48 ((int64_t)1 << 54) /* Pzz < 64: sigma_z fits Q28 */
+
+static int is_model(magcal_model_t m)
+{
+    return m == MAGCAL_MODEL_9 || m == MAGCAL_MODEL_12 || m == MAGCAL_MODEL_18;
+}
+
+magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model_t model)
+{
+    if (cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    memset(cfg, 0, sizeof(*cfg));
+    cfg->model = model;
+    cfg->lsb_nT_q16 = DEF_LSB_Q16;
+    cfg->field_norm_nT = DEF_FIELD_NORM_NT;
+    for (int i = 0; i < 3; ++i) {
+        cfg->sensor_noise_nT[i] = DEF_NOISE_NT;
+    }
+    cfg->ref_sigma_nT = DEF_REF_SIGMA_NT;
+    cfg->bias_rw_unT_sqrt_s = DEF_BIAS_RW_U;
+    cfg->d_rw_p_sqrt_s = DEF_D_RW_P;
+    cfg->k_rw_unT_sqrt_s = DEF_K_RW_U;
+    cfg->gate_nis_q16 = DEF_GATE_Q16;
+    cfg->ukf_alpha_q16 = Q16_ONE;
+    cfg->ukf_beta_q16 = 2 * Q16_ONE;
+    cfg->ukf_kappa_q16 = 0;
+    cfg->init_bias_sigma_nT = DEF_INIT_BIAS_SIGMA_NT;
+    cfg->init_d_sigma_q30 = DEF_INIT_D_SIGMA_Q30;
+    cfg->init_k_sigma_nT = DEF_INIT_K_SIGMA_NT;
+    cfg->max_bias_nT = DEF_MAX_BIAS_NT;
+    cfg->eig_min_q30 = DEF_EIG_MIN_Q30;
+    cfg->eig_max_q30 = DEF_EIG_MAX_Q30;
+    cfg->max_k_nT = DEF_MAX_K_NT;
+    cfg->sensor_range_counts = DEF_RANGE_COUNTS;
+    cfg->href_min_nT = DEF_HREF_MIN_NT;
+    cfg->href_max_nT = DEF_HREF_MAX_NT;
+    cfg->max_gap_s = DEF_MAX_GAP_S;
+    cfg->conv_bias_sigma_nT = DEF_CONV_BIAS_NT;
+    cfg->conv_d_sigma_q30 = DEF_CONV_D_Q30;
+    cfg->conv_k_sigma_nT = DEF_CONV_K_NT;
+    cfg->conv_min_used = DEF_CONV_MIN_USED;
+    cfg->divergence_rejects = DEF_DIV_REJECTS;
+    cfg->divergence_inflation = DEF_DIV_INFLATION;
+    return is_model(model) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
+}
+
+/* ------------------------------------------------------------------------
+ * Unit conversions (all saturating)
+ * ------------------------------------------------------------------------ */
+
+/* nT (integer) -> normalised Q28: v 2^28 / N */
+static int32_t nt_to_q28(int64_t v_nT, uint32_t norm)
+{
+    return magcal_q31_sat32((v_nT * ((int64_t)1 << Q28_SHIFT)) / (int64_t)norm);
+}
+
+/* nT Q8 -> normalised Q28: v 2^20 / N = v H / 2^20 with H = 2^40 / N
+ * precomputed (v <= 4 N 2^8: v H < 2^50). */
+static int32_t href_to_q28(const magcal_q31_filter_t *f, uint32_t v_q8)
+{
+    return magcal_q31_sat32(magcal_q31_rshift64((int64_t)v_q8 * f->k.href_gain, CONV_SHIFT));
+}
+
+/* counts -> normalised Q28: c lsb_q16 2^12 / N = c G / 2^20 with
+ * G = lsb_q16 2^32 / N precomputed (|c lsb| <= 2 N: |c G| < 2^50). */
+static int32_t counts_to_q28(const magcal_q31_filter_t *f, int32_t c)
+{
+    return magcal_q31_sat32(magcal_q31_rshift64((int64_t)c * f->k.count_gain, CONV_SHIFT));
+}
+
+/* normalised Q28 -> nT Q8 */
+static int32_t q28_to_nt_q8(int64_t v, uint32_t norm)
+{
+    return magcal_q31_sat32(magcal_q31_rshift64(v * (int64_t)norm, Q8_FROM_Q28));
+}
+
+/* a / b in Q31, saturated at just below 1 (a, b > 0). */
+static int32_t ratio_q31(uint64_t a, uint64_t b)
+{
+    if (a >= b) {
+        return INT32_MAX;
+    }
+    return (int32_t)((a << Q31_SHIFT) / b); /* a < b <= 2^32: no overflow */
+}
+
+/* ------------------------------------------------------------------------
+ * State helpers
+ * ------------------------------------------------------------------------ */
+
+static void state_from_config(const magcal_q31_config_t *c, int32_t *x)
+{
+    const int n = (int)c->model;
+    for (int i = 0; i < N_BIAS; ++i) {
+        x[IDX_B + i] = nt_to_q28(c->init_bias_nT[i], c->field_norm_nT);
+    }
+    for (int i = 0; i < N_D; ++i) {
+        x[IDX_D + i] = (int32_t)magcal_q31_rshift64(c->init_D_q30[i], Q30_SHIFT - Q28_SHIFT);
+    }
+    if (n == (int)MAGCAL_MODEL_12) {
+        for (int i = 0; i < 3; ++i) {
+            x[IDX_K + i] = nt_to_q28(c->init_K_nT[i][i], c->field_norm_nT);
+        }
+    } else if (n == (int)MAGCAL_MODEL_18) {
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                x[IDX_K + 3 * i + j] = nt_to_q28(c->init_K_nT[i][j], c->field_norm_nT);
+            }
+        }
+    }
+}
+
+/* y = base * B + D(v) B - b(v) - K(v) u, all Q28: the corrected field for
+ * the state (base 1) or its change for a state offset (base 0).
+ * 0, or -1 if a component left the Q28 range. */
+static int corrected_field(const int32_t *v, int n, int base, const int32_t b[3], const int32_t u[3],
+                           int32_t out[3])
+{
+    const int32_t *d = &v[IDX_D];
+    /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
+    static const uint8_t didx[3][3] = {{0, 3, 4}, {3, 1, 5}, {4, 5, 2}};
+    int bad = 0;
+    for (int i = 0; i < 3; ++i) {
+        int64_t acc = ((base ? (int64_t)b[i] : 0) - (int64_t)v[IDX_B + i]) * ((int64_t)1 << Q28_SHIFT);
+        /* zero entries are skipped: a sigma-point column of the factor is
+         * zero above its index (a third of the products) */
+        for (int j = 0; j < 3; ++j) {
+            if (d[didx[i][j]] != 0) {
+                acc += magcal_q31_lmul(d[didx[i][j]], b[j]);
+            }
+        }
+        if (n == (int)MAGCAL_MODEL_12) {
+            acc -= magcal_q31_lmul(v[IDX_K + i], u[i]);
+        } else if (n == (int)MAGCAL_MODEL_18) {
+            for (int j = 0; j < 3; ++j) {
+                if (v[IDX_K + 3 * i + j] != 0) {
+                    acc -= magcal_q31_lmul(v[IDX_K + 3 * i + j], u[j]);
+                }
+            }
+        }
+        const int64_t r = magcal_q31_rshift64(acc, Q28_SHIFT);
+        out[i] = magcal_q31_sat32(r);
+        bad |= (r != (int64_t)out[i]);
+    }
+    return bad ? -1 : 0;
+}
+
+/* Leading minors of [[a, d, e], [d, b, f], [e, f, c]] (Q28 entries below 4
+ * in magnitude) all > 0: a, a b - d^2 in Q56, and the determinant
+ * a (b c - f^2) - d (d c - f e) + e (d f - b e) with the 2x2 cofactors
+ * rounded to Q28 first (|cofactor| < 32: each product stays below 2^62). */
+static int sym3_pd_q28(const int32_t m[6])
+{
+    const int64_t a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5];
+    const int64_t m2 = a * b - d * d;
+    const int64_t c1 = magcal_q31_rshift64(b * c - f * f, Q28_SHIFT);
+    const int64_t c2 = magcal_q31_rshift64(d * c - f * e, Q28_SHIFT);
+    const int64_t c3 = magcal_q31_rshift64(d * f - b * e, Q28_SHIFT);
+    const int64_t m3 = a * c1 - d * c2 + e * c3;
+    return a > 0 && m2 > 0 && m3 > 0;
+}
+
+/* Plausibility: |b_i| <= max_b, |K_ij| <= max_k, eigenvalues of I + D in
+ * (eig_min, eig_max): I + D - eig_min I and eig_max I - I - D positive
+ * definite (tested in Q28; both positive definite imply every entry below
+ * eig_max - eig_min <= 4, so larger entries are implausible). */
+static int state_plausible(const magcal_q31_filter_t *f, const int32_t *x)
+{
+    const int n = (int)f->k.n;
+    for (int i = 0; i < N_BIAS; ++i) {
+        if (x[IDX_B + i] > f->k.max_b_q28 || x[IDX_B + i] < -f->k.max_b_q28) {
+            return 0;
+        }
+    }
+    for (int i = IDX_K; i < n; ++i) {
+        if (x[i] > f->k.max_k_q28 || x[i] < -f->k.max_k_q28) {
+            return 0;
+        }
+    }
+    const int32_t *d = &x[IDX_D];
+    int32_t lo[6], hi[6];
+    for (int i = 0; i < 6; ++i) {
+        int64_t l = d[i], h = -(int64_t)d[i];
+        if (i < 3) {
+            l += ((int64_t)1 << Q28_SHIFT) - f->k.eig_min_q28;
+            h += (int64_t)f->k.eig_max_q28 - ((int64_t)1 << Q28_SHIFT);
+        }
+        if (l >= LIM_ENTRY_Q28 || l <= -LIM_ENTRY_Q28 || h >= LIM_ENTRY_Q28 || h <= -LIM_ENTRY_Q28) {
+            return 0;
+        }
+        lo[i] = (int32_t)l;
+        hi[i] = (int32_t)h;
+    }
+    return sym3_pd_q28(lo) && sym3_pd_q28(hi);
+}
+
+/* P~_ii = sum_k L_ik^2 of the scaled covariance, Q58 (no overflow for 18 rows of Q31). */
+static uint64_t scaled_var_q58(const magcal_q31_filter_t *f, int i)
+{
+    const int n = (int)f->k.n;
+    uint64_t s = 0u;
+    for (int k = 0; k <= i; ++k) {
+        const int32_t l = f->L_q31[i * n + k];
+        s += (uint64_t)magcal_q31_lmul(l, l) >> 4;
+    }
+    return s;
+}
+
+/* The scaled variances from the factor (after every change other than a
+ * measurement downdate, which updates them itself). */
+static void resync_var(magcal_q31_filter_t *f)
+{
+    for (int i = 0; i < (int)f->k.n; ++i) {
+        f->var_q58[i] = scaled_var_q58(f, i);
+    }
+}
+
+/* ------------------------------------------------------------------------
+ * Configuration
+ * ------------------------------------------------------------------------ */
+
+static magcal_status_t validate_config(const magcal_q31_config_t *c)
+{
+    if (!is_model(c->model)) {
+        return MAGCAL_ERR_CFG_MODEL;
+    }
+    if (c->duty_lag > 1u) {
+        return MAGCAL_ERR_CFG_LAG;
+    }
+    if (c->field_norm_nT < LIM_NORM_MIN || c->field_norm_nT > LIM_NORM_MAX) {
+        return MAGCAL_ERR_CFG_FIELD_NORM;
+    }
+    for (int i = 0; i < 3; ++i) {
+        if (c->sensor_noise_nT[i] < 1u || c->sensor_noise_nT[i] > LIM_NOISE_MAX) {
+            return MAGCAL_ERR_CFG_SENSOR_NOISE;
+        }
+    }
+    if (c->ref_sigma_nT > LIM_NOISE_MAX || c->ref_sigma_rel_q31 > LIM_REL_MAX_Q31) {
+        return MAGCAL_ERR_CFG_REF_SIGMA;
+    }
+    if (c->gate_nis_q16 < (uint32_t)Q16_ONE || c->gate_nis_q16 > LIM_GATE_MAX_Q16) {
+        return MAGCAL_ERR_CFG_GATE;
+    }
+    {
+        /* lambda = alpha^2 (n + kappa) - n >= 0 and
+         * Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta >= 0 */
+        const int64_t n16 = (int64_t)c->model * Q16_ONE;
+        if (c->ukf_alpha_q16 <= 0 || c->ukf_alpha_q16 > LIM_ALPHA_MAX_Q16 || c->ukf_beta_q16 < 0 ||
+            c->ukf_beta_q16 > LIM_BETA_MAX_Q16 || c->ukf_kappa_q16 > LIM_KAPPA_MAX_Q16 ||
+            (int64_t)c->ukf_kappa_q16 + n16 < Q16_ONE) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
+        const int64_t a2 = ((int64_t)c->ukf_alpha_q16 * c->ukf_alpha_q16) >> 16;
+        const int64_t nl = (a2 * (n16 + c->ukf_kappa_q16)) >> 16;
+        const int64_t lambda = nl - n16;
+        if (lambda < 0 || nl <= 0) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
+        const int64_t wc0 = (lambda * Q16_ONE) / nl + Q16_ONE - a2 + c->ukf_beta_q16;
+        if (wc0 < 0) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
+    }
+    if (c->init_bias_sigma_nT < 1u || c->init_bias_sigma_nT >= c->field_norm_nT || c->init_d_sigma_q30 == 0u ||
+        c->init_d_sigma_q30 >= (1u << Q30_SHIFT) || c->init_k_sigma_nT < 1u ||
+        c->init_k_sigma_nT >= c->field_norm_nT) {
+        return MAGCAL_ERR_CFG_INITIAL_SIGMA;
+    }
+    if (c->max_bias_nT < 1u || c->max_bias_nT > LIM_BOUND_FIELDS * c->field_norm_nT || c->max_k_nT < 1u ||
+        c->max_k_nT > LIM_BOUND_FIELDS * c->field_norm_nT || c->eig_min_q30 == 0u ||
+        c->eig_min_q30 >= (1u << Q30_SHIFT) || c->eig_max_q30 <= (1u << Q30_SHIFT)) {
+        return MAGCAL_ERR_CFG_BOUNDS;
+    }
+    if (c->lsb_nT_q16 == 0u || c->lsb_nT_q16 > LIM_LSB_Q16_MAX || c->sensor_range_counts == 0u ||
+        (uint64_t)c->sensor_range_counts * c->lsb_nT_q16 >
+            ((uint64_t)LIM_RANGE_FIELDS * c->field_norm_nT << 16)) {
+        return MAGCAL_ERR_CFG_SENSOR_RANGE;
+    }
+    if (c->href_min_nT == 0u || c->href_min_nT >= c->href_max_nT ||
+        c->href_max_nT > LIM_BOUND_FIELDS * c->field_norm_nT) {
+        return MAGCAL_ERR_CFG_HREF_RANGE;
+    }
+    if (c->max_gap_s == 0u || c->max_gap_s > LIM_GAP_MAX_S) {
+        return MAGCAL_ERR_CFG_TIME;
+    }
+    if (c->conv_bias_sigma_nT == 0u || c->conv_d_sigma_q30 == 0u || c->conv_k_sigma_nT == 0u) {
+        return MAGCAL_ERR_CFG_CONVERGENCE;
+    }
+    if (c->divergence_rejects == 0u || c->divergence_inflation < 1u ||
+        c->divergence_inflation > LIM_INFLATION_MAX) {
+        return MAGCAL_ERR_CFG_DIVERGENCE;
+    }
+    return MAGCAL_OK;
+}
+
+/* Scaled random-walk variance per second (rw / s0)^2 in Q62 from the ratio in Q31. */
+static int64_t sq_q62(int32_t r_q31)
+{
+    return (int64_t)r_q31 * (int64_t)r_q31;
+}
+
+/* Constants derived from the configuration. 0, or -1 if gamma s0 does not fit Q28. */
+static int derive(magcal_q31_filter_t *f)
+{
+    const magcal_q31_config_t *c = &f->cfg;
+    const int n = (int)c->model;
+    const uint32_t norm = c->field_norm_nT;
+    memset(&f->k, 0, sizeof(f->k));
+    f->k.n = (uint32_t)n;
+    f->k.lsb_q16 = (int64_t)c->lsb_nT_q16;
+    f->k.count_gain = (int64_t)((((uint64_t)c->lsb_nT_q16 << 32) + norm / 2u) / norm);
+    f->k.href_gain = (int64_t)((((uint64_t)1 << 40) + norm / 2u) / norm);
+    f->k.max_gap_us = (int64_t)c->max_gap_s * US_PER_S;
+
+    /* Unscented weights: n + lambda = alpha^2 (n + kappa), gamma = sqrt(n + lambda),
+     * Wi = 1 / (2 (n + lambda)), Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta. */
+    const int64_t n16 = (int64_t)n * Q16_ONE;
+    const int64_t a2 = ((int64_t)c->ukf_alpha_q16 * c->ukf_alpha_q16) >> 16;
+    const int64_t nl = (a2 * (n16 + c->ukf_kappa_q16)) >> 16;
+    const int32_t gamma_q16 = (int32_t)magcal_q31_isqrt64((uint64_t)nl << 16);
+    f->k.wi_q31 = (int32_t)(((int64_t)1 << 46) / nl);
+    f->k.wigamma_q31 = magcal_q31_mul(f->k.wi_q31, gamma_q16, 16);
+    f->k.wc0_q16 = (int32_t)(((nl - n16) * Q16_ONE) / nl + Q16_ONE - a2 + c->ukf_beta_q16);
+
+    int bad = 0;
+    for (int i = 0; i < n; ++i) {
+        int32_t s0, rw, cv;
+        if (i < IDX_D) {
+            s0 = ratio_q31(c->init_bias_sigma_nT, norm);
+            /* (rw 1e-6 / sigma0) in Q31 = rw 2^25 / (sigma0 5^6) */
+            rw = magcal_q31_sat32((int64_t)(((uint64_t)c->bias_rw_unT_sqrt_s << 25) /
+                                            ((uint64_t)c->init_bias_sigma_nT * POW5_6)));
+            cv = ratio_q31(c->conv_bias_sigma_nT, c->init_bias_sigma_nT);
+        } else if (i < IDX_K) {
+            s0 = (int32_t)(c->init_d_sigma_q30 << 1);
+            /* rw 1e-12 / (sigma0_q30 / 2^30) in Q31 = t 2^19 / 5^12, t = rw 2^30 / sigma0_q30 */
+            const uint64_t t = ((uint64_t)c->d_rw_p_sqrt_s << Q30_SHIFT) / c->init_d_sigma_q30;
+            rw = (t >= ((uint64_t)1 << 44)) ? INT32_MAX : magcal_q31_sat32((int64_t)((t << 19) / POW5_12));
+            cv = ratio_q31(c->conv_d_sigma_q30, c->init_d_sigma_q30);
+        } else {
+            s0 = ratio_q31(c->init_k_sigma_nT, norm);
+            rw = magcal_q31_sat32((int64_t)(((uint64_t)c->k_rw_unT_sqrt_s << 25) /
+                                            ((uint64_t)c->init_k_sigma_nT * POW5_6)));
+            cv = ratio_q31(c->conv_k_sigma_nT, c->init_k_sigma_nT);
+        }
+        f->k.s0_q31[i] = s0;
+        const int64_t g = magcal_q31_rshift64((int64_t)gamma_q16 * s0, 16 + Q31_SHIFT - Q28_SHIFT);
+        f->k.gs0_q28[i] = magcal_q31_sat32(g);
+        bad |= (g != (int64_t)f->k.gs0_q28[i]);
+        f->k.qrate_q62[i] = sq_q62(rw);
+        f->k.conv_var_q62[i] = sq_q62(cv);
+    }
+    for (int i = 0; i < 3; ++i) {
+        const int64_t s = ((int64_t)c->sensor_noise_nT[i] << 24) / norm; /* sigma, Q24 */
+        f->k.noise_var_q48[i] = s * s;
+    }
+    {
+        const int64_t s = ((int64_t)c->ref_sigma_nT << 24) / norm;
+        f->k.ref_var_q48 = s * s;
+    }
+    f->k.max_b_q28 = nt_to_q28(c->max_bias_nT, norm);
+    f->k.max_k_q28 = nt_to_q28(c->max_k_nT, norm);
+    f->k.eig_min_q28 = (int32_t)(c->eig_min_q30 >> 2);
+    f->k.eig_max_q28 = (int32_t)(c->eig_max_q30 >> 2);
+    f->k.gate_q48 = (uint64_t)c->gate_nis_q16 << 32;
+    return bad ? -1 : 0;
+}
+
+/* Initial estimate; scaled covariance = identity, so L = I. */
+static void start(magcal_q31_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    memset(f->x_q28, 0, sizeof(f->x_q28));
+    state_from_config(&f->cfg, f->x_q28);
+    memset(f->L_q31, 0, sizeof(f->L_q31));
+    for (int i = 0; i < n; ++i) {
+        f->L_q31[i * n + i] = INT32_MAX;
+    }
+    resync_var(f);
+    memset(&f->counters, 0, sizeof(f->counters));
+    memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
+    f->t_prev_us = 0;
+    f->pn_acc_us = 0;
+    f->have_time = 0u;
+    f->prev_duty_valid = 0u;
+    f->converged = 0u;
+    f->reject_run = 0u;
+}
+
+magcal_status_t magcal_q31_init(magcal_q31_filter_t *filt, const magcal_q31_config_t *cfg)
+{
+    if (filt == NULL || cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    filt->magic = 0u;
+    const magcal_status_t st = validate_config(cfg);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    memset(filt, 0, sizeof(*filt));
+    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    if (derive(filt) != 0) {
+        filt->magic = 0u;
+        return MAGCAL_ERR_CFG_INITIAL_SIGMA;
+    }
+    {
+        int32_t x[NMAX] = {0};
+        state_from_config(cfg, x);
+        if (!state_plausible(filt, x)) {
+            filt->magic = 0u;
+            return MAGCAL_ERR_CFG_INITIAL_STATE;
+        }
+    }
+    start(filt);
+    filt->magic = Q31_MAGIC;
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt)
+{
+    if (filt == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (filt->magic != Q31_MAGIC) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    start(filt);
+    return MAGCAL_OK;
+}
+
+/* ------------------------------------------------------------------------
+ * Square-root covariance
+ * ------------------------------------------------------------------------ */
+
+/* Rank-1 update (sign +1) or downdate (-1) of the scaled factor from row
+ * `first` on: L' L'^T = L L^T + sign v v^T (v is destroyed). For each k,
+ *   r = sqrt(L_kk^2 + sign v_k^2),
+ *   L'_ik = (L_kk L_ik + sign v_k v_i) / r,  v'_i = (L_kk v_i - v_k L_ik) / r  (i > k),
+ * a Givens (update) or hyperbolic (downdate) rotation written without the
+ * ratios L_kk / r, which are unbounded in a downdate. -1 if r^2 <= 0 or an
+ * entry saturates: the factorisation has failed (L is then partly updated). */
+static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
+{
+    const int n = (int)f->k.n;
+    int32_t *L = f->L_q31;
+    for (int k = first; k < n; ++k) {
+        const int64_t lkk = L[k * n + k];
+        const int64_t vk = v[k];
+        const int64_t r2 = magcal_q31_lmul((int32_t)lkk, (int32_t)lkk) + (int64_t)sign * magcal_q31_lmul((int32_t)vk, (int32_t)vk);
+        if (r2 <= 0) {
+            return -1;
+        }
+        const uint32_t r = magcal_q31_isqrt64((uint64_t)r2);
+        magcal_q31_recip_t rc;
+        if (r > (uint32_t)INT32_MAX || magcal_q31_recip(r, &rc) != 0) {
+            return -1;
+        }
+        L[k * n + k] = (int32_t)r;
+        /* c = L_kk / r and s = v_k / r as c_m / 2^e, s_m / 2^e with
+         * |c_m|, |s_m| < 2^30 (a downdate has c >= 1, unbounded): the
+         * inner loop is then four products and a shift per entry. */
+        const uint32_t mx = (uint32_t)((lkk > (vk < 0 ? -vk : vk)) ? lkk : (vk < 0 ? -vk : vk));
+        const int e = RANK1_MANT_BITS - (magcal_q31_bitlen(mx) - magcal_q31_bitlen(r) + 1);
+        if (e < 0) {
+            return -1;
+        }
+        const int32_t cm = magcal_q31_div((int32_t)lkk, &rc, e);
+        const int32_t sm = magcal_q31_div((int32_t)vk, &rc, e);
+        for (int i = k + 1; i < n; ++i) {
+            const int32_t lik = L[i * n + k];
+            const int32_t vi = v[i];
+            /* L'_ik = (L_kk L_ik + sign v_k v_i) / r,  v'_i = (L_kk v_i - v_k L_ik) / r */
+            const int64_t a = magcal_q31_rshift64(magcal_q31_lmul(cm, lik) + (int64_t)sign * magcal_q31_lmul(sm, vi), e);
+            const int64_t b = magcal_q31_rshift64(magcal_q31_lmul(cm, vi) - magcal_q31_lmul(sm, lik), e);
+            const int32_t ln = magcal_q31_sat32(a);
+            L[i * n + k] = ln;
+            v[i] = magcal_q31_sat32(b);
+            if ((int64_t)ln != a) {
+                return -1;
+            }
+        }
+    }
+    return 0;
+}
+
+/* Replace the factor by the square root of its diagonal, each scaled
+ * variance kept in (0, 1] (0 or beyond: back to 1, the initial one). */
+static void repair_covariance(magcal_q31_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    for (int i = 0; i < n; ++i) {
+        uint64_t v = scaled_var_q58(f, i);
+        if (v == 0u || v > ((uint64_t)1 << 58)) {
+            v = (uint64_t)1 << 58;
+        }
+        for (int k = 0; k < n; ++k) {
+            f->L_q31[i * n + k] = 0;
+        }
+        const uint32_t s = magcal_q31_isqrt64(v << 4);
+        f->L_q31[i * n + i] = (s > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
+    }
+    resync_var(f);
+}
+
+/* P~ += diag(q~ T): one rank-1 update per state with v = sqrt(q~_i T) e_i
+ * (zero above row i, so the update starts there). */
+static int add_process_noise(magcal_q31_filter_t *f, int64_t t_us)
+{
+    const int n = (int)f->k.n;
+    int32_t *v = f->w_q31; /* workspace, free outside the update */
+    for (int i = 0; i < n; ++i) {
+        const int64_t q = f->k.qrate_q62[i];
+        int64_t var;
+        if (q == 0 || t_us <= 0) {
+            continue;
+        }
+        /* var = q T / 10^6 (Q62), saturated at 1 */
+        if (t_us > INT64_MAX / q) {
+            var = (int64_t)1 << 62;
+        } else {
+            var = (q * t_us) / US_PER_S;
+        }
+        const uint32_t s = magcal_q31_isqrt64((uint64_t)var);
+        if (s == 0u) {
+            continue;
+        }
+        memset(v, 0, sizeof(f->w_q31));
+        v[i] = (s > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)s;
+        if (chol_rank1(f, v, i, 1) != 0) {
+            repair_covariance(f);
+            return -1;
+        }
+    }
+    resync_var(f);
+    return 0;
+}
+
+/* Accumulate elapsed time; add its process noise once a period has passed. */
+static void predict(magcal_q31_filter_t *f, int64_t dt_us)
+{
+    f->pn_acc_us += dt_us;
+    if (f->pn_acc_us >= MAGCAL_Q31_PROCESS_PERIOD_US) {
+        (void)add_process_noise(f, f->pn_acc_us);
+        f->pn_acc_us = 0;
+    }
+}
+
+/* L_ik *= sqrt(f_i), f_i = min(inflation, 1 / P~_ii) (at least 1): the
+ * congruence of the float filter in the scaled covariance (p0 = 1). */
+static void inflate_covariance(magcal_q31_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    const uint64_t one_q58 = (uint64_t)1 << 58;
+    const int32_t sqrt_infl_q16 = (int32_t)magcal_q31_isqrt64((uint64_t)f->cfg.divergence_inflation << 32);
+    for (int i = 0; i < n; ++i) {
+        const uint64_t v = scaled_var_q58(f, i);
+        int32_t sc_q16 = sqrt_infl_q16;
+        if (v == 0u) {
+            continue;
+        }
+        if (v > one_q58 / f->cfg.divergence_inflation) {
+            if (v < one_q58) {
+                /* sqrt(1 / v) = 2^45 / sqrt(v_q58) in Q16 */
+                sc_q16 = (int32_t)(((uint64_t)1 << 45) / magcal_q31_isqrt64(v));
+            } else {
+                sc_q16 = Q16_ONE;
+            }
+        }
+        for (int k = 0; k <= i; ++k) {
+            f->L_q31[i * n + k] = magcal_q31_mul(f->L_q31[i * n + k], sc_q16, 16);
+        }
+    }
+    resync_var(f);
+}
+
+static int is_converged(const magcal_q31_filter_t *f)
+{
+    if (f->counters.used < f->cfg.conv_min_used) {
+        return 0;
+    }
+    for (int i = 0; i < (int)f->k.n; ++i) {
+        if (f->var_q58[i] > ((uint64_t)f->k.conv_var_q62[i] >> 4)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* ------------------------------------------------------------------------
+ * Step
+ * ------------------------------------------------------------------------ */
+
+/* Index into magcal_counters_t.rejected, as magcal_reject_index. */
+static int reject_index(magcal_status_t st)
+{
+    const int s = (int)st;
+    return (s <= (int)MAGCAL_REJ_B_NONFINITE && s >= (int)MAGCAL_REJ_NUMERIC) ? (int)MAGCAL_REJ_B_NONFINITE - s : -1;
+}
+
+static magcal_status_t check_time(const magcal_q31_filter_t *f, int64_t t_us, int64_t *dt_us)
+{
+    *dt_us = 0;
+    if (!f->have_time) {
+        return MAGCAL_OK;
+    }
+    if (t_us <= f->t_prev_us) {
+        return MAGCAL_REJ_TIME_NOT_INCREASING;
+    }
+    const uint64_t d = (uint64_t)t_us - (uint64_t)f->t_prev_us;
+    if (d > (uint64_t)f->k.max_gap_us) {
+        return MAGCAL_REJ_TIME_JUMP;
+    }
+    *dt_us = (int64_t)d;
+    return MAGCAL_OK;
+}
+
+static int duty_valid(const int32_t u[3])
+{
+    for (int i = 0; i < 3; ++i) {
+        if (u[i] < -MAGCAL_Q31_DUTY_ONE || u[i] > MAGCAL_Q31_DUTY_ONE) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int counts_valid(const magcal_q31_filter_t *f, const int32_t b[3])
+{
+    for (int i = 0; i < 3; ++i) {
+        const int64_t c = b[i];
+        if (c > (int64_t)f->cfg.sensor_range_counts || -c > (int64_t)f->cfg.sensor_range_counts) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static magcal_status_t check_sample(const magcal_q31_filter_t *f, const magcal_q31_sample_t *s)
+{
+    if (!counts_valid(f, s->b_counts)) {
+        return MAGCAL_REJ_B_RANGE;
+    }
+    if (s->href_nT_q8 < ((uint64_t)f->cfg.href_min_nT << 8) || s->href_nT_q8 > ((uint64_t)f->cfg.href_max_nT << 8)) {
+        return MAGCAL_REJ_HREF_RANGE;
+    }
+    if ((int)f->k.n > (int)MAGCAL_MODEL_9) {
+        if (f->cfg.duty_lag == 0u) {
+            if (!duty_valid(s->duty_q15)) {
+                return MAGCAL_REJ_DUTY_RANGE;
+            }
+        } else if (!f->prev_duty_valid) {
+            return MAGCAL_REJ_NO_DUTY_HISTORY;
+        }
+    }
+    return MAGCAL_OK;
+}
+
+/* |a + sign b| in Q28 for Q28 vectors; -1 if beyond the range. */
+static int32_t norm3_q28(const int32_t a[3], const int32_t b[3], int sign)
+{
+    uint64_t s = 0u;
+    for (int i = 0; i < 3; ++i) {
+        const int64_t c = (int64_t)a[i] + (int64_t)sign * b[i];
+        if (c > (int64_t)MAX_FIELD_Q28 || c < -(int64_t)MAX_FIELD_Q28) {
+            return -1;
+        }
+        s += (uint64_t)magcal_q31_lmul((int32_t)c, (int32_t)c);
+    }
+    const uint32_t r = magcal_q31_isqrt64(s);
+    return (r > (uint32_t)MAX_FIELD_Q28) ? -1 : (int32_t)r;
+}
+
+/* dz+/- = |y0 +/- dy| - |y0| (Q28) of one pair of sigma points. With
+ * delta = |dy|^2 +/- 2 y0.dy, d1 = delta / (2 |y0|) and t = d1 / (2 |y0|),
+ *   dz = |y0| (sqrt(1 + 4 t) - 1) = d1 (1 - t + 2 t^2 - 5 t^3 + 14 t^4 ...)
+ * (the series of the root), used while |t| < 2^-8, where the first
+ * omitted term is below 2^-31 of d1: no square root in the usual case,
+ * once the uncertainty is small. Otherwise the magnitudes are taken.
+ * 0, or -1 if a sigma point leaves the Q28 range. */
+#define SERIES_T_MAX_Q31 ((int32_t)1 << 23)
+#define SERIES_DY_MAX_Q28 ((int32_t)1 << 29)
+static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const magcal_q31_recip_t *rz2,
+                    int32_t *dzp, int32_t *dzm)
+{
+    int small = 1;
+    for (int i = 0; i < 3; ++i) {
+        small &= (dy[i] < SERIES_DY_MAX_Q28 && dy[i] > -SERIES_DY_MAX_Q28);
+    }
+    if (small) {
+        int64_t a = 0, c = 0;
+        for (int i = 0; i < 3; ++i) {
+            a += magcal_q31_lmul(y0[i], dy[i]);
+            c += magcal_q31_lmul(dy[i], dy[i]);
+        }
+        for (int sgn = 1; sgn >= -1 && small; sgn -= 2) {
+            const int32_t d1 = magcal_q31_div64((sgn > 0) ? c + 2 * a : c - 2 * a, rz2, 0); /* Q56 / Q28 -> Q28 */
+            const int32_t t = magcal_q31_div(d1, rz2, Q31_SHIFT);           /* Q31 */
+            if (t >= SERIES_T_MAX_Q31 || t <= -SERIES_T_MAX_Q31) {
+                small = 0;
+                break;
+            }
+            const int32_t t2 = magcal_q31_mul(t, t, Q31_SHIFT);
+            const int32_t t3 = magcal_q31_mul(t2, t, Q31_SHIFT);
+            const int32_t corr = t - 2 * t2 + 5 * t3; /* |corr| < 2^24 */
+            *((sgn > 0) ? dzp : dzm) = d1 - magcal_q31_mul(d1, corr, Q31_SHIFT);
+        }
+        if (small) {
+            return 0;
+        }
+    }
+    const int32_t zp = norm3_q28(y0, dy, 1);
+    const int32_t zm = norm3_q28(y0, dy, -1);
+    if (zp < 0 || zm < 0) {
+        return -1;
+    }
+    *dzp = zp - z0;
+    *dzm = zm - z0;
+    return 0;
+}
+
+/* (a b) / 2^31 for an int64 a and a Q31 b, without overflow for |a| < 2^62. */
+static int64_t mul64_q31(int64_t a, int32_t b)
+{
+    const int64_t hi = a >> Q31_SHIFT;
+    const int64_t lo = a - hi * ((int64_t)1 << Q31_SHIFT);
+    return hi * b + ((lo * b) >> Q31_SHIFT);
+}
+
+/* The unscented update of the float filter (magcal.c, update()) in the
+ * square-root form:
+ *   sigma points x +/- gamma s0_i L~_ij, dz_j+/- = |y0 +/- dy_j| - |y0|
+ *     (no cancellation problem in fixed point: absolute resolution 2^-28),
+ *   dzhat = Wi sum dz, Pzz = Wc0 dzhat^2 + Wi sum (dz - dzhat)^2 + R,
+ *   sigma_z = sqrt(Pzz), nu~ = (|H| - |y0| - dzhat) / sigma_z, NIS = nu~^2,
+ *   w_i = Wi gamma sum_j L~_ij (dz_j+ - dz_j-) / sigma_z  (= Pxz~_i / sigma_z),
+ *   x_i += s s0_i w_i nu~ (s = 1, 1/2, ... to stay plausible),
+ *   L~ L~^T -= (2 s - s^2) w w^T  (rank-1 downdate).
+ * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2 + (rel |H|)^2. */
+static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const int32_t u[3], int32_t href_q28,
+                              magcal_q31_result_t *r)
+{
+    const int n = (int)f->k.n;
+    const int32_t *L = f->L_q31;
+    int32_t y0[3];
+    if (corrected_field(f->x_q28, n, 1, b, u, y0) != 0) {
+        return MAGCAL_REJ_NUMERIC;
+    }
+    const int32_t zero3[3] = {0, 0, 0};
+    const int32_t z0 = norm3_q28(y0, zero3, 1);
+    if (z0 < MIN_FIELD_Q28) {
+        return MAGCAL_REJ_NUMERIC;
+    }
+
+    magcal_q31_recip_t rz2; /* 1 / (2 |y0|) */
+    (void)magcal_q31_recip(2u * (uint32_t)z0, &rz2);
+    int64_t sum_dz = 0;
+    int32_t col[NMAX] = {0};
+    for (int j = 0; j < n; ++j) {
+        int32_t dy[3];
+        for (int i = 0; i < n; ++i) {
+            col[i] = (i < j) ? 0 : magcal_q31_mul(f->k.gs0_q28[i], L[i * n + j], Q31_SHIFT);
+        }
+        if (corrected_field(col, n, 0, b, u, dy) != 0) {
+            return MAGCAL_REJ_NUMERIC;
+        }
+        if (sigma_dz(y0, dy, z0, &rz2, &f->dzp_q28[j], &f->dzm_q28[j]) != 0) {
+            return MAGCAL_REJ_NUMERIC;
+        }
+        sum_dz += (int64_t)f->dzp_q28[j] + f->dzm_q28[j];
+    }
+    /* dzhat = Wi sum dz: the sum of 2n offsets may exceed Q28 (large
+     * initial sigmas), their weighted mean does not */
+    const int32_t dzhat = magcal_q31_sat32(magcal_q31_mul64(sum_dz, f->k.wi_q31, Q31_SHIFT));
+
+    /* Pzz in Q48 */
+    int64_t se = 0;
+    for (int j = 0; j < n; ++j) {
+        const int64_t ep = (int64_t)f->dzp_q28[j] - dzhat;
+        const int64_t em = (int64_t)f->dzm_q28[j] - dzhat;
+        se += (ep * ep) >> 8;
+        se += (em * em) >> 8;
+    }
+    int64_t pzz = mul64_q31(se, f->k.wi_q31);
+    pzz += (((int64_t)dzhat * dzhat) >> 24) * f->k.wc0_q16; /* Q32 x Q16 */
+    {
+        /* R: unit vector e = y0 / |y0| (Q30), sum e_i^2 sigma_i^2 */
+        magcal_q31_recip_t rz;
+        (void)magcal_q31_recip((uint32_t)z0, &rz);
+        for (int i = 0; i < 3; ++i) {
+            const int32_t e = magcal_q31_div(y0[i], &rz, Q30_SHIFT);
+            const int32_t e2 = magcal_q31_mul(e, e, 29); /* Q31 */
+            pzz += mul64_q31(f->k.noise_var_q48[i], e2);
+        }
+        pzz += f->k.ref_var_q48;
+        if (f->cfg.ref_sigma_rel_q31 != 0u) {
+            const int64_t srel = magcal_q31_mul((int32_t)f->cfg.ref_sigma_rel_q31, href_q28, Q31_SHIFT);
+            pzz += (srel * srel) >> 8;
+        }
+    }
+    if (pzz <= 0 || pzz >= MAX_PZZ_Q48) {
+        return MAGCAL_REJ_NUMERIC;
+    }
+    const int32_t sz = (int32_t)magcal_q31_isqrt64((uint64_t)pzz << 8); /* Q28 */
+    magcal_q31_recip_t rsz;
+    if (magcal_q31_recip((uint32_t)sz, &rsz) != 0) {
+        return MAGCAL_REJ_NUMERIC;
+    }
+    const int32_t nu = magcal_q31_sat32((int64_t)href_q28 - z0 - dzhat);
+    const int32_t nut = magcal_q31_div(nu, &rsz, NU_Q);
+    const uint64_t nis_q48 = (uint64_t)((int64_t)nut * nut);
+    r->innovation_nT_q8 = q28_to_nt_q8(nu, f->cfg.field_norm_nT);
+    r->nis_q16 = (nis_q48 >> 32) > UINT32_MAX ? UINT32_MAX : (uint32_t)(nis_q48 >> 32);
+    if (nut == INT32_MAX || nut == INT32_MIN || nis_q48 > f->k.gate_q48) {
+        return MAGCAL_REJ_OUTLIER;
+    }
+
+    for (int j = 0; j < n; ++j) {
+        f->da_q28[j] = magcal_q31_sat32((int64_t)f->dzp_q28[j] - f->dzm_q28[j]);
+    }
+    /* w_i = Wi gamma sum_{j<=i} L~_ij (dz_j+ - dz_j-) / sigma_z, Q31. The sum
+     * is kept in Q43: at convergence both factors are ~1e-4 and their
+     * product would have only a few significant bits in Q28. */
+    for (int i = 0; i < n; ++i) {
+        int64_t acc = 0;
+        for (int j = 0; j <= i; ++j) {
+            acc += magcal_q31_rshift64(magcal_q31_lmul(f->da_q28[j], L[i * n + j]), Q28_SHIFT + Q31_SHIFT - PXZ_Q);
+        }
+        const int64_t c = magcal_q31_mul64(acc, f->k.wigamma_q31, Q31_SHIFT); /* Q43 */
+        f->w_q31[i] = magcal_q31_div64(c, &rsz, Q31_SHIFT + Q28_SHIFT - PXZ_Q);
+    }
+
+    /* Shorten x + s dx (s = 1, 1/2, ...) until plausible. */
+    int h = 0, ok = 0;
+    for (h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
+        for (int i = 0; i < n; ++i) {
+            /* dx = s0 w nu~ / 2^h: Q31 Q31 Q24 -> Q28 in one rounding */
+            const int64_t t = (int64_t)f->k.s0_q31[i] * f->w_q31[i]; /* Q62 */
+            const int64_t dx = magcal_q31_mul64(t, nut, Q31_SHIFT + Q31_SHIFT + NU_Q - Q28_SHIFT + h);
+            f->cand_q28[i] = magcal_q31_sat32((int64_t)f->x_q28[i] + dx);
+        }
+        ok = state_plausible(f, f->cand_q28);
+    }
+    if (!ok) {
+        return MAGCAL_REJ_BOUNDS;
+    }
+    --h;
+    if (h > 0) {
+        r->flags |= MAGCAL_FLAG_STEP_SHORTENED;
+    }
+
+    /* Covariance: rank-1 downdate with sqrt(2 s - s^2) w. */
+    /* the variances follow: P~_ii -= v_i^2 */
+    for (int i = 0; i < n; ++i) {
+        f->w_q31[i] = magcal_q31_mul(f->w_q31[i], k_short_sqrt_q31[h], Q31_SHIFT);
+        const uint64_t d = (uint64_t)magcal_q31_lmul(f->w_q31[i], f->w_q31[i]) >> 4;
+        f->var_q58[i] = (f->var_q58[i] > d) ? f->var_q58[i] - d : 0u;
+    }
+    if (chol_rank1(f, f->w_q31, 0, -1) != 0) {
+        repair_covariance(f);
+        r->flags |= MAGCAL_FLAG_COV_REPAIRED;
+        return MAGCAL_REJ_COVARIANCE;
+    }
+    memcpy(f->x_q28, f->cand_q28, (size_t)n * sizeof(f->x_q28[0]));
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_sample_t *sample,
+                                magcal_q31_result_t *result)
+{
+    magcal_q31_result_t local = {MAGCAL_OK, 0u, {0, 0, 0}, 0, 0, 0u};
+    magcal_q31_result_t *r = (result != NULL) ? result : &local;
+    if (filt == NULL || sample == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (filt->magic != Q31_MAGIC) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    memset(r, 0, sizeof(*r));
+    filt->counters.samples++;
+    const int n = (int)filt->k.n;
+
+    /* duty that acted on this sample, Q28 */
+    int32_t u[3] = {0, 0, 0};
+    if (n > (int)MAGCAL_MODEL_9) {
+        const int32_t *src = (filt->cfg.duty_lag != 0u) ? filt->prev_duty_q15 : sample->duty_q15;
+        for (int i = 0; i < 3; ++i) {
+            u[i] = (src[i] >= -MAGCAL_Q31_DUTY_ONE && src[i] <= MAGCAL_Q31_DUTY_ONE)
+                       ? src[i] * (1 << DUTY_Q15_TO_Q28) : 0;
+        }
+    }
+
+    int64_t dt_us = 0;
+    magcal_status_t st = check_time(filt, sample->t_us, &dt_us);
+    if (st == MAGCAL_REJ_TIME_JUMP) {
+        (void)add_process_noise(filt, filt->k.max_gap_us);
+    }
+    int32_t b[3] = {0, 0, 0};
+    if (st != MAGCAL_OK) {
+        filt->t_prev_us = sample->t_us;
+    } else {
+        st = check_sample(filt, sample);
+        if (st == MAGCAL_OK) {
+            predict(filt, dt_us);
+            filt->t_prev_us = sample->t_us;
+            filt->have_time = 1u;
+            for (int i = 0; i < 3; ++i) {
+                b[i] = counts_to_q28(filt, sample->b_counts[i]);
+            }
+            st = update(filt, b, u, href_to_q28(filt, sample->href_nT_q8), r);
+        } else if (!filt->have_time) {
+            filt->t_prev_us = sample->t_us;
+            filt->have_time = 1u;
+        }
+    }
+
+    filt->prev_duty_valid = (uint8_t)duty_valid(sample->duty_q15);
+    if (filt->prev_duty_valid) {
+        memcpy(filt->prev_duty_q15, sample->duty_q15, sizeof(filt->prev_duty_q15));
+    }
+
+    if (st == MAGCAL_OK) {
+        filt->counters.used++;
+        filt->reject_run = 0u;
+    } else {
+        const int idx = reject_index(st);
+        if (idx >= 0) {
+            filt->counters.rejected[idx]++;
+        }
+        if (st == MAGCAL_REJ_OUTLIER && ++filt->reject_run >= filt->cfg.divergence_rejects) {
+            inflate_covariance(filt);
+            filt->reject_run = 0u;
+            filt->counters.inflations++;
+            r->flags |= MAGCAL_FLAG_COV_INFLATED;
+        }
+    }
+    filt->converged = (uint8_t)is_converged(filt);
+    if (filt->converged) {
+        r->flags |= MAGCAL_FLAG_CONVERGED;
+    }
+
+    if (st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER || st == MAGCAL_REJ_BOUNDS || st == MAGCAL_REJ_COVARIANCE) {
+        int32_t y[3];
+        const int32_t zero3[3] = {0, 0, 0};
+        if (corrected_field(filt->x_q28, n, 1, b, u, y) == 0) {
+            const int32_t z = norm3_q28(y, zero3, 1);
+            for (int i = 0; i < 3; ++i) {
+                r->b_cal_nT_q8[i] = q28_to_nt_q8(y[i], filt->cfg.field_norm_nT);
+            }
+            if (z >= 0) {
+                r->residual_nT_q8 = q28_to_nt_q8((int64_t)z - href_to_q28(filt, sample->href_nT_q8),
+                                                 filt->cfg.field_norm_nT);
+                r->flags |= MAGCAL_FLAG_CAL_VALID;
+            }
+        }
+    }
+    r->status = st;
+    return st;
+}
+
+/* ------------------------------------------------------------------------
+ * Queries
+ * ------------------------------------------------------------------------ */
+
+magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_q31_estimate_t *est)
+{
+    if (filt == NULL || est == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (filt->magic != Q31_MAGIC) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const int n = (int)filt->k.n;
+    const uint32_t norm = filt->cfg.field_norm_nT;
+    int32_t val[NMAX] = {0}, sig[NMAX] = {0};
+    memset(est, 0, sizeof(*est));
+    est->model = filt->cfg.model;
+    for (int i = 0; i < n; ++i) {
+        /* sigma_i = s0_i sqrt(P~_ii): Q29 from Q58, times Q31 -> Q31 */
+        const uint32_t st = magcal_q31_isqrt64(scaled_var_q58(filt, i));
+        const int64_t s_q31 = magcal_q31_rshift64((int64_t)filt->k.s0_q31[i] * (int64_t)st, 29);
+        if (i >= IDX_D && i < IDX_K) {
+            val[i] = magcal_q31_sat32((int64_t)filt->x_q28[i] * 4);
+            sig[i] = magcal_q31_sat32(s_q31 >> 1);
+        } else {
+            val[i] = q28_to_nt_q8(filt->x_q28[i], norm);
+            sig[i] = magcal_q31_sat32(magcal_q31_rshift64(s_q31 * (int64_t)norm, 23));
+        }
+    }
+    for (int i = 0; i < N_BIAS; ++i) {
+        est->bias_nT_q8[i] = val[IDX_B + i];
+        est->bias_sigma_nT_q8[i] = sig[IDX_B + i];
+    }
+    for (int i = 0; i < N_D; ++i) {
+        est->D_q30[i] = val[IDX_D + i];
+        est->D_sigma_q30[i] = sig[IDX_D + i];
+    }
+    if (n == (int)MAGCAL_MODEL_12) {
+        for (int i = 0; i < 3; ++i) {
+            est->K_nT_q8[i][i] = val[IDX_K + i];
+            est->K_sigma_nT_q8[i][i] = sig[IDX_K + i];
+        }
+    } else if (n == (int)MAGCAL_MODEL_18) {
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) {
+                est->K_nT_q8[i][j] = val[IDX_K + 3 * i + j];
+                est->K_sigma_nT_q8[i][j] = sig[IDX_K + 3 * i + j];
+            }
+        }
+    }
+    est->converged = filt->converged;
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_counters_t *counters)
+{
+    if (filt == NULL || counters == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (filt->magic != Q31_MAGIC) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    *counters = filt->counters;
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3],
+                                 const int32_t duty_q15[3], int32_t b_cal_nT_q8[3])
+{
+    if (filt == NULL || b_counts == NULL || b_cal_nT_q8 == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (filt->magic != Q31_MAGIC) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const int32_t zero3[3] = {0, 0, 0};
+    const int32_t *du = (duty_q15 != NULL) ? duty_q15 : zero3;
+    if (!counts_valid(filt, b_counts) || !duty_valid(du)) {
+        return MAGCAL_ERR_ARG;
+    }
+    int32_t b[3], u[3], y[3];
+    for (int i = 0; i < 3; ++i) {
+        b[i] = counts_to_q28(filt, b_counts[i]);
+        u[i] = du[i] * (1 << DUTY_Q15_TO_Q28);
+    }
+    (void)corrected_field(filt->x_q28, (int)filt->k.n, 1, b, u, y);
+    for (int i = 0; i < 3; ++i) {
+        b_cal_nT_q8[i] = q28_to_nt_q8(y[i], filt->cfg.field_norm_nT);
+    }
+    return MAGCAL_OK;
+}

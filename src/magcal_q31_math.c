@@ -1,0 +1,144 @@
+/* Fixed-point primitives (see magcal_q31_math.h). */
+#include "magcal_q31_math.h"
+
+#define SAT_MAX ((int64_t)INT32_MAX)
+#define RECIP_NUM_SHIFT 61 /* 2^61 / r with r normalised to [2^30, 2^31): m in (2^30, 2^31] */
+#define RECIP_NORM_BIT 30
+
+uint32_t magcal_q31_isqrt64(uint64_t v)
+{
+    /* Digit-by-digit (binary restoring) square root: 32 iterations, one
+     * result bit each; res^2 <= v < (res + 1)^2 at the end. */
+    uint64_t rem = v, res = 0u;
+    uint64_t bit = (uint64_t)1 << 62;
+    while (bit > rem) {
+        bit >>= 2;
+    }
+    while (bit != 0u) {
+        if (rem >= res + bit) {
+            rem -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    /* nearest: v >= (res + 1/2)^2 = res^2 + res + 1/4 iff rem > res */
+    if (rem > res && res < (uint64_t)UINT32_MAX) {
+        ++res;
+    }
+    return (uint32_t)res;
+}
+
+/* Newton-Raphson for y = 1 / x, x = rn / 2^31 in [1/2, 1), y in Q30:
+ * y0 = 48/17 - 32/17 x (|error| <= 1/17), y <- y (2 - x y); three steps
+ * take the relative error below 2^-31, a final exact correction rounds.
+ * No 64-bit division (a long software routine on cores without a divider). */
+#define NR_C1_Q30 3031741621u /* 48/17 in Q30 */
+#define NR_C2_Q30 2021161081u /* 32/17 in Q30 */
+#define NR_TWO_Q30 ((uint64_t)2 << 30)
+#define NR_STEPS 3
+#define NR_FIX_MAX 4
+
+int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
+{
+    if (r == 0u) {
+        return -1;
+    }
+    /* r * 2^e in [2^30, 2^31) (e may be negative for r >= 2^31). */
+    int32_t e = 0;
+    uint32_t rn = r;
+    while (rn >= (1u << (RECIP_NORM_BIT + 1))) {
+        rn >>= 1;
+        --e;
+    }
+    while (rn < (1u << RECIP_NORM_BIT)) {
+        rn <<= 1;
+        ++e;
+    }
+    /* 1 / r = 2^e / rn = (2^61 / rn) / 2^(61 - e); 2^61 / rn = y / 2^30 * 2^30 ... = y (Q30) */
+    uint64_t y = NR_C1_Q30 - (((uint64_t)NR_C2_Q30 * rn) >> 31);
+    for (int i = 0; i < NR_STEPS; ++i) {
+        const uint64_t xy = (y * rn) >> 31; /* Q30, < 2^31 */
+        y = (y * (NR_TWO_Q30 - xy)) >> 30;
+    }
+    /* round: m rn closest to 2^61 */
+    /* After three steps |y - 2^61 / rn| < 2: at most NR_FIX_MAX unit moves. */
+    uint64_t m = y;
+    const uint64_t target = (uint64_t)1 << RECIP_NUM_SHIFT;
+    for (int i = 0; i < NR_FIX_MAX && m * rn > target + rn / 2u; ++i) {
+        --m;
+    }
+    for (int i = 0; i < NR_FIX_MAX && m * rn + rn / 2u < target; ++i) {
+        ++m;
+    }
+    out->m = (uint32_t)m;
+    out->e = e;
+    return 0;
+}
+
+int32_t magcal_q31_div(int32_t t, const magcal_q31_recip_t *rc, int k)
+{
+    /* t 2^k / r = t m / 2^(61 - e - k) */
+    const int64_t p = (int64_t)t * (int64_t)rc->m;
+    const int s = RECIP_NUM_SHIFT - (int)rc->e - k;
+    if (s < 0) {
+        /* |p| < 2^62: a left shift by -s overflows unless p is tiny */
+        if (p == 0) {
+            return 0;
+        }
+        if (s < -31 || (p > 0 ? p : -p) > (SAT_MAX >> (-s))) {
+            return p > 0 ? INT32_MAX : INT32_MIN;
+        }
+        return magcal_q31_sat32(p * ((int64_t)1 << (-s)));
+    }
+    if (s > 62) {
+        return 0;
+    }
+    return magcal_q31_sat32(magcal_q31_rshift64(p, s));
+}
+
+int magcal_q31_bitlen(uint32_t v)
+{
+    /* binary search: 5 steps instead of up to 32 */
+    int n = 0;
+    for (int w = 16; w > 0; w >>= 1) {
+        if (v >= (1u << w)) {
+            v >>= w;
+            n += w;
+        }
+    }
+    return n + (v != 0u);
+}
+
+int32_t magcal_q31_div64(int64_t t, const magcal_q31_recip_t *rc, int k)
+{
+    /* t 2^k = (t / 2^j) 2^(k + j): bring t into the int32 range. */
+    /* smallest j with |t| / 2^j < 2^31: bit length of |t| >> 31, by halving */
+    const uint64_t mag = (t < 0) ? (uint64_t)(-(t + 1)) : (uint64_t)t; /* |t| - (t < 0), no overflow */
+    int j = magcal_q31_bitlen((uint32_t)(mag >> 31));
+    int kk = k + j;
+    if (kk > 62) {
+        j -= kk - 62;
+        kk = 62;
+    }
+    t = magcal_q31_rshift64(t, j);
+    if (t > (int64_t)INT32_MAX || t < (int64_t)INT32_MIN) {
+        return t > 0 ? INT32_MAX : INT32_MIN;
+    }
+    return magcal_q31_div((int32_t)t, rc, kk);
+}
+
+#define HALF_BITS 32
+
+int64_t magcal_q31_mul64(int64_t a, int32_t b, int s)
+{
+    /* a = ah 2^32 + al, al in [0, 2^32): a b / 2^s = ah b / 2^(s-32) + al b / 2^s */
+    const int64_t ah = a >> HALF_BITS;
+    const uint64_t al = (uint64_t)a & 0xFFFFFFFFu;
+    const int64_t hi = ah * (int64_t)b; /* |ah| < 2^30 */
+    const int64_t lo_abs = (int64_t)((al >> 1) * (uint64_t)(b < 0 ? -(int64_t)b : (int64_t)b));
+    const int64_t lo = (b < 0) ? -lo_abs : lo_abs; /* al b / 2, |.| < 2^62 */
+    const int64_t h = (s >= HALF_BITS) ? magcal_q31_rshift64(hi, s - HALF_BITS) : hi * ((int64_t)1 << (HALF_BITS - s));
+    return h + magcal_q31_rshift64(lo, s - 1);
+}

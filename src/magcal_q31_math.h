@@ -1,0 +1,76 @@
+/* Fixed-point primitives of the magcal_q31 filter (internal; tested by
+ * test/fixed/test_q31_math.c). Integer only. Every function saturates to
+ * the int32 range instead of wrapping; shifts of negative values are
+ * arithmetic (gcc, clang and every target compiler of the project). */
+#ifndef MAGCAL_Q31_MATH_H
+#define MAGCAL_Q31_MATH_H
+
+#include <stdint.h>
+
+/* The small primitives are inline: they sit in every inner loop, and a call
+ * costs as much as the operation on cores without a 64-bit multiplier. */
+
+/** The exact product of two int32 as int64 (one widening multiply; on
+ *  ARMv6-M the compiler's 64-bit multiply routine, which measured faster
+ *  than four 16-bit partial products written out in C). */
+static inline int64_t magcal_q31_lmul(int32_t a, int32_t b)
+{
+    return (int64_t)a * (int64_t)b;
+}
+
+/** int64 -> int32, clamped to [INT32_MIN, INT32_MAX]. */
+static inline int32_t magcal_q31_sat32(int64_t v)
+{
+    return (v > (int64_t)INT32_MAX) ? INT32_MAX : ((v < (int64_t)INT32_MIN) ? INT32_MIN : (int32_t)v);
+}
+
+/** round(v / 2^s) for s in [0, 62] (halves towards plus infinity); the sum
+ *  v + 2^(s-1) cannot overflow for the |v| < 2^62 the callers pass. */
+static inline int64_t magcal_q31_rshift64(int64_t v, int s)
+{
+    return (s <= 0) ? v : ((v + ((int64_t)1 << (s - 1))) >> s);
+}
+
+/** sat32(round(a * b / 2^s)), s in [0, 62]: the product of a Qa and a Qb number in Q(a + b - s). */
+static inline int32_t magcal_q31_mul(int32_t a, int32_t b, int s)
+{
+    return magcal_q31_sat32(magcal_q31_rshift64(magcal_q31_lmul(a, b), s));
+}
+
+/** sat32(a + b). */
+static inline int32_t magcal_q31_add(int32_t a, int32_t b)
+{
+    return magcal_q31_sat32((int64_t)a + (int64_t)b);
+}
+
+/** round(sqrt(v)): the square root of a Q2m number in Qm (nearest, so
+ *  repeated square roots, as in the Cholesky updates, carry no bias). */
+uint32_t magcal_q31_isqrt64(uint64_t v);
+
+/** Reciprocal of a positive integer r, kept as mantissa m in [2^30, 2^31]
+ *  and shift e: 1 / r = m / 2^(61 - e). */
+typedef struct {
+    uint32_t m;
+    int32_t e;
+} magcal_q31_recip_t;
+
+/** 0 and *out set if r > 0; -1 otherwise. m is 2^(61 - e) / r rounded to
+ *  nearest (for r >= 2^31, of r with its lowest bit dropped: 2^-31 relative). */
+int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out);
+
+/** sat32(round(t * 2^k / r)) for the r of rc, k in [0, 62]: in the Q format
+ *  of t plus k minus that of r. */
+int32_t magcal_q31_div(int32_t t, const magcal_q31_recip_t *rc, int k);
+
+/** Number of significant bits of v (0 for 0, 32 for v >= 2^31). */
+int magcal_q31_bitlen(uint32_t v);
+
+/** As magcal_q31_div for an int64 t (any magnitude below 2^62). */
+int32_t magcal_q31_div64(int64_t t, const magcal_q31_recip_t *rc, int k);
+
+/** round(a * b / 2^s) for |a| < 2^62, s in [1, 62], without the 96-bit
+ *  product (a is split in 32-bit halves); the caller keeps the result
+ *  below 2^62 (for s < 32 this needs |a b| < 2^(62 + s)). */
+int64_t magcal_q31_mul64(int64_t a, int32_t b, int s);
+
+#endif
