@@ -3,7 +3,9 @@
 # upstream versions are the ones the project was built and tested with.
 #   tools/deps.sh host     compilers, CMake, CMocka, Eigen, gnuplot, python3
 #   tools/deps.sh cross    Arm and RISC-V bare-metal compilers, QEMU
-#   tools/deps.sh lint     cppcheck, clang-tidy
+#   tools/deps.sh lint     cppcheck (with the MISRA addon), clang-tidy
+#   tools/deps.sh fuzz     clang and its libFuzzer/sanitizer runtime
+#   tools/deps.sh coverage gcovr
 # Several stages may be given at once. Needs root (or sudo) to install.
 set -euo pipefail
 
@@ -13,11 +15,14 @@ declare -A PIN=(
   [gcc-arm-none-eabi]=12.2 [libnewlib-arm-none-eabi]=3.3.0 [qemu-system-arm]=7.2
   [gcc-riscv64-unknown-elf]=12.2 [picolibc-riscv64-unknown-elf]=1.8 [qemu-system-misc]=7.2
   [cppcheck]=2.10 [clang-tidy]=14.0
+  [clang]=14.0 [libclang-rt-14-dev]=14.0.6 [gcovr]=5.2
 )
 HOST_PKGS=(cmake gcc g++ make pkg-config python3 libcmocka-dev libeigen3-dev gnuplot-nox)
 CROSS_PKGS=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv64-unknown-elf
             picolibc-riscv64-unknown-elf qemu-system-misc)
 LINT_PKGS=(cppcheck clang-tidy)
+FUZZ_PKGS=(clang libclang-rt-14-dev)
+COVERAGE_PKGS=(gcovr)
 
 installed() { dpkg-query -W -f '${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'; }
 
@@ -49,6 +54,8 @@ for stage in "$@"; do
     host) ensure "${HOST_PKGS[@]}" ;;
     cross) ensure "${CROSS_PKGS[@]}" ;;
     lint) ensure "${LINT_PKGS[@]}" ;;
-    *) echo "deps: unknown stage '$stage' (host, cross, lint)" >&2; exit 2 ;;
+    fuzz) ensure "${FUZZ_PKGS[@]}" ;;
+    coverage) ensure "${COVERAGE_PKGS[@]}" ;;
+    *) echo "deps: unknown stage '$stage' (host, cross, lint, fuzz, coverage)" >&2; exit 2 ;;
   esac
 done

@@ -2,19 +2,21 @@
 # The whole test suite, as CI runs it: installs missing Debian packages, then
 # builds and runs every stage with ctest.
 #   tools/run-tests.sh            all stages
-#   tools/run-tests.sh host       only the named stages (host sanitize cross lint)
+#   tools/run-tests.sh host       only the named stages (host sanitize cross lint misra fuzz coverage)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc 2>/dev/null || echo 2)
 stages=("$@")
-[ ${#stages[@]} -gt 0 ] || stages=(host sanitize cross lint)
+[ ${#stages[@]} -gt 0 ] || stages=(host sanitize cross lint misra fuzz coverage)
 
 want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
 banner() { printf '\n==== %s ====\n' "$*"; }
 
 deps=(host)
 want cross && deps+=(cross)
-want lint && deps+=(lint)
+{ want lint || want misra; } && deps+=(lint)
+want fuzz && deps+=(fuzz)
+want coverage && deps+=(coverage)
 tools/deps.sh "${deps[@]}"
 
 if want host; then
@@ -39,5 +41,19 @@ fi
 if want lint && [ -x tools/lint.sh ]; then
   banner "lint: cppcheck, clang-tidy"
   tools/lint.sh
+fi
+if want misra; then
+  banner "misra: cppcheck MISRA C:2012 addon (deviations in docs/misra-deviations.md)"
+  tools/misra.sh
+fi
+
+if want fuzz; then
+  banner "fuzz: libFuzzer harnesses, 60 s each, ASan + UBSan"
+  tools/fuzz.sh 60
+fi
+
+if want coverage; then
+  banner "coverage: line and branch coverage of the flight sources"
+  tools/coverage.sh
 fi
 echo "run-tests: all requested stages passed (${stages[*]})"

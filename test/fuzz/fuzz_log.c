@@ -1,0 +1,234 @@
+/* Fuzz harness of the host_sim replay log reader (host_sim/replay/hs_log.h):
+ * the first byte chooses reader options, the rest is the file. The rows
+ * read are checked against the documented format and then fed to the f64
+ * filter. See docs/reliability.md. */
+#define _GNU_SOURCE /* memfd_create */
+#include "fuzz_log.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include "hs_log.h"
+#include "magcal/magcal.h"
+
+/* Documented limits of hs_log.c: larger values are "absurd" lines. */
+#define FZ_ABSURD_FIELD_NT 1.0e7
+#define FZ_ABSURD_DUTY 100.0
+#define FZ_ABSURD_HREF_NT 1.0e6
+#define FZ_ABSURD_SIGMA_NT 1.0e6
+#define FZ_US_PER_S 1.0e6
+/* Rows fed to the filter per input (bounds the time per input). */
+#define FZ_MAX_FILTER_ROWS 2000
+
+static FILE *devnull(void)
+{
+    static FILE *f = NULL;
+    if (f == NULL) {
+        f = fopen("/dev/null", "w");
+    }
+    return f;
+}
+
+static int check_rows(const hs_log_t *log, const hs_log_options_t *opt, fz_fail_t *fail)
+{
+    if (log->n > log->cap || (log->n > 0 && log->rows == NULL)) {
+        return fz_fail(fail, "n %zu cap %zu rows %p", log->n, log->cap, (const void *)log->rows);
+    }
+    size_t bad = 0;
+    for (int k = 0; k < HS_BAD_COUNT; ++k) {
+        bad += log->bad[k];
+        if (log->bad[k] > 0 && (log->first_bad_line[k] < 1 || log->first_bad_line[k] > log->lines)) {
+            return fz_fail(fail, "first bad line of kind %d is %ld of %ld", k, log->first_bad_line[k], log->lines);
+        }
+    }
+    if (bad != log->bad_total) {
+        return fz_fail(fail, "bad_total %zu but the kinds sum to %zu", log->bad_total, bad);
+    }
+    /* each line is a header, a comment, a blank, a kept row or a bad line */
+    if ((long)(log->n + log->bad_total) > log->lines) {
+        return fz_fail(fail, "%zu rows + %zu bad lines in a file of %ld lines", log->n, log->bad_total, log->lines);
+    }
+    size_t missing = 0;
+    for (size_t i = 0; i < log->n; ++i) {
+        const hs_log_row_t *row = &log->rows[i];
+        if (row->line < 1 || row->line > log->lines || (i > 0 && row->line <= log->rows[i - 1].line)) {
+            return fz_fail(fail, "row %zu: line %ld", i, row->line);
+        }
+        if (!isfinite(row->t_s)) {
+            return fz_fail(fail, "row %zu (line %ld): time %g is not finite", i, row->line, row->t_s);
+        }
+        if (i > 0 && !(row->t_s > log->rows[i - 1].t_s)) {
+            return fz_fail(fail, "row %zu (line %ld): time %.17g not after %.17g", i, row->line, row->t_s,
+                           log->rows[i - 1].t_s);
+        }
+        if (fabs(row->t_s * FZ_US_PER_S) < 9.0e18 && row->t_us != (int64_t)llround(row->t_s * FZ_US_PER_S)) {
+            return fz_fail(fail, "row %zu: t_us %lld for t %.17g s", i, (long long)row->t_us, row->t_s);
+        }
+        if (i > 0 && !(row->t_us >= log->rows[i - 1].t_us)) {
+            return fz_fail(fail, "row %zu (line %ld): t_us %lld before %lld", i, row->line, (long long)row->t_us,
+                           (long long)log->rows[i - 1].t_us);
+        }
+        int miss = 0;
+        for (int a = 0; a < 3; ++a) {
+            if (isnan(row->b_nT[a])) {
+                miss = 1;
+            } else if (!(fabs(row->b_nT[a]) < FZ_ABSURD_FIELD_NT)) {
+                return fz_fail(fail, "row %zu: b[%d] = %g", i, a, row->b_nT[a]);
+            }
+            if (!log->have_duty && row->duty[a] != 0.0) {
+                return fz_fail(fail, "row %zu: duty[%d] = %g without duty columns", i, a, row->duty[a]);
+            }
+            if (!isnan(row->duty[a]) && !(fabs(row->duty[a]) < FZ_ABSURD_DUTY)) {
+                return fz_fail(fail, "row %zu: duty[%d] = %g", i, a, row->duty[a]);
+            }
+        }
+        missing += (size_t)miss;
+        if (!(row->href_nT > 0.0 && row->href_nT < FZ_ABSURD_HREF_NT)) {
+            return fz_fail(fail, "row %zu (line %ld): href %g", i, row->line, row->href_nT);
+        }
+        if (!(row->href_sigma_nT >= 0.0 && row->href_sigma_nT < FZ_ABSURD_SIGMA_NT) ||
+            (!log->have_href_sigma && row->href_sigma_nT != 0.0)) {
+            return fz_fail(fail, "row %zu: href_sigma %g", i, row->href_sigma_nT);
+        }
+    }
+    if (missing != log->missing) {
+        return fz_fail(fail, "missing %zu but %zu rows have a NaN field component", log->missing, missing);
+    }
+    (void)opt;
+    return 0;
+}
+
+/* The rows through the filter, as replay does: every status must be a
+ * documented one and the estimate must stay finite. */
+static int run_filter(const hs_log_t *log, fz_fail_t *fail)
+{
+    static magcal_filter_t filt;
+    magcal_config_t cfg;
+    (void)magcal_config_default(&cfg, log->have_duty ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9);
+    if (magcal_init(&filt, &cfg) != MAGCAL_OK) {
+        return fz_fail(fail, "default configuration refused");
+    }
+    const size_t n = log->n < FZ_MAX_FILTER_ROWS ? log->n : FZ_MAX_FILTER_ROWS;
+    for (size_t i = 0; i < n; ++i) {
+        const hs_log_row_t *row = &log->rows[i];
+        magcal_sample_t s;
+        s.t_us = row->t_us;
+        memcpy(s.b_nT, row->b_nT, sizeof s.b_nT);
+        memcpy(s.duty, row->duty, sizeof s.duty);
+        s.href_nT = row->href_nT;
+        s.href_sigma_nT = row->href_sigma_nT;
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step(&filt, &s, &r);
+        const int rej = (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_NUMERIC;
+        if ((st != MAGCAL_OK && !rej) || strcmp(magcal_status_str(st), "MAGCAL_UNKNOWN") == 0) {
+            return fz_fail(fail, "row %zu: step returned %d", i, (int)st);
+        }
+    }
+    magcal_estimate_t e;
+    (void)magcal_get_estimate(&filt, &e);
+    for (int a = 0; a < 3; ++a) {
+        if (!isfinite(e.bias_nT[a]) || !isfinite(e.bias_sigma_nT[a])) {
+            return fz_fail(fail, "after %zu rows: bias[%d] = %g +/- %g", n, a, e.bias_nT[a], e.bias_sigma_nT[a]);
+        }
+    }
+    return 0;
+}
+
+int fz_log_run(const uint8_t *data, size_t size, fz_fail_t *fail)
+{
+    fail->msg[0] = '\0';
+    if (size == 0) {
+        return 0;
+    }
+    const uint8_t sel = data[0];
+    hs_log_options_t opt;
+    hs_log_options_default(&opt);
+    static const hs_ref_mode_t refs[4] = {HS_REF_AUTO, HS_REF_HREF, HS_REF_IGRF, HS_REF_AUTO};
+    opt.ref = refs[sel & 3u];
+    if ((sel & 4u) != 0u && hs_log_parse_axes("-y,x,z", opt.b_axis, opt.b_sign) != 0) {
+        return fz_fail(fail, "hs_log_parse_axes refused -y,x,z");
+    }
+    if ((sel & 8u) != 0u) {
+        opt.b_scale = 0.01;
+    }
+    if ((sel & 16u) != 0u) {
+        opt.duty_scale = 0.001;
+        (void)hs_log_parse_axes("z,-x,y", opt.u_axis, opt.u_sign);
+    }
+    if ((sel & 32u) != 0u) {
+        opt.names[HS_COL_BX] = "mag_x";
+        opt.names[HS_COL_HREF] = "Href";
+    }
+    FILE *diag = ((sel & 64u) != 0u) ? devnull() : NULL;
+    opt.max_messages = (sel & 128u) ? 2 : 20;
+
+    /* The reader takes a path: the bytes go to an anonymous memory file. */
+    const int fd = memfd_create("fuzz_log", 0);
+    if (fd < 0) {
+        return fz_fail(fail, "memfd_create failed");
+    }
+    const uint8_t *p = data + 1;
+    size_t left = size - 1;
+    while (left > 0) {
+        const ssize_t w = write(fd, p, left);
+        if (w <= 0) {
+            close(fd);
+            return fz_fail(fail, "write to the memory file failed");
+        }
+        p += w;
+        left -= (size_t)w;
+    }
+    char path[64];
+    snprintf(path, sizeof path, "/proc/self/fd/%d", fd);
+
+    hs_log_t log;
+    const hs_log_status_t st = hs_log_read(path, &opt, &log, diag);
+    close(fd);
+    if (getenv("FZ_VERBOSE") != NULL) {
+        fprintf(stderr, "log: status %d, %zu rows, %zu bad lines, %ld lines, %zu missing, igrf %d, utc %d\n", (int)st,
+                log.n, log.bad_total, log.lines, log.missing, log.ref_from_igrf, log.time_from_utc);
+    }
+    int bad = 0;
+    switch (st) {
+    case HS_LOG_OK:
+        bad = check_rows(&log, &opt, fail);
+        if (!bad) {
+            bad = run_filter(&log, fail);
+        }
+        break;
+    case HS_LOG_ERR_EMPTY:
+    case HS_LOG_ERR_NOT_CSV:
+    case HS_LOG_ERR_COLUMN:
+    case HS_LOG_ERR_NO_IGRF:
+        if (log.rows != NULL || log.n != 0) {
+            bad = fz_fail(fail, "status %d but %zu rows kept", (int)st, log.n);
+        }
+        if (st == HS_LOG_ERR_NO_IGRF && hs_ref_available()) {
+            bad = fz_fail(fail, "HS_LOG_ERR_NO_IGRF with IGRF built in");
+        }
+        break;
+    default:
+        /* open, memory and option errors cannot happen here */
+        bad = fz_fail(fail, "hs_log_read returned %d", (int)st);
+        break;
+    }
+    hs_log_free(&log);
+    return bad;
+}
+
+#ifdef FZ_LIBFUZZER
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    fz_fail_t fail;
+    if (fz_log_run(data, size, &fail) != 0) {
+        fprintf(stderr, "fuzz_log invariant failed: %s\n", fail.msg);
+        abort();
+    }
+    return 0;
+}
+#endif

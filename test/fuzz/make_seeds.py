@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""Regenerate the seed corpora of test/fuzz/corpus/ (deterministic).
+
+step/: configurations near the defaults (every field byte 0 = keep the
+default) and plausible sample sequences, for each model and duty lag; the
+input format is that of fz_step_run (fuzz_step.c).
+log/: small CSV logs of each documented layout (t or utc time, href or
+position reference, with and without duty and sigma columns), prefixed by
+the option byte of fz_log_run (fuzz_log.c).
+"""
+import os
+import random
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+N_CFG_FIELDS = 37 + 9  # real fields (fuzz_step.c build_config), then the nine init_K entries
+
+
+def step_seed(model_byte, lag_byte, n_samples, rng, extra=b""):
+    out = bytearray([model_byte, lag_byte])
+    out += bytes(N_CFG_FIELDS)       # keep every default
+    out += bytes(3)                  # keep conv_min_used, divergence_rejects, integrity_check
+    out += extra                     # further config bytes are consumed first if present
+    # truth: bias, K rows, D, start time
+    for _ in range(3):
+        out += bytes([rng.randrange(256)])   # bias
+        out += bytes([rng.randrange(256) for _ in range(3)])  # K row
+    out += bytes([rng.randrange(-3, 4) & 0xFF for _ in range(6)])  # D
+    out += bytes(8)
+    for _ in range(n_samples):
+        out += bytes([rng.randrange(0, 180)])   # plausible sample
+        out += bytes([9])                       # dt = 1 s
+        out += bytes([rng.randrange(256) for _ in range(5)])  # direction, magnitude
+        out += bytes([rng.randrange(256) for _ in range(3)])  # duty
+        out += bytes([rng.randrange(256) for _ in range(3)])  # noise
+    return bytes(out)
+
+
+def write(sub, name, data):
+    d = os.path.join(HERE, "corpus", sub)
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, name), "wb") as f:
+        f.write(data)
+
+
+def main():
+    rng = random.Random(20170623)
+    for mname, mb in (("m9", 0), ("m12", 100), ("m18", 200)):
+        for lname, lb in (("lag0", 0), ("lag1", 130)):
+            write("step", f"{mname}_{lname}", step_seed(mb, lb, 80, rng))
+    # a sequence with corruptions, resets, loads and apply between samples
+    s = bytearray(step_seed(200, 0, 60, rng))
+    for code in (185, 190, 202, 210, 220, 226, 231, 233, 240, 250):
+        s += bytes([code]) + bytes(rng.randrange(256) for _ in range(40))
+    write("step", "m18_mixed_ops", bytes(s))
+    # an invalid configuration (gate_nis mutated to 0)
+    cfg = bytearray(step_seed(0, 0, 0, rng))
+    write("step", "m9_bad_gate", bytes(cfg[:2 + 9]) + bytes([200, 0]) + bytes(cfg[2 + 9:]))
+
+    hdr_t = "# magcal test log\nt,bx,by,bz,ux,uy,uz,href,href_sigma_nT\n"
+    rows = []
+    for i in range(40):
+        rows.append(f"{i * 0.5:.1f},{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f},"
+                    f"{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-1, 1):.3f},0,-0.5,"
+                    f"{rng.uniform(2e4, 5e4):.1f},{'' if i % 3 else 150}\n")
+    rows[7] = "3.5,nan,1,2,0,0,0,40000,\n"
+    rows[11] = "1.0,1,2,3,0,0,0,40000,0\n"   # time going back
+    rows[13] = "x,1,2,3\n"                   # wrong number of fields
+    write("log", "t_href_duty", b"\x00" + (hdr_t + "".join(rows)).encode())
+    hdr_u = "utc,lat,lon,alt,bx,by,bz\n"
+    urows = []
+    for i in range(30):
+        urows.append(f"2017-06-23T07:{i // 60 + 2:02d}:{i % 60:02d}.500Z,{rng.uniform(-89, 89):.3f},"
+                     f"{rng.uniform(-180, 180):.3f},{rng.uniform(400, 700):.1f},"
+                     f"{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f}\n")
+    urows[5] = "2017-13-23T07:02:05Z,0,0,500,1,2,3\n"   # bad utc
+    write("log", "utc_position_igrf", bytes([2 | 64]) + (hdr_u + "".join(urows)).encode())
+    hdr_m = "T , mag_x, BY,bz ,Href, extra\n"
+    mrows = "".join(f"{i},{100 * i},{-200 * i},{300},{45000 + i},zz\n" for i in range(1, 30))
+    write("log", "renamed_columns_scaled", bytes([1 | 4 | 8 | 32]) + (hdr_m + mrows).encode())
+    write("log", "utc_time_href", bytes([64]) + (
+        "utc,bx,by,bz,href\n2020-02-29 23:59:59,1,2,3,30000\n2020-03-01T00:00:00+00:00,1,2,3,30000\n"
+        "2020-03-01T00:00:00.25,4,5,6,30000\n").encode())
+    write("log", "binary", b"\x00t,bx\x00\x01\x02")
+
+
+if __name__ == "__main__":
+    main()

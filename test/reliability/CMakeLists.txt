@@ -1,0 +1,37 @@
+# Regression replay of the fuzzers' seeds and crash inputs (test/fuzz,
+# docs/reliability.md), with the harnesses' own invariant checks.
+set(_fz ${PROJECT_SOURCE_DIR}/test/fuzz)
+
+magcal_add_test(NAME reliability_step HOST_ONLY TIMEOUT 60
+  SOURCES test_regressions.c ${_fz}/fuzz_step.c
+  LABELS reliability)
+foreach(fl ${MAGCAL_FLAVOURS})
+  if(TARGET reliability_step_${fl})
+    target_compile_definitions(reliability_step_${fl} PRIVATE FZ_WITH_STEP)
+    target_include_directories(reliability_step_${fl} PRIVATE ${_fz})
+  endif()
+endforeach()
+
+# The log reader is host_sim code (f64 only).
+if(TARGET hostsim_replay)
+  magcal_add_test(NAME reliability_log HOST_ONLY TIMEOUT 60 FLAVOURS f64
+    SOURCES test_regressions.c ${_fz}/fuzz_log.c
+    LIBS hostsim_replay
+    LABELS reliability)
+  if(TARGET reliability_log_f64)
+    target_compile_definitions(reliability_log_f64 PRIVATE FZ_WITH_LOG)
+    target_include_directories(reliability_log_f64 PRIVATE ${_fz})
+  endif()
+endif()
+
+if(TARGET magcal_igrf_f64)
+  magcal_add_test(NAME reliability_igrf HOST_ONLY IGRF TIMEOUT 60
+    SOURCES test_regressions.c ${_fz}/fuzz_igrf.c
+    LABELS reliability)
+  foreach(fl ${MAGCAL_FLAVOURS})
+    if(TARGET reliability_igrf_${fl})
+      target_compile_definitions(reliability_igrf_${fl} PRIVATE FZ_WITH_IGRF)
+      target_include_directories(reliability_igrf_${fl} PRIVATE ${_fz})
+    endif()
+  endforeach()
+endif()

@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# Line and branch coverage of the flight sources (src/*.c) by the host test
+# suite: builds the tests with gcov instrumentation, runs ctest, prints the
+# per-file and total figures and the lines of src/magcal.c with a branch
+# never taken. Uses gcovr if installed, else lcov, else plain gcov.
+#   tools/coverage.sh [build-dir]      (default build/coverage)
+#   COVERAGE_TOOL=gcovr|lcov|gcov      force one report tool (default: the first found)
+# Exits non-zero only if the build or a test fails.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BUILD=${1:-build/coverage}
+JOBS=${JOBS:-$(nproc 2>/dev/null || echo 2)}
+
+# Counters of an earlier run would add up with this one's.
+if [ -d "$BUILD" ]; then
+  find "$BUILD" -name '*.gcda' -delete
+fi
+cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Debug \
+  -DCMAKE_C_FLAGS="--coverage -O0" -DCMAKE_CXX_FLAGS="--coverage -O0" \
+  -DCMAKE_EXE_LINKER_FLAGS="--coverage" >/dev/null
+cmake --build "$BUILD" -j "$JOBS"
+# Left out: the soak test (label soak, up to 30 min; it runs the scenario
+# code paths for hours of simulated time) and the consumer test (it builds
+# an outside project against the installed library, which links no gcov
+# runtime). The figures are printed even if a test fails; the exit status
+# is then the test failure.
+test_rc=0
+(cd "$BUILD" && ctest -j "$JOBS" --output-on-failure -LE soak -E '^consumer_') || test_rc=$?
+echo
+echo "==== coverage of src/*.c (host tests, both scalar flavours merged) ===="
+TOOL=${COVERAGE_TOOL:-}
+if [ -z "$TOOL" ]; then
+  if command -v gcovr >/dev/null 2>&1; then TOOL=gcovr
+  elif [ "$TOOL" = lcov ]; then TOOL=lcov
+  else TOOL=gcov
+  fi
+fi
+if [ "$TOOL" = gcovr ]; then
+  GCOVR=(gcovr -r "$ROOT" --object-directory "$BUILD" --filter "$ROOT/src/.*\.c$"
+         --exclude-directories '.*/CMakeFiles/[0-9.]+/.*'
+         --exclude-unreachable-branches --exclude-throw-branches)
+  "${GCOVR[@]}" --txt
+  "${GCOVR[@]}" --txt --branches
+  "${GCOVR[@]}" --json -o "$BUILD/coverage.json"
+  python3 - "$BUILD/coverage.json" "$ROOT/src/magcal.c" <<'PY' || true
+import json, sys
+data = json.load(open(sys.argv[1]))
+src = open(sys.argv[2]).read().split("\n")
+for f in data["files"]:
+    if not f["file"].endswith("src/magcal.c"):
+        continue
+    print("\nUncovered branches of src/magcal.c (line: taken/total | source):")
+    count = 0
+    for ln in f["lines"]:
+        br = ln.get("branches", [])
+        if not br or ln.get("gcovr/noncode"):
+            continue
+        taken = sum(1 for b in br if b["count"] > 0)
+        if taken < len(br):
+            count += len(br) - taken
+            n = ln["line_number"]
+            print(f"  {n:4d}: {taken}/{len(br)} | {src[n - 1].strip()}")
+    print(f"  ({count} branch outcomes never taken)")
+PY
+elif [ "$TOOL" = lcov ]; then
+  lcov -q --capture --directory "$BUILD" --rc lcov_branch_coverage=1 -o "$BUILD/all.info"
+  lcov -q --extract "$BUILD/all.info" "$ROOT/src/*.c" --rc lcov_branch_coverage=1 -o "$BUILD/src.info"
+  lcov --list "$BUILD/src.info" --rc lcov_branch_coverage=1
+  lcov --summary "$BUILD/src.info" --rc lcov_branch_coverage=1
+else
+  # Plain gcov: one report per object file of src/ (the two flavours are
+  # listed separately).
+  find "$BUILD" -path '*src*' -name '*.gcda' | sort | while read -r gcda; do
+    obj=${gcda%.gcda}.o
+    echo "-- ${obj#"$BUILD"/}"
+    (cd "$(dirname "$gcda")" && gcov -b -n "$obj" 2>/dev/null |
+      grep -E "^(File '.*src/|Lines executed|Branches executed|Taken at least once)")
+  done
+fi
+if [ "$test_rc" -ne 0 ]; then
+  echo "coverage: some tests failed (ctest exit $test_rc); the figures above are of the run" >&2
+fi
+exit "$test_rc"
