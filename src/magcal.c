@@ -369,7 +369,7 @@ static void sum_state(const magcal_filter_t *f, uint32_t out[2])
     sum_start(out);
     sum_words(out, f->e.x, (size_t)n * sizeof(f->e.x[0]));
     for (uint32_t i = 0; i < n; ++i) {
-        sum_words(out, &f->e.P[i * n], (size_t)(i + 1u) * sizeof(f->e.P[0]));
+        sum_words(out, &f->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(f->e.P[0]));
     }
     sum_words(out, f->e.prev_duty, sizeof(f->e.prev_duty));
 }
@@ -569,7 +569,7 @@ static int estimate_sane(const magcal_filter_t *f, const magcal_real_t *x, const
         return 0;
     }
     for (int i = 0; i < n; ++i) {
-        const magcal_real_t v = var[i * stride];
+        const magcal_real_t v = var[(size_t)i * (size_t)stride];
         if (!magcal_finite(v) || !(v > MAGCAL_R(0.0))) {
             return 0;
         }
@@ -1276,7 +1276,7 @@ magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calib
  * Persistence
  * ------------------------------------------------------------------------ */
 
-#define PERSIST_MAGIC "MCAL"
+static const uint8_t persist_magic[4] = {(uint8_t)'M', (uint8_t)'C', (uint8_t)'A', (uint8_t)'L'};
 #define PERSIST_VERSION 1u
 #define PERSIST_BOM 0x0102u
 #define PERSIST_HEADER_BYTES 16u
@@ -1351,7 +1351,7 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
         return MAGCAL_ERR_PERSIST_SPACE;
     }
     /* header: magic, version, model, sizeof(real), byte-order mark, reserved, payload bytes */
-    memcpy(buf, PERSIST_MAGIC, 4u);
+    memcpy(buf, persist_magic, sizeof(persist_magic));
     put_u16(buf + 4, (uint16_t)PERSIST_VERSION);
     buf[6] = (uint8_t)n;
     buf[7] = (uint8_t)sizeof(magcal_real_t);
@@ -1362,7 +1362,7 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
     memcpy(p, filt->e.x, (size_t)n * sizeof(magcal_real_t));
     p += n * sizeof(magcal_real_t);
     for (uint32_t i = 0; i < n; ++i) {
-        memcpy(p, &filt->e.P[i * n], (size_t)(i + 1u) * sizeof(magcal_real_t));
+        memcpy(p, &filt->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(magcal_real_t));
         p += (i + 1u) * sizeof(magcal_real_t);
     }
     put_u32(p, filt->counters.used);
@@ -1385,7 +1385,7 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
     if (len < PERSIST_HEADER_BYTES) {
         return MAGCAL_ERR_PERSIST_TRUNCATED;
     }
-    if (memcmp(buf, PERSIST_MAGIC, 4u) != 0) {
+    if (memcmp(buf, persist_magic, sizeof(persist_magic)) != 0) {
         return MAGCAL_ERR_PERSIST_FORMAT;
     }
     if (get_u16(buf + 4) != PERSIST_VERSION) {

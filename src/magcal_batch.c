@@ -365,10 +365,10 @@ static void eiv_correct(magcal_batch_t *bt, const magcal_real_t b[3], const magc
     }
     for (int r = 0; r <= last; ++r) {
         const int ir = (r == last) ? p : r;
-        const magcal_real_t *ar = &al[r * 3];
+        const magcal_real_t *ar = &al[(size_t)r * 3u];
         for (int c = 0; c <= r; ++c) {
             const int ic = (c == last) ? p : c;
-            const magcal_real_t *ac = &al[c * 3];
+            const magcal_real_t *ac = &al[(size_t)c * 3u];
             const magcal_real_t cv = ar[0] * ac[0] + ar[1] * ac[1] + ar[2] * ac[2] - eiv_gamma(bt, ir, ic);
             bt->eiv[r * MAGCAL_BATCH_MAX_NOISY + c] += w * cv;
         }
