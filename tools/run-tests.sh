@@ -33,9 +33,9 @@ if want sanitize; then
   ctest --preset sanitize -j "$JOBS" -LE soak   # the year-long soak runs in the host stage
 fi
 
-if want cross && [ -x tools/cross-tests.sh ]; then
-  banner "cross: emulated Cortex-M and RISC-V targets"
-  tools/cross-tests.sh
+if want cross; then
+  banner "cross: every target built with -Werror, flight tests on QEMU (docs/targets.md)"
+  cross/ci.sh build/cross
 fi
 
 if want lint && [ -x tools/lint.sh ]; then
