@@ -6,7 +6,8 @@
  *
  * Both filters get the same configuration: model 18 with the preset's lag
  * when the torquers act (bdot, pwm), model 9 otherwise (tumble, slow),
- * sensor noise of the preset, defaults elsewhere. The fixed-point filter
+ * sensor noise of the preset, defaults elsewhere (on slow, a tighter prior:
+ * see run_preset). The fixed-point filter
  * sees the samples as a magnetometer gives them: counts of 10 nT (the
  * presets' LSB) in int32, duties in Q15, |H| in nT Q8; the float32 filter
  * gets the same values converted to nT and duty (the counts are exact, the
@@ -14,12 +15,12 @@
  *
  * Conditioning check: a third filter, float32 again, gets |H| larger by one
  * Q8 LSB (1/256 nT). Where that alone moves a float32 parameter by more
- * than 1 sigma, the preset is ill-conditioned (`slow`: nearly Earth-pointing,
- * b and D weakly observable, the estimate walks along the plausibility
- * bounds), agreement in sigmas with float32 is not a property any
- * arithmetic can have, and the test asks only that the fixed-point
- * residual is not more than 10 % above the float32 one. The test prints
- * every figure. */
+ * than 1 sigma, the preset is ill-conditioned (as `slow` is with the
+ * default prior), agreement in sigmas with float32 is not a property any
+ * arithmetic can have, and the test would ask only that the fixed-point
+ * residual is not more than 10 % above the float32 one. With the
+ * configurations used here every preset is well conditioned. The test
+ * prints every figure. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -38,6 +39,8 @@
 #define RESIDUAL_TOLERANCE 0.10
 #define SIGMA_TOLERANCE 2.0
 #define CONDITIONING_SIGMA 1.0
+#define SLOW_PRIOR_BIAS_NT 2000.0
+#define SLOW_PRIOR_D 0.01
 #define FINAL_FRACTION 4 /* residual over the last quarter of the samples */
 #define Q8 256.0
 #define Q30 1073741824.0
@@ -177,6 +180,17 @@ static void run_preset(const char *name)
     for (int i = 0; i < 3; ++i) {
         fc.sensor_noise_nT[i] = (magcal_real_t)sc.noise_nT[i];
         qc.sensor_noise_nT[i] = (uint32_t)lround(sc.noise_nT[i]);
+    }
+    if (sc.mode == HS_MODE_SLOW) {
+        /* With the default 5,000 nT / 0.05 prior the cold-started filter is
+         * chaotic on slow rotation (float32 moves 167 sigma under a 1/256 nT
+         * change of |H|; docs/accuracy.md): compare both with a prior of
+         * 2,000 nT / 0.01, as from a ground calibration, where they are well
+         * conditioned and the full criterion applies. */
+        fc.init_bias_sigma_nT = (magcal_real_t)SLOW_PRIOR_BIAS_NT;
+        qc.init_bias_sigma_nT = (uint32_t)SLOW_PRIOR_BIAS_NT;
+        fc.init_d_sigma = (magcal_real_t)SLOW_PRIOR_D;
+        qc.init_d_sigma_q30 = (uint32_t)lround(SLOW_PRIOR_D * 1073741824.0);
     }
     qc.lsb_nT_q16 = (uint32_t)lround(LSB_NT * 65536.0);
     qc.sensor_range_counts = (uint32_t)lround(sc.range_nT / LSB_NT);
