@@ -6,7 +6,10 @@
 set(MAGCAL_WARNINGS -Wall -Wextra -Wconversion -Wdouble-promotion -Wshadow -Werror)
 
 add_library(magcal_flight_flags INTERFACE)
-target_compile_options(magcal_flight_flags INTERFACE ${MAGCAL_WARNINGS} -Wstrict-prototypes -Wvla -fstack-usage)
+# -fno-math-errno: the library never reads errno, and without it sqrtf is a
+# single instruction on FPU targets instead of a call into libm.
+target_compile_options(magcal_flight_flags INTERFACE ${MAGCAL_WARNINGS} -Wstrict-prototypes -Wvla -fstack-usage
+                       -fno-math-errno)
 
 add_library(magcal_host_flags INTERFACE)
 target_compile_options(magcal_host_flags INTERFACE ${MAGCAL_WARNINGS})

@@ -71,6 +71,10 @@
 #define MIN_FIELD_NORMALISED MAGCAL_R(1e-3)
 
 #define US_PER_S 1000000
+/* Longest max_gap_s: its whole seconds must fit an int32 (conversions
+ * between float and 64-bit integers would pull double-precision helpers
+ * into a float32 build). */
+#define LIM_MAX_GAP_S MAGCAL_R(1e9)
 
 static int is_model(magcal_model_t m)
 {
@@ -305,8 +309,8 @@ static magcal_status_t validate_config(const magcal_config_t *c)
     if (!positive(c->href_min_nT) || !magcal_finite(c->href_max_nT) || !(c->href_min_nT < c->href_max_nT)) {
         return MAGCAL_ERR_CFG_HREF_RANGE;
     }
-    /* The gap must be representable in microseconds in an int64 (~292,000 years). */
-    if (!positive(c->max_gap_s) || c->max_gap_s > MAGCAL_R(1e12)) {
+    /* The gap must convert to microseconds through int32 seconds. */
+    if (!positive(c->max_gap_s) || c->max_gap_s > LIM_MAX_GAP_S) {
         return MAGCAL_ERR_CFG_TIME;
     }
     if (!sigmas_in_range(c->conv_bias_sigma_nT, c->conv_d_sigma, c->conv_k_sigma_nT)) {
@@ -403,7 +407,12 @@ static void derive(magcal_filter_t *f)
     memset(&f->k, 0, sizeof(f->k));
     f->k.n = (uint32_t)n;
     f->k.inv_norm = MAGCAL_R(1.0) / cfg->field_norm_nT;
-    f->k.max_gap_us = (int64_t)(cfg->max_gap_s * (magcal_real_t)US_PER_S);
+    {
+        /* whole seconds and microseconds, each through int32 */
+        const int32_t whole_s = (int32_t)cfg->max_gap_s;
+        const int32_t frac_us = (int32_t)((cfg->max_gap_s - (magcal_real_t)whole_s) * (magcal_real_t)US_PER_S);
+        f->k.max_gap_us = (int64_t)whole_s * US_PER_S + frac_us;
+    }
 
     const magcal_real_t inv = f->k.inv_norm;
     for (int i = 0; i < 3; ++i) {
@@ -718,7 +727,14 @@ static magcal_status_t check_time(magcal_filter_t *f, int64_t t_us, magcal_real_
     if (d > (uint64_t)f->k.max_gap_us) {
         return MAGCAL_REJ_TIME_JUMP;
     }
-    *dt = (magcal_real_t)d / (magcal_real_t)US_PER_S;
+    /* d <= max_gap_us: whole seconds fit an int32. Short gaps (the usual
+     * case) convert in one step. */
+    if (d <= (uint64_t)INT32_MAX) {
+        *dt = (magcal_real_t)(int32_t)d / (magcal_real_t)US_PER_S;
+    } else {
+        *dt = (magcal_real_t)(int32_t)(d / (uint64_t)US_PER_S) +
+              (magcal_real_t)(int32_t)(d % (uint64_t)US_PER_S) / (magcal_real_t)US_PER_S;
+    }
     return MAGCAL_OK;
 }
 

@@ -112,7 +112,7 @@ typedef enum magcal_status {
     MAGCAL_ERR_CFG_BOUNDS = -20,         /**< plausibility bounds not finite or inconsistent: need max_bias_nT > 0, max_k_nT > 0, 0 < eig_min < 1 < eig_max (the identity must be plausible). */
     MAGCAL_ERR_CFG_SENSOR_RANGE = -21,   /**< sensor_range_nT not finite or not positive. */
     MAGCAL_ERR_CFG_HREF_RANGE = -22,     /**< href_min_nT/href_max_nT not finite, min <= 0 or min >= max. */
-    MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite, not positive or above 1e12 s (it must fit in int64 microseconds). */
+    MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite, not positive or above 1e9 s (31 years). */
     MAGCAL_ERR_CFG_CONVERGENCE = -24,    /**< a convergence threshold not finite or outside the initial-sigma ranges. */
     MAGCAL_ERR_CFG_DIVERGENCE = -25,     /**< divergence_rejects is 0, or divergence_inflation not finite or below 1. */
 

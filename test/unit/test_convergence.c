@@ -17,7 +17,11 @@
 
 #define N_SAMPLES 6000      /* 100 min at 1 Hz, about one orbit */
 #define N_NEES_SAMPLES N_SAMPLES
+#ifdef MAGCAL_TEST_ON_TARGET
+#define N_NEES_SEEDS 10     /* emulated targets: the 30-seed run takes 7 minutes on a soft-float core */
+#else
 #define N_NEES_SEEDS 30
+#endif
 #define MAX_N 18
 #define Z_975 1.959964      /* standard normal 97.5 % quantile */
 
