@@ -50,6 +50,8 @@ function(magcal_add_test)
     set(timeout ${T_TIMEOUT})
     if(CMAKE_CROSSCOMPILING)
       target_link_libraries(${exe} PRIVATE magcal_cross_runtime)
+      # Lets a test shorten itself on the emulator (fewer seeds or samples).
+      target_compile_definitions(${exe} PRIVATE MAGCAL_TEST_ON_TARGET=1)
       list(APPEND labels cross ${MAGCAL_CROSS_TARGET})
       # Emulated targets are slower than the host: scale the declared
       # timeout (MAGCAL_CROSS_TIMEOUT_FACTOR, cmake/MagcalCross.cmake).

@@ -1,0 +1,6 @@
+/* Baseline image for the linked sizes of tools/footprint.py: the minimal
+ * runtime with nothing in it. */
+int main(void)
+{
+    return 0;
+}
