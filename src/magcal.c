@@ -738,7 +738,7 @@ static magcal_status_t check_time(magcal_filter_t *f, int64_t t_us, magcal_real_
     return MAGCAL_OK;
 }
 
-static int duty_valid(const magcal_real_t u[3], magcal_status_t *why)
+int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why)
 {
     for (int i = 0; i < 3; ++i) {
         if (!magcal_finite(u[i])) {
@@ -753,9 +753,9 @@ static int duty_valid(const magcal_real_t u[3], magcal_status_t *why)
     return 1;
 }
 
-static magcal_status_t check_sample(const magcal_filter_t *f, const magcal_sample_t *s)
+magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, int prev_duty_valid,
+                                    const magcal_sample_t *s)
 {
-    const magcal_config_t *c = &f->cfg;
     for (int i = 0; i < 3; ++i) {
         if (!magcal_finite(s->b_nT[i])) {
             return MAGCAL_REJ_B_NONFINITE;
@@ -775,13 +775,13 @@ static magcal_status_t check_sample(const magcal_filter_t *f, const magcal_sampl
     if (!magcal_finite(s->href_sigma_nT) || s->href_sigma_nT < MAGCAL_R(0.0)) {
         return MAGCAL_REJ_HREF_SIGMA;
     }
-    if ((int)f->k.n > (int)MAGCAL_MODEL_9) {
+    if (n > (int)MAGCAL_MODEL_9) {
         magcal_status_t why = MAGCAL_OK;
         if (c->duty_lag == 0u) {
-            if (!duty_valid(s->duty, &why)) {
+            if (!magcal_duty_check(s->duty, &why)) {
                 return why;
             }
-        } else if (!f->prev_duty_valid) {
+        } else if (!prev_duty_valid) {
             return MAGCAL_REJ_NO_DUTY_HISTORY;
         }
     }
@@ -989,7 +989,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     if (st != MAGCAL_OK) {
         filt->t_prev_us = sample->t_us;
     } else {
-        st = check_sample(filt, sample);
+        st = magcal_sample_check(&filt->cfg, (int)filt->k.n, filt->prev_duty_valid, sample);
         if (st == MAGCAL_OK) {
             predict(filt, dt);
             filt->t_prev_us = sample->t_us;
@@ -1008,7 +1008,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     /* The duty commanded now acts on the next sample (lag 1). */
     {
         magcal_status_t why = MAGCAL_OK;
-        filt->prev_duty_valid = (uint8_t)duty_valid(sample->duty, &why);
+        filt->prev_duty_valid = (uint8_t)magcal_duty_check(sample->duty, &why);
         if (filt->prev_duty_valid) {
             memcpy(filt->e.prev_duty, sample->duty, sizeof(filt->e.prev_duty));
         }

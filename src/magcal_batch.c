@@ -203,57 +203,6 @@ magcal_status_t magcal_batch_reset(magcal_batch_t *batch)
  * Accumulation
  * ------------------------------------------------------------------------ */
 
-static int duty_ok(const magcal_real_t u[3], magcal_status_t *why)
-{
-    for (int i = 0; i < 3; ++i) {
-        if (!magcal_finite(u[i])) {
-            *why = MAGCAL_REJ_DUTY_NONFINITE;
-            return 0;
-        }
-        if (u[i] < MAGCAL_R(-1.0) || u[i] > MAGCAL_R(1.0)) {
-            *why = MAGCAL_REJ_DUTY_RANGE;
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* The input checks of magcal_step, in the same order. */
-static magcal_status_t check_sample(const magcal_batch_t *bt, const magcal_sample_t *s)
-{
-    const magcal_config_t *c = &bt->cfg;
-    for (int i = 0; i < 3; ++i) {
-        if (!magcal_finite(s->b_nT[i])) {
-            return MAGCAL_REJ_B_NONFINITE;
-        }
-    }
-    for (int i = 0; i < 3; ++i) {
-        if (magcal_fabs(s->b_nT[i]) > c->sensor_range_nT) {
-            return MAGCAL_REJ_B_RANGE;
-        }
-    }
-    if (!magcal_finite(s->href_nT)) {
-        return MAGCAL_REJ_HREF_NONFINITE;
-    }
-    if (s->href_nT < c->href_min_nT || s->href_nT > c->href_max_nT) {
-        return MAGCAL_REJ_HREF_RANGE;
-    }
-    if (!magcal_finite(s->href_sigma_nT) || s->href_sigma_nT < MAGCAL_R(0.0)) {
-        return MAGCAL_REJ_HREF_SIGMA;
-    }
-    if (bt->n > (int)MAGCAL_MODEL_9) {
-        magcal_status_t why = MAGCAL_OK;
-        if (c->duty_lag == 0u) {
-            if (!duty_ok(s->duty, &why)) {
-                return why;
-            }
-        } else if (!bt->prev_duty_valid) {
-            return MAGCAL_REJ_NO_DUTY_HISTORY;
-        }
-    }
-    return MAGCAL_OK;
-}
-
 /* Augmented vector a = [l; z] of one sample (normalised units):
  *   l = [-(B1^2, B2^2, B3^2, 2B1B2, 2B1B3, 2B2B3), 2B,
  *        2 B_i u_j (row-major), -2u, -(u1^2, u2^2, u3^2, 2u1u2, 2u1u3, 2u2u3)]
@@ -397,10 +346,10 @@ static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, 
     if (bt->n > (int)MAGCAL_MODEL_9) {
         memcpy(u, (bt->cfg.duty_lag != 0u) ? bt->prev_duty : s->duty, sizeof(u));
     }
-    magcal_status_t st = check_sample(bt, s);
+    magcal_status_t st = magcal_sample_check(&bt->cfg, (int)bt->n, bt->prev_duty_valid, s); /* the checks of magcal_step */
     {
         magcal_status_t why = MAGCAL_OK;
-        bt->prev_duty_valid = (uint8_t)duty_ok(s->duty, &why);
+        bt->prev_duty_valid = (uint8_t)magcal_duty_check(s->duty, &why);
         if (bt->prev_duty_valid) {
             memcpy(bt->prev_duty, s->duty, sizeof(bt->prev_duty));
         }
