@@ -243,7 +243,7 @@ static int sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t
            in_range(k_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX);
 }
 
-static magcal_status_t validate_config(const magcal_config_t *c)
+magcal_status_t magcal_config_check(const magcal_config_t *c)
 {
     if (!is_model(c->model)) {
         return MAGCAL_ERR_CFG_MODEL;
@@ -488,7 +488,7 @@ magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
         return MAGCAL_ERR_NULL;
     }
     filt->magic = 0u;
-    const magcal_status_t st = validate_config(cfg);
+    const magcal_status_t st = magcal_config_check(cfg);
     if (st != MAGCAL_OK) {
         return st;
     }
@@ -555,7 +555,7 @@ magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config
     if (!initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    const magcal_status_t st = validate_config(cfg);
+    const magcal_status_t st = magcal_config_check(cfg);
     if (st != MAGCAL_OK) {
         return st;
     }

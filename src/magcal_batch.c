@@ -49,63 +49,6 @@
  * relative to the diagonal. */
 #define JACOBI_EPS MAGCAL_R(1e-12)
 
-/* Same validation limits as magcal_init. */
-#define LIM_FIELD_NORM_MIN MAGCAL_R(1000.0)
-#define LIM_FIELD_NORM_MAX MAGCAL_R(200000.0)
-#define LIM_NOISE_MAX_NT MAGCAL_R(10000.0)
-#define LIM_REF_REL_MAX MAGCAL_R(0.1)
-
-static int is_model(magcal_model_t m)
-{
-    return (m == MAGCAL_MODEL_9 || m == MAGCAL_MODEL_12 || m == MAGCAL_MODEL_18) &&
-           (int)m <= MAGCAL_MAX_STATES;
-}
-
-static int positive(magcal_real_t v)
-{
-    return magcal_finite(v) && v > MAGCAL_R(0.0);
-}
-
-static int in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi)
-{
-    return magcal_finite(v) && v >= lo && v <= hi;
-}
-
-/* The fields of the filter configuration the batch uses, checked as
- * magcal_init checks them. */
-static magcal_status_t validate(const magcal_config_t *c)
-{
-    if (!is_model(c->model)) {
-        return MAGCAL_ERR_CFG_MODEL;
-    }
-    if (c->duty_lag > 1u) {
-        return MAGCAL_ERR_CFG_LAG;
-    }
-    if (!in_range(c->field_norm_nT, LIM_FIELD_NORM_MIN, LIM_FIELD_NORM_MAX)) {
-        return MAGCAL_ERR_CFG_FIELD_NORM;
-    }
-    for (int i = 0; i < 3; ++i) {
-        if (!positive(c->sensor_noise_nT[i]) || c->sensor_noise_nT[i] > LIM_NOISE_MAX_NT) {
-            return MAGCAL_ERR_CFG_SENSOR_NOISE;
-        }
-    }
-    if (!in_range(c->ref_sigma_nT, MAGCAL_R(0.0), LIM_NOISE_MAX_NT) ||
-        !in_range(c->ref_sigma_rel, MAGCAL_R(0.0), LIM_REF_REL_MAX)) {
-        return MAGCAL_ERR_CFG_REF_SIGMA;
-    }
-    if (!positive(c->max_bias_nT) || !positive(c->max_k_nT) || !positive(c->eig_min) ||
-        !magcal_finite(c->eig_max) || !(c->eig_min < MAGCAL_R(1.0)) || !(c->eig_max > MAGCAL_R(1.0))) {
-        return MAGCAL_ERR_CFG_BOUNDS;
-    }
-    if (!positive(c->sensor_range_nT)) {
-        return MAGCAL_ERR_CFG_SENSOR_RANGE;
-    }
-    if (!positive(c->href_min_nT) || !magcal_finite(c->href_max_nT) || !(c->href_min_nT < c->href_max_nT)) {
-        return MAGCAL_ERR_CFG_HREF_RANGE;
-    }
-    return MAGCAL_OK;
-}
-
 magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts)
 {
     if (opts == NULL) {
@@ -147,7 +90,7 @@ magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *
         return MAGCAL_ERR_NULL;
     }
     batch->magic = 0u;
-    const magcal_status_t st = validate(cfg);
+    const magcal_status_t st = magcal_config_check(cfg); /* as magcal_init checks it */
     if (st != MAGCAL_OK) {
         return st;
     }

@@ -21,6 +21,10 @@ static inline magcal_real_t magcal_fabs(magcal_real_t v) { return fabsf(v); }
 /* Non-zero if v is neither NaN nor infinite. */
 static inline int magcal_finite(magcal_real_t v) { return isfinite(v) ? 1 : 0; }
 
+/* The configuration checks of magcal_init (src/magcal.c), shared with the
+ * batch solver: MAGCAL_OK or the MAGCAL_ERR_CFG_* code of a bad field. */
+magcal_status_t magcal_config_check(const magcal_config_t *c);
+
 /* The input checks of a sample, shared by magcal_step and the batch
  * accumulator (src/magcal.c): MAGCAL_OK or the MAGCAL_REJ_* code of the
  * first bad field. n is the model's state count; prev_duty_valid tells

@@ -225,10 +225,10 @@ typedef struct magcal_batch {
 magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts);
 
 /**
- * Validate the filter configuration cfg (model, lag, normalisation, noise,
- * reference sigma, bounds and input ranges are used; the process noise
- * and UKF fields are not) and the options, and start empty. opts may be
- * NULL for the defaults.
+ * Validate the filter configuration cfg exactly as magcal_init does (the
+ * batch uses the model, lag, normalisation, noise, reference sigma, bounds
+ * and input ranges) and the options, and start empty. opts may be NULL for
+ * the defaults.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, a MAGCAL_ERR_CFG_* code (as
  *         magcal_init), or MAGCAL_ERR_ARG for invalid options
  *         (min_info_ratio not in (0, 1), min_samples or n_collect of 0).
