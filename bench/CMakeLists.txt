@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Benchmark programs: they print measured figures; they are not tests.
 foreach(fl ${MAGCAL_FLAVOURS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_filter.c)

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Host benchmark of magcal_step: steps per second for each model over a
  * generated scenario, and the bytes of state. A benchmark, not a test: it
  * prints measured figures and checks nothing.

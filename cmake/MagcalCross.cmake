@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Cross-compiling support: the on-target test runtime and CMocka built for
 # the target. Included by MagcalTesting.cmake when CMAKE_CROSSCOMPILING; the
 # toolchain files in toolchains/ set MAGCAL_CROSS_* (see

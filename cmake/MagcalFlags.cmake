@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Compiler flags shared by every target of the project.
 #
 # magcal_flight_flags: the project's warning set, -Werror, for flight code

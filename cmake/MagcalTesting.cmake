@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Test helpers. Every test of the project is declared with magcal_add_test so
 # that the same declaration builds for the host (both scalar flavours) and,
 # when cross-compiling, for the emulated target.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Cross-target images and checks (added by cmake/MagcalTesting.cmake when
 # cross-compiling with tests, or by cross/footprint/CMakeLists.txt):
 #   cross_runtime_*      the on-target test runtime checks itself under QEMU

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Static checks of the cross builds (run by ctest, see cross/CMakeLists.txt,
 # and by tools/footprint.sh). Each prints what it found and exits non-zero
 # on a violation.

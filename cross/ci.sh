@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Cross stage of CI: configure, build and test the flight library on every
 # emulated target. Usage:
 #   cross/ci.sh BUILD_ROOT [TARGET...]

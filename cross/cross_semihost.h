@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Minimal semihosting interface of the cross runtime (test and firmware
  * images only). Implemented in cross/arm/semihost_arm.c and
  * cross/riscv/semihost_riscv.c. */

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Fetch the source of Debian's cmocka (1.1.5 on bookworm) into DEST, for
 # building CMocka with the target C library (the libcmocka-dev package is
 # x86 only). Idempotent; the download is cached in DEST. Prints the source

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Download (not build) the Debian source package PKG into DEST, without
 # touching the system's apt configuration: a private deb-src sources file,
 # private lists and cache under DEST/apt. Idempotent: does nothing if

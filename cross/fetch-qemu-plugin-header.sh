@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Copy include/qemu/qemu-plugin.h of Debian's qemu source package (the
 # version of the installed qemu-system-*) into DEST/include/qemu/, without
 # changing the system's apt configuration. Idempotent; cached in DEST.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Marker functions of the instruction-count firmware. The QEMU plugin
  * (cross/plugin/insn_between.c) counts the instructions executed between
  * the first instruction of cross_mark_begin and that of cross_mark_end.

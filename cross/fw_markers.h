@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 #ifndef CROSS_FW_MARKERS_H
 #define CROSS_FW_MARKERS_H
 /* Marker calls around the code whose instructions are counted. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Minimal firmware image: the flight library the way an on-board computer
  * links it, with no C library start-up and no I/O (cross runtime in its
  * CROSS_RUNTIME_MINIMAL form). Its symbols are what the checks of

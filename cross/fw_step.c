@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Step driver for the instruction counts: runs the filter on synthetic
  * samples generated on the target (test/support/synth.c, fixed seed, known
  * truth), lets it converge, then calls cross_mark_begin / cross_mark_end

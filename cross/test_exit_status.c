@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Must FAIL under ctest (WILL_FAIL): proves that a failing image reaches
  * ctest as a non-zero QEMU exit status, i.e. that a passing test really
  * passed. Mode 1: a failed CMocka assertion; mode 2: a hardware fault

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Checks of the on-target test runtime itself, run under QEMU by ctest
  * before any library test: CMocka, semihosting output, the heap, setjmp
  * (CMocka's failure path), and the floating-point mode the project's

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # host_sim: the ground tool. It links the float64 flavour of the flight
 # libraries (the host reference) and adds one static library per command.
 add_executable(host_sim main.c)

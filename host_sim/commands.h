@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* host_sim commands: each returns the process exit status. */
 #ifndef HOSTSIM_COMMANDS_H
 #define HOSTSIM_COMMANDS_H

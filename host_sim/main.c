@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* host_sim: drive the magcal flight code on the ground.
  * Dispatches to one command; argv[0] of the command is its own name. */
 #include <stdio.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Attitude-independent unscented Kalman filter for magnetometer calibration.
  * The header magcal.h documents the behaviour; this file documents why. */
 #include "magcal/magcal.h"

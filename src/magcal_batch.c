@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Batch TWOSTEP initialiser in constant memory. magcal_batch.h documents
  * the method and the behaviour; this file documents why. */
 #include "magcal/magcal_batch.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* IGRF-14 field evaluation (see include/magcal/magcal_igrf.h).
  *
  * Same source for float and double (magcal_real_t). Precision notes for the

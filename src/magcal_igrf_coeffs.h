@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Private to the IGRF component: layout of the generated coefficient table
  * (src/magcal_igrf_coeffs.c, written by tools/gen_igrf_coeffs.py). */
 #ifndef MAGCAL_IGRF_COEFFS_H

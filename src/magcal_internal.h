@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Internal helpers shared by the flight sources: scalar functions for the
  * configured magcal_real_t, so the filter code itself has no #if. */
 #ifndef MAGCAL_INTERNAL_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Small dense linear algebra for the filter (internal). */
 #include "magcal_linalg.h"
 

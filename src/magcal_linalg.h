@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Small dense linear algebra for the filter (internal). Matrices are n x n,
  * row-major, n <= MAGCAL_MAX_STATES. */
 #ifndef MAGCAL_LINALG_H

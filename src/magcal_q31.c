@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fixed-point build of the attitude-independent UKF (see magcal_q31.h for
  * the behaviour and docs/fixed-point.md for the ranges). Integer only.
  *

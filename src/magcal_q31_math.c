@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fixed-point primitives (see magcal_q31_math.h). */
 #include "magcal_q31_math.h"
 

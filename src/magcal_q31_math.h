@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fixed-point primitives of the magcal_q31 filter (internal; tested by
  * test/fixed/test_q31_math.c). Integer only. Every function saturates to
  * the int32 range instead of wrapping; shifts of negative values are

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Each folder holds one group of tests and declares them with magcal_add_test.
 foreach(group unit igrf scenario reference replay batch fixed reliability soak consumer cross)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${group}/CMakeLists.txt)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Common part of the Cortex-M toolchain files (Debian's gcc-arm-none-eabi
 # with newlib). A target file sets, then includes this file:
 #   MAGCAL_CROSS_TARGET        short name (cortex-m4f, ...)

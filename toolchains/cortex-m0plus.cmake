@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Cortex-M0+ (ARMv6-M, no FPU): software floating point.
 # Use with MAGCAL_SCALAR=float.
 #

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Cortex-M4F: single-precision FPU (FPv4-SP), hard-float ABI.
 # Tests run on QEMU mps2-an386. Use with MAGCAL_SCALAR=float.
 set(MAGCAL_CROSS_TARGET cortex-m4f)

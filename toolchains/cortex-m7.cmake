@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Cortex-M7 with the double-precision FPU (FPv5-D16), hard-float ABI.
 # Tests run on QEMU mps2-an500. MAGCAL_SCALAR=float or double.
 set(MAGCAL_CROSS_TARGET cortex-m7)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Common part of the 32-bit RISC-V toolchain files (Debian's
 # gcc-riscv64-unknown-elf, rv32 multilibs, picolibc). A target file sets
 # MAGCAL_CROSS_TARGET, MAGCAL_CROSS_CPU_FLAGS, MAGCAL_CROSS_FPU,

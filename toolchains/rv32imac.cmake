@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # 32-bit RISC-V without FPU (rv32imac, ilp32 soft-float ABI).
 # Tests run on QEMU virt's generic rv32 CPU. (Switching its F extension off,
 # -cpu rv32,f=false, would make a stray floating-point instruction trap,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # 32-bit RISC-V with the single-precision FPU (rv32imafc, ilp32f ABI).
 # Tests run on QEMU virt (rv32 CPU). Use with MAGCAL_SCALAR=float.
 set(MAGCAL_CROSS_TARGET rv32imafc)

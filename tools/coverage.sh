@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Line and branch coverage of the flight sources (src/*.c) by the host test
 # suite: builds the tests with gcov instrumentation, runs ctest, prints the
 # per-file and total figures and the lines of src/magcal.c with a branch

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Install the Debian 12 packages a stage needs, if missing, and check that the
 # upstream versions are the ones the project was built and tested with.
 #   tools/deps.sh host     compilers, CMake, CMocka, Eigen, gnuplot, python3

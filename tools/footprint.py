@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
 """Footprint and instruction-count report of the flight library.
 
 For each target (toolchains/*.cmake, plus the host), scalar type and model

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Build the libFuzzer harnesses of test/fuzz with clang (ASan + UBSan) and
 # run each for a bounded time from its seed corpus (docs/reliability.md).
 #   tools/fuzz.sh [seconds-per-harness] [build-dir]     (defaults 60, build/fuzz)

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Static analysis of the flight sources (src/, include/) in both scalar
 # flavours: cppcheck and clang-tidy, both must be clean.
 set -euo pipefail

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # MISRA C:2012 check of the flight sources (src/*.c and the headers they
 # include) with the cppcheck 2.10 MISRA addon, for both scalar flavours.
 # Every suppression below is a deviation documented, with its reason, in

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # The main job: build host_sim and replay the real in-orbit log of skCube
 # (June 2017) with the default filter configuration and the log's column
 # mapping. Installs missing Debian packages first. Output: build/skcube_replay/

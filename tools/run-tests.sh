@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # The whole test suite, as CI runs it: installs missing Debian packages, then
 # builds and runs every stage with ctest.
 #   tools/run-tests.sh            all stages

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Accuracy benchmark (a program, not a test): Monte Carlo over the scenario
 # presets against the Cramer-Rao bound. Needs the scenario generator.
 if(TARGET hostsim_scenario AND TARGET hostsim_batch)

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Accuracy benchmark: Monte Carlo over the shipped scenario presets
  * (the .scn files of host_sim/scenarios, noise seeds varied), every estimator against
  * the Cramer-Rao bound of its model at the truth.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Precision of the batch solver in this build's scalar type: solves a
  * synthetic 18-state run (test/support/synth.h, seed 7) of N samples and
  * prints the status, then value and sigma of every state on one line.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Truncation error of IGRF-14 in LEO: for each degree N = 1..13, the
  * difference between the degree-N field and the full degree-13 field over a
  * shell of geodetic positions (latitude -89..89 every 2 deg, longitude every

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Sections of the Cortex-M test and firmware images. Included by a board
  * script (mps2.ld, microbit.ld) that defines the FLASH and RAM regions and
  * CROSS_STACK_SIZE. Layout of RAM: .data, .bss, heap (newlib's _sbrk grows

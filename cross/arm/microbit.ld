@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* QEMU microbit (nRF51822, Cortex-M0): 256 KB of flash at 0x0, 16 KB of
  * RAM at 0x20000000. */
 MEMORY

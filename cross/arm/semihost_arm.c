@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Direct ARM semihosting calls (BKPT 0xAB on M-profile) for the fault
  * handler and the instruction-count firmware, which must not depend on the
  * C library's state. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Start-up code, vector table and fault handling for the emulated Cortex-M
  * boards (QEMU mps2-an385/an386/an500, microbit). Test and firmware images
  * only: the flight library never depends on this file.

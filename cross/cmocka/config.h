@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* config.h for building Debian's cmocka 1.1.5 (src/cmocka.c) for the
  * bare-metal test images: newlib + librdimon on Cortex-M, picolibc on
  * RISC-V. Both provide malloc, printf, setjmp and a software signal(). No

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Build wrapper of tools/footprint.py: the flight libraries of the main
 # project (no tests, no host tools) plus the firmware images of cross/.
 #   cmake -S cross/footprint -B <dir> -DCMAKE_TOOLCHAIN_FILE=toolchains/<t>.cmake

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # Build the instruction-count plugin for the installed QEMU.
 #   cross/plugin/build.sh OUTDIR [DEPS_DIR]
 # OUTDIR receives libinsn_between.so. The plugin header comes from Debian's

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* QEMU TCG plugin: exact count of guest instructions executed between two
  * marker addresses. Every time the instruction at `start` executes, the
  * counter is sampled; every time the one at `stop` executes, the

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Direct RISC-V semihosting calls for the instruction-count firmware (the
  * test images use picolibc's semihosting library). The trap is the
  * sequence slli x0,x0,0x1f; ebreak; srai x0,x0,7, uncompressed and inside

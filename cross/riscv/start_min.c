@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Start-up of the minimal RISC-V firmware (instead of picolibc's crt0,
  * whose minimal variant never returns from main): stack and global
  * pointers, FPU on when the build has one, .data copied, .bss cleared,

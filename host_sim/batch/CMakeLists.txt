@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # host_sim batch helpers: the Cramer-Rao bound (Fisher information at the
 # truth) and the flight batch solver over samples or replay log rows.
 set(_hs_batch_sources hs_batch.c)

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_batch: Fisher information / Cramer-Rao bound and the batch solver
  * over samples in memory (see hs_batch.h). */
 #include "hs_batch.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_batch: host-side helpers of the batch initialiser (host only, double).
  *
  *  - hs_crb_*: the Fisher information of a set of samples at a known truth

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_batch over the rows of a replay log (hs_log.h of host_sim/replay). */
 #define HS_BATCH_WITH_LOG 1
 #include "hs_batch.h"

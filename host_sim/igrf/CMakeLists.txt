@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # host_sim igrf: evaluate IGRF-14 at points (hs_cmd_igrf), and the shared
 # time helpers hs_time.[ch] (library hostsim_time: UTC strings, Unix seconds,
 # decimal years) for every host_sim command.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* host_sim igrf: evaluate IGRF-14 (magcal_igrf_f64) at one point given on
  * the command line, or at every row of a CSV file. Exit status: 0 success,
  * 1 a data or evaluation error (CSV line, position or time out of range),

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_time: see hs_time.h. */
 #include "hs_time.h"
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_time: UTC strings, Unix seconds and decimal years for host_sim (host
  * code, double precision). Library `hostsim_time` (host_sim/igrf), usable by
  * every host_sim command.

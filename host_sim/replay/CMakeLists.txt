@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # host_sim replay: run the calibration filter over a telemetry log.
 set(_hs_replay_sources
   hs_log.c

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_json: a small reader for the flat JSON files host_sim writes
  * (summary.json, the generator's truth files). See hs_json.h. */
 #include "hs_json.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_json: read numbers and string lists from the flat JSON documents that
  * host_sim writes (summary.json, truth files). Not a general JSON parser:
  * it finds keys of the top-level object only and reads numbers, true/false,

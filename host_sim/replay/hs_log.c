@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_log: CSV log reader of host_sim replay (see hs_log.h). */
 #define _POSIX_C_SOURCE 200809L
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_log: the CSV log reader of host_sim replay.
  *
  * Format (docs/replay.md has the user's version):

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_log_utc: ISO 8601 UTC times of the log reader (see hs_log.h), by the
  * shared host_sim time helpers (host_sim/igrf/hs_time.h). */
 #include "hs_log.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_ref_igrf: reference field magnitude from IGRF-14 (magcal_igrf_f64). */
 #include "hs_log.h"
 

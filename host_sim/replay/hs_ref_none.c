@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_ref_none: reference field when host_sim is built without IGRF. */
 #include "hs_log.h"
 

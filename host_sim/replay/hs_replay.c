@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay: `host_sim replay LOG [options]` (see docs/replay.md). */
 #define _POSIX_C_SOURCE 200809L
 

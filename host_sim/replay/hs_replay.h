@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay: internals of `host_sim replay` shared by its parts and tests.
  *
  *   hs_replay_opts.c  command line and options files

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay_opts: command line and options files of host_sim replay. */
 #define _POSIX_C_SOURCE 200809L
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay_out: summary.json, residuals.csv and the human summary. */
 #include <math.h>
 #include <stdlib.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay_plot: the PNG figures of a replay, drawn by gnuplot from
  * estimates.csv and residuals.csv in the output folder. The gnuplot script
  * is kept there (plots.gp) so a user can restyle and rerun it. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay_run: run the filter over a log, collect residuals and the
  * determination of each parameter. */
 #define _POSIX_C_SOURCE 200809L

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # host_sim scenario generator: orbit + IGRF + attitude + sensor model with
 # known truth. hostsim_scenario provides hs_cmd_generate and the C API of
 # hs_scenario.h (used by the replay tests and the benchmarks).

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* host_sim generate: write a synthetic log and its truth from a scenario file. */
 #include <stdio.h>
 #include <stdlib.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Orbit of the scenario generator: Keplerian elements with the secular
  * drift of J2 (node, perigee, mean anomaly), Earth rotation by GMST, and
  * the WGS84 geodetic conversion.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Rigid-body attitude dynamics of the scenario generator.
  *
  * State: quaternion q (scalar first) rotating body vectors into the

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Deterministic pseudo-random numbers for the scenario generator:
  * xoshiro256** seeded through splitmix64, normal draws by Box-Muller.
  * Independent of the C library (rand() differs between platforms), so a

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Scenario run: orbit, field, attitude, torquers and sensor, sample by sample;
  * the log CSV and truth JSON writers. */
 #include <math.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Scenario parameters: defaults, the key table, file and key=value parsing. */
 #include "hs_scenario.h"
 

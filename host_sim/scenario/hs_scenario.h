@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /**
  * @file hs_scenario.h
  * @brief Synthetic magnetometer/torquer scenarios with known truth (host only).

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Small 3-vector, 3x3-matrix and quaternion helpers of the scenario
  * generator (double, row-major matrices, quaternions scalar first). */
 #ifndef HS_VEC_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /**
  * @file magcal.h
  * @brief In-flight magnetometer calibration: an attitude-independent

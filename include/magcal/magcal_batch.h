@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /**
  * @file magcal_batch.h
  * @brief Batch TWOSTEP initialiser (Alonso and Shuster 2002) in constant

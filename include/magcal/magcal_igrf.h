@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /**
  * @file magcal_igrf.h
  * @brief IGRF-14 geomagnetic reference field, static memory, flight-usable.

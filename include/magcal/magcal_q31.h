@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /**
  * @file magcal_q31.h
  * @brief Fixed-point (integer only) build of the calibration filter, for

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Batch TWOSTEP initialiser (src/magcal_batch.c): known-truth solutions,
 # exact recovery, degenerate data, warm start; and the Fisher information
 # of host_sim/batch against a hand computation (host only).

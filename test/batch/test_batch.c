@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Batch TWOSTEP initialiser on synthetic data with known truth
  * (test/support/synth.h): every model within 3 sigma of truth, exact
  * recovery without noise, the degenerate-data statuses, and the warm start

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fisher information of host_sim/batch (hs_crb_*) against a hand
  * computation on a tiny case, its inverse, and the batch covariance
  * against the bound at the truth on synthetic data. */

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Install this build into a scratch prefix, then build and run a separate
 # CMake project that finds the library with find_package(magcal).
 if(CMAKE_CROSSCOMPILING)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # ctest script: install, configure the consumer against the install, build, run.
 file(REMOVE_RECURSE ${WORK_DIR})
 function(run)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of the fixed-point filter (library magcal_q31, include/magcal/magcal_q31.h).
 #   test_q31_math     primitives against double references at their range edges
 #   test_q31_filter   synthetic data (test/support/synth.h), no host files:

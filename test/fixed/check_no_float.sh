@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # check_no_float.sh NM FILE...: FILE (image or library) defines or references
 # no floating-point helper routine (ARM EABI __aeabi_f* / __aeabi_d* and the
 # conversions to or from float and double, libgcc's __*sf* / __*df* soft-float

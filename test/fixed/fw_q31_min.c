@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Minimal firmware image of the fixed-point filter, integers only: the
  * library the way a no-FPU on-board computer links it. Whatever floating
  * point helper routine this image holds was pulled in by the library, so

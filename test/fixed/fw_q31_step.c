@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Step driver of the fixed-point filter for the instruction counts, the
  * counterpart of cross/fw_step.c: synthetic samples generated on the
  * target (test/support/synth.c, fixed seed, known truth; double, outside

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* The fixed-point filter on synthetic data (test/support/synth.h): no host
  * files, so it also runs on the emulated no-FPU targets. Configuration
  * checks, input checks (integers have no NaN: out-of-range counts, duties,

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fixed-point primitives of magcal_q31 against double references, at the
  * edges of their ranges: saturation instead of wrap-around, rounding to
  * nearest, and the smallest and largest values the covariance factor uses. */

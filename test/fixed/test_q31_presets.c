@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fixed point against float32 on every shipped scenario preset (the .scn
  * files of host_sim/scenarios, run in memory): the final residual RMS (last
  * quarter of the run) of the fixed-point filter is within 10 % of the

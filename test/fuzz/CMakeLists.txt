@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # libFuzzer harnesses of magcal (docs/reliability.md). A project of its own,
 # built with clang by tools/fuzz.sh; the test suite does not include it.
 #   CC=clang cmake -S test/fuzz -B build/fuzz && cmake --build build/fuzz

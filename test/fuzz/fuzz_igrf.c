@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the IGRF component (include/magcal/magcal_igrf.h): the
  * three evaluation entry points and magcal_igrf_decimal_year with inputs
  * inside, at the edges of and outside their documented domains. Checked:

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the IGRF component (fuzz_igrf.c). */
 #ifndef FZ_IGRF_H
 #define FZ_IGRF_H

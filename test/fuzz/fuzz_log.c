@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the host_sim replay log reader (host_sim/replay/hs_log.h):
  * the first byte chooses reader options, the rest is the file. The rows
  * read are checked against the documented format and then fed to the f64

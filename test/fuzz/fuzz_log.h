@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the host_sim replay log reader (fuzz_log.c). */
 #ifndef FZ_LOG_H
 #define FZ_LOG_H

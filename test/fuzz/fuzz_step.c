@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the filter: an arbitrary configuration (derived from the
  * fuzz bytes around magcal_config_default) and an arbitrary sequence of
  * calls (samples, resets, loads, apply), with the invariants of magcal.h

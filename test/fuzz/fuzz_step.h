@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the filter (fuzz_step.c). */
 #ifndef FZ_STEP_H
 #define FZ_STEP_H

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Shared helpers of the fuzz harnesses (test/fuzz) and of their regression
  * replay (test/reliability): a reader that turns fuzz bytes into values, a
  * failure message buffer and a Cholesky test in double.

@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
 """Regenerate the seed corpora of test/fuzz/corpus/ (deterministic).
 
 step/: configurations near the defaults (every field byte 0 = keep the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # IGRF-14 component tests.
 #
 # Library tests, both flavours (magcal_add_test ... IGRF).

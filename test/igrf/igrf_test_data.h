@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Test helpers for the IGRF tests: locate and read the data files under
  * data/igrf14/ (MAGCAL_SOURCE_DIR from ctest, or argv[1]). Host code. */
 #ifndef IGRF_TEST_DATA_H

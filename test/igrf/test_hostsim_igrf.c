@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* host_sim igrf, run as a program: CSV mode (columns found by name,
  * comments, utc or year, output = input columns + X,Y,Z,F), error messages
  * naming file and line with a non-zero exit, argument errors, the

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* IGRF component: status codes of invalid inputs, agreement between the
  * three entry points, published reference values, time interpolation
  * (linear between epochs, secular variation after 2025), poles, truncation

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Reduced-footprint builds of the IGRF component (same sources, other build
  * options): the compiled table has exactly N(N+2) x epochs int32 entries,
  * calls beyond the compiled degree or before the first compiled epoch get

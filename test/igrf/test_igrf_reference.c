@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* IGRF-14 against published values: the 12 geocentric test values of
  * pyIGRF (testvalues_geocentric.csv) and the 2,898-point NOAA NCEI grid at
  * 5 km geodetic height, 2010.0 (noaa_grid_2010_geodetic.csv); and the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Reference test: the C library (float64) against an independent C++17/Eigen
 # implementation of the same filter. Host only; Eigen never reaches flight code.
 enable_language(CXX)

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 // Reference UKF: see magcal_ref.hpp. Every block follows one numbered step
 // of the algorithm statement; the equation is given above it.
 #include "magcal_ref.hpp"

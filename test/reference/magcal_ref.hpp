@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 // Independent reference implementation of the magcal calibration filter
 // (attitude-independent unscented Kalman filter on the field magnitude), in
 // C++17 with Eigen 3.4: dense covariance, Eigen's LLT for the square root.

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 // Cross-check of the C library (float64 flavour, magcal_f64) against the
 // independent Eigen reference filter in magcal_ref.cpp.
 //

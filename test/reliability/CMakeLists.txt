@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Regression replay of the fuzzers' seeds and crash inputs (test/fuzz,
 # docs/reliability.md), with the harnesses' own invariant checks.
 set(_fz ${PROJECT_SOURCE_DIR}/test/fuzz)

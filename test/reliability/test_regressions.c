@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Regression tests of the fuzzers (test/fuzz, docs/reliability.md).
  *
  * Every file of test/fuzz/crashes/<harness>/ is an input a fuzzer once

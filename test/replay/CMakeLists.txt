@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of host_sim replay (HOST_ONLY, float64: host_sim links magcal_f64).
 if(NOT TARGET hostsim_replay)
   return()

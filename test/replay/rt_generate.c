@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* rt_run_generate: host_sim generate in-process (needs hostsim_scenario). */
 #include "commands.h"
 #include "rt_util.h"

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Helpers of the replay tests (see rt_util.h). */
 #define _POSIX_C_SOURCE 200809L
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Helpers of the replay tests: files, a tiny JSON reader for summary.json
  * and truth files, and running host_sim commands in-process. */
 #ifndef RT_UTIL_H

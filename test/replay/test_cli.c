@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 #define _POSIX_C_SOURCE 200809L
 /* host_sim replay as a command: exit codes, the outputs and their keys,
  * options files, bad lines processed end to end. Logs come from the small

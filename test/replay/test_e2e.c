@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 #define _POSIX_C_SOURCE 200809L
 /* End to end on one shipped scenario preset (RT_PRESET): generate the log
  * and its truth with host_sim generate, replay it, and check summary.json

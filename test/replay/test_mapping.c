@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 #define _POSIX_C_SOURCE 200809L
 /* Column mapping, count scales and axis permutation: a log rewritten in a
  * foreign layout (other names and order, raw magnetometer and PWM counts,

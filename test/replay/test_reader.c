@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 #define _POSIX_C_SOURCE 200809L
 /* The CSV log reader of host_sim replay: format, mapping, scaling, axes and
  * every kind of bad input. */

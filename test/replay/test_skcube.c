@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 #define _POSIX_C_SOURCE 200809L
 /* The real skCube log (examples/skcube) with its options file: the replay
  * must say what its README says a calibrator should find. The satellite was

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Tests of the scenario generator (host_sim/scenario). Host only, float64.
 if(NOT TARGET hostsim_scenario)
   return()

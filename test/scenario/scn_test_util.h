@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Helpers shared by the scenario tests: preset paths, a reader for the log
  * CSV and a minimal reader of numbers in the truth JSON. */
 #ifndef SCN_TEST_UTIL_H

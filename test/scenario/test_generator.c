@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* The generator: determinism, the log agrees with the truth model, faults,
  * quantisation, saturation, lag and the noise floor. */
 #include <stdarg.h>

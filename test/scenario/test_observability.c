@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Are the presets fit for calibration? The Cramer-Rao bound of the
  * attitude-independent magnitude measurement, computed from each preset's
  * samples at the true parameters, must be small on tumble, bdot, pwm_lag1

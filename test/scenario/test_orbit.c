@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Orbit propagator, Earth rotation, geodetic conversion and time helpers. */
 #include <stdarg.h>
 #include <stddef.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Scenario files: the presets parse and run; bad files give file:line errors. */
 #include <stdarg.h>
 #include <stddef.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Rigid-body dynamics: torque-free conservation, and torque doing work. */
 #include <stdarg.h>
 #include <stddef.h>

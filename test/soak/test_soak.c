@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Soak: one simulated year at 1 Hz (31,536,000 steps) in float32 with slow
  * bias drift, a bias step every 30 days and outliers. Asserts that no value
  * goes non-finite, the covariance stays positive definite, no numerical

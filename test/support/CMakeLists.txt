@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Test support: the small synthetic generator (double, flavour-independent).
 add_library(magcal_test_support STATIC synth.c)
 target_include_directories(magcal_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

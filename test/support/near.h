@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Tolerance assertion in double (cmocka 1.1.5's assert_float_equal is float-only). */
 #ifndef MAGCAL_TEST_NEAR_H
 #define MAGCAL_TEST_NEAR_H

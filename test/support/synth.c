@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Small synthetic generator for the tests: see synth.h. */
 #include "synth.h"
 

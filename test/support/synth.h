@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Small generator of synthetic magnetometer samples with known truth, for
  * the unit and convergence tests (the full scenario generator with orbit
  * and attitude dynamics lives in host_sim/scenario).

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Unit and convergence tests of the filter core; each runs for every flavour
 # and, when cross-compiling, on the emulated target.
 set(_unit_tests

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Every bad input, bad configuration and call error of the filter API
  * (include/magcal/magcal.h), in the manner of NASA OSAL's coverage tests:
  * every status code the header lists is produced by some test here (the

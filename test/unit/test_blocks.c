@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Building blocks of the unscented update: the weights, and the predicted
  * measurement and its variance against a finite-difference linearisation
  * of the measurement model |(I + D) B - b - K u|. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Convergence on synthetic data with known truth (test/support/synth.h):
  * every parameter within 3 sigma, the calibrated residual at the sensor
  * noise floor, the torquer model needed when torquers run, and covariance

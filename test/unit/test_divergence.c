@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Divergence handling: after convergence, a bias step far beyond the gate
  * makes most samples outliers. With the default divergence handling the
  * covariance is inflated after a run of rejections and the new bias is

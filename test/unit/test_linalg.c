@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Cholesky factorisation, its failure path, and the 3x3 definiteness test. */
 #include <math.h>
 #include <setjmp.h>

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Persistence: magcal_save / magcal_restore round trip, and every refused
  * buffer (truncated, corrupted, wrong version, wrong model, wrong format,
  * implausible content) with the filter left unchanged. */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Single-event upsets: flip one random bit anywhere in a converged filter
  * object between two steps, run it beside an untouched copy, and classify:
  * detected (and recovered), harmless (undetected, calibration unchanged

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # A firmware-like project using the installed library.
 cmake_minimum_required(VERSION 3.20)
 project(magcal_consumer LANGUAGES C)

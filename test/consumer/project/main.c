@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* Uses the installed library as a firmware would: a static filter, a
  * configuration, steps on a rotating field of constant magnitude with a
  * bias; exits non-zero unless the samples are used and the bias moves
