@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 cmake_minimum_required(VERSION 3.20)
-project(magcal VERSION 0.1.0 DESCRIPTION "In-flight magnetometer calibration (attitude-independent UKF)" LANGUAGES C)
+project(magcal VERSION 0.2.0 DESCRIPTION "In-flight magnetometer calibration (attitude-independent UKF)" LANGUAGES C)
 
 # ---------------------------------------------------------------------------
 # Build options (all of them; nothing is configured by macros in user code)
@@ -49,7 +49,7 @@ include(cmake/MagcalFlags.cmake)
 # its own generated magcal/magcal_config.h. On the host both flavours are
 # built so the tests cover both; magcal::magcal is the one MAGCAL_SCALAR names.
 # ---------------------------------------------------------------------------
-set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c)
+set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c src/magcal_version.c)
 if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_batch.c)
   list(APPEND MAGCAL_FILTER_SOURCES src/magcal_batch.c)
 endif()
@@ -117,7 +117,7 @@ endforeach()
 # include/magcal/magcal_q31.h. It includes magcal.h for the status codes,
 # hence the generated header of the selected flavour on its include path.
 if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_q31.c)
-  add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c)
+  add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c src/magcal_version.c)
   target_include_directories(magcal_q31 PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>

@@ -65,13 +65,11 @@
 #include <stdint.h>
 
 #include "magcal/magcal_config.h"
+#include "magcal/magcal_version.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-/** Library version, MAJOR * 10000 + MINOR * 100 + PATCH. */
-#define MAGCAL_VERSION 100u
 
 /** Used samples between two checkpoints of the estimate (for upset recovery). */
 #define MAGCAL_CHECKPOINT_INTERVAL 64u

@@ -10,6 +10,7 @@ add_test(NAME consumer_find_package
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/work
     -DPROJECT_DIR=${CMAKE_CURRENT_SOURCE_DIR}/project
     -DGENERATOR=${CMAKE_GENERATOR}
+    -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
     -DCONSUMER_C_FLAGS=$<IF:$<BOOL:${MAGCAL_SANITIZE}>,-fsanitize=address$<COMMA>undefined,>
     -P ${CMAKE_CURRENT_SOURCE_DIR}/run_consumer.cmake)
 set_tests_properties(consumer_find_package PROPERTIES LABELS "consumer" TIMEOUT 300)

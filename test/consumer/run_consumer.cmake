@@ -14,3 +14,25 @@ run(${CMAKE_COMMAND} -S ${PROJECT_DIR} -B ${WORK_DIR}/build -G ${GENERATOR}
     "-DCMAKE_C_FLAGS=${CONSUMER_C_FLAGS}" "-DCMAKE_EXE_LINKER_FLAGS=${CONSUMER_C_FLAGS}")
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 run(${WORK_DIR}/build/consumer)
+# The version check: before 1.0 a minor release may break the API
+# (SameMinorVersion), so 0.1 and 0.3 must be refused, as must 1.0.
+file(READ ${WORK_DIR}/prefix/${LIBDIR}/cmake/magcal/magcalConfigVersion.cmake cfgver)
+string(REGEX MATCH "PACKAGE_VERSION \"([0-9]+)\\.([0-9]+)\\.([0-9]+)\"" _ "${cfgver}")
+set(major ${CMAKE_MATCH_1})
+set(minor ${CMAKE_MATCH_2})
+math(EXPR below "${minor} - 1")
+math(EXPR above "${minor} + 1")
+math(EXPR next_major "${major} + 1")
+set(refused ${major}.${above} ${next_major}.0)
+if(below GREATER_EQUAL 0)
+  list(APPEND refused ${major}.${below})
+endif()
+foreach(v ${refused})
+  execute_process(COMMAND ${CMAKE_COMMAND} -S ${PROJECT_DIR} -B ${WORK_DIR}/refused-${v} -G ${GENERATOR}
+      -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DMAGCAL_WANT=${v}
+    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(rc EQUAL 0 OR NOT err MATCHES "magcal")
+    message(FATAL_ERROR "find_package(magcal ${v}) accepted version ${major}.${minor}:\n${out}\n${err}")
+  endif()
+  message(STATUS "find_package(magcal ${v}) refused, as it must be")
+endforeach()

@@ -2,16 +2,33 @@
 /* Uses the installed library as a firmware would: a static filter, a
  * configuration, steps on a rotating field of constant magnitude with a
  * bias; exits non-zero unless the samples are used and the bias moves
- * toward the truth. */
+ * toward the truth, or unless the version of the package (find_package),
+ * of the headers and of the linked library are one. */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "magcal/magcal.h"
 
 static magcal_filter_t filt;
 
+static int version_agrees(void)
+{
+    char header[32];
+    (void)snprintf(header, sizeof header, "%u.%u.%u", (unsigned)MAGCAL_VERSION_MAJOR,
+                   (unsigned)MAGCAL_VERSION_MINOR, (unsigned)MAGCAL_VERSION_PATCH);
+    printf("consumer: package %s, headers %s (0x%06x), library %s\n", CONSUMER_PACKAGE_VERSION,
+           MAGCAL_VERSION_STRING, (unsigned)MAGCAL_VERSION, magcal_version());
+    return strcmp(header, CONSUMER_PACKAGE_VERSION) == 0 && strcmp(MAGCAL_VERSION_STRING, CONSUMER_PACKAGE_VERSION) == 0 &&
+           strcmp(magcal_version(), CONSUMER_PACKAGE_VERSION) == 0 &&
+           MAGCAL_VERSION == ((MAGCAL_VERSION_MAJOR << 16) | (MAGCAL_VERSION_MINOR << 8) | MAGCAL_VERSION_PATCH);
+}
+
 int main(void)
 {
+    if (!version_agrees()) {
+        return 1;
+    }
     magcal_config_t cfg;
     if (magcal_config_default(&cfg, MAGCAL_MODEL_9) != MAGCAL_OK || magcal_init(&filt, &cfg) != MAGCAL_OK) {
         return 1;

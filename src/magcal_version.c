@@ -1,0 +1,8 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* The version of the library as built (include/magcal/magcal_version.h). */
+#include "magcal/magcal_version.h"
+
+const char *magcal_version(void)
+{
+    return MAGCAL_VERSION_STRING;
+}
