@@ -1050,13 +1050,5 @@ magcal_status_t magcal_batch_get_info(const magcal_batch_t *batch, magcal_batch_
 
 const char *magcal_batch_status_str(magcal_status_t status)
 {
-    switch ((int)status) {
-    case (int)MAGCAL_BATCH_ERR_TOO_FEW: return "MAGCAL_BATCH_ERR_TOO_FEW";
-    case (int)MAGCAL_BATCH_ERR_ROTATION: return "MAGCAL_BATCH_ERR_ROTATION";
-    case (int)MAGCAL_BATCH_ERR_TORQUER: return "MAGCAL_BATCH_ERR_TORQUER";
-    case (int)MAGCAL_BATCH_ERR_NONPHYSICAL: return "MAGCAL_BATCH_ERR_NONPHYSICAL";
-    case (int)MAGCAL_BATCH_ERR_NUMERIC: return "MAGCAL_BATCH_ERR_NUMERIC";
-    case (int)MAGCAL_BATCH_ERR_NOT_SOLVED: return "MAGCAL_BATCH_ERR_NOT_SOLVED";
-    default: return magcal_status_str(status);
-    }
+    return magcal_status_str(status);
 }

@@ -472,22 +472,5 @@ magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int 
 
 const char *magcal_igrf_status_str(magcal_igrf_status_t status)
 {
-    switch (status) {
-    case MAGCAL_IGRF_OK:
-        return "MAGCAL_IGRF_OK";
-    case MAGCAL_IGRF_ERR_NULL:
-        return "MAGCAL_IGRF_ERR_NULL";
-    case MAGCAL_IGRF_ERR_NONFINITE:
-        return "MAGCAL_IGRF_ERR_NONFINITE";
-    case MAGCAL_IGRF_ERR_TIME:
-        return "MAGCAL_IGRF_ERR_TIME";
-    case MAGCAL_IGRF_ERR_LATITUDE:
-        return "MAGCAL_IGRF_ERR_LATITUDE";
-    case MAGCAL_IGRF_ERR_RADIUS:
-        return "MAGCAL_IGRF_ERR_RADIUS";
-    case MAGCAL_IGRF_ERR_DEGREE:
-        return "MAGCAL_IGRF_ERR_DEGREE";
-    default:
-        return "MAGCAL_IGRF_UNKNOWN";
-    }
+    return magcal_status_str(status);
 }

@@ -679,13 +679,6 @@ static int is_converged(const magcal_q31_filter_t *f)
  * Step
  * ------------------------------------------------------------------------ */
 
-/* Index into magcal_counters_t.rejected, as magcal_reject_index. */
-static int reject_index(magcal_status_t st)
-{
-    const int s = (int)st;
-    return (s <= (int)MAGCAL_REJ_B_NONFINITE && s >= (int)MAGCAL_REJ_NUMERIC) ? (int)MAGCAL_REJ_B_NONFINITE - s : -1;
-}
-
 static magcal_status_t check_time(const magcal_q31_filter_t *f, int64_t t_us, int64_t *dt_us)
 {
     *dt_us = 0;
@@ -1011,7 +1004,7 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
         filt->counters.used++;
         filt->reject_run = 0u;
     } else {
-        const int idx = reject_index(st);
+        const int idx = magcal_reject_index(st);
         if (idx >= 0) {
             filt->counters.rejected[idx]++;
         }

@@ -56,8 +56,8 @@
  *
  * Every function returns a magcal_status_t. MAGCAL_OK (0) is success (for
  * magcal_step: the sample was used). Every other value is negative and listed
- * in enum magcal_status below with its meaning. magcal_status_str() gives the
- * name of a code for logs.
+ * with its meaning in magcal/magcal_status.h, the one status vocabulary of
+ * all components; magcal_status_str() gives the name of a code for logs.
  */
 #ifndef MAGCAL_MAGCAL_H
 #define MAGCAL_MAGCAL_H
@@ -65,6 +65,7 @@
 #include <stdint.h>
 
 #include "magcal/magcal_config.h"
+#include "magcal/magcal_status.h" /* magcal_status_t, MAGCAL_FLAG_*, magcal_model_t, magcal_counters_t */
 #include "magcal/magcal_version.h"
 
 #ifdef __cplusplus
@@ -73,92 +74,6 @@ extern "C" {
 
 /** Used samples between two checkpoints of the estimate (for upset recovery). */
 #define MAGCAL_CHECKPOINT_INTERVAL 64u
-
-/** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
-#define MAGCAL_REJECT_COUNT 16
-
-/**
- * Status codes. Grouped by range:
- *   -1 .. -9    call errors (nothing was changed; -4 asks for the configuration again),
- *   -10 .. -39  configuration refused by magcal_init (the name gives the field),
- *   -40 .. -55  sample rejected by magcal_step (the estimate is unchanged),
- *   -60 .. -69  refused calibration in magcal_load,
- *   -70 .. -79  refused buffer in magcal_save / magcal_restore.
- */
-typedef enum magcal_status {
-    MAGCAL_OK = 0, /**< Success; for magcal_step: the sample updated the estimate. */
-
-    /* Call errors. */
-    MAGCAL_ERR_NULL = -1,     /**< A required pointer argument is NULL. */
-    MAGCAL_ERR_NOT_INIT = -2, /**< The filter object was not initialised by magcal_init. */
-    MAGCAL_ERR_ARG = -3,      /**< An argument is out of its documented domain (e.g. non-finite input to magcal_apply). */
-    /** The filter's copy of its configuration failed its checksum (a memory
-     *  upset): nothing was done. Call magcal_recover_config() with the
-     *  configuration; the estimate is kept. */
-    MAGCAL_ERR_CORRUPT_CONFIG = -4,
-
-    /* Configuration errors (magcal_init). Each names the field that is wrong. */
-    MAGCAL_ERR_CFG_MODEL = -10,          /**< model is not 9, 12 or 18, or larger than MAGCAL_MAX_STATES. */
-    MAGCAL_ERR_CFG_LAG = -11,            /**< duty_lag is not 0 or 1. */
-    MAGCAL_ERR_CFG_FIELD_NORM = -12,     /**< field_norm_nT not finite or outside [1000, 200000]. */
-    MAGCAL_ERR_CFG_SENSOR_NOISE = -13,   /**< a sensor_noise_nT entry not finite or outside (0, 10000]. */
-    MAGCAL_ERR_CFG_REF_SIGMA = -14,      /**< ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */
-    MAGCAL_ERR_CFG_PROCESS_NOISE = -15,  /**< a random walk not finite or outside [0, 1e4] nT/sqrt(s) (bias, K) or [0, 1] 1/sqrt(s) (D). */
-    MAGCAL_ERR_CFG_GATE = -16,           /**< gate_nis not finite or below 1. */
-    MAGCAL_ERR_CFG_UKF = -17,            /**< ukf_alpha, ukf_beta, ukf_kappa give a negative weight or are not finite. */
-    MAGCAL_ERR_CFG_INITIAL_SIGMA = -18,  /**< an initial sigma not finite or outside [1e-3, 1e7] nT (bias, K) or [1e-9, 10] (D). */
-    MAGCAL_ERR_CFG_INITIAL_STATE = -19,  /**< the initial estimate (the entries the model uses) is not finite or outside the plausibility bounds. */
-    MAGCAL_ERR_CFG_BOUNDS = -20,         /**< plausibility bounds not finite or inconsistent: need max_bias_nT > 0, max_k_nT > 0, 0 < eig_min < 1 < eig_max (the identity must be plausible). */
-    MAGCAL_ERR_CFG_SENSOR_RANGE = -21,   /**< sensor_range_nT not finite or not positive. */
-    MAGCAL_ERR_CFG_HREF_RANGE = -22,     /**< href_min_nT/href_max_nT not finite, min <= 0 or min >= max. */
-    MAGCAL_ERR_CFG_TIME = -23,           /**< max_gap_s not finite, not positive or above 1e9 s (31 years). */
-    MAGCAL_ERR_CFG_CONVERGENCE = -24,    /**< a convergence threshold not finite or outside the initial-sigma ranges. */
-    MAGCAL_ERR_CFG_DIVERGENCE = -25,     /**< divergence_rejects is 0, or divergence_inflation not finite or below 1. */
-
-    /* Sample rejections (magcal_step). The estimate x is unchanged. */
-    MAGCAL_REJ_B_NONFINITE = -40,       /**< a raw field component is NaN or infinite. */
-    MAGCAL_REJ_B_RANGE = -41,           /**< a raw field component beyond +/- sensor_range_nT (saturated). */
-    MAGCAL_REJ_DUTY_NONFINITE = -42,    /**< a duty used by the model is NaN or infinite. */
-    MAGCAL_REJ_DUTY_RANGE = -43,        /**< a duty used by the model is outside [-1, 1]. */
-    MAGCAL_REJ_HREF_NONFINITE = -44,    /**< the reference magnitude is NaN or infinite. */
-    MAGCAL_REJ_HREF_RANGE = -45,        /**< the reference magnitude is outside [href_min_nT, href_max_nT] (default 10,000-100,000). */
-    MAGCAL_REJ_HREF_SIGMA = -46,        /**< the per-sample reference sigma is negative, NaN or infinite. */
-    MAGCAL_REJ_TIME_NOT_INCREASING = -47, /**< t_us is not after the previous sample's; the time origin moves to this sample. */
-    MAGCAL_REJ_TIME_JUMP = -48,         /**< t_us is more than max_gap_s after the previous sample; the covariance grows by max_gap_s of process noise and the time origin moves to this sample. */
-    MAGCAL_REJ_NO_DUTY_HISTORY = -49,   /**< models 12/18 with duty_lag = 1: the previous sample gave no valid duty. */
-    MAGCAL_REJ_OUTLIER = -50,           /**< normalised innovation squared above gate_nis. */
-    MAGCAL_REJ_BOUNDS = -51,            /**< the update would leave the plausibility bounds, even shortened. */
-    MAGCAL_REJ_COVARIANCE = -52,        /**< the covariance failed to factorise; it was repaired (see magcal_result_t.flags) and the sample skipped. */
-    MAGCAL_REJ_NUMERIC = -53,           /**< a non-finite or degenerate intermediate (e.g. corrected field of zero length); the estimate is unchanged (as for every rejection after the input checks, the covariance has grown by the process noise of the elapsed time). */
-
-    /* magcal_load errors. */
-    MAGCAL_ERR_LOAD_VALUE = -60,        /**< a calibration value the model uses is not finite or outside the plausibility bounds. */
-    MAGCAL_ERR_LOAD_SIGMA = -61,        /**< a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */
-
-    /* magcal_save / magcal_restore errors (the filter is unchanged). */
-    MAGCAL_ERR_PERSIST_SPACE = -70,     /**< magcal_save: the buffer is smaller than magcal_save_size(). */
-    MAGCAL_ERR_PERSIST_TRUNCATED = -71, /**< magcal_restore: the buffer is shorter than its header says. */
-    MAGCAL_ERR_PERSIST_FORMAT = -72,    /**< magcal_restore: not a magcal buffer, or written with another scalar type or byte order. */
-    MAGCAL_ERR_PERSIST_VERSION = -73,   /**< magcal_restore: format version not supported. */
-    MAGCAL_ERR_PERSIST_MODEL = -74,     /**< magcal_restore: written by a filter with another model. */
-    MAGCAL_ERR_PERSIST_CRC = -75,       /**< magcal_restore: CRC-32 mismatch (corrupted). */
-    MAGCAL_ERR_PERSIST_VALUE = -76      /**< magcal_restore: intact but its estimate is implausible, a variance outside the initial-sigma ranges, or its covariance not positive definite. */
-} magcal_status_t;
-
-/** Measurement model: the number of states. */
-typedef enum magcal_model {
-    MAGCAL_MODEL_9 = 9,   /**< bias and symmetric D. Use when the torquers are off while sampling. */
-    MAGCAL_MODEL_12 = 12, /**< plus one coupling gain per coil on its own axis. */
-    MAGCAL_MODEL_18 = 18  /**< plus the full 3x3 coupling matrix K. Recommended when torquers run during sampling. */
-} magcal_model_t;
-
-/** Flags in magcal_result_t.flags (informational, several may be set). */
-#define MAGCAL_FLAG_CONVERGED 0x01u      /**< the estimate meets the convergence thresholds after this step. */
-#define MAGCAL_FLAG_STEP_SHORTENED 0x02u /**< the update was shortened to stay inside the plausibility bounds. */
-#define MAGCAL_FLAG_COV_REPAIRED 0x04u   /**< the covariance was repaired (its factorisation failed). */
-#define MAGCAL_FLAG_CAL_VALID 0x08u      /**< b_cal_nT and residual_nT hold values for this sample. */
-#define MAGCAL_FLAG_SEU_RECOVERED 0x10u  /**< a corrupted internal state was detected before this sample and recovered (see magcal_check). */
-#define MAGCAL_FLAG_COV_INFLATED 0x20u   /**< divergence_rejects consecutive outliers: the covariance was inflated. */
 
 /**
  * Configuration. Fill with magcal_config_default() and change what differs;
@@ -281,16 +196,6 @@ typedef struct magcal_calibration {
     magcal_real_t D[6];
     magcal_real_t K_nT[3][3]; /**< entries the model lacks are not read. */
 } magcal_calibration_t;
-
-/** Sample counters since init or reset. */
-typedef struct magcal_counters {
-    uint32_t samples; /**< calls of magcal_step that reached the sample checks. */
-    uint32_t used;    /**< samples that updated the estimate. */
-    /** rejected[i] counts status (MAGCAL_REJ_B_NONFINITE - i); see magcal_reject_index(). */
-    uint32_t rejected[MAGCAL_REJECT_COUNT];
-    uint32_t recoveries;  /**< corrupted states detected and recovered (memory upsets). */
-    uint32_t inflations;  /**< covariance inflations after a run of rejections. */
-} magcal_counters_t;
 
 /**
  * The filter. Caller-owned; treat every member as private and use the
@@ -485,12 +390,6 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
  *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged).
  */
 magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32_t len);
-
-/** Index into magcal_counters_t.rejected of a MAGCAL_REJ_* code, or -1 for any other code. */
-int magcal_reject_index(magcal_status_t status);
-
-/** Name of a status code ("MAGCAL_REJ_OUTLIER"), or "MAGCAL_UNKNOWN". Never NULL. */
-const char *magcal_status_str(magcal_status_t status);
 
 #ifdef __cplusplus
 }

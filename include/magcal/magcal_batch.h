@@ -111,9 +111,9 @@
  * All storage is in the caller-owned magcal_batch_t (no heap, no globals,
  * no recursion, small stack). Every function returns a magcal_status_t:
  * MAGCAL_OK, the call errors of magcal.h, the MAGCAL_REJ_* input checks of
- * magcal_step (for magcal_batch_add), or one of the MAGCAL_BATCH_* codes
- * below (range -80 .. -89, after magcal.h's -70 .. -79; magcal_batch_status_str()
- * names them).
+ * magcal_step (for magcal_batch_add), or one of the MAGCAL_BATCH_ERR_* codes
+ * (range -80 .. -89 of magcal/magcal_status.h, which documents them;
+ * magcal_status_str() names them).
  */
 #ifndef MAGCAL_MAGCAL_BATCH_H
 #define MAGCAL_MAGCAL_BATCH_H
@@ -125,14 +125,6 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-/** Batch status codes (magcal_status_t values). */
-#define MAGCAL_BATCH_ERR_TOO_FEW ((magcal_status_t)-80)   /**< fewer samples than opts.min_samples (or than parameters). */
-#define MAGCAL_BATCH_ERR_ROTATION ((magcal_status_t)-81)  /**< b or D not determined: too little rotation or field change. */
-#define MAGCAL_BATCH_ERR_TORQUER ((magcal_status_t)-82)   /**< K not determined: torquers constant, off, or varied with the field. */
-#define MAGCAL_BATCH_ERR_NONPHYSICAL ((magcal_status_t)-83) /**< the solution has 1 + s_i <= 0 or leaves the plausibility bounds. */
-#define MAGCAL_BATCH_ERR_NUMERIC ((magcal_status_t)-84)   /**< a factorisation failed or a value is not finite. */
-#define MAGCAL_BATCH_ERR_NOT_SOLVED ((magcal_status_t)-85) /**< no successful solve yet (magcal_batch_load). */
 
 /** Largest number of linear parameters theta and of augmented entries [l; z]. */
 #define MAGCAL_BATCH_MAX_LIN ((MAGCAL_MAX_STATES) > 9 ? 27 : 9)
@@ -310,7 +302,8 @@ magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt,
  */
 magcal_status_t magcal_batch_get_info(const magcal_batch_t *batch, magcal_batch_info_t *info);
 
-/** Name of a MAGCAL_BATCH_* code, else magcal_status_str(status). Never NULL. */
+/** Same as magcal_status_str() (every code has one name table); kept for
+ *  existing callers. Never NULL. */
 const char *magcal_batch_status_str(magcal_status_t status);
 
 #ifdef __cplusplus

@@ -44,6 +44,7 @@
 #define MAGCAL_MAGCAL_IGRF_H
 
 #include "magcal/magcal_config.h"
+#include "magcal/magcal_status.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -65,16 +66,10 @@ extern "C" {
 /** Smallest accepted height above the WGS84 ellipsoid (km) for geodetic input. */
 #define MAGCAL_IGRF_MIN_HEIGHT_KM (-100.0)
 
-/** Status codes of the IGRF component. 0 is success; errors are negative. */
-typedef enum magcal_igrf_status {
-    MAGCAL_IGRF_OK = 0,             /**< success; *out holds the field. */
-    MAGCAL_IGRF_ERR_NULL = -1,      /**< out (or a position / result pointer) is NULL. */
-    MAGCAL_IGRF_ERR_NONFINITE = -2, /**< an input is NaN or infinite. */
-    MAGCAL_IGRF_ERR_TIME = -3,      /**< year outside MAGCAL_IGRF_YEAR_MIN..MAGCAL_IGRF_YEAR_MAX (1900.0-2030.0 in the full table); for magcal_igrf_decimal_year, an invalid calendar field. */
-    MAGCAL_IGRF_ERR_LATITUDE = -4,  /**< latitude outside [-90, 90] deg, or colatitude outside [0, 180] deg. */
-    MAGCAL_IGRF_ERR_RADIUS = -5,    /**< geocentric radius outside [MAGCAL_IGRF_MIN_RADIUS_KM, MAGCAL_IGRF_MAX_RADIUS_KM] (ECEF: |pos| too), or geodetic height below MAGCAL_IGRF_MIN_HEIGHT_KM or giving a radius beyond the maximum. */
-    MAGCAL_IGRF_ERR_DEGREE = -6     /**< degree not in 1..MAGCAL_IGRF_MAX_DEGREE. */
-} magcal_igrf_status_t;
+/** The IGRF functions return the codes of magcal/magcal_status.h:
+ *  MAGCAL_IGRF_OK (= MAGCAL_OK), MAGCAL_IGRF_ERR_NULL (= MAGCAL_ERR_NULL) and
+ *  MAGCAL_IGRF_ERR_* (range -90 .. -99), documented there. */
+typedef magcal_status_t magcal_igrf_status_t;
 
 /** Result of an evaluation. */
 typedef struct magcal_igrf_field {
@@ -114,7 +109,8 @@ magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t po
 magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int hour, int minute,
                                               magcal_real_t second, magcal_real_t *decimal_year);
 
-/** Name of a status code ("MAGCAL_IGRF_ERR_TIME"), or "MAGCAL_IGRF_UNKNOWN". Never NULL. */
+/** Same as magcal_status_str() ("MAGCAL_IGRF_ERR_TIME"; "MAGCAL_UNKNOWN" for a
+ *  value that is no code); kept for existing callers. Never NULL. */
 const char *magcal_igrf_status_str(magcal_igrf_status_t status);
 
 #ifdef __cplusplus

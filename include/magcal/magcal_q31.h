@@ -62,7 +62,7 @@
 
 #include <stdint.h>
 
-#include "magcal/magcal.h" /* magcal_status_t, magcal_model_t, magcal_counters_t, MAGCAL_FLAG_* */
+#include "magcal/magcal_status.h" /* magcal_status_t, magcal_model_t, magcal_counters_t, MAGCAL_FLAG_* */
 
 #ifdef __cplusplus
 extern "C" {

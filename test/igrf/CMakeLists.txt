@@ -13,9 +13,9 @@ endif()
 
 # host_sim igrf run as a program on small CSV files (float64 only: host_sim
 # links magcal_igrf_f64).
-if(TARGET host_sim AND TARGET hostsim_time)
+if(TARGET host_sim)
   magcal_add_test(NAME test_hostsim_igrf SOURCES test_hostsim_igrf.c FLAVOURS f64 IGRF HOST_ONLY
-                  LIBS hostsim_time LABELS igrf host_sim)
+                  LIBS hostsim_common LABELS igrf host_sim)
   target_compile_definitions(test_hostsim_igrf_f64 PRIVATE
     HOSTSIM_EXE="$<TARGET_FILE:host_sim>" TEST_WORK_DIR="${CMAKE_CURRENT_BINARY_DIR}")
   add_dependencies(test_hostsim_igrf_f64 host_sim)
@@ -31,7 +31,8 @@ function(igrf_footprint_variant name degree first_epoch)
   set(MAGCAL_IGRF_MAX_DEGREE ${degree})
   set(MAGCAL_IGRF_FIRST_EPOCH ${first_epoch})
   configure_file(${PROJECT_SOURCE_DIR}/cmake/magcal_config.h.in ${gen}/magcal/magcal_config.h @ONLY)
-  add_library(${name}_lib STATIC ${PROJECT_SOURCE_DIR}/src/magcal_igrf.c ${PROJECT_SOURCE_DIR}/src/magcal_igrf_coeffs.c)
+  add_library(${name}_lib STATIC ${PROJECT_SOURCE_DIR}/src/magcal_igrf.c ${PROJECT_SOURCE_DIR}/src/magcal_igrf_coeffs.c
+    $<TARGET_OBJECTS:magcal_core>)
   target_include_directories(${name}_lib PUBLIC ${gen} ${PROJECT_SOURCE_DIR}/include)
   target_link_libraries(${name}_lib PRIVATE magcal_flight_flags PUBLIC m)
   add_executable(${name} test_igrf_footprint.c)

@@ -175,10 +175,12 @@ static void test_status_str(void **state)
     size_t j;
     (void)state;
     assert_string_equal(magcal_igrf_status_str(MAGCAL_IGRF_ERR_TIME), "MAGCAL_IGRF_ERR_TIME");
-    assert_string_equal(magcal_igrf_status_str((magcal_igrf_status_t)42), "MAGCAL_IGRF_UNKNOWN");
+    assert_string_equal(magcal_igrf_status_str((magcal_igrf_status_t)42), "MAGCAL_UNKNOWN");
+    /* one vocabulary: OK and NULL are the core's codes, the others IGRF's */
+    assert_string_equal(magcal_igrf_status_str(MAGCAL_IGRF_ERR_NULL), "MAGCAL_ERR_NULL");
     for (i = 0; i < sizeof all / sizeof all[0]; ++i) {
-        assert_true(strncmp(magcal_igrf_status_str(all[i]), "MAGCAL_IGRF_", 12) == 0);
-        assert_string_not_equal(magcal_igrf_status_str(all[i]), "MAGCAL_IGRF_UNKNOWN");
+        assert_true(strncmp(magcal_igrf_status_str(all[i]), "MAGCAL_", 7) == 0);
+        assert_string_not_equal(magcal_igrf_status_str(all[i]), "MAGCAL_UNKNOWN");
         for (j = 0; j < i; ++j) {
             assert_string_not_equal(magcal_igrf_status_str(all[i]), magcal_igrf_status_str(all[j]));
         }

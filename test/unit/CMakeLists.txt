@@ -10,6 +10,8 @@ set(_unit_tests
   test_upsets        # bit flips across the filter object: detection and recovery
   test_divergence    # a bias step beyond the gate is tracked, not rejected forever
 )
+# The status vocabulary (names, ranges, flags) of every component.
+magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)
 foreach(t ${_unit_tests})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
     magcal_add_test(NAME ${t} SOURCES ${t}.c LIBS magcal_test_support LABELS unit TIMEOUT 600)

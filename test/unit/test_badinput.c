@@ -137,6 +137,23 @@ static const status_name_t k_status[] = {
 };
 #define N_STATUS (sizeof(k_status) / sizeof(k_status[0]))
 
+/* The codes of the other components (batch, IGRF) in the same vocabulary:
+ * named by magcal_status_str too, never produced by the filter. */
+static const status_name_t k_status_other[] = {
+    SN(MAGCAL_BATCH_ERR_TOO_FEW),
+    SN(MAGCAL_BATCH_ERR_ROTATION),
+    SN(MAGCAL_BATCH_ERR_TORQUER),
+    SN(MAGCAL_BATCH_ERR_NONPHYSICAL),
+    SN(MAGCAL_BATCH_ERR_NUMERIC),
+    SN(MAGCAL_BATCH_ERR_NOT_SOLVED),
+    SN(MAGCAL_IGRF_ERR_NONFINITE),
+    SN(MAGCAL_IGRF_ERR_TIME),
+    SN(MAGCAL_IGRF_ERR_LATITUDE),
+    SN(MAGCAL_IGRF_ERR_RADIUS),
+    SN(MAGCAL_IGRF_ERR_DEGREE),
+};
+#define N_STATUS_OTHER (sizeof(k_status_other) / sizeof(k_status_other[0]))
+
 static int is_rejection(magcal_status_t st)
 {
     return st <= MAGCAL_REJ_B_NONFINITE && st >= MAGCAL_REJ_NUMERIC;
@@ -2349,11 +2366,20 @@ static void test_status_str(void **state)
             assert_true(strcmp(name, magcal_status_str(k_status[j].code)) != 0);
         }
     }
+    for (size_t i = 0; i < N_STATUS_OTHER; ++i) {
+        assert_string_equal(magcal_status_str(k_status_other[i].code), k_status_other[i].name);
+        for (size_t j = 0; j < N_STATUS; ++j) {
+            assert_true(k_status_other[i].code != k_status[j].code);
+        }
+    }
     /* Every other value is unknown. */
     for (int v = OTHER_MIN; v <= OTHER_MAX; ++v) {
         int listed = 0;
         for (size_t i = 0; i < N_STATUS; ++i) {
             listed |= ((int)k_status[i].code == v);
+        }
+        for (size_t i = 0; i < N_STATUS_OTHER; ++i) {
+            listed |= ((int)k_status_other[i].code == v);
         }
         if (!listed) {
             const char *name = magcal_status_str((magcal_status_t)v);

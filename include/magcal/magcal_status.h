@@ -1,0 +1,165 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/**
+ * @file magcal_status.h
+ * @brief The one status vocabulary of every magcal component (float filter,
+ *        fixed-point filter, batch initialiser, IGRF), the result flags, the
+ *        model sizes and the sample counters. Integer only: it includes no
+ *        generated configuration, so the fixed-point library uses it as is.
+ *
+ * Every function of the library returns a magcal_status_t. MAGCAL_OK (0) is
+ * success (for a step: the sample was used). Every other value is negative,
+ * in one of these disjoint ranges:
+ *
+ *   -1 .. -9    call errors (nothing was changed; -4 asks for the configuration again),
+ *   -10 .. -39  configuration refused by an init (the name gives the field),
+ *   -40 .. -55  sample rejected by a step (the estimate is unchanged),
+ *   -60 .. -69  refused calibration in magcal_load,
+ *   -70 .. -79  refused buffer in save / restore,
+ *   -80 .. -89  batch initialiser (magcal_batch.h),
+ *   -90 .. -99  IGRF reference field (magcal_igrf.h).
+ *
+ * All values lie in [-128, 127], so the enum has the same values where the
+ * ABI makes it one byte (AAPCS short enums). magcal_status_str() names every
+ * code; the names come from the one list MAGCAL_STATUS_LIST below.
+ */
+#ifndef MAGCAL_MAGCAL_STATUS_H
+#define MAGCAL_MAGCAL_STATUS_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/**
+ * Every status code, X(name, value), with its meaning. The enum and the name
+ * table of magcal_status_str() are generated from this list; add a code here
+ * and nowhere else.
+ */
+#define MAGCAL_STATUS_LIST(X) \
+    X(MAGCAL_OK, 0)                        /* Success; for a step: the sample updated the estimate. */ \
+    /* Call errors. */ \
+    X(MAGCAL_ERR_NULL, -1)                 /* A required pointer argument is NULL. */ \
+    X(MAGCAL_ERR_NOT_INIT, -2)             /* The object was not initialised by its init function. */ \
+    X(MAGCAL_ERR_ARG, -3)                  /* An argument is out of its documented domain (e.g. non-finite input to magcal_apply). */ \
+    X(MAGCAL_ERR_CORRUPT_CONFIG, -4)       /* The filter's copy of its configuration failed its checksum (a memory upset): nothing was done. Call the recover_config function with the configuration; the estimate is kept. */ \
+    /* Configuration errors (init). Each names the field that is wrong. */ \
+    X(MAGCAL_ERR_CFG_MODEL, -10)           /* model is not 9, 12 or 18, or larger than the states compiled in. */ \
+    X(MAGCAL_ERR_CFG_LAG, -11)             /* duty_lag is not 0 or 1. */ \
+    X(MAGCAL_ERR_CFG_FIELD_NORM, -12)      /* field_norm_nT not finite or outside [1000, 200000]. */ \
+    X(MAGCAL_ERR_CFG_SENSOR_NOISE, -13)    /* a sensor_noise_nT entry not finite or outside (0, 10000]. */ \
+    X(MAGCAL_ERR_CFG_REF_SIGMA, -14)       /* ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */ \
+    X(MAGCAL_ERR_CFG_PROCESS_NOISE, -15)   /* a random walk not finite or outside [0, 1e4] nT/sqrt(s) (bias, K) or [0, 1] 1/sqrt(s) (D). */ \
+    X(MAGCAL_ERR_CFG_GATE, -16)            /* gate_nis not finite or below 1. */ \
+    X(MAGCAL_ERR_CFG_UKF, -17)             /* ukf_alpha, ukf_beta, ukf_kappa give a negative weight or are not finite. */ \
+    X(MAGCAL_ERR_CFG_INITIAL_SIGMA, -18)   /* an initial sigma not finite or outside [1e-3, 1e7] nT (bias, K) or [1e-9, 10] (D). */ \
+    X(MAGCAL_ERR_CFG_INITIAL_STATE, -19)   /* the initial estimate (the entries the model uses) is not finite or outside the plausibility bounds. */ \
+    X(MAGCAL_ERR_CFG_BOUNDS, -20)          /* plausibility bounds not finite or inconsistent: need max_bias_nT > 0, max_k_nT > 0, 0 < eig_min < 1 < eig_max. */ \
+    X(MAGCAL_ERR_CFG_SENSOR_RANGE, -21)    /* sensor_range_nT not finite or not positive. */ \
+    X(MAGCAL_ERR_CFG_HREF_RANGE, -22)      /* href_min_nT/href_max_nT not finite, min <= 0 or min >= max. */ \
+    X(MAGCAL_ERR_CFG_TIME, -23)            /* max_gap_s not finite, not positive or above 1e9 s (31 years). */ \
+    X(MAGCAL_ERR_CFG_CONVERGENCE, -24)     /* a convergence threshold not finite or outside the initial-sigma ranges. */ \
+    X(MAGCAL_ERR_CFG_DIVERGENCE, -25)      /* divergence_rejects is 0, or divergence_inflation not finite or below 1. */ \
+    /* Sample rejections (step). The estimate x is unchanged. */ \
+    X(MAGCAL_REJ_B_NONFINITE, -40)         /* a raw field component is NaN or infinite. */ \
+    X(MAGCAL_REJ_B_RANGE, -41)             /* a raw field component beyond +/- sensor_range_nT (saturated). */ \
+    X(MAGCAL_REJ_DUTY_NONFINITE, -42)      /* a duty used by the model is NaN or infinite. */ \
+    X(MAGCAL_REJ_DUTY_RANGE, -43)          /* a duty used by the model is outside [-1, 1]. */ \
+    X(MAGCAL_REJ_HREF_NONFINITE, -44)      /* the reference magnitude is NaN or infinite. */ \
+    X(MAGCAL_REJ_HREF_RANGE, -45)          /* the reference magnitude is outside [href_min_nT, href_max_nT] (default 10,000-100,000). */ \
+    X(MAGCAL_REJ_HREF_SIGMA, -46)          /* the per-sample reference sigma is negative, NaN or infinite. */ \
+    X(MAGCAL_REJ_TIME_NOT_INCREASING, -47) /* t_us is not after the previous sample's; the time origin moves to this sample. */ \
+    X(MAGCAL_REJ_TIME_JUMP, -48)           /* t_us is more than max_gap_s after the previous sample; the covariance grows by max_gap_s of process noise and the time origin moves to this sample. */ \
+    X(MAGCAL_REJ_NO_DUTY_HISTORY, -49)     /* models 12/18 with duty_lag = 1: the previous sample gave no valid duty. */ \
+    X(MAGCAL_REJ_OUTLIER, -50)             /* normalised innovation squared above gate_nis. */ \
+    X(MAGCAL_REJ_BOUNDS, -51)              /* the update would leave the plausibility bounds, even shortened. */ \
+    X(MAGCAL_REJ_COVARIANCE, -52)          /* the covariance failed to factorise; it was repaired (see the result flags) and the sample skipped. */ \
+    X(MAGCAL_REJ_NUMERIC, -53)             /* a non-finite or degenerate intermediate (e.g. corrected field of zero length); the estimate is unchanged (as for every rejection after the input checks, the covariance has grown by the process noise of the elapsed time). */ \
+    /* magcal_load errors. */ \
+    X(MAGCAL_ERR_LOAD_VALUE, -60)          /* a calibration value the model uses is not finite or outside the plausibility bounds. */ \
+    X(MAGCAL_ERR_LOAD_SIGMA, -61)          /* a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */ \
+    /* save / restore errors (the filter is unchanged). */ \
+    X(MAGCAL_ERR_PERSIST_SPACE, -70)       /* save: the buffer is smaller than the save_size function gives. */ \
+    X(MAGCAL_ERR_PERSIST_TRUNCATED, -71)   /* restore: the buffer is shorter than its header says. */ \
+    X(MAGCAL_ERR_PERSIST_FORMAT, -72)      /* restore: not a magcal buffer, or written with another scalar type (float32, float64, q31) or byte order. */ \
+    X(MAGCAL_ERR_PERSIST_VERSION, -73)     /* restore: format version not supported. */ \
+    X(MAGCAL_ERR_PERSIST_MODEL, -74)       /* restore: written by a filter with another model. */ \
+    X(MAGCAL_ERR_PERSIST_CRC, -75)         /* restore: CRC-32 mismatch (corrupted). */ \
+    X(MAGCAL_ERR_PERSIST_VALUE, -76)       /* restore: intact but its estimate is implausible, a variance outside its range, or its covariance not positive definite. */ \
+    /* Batch initialiser (magcal_batch.h). */ \
+    X(MAGCAL_BATCH_ERR_TOO_FEW, -80)       /* fewer samples than opts.min_samples (or than parameters). */ \
+    X(MAGCAL_BATCH_ERR_ROTATION, -81)      /* b or D not determined: too little rotation or field change. */ \
+    X(MAGCAL_BATCH_ERR_TORQUER, -82)       /* K not determined: torquers constant, off, or varied with the field. */ \
+    X(MAGCAL_BATCH_ERR_NONPHYSICAL, -83)   /* the solution has 1 + s_i <= 0 or leaves the plausibility bounds. */ \
+    X(MAGCAL_BATCH_ERR_NUMERIC, -84)       /* a factorisation failed or a value is not finite. */ \
+    X(MAGCAL_BATCH_ERR_NOT_SOLVED, -85)    /* no successful solve yet (magcal_batch_load). */ \
+    /* IGRF reference field (magcal_igrf.h); a NULL pointer is MAGCAL_ERR_NULL. */ \
+    X(MAGCAL_IGRF_ERR_NONFINITE, -90)      /* an input is NaN or infinite. */ \
+    X(MAGCAL_IGRF_ERR_TIME, -91)           /* year outside MAGCAL_IGRF_YEAR_MIN..MAGCAL_IGRF_YEAR_MAX; for magcal_igrf_decimal_year, an invalid calendar field. */ \
+    X(MAGCAL_IGRF_ERR_LATITUDE, -92)       /* latitude outside [-90, 90] deg, or colatitude outside [0, 180] deg. */ \
+    X(MAGCAL_IGRF_ERR_RADIUS, -93)         /* geocentric radius outside [MAGCAL_IGRF_MIN_RADIUS_KM, MAGCAL_IGRF_MAX_RADIUS_KM] (ECEF: |pos| too), or geodetic height below MAGCAL_IGRF_MIN_HEIGHT_KM or giving a radius beyond the maximum. */ \
+    X(MAGCAL_IGRF_ERR_DEGREE, -94)         /* degree not in 1..MAGCAL_IGRF_MAX_DEGREE. */
+
+/** Status codes: the values of MAGCAL_STATUS_LIST, plus the two IGRF names
+ *  kept for existing users (MAGCAL_IGRF_OK is MAGCAL_OK, MAGCAL_IGRF_ERR_NULL
+ *  is MAGCAL_ERR_NULL). */
+typedef enum magcal_status {
+#define MAGCAL_STATUS_ENUMERATOR_(name, value) name = (value),
+    MAGCAL_STATUS_LIST(MAGCAL_STATUS_ENUMERATOR_)
+#undef MAGCAL_STATUS_ENUMERATOR_
+    MAGCAL_IGRF_OK = MAGCAL_OK,
+    MAGCAL_IGRF_ERR_NULL = MAGCAL_ERR_NULL
+} magcal_status_t;
+
+/** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
+#define MAGCAL_REJECT_COUNT 16
+
+/** Flags in the result of a step (informational, several may be set). */
+#define MAGCAL_FLAG_CONVERGED 0x01u      /**< the estimate meets the convergence thresholds after this step. */
+#define MAGCAL_FLAG_STEP_SHORTENED 0x02u /**< the update was shortened to stay inside the plausibility bounds. */
+#define MAGCAL_FLAG_COV_REPAIRED 0x04u   /**< the covariance was repaired (its factorisation failed). */
+#define MAGCAL_FLAG_CAL_VALID 0x08u      /**< the calibrated field and residual hold values for this sample. */
+#define MAGCAL_FLAG_SEU_RECOVERED 0x10u  /**< a corrupted internal state was detected before this sample and recovered (see the check function). */
+#define MAGCAL_FLAG_COV_INFLATED 0x20u   /**< divergence_rejects consecutive outliers: the covariance was inflated. */
+
+/** Every flag, for magcal_flag_str() and its test; add a flag here too. */
+#define MAGCAL_FLAG_LIST(X) \
+    X(MAGCAL_FLAG_CONVERGED) \
+    X(MAGCAL_FLAG_STEP_SHORTENED) \
+    X(MAGCAL_FLAG_COV_REPAIRED) \
+    X(MAGCAL_FLAG_CAL_VALID) \
+    X(MAGCAL_FLAG_SEU_RECOVERED) \
+    X(MAGCAL_FLAG_COV_INFLATED)
+
+/** Measurement model: the number of states. */
+typedef enum magcal_model {
+    MAGCAL_MODEL_9 = 9,   /**< bias and symmetric D. Use when the torquers are off while sampling. */
+    MAGCAL_MODEL_12 = 12, /**< plus one coupling gain per coil on its own axis. */
+    MAGCAL_MODEL_18 = 18  /**< plus the full 3x3 coupling matrix K. Recommended when torquers run during sampling. */
+} magcal_model_t;
+
+/** Sample counters since init or reset (float and fixed-point filters). */
+typedef struct magcal_counters {
+    uint32_t samples; /**< calls of the step that reached the sample checks. */
+    uint32_t used;    /**< samples that updated the estimate. */
+    /** rejected[i] counts status (MAGCAL_REJ_B_NONFINITE - i); see magcal_reject_index(). */
+    uint32_t rejected[MAGCAL_REJECT_COUNT];
+    uint32_t recoveries; /**< corrupted states detected and recovered (memory upsets). */
+    uint32_t inflations; /**< covariance inflations after a run of rejections. */
+} magcal_counters_t;
+
+/** Name of a status code ("MAGCAL_REJ_OUTLIER"), or "MAGCAL_UNKNOWN". Never NULL. */
+const char *magcal_status_str(magcal_status_t status);
+
+/** Name of one result flag ("MAGCAL_FLAG_CONVERGED"), or "MAGCAL_FLAG_UNKNOWN"
+ *  for any value that is not exactly one of the MAGCAL_FLAG_* bits. Never NULL. */
+const char *magcal_flag_str(uint32_t flag);
+
+/** Index into magcal_counters_t.rejected of a MAGCAL_REJ_* code, or -1 for any other code. */
+int magcal_reject_index(magcal_status_t status);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MAGCAL_MAGCAL_STATUS_H */
