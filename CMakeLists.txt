@@ -10,13 +10,23 @@ set_property(CACHE MAGCAL_SCALAR PROPERTY STRINGS float double)
 set(MAGCAL_MAX_MODEL 18 CACHE STRING "Largest model compiled in (9, 12 or 18 states); sizes the filter struct")
 set_property(CACHE MAGCAL_MAX_MODEL PROPERTY STRINGS 9 12 18)
 set(MAGCAL_IGRF_MAX_DEGREE 13 CACHE STRING "Largest IGRF degree compiled into the coefficient table (1..13)")
-if(CMAKE_CROSSCOMPILING)
+# Drop-in use: pulled into a firmware build with add_subdirectory or
+# FetchContent, magcal builds its flight libraries only; host_sim, the
+# benchmarks, the tests and the install rules are on by default only when
+# magcal is the top-level project. (PROJECT_IS_TOP_LEVEL needs CMake 3.21.)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(MAGCAL_IS_TOP_LEVEL ON)
+else()
+  set(MAGCAL_IS_TOP_LEVEL OFF)
+endif()
+if(CMAKE_CROSSCOMPILING OR NOT MAGCAL_IS_TOP_LEVEL)
   set(_magcal_host_default OFF)
 else()
   set(_magcal_host_default ON)
 endif()
-option(MAGCAL_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
+option(MAGCAL_BUILD_TESTS "Build the test suite" ${MAGCAL_IS_TOP_LEVEL})
 option(MAGCAL_BUILD_HOST_SIM "Build host_sim and the benchmarks (host only)" ${_magcal_host_default})
+option(MAGCAL_INSTALL "Generate the install rules (libraries, headers, CMake package, pkg-config)" ${MAGCAL_IS_TOP_LEVEL})
 option(MAGCAL_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 if(NOT MAGCAL_SCALAR STREQUAL "float" AND NOT MAGCAL_SCALAR STREQUAL "double")
@@ -43,22 +53,23 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 include(cmake/MagcalFlags.cmake)
+include(cmake/MagcalLibm.cmake)
+# The version's one source is project(VERSION) above; the generated
+# magcal/magcal_config.h (cmake/magcal_config.h.in) carries it.
+set(MAGCAL_VERSION_MAJOR ${PROJECT_VERSION_MAJOR})
+set(MAGCAL_VERSION_MINOR ${PROJECT_VERSION_MINOR})
+set(MAGCAL_VERSION_PATCH ${PROJECT_VERSION_PATCH})
 
 # ---------------------------------------------------------------------------
 # Flight libraries. Each flavour (f32, f64) is the same source compiled with
 # its own generated magcal/magcal_config.h. On the host both flavours are
 # built so the tests cover both; magcal::magcal is the one MAGCAL_SCALAR names.
 # ---------------------------------------------------------------------------
-# The integer-only core (status names, model, integrity, persistence bytes),
-# compiled once without any generated header on the include path, so it
-# cannot depend on magcal_real_t, and built into every flight library.
-set(MAGCAL_CORE_SOURCES src/magcal_status.c)
-add_library(magcal_core OBJECT ${MAGCAL_CORE_SOURCES})
-target_include_directories(magcal_core PRIVATE ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(magcal_core PRIVATE magcal_flight_flags)
-set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c src/magcal_batch.c src/magcal_version.c
-  $<TARGET_OBJECTS:magcal_core>)
-set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c $<TARGET_OBJECTS:magcal_core>)
+set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c)
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_batch.c)
+  list(APPEND MAGCAL_FILTER_SOURCES src/magcal_batch.c)
+endif()
+set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c)
 
 function(magcal_add_flavour suffix real)
   set(gen "${PROJECT_BINARY_DIR}/generated/${suffix}")
@@ -80,14 +91,22 @@ function(magcal_add_flavour suffix real)
     target_link_libraries(magcal_${suffix} PUBLIC m)
   endif()
 
-  add_library(magcal_igrf_${suffix} STATIC ${MAGCAL_IGRF_SOURCES})
-  target_include_directories(magcal_igrf_${suffix} PUBLIC
-    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-    $<BUILD_INTERFACE:${gen}>
-    $<INSTALL_INTERFACE:include>)
-  target_link_libraries(magcal_igrf_${suffix} PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
-  if(NOT CMAKE_CROSSCOMPILING OR MAGCAL_LINK_LIBM)
-    target_link_libraries(magcal_igrf_${suffix} PUBLIC m)
+  set(have_igrf TRUE)
+  foreach(f ${MAGCAL_IGRF_SOURCES})
+    if(NOT EXISTS ${PROJECT_SOURCE_DIR}/${f})
+      set(have_igrf FALSE)
+    endif()
+  endforeach()
+  if(have_igrf)
+    add_library(magcal_igrf_${suffix} STATIC ${MAGCAL_IGRF_SOURCES})
+    target_include_directories(magcal_igrf_${suffix} PUBLIC
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+      $<BUILD_INTERFACE:${gen}>
+      $<INSTALL_INTERFACE:include>)
+    target_link_libraries(magcal_igrf_${suffix} PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+    if(NOT CMAKE_CROSSCOMPILING OR MAGCAL_LINK_LIBM)
+      target_link_libraries(magcal_igrf_${suffix} PUBLIC m)
+    endif()
   endif()
 endfunction()
 
@@ -111,15 +130,17 @@ foreach(fl ${MAGCAL_FLAVOURS})
 endforeach()
 
 # Fixed-point filter (integer only, every target; no magcal_real_t):
-# include/magcal/magcal_q31.h, which includes magcal_status.h only.
-add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c src/magcal_version.c
-  $<TARGET_OBJECTS:magcal_core>)
-target_include_directories(magcal_q31 PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>
-  $<INSTALL_INTERFACE:include>)
-target_link_libraries(magcal_q31 PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
-add_library(magcal::q31 ALIAS magcal_q31)
+# include/magcal/magcal_q31.h. It includes magcal.h for the status codes,
+# hence the generated header of the selected flavour on its include path.
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_q31.c)
+  add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c)
+  target_include_directories(magcal_q31 PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(magcal_q31 PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+  add_library(magcal::q31 ALIAS magcal_q31)
+endif()
 
 add_library(magcal::magcal ALIAS magcal_${MAGCAL_SELECTED})
 set_target_properties(magcal_${MAGCAL_SELECTED} PROPERTIES OUTPUT_NAME magcal EXPORT_NAME magcal)
@@ -129,9 +150,29 @@ if(TARGET magcal_igrf_${MAGCAL_SELECTED})
 endif()
 
 # ---------------------------------------------------------------------------
-# Install and export: find_package(magcal) gives magcal::magcal (and magcal::igrf)
+# magcal_version() (src/magcal_version.c): compiled once with the selected
+# flavour's generated header, which carries the version (the same in every
+# flavour), and linked into every flight library; its header,
+# magcal/magcal_version.h, needs no generated header, so the integer-only
+# q31 library has it too.
+# ---------------------------------------------------------------------------
+add_library(magcal_version_obj OBJECT src/magcal_version.c)
+target_include_directories(magcal_version_obj PRIVATE ${PROJECT_SOURCE_DIR}/include
+  ${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED})
+target_link_libraries(magcal_version_obj PRIVATE magcal_flight_flags)
+foreach(_magcal_lib magcal_f32 magcal_f64 magcal_igrf_f32 magcal_igrf_f64 magcal_q31)
+  if(TARGET ${_magcal_lib})
+    target_sources(${_magcal_lib} PRIVATE $<TARGET_OBJECTS:magcal_version_obj>)
+  endif()
+endforeach()
+
+# ---------------------------------------------------------------------------
+# Install and export: find_package(magcal) gives magcal::magcal (and
+# magcal::igrf, magcal::q31); pkg-config: magcal, magcal-igrf, magcal-q31.
+# Only with MAGCAL_INSTALL (default: when magcal is the top-level project).
 # ---------------------------------------------------------------------------
 include(GNUInstallDirs)
+if(MAGCAL_INSTALL)
 include(CMakePackageConfigHelpers)
 set(_magcal_install_targets magcal_${MAGCAL_SELECTED})
 if(TARGET magcal_igrf_${MAGCAL_SELECTED})
@@ -154,6 +195,8 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/magcalConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/magcalConfig.cmake ${PROJECT_BINARY_DIR}/magcalConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/magcal)
+include(cmake/MagcalPkgConfig.cmake)
+endif()
 
 # ---------------------------------------------------------------------------
 # Host tools, tests

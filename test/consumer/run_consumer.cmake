@@ -14,6 +14,21 @@ run(${CMAKE_COMMAND} -S ${PROJECT_DIR} -B ${WORK_DIR}/build -G ${GENERATOR}
     "-DCMAKE_C_FLAGS=${CONSUMER_C_FLAGS}" "-DCMAKE_EXE_LINKER_FLAGS=${CONSUMER_C_FLAGS}")
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 run(${WORK_DIR}/build/consumer)
+# pkg-config: the same program built by hand with the flags of magcal.pc
+# (relocatable: the prefix given to --install is not the configured one).
+set(ENV{PKG_CONFIG_PATH} ${WORK_DIR}/prefix/${LIBDIR}/pkgconfig)
+execute_process(COMMAND pkg-config --modversion magcal OUTPUT_VARIABLE pcver OUTPUT_STRIP_TRAILING_WHITESPACE
+  RESULT_VARIABLE rc)
+execute_process(COMMAND pkg-config --cflags --libs magcal OUTPUT_VARIABLE pcflags OUTPUT_STRIP_TRAILING_WHITESPACE)
+if(NOT rc EQUAL 0 OR NOT pcflags MATCHES "-lmagcal")
+  message(FATAL_ERROR "pkg-config magcal: rc ${rc}, flags '${pcflags}'")
+endif()
+separate_arguments(pcflags UNIX_COMMAND "${pcflags}")
+separate_arguments(cflags UNIX_COMMAND "${CONSUMER_C_FLAGS}")
+run(${C_COMPILER} -std=c99 ${cflags} "-DCONSUMER_PACKAGE_VERSION=\"${pcver}\"" ${PROJECT_DIR}/main.c
+    -o ${WORK_DIR}/consumer_pc ${pcflags})
+run(${WORK_DIR}/consumer_pc)
+message(STATUS "pkg-config build: ${pcflags}")
 # The version check: before 1.0 a minor release may break the API
 # (SameMinorVersion), so 0.1 and 0.3 must be refused, as must 1.0.
 file(READ ${WORK_DIR}/prefix/${LIBDIR}/cmake/magcal/magcalConfigVersion.cmake cfgver)
