@@ -65,11 +65,16 @@ set(MAGCAL_VERSION_PATCH ${PROJECT_VERSION_PATCH})
 # its own generated magcal/magcal_config.h. On the host both flavours are
 # built so the tests cover both; magcal::magcal is the one MAGCAL_SCALAR names.
 # ---------------------------------------------------------------------------
-set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c)
-if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_batch.c)
-  list(APPEND MAGCAL_FILTER_SOURCES src/magcal_batch.c)
-endif()
-set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c)
+# The integer-only core (status names, model, integrity, persistence bytes),
+# compiled once without any generated header on the include path, so it
+# cannot depend on magcal_real_t, and built into every flight library.
+set(MAGCAL_CORE_SOURCES src/magcal_status.c)
+add_library(magcal_core OBJECT ${MAGCAL_CORE_SOURCES})
+target_include_directories(magcal_core PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(magcal_core PRIVATE magcal_flight_flags)
+set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c src/magcal_batch.c
+  $<TARGET_OBJECTS:magcal_core>)
+set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c $<TARGET_OBJECTS:magcal_core>)
 
 function(magcal_add_flavour suffix real)
   set(gen "${PROJECT_BINARY_DIR}/generated/${suffix}")
@@ -91,22 +96,14 @@ function(magcal_add_flavour suffix real)
     target_link_libraries(magcal_${suffix} PUBLIC m)
   endif()
 
-  set(have_igrf TRUE)
-  foreach(f ${MAGCAL_IGRF_SOURCES})
-    if(NOT EXISTS ${PROJECT_SOURCE_DIR}/${f})
-      set(have_igrf FALSE)
-    endif()
-  endforeach()
-  if(have_igrf)
-    add_library(magcal_igrf_${suffix} STATIC ${MAGCAL_IGRF_SOURCES})
-    target_include_directories(magcal_igrf_${suffix} PUBLIC
-      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-      $<BUILD_INTERFACE:${gen}>
-      $<INSTALL_INTERFACE:include>)
-    target_link_libraries(magcal_igrf_${suffix} PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
-    if(NOT CMAKE_CROSSCOMPILING OR MAGCAL_LINK_LIBM)
-      target_link_libraries(magcal_igrf_${suffix} PUBLIC m)
-    endif()
+  add_library(magcal_igrf_${suffix} STATIC ${MAGCAL_IGRF_SOURCES})
+  target_include_directories(magcal_igrf_${suffix} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${gen}>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(magcal_igrf_${suffix} PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+  if(NOT CMAKE_CROSSCOMPILING OR MAGCAL_LINK_LIBM)
+    target_link_libraries(magcal_igrf_${suffix} PUBLIC m)
   endif()
 endfunction()
 
@@ -130,17 +127,15 @@ foreach(fl ${MAGCAL_FLAVOURS})
 endforeach()
 
 # Fixed-point filter (integer only, every target; no magcal_real_t):
-# include/magcal/magcal_q31.h. It includes magcal.h for the status codes,
-# hence the generated header of the selected flavour on its include path.
-if(EXISTS ${PROJECT_SOURCE_DIR}/src/magcal_q31.c)
-  add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c)
-  target_include_directories(magcal_q31 PUBLIC
-    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>
-    $<INSTALL_INTERFACE:include>)
-  target_link_libraries(magcal_q31 PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
-  add_library(magcal::q31 ALIAS magcal_q31)
-endif()
+# include/magcal/magcal_q31.h, which includes magcal_status.h only.
+add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c
+  $<TARGET_OBJECTS:magcal_core>)
+target_include_directories(magcal_q31 PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(magcal_q31 PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
+add_library(magcal::q31 ALIAS magcal_q31)
 
 add_library(magcal::magcal ALIAS magcal_${MAGCAL_SELECTED})
 set_target_properties(magcal_${MAGCAL_SELECTED} PROPERTIES OUTPUT_NAME magcal EXPORT_NAME magcal)

@@ -1,6 +1,8 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* host_sim: drive the magcal flight code on the ground.
- * Dispatches to one command; argv[0] of the command is its own name. */
+/* host_sim: drive the magcal flight code on the ground. Here: the command
+ * dispatch (argv[0] of a command is its own name). Folders: common/ (time,
+ * vectors, JSON, messages), batch/ (batch solver, Cramer-Rao bound), igrf/,
+ * scenario/, replay/ (one command each). */
 #include <stdio.h>
 #include <string.h>
 
@@ -13,15 +15,9 @@ typedef struct {
 } hs_command_t;
 
 static const hs_command_t commands[] = {
-#ifdef HOSTSIM_HAVE_REPLAY
     {"replay", hs_cmd_replay, "run the calibration filter on a magnetometer/torquer log"},
-#endif
-#ifdef HOSTSIM_HAVE_SCENARIO
     {"generate", hs_cmd_generate, "write a synthetic log with known truth from a scenario file"},
-#endif
-#ifdef HOSTSIM_HAVE_IGRF
     {"igrf", hs_cmd_igrf, "evaluate the IGRF-14 field at a time and position"},
-#endif
     {NULL, NULL, NULL}};
 
 static void usage(FILE *out)

@@ -104,6 +104,22 @@ static int sample_finite(const hs_crb_sample_t *s)
     return isfinite(s->href_nT) && isfinite(s->href_sigma_nT);
 }
 
+int hs_crb_fisher_add(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *j)
+{
+    const int n = m->model;
+    double g[HS_CRB_MAX_N], r;
+    if (!sample_finite(s) || hs_crb_row(m, x, s, g, &r) != 0) {
+        return 0;
+    }
+    for (int i = 0; i < n; ++i) {
+        const double gi = g[i] / r;
+        for (int k = 0; k < n; ++k) {
+            j[i * n + k] += gi * g[k];
+        }
+    }
+    return 1;
+}
+
 int hs_crb_fisher(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, size_t n_samples,
                   double *j_out, size_t *used)
 {
@@ -114,20 +130,7 @@ int hs_crb_fisher(const hs_crb_model_t *m, const double *x, const hs_crb_sample_
     memset(j_out, 0, (size_t)(n * n) * sizeof(double));
     size_t cnt = 0;
     for (size_t k = 0; k < n_samples; ++k) {
-        if (!sample_finite(&s[k])) {
-            continue;
-        }
-        double g[HS_CRB_MAX_N], r;
-        if (hs_crb_row(m, x, &s[k], g, &r) != 0) {
-            continue;
-        }
-        for (int i = 0; i < n; ++i) {
-            const double gi = g[i] / r;
-            for (int j = 0; j < n; ++j) {
-                j_out[i * n + j] += gi * g[j];
-            }
-        }
-        cnt++;
+        cnt += (size_t)hs_crb_fisher_add(m, x, &s[k], j_out);
     }
     if (used != NULL) {
         *used = cnt;
@@ -286,50 +289,82 @@ static void calibration_to_x(int n, const magcal_calibration_t *cal, double *x)
     hs_crb_pack_state(n, bd, dd, (const double(*)[3])kd, x);
 }
 
-int hs_batch_run(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const magcal_sample_t *s,
-                 size_t n_samples, hs_batch_result_t *res)
+/* One pass over the source into a fresh accumulator: every sample (pass
+ * 0), or without those whose residual with the previous solution x exceeds
+ * the filter's gate (res^2 / R > gate_nis). Returns the gated count, or -1. */
+static long batch_pass(magcal_batch_t *bt, const magcal_config_t *cfg, hs_sample_source_t *src, int gate,
+                       const double *x)
+{
+    if (src->rewind(src->ctx) != 0) {
+        return -1;
+    }
+    hs_lag_t lag = {{0, 0, 0}, 0};
+    long gated = 0;
+    magcal_sample_t s;
+    int got;
+    while ((got = src->next(src->ctx, &s)) == 1) {
+        double r, rv;
+        if (gate && sample_residual(cfg, x, &s, &lag, &r, &rv) == 0 && r * r > (double)cfg->gate_nis * rv) {
+            /* left out, but the duty history of the batch stays in step */
+            s.b_nT[0] = (magcal_real_t)NAN;
+            gated++;
+        }
+        (void)magcal_batch_add(bt, &s);
+    }
+    return got == 0 ? gated : -1;
+}
+
+/* RMS of the residual over the samples the batch accepts, at x. */
+static int final_residual(const magcal_config_t *cfg, hs_sample_source_t *src, const double *x,
+                          hs_batch_result_t *res)
+{
+    if (src->rewind(src->ctx) != 0) {
+        return -1;
+    }
+    double ss = 0.0;
+    hs_lag_t lag = {{0, 0, 0}, 0};
+    magcal_sample_t s;
+    int got;
+    while ((got = src->next(src->ctx, &s)) == 1) {
+        double r, rv;
+        if (sample_residual(cfg, x, &s, &lag, &r, &rv) != 0) {
+            continue;
+        }
+        ss += r * r;
+        res->n_rms++;
+    }
+    res->rms_final_nT = res->n_rms > 0 ? sqrt(ss / (double)res->n_rms) : (double)NAN;
+    return got == 0 ? 0 : -1;
+}
+
+int hs_batch_run_source(const magcal_config_t *cfg, const magcal_batch_options_t *opts, hs_sample_source_t *src,
+                        hs_batch_result_t *res)
 {
     static magcal_batch_t bt; /* ~30 kB: off the stack */
     const int n = (int)cfg->model;
     magcal_calibration_t cal;
     magcal_real_t cov[HS_CRB_MAX_N * HS_CRB_MAX_N];
-    double x[HS_CRB_MAX_N];
+    double x[HS_CRB_MAX_N] = {0};
     memset(res, 0, sizeof(*res));
-    /* Pass 0 uses every sample; passes 1.. re-solve without the samples
-     * whose residual with the previous solution exceeds the filter's gate
-     * (res^2 / R > gate_nis), until the gated set no longer changes. */
-    size_t prev_gated = (size_t)-1;
+    /* Pass 0 uses every sample; passes 1.. re-solve without the gated ones
+     * until the gated set no longer changes. */
+    long prev_gated = -1;
     for (int pass = 0; pass <= HS_BATCH_GATE_PASSES; ++pass) {
         res->status = magcal_batch_init(&bt, cfg, opts);
         if (res->status != MAGCAL_OK) {
             return -1;
         }
-        hs_lag_t lag = {{0, 0, 0}, 0};
-        size_t gated = 0;
-        for (size_t k = 0; k < n_samples; ++k) {
-            int use = 1;
-            if (pass > 0) {
-                double r, rv;
-                if (sample_residual(cfg, x, &s[k], &lag, &r, &rv) == 0 && r * r > (double)cfg->gate_nis * rv) {
-                    use = 0;
-                    gated++;
-                }
-            }
-            if (use) {
-                (void)magcal_batch_add(&bt, &s[k]);
-            } else {
-                /* keep the duty history of the batch in step */
-                magcal_sample_t dummy = s[k];
-                dummy.b_nT[0] = (magcal_real_t)NAN;
-                (void)magcal_batch_add(&bt, &dummy);
-            }
+        const long gated = batch_pass(&bt, cfg, src, pass > 0, x);
+        if (gated < 0) {
+            res->status = MAGCAL_ERR_ARG;
+            return -1;
         }
         res->status = magcal_batch_solve(&bt, &cal, cov, (uint32_t)(HS_CRB_MAX_N * HS_CRB_MAX_N));
         (void)magcal_batch_get_info(&bt, &res->info);
         if (res->status != MAGCAL_OK) {
             return -1;
         }
-        res->n_gated = gated;
+        res->n_gated = (size_t)gated;
         calibration_to_x(n, &cal, x);
         if (gated == prev_gated) {
             break;
@@ -340,17 +375,36 @@ int hs_batch_run(const magcal_config_t *cfg, const magcal_batch_options_t *opts,
     for (int i = 0; i < n * n; ++i) {
         res->cov[i] = (double)cov[i];
     }
-    /* residual over the samples the batch accepts, final estimate */
-    double ss = 0.0;
-    hs_lag_t lag = {{0, 0, 0}, 0};
-    for (size_t k = 0; k < n_samples; ++k) {
-        double r, rv;
-        if (sample_residual(cfg, x, &s[k], &lag, &r, &rv) != 0) {
-            continue;
-        }
-        ss += r * r;
-        res->n_rms++;
-    }
-    res->rms_final_nT = res->n_rms > 0 ? sqrt(ss / (double)res->n_rms) : (double)NAN;
+    return final_residual(cfg, src, x, res);
+}
+
+/* The samples of an array as a source. */
+typedef struct {
+    const magcal_sample_t *s;
+    size_t n;
+    size_t k;
+} hs_array_source_t;
+
+static int array_rewind(void *ctx)
+{
+    ((hs_array_source_t *)ctx)->k = 0;
     return 0;
+}
+
+static int array_next(void *ctx, magcal_sample_t *s)
+{
+    hs_array_source_t *a = ctx;
+    if (a->k >= a->n) {
+        return 0;
+    }
+    *s = a->s[a->k++];
+    return 1;
+}
+
+int hs_batch_run(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const magcal_sample_t *s,
+                 size_t n_samples, hs_batch_result_t *res)
+{
+    hs_array_source_t a = {s, n_samples, 0};
+    hs_sample_source_t src = {&a, array_rewind, array_next};
+    return hs_batch_run_source(cfg, opts, &src, res);
 }

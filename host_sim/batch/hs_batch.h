@@ -1,11 +1,12 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* hs_batch: host-side helpers of the batch initialiser (host only, double).
+/* hs_batch: host-side helpers of the batch initialiser (host only, double);
+ * host_sim/batch, used by replay and the accuracy benchmark.
  *
  *  - hs_crb_*: the Fisher information of a set of samples at a known truth
  *    and the Cramer-Rao bound sqrt(diag(J^-1)), for the replay (when a truth
  *    JSON is given) and the accuracy benchmark.
  *  - hs_batch_run*: the flight batch solver (magcal_batch.h, float64 build)
- *    over samples in memory or over the rows a replay reads, returning the
+ *    over samples in memory or from any source (a log on disk), returning the
  *    estimate and sigmas in the shape the replay writes (magcal_estimate_t:
  *    bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT) with the full
  *    covariance.
@@ -60,6 +61,11 @@ void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], co
 int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *grad,
                double *r_var);
 
+/* Add one sample to the Fisher information j (n x n row-major, zeroed by
+ * the caller) at x. Returns 1 if it counted, 0 if skipped (a non-finite
+ * value, |y| = 0). */
+int hs_crb_fisher_add(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *j);
+
 /* Fisher information J (n x n row-major, physical units) of n_samples samples at x.
  * Samples with a non-finite value are skipped; *used (may be NULL) counts the others. */
 int hs_crb_fisher(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, size_t n_samples,
@@ -93,26 +99,24 @@ typedef struct {
  * the solution (in flight, magcal_batch_step uses the filter's gate). */
 #define HS_BATCH_GATE_PASSES 3
 
-/* Run the batch over samples (time order; the lag of cfg is applied as in
+/* A sequence of samples in time order that can be read more than once
+ * (the gated passes read it again): an array, or the rows of a log on disk.
+ * rewind returns 0 or -1; next returns 1 with a sample, 0 at the end, -1 on
+ * an error. */
+typedef struct {
+    void *ctx;
+    int (*rewind)(void *ctx);
+    int (*next)(void *ctx, magcal_sample_t *s);
+} hs_sample_source_t;
+
+/* Run the batch over the samples of src (the lag of cfg is applied as in
  * magcal_step), then the gated passes. opts may be NULL. Returns 0 when the
  * solve succeeded, -1 otherwise (res->status says why). */
+int hs_batch_run_source(const magcal_config_t *cfg, const magcal_batch_options_t *opts, hs_sample_source_t *src,
+                        hs_batch_result_t *res);
+/* The same over n_samples samples in memory. */
 int hs_batch_run(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const magcal_sample_t *s,
                  size_t n_samples, hs_batch_result_t *res);
-
-#ifdef HS_BATCH_WITH_LOG
-#include "hs_log.h"
-/* The same over the rows of a replay log (hs_log_read): row b_nT, duty,
- * href_nT, href_sigma_nT, t_us. */
-int hs_batch_run_log(const magcal_config_t *cfg, const magcal_batch_options_t *opts, const hs_log_t *log,
-                     hs_batch_result_t *res);
-/* Bound over the rows of a log at the truth x (state order, physical
- * units), with the lag (0/1) applied to the duties (model 9: duties
- * ignored). Rows with a missing reading are skipped. sigma_out gets n
- * values (INFINITY where not observable, see hs_crb_bound_observable);
- * fisher_out (may be NULL) n x n. */
-int hs_crb_log(const hs_crb_model_t *m, int lag, const double *x, const hs_log_t *log, double *sigma_out,
-               double *fisher_out);
-#endif
 
 #ifdef __cplusplus
 }

@@ -229,8 +229,9 @@ static void count_bad(hs_log_t *log, hs_bad_t kind, long line)
     log->bad_total++;
 }
 
-static int push_row(hs_log_t *log, const hs_log_row_t *row)
+static int push_row(void *ctx, const hs_log_row_t *row)
 {
+    hs_log_t *log = ctx;
     if (log->n == log->cap) {
         size_t cap = (log->cap == 0) ? HS_ROWS_INITIAL : 2 * log->cap;
         hs_log_row_t *r = realloc(log->rows, cap * sizeof(*r));
@@ -385,15 +386,6 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
         }
         return HS_LOG_ERR_COLUMN;
     }
-    if (!hs_ref_available()) {
-        if (d->diag) {
-            fprintf(d->diag,
-                    "%s: the reference must be computed from the position, but this host_sim "
-                    "was built without IGRF\n",
-                    d->path);
-        }
-        return HS_LOG_ERR_NO_IGRF;
-    }
     log->ref_from_igrf = 1;
     return HS_LOG_OK;
 }
@@ -427,9 +419,16 @@ static int absurd(hs_log_t *log, diag_t *d, long lineno, const header_t *h, hs_c
     return 0;
 }
 
+/* What a read carries from line to line. */
+typedef struct {
+    double t0_utc;  /* utc of the first row (time from utc), NAN before it */
+    double prev_t;  /* time of the last kept row */
+    int have_prev;
+} sequence_t;
+
 /* Convert one data line into a row. Returns 1 if the row is kept, 0 if skipped. */
 static int parse_row(char **fields, const header_t *h, const hs_log_options_t *opt,
-                     hs_log_t *log, diag_t *d, long lineno, double *t0_utc, hs_log_row_t *row)
+                     hs_log_t *log, diag_t *d, long lineno, sequence_t *seq, hs_log_row_t *row)
 {
     memset(row, 0, sizeof(*row));
     row->line = lineno;
@@ -446,10 +445,10 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
         }
     }
     if (log->time_from_utc) {
-        if (isnan(*t0_utc)) {
-            *t0_utc = unix_s;
+        if (isnan(seq->t0_utc)) {
+            seq->t0_utc = unix_s;
         }
-        row->t_s = unix_s - *t0_utc;
+        row->t_s = unix_s - seq->t0_utc;
     } else {
         if (field_number(fields, h, HS_COL_T, &row->t_s, 0, log, d, lineno) != 0) {
             return 0;
@@ -530,10 +529,10 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
         row->href_sigma_nT = s;
     }
 
-    if (log->n > 0 && !(row->t_s > log->rows[log->n - 1].t_s)) {
+    if (seq->have_prev && !(row->t_s > seq->prev_t)) {
         char now[32], before[32];
         snprintf(now, sizeof now, "%.6f", row->t_s);
-        snprintf(before, sizeof before, "%.6f", log->rows[log->n - 1].t_s);
+        snprintf(before, sizeof before, "%.6f", seq->prev_t);
         count_bad(log, HS_BAD_TIME, lineno);
         report(d, lineno, "time %s s is not after the previous line's %s s", now, before);
         return 0;
@@ -542,11 +541,13 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
     if (missing) {
         log->missing++;
     }
+    seq->prev_t = row->t_s;
+    seq->have_prev = 1;
     return 1;
 }
 
-hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_log_t *log,
-                            FILE *diag)
+hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_log_t *log,
+                            hs_log_row_cb cb, void *ctx, FILE *diag)
 {
     memset(log, 0, sizeof(*log));
     diag_t d = {diag, path, 0, opt->max_messages};
@@ -573,7 +574,7 @@ hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_lo
     header_t h;
     char **fields = NULL;
     hs_log_status_t status = HS_LOG_OK;
-    double t0_utc = NAN;
+    sequence_t seq = {NAN, 0.0, 0};
 
     while ((len = getline(&line, &linecap, f)) >= 0) {
         ++lineno;
@@ -626,11 +627,12 @@ hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_lo
             continue;
         }
         hs_log_row_t row;
-        if (parse_row(fields, &h, opt, log, &d, lineno, &t0_utc, &row)) {
-            if (push_row(log, &row) != 0) {
+        if (parse_row(fields, &h, opt, log, &d, lineno, &seq, &row)) {
+            if (cb(ctx, &row) != 0) {
                 status = HS_LOG_ERR_MEMORY;
                 break;
             }
+            log->n++;
         }
     }
     log->lines = lineno;
@@ -648,10 +650,22 @@ hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_lo
     free(line);
     fclose(f);
     if (status != HS_LOG_OK) {
-        free(log->rows);
-        log->rows = NULL;
         log->n = 0;
-        log->cap = 0;
     }
+    return status;
+}
+
+hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_log_t *log,
+                            FILE *diag)
+{
+    hs_log_t rows;
+    memset(&rows, 0, sizeof rows);
+    const hs_log_status_t status = hs_log_scan(path, opt, log, push_row, &rows, diag);
+    if (status != HS_LOG_OK) {
+        free(rows.rows);
+        return status;
+    }
+    log->rows = rows.rows;
+    log->cap = rows.cap;
     return status;
 }

@@ -15,7 +15,8 @@
  * Lines that cannot be used are reported on the diagnostic stream as
  * "FILE:LINE: problem", skipped and counted by kind; the rest of the log is
  * still read. A missing required column, an empty or non-text file stop the
- * read with a negative status before any row is kept. */
+ * read with a negative status before any row is kept. The reference from
+ * IGRF-14 is hs_ref_igrf.c, the UTC times hs_log_utc.c. */
 #ifndef HS_LOG_H
 #define HS_LOG_H
 
@@ -67,8 +68,7 @@ typedef enum {
     HS_LOG_ERR_EMPTY = -2,   /* no header line */
     HS_LOG_ERR_NOT_CSV = -3, /* binary content or a header that is not comma-separated names */
     HS_LOG_ERR_COLUMN = -4,  /* a required column is missing (or mapped to a missing name) */
-    HS_LOG_ERR_NO_IGRF = -5, /* the reference must come from IGRF but it is not built in */
-    HS_LOG_ERR_MEMORY = -6,  /* out of memory */
+    HS_LOG_ERR_MEMORY = -6,  /* out of memory, or the row callback refused a row */
     HS_LOG_ERR_OPTION = -7   /* inconsistent reader options */
 } hs_log_status_t;
 
@@ -97,8 +97,8 @@ typedef struct {
 } hs_log_row_t;
 
 typedef struct {
-    hs_log_row_t *rows;
-    size_t n;
+    hs_log_row_t *rows;   /* hs_log_read: the rows; hs_log_scan: NULL */
+    size_t n;             /* usable rows read */
     size_t cap;
     int have_duty;        /* ux,uy,uz present */
     int have_href_sigma;  /* a reference-sigma column present */
@@ -124,14 +124,21 @@ const char *hs_log_bad_key(hs_bad_t kind);
 /* Parse "-y,x,z" into axis indices and signs. Returns 0 or -1. */
 int hs_log_parse_axes(const char *text, int axis[3], int sign[3]);
 
-/* Read a log. diag receives the diagnostics (may be NULL). log is filled
- * (and must be released with hs_log_free) whatever the status. */
+/* Read a log into memory. diag receives the diagnostics (may be NULL). log
+ * is filled (and must be released with hs_log_free) whatever the status. */
 hs_log_status_t hs_log_read(const char *path, const hs_log_options_t *opt, hs_log_t *log,
                             FILE *diag);
 void hs_log_free(hs_log_t *log);
 
-/* Whether IGRF references can be computed in this build. */
-int hs_ref_available(void);
+/* Called with each usable row, in file order; non-zero stops the read
+ * (HS_LOG_ERR_MEMORY). */
+typedef int (*hs_log_row_cb)(void *ctx, const hs_log_row_t *row);
+/* Read a log without keeping it: the rows go to cb, log gets everything
+ * but the rows (rows NULL, n the count). Same diagnostics and statuses as
+ * hs_log_read. */
+hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_log_t *log,
+                            hs_log_row_cb cb, void *ctx, FILE *diag);
+
 /* |H| (nT) from IGRF-14 at a geodetic position and a decimal year. 0 or -1. */
 int hs_ref_igrf(double year, double lat_deg, double lon_deg, double alt_km, double *href_nT);
 

@@ -4,11 +4,6 @@
 
 #include "magcal/magcal_igrf.h"
 
-int hs_ref_available(void)
-{
-    return 1;
-}
-
 int hs_ref_igrf(double year, double lat_deg, double lon_deg, double alt_km, double *href_nT)
 {
     magcal_igrf_field_t field;

@@ -1,5 +1,6 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* hs_replay: `host_sim replay LOG [options]` (see docs/replay.md). */
+/* hs_replay: `host_sim replay LOG [options]` (see docs/replay.md): read the
+ * options and the log, run the passes, write the outputs, print the summary. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
@@ -10,9 +11,6 @@
 
 #include "../commands.h"
 #include "hs_replay.h"
-#ifdef HS_REPLAY_HAVE_BATCH
-#include "hs_batch.h"
-#endif
 
 #define HS_DIR_MODE 0777
 
@@ -51,124 +49,154 @@ static char *join(const char *dir, const char *name)
     return s;
 }
 
-int hs_cmd_replay(int argc, char **argv)
-{
+/* A replay command in progress. */
+typedef struct {
     hs_replay_opts_t o;
-    hs_replay_opts_default(&o);
-    int rc = hs_replay_parse_args(argc, argv, &o, stderr);
-    if (rc == 1) {
-        hs_replay_print_help(stdout);
-        hs_replay_opts_free(&o);
-        return HS_EXIT_OK;
-    }
-    if (rc != 0) {
-        hs_replay_opts_free(&o);
-        return rc;
-    }
+    hs_log_t log;
+    hs_store_t rows;
+    hs_store_t pts;
+    hs_replay_result_t res;
+    char *p_est, *p_sum, *p_res;
+} replay_cmd_t;
 
-    if (o.truth_path != NULL) {
-        FILE *t = fopen(o.truth_path, "rb");
+/* Inputs that must be there before any work. 0 or an exit status. */
+static int check_inputs(replay_cmd_t *c)
+{
+    if (c->o.truth_path != NULL) {
+        FILE *t = fopen(c->o.truth_path, "rb");
         if (t == NULL) {
-            fprintf(stderr, "replay: --truth %s: %s\n", o.truth_path, strerror(errno));
-            hs_replay_opts_free(&o);
+            fprintf(stderr, "replay: --truth %s: %s\n", c->o.truth_path, strerror(errno));
             return HS_EXIT_USAGE;
         }
         fclose(t);
     }
+    return HS_EXIT_OK;
+}
 
-    hs_log_t log;
-    hs_log_status_t ls = hs_log_read(o.log_path, &o.log, &log, stderr);
+/* Read the log. 0 or HS_EXIT_INPUT (nothing written). */
+static int read_log(replay_cmd_t *c)
+{
+    const hs_replay_opts_t *o = &c->o;
+    hs_log_status_t ls = hs_log_read(o->log_path, &o->log, &c->log, stderr);
     if (ls != HS_LOG_OK) {
-        fprintf(stderr, "replay: %s cannot be used; nothing was written\n", o.log_path);
-        hs_log_free(&log);
-        hs_replay_opts_free(&o);
+        fprintf(stderr, "replay: %s cannot be used; nothing was written\n", o->log_path);
         return HS_EXIT_INPUT;
     }
-    if (log.bad_total > 0) {
-        fprintf(stderr, "replay: %s: %zu bad line%s skipped, the rest is used\n", o.log_path,
-                log.bad_total, log.bad_total == 1 ? "" : "s");
+    hs_store_memory(&c->rows, c->log.rows, c->log.n, sizeof(hs_log_row_t));
+    if (c->log.bad_total > 0) {
+        fprintf(stderr, "replay: %s: %zu bad line%s skipped, the rest is used\n", o->log_path, c->log.bad_total,
+                c->log.bad_total == 1 ? "" : "s");
     }
-    if (log.n == 0) {
-        fprintf(stderr, "replay: %s: no usable sample in the log; nothing was written\n",
-                o.log_path);
-        hs_log_free(&log);
-        hs_replay_opts_free(&o);
+    if (c->log.n == 0) {
+        fprintf(stderr, "replay: %s: no usable sample in the log; nothing was written\n", o->log_path);
         return HS_EXIT_INPUT;
     }
-    if (!log.have_duty && (o.model == MAGCAL_MODEL_12 || o.model == MAGCAL_MODEL_18)) {
+    if (!c->log.have_duty && (o->model == MAGCAL_MODEL_12 || o->model == MAGCAL_MODEL_18)) {
         fprintf(stderr, "replay: warning: --model %d but the log has no duty columns (ux,uy,uz): "
                         "the duty is taken as 0 and K stays at its prior\n",
-                o.model);
+                o->model);
     }
+    return HS_EXIT_OK;
+}
 
-    if (make_dirs(o.out_dir) != 0) {
-        fprintf(stderr, "replay: cannot create the output folder %s: %s\n", o.out_dir,
-                strerror(errno));
-        hs_log_free(&log);
-        hs_replay_opts_free(&o);
+/* The passes, with estimates.csv written as they go. */
+static int run(replay_cmd_t *c)
+{
+    const hs_replay_opts_t *o = &c->o;
+    if (make_dirs(o->out_dir) != 0) {
+        fprintf(stderr, "replay: cannot create the output folder %s: %s\n", o->out_dir, strerror(errno));
         return HS_EXIT_OUTPUT;
     }
-    char *p_est = join(o.out_dir, "estimates.csv");
-    char *p_sum = join(o.out_dir, "summary.json");
-    char *p_res = join(o.out_dir, "residuals.csv");
-    FILE *est = p_est ? fopen(p_est, "w") : NULL;
-    hs_replay_result_t res;
-    memset(&res, 0, sizeof res);
-    rc = HS_EXIT_OK;
-    if (est == NULL) {
-        fprintf(stderr, "replay: cannot write %s\n", p_est ? p_est : o.out_dir);
+    c->p_est = join(o->out_dir, "estimates.csv");
+    c->p_sum = join(o->out_dir, "summary.json");
+    c->p_res = join(o->out_dir, "residuals.csv");
+    FILE *est = c->p_est ? fopen(c->p_est, "w") : NULL;
+    if (est == NULL || c->p_sum == NULL || c->p_res == NULL) {
+        fprintf(stderr, "replay: cannot write %s\n", c->p_est ? c->p_est : o->out_dir);
+        if (est != NULL) {
+            fclose(est);
+        }
+        return HS_EXIT_OUTPUT;
+    }
+    c->res.pts = calloc(c->log.n, sizeof(*c->res.pts));
+    if (c->res.pts == NULL) {
+        fprintf(stderr, "replay: out of memory\n");
+        fclose(est);
+        return HS_EXIT_FILTER;
+    }
+    hs_store_memory(&c->pts, c->res.pts, c->log.n, sizeof(hs_replay_point_t));
+    hs_replay_write_estimates_header(est);
+    int rc = hs_replay_run_store(o, &c->log, &c->rows, &c->pts, est, &c->res, stderr);
+    if (fclose(est) != 0 && rc == HS_EXIT_OK) {
+        fprintf(stderr, "replay: error writing %s\n", c->p_est);
         rc = HS_EXIT_OUTPUT;
-    } else {
-        hs_replay_write_estimates_header(est);
-        rc = hs_replay_run(&o, &log, est, &res, stderr);
-        if (fclose(est) != 0 && rc == HS_EXIT_OK) {
-            fprintf(stderr, "replay: error writing %s\n", p_est);
-            rc = HS_EXIT_OUTPUT;
+    }
+    return rc;
+}
+
+/* residuals.csv, the truth and its bound, summary.json, the plots, stdout. */
+static int write_outputs(replay_cmd_t *c)
+{
+    const hs_replay_opts_t *o = &c->o;
+    if (hs_replay_write_residuals_store(c->p_res, &c->pts) != 0) {
+        fprintf(stderr, "replay: cannot write %s\n", c->p_res);
+        return HS_EXIT_OUTPUT;
+    }
+    if (o->truth_path != NULL) {
+        if (hs_replay_compare_truth(o->truth_path, &c->res, stderr) != 0) {
+            return HS_EXIT_INPUT;
         }
+        hs_replay_bound(o, &c->rows, &c->res);
     }
-    if (rc == HS_EXIT_OK) {
-        if (hs_replay_write_residuals_csv(p_res, &res) != 0) {
-            fprintf(stderr, "replay: cannot write %s\n", p_res);
-            rc = HS_EXIT_OUTPUT;
-        }
+    if (hs_replay_write_summary_json(c->p_sum, o, &c->log, &c->res) != 0) {
+        fprintf(stderr, "replay: cannot write %s\n", c->p_sum);
+        return HS_EXIT_OUTPUT;
     }
-    if (rc == HS_EXIT_OK && o.truth_path != NULL &&
-        hs_replay_compare_truth(o.truth_path, &res, stderr) != 0) {
-        rc = HS_EXIT_INPUT;
-    }
-#ifdef HS_REPLAY_HAVE_BATCH
-    if (rc == HS_EXIT_OK && res.have_truth) {
-        /* the bound of this log at the truth, with the filter's noise model */
-        hs_crb_model_t m = {res.model,
-                            {(double)res.cfg.sensor_noise_nT[0], (double)res.cfg.sensor_noise_nT[1],
-                             (double)res.cfg.sensor_noise_nT[2]},
-                            (double)res.cfg.ref_sigma_nT, (double)res.cfg.ref_sigma_rel};
-        res.have_crb = hs_crb_log(&m, o.lag, res.truth, &log, res.crb_sigma, NULL) == 0;
-    }
-#endif
-    if (rc == HS_EXIT_OK) {
-        if (hs_replay_write_summary_json(p_sum, &o, &log, &res) != 0) {
-            fprintf(stderr, "replay: cannot write %s\n", p_sum);
-            rc = HS_EXIT_OUTPUT;
-        }
-    }
-    int n_png = 0;
-    if (rc == HS_EXIT_OK && o.plots) {
-        n_png = hs_replay_plot(o.out_dir, &res, stderr);
-    }
-    if (rc == HS_EXIT_OK && !o.quiet) {
-        hs_replay_print_summary(stdout, &o, &log, &res);
-        printf("\n  outputs in %s/: summary.json estimates.csv residuals.csv", o.out_dir);
+    const int n_png = o->plots ? hs_replay_plot(o->out_dir, &c->res, stderr) : 0;
+    if (!o->quiet) {
+        hs_replay_print_summary(stdout, o, &c->log, &c->res);
+        printf("\n  outputs in %s/: summary.json estimates.csv residuals.csv", o->out_dir);
         if (n_png > 0) {
-            printf(" residual.png innovation.png bias.png D.png%s", res.model != MAGCAL_MODEL_9 ? " K.png" : "");
+            printf(" residual.png innovation.png bias.png D.png%s", c->res.model != MAGCAL_MODEL_9 ? " K.png" : "");
         }
-        printf("\n  (%zu samples in %.2f s)\n", res.samples, res.run_time_s);
+        printf("\n  (%zu samples in %.2f s)\n", c->res.samples, c->res.run_time_s);
     }
-    hs_replay_result_free(&res);
-    free(p_est);
-    free(p_sum);
-    free(p_res);
-    hs_log_free(&log);
-    hs_replay_opts_free(&o);
+    return HS_EXIT_OK;
+}
+
+static void release(replay_cmd_t *c)
+{
+    hs_store_close(&c->pts);
+    hs_store_close(&c->rows);
+    hs_replay_result_free(&c->res);
+    free(c->p_est);
+    free(c->p_sum);
+    free(c->p_res);
+    hs_log_free(&c->log);
+    hs_replay_opts_free(&c->o);
+}
+
+int hs_cmd_replay(int argc, char **argv)
+{
+    static replay_cmd_t c; /* the result holds two covariances: off the stack */
+    memset(&c, 0, sizeof c);
+    hs_replay_opts_default(&c.o);
+    int rc = hs_replay_parse_args(argc, argv, &c.o, stderr);
+    if (rc == 1) {
+        hs_replay_print_help(stdout);
+        rc = HS_EXIT_OK;
+    } else if (rc == 0) {
+        rc = check_inputs(&c);
+        if (rc == HS_EXIT_OK) {
+            rc = read_log(&c);
+        }
+        if (rc == HS_EXIT_OK) {
+            rc = run(&c);
+        }
+        if (rc == HS_EXIT_OK) {
+            rc = write_outputs(&c);
+        }
+    }
+    release(&c);
     return rc;
 }

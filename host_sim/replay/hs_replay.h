@@ -1,12 +1,16 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* hs_replay: internals of `host_sim replay` shared by its parts and tests.
+/* hs_replay: host_sim/replay, the `host_sim replay` command: its parts,
+ * their interface (also used by the tests and the Python package).
  *
- *   hs_replay_opts.c  command line and options files
- *   hs_log*.c         the CSV log reader (hs_log.h)
- *   hs_replay_run.c   the filter run and the residuals
- *   hs_replay_out.c   summary.json, estimates.csv, the human summary
- *   hs_replay_plot.c  the gnuplot figures
- *   hs_replay.c       hs_cmd_replay, tying them together */
+ *   hs_replay_opts.c     command line and options files
+ *   hs_log*.c, hs_ref*.c the CSV log reader (hs_log.h)
+ *   hs_store.c           rows and per-sample records, in memory or on disk
+ *   hs_replay_run.c      the passes of the filter over the log
+ *   hs_replay_verdict.c  determination, truth, Cramer-Rao bound
+ *   hs_replay_out.c      summary.json, estimates.csv, residuals.csv
+ *   hs_replay_report.c   the human summary
+ *   hs_replay_plot.c     the gnuplot figures
+ *   hs_replay.c          hs_cmd_replay, tying them together */
 #ifndef HS_REPLAY_H
 #define HS_REPLAY_H
 
@@ -14,6 +18,7 @@
 #include <stdio.h>
 
 #include "hs_log.h"
+#include "hs_store.h"
 #include "magcal/magcal.h"
 
 #define HS_REPLAY_MAX_OPTION_FILES 4
@@ -150,6 +155,8 @@ typedef struct {
     double warm_loaded_at_s;    /* time of the sample at which it was loaded */
     int warm_status;            /* magcal_status_t of the last batch solve */
     double run_time_s;
+    /* time of the first and of the last sample (NAN without samples) */
+    double t_first_s, t_last_s;
 } hs_replay_result_t;
 
 /* Default of --warm-start (samples; the batch solver's own default). */
@@ -168,11 +175,24 @@ typedef struct {
 /* --truth: an estimate further than this many of its sigmas from the truth is marked. */
 #define HS_TRUTH_Z 3.0
 
-/* Run the filter over the log. est_csv (may be NULL) receives estimates.csv
- * row by row. Returns 0, or HS_EXIT_FILTER after a message on err. */
+/* Run the filter over a log read into memory (hs_log_read); res->pts gets
+ * one record per row. est_csv (may be NULL) receives estimates.csv row by
+ * row. Returns 0, or HS_EXIT_FILTER after a message on err. */
 int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv,
                   hs_replay_result_t *res, FILE *err);
+/* The same over rows in a store (hs_log_row_t records; log: the counts of
+ * the read, hs_log_scan). The per-sample records go to pts (an empty file
+ * store, or a memory store of rows->n records); res->pts is left alone
+ * (NULL unless the caller set it), res->n_pts counts them. Also
+ * HS_EXIT_INPUT if a store cannot be read back. */
+int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows,
+                        hs_store_t *pts, FILE *est_csv, hs_replay_result_t *res, FILE *err);
 void hs_replay_result_free(hs_replay_result_t *res);
+/* The verdicts of a run from its estimates (called by the runs). */
+void hs_replay_verdicts(hs_replay_result_t *res);
+/* After hs_replay_compare_truth: the Cramer-Rao bound of the rows at the
+ * truth with the filter's noise model (res->have_crb, res->crb_sigma). */
+void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res);
 
 /* Read a generator truth file (bias_final_nT or bias_nT, D, K_nT,
  * noise_floor_nT) and compare the estimate with it. 0, or -1 after a
@@ -183,15 +203,27 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
 const char *hs_replay_state_name(int model, int i);
 /* Value and sigma of state i of an estimate. */
 double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, double *sigma);
+/* Initial value and prior sigma of state i of a configuration. */
+double hs_replay_state_prior(const magcal_config_t *cfg, int model, int i, double *sigma);
+/* sqrt(sum_sq / n), NAN for n = 0. */
+double hs_replay_rms(double sum_sq, size_t n);
 
 /* Outputs. Each returns 0 or -1. */
 void hs_replay_write_estimates_header(FILE *f);
+/* One row of estimates.csv: the row, the step's status and result, the
+ * estimate after it. */
+void hs_replay_write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_status_t st,
+                                  const magcal_estimate_t *e, const magcal_result_t *r,
+                                  double norm_innov);
+/* residuals.csv from the per-sample records of a store. */
+int hs_replay_write_residuals_store(const char *path, hs_store_t *pts);
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
                                  const hs_replay_result_t *res);
 int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *res);
 void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
                              const hs_replay_result_t *res);
-/* The plots (gnuplot). Returns the number of PNGs written, -1 if gnuplot failed. */
+/* The plots (gnuplot, from estimates.csv and residuals.csv in out_dir).
+ * Returns the number of PNGs written, -1 if gnuplot failed. */
 int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err);
 
 #endif

@@ -10,6 +10,7 @@
 #include <strings.h>
 
 #include "hs_replay.h"
+#include "hs_text.h"
 
 void hs_replay_opts_default(hs_replay_opts_t *o)
 {
@@ -252,6 +253,301 @@ static int parse_map(hs_replay_opts_t *o, const char *arg, FILE *err)
 
 static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, int depth);
 
+/* ---- the options, one handler each ---------------------------------------
+ * A handler gets the option's name and value (NULL for a flag) and returns
+ * 0, or -1 after a message on err. */
+
+typedef int (*opt_fn)(hs_replay_opts_t *o, const char *name, const char *v, FILE *err);
+
+static int bad_value(FILE *err, const char *name, const char *v, const char *what)
+{
+    char echo[HS_ECHO_SIZE];
+    fprintf(err, "replay: %s %s: %s\n", name, hs_echo(v, echo, sizeof echo), what);
+    return -1;
+}
+
+/* A number for a filter setting; ok: the accepted range, said by what. */
+static int set_number(double *dst, const char *name, const char *v, FILE *err, int ok, const char *what, double x)
+{
+    if (!ok) {
+        return bad_value(err, name, v, what);
+    }
+    *dst = x;
+    return 0;
+}
+
+static int opt_quiet(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)name;
+    (void)v;
+    (void)err;
+    o->quiet = 1;
+    return 0;
+}
+
+static int opt_plots(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)v;
+    (void)err;
+    o->plots = strcmp(name, "--plots") == 0;
+    return 0;
+}
+
+static int opt_progress(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)v;
+    (void)err;
+    o->progress = strcmp(name, "--progress") == 0;
+    return 0;
+}
+
+static int opt_batch(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)name;
+    (void)v;
+    (void)err;
+    o->batch = 1;
+    return 0;
+}
+
+static int opt_out(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)name;
+    (void)err;
+    o->out_dir = v;
+    return 0;
+}
+
+static int opt_truth(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)name;
+    (void)err;
+    o->truth_path = v;
+    return 0;
+}
+
+static int opt_warm_start(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    char *end = NULL;
+    const long n = strtol(v, &end, 10);
+    if (end == v || *end != '\0' || n < 0) {
+        char echo[HS_ECHO_SIZE];
+        fprintf(err, "replay: %s needs a number of samples >= 0, not '%s'\n", name, hs_echo(v, echo, sizeof echo));
+        return -1;
+    }
+    o->warm_start = n;
+    return 0;
+}
+
+static int opt_model(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "9") == 0 || strcmp(v, "12") == 0 || strcmp(v, "18") == 0) {
+        o->model = atoi(v);
+    } else if (strcmp(v, "auto") == 0) {
+        o->model = 0;
+    } else {
+        return bad_value(err, name, v, "must be 9, 12 or 18");
+    }
+    return 0;
+}
+
+static int opt_lag(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "0") != 0 && strcmp(v, "1") != 0) {
+        return bad_value(err, name, v, "must be 0 or 1");
+    }
+    o->lag = atoi(v);
+    return 0;
+}
+
+static int opt_noise(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double l3[3];
+    if (parse_list(v, l3, 3, 1) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
+        return bad_value(err, name, v, "must be one or three positive numbers (nT)");
+    }
+    memcpy(o->noise_nT, l3, sizeof l3);
+    return 0;
+}
+
+static int opt_ref_sigma(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x >= 0;
+    return set_number(&o->ref_sigma_nT, name, v, err, ok, "must be a non-negative number (nT)", x);
+}
+
+static int opt_ref_sigma_rel(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x >= 0;
+    return set_number(&o->ref_sigma_rel, name, v, err, ok, "must be a non-negative fraction", x);
+}
+
+static int opt_process_noise(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double l3[3];
+    if (parse_list(v, l3, 3, 0) != 0 || l3[0] < 0 || l3[1] < 0 || l3[2] < 0) {
+        return bad_value(err, name, v, "must be three non-negative numbers B,D,K");
+    }
+    o->bias_rw = l3[0];
+    o->d_rw = l3[1];
+    o->k_rw = l3[2];
+    return 0;
+}
+
+static int opt_random_walk(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x >= 0;
+    double *dst = (name[2] == 'b') ? &o->bias_rw : (name[2] == 'd') ? &o->d_rw : &o->k_rw;
+    return set_number(dst, name, v, err, ok, "must be a non-negative number", x);
+}
+
+static int opt_gate(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x >= 1;
+    return set_number(&o->gate_nis, name, v, err, ok, "must be a number >= 1 (normalised innovation squared)", x);
+}
+
+static int opt_init_sigma(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double l3[3];
+    if (parse_list(v, l3, 3, 0) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
+        return bad_value(err, name, v, "must be three positive numbers B,D,K");
+    }
+    o->init_bias_sigma_nT = l3[0];
+    o->init_d_sigma = l3[1];
+    o->init_k_sigma_nT = l3[2];
+    return 0;
+}
+
+static int opt_sensor_range(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x > 0;
+    return set_number(&o->sensor_range_nT, name, v, err, ok, "must be a positive number (nT)", x);
+}
+
+static int opt_max_gap(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x > 0;
+    return set_number(&o->max_gap_s, name, v, err, ok, "must be a positive number (s)", x);
+}
+
+static int opt_map(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)name;
+    return parse_map(o, v, err);
+}
+
+static int opt_scale(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x != 0.0;
+    return set_number(&o->log.b_scale, name, v, err, ok, "must be a non-zero number (nT per count)", x);
+}
+
+static int opt_duty_scale(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double x = 0;
+    const int ok = parse_double(v, &x) == 0 && x != 0.0;
+    return set_number(&o->log.duty_scale, name, v, err, ok, "must be a non-zero number (duty per count)", x);
+}
+
+static int opt_axes(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    const int duty = strcmp(name, "--duty-axes") == 0;
+    if (hs_log_parse_axes(v, duty ? o->log.u_axis : o->log.b_axis, duty ? o->log.u_sign : o->log.b_sign) != 0) {
+        return bad_value(err, name, v, "must be a permutation of x,y,z with optional signs, e.g. -y,x,z");
+    }
+    return 0;
+}
+
+static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "auto") == 0) {
+        o->log.ref = HS_REF_AUTO;
+    } else if (strcmp(v, "href") == 0) {
+        o->log.ref = HS_REF_HREF;
+    } else if (strcmp(v, "igrf") == 0) {
+        o->log.ref = HS_REF_IGRF;
+    } else {
+        return bad_value(err, name, v, "must be auto, href or igrf");
+    }
+    return 0;
+}
+
+typedef struct {
+    const char *name;
+    const char *alias; /* or NULL */
+    int takes_value;
+    opt_fn fn;         /* NULL: handled by parse_tokens (--help, --options) */
+} opt_t;
+
+static const opt_t options[] = {
+    {"--help", "-h", 0, NULL},
+    {"--options", NULL, 1, NULL},
+    {"--quiet", "-q", 0, opt_quiet},
+    {"--no-plots", NULL, 0, opt_plots},
+    {"--plots", NULL, 0, opt_plots},
+    {"--progress", NULL, 0, opt_progress},
+    {"--no-progress", NULL, 0, opt_progress},
+    {"--out", "-o", 1, opt_out},
+    {"--batch", NULL, 0, opt_batch},
+    {"--warm-start", NULL, 1, opt_warm_start},
+    {"--truth", NULL, 1, opt_truth},
+    {"--model", NULL, 1, opt_model},
+    {"--lag", NULL, 1, opt_lag},
+    {"--noise", NULL, 1, opt_noise},
+    {"--ref-sigma", NULL, 1, opt_ref_sigma},
+    {"--ref-sigma-rel", NULL, 1, opt_ref_sigma_rel},
+    {"--process-noise", NULL, 1, opt_process_noise},
+    {"--bias-rw", NULL, 1, opt_random_walk},
+    {"--d-rw", NULL, 1, opt_random_walk},
+    {"--k-rw", NULL, 1, opt_random_walk},
+    {"--gate", NULL, 1, opt_gate},
+    {"--init-sigma", NULL, 1, opt_init_sigma},
+    {"--sensor-range", NULL, 1, opt_sensor_range},
+    {"--max-gap", NULL, 1, opt_max_gap},
+    {"--map", NULL, 1, opt_map},
+    {"--scale", NULL, 1, opt_scale},
+    {"--duty-scale", NULL, 1, opt_duty_scale},
+    {"--axes", NULL, 1, opt_axes},
+    {"--duty-axes", NULL, 1, opt_axes},
+    {"--ref", NULL, 1, opt_ref},
+};
+
+static const opt_t *find_option(const char *a)
+{
+    for (size_t k = 0; k < sizeof options / sizeof options[0]; ++k) {
+        if (strcmp(a, options[k].name) == 0 || (options[k].alias != NULL && strcmp(a, options[k].alias) == 0)) {
+            return &options[k];
+        }
+    }
+    return NULL;
+}
+
+/* A word that is not an option: the log (on the command line only). */
+static int positional(hs_replay_opts_t *o, const char *a, FILE *err, int depth)
+{
+    char echo[HS_ECHO_SIZE], echo2[HS_ECHO_SIZE];
+    if (depth > 0) {
+        fprintf(err, "replay: options file: unexpected '%s' (a log is named on the command line)\n",
+                hs_echo(a, echo, sizeof echo));
+        return -1;
+    }
+    if (o->log_path != NULL) {
+        fprintf(err, "replay: more than one log given ('%s' and '%s')\n", hs_echo(o->log_path, echo, sizeof echo),
+                hs_echo(a, echo2, sizeof echo2));
+        return -1;
+    }
+    o->log_path = a;
+    return 0;
+}
+
 /* Read an options file into tokens and parse them. */
 static int read_options_file(const char *path, hs_replay_opts_t *o, FILE *err, int depth)
 {
@@ -317,192 +613,35 @@ static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, i
 {
     for (int i = 0; i < argc; ++i) {
         const char *a = argv[i];
-        const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
-        double x;
-        double l3[3];
-#define NEED_VALUE()                                                   \
-    do {                                                               \
-        if (v == NULL) {                                               \
-            fprintf(err, "replay: %s needs a value\n", a);             \
-            return -1;                                                 \
-        }                                                              \
-        ++i;                                                           \
-    } while (0)
-#define BAD_VALUE(what)                                                \
-    do {                                                               \
-        fprintf(err, "replay: %s %s: %s\n", a, v, what);               \
-        return -1;                                                     \
-    } while (0)
-        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
-            return 1;
-        } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
-            o->quiet = 1;
-        } else if (strcmp(a, "--no-plots") == 0) {
-            o->plots = 0;
-        } else if (strcmp(a, "--plots") == 0) {
-            o->plots = 1;
-        } else if (strcmp(a, "--progress") == 0) {
-            o->progress = 1;
-        } else if (strcmp(a, "--no-progress") == 0) {
-            o->progress = 0;
-        } else if (strcmp(a, "--out") == 0 || strcmp(a, "-o") == 0) {
-            NEED_VALUE();
-            o->out_dir = v;
-        } else if (strcmp(a, "--batch") == 0) {
-            o->batch = 1;
-        } else if (strcmp(a, "--warm-start") == 0) {
-            NEED_VALUE();
-            char *end = NULL;
-            const long n = strtol(v, &end, 10);
-            if (end == v || *end != '\0' || n < 0) {
-                fprintf(err, "replay: --warm-start needs a number of samples >= 0, not '%s'\n", v);
-                return -1;
-            }
-            o->warm_start = n;
-        } else if (strcmp(a, "--truth") == 0) {
-            NEED_VALUE();
-            o->truth_path = v;
-        } else if (strcmp(a, "--options") == 0) {
-            NEED_VALUE();
-            if (read_options_file(v, o, err, depth) != 0) {
-                return -1;
-            }
-        } else if (strcmp(a, "--model") == 0) {
-            NEED_VALUE();
-            if (strcmp(v, "9") == 0 || strcmp(v, "12") == 0 || strcmp(v, "18") == 0) {
-                o->model = atoi(v);
-            } else if (strcmp(v, "auto") == 0) {
-                o->model = 0;
-            } else {
-                BAD_VALUE("must be 9, 12 or 18");
-            }
-        } else if (strcmp(a, "--lag") == 0) {
-            NEED_VALUE();
-            if (strcmp(v, "0") != 0 && strcmp(v, "1") != 0) {
-                BAD_VALUE("must be 0 or 1");
-            }
-            o->lag = atoi(v);
-        } else if (strcmp(a, "--noise") == 0) {
-            NEED_VALUE();
-            if (parse_list(v, l3, 3, 1) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
-                BAD_VALUE("must be one or three positive numbers (nT)");
-            }
-            memcpy(o->noise_nT, l3, sizeof l3);
-        } else if (strcmp(a, "--ref-sigma") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || x < 0) {
-                BAD_VALUE("must be a non-negative number (nT)");
-            }
-            o->ref_sigma_nT = x;
-        } else if (strcmp(a, "--ref-sigma-rel") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || x < 0) {
-                BAD_VALUE("must be a non-negative fraction");
-            }
-            o->ref_sigma_rel = x;
-        } else if (strcmp(a, "--process-noise") == 0) {
-            NEED_VALUE();
-            if (parse_list(v, l3, 3, 0) != 0 || l3[0] < 0 || l3[1] < 0 || l3[2] < 0) {
-                BAD_VALUE("must be three non-negative numbers B,D,K");
-            }
-            o->bias_rw = l3[0];
-            o->d_rw = l3[1];
-            o->k_rw = l3[2];
-        } else if (strcmp(a, "--bias-rw") == 0 || strcmp(a, "--d-rw") == 0 ||
-                   strcmp(a, "--k-rw") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || x < 0) {
-                BAD_VALUE("must be a non-negative number");
-            }
-            if (a[2] == 'b') {
-                o->bias_rw = x;
-            } else if (a[2] == 'd') {
-                o->d_rw = x;
-            } else {
-                o->k_rw = x;
-            }
-        } else if (strcmp(a, "--gate") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || x < 1) {
-                BAD_VALUE("must be a number >= 1 (normalised innovation squared)");
-            }
-            o->gate_nis = x;
-        } else if (strcmp(a, "--init-sigma") == 0) {
-            NEED_VALUE();
-            if (parse_list(v, l3, 3, 0) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
-                BAD_VALUE("must be three positive numbers B,D,K");
-            }
-            o->init_bias_sigma_nT = l3[0];
-            o->init_d_sigma = l3[1];
-            o->init_k_sigma_nT = l3[2];
-        } else if (strcmp(a, "--sensor-range") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || !(x > 0)) {
-                BAD_VALUE("must be a positive number (nT)");
-            }
-            o->sensor_range_nT = x;
-        } else if (strcmp(a, "--max-gap") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || !(x > 0)) {
-                BAD_VALUE("must be a positive number (s)");
-            }
-            o->max_gap_s = x;
-        } else if (strcmp(a, "--map") == 0) {
-            NEED_VALUE();
-            if (parse_map(o, v, err) != 0) {
-                return -1;
-            }
-        } else if (strcmp(a, "--scale") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || x == 0.0) {
-                BAD_VALUE("must be a non-zero number (nT per count)");
-            }
-            o->log.b_scale = x;
-        } else if (strcmp(a, "--duty-scale") == 0) {
-            NEED_VALUE();
-            if (parse_double(v, &x) != 0 || x == 0.0) {
-                BAD_VALUE("must be a non-zero number (duty per count)");
-            }
-            o->log.duty_scale = x;
-        } else if (strcmp(a, "--axes") == 0) {
-            NEED_VALUE();
-            if (hs_log_parse_axes(v, o->log.b_axis, o->log.b_sign) != 0) {
-                BAD_VALUE("must be a permutation of x,y,z with optional signs, e.g. -y,x,z");
-            }
-        } else if (strcmp(a, "--duty-axes") == 0) {
-            NEED_VALUE();
-            if (hs_log_parse_axes(v, o->log.u_axis, o->log.u_sign) != 0) {
-                BAD_VALUE("must be a permutation of x,y,z with optional signs, e.g. -y,x,z");
-            }
-        } else if (strcmp(a, "--ref") == 0) {
-            NEED_VALUE();
-            if (strcmp(v, "auto") == 0) {
-                o->log.ref = HS_REF_AUTO;
-            } else if (strcmp(v, "href") == 0) {
-                o->log.ref = HS_REF_HREF;
-            } else if (strcmp(v, "igrf") == 0) {
-                o->log.ref = HS_REF_IGRF;
-            } else {
-                BAD_VALUE("must be auto, href or igrf");
-            }
-        } else if (a[0] == '-' && a[1] != '\0') {
-            fprintf(err, "replay: unknown option '%s' (host_sim replay --help)\n", a);
+        const opt_t *opt = find_option(a);
+        if (opt == NULL && a[0] == '-' && a[1] != '\0') {
+            char echo[HS_ECHO_SIZE];
+            fprintf(err, "replay: unknown option '%s' (host_sim replay --help)\n", hs_echo(a, echo, sizeof echo));
             return -1;
-        } else {
-            if (depth > 0) {
-                fprintf(err, "replay: options file: unexpected '%s' (a log is named on the "
-                             "command line)\n",
-                        a);
-                return -1;
-            }
-            if (o->log_path != NULL) {
-                fprintf(err, "replay: more than one log given ('%s' and '%s')\n", o->log_path, a);
-                return -1;
-            }
-            o->log_path = a;
         }
-#undef NEED_VALUE
-#undef BAD_VALUE
+        if (opt == NULL) {
+            if (positional(o, a, err, depth) != 0) {
+                return -1;
+            }
+            continue;
+        }
+        const char *v = NULL;
+        if (opt->takes_value) {
+            if (i + 1 >= argc) {
+                fprintf(err, "replay: %s needs a value\n", a);
+                return -1;
+            }
+            v = argv[++i];
+        }
+        if (opt->fn != NULL) {
+            if (opt->fn(o, a, v, err) != 0) {
+                return -1;
+            }
+        } else if (v == NULL) {
+            return 1; /* --help */
+        } else if (read_options_file(v, o, err, depth) != 0) {
+            return -1;
+        }
     }
     return 0;
 }

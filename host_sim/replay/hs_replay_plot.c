@@ -70,18 +70,7 @@ static void state_panel(FILE *g, const hs_replay_result_t *res, int i, const cha
 {
     double sf, prior;
     double xf = hs_replay_state_value(&res->est, res->model, i, &sf);
-    double x0 = 0.0;
-    if (i < 3) {
-        x0 = (double)res->cfg.init_bias_nT[i];
-        prior = (double)res->cfg.init_bias_sigma_nT;
-    } else if (i < 9) {
-        x0 = (double)res->cfg.init_D[i - 3];
-        prior = (double)res->cfg.init_d_sigma;
-    } else {
-        int k = (res->model == MAGCAL_MODEL_12) ? 4 * (i - 9) : i - 9;
-        x0 = (double)res->cfg.init_K_nT[k / 3][k % 3];
-        prior = (double)res->cfg.init_k_sigma_nT;
-    }
+    double x0 = hs_replay_state_prior(&res->cfg, res->model, i, &prior);
     panel(g, title, ylabel, col, scol, every, x, yscale, x0, xf, sf, prior,
           res->have_truth ? res->truth[i] : (double)NAN);
 }
@@ -108,8 +97,8 @@ int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err
         free(script);
         return -1;
     }
-    double span = res->n_pts > 0 ? res->pts[res->n_pts - 1].t_s - res->pts[0].t_s : 0.0;
-    double t0 = res->n_pts > 0 ? res->pts[0].t_s : 0.0;
+    double span = res->n_pts > 0 ? res->t_last_s - res->t_first_s : 0.0;
+    double t0 = res->n_pts > 0 ? res->t_first_s : 0.0;
     int hours = span > HS_PLOT_HOURS_ABOVE_S;
     char x[64];
     snprintf(x, sizeof x, "($1-%.6f)/%g", t0, hours ? 3600.0 : 1.0);

@@ -1,6 +1,13 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* hs_replay_run: run the filter over a log, collect residuals and the
- * determination of each parameter. */
+/* hs_replay_run: the passes of a replay over the rows of a log (a store,
+ * hs_store.h: in memory or on disk):
+ *   1. forward: the filter over the rows, sample by sample as on board,
+ *      with the online residual, the per-sample record and estimates.csv;
+ *   2. --batch: the batch solution of the whole log replaces the estimate;
+ *   3. final: the residual of every sample with the final estimate and the
+ *      spread of the field direction;
+ *   4. backward: the same filter over the log in reverse time order;
+ * then the verdicts (hs_replay_verdict.c). */
 #define _POSIX_C_SOURCE 200809L
 
 #include <math.h>
@@ -9,34 +16,14 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "hs_json.h"
-#include "hs_replay.h"
-#include "magcal/magcal_batch.h"
-#ifdef HS_REPLAY_HAVE_BATCH
 #include "hs_batch.h"
-#endif
+#include "hs_replay.h"
+#include "hs_vec.h"
+#include "magcal/magcal_batch.h"
 
 #define HS_PROGRESS_MIN_ROWS 20000
 #define HS_PROGRESS_STEPS 100
 #define HS_RAD_TO_DEG 57.29577951308232
-#define HS_N_BIAS 3
-#define HS_N_D 6
-
-static const char *const state_names[MAGCAL_MODEL_18] = {
-    "b_x", "b_y", "b_z", "D11", "D22", "D33", "D12", "D13", "D23",
-    "K11", "K12", "K13", "K21", "K22", "K23", "K31", "K32", "K33"};
-static const char *const state_names12[3] = {"K11", "K22", "K33"};
-
-const char *hs_replay_state_name(int model, int i)
-{
-    if (i < 0 || i >= model) {
-        return "?";
-    }
-    if (model == MAGCAL_MODEL_12 && i >= HS_N_BIAS + HS_N_D) {
-        return state_names12[i - HS_N_BIAS - HS_N_D];
-    }
-    return state_names[i];
-}
 
 void hs_replay_result_free(hs_replay_result_t *res)
 {
@@ -65,11 +52,6 @@ static int status_is_input_invalid(magcal_status_t st)
     }
 }
 
-static double norm3(const double v[3])
-{
-    return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-}
-
 /* |apply(filter, b, u)| - href, or NAN when apply refuses. */
 static double cal_residual(const magcal_filter_t *f, const double b[3], const double *u,
                            double href)
@@ -83,123 +65,57 @@ static double cal_residual(const magcal_filter_t *f, const double b[3], const do
         return NAN;
     }
     double o[3] = {(double)out[0], (double)out[1], (double)out[2]};
-    return norm3(o) - href;
+    return hs_norm3(o) - href;
 }
 
-static int duties_vary(const hs_log_t *log)
+static void row_to_sample(const hs_log_row_t *row, magcal_sample_t *s)
 {
-    if (!log->have_duty || log->n < 2) {
+    memset(s, 0, sizeof(*s));
+    s->t_us = row->t_us;
+    for (int i = 0; i < 3; ++i) {
+        s->b_nT[i] = (magcal_real_t)row->b_nT[i];
+        s->duty[i] = (magcal_real_t)row->duty[i];
+    }
+    s->href_nT = (magcal_real_t)row->href_nT;
+    s->href_sigma_nT = (magcal_real_t)row->href_sigma_nT;
+}
+
+/* Row k of the store, copied (a store pointer lasts until the next call). */
+static int get_row(hs_store_t *rows, size_t k, hs_log_row_t *out)
+{
+    const hs_log_row_t *r = hs_store_get(rows, k);
+    if (r == NULL) {
+        return -1;
+    }
+    *out = *r;
+    return 0;
+}
+
+/* Whether the duty columns change at all (automatic model choice). */
+static int duties_vary(const hs_log_t *log, hs_store_t *rows)
+{
+    if (!log->have_duty || rows->n < 2) {
         return 0;
     }
-    const double *u0 = NULL;
-    for (size_t k = 0; k < log->n; ++k) {
-        const double *u = log->rows[k].duty;
+    double u0[3];
+    int have_u0 = 0;
+    for (size_t k = 0; k < rows->n; ++k) {
+        hs_log_row_t row;
+        if (get_row(rows, k, &row) != 0) {
+            return 0;
+        }
+        const double *u = row.duty;
         if (isnan(u[0]) || isnan(u[1]) || isnan(u[2])) {
             continue;
         }
-        if (u0 == NULL) {
-            u0 = u;
+        if (!have_u0) {
+            memcpy(u0, u, sizeof u0);
+            have_u0 = 1;
         } else if (u[0] != u0[0] || u[1] != u0[1] || u[2] != u0[2]) {
             return 1;
         }
     }
     return 0;
-}
-
-void hs_replay_write_estimates_header(FILE *f)
-{
-    fprintf(f, "t_s,line,status,used");
-    for (int i = 0; i < MAGCAL_MODEL_18; ++i) {
-        fprintf(f, ",%s", state_names[i]);
-    }
-    for (int i = 0; i < MAGCAL_MODEL_18; ++i) {
-        fprintf(f, ",sigma_%s", state_names[i]);
-    }
-    fprintf(f, ",norm_innovation,nis,innovation_nT,bcal_norm_nT,href_nT\n");
-}
-
-static void write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_status_t st,
-                               const magcal_estimate_t *e, const magcal_result_t *r,
-                               double norm_innov)
-{
-    fprintf(f, "%.6f,%ld,%s,%d", row->t_s, row->line, magcal_status_str(st), st == MAGCAL_OK);
-    for (int i = 0; i < 3; ++i) {
-        fprintf(f, ",%.6g", (double)e->bias_nT[i]);
-    }
-    for (int i = 0; i < 6; ++i) {
-        fprintf(f, ",%.6g", (double)e->D[i]);
-    }
-    for (int i = 0; i < 9; ++i) {
-        fprintf(f, ",%.6g", (double)e->K_nT[i / 3][i % 3]);
-    }
-    for (int i = 0; i < 3; ++i) {
-        fprintf(f, ",%.6g", (double)e->bias_sigma_nT[i]);
-    }
-    for (int i = 0; i < 6; ++i) {
-        fprintf(f, ",%.6g", (double)e->D_sigma[i]);
-    }
-    for (int i = 0; i < 9; ++i) {
-        fprintf(f, ",%.6g", (double)e->K_sigma_nT[i / 3][i % 3]);
-    }
-    if (isnan(norm_innov)) {
-        fprintf(f, ",,,");
-    } else {
-        fprintf(f, ",%.6g,%.6g,%.6g", norm_innov, (double)r->nis, (double)r->innovation_nT);
-    }
-    if (r->flags & MAGCAL_FLAG_CAL_VALID) {
-        double b[3] = {(double)r->b_cal_nT[0], (double)r->b_cal_nT[1], (double)r->b_cal_nT[2]};
-        fprintf(f, ",%.3f", norm3(b));
-    } else {
-        fprintf(f, ",");
-    }
-    fprintf(f, ",%.3f\n", row->href_nT);
-}
-
-/* Sigma of a linear combination g^T x of the first m states. */
-static double combo_sigma(const double *cov, int n, const double *g, int m)
-{
-    double v = 0.0;
-    for (int i = 0; i < m; ++i) {
-        for (int j = 0; j < m; ++j) {
-            v += g[i] * cov[i * n + j] * g[j];
-        }
-    }
-    return v > 0.0 ? sqrt(v) : 0.0;
-}
-
-double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, double *sigma)
-{
-    if (i < HS_N_BIAS) {
-        *sigma = (double)e->bias_sigma_nT[i];
-        return (double)e->bias_nT[i];
-    }
-    if (i < HS_N_BIAS + HS_N_D) {
-        *sigma = (double)e->D_sigma[i - HS_N_BIAS];
-        return (double)e->D[i - HS_N_BIAS];
-    }
-    int k = i - HS_N_BIAS - HS_N_D;
-    int r = (model == MAGCAL_MODEL_12) ? k : k / 3;
-    int c = (model == MAGCAL_MODEL_12) ? k : k % 3;
-    *sigma = (double)e->K_sigma_nT[r][c];
-    return (double)e->K_nT[r][c];
-}
-
-/* Initial value and prior sigma of state i. */
-static double state_prior(const magcal_config_t *cfg, int model, int i, double *sigma)
-{
-    if (i < HS_N_BIAS) {
-        *sigma = (double)cfg->init_bias_sigma_nT;
-        return (double)cfg->init_bias_nT[i];
-    }
-    if (i < HS_N_BIAS + HS_N_D) {
-        *sigma = (double)cfg->init_d_sigma;
-        return (double)cfg->init_D[i - HS_N_BIAS];
-    }
-    int k = i - HS_N_BIAS - HS_N_D;
-    int r = (model == MAGCAL_MODEL_12) ? k : k / 3;
-    int c = (model == MAGCAL_MODEL_12) ? k : k % 3;
-    *sigma = (double)cfg->init_k_sigma_nT;
-    return (double)cfg->init_K_nT[r][c];
 }
 
 /* The warm start (--warm-start N): samples go through magcal_batch_step,
@@ -226,454 +142,453 @@ static int warm_init(warm_t *w, const magcal_config_t *cfg, long n_collect)
     return 0;
 }
 
-static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sample_t *s, magcal_result_t *r)
+static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sample_t *s,
+                                 magcal_result_t *r)
 {
     return w->on ? magcal_batch_step(&w->batch, f, s, r) : magcal_step(f, s, r);
 }
 
-/* The filter over the log in reverse order (time mirrored; the duty that
- * acted on each reading is given directly, so the lag is 0). */
-static void run_backward(const hs_replay_opts_t *o, const hs_log_t *log, hs_replay_result_t *res)
+/* Estimate and covariance of a filter into doubles. */
+static void read_filter(const magcal_filter_t *f, int model, magcal_estimate_t *est,
+                        magcal_counters_t *counters, double *cov_out)
 {
-    static magcal_filter_t bf; /* kept off the stack */
-    static warm_t bw;
-    magcal_config_t cfg = res->cfg;
-    cfg.duty_lag = 0;
-    memset(&res->bwd_est, 0, sizeof res->bwd_est);
-    if (magcal_init(&bf, &cfg) != MAGCAL_OK || log->n == 0 || warm_init(&bw, &cfg, o->warm_start) != 0) {
-        return;
-    }
-    int64_t t_end = log->rows[log->n - 1].t_us;
-    for (size_t j = log->n; j-- > 0;) {
-        const hs_log_row_t *row = &log->rows[j];
-        magcal_sample_t s;
-        memset(&s, 0, sizeof s);
-        s.t_us = t_end - row->t_us;
-        for (int i = 0; i < 3; ++i) {
-            s.b_nT[i] = (magcal_real_t)row->b_nT[i];
-            if (o->lag == 1) {
-                s.duty[i] = (j > 0) ? (magcal_real_t)log->rows[j - 1].duty[i] : (magcal_real_t)NAN;
-            } else {
-                s.duty[i] = (magcal_real_t)row->duty[i];
-            }
-        }
-        s.href_nT = (magcal_real_t)row->href_nT;
-        s.href_sigma_nT = (magcal_real_t)row->href_sigma_nT;
-        (void)warm_step(&bw, &bf, &s, NULL);
-    }
-    magcal_get_estimate(&bf, &res->bwd_est);
-    magcal_get_counters(&bf, &res->bwd_counters);
+    magcal_get_estimate(f, est);
+    magcal_get_counters(f, counters);
     magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-    if (magcal_get_covariance(&bf, cov, (uint32_t)(MAGCAL_MAX_STATES * MAGCAL_MAX_STATES)) ==
+    if (magcal_get_covariance(f, cov, (uint32_t)(MAGCAL_MAX_STATES * MAGCAL_MAX_STATES)) ==
         MAGCAL_OK) {
-        for (int i = 0; i < res->model * res->model; ++i) {
-            res->bwd_cov[i] = (double)cov[i];
+        for (int i = 0; i < model * model; ++i) {
+            cov_out[i] = (double)cov[i];
         }
     }
 }
 
-/* Bias and scale along the unit direction u, with sigmas from cov:
- *   bias_u = u . b,   scale_u = u^T D u = sum_i D_ii u_i^2 + 2 sum_{i<j} D_ij u_i u_j,
- *   sigma^2 = g^T P g with g the gradient of each in the state. */
-static void along_field(const magcal_estimate_t *e, const double *cov, int model, const double u[3],
-                        double *bias, double *bias_sigma, double *scale, double *scale_sigma)
+/* A replay in progress: what the passes share. */
+typedef struct {
+    const hs_replay_opts_t *o;
+    hs_store_t *rows; /* hs_log_row_t */
+    hs_store_t *pts;  /* hs_replay_point_t */
+    hs_replay_result_t *res;
+    FILE *err;
+    int uses_duty;
+    magcal_filter_t *filt;
+    warm_t *warm;
+    double sum_dir[3]; /* sum of the unit field over the used samples */
+    size_t n_dir;
+} run_t;
+
+/* Store point k: in place (memory, or a record already written) or at the end. */
+static int put_point(hs_store_t *pts, size_t k, const hs_replay_point_t *p)
 {
-    double gb[MAGCAL_MAX_STATES] = {0};
-    double gd[MAGCAL_MAX_STATES] = {0};
-    gb[0] = u[0];
-    gb[1] = u[1];
-    gb[2] = u[2];
-    gd[3] = u[0] * u[0];
-    gd[4] = u[1] * u[1];
-    gd[5] = u[2] * u[2];
-    gd[6] = 2 * u[0] * u[1];
-    gd[7] = 2 * u[0] * u[2];
-    gd[8] = 2 * u[1] * u[2];
-    *bias = 0;
-    *scale = 0;
-    for (int i = 0; i < 3; ++i) {
-        *bias += gb[i] * (double)e->bias_nT[i];
+    if (k < pts->n) {
+        hs_replay_point_t *q = hs_store_at(pts, k);
+        if (q == NULL) {
+            return -1;
+        }
+        *q = *p;
+        return 0;
     }
-    for (int i = 0; i < HS_N_D; ++i) {
-        *scale += gd[HS_N_BIAS + i] * (double)e->D[i];
-    }
-    *bias_sigma = combo_sigma(cov, model, gb, HS_N_BIAS);
-    *scale_sigma = combo_sigma(cov, model, gd, HS_N_BIAS + HS_N_D);
+    return hs_store_append(pts, p);
 }
 
-/* Two estimates agree within HS_DET_FWD_BWD_Z combined sigmas. */
-static int agree(double a, double sa, double b, double sb)
+/* Model, configuration, filter and warm start. 0, or HS_EXIT_FILTER. */
+static int setup(run_t *r, const hs_log_t *log)
 {
-    return fabs(a - b) <= HS_DET_FWD_BWD_Z * sqrt(sa * sa + sb * sb);
-}
-
-static double rms(double sum_sq, size_t n)
-{
-    return n > 0 ? sqrt(sum_sq / (double)n) : (double)NAN;
-}
-
-int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv,
-                  hs_replay_result_t *res, FILE *err)
-{
-    struct timespec t_start, t_end;
-    clock_gettime(CLOCK_MONOTONIC, &t_start);
-    memset(res, 0, sizeof(*res));
-    res->converged_at_s = NAN;
-    res->first_converged_s = NAN;
-
-    int model = o->model;
+    static magcal_filter_t filt; /* about 3 kB; kept off the stack */
+    static warm_t warm;
+    hs_replay_result_t *res = r->res;
+    int model = r->o->model;
     if (model == 0) {
         res->model_auto = 1;
-        model = duties_vary(log) ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9;
+        model = duties_vary(log, r->rows) ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9;
     }
     res->model = model;
-    res->lag = o->lag;
-    magcal_status_t st = hs_replay_config(o, model, &res->cfg);
-    static magcal_filter_t filt; /* about 3 kB; kept off the stack */
+    res->lag = r->o->lag;
+    magcal_status_t st = hs_replay_config(r->o, model, &res->cfg);
     if (st == MAGCAL_OK) {
         st = magcal_init(&filt, &res->cfg);
     }
-    static warm_t warm;
-    if (st == MAGCAL_OK && warm_init(&warm, &res->cfg, o->warm_start) != 0) {
+    if (st == MAGCAL_OK && warm_init(&warm, &res->cfg, r->o->warm_start) != 0) {
         st = MAGCAL_ERR_ARG;
     }
     if (st != MAGCAL_OK) {
-        fprintf(err, "replay: the filter refused the configuration: %s\n", magcal_status_str(st));
+        fprintf(r->err, "replay: the filter refused the configuration: %s\n", magcal_status_str(st));
         return HS_EXIT_FILTER;
     }
-    res->warm_start = warm.on ? o->warm_start : 0;
+    res->warm_start = warm.on ? r->o->warm_start : 0;
     res->warm_loaded_at_s = NAN;
     res->warm_status = (int)MAGCAL_BATCH_ERR_NOT_SOLVED;
+    r->uses_duty = (model != MAGCAL_MODEL_9);
+    r->filt = &filt;
+    r->warm = &warm;
+    return 0;
+}
+
+/* Whether the warm start has loaded its batch solution. */
+static void note_warm_start(run_t *r, double t_s)
+{
+    magcal_batch_info_t bi;
+    if (!r->warm->on || r->res->warm_loaded || magcal_batch_get_info(&r->warm->batch, &bi) != MAGCAL_OK) {
+        return;
+    }
+    r->res->warm_status = (int)bi.solve_status;
+    if (bi.phase == MAGCAL_BATCH_LOADED) {
+        r->res->warm_loaded = 1;
+        r->res->warm_loaded_at_s = t_s;
+    }
+}
+
+static void show_progress(size_t k, size_t n)
+{
+    fprintf(stderr, "\rreplay: %3d%% (%zu of %zu samples)", (int)(100.0 * (double)(k + 1) / (double)n),
+            k + 1, n);
+    if (k + 1 == n) {
+        fputc('\n', stderr);
+    }
+}
+
+/* Pass 1: the filter forward over the rows. */
+static int forward_pass(run_t *r, FILE *est_csv)
+{
+    hs_replay_result_t *res = r->res;
+    const size_t n = r->rows->n;
+    int progress = r->o->progress;
+    if (progress < 0) {
+        progress = !r->o->quiet && isatty(fileno(stderr)) && n > HS_PROGRESS_MIN_ROWS;
+    }
+    const size_t progress_every = n / HS_PROGRESS_STEPS + 1;
+    double ss_raw = 0, ss_online = 0;
+    size_t n_online = 0;
+    int was_converged = 0;
+    hs_log_row_t row, prev;
+    memset(&prev, 0, sizeof prev);
+    for (size_t k = 0; k < n; ++k) {
+        if (get_row(r->rows, k, &row) != 0) {
+            return -1;
+        }
+        const double *u_eff = NULL;
+        if (r->uses_duty) {
+            u_eff = (r->o->lag == 1) ? (k > 0 ? prev.duty : NULL) : row.duty;
+        }
+        hs_replay_point_t p;
+        memset(&p, 0, sizeof p);
+        p.t_s = row.t_s;
+        p.href_nT = row.href_nT;
+        p.raw_nT = hs_norm3(row.b_nT) - row.href_nT;
+        p.norm_innov = NAN;
+        p.bcal_norm_nT = NAN;
+        p.final_nT = NAN;
+        /* online residual: the calibration available before this sample */
+        p.online_nT = (r->uses_duty && u_eff == NULL)
+                          ? (double)NAN
+                          : cal_residual(r->filt, row.b_nT, u_eff, row.href_nT);
+
+        magcal_sample_t s;
+        row_to_sample(&row, &s);
+        magcal_result_t out;
+        memset(&out, 0, sizeof out);
+        const magcal_status_t st = warm_step(r->warm, r->filt, &s, &out);
+        note_warm_start(r, row.t_s);
+        p.status = (int)st;
+        p.measured = !status_is_input_invalid(st) && isfinite(p.raw_nT) && (!r->uses_duty || u_eff != NULL);
+        p.valid = p.measured && st != MAGCAL_REJ_OUTLIER;
+        if (out.nis > 0 && isfinite((double)out.nis)) {
+            double sn = sqrt((double)out.nis);
+            p.norm_innov = (out.innovation_nT < 0) ? -sn : sn;
+        }
+        if (out.flags & MAGCAL_FLAG_CAL_VALID) {
+            double b[3] = {(double)out.b_cal_nT[0], (double)out.b_cal_nT[1], (double)out.b_cal_nT[2]};
+            p.bcal_norm_nT = hs_norm3(b);
+        }
+        if (p.valid) {
+            res->n_valid++;
+            ss_raw += p.raw_nT * p.raw_nT;
+            if (isfinite(p.online_nT)) {
+                ss_online += p.online_nT * p.online_nT;
+                n_online++;
+            }
+        }
+        if (st == MAGCAL_OK) {
+            double nb = hs_norm3(row.b_nT);
+            for (int i = 0; i < 3; ++i) {
+                r->sum_dir[i] += row.b_nT[i] / nb;
+            }
+            r->n_dir++;
+        }
+        magcal_estimate_t e;
+        magcal_get_estimate(r->filt, &e);
+        if (e.converged && !was_converged) {
+            res->converged_at_s = row.t_s;
+            if (isnan(res->first_converged_s)) {
+                res->first_converged_s = row.t_s;
+            }
+        }
+        was_converged = e.converged;
+        if (est_csv != NULL) {
+            hs_replay_write_estimate_row(est_csv, &row, st, &e, &out, p.norm_innov);
+        }
+        if (put_point(r->pts, k, &p) != 0) {
+            return -1;
+        }
+        if (progress && (k % progress_every == 0 || k + 1 == n)) {
+            show_progress(k, n);
+        }
+        if (k == 0) {
+            res->t_first_s = row.t_s;
+        }
+        res->t_last_s = row.t_s;
+        prev = row;
+    }
+    res->n_pts = n;
+    res->rms_raw = hs_replay_rms(ss_raw, res->n_valid);
+    res->rms_online = hs_replay_rms(ss_online, n_online);
+    return 0;
+}
+
+/* The rows of the store as samples, for the batch solver. */
+typedef struct {
+    hs_store_t *rows;
+    size_t k;
+} row_source_t;
+
+static int row_source_rewind(void *ctx)
+{
+    ((row_source_t *)ctx)->k = 0;
+    return 0;
+}
+
+static int row_source_next(void *ctx, magcal_sample_t *s)
+{
+    row_source_t *src = ctx;
+    hs_log_row_t row;
+    if (src->k >= src->rows->n) {
+        return 0;
+    }
+    if (get_row(src->rows, src->k++, &row) != 0) {
+        return -1;
+    }
+    row_to_sample(&row, s);
+    return 1;
+}
+
+/* Pass 2 (--batch): the batch solution of the whole log replaces the
+ * filter's final estimate and covariance; everything after uses it. */
+static int batch_pass(run_t *r)
+{
+    static hs_batch_result_t br; /* ~3 kB, off the stack */
+    hs_replay_result_t *res = r->res;
+    row_source_t rs = {r->rows, 0};
+    hs_sample_source_t src = {&rs, row_source_rewind, row_source_next};
+    res->batch = 1;
+    const int ok = hs_batch_run_source(&res->cfg, NULL, &src, &br) == 0;
+    res->batch_status = (int)br.status;
+    res->batch_accepted = br.info.accepted;
+    res->batch_gated = br.n_gated;
+    res->batch_rho[0] = (double)br.info.rho_bias;
+    res->batch_rho[1] = (double)br.info.rho_d;
+    res->batch_rho[2] = (double)br.info.rho_k;
+    if (!ok) {
+        fprintf(r->err, "replay: --batch: %s (determination b %.2g, D %.2g, K %.2g)\n",
+                magcal_batch_status_str(br.status), res->batch_rho[0], res->batch_rho[1], res->batch_rho[2]);
+        return HS_EXIT_FILTER;
+    }
+    magcal_calibration_t cal;
+    memcpy(cal.bias_nT, br.est.bias_nT, sizeof cal.bias_nT);
+    memcpy(cal.D, br.est.D, sizeof cal.D);
+    memcpy(cal.K_nT, br.est.K_nT, sizeof cal.K_nT);
+    magcal_real_t bc[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    for (int i = 0; i < res->model * res->model; ++i) {
+        bc[i] = (magcal_real_t)br.cov[i];
+    }
+    const magcal_status_t ls = magcal_load_covariance(r->filt, &cal, bc, (uint32_t)(res->model * res->model));
+    if (ls != MAGCAL_OK) {
+        fprintf(r->err, "replay: --batch: the filter refused the batch solution: %s\n", magcal_status_str(ls));
+        return HS_EXIT_FILTER;
+    }
+    return 0;
+}
+
+/* Residual sums of the final pass. */
+typedef struct {
+    double ss_final, ss_final_used, ss_raw_used, ss_final_all, ss_ang;
+    size_t n_final, n_used, n_final_all;
+} final_sums_t;
+
+/* One point of the final pass: the residual with the final estimate, the
+ * gate flag and the angle of the field from its mean direction. */
+static void final_point(run_t *r, const hs_log_row_t *row, const double *prev_duty, hs_replay_point_t *p,
+                        final_sums_t *f)
+{
+    const hs_replay_result_t *res = r->res;
+    if (p->status == MAGCAL_OK && r->n_dir > 0) {
+        const double *b = row->b_nT;
+        double c = hs_dot3(b, res->mean_dir) / hs_norm3(b);
+        c = c > 1.0 ? 1.0 : (c < -1.0 ? -1.0 : c);
+        double a = acos(c) * HS_RAD_TO_DEG;
+        f->ss_ang += a * a;
+    }
+    if (!p->measured) {
+        return;
+    }
+    const double *u_eff = NULL;
+    if (r->uses_duty) {
+        u_eff = (r->o->lag == 1) ? prev_duty : row->duty;
+    }
+    p->final_nT = cal_residual(r->filt, row->b_nT, u_eff, row->href_nT);
+    if (!isfinite(p->final_nT)) {
+        return;
+    }
+    f->ss_final_all += p->final_nT * p->final_nT;
+    f->n_final_all++;
+    if (p->valid) {
+        f->ss_final += p->final_nT * p->final_nT;
+        f->n_final++;
+    }
+    const double noise2 = (double)(res->cfg.sensor_noise_nT[0] * res->cfg.sensor_noise_nT[0]);
+    const double s_k = row->href_sigma_nT > 0
+                           ? sqrt(noise2 + row->href_sigma_nT * row->href_sigma_nT)
+                           : sqrt((double)(res->cfg.sensor_noise_nT[0] * res->cfg.sensor_noise_nT[0] +
+                                           res->cfg.ref_sigma_nT * res->cfg.ref_sigma_nT));
+    if (fabs(p->final_nT) > sqrt((double)res->cfg.gate_nis) * s_k) {
+        p->flagged = 1;
+        r->res->n_flagged_final++;
+    }
+    if (p->status == MAGCAL_OK) {
+        f->ss_final_used += p->final_nT * p->final_nT;
+        f->ss_raw_used += p->raw_nT * p->raw_nT;
+        f->n_used++;
+    }
+}
+
+/* Pass 3: residuals with the final estimate, the field direction's spread. */
+static int final_pass(run_t *r)
+{
+    hs_replay_result_t *res = r->res;
+    const double nd = hs_norm3(r->sum_dir);
+    const int have_dir = r->n_dir > 0 && nd > 0;
+    if (have_dir) {
+        for (int i = 0; i < 3; ++i) {
+            res->mean_dir[i] = r->sum_dir[i] / nd;
+        }
+    }
+    final_sums_t f;
+    memset(&f, 0, sizeof f);
+    hs_log_row_t row, prev;
+    memset(&prev, 0, sizeof prev);
+    for (size_t k = 0; k < r->rows->n; ++k) {
+        hs_replay_point_t *p;
+        if (get_row(r->rows, k, &row) != 0 || (p = hs_store_at(r->pts, k)) == NULL) {
+            return -1;
+        }
+        final_point(r, &row, k > 0 ? prev.duty : NULL, p, &f);
+        prev = row;
+    }
+    res->rms_final = hs_replay_rms(f.ss_final, f.n_final);
+    res->rms_final_used = hs_replay_rms(f.ss_final_used, f.n_used);
+    res->rms_final_all = hs_replay_rms(f.ss_final_all, f.n_final_all);
+    res->n_measured = f.n_final_all;
+    res->rms_raw_used = hs_replay_rms(f.ss_raw_used, f.n_used);
+    if (have_dir) {
+        res->dir_spread_deg = sqrt(f.ss_ang / (double)r->n_dir);
+    }
+    return hs_store_flush(r->pts);
+}
+
+/* Pass 4: the filter over the log in reverse order (time mirrored; the
+ * duty that acted on each reading is given directly, so the lag is 0). */
+static int backward_pass(run_t *r)
+{
+    static magcal_filter_t bf; /* kept off the stack */
+    static warm_t bw;
+    hs_replay_result_t *res = r->res;
+    const size_t n = r->rows->n;
+    magcal_config_t cfg = res->cfg;
+    cfg.duty_lag = 0;
+    memset(&res->bwd_est, 0, sizeof res->bwd_est);
+    if (magcal_init(&bf, &cfg) != MAGCAL_OK || n == 0 || warm_init(&bw, &cfg, r->o->warm_start) != 0) {
+        return 0;
+    }
+    hs_log_row_t row, before;
+    memset(&before, 0, sizeof before);
+    if (get_row(r->rows, n - 1, &row) != 0) {
+        return -1;
+    }
+    const int64_t t_end = row.t_us;
+    for (size_t j = n; j-- > 0;) {
+        if (j > 0 && get_row(r->rows, j - 1, &before) != 0) {
+            return -1;
+        }
+        magcal_sample_t s;
+        row_to_sample(&row, &s);
+        s.t_us = t_end - row.t_us;
+        if (r->o->lag == 1) {
+            for (int i = 0; i < 3; ++i) {
+                s.duty[i] = (j > 0) ? (magcal_real_t)before.duty[i] : (magcal_real_t)NAN;
+            }
+        }
+        (void)warm_step(&bw, &bf, &s, NULL);
+        row = before;
+    }
+    read_filter(&bf, res->model, &res->bwd_est, &res->bwd_counters, res->bwd_cov);
+    return 0;
+}
+
+int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
+                        FILE *est_csv, hs_replay_result_t *res, FILE *err)
+{
+    struct timespec t_start, t_end;
+    clock_gettime(CLOCK_MONOTONIC, &t_start);
+    hs_replay_point_t *keep = res->pts;
+    memset(res, 0, sizeof(*res));
+    res->pts = keep;
+    res->converged_at_s = NAN;
+    res->first_converged_s = NAN;
+    res->t_first_s = NAN;
+    res->t_last_s = NAN;
+    run_t r;
+    memset(&r, 0, sizeof r);
+    r.o = o;
+    r.rows = rows;
+    r.pts = pts;
+    r.res = res;
+    r.err = err;
+    int rc = setup(&r, log);
+    if (rc == 0 && forward_pass(&r, est_csv) != 0) {
+        rc = HS_EXIT_INPUT;
+    }
+    if (rc == 0 && o->batch) {
+        rc = batch_pass(&r);
+    }
+    if (rc != 0) {
+        return rc;
+    }
+    res->samples = rows->n;
+    read_filter(r.filt, res->model, &res->est, &res->counters, res->cov);
+    res->converged = res->est.converged;
+    if (!res->converged) {
+        res->converged_at_s = NAN;
+    }
+    if (final_pass(&r) != 0 || backward_pass(&r) != 0) {
+        fprintf(err, "replay: reading back the rows of the log failed (temporary file)\n");
+        return HS_EXIT_INPUT;
+    }
+    hs_replay_verdicts(res);
+    clock_gettime(CLOCK_MONOTONIC, &t_end);
+    res->run_time_s = (double)(t_end.tv_sec - t_start.tv_sec) + 1e-9 * (double)(t_end.tv_nsec - t_start.tv_nsec);
+    return 0;
+}
+
+int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv, hs_replay_result_t *res,
+                  FILE *err)
+{
+    memset(res, 0, sizeof(*res));
     res->pts = calloc(log->n > 0 ? log->n : 1, sizeof(*res->pts));
     if (res->pts == NULL) {
         fprintf(err, "replay: out of memory\n");
         return HS_EXIT_FILTER;
     }
-    int uses_duty = (model != MAGCAL_MODEL_9);
-    int progress = o->progress;
-    if (progress < 0) {
-        progress = !o->quiet && isatty(fileno(stderr)) && log->n > HS_PROGRESS_MIN_ROWS;
-    }
-    size_t progress_every = log->n / HS_PROGRESS_STEPS + 1;
-
-    double ss_raw = 0, ss_online = 0;
-    size_t n_online = 0;
-    double sum_dir[3] = {0, 0, 0};
-    size_t n_dir = 0;
-    int was_converged = 0;
-    for (size_t k = 0; k < log->n; ++k) {
-        const hs_log_row_t *row = &log->rows[k];
-        const double *u_eff = NULL;
-        if (uses_duty) {
-            u_eff = (o->lag == 1) ? (k > 0 ? log->rows[k - 1].duty : NULL) : row->duty;
-        }
-        hs_replay_point_t *p = &res->pts[res->n_pts++];
-        p->t_s = row->t_s;
-        p->href_nT = row->href_nT;
-        p->raw_nT = norm3(row->b_nT) - row->href_nT;
-        p->norm_innov = NAN;
-        p->bcal_norm_nT = NAN;
-        p->final_nT = NAN;
-        /* online residual: the calibration available before this sample */
-        p->online_nT = (uses_duty && u_eff == NULL) ? (double)NAN
-                                                    : cal_residual(&filt, row->b_nT, u_eff,
-                                                                   row->href_nT);
-
-        magcal_sample_t s;
-        memset(&s, 0, sizeof s);
-        s.t_us = row->t_us;
-        for (int i = 0; i < 3; ++i) {
-            s.b_nT[i] = (magcal_real_t)row->b_nT[i];
-            s.duty[i] = (magcal_real_t)row->duty[i];
-        }
-        s.href_nT = (magcal_real_t)row->href_nT;
-        s.href_sigma_nT = (magcal_real_t)row->href_sigma_nT;
-        magcal_result_t r;
-        memset(&r, 0, sizeof r);
-        st = warm_step(&warm, &filt, &s, &r);
-        if (warm.on && !res->warm_loaded) {
-            magcal_batch_info_t bi;
-            if (magcal_batch_get_info(&warm.batch, &bi) == MAGCAL_OK) {
-                res->warm_status = (int)bi.solve_status;
-                if (bi.phase == MAGCAL_BATCH_LOADED) {
-                    res->warm_loaded = 1;
-                    res->warm_loaded_at_s = row->t_s;
-                }
-            }
-        }
-        p->status = (int)st;
-        p->measured = !status_is_input_invalid(st) && isfinite(p->raw_nT) &&
-                      (!uses_duty || u_eff != NULL);
-        p->valid = p->measured && st != MAGCAL_REJ_OUTLIER;
-        if (r.nis > 0 && isfinite((double)r.nis)) {
-            double sn = sqrt((double)r.nis);
-            p->norm_innov = (r.innovation_nT < 0) ? -sn : sn;
-        }
-        if (r.flags & MAGCAL_FLAG_CAL_VALID) {
-            double b[3] = {(double)r.b_cal_nT[0], (double)r.b_cal_nT[1], (double)r.b_cal_nT[2]};
-            p->bcal_norm_nT = norm3(b);
-        }
-        if (p->valid) {
-            res->n_valid++;
-            ss_raw += p->raw_nT * p->raw_nT;
-            if (isfinite(p->online_nT)) {
-                ss_online += p->online_nT * p->online_nT;
-                n_online++;
-            }
-        }
-        if (st == MAGCAL_OK) {
-            double nb = norm3(row->b_nT);
-            for (int i = 0; i < 3; ++i) {
-                sum_dir[i] += row->b_nT[i] / nb;
-            }
-            n_dir++;
-        }
-        magcal_estimate_t e;
-        magcal_get_estimate(&filt, &e);
-        if (e.converged && !was_converged) {
-            res->converged_at_s = row->t_s;
-            if (isnan(res->first_converged_s)) {
-                res->first_converged_s = row->t_s;
-            }
-        }
-        was_converged = e.converged;
-        if (est_csv != NULL) {
-            write_estimate_row(est_csv, row, st, &e, &r, p->norm_innov);
-        }
-        if (progress && (k % progress_every == 0 || k + 1 == log->n)) {
-            fprintf(stderr, "\rreplay: %3d%% (%zu of %zu samples)",
-                    (int)(100.0 * (double)(k + 1) / (double)log->n), k + 1, log->n);
-            if (k + 1 == log->n) {
-                fputc('\n', stderr);
-            }
-        }
-    }
-#ifdef HS_REPLAY_HAVE_BATCH
-    /* --batch: the batch solution of the whole log replaces the filter's
-     * final estimate and covariance; everything after uses it. */
-    if (o->batch) {
-        static hs_batch_result_t br; /* ~3 kB, off the stack */
-        res->batch = 1;
-        const int ok = hs_batch_run_log(&res->cfg, NULL, log, &br) == 0;
-        res->batch_status = (int)br.status;
-        res->batch_accepted = br.info.accepted;
-        res->batch_gated = br.n_gated;
-        res->batch_rho[0] = (double)br.info.rho_bias;
-        res->batch_rho[1] = (double)br.info.rho_d;
-        res->batch_rho[2] = (double)br.info.rho_k;
-        if (!ok) {
-            fprintf(err, "replay: --batch: %s (determination b %.2g, D %.2g, K %.2g)\n",
-                    magcal_batch_status_str(br.status), res->batch_rho[0], res->batch_rho[1],
-                    res->batch_rho[2]);
-            return HS_EXIT_FILTER;
-        }
-        magcal_calibration_t cal;
-        memcpy(cal.bias_nT, br.est.bias_nT, sizeof cal.bias_nT);
-        memcpy(cal.D, br.est.D, sizeof cal.D);
-        memcpy(cal.K_nT, br.est.K_nT, sizeof cal.K_nT);
-        magcal_real_t bc[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-        for (int i = 0; i < model * model; ++i) {
-            bc[i] = (magcal_real_t)br.cov[i];
-        }
-        const magcal_status_t ls = magcal_load_covariance(&filt, &cal, bc, (uint32_t)(model * model));
-        if (ls != MAGCAL_OK) {
-            fprintf(err, "replay: --batch: the filter refused the batch solution: %s\n",
-                    magcal_status_str(ls));
-            return HS_EXIT_FILTER;
-        }
-    }
-#endif
-    res->samples = log->n;
-    magcal_get_counters(&filt, &res->counters);
-    magcal_get_estimate(&filt, &res->est);
-    magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-    magcal_get_covariance(&filt, cov, (uint32_t)(MAGCAL_MAX_STATES * MAGCAL_MAX_STATES));
-    for (int i = 0; i < model * model; ++i) {
-        res->cov[i] = (double)cov[i];
-    }
-    res->converged = res->est.converged;
-    if (!res->converged) {
-        res->converged_at_s = NAN;
-    }
-
-    /* residuals with the final estimate */
-    double ss_final = 0, ss_final_used = 0, ss_raw_used = 0, ss_final_all = 0;
-    size_t n_final = 0, n_used = 0, n_final_all = 0;
-    double sigma_floor = sqrt((double)(res->cfg.sensor_noise_nT[0] * res->cfg.sensor_noise_nT[0] +
-                                       res->cfg.ref_sigma_nT * res->cfg.ref_sigma_nT));
-    double gate_sigma = sqrt((double)res->cfg.gate_nis);
-    for (size_t k = 0; k < res->n_pts; ++k) {
-        hs_replay_point_t *p = &res->pts[k];
-        if (!p->measured) {
-            continue;
-        }
-        const hs_log_row_t *row = &log->rows[k];
-        const double *u_eff = NULL;
-        if (uses_duty) {
-            u_eff = (o->lag == 1) ? log->rows[k - 1].duty : row->duty;
-        }
-        p->final_nT = cal_residual(&filt, row->b_nT, u_eff, row->href_nT);
-        if (!isfinite(p->final_nT)) {
-            continue;
-        }
-        ss_final_all += p->final_nT * p->final_nT;
-        n_final_all++;
-        if (p->valid) {
-            ss_final += p->final_nT * p->final_nT;
-            n_final++;
-        }
-        double s_k = row->href_sigma_nT > 0
-                         ? sqrt((double)(res->cfg.sensor_noise_nT[0] * res->cfg.sensor_noise_nT[0]) +
-                                row->href_sigma_nT * row->href_sigma_nT)
-                         : sigma_floor;
-        if (fabs(p->final_nT) > gate_sigma * s_k) {
-            p->flagged = 1;
-            res->n_flagged_final++;
-        }
-        if (p->status == MAGCAL_OK) {
-            ss_final_used += p->final_nT * p->final_nT;
-            ss_raw_used += p->raw_nT * p->raw_nT;
-            n_used++;
-        }
-    }
-    res->rms_raw = rms(ss_raw, res->n_valid);
-    res->rms_online = rms(ss_online, n_online);
-    res->rms_final = rms(ss_final, n_final);
-    res->rms_final_used = rms(ss_final_used, n_used);
-    res->rms_final_all = rms(ss_final_all, n_final_all);
-    res->n_measured = n_final_all;
-    res->rms_raw_used = rms(ss_raw_used, n_used);
-
-    /* The field direction in the sensor frame: how much it moved decides
-     * what the magnitude can tell; along it, bias and scale are the
-     * best-determined combinations. */
-    double nd = norm3(sum_dir);
-    if (n_dir > 0 && nd > 0) {
-        for (int i = 0; i < 3; ++i) {
-            res->mean_dir[i] = sum_dir[i] / nd;
-        }
-        double ss_ang = 0;
-        for (size_t k = 0; k < res->n_pts; ++k) {
-            if (res->pts[k].status != MAGCAL_OK) {
-                continue;
-            }
-            const double *b = log->rows[k].b_nT;
-            double c = (b[0] * res->mean_dir[0] + b[1] * res->mean_dir[1] + b[2] * res->mean_dir[2]) /
-                       norm3(b);
-            c = c > 1.0 ? 1.0 : (c < -1.0 ? -1.0 : c);
-            double a = acos(c) * HS_RAD_TO_DEG;
-            ss_ang += a * a;
-        }
-        res->dir_spread_deg = sqrt(ss_ang / (double)n_dir);
-    }
-    run_backward(o, log, res);
-    along_field(&res->est, res->cov, model, res->mean_dir, &res->bias_along_nT,
-                &res->bias_along_sigma_nT, &res->scale_along, &res->scale_along_sigma);
-    along_field(&res->bwd_est, res->bwd_cov, model, res->mean_dir, &res->bwd_bias_along_nT,
-                &res->bwd_bias_along_sigma_nT, &res->bwd_scale_along, &res->bwd_scale_along_sigma);
-    res->along_bias_determined =
-        agree(res->bias_along_nT, res->bias_along_sigma_nT, res->bwd_bias_along_nT,
-              res->bwd_bias_along_sigma_nT) &&
-        res->bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT &&
-        res->bwd_bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT;
-    res->along_scale_determined =
-        agree(res->scale_along, res->scale_along_sigma, res->bwd_scale_along,
-              res->bwd_scale_along_sigma) &&
-        res->scale_along_sigma < HS_DET_NONE_RATIO * (double)res->cfg.init_d_sigma &&
-        res->bwd_scale_along_sigma < HS_DET_NONE_RATIO * (double)res->cfg.init_d_sigma;
-
-    /* Determination: a parameter is not determined when its sigma stays
-     * comparable to the prior, when the forward and backward runs disagree
-     * beyond their combined sigma, or when it left the plausible range. */
-    for (int i = 0; i < model; ++i) {
-        double prior_sigma, sf, sb;
-        double x0 = state_prior(&res->cfg, model, i, &prior_sigma);
-        double xf = hs_replay_state_value(&res->est, model, i, &sf);
-        double xb = hs_replay_state_value(&res->bwd_est, model, i, &sb);
-        double r = sf / prior_sigma;
-        double comb = sqrt(sf * sf + sb * sb);
-        res->sigma_ratio[i] = r;
-        res->fwd_bwd_z[i] = comb > 0 ? fabs(xf - xb) / comb : 0.0;
-        res->prior_z[i] = fabs(xf - x0) / prior_sigma;
-        res->bwd_sigma_ratio[i] = sb / prior_sigma;
-        /* agreement with a run that learnt nothing confirms nothing */
-        res->inconsistent[i] = res->fwd_bwd_z[i] > HS_DET_FWD_BWD_Z ||
-                               res->bwd_sigma_ratio[i] > HS_DET_NONE_RATIO;
-        res->implausible[i] = res->prior_z[i] > HS_DET_PRIOR_Z;
-        res->det[i] = (r > HS_DET_NONE_RATIO || res->inconsistent[i] || res->implausible[i])
-                          ? HS_DET_NONE
-                      : (r > HS_DET_WEAK_RATIO) ? HS_DET_WEAK
-                                                : HS_DET_GOOD;
-    }
-    clock_gettime(CLOCK_MONOTONIC, &t_end);
-    res->run_time_s = (double)(t_end.tv_sec - t_start.tv_sec) +
-                      1e-9 * (double)(t_end.tv_nsec - t_start.tv_nsec);
-    return 0;
-}
-
-int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err)
-{
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) {
-        fprintf(err, "replay: --truth %s: cannot open\n", path);
-        return -1;
-    }
-    size_t cap = 1 << 16, n = 0;
-    char *text = malloc(cap);
-    while (text != NULL) {
-        size_t got = fread(text + n, 1, cap - n - 1, f);
-        n += got;
-        if (got == 0 || n + 1 < cap) {
-            break;
-        }
-        char *grown = realloc(text, cap * 2);
-        if (grown == NULL) {
-            free(text);
-            text = NULL;
-            break;
-        }
-        text = grown;
-        cap *= 2;
-    }
-    fclose(f);
-    if (text == NULL) {
-        fprintf(err, "replay: --truth %s: out of memory\n", path);
-        return -1;
-    }
-    text[n] = '\0';
-    double b[3], D[6], K[9];
-    int ok = (hs_json_numbers(text, "bias_final_nT", b, 3) == 3 ||
-              hs_json_numbers(text, "bias_nT", b, 3) == 3) &&
-             hs_json_numbers(text, "D", D, 6) == 6;
-    if (hs_json_numbers(text, "K_nT", K, 9) != 9) {
-        memset(K, 0, sizeof K);
-    }
-    res->truth_floor_nT = NAN;
-    if (hs_json_numbers(text, "noise_floor_nT", &res->truth_floor_nT, 1) != 1) {
-        res->truth_floor_nT = NAN;
-    }
-    free(text);
-    if (!ok) {
-        fprintf(err, "replay: --truth %s: no bias_nT and D arrays (not a truth file?)\n", path);
-        return -1;
-    }
-    res->have_truth = 1;
-    res->truth_beyond = 0;
-    for (int i = 0; i < res->model; ++i) {
-        double t;
-        if (i < HS_N_BIAS) {
-            t = b[i];
-        } else if (i < HS_N_BIAS + HS_N_D) {
-            t = D[i - HS_N_BIAS];
-        } else {
-            int k = i - HS_N_BIAS - HS_N_D;
-            t = (res->model == MAGCAL_MODEL_12) ? K[4 * k] : K[k];
-        }
-        double s;
-        double x = hs_replay_state_value(&res->est, res->model, i, &s);
-        res->truth[i] = t;
-        res->truth_z[i] = s > 0 ? (x - t) / s : 0.0;
-        res->truth_beyond += fabs(res->truth_z[i]) > HS_TRUTH_Z;
-    }
-    return 0;
+    hs_store_t rows, pts;
+    hs_store_memory(&rows, log->rows, log->n, sizeof(hs_log_row_t));
+    hs_store_memory(&pts, res->pts, log->n, sizeof(hs_replay_point_t));
+    return hs_replay_run_store(o, log, &rows, &pts, est_csv, res, err);
 }

@@ -47,20 +47,15 @@ target_compile_options(fuzz_step_f32 PRIVATE ${FZ_NO_CMP})
 # host_sim libraries, so their source lists are followed; only what the
 # harness links is built.
 set(HS_ROOT ${MAGCAL_ROOT}/host_sim)
-if(EXISTS ${HS_ROOT}/replay/CMakeLists.txt AND EXISTS ${HS_ROOT}/replay/hs_log.h)
-  if(EXISTS ${HS_ROOT}/igrf/CMakeLists.txt)
-    add_subdirectory(${HS_ROOT}/igrf hostsim_igrf EXCLUDE_FROM_ALL)
-  endif()
-  add_subdirectory(${HS_ROOT}/replay hostsim_replay EXCLUDE_FROM_ALL)
-  # clang defines NAN as a float: `double x = NAN` is a -Wdouble-promotion
-  # warning with clang only (gcc builds of host_sim are clean).
-  foreach(t hostsim_replay hostsim_time)
-    if(TARGET ${t})
-      target_compile_options(${t} PRIVATE -Wno-error=double-promotion)
-    endif()
-  endforeach()
-  fz_add_harness(fuzz_log SOURCES fuzz_log.c LIBS hostsim_replay magcal_f64)
-endif()
+foreach(part common batch replay)
+  add_subdirectory(${HS_ROOT}/${part} hostsim_${part} EXCLUDE_FROM_ALL)
+endforeach()
+# clang defines NAN as a float: `double x = NAN` is a -Wdouble-promotion
+# warning with clang only (gcc builds of host_sim are clean).
+foreach(t hostsim_common hostsim_batch hostsim_replay)
+  target_compile_options(${t} PRIVATE -Wno-error=double-promotion)
+endforeach()
+fz_add_harness(fuzz_log SOURCES fuzz_log.c LIBS hostsim_replay magcal_f64)
 
 if(TARGET magcal_igrf_f64 AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_igrf.c)
   fz_add_harness(fuzz_igrf_f64 SOURCES fuzz_igrf.c LIBS magcal_igrf_f64)

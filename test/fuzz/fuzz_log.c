@@ -203,12 +203,8 @@ int fz_log_run(const uint8_t *data, size_t size, fz_fail_t *fail)
     case HS_LOG_ERR_EMPTY:
     case HS_LOG_ERR_NOT_CSV:
     case HS_LOG_ERR_COLUMN:
-    case HS_LOG_ERR_NO_IGRF:
         if (log.rows != NULL || log.n != 0) {
             bad = fz_fail(fail, "status %d but %zu rows kept", (int)st, log.n);
-        }
-        if (st == HS_LOG_ERR_NO_IGRF && hs_ref_available()) {
-            bad = fz_fail(fail, "HS_LOG_ERR_NO_IGRF with IGRF built in");
         }
         break;
     default:

@@ -320,7 +320,7 @@ static void test_utc_time(void **state)
     done(&r);
 }
 
-/* Reference from the position with IGRF-14, when it is built in. */
+/* Reference from the position with IGRF-14 (always built into host_sim). */
 static void test_igrf_reference(void **state)
 {
     (void)state;
@@ -331,11 +331,6 @@ static void test_igrf_reference(void **state)
               "1,1,2,3,80,10,500,2025-01-01T00:00:01Z\n"
               "2,1,2,3,95,10,500,2025-01-01T00:00:02Z\n",
               NULL, &r);
-    if (!hs_ref_available()) {
-        assert_int_equal(r.st, HS_LOG_ERR_NO_IGRF);
-        done(&r);
-        return;
-    }
     assert_int_equal(r.st, HS_LOG_OK);
     assert_true(r.log.ref_from_igrf);
     assert_int_equal(r.log.n, 2);

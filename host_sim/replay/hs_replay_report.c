@@ -1,0 +1,258 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* hs_replay_report: the human summary of a replay on stdout
+ * (docs/replay.md, sections 4-6). */
+#include <math.h>
+#include <string.h>
+
+#include "hs_replay.h"
+#include "magcal/magcal_batch.h"
+
+#define HS_N_BIAS 3
+#define HS_N_D 6
+/* Below this RMS spread of the field direction in the sensor frame, the
+ * magnitude sees essentially one direction (a magnetically locked craft). */
+#define HS_LOCKED_SPREAD_DEG 15.0
+/* Below this spread the summary also shows bias and scale along the field. */
+#define HS_ALONG_SHOWN_DEG 30.0
+
+/* Plain-language meaning of each rejection, for the human summary. */
+static const char *reject_reason(magcal_status_t st)
+{
+    switch (st) {
+    case MAGCAL_REJ_B_NONFINITE: return "missing magnetometer sample (empty or NaN)";
+    case MAGCAL_REJ_B_RANGE: return "magnetometer saturated (beyond --sensor-range)";
+    case MAGCAL_REJ_DUTY_NONFINITE: return "missing torquer duty";
+    case MAGCAL_REJ_DUTY_RANGE: return "torquer duty outside [-1, 1] (check --duty-scale)";
+    case MAGCAL_REJ_HREF_NONFINITE: return "reference magnitude not finite";
+    case MAGCAL_REJ_HREF_RANGE: return "reference magnitude outside 10,000-100,000 nT";
+    case MAGCAL_REJ_HREF_SIGMA: return "invalid per-sample reference sigma";
+    case MAGCAL_REJ_TIME_NOT_INCREASING: return "time not increasing";
+    case MAGCAL_REJ_TIME_JUMP: return "first sample after a gap longer than --max-gap";
+    case MAGCAL_REJ_NO_DUTY_HISTORY: return "lag 1 and no valid duty on the previous row";
+    case MAGCAL_REJ_OUTLIER: return "outlier: innovation beyond the --gate";
+    case MAGCAL_REJ_BOUNDS: return "update would leave the plausibility bounds";
+    case MAGCAL_REJ_COVARIANCE: return "covariance repaired, sample skipped";
+    case MAGCAL_REJ_NUMERIC: return "numerical problem, sample skipped";
+    default: return "other";
+    }
+}
+
+static const char *det_word(hs_det_t d)
+{
+    return d == HS_DET_NONE ? "NOT DETERMINED" : d == HS_DET_WEAK ? "weakly determined" : "determined";
+}
+
+/* The log, the reference, the filter and what it did with the samples. */
+static void report_input(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log, const hs_replay_result_t *res)
+{
+    fprintf(out, "host_sim replay %s\n", o->log_path);
+    fprintf(out, "  log: %ld lines, %zu samples read, %zu bad lines skipped, %zu missing samples\n", log->lines,
+            log->n, log->bad_total, log->missing);
+    for (int k = 0; k < HS_BAD_COUNT; ++k) {
+        if (log->bad[k] > 0) {
+            fprintf(out, "        %zu x %s (first at line %ld)\n", log->bad[k], hs_log_bad_str((hs_bad_t)k),
+                    log->first_bad_line[k]);
+        }
+    }
+    fprintf(out, "  reference: %s%s\n", log->ref_from_igrf ? "IGRF-14 at lat/lon/alt/utc" : "href column",
+            log->have_href_sigma ? ", with a per-sample sigma" : "");
+    fprintf(out, "  filter: %d states%s, lag %d, noise %g/%g/%g nT, reference sigma %g nT, gate %g\n", res->model,
+            res->model_auto ? " (chosen automatically)" : "", res->lag, (double)res->cfg.sensor_noise_nT[0],
+            (double)res->cfg.sensor_noise_nT[1], (double)res->cfg.sensor_noise_nT[2], (double)res->cfg.ref_sigma_nT,
+            (double)res->cfg.gate_nis);
+    if (res->model_auto && res->model == MAGCAL_MODEL_9 && log->have_duty) {
+        fprintf(out, "          (the duty columns are constant: torquer coupling cannot be separated "
+                     "from the bias)\n");
+    }
+    unsigned long rejected = (unsigned long)(res->samples - res->counters.used);
+    fprintf(out, "  samples: %zu, used %lu, rejected %lu\n", res->samples, (unsigned long)res->counters.used,
+            rejected);
+    for (int i = 0; i < MAGCAL_REJECT_COUNT; ++i) {
+        if (res->counters.rejected[i] == 0) {
+            continue;
+        }
+        magcal_status_t st = (magcal_status_t)(MAGCAL_REJ_B_NONFINITE - i);
+        fprintf(out, "    %6lu  %-30s %s\n", (unsigned long)res->counters.rejected[i], magcal_status_str(st),
+                reject_reason(st));
+    }
+}
+
+/* Why parameter i is not determined: " (sigma ~ prior, runs disagree)". */
+static void why_not(const hs_replay_result_t *res, int i, char *why, size_t size)
+{
+    size_t n = 0;
+    const char *sep = " (";
+    why[0] = '\0';
+    if (res->sigma_ratio[i] > HS_DET_NONE_RATIO) {
+        n += (size_t)snprintf(why + n, size - n, "%ssigma ~ prior", sep);
+        sep = ", ";
+    }
+    if (res->fwd_bwd_z[i] > HS_DET_FWD_BWD_Z) {
+        n += (size_t)snprintf(why + n, size - n, "%sruns disagree", sep);
+        sep = ", ";
+    } else if (res->inconsistent[i] && res->sigma_ratio[i] <= HS_DET_NONE_RATIO) {
+        n += (size_t)snprintf(why + n, size - n, "%sbackward run learns nothing", sep);
+        sep = ", ";
+    }
+    if (res->implausible[i]) {
+        n += (size_t)snprintf(why + n, size - n, "%s%.0f prior sigmas off", sep, res->prior_z[i]);
+    }
+    snprintf(why + n, size - n, ")");
+}
+
+/* One row of the parameter table. */
+static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
+{
+    double s;
+    double v = hs_replay_state_value(&res->est, res->model, i, &s);
+    char val[64];
+    if (i < HS_N_BIAS) {
+        snprintf(val, sizeof val, "%+9.1f +/- %7.1f nT", v, s);
+    } else if (i < HS_N_BIAS + HS_N_D) {
+        snprintf(val, sizeof val, "%+9.5f +/- %7.5f   ", v, s);
+    } else {
+        snprintf(val, sizeof val, "%+9.1f +/- %7.1f nT/duty", v, s);
+    }
+    char why[96] = "";
+    if (res->det[i] == HS_DET_NONE) {
+        why_not(res, i, why, sizeof why);
+    }
+    char truth[96] = "";
+    if (res->have_truth) {
+        snprintf(truth, sizeof truth, "   truth %+.6g (%+.1f sigma%s)", res->truth[i], res->truth_z[i],
+                 fabs(res->truth_z[i]) > HS_TRUTH_Z ? " !" : "");
+        if (res->have_crb && isfinite(res->crb_sigma[i])) {
+            const size_t used = strlen(truth);
+            snprintf(truth + used, sizeof truth - used, " CRB %.3g, error/CRB %+.2f", res->crb_sigma[i],
+                     (v - res->truth[i]) / res->crb_sigma[i]);
+        }
+    }
+    fprintf(out, "    %-4s %-30s %5.2f  %6.1f    %s%s%s\n", hs_replay_state_name(res->model, i), val,
+            res->sigma_ratio[i], res->fwd_bwd_z[i], det_word(res->det[i]), why, truth);
+}
+
+/* The field direction and, when it hardly moved, what is seen along it. */
+static void report_direction(FILE *out, const hs_replay_result_t *res)
+{
+    fprintf(out, "\n  field direction in the sensor frame: mean (%.3f, %.3f, %.3f), spread %.1f deg RMS\n",
+            res->mean_dir[0], res->mean_dir[1], res->mean_dir[2], res->dir_spread_deg);
+    if (res->dir_spread_deg < HS_ALONG_SHOWN_DEG) {
+        fprintf(out, "    along it: bias %+.1f +/- %.1f nT, scale (u^T D u) %+.5f +/- %.5f\n", res->bias_along_nT,
+                res->bias_along_sigma_nT, res->scale_along, res->scale_along_sigma);
+        fprintf(out, "    backward run: bias %+.1f +/- %.1f nT, scale %+.5f +/- %.5f\n", res->bwd_bias_along_nT,
+                res->bwd_bias_along_sigma_nT, res->bwd_scale_along, res->bwd_scale_along_sigma);
+        fprintf(out, "    -> bias along the field %s, scale along the field %s\n",
+                res->along_bias_determined ? "determined (runs agree)" : "NOT determined",
+                res->along_scale_determined ? "determined (runs agree)" : "NOT determined");
+    }
+}
+
+/* Residuals before and after, against the truth's floor. */
+static void report_residuals(FILE *out, const hs_replay_result_t *res)
+{
+    fprintf(out, "\n  residual |B| - href, RMS over %zu valid samples (measured, not outliers):\n", res->n_valid);
+    fprintf(out, "    raw %.1f nT, with the final estimate %.1f nT, online (estimate of the "
+                 "moment) %.1f nT\n",
+            res->rms_raw, res->rms_final, res->rms_online);
+    fprintf(out, "    over the %lu used samples: raw %.1f nT, final %.1f nT; over all %zu measured "
+                 "samples, outliers too: final %.1f nT\n",
+            (unsigned long)res->counters.used, res->rms_raw_used, res->rms_final_used, res->n_measured,
+            res->rms_final_all);
+    if (res->n_flagged_final > 0) {
+        fprintf(out, "    %zu measured samples lie beyond the gate even with the final estimate "
+                     "(flagged in residuals.csv)\n",
+                res->n_flagged_final);
+    }
+    if (res->have_truth) {
+        fprintf(out, "    truth file: %d of %d parameters beyond %.0f sigma; noise floor %.1f nT "
+                     "(final / floor = %.3f)\n",
+                res->truth_beyond, res->model, HS_TRUTH_Z, res->truth_floor_nT, res->rms_final / res->truth_floor_nT);
+    }
+}
+
+/* The warm start and the convergence. */
+static void report_start_and_convergence(FILE *out, const hs_replay_result_t *res)
+{
+    if (res->warm_start > 0 && res->warm_loaded) {
+        fprintf(out, "\n  warm start: batch TWOSTEP solution of the first %ld samples loaded at t = %.1f s\n",
+                res->warm_start, res->warm_loaded_at_s);
+    } else if (res->warm_start > 0 && res->warm_status == (int)MAGCAL_BATCH_ERR_NOT_SOLVED) {
+        fprintf(out, "\n  warm start: none (fewer than %ld usable samples); the filter started from the prior\n",
+                res->warm_start);
+    } else if (res->warm_start > 0) {
+        fprintf(out, "\n  warm start: not loaded (batch solve: %s); the filter started from the prior\n",
+                magcal_batch_status_str((magcal_status_t)res->warm_status));
+    }
+    if (res->converged) {
+        fprintf(out, "\n  converged: yes, since t = %.1f s\n", res->converged_at_s);
+    } else {
+        fprintf(out, "\n  converged: NO (the sigmas did not all reach the thresholds %g nT, %g, "
+                     "%g nT)\n",
+                (double)res->cfg.conv_bias_sigma_nT, (double)res->cfg.conv_d_sigma, (double)res->cfg.conv_k_sigma_nT);
+    }
+}
+
+/* The names of the parameters with a verdict, space-separated. */
+static void report_names(FILE *out, const hs_replay_result_t *res, hs_det_t which)
+{
+    for (int i = 0; i < res->model; ++i) {
+        if (res->det[i] == which) {
+            fprintf(out, "%s ", hs_replay_state_name(res->model, i));
+        }
+    }
+}
+
+/* What the log determines, and the hints. */
+static void report_conclusion(FILE *out, const hs_replay_result_t *res)
+{
+    int n_none = 0, n_weak = 0;
+    for (int i = 0; i < res->model; ++i) {
+        n_none += res->det[i] == HS_DET_NONE;
+        n_weak += res->det[i] == HS_DET_WEAK;
+    }
+    if (n_none > 0) {
+        fprintf(out, "  NOT DETERMINED by this log: ");
+        report_names(out, res, HS_DET_NONE);
+        fprintf(out, "\n    treat these values as unknown. Criteria: sigma above %.0f %% of the prior "
+                     "(--init-sigma),\n    or the run over the log backwards disagrees by more "
+                     "than %.0f sigma or keeps the prior, or\n    the value lies more than %.0f prior "
+                     "sigmas from its initial value.\n",
+                100.0 * HS_DET_NONE_RATIO, HS_DET_FWD_BWD_Z, HS_DET_PRIOR_Z);
+    }
+    if (n_weak > 0) {
+        fprintf(out, "  weakly determined (sigma %.0f-%.0f %% of the prior): ", 100.0 * HS_DET_WEAK_RATIO,
+                100.0 * HS_DET_NONE_RATIO);
+        report_names(out, res, HS_DET_WEAK);
+        fputc('\n', out);
+    }
+    if (n_none == 0 && n_weak == 0) {
+        fprintf(out, "  every parameter is determined (sigma below %.0f %% of its prior)\n", 100.0 * HS_DET_WEAK_RATIO);
+    }
+    if (res->rms_raw > (double)res->cfg.init_bias_sigma_nT) {
+        fprintf(out, "  hint: the raw residual (%.0f nT RMS) exceeds the bias prior (%.0f nT): a bias "
+                     "that large\n    is improbable to the filter. Try --init-sigma with a larger bias "
+                     "sigma; if the answer\n    then moves beyond its sigmas, the log does not "
+                     "determine it.\n",
+                res->rms_raw, (double)res->cfg.init_bias_sigma_nT);
+    }
+    if (res->dir_spread_deg < HS_LOCKED_SPREAD_DEG && res->counters.used > 0) {
+        fprintf(out, "  the field hardly moved in the sensor frame (%.1f deg): at most the bias and "
+                     "scale along it\n    are observable, the other combinations are not.\n",
+                res->dir_spread_deg);
+    }
+}
+
+void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
+                             const hs_replay_result_t *res)
+{
+    report_input(out, o, log, res);
+    fprintf(out, "\n  estimate (1 sigma)                sigma/  fwd-bwd\n"
+                 "                                    prior   (sigmas)  verdict\n");
+    for (int i = 0; i < res->model; ++i) {
+        report_parameter(out, res, i);
+    }
+    report_direction(out, res);
+    report_residuals(out, res);
+    report_start_and_convergence(out, res);
+    report_conclusion(out, res);
+}

@@ -1,0 +1,276 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* hs_replay_verdict: what a replay concludes from its passes: the state
+ * names and values, bias and scale along the field, the determination of
+ * each parameter, the comparison with a truth file and the Cramer-Rao
+ * bound of the log at the truth. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hs_batch.h"
+#include "hs_json.h"
+#include "hs_replay.h"
+
+#define HS_N_BIAS 3
+#define HS_N_D 6
+
+static const char *const state_names[MAGCAL_MODEL_18] = {
+    "b_x", "b_y", "b_z", "D11", "D22", "D33", "D12", "D13", "D23",
+    "K11", "K12", "K13", "K21", "K22", "K23", "K31", "K32", "K33"};
+static const char *const state_names12[3] = {"K11", "K22", "K33"};
+
+const char *hs_replay_state_name(int model, int i)
+{
+    if (i < 0 || i >= model) {
+        return "?";
+    }
+    if (model == MAGCAL_MODEL_12 && i >= HS_N_BIAS + HS_N_D) {
+        return state_names12[i - HS_N_BIAS - HS_N_D];
+    }
+    return state_names[i];
+}
+
+double hs_replay_rms(double sum_sq, size_t n)
+{
+    return n > 0 ? sqrt(sum_sq / (double)n) : (double)NAN;
+}
+
+/* Row and column in K of K state k (k = 0.. after b and D). */
+static void k_index(int model, int k, int *r, int *c)
+{
+    *r = (model == MAGCAL_MODEL_12) ? k : k / 3;
+    *c = (model == MAGCAL_MODEL_12) ? k : k % 3;
+}
+
+double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, double *sigma)
+{
+    if (i < HS_N_BIAS) {
+        *sigma = (double)e->bias_sigma_nT[i];
+        return (double)e->bias_nT[i];
+    }
+    if (i < HS_N_BIAS + HS_N_D) {
+        *sigma = (double)e->D_sigma[i - HS_N_BIAS];
+        return (double)e->D[i - HS_N_BIAS];
+    }
+    int r, c;
+    k_index(model, i - HS_N_BIAS - HS_N_D, &r, &c);
+    *sigma = (double)e->K_sigma_nT[r][c];
+    return (double)e->K_nT[r][c];
+}
+
+double hs_replay_state_prior(const magcal_config_t *cfg, int model, int i, double *sigma)
+{
+    if (i < HS_N_BIAS) {
+        *sigma = (double)cfg->init_bias_sigma_nT;
+        return (double)cfg->init_bias_nT[i];
+    }
+    if (i < HS_N_BIAS + HS_N_D) {
+        *sigma = (double)cfg->init_d_sigma;
+        return (double)cfg->init_D[i - HS_N_BIAS];
+    }
+    int r, c;
+    k_index(model, i - HS_N_BIAS - HS_N_D, &r, &c);
+    *sigma = (double)cfg->init_k_sigma_nT;
+    return (double)cfg->init_K_nT[r][c];
+}
+
+/* Sigma of a linear combination g^T x of the first m states. */
+static double combo_sigma(const double *cov, int n, const double *g, int m)
+{
+    double v = 0.0;
+    for (int i = 0; i < m; ++i) {
+        for (int j = 0; j < m; ++j) {
+            v += g[i] * cov[i * n + j] * g[j];
+        }
+    }
+    return v > 0.0 ? sqrt(v) : 0.0;
+}
+
+/* Bias and scale along the unit direction u, with sigmas from cov:
+ *   bias_u = u . b,   scale_u = u^T D u = sum_i D_ii u_i^2 + 2 sum_{i<j} D_ij u_i u_j,
+ *   sigma^2 = g^T P g with g the gradient of each in the state. */
+static void along_field(const magcal_estimate_t *e, const double *cov, int model, const double u[3],
+                        double *bias, double *bias_sigma, double *scale, double *scale_sigma)
+{
+    double gb[MAGCAL_MAX_STATES] = {0};
+    double gd[MAGCAL_MAX_STATES] = {0};
+    gb[0] = u[0];
+    gb[1] = u[1];
+    gb[2] = u[2];
+    gd[3] = u[0] * u[0];
+    gd[4] = u[1] * u[1];
+    gd[5] = u[2] * u[2];
+    gd[6] = 2 * u[0] * u[1];
+    gd[7] = 2 * u[0] * u[2];
+    gd[8] = 2 * u[1] * u[2];
+    *bias = 0;
+    *scale = 0;
+    for (int i = 0; i < 3; ++i) {
+        *bias += gb[i] * (double)e->bias_nT[i];
+    }
+    for (int i = 0; i < HS_N_D; ++i) {
+        *scale += gd[HS_N_BIAS + i] * (double)e->D[i];
+    }
+    *bias_sigma = combo_sigma(cov, model, gb, HS_N_BIAS);
+    *scale_sigma = combo_sigma(cov, model, gd, HS_N_BIAS + HS_N_D);
+}
+
+/* Two estimates agree within HS_DET_FWD_BWD_Z combined sigmas. */
+static int agree(double a, double sa, double b, double sb)
+{
+    return fabs(a - b) <= HS_DET_FWD_BWD_Z * sqrt(sa * sa + sb * sb);
+}
+
+/* Bias and scale along the mean field direction, forward and backward. */
+static void along_field_verdict(hs_replay_result_t *res)
+{
+    along_field(&res->est, res->cov, res->model, res->mean_dir, &res->bias_along_nT, &res->bias_along_sigma_nT,
+                &res->scale_along, &res->scale_along_sigma);
+    along_field(&res->bwd_est, res->bwd_cov, res->model, res->mean_dir, &res->bwd_bias_along_nT,
+                &res->bwd_bias_along_sigma_nT, &res->bwd_scale_along, &res->bwd_scale_along_sigma);
+    res->along_bias_determined =
+        agree(res->bias_along_nT, res->bias_along_sigma_nT, res->bwd_bias_along_nT, res->bwd_bias_along_sigma_nT) &&
+        res->bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT &&
+        res->bwd_bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT;
+    res->along_scale_determined =
+        agree(res->scale_along, res->scale_along_sigma, res->bwd_scale_along, res->bwd_scale_along_sigma) &&
+        res->scale_along_sigma < HS_DET_NONE_RATIO * (double)res->cfg.init_d_sigma &&
+        res->bwd_scale_along_sigma < HS_DET_NONE_RATIO * (double)res->cfg.init_d_sigma;
+}
+
+/* Determination: a parameter is not determined when its sigma stays
+ * comparable to the prior, when the forward and backward runs disagree
+ * beyond their combined sigma, or when it left the plausible range. */
+static void parameter_verdicts(hs_replay_result_t *res)
+{
+    for (int i = 0; i < res->model; ++i) {
+        double prior_sigma, sf, sb;
+        double x0 = hs_replay_state_prior(&res->cfg, res->model, i, &prior_sigma);
+        double xf = hs_replay_state_value(&res->est, res->model, i, &sf);
+        double xb = hs_replay_state_value(&res->bwd_est, res->model, i, &sb);
+        double r = sf / prior_sigma;
+        double comb = sqrt(sf * sf + sb * sb);
+        res->sigma_ratio[i] = r;
+        res->fwd_bwd_z[i] = comb > 0 ? fabs(xf - xb) / comb : 0.0;
+        res->prior_z[i] = fabs(xf - x0) / prior_sigma;
+        res->bwd_sigma_ratio[i] = sb / prior_sigma;
+        /* agreement with a run that learnt nothing confirms nothing */
+        res->inconsistent[i] = res->fwd_bwd_z[i] > HS_DET_FWD_BWD_Z || res->bwd_sigma_ratio[i] > HS_DET_NONE_RATIO;
+        res->implausible[i] = res->prior_z[i] > HS_DET_PRIOR_Z;
+        res->det[i] = (r > HS_DET_NONE_RATIO || res->inconsistent[i] || res->implausible[i]) ? HS_DET_NONE
+                      : (r > HS_DET_WEAK_RATIO)                                                ? HS_DET_WEAK
+                                                                                               : HS_DET_GOOD;
+    }
+}
+
+void hs_replay_verdicts(hs_replay_result_t *res)
+{
+    along_field_verdict(res);
+    parameter_verdicts(res);
+}
+
+int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err)
+{
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) {
+        fprintf(err, "replay: --truth %s: cannot open\n", path);
+        return -1;
+    }
+    size_t cap = 1 << 16, n = 0;
+    char *text = malloc(cap);
+    while (text != NULL) {
+        size_t got = fread(text + n, 1, cap - n - 1, f);
+        n += got;
+        if (got == 0 || n + 1 < cap) {
+            break;
+        }
+        char *grown = realloc(text, cap * 2);
+        if (grown == NULL) {
+            free(text);
+            text = NULL;
+            break;
+        }
+        text = grown;
+        cap *= 2;
+    }
+    fclose(f);
+    if (text == NULL) {
+        fprintf(err, "replay: --truth %s: out of memory\n", path);
+        return -1;
+    }
+    text[n] = '\0';
+    double b[3], D[6], K[9];
+    int ok = (hs_json_numbers(text, "bias_final_nT", b, 3) == 3 || hs_json_numbers(text, "bias_nT", b, 3) == 3) &&
+             hs_json_numbers(text, "D", D, 6) == 6;
+    if (hs_json_numbers(text, "K_nT", K, 9) != 9) {
+        memset(K, 0, sizeof K);
+    }
+    res->truth_floor_nT = NAN;
+    if (hs_json_numbers(text, "noise_floor_nT", &res->truth_floor_nT, 1) != 1) {
+        res->truth_floor_nT = NAN;
+    }
+    free(text);
+    if (!ok) {
+        fprintf(err, "replay: --truth %s: no bias_nT and D arrays (not a truth file?)\n", path);
+        return -1;
+    }
+    res->have_truth = 1;
+    res->truth_beyond = 0;
+    for (int i = 0; i < res->model; ++i) {
+        double t;
+        if (i < HS_N_BIAS) {
+            t = b[i];
+        } else if (i < HS_N_BIAS + HS_N_D) {
+            t = D[i - HS_N_BIAS];
+        } else {
+            int k = i - HS_N_BIAS - HS_N_D;
+            t = (res->model == MAGCAL_MODEL_12) ? K[4 * k] : K[k];
+        }
+        double s;
+        double x = hs_replay_state_value(&res->est, res->model, i, &s);
+        res->truth[i] = t;
+        res->truth_z[i] = s > 0 ? (x - t) / s : 0.0;
+        res->truth_beyond += fabs(res->truth_z[i]) > HS_TRUTH_Z;
+    }
+    return 0;
+}
+
+void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res)
+{
+    /* the bound of this log at the truth, with the filter's noise model */
+    const int n = res->model;
+    const hs_crb_model_t m = {n,
+                              {(double)res->cfg.sensor_noise_nT[0], (double)res->cfg.sensor_noise_nT[1],
+                               (double)res->cfg.sensor_noise_nT[2]},
+                              (double)res->cfg.ref_sigma_nT,
+                              (double)res->cfg.ref_sigma_rel};
+    double j[HS_CRB_MAX_N * HS_CRB_MAX_N];
+    res->have_crb = 0;
+    if (!res->have_truth || n < MAGCAL_MODEL_9 || n > HS_CRB_MAX_N) {
+        return;
+    }
+    memset(j, 0, sizeof j);
+    /* rows with a missing reading count for nothing; with lag 1 the duty
+     * of the previous row acted (model 9: duties ignored) */
+    double prev_duty[3] = {0, 0, 0};
+    for (size_t k = 0; k < rows->n; ++k) {
+        const hs_log_row_t *row = hs_store_get(rows, k);
+        if (row == NULL) {
+            return;
+        }
+        hs_crb_sample_t c;
+        memcpy(c.b_nT, row->b_nT, sizeof c.b_nT);
+        c.href_nT = row->href_nT;
+        c.href_sigma_nT = row->href_sigma_nT;
+        if (n == MAGCAL_MODEL_9) {
+            memset(c.u_eff, 0, sizeof c.u_eff);
+        } else {
+            memcpy(c.u_eff, o->lag == 1 ? prev_duty : row->duty, sizeof c.u_eff);
+        }
+        memcpy(prev_duty, row->duty, sizeof prev_duty);
+        if (n == MAGCAL_MODEL_9 || o->lag != 1 || k > 0) {
+            (void)hs_crb_fisher_add(&m, res->truth, &c, j);
+        }
+    }
+    res->have_crb = hs_crb_bound_observable(j, n, res->crb_sigma, NULL) == 0;
+}
