@@ -5,13 +5,14 @@
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "hs_orbit.h"
 #include "hs_time.h"
 #include "hs_rigid.h"
+#include "hs_scn_util.h"
+#include "hs_text.h"
 #include "hs_vec.h"
 
 #define HS_LINE_MAX 1024
@@ -26,7 +27,12 @@ typedef enum {
     K_MODE,
     K_EPOCH,
     K_STEP,  /* bias_step: appends t dbx dby dbz */
-    K_DRIFT  /* bias_drift: t0 rx ry rz */
+    K_DRIFT, /* bias_drift: t0 rx ry rz */
+    K_NUM13, /* 1 number (copied to all 3) or 3 numbers */
+    K_OUTAGE, /* period duration [start] */
+    K_SPIKE_AXIS,
+    K_TEMP_PROFILE,
+    K_ATT_FRAME
 } hs_kind_t;
 
 typedef struct {
@@ -79,22 +85,45 @@ static const hs_key_t keys[] = {
     {"outlier_rate", K_NUM, 1, OFF(outlier_rate), 0.0, 1.0, "1/sample", "probability of an outlier"},
     {"outlier_size", K_NUM, 1, OFF(outlier_nT), 0.0, 1e7, "nT", "outlier magnitude (random direction, added to the reading)"},
     {"missing_rate", K_NUM, 1, OFF(missing_rate), 0.0, 1.0, "1/sample", "probability of a missing reading"},
-    {"bias_step", K_STEP, 4, 0, 0, 0, "s, nT", "T DBX DBY DBZ: the bias jumps by DB at time T (repeatable, up to 8; 'none' clears)"},
+    {"bias_step", K_STEP, 4, 0, 0, 0, "s, nT", "T DBX DBY DBZ: the bias jumps by DB at time T (repeatable, up to 256; 'none' clears)"},
     {"bias_drift", K_DRIFT, 4, 0, 0, 0, "s, nT/h", "T0 RX RY RZ: the bias drifts at R from time T0 on"},
+    {"noise_nominal", K_NUM, 3, OFF(noise_nominal_nT), 0.0, 1e5, "nT", "noise a filter is told, written to the truth only (0 0 0: not given); the data use 'noise'"},
+    {"duty_mask", K_NUM, 3, OFF(duty_mask), 0.0, 1.0, "0|1", "per coil: 0 = the coil never moves (duty 0 in every mode)"},
+    {"D_drift", K_NUM, 6, OFF(D_drift_h), -1.0, 1.0, "1/h", "D11 D22 D33 D12 D13 D23 change linearly at this rate from t = 0"},
+    {"D_wave", K_NUM, 7, OFF(D_wave), -1e9, 1e9, "s, -", "P A11 A22 A33 A12 A13 A23: D += A sin(2 pi t / P)"},
+    {"spike_rate", K_NUM, 1, OFF(spike_rate), 0.0, 1.0, "1/sample", "probability of a spike"},
+    {"spike_size", K_NUM, 2, OFF(spike_size_nT), 0.0, 1e7, "nT", "MIN MAX: spike size uniform in [MIN, MAX], random sign"},
+    {"spike_axis", K_SPIKE_AXIS, 1, OFF(spike_axis), 0, 0, "-", "x | y | z (one sensor axis) | random (an axis drawn per spike) | perp (perpendicular to the true field)"},
+    {"temp_profile", K_TEMP_PROFILE, 1, OFF(temp_profile), 0, 0, "-", "none | orbit (hot in sunlight, cold in eclipse, first-order lag); orbit writes the 'temp' column"},
+    {"temp_mean", K_NUM, 1, OFF(temp_mean_C), -150.0, 150.0, "C", "orbit: targets mean +/- amplitude in sunlight/eclipse"},
+    {"temp_amplitude", K_NUM, 1, OFF(temp_amplitude_C), 0.0, 150.0, "C", "orbit: half the difference of the sunlight and eclipse targets (0: constant temperature)"},
+    {"temp_tau", K_NUM, 1, OFF(temp_tau_s), 1.0, 1e7, "s", "orbit: thermal time constant"},
+    {"temp_noise", K_NUM, 1, OFF(temp_noise_C), 0.0, 100.0, "C", "telemetry noise, one sigma (the model uses the true temperature)"},
+    {"temp_lsb", K_NUM, 1, OFF(temp_lsb_C), 0.0, 100.0, "C", "telemetry resolution (0 = off)"},
+    {"temp_ref", K_NUM, 1, OFF(temp_ref_C), -150.0, 150.0, "C", "reference temperature T0 of the coefficients"},
+    {"bias_temp", K_NUM, 3, OFF(bias_temp_nT_C), -1e5, 1e5, "nT/C", "c_b: b += c_b (T - T0)"},
+    {"D_temp", K_NUM, 3, OFF(D_temp_C), -0.1, 0.1, "1/C", "c_D: D11 D22 D33 += c_D (T - T0)"},
+    {"aux_channels", K_INT, 1, OFF(n_aux), 0, HS_MAX_AUX, "-", "number of auxiliary channels (columns aux1, aux2)"},
+    {"aux1_sun", K_NUM, 1, OFF(aux[0].sun_A), -1e3, 1e3, "A", "aux1 level in sunlight (times the panel factor)"},
+    {"aux1_eclipse", K_NUM, 1, OFF(aux[0].eclipse_A), -1e3, 1e3, "A", "aux1 level in eclipse"},
+    {"aux1_panel", K_NUM, 3, OFF(aux[0].panel), -1e3, 1e3, "-", "aux1 panel normal (body): sunlit level times max(0, cos(normal, Sun)); 0 0 0 = none"},
+    {"aux1_noise", K_NUM, 1, OFF(aux[0].noise_A), 0.0, 1e3, "A", "aux1 white fluctuation, one sigma (acts on the field)"},
+    {"aux1_lsb", K_NUM, 1, OFF(aux[0].lsb_A), 0.0, 1e3, "A", "aux1 telemetry resolution (0 = off)"},
+    {"aux1_G", K_NUM, 3, OFF(aux[0].G_nT_A), -1e6, 1e6, "nT/A", "aux1 coupling: b += G a (sensor axes)"},
+    {"aux2_sun", K_NUM, 1, OFF(aux[1].sun_A), -1e3, 1e3, "A", "aux2 level in sunlight (times the panel factor)"},
+    {"aux2_eclipse", K_NUM, 1, OFF(aux[1].eclipse_A), -1e3, 1e3, "A", "aux2 level in eclipse"},
+    {"aux2_panel", K_NUM, 3, OFF(aux[1].panel), -1e3, 1e3, "-", "aux2 panel normal (body); 0 0 0 = none"},
+    {"aux2_noise", K_NUM, 1, OFF(aux[1].noise_A), 0.0, 1e3, "A", "aux2 white fluctuation, one sigma"},
+    {"aux2_lsb", K_NUM, 1, OFF(aux[1].lsb_A), 0.0, 1e3, "A", "aux2 telemetry resolution (0 = off)"},
+    {"aux2_G", K_NUM, 3, OFF(aux[1].G_nT_A), -1e6, 1e6, "nT/A", "aux2 coupling: b += G a"},
+    {"att_frame", K_ATT_FRAME, 1, OFF(att_frame), 0, 0, "-", "none | eci | ecef: write the attitude (qw,qx,qy,qz body from this frame, att_sigma_deg) and the field hx,hy,hz in it"},
+    {"att_error", K_NUM13, 3, OFF(att_sigma_deg), 0.0, 30.0, "deg", "true one-sigma attitude error, isotropic (1 number) or per body axis (3)"},
+    {"att_error_max", K_NUM, 1, OFF(att_sigma_max_deg), 0.0, 30.0, "deg", "> 0: the isotropic sigma swings between att_error and this once per orbit"},
+    {"att_sigma_factor", K_NUM, 1, OFF(att_sigma_factor), 1e-6, 1e6, "-", "the logged att_sigma_deg is this times the true sigma (< 1: understated)"},
+    {"att_outage", K_OUTAGE, 3, OFF(att_outage_s), 0, 0, "s", "PERIOD DURATION [START]: no attitude in [START + j PERIOD, + DURATION) (0 0: none)"},
 };
 
 #define N_KEYS (sizeof keys / sizeof keys[0])
-
-static void set_err(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (err == NULL || errlen == 0) {
-        return;
-    }
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 const char *hs_mode_name(hs_mode_t mode)
 {
@@ -105,6 +134,45 @@ const char *hs_mode_name(hs_mode_t mode)
     case HS_MODE_PWM: return "pwm";
     }
     return "?";
+}
+
+static const char *const spike_axis_names[] = {"x", "y", "z", "random", "perp"};
+static const char *const temp_profile_names[] = {"none", "orbit"};
+static const char *const att_frame_names[] = {"none", "eci", "ecef"};
+
+#define N_NAMES(a) ((int)(sizeof(a) / sizeof((a)[0])))
+
+const char *hs_spike_axis_name(hs_spike_axis_t axis)
+{
+    return ((int)axis >= 0 && (int)axis < N_NAMES(spike_axis_names)) ? spike_axis_names[axis] : "?";
+}
+
+const char *hs_temp_profile_name(hs_temp_profile_t profile)
+{
+    return ((int)profile >= 0 && (int)profile < N_NAMES(temp_profile_names)) ? temp_profile_names[profile] : "?";
+}
+
+const char *hs_att_frame_name(hs_att_frame_t frame)
+{
+    return ((int)frame >= 0 && (int)frame < N_NAMES(att_frame_names)) ? att_frame_names[frame] : "?";
+}
+
+/* Index of value in names, or -1; the error lists the choices. */
+static int parse_choice(const char *key, const char *value, const char *const *names, int n,
+                        char *err, size_t errlen)
+{
+    for (int i = 0; i < n; ++i) {
+        if (strcmp(value, names[i]) == 0) {
+            return i;
+        }
+    }
+    char list[128] = "";
+    for (int i = 0; i < n; ++i) {
+        const size_t len = strlen(list);
+        snprintf(list + len, sizeof list - len, "%s%s", i ? ", " : "", names[i]);
+    }
+    hs_set_err(err, errlen, "key '%s': '%s' is not one of %s", key, value, list);
+    return -1;
 }
 
 void hs_scenario_defaults(hs_scenario_t *sc)
@@ -141,6 +209,17 @@ void hs_scenario_defaults(hs_scenario_t *sc)
     sc->pwm_amplitude = 1.0;
     sc->slow_factor = 1.0;
     sc->slow_axis[1] = -1.0; /* with slow_factor 1: Earth pointing */
+    for (int i = 0; i < 3; ++i) {
+        sc->duty_mask[i] = 1.0;
+    }
+    /* used only when temp_profile = orbit: a board swinging ~ +/-10 C */
+    sc->temp_mean_C = 20.0;
+    sc->temp_amplitude_C = 10.0;
+    sc->temp_tau_s = 600.0;
+    sc->temp_noise_C = 0.05;
+    sc->temp_lsb_C = 0.1;
+    sc->temp_ref_C = 20.0;
+    sc->att_sigma_factor = 1.0;
 }
 
 static const hs_key_t *find_key(const char *name)
@@ -183,113 +262,217 @@ static int parse_numbers(const char *text, double *out, int n, int *got)
     return count == n ? 0 : -1;
 }
 
+/* The setters of hs_scenario_set, one per kind of key. */
+
+static int check_range(const hs_key_t *k, const double *v, int n, char *err, size_t errlen)
+{
+    for (int i = 0; i < n; ++i) {
+        if (v[i] < k->min || v[i] > k->max) {
+            hs_set_err(err, errlen, "key '%s': %g is outside [%g, %g] %s", k->name, v[i], k->min, k->max, k->units);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* K_NUM: exactly n numbers; K_NUM13: 1 (copied to all 3) or 3 */
+static int set_numbers(const hs_key_t *k, char *base, const char *value, char *err, size_t errlen)
+{
+    double v[9];
+    int got = 0;
+    if (parse_numbers(value, v, k->n, &got) != 0) {
+        if (k->kind == K_NUM13 && got == 1) {
+            v[1] = v[2] = v[0];
+        } else if (k->kind == K_NUM13) {
+            hs_set_err(err, errlen, "key '%s' takes 1 number (isotropic) or 3 (per axis), got '%s'", k->name, value);
+            return -1;
+        } else if (got < 0) {
+            hs_set_err(err, errlen, "key '%s': bad number in '%s'", k->name, value);
+            return -1;
+        } else {
+            hs_set_err(err, errlen, "key '%s' takes %d number%s, got %d", k->name, k->n, k->n > 1 ? "s" : "", got);
+            return -1;
+        }
+    }
+    if (check_range(k, v, k->n, err, errlen) != 0) {
+        return -1;
+    }
+    memcpy(base, v, (size_t)k->n * sizeof(double));
+    return 0;
+}
+
+static int set_int(const hs_key_t *k, char *base, const char *value, char *err, size_t errlen)
+{
+    double v[1];
+    int got = 0;
+    if (parse_numbers(value, v, 1, &got) != 0 || v[0] != floor(v[0])) {
+        hs_set_err(err, errlen, "key '%s' takes one integer, got '%s'", k->name, value);
+        return -1;
+    }
+    if (v[0] < k->min || v[0] > k->max) {
+        hs_set_err(err, errlen, "key '%s': %g is outside [%g, %g]", k->name, v[0], k->min, k->max);
+        return -1;
+    }
+    *(int *)(void *)base = (int)v[0];
+    return 0;
+}
+
+static int set_seed(hs_scenario_t *sc, const char *value, char *err, size_t errlen)
+{
+    char *end = NULL;
+    errno = 0;
+    while (isspace((unsigned char)*value)) {
+        ++value;
+    }
+    const unsigned long long s = strtoull(value, &end, 0);
+    if (end == value || errno != 0 || *end != '\0' || *value == '-') {
+        hs_set_err(err, errlen, "key 'seed' takes a non-negative integer, got '%s'", value);
+        return -1;
+    }
+    sc->seed = (uint64_t)s;
+    return 0;
+}
+
+static int set_mode(hs_scenario_t *sc, const char *value, char *err, size_t errlen)
+{
+    for (int m = HS_MODE_TUMBLE; m <= HS_MODE_PWM; ++m) {
+        if (strcmp(value, hs_mode_name((hs_mode_t)m)) == 0) {
+            sc->mode = (hs_mode_t)m;
+            return 0;
+        }
+    }
+    hs_set_err(err, errlen, "key 'mode': '%s' is not tumble, bdot, slow or pwm", value);
+    return -1;
+}
+
+static int set_epoch(hs_scenario_t *sc, const char *value, char *err, size_t errlen)
+{
+    double u = 0.0;
+    if (strlen(value) >= sizeof sc->epoch || hs_parse_utc(value, &u) != 0) {
+        hs_set_err(err, errlen, "key 'epoch': '%s' is not a UTC time YYYY-MM-DDThh:mm:ssZ", value);
+        return -1;
+    }
+    snprintf(sc->epoch, sizeof sc->epoch, "%s", value);
+    sc->epoch_unix_s = u;
+    return 0;
+}
+
+/* bias_step appends T DBX DBY DBZ ("none" clears); bias_drift is T0 RX RY RZ */
+static int set_step_or_drift(hs_scenario_t *sc, hs_kind_t kind, const char *value, char *err, size_t errlen)
+{
+    double v[4];
+    int got = 0;
+    if (kind == K_STEP && strcmp(value, "none") == 0) {
+        sc->n_bias_steps = 0;
+        return 0;
+    }
+    if (parse_numbers(value, v, 4, &got) != 0 || v[0] < 0.0) {
+        if (kind == K_STEP) {
+            hs_set_err(err, errlen, "key 'bias_step' takes T DBX DBY DBZ (T >= 0 s, nT), got '%s'", value);
+        } else {
+            hs_set_err(err, errlen, "key 'bias_drift' takes T0 RX RY RZ (T0 >= 0 s, nT/h), got '%s'", value);
+        }
+        return -1;
+    }
+    if (kind == K_DRIFT) {
+        sc->drift_t0_s = v[0];
+        memcpy(sc->drift_nT_h, v + 1, 3 * sizeof(double));
+        return 0;
+    }
+    if (sc->n_bias_steps >= HS_MAX_BIAS_STEPS) {
+        hs_set_err(err, errlen, "key 'bias_step': more than %d steps", HS_MAX_BIAS_STEPS);
+        return -1;
+    }
+    memcpy(sc->bias_step[sc->n_bias_steps], v, 4 * sizeof(double));
+    sc->n_bias_steps++;
+    return 0;
+}
+
+/* att_outage: PERIOD DURATION [START] */
+static int set_outage(const hs_key_t *k, char *base, const char *value, char *err, size_t errlen)
+{
+    double v[3];
+    int got = 0;
+    if (parse_numbers(value, v, 3, &got) != 0) {
+        if (got != 2) {
+            hs_set_err(err, errlen, "key '%s' takes PERIOD DURATION [START] (s), got '%s'", k->name, value);
+            return -1;
+        }
+        v[2] = 0.0;
+    }
+    if (v[0] < 0.0 || v[1] < 0.0 || v[2] < 0.0 || v[1] > v[0]) {
+        hs_set_err(err, errlen, "key '%s': need 0 <= DURATION <= PERIOD and START >= 0, got '%s'", k->name, value);
+        return -1;
+    }
+    memcpy(base, v, 3 * sizeof(double));
+    return 0;
+}
+
+/* the enumerations named by words: spike_axis, temp_profile, att_frame */
+static int set_choice(hs_scenario_t *sc, const hs_key_t *k, const char *value, char *err, size_t errlen)
+{
+    int c = -1;
+    switch (k->kind) {
+    case K_SPIKE_AXIS:
+        c = parse_choice(k->name, value, spike_axis_names, N_NAMES(spike_axis_names), err, errlen);
+        if (c >= 0) {
+            sc->spike_axis = (hs_spike_axis_t)c;
+        }
+        break;
+    case K_TEMP_PROFILE:
+        c = parse_choice(k->name, value, temp_profile_names, N_NAMES(temp_profile_names), err, errlen);
+        if (c >= 0) {
+            sc->temp_profile = (hs_temp_profile_t)c;
+        }
+        break;
+    default:
+        c = parse_choice(k->name, value, att_frame_names, N_NAMES(att_frame_names), err, errlen);
+        if (c >= 0) {
+            sc->att_frame = (hs_att_frame_t)c;
+        }
+        break;
+    }
+    return c >= 0 ? 0 : -1;
+}
+
 int hs_scenario_set(hs_scenario_t *sc, const char *key, const char *value, char *err, size_t errlen)
 {
     const hs_key_t *k = find_key(key);
     if (k == NULL) {
-        set_err(err, errlen, "unknown key '%s' (host_sim generate --help lists them)", key);
+        hs_set_err(err, errlen, "unknown key '%s' (host_sim generate --help lists them)", key);
         return -1;
     }
-    double v[9];
-    int got = 0;
     char *base = (char *)sc + k->offset;
     switch (k->kind) {
     case K_NUM:
-        if (parse_numbers(value, v, k->n, &got) != 0) {
-            if (got < 0) {
-                set_err(err, errlen, "key '%s': bad number in '%s'", key, value);
-            } else {
-                set_err(err, errlen, "key '%s' takes %d number%s, got %d", key, k->n,
-                        k->n > 1 ? "s" : "", got);
-            }
-            return -1;
-        }
-        for (int i = 0; i < k->n; ++i) {
-            if (v[i] < k->min || v[i] > k->max) {
-                set_err(err, errlen, "key '%s': %g is outside [%g, %g] %s", key, v[i], k->min,
-                        k->max, k->units);
-                return -1;
-            }
-        }
-        memcpy(base, v, (size_t)k->n * sizeof(double));
-        return 0;
+    case K_NUM13:
+        return set_numbers(k, base, value, err, errlen);
     case K_INT:
-        if (parse_numbers(value, v, 1, &got) != 0 || v[0] != floor(v[0])) {
-            set_err(err, errlen, "key '%s' takes one integer, got '%s'", key, value);
-            return -1;
-        }
-        if (v[0] < k->min || v[0] > k->max) {
-            set_err(err, errlen, "key '%s': %g is outside [%g, %g]", key, v[0], k->min, k->max);
-            return -1;
-        }
-        *(int *)(void *)base = (int)v[0];
-        return 0;
-    case K_SEED: {
-        char *end = NULL;
-        errno = 0;
-        while (isspace((unsigned char)*value)) {
-            ++value;
-        }
-        const unsigned long long s = strtoull(value, &end, 0);
-        if (end == value || errno != 0 || *end != '\0' || *value == '-') {
-            set_err(err, errlen, "key '%s' takes a non-negative integer, got '%s'", key, value);
-            return -1;
-        }
-        sc->seed = (uint64_t)s;
-        return 0;
-    }
+        return set_int(k, base, value, err, errlen);
+    case K_SEED:
+        return set_seed(sc, value, err, errlen);
     case K_STR:
         if (strlen(value) >= (size_t)k->n) {
-            set_err(err, errlen, "key '%s': value longer than %d characters", key, k->n - 1);
+            hs_set_err(err, errlen, "key '%s': value longer than %d characters", key, k->n - 1);
             return -1;
         }
         snprintf(base, (size_t)k->n, "%s", value);
         return 0;
     case K_MODE:
-        for (int m = HS_MODE_TUMBLE; m <= HS_MODE_PWM; ++m) {
-            if (strcmp(value, hs_mode_name((hs_mode_t)m)) == 0) {
-                sc->mode = (hs_mode_t)m;
-                return 0;
-            }
-        }
-        set_err(err, errlen, "key 'mode': '%s' is not tumble, bdot, slow or pwm", value);
-        return -1;
-    case K_EPOCH: {
-        double u = 0.0;
-        if (strlen(value) >= sizeof sc->epoch || hs_parse_utc(value, &u) != 0) {
-            set_err(err, errlen, "key 'epoch': '%s' is not a UTC time YYYY-MM-DDThh:mm:ssZ", value);
-            return -1;
-        }
-        snprintf(sc->epoch, sizeof sc->epoch, "%s", value);
-        sc->epoch_unix_s = u;
-        return 0;
-    }
+        return set_mode(sc, value, err, errlen);
+    case K_EPOCH:
+        return set_epoch(sc, value, err, errlen);
     case K_STEP:
-        if (strcmp(value, "none") == 0) {
-            sc->n_bias_steps = 0;
-            return 0;
-        }
-        if (parse_numbers(value, v, 4, &got) != 0 || v[0] < 0.0) {
-            set_err(err, errlen, "key 'bias_step' takes T DBX DBY DBZ (T >= 0 s, nT), got '%s'", value);
-            return -1;
-        }
-        if (sc->n_bias_steps >= HS_MAX_BIAS_STEPS) {
-            set_err(err, errlen, "key 'bias_step': more than %d steps", HS_MAX_BIAS_STEPS);
-            return -1;
-        }
-        memcpy(sc->bias_step[sc->n_bias_steps], v, 4 * sizeof(double));
-        sc->n_bias_steps++;
-        return 0;
     case K_DRIFT:
-        if (parse_numbers(value, v, 4, &got) != 0 || v[0] < 0.0) {
-            set_err(err, errlen, "key 'bias_drift' takes T0 RX RY RZ (T0 >= 0 s, nT/h), got '%s'", value);
-            return -1;
-        }
-        sc->drift_t0_s = v[0];
-        memcpy(sc->drift_nT_h, v + 1, 3 * sizeof(double));
-        return 0;
+        return set_step_or_drift(sc, k->kind, value, err, errlen);
+    case K_OUTAGE:
+        return set_outage(k, base, value, err, errlen);
+    case K_SPIKE_AXIS:
+    case K_TEMP_PROFILE:
+    case K_ATT_FRAME:
+        return set_choice(sc, k, value, err, errlen);
     }
-    set_err(err, errlen, "key '%s': internal error", key);
+    hs_set_err(err, errlen, "key '%s': internal error", key);
     return -1;
 }
 
@@ -309,13 +492,13 @@ int hs_scenario_set_assign(hs_scenario_t *sc, const char *assignment, char *err,
 {
     char buf[HS_LINE_MAX];
     if (strlen(assignment) >= sizeof buf) {
-        set_err(err, errlen, "'%.40s...': too long", assignment);
+        hs_set_err(err, errlen, "'%.40s...': too long", assignment);
         return -1;
     }
     snprintf(buf, sizeof buf, "%s", assignment);
     char *eq = strchr(buf, '=');
     if (eq == NULL) {
-        set_err(err, errlen, "'%s' is not key=value", assignment);
+        hs_set_err(err, errlen, "'%s' is not key=value", assignment);
         return -1;
     }
     *eq = '\0';
@@ -326,7 +509,7 @@ int hs_scenario_load_file(const char *path, hs_scenario_t *sc, char *err, size_t
 {
     FILE *f = fopen(path, "r");
     if (f == NULL) {
-        set_err(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        hs_set_err(err, errlen, "%s: cannot open: %s", path, strerror(errno));
         return -1;
     }
     char line[HS_LINE_MAX];
@@ -338,7 +521,7 @@ int hs_scenario_load_file(const char *path, hs_scenario_t *sc, char *err, size_t
     while (fgets(line, sizeof line, f) != NULL) {
         ++lineno;
         if (strchr(line, '\n') == NULL && !feof(f)) {
-            set_err(err, errlen, "%s:%d: line longer than %d characters", path, lineno, HS_LINE_MAX - 2);
+            hs_set_err(err, errlen, "%s:%d: line longer than %d characters", path, lineno, HS_LINE_MAX - 2);
             status = -1;
             break;
         }
@@ -352,7 +535,7 @@ int hs_scenario_load_file(const char *path, hs_scenario_t *sc, char *err, size_t
         }
         char *eq = strchr(s, '=');
         if (eq == NULL) {
-            set_err(err, errlen, "%s:%d: expected 'key = value', got '%s'", path, lineno, s);
+            hs_set_err(err, errlen, "%s:%d: expected 'key = value', got '%s'", path, lineno, s);
             status = -1;
             break;
         }
@@ -363,20 +546,20 @@ int hs_scenario_load_file(const char *path, hs_scenario_t *sc, char *err, size_t
         if (k != NULL && k->kind != K_STEP) {
             const size_t idx = (size_t)(k - keys);
             if (seen[idx] != 0) {
-                set_err(err, errlen, "%s:%d: key '%s' already set on line %d", path, lineno, key, seen[idx]);
+                hs_set_err(err, errlen, "%s:%d: key '%s' already set on line %d", path, lineno, key, seen[idx]);
                 status = -1;
                 break;
             }
             seen[idx] = lineno;
         }
         if (hs_scenario_set(sc, key, value, msg, sizeof msg) != 0) {
-            set_err(err, errlen, "%s:%d: %s", path, lineno, msg);
+            hs_set_err(err, errlen, "%s:%d: %s", path, lineno, msg);
             status = -1;
             break;
         }
     }
     if (status == 0 && ferror(f)) {
-        set_err(err, errlen, "%s: read error", path);
+        hs_set_err(err, errlen, "%s: read error", path);
         status = -1;
     }
     fclose(f);
@@ -399,34 +582,10 @@ void hs_scenario_misalignment(const hs_scenario_t *sc, double m_out[3][3])
     hs_mat3_mul(rz, t, m_out);
 }
 
-int hs_scenario_validate(const hs_scenario_t *sc, char *err, size_t errlen)
+int hs_scn_ipd(const double d6[6], double ipd[3][3])
 {
-    if (!(sc->rate_hz > 0.0) || !(sc->duration_s > 0.0) || sc->duration_s * sc->rate_hz > HS_MAX_SAMPLES) {
-        set_err(err, errlen, "rate_hz and duration must be positive, at most %.0f samples", HS_MAX_SAMPLES);
-        return -1;
-    }
-    if (sc->igrf_degree < 1 || sc->igrf_degree > 13) {
-        set_err(err, errlen, "igrf_degree must be 1..13");
-        return -1;
-    }
-    const double a = HS_RE_KM + sc->alt_km;
-    if (!(sc->ecc >= 0.0 && sc->ecc < 1.0) || a * (1.0 - sc->ecc) < HS_RE_KM + HS_PERIGEE_MIN_KM) {
-        set_err(err, errlen, "orbit: perigee (alt, ecc) below %.0f km", HS_PERIGEE_MIN_KM);
-        return -1;
-    }
-    hs_rigid_t rb;
-    const double w0[3] = {0, 0, 0};
-    if (hs_rigid_init(&rb, sc->inertia, sc->q0, w0) != 0) {
-        set_err(err, errlen, "inertia must be positive definite and q0 non-zero");
-        return -1;
-    }
-    if (hs_dot3(sc->slow_axis, sc->slow_axis) <= 0.0) {
-        set_err(err, errlen, "slow_axis must be non-zero");
-        return -1;
-    }
     /* I + D positive definite (Sylvester): the model is then invertible */
-    double ipd[3][3];
-    hs_sym3_from6(sc->D, ipd);
+    hs_sym3_from6(d6, ipd);
     for (int i = 0; i < 3; ++i) {
         ipd[i][i] += 1.0;
     }
@@ -434,15 +593,112 @@ int hs_scenario_validate(const hs_scenario_t *sc, char *err, size_t errlen)
     const double m3 = ipd[0][0] * (ipd[1][1] * ipd[2][2] - ipd[1][2] * ipd[2][1])
                       - ipd[0][1] * (ipd[1][0] * ipd[2][2] - ipd[1][2] * ipd[2][0])
                       + ipd[0][2] * (ipd[1][0] * ipd[2][1] - ipd[1][1] * ipd[2][0]);
-    if (!(ipd[0][0] > 0.0) || !(m2 > 0.0) || !(m3 > 0.0)) {
-        set_err(err, errlen, "I + D must be positive definite");
+    return ipd[0][0] > 0.0 && m2 > 0.0 && m3 > 0.0;
+}
+
+static int any_nonzero(const double *v, int n)
+{
+    for (int i = 0; i < n; ++i) {
+        if (v[i] != 0.0) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int aux_used(const hs_aux_t *a)
+{
+    return a->sun_A != 0.0 || a->eclipse_A != 0.0 || a->noise_A != 0.0 || a->lsb_A != 0.0
+           || any_nonzero(a->panel, 3) || any_nonzero(a->G_nT_A, 3);
+}
+
+/* The keys of the adaptive, temperature and attitude terms: each needs the
+ * switch that makes it act, so that a forgotten switch is an error rather
+ * than a silently ignored key. */
+static int validate_extensions(const hs_scenario_t *sc, char *err, size_t errlen)
+{
+    for (int i = 0; i < 3; ++i) {
+        if (sc->duty_mask[i] != 0.0 && sc->duty_mask[i] != 1.0) {
+            hs_set_err(err, errlen, "duty_mask: each entry must be 0 or 1");
+            return -1;
+        }
+    }
+    if (any_nonzero(sc->D_wave + 1, 6) && !(sc->D_wave[0] > 0.0)) {
+        hs_set_err(err, errlen, "D_wave: the period must be positive");
         return -1;
     }
-    if (sc->lag != 0 && sc->lag != 1) {
-        set_err(err, errlen, "lag must be 0 or 1");
+    if (sc->spike_size_nT[0] > sc->spike_size_nT[1]) {
+        hs_set_err(err, errlen, "spike_size: MIN must not exceed MAX");
+        return -1;
+    }
+    if (sc->spike_rate > 0.0 && !(sc->spike_size_nT[1] > 0.0)) {
+        hs_set_err(err, errlen, "spike_rate > 0 needs spike_size");
+        return -1;
+    }
+    if (sc->temp_profile == HS_TEMP_NONE
+        && (any_nonzero(sc->bias_temp_nT_C, 3) || any_nonzero(sc->D_temp_C, 3))) {
+        hs_set_err(err, errlen, "bias_temp and D_temp need temp_profile = orbit");
+        return -1;
+    }
+    for (int j = sc->n_aux; j < HS_MAX_AUX; ++j) {
+        if (aux_used(&sc->aux[j])) {
+            hs_set_err(err, errlen, "aux%d_* keys given but aux_channels = %d", j + 1, sc->n_aux);
+            return -1;
+        }
+    }
+    if (sc->att_frame == HS_ATT_NONE
+        && (any_nonzero(sc->att_sigma_deg, 3) || sc->att_sigma_max_deg != 0.0 || sc->att_sigma_factor != 1.0
+            || sc->att_outage_s[0] != 0.0)) {
+        hs_set_err(err, errlen, "att_error, att_error_max, att_sigma_factor and att_outage need att_frame = eci or ecef");
+        return -1;
+    }
+    if (sc->att_sigma_max_deg > 0.0
+        && (sc->att_sigma_deg[1] != sc->att_sigma_deg[0] || sc->att_sigma_deg[2] != sc->att_sigma_deg[0])) {
+        hs_set_err(err, errlen, "att_error_max needs an isotropic att_error (one number)");
+        return -1;
+    }
+    if (sc->att_outage_s[0] > 0.0 && !(sc->att_outage_s[1] > 0.0)) {
+        hs_set_err(err, errlen, "att_outage: the duration must be positive when the period is");
         return -1;
     }
     return 0;
+}
+
+int hs_scenario_validate(const hs_scenario_t *sc, char *err, size_t errlen)
+{
+    if (!(sc->rate_hz > 0.0) || !(sc->duration_s > 0.0) || sc->duration_s * sc->rate_hz > HS_MAX_SAMPLES) {
+        hs_set_err(err, errlen, "rate_hz and duration must be positive, at most %.0f samples", HS_MAX_SAMPLES);
+        return -1;
+    }
+    if (sc->igrf_degree < 1 || sc->igrf_degree > 13) {
+        hs_set_err(err, errlen, "igrf_degree must be 1..13");
+        return -1;
+    }
+    const double a = HS_RE_KM + sc->alt_km;
+    if (!(sc->ecc >= 0.0 && sc->ecc < 1.0) || a * (1.0 - sc->ecc) < HS_RE_KM + HS_PERIGEE_MIN_KM) {
+        hs_set_err(err, errlen, "orbit: perigee (alt, ecc) below %.0f km", HS_PERIGEE_MIN_KM);
+        return -1;
+    }
+    hs_rigid_t rb;
+    const double w0[3] = {0, 0, 0};
+    if (hs_rigid_init(&rb, sc->inertia, sc->q0, w0) != 0) {
+        hs_set_err(err, errlen, "inertia must be positive definite and q0 non-zero");
+        return -1;
+    }
+    if (hs_dot3(sc->slow_axis, sc->slow_axis) <= 0.0) {
+        hs_set_err(err, errlen, "slow_axis must be non-zero");
+        return -1;
+    }
+    double ipd[3][3];
+    if (!hs_scn_ipd(sc->D, ipd)) {
+        hs_set_err(err, errlen, "I + D must be positive definite");
+        return -1;
+    }
+    if (sc->lag != 0 && sc->lag != 1) {
+        hs_set_err(err, errlen, "lag must be 0 or 1");
+        return -1;
+    }
+    return validate_extensions(sc, err, errlen);
 }
 
 static void print_default(FILE *out, const hs_key_t *k, const hs_scenario_t *d)
@@ -463,6 +719,15 @@ static void print_default(FILE *out, const hs_key_t *k, const hs_scenario_t *d)
     case K_EPOCH: fprintf(out, "%s", d->epoch); break;
     case K_STEP: fprintf(out, "none"); break;
     case K_DRIFT: fprintf(out, "0 0 0 0"); break;
+    case K_NUM13: {
+        const double *v = (const double *)(const void *)base;
+        fprintf(out, "%g", v[0]);
+        break;
+    }
+    case K_OUTAGE: fprintf(out, "0 0"); break;
+    case K_SPIKE_AXIS: fprintf(out, "%s", hs_spike_axis_name(d->spike_axis)); break;
+    case K_TEMP_PROFILE: fprintf(out, "%s", hs_temp_profile_name(d->temp_profile)); break;
+    case K_ATT_FRAME: fprintf(out, "%s", hs_att_frame_name(d->att_frame)); break;
     }
 }
 
@@ -472,7 +737,7 @@ void hs_scenario_print_keys(FILE *out)
     hs_scenario_defaults(&d);
     fprintf(out, "scenario keys (key = value; vectors: numbers separated by spaces or commas):\n");
     for (size_t i = 0; i < N_KEYS; ++i) {
-        fprintf(out, "  %-14s [%s] default: ", keys[i].name, keys[i].units);
+        fprintf(out, "  %-16s [%s] default: ", keys[i].name, keys[i].units);
         print_default(out, &keys[i], &d);
         fprintf(out, "\n      %s\n", keys[i].help);
     }

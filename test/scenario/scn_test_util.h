@@ -51,7 +51,7 @@ static inline long scn_read_log(const char *path, scn_row_t **rows)
     }
     long cap = 1024, n = 0;
     scn_row_t *r = malloc((size_t)cap * sizeof *r);
-    char line[512];
+    char line[1024];
     int header = 0;
     while (r != NULL && fgets(line, sizeof line, f) != NULL) {
         if (line[0] == '#') {
@@ -77,14 +77,17 @@ static inline long scn_read_log(const char *path, scn_row_t **rows)
         }
         scn_row_t *x = &r[n];
         memset(x, 0, sizeof *x);
-        /* split on commas, keeping empty fields */
+        /* split on commas, keeping empty fields; optional columns after utc are ignored */
         char *fields[12];
         int nf = 0;
         char *p = line;
         fields[nf++] = p;
-        while (*p != '\0' && nf < 12) {
+        while (*p != '\0') {
             if (*p == ',') {
                 *p = '\0';
+                if (nf == 12) {
+                    break;
+                }
                 fields[nf++] = p + 1;
             }
             ++p;
@@ -111,6 +114,101 @@ static inline long scn_read_log(const char *path, scn_row_t **rows)
     fclose(f);
     *rows = r;
     return r != NULL ? n : -1;
+}
+
+/* A log as a table: every column by name, empty fields as NaN. */
+#define SCN_MAX_COLS 32
+typedef struct {
+    int ncols;
+    long nrows;
+    char names[SCN_MAX_COLS][24];
+    double *v; /* nrows x ncols, row-major; the utc column is NaN */
+} scn_table_t;
+
+static inline int scn_col(const scn_table_t *t, const char *name)
+{
+    for (int c = 0; c < t->ncols; ++c) {
+        if (strcmp(t->names[c], name) == 0) {
+            return c;
+        }
+    }
+    return -1;
+}
+
+static inline double scn_at(const scn_table_t *t, long row, int col)
+{
+    return t->v[row * t->ncols + col];
+}
+
+/* Read any log of the generator; returns the row count or -1. */
+static inline long scn_read_table(const char *path, scn_table_t *t)
+{
+    memset(t, 0, sizeof *t);
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        return -1;
+    }
+    char line[2048];
+    long cap = 0;
+    int ok = 1;
+    while (ok && fgets(line, sizeof line, f) != NULL) {
+        if (line[0] == '#') {
+            continue;
+        }
+        line[strcspn(line, "\r\n")] = '\0';
+        char *fields[SCN_MAX_COLS];
+        int nf = 0;
+        char *p = line;
+        fields[nf++] = p;
+        for (; *p != '\0'; ++p) {
+            if (*p == ',') {
+                *p = '\0';
+                if (nf == SCN_MAX_COLS) {
+                    ok = 0;
+                    break;
+                }
+                fields[nf++] = p + 1;
+            }
+        }
+        if (t->ncols == 0) {
+            t->ncols = nf;
+            for (int c = 0; c < nf; ++c) {
+                snprintf(t->names[c], sizeof t->names[c], "%s", fields[c]);
+            }
+            continue;
+        }
+        if (nf != t->ncols) {
+            ok = 0;
+            break;
+        }
+        if (t->nrows == cap) {
+            cap = cap > 0 ? 2 * cap : 4096;
+            double *nv = realloc(t->v, (size_t)cap * (size_t)t->ncols * sizeof *nv);
+            if (nv == NULL) {
+                ok = 0;
+                break;
+            }
+            t->v = nv;
+        }
+        for (int c = 0; c < nf; ++c) {
+            const int text = strcmp(t->names[c], "utc") == 0;
+            t->v[t->nrows * t->ncols + c] = (fields[c][0] == '\0' || text) ? (double)NAN : atof(fields[c]);
+        }
+        t->nrows++;
+    }
+    fclose(f);
+    if (!ok) {
+        free(t->v);
+        t->v = NULL;
+        return -1;
+    }
+    return t->nrows;
+}
+
+static inline void scn_table_free(scn_table_t *t)
+{
+    free(t->v);
+    t->v = NULL;
 }
 
 /* Whole file into a malloc'd string. */
