@@ -51,7 +51,7 @@ typedef struct {
     double ipd0[3][3], ipd0_inv[3][3]; /* I + D0 and its inverse */
     double steps[HS_MAX_BIAS_STEPS][4]; /* sorted by time */
     int scale_varies; /* D depends on time or temperature */
-    int spikes_on, temp_on, att_on, att_aniso;
+    int spikes_on, temp_on, att_on;
     hs_rng_t rng_noise, rng_duty, rng_fault, rng_spike, rng_temp, rng_aux, rng_att;
     double dt, h_sub, clip;
     uint64_t n_samples;
@@ -112,22 +112,6 @@ static int field_at(const hs_scenario_t *sc, const hs_orbit_t *orb, double t_s, 
         p->h_e[i] = f.ecef_nT[i];
     }
     hs_ecef_to_inertial(p->gmst, p->h_e, p->h_i);
-    return 0;
-}
-
-static int cmp_step(const void *a, const void *b)
-{
-    const double ta = ((const double *)a)[0], tb = ((const double *)b)[0];
-    return (ta > tb) - (ta < tb);
-}
-
-static int any_nonzero(const double *v, int n)
-{
-    for (int i = 0; i < n; ++i) {
-        if (v[i] != 0.0) {
-            return 1;
-        }
-    }
     return 0;
 }
 
@@ -273,14 +257,11 @@ static int setup_sensor(hs_run_t *run, char *err, size_t errlen)
         hs_set_err(err, errlen, "I + D is singular");
         return -1;
     }
-    memcpy(run->steps, sc->bias_step, sizeof run->steps);
-    qsort(run->steps, (size_t)sc->n_bias_steps, sizeof run->steps[0], cmp_step);
+    hs_scn_sorted_steps(sc, run->steps);
     run->temp_on = sc->temp_profile != HS_TEMP_NONE;
-    run->scale_varies = any_nonzero(sc->D_drift_h, 6) || any_nonzero(sc->D_wave + 1, 6)
-                        || (run->temp_on && any_nonzero(sc->D_temp_C, 3));
+    run->scale_varies = hs_scn_D_time_varies(sc) || (run->temp_on && hs_scn_any_nonzero(sc->D_temp_C, 3));
     run->spikes_on = sc->spike_rate > 0.0;
     run->att_on = sc->att_frame != HS_ATT_NONE;
-    run->att_aniso = sc->att_sigma_deg[1] != sc->att_sigma_deg[0] || sc->att_sigma_deg[2] != sc->att_sigma_deg[0];
     /* the clipping level is the largest whole LSB within the range */
     run->clip = (sc->lsb_nT > 0.0) ? floor(sc->range_nT / sc->lsb_nT) * sc->lsb_nT : sc->range_nT;
     return 0;

@@ -596,7 +596,7 @@ int hs_scn_ipd(const double d6[6], double ipd[3][3])
     return ipd[0][0] > 0.0 && m2 > 0.0 && m3 > 0.0;
 }
 
-static int any_nonzero(const double *v, int n)
+int hs_scn_any_nonzero(const double *v, int n)
 {
     for (int i = 0; i < n; ++i) {
         if (v[i] != 0.0) {
@@ -606,10 +606,32 @@ static int any_nonzero(const double *v, int n)
     return 0;
 }
 
+static int cmp_step(const void *a, const void *b)
+{
+    const double ta = ((const double *)a)[0], tb = ((const double *)b)[0];
+    return (ta > tb) - (ta < tb);
+}
+
+void hs_scn_sorted_steps(const hs_scenario_t *sc, double steps[][4])
+{
+    memcpy(steps, sc->bias_step, sizeof sc->bias_step);
+    qsort(steps, (size_t)sc->n_bias_steps, sizeof steps[0], cmp_step);
+}
+
+int hs_scn_D_time_varies(const hs_scenario_t *sc)
+{
+    return hs_scn_any_nonzero(sc->D_drift_h, 6) || hs_scn_any_nonzero(sc->D_wave + 1, 6);
+}
+
+int hs_scn_att_aniso(const hs_scenario_t *sc)
+{
+    return sc->att_sigma_deg[1] != sc->att_sigma_deg[0] || sc->att_sigma_deg[2] != sc->att_sigma_deg[0];
+}
+
 static int aux_used(const hs_aux_t *a)
 {
     return a->sun_A != 0.0 || a->eclipse_A != 0.0 || a->noise_A != 0.0 || a->lsb_A != 0.0
-           || any_nonzero(a->panel, 3) || any_nonzero(a->G_nT_A, 3);
+           || hs_scn_any_nonzero(a->panel, 3) || hs_scn_any_nonzero(a->G_nT_A, 3);
 }
 
 /* The keys of the adaptive, temperature and attitude terms: each needs the
@@ -623,7 +645,7 @@ static int validate_extensions(const hs_scenario_t *sc, char *err, size_t errlen
             return -1;
         }
     }
-    if (any_nonzero(sc->D_wave + 1, 6) && !(sc->D_wave[0] > 0.0)) {
+    if (hs_scn_any_nonzero(sc->D_wave + 1, 6) && !(sc->D_wave[0] > 0.0)) {
         hs_set_err(err, errlen, "D_wave: the period must be positive");
         return -1;
     }
@@ -636,7 +658,7 @@ static int validate_extensions(const hs_scenario_t *sc, char *err, size_t errlen
         return -1;
     }
     if (sc->temp_profile == HS_TEMP_NONE
-        && (any_nonzero(sc->bias_temp_nT_C, 3) || any_nonzero(sc->D_temp_C, 3))) {
+        && (hs_scn_any_nonzero(sc->bias_temp_nT_C, 3) || hs_scn_any_nonzero(sc->D_temp_C, 3))) {
         hs_set_err(err, errlen, "bias_temp and D_temp need temp_profile = orbit");
         return -1;
     }
@@ -647,13 +669,12 @@ static int validate_extensions(const hs_scenario_t *sc, char *err, size_t errlen
         }
     }
     if (sc->att_frame == HS_ATT_NONE
-        && (any_nonzero(sc->att_sigma_deg, 3) || sc->att_sigma_max_deg != 0.0 || sc->att_sigma_factor != 1.0
+        && (hs_scn_any_nonzero(sc->att_sigma_deg, 3) || sc->att_sigma_max_deg != 0.0 || sc->att_sigma_factor != 1.0
             || sc->att_outage_s[0] != 0.0)) {
         hs_set_err(err, errlen, "att_error, att_error_max, att_sigma_factor and att_outage need att_frame = eci or ecef");
         return -1;
     }
-    if (sc->att_sigma_max_deg > 0.0
-        && (sc->att_sigma_deg[1] != sc->att_sigma_deg[0] || sc->att_sigma_deg[2] != sc->att_sigma_deg[0])) {
+    if (sc->att_sigma_max_deg > 0.0 && hs_scn_att_aniso(sc)) {
         hs_set_err(err, errlen, "att_error_max needs an isotropic att_error (one number)");
         return -1;
     }

@@ -9,6 +9,7 @@
 
 #include "hs_json.h"
 #include "hs_scenario.h"
+#include "hs_scn_util.h"
 #include "hs_text.h"
 
 /* Columns of the log; the optional ones in this order after utc. */
@@ -22,11 +23,6 @@ typedef struct {
     size_t n_spikes, cap_spikes;
     int oom;
 } hs_writer_t;
-
-static int att_aniso(const hs_scenario_t *sc)
-{
-    return sc->att_sigma_deg[1] != sc->att_sigma_deg[0] || sc->att_sigma_deg[2] != sc->att_sigma_deg[0];
-}
 
 static void write_header(FILE *f, const hs_scenario_t *sc)
 {
@@ -51,7 +47,7 @@ static void write_header(FILE *f, const hs_scenario_t *sc)
     }
     if (sc->att_frame != HS_ATT_NONE) {
         fputs(",qw,qx,qy,qz,att_sigma_deg", f);
-        if (att_aniso(sc)) {
+        if (hs_scn_att_aniso(sc)) {
             fputs(",att_sigma_x_deg,att_sigma_y_deg,att_sigma_z_deg", f);
         }
         fputs(",hx,hy,hz", f);
@@ -141,27 +137,11 @@ static void json_mat3(FILE *f, const double m[3][3])
     fputc(']', f);
 }
 
-static int any_nonzero(const double *v, int n)
-{
-    for (int i = 0; i < n; ++i) {
-        if (v[i] != 0.0) {
-            return 1;
-        }
-    }
-    return 0;
-}
-
-static int cmp_step(const void *a, const void *b)
-{
-    const double ta = ((const double *)a)[0], tb = ((const double *)b)[0];
-    return (ta > tb) - (ta < tb);
-}
-
 /* The sections of the adaptive-filter terms (each only when on). */
 static void truth_adaptive(FILE *f, const hs_scenario_t *sc, const hs_truth_t *tr, const uint64_t *spike_index,
                            size_t n_spike)
 {
-    if (any_nonzero(sc->noise_nominal_nT, 3)) {
+    if (hs_scn_any_nonzero(sc->noise_nominal_nT, 3)) {
         fprintf(f, ",\n  \"noise_nominal_nT\": ");
         json_vec(f, sc->noise_nominal_nT, 3);
     }
@@ -169,7 +149,7 @@ static void truth_adaptive(FILE *f, const hs_scenario_t *sc, const hs_truth_t *t
         fprintf(f, ",\n  \"duty_mask\": ");
         json_vec(f, sc->duty_mask, 3);
     }
-    const int d_time = any_nonzero(sc->D_drift_h, 6) || any_nonzero(sc->D_wave + 1, 6);
+    const int d_time = hs_scn_D_time_varies(sc);
     if (d_time) {
         fprintf(f, ",\n  \"D_variation\": {\"drift_per_h\": ");
         json_vec(f, sc->D_drift_h, 6);
@@ -177,7 +157,7 @@ static void truth_adaptive(FILE *f, const hs_scenario_t *sc, const hs_truth_t *t
         json_vec(f, sc->D_wave + 1, 6);
         fputc('}', f);
     }
-    if (d_time || (sc->temp_profile != HS_TEMP_NONE && any_nonzero(sc->D_temp_C, 3))) {
+    if (d_time || (sc->temp_profile != HS_TEMP_NONE && hs_scn_any_nonzero(sc->D_temp_C, 3))) {
         fprintf(f, ",\n  \"D_final\": ");
         json_vec(f, tr->D_final, 6);
     }
@@ -241,12 +221,11 @@ int hs_scenario_write_truth_json(const hs_scenario_t *sc, const hs_truth_t *tr, 
 {
     double mis[3][3];
     hs_scenario_misalignment(sc, mis);
-    double(*steps)[4] = malloc(sizeof(double[HS_MAX_BIAS_STEPS][4]));
+    double(*steps)[4] = malloc(sizeof sc->bias_step);
     if (steps == NULL) {
         return -1;
     }
-    memcpy(steps, sc->bias_step, sizeof(double[HS_MAX_BIAS_STEPS][4]));
-    qsort(steps, (size_t)sc->n_bias_steps, sizeof steps[0], cmp_step);
+    hs_scn_sorted_steps(sc, steps);
 
     fprintf(f, "{\n  \"format\": \"magcal-scenario-truth-1\",\n  \"scenario\": ");
     hs_json_str(f, sc->name);
@@ -329,7 +308,7 @@ int hs_scenario_write(const hs_scenario_t *sc, const char *log_path, const char 
     hs_writer_t w;
     memset(&w, 0, sizeof w);
     w.sc = sc;
-    w.att_aniso = att_aniso(sc);
+    w.att_aniso = hs_scn_att_aniso(sc);
     if (log_path != NULL) {
         w.log = fopen(log_path, "w");
         if (w.log == NULL) {

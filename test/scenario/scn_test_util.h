@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* Helpers shared by the scenario tests: preset paths, a reader for the log
- * CSV and a minimal reader of numbers in the truth JSON. */
+/* Helpers shared by the scenario tests (include cmocka.h first): setting
+ * keys and writing, preset paths, readers for the log CSV and a minimal
+ * reader of numbers in the truth JSON. */
 #ifndef SCN_TEST_UTIL_H
 #define SCN_TEST_UTIL_H
 
@@ -14,6 +15,24 @@
 #ifndef SCN_SOURCE_DIR_FALLBACK
 #define SCN_SOURCE_DIR_FALLBACK "."
 #endif
+
+/* Set a key or fail the test (cmocka.h is included before this header). */
+static inline void scn_set_ok(hs_scenario_t *sc, const char *key, const char *value)
+{
+    char err[256];
+    if (hs_scenario_set(sc, key, value, err, sizeof err) != 0) {
+        fail_msg("%s=%s: %s", key, value, err);
+    }
+}
+
+/* Write the log and/or truth or fail the test. */
+static inline void scn_write_ok(const hs_scenario_t *sc, const char *log, const char *truth, hs_truth_t *tr)
+{
+    char err[512];
+    if (hs_scenario_write(sc, log, truth, tr, err, sizeof err) != 0) {
+        fail_msg("%s", err);
+    }
+}
 
 /* Path of a preset, from MAGCAL_SOURCE_DIR (set by ctest) or the source tree. */
 static inline void scn_preset_path(const char *name, char *buf, size_t len)

@@ -15,28 +15,12 @@
 #include "hs_vec.h"
 #include "scn_test_util.h"
 
-static void set_ok(hs_scenario_t *sc, const char *key, const char *value)
-{
-    char err[256];
-    if (hs_scenario_set(sc, key, value, err, sizeof err) != 0) {
-        fail_msg("%s=%s: %s", key, value, err);
-    }
-}
-
-static void write_ok(const hs_scenario_t *sc, const char *log, const char *truth, hs_truth_t *tr)
-{
-    char err[512];
-    if (hs_scenario_write(sc, log, truth, tr, err, sizeof err) != 0) {
-        fail_msg("%s", err);
-    }
-}
-
 /* noise, quantisation and saturation off: the reading is the model exactly */
 static void exact(hs_scenario_t *sc)
 {
-    set_ok(sc, "noise", "0 0 0");
-    set_ok(sc, "lsb", "0");
-    set_ok(sc, "range", "0");
+    scn_set_ok(sc, "noise", "0 0 0");
+    scn_set_ok(sc, "lsb", "0");
+    scn_set_ok(sc, "range", "0");
 }
 
 /* (I + D) B - K u_eff - M A H: the bias the reading carries (plus any spike) */
@@ -89,7 +73,7 @@ static void test_presets_unchanged(void **state)
         assert_int_equal(scn_load_preset(golden[p].name, &sc), 0);
         /* the truth names the file as given on the command line */
         snprintf(sc.source, sizeof sc.source, "host_sim/scenarios/%s.scn", golden[p].name);
-        write_ok(&sc, "scn_gold.csv", "scn_gold.json", NULL);
+        scn_write_ok(&sc, "scn_gold.csv", "scn_gold.json", NULL);
         long lc = 0, lj = 0;
         char *c = scn_slurp("scn_gold.csv", &lc), *j = scn_slurp("scn_gold.json", &lj);
         assert_non_null(c);
@@ -188,13 +172,13 @@ static void test_many_steps(void **state)
     (void)state;
     hs_scenario_t sc;
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "duration", "400");
+    scn_set_ok(&sc, "duration", "400");
     char v[64];
     for (int j = 0; j < 20; ++j) {
         snprintf(v, sizeof v, "%d %d 0 %d", 390 - 10 * j, 100 + j, -j);
-        set_ok(&sc, "bias_step", v);
+        scn_set_ok(&sc, "bias_step", v);
     }
-    write_ok(&sc, NULL, "scn_steps.json", NULL);
+    scn_write_ok(&sc, NULL, "scn_steps.json", NULL);
     char *json = scn_slurp("scn_steps.json", NULL);
     assert_non_null(json);
     double got[80];
@@ -206,7 +190,7 @@ static void test_many_steps(void **state)
     free(json);
     char err[256];
     for (int j = 20; j < HS_MAX_BIAS_STEPS; ++j) {
-        set_ok(&sc, "bias_step", "1 1 1 1");
+        scn_set_ok(&sc, "bias_step", "1 1 1 1");
     }
     assert_int_equal(hs_scenario_set(&sc, "bias_step", "1 1 1 1", err, sizeof err), -1);
     assert_non_null(strstr(err, "more than"));
@@ -242,7 +226,7 @@ static void test_drift_10d(void **state)
         assert_true(fabs(sc.drift_nT_h[i]) == 5.0);
     }
     exact(&sc);
-    set_ok(&sc, "duration", "21600");
+    scn_set_ok(&sc, "duration", "21600");
     drift_ctx_t c = {&sc, 0.0};
     hs_truth_t tr;
     char err[256];
@@ -287,12 +271,12 @@ static void test_scale_variation(void **state)
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("pwm_lag1", &sc), 0);
     exact(&sc);
-    set_ok(&sc, "duration", "6000");
-    set_ok(&sc, "D_drift", "0.001 -0.0005 0 0.0002 0 0");
-    set_ok(&sc, "D_wave", "2000 0 0.002 0 0 -0.001 0");
+    scn_set_ok(&sc, "duration", "6000");
+    scn_set_ok(&sc, "D_drift", "0.001 -0.0005 0 0.0002 0 0");
+    scn_set_ok(&sc, "D_wave", "2000 0 0.002 0 0 -0.001 0");
     scale_ctx_t c = {&sc, 0.0, 0.0, 0.0};
     hs_truth_t tr;
-    write_ok(&sc, NULL, "scn_scale.json", &tr);
+    scn_write_ok(&sc, NULL, "scn_scale.json", &tr);
     char err[256];
     assert_int_equal(hs_scenario_run(&sc, scale_cb, &c, NULL, err, sizeof err), 0);
     print_message("D(t): formula %.1e, reading vs D(t) %.2e nT, vs D0 %.1f nT\n", c.max_formula, c.max_model, c.max_const);
@@ -390,7 +374,7 @@ static void test_spikes(void **state)
     assert_true(c->max_clean < 1e-6);
     assert_int_equal(tr.valid, tr.samples - tr.spikes);
     /* the truth lists the indices */
-    write_ok(&sc, "scn_spikes.csv", "scn_spikes.json", NULL);
+    scn_write_ok(&sc, "scn_spikes.csv", "scn_spikes.json", NULL);
     char *json = scn_slurp("scn_spikes.json", NULL);
     assert_non_null(json);
     const char *sp = strstr(json, "\"spikes\":");
@@ -407,13 +391,13 @@ static void test_spikes(void **state)
     free(idx);
     free(json);
     /* perpendicular spikes: orthogonal to the true field */
-    set_ok(&sc, "spike_axis", "perp");
+    scn_set_ok(&sc, "spike_axis", "perp");
     run_spikes(&sc, c, &tr);
     assert_true(c->n > 50);
     assert_true(c->max_perp_dot < 1e-12);
     assert_true(c->max_spike_err < 1e-6);
     /* random axis: each spike on one axis, all three used */
-    set_ok(&sc, "spike_axis", "random");
+    scn_set_ok(&sc, "spike_axis", "random");
     run_spikes(&sc, c, &tr);
     assert_true(c->max_off_axis > 0.0);
     free(c);
@@ -427,9 +411,9 @@ static void test_noise_nominal(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("noise_x2.5", &sc), 0);
-    set_ok(&sc, "lsb", "0");
+    scn_set_ok(&sc, "lsb", "0");
     hs_truth_t tr;
-    write_ok(&sc, NULL, "scn_noise.json", &tr);
+    scn_write_ok(&sc, NULL, "scn_noise.json", &tr);
     const double tol = 4.0 * 250.0 / sqrt(2.0 * (double)tr.valid);
     print_message("noise_x2.5: floor %.2f nT (true sigma 250, nominal 100)\n", tr.noise_floor_nT);
     assert_true(fabs(tr.noise_floor_nT - 250.0) < tol);
@@ -449,8 +433,8 @@ static void test_coils_idle(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("coils_idle", &sc), 0);
-    set_ok(&sc, "duration", "3000");
-    write_ok(&sc, "scn_idle.csv", "scn_idle.json", NULL);
+    scn_set_ok(&sc, "duration", "3000");
+    scn_write_ok(&sc, "scn_idle.csv", "scn_idle.json", NULL);
     scn_row_t *rows = NULL;
     const long n = scn_read_log("scn_idle.csv", &rows);
     assert_int_equal(n, 3000);
@@ -471,9 +455,9 @@ static void test_coils_idle(void **state)
     free(json);
     /* the mask holds in B-dot too */
     assert_int_equal(scn_load_preset("bdot", &sc), 0);
-    set_ok(&sc, "duration", "500");
-    set_ok(&sc, "duty_mask", "0 1 0");
-    write_ok(&sc, "scn_idle.csv", NULL, NULL);
+    scn_set_ok(&sc, "duration", "500");
+    scn_set_ok(&sc, "duty_mask", "0 1 0");
+    scn_write_ok(&sc, "scn_idle.csv", NULL, NULL);
     assert_int_equal(scn_read_log("scn_idle.csv", &rows), 500);
     double mx[3] = {0, 0, 0};
     for (long k = 0; k < 500; ++k) {
@@ -511,24 +495,24 @@ static void test_errors(void **state)
     hs_scenario_defaults(&sc);
     assert_int_equal(hs_scenario_set(&sc, "spike_axis", "w", err, sizeof err), -1);
     assert_non_null(strstr(err, "x, y, z, random, perp"));
-    set_ok(&sc, "spike_rate", "0.01");
+    scn_set_ok(&sc, "spike_rate", "0.01");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "spike_size"));
-    set_ok(&sc, "spike_size", "100 50");
+    scn_set_ok(&sc, "spike_size", "100 50");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "MIN"));
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "duty_mask", "1 0.5 1");
+    scn_set_ok(&sc, "duty_mask", "1 0.5 1");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "duty_mask"));
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "D_wave", "0 0.001 0 0 0 0 0");
+    scn_set_ok(&sc, "D_wave", "0 0.001 0 0 0 0 0");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "period"));
     /* a D that leaves I + D(t) singular during the run */
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "D_drift", "-1 0 0 0 0 0");
-    set_ok(&sc, "duration", "4000");
+    scn_set_ok(&sc, "D_drift", "-1 0 0 0 0 0");
+    scn_set_ok(&sc, "duration", "4000");
     assert_int_equal(hs_scenario_run(&sc, NULL, NULL, NULL, err, sizeof err), -1);
     assert_non_null(strstr(err, "positive definite at t ="));
 }

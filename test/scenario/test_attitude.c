@@ -15,22 +15,6 @@
 #include "hs_vec.h"
 #include "scn_test_util.h"
 
-static void set_ok(hs_scenario_t *sc, const char *key, const char *value)
-{
-    char err[256];
-    if (hs_scenario_set(sc, key, value, err, sizeof err) != 0) {
-        fail_msg("%s=%s: %s", key, value, err);
-    }
-}
-
-static void write_ok(const hs_scenario_t *sc, const char *log, const char *truth, hs_truth_t *tr)
-{
-    char err[512];
-    if (hs_scenario_write(sc, log, truth, tr, err, sizeof err) != 0) {
-        fail_msg("%s", err);
-    }
-}
-
 /* The true attitude of each sample, kept while the log is written. */
 typedef struct {
     long n;
@@ -131,7 +115,7 @@ static void run_attitude(const char *preset, const char *const *sets, int n_sets
 {
     assert_int_equal(scn_load_preset(preset, sc), 0);
     for (int j = 0; j < n_sets; j += 2) {
-        set_ok(sc, sets[j], sets[j + 1]);
+        scn_set_ok(sc, sets[j], sets[j + 1]);
     }
     memset(c, 0, sizeof *c);
     c->sc = sc;
@@ -143,7 +127,7 @@ static void run_attitude(const char *preset, const char *const *sets, int n_sets
     assert_true(c->q_true != NULL && c->h_body != NULL && c->h_sensor != NULL);
     char err[256];
     assert_int_equal(hs_scenario_run(sc, att_cb, c, tr, err, sizeof err), 0);
-    write_ok(sc, "scn_att.csv", "scn_att.json", NULL);
+    scn_write_ok(sc, "scn_att.csv", "scn_att.json", NULL);
     assert_int_equal(scn_read_table("scn_att.csv", t), (long)tr->samples);
 }
 
@@ -299,12 +283,12 @@ static void test_streams_independent(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("attitude", &sc), 0);
-    set_ok(&sc, "duration", "1000");
-    write_ok(&sc, "scn_ind_a.csv", NULL, NULL);
-    set_ok(&sc, "att_error", "0.5");
-    set_ok(&sc, "att_error_max", "0");
-    set_ok(&sc, "att_outage", "100 50");
-    write_ok(&sc, "scn_ind_b.csv", NULL, NULL);
+    scn_set_ok(&sc, "duration", "1000");
+    scn_write_ok(&sc, "scn_ind_a.csv", NULL, NULL);
+    scn_set_ok(&sc, "att_error", "0.5");
+    scn_set_ok(&sc, "att_error_max", "0");
+    scn_set_ok(&sc, "att_outage", "100 50");
+    scn_write_ok(&sc, "scn_ind_b.csv", NULL, NULL);
     scn_table_t a, b;
     assert_int_equal(scn_read_table("scn_ind_a.csv", &a), 1000);
     assert_int_equal(scn_read_table("scn_ind_b.csv", &b), 1000);
@@ -323,13 +307,13 @@ static void test_errors(void **state)
     hs_scenario_t sc;
     char err[256];
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "att_error", "0.1");
+    scn_set_ok(&sc, "att_error", "0.1");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "att_frame"));
-    set_ok(&sc, "att_frame", "eci");
+    scn_set_ok(&sc, "att_frame", "eci");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), 0);
-    set_ok(&sc, "att_error", "0.1 0.2 0.3");
-    set_ok(&sc, "att_error_max", "0.5");
+    scn_set_ok(&sc, "att_error", "0.1 0.2 0.3");
+    scn_set_ok(&sc, "att_error_max", "0.5");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "isotropic"));
     assert_int_equal(hs_scenario_set(&sc, "att_error", "0.1 0.2", err, sizeof err), -1);

@@ -19,22 +19,6 @@
 
 #define REL_TOL 1e-6
 
-static void set_ok(hs_scenario_t *sc, const char *key, const char *value)
-{
-    char err[256];
-    if (hs_scenario_set(sc, key, value, err, sizeof err) != 0) {
-        fail_msg("%s", err);
-    }
-}
-
-static void write_ok(const hs_scenario_t *sc, const char *log, const char *truth, hs_truth_t *tr)
-{
-    char err[512];
-    if (hs_scenario_write(sc, log, truth, tr, err, sizeof err) != 0) {
-        fail_msg("%s", err);
-    }
-}
-
 static int files_equal(const char *a, const char *b)
 {
     long la = 0, lb = 0;
@@ -53,9 +37,9 @@ static void test_determinism(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("faults", &sc), 0);
-    set_ok(&sc, "duration", "3000");
-    write_ok(&sc, "scn_det_a.csv", "scn_det_a.json", NULL);
-    write_ok(&sc, "scn_det_b.csv", "scn_det_b.json", NULL);
+    scn_set_ok(&sc, "duration", "3000");
+    scn_write_ok(&sc, "scn_det_a.csv", "scn_det_a.json", NULL);
+    scn_write_ok(&sc, "scn_det_b.csv", "scn_det_b.json", NULL);
     assert_true(files_equal("scn_det_a.csv", "scn_det_b.csv"));
     assert_true(files_equal("scn_det_a.json", "scn_det_b.json"));
     /* the command line gives the same bytes as the API */
@@ -117,13 +101,13 @@ static void check_consistency(const char *preset)
 {
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset(preset, &sc), 0);
-    set_ok(&sc, "noise", "0 0 0");
-    set_ok(&sc, "lsb", "0");
-    set_ok(&sc, "range", "0");
-    set_ok(&sc, "outlier_rate", "0");
-    set_ok(&sc, "missing_rate", "0");
+    scn_set_ok(&sc, "noise", "0 0 0");
+    scn_set_ok(&sc, "lsb", "0");
+    scn_set_ok(&sc, "range", "0");
+    scn_set_ok(&sc, "outlier_rate", "0");
+    scn_set_ok(&sc, "missing_rate", "0");
     hs_truth_t tr;
-    write_ok(&sc, "scn_cons.csv", "scn_cons.json", &tr);
+    scn_write_ok(&sc, "scn_cons.csv", "scn_cons.json", &tr);
     truth_model_t m;
     double floor_nT;
     read_truth("scn_cons.json", &m, &floor_nT);
@@ -224,8 +208,8 @@ static void test_faults(void **state)
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("faults", &sc), 0);
     assert_int_equal(sc.n_bias_steps, 1);
-    set_ok(&sc, "noise", "0 0 0");
-    set_ok(&sc, "lsb", "0");
+    scn_set_ok(&sc, "noise", "0 0 0");
+    scn_set_ok(&sc, "lsb", "0");
     fault_ctx_t c = {&sc, 0.0, 0.0, 0, 0.0, 0};
     hs_truth_t tr;
     char err[256];
@@ -245,7 +229,7 @@ static void test_faults(void **state)
         assert_true(fabs(tr.bias_final_nT[i] - (sc.bias_nT[i] + sc.bias_step[0][1 + i])) < 1e-9);
     }
     /* the truth file lists the step and the final bias */
-    write_ok(&sc, NULL, "scn_faults.json", NULL);
+    scn_write_ok(&sc, NULL, "scn_faults.json", NULL);
     char *json = scn_slurp("scn_faults.json", NULL);
     assert_non_null(json);
     double v[4];
@@ -259,8 +243,8 @@ static void test_faults(void **state)
     }
     free(json);
     /* missing samples are empty fields in the log */
-    set_ok(&sc, "duration", "2000");
-    write_ok(&sc, "scn_faults.csv", NULL, &tr);
+    scn_set_ok(&sc, "duration", "2000");
+    scn_write_ok(&sc, "scn_faults.csv", NULL, &tr);
     scn_row_t *rows = NULL;
     const long nr = scn_read_log("scn_faults.csv", &rows);
     assert_int_equal(nr, 2000);
@@ -289,9 +273,9 @@ static void test_drift(void **state)
     (void)state;
     hs_scenario_t sc;
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "duration", "3000");
-    set_ok(&sc, "bias", "100 0 0");
-    set_ok(&sc, "bias_drift", "1000 36 -7.2 0");
+    scn_set_ok(&sc, "duration", "3000");
+    scn_set_ok(&sc, "bias", "100 0 0");
+    scn_set_ok(&sc, "bias_drift", "1000 36 -7.2 0");
     double maxerr = 0.0;
     char err[256];
     assert_int_equal(hs_scenario_run(&sc, drift_cb, &maxerr, NULL, err, sizeof err), 0);
@@ -321,9 +305,9 @@ static void test_quantise_saturate(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("tumble", &sc), 0);
-    set_ok(&sc, "duration", "3000");
-    set_ok(&sc, "lsb", "13");
-    set_ok(&sc, "range", "30000");
+    scn_set_ok(&sc, "duration", "3000");
+    scn_set_ok(&sc, "lsb", "13");
+    scn_set_ok(&sc, "range", "30000");
     q_ctx_t c = {13.0, 30000.0, 0.0, 0.0, 0};
     hs_truth_t tr;
     char err[256];
@@ -355,8 +339,8 @@ static void test_noise_floor(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("pwm_lag1", &sc), 0);
-    set_ok(&sc, "noise", "150 150 150");
-    set_ok(&sc, "lsb", "0");
+    scn_set_ok(&sc, "noise", "150 150 150");
+    scn_set_ok(&sc, "lsb", "0");
     floor_ctx_t c = {0.0};
     hs_truth_t tr;
     char err[256];

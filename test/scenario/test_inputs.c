@@ -16,22 +16,6 @@
 #include "hs_vec.h"
 #include "scn_test_util.h"
 
-static void set_ok(hs_scenario_t *sc, const char *key, const char *value)
-{
-    char err[256];
-    if (hs_scenario_set(sc, key, value, err, sizeof err) != 0) {
-        fail_msg("%s=%s: %s", key, value, err);
-    }
-}
-
-static void write_ok(const hs_scenario_t *sc, const char *log, const char *truth, hs_truth_t *tr)
-{
-    char err[512];
-    if (hs_scenario_write(sc, log, truth, tr, err, sizeof err) != 0) {
-        fail_msg("%s", err);
-    }
-}
-
 /* ---- the temperature profile --------------------------------------------- */
 
 typedef struct {
@@ -103,7 +87,7 @@ static void test_temperature_profile(void **state)
     assert_true(fabs(tel_rms - tel_expect) < 0.1 * tel_expect);
     assert_true(tr.temp_min_C == c.min_T && tr.temp_max_C == c.max_T);
 
-    write_ok(&sc, NULL, "scn_temp.json", NULL);
+    scn_write_ok(&sc, NULL, "scn_temp.json", NULL);
     char *json = scn_slurp("scn_temp.json", NULL);
     assert_non_null(json);
     const char *t = strstr(json, "\"temperature\":");
@@ -206,16 +190,16 @@ static void test_model_terms(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("aux_currents", &sc), 0);
-    set_ok(&sc, "noise", "0 0 0");
-    set_ok(&sc, "lsb", "0");
-    set_ok(&sc, "range", "0");
-    set_ok(&sc, "temp_noise", "0");
-    set_ok(&sc, "temp_lsb", "0");
-    set_ok(&sc, "aux1_noise", "0");
-    set_ok(&sc, "aux2_noise", "0");
-    set_ok(&sc, "aux1_lsb", "0");
-    set_ok(&sc, "aux2_lsb", "0");
-    set_ok(&sc, "duration", "12000");
+    scn_set_ok(&sc, "noise", "0 0 0");
+    scn_set_ok(&sc, "lsb", "0");
+    scn_set_ok(&sc, "range", "0");
+    scn_set_ok(&sc, "temp_noise", "0");
+    scn_set_ok(&sc, "temp_lsb", "0");
+    scn_set_ok(&sc, "aux1_noise", "0");
+    scn_set_ok(&sc, "aux2_noise", "0");
+    scn_set_ok(&sc, "aux1_lsb", "0");
+    scn_set_ok(&sc, "aux2_lsb", "0");
+    scn_set_ok(&sc, "duration", "12000");
     model_ctx_t c;
     memset(&c, 0, sizeof c);
     c.sc = &sc;
@@ -239,9 +223,9 @@ static void test_floor_with_terms(void **state)
     (void)state;
     hs_scenario_t sc;
     assert_int_equal(scn_load_preset("aux_currents", &sc), 0);
-    set_ok(&sc, "lsb", "0");
+    scn_set_ok(&sc, "lsb", "0");
     hs_truth_t tr;
-    write_ok(&sc, "scn_aux.csv", "scn_aux.json", &tr);
+    scn_write_ok(&sc, "scn_aux.csv", "scn_aux.json", &tr);
     print_message("aux_currents floor %.2f nT, eps floor %.2f nT\n", tr.noise_floor_nT, tr.noise_floor_eps_nT);
     assert_true(fabs(tr.noise_floor_nT - tr.noise_floor_eps_nT) < 0.02 * tr.noise_floor_eps_nT);
     assert_true(fabs(tr.noise_floor_eps_nT - 100.0) < 4.0 * 100.0 / sqrt(2.0 * (double)tr.valid));
@@ -300,12 +284,12 @@ static void test_errors(void **state)
     hs_scenario_t sc;
     char err[256];
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "bias_temp", "20 0 0");
+    scn_set_ok(&sc, "bias_temp", "20 0 0");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "temp_profile"));
     hs_scenario_defaults(&sc);
-    set_ok(&sc, "aux2_G", "1 2 3");
-    set_ok(&sc, "aux_channels", "1");
+    scn_set_ok(&sc, "aux2_G", "1 2 3");
+    scn_set_ok(&sc, "aux_channels", "1");
     assert_int_equal(hs_scenario_validate(&sc, err, sizeof err), -1);
     assert_non_null(strstr(err, "aux2"));
     assert_int_equal(hs_scenario_set(&sc, "temp_profile", "sine", err, sizeof err), -1);
