@@ -1,0 +1,48 @@
+# SPDX-License-Identifier: Apache-2.0
+# Integration tests: magcal as a firmware team uses it (docs/integration.md).
+#   integration_default_config       config/magcal/magcal_config.h == the generated header
+#   integration_make_host[_double]   make/Makefile alone, a program on the archive
+#   integration_make_cortex_m0plus   the same for Cortex-M0+, the firmware on QEMU microbit
+#   integration_fetchcontent_<cpu>   firmware/ with its own toolchain file, FetchContent, QEMU
+#   integration_manifests            zephyr/ and library.json: file lists and flags
+# The Arm ones need arm-none-eabi-gcc and qemu-system-arm (tools/deps.sh cross).
+if(CMAKE_CROSSCOMPILING)
+  return()
+endif()
+
+add_test(NAME integration_default_config
+  COMMAND ${CMAKE_COMMAND} -DCC=${CMAKE_C_COMPILER} -DSRC=${PROJECT_SOURCE_DIR}
+    -DGEN=${PROJECT_BINARY_DIR}/generated -DWORK=${CMAKE_CURRENT_BINARY_DIR}/default_config
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_default_config.cmake)
+
+find_program(MAGCAL_MAKE_PROGRAM NAMES make gmake)
+if(MAGCAL_MAKE_PROGRAM)
+  foreach(mode host host-double)
+    string(REPLACE "-" "_" name ${mode})
+    add_test(NAME integration_make_${name}
+      COMMAND ${CMAKE_COMMAND} -DCC=${CMAKE_C_COMPILER} -DSRC=${PROJECT_SOURCE_DIR} -DMODE=${mode}
+        -DVERSION=${PROJECT_VERSION} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/make_${name}
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/run_make.cmake)
+  endforeach()
+endif()
+
+find_program(MAGCAL_ARM_GCC arm-none-eabi-gcc)
+find_program(MAGCAL_QEMU_ARM qemu-system-arm)
+if(NOT MAGCAL_ARM_GCC OR NOT MAGCAL_QEMU_ARM)
+  message(STATUS "integration tests for Cortex-M skipped: no arm-none-eabi-gcc or qemu-system-arm (tools/deps.sh cross)")
+  return()
+endif()
+if(MAGCAL_MAKE_PROGRAM)
+  add_test(NAME integration_make_cortex_m0plus
+    COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DMODE=cortex-m0plus
+      -DWORK=${CMAKE_CURRENT_BINARY_DIR}/make_cortex_m0plus -P ${CMAKE_CURRENT_SOURCE_DIR}/run_make.cmake)
+endif()
+foreach(cpu cortex-m4f cortex-m0plus)
+  string(REPLACE "-" "_" name ${cpu})
+  add_test(NAME integration_fetchcontent_${name}
+    COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DCPU=${cpu} -DGENERATOR=${CMAKE_GENERATOR}
+      -DWORK=${CMAKE_CURRENT_BINARY_DIR}/fetchcontent_${name} -P ${CMAKE_CURRENT_SOURCE_DIR}/run_firmware.cmake)
+  set_tests_properties(integration_fetchcontent_${name} PROPERTIES TIMEOUT 600)
+endforeach()
+get_property(_integration_tests DIRECTORY PROPERTY TESTS)
+set_tests_properties(${_integration_tests} PROPERTIES LABELS "integration")
