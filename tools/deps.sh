@@ -7,6 +7,7 @@
 #   tools/deps.sh lint     cppcheck (with the MISRA addon), clang-tidy
 #   tools/deps.sh fuzz     clang and its libFuzzer/sanitizer runtime
 #   tools/deps.sh coverage gcovr
+#   tools/deps.sh python   venv and headers of Debian's python3 (the Python package)
 # Several stages may be given at once. Needs root (or sudo) to install.
 set -euo pipefail
 
@@ -17,6 +18,7 @@ declare -A PIN=(
   [gcc-riscv64-unknown-elf]=12.2 [picolibc-riscv64-unknown-elf]=1.8 [qemu-system-misc]=7.2
   [cppcheck]=2.10 [clang-tidy]=14.0
   [clang]=14.0 [libclang-rt-14-dev]=14.0.6 [gcovr]=5.2
+  [python3-venv]=3.11 [python3-dev]=3.11
 )
 HOST_PKGS=(cmake gcc g++ make pkg-config python3 libcmocka-dev libeigen3-dev gnuplot-nox)
 CROSS_PKGS=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv64-unknown-elf
@@ -24,6 +26,7 @@ CROSS_PKGS=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv6
 LINT_PKGS=(cppcheck clang-tidy)
 FUZZ_PKGS=(clang libclang-rt-14-dev)
 COVERAGE_PKGS=(gcovr)
+PYTHON_PKGS=(python3 python3-venv python3-dev)
 
 installed() { dpkg-query -W -f '${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'; }
 
@@ -57,6 +60,7 @@ for stage in "$@"; do
     lint) ensure "${LINT_PKGS[@]}" ;;
     fuzz) ensure "${FUZZ_PKGS[@]}" ;;
     coverage) ensure "${COVERAGE_PKGS[@]}" ;;
-    *) echo "deps: unknown stage '$stage' (host, cross, lint, fuzz, coverage)" >&2; exit 2 ;;
+    python) ensure "${PYTHON_PKGS[@]}" ;;
+    *) echo "deps: unknown stage '$stage' (host, cross, lint, fuzz, coverage, python)" >&2; exit 2 ;;
   esac
 done

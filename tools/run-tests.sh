@@ -3,12 +3,12 @@
 # The whole test suite, as CI runs it: installs missing Debian packages, then
 # builds and runs every stage with ctest.
 #   tools/run-tests.sh            all stages
-#   tools/run-tests.sh host       only the named stages (host sanitize cross lint misra fuzz coverage)
+#   tools/run-tests.sh host       only the named stages (host sanitize cross lint misra fuzz coverage python)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc 2>/dev/null || echo 2)
 stages=("$@")
-[ ${#stages[@]} -gt 0 ] || stages=(host sanitize cross lint misra fuzz coverage)
+[ ${#stages[@]} -gt 0 ] || stages=(host sanitize cross lint misra fuzz coverage python)
 
 want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
 banner() { printf '\n==== %s ====\n' "$*"; }
@@ -18,6 +18,7 @@ want cross && deps+=(cross)
 { want lint || want misra; } && deps+=(lint)
 want fuzz && deps+=(fuzz)
 want coverage && deps+=(coverage)
+want python && deps+=(python)
 tools/deps.sh "${deps[@]}"
 
 if want host; then
@@ -56,5 +57,9 @@ fi
 if want coverage; then
   banner "coverage: line and branch coverage of the flight sources"
   tools/coverage.sh
+fi
+if want python; then
+  banner "python: pip install ./python in a venv, pytest (docs/python.md)"
+  tools/run-python.sh test
 fi
 echo "run-tests: all requested stages passed (${stages[*]})"

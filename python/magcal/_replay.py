@@ -1,0 +1,457 @@
+# SPDX-License-Identifier: Apache-2.0
+"""calibrate(): host_sim's replay engine on a log file, a DataFrame or arrays."""
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _magcal
+from ._data import columns as _columns
+
+__all__ = ["calibrate", "calibrate_many", "Result", "replay_help", "option_names", "to_args"]
+
+_CONST = _magcal.constants()
+
+# Options of `host_sim replay` that write files or talk to the terminal: no
+# meaning for a call that returns its results.
+_NOT_FOR_PYTHON = {"out", "quiet", "plots", "no_plots", "progress", "no_progress", "help"}
+
+
+def replay_help() -> str:
+    """The option table of ``host_sim replay`` (its ``--help``), from the C code."""
+    return _magcal.replay_help()
+
+
+def option_names() -> list[str]:
+    """Every option ``host_sim replay --help`` names, as keyword names (``ref_sigma_rel``)."""
+    found = re.findall(r"(?<![\w-])--([a-z][a-z0-9-]*)", replay_help())
+    out: list[str] = []
+    for name in found:
+        key = name.replace("-", "_")
+        if key not in out:
+            out.append(key)
+    return out
+
+
+def _value(key: str, v: Any) -> str:
+    if isinstance(v, bool):
+        raise TypeError(f"{key}: True/False only for flags")
+    if isinstance(v, os.PathLike):
+        return os.fspath(v)
+    if isinstance(v, str):
+        return v
+    if isinstance(v, Mapping):
+        return ",".join(f"{k}={w}" for k, w in v.items())
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return ",".join(_value(key, x) for x in v)
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    raise TypeError(f"{key}: cannot pass {type(v).__name__} as an option value")
+
+
+def to_args(options: dict[str, Any]) -> list[str]:
+    """The ``host_sim replay`` command-line strings for keyword options.
+
+    ``ref_sigma=50`` gives ``--ref-sigma 50``; ``noise=(120, 100, 90)`` gives
+    ``--noise 120,100,90``; ``map={"bx": "mag1X"}`` gives ``--map bx=mag1X``;
+    ``batch=True`` gives ``--batch`` (``False`` and ``None`` give nothing).
+    The strings then go to host_sim's own parser, which checks them.
+    """
+    known = set(option_names())
+    args: list[str] = []
+    for key, v in options.items():
+        if key in _NOT_FOR_PYTHON:
+            raise TypeError(f"option '{key}' writes files or terminal output in host_sim replay; "
+                            "calibrate() returns its results instead (see Result.to_json, magcal.plots)")
+        if key not in known:
+            raise TypeError(f"calibrate() got an unexpected option '{key}'; the options are those of "
+                            f"host_sim replay: {', '.join(sorted(known - _NOT_FOR_PYTHON))}")
+        flag = "--" + key.replace("_", "-")
+        if v is None or v is False:
+            continue
+        if v is True:
+            args.append(flag)
+        else:
+            args += [flag, _value(key, v)]
+    return args
+
+
+@dataclass
+class Result:
+    """What one replay found: everything ``summary.json`` holds, and arrays.
+
+    Attributes
+    ----------
+    summary : dict
+        ``summary.json`` parsed (the same keys; see docs/replay.md).
+    model, lag : int
+        Number of states (9, 12, 18) and duty lag used.
+    state_names : list[str]
+        ``b_x ... D23, K11 ...`` in state order.
+    estimate, sigma : numpy.ndarray
+        Final estimate and its one-sigma, in state order (``pandas.Series`` via :meth:`parameters`).
+    covariance : numpy.ndarray
+        Full covariance of the final estimate, model x model, state order.
+    bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT : numpy.ndarray
+        The estimate by group (D as D11 D22 D33 D12 D13 D23; K 3 x 3, row = sensor axis).
+    residuals : pandas.DataFrame
+        One row per sample given to the filter (residuals.csv and more: status, flags,
+        raw/online/final residuals, the normalised innovation, the mapped field and duty).
+    estimates : pandas.DataFrame or None
+        Per-sample estimates and sigmas (estimates.csv), when ``per_sample=True``.
+    text : str
+        The human summary ``host_sim replay`` prints.
+    """
+
+    summary: dict
+    json_text: str
+    text: str
+    model: int
+    lag: int
+    state_names: list[str]
+    covariance: np.ndarray
+    backward_covariance: np.ndarray
+    residuals: Any
+    estimates: Any
+    config: dict
+    crb_sigma: np.ndarray | None
+    messages: str = ""
+    source: str = ""
+    have_duty: bool = False
+    _est: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    _sig: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+
+    # ---- values --------------------------------------------------------------
+    @property
+    def bias_nT(self) -> np.ndarray:
+        return np.array(self.summary["bias_nT"], dtype=float)
+
+    @property
+    def bias_sigma_nT(self) -> np.ndarray:
+        return np.array(self.summary["bias_sigma_nT"], dtype=float)
+
+    @property
+    def D(self) -> np.ndarray:
+        return np.array(self.summary["D"], dtype=float)
+
+    @property
+    def D_sigma(self) -> np.ndarray:
+        return np.array(self.summary["D_sigma"], dtype=float)
+
+    @property
+    def D_matrix(self) -> np.ndarray:
+        """D as the symmetric 3 x 3 matrix."""
+        d = self.D
+        return np.array([[d[0], d[3], d[4]], [d[3], d[1], d[5]], [d[4], d[5], d[2]]])
+
+    @property
+    def K_nT(self) -> np.ndarray:
+        return np.array(self.summary["K_nT"], dtype=float)
+
+    @property
+    def K_sigma_nT(self) -> np.ndarray:
+        return np.array(self.summary["K_sigma_nT"], dtype=float)
+
+    @property
+    def estimate(self) -> np.ndarray:
+        return self._est.copy()
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self._sig.copy()
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.summary["converged"])
+
+    @property
+    def truth(self) -> np.ndarray | None:
+        """The true parameters in state order (``truth=`` given), else None."""
+        t = self.summary.get("truth")
+        if not t:
+            return None
+        return np.array([_num(t["values"][n]) for n in self.state_names])
+
+    # ---- verdicts (read from the C result, not recomputed) ---------------------
+    @property
+    def not_determined(self) -> list[str]:
+        return list(self.summary["not_determined"])
+
+    @property
+    def weakly_determined(self) -> list[str]:
+        return list(self.summary["weakly_determined"])
+
+    @property
+    def determined(self) -> list[str]:
+        bad = set(self.not_determined) | set(self.weakly_determined)
+        return [n for n in self.state_names if n not in bad]
+
+    def verdict(self, name: str) -> tuple[str, list[str]]:
+        """(``"determined"``, ``"weakly determined"`` or ``"not determined"``, reasons) of a state."""
+        s = self.summary
+        reasons = []
+        ratio = _num(s["sigma_over_prior"][name])
+        if name in s["not_determined"] and ratio > _CONST["DET_NONE_RATIO"]:
+            reasons.append(f"sigma {ratio:.2f} of its prior (above {_CONST['DET_NONE_RATIO']:g})")
+        if name in s["inconsistent_forward_backward"]:
+            reasons.append(f"forward and backward runs disagree ({_num(s['fwd_bwd_z'][name]):.1f} sigma) "
+                           "or the backward run learnt nothing")
+        if name in s["outside_prior"]:
+            reasons.append(f"more than {_CONST['DET_PRIOR_Z']:g} prior sigmas from the initial value")
+        if name in s["not_determined"]:
+            return "not determined", reasons
+        if name in s["weakly_determined"]:
+            return "weakly determined", [f"sigma {ratio:.2f} of its prior (above {_CONST['DET_WEAK_RATIO']:g})"]
+        return "determined", []
+
+    def parameters(self):
+        """A pandas DataFrame, one row per state: value, sigma, verdict, reasons, diagnostics."""
+        import pandas as pd
+        s = self.summary
+        rows = []
+        truth = self.truth
+        for i, n in enumerate(self.state_names):
+            v, why = self.verdict(n)
+            row = {"value": self._est[i], "sigma": self._sig[i], "verdict": v, "why": "; ".join(why),
+                   "sigma_over_prior": _num(s["sigma_over_prior"][n]), "fwd_bwd_z": _num(s["fwd_bwd_z"][n])}
+            if truth is not None:
+                row["truth"] = truth[i]
+                row["error_sigma"] = _num(s["truth"]["z"][n])
+            if self.crb_sigma is not None:
+                row["crb_sigma"] = self.crb_sigma[i]
+            rows.append(row)
+        return pd.DataFrame(rows, index=pd.Index(self.state_names, name="state"))
+
+    # ---- outputs ----------------------------------------------------------------
+    def to_json(self) -> str:
+        """The text of ``summary.json``, written by host_sim's own writer."""
+        return self.json_text
+
+    def to_dict(self) -> dict:
+        """``summary.json`` as a dict."""
+        return json.loads(self.json_text)
+
+    def __str__(self) -> str:
+        return self.text
+
+    def __repr__(self) -> str:
+        und = self.not_determined
+        rr = self.summary["residual_rms_nT"]
+        return (f"<magcal.Result {self.source!r}: model {self.model}, {self.summary['samples']} samples, "
+                f"used {self.summary['used']}, residual {_num(rr['raw']):.1f} -> {_num(rr['final']):.1f} nT, "
+                f"converged {self.converged}, not determined: {', '.join(und) if und else 'none'}>")
+
+    def _repr_html_(self) -> str:  # notebooks
+        import html
+        return f"<pre>{html.escape(self.text)}</pre>"
+
+
+def _num(v: Any) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _result(raw: dict, source: str) -> Result:
+    import pandas as pd
+    summary = json.loads(raw["json"])
+    names = list(raw["state_names"])
+    m = len(names)
+    pts = raw["points"]
+    n = len(pts["t_s"]) // 8
+    frame = {}
+    for key in ("t_s", "href_nT", "raw_nT", "online_nT", "final_nT", "norm_innovation", "bcal_norm_nT",
+                "href_sigma_nT"):
+        frame[key] = np.frombuffer(pts[key], dtype=np.float64)
+    for key in ("status", "measured", "valid", "flagged", "line"):
+        frame[key] = np.frombuffer(pts[key], dtype=np.int32)
+    b = np.frombuffer(pts["b_nT"], dtype=np.float64).reshape(n, 3)
+    u = np.frombuffer(pts["duty"], dtype=np.float64).reshape(n, 3)
+    from ._filter import Status
+    res = pd.DataFrame(frame)
+    res["status"] = pd.Categorical([Status.name_of(int(c)) for c in res["status"]])
+    for key in ("measured", "valid", "flagged"):
+        res[key] = res[key].astype(bool)
+    res["used"] = res["status"] == "OK"
+    for i, ax in enumerate("xyz"):
+        res[f"b{ax}_nT"] = b[:, i]
+    for i, ax in enumerate("xyz"):
+        res[f"u{ax}"] = u[:, i]
+    est = None
+    if raw["estimates_csv"] is not None:
+        est = pd.read_csv(io.BytesIO(raw["estimates_csv"]))
+    values, sigmas = [], []
+    for name in names:
+        v, s = _state(summary, name)
+        values.append(v)
+        sigmas.append(s)
+    crb = np.array(raw["crb_sigma"], dtype=float) if raw["crb_sigma"] else None
+    return Result(summary=summary, json_text=raw["json"], text=raw["text"], model=int(summary["model"]),
+                  lag=int(summary["lag"]), state_names=names,
+                  covariance=np.array(raw["cov"], dtype=float).reshape(m, m),
+                  backward_covariance=np.array(raw["bwd_cov"], dtype=float).reshape(m, m),
+                  residuals=res, estimates=est, config=raw["config"], crb_sigma=crb,
+                  messages=raw["messages"], source=source, have_duty=bool(raw["have_duty"]),
+                  _est=np.array(values), _sig=np.array(sigmas))
+
+
+_D_ORDER = ["D11", "D22", "D33", "D12", "D13", "D23"]
+
+
+def _state(summary: dict, name: str) -> tuple[float, float]:
+    if name.startswith("b_"):
+        i = "xyz".index(name[2])
+        return _num(summary["bias_nT"][i]), _num(summary["bias_sigma_nT"][i])
+    if name.startswith("D"):
+        i = _D_ORDER.index(name)
+        return _num(summary["D"][i]), _num(summary["D_sigma"][i])
+    r, c = int(name[1]) - 1, int(name[2]) - 1
+    return _num(summary["K_nT"][r][c]), _num(summary["K_sigma_nT"][r][c])
+
+
+def calibrate(data: Any, model: int | str | None = None, lag: int | None = None, *,
+              args: Sequence[str] = (), name: str | None = None, per_sample: bool = True,
+              **options: Any) -> Result:
+    """Run host_sim's replay engine on a log and return what it found.
+
+    Parameters
+    ----------
+    data
+        A path to a CSV log (read by host_sim's own reader, exactly as
+        ``host_sim replay LOG``), or a pandas DataFrame, a mapping of column
+        name to array, or a numpy structured array with the log's columns:
+        ``t`` (seconds, float) or ``utc`` (ISO 8601 strings or datetime64; a
+        datetime64 ``t`` column or a DatetimeIndex counts as ``utc``);
+        ``bx, by, bz`` (nT; a mapping may give ``b`` of shape (n, 3)); optional
+        ``ux, uy, uz`` (duty in [-1, 1]; or ``duty`` (n, 3)); ``href`` (nT) or
+        ``lat, lon, alt`` (deg, deg, km) with ``utc`` for IGRF-14; optional
+        ``href_sigma_nT``. NaN in ``bx, by, bz`` or a duty is a missing sample,
+        as in a CSV file; a missing column, a non-numeric column, a column of
+        another length, NaN in the time or the reference, time not increasing
+        raise ``TypeError``/``ValueError`` naming the column (and row).
+    model, lag
+        ``--model`` (9, 12, 18 or "auto") and ``--lag`` (0 or 1); None leaves
+        them to ``args``/``options`` files or host_sim's defaults (automatic
+        model: 18 if the duties vary, else 9; lag 0).
+    args
+        Further ``host_sim replay`` command-line strings, read first (e.g.
+        ``["--options", "examples/skcube/replay.opts"]``); keyword options
+        after them override them, as on the command line.
+    name
+        The log name written into ``summary.json`` (default: the path, or
+        ``"<DataFrame>"``).
+    per_sample
+        Also return the per-sample estimates (``estimates.csv``) as
+        ``Result.estimates``.
+    **options
+        Any other ``host_sim replay`` option by its name with ``_`` for
+        ``-``: ``noise``, ``ref_sigma``, ``ref_sigma_rel``, ``process_noise``,
+        ``bias_rw``, ``d_rw``, ``k_rw``, ``gate``, ``init_sigma``,
+        ``sensor_range``, ``max_gap``, ``warm_start``, ``batch``, ``truth``,
+        ``options``, ``map``, ``scale``, ``duty_scale``, ``axes``,
+        ``duty_axes``, ``ref``. Names, defaults and checks are those of the
+        C option parser (``magcal.replay_help()`` prints its table).
+
+    Returns
+    -------
+    Result
+        ``Result.to_json()`` is the text of ``summary.json``.
+    """
+    opts: dict[str, Any] = {}
+    if model is not None:
+        opts["model"] = model
+    if lag is not None:
+        opts["lag"] = lag
+    opts.update(options)
+    argv = [str(a) for a in args] + to_args(opts)
+    if isinstance(data, (str, os.PathLike)):
+        path = os.fspath(data)
+        raw = _magcal.replay(argv, path, None, per_sample)
+        source = path
+    else:
+        parsed = _magcal.parse_options(argv)
+        cols = _columns(data, parsed["names"], parsed["ref"])
+        source = name or f"<{type(data).__name__}>"
+        raw = _magcal.replay(argv, source, cols, per_sample)
+    if raw["messages"]:
+        for line in raw["messages"].splitlines():
+            if "warning" in line:
+                warnings.warn(line, stacklevel=2)
+    return _result(raw, source)
+
+
+# help(calibrate) lists the option table of the C code itself.
+calibrate.__doc__ = (calibrate.__doc__ or "") + (
+    "\n    The options of host_sim replay (its --help, from the C option table;\n"
+    "    keyword names are these with '_' for '-')::\n\n"
+    + "".join("        " + line + "\n" for line in replay_help().splitlines()))
+
+
+def _one(job: tuple[Any, dict]) -> Result:
+    data, options = job
+    return calibrate(data, **options)
+
+
+def calibrate_many(items: Iterable[Any], workers: int | None = None, *, errors: str = "raise",
+                   **options: Any) -> list[Any]:
+    """calibrate() over many logs in parallel processes, results in input order.
+
+    Parameters
+    ----------
+    items
+        Paths, DataFrames or mappings, each as for :func:`calibrate`; or
+        ``(data, dict_of_options)`` pairs whose options are added to the
+        common ones.
+    workers
+        Number of processes (default: the CPUs of this machine). ``workers=1``
+        runs in this process.
+    errors
+        ``"raise"`` re-raises the first failure; ``"return"`` puts the
+        exception object in place of that log's result.
+    **options
+        Options for every log, as for :func:`calibrate`.
+    """
+    jobs = []
+    for it in items:
+        if isinstance(it, tuple) and len(it) == 2 and isinstance(it[1], dict):
+            jobs.append((it[0], {**options, **it[1]}))
+        else:
+            jobs.append((it, dict(options)))
+    if errors not in ("raise", "return"):
+        raise ValueError("errors must be 'raise' or 'return'")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if workers <= 1 or len(jobs) <= 1:
+        out = []
+        for j in jobs:
+            try:
+                out.append(_one(j))
+            except Exception as e:  # noqa: BLE001 - reported per log
+                if errors == "raise":
+                    raise
+                out.append(e)
+        return out
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    ctx = mp.get_context("spawn")  # no fork of a process that may hold threads (matplotlib, BLAS)
+    with cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+        futures = [pool.submit(_one, j) for j in jobs]
+        out = []
+        for f in futures:
+            try:
+                out.append(f.result())
+            except Exception as e:  # noqa: BLE001
+                if errors == "raise":
+                    for g in futures:
+                        g.cancel()
+                    raise
+                out.append(e)
+        return out
