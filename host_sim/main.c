@@ -7,6 +7,8 @@
 #include <string.h>
 
 #include "commands.h"
+#include "magcal/magcal_config.h"
+#include "magcal/magcal_version.h"
 
 typedef struct {
     const char *name;
@@ -22,7 +24,8 @@ static const hs_command_t commands[] = {
 
 static void usage(FILE *out)
 {
-    fprintf(out, "usage: host_sim COMMAND [options]   (host_sim COMMAND --help for each)\n\ncommands:\n");
+    fprintf(out, "usage: host_sim COMMAND [options]   (host_sim COMMAND --help for each)\n"
+                 "       host_sim --version\n\ncommands:\n");
     for (const hs_command_t *c = commands; c->name != NULL; ++c) {
         fprintf(out, "  %-9s %s\n", c->name, c->summary);
     }
@@ -33,6 +36,11 @@ int main(int argc, char **argv)
     if (argc < 2 || strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0) {
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? 2 : 0;
+    }
+    if (strcmp(argv[1], "--version") == 0) {
+        /* the version host_sim was built with, and the library's own */
+        printf("host_sim %s (magcal library %s)\n", MAGCAL_VERSION_STRING, magcal_version());
+        return 0;
     }
     for (const hs_command_t *c = commands; c->name != NULL; ++c) {
         if (strcmp(argv[1], c->name) == 0) {

@@ -10,6 +10,10 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
+
+#include "hs_text.h"
+#include "magcal/magcal_igrf.h"
 
 /* Values beyond these are not a measurement of anything (they are about a
  * hundred times the largest real instrument range or orbit), so the line is
@@ -211,8 +215,10 @@ static void report(diag_t *d, long line, const char *fmt, const char *a, const c
         return;
     }
     if (d->printed < d->max) {
+        /* a and b may repeat the line's text: a short, printable copy */
+        char ea[HS_ECHO_SIZE], eb[HS_ECHO_SIZE];
         fprintf(d->diag, "%s:%ld: ", d->path, line);
-        fprintf(d->diag, fmt, a, b);
+        fprintf(d->diag, fmt, hs_echo(a, ea, sizeof ea), hs_echo(b, eb, sizeof eb));
         fprintf(d->diag, "; line skipped\n");
     } else if (d->printed == d->max) {
         fprintf(d->diag, "%s: further bad lines are counted but not listed\n", d->path);
@@ -259,6 +265,63 @@ typedef struct {
     size_t nfields;
 } header_t;
 
+/* Whether a header field can be a column name: no control characters
+ * (names in any language, UTF-8 or not, are fine: unknown ones are ignored). */
+static int name_ok(const char *name)
+{
+    for (const char *p = name; *p != '\0'; ++p) {
+        const unsigned char c = (unsigned char)*p;
+        if (c < 0x20u || c == 0x7fu) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Warn about a name the header holds more than once, or about two names
+ * for one column: the first field found is the one used. */
+static void warn_duplicates(diag_t *d, long lineno, char **fields, size_t n, const header_t *h)
+{
+    if (d->diag == NULL) {
+        return;
+    }
+    char e1[HS_ECHO_SIZE], e2[HS_ECHO_SIZE];
+    for (int c = 0; c < HS_COL_COUNT; ++c) {
+        if (h->idx[c] < 0) {
+            continue;
+        }
+        for (size_t f = (size_t)h->idx[c] + 1; f < n; ++f) {
+            const int same = strcasecmp(fields[f], h->name[c]) == 0;
+            const int alias = c == HS_COL_HREF_SIGMA && strcasecmp(fields[f], "href_sigma") == 0;
+            if (same || alias) {
+                fprintf(d->diag, "%s:%ld: warning: %s '%s' (field %zu) and '%s' (field %zu): column %s is read "
+                        "from field %d, the other is ignored\n",
+                        d->path, lineno, same ? "the header repeats" : "two names for one column",
+                        hs_echo(fields[h->idx[c]], e1, sizeof e1), (size_t)h->idx[c] + 1,
+                        hs_echo(fields[f], e2, sizeof e2), f + 1, col_names[c], h->idx[c] + 1);
+            }
+        }
+        for (int c2 = c + 1; c2 < HS_COL_COUNT; ++c2) {
+            if (h->idx[c2] == h->idx[c]) {
+                fprintf(d->diag, "%s:%ld: warning: field %d ('%s') is read as both %s and %s (--map)\n", d->path,
+                        lineno, h->idx[c] + 1, hs_echo(fields[h->idx[c]], e1, sizeof e1), col_names[c],
+                        col_names[c2]);
+            }
+        }
+        if (strcmp(h->name[c], col_names[c]) != 0) {
+            /* mapped elsewhere: a field with the default name is ignored */
+            for (size_t f = 0; f < n; ++f) {
+                if (strcasecmp(fields[f], col_names[c]) == 0) {
+                    fprintf(d->diag, "%s:%ld: warning: field %zu ('%s') is ignored: %s is read from '%s' "
+                            "(--map)\n",
+                            d->path, lineno, f + 1, hs_echo(fields[f], e1, sizeof e1), col_names[c],
+                            hs_echo(h->name[c], e2, sizeof e2));
+                }
+            }
+        }
+    }
+}
+
 static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, header_t *h,
                                     diag_t *d, long lineno)
 {
@@ -287,7 +350,7 @@ static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, hea
     /* the alias of the sigma column, unless mapped explicitly */
     if (h->idx[HS_COL_HREF_SIGMA] < 0 && opt->names[HS_COL_HREF_SIGMA] != NULL &&
         strcmp(opt->names[HS_COL_HREF_SIGMA], col_names[HS_COL_HREF_SIGMA]) == 0) {
-        for (size_t f = 0; f < n; ++f) {
+        for (size_t f = 0; f < n && h->idx[HS_COL_HREF_SIGMA] < 0; ++f) {
             if (strcasecmp(fields[f], "href_sigma") == 0) {
                 h->idx[HS_COL_HREF_SIGMA] = (int)f;
             }
@@ -295,14 +358,7 @@ static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, hea
     }
     int names_ok = 1;
     for (size_t f = 0; f < n; ++f) {
-        if (fields[f][0] == '\0') {
-            continue;
-        }
-        for (const char *p = fields[f]; *p != '\0'; ++p) {
-            if (!isprint((unsigned char)*p)) {
-                names_ok = 0;
-            }
-        }
+        names_ok = names_ok && name_ok(fields[f]);
     }
     if (!names_ok || n < 2) {
         if (d->diag) {
@@ -314,6 +370,7 @@ static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, hea
         free(fields);
         return HS_LOG_ERR_NOT_CSV;
     }
+    warn_duplicates(d, lineno, fields, n, h);
     free(fields);
     return HS_LOG_OK;
 }
@@ -324,9 +381,10 @@ static void missing_column(diag_t *d, const hs_log_options_t *opt, hs_col_t c, c
         return;
     }
     const char *name = opt->names[c] ? opt->names[c] : col_names[c];
+    char echo[HS_ECHO_SIZE];
     if (strcmp(name, col_names[c]) != 0) {
         fprintf(d->diag, "%s: required column '%s' (mapped from %s) not in the header%s\n",
-                d->path, name, col_names[c], why);
+                d->path, hs_echo(name, echo, sizeof echo), col_names[c], why);
     } else {
         fprintf(d->diag, "%s: required column '%s' not in the header%s\n", d->path, name, why);
     }
@@ -419,6 +477,32 @@ static int absurd(hs_log_t *log, diag_t *d, long lineno, const header_t *h, hs_c
     return 0;
 }
 
+/* Why IGRF-14 refused the position or time of a line. */
+static void report_igrf(diag_t *d, long lineno, const header_t *h, char **fields, int status)
+{
+    char what[128];
+    switch (status) {
+    case MAGCAL_IGRF_ERR_TIME:
+        snprintf(what, sizeof what, "is outside the years IGRF-14 covers (%.0f-%.0f)", MAGCAL_IGRF_YEAR_MIN,
+                 MAGCAL_IGRF_YEAR_MAX);
+        report(d, lineno, "reference field: utc %s %s", fields[h->idx[HS_COL_UTC]], what);
+        break;
+    case MAGCAL_IGRF_ERR_RADIUS:
+        snprintf(what, sizeof what, "km is outside the altitudes IGRF-14 accepts (%.0f km to a radius of %.0f km)",
+                 MAGCAL_IGRF_MIN_HEIGHT_KM, MAGCAL_IGRF_MAX_RADIUS_KM);
+        report(d, lineno, "reference field: column 'alt': %s %s", fields[h->idx[HS_COL_ALT]], what);
+        break;
+    case MAGCAL_IGRF_ERR_LATITUDE:
+        report(d, lineno, "reference field: column 'lat': %s %s", fields[h->idx[HS_COL_LAT]],
+               "is outside [-90, 90] deg");
+        break;
+    default:
+        report(d, lineno, "reference field: IGRF-14 refused the position or time (%s)%s",
+               magcal_status_str((magcal_status_t)status), "");
+        break;
+    }
+}
+
 /* What a read carries from line to line. */
 typedef struct {
     double t0_utc;  /* utc of the first row (time from utc), NAN before it */
@@ -502,10 +586,10 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
         if (!(alt > HS_MIN_ALT_KM && alt < HS_ABSURD_ALT_KM)) {
             return absurd(log, d, lineno, h, HS_COL_ALT, fields[h->idx[HS_COL_ALT]]);
         }
-        if (hs_ref_igrf(year, lat, lon, alt, &row->href_nT) != 0) {
+        const int ref = hs_ref_igrf(year, lat, lon, alt, &row->href_nT);
+        if (ref != 0) {
             count_bad(log, HS_BAD_REF, lineno);
-            report(d, lineno, "IGRF-14 cannot be evaluated at utc %s%s (outside 1900-2030?)",
-                   fields[h->idx[HS_COL_UTC]], "");
+            report_igrf(d, lineno, h, fields, ref);
             return 0;
         }
     } else {
@@ -564,6 +648,14 @@ hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_lo
         if (diag) {
             fprintf(diag, "%s: cannot open: %s\n", path, strerror(errno));
         }
+        return HS_LOG_ERR_OPEN;
+    }
+    struct stat st;
+    if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
+        if (diag) {
+            fprintf(diag, "%s: is a directory, not a log file\n", path);
+        }
+        fclose(f);
         return HS_LOG_ERR_OPEN;
     }
     char *line = NULL;
@@ -636,6 +728,12 @@ hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_lo
         }
     }
     log->lines = lineno;
+    if (status == HS_LOG_OK && ferror(f)) {
+        if (diag) {
+            fprintf(diag, "%s:%ld: read error: %s\n", path, lineno + 1, strerror(errno));
+        }
+        status = HS_LOG_ERR_OPEN;
+    }
     if (status == HS_LOG_OK && !have_header) {
         if (diag) {
             fprintf(diag, "%s: empty log: no header line%s\n", path,
@@ -644,7 +742,7 @@ hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_lo
         status = HS_LOG_ERR_EMPTY;
     }
     if (status == HS_LOG_ERR_MEMORY && diag) {
-        fprintf(diag, "%s:%ld: out of memory\n", path, lineno);
+        fprintf(diag, "%s:%ld: out of memory (or of space for the temporary copy of the rows)\n", path, lineno);
     }
     free(fields);
     free(line);

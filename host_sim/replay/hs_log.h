@@ -4,7 +4,9 @@
  * Format (docs/replay.md has the user's version):
  *   - '#' comment lines and blank lines anywhere; the first other line is the
  *     header; columns are found by name (case-insensitive, surrounding blanks
- *     ignored), in any order; unknown columns are ignored; no quoting.
+ *     ignored), in any order; unknown columns are ignored (any name without
+ *     control characters, non-ASCII too); a repeated name is a warning and
+ *     the first is used; no quoting.
  *   - time: `t` (s, strictly increasing) or `utc` (ISO 8601) from which t is
  *     derived (seconds since the first sample).
  *   - `bx,by,bz`: raw field (nT after --scale); empty or `nan` = missing sample.
@@ -64,7 +66,7 @@ typedef enum {
 /* Status of hs_log_read. */
 typedef enum {
     HS_LOG_OK = 0,
-    HS_LOG_ERR_OPEN = -1,    /* the file cannot be opened */
+    HS_LOG_ERR_OPEN = -1,    /* the file cannot be opened or read (or is a directory) */
     HS_LOG_ERR_EMPTY = -2,   /* no header line */
     HS_LOG_ERR_NOT_CSV = -3, /* binary content or a header that is not comma-separated names */
     HS_LOG_ERR_COLUMN = -4,  /* a required column is missing (or mapped to a missing name) */
@@ -139,7 +141,8 @@ typedef int (*hs_log_row_cb)(void *ctx, const hs_log_row_t *row);
 hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_log_t *log,
                             hs_log_row_cb cb, void *ctx, FILE *diag);
 
-/* |H| (nT) from IGRF-14 at a geodetic position and a decimal year. 0 or -1. */
+/* |H| (nT) from IGRF-14 at a geodetic position and a decimal year. 0, or
+ * the (negative) magcal status of IGRF-14's refusal (MAGCAL_IGRF_ERR_*). */
 int hs_ref_igrf(double year, double lat_deg, double lon_deg, double alt_km, double *href_nT);
 
 /* Parse an ISO 8601 UTC time ("2017-06-23T07:02:55.000Z", also with a space

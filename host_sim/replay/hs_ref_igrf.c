@@ -10,7 +10,7 @@ int hs_ref_igrf(double year, double lat_deg, double lon_deg, double alt_km, doub
     magcal_igrf_status_t st =
         magcal_igrf_geodetic(year, lat_deg, lon_deg, alt_km, MAGCAL_IGRF_MAX_DEGREE, &field);
     if (st != MAGCAL_IGRF_OK) {
-        return -1;
+        return (int)st;
     }
     *href_nT = field.f_nT;
     return 0;

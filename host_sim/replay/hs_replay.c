@@ -1,6 +1,8 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay: `host_sim replay LOG [options]` (see docs/replay.md): read the
- * options and the log, run the passes, write the outputs, print the summary. */
+ * options and the log, run the passes, write the outputs, print the summary.
+ * The rows and the per-sample records live in temporary files (hs_store.h),
+ * so that memory stays bounded whatever the length of the log. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
@@ -63,26 +65,42 @@ typedef struct {
 static int check_inputs(replay_cmd_t *c)
 {
     if (c->o.truth_path != NULL) {
+        struct stat st;
         FILE *t = fopen(c->o.truth_path, "rb");
         if (t == NULL) {
             fprintf(stderr, "replay: --truth %s: %s\n", c->o.truth_path, strerror(errno));
             return HS_EXIT_USAGE;
         }
+        const int dir = fstat(fileno(t), &st) == 0 && S_ISDIR(st.st_mode);
         fclose(t);
+        if (dir) {
+            fprintf(stderr, "replay: --truth %s: is a directory, not a truth file\n", c->o.truth_path);
+            return HS_EXIT_USAGE;
+        }
     }
     return HS_EXIT_OK;
 }
 
-/* Read the log. 0 or HS_EXIT_INPUT (nothing written). */
+/* Each row of the log into the row store. */
+static int keep_row(void *ctx, const hs_log_row_t *row)
+{
+    return hs_store_append(ctx, row);
+}
+
+/* Read the log into a row store on disk: the memory of a replay does not
+ * grow with the log. 0 or HS_EXIT_INPUT (nothing written). */
 static int read_log(replay_cmd_t *c)
 {
     const hs_replay_opts_t *o = &c->o;
-    hs_log_status_t ls = hs_log_read(o->log_path, &o->log, &c->log, stderr);
+    if (hs_store_file(&c->rows, sizeof(hs_log_row_t)) != 0 || hs_store_file(&c->pts, sizeof(hs_replay_point_t)) != 0) {
+        fprintf(stderr, "replay: cannot create a temporary file (TMPDIR): %s\n", strerror(errno));
+        return HS_EXIT_INPUT;
+    }
+    hs_log_status_t ls = hs_log_scan(o->log_path, &o->log, &c->log, keep_row, &c->rows, stderr);
     if (ls != HS_LOG_OK) {
         fprintf(stderr, "replay: %s cannot be used; nothing was written\n", o->log_path);
         return HS_EXIT_INPUT;
     }
-    hs_store_memory(&c->rows, c->log.rows, c->log.n, sizeof(hs_log_row_t));
     if (c->log.bad_total > 0) {
         fprintf(stderr, "replay: %s: %zu bad line%s skipped, the rest is used\n", o->log_path, c->log.bad_total,
                 c->log.bad_total == 1 ? "" : "s");
@@ -118,13 +136,6 @@ static int run(replay_cmd_t *c)
         }
         return HS_EXIT_OUTPUT;
     }
-    c->res.pts = calloc(c->log.n, sizeof(*c->res.pts));
-    if (c->res.pts == NULL) {
-        fprintf(stderr, "replay: out of memory\n");
-        fclose(est);
-        return HS_EXIT_FILTER;
-    }
-    hs_store_memory(&c->pts, c->res.pts, c->log.n, sizeof(hs_replay_point_t));
     hs_replay_write_estimates_header(est);
     int rc = hs_replay_run_store(o, &c->log, &c->rows, &c->pts, est, &c->res, stderr);
     if (fclose(est) != 0 && rc == HS_EXIT_OK) {
@@ -160,6 +171,12 @@ static int write_outputs(replay_cmd_t *c)
             printf(" residual.png innovation.png bias.png D.png%s", c->res.model != MAGCAL_MODEL_9 ? " K.png" : "");
         }
         printf("\n  (%zu samples in %.2f s)\n", c->res.samples, c->res.run_time_s);
+    }
+    if (c->res.counters.used == 0) {
+        fprintf(stderr, "replay: %s: no sample was used by the filter (all %zu rejected); nothing is "
+                        "determined (exit %d)\n",
+                o->log_path, c->res.samples, HS_EXIT_NO_DATA);
+        return HS_EXIT_NO_DATA;
     }
     return HS_EXIT_OK;
 }

@@ -62,7 +62,8 @@ typedef struct {
 #define HS_EXIT_USAGE 2    /* bad option */
 #define HS_EXIT_INPUT 3    /* the log cannot be used (missing column, empty, not CSV) */
 #define HS_EXIT_OUTPUT 4   /* the outputs cannot be written */
-#define HS_EXIT_FILTER 5   /* the filter refused its configuration */
+#define HS_EXIT_FILTER 5   /* the filter refused its configuration (the message names the option) */
+#define HS_EXIT_NO_DATA 6  /* no sample was used: outputs written, nothing determined */
 
 void hs_replay_opts_default(hs_replay_opts_t *o);
 /* Parse argv (argv[0] is the command name). Returns 0 to run, 1 when --help
@@ -72,6 +73,9 @@ void hs_replay_opts_free(hs_replay_opts_t *o);
 void hs_replay_print_help(FILE *out);
 /* The filter configuration of the options for a model (after automatic choice). */
 magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_config_t *cfg);
+/* The option behind a configuration status of magcal_init, with the range
+ * the filter accepts ("--noise: each value in (0, 10000] nT"). */
+const char *hs_replay_config_option(magcal_status_t st);
 
 /* Per-sample record kept for the outputs. */
 typedef struct {

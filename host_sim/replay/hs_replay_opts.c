@@ -7,7 +7,10 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <stddef.h>
+#include <stdint.h>
 #include <strings.h>
+#include <sys/stat.h>
 
 #include "hs_replay.h"
 #include "hs_text.h"
@@ -75,6 +78,25 @@ magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_co
     cfg->sensor_range_nT = pick(o->sensor_range_nT, cfg->sensor_range_nT);
     cfg->max_gap_s = pick(o->max_gap_s, cfg->max_gap_s);
     return MAGCAL_OK;
+}
+
+const char *hs_replay_config_option(magcal_status_t st)
+{
+    switch (st) {
+    case MAGCAL_ERR_CFG_MODEL: return "--model: 9, 12 or 18";
+    case MAGCAL_ERR_CFG_LAG: return "--lag: 0 or 1";
+    case MAGCAL_ERR_CFG_SENSOR_NOISE: return "--noise: each value in (0, 10000] nT";
+    case MAGCAL_ERR_CFG_REF_SIGMA: return "--ref-sigma in [0, 10000] nT and --ref-sigma-rel in [0, 0.1]";
+    case MAGCAL_ERR_CFG_PROCESS_NOISE:
+        return "--process-noise (--bias-rw, --d-rw, --k-rw): B and K in [0, 1e4] nT/sqrt(s), D in [0, 1] 1/sqrt(s)";
+    case MAGCAL_ERR_CFG_GATE: return "--gate: a finite number >= 1";
+    case MAGCAL_ERR_CFG_INITIAL_SIGMA: return "--init-sigma: B and K in [1e-3, 1e7] nT, D in [1e-9, 10]";
+    case MAGCAL_ERR_CFG_CONVERGENCE:
+        return "--init-sigma: the filter's convergence thresholds must lie in the initial-sigma ranges";
+    case MAGCAL_ERR_CFG_SENSOR_RANGE: return "--sensor-range: a finite positive number (nT)";
+    case MAGCAL_ERR_CFG_TIME: return "--max-gap: positive, at most 1e9 s";
+    default: return "a setting without an option (a default of the filter)";
+    }
 }
 
 void hs_replay_print_help(FILE *out)
@@ -152,8 +174,11 @@ void hs_replay_print_help(FILE *out)
             "  --ref auto|href|igrf reference |H|: the href column, or IGRF-14 at lat/lon/alt/\n"
             "                       utc (default auto: href if present)\n"
             "\n"
-            "Exit status: 0 done; 2 bad option; 3 the log cannot be used (missing column,\n"
-            "empty, not CSV); 4 outputs not writable; 5 filter configuration refused.\n"
+            "Exit status: 0 done; 2 bad option (the message names it); 3 the log cannot be\n"
+            "used (missing column, empty, not CSV, a directory); 4 outputs not writable;\n"
+            "5 the filter refused the configuration (the message names the option);\n"
+            "6 no sample was used (every one rejected): the outputs are written, nothing\n"
+            "is determined.\n"
             "Bad lines are reported as FILE:LINE, skipped and counted; the rest is used.\n",
             HS_REPLAY_DEFAULT_OUT, (double)c.sensor_noise_nT[0], (double)c.ref_sigma_nT,
             (double)c.ref_sigma_rel, (double)c.bias_rw_nT_sqrt_s, (double)c.d_rw_sqrt_s,
@@ -266,76 +291,19 @@ static int bad_value(FILE *err, const char *name, const char *v, const char *wha
     return -1;
 }
 
-/* A number for a filter setting; ok: the accepted range, said by what. */
-static int set_number(double *dst, const char *name, const char *v, FILE *err, int ok, const char *what, double x)
-{
-    if (!ok) {
-        return bad_value(err, name, v, what);
-    }
-    *dst = x;
-    return 0;
-}
-
-static int opt_quiet(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    (void)name;
-    (void)v;
-    (void)err;
-    o->quiet = 1;
-    return 0;
-}
-
-static int opt_plots(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    (void)v;
-    (void)err;
-    o->plots = strcmp(name, "--plots") == 0;
-    return 0;
-}
-
-static int opt_progress(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    (void)v;
-    (void)err;
-    o->progress = strcmp(name, "--progress") == 0;
-    return 0;
-}
-
-static int opt_batch(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    (void)name;
-    (void)v;
-    (void)err;
-    o->batch = 1;
-    return 0;
-}
-
-static int opt_out(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    (void)name;
-    (void)err;
-    o->out_dir = v;
-    return 0;
-}
-
-static int opt_truth(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    (void)name;
-    (void)err;
-    o->truth_path = v;
-    return 0;
-}
-
 static int opt_warm_start(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
+    /* exactly what magcal_batch_options_t.n_collect (uint32_t) holds */
     char *end = NULL;
-    const long n = strtol(v, &end, 10);
-    if (end == v || *end != '\0' || n < 0) {
+    errno = 0;
+    const unsigned long long n = strtoull(v, &end, 10);
+    if (end == v || *end != '\0' || v[0] == '-' || v[0] == '+' || errno == ERANGE || n > UINT32_MAX) {
         char echo[HS_ECHO_SIZE];
-        fprintf(err, "replay: %s needs a number of samples >= 0, not '%s'\n", name, hs_echo(v, echo, sizeof echo));
+        fprintf(err, "replay: %s needs a whole number of samples from 0 to %lu, not '%s'\n", name,
+                (unsigned long)UINT32_MAX, hs_echo(v, echo, sizeof echo));
         return -1;
     }
-    o->warm_start = n;
+    o->warm_start = (long)n;
     return 0;
 }
 
@@ -370,20 +338,6 @@ static int opt_noise(hs_replay_opts_t *o, const char *name, const char *v, FILE 
     return 0;
 }
 
-static int opt_ref_sigma(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x >= 0;
-    return set_number(&o->ref_sigma_nT, name, v, err, ok, "must be a non-negative number (nT)", x);
-}
-
-static int opt_ref_sigma_rel(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x >= 0;
-    return set_number(&o->ref_sigma_rel, name, v, err, ok, "must be a non-negative fraction", x);
-}
-
 static int opt_process_noise(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
     double l3[3];
@@ -394,21 +348,6 @@ static int opt_process_noise(hs_replay_opts_t *o, const char *name, const char *
     o->d_rw = l3[1];
     o->k_rw = l3[2];
     return 0;
-}
-
-static int opt_random_walk(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x >= 0;
-    double *dst = (name[2] == 'b') ? &o->bias_rw : (name[2] == 'd') ? &o->d_rw : &o->k_rw;
-    return set_number(dst, name, v, err, ok, "must be a non-negative number", x);
-}
-
-static int opt_gate(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x >= 1;
-    return set_number(&o->gate_nis, name, v, err, ok, "must be a number >= 1 (normalised innovation squared)", x);
 }
 
 static int opt_init_sigma(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
@@ -423,38 +362,10 @@ static int opt_init_sigma(hs_replay_opts_t *o, const char *name, const char *v, 
     return 0;
 }
 
-static int opt_sensor_range(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x > 0;
-    return set_number(&o->sensor_range_nT, name, v, err, ok, "must be a positive number (nT)", x);
-}
-
-static int opt_max_gap(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x > 0;
-    return set_number(&o->max_gap_s, name, v, err, ok, "must be a positive number (s)", x);
-}
-
 static int opt_map(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
     (void)name;
     return parse_map(o, v, err);
-}
-
-static int opt_scale(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x != 0.0;
-    return set_number(&o->log.b_scale, name, v, err, ok, "must be a non-zero number (nT per count)", x);
-}
-
-static int opt_duty_scale(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
-{
-    double x = 0;
-    const int ok = parse_double(v, &x) == 0 && x != 0.0;
-    return set_number(&o->log.duty_scale, name, v, err, ok, "must be a non-zero number (duty per count)", x);
 }
 
 static int opt_axes(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
@@ -480,45 +391,77 @@ static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *e
     return 0;
 }
 
+/* What an option does: a handler, or setting a flag, a path or a number field. */
+typedef enum { OPT_HELP, OPT_OPTIONS, OPT_FLAG, OPT_PATH, OPT_NUMBER, OPT_FN } opt_kind_t;
+
+/* The range a number option accepts (OPT_NUMBER). */
+typedef enum { NUM_NON_NEGATIVE, NUM_POSITIVE, NUM_AT_LEAST_ONE, NUM_NON_ZERO } num_rule_t;
+
 typedef struct {
     const char *name;
-    const char *alias; /* or NULL */
-    int takes_value;
-    opt_fn fn;         /* NULL: handled by parse_tokens (--help, --options) */
+    const char *alias;  /* or NULL */
+    opt_kind_t kind;
+    size_t field;       /* OPT_FLAG: an int of hs_replay_opts_t; OPT_PATH: a const char *; OPT_NUMBER: a double */
+    int value;          /* OPT_FLAG: the value it gets; OPT_NUMBER: its num_rule_t */
+    opt_fn fn;          /* OPT_FN */
+    const char *what;   /* OPT_NUMBER: the message when out of range */
 } opt_t;
 
+#define FLAG(name, alias, member, value) {name, alias, OPT_FLAG, offsetof(hs_replay_opts_t, member), value, NULL, NULL}
+#define PATH(name, alias, member) {name, alias, OPT_PATH, offsetof(hs_replay_opts_t, member), 0, NULL, NULL}
+#define NUMBER(name, member, rule, what) {name, NULL, OPT_NUMBER, offsetof(hs_replay_opts_t, member), rule, NULL, what}
+#define HANDLER(name, fn) {name, NULL, OPT_FN, 0, 0, fn, NULL}
+
 static const opt_t options[] = {
-    {"--help", "-h", 0, NULL},
-    {"--options", NULL, 1, NULL},
-    {"--quiet", "-q", 0, opt_quiet},
-    {"--no-plots", NULL, 0, opt_plots},
-    {"--plots", NULL, 0, opt_plots},
-    {"--progress", NULL, 0, opt_progress},
-    {"--no-progress", NULL, 0, opt_progress},
-    {"--out", "-o", 1, opt_out},
-    {"--batch", NULL, 0, opt_batch},
-    {"--warm-start", NULL, 1, opt_warm_start},
-    {"--truth", NULL, 1, opt_truth},
-    {"--model", NULL, 1, opt_model},
-    {"--lag", NULL, 1, opt_lag},
-    {"--noise", NULL, 1, opt_noise},
-    {"--ref-sigma", NULL, 1, opt_ref_sigma},
-    {"--ref-sigma-rel", NULL, 1, opt_ref_sigma_rel},
-    {"--process-noise", NULL, 1, opt_process_noise},
-    {"--bias-rw", NULL, 1, opt_random_walk},
-    {"--d-rw", NULL, 1, opt_random_walk},
-    {"--k-rw", NULL, 1, opt_random_walk},
-    {"--gate", NULL, 1, opt_gate},
-    {"--init-sigma", NULL, 1, opt_init_sigma},
-    {"--sensor-range", NULL, 1, opt_sensor_range},
-    {"--max-gap", NULL, 1, opt_max_gap},
-    {"--map", NULL, 1, opt_map},
-    {"--scale", NULL, 1, opt_scale},
-    {"--duty-scale", NULL, 1, opt_duty_scale},
-    {"--axes", NULL, 1, opt_axes},
-    {"--duty-axes", NULL, 1, opt_axes},
-    {"--ref", NULL, 1, opt_ref},
+    {"--help", "-h", OPT_HELP, 0, 0, NULL, NULL},
+    {"--options", NULL, OPT_OPTIONS, 0, 0, NULL, NULL},
+    FLAG("--quiet", "-q", quiet, 1),
+    FLAG("--no-plots", NULL, plots, 0),
+    FLAG("--plots", NULL, plots, 1),
+    FLAG("--progress", NULL, progress, 1),
+    FLAG("--no-progress", NULL, progress, 0),
+    FLAG("--batch", NULL, batch, 1),
+    PATH("--out", "-o", out_dir),
+    PATH("--truth", NULL, truth_path),
+    HANDLER("--warm-start", opt_warm_start),
+    HANDLER("--model", opt_model),
+    HANDLER("--lag", opt_lag),
+    HANDLER("--noise", opt_noise),
+    NUMBER("--ref-sigma", ref_sigma_nT, NUM_NON_NEGATIVE, "must be a non-negative number (nT)"),
+    NUMBER("--ref-sigma-rel", ref_sigma_rel, NUM_NON_NEGATIVE, "must be a non-negative fraction"),
+    HANDLER("--process-noise", opt_process_noise),
+    NUMBER("--bias-rw", bias_rw, NUM_NON_NEGATIVE, "must be a non-negative number"),
+    NUMBER("--d-rw", d_rw, NUM_NON_NEGATIVE, "must be a non-negative number"),
+    NUMBER("--k-rw", k_rw, NUM_NON_NEGATIVE, "must be a non-negative number"),
+    NUMBER("--gate", gate_nis, NUM_AT_LEAST_ONE, "must be a number >= 1 (normalised innovation squared)"),
+    HANDLER("--init-sigma", opt_init_sigma),
+    NUMBER("--sensor-range", sensor_range_nT, NUM_POSITIVE, "must be a positive number (nT)"),
+    NUMBER("--max-gap", max_gap_s, NUM_POSITIVE, "must be a positive number (s)"),
+    HANDLER("--map", opt_map),
+    NUMBER("--scale", log.b_scale, NUM_NON_ZERO, "must be a non-zero number (nT per count)"),
+    NUMBER("--duty-scale", log.duty_scale, NUM_NON_ZERO, "must be a non-zero number (duty per count)"),
+    HANDLER("--axes", opt_axes),
+    HANDLER("--duty-axes", opt_axes),
+    HANDLER("--ref", opt_ref),
 };
+
+/* Parse v into the double at field if it obeys the option's rule. */
+static int set_number(unsigned char *field, const opt_t *opt, const char *v, FILE *err)
+{
+    double x = 0;
+    int ok = parse_double(v, &x) == 0;
+    switch ((num_rule_t)opt->value) {
+    case NUM_NON_NEGATIVE: ok = ok && x >= 0; break;
+    case NUM_POSITIVE: ok = ok && x > 0; break;
+    case NUM_AT_LEAST_ONE: ok = ok && x >= 1; break;
+    default: ok = ok && x != 0.0; break;
+    }
+    if (!ok) {
+        return bad_value(err, opt->name, v, opt->what);
+    }
+    memcpy(field, &x, sizeof x);
+    return 0;
+}
 
 static const opt_t *find_option(const char *a)
 {
@@ -560,6 +503,12 @@ static int read_options_file(const char *path, hs_replay_opts_t *o, FILE *err, i
         fprintf(err, "replay: --options %s: %s\n", path, strerror(errno));
         return -1;
     }
+    struct stat st;
+    if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
+        fprintf(err, "replay: --options %s: is a directory, not an options file\n", path);
+        fclose(f);
+        return -1;
+    }
     if (o->n_option_files < HS_REPLAY_MAX_OPTION_FILES) {
         o->option_files[o->n_option_files++] = path;
     }
@@ -599,6 +548,10 @@ static int read_options_file(const char *path, hs_replay_opts_t *o, FILE *err, i
             break;
         }
     }
+    if (rc == 0 && ferror(f)) {
+        fprintf(err, "replay: --options %s: read error: %s\n", path, strerror(errno));
+        rc = -1;
+    }
     free(line);
     fclose(f);
     if (rc == 0) {
@@ -626,21 +579,38 @@ static int parse_tokens(int argc, char **argv, hs_replay_opts_t *o, FILE *err, i
             continue;
         }
         const char *v = NULL;
-        if (opt->takes_value) {
+        if (opt->kind != OPT_HELP && opt->kind != OPT_FLAG) {
             if (i + 1 >= argc) {
                 fprintf(err, "replay: %s needs a value\n", a);
                 return -1;
             }
             v = argv[++i];
         }
-        if (opt->fn != NULL) {
+        unsigned char *field = (unsigned char *)o + opt->field;
+        switch (opt->kind) {
+        case OPT_HELP:
+            return 1;
+        case OPT_OPTIONS:
+            if (read_options_file(v, o, err, depth) != 0) {
+                return -1;
+            }
+            break;
+        case OPT_FLAG:
+            memcpy(field, &opt->value, sizeof opt->value);
+            break;
+        case OPT_PATH:
+            memcpy(field, &v, sizeof v);
+            break;
+        case OPT_NUMBER:
+            if (set_number(field, opt, v, err) != 0) {
+                return -1;
+            }
+            break;
+        default:
             if (opt->fn(o, a, v, err) != 0) {
                 return -1;
             }
-        } else if (v == NULL) {
-            return 1; /* --help */
-        } else if (read_options_file(v, o, err, depth) != 0) {
-            return -1;
+            break;
         }
     }
     return 0;

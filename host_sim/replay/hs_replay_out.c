@@ -256,7 +256,9 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     if (f == NULL) {
         return -1;
     }
-    fprintf(f, "{\n");
+    fprintf(f, "{\n  \"version\": ");
+    hs_json_str(f, MAGCAL_VERSION_STRING);
+    fprintf(f, ",\n");
     json_counts(f, o, log, res);
     json_estimate(f, &res->est);
     json_residuals(f, res);

@@ -1,11 +1,19 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay_plot: the PNG figures of a replay, drawn by gnuplot from
  * estimates.csv and residuals.csv in the output folder. The gnuplot script
- * is kept there (plots.gp) so a user can restyle and rerun it. */
+ * is kept there (plots.gp) so a user can restyle and rerun it. gnuplot is
+ * run with an argument vector in that folder: no shell sees a file name. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "hs_replay.h"
 
@@ -23,6 +31,9 @@
 
 #define HS_PLOT_MAX_POINTS 4000   /* parameter curves are thinned to about this many rows */
 #define HS_PLOT_HOURS_ABOVE_S 7200.0
+#define HS_LOG_MODE 0644
+/* exit status of the child when gnuplot cannot be started (as a shell's) */
+#define HS_EXEC_FAILED 127
 
 /* One parameter against time with its 3-sigma band. The y range shows the
  * path from the initial value to the final one with a margin of several
@@ -75,16 +86,36 @@ static void state_panel(FILE *g, const hs_replay_result_t *res, int i, const cha
           res->have_truth ? res->truth[i] : (double)NAN);
 }
 
+/* `gnuplot plots.gp` in out_dir, output to plots.log there. Returns its
+ * exit status, HS_EXEC_FAILED when it cannot be started, -1 on another error. */
+static int run_gnuplot(const char *out_dir)
+{
+    fflush(NULL);
+    const pid_t pid = fork();
+    if (pid < 0) {
+        return -1;
+    }
+    if (pid == 0) {
+        char *const argv[] = {"gnuplot", "plots.gp", NULL};
+        const int fd = (chdir(out_dir) == 0) ? open("plots.log", O_WRONLY | O_CREAT | O_TRUNC, HS_LOG_MODE) : -1;
+        if (fd < 0 || dup2(fd, STDOUT_FILENO) < 0 || dup2(fd, STDERR_FILENO) < 0) {
+            _exit(HS_EXEC_FAILED - 1);
+        }
+        close(fd);
+        execvp(argv[0], argv);
+        _exit(HS_EXEC_FAILED);
+    }
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0) {
+        if (errno != EINTR) {
+            return -1;
+        }
+    }
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err)
 {
-    if (strchr(out_dir, '\'') != NULL) {
-        fprintf(err, "replay: plots skipped: the output folder name contains a quote\n");
-        return -1;
-    }
-    if (system("command -v gnuplot >/dev/null 2>&1") != 0) {
-        fprintf(err, "replay: plots skipped: gnuplot not found (install gnuplot-nox)\n");
-        return -1;
-    }
     size_t len = strlen(out_dir) + 32;
     char *script = malloc(len);
     if (script == NULL) {
@@ -201,13 +232,12 @@ int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err
     fprintf(g, "unset output\n");
     fclose(g);
 
-    size_t cmdlen = 2 * strlen(out_dir) + 96;
-    char *cmd = malloc(cmdlen);
-    int rc = -1;
-    if (cmd != NULL) {
-        snprintf(cmd, cmdlen, "cd '%s' && gnuplot plots.gp > plots.log 2>&1", out_dir);
-        rc = system(cmd);
-        free(cmd);
+    const int rc = run_gnuplot(out_dir);
+    if (rc == HS_EXEC_FAILED) {
+        fprintf(err, "replay: plots skipped: gnuplot not found (install gnuplot-nox); the script is %s\n",
+                script);
+        free(script);
+        return -1;
     }
     if (rc != 0) {
         fprintf(err, "replay: gnuplot failed (see %s/plots.log)\n", out_dir);

@@ -83,6 +83,10 @@ static void why_not(const hs_replay_result_t *res, int i, char *why, size_t size
     size_t n = 0;
     const char *sep = " (";
     why[0] = '\0';
+    if (res->counters.used == 0) {
+        n += (size_t)snprintf(why + n, size - n, "%sno sample used", sep);
+        sep = ", ";
+    }
     if (res->sigma_ratio[i] > HS_DET_NONE_RATIO) {
         n += (size_t)snprintf(why + n, size - n, "%ssigma ~ prior", sep);
         sep = ", ";
@@ -134,6 +138,10 @@ static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
 /* The field direction and, when it hardly moved, what is seen along it. */
 static void report_direction(FILE *out, const hs_replay_result_t *res)
 {
+    if (!isfinite(res->dir_spread_deg)) {
+        fprintf(out, "\n  field direction in the sensor frame: unknown (no used sample with a non-zero reading)\n");
+        return;
+    }
     fprintf(out, "\n  field direction in the sensor frame: mean (%.3f, %.3f, %.3f), spread %.1f deg RMS\n",
             res->mean_dir[0], res->mean_dir[1], res->mean_dir[2], res->dir_spread_deg);
     if (res->dir_spread_deg < HS_ALONG_SHOWN_DEG) {
@@ -205,6 +213,11 @@ static void report_names(FILE *out, const hs_replay_result_t *res, hs_det_t whic
 /* What the log determines, and the hints. */
 static void report_conclusion(FILE *out, const hs_replay_result_t *res)
 {
+    if (res->counters.used == 0) {
+        fprintf(out, "  NO SAMPLE USED: every sample was rejected (see the counts above); the values are the\n"
+                     "    prior, nothing is determined by this log.\n");
+        return;
+    }
     int n_none = 0, n_weak = 0;
     for (int i = 0; i < res->model; ++i) {
         n_none += res->det[i] == HS_DET_NONE;

@@ -208,11 +208,13 @@ static int setup(run_t *r, const hs_log_t *log)
     if (st == MAGCAL_OK) {
         st = magcal_init(&filt, &res->cfg);
     }
-    if (st == MAGCAL_OK && warm_init(&warm, &res->cfg, r->o->warm_start) != 0) {
-        st = MAGCAL_ERR_ARG;
-    }
     if (st != MAGCAL_OK) {
-        fprintf(r->err, "replay: the filter refused the configuration: %s\n", magcal_status_str(st));
+        fprintf(r->err, "replay: the filter refused the configuration (%s): check %s\n", magcal_status_str(st),
+                hs_replay_config_option(st));
+        return HS_EXIT_FILTER;
+    }
+    if (warm_init(&warm, &res->cfg, r->o->warm_start) != 0) {
+        fprintf(r->err, "replay: --warm-start %ld: the batch initialiser refused it\n", r->o->warm_start);
         return HS_EXIT_FILTER;
     }
     res->warm_start = warm.on ? r->o->warm_start : 0;
@@ -222,6 +224,14 @@ static int setup(run_t *r, const hs_log_t *log)
     r->filt = &filt;
     r->warm = &warm;
     return 0;
+}
+
+/* Whether a sample counts in the field direction: used by the filter, and
+ * a reading with a direction (not of zero length, e.g. -0,-0,-0). */
+static int has_direction(magcal_status_t st, const double b[3])
+{
+    const double nb = hs_norm3(b);
+    return st == MAGCAL_OK && nb > 0.0 && isfinite(nb);
 }
 
 /* Whether the warm start has loaded its batch solution. */
@@ -308,8 +318,8 @@ static int forward_pass(run_t *r, FILE *est_csv)
                 n_online++;
             }
         }
-        if (st == MAGCAL_OK) {
-            double nb = hs_norm3(row.b_nT);
+        if (has_direction(st, row.b_nT)) {
+            const double nb = hs_norm3(row.b_nT);
             for (int i = 0; i < 3; ++i) {
                 r->sum_dir[i] += row.b_nT[i] / nb;
             }
@@ -420,7 +430,7 @@ static void final_point(run_t *r, const hs_log_row_t *row, const double *prev_du
                         final_sums_t *f)
 {
     const hs_replay_result_t *res = r->res;
-    if (p->status == MAGCAL_OK && r->n_dir > 0) {
+    if (isfinite(res->mean_dir[0]) && has_direction((magcal_status_t)p->status, row->b_nT)) {
         const double *b = row->b_nT;
         double c = hs_dot3(b, res->mean_dir) / hs_norm3(b);
         c = c > 1.0 ? 1.0 : (c < -1.0 ? -1.0 : c);
@@ -464,13 +474,14 @@ static void final_point(run_t *r, const hs_log_row_t *row, const double *prev_du
 static int final_pass(run_t *r)
 {
     hs_replay_result_t *res = r->res;
+    /* without a used sample (or when the unit vectors cancel) there is no
+     * mean direction: NAN, reported as unknown, never as "hardly moved" */
     const double nd = hs_norm3(r->sum_dir);
     const int have_dir = r->n_dir > 0 && nd > 0;
-    if (have_dir) {
-        for (int i = 0; i < 3; ++i) {
-            res->mean_dir[i] = r->sum_dir[i] / nd;
-        }
+    for (int i = 0; i < 3; ++i) {
+        res->mean_dir[i] = have_dir ? r->sum_dir[i] / nd : (double)NAN;
     }
+    res->dir_spread_deg = NAN;
     final_sums_t f;
     memset(&f, 0, sizeof f);
     hs_log_row_t row, prev;

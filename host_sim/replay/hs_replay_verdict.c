@@ -167,6 +167,15 @@ void hs_replay_verdicts(hs_replay_result_t *res)
 {
     along_field_verdict(res);
     parameter_verdicts(res);
+    if (res->counters.used == 0) {
+        /* no evidence, no verdict: whatever the sigmas say, the log taught
+         * the filter nothing */
+        res->along_bias_determined = 0;
+        res->along_scale_determined = 0;
+        for (int i = 0; i < res->model; ++i) {
+            res->det[i] = HS_DET_NONE;
+        }
+    }
 }
 
 int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err)

@@ -7,6 +7,25 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/types.h>
+#include <unistd.h>
+
+/* An anonymous temporary file in $TMPDIR (or /tmp), gone when closed. */
+static FILE *temp_file(void)
+{
+    const char *dir = getenv("TMPDIR");
+    char path[4096];
+    snprintf(path, sizeof path, "%s/host_sim_replay_XXXXXX", (dir != NULL && dir[0] != '\0') ? dir : "/tmp");
+    const int fd = mkstemp(path);
+    if (fd < 0) {
+        return NULL;
+    }
+    (void)unlink(path);
+    FILE *f = fdopen(fd, "w+b");
+    if (f == NULL) {
+        (void)close(fd);
+    }
+    return f;
+}
 
 void hs_store_memory(hs_store_t *s, void *base, size_t n, size_t rec)
 {
@@ -21,7 +40,7 @@ int hs_store_file(hs_store_t *s, size_t rec)
     memset(s, 0, sizeof(*s));
     s->rec = rec;
     s->base = malloc(HS_STORE_WINDOW * rec);
-    s->file = tmpfile();
+    s->file = temp_file();
     if (s->base == NULL || s->file == NULL) {
         hs_store_close(s);
         return -1;

@@ -5,7 +5,8 @@
  * Two kinds behind one interface:
  *  - memory: the records are an array the caller owns (hs_replay_run on an
  *    hs_log_t read into memory);
- *  - file: the records go to an anonymous temporary file and only a window
+ *  - file: the records go to an anonymous temporary file (in $TMPDIR, else
+ *    /tmp; deleted at once, so nothing is left behind) and only a window
  *    of HS_STORE_WINDOW records is in memory, so the memory of a replay does
  *    not grow with the length of the log (docs/replay.md, "Memory").
  * A pointer returned by hs_store_get or hs_store_at stays valid until the

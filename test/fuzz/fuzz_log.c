@@ -2,17 +2,22 @@
 /* Fuzz harness of the host_sim replay log reader (host_sim/replay/hs_log.h):
  * the first byte chooses reader options, the rest is the file. The rows
  * read are checked against the documented format and then fed to the f64
- * filter. See docs/reliability.md. */
+ * filter; short logs then go through the whole replay, and its
+ * summary.json is checked: valid JSON and UTF-8, counts that add up, no
+ * "determined" without a used sample. See docs/reliability.md. */
 #define _GNU_SOURCE /* memfd_create */
 #include "fuzz_log.h"
 
+#include <ctype.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include "hs_json.h"
 #include "hs_log.h"
+#include "hs_replay.h"
 #include "magcal/magcal.h"
 
 /* Documented limits of hs_log.c: larger values are "absurd" lines. */
@@ -23,6 +28,10 @@
 #define FZ_US_PER_S 1.0e6
 /* Rows fed to the filter per input (bounds the time per input). */
 #define FZ_MAX_FILTER_ROWS 2000
+/* Logs up to this many rows also go through the whole replay. */
+#define FZ_MAX_REPLAY_ROWS 200
+/* Nesting a summary.json may have. */
+#define FZ_JSON_MAX_DEPTH 16
 
 static FILE *devnull(void)
 {
@@ -138,6 +147,210 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
     return 0;
 }
 
+/* ---- a strict JSON checker (RFC 8259) for summary.json -------------------- */
+
+static const char *json_ws(const char *p)
+{
+    while (*p == ' ' || *p == '\n' || *p == '\t' || *p == '\r') {
+        ++p;
+    }
+    return p;
+}
+
+/* A string at p (after the opening quote): escapes and UTF-8; the end or NULL. */
+static const char *json_string(const char *p)
+{
+    while (*p != '"') {
+        const unsigned char c = (unsigned char)*p;
+        if (c < 0x20u) {
+            return NULL; /* also the end of the text */
+        }
+        if (c == '\\') {
+            ++p;
+            if (*p == 'u') {
+                for (int i = 1; i <= 4; ++i) {
+                    if (!isxdigit((unsigned char)p[i])) {
+                        return NULL;
+                    }
+                }
+                p += 5;
+            } else if (strchr("\"\\/bfnrt", *p) != NULL && *p != '\0') {
+                ++p;
+            } else {
+                return NULL;
+            }
+            continue;
+        }
+        size_t n = c < 0x80u ? 1 : (c & 0xE0u) == 0xC0u ? 2 : (c & 0xF0u) == 0xE0u ? 3 : (c & 0xF8u) == 0xF0u ? 4 : 0;
+        if (n == 0 || (n == 2 && c < 0xC2u)) {
+            return NULL;
+        }
+        for (size_t i = 1; i < n; ++i) {
+            if (((unsigned char)p[i] & 0xC0u) != 0x80u) {
+                return NULL;
+            }
+        }
+        p += n;
+    }
+    return p + 1;
+}
+
+static const char *json_number(const char *p)
+{
+    const char *q = p;
+    q += (*q == '-');
+    if (*q == '0') {
+        ++q;
+    } else if (isdigit((unsigned char)*q)) {
+        while (isdigit((unsigned char)*q)) {
+            ++q;
+        }
+    } else {
+        return NULL;
+    }
+    if (*q == '.') {
+        ++q;
+        if (!isdigit((unsigned char)*q)) {
+            return NULL;
+        }
+        while (isdigit((unsigned char)*q)) {
+            ++q;
+        }
+    }
+    if (*q == 'e' || *q == 'E') {
+        ++q;
+        q += (*q == '+' || *q == '-');
+        if (!isdigit((unsigned char)*q)) {
+            return NULL;
+        }
+        while (isdigit((unsigned char)*q)) {
+            ++q;
+        }
+    }
+    return q;
+}
+
+/* Whether text is one JSON value (iterative: a stack of open containers). */
+static int json_valid(const char *text)
+{
+    char stack[FZ_JSON_MAX_DEPTH];
+    int depth = 0;
+    const char *p = json_ws(text);
+    for (;;) {
+        /* a value */
+        if (*p == '{' || *p == '[') {
+            if (depth == FZ_JSON_MAX_DEPTH) {
+                return 0;
+            }
+            stack[depth++] = *p;
+            p = json_ws(p + 1);
+            if ((stack[depth - 1] == '{' && *p == '}') || (stack[depth - 1] == '[' && *p == ']')) {
+                --depth;
+                p = json_ws(p + 1);
+            } else {
+                if (stack[depth - 1] == '{') {
+                    if (*p != '"' || (p = json_string(p + 1)) == NULL || *(p = json_ws(p)) != ':') {
+                        return 0;
+                    }
+                    p = json_ws(p + 1);
+                }
+                continue;
+            }
+        } else if (*p == '"') {
+            if ((p = json_string(p + 1)) == NULL) {
+                return 0;
+            }
+        } else if (strncmp(p, "true", 4) == 0 || strncmp(p, "null", 4) == 0) {
+            p += 4;
+        } else if (strncmp(p, "false", 5) == 0) {
+            p += 5;
+        } else if ((p = json_number(p)) == NULL) {
+            return 0;
+        }
+        /* after a value: a separator or the end of containers */
+        for (;;) {
+            p = json_ws(p);
+            if (depth == 0) {
+                return *p == '\0';
+            }
+            const char close = stack[depth - 1] == '{' ? '}' : ']';
+            if (*p == close) {
+                --depth;
+                ++p;
+                continue;
+            }
+            if (*p != ',') {
+                return 0;
+            }
+            p = json_ws(p + 1);
+            if (stack[depth - 1] == '{' &&
+                (*p != '"' || (p = json_string(p + 1)) == NULL || *(p = json_ws(p)) != ':')) {
+                return 0;
+            }
+            if (stack[depth - 1] == '{') {
+                p = json_ws(p + 1);
+            }
+            break;
+        }
+    }
+}
+
+/* The whole replay on a short log, and the invariants of its summary. */
+static int check_summary(const hs_log_t *log, fz_fail_t *fail)
+{
+    static hs_replay_result_t res; /* two covariances: off the stack */
+    if (log->n == 0 || log->n > FZ_MAX_REPLAY_ROWS) {
+        return 0;
+    }
+    hs_replay_opts_t o;
+    hs_replay_opts_default(&o);
+    o.log_path = "fuzz\xff.csv"; /* not UTF-8: the summary must still be */
+    o.quiet = 1;
+    o.plots = 0;
+    if (hs_replay_run(&o, log, NULL, &res, devnull()) != 0) {
+        hs_replay_result_free(&res);
+        return fz_fail(fail, "replay refused a log the reader accepted (%zu rows)", log->n);
+    }
+    const int fd = memfd_create("fuzz_summary", 0);
+    char path[64];
+    snprintf(path, sizeof path, "/proc/self/fd/%d", fd);
+    int bad = (fd < 0 || hs_replay_write_summary_json(path, &o, log, &res) != 0)
+                  ? fz_fail(fail, "summary.json not written")
+                  : 0;
+    static char js[1 << 16];
+    const ssize_t got = bad ? 0 : pread(fd, js, sizeof js - 1, 0);
+    js[got > 0 ? got : 0] = '\0';
+    if (fd >= 0) {
+        close(fd);
+    }
+    double used = -1, samples = -1, rejected = 0;
+    (void)hs_json_numbers(js, "used", &used, 1);
+    (void)hs_json_numbers(js, "samples", &samples, 1);
+    for (int i = 0; i < MAGCAL_REJECT_COUNT && !bad; ++i) {
+        const char *name = magcal_status_str((magcal_status_t)(MAGCAL_REJ_B_NONFINITE - i));
+        const double r = hs_json_sub(js, "rejected", name);
+        rejected += isnan(r) ? 0.0 : r;
+    }
+    const double valid = hs_json_sub(js, "residual_rms_nT", "valid_samples");
+    const double measured = hs_json_sub(js, "residual_rms_nT", "measured_samples");
+    if (!bad && !json_valid(js)) {
+        bad = fz_fail(fail, "summary.json is not valid JSON (or not UTF-8): %.200s", js);
+    }
+    if (!bad && (samples != (double)log->n || used + rejected != samples)) {
+        bad = fz_fail(fail, "samples %g (log %zu), used %g + rejected %g", samples, log->n, used, rejected);
+    }
+    if (!bad && !(used <= valid && valid <= samples && measured <= samples)) {
+        bad = fz_fail(fail, "used %g, valid %g, measured %g of %g samples", used, valid, measured, samples);
+    }
+    if (!bad && used == 0 &&
+        (strstr(js, "_determined\": true") != NULL || hs_json_array_has(js, "weakly_determined", "b_x") ||
+         !hs_json_array_has(js, "not_determined", "b_x"))) {
+        bad = fz_fail(fail, "a verdict without a used sample");
+    }
+    hs_replay_result_free(&res);
+    return bad;
+}
+
 int fz_log_run(const uint8_t *data, size_t size, fz_fail_t *fail)
 {
     fail->msg[0] = '\0';
@@ -198,6 +411,9 @@ int fz_log_run(const uint8_t *data, size_t size, fz_fail_t *fail)
         bad = check_rows(&log, &opt, fail);
         if (!bad) {
             bad = run_filter(&log, fail);
+        }
+        if (!bad) {
+            bad = check_summary(&log, fail);
         }
         break;
     case HS_LOG_ERR_EMPTY:

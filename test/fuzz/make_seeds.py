@@ -82,6 +82,9 @@ def main():
         "utc,bx,by,bz,href\n2020-02-29 23:59:59,1,2,3,30000\n2020-03-01T00:00:00+00:00,1,2,3,30000\n"
         "2020-03-01T00:00:00.25,4,5,6,30000\n").encode())
     write("log", "binary", b"\x00t,bx\x00\x01\x02")
+    # href in uT: the filter uses no sample (no verdict may be printed)
+    write("log", "href_in_uT", b"\x00" + ("t,bx,by,bz,href\n" + "".join(
+        f"{i},{30000 + 100 * i},{-20000 + 50 * i},{10000 - 30 * i},{38.0 + 0.01 * i:.2f}\n" for i in range(60))).encode())
 
 
 if __name__ == "__main__":

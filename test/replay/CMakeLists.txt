@@ -14,7 +14,18 @@ magcal_add_test(NAME replay_cli SOURCES test_cli.c rt_util.c
 # The real skCube log of examples/skcube with its options file.
 magcal_add_test(NAME replay_skcube SOURCES test_skcube.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
-foreach(t replay_reader replay_cli replay_skcube)
+# Hostile input (issue 13, items 11-16): verdicts, option ranges, UTF-8,
+# messages, directories, no shell, duplicated columns, exit codes.
+magcal_add_test(NAME replay_hostile SOURCES test_hostile.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)
+# The executable: --version, usage, exit statuses.
+magcal_add_test(NAME replay_exe SOURCES test_exe.c
+  FLAVOURS f64 HOST_ONLY LIBS magcal_f64 LABELS replay host_sim TIMEOUT 60)
+if(TARGET replay_exe_f64)
+  target_compile_definitions(replay_exe_f64 PRIVATE HOSTSIM_EXE="$<TARGET_FILE:host_sim>")
+  add_dependencies(replay_exe_f64 host_sim)
+endif()
+foreach(t replay_reader replay_cli replay_skcube replay_hostile)
   if(TARGET ${t}_f64)
     target_include_directories(${t}_f64 PRIVATE ${_rt_inc})
   endif()

@@ -107,7 +107,31 @@ const char *rt_path(const char *dir, const char *name)
     return b;
 }
 
-int rt_run_command(int (*cmd)(int, char **), const char *stdout_path, const char *const *argv)
+/* Send fd to path (O_TRUNC); returns the saved descriptor, or -1. */
+static int redirect(int fd, const char *path)
+{
+    if (path == NULL) {
+        return -1;
+    }
+    fflush(fd == STDOUT_FILENO ? stdout : stderr);
+    const int saved = dup(fd);
+    const int f = open(path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(f, fd);
+    close(f);
+    return saved;
+}
+
+static void restore(int fd, int saved)
+{
+    if (saved >= 0) {
+        fflush(fd == STDOUT_FILENO ? stdout : stderr);
+        dup2(saved, fd);
+        close(saved);
+    }
+}
+
+static int run_io(int (*cmd)(int, char **), const char *stdout_path, const char *stderr_path,
+                  const char *const *argv)
 {
     int argc = 0;
     while (argv[argc] != NULL) {
@@ -117,20 +141,11 @@ int rt_run_command(int (*cmd)(int, char **), const char *stdout_path, const char
     for (int i = 0; i < argc; ++i) {
         copy[i] = strdup(argv[i]);
     }
-    int saved = -1;
-    if (stdout_path != NULL) {
-        fflush(stdout);
-        saved = dup(STDOUT_FILENO);
-        int fd = open(stdout_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        dup2(fd, STDOUT_FILENO);
-        close(fd);
-    }
+    const int out = redirect(STDOUT_FILENO, stdout_path);
+    const int err = redirect(STDERR_FILENO, stderr_path);
     int rc = cmd(argc, copy);
-    if (saved >= 0) {
-        fflush(stdout);
-        dup2(saved, STDOUT_FILENO);
-        close(saved);
-    }
+    restore(STDERR_FILENO, err);
+    restore(STDOUT_FILENO, out);
     for (int i = 0; i < argc; ++i) {
         free(copy[i]);
     }
@@ -138,7 +153,54 @@ int rt_run_command(int (*cmd)(int, char **), const char *stdout_path, const char
     return rc;
 }
 
+int rt_run_command(int (*cmd)(int, char **), const char *stdout_path, const char *const *argv)
+{
+    return run_io(cmd, stdout_path, NULL, argv);
+}
+
 int rt_run_replay(const char *stdout_path, const char *const *argv)
 {
-    return rt_run_command(hs_cmd_replay, stdout_path, argv);
+    return run_io(hs_cmd_replay, stdout_path, NULL, argv);
+}
+
+int rt_run_replay_io(const char *stdout_path, const char *stderr_path, const char *const *argv)
+{
+    return run_io(hs_cmd_replay, stdout_path, stderr_path, argv);
+}
+
+int rt_valid_utf8(const char *text, size_t n)
+{
+    const unsigned char *p = (const unsigned char *)text;
+    size_t i = 0;
+    while (i < n) {
+        const unsigned char c = p[i];
+        size_t len;
+        unsigned long cp, min;
+        if (c < 0x80u) {
+            ++i;
+            continue;
+        } else if ((c & 0xE0u) == 0xC0u) {
+            len = 2, cp = c & 0x1Fu, min = 0x80u;
+        } else if ((c & 0xF0u) == 0xE0u) {
+            len = 3, cp = c & 0x0Fu, min = 0x800u;
+        } else if ((c & 0xF8u) == 0xF0u) {
+            len = 4, cp = c & 0x07u, min = 0x10000u;
+        } else {
+            return 0;
+        }
+        if (i + len > n) {
+            return 0;
+        }
+        for (size_t k = 1; k < len; ++k) {
+            if ((p[i + k] & 0xC0u) != 0x80u) {
+                return 0;
+            }
+            cp = (cp << 6) | (p[i + k] & 0x3Fu);
+        }
+        if (cp < min || cp > 0x10FFFFu || (cp >= 0xD800u && cp <= 0xDFFFu)) {
+            return 0;
+        }
+        i += len;
+    }
+    return 1;
 }

@@ -31,6 +31,10 @@ const char *rt_path(const char *dir, const char *name);
  * the command name). stdout_path: where its stdout goes (NULL: keep). */
 int rt_run_replay(const char *stdout_path, const char *const *argv);
 int rt_run_command(int (*cmd)(int, char **), const char *stdout_path, const char *const *argv);
+/* The same with stderr to stderr_path too (either path may be NULL). */
+int rt_run_replay_io(const char *stdout_path, const char *stderr_path, const char *const *argv);
+/* Whether text[0..n) is valid UTF-8 (RFC 3629). */
+int rt_valid_utf8(const char *text, size_t n);
 /* host_sim generate (rt_generate.c; needs hostsim_scenario) */
 int rt_run_generate(const char *const *argv);
 
