@@ -20,7 +20,11 @@ from ._filter import Estimate, Filter, Q31Filter, Status, StepResult, config_def
 from ._igrf import IGRFField, decimal_year, igrf
 from ._replay import Result, calibrate, calibrate_many, option_names, replay_help, to_args
 
-__version__ = "0.1.0"
+from . import _magcal
+
+#: The version of the C library built into the package (magcal_version()); the
+#: package has the same version (python/pyproject.toml reads CMakeLists.txt).
+__version__ = _magcal.version()
 
 __all__ = ["calibrate", "calibrate_many", "Result", "replay_help", "option_names", "to_args", "Filter",
            "Q31Filter", "Status", "StepResult", "Estimate", "config_default", "q31_config_default", "igrf",

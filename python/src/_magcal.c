@@ -27,6 +27,7 @@
 #include "magcal/magcal.h"
 #include "magcal/magcal_igrf.h"
 #include "magcal/magcal_q31.h"
+#include "magcal/magcal_version.h"
 
 #define US_PER_S 1.0e6
 /* Every status code by name and value, from the library's one list. */
@@ -1675,7 +1676,15 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
                          HS_DEFAULT_WARM_START, "Q31_DUTY_ONE", MAGCAL_Q31_DUTY_ONE);
 }
 
+static PyObject *py_version(PyObject *self, PyObject *noargs)
+{
+    (void)self;
+    (void)noargs;
+    return PyUnicode_FromString(magcal_version());
+}
+
 static PyMethodDef module_methods[] = {
+    {"version", py_version, METH_NOARGS, "magcal_version(): the version of the C library built in."},
     {"replay_help", py_replay_help, METH_NOARGS, "The help text of host_sim replay (its option table)."},
     {"parse_options", py_parse_options, METH_O, "Parse replay options with host_sim's parser."},
     {"replay", py_replay, METH_VARARGS, "Run host_sim's replay engine (internal; use magcal.calibrate)."},

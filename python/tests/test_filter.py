@@ -114,3 +114,15 @@ def test_q31_filter_recovers_the_bdot_truth(bdot):
     assert q.raw_estimate["bias_nT_q8"][0] == round(e.bias_nT[0] * 256)
     with pytest.raises(TypeError, match="b_counts: dtype"):
         q.step(t[:2], b[:2], np.zeros(2, np.uint32))
+
+
+def test_version_is_the_c_library_version():
+    import importlib.metadata
+    import re
+    from conftest import ROOT
+    want = re.search(r"project\(magcal VERSION ([0-9.]+)", (ROOT / "CMakeLists.txt").read_text()).group(1)
+    assert magcal.__version__ == want
+    try:
+        assert importlib.metadata.version("pymagcal") == want
+    except importlib.metadata.PackageNotFoundError:  # run from the source tree
+        pass
