@@ -94,8 +94,10 @@ def _numeric(table: _Table, logical: str, name: str, n: int | None) -> np.ndarra
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-def _times(table: _Table, names: dict[str, str]) -> tuple[np.ndarray | None, list[str] | None, int, str]:
-    """(t seconds or None, utc strings or None, n, label of the time column)."""
+def _times(table: _Table, names: dict[str, str], need_utc) -> tuple[np.ndarray | None, list[str] | None, int, str]:
+    """(t seconds or None, utc strings or None, n, label of the time column);
+    need_utc(have_t) says whether the utc column is read at all (as in the CSV
+    reader: for the time when there is no t, or for IGRF)."""
     t_got = table.get(names["t"])
     utc_got = table.get(names["utc"])
     t = None
@@ -117,7 +119,7 @@ def _times(table: _Table, names: dict[str, str]) -> tuple[np.ndarray | None, lis
         elif t_got is not None:
             t = _numeric(table, "t", names["t"], None)
             t_label = label
-    if utc_got is not None:
+    if utc_got is not None and (t is None or need_utc(True)):
         utc = _utc_strings("utc", *utc_got)
         t_label = t_label or utc_got[0]
     elif t_got is None and table.index_times is not None:
@@ -127,6 +129,10 @@ def _times(table: _Table, names: dict[str, str]) -> tuple[np.ndarray | None, lis
         raise ValueError(f"missing time column: neither {_label('t', names['t'])} nor "
                          f"{_label('utc', names['utc'])} (or a DatetimeIndex)")
     n = len(t) if t is not None else len(utc)
+    if utc_got is not None and utc is None:
+        utc_len = len(utc_got[1])
+        if utc_len != n:
+            raise ValueError(f"column {_label('utc', utc_got[0])} has {utc_len} rows; the time column has {n}")
     if t is not None and utc is not None and len(utc) != n:
         raise ValueError(f"column {_label('utc', utc_got[0])} has {len(utc)} rows; the time column has {n}")
     return t, utc, n, t_label
@@ -170,7 +176,11 @@ def _utc_strings(logical: str, label: str, value: Any) -> list[str]:
 def columns(data: Any, names: dict[str, str], ref: str) -> dict[str, Any]:
     """The columns for _magcal.replay, checked (TypeError/ValueError naming the column)."""
     table = _Table(data)
-    t, utc, n, _ = _times(table, names)
+
+    def need_utc(have_t: bool) -> bool:  # IGRF needs the utc column, the time may not
+        return ref == "igrf" or (ref == "auto" and table.get(names["href"]) is None)
+
+    t, utc, n, _ = _times(table, names, need_utc)
     cols: dict[str, Any] = {"n": n, "t": t, "utc": utc, "names": {}}
     for logical in names:
         got = table.get(names[logical])

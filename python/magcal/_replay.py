@@ -277,7 +277,8 @@ def _result(raw: dict, source: str) -> Result:
     u = np.frombuffer(pts["duty"], dtype=np.float64).reshape(n, 3)
     from ._filter import Status
     res = pd.DataFrame(frame)
-    res["status"] = pd.Categorical([Status.name_of(int(c)) for c in res["status"]])
+    uniq, inv = np.unique(res["status"].to_numpy(), return_inverse=True)
+    res["status"] = pd.Categorical.from_codes(inv.reshape(-1), [Status.name_of(int(c)) for c in uniq])
     for key in ("measured", "valid", "flagged"):
         res[key] = res[key].astype(bool)
     res["used"] = res["status"] == "OK"
