@@ -188,6 +188,29 @@ static int ipd_at(const hs_run_t *run, double t, double temp_C, double d6[6], do
 
 /* ---- set-up ------------------------------------------------------------ */
 
+/* Slow mode starts in the local orbital frame (x_b ~ velocity, y_b =
+ * -orbit normal, z_b = nadir) turned by q0 (elsewhere q0 is the attitude). */
+static void slow_initial_attitude(const hs_scenario_t *sc, const hs_orbit_t *orb, double q_init[4])
+{
+    double r[3], v[3], h[3], lvlh[3][3], q_lvlh[4], q0n[4];
+    hs_orbit_state(orb, 0.0, r, v);
+    hs_cross3(r, v, h);
+    const double rn = hs_norm3(r), hn = hs_norm3(h);
+    double xb[3];
+    const double yb[3] = {-h[0] / hn, -h[1] / hn, -h[2] / hn};
+    const double zb[3] = {-r[0] / rn, -r[1] / rn, -r[2] / rn};
+    hs_cross3(yb, zb, xb);
+    for (int i = 0; i < 3; ++i) {
+        lvlh[i][0] = xb[i];
+        lvlh[i][1] = yb[i];
+        lvlh[i][2] = zb[i];
+    }
+    hs_mat_to_quat(lvlh, q_lvlh);
+    memcpy(q0n, sc->q0, sizeof q0n);
+    hs_quat_normalize(q0n);
+    hs_quat_mul(q_lvlh, q0n, q_init);
+}
+
 static int setup_orbit_attitude(hs_run_t *run, char *err, size_t errlen)
 {
     const hs_scenario_t *sc = run->sc;
@@ -219,28 +242,10 @@ static int setup_orbit_attitude(hs_run_t *run, char *err, size_t errlen)
             w0[i] = sc->rate0_deg_s[i] * HS_DEG;
         }
     }
-    /* slow mode starts in the local orbital frame (x_b ~ velocity, y_b =
-     * -orbit normal, z_b = nadir) turned by q0; elsewhere q0 is the attitude */
     double q_init[4];
     memcpy(q_init, sc->q0, sizeof q_init);
     if (sc->mode == HS_MODE_SLOW) {
-        double r[3], v[3], h[3], lvlh[3][3], q_lvlh[4], q0n[4];
-        hs_orbit_state(orb, 0.0, r, v);
-        hs_cross3(r, v, h);
-        const double rn = hs_norm3(r), hn = hs_norm3(h);
-        double xb[3];
-        const double yb[3] = {-h[0] / hn, -h[1] / hn, -h[2] / hn};
-        const double zb[3] = {-r[0] / rn, -r[1] / rn, -r[2] / rn};
-        hs_cross3(yb, zb, xb);
-        for (int i = 0; i < 3; ++i) {
-            lvlh[i][0] = xb[i];
-            lvlh[i][1] = yb[i];
-            lvlh[i][2] = zb[i];
-        }
-        hs_mat_to_quat(lvlh, q_lvlh);
-        memcpy(q0n, sc->q0, sizeof q0n);
-        hs_quat_normalize(q0n);
-        hs_quat_mul(q_lvlh, q0n, q_init);
+        slow_initial_attitude(sc, orb, q_init);
     }
     if (hs_rigid_init(&run->rb, sc->inertia, q_init, w0) != 0) {
         hs_set_err(err, errlen, "inertia must be positive definite and q0 non-zero");
@@ -510,6 +515,30 @@ static void rotvec_quat(const double th[3], double q[4])
     }
 }
 
+/* True attitude body from the output frame, and the field in it. */
+static void attitude_ref(const hs_run_t *run, const hs_step_t *st, double q_ref_body[4], double h_ref[3])
+{
+    double a_ref[3][3];
+    if (run->sc->att_frame == HS_ATT_ECEF) {
+        /* v_body = A v_I = A R_ie v_E: columns of R_ie from the ECEF axes */
+        double r_ie[3][3];
+        for (int j = 0; j < 3; ++j) {
+            double e[3] = {0.0, 0.0, 0.0}, c[3];
+            e[j] = 1.0;
+            hs_ecef_to_inertial(run->cur.gmst, e, c);
+            for (int i = 0; i < 3; ++i) {
+                r_ie[i][j] = c[i];
+            }
+        }
+        hs_mat3_mul(st->a, r_ie, a_ref);
+        memcpy(h_ref, run->cur.h_e, 3 * sizeof(double));
+    } else {
+        memcpy(a_ref, st->a, sizeof a_ref);
+        memcpy(h_ref, run->cur.h_i, 3 * sizeof(double));
+    }
+    hs_mat_to_quat(a_ref, q_ref_body);
+}
+
 /* The attitude output: true attitude body from the reference frame,
  *   q_log = q(theta) * q_ref_body,  theta ~ N(0, diag sigma^2) (body axes),
  * so that R(q_log) = R(theta) R(q_ref_body); none during an outage. Three
@@ -526,25 +555,7 @@ static void phase_attitude(hs_run_t *run, hs_sample_t *s, const hs_step_t *st)
     if (!run->att_on) {
         return;
     }
-    double a_ref[3][3];
-    if (sc->att_frame == HS_ATT_ECEF) {
-        /* v_body = A v_I = A R_ie v_E: columns of R_ie from the ECEF axes */
-        double r_ie[3][3];
-        for (int j = 0; j < 3; ++j) {
-            double e[3] = {0.0, 0.0, 0.0}, c[3];
-            e[j] = 1.0;
-            hs_ecef_to_inertial(run->cur.gmst, e, c);
-            for (int i = 0; i < 3; ++i) {
-                r_ie[i][j] = c[i];
-            }
-        }
-        hs_mat3_mul(st->a, r_ie, a_ref);
-        memcpy(s->h_ref_nT, run->cur.h_e, sizeof s->h_ref_nT);
-    } else {
-        memcpy(a_ref, st->a, sizeof a_ref);
-        memcpy(s->h_ref_nT, run->cur.h_i, sizeof s->h_ref_nT);
-    }
-    hs_mat_to_quat(a_ref, s->q_ref_body);
+    attitude_ref(run, st, s->q_ref_body, s->h_ref_nT);
     /* sigma of this sample: constant, or swinging once per orbit */
     for (int i = 0; i < 3; ++i) {
         s->att_sigma_deg[i] = sc->att_sigma_deg[i];
