@@ -19,6 +19,7 @@ import magcal
 import magcal.plots
 
 pd.set_option("display.width", 200)
+pd.set_option("display.max_columns", 10)
 pd.set_option("display.max_colwidth", 90)
 ROOT = Path(__file__).resolve().parents[2]
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "build" / "python_example"

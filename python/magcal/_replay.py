@@ -204,8 +204,11 @@ class Result:
         if name in s["not_determined"] and ratio > _CONST["DET_NONE_RATIO"]:
             reasons.append(f"sigma {ratio:.2f} of its prior (above {_CONST['DET_NONE_RATIO']:g})")
         if name in s["inconsistent_forward_backward"]:
-            reasons.append(f"forward and backward runs disagree ({_num(s['fwd_bwd_z'][name]):.1f} sigma) "
-                           "or the backward run learnt nothing")
+            z = _num(s["fwd_bwd_z"][name])
+            if z > _CONST["DET_FWD_BWD_Z"]:
+                reasons.append(f"forward and backward runs disagree ({z:.1f} combined sigmas)")
+            else:
+                reasons.append("the backward run left its sigma near the prior")
         if name in s["outside_prior"]:
             reasons.append(f"more than {_CONST['DET_PRIOR_Z']:g} prior sigmas from the initial value")
         if name in s["not_determined"]:
@@ -386,7 +389,12 @@ def calibrate(data: Any, model: int | str | None = None, lag: int | None = None,
         for line in raw["messages"].splitlines():
             if "warning" in line:
                 warnings.warn(line, stacklevel=2)
-    return _result(raw, source)
+    res = _result(raw, source)
+    if res.summary["used"] == 0:
+        # host_sim replay writes its outputs and exits with status 6 here
+        warnings.warn(f"{source}: no sample was used by the filter (all {res.summary['samples']} rejected); "
+                      "nothing is determined", stacklevel=2)
+    return res
 
 
 # help(calibrate) lists the option table of the C code itself.

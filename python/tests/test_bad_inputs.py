@@ -155,3 +155,14 @@ def test_nullable_and_int_columns(frame):
     df["t"] = df["t"].astype(int)
     res = magcal.calibrate(df)
     assert res.summary["missing_samples"] == 1
+
+
+def test_no_sample_used_warns_like_exit_6(frame):
+    """Every reference out of the filter's range: the CLI writes its outputs
+    and exits 6; calibrate() returns the result and warns."""
+    df = frame.iloc[:50].copy()
+    df["href"] = 5000.0
+    with pytest.warns(UserWarning, match=r"no sample was used by the filter \(all 50 rejected\)"):
+        res = magcal.calibrate(df)
+    assert res.summary["rejected"]["MAGCAL_REJ_HREF_RANGE"] == 50
+    assert len(res.not_determined) == res.model
