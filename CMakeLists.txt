@@ -68,11 +68,13 @@ set(MAGCAL_VERSION_PATCH ${PROJECT_VERSION_PATCH})
 # The integer-only core (status names, model, integrity, persistence bytes),
 # compiled once without any generated header on the include path, so it
 # cannot depend on magcal_real_t, and built into every flight library.
-set(MAGCAL_CORE_SOURCES src/magcal_status.c)
+set(MAGCAL_CORE_SOURCES src/magcal_status.c src/magcal_model.c src/magcal_integrity.c src/magcal_persist.c)
 add_library(magcal_core OBJECT ${MAGCAL_CORE_SOURCES})
 target_include_directories(magcal_core PRIVATE ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(magcal_core PRIVATE magcal_flight_flags)
-set(MAGCAL_FILTER_SOURCES src/magcal.c src/magcal_linalg.c src/magcal_batch.c
+# The float filter, one file per concern (README, Layout), and the batch.
+set(MAGCAL_FILTER_SOURCES src/magcal_state.c src/magcal_config.c src/magcal_sample.c src/magcal_guard.c
+  src/magcal_filter.c src/magcal_estimate.c src/magcal_save.c src/magcal_linalg.c src/magcal_batch.c
   $<TARGET_OBJECTS:magcal_core>)
 set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c $<TARGET_OBJECTS:magcal_core>)
 
@@ -127,12 +129,12 @@ foreach(fl ${MAGCAL_FLAVOURS})
 endforeach()
 
 # Fixed-point filter (integer only, every target; no magcal_real_t):
-# include/magcal/magcal_q31.h, which includes magcal_status.h only.
+# include/magcal/magcal_q31.h, which includes magcal_status.h only, so no
+# generated header is on its include path.
 add_library(magcal_q31 STATIC src/magcal_q31.c src/magcal_q31_math.c
   $<TARGET_OBJECTS:magcal_core>)
 target_include_directories(magcal_q31 PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED}>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(magcal_q31 PRIVATE $<BUILD_INTERFACE:magcal_flight_flags>)
 add_library(magcal::q31 ALIAS magcal_q31)

@@ -80,16 +80,18 @@ if(EXISTS ${_cross_synth})
   endif()
 endif()
 
-# The fixed-point filter (library magcal_q31, test/fixed/): an integer-only
-# image for the no-float check and the step driver for the counts.
-if(TARGET magcal_q31 AND EXISTS ${MAGCAL_ROOT}/test/fixed/fw_q31_step.c)
-  cross_add_firmware(magcal_fw_q31_min LDSCRIPT ${MAGCAL_CROSS_BOARD_LDSCRIPT}
-    SOURCES ${MAGCAL_ROOT}/test/fixed/fw_q31_min.c LIBS magcal_q31)
-  if(EXISTS ${_cross_synth})
-    cross_add_firmware(magcal_fw_q31_step LDSCRIPT ${MAGCAL_CROSS_BOARD_LDSCRIPT}
-      SOURCES ${MAGCAL_ROOT}/test/fixed/fw_q31_step.c fw_markers.c ${_cross_synth} LIBS magcal_q31)
-    target_include_directories(magcal_fw_q31_step PRIVATE ${MAGCAL_ROOT}/test/support)
-  endif()
+# The fixed-point filter (library magcal_q31, tests in test/q31/): an
+# integer-only image for the no-float check and the step driver for the
+# counts.
+cross_add_firmware(magcal_fw_q31_min LDSCRIPT ${MAGCAL_CROSS_BOARD_LDSCRIPT}
+  SOURCES fw_q31_min.c LIBS magcal_q31)
+cross_add_firmware(magcal_fw_q31_step LDSCRIPT ${MAGCAL_CROSS_BOARD_LDSCRIPT}
+  SOURCES fw_q31_step.c fw_markers.c ${_cross_synth} LIBS magcal_q31)
+target_include_directories(magcal_fw_q31_step PRIVATE ${MAGCAL_ROOT}/test/support)
+if(DEFINED MAGCAL_CROSS_V6M_MACHINE)
+  cross_add_firmware(magcal_fw_q31_step_v6m LDSCRIPT ${MAGCAL_CROSS_V6M_LDSCRIPT}
+    SOURCES fw_q31_step.c fw_markers.c ${_cross_synth} LIBS magcal_q31)
+  target_include_directories(magcal_fw_q31_step_v6m PRIVATE ${MAGCAL_ROOT}/test/support)
 endif()
 
 # --- checks ------------------------------------------------------------------

@@ -6,17 +6,15 @@
 #include <stddef.h>
 #include <string.h>
 
-#include "magcal_internal.h"
+#include "magcal_float.h"
 #include "magcal_linalg.h"
 
 #define BATCH_MAGIC 0x4D424154u /* "MBAT": the object went through magcal_batch_init */
 
-/* State layout (as magcal.c). */
-#define IDX_B 0
-#define IDX_D 3
-#define IDX_K 9
-#define N_BIAS 3
-#define N_D 6
+/* State layout: src/magcal_model.h. */
+#define IDX_B MAGCAL_IDX_B
+#define IDX_D MAGCAL_IDX_D
+#define IDX_K MAGCAL_IDX_K
 
 /* Linear parameter layout: E (6), c (3), M (9), g (3), Q (6). */
 #define LIN_E 0
@@ -32,10 +30,10 @@
 #define HAVE_K (MAGCAL_MAX_STATES > 9)
 #define HAVE_K18 (MAGCAL_MAX_STATES >= 18)
 
-/* Groups of the determination tests. */
-#define GROUP_BIAS 0
-#define GROUP_D 1
-#define GROUP_K 2
+/* Groups of the determination tests: the state groups of the model. */
+#define GROUP_BIAS MAGCAL_GROUP_BIAS
+#define GROUP_D MAGCAL_GROUP_D
+#define GROUP_K MAGCAL_GROUP_K
 
 /* Defaults of the options. */
 #define DEF_N_COLLECT 3000u
@@ -46,9 +44,8 @@
 #define GN_STEP_TOL MAGCAL_R(1e-4)
 /* The Gauss-Newton step is halved at most this often to stay plausible. */
 #define GN_MAX_HALVINGS 6
-/* Off-diagonal magnitude below which a Jacobi rotation is skipped,
- * relative to the diagonal. */
-#define JACOBI_EPS MAGCAL_R(1e-12)
+/* The documented sweep count is the one of the linear algebra. */
+typedef char magcal_batch_sweeps_agree[(MAGCAL_LA_JACOBI_SWEEPS == MAGCAL_BATCH_JACOBI_SWEEPS) ? 1 : -1];
 
 magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts)
 {
@@ -284,20 +281,10 @@ static void eiv_apply(magcal_batch_t *bt, magcal_real_t sign)
 /* Checks, duty history, and (if use) the statistics. */
 static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, int use)
 {
-    const magcal_real_t zero_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
     magcal_real_t u[3];
-    memcpy(u, zero_duty, sizeof(u));
-    if (bt->n > (int)MAGCAL_MODEL_9) {
-        memcpy(u, (bt->cfg.duty_lag != 0u) ? bt->prev_duty : s->duty, sizeof(u));
-    }
+    magcal_acting_duty(&bt->cfg, (int)bt->n, bt->prev_duty, s, u);
     magcal_status_t st = magcal_sample_check(&bt->cfg, (int)bt->n, bt->prev_duty_valid, s); /* the checks of magcal_step */
-    {
-        magcal_status_t why = MAGCAL_OK;
-        bt->prev_duty_valid = (uint8_t)magcal_duty_check(s->duty, &why);
-        if (bt->prev_duty_valid) {
-            memcpy(bt->prev_duty, s->duty, sizeof(bt->prev_duty));
-        }
-    }
+    magcal_push_duty(&bt->prev_duty_valid, bt->prev_duty, s);
     const magcal_real_t inv = bt->inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
     const magcal_real_t bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
@@ -363,105 +350,8 @@ magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *s
 }
 
 /* ------------------------------------------------------------------------
- * Small linear algebra
+ * Parameter groups
  * ------------------------------------------------------------------------ */
-
-/* Symmetric 3x3 from the packed (11, 22, 33, 12, 13, 23) form, plus s on the diagonal. */
-static void sym_unpack(const magcal_real_t d[6], magcal_real_t s, magcal_real_t m[3][3])
-{
-    m[0][0] = s + d[0];
-    m[1][1] = s + d[1];
-    m[2][2] = s + d[2];
-    m[0][1] = m[1][0] = d[3];
-    m[0][2] = m[2][0] = d[4];
-    m[1][2] = m[2][1] = d[5];
-}
-
-/* Cyclic Jacobi eigen-decomposition of a symmetric 3x3: A = U diag(e) U^T.
- * Each rotation zeroes a_pq with t = sgn(th) / (|th| + sqrt(th^2 + 1)),
- * th = (a_qq - a_pp) / (2 a_pq) (Golub and Van Loan, 8.5). At most
- * MAGCAL_BATCH_JACOBI_SWEEPS sweeps. */
-static void jacobi3(const magcal_real_t a_in[3][3], magcal_real_t e[3], magcal_real_t u[3][3])
-{
-    magcal_real_t a[3][3];
-    memcpy(a, a_in, sizeof(a));
-    for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) {
-            u[i][j] = (i == j) ? MAGCAL_R(1.0) : MAGCAL_R(0.0);
-        }
-    }
-    static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
-    for (int sweep = 0; sweep < MAGCAL_BATCH_JACOBI_SWEEPS; ++sweep) {
-        const magcal_real_t off = magcal_fabs(a[0][1]) + magcal_fabs(a[0][2]) + magcal_fabs(a[1][2]);
-        const magcal_real_t diag = magcal_fabs(a[0][0]) + magcal_fabs(a[1][1]) + magcal_fabs(a[2][2]);
-        if (!(off > JACOBI_EPS * diag)) {
-            break;
-        }
-        for (int r = 0; r < 3; ++r) {
-            const int p = pairs[r][0], q = pairs[r][1];
-            const magcal_real_t apq = a[p][q];
-            if (apq == MAGCAL_R(0.0)) {
-                continue;
-            }
-            const magcal_real_t th = (a[q][q] - a[p][p]) / (MAGCAL_R(2.0) * apq);
-            const magcal_real_t sgn = (th >= MAGCAL_R(0.0)) ? MAGCAL_R(1.0) : MAGCAL_R(-1.0);
-            const magcal_real_t t = sgn / (magcal_fabs(th) + magcal_sqrt(th * th + MAGCAL_R(1.0)));
-            const magcal_real_t c = MAGCAL_R(1.0) / magcal_sqrt(t * t + MAGCAL_R(1.0));
-            const magcal_real_t s = t * c;
-            /* A' = J^T A J with J the rotation in the (p, q) plane. */
-            for (int k = 0; k < 3; ++k) {
-                const magcal_real_t akp = a[k][p], akq = a[k][q];
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
-            }
-            for (int k = 0; k < 3; ++k) {
-                const magcal_real_t apk = a[p][k], aqk = a[q][k];
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
-            for (int k = 0; k < 3; ++k) {
-                const magcal_real_t ukp = u[k][p], ukq = u[k][q];
-                u[k][p] = c * ukp - s * ukq;
-                u[k][q] = s * ukp + c * ukq;
-            }
-        }
-    }
-    for (int i = 0; i < 3; ++i) {
-        e[i] = a[i][i];
-    }
-}
-
-/* out = U diag(f) U^T */
-static void sym_from_eig(const magcal_real_t u[3][3], const magcal_real_t f[3], magcal_real_t out[3][3])
-{
-    for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) {
-            out[i][j] = u[i][0] * f[0] * u[j][0] + u[i][1] * f[1] * u[j][1] + u[i][2] * f[2] * u[j][2];
-        }
-    }
-}
-
-/* Solve L L^T x = rhs in place, with the factor of magcal_la_cholesky
- * (lt[j*n + i] = L[i][j]). */
-static void chol_solve(const magcal_real_t *lt, int n, magcal_real_t *x)
-{
-    /* L y = rhs: y_i = (rhs_i - sum_{k<i} L_ik y_k) / L_ii */
-    for (int i = 0; i < n; ++i) {
-        magcal_real_t s = x[i];
-        for (int k = 0; k < i; ++k) {
-            s -= lt[k * n + i] * x[k];
-        }
-        x[i] = s / lt[i * n + i];
-    }
-    /* L^T x = y: x_i = (y_i - sum_{k>i} L_ki x_k) / L_ii */
-    for (int i = n - 1; i >= 0; --i) {
-        magcal_real_t s = x[i];
-        for (int k = i + 1; k < n; ++k) {
-            s -= lt[i * n + k] * x[k];
-        }
-        x[i] = s / lt[i * n + i];
-    }
-}
 
 static int group_of_lin(int j)
 {
@@ -476,13 +366,7 @@ static int group_of_lin(int j)
 
 static int group_of_state(int i)
 {
-    if (i < IDX_D) {
-        return GROUP_BIAS;
-    }
-    if (i < IDX_K) {
-        return GROUP_D;
-    }
-    return GROUP_K;
+    return magcal_model_group(i);
 }
 
 /* ------------------------------------------------------------------------
@@ -496,8 +380,8 @@ static void theta_of_x(const magcal_batch_t *bt, const magcal_real_t *x, magcal_
     const int n = bt->n;
     const magcal_real_t *b = &x[IDX_B];
     magcal_real_t d[3][3], ipd[3][3], e[3][3];
-    sym_unpack(&x[IDX_D], MAGCAL_R(0.0), d);
-    sym_unpack(&x[IDX_D], MAGCAL_R(1.0), ipd);
+    magcal_la_sym_unpack(&x[IDX_D], MAGCAL_R(0.0), d);
+    magcal_la_sym_unpack(&x[IDX_D], MAGCAL_R(1.0), ipd);
     for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) {
             e[i][j] = MAGCAL_R(2.0) * d[i][j] + d[i][0] * d[0][j] + d[i][1] * d[1][j] + d[i][2] * d[2][j];
@@ -546,36 +430,10 @@ static void theta_of_x(const magcal_batch_t *bt, const magcal_real_t *x, magcal_
     th[bt->p] = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
 }
 
-/* Plausibility as in the filter: |b_i| <= max_bias, eigenvalues of I + D
- * in [eig_min, eig_max] ((I + D - eig_min I) and (eig_max I - I - D)
- * positive definite), |K_ij| <= max_k. */
+/* Plausibility as in the filter. */
 static int plausible(const magcal_batch_t *bt, const magcal_real_t *x)
 {
-    const magcal_config_t *c = &bt->cfg;
-    const magcal_real_t max_b = c->max_bias_nT * bt->inv_norm;
-    const magcal_real_t max_k = c->max_k_nT * bt->inv_norm;
-    for (int i = 0; i < bt->n; ++i) {
-        if (!magcal_finite(x[i])) {
-            return 0;
-        }
-        if (i < IDX_D && magcal_fabs(x[i]) > max_b) {
-            return 0;
-        }
-        if (i >= IDX_K && magcal_fabs(x[i]) > max_k) {
-            return 0;
-        }
-    }
-    const magcal_real_t *d = &x[IDX_D];
-    magcal_real_t lo[6], hi[6];
-    for (int i = 0; i < 3; ++i) {
-        lo[i] = MAGCAL_R(1.0) + d[i] - c->eig_min;
-        hi[i] = c->eig_max - MAGCAL_R(1.0) - d[i];
-    }
-    for (int i = 3; i < 6; ++i) {
-        lo[i] = d[i];
-        hi[i] = -d[i];
-    }
-    return magcal_la_sym3_is_pd(lo) && magcal_la_sym3_is_pd(hi);
+    return magcal_state_plausible(&bt->cfg, bt->inv_norm, x, bt->n);
 }
 
 /* Step 1: centred linear least squares C_ll theta = C_lz, solved on the
@@ -636,7 +494,7 @@ static magcal_status_t linear_step(magcal_batch_t *bt)
     for (int i = 0; i < p; ++i) {
         y[i] = bt->com[p * m + i] * sc[i];
     }
-    chol_solve(lt, p, y);
+    magcal_la_chol_solve(lt, p, y);
     for (int i = 0; i < p; ++i) {
         y[i] *= sc[i];
         if (!magcal_finite(y[i])) {
@@ -647,8 +505,8 @@ static magcal_status_t linear_step(magcal_batch_t *bt)
     /* E = U diag(s) U^T, D = U diag(sqrt(1 + s_i) - 1) U^T,
      * (I + D)^-1 = U diag(1 / sqrt(1 + s_i)) U^T, b = (I + D)^-1 c, K = (I + D)^-1 M. */
     magcal_real_t e[3][3], u[3][3], s[3], fd[3], fi[3], dm[3][3], im[3][3];
-    sym_unpack(&y[LIN_E], MAGCAL_R(0.0), e);
-    jacobi3(e, s, u);
+    magcal_la_sym_unpack(&y[LIN_E], MAGCAL_R(0.0), e);
+    magcal_la_jacobi3(e, s, u);
     for (int i = 0; i < 3; ++i) {
         const magcal_real_t r = MAGCAL_R(1.0) + s[i];
         if (!(r > MAGCAL_R(0.0)) || !magcal_finite(r)) {
@@ -659,8 +517,8 @@ static magcal_status_t linear_step(magcal_batch_t *bt)
         fd[i] = s[i] / (sq + MAGCAL_R(1.0));
         fi[i] = MAGCAL_R(1.0) / sq;
     }
-    sym_from_eig(u, fd, dm);
-    sym_from_eig(u, fi, im);
+    magcal_la_sym_from_eig(u, fd, dm);
+    magcal_la_sym_from_eig(u, fi, im);
     magcal_real_t *x = bt->x;
     memset(x, 0, sizeof(bt->x));
     x[IDX_D + 0] = dm[0][0];
@@ -778,7 +636,7 @@ static magcal_status_t refine(magcal_batch_t *bt)
             return MAGCAL_BATCH_ERR_NUMERIC;
         }
         memcpy(dx, bt->rhs, (size_t)n * sizeof(dx[0]));
-        chol_solve(lt, n, dx);
+        magcal_la_chol_solve(lt, n, dx);
         magcal_real_t step = MAGCAL_R(0.0);
         for (int i = 0; i < n; ++i) {
             step += dx[i] * bt->rhs[i];
@@ -813,7 +671,7 @@ static magcal_status_t refine(magcal_batch_t *bt)
         for (int i = 0; i < n; ++i) {
             dx[i] = (i == j) ? MAGCAL_R(1.0) : MAGCAL_R(0.0);
         }
-        chol_solve(lt, n, dx);
+        magcal_la_chol_solve(lt, n, dx);
         for (int i = 0; i < n; ++i) {
             bt->cov[i * n + j] = dx[i];
         }
@@ -854,28 +712,12 @@ static magcal_status_t refine(magcal_batch_t *bt)
 /* Physical scale of state i: nT for bias and K, 1 for D. */
 static magcal_real_t state_scale(const magcal_batch_t *bt, int i)
 {
-    return (i >= IDX_D && i < IDX_K) ? MAGCAL_R(1.0) : bt->cfg.field_norm_nT;
+    return magcal_state_scale(i, bt->cfg.field_norm_nT);
 }
 
 static void to_calibration(const magcal_batch_t *bt, magcal_calibration_t *cal)
 {
-    const magcal_real_t nrm = bt->cfg.field_norm_nT;
-    memset(cal, 0, sizeof(*cal));
-    for (int i = 0; i < N_BIAS; ++i) {
-        cal->bias_nT[i] = bt->x[IDX_B + i] * nrm;
-    }
-    for (int i = 0; i < N_D; ++i) {
-        cal->D[i] = bt->x[IDX_D + i];
-    }
-    if (HAVE_K && bt->n == (int)MAGCAL_MODEL_12) {
-        for (int i = 0; i < 3; ++i) {
-            cal->K_nT[i][i] = bt->x[IDX_K + i] * nrm;
-        }
-    } else if (HAVE_K18 && bt->n == (int)MAGCAL_MODEL_18) {
-        for (int i = 0; i < 9; ++i) {
-            cal->K_nT[i / 3][i % 3] = bt->x[IDX_K + i] * nrm;
-        }
-    }
+    magcal_state_to_calibration(bt->x, bt->n, bt->cfg.field_norm_nT, cal);
 }
 
 magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal,

@@ -1,8 +1,14 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* Small dense linear algebra for the filter (internal). */
+/* Small dense linear algebra of the float libraries (internal): Cholesky
+ * factor and solve, the 3x3 definiteness test, the 3x3 symmetric
+ * eigen-decomposition and its inverse. magcal_linalg.h documents each. */
 #include "magcal_linalg.h"
 
-#include "magcal_internal.h"
+#include <string.h>
+
+/* Off-diagonal magnitude below which a Jacobi sweep stops, relative to the
+ * diagonal. */
+#define JACOBI_EPS MAGCAL_R(1e-12)
 
 int magcal_la_cholesky(const magcal_real_t *p, magcal_real_t *lt, int n)
 {
@@ -43,4 +49,101 @@ int magcal_la_sym3_is_pd(const magcal_real_t m[6])
     const magcal_real_t m2 = a * b - d * d;
     const magcal_real_t m3 = a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e);
     return (a > MAGCAL_R(0.0) && m2 > MAGCAL_R(0.0) && m3 > MAGCAL_R(0.0)) ? 1 : 0;
+}
+
+/* Symmetric 3x3 from the packed (11, 22, 33, 12, 13, 23) form, plus s on the diagonal. */
+void magcal_la_sym_unpack(const magcal_real_t d[6], magcal_real_t s, magcal_real_t m[3][3])
+{
+    m[0][0] = s + d[0];
+    m[1][1] = s + d[1];
+    m[2][2] = s + d[2];
+    m[0][1] = m[1][0] = d[3];
+    m[0][2] = m[2][0] = d[4];
+    m[1][2] = m[2][1] = d[5];
+}
+
+/* Cyclic Jacobi eigen-decomposition of a symmetric 3x3: A = U diag(e) U^T.
+ * Each rotation zeroes a_pq with t = sgn(th) / (|th| + sqrt(th^2 + 1)),
+ * th = (a_qq - a_pp) / (2 a_pq) (Golub and Van Loan, 8.5). At most
+ * MAGCAL_LA_JACOBI_SWEEPS sweeps. */
+void magcal_la_jacobi3(const magcal_real_t a_in[3][3], magcal_real_t e[3], magcal_real_t u[3][3])
+{
+    magcal_real_t a[3][3];
+    memcpy(a, a_in, sizeof(a));
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            u[i][j] = (i == j) ? MAGCAL_R(1.0) : MAGCAL_R(0.0);
+        }
+    }
+    static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+    for (int sweep = 0; sweep < MAGCAL_LA_JACOBI_SWEEPS; ++sweep) {
+        const magcal_real_t off = magcal_fabs(a[0][1]) + magcal_fabs(a[0][2]) + magcal_fabs(a[1][2]);
+        const magcal_real_t diag = magcal_fabs(a[0][0]) + magcal_fabs(a[1][1]) + magcal_fabs(a[2][2]);
+        if (!(off > JACOBI_EPS * diag)) {
+            break;
+        }
+        for (int r = 0; r < 3; ++r) {
+            const int p = pairs[r][0], q = pairs[r][1];
+            const magcal_real_t apq = a[p][q];
+            if (apq == MAGCAL_R(0.0)) {
+                continue;
+            }
+            const magcal_real_t th = (a[q][q] - a[p][p]) / (MAGCAL_R(2.0) * apq);
+            const magcal_real_t sgn = (th >= MAGCAL_R(0.0)) ? MAGCAL_R(1.0) : MAGCAL_R(-1.0);
+            const magcal_real_t t = sgn / (magcal_fabs(th) + magcal_sqrt(th * th + MAGCAL_R(1.0)));
+            const magcal_real_t c = MAGCAL_R(1.0) / magcal_sqrt(t * t + MAGCAL_R(1.0));
+            const magcal_real_t s = t * c;
+            /* A' = J^T A J with J the rotation in the (p, q) plane. */
+            for (int k = 0; k < 3; ++k) {
+                const magcal_real_t akp = a[k][p], akq = a[k][q];
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for (int k = 0; k < 3; ++k) {
+                const magcal_real_t apk = a[p][k], aqk = a[q][k];
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for (int k = 0; k < 3; ++k) {
+                const magcal_real_t ukp = u[k][p], ukq = u[k][q];
+                u[k][p] = c * ukp - s * ukq;
+                u[k][q] = s * ukp + c * ukq;
+            }
+        }
+    }
+    for (int i = 0; i < 3; ++i) {
+        e[i] = a[i][i];
+    }
+}
+
+/* out = U diag(f) U^T */
+void magcal_la_sym_from_eig(const magcal_real_t u[3][3], const magcal_real_t f[3], magcal_real_t out[3][3])
+{
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            out[i][j] = u[i][0] * f[0] * u[j][0] + u[i][1] * f[1] * u[j][1] + u[i][2] * f[2] * u[j][2];
+        }
+    }
+}
+
+/* Solve L L^T x = rhs in place, with the factor of magcal_la_cholesky
+ * (lt[j*n + i] = L[i][j]). */
+void magcal_la_chol_solve(const magcal_real_t *lt, int n, magcal_real_t *x)
+{
+    /* L y = rhs: y_i = (rhs_i - sum_{k<i} L_ik y_k) / L_ii */
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t s = x[i];
+        for (int k = 0; k < i; ++k) {
+            s -= lt[k * n + i] * x[k];
+        }
+        x[i] = s / lt[i * n + i];
+    }
+    /* L^T x = y: x_i = (y_i - sum_{k>i} L_ki x_k) / L_ii */
+    for (int i = n - 1; i >= 0; --i) {
+        magcal_real_t s = x[i];
+        for (int k = i + 1; k < n; ++k) {
+            s -= lt[i * n + k] * x[k];
+        }
+        x[i] = s / lt[i * n + i];
+    }
 }

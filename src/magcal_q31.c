@@ -12,15 +12,19 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "magcal_integrity.h"
+#include "magcal_model.h"
+#include "magcal_persist.h"
 #include "magcal_q31_math.h"
 
 #define Q31_MAGIC 0x4D435131u /* "MCQ1" */
 
-#define IDX_B 0
-#define IDX_D 3
-#define IDX_K 9
-#define N_BIAS 3
-#define N_D 6
+/* State layout: src/magcal_model.h. */
+#define IDX_B MAGCAL_IDX_B
+#define IDX_D MAGCAL_IDX_D
+#define IDX_K MAGCAL_IDX_K
+#define N_BIAS MAGCAL_N_BIAS
+#define N_D MAGCAL_N_D
 #define NMAX MAGCAL_Q31_MAX_STATES
 
 #define Q16_ONE 65536
@@ -30,45 +34,49 @@
 #define Q8_FROM_Q28 20               /* nT Q8 = x_q28 * N / 2^20 */
 #define DUTY_Q15_TO_Q28 13
 #define CONV_SHIFT 20                /* fractional bits of the input conversion gains */
-#define US_PER_S 1000000
+#define US_PER_S MAGCAL_US_PER_S
 #define POW5_6 15625                 /* 10^6 = 2^6 5^6 */
 #define POW5_12 244140625            /* 10^12 = 2^12 5^12 */
 
-/* Defaults (see magcal_q31_config_t). */
-#define DEF_LSB_Q16 65536u
-#define DEF_FIELD_NORM_NT 50000u
-#define DEF_NOISE_NT 100u
-#define DEF_REF_SIGMA_NT 100u
-#define DEF_BIAS_RW_U 10000u
-#define DEF_D_RW_P 100000u
-#define DEF_K_RW_U 10000u
-#define DEF_GATE_Q16 (25u * 65536u)
-#define DEF_INIT_BIAS_SIGMA_NT 5000u
-#define DEF_INIT_D_SIGMA_Q30 53687091u /* 0.05 */
-#define DEF_INIT_K_SIGMA_NT 2000u
-#define DEF_MAX_BIAS_NT 20000u
-#define DEF_EIG_MIN_Q30 536870912u     /* 0.5 */
-#define DEF_EIG_MAX_Q30 2147483648u    /* 2 */
-#define DEF_MAX_K_NT 20000u
-#define DEF_RANGE_COUNTS 100000u
-#define DEF_HREF_MIN_NT 10000u
-#define DEF_HREF_MAX_NT 100000u
-#define DEF_MAX_GAP_S 86400u
-#define DEF_CONV_BIAS_NT 50u
-#define DEF_CONV_D_Q30 2147484u        /* 0.002 */
-#define DEF_CONV_K_NT 100u
-#define DEF_CONV_MIN_USED 50u
-#define DEF_DIV_REJECTS 30u
-#define DEF_DIV_INFLATION 100u
+/* Defaults (see magcal_q31_config_t): the physical defaults of
+ * src/magcal_model.h in this filter's units. */
+#define Q30_RATIO(num, den) ((uint32_t)((((uint64_t)(num) << 30) + (uint64_t)(den) / 2u) / (uint64_t)(den)))
+#define MICRO_RATIO(num, den) ((uint32_t)((uint64_t)(num) * 1000000u / (uint64_t)(den)))
+#define PICO_RATIO(num, den) ((uint32_t)((uint64_t)(num) * 1000000000000u / (uint64_t)(den)))
+#define DEF_LSB_Q16 65536u /* 1 nT per count: the range in counts is the range in nT */
+#define DEF_FIELD_NORM_NT ((uint32_t)MAGCAL_DEF_FIELD_NORM_NT)
+#define DEF_NOISE_NT ((uint32_t)MAGCAL_DEF_SENSOR_NOISE_NT)
+#define DEF_REF_SIGMA_NT ((uint32_t)MAGCAL_DEF_REF_SIGMA_NT)
+#define DEF_BIAS_RW_U MICRO_RATIO(MAGCAL_DEF_BIAS_RW_NUM, MAGCAL_DEF_BIAS_RW_DEN)
+#define DEF_D_RW_P PICO_RATIO(MAGCAL_DEF_D_RW_NUM, MAGCAL_DEF_D_RW_DEN)
+#define DEF_K_RW_U MICRO_RATIO(MAGCAL_DEF_K_RW_NUM, MAGCAL_DEF_K_RW_DEN)
+#define DEF_GATE_Q16 ((uint32_t)MAGCAL_DEF_GATE_NIS * 65536u)
+#define DEF_INIT_BIAS_SIGMA_NT ((uint32_t)MAGCAL_DEF_INIT_BIAS_SIGMA_NT)
+#define DEF_INIT_D_SIGMA_Q30 Q30_RATIO(MAGCAL_DEF_INIT_D_SIGMA_NUM, MAGCAL_DEF_INIT_D_SIGMA_DEN)
+#define DEF_INIT_K_SIGMA_NT ((uint32_t)MAGCAL_DEF_INIT_K_SIGMA_NT)
+#define DEF_MAX_BIAS_NT ((uint32_t)MAGCAL_DEF_MAX_BIAS_NT)
+#define DEF_EIG_MIN_Q30 Q30_RATIO(MAGCAL_DEF_EIG_MIN_NUM, MAGCAL_DEF_EIG_MIN_DEN)
+#define DEF_EIG_MAX_Q30 Q30_RATIO(MAGCAL_DEF_EIG_MAX, 1)
+#define DEF_MAX_K_NT ((uint32_t)MAGCAL_DEF_MAX_K_NT)
+#define DEF_RANGE_COUNTS ((uint32_t)MAGCAL_DEF_SENSOR_RANGE_NT)
+#define DEF_HREF_MIN_NT ((uint32_t)MAGCAL_DEF_HREF_MIN_NT)
+#define DEF_HREF_MAX_NT ((uint32_t)MAGCAL_DEF_HREF_MAX_NT)
+#define DEF_MAX_GAP_S ((uint32_t)MAGCAL_DEF_MAX_GAP_S)
+#define DEF_CONV_BIAS_NT ((uint32_t)MAGCAL_DEF_CONV_BIAS_SIGMA_NT)
+#define DEF_CONV_D_Q30 Q30_RATIO(MAGCAL_DEF_CONV_D_SIGMA_NUM, MAGCAL_DEF_CONV_D_SIGMA_DEN)
+#define DEF_CONV_K_NT ((uint32_t)MAGCAL_DEF_CONV_K_SIGMA_NT)
+#define DEF_CONV_MIN_USED MAGCAL_DEF_CONV_MIN_USED
+#define DEF_DIV_REJECTS MAGCAL_DEF_DIVERGENCE_REJECTS
+#define DEF_DIV_INFLATION ((uint32_t)MAGCAL_DEF_DIVERGENCE_INFLATION)
 
 /* Validation limits. */
 #define LIM_LSB_Q16_MAX (1000u * 65536u)
-#define LIM_NORM_MIN 1000u
-#define LIM_NORM_MAX 200000u
-#define LIM_NOISE_MAX 10000u
-#define LIM_REL_MAX_Q31 214748365u     /* 0.1 */
+#define LIM_NORM_MIN ((uint32_t)MAGCAL_LIM_FIELD_NORM_MIN_NT)
+#define LIM_NORM_MAX ((uint32_t)MAGCAL_LIM_FIELD_NORM_MAX_NT)
+#define LIM_NOISE_MAX ((uint32_t)MAGCAL_LIM_NOISE_MAX_NT)
+#define LIM_REL_MAX_Q31 ((uint32_t)((((uint64_t)MAGCAL_LIM_REF_REL_NUM << 31) + MAGCAL_LIM_REF_REL_DEN / 2) / MAGCAL_LIM_REF_REL_DEN))
 #define LIM_GATE_MAX_Q16 (10000u * 65536u)
-#define LIM_ALPHA_MAX_Q16 (2 * Q16_ONE)
+#define LIM_ALPHA_MAX_Q16 (MAGCAL_LIM_UKF_ALPHA_MAX * Q16_ONE)
 #define LIM_BETA_MAX_Q16 (16 * Q16_ONE)
 #define LIM_KAPPA_MAX_Q16 (64 * Q16_ONE)
 #define LIM_RANGE_FIELDS 2u            /* range * lsb <= 2 field_norm */
@@ -89,11 +97,6 @@ static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {
 #define MAX_FIELD_Q28 ((int32_t)MAGCAL_Q31_MAX_FIELD_NORMALISED << 28)
 #define MAX_PZZ_Q48 ((int64_t)1 << 54) /* Pzz < 64: sigma_z fits Q28 */
 
-static int is_model(magcal_model_t m)
-{
-    return m == MAGCAL_MODEL_9 || m == MAGCAL_MODEL_12 || m == MAGCAL_MODEL_18;
-}
-
 magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model_t model)
 {
     if (cfg == NULL) {
@@ -111,9 +114,9 @@ magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model
     cfg->d_rw_p_sqrt_s = DEF_D_RW_P;
     cfg->k_rw_unT_sqrt_s = DEF_K_RW_U;
     cfg->gate_nis_q16 = DEF_GATE_Q16;
-    cfg->ukf_alpha_q16 = Q16_ONE;
-    cfg->ukf_beta_q16 = 2 * Q16_ONE;
-    cfg->ukf_kappa_q16 = 0;
+    cfg->ukf_alpha_q16 = MAGCAL_DEF_UKF_ALPHA * Q16_ONE;
+    cfg->ukf_beta_q16 = MAGCAL_DEF_UKF_BETA * Q16_ONE;
+    cfg->ukf_kappa_q16 = MAGCAL_DEF_UKF_KAPPA * Q16_ONE;
     cfg->init_bias_sigma_nT = DEF_INIT_BIAS_SIGMA_NT;
     cfg->init_d_sigma_q30 = DEF_INIT_D_SIGMA_Q30;
     cfg->init_k_sigma_nT = DEF_INIT_K_SIGMA_NT;
@@ -131,7 +134,8 @@ magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model
     cfg->conv_min_used = DEF_CONV_MIN_USED;
     cfg->divergence_rejects = DEF_DIV_REJECTS;
     cfg->divergence_inflation = DEF_DIV_INFLATION;
-    return is_model(model) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
+    cfg->integrity_check = 1u;
+    return magcal_model_valid(model, NMAX) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
 
 /* ------------------------------------------------------------------------
@@ -186,14 +190,11 @@ static void state_from_config(const magcal_q31_config_t *c, int32_t *x)
     for (int i = 0; i < N_D; ++i) {
         x[IDX_D + i] = (int32_t)magcal_q31_rshift64(c->init_D_q30[i], Q30_SHIFT - Q28_SHIFT);
     }
-    if (n == (int)MAGCAL_MODEL_12) {
-        for (int i = 0; i < 3; ++i) {
-            x[IDX_K + i] = nt_to_q28(c->init_K_nT[i][i], c->field_norm_nT);
-        }
-    } else if (n == (int)MAGCAL_MODEL_18) {
-        for (int i = 0; i < 3; ++i) {
-            for (int j = 0; j < 3; ++j) {
-                x[IDX_K + 3 * i + j] = nt_to_q28(c->init_K_nT[i][j], c->field_norm_nT);
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            const int s = magcal_model_k_slot(n, i, j);
+            if (s >= 0) {
+                x[s] = nt_to_q28(c->init_K_nT[i][j], c->field_norm_nT);
             }
         }
     }
@@ -206,8 +207,7 @@ static int corrected_field(const int32_t *v, int n, int base, const int32_t b[3]
                            int32_t out[3])
 {
     const int32_t *d = &v[IDX_D];
-    /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
-    static const uint8_t didx[3][3] = {{0, 3, 4}, {3, 1, 5}, {4, 5, 2}};
+    const uint8_t(*didx)[3] = magcal_model_d_index;
     int bad = 0;
     for (int i = 0; i < 3; ++i) {
         int64_t acc = ((base ? (int64_t)b[i] : 0) - (int64_t)v[IDX_B + i]) * ((int64_t)1 << Q28_SHIFT);
@@ -310,7 +310,7 @@ static void resync_var(magcal_q31_filter_t *f)
 
 static magcal_status_t validate_config(const magcal_q31_config_t *c)
 {
-    if (!is_model(c->model)) {
+    if (!magcal_model_valid(c->model, NMAX)) {
         return MAGCAL_ERR_CFG_MODEL;
     }
     if (c->duty_lag > 1u) {
@@ -455,8 +455,56 @@ static int derive(magcal_q31_filter_t *f)
     return bad ? -1 : 0;
 }
 
-/* Initial estimate; scaled covariance = identity, so L = I. */
-static void start(magcal_q31_filter_t *f)
+/* ------------------------------------------------------------------------
+ * Integrity: what each checksum covers (src/magcal_integrity.c sums them)
+ * ------------------------------------------------------------------------ */
+
+static void sum_cfg(const magcal_q31_filter_t *f, uint32_t out[2])
+{
+    magcal_sum_block(out, &f->cfg, sizeof(f->cfg));
+}
+
+static void sum_derived(const magcal_q31_filter_t *f, uint32_t out[2])
+{
+    magcal_sum_block(out, &f->k, sizeof(f->k));
+}
+
+/* The estimate: x[0..n), the lower triangle of L, the variances, the previous duty. */
+static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
+{
+    const uint32_t n = f->k.n;
+    magcal_sum_start(out);
+    magcal_sum_add(out, f->x_q28, (size_t)n * sizeof(f->x_q28[0]));
+    for (uint32_t i = 0; i < n; ++i) {
+        magcal_sum_add(out, &f->L_q31[(size_t)i * n], (size_t)(i + 1u) * sizeof(f->L_q31[0]));
+    }
+    magcal_sum_add(out, f->var_q58, (size_t)n * sizeof(f->var_q58[0]));
+    magcal_sum_add(out, f->prev_duty_q15, sizeof(f->prev_duty_q15));
+}
+
+static void sum_checkpoint(const magcal_q31_filter_t *f, uint32_t out[2])
+{
+    magcal_sum_block(out, &f->checkpoint, sizeof(f->checkpoint));
+}
+
+static void seal_state(magcal_q31_filter_t *f)
+{
+    sum_state(f, f->sum_state);
+}
+
+static int config_intact(const magcal_q31_filter_t *f)
+{
+    uint32_t sum[2];
+    sum_cfg(f, sum);
+    return magcal_sum_equal(sum, f->sum_cfg);
+}
+
+/* ------------------------------------------------------------------------
+ * Initialisation
+ * ------------------------------------------------------------------------ */
+
+/* The configured initial estimate; scaled covariance = identity, so L = I. */
+static void initial_estimate(magcal_q31_filter_t *f)
 {
     const int n = (int)f->k.n;
     memset(f->x_q28, 0, sizeof(f->x_q28));
@@ -466,14 +514,33 @@ static void start(magcal_q31_filter_t *f)
         f->L_q31[i * n + i] = INT32_MAX;
     }
     resync_var(f);
-    memset(&f->counters, 0, sizeof(f->counters));
+}
+
+static void start(magcal_q31_filter_t *f)
+{
+    initial_estimate(f);
     memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
-    f->t_prev_us = 0;
+    memset(&f->checkpoint, 0, sizeof(f->checkpoint));
     f->pn_acc_us = 0;
-    f->have_time = 0u;
-    f->prev_duty_valid = 0u;
-    f->converged = 0u;
-    f->reject_run = 0u;
+    magcal_track_start(&f->track);
+    seal_state(f);
+}
+
+/* The checks of magcal_q31_init beyond validate_config: the derived
+ * constants fit their formats and the initial state is plausible. cfg is
+ * already in f->cfg; f->k is derived (and sealed) on success. */
+static magcal_status_t derive_checked(magcal_q31_filter_t *f)
+{
+    if (derive(f) != 0) {
+        return MAGCAL_ERR_CFG_INITIAL_SIGMA;
+    }
+    int32_t x[NMAX] = {0};
+    state_from_config(&f->cfg, x);
+    if (!state_plausible(f, x)) {
+        return MAGCAL_ERR_CFG_INITIAL_STATE;
+    }
+    sum_derived(f, f->sum_derived);
+    return MAGCAL_OK;
 }
 
 magcal_status_t magcal_q31_init(magcal_q31_filter_t *filt, const magcal_q31_config_t *cfg)
@@ -482,24 +549,18 @@ magcal_status_t magcal_q31_init(magcal_q31_filter_t *filt, const magcal_q31_conf
         return MAGCAL_ERR_NULL;
     }
     filt->magic = 0u;
-    const magcal_status_t st = validate_config(cfg);
+    magcal_status_t st = validate_config(cfg);
     if (st != MAGCAL_OK) {
         return st;
     }
     memset(filt, 0, sizeof(*filt));
     memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
-    if (derive(filt) != 0) {
+    st = derive_checked(filt);
+    if (st != MAGCAL_OK) {
         filt->magic = 0u;
-        return MAGCAL_ERR_CFG_INITIAL_SIGMA;
+        return st;
     }
-    {
-        int32_t x[NMAX] = {0};
-        state_from_config(cfg, x);
-        if (!state_plausible(filt, x)) {
-            filt->magic = 0u;
-            return MAGCAL_ERR_CFG_INITIAL_STATE;
-        }
-    }
+    sum_cfg(filt, filt->sum_cfg);
     start(filt);
     filt->magic = Q31_MAGIC;
     return MAGCAL_OK;
@@ -510,9 +571,14 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt)
     if (filt == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != Q31_MAGIC) {
+    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
         return MAGCAL_ERR_NOT_INIT;
     }
+    if (!config_intact(filt)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    (void)derive(filt);
+    sum_derived(filt, filt->sum_derived);
     start(filt);
     return MAGCAL_OK;
 }
@@ -664,7 +730,7 @@ static void inflate_covariance(magcal_q31_filter_t *f)
 
 static int is_converged(const magcal_q31_filter_t *f)
 {
-    if (f->counters.used < f->cfg.conv_min_used) {
+    if (!magcal_track_enough_used(&f->track, f->cfg.conv_min_used)) {
         return 0;
     }
     for (int i = 0; i < (int)f->k.n; ++i) {
@@ -678,23 +744,6 @@ static int is_converged(const magcal_q31_filter_t *f)
 /* ------------------------------------------------------------------------
  * Step
  * ------------------------------------------------------------------------ */
-
-static magcal_status_t check_time(const magcal_q31_filter_t *f, int64_t t_us, int64_t *dt_us)
-{
-    *dt_us = 0;
-    if (!f->have_time) {
-        return MAGCAL_OK;
-    }
-    if (t_us <= f->t_prev_us) {
-        return MAGCAL_REJ_TIME_NOT_INCREASING;
-    }
-    const uint64_t d = (uint64_t)t_us - (uint64_t)f->t_prev_us;
-    if (d > (uint64_t)f->k.max_gap_us) {
-        return MAGCAL_REJ_TIME_JUMP;
-    }
-    *dt_us = (int64_t)d;
-    return MAGCAL_OK;
-}
 
 static int duty_valid(const int32_t u[3])
 {
@@ -730,7 +779,7 @@ static magcal_status_t check_sample(const magcal_q31_filter_t *f, const magcal_q
             if (!duty_valid(s->duty_q15)) {
                 return MAGCAL_REJ_DUTY_RANGE;
             }
-        } else if (!f->prev_duty_valid) {
+        } else if (!f->track.prev_duty_valid) {
             return MAGCAL_REJ_NO_DUTY_HISTORY;
         }
     }
@@ -800,15 +849,7 @@ static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const 
     return 0;
 }
 
-/* (a b) / 2^31 for an int64 a and a Q31 b, without overflow for |a| < 2^62. */
-static int64_t mul64_q31(int64_t a, int32_t b)
-{
-    const int64_t hi = a >> Q31_SHIFT;
-    const int64_t lo = a - hi * ((int64_t)1 << Q31_SHIFT);
-    return hi * b + ((lo * b) >> Q31_SHIFT);
-}
-
-/* The unscented update of the float filter (magcal.c, update()) in the
+/* The unscented update of the float filter (src/magcal_filter.c, update()) in the
  * square-root form:
  *   sigma points x +/- gamma s0_i L~_ij, dz_j+/- = |y0 +/- dy_j| - |y0|
  *     (no cancellation problem in fixed point: absolute resolution 2^-28),
@@ -862,7 +903,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         se += (ep * ep) >> 8;
         se += (em * em) >> 8;
     }
-    int64_t pzz = mul64_q31(se, f->k.wi_q31);
+    int64_t pzz = magcal_q31_mul64(se, f->k.wi_q31, Q31_SHIFT);
     pzz += (((int64_t)dzhat * dzhat) >> 24) * f->k.wc0_q16; /* Q32 x Q16 */
     {
         /* R: unit vector e = y0 / |y0| (Q30), sum e_i^2 sigma_i^2 */
@@ -871,7 +912,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         for (int i = 0; i < 3; ++i) {
             const int32_t e = magcal_q31_div(y0[i], &rz, Q30_SHIFT);
             const int32_t e2 = magcal_q31_mul(e, e, 29); /* Q31 */
-            pzz += mul64_q31(f->k.noise_var_q48[i], e2);
+            pzz += magcal_q31_mul64(f->k.noise_var_q48[i], e2, Q31_SHIFT);
         }
         pzz += f->k.ref_var_q48;
         if (f->cfg.ref_sigma_rel_q31 != 0u) {
@@ -946,6 +987,166 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     return MAGCAL_OK;
 }
 
+/* ------------------------------------------------------------------------
+ * Checkpoints, upset check and recovery (as src/magcal_guard.c)
+ * ------------------------------------------------------------------------ */
+
+static void take_checkpoint(magcal_q31_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    memset(&f->checkpoint, 0, sizeof(f->checkpoint));
+    memcpy(f->checkpoint.x_q28, f->x_q28, (size_t)n * sizeof(f->x_q28[0]));
+    memcpy(f->checkpoint.var_q58, f->var_q58, (size_t)n * sizeof(f->var_q58[0]));
+    sum_checkpoint(f, f->sum_checkpoint);
+    f->track.have_checkpoint = 1u;
+}
+
+/* Invariants of an estimate: plausible state, and (when a factor is given)
+ * a positive diagonal, so L L^T is positive definite. */
+static int estimate_sane(const magcal_q31_filter_t *f, const int32_t *x, const int32_t *L)
+{
+    const int n = (int)f->k.n;
+    if (!state_plausible(f, x)) {
+        return 0;
+    }
+    for (int i = 0; L != NULL && i < n; ++i) {
+        if (L[i * n + i] <= 0) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Replace a corrupted estimate by the checkpoint, scaled variances inflated
+ * MAGCAL_RECOVERY_INFLATION times and capped at 1 (the initial ones),
+ * correlations dropped: L = diag(sqrt(min(4 var, 1))); or, failing that,
+ * by the initial estimate. */
+static void recover_estimate(magcal_q31_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    const uint64_t one_q58 = (uint64_t)1 << 58;
+    uint32_t sum[2];
+    sum_checkpoint(f, sum);
+    if (f->track.have_checkpoint && magcal_sum_equal(sum, f->sum_checkpoint) &&
+        estimate_sane(f, f->checkpoint.x_q28, NULL)) {
+        memcpy(f->x_q28, f->checkpoint.x_q28, (size_t)n * sizeof(f->x_q28[0]));
+        memset(f->L_q31, 0, sizeof(f->L_q31));
+        for (int i = 0; i < n; ++i) {
+            const uint64_t v = f->checkpoint.var_q58[i];
+            const uint64_t w = (v == 0u || v > one_q58 / MAGCAL_RECOVERY_INFLATION) ? one_q58 : v * MAGCAL_RECOVERY_INFLATION;
+            const uint32_t r = magcal_q31_isqrt64(w << 4);
+            f->L_q31[i * n + i] = (r > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)r;
+        }
+        resync_var(f);
+    } else {
+        initial_estimate(f);
+    }
+    memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
+    f->track.prev_duty_valid = 0u;
+    seal_state(f);
+}
+
+magcal_status_t magcal_q31_check(magcal_q31_filter_t *filt, uint8_t *recovered)
+{
+    if (recovered != NULL) {
+        *recovered = 0u;
+    }
+    if (filt == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (!config_intact(filt)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    uint32_t sum[2];
+    int fixed = 0;
+    sum_derived(filt, sum);
+    if (!magcal_sum_equal(sum, filt->sum_derived)) {
+        (void)derive(filt); /* the intact configuration passed init: it fits */
+        sum_derived(filt, filt->sum_derived);
+        fixed = 1;
+    }
+    sum_state(filt, sum);
+    if (!magcal_sum_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->x_q28, filt->L_q31)) {
+        recover_estimate(filt);
+        fixed = 1;
+    }
+    if (fixed) {
+        filt->track.counters.recoveries++;
+        if (recovered != NULL) {
+            *recovered = 1u;
+        }
+    }
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magcal_q31_config_t *cfg)
+{
+    if (filt == NULL || cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    magcal_status_t st = validate_config(cfg);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    if ((uint32_t)cfg->model != filt->k.n && (uint32_t)cfg->model != (uint32_t)filt->cfg.model) {
+        return MAGCAL_ERR_CFG_MODEL;
+    }
+    /* A refused configuration leaves the filter as it was. */
+    magcal_q31_config_t old;
+    memcpy(&old, &filt->cfg, sizeof(old));
+    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    st = derive_checked(filt);
+    if (st != MAGCAL_OK) {
+        memcpy(&filt->cfg, &old, sizeof(filt->cfg));
+        (void)derive(filt);
+        sum_derived(filt, filt->sum_derived);
+        return st;
+    }
+    sum_cfg(filt, filt->sum_cfg);
+    filt->track.counters.recoveries++;
+    return MAGCAL_OK;
+}
+
+/* ------------------------------------------------------------------------
+ * Step
+ * ------------------------------------------------------------------------ */
+
+/* The duty that acted on this sample, Q28 (zero for model 9). */
+static void acting_duty(const magcal_q31_filter_t *f, const magcal_q31_sample_t *s, int32_t u[3])
+{
+    const magcal_duty_source_t src = magcal_model_duty_source((int)f->k.n, f->cfg.duty_lag);
+    const int32_t *d = (src == MAGCAL_DUTY_PREVIOUS) ? f->prev_duty_q15 : s->duty_q15;
+    for (int i = 0; i < 3; ++i) {
+        u[i] = (src != MAGCAL_DUTY_NONE && d[i] >= -MAGCAL_Q31_DUTY_ONE && d[i] <= MAGCAL_Q31_DUTY_ONE)
+                   ? d[i] * (1 << DUTY_Q15_TO_Q28)
+                   : 0;
+    }
+}
+
+/* Calibrated field of this sample with the current estimate. */
+static void report_calibrated(const magcal_q31_filter_t *f, const magcal_q31_sample_t *s, const int32_t b[3],
+                              const int32_t u[3], magcal_q31_result_t *r)
+{
+    int32_t y[3];
+    const int32_t zero3[3] = {0, 0, 0};
+    if (corrected_field(f->x_q28, (int)f->k.n, 1, b, u, y) == 0) {
+        const int32_t z = norm3_q28(y, zero3, 1);
+        for (int i = 0; i < 3; ++i) {
+            r->b_cal_nT_q8[i] = q28_to_nt_q8(y[i], f->cfg.field_norm_nT);
+        }
+        if (z >= 0) {
+            r->residual_nT_q8 = q28_to_nt_q8((int64_t)z - href_to_q28(f, s->href_nT_q8), f->cfg.field_norm_nT);
+            r->flags |= MAGCAL_FLAG_CAL_VALID;
+        }
+    }
+}
+
 magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_sample_t *sample,
                                 magcal_q31_result_t *result)
 {
@@ -954,86 +1155,68 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
     if (filt == NULL || sample == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != Q31_MAGIC) {
+    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     memset(r, 0, sizeof(*r));
-    filt->counters.samples++;
-    const int n = (int)filt->k.n;
-
-    /* duty that acted on this sample, Q28 */
-    int32_t u[3] = {0, 0, 0};
-    if (n > (int)MAGCAL_MODEL_9) {
-        const int32_t *src = (filt->cfg.duty_lag != 0u) ? filt->prev_duty_q15 : sample->duty_q15;
-        for (int i = 0; i < 3; ++i) {
-            u[i] = (src[i] >= -MAGCAL_Q31_DUTY_ONE && src[i] <= MAGCAL_Q31_DUTY_ONE)
-                       ? src[i] * (1 << DUTY_Q15_TO_Q28) : 0;
+    if (filt->cfg.integrity_check != 0u) {
+        uint8_t recovered = 0u;
+        const magcal_status_t chk = magcal_q31_check(filt, &recovered);
+        if (chk != MAGCAL_OK) {
+            r->status = chk;
+            return chk;
+        }
+        if (recovered) {
+            r->flags |= MAGCAL_FLAG_SEU_RECOVERED;
         }
     }
+    magcal_track_t *t = &filt->track;
+    t->counters.samples++;
 
-    int64_t dt_us = 0;
-    magcal_status_t st = check_time(filt, sample->t_us, &dt_us);
-    if (st == MAGCAL_REJ_TIME_JUMP) {
+    int32_t u[3];
+    acting_duty(filt, sample, u);
+
+    uint64_t dt_us = 0u;
+    const magcal_status_t time_st = magcal_track_check_time(t, sample->t_us, filt->k.max_gap_us, &dt_us);
+    magcal_status_t sample_st = time_st;
+    magcal_status_t st = time_st;
+    if (time_st == MAGCAL_REJ_TIME_JUMP) {
         (void)add_process_noise(filt, filt->k.max_gap_us);
     }
     int32_t b[3] = {0, 0, 0};
-    if (st != MAGCAL_OK) {
-        filt->t_prev_us = sample->t_us;
-    } else {
-        st = check_sample(filt, sample);
-        if (st == MAGCAL_OK) {
-            predict(filt, dt_us);
-            filt->t_prev_us = sample->t_us;
-            filt->have_time = 1u;
+    if (time_st == MAGCAL_OK) {
+        sample_st = check_sample(filt, sample);
+        st = sample_st;
+        if (sample_st == MAGCAL_OK) {
+            predict(filt, (int64_t)dt_us);
             for (int i = 0; i < 3; ++i) {
                 b[i] = counts_to_q28(filt, sample->b_counts[i]);
             }
             st = update(filt, b, u, href_to_q28(filt, sample->href_nT_q8), r);
-        } else if (!filt->have_time) {
-            filt->t_prev_us = sample->t_us;
-            filt->have_time = 1u;
         }
     }
+    magcal_track_clock(t, sample->t_us, time_st, sample_st);
 
-    filt->prev_duty_valid = (uint8_t)duty_valid(sample->duty_q15);
-    if (filt->prev_duty_valid) {
+    /* The duty commanded now acts on the next sample (lag 1). */
+    t->prev_duty_valid = (uint8_t)duty_valid(sample->duty_q15);
+    if (t->prev_duty_valid) {
         memcpy(filt->prev_duty_q15, sample->duty_q15, sizeof(filt->prev_duty_q15));
     }
 
-    if (st == MAGCAL_OK) {
-        filt->counters.used++;
-        filt->reject_run = 0u;
-    } else {
-        const int idx = magcal_reject_index(st);
-        if (idx >= 0) {
-            filt->counters.rejected[idx]++;
-        }
-        if (st == MAGCAL_REJ_OUTLIER && ++filt->reject_run >= filt->cfg.divergence_rejects) {
-            inflate_covariance(filt);
-            filt->reject_run = 0u;
-            filt->counters.inflations++;
-            r->flags |= MAGCAL_FLAG_COV_INFLATED;
-        }
+    if (magcal_track_tally(t, st, filt->cfg.divergence_rejects)) {
+        inflate_covariance(filt);
+        r->flags |= MAGCAL_FLAG_COV_INFLATED;
     }
-    filt->converged = (uint8_t)is_converged(filt);
-    if (filt->converged) {
+    if (magcal_track_checkpoint_due(t, st)) {
+        take_checkpoint(filt);
+    }
+    seal_state(filt);
+    t->converged = (uint8_t)is_converged(filt);
+    if (t->converged) {
         r->flags |= MAGCAL_FLAG_CONVERGED;
     }
-
-    if (st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER || st == MAGCAL_REJ_BOUNDS || st == MAGCAL_REJ_COVARIANCE) {
-        int32_t y[3];
-        const int32_t zero3[3] = {0, 0, 0};
-        if (corrected_field(filt->x_q28, n, 1, b, u, y) == 0) {
-            const int32_t z = norm3_q28(y, zero3, 1);
-            for (int i = 0; i < 3; ++i) {
-                r->b_cal_nT_q8[i] = q28_to_nt_q8(y[i], filt->cfg.field_norm_nT);
-            }
-            if (z >= 0) {
-                r->residual_nT_q8 = q28_to_nt_q8((int64_t)z - href_to_q28(filt, sample->href_nT_q8),
-                                                 filt->cfg.field_norm_nT);
-                r->flags |= MAGCAL_FLAG_CAL_VALID;
-            }
-        }
+    if (magcal_model_cal_valid(st)) {
+        report_calibrated(filt, sample, b, u, r);
     }
     r->status = st;
     return st;
@@ -1048,7 +1231,7 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
     if (filt == NULL || est == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != Q31_MAGIC) {
+    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     const int n = (int)filt->k.n;
@@ -1089,7 +1272,7 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
             }
         }
     }
-    est->converged = filt->converged;
+    est->converged = filt->track.converged;
     return MAGCAL_OK;
 }
 
@@ -1098,10 +1281,10 @@ magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_
     if (filt == NULL || counters == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != Q31_MAGIC) {
+    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    *counters = filt->counters;
+    *counters = filt->track.counters;
     return MAGCAL_OK;
 }
 
@@ -1111,7 +1294,7 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
     if (filt == NULL || b_counts == NULL || b_cal_nT_q8 == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (filt->magic != Q31_MAGIC) {
+    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
         return MAGCAL_ERR_NOT_INIT;
     }
     const int32_t zero3[3] = {0, 0, 0};
@@ -1128,5 +1311,104 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
     for (int i = 0; i < 3; ++i) {
         b_cal_nT_q8[i] = q28_to_nt_q8(y[i], filt->cfg.field_norm_nT);
     }
+    return MAGCAL_OK;
+}
+
+/* ------------------------------------------------------------------------
+ * Persistence (the framing is src/magcal_persist.c, as for the float filter)
+ * ------------------------------------------------------------------------ */
+
+static uint32_t payload_bytes(uint32_t n)
+{
+    return (n + n * (n + 1u) / 2u) * (uint32_t)sizeof(int32_t) + (uint32_t)sizeof(uint32_t);
+}
+
+uint32_t magcal_q31_save_size(const magcal_q31_filter_t *filt)
+{
+    if (filt == NULL || !magcal_magic_ok(filt->magic, Q31_MAGIC)) {
+        return 0u;
+    }
+    return magcal_persist_size(payload_bytes(filt->k.n));
+}
+
+magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, uint32_t len, uint32_t *written)
+{
+    if (written != NULL) {
+        *written = 0u;
+    }
+    if (filt == NULL || buf == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const uint32_t n = filt->k.n;
+    const uint32_t payload = payload_bytes(n);
+    uint8_t *p = NULL;
+    const magcal_status_t st =
+        magcal_persist_begin(buf, len, (uint8_t)n, (uint8_t)MAGCAL_PERSIST_SCALAR_Q31, payload, &p);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    memcpy(p, filt->x_q28, (size_t)n * sizeof(int32_t));
+    p += n * sizeof(int32_t);
+    for (uint32_t i = 0; i < n; ++i) {
+        memcpy(p, &filt->L_q31[(size_t)i * n], (size_t)(i + 1u) * sizeof(int32_t));
+        p += (i + 1u) * sizeof(int32_t);
+    }
+    magcal_persist_put_u32(p, filt->track.counters.used);
+    magcal_persist_end(buf, payload);
+    if (written != NULL) {
+        *written = magcal_persist_size(payload);
+    }
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf, uint32_t len)
+{
+    if (filt == NULL || buf == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const uint32_t n = filt->k.n;
+    const uint8_t *p = NULL;
+    const magcal_status_t st =
+        magcal_persist_open(buf, len, (uint8_t)n, (uint8_t)MAGCAL_PERSIST_SCALAR_Q31, payload_bytes(n), &p);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    /* Into the workspace first (the candidate state and the rows of L are
+     * checked before anything of the filter changes). */
+    int32_t *x = filt->cand_q28;
+    memcpy(x, p, (size_t)n * sizeof(int32_t));
+    p += n * sizeof(int32_t);
+    if (!state_plausible(filt, x)) {
+        return MAGCAL_ERR_PERSIST_VALUE;
+    }
+    const uint8_t *lrows = p;
+    for (uint32_t i = 0; i < n; ++i) {
+        int32_t d;
+        memcpy(&d, lrows + ((size_t)i * (i + 1u) / 2u + i) * sizeof(int32_t), sizeof(d));
+        if (d <= 0) {
+            return MAGCAL_ERR_PERSIST_VALUE;
+        }
+    }
+    memcpy(filt->x_q28, x, (size_t)n * sizeof(int32_t));
+    memset(filt->L_q31, 0, sizeof(filt->L_q31));
+    for (uint32_t i = 0; i < n; ++i) {
+        memcpy(&filt->L_q31[(size_t)i * n], p, (size_t)(i + 1u) * sizeof(int32_t));
+        p += (i + 1u) * sizeof(int32_t);
+    }
+    resync_var(filt);
+    filt->track.counters.used = magcal_persist_get_u32(p);
+    filt->track.have_time = 0u;
+    filt->track.prev_duty_valid = 0u;
+    filt->track.reject_run = 0u;
+    filt->pn_acc_us = 0;
+    filt->track.converged = (uint8_t)is_converged(filt);
+    take_checkpoint(filt);
+    seal_state(filt);
     return MAGCAL_OK;
 }

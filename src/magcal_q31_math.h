@@ -1,6 +1,6 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* Fixed-point primitives of the magcal_q31 filter (internal; tested by
- * test/fixed/test_q31_math.c). Integer only. Every function saturates to
+ * test/q31/test_q31_math.c). Integer only. Every function saturates to
  * the int32 range instead of wrapping; shifts of negative values are
  * arithmetic (gcc, clang and every target compiler of the project). */
 #ifndef MAGCAL_Q31_MATH_H

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Line and branch coverage of the flight sources (src/*.c) by the host test
 # suite: builds the tests with gcov instrumentation, runs ctest, prints the
-# per-file and total figures and the lines of src/magcal.c with a branch
+# per-file and total figures and the lines of src/magcal_filter.c with a branch
 # never taken. Uses gcovr if installed, else lcov, else plain gcov.
 #   tools/coverage.sh [build-dir]      (default build/coverage)
 #   COVERAGE_TOOL=gcovr|lcov|gcov      force one report tool (default: the first found)
@@ -27,7 +27,7 @@ cmake --build "$BUILD" -j "$JOBS"
 # runtime). The figures are printed even if a test fails; the exit status
 # is then the test failure.
 test_rc=0
-(cd "$BUILD" && ctest -j "$JOBS" --output-on-failure -LE soak -E '^consumer_') || test_rc=$?
+(cd "$BUILD" && ctest -j "$JOBS" --output-on-failure -LE 'soak|integration' -E '^consumer_') || test_rc=$?
 echo
 echo "==== coverage of src/*.c (host tests, both scalar flavours merged) ===="
 TOOL=${COVERAGE_TOOL:-}
@@ -44,14 +44,14 @@ if [ "$TOOL" = gcovr ]; then
   "${GCOVR[@]}" --txt
   "${GCOVR[@]}" --txt --branches
   "${GCOVR[@]}" --json -o "$BUILD/coverage.json"
-  python3 - "$BUILD/coverage.json" "$ROOT/src/magcal.c" <<'PY' || true
+  python3 - "$BUILD/coverage.json" "$ROOT/src/magcal_filter.c" <<'PY' || true
 import json, sys
 data = json.load(open(sys.argv[1]))
 src = open(sys.argv[2]).read().split("\n")
 for f in data["files"]:
-    if not f["file"].endswith("src/magcal.c"):
+    if not f["file"].endswith("src/magcal_filter.c"):
         continue
-    print("\nUncovered branches of src/magcal.c (line: taken/total | source):")
+    print("\nUncovered branches of src/magcal_filter.c (line: taken/total | source):")
     count = 0
     for ln in f["lines"]:
         br = ln.get("branches", [])

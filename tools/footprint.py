@@ -200,7 +200,8 @@ def measure(name, model, args, plugin):
     igrf = os.path.join(build, "magcal", "libmagcal_igrf.a")
     t, d, b = size_of(tool, [lib])
     members = member_sizes(tool, lib)
-    # The filter proper (magcal.c, magcal_linalg.c); the batch solver
+    # The filter proper (every member but the batch: src/magcal_filter.c and
+    # the files it uses, the integer core, linalg); the batch solver
     # (magcal_batch.c), in the same library, is counted on its own.
     row["code_filter"] = sum(v for k, v in members.items() if not k.startswith("magcal_batch"))
     row["code_batch"] = sum(v for k, v in members.items() if k.startswith("magcal_batch"))

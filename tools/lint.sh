@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 # Static analysis of the flight sources (src/, include/) in both scalar
 # flavours: cppcheck and clang-tidy, both must be clean.
+#   tools/lint.sh [lint-build-dir]    (default build/lint)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUILD=build/lint
+BUILD=${1:-build/lint}
 cmake -S . -B "$BUILD" -DCMAKE_EXPORT_COMPILE_COMMANDS=ON -DMAGCAL_BUILD_TESTS=OFF -DMAGCAL_BUILD_HOST_SIM=OFF >/dev/null
 mapfile -t SOURCES < <(ls src/*.c)
 

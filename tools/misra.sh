@@ -28,13 +28,21 @@ SUPPRESS=(
   "misra-c2012-15.7"                # D12 if / else if on the model, no final else
   "misra-c2012-9.3"                 # D13 {0} initialiser with a floating zero
   "misra-c2012-5.9"                 # D14 same static helper name in two files
-  "misra-c2012-20.10:src/magcal_internal.h"     # D15 ## for the float literal suffix
-  "misra-c2012-18.4:src/magcal.c"   # D16 byte pointer arithmetic in magcal_save/restore
-  "misra-c2012-11.5:src/magcal.c"   # D16 checksum over the bytes of an object
-  "misra-c2012-21.14:src/magcal.c"  # D16 memcmp of the 4-byte binary magic
-  "misra-c2012-21.16:src/magcal.c"  # D16
-  "misra-c2012-21.15:src/magcal.c"  # D16 memcpy between bytes and scalars (serialisation)
+  "misra-c2012-20.10:src/magcal_real.h"         # D15 ## for the float literal suffix
+  "misra-c2012-18.4:src/magcal_save.c"          # D16 byte pointer arithmetic in save/restore
+  "misra-c2012-18.4:src/magcal_persist.c"       # D16
+  "misra-c2012-18.4:src/magcal_q31.c"           # D16
+  "misra-c2012-11.5:src/magcal_integrity.c"     # D16 checksum over the bytes of an object
+  "misra-c2012-21.14:src/magcal_persist.c"      # D16 memcmp of the 4-byte binary magic
+  "misra-c2012-21.16:src/magcal_persist.c"      # D16
+  "misra-c2012-21.15:src/magcal_save.c"         # D16 memcpy between bytes and scalars (serialisation)
+  "misra-c2012-21.15:src/magcal_persist.c"      # D16
+  "misra-c2012-21.15:src/magcal_q31.c"          # D16
   "misra-c2012-13.4:src/magcal_batch.c"         # D17 chained assignment of symmetric entries
+  "misra-c2012-13.4:src/magcal_linalg.c"        # D17
+  "misra-c2012-20.7:include/magcal/magcal_status.h"  # D23 X-macro lists (one list generates the enum and the names)
+  "misra-c2012-20.10:src/magcal_status.c"       # D23 # of the X-macro names
+  "misra-c2012-20.10:test/*"                    # (tests are not flight code)
   "misra-c2012-10.1:src/magcal_q31*"            # D18 shifts of signed fixed-point values
   "misra-c2012-10.7:src/magcal_q31*"            # D18 int64 power-of-two scale factors
   "misra-c2012-12.2:src/magcal_q31*"            # D19 1u << k in unsigned int

@@ -72,9 +72,6 @@
 extern "C" {
 #endif
 
-/** Used samples between two checkpoints of the estimate (for upset recovery). */
-#define MAGCAL_CHECKPOINT_INTERVAL 64u
-
 /**
  * Configuration. Fill with magcal_config_default() and change what differs;
  * magcal_init() validates it and keeps a copy, so the caller's struct may be
@@ -230,13 +227,7 @@ typedef struct magcal_filter {
         magcal_real_t x[MAGCAL_MAX_STATES];
         magcal_real_t var[MAGCAL_MAX_STATES];
     } checkpoint;                              /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
-    int64_t t_prev_us;
-    uint8_t have_time;
-    uint8_t prev_duty_valid;
-    uint8_t converged;
-    uint8_t have_checkpoint;
-    uint32_t reject_run;                       /* consecutive outlier rejections */
-    magcal_counters_t counters;
+    magcal_track_t track;                      /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step (kept here, not on the stack) */
     magcal_real_t S[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* Cholesky factor, row j = column j of L */
     magcal_real_t dz_plus[MAGCAL_MAX_STATES];

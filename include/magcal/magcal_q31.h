@@ -8,9 +8,12 @@
  * state order): an attitude-independent unscented Kalman filter on the
  * scalar measurement |(I + D) B - b - K u| = |H|, models 9, 12 and 18, the
  * same input checks, innovation gate, plausibility bounds with step
- * shortening, covariance repair and divergence inflation, and the same
- * magcal_status_t codes. Not provided: persistence, checkpoints and memory
- * upset checks (magcal_save/restore/check), magcal_load.
+ * shortening, covariance repair and divergence inflation, the same
+ * magcal_status_t codes (magcal/magcal_status.h), and the same protection:
+ * memory-upset checks with checkpoints and recovery (magcal_q31_check,
+ * magcal_q31_recover_config), persistence (magcal_q31_save_size,
+ * magcal_q31_save, magcal_q31_restore), through the code the float filter
+ * uses. Not provided: magcal_load, magcal_get_covariance.
  *
  * What differs is the arithmetic: int32 values, int64 intermediates, no
  * floating point anywhere (no float or double type, no soft-float helper
@@ -121,6 +124,10 @@ typedef struct magcal_q31_config {
     uint32_t conv_min_used;
     uint32_t divergence_rejects;   /**< > 0. Default 30. */
     uint32_t divergence_inflation; /**< integer factor [1, 10000]. Default 100. */
+    /** 1: check the filter's memory for upsets before every step (as
+     *  magcal_config_t.integrity_check; see magcal_q31_check); 0: only when
+     *  magcal_q31_check is called. Default 1. */
+    uint8_t integrity_check;
 } magcal_q31_config_t;
 
 /** One sample in sensor units. */
@@ -156,6 +163,12 @@ typedef struct magcal_q31_estimate {
 /** The filter: caller-owned, members private. */
 typedef struct magcal_q31_filter {
     uint32_t magic;
+    /* Protected by checksums (magcal_q31_check): the configuration copy,
+     * the constants derived from it, the estimate, the checkpoint. */
+    uint32_t sum_cfg[2];
+    uint32_t sum_derived[2];
+    uint32_t sum_state[2];
+    uint32_t sum_checkpoint[2];
     magcal_q31_config_t cfg;
     struct {
         uint32_t n;
@@ -177,11 +190,12 @@ typedef struct magcal_q31_filter {
     int32_t L_q31[MAGCAL_Q31_MAX_STATES * MAGCAL_Q31_MAX_STATES]; /* scaled Cholesky factor, lower, row-major */
     uint64_t var_q58[MAGCAL_Q31_MAX_STATES];  /* diagonal of the scaled covariance, Q58 */
     int32_t prev_duty_q15[3];
-    int64_t t_prev_us;
+    struct {
+        int32_t x_q28[MAGCAL_Q31_MAX_STATES];
+        uint64_t var_q58[MAGCAL_Q31_MAX_STATES];
+    } checkpoint;                             /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
     int64_t pn_acc_us;                        /* elapsed time whose process noise is not yet added */
-    uint8_t have_time, prev_duty_valid, converged;
-    uint32_t reject_run;
-    magcal_counters_t counters;
+    magcal_track_t track;                     /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step */
     int32_t dzp_q28[MAGCAL_Q31_MAX_STATES];
     int32_t dzm_q28[MAGCAL_Q31_MAX_STATES];
@@ -196,7 +210,8 @@ magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model
 /** Validate, copy, start from the initial estimate. @return MAGCAL_OK, MAGCAL_ERR_NULL, a MAGCAL_ERR_CFG_* code. */
 magcal_status_t magcal_q31_init(magcal_q31_filter_t *filt, const magcal_q31_config_t *cfg);
 
-/** Restart from the initial estimate; counters and time cleared. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
+/** Restart from the initial estimate; counters and time cleared. @return MAGCAL_OK, MAGCAL_ERR_NULL,
+ *  MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_CORRUPT_CONFIG. */
 magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt);
 
 /**
@@ -207,8 +222,9 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt);
  * MAGCAL_Q31_MAX_FIELD_NORMALISED field norms, innovation variance >= 64
  * field norms squared) gives MAGCAL_REJ_NUMERIC with the estimate
  * unchanged; result fields saturate at their Q range.
- * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a MAGCAL_REJ_*
- *         code: B_RANGE, DUTY_RANGE, HREF_RANGE, TIME_NOT_INCREASING,
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
+ *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_q31_check; nothing was done),
+ *         or a MAGCAL_REJ_* code: B_RANGE, DUTY_RANGE, HREF_RANGE, TIME_NOT_INCREASING,
  *         TIME_JUMP, NO_DUTY_HISTORY, OUTLIER, BOUNDS, COVARIANCE, NUMERIC
  *         (integers have no NaN: the *_NONFINITE codes do not occur).
  */
@@ -230,6 +246,62 @@ magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_
  */
 magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3],
                                  const int32_t duty_q15[3], int32_t b_cal_nT_q8[3]);
+
+/**
+ * Check the filter's memory for upsets and recover, as magcal_check does for
+ * the float filter (magcal_q31_step does it first when cfg.integrity_check
+ * is 1). Checked: Fletcher checksums over the configuration copy, the
+ * derived constants and the estimate (state, Cholesky factor, variances,
+ * previous duty), and the invariants (plausible state, positive diagonal of
+ * the factor). Recovery: derived constants are recomputed; a corrupted
+ * estimate is replaced by the last checkpoint (every
+ * MAGCAL_CHECKPOINT_INTERVAL used samples) with its variances inflated 4
+ * times (capped at the initial ones; correlations are not kept), or by the
+ * configured initial estimate. Each recovery is counted. A corrupted
+ * configuration copy gives MAGCAL_ERR_CORRUPT_CONFIG.
+ * @param recovered set to 1 if something was recovered, else 0 (may be NULL).
+ * @return MAGCAL_OK (intact or recovered), MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
+ *         MAGCAL_ERR_CORRUPT_CONFIG.
+ */
+magcal_status_t magcal_q31_check(magcal_q31_filter_t *filt, uint8_t *recovered);
+
+/**
+ * Replace a corrupted configuration copy (after MAGCAL_ERR_CORRUPT_CONFIG) by
+ * cfg, the configuration the filter was initialised with (same model). The
+ * estimate and counters are kept (recoveries is incremented).
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, a MAGCAL_ERR_CFG_*
+ *         code if cfg is invalid or of another model (MAGCAL_ERR_CFG_MODEL).
+ */
+magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magcal_q31_config_t *cfg);
+
+/**
+ * Bytes magcal_q31_save writes for this filter's model: the buffer format of
+ * magcal_save_size (16-byte header, payload, CRC-32) with scalar code 0x31
+ * (a float filter refuses it, MAGCAL_ERR_PERSIST_FORMAT) and the payload
+ * {x_q28[n], the lower triangle of the scaled Cholesky factor row by row
+ * (int32, n (n + 1) / 2), u32 used-sample count}.
+ * @return the size, or 0 if filt is NULL or not initialised.
+ */
+uint32_t magcal_q31_save_size(const magcal_q31_filter_t *filt);
+
+/**
+ * Save the estimate and its factor into buf, for non-volatile memory.
+ * *written (may be NULL) receives the bytes written.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_PERSIST_SPACE.
+ */
+magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, uint32_t len, uint32_t *written);
+
+/**
+ * Restore an estimate saved by magcal_q31_save into an initialised filter of
+ * the same model. Time history is not restored: the next sample starts the
+ * clock.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a
+ *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged):
+ *         _TRUNCATED, _FORMAT (also a float filter's buffer), _VERSION,
+ *         _MODEL, _CRC, _VALUE (implausible state or a factor whose diagonal
+ *         is not positive).
+ */
+magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf, uint32_t len);
 
 #ifdef __cplusplus
 }

@@ -3,7 +3,8 @@
  * @file magcal_status.h
  * @brief The one status vocabulary of every magcal component (float filter,
  *        fixed-point filter, batch initialiser, IGRF), the result flags, the
- *        model sizes and the sample counters. Integer only: it includes no
+ *        model sizes, the sample counters and the per-step bookkeeping both
+ *        filters keep. Integer only: it includes no
  *        generated configuration, so the fixed-point library uses it as is.
  *
  * Every function of the library returns a magcal_status_t. MAGCAL_OK (0) is
@@ -147,6 +148,23 @@ typedef struct magcal_counters {
     uint32_t recoveries; /**< corrupted states detected and recovered (memory upsets). */
     uint32_t inflations; /**< covariance inflations after a run of rejections. */
 } magcal_counters_t;
+
+/** Used samples between two checkpoints of the estimate (for upset recovery). */
+#define MAGCAL_CHECKPOINT_INTERVAL 64u
+
+/**
+ * Per-step bookkeeping of a filter (float and fixed point alike): part of
+ * the filter objects, members private. src/magcal_model.c keeps it.
+ */
+typedef struct magcal_track {
+    int64_t t_prev_us;          /* time origin: the previous sample's time */
+    uint32_t reject_run;        /* consecutive outlier rejections */
+    uint8_t have_time;          /* a time origin exists */
+    uint8_t prev_duty_valid;    /* the previous sample gave a valid duty (lag 1) */
+    uint8_t converged;          /* the convergence thresholds are met */
+    uint8_t have_checkpoint;    /* a recovery checkpoint was taken */
+    magcal_counters_t counters;
+} magcal_track_t;
 
 /** Name of a status code ("MAGCAL_REJ_OUTLIER"), or "MAGCAL_UNKNOWN". Never NULL. */
 const char *magcal_status_str(magcal_status_t status);

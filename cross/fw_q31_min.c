@@ -2,7 +2,7 @@
 /* Minimal firmware image of the fixed-point filter, integers only: the
  * library the way a no-FPU on-board computer links it. Whatever floating
  * point helper routine this image holds was pulled in by the library, so
- * test/fixed/check_no_float.sh on it proves the build links none.
+ * test/q31/check_no_float.sh on it proves the build links none.
  * Exit status: 0 if the filter used samples. */
 #include <stdint.h>
 

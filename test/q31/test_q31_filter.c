@@ -278,6 +278,7 @@ static void test_factorisation_failure(void **state)
     (void)state;
     magcal_q31_config_t c;
     default_cfg(&c, MAGCAL_MODEL_9);
+    c.integrity_check = 0u; /* the poke below tests the downdate, not the upset check */
     assert_int_equal(magcal_q31_init(&g_filt, &c), MAGCAL_OK);
     const int n = 9;
     magcal_q31_sample_t s = {0, {60000, -40000, 50000}, {0, 0, 0}, 45000u << 8};

@@ -1,0 +1,247 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Configuration of the float filter: defaults, the checks of magcal_init
+ * (shared with the batch), and the constants and initial estimate derived
+ * from a valid configuration. */
+#include <string.h>
+
+#include "magcal_float.h"
+
+/* Validation limits of the configuration (the shared ones: magcal_model.h). */
+#define LIM_FIELD_NORM_MIN ((magcal_real_t)MAGCAL_LIM_FIELD_NORM_MIN_NT)
+#define LIM_FIELD_NORM_MAX ((magcal_real_t)MAGCAL_LIM_FIELD_NORM_MAX_NT)
+#define LIM_NOISE_MAX_NT ((magcal_real_t)MAGCAL_LIM_NOISE_MAX_NT)
+#define LIM_REF_REL_MAX MAGCAL_RATIO(MAGCAL_LIM_REF_REL_NUM, MAGCAL_LIM_REF_REL_DEN)
+#define LIM_ALPHA_MAX ((magcal_real_t)MAGCAL_LIM_UKF_ALPHA_MAX)
+/* Sigmas (initial, loaded, convergence thresholds) and random walks are kept
+ * in ranges whose normalised squares are normal numbers in float32 for any
+ * field_norm_nT, so no variance over- or underflows. */
+#define LIM_SIGMA_NT_MIN MAGCAL_R(1e-3)
+#define LIM_SIGMA_NT_MAX MAGCAL_R(1e7)
+#define LIM_D_SIGMA_MIN MAGCAL_R(1e-9)
+#define LIM_D_SIGMA_MAX MAGCAL_R(10.0)
+#define LIM_RW_NT_MAX MAGCAL_R(1e4)
+#define LIM_D_RW_MAX MAGCAL_R(1.0)
+/* Longest max_gap_s: its whole seconds must fit an int32 (conversions
+ * between float and 64-bit integers would pull double-precision helpers
+ * into a float32 build). */
+#define LIM_MAX_GAP_S MAGCAL_R(1e9)
+
+magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model)
+{
+    if (cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    memset(cfg, 0, sizeof(*cfg));
+    cfg->model = model;
+    cfg->duty_lag = 0u;
+    cfg->field_norm_nT = (magcal_real_t)MAGCAL_DEF_FIELD_NORM_NT;
+    for (int i = 0; i < 3; ++i) {
+        cfg->sensor_noise_nT[i] = (magcal_real_t)MAGCAL_DEF_SENSOR_NOISE_NT;
+    }
+    cfg->ref_sigma_nT = (magcal_real_t)MAGCAL_DEF_REF_SIGMA_NT;
+    cfg->ref_sigma_rel = MAGCAL_R(0.0);
+    cfg->bias_rw_nT_sqrt_s = MAGCAL_RATIO(MAGCAL_DEF_BIAS_RW_NUM, MAGCAL_DEF_BIAS_RW_DEN);
+    cfg->d_rw_sqrt_s = MAGCAL_RATIO(MAGCAL_DEF_D_RW_NUM, MAGCAL_DEF_D_RW_DEN);
+    cfg->k_rw_nT_sqrt_s = MAGCAL_RATIO(MAGCAL_DEF_K_RW_NUM, MAGCAL_DEF_K_RW_DEN);
+    cfg->gate_nis = (magcal_real_t)MAGCAL_DEF_GATE_NIS;
+    cfg->ukf_alpha = (magcal_real_t)MAGCAL_DEF_UKF_ALPHA;
+    cfg->ukf_beta = (magcal_real_t)MAGCAL_DEF_UKF_BETA;
+    cfg->ukf_kappa = (magcal_real_t)MAGCAL_DEF_UKF_KAPPA;
+    cfg->init_bias_sigma_nT = (magcal_real_t)MAGCAL_DEF_INIT_BIAS_SIGMA_NT;
+    cfg->init_d_sigma = MAGCAL_RATIO(MAGCAL_DEF_INIT_D_SIGMA_NUM, MAGCAL_DEF_INIT_D_SIGMA_DEN);
+    cfg->init_k_sigma_nT = (magcal_real_t)MAGCAL_DEF_INIT_K_SIGMA_NT;
+    cfg->max_bias_nT = (magcal_real_t)MAGCAL_DEF_MAX_BIAS_NT;
+    cfg->eig_min = MAGCAL_RATIO(MAGCAL_DEF_EIG_MIN_NUM, MAGCAL_DEF_EIG_MIN_DEN);
+    cfg->eig_max = (magcal_real_t)MAGCAL_DEF_EIG_MAX;
+    cfg->max_k_nT = (magcal_real_t)MAGCAL_DEF_MAX_K_NT;
+    cfg->sensor_range_nT = (magcal_real_t)MAGCAL_DEF_SENSOR_RANGE_NT;
+    cfg->href_min_nT = (magcal_real_t)MAGCAL_DEF_HREF_MIN_NT;
+    cfg->href_max_nT = (magcal_real_t)MAGCAL_DEF_HREF_MAX_NT;
+    cfg->max_gap_s = (magcal_real_t)MAGCAL_DEF_MAX_GAP_S;
+    cfg->conv_bias_sigma_nT = (magcal_real_t)MAGCAL_DEF_CONV_BIAS_SIGMA_NT;
+    cfg->conv_d_sigma = MAGCAL_RATIO(MAGCAL_DEF_CONV_D_SIGMA_NUM, MAGCAL_DEF_CONV_D_SIGMA_DEN);
+    cfg->conv_k_sigma_nT = (magcal_real_t)MAGCAL_DEF_CONV_K_SIGMA_NT;
+    cfg->conv_min_used = MAGCAL_DEF_CONV_MIN_USED;
+    cfg->divergence_rejects = MAGCAL_DEF_DIVERGENCE_REJECTS;
+    cfg->divergence_inflation = (magcal_real_t)MAGCAL_DEF_DIVERGENCE_INFLATION;
+    cfg->integrity_check = 1u;
+    return magcal_model_valid(model, MAGCAL_MAX_STATES) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
+}
+
+int magcal_in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi)
+{
+    return magcal_finite(v) && v >= lo && v <= hi;
+}
+
+static int positive(magcal_real_t v)
+{
+    return magcal_finite(v) && v > MAGCAL_R(0.0);
+}
+
+static int non_negative(magcal_real_t v)
+{
+    return magcal_finite(v) && v >= MAGCAL_R(0.0);
+}
+
+int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t k_nT)
+{
+    return magcal_in_range(bias_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX) &&
+           magcal_in_range(d, LIM_D_SIGMA_MIN, LIM_D_SIGMA_MAX) && magcal_in_range(k_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX);
+}
+
+magcal_status_t magcal_config_check(const magcal_config_t *c)
+{
+    if (!magcal_model_valid(c->model, MAGCAL_MAX_STATES)) {
+        return MAGCAL_ERR_CFG_MODEL;
+    }
+    if (c->duty_lag > 1u) {
+        return MAGCAL_ERR_CFG_LAG;
+    }
+    if (!magcal_in_range(c->field_norm_nT, LIM_FIELD_NORM_MIN, LIM_FIELD_NORM_MAX)) {
+        return MAGCAL_ERR_CFG_FIELD_NORM;
+    }
+    for (int i = 0; i < 3; ++i) {
+        if (!positive(c->sensor_noise_nT[i]) || c->sensor_noise_nT[i] > LIM_NOISE_MAX_NT) {
+            return MAGCAL_ERR_CFG_SENSOR_NOISE;
+        }
+    }
+    if (!magcal_in_range(c->ref_sigma_nT, MAGCAL_R(0.0), LIM_NOISE_MAX_NT) ||
+        !magcal_in_range(c->ref_sigma_rel, MAGCAL_R(0.0), LIM_REF_REL_MAX)) {
+        return MAGCAL_ERR_CFG_REF_SIGMA;
+    }
+    if (!magcal_in_range(c->bias_rw_nT_sqrt_s, MAGCAL_R(0.0), LIM_RW_NT_MAX) ||
+        !magcal_in_range(c->d_rw_sqrt_s, MAGCAL_R(0.0), LIM_D_RW_MAX) ||
+        !magcal_in_range(c->k_rw_nT_sqrt_s, MAGCAL_R(0.0), LIM_RW_NT_MAX)) {
+        return MAGCAL_ERR_CFG_PROCESS_NOISE;
+    }
+    if (!magcal_finite(c->gate_nis) || c->gate_nis < MAGCAL_R(1.0)) {
+        return MAGCAL_ERR_CFG_GATE;
+    }
+    {
+        /* Scaled unscented transform: lambda = alpha^2 (n + kappa) - n.
+         * Non-negative weights need lambda >= 0 (central mean weight
+         * lambda / (n + lambda)) and 1 - alpha^2 + beta + lambda/(n+lambda) >= 0. */
+        const magcal_real_t n = (magcal_real_t)c->model;
+        if (!(magcal_finite(c->ukf_alpha) && c->ukf_alpha > MAGCAL_R(0.0) && c->ukf_alpha <= LIM_ALPHA_MAX) ||
+            !non_negative(c->ukf_beta) || !magcal_finite(c->ukf_kappa)) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
+        const magcal_real_t lambda = c->ukf_alpha * c->ukf_alpha * (n + c->ukf_kappa) - n;
+        const magcal_real_t wc0 = lambda / (n + lambda) + MAGCAL_R(1.0) - c->ukf_alpha * c->ukf_alpha + c->ukf_beta;
+        if (!(lambda >= MAGCAL_R(0.0)) || !(wc0 >= MAGCAL_R(0.0))) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
+    }
+    if (!magcal_sigmas_in_range(c->init_bias_sigma_nT, c->init_d_sigma, c->init_k_sigma_nT)) {
+        return MAGCAL_ERR_CFG_INITIAL_SIGMA;
+    }
+    if (!positive(c->max_bias_nT) || !positive(c->max_k_nT) || !positive(c->eig_min) || !magcal_finite(c->eig_max) ||
+        !(c->eig_min < MAGCAL_R(1.0)) || !(c->eig_max > MAGCAL_R(1.0))) {
+        return MAGCAL_ERR_CFG_BOUNDS;
+    }
+    {
+        magcal_real_t x[MAGCAL_MAX_STATES];
+        const int n = (int)c->model;
+        magcal_calibration_t cal;
+        magcal_initial_calibration(c, &cal);
+        magcal_state_from_calibration(x, n, MAGCAL_R(1.0) / c->field_norm_nT, &cal);
+        if (!magcal_state_plausible(c, MAGCAL_R(1.0) / c->field_norm_nT, x, n)) {
+            return MAGCAL_ERR_CFG_INITIAL_STATE;
+        }
+    }
+    if (!positive(c->sensor_range_nT)) {
+        return MAGCAL_ERR_CFG_SENSOR_RANGE;
+    }
+    if (!positive(c->href_min_nT) || !magcal_finite(c->href_max_nT) || !(c->href_min_nT < c->href_max_nT)) {
+        return MAGCAL_ERR_CFG_HREF_RANGE;
+    }
+    /* The gap must convert to microseconds through int32 seconds. */
+    if (!positive(c->max_gap_s) || c->max_gap_s > LIM_MAX_GAP_S) {
+        return MAGCAL_ERR_CFG_TIME;
+    }
+    if (!magcal_sigmas_in_range(c->conv_bias_sigma_nT, c->conv_d_sigma, c->conv_k_sigma_nT)) {
+        return MAGCAL_ERR_CFG_CONVERGENCE;
+    }
+    if (c->divergence_rejects == 0u || !magcal_finite(c->divergence_inflation) ||
+        c->divergence_inflation < MAGCAL_R(1.0)) {
+        return MAGCAL_ERR_CFG_DIVERGENCE;
+    }
+    return MAGCAL_OK;
+}
+
+void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
+{
+    if (magcal_model_group(i) == MAGCAL_GROUP_D) {
+        *lo = LIM_D_SIGMA_MIN * LIM_D_SIGMA_MIN;
+        *hi = LIM_D_SIGMA_MAX * LIM_D_SIGMA_MAX;
+    } else {
+        const magcal_real_t a = LIM_SIGMA_NT_MIN * f->k.inv_norm, b = LIM_SIGMA_NT_MAX * f->k.inv_norm;
+        *lo = a * a;
+        *hi = b * b;
+    }
+}
+
+void magcal_derive(magcal_filter_t *f)
+{
+    const magcal_config_t *cfg = &f->cfg;
+    const int n = (int)cfg->model;
+    memset(&f->k, 0, sizeof(f->k));
+    f->k.n = (uint32_t)n;
+    f->k.inv_norm = MAGCAL_R(1.0) / cfg->field_norm_nT;
+    {
+        /* whole seconds and microseconds, each through int32 */
+        const int32_t whole_s = (int32_t)cfg->max_gap_s;
+        const int32_t frac_us =
+            (int32_t)((cfg->max_gap_s - (magcal_real_t)whole_s) * (magcal_real_t)MAGCAL_US_PER_S);
+        f->k.max_gap_us = (int64_t)whole_s * MAGCAL_US_PER_S + frac_us;
+    }
+
+    const magcal_real_t inv = f->k.inv_norm;
+    for (int i = 0; i < 3; ++i) {
+        const magcal_real_t s = cfg->sensor_noise_nT[i] * inv;
+        f->k.noise_var[i] = s * s;
+    }
+    /* Per-state variances: process noise rate q (per s), initial variance
+     * p0 and convergence threshold. */
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t rw, s0, sc;
+        const int g = magcal_model_group(i);
+        if (g == MAGCAL_GROUP_BIAS) {
+            rw = cfg->bias_rw_nT_sqrt_s * inv;
+            s0 = cfg->init_bias_sigma_nT * inv;
+            sc = cfg->conv_bias_sigma_nT * inv;
+        } else if (g == MAGCAL_GROUP_D) {
+            rw = cfg->d_rw_sqrt_s;
+            s0 = cfg->init_d_sigma;
+            sc = cfg->conv_d_sigma;
+        } else {
+            rw = cfg->k_rw_nT_sqrt_s * inv;
+            s0 = cfg->init_k_sigma_nT * inv;
+            sc = cfg->conv_k_sigma_nT * inv;
+        }
+        f->k.q[i] = rw * rw;
+        f->k.p0[i] = s0 * s0;
+        f->k.conv_var[i] = sc * sc;
+    }
+    /* Scaled unscented weights: lambda = alpha^2 (n + kappa) - n,
+     * gamma = sqrt(n + lambda), Wi = 1 / (2 (n + lambda)),
+     * Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta. */
+    const magcal_real_t nr = (magcal_real_t)n;
+    const magcal_real_t a2 = cfg->ukf_alpha * cfg->ukf_alpha;
+    const magcal_real_t lambda = a2 * (nr + cfg->ukf_kappa) - nr;
+    f->k.gamma = magcal_sqrt(nr + lambda);
+    f->k.wi = MAGCAL_R(0.5) / (nr + lambda);
+    f->k.wc0 = lambda / (nr + lambda) + MAGCAL_R(1.0) - a2 + cfg->ukf_beta;
+}
+
+void magcal_initial_estimate(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    magcal_calibration_t cal;
+    magcal_initial_calibration(&f->cfg, &cal);
+    magcal_state_from_calibration(f->e.x, n, f->k.inv_norm, &cal);
+    memset(f->e.P, 0, sizeof(f->e.P));
+    for (int i = 0; i < n; ++i) {
+        f->e.P[i * n + i] = f->k.p0[i];
+    }
+}

@@ -1,0 +1,187 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Reading and replacing the float filter's estimate: magcal_get_estimate,
+ * magcal_get_covariance, magcal_get_counters, magcal_apply, magcal_load,
+ * magcal_load_covariance. */
+#include <stddef.h>
+#include <string.h>
+
+#include "magcal_float.h"
+
+magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate_t *est)
+{
+    if (filt == NULL || est == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const int n = (int)filt->k.n;
+    magcal_real_t sig[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
+    for (int i = 0; i < n; ++i) {
+        const magcal_real_t v = filt->e.P[i * n + i];
+        sig[i] = (v > MAGCAL_R(0.0)) ? magcal_sqrt(v) : MAGCAL_R(0.0);
+    }
+    magcal_calibration_t val, sd;
+    magcal_state_to_calibration(filt->e.x, n, filt->cfg.field_norm_nT, &val);
+    magcal_state_to_calibration(sig, n, filt->cfg.field_norm_nT, &sd);
+    memset(est, 0, sizeof(*est));
+    est->model = filt->cfg.model;
+    memcpy(est->bias_nT, val.bias_nT, sizeof(est->bias_nT));
+    memcpy(est->D, val.D, sizeof(est->D));
+    memcpy(est->K_nT, val.K_nT, sizeof(est->K_nT));
+    memcpy(est->bias_sigma_nT, sd.bias_nT, sizeof(est->bias_sigma_nT));
+    memcpy(est->D_sigma, sd.D, sizeof(est->D_sigma));
+    memcpy(est->K_sigma_nT, sd.K_nT, sizeof(est->K_sigma_nT));
+    est->converged = filt->track.converged;
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t *cov, uint32_t cov_len)
+{
+    if (filt == NULL || cov == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const int n = (int)filt->k.n;
+    if (cov_len < (uint32_t)(n * n)) {
+        return MAGCAL_ERR_ARG;
+    }
+    const magcal_real_t norm = filt->cfg.field_norm_nT;
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j <= i; ++j) {
+            const magcal_real_t v = filt->e.P[i * n + j] * magcal_state_scale(i, norm) * magcal_state_scale(j, norm);
+            cov[i * n + j] = v;
+            cov[j * n + i] = v;
+        }
+    }
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters_t *counters)
+{
+    if (filt == NULL || counters == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    *counters = filt->track.counters;
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_raw_nT[3], const magcal_real_t duty[3],
+                             magcal_real_t b_cal_nT[3])
+{
+    if (filt == NULL || b_raw_nT == NULL || b_cal_nT == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const magcal_real_t zero_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
+    const magcal_real_t *u = (duty != NULL) ? duty : zero_duty;
+    for (int i = 0; i < 3; ++i) {
+        if (!magcal_finite(b_raw_nT[i]) || !magcal_finite(u[i])) {
+            return MAGCAL_ERR_ARG;
+        }
+    }
+    const magcal_real_t inv = filt->k.inv_norm;
+    const magcal_real_t b[3] = {b_raw_nT[0] * inv, b_raw_nT[1] * inv, b_raw_nT[2] * inv};
+    magcal_real_t y[3];
+    magcal_corrected_field(filt->e.x, (int)filt->k.n, MAGCAL_R(1.0), b, u, y);
+    for (int i = 0; i < 3; ++i) {
+        y[i] *= filt->cfg.field_norm_nT;
+        if (!magcal_finite(y[i])) {
+            return MAGCAL_ERR_ARG; /* the input is so large that the result overflows */
+        }
+    }
+    memcpy(b_cal_nT, y, sizeof(y));
+    return MAGCAL_OK;
+}
+
+/* Normalised state of a calibration, if finite and plausible (K entries
+ * the model lacks are not read). */
+static int calibration_state(const magcal_filter_t *f, const magcal_calibration_t *cal, magcal_real_t *x)
+{
+    magcal_state_from_calibration(x, (int)f->k.n, f->k.inv_norm, cal);
+    return magcal_state_plausible(&f->cfg, f->k.inv_norm, x, (int)f->k.n);
+}
+
+magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *cal, magcal_real_t bias_sigma_nT,
+                            magcal_real_t d_sigma, magcal_real_t k_sigma_nT)
+{
+    if (filt == NULL || cal == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_claim(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (!magcal_sigmas_in_range(bias_sigma_nT, d_sigma, k_sigma_nT)) {
+        return MAGCAL_ERR_LOAD_SIGMA;
+    }
+    const int n = (int)filt->k.n;
+    magcal_real_t x[MAGCAL_MAX_STATES];
+    if (!calibration_state(filt, cal, x)) {
+        return MAGCAL_ERR_LOAD_VALUE;
+    }
+    memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
+    memset(filt->e.P, 0, sizeof(filt->e.P));
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t s;
+        const int g = magcal_model_group(i);
+        if (g == MAGCAL_GROUP_BIAS) {
+            s = bias_sigma_nT * filt->k.inv_norm;
+        } else if (g == MAGCAL_GROUP_D) {
+            s = d_sigma;
+        } else {
+            s = k_sigma_nT * filt->k.inv_norm;
+        }
+        filt->e.P[i * n + i] = s * s;
+    }
+    magcal_commit_loaded(filt);
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal, const magcal_real_t *cov,
+                                       uint32_t cov_len)
+{
+    if (filt == NULL || cal == NULL || cov == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_claim(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const int n = (int)filt->k.n;
+    if (cov_len < (uint32_t)(n * n)) {
+        return MAGCAL_ERR_ARG;
+    }
+    magcal_real_t x[MAGCAL_MAX_STATES];
+    if (!calibration_state(filt, cal, x)) {
+        return MAGCAL_ERR_LOAD_VALUE;
+    }
+    /* Normalise into the workspace and check it factorises before commit. */
+    const magcal_real_t norm = filt->cfg.field_norm_nT;
+    for (int pass = 0; pass < 2; ++pass) {
+        magcal_real_t *dst = (pass == 0) ? filt->S : filt->e.P;
+        for (int i = 0; i < n; ++i) {
+            for (int j = 0; j <= i; ++j) {
+                const magcal_real_t v = cov[i * n + j] / (magcal_state_scale(i, norm) * magcal_state_scale(j, norm));
+                if (!magcal_finite(v)) {
+                    memset(filt->S, 0, sizeof(filt->S));
+                    return MAGCAL_ERR_LOAD_SIGMA;
+                }
+                dst[i * n + j] = v;
+                dst[j * n + i] = v;
+            }
+        }
+        if (pass == 0 && !magcal_workspace_is_pd(filt)) {
+            memset(filt->S, 0, sizeof(filt->S));
+            return MAGCAL_ERR_LOAD_SIGMA;
+        }
+    }
+    memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
+    magcal_commit_loaded(filt);
+    return MAGCAL_OK;
+}

@@ -1,0 +1,96 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Cross-file functions of the float libraries (magcal_f32, magcal_f64):
+ * the model in magcal_real_t, the configuration and sample checks the batch
+ * shares with the filter, and the filter object's protection. Each block
+ * names the file that defines it. Scalar helpers: magcal_real.h. */
+#ifndef MAGCAL_FLOAT_H
+#define MAGCAL_FLOAT_H
+
+#include "magcal/magcal.h"
+#include "magcal_model.h"
+#include "magcal_real.h"
+
+/* ------------------------------------------------------------------------
+ * The model in magcal_real_t (src/magcal_state.c)
+ * ------------------------------------------------------------------------ */
+
+/* The configured initial estimate as a calibration. */
+void magcal_initial_calibration(const magcal_config_t *c, magcal_calibration_t *cal);
+/* Normalised state x (n entries) of a calibration in physical units (K
+ * entries the model lacks are not read). */
+void magcal_state_from_calibration(magcal_real_t *x, int n, magcal_real_t inv_norm, const magcal_calibration_t *cal);
+/* The calibration of a normalised state (K entries the model lacks are 0).
+ * With x the one-sigma values instead, the one-sigma calibration. */
+void magcal_state_to_calibration(const magcal_real_t *x, int n, magcal_real_t norm, magcal_calibration_t *cal);
+/* Physical scale of state i: norm (nT) for bias and K, 1 for D. */
+magcal_real_t magcal_state_scale(int i, magcal_real_t norm);
+/* 1 if x is finite and inside the plausibility bounds of cfg. */
+int magcal_state_plausible(const magcal_config_t *cfg, magcal_real_t inv_norm, const magcal_real_t *x, int n);
+/* out = base * B + D(v) B - b(v) - K(v) u (normalised): the corrected field
+ * for a state (base 1) or its change for a state offset (base 0). */
+void magcal_corrected_field(const magcal_real_t *v, int n, magcal_real_t base, const magcal_real_t b[3],
+                            const magcal_real_t u[3], magcal_real_t out[3]);
+
+/* ------------------------------------------------------------------------
+ * Configuration (src/magcal_config.c)
+ * ------------------------------------------------------------------------ */
+
+/* The checks of magcal_init, shared with the batch: MAGCAL_OK or the
+ * MAGCAL_ERR_CFG_* code of a bad field. */
+magcal_status_t magcal_config_check(const magcal_config_t *c);
+/* v finite and in [lo, hi]. */
+int magcal_in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi);
+/* One-sigma values of the three groups within their documented ranges. */
+int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t k_nT);
+/* Normalised variance range of state i (the sigma ranges, squared). */
+void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi);
+/* The constants derived from f->cfg (f->k); the caller seals them. */
+void magcal_derive(magcal_filter_t *f);
+/* The configured initial estimate and covariance P = diag(p0). */
+void magcal_initial_estimate(magcal_filter_t *f);
+
+/* ------------------------------------------------------------------------
+ * Sample checks (src/magcal_sample.c), shared by magcal_step and the batch
+ * ------------------------------------------------------------------------ */
+
+/* MAGCAL_OK or the MAGCAL_REJ_* code of the first bad field. n is the
+ * model's state count; prev_duty_valid tells whether the previous sample
+ * gave a valid duty (lag 1). */
+magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, int prev_duty_valid, const magcal_sample_t *s);
+/* 1 if every duty is finite and in [-1, 1]; else 0 and *why is the reason. */
+int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why);
+/* Copy into u the duty that acted on sample s (zero for model 9, the
+ * previous duty prev with lag 1). */
+void magcal_acting_duty(const magcal_config_t *c, int n, const magcal_real_t prev[3], const magcal_sample_t *s,
+                        magcal_real_t u[3]);
+/* After a sample: its duty acts on the next one (lag 1). */
+void magcal_push_duty(uint8_t *prev_valid, magcal_real_t prev[3], const magcal_sample_t *s);
+
+/* ------------------------------------------------------------------------
+ * Integrity of the float filter object (src/magcal_guard.c): what each
+ * checksum covers, checkpoints, the invariants of an estimate, recovery.
+ * ------------------------------------------------------------------------ */
+
+/* 1 if filt went through magcal_init (magic word within its upset margin);
+ * the _claim form also repairs the word (functions that modify filt). */
+int magcal_filter_initialised(const magcal_filter_t *f);
+int magcal_filter_claim(magcal_filter_t *f);
+/* Set the magic word (the end of magcal_init). */
+void magcal_filter_mark(magcal_filter_t *f);
+/* 1 if the configuration copy matches its checksum. */
+int magcal_config_intact(const magcal_filter_t *f);
+/* Record the checksum of a block after every change of it. */
+void magcal_seal_config(magcal_filter_t *f);
+void magcal_seal_derived(magcal_filter_t *f);
+void magcal_seal_state(magcal_filter_t *f);
+/* Keep the current estimate as the recovery checkpoint. */
+void magcal_take_checkpoint(magcal_filter_t *f);
+/* The convergence test: enough samples used, every variance below its threshold. */
+int magcal_estimate_converged(const magcal_filter_t *f);
+/* A loaded or restored estimate becomes the current one and the checkpoint. */
+void magcal_commit_loaded(magcal_filter_t *f);
+/* Factor the full symmetric matrix held in the workspace S in place: 1 if
+ * its variances are within their ranges and it is positive definite. */
+int magcal_workspace_is_pd(magcal_filter_t *f);
+
+#endif /* MAGCAL_FLOAT_H */

@@ -1,0 +1,235 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Integrity of the float filter object: what each checksum covers, the
+ * checkpoints, the invariants of an estimate, and the upset check and
+ * recovery (magcal_check, magcal_recover_config). The checksums and the
+ * magic word themselves are src/magcal_integrity.c. */
+#include <stddef.h>
+#include <string.h>
+
+#include "magcal_float.h"
+#include "magcal_integrity.h"
+#include "magcal_linalg.h"
+
+#define MAGCAL_MAGIC 0x4D43414Cu /* "MCAL": the object went through magcal_init */
+
+int magcal_filter_initialised(const magcal_filter_t *f)
+{
+    return magcal_magic_ok(f->magic, MAGCAL_MAGIC);
+}
+
+int magcal_filter_claim(magcal_filter_t *f)
+{
+    return magcal_magic_repair(&f->magic, MAGCAL_MAGIC);
+}
+
+void magcal_filter_mark(magcal_filter_t *f)
+{
+    f->magic = MAGCAL_MAGIC;
+}
+
+/* ------------------------------------------------------------------------
+ * What each checksum covers
+ * ------------------------------------------------------------------------ */
+
+static void sum_cfg(const magcal_filter_t *f, uint32_t out[2])
+{
+    magcal_sum_block(out, &f->cfg, sizeof(f->cfg));
+}
+
+static void sum_derived(const magcal_filter_t *f, uint32_t out[2])
+{
+    magcal_sum_block(out, &f->k, sizeof(f->k));
+}
+
+/* The estimate: x[0..n), the lower triangle of P, the previous duty. */
+static void sum_state(const magcal_filter_t *f, uint32_t out[2])
+{
+    const uint32_t n = f->k.n;
+    magcal_sum_start(out);
+    magcal_sum_add(out, f->e.x, (size_t)n * sizeof(f->e.x[0]));
+    for (uint32_t i = 0; i < n; ++i) {
+        magcal_sum_add(out, &f->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(f->e.P[0]));
+    }
+    magcal_sum_add(out, f->e.prev_duty, sizeof(f->e.prev_duty));
+}
+
+static void sum_checkpoint(const magcal_filter_t *f, uint32_t out[2])
+{
+    magcal_sum_block(out, &f->checkpoint, sizeof(f->checkpoint));
+}
+
+int magcal_config_intact(const magcal_filter_t *f)
+{
+    uint32_t sum[2];
+    sum_cfg(f, sum);
+    return magcal_sum_equal(sum, f->sum_cfg);
+}
+
+void magcal_seal_config(magcal_filter_t *f)
+{
+    sum_cfg(f, f->sum_cfg);
+}
+
+void magcal_seal_derived(magcal_filter_t *f)
+{
+    sum_derived(f, f->sum_derived);
+}
+
+void magcal_seal_state(magcal_filter_t *f)
+{
+    sum_state(f, f->sum_state);
+}
+
+/* ------------------------------------------------------------------------
+ * Checkpoints and the invariants of an estimate
+ * ------------------------------------------------------------------------ */
+
+void magcal_take_checkpoint(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    memset(&f->checkpoint, 0, sizeof(f->checkpoint));
+    memcpy(f->checkpoint.x, f->e.x, (size_t)n * sizeof(f->e.x[0]));
+    for (int i = 0; i < n; ++i) {
+        f->checkpoint.var[i] = f->e.P[i * n + i];
+    }
+    sum_checkpoint(f, f->sum_checkpoint);
+    f->track.have_checkpoint = 1u;
+}
+
+/* Finite and plausible state, positive finite variances. */
+static int estimate_sane(const magcal_filter_t *f, const magcal_real_t *x, const magcal_real_t *var, int stride)
+{
+    const int n = (int)f->k.n;
+    if (!magcal_state_plausible(&f->cfg, f->k.inv_norm, x, n)) {
+        return 0;
+    }
+    for (int i = 0; i < n; ++i) {
+        const magcal_real_t v = var[(size_t)i * (size_t)stride];
+        if (!magcal_finite(v) || !(v > MAGCAL_R(0.0))) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int magcal_estimate_converged(const magcal_filter_t *f)
+{
+    if (!magcal_track_enough_used(&f->track, f->cfg.conv_min_used)) {
+        return 0;
+    }
+    for (int i = 0; i < (int)f->k.n; ++i) {
+        if (!(f->e.P[i * (int)f->k.n + i] <= f->k.conv_var[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+void magcal_commit_loaded(magcal_filter_t *f)
+{
+    memset(f->S, 0, sizeof(f->S));
+    f->track.reject_run = 0u;
+    f->track.converged = (uint8_t)magcal_estimate_converged(f);
+    magcal_take_checkpoint(f);
+    magcal_seal_state(f);
+}
+
+int magcal_workspace_is_pd(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t lo, hi;
+        magcal_variance_range(f, i, &lo, &hi);
+        if (!magcal_in_range(f->S[i * n + i], lo, hi)) {
+            return 0;
+        }
+    }
+    return magcal_la_cholesky(f->S, f->S, n) == 0;
+}
+
+/* ------------------------------------------------------------------------
+ * Check and recovery
+ * ------------------------------------------------------------------------ */
+
+/* Replace a corrupted estimate by the checkpoint (variances inflated, capped
+ * at p0, correlations dropped) or, failing that, the initial estimate. */
+static void recover_estimate(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    uint32_t sum[2];
+    sum_checkpoint(f, sum);
+    if (f->track.have_checkpoint && magcal_sum_equal(sum, f->sum_checkpoint) &&
+        estimate_sane(f, f->checkpoint.x, f->checkpoint.var, 1)) {
+        memcpy(f->e.x, f->checkpoint.x, (size_t)n * sizeof(f->e.x[0]));
+        memset(f->e.P, 0, sizeof(f->e.P));
+        for (int i = 0; i < n; ++i) {
+            const magcal_real_t v = f->checkpoint.var[i] * (magcal_real_t)MAGCAL_RECOVERY_INFLATION;
+            f->e.P[i * n + i] = (v < f->k.p0[i]) ? v : f->k.p0[i];
+        }
+    } else {
+        magcal_initial_estimate(f);
+    }
+    memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
+    f->track.prev_duty_valid = 0u;
+    magcal_seal_state(f);
+}
+
+magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered)
+{
+    if (recovered != NULL) {
+        *recovered = 0u;
+    }
+    if (filt == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_claim(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (!magcal_config_intact(filt)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    uint32_t sum[2];
+    int fixed = 0;
+    sum_derived(filt, sum);
+    if (!magcal_sum_equal(sum, filt->sum_derived)) {
+        magcal_derive(filt);
+        magcal_seal_derived(filt);
+        fixed = 1;
+    }
+    const int n = (int)filt->k.n;
+    sum_state(filt, sum);
+    if (!magcal_sum_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->e.x, filt->e.P, n + 1)) {
+        recover_estimate(filt);
+        fixed = 1;
+    }
+    if (fixed) {
+        filt->track.counters.recoveries++;
+        if (recovered != NULL) {
+            *recovered = 1u;
+        }
+    }
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config_t *cfg)
+{
+    if (filt == NULL || cfg == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_claim(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const magcal_status_t st = magcal_config_check(cfg);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    if ((uint32_t)cfg->model != filt->k.n && (uint32_t)cfg->model != (uint32_t)filt->cfg.model) {
+        return MAGCAL_ERR_CFG_MODEL;
+    }
+    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    magcal_seal_config(filt);
+    magcal_derive(filt);
+    magcal_seal_derived(filt);
+    filt->track.counters.recoveries++;
+    return MAGCAL_OK;
+}

@@ -1,0 +1,116 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* The model's layout maps and the per-step bookkeeping shared by the float
+ * and fixed-point filters (src/magcal_model.h). Integer only. */
+#include "magcal_model.h"
+
+#include <string.h>
+
+/* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
+const uint8_t magcal_model_d_index[3][3] = {{0u, 3u, 4u}, {3u, 1u, 5u}, {4u, 5u, 2u}};
+
+int magcal_model_valid(magcal_model_t m, int max_states)
+{
+    return (m == MAGCAL_MODEL_9 || m == MAGCAL_MODEL_12 || m == MAGCAL_MODEL_18) && (int)m <= max_states;
+}
+
+int magcal_model_group(int i)
+{
+    if (i < MAGCAL_IDX_D) {
+        return MAGCAL_GROUP_BIAS;
+    }
+    if (i < MAGCAL_IDX_K) {
+        return MAGCAL_GROUP_D;
+    }
+    return MAGCAL_GROUP_K;
+}
+
+int magcal_model_k_slot(int n, int row, int col)
+{
+    if (n == (int)MAGCAL_MODEL_18) {
+        return MAGCAL_IDX_K + 3 * row + col;
+    }
+    if (n == (int)MAGCAL_MODEL_12 && row == col) {
+        return MAGCAL_IDX_K + row;
+    }
+    return -1;
+}
+
+magcal_duty_source_t magcal_model_duty_source(int n, uint8_t duty_lag)
+{
+    if (n <= (int)MAGCAL_MODEL_9) {
+        return MAGCAL_DUTY_NONE;
+    }
+    return (duty_lag != 0u) ? MAGCAL_DUTY_PREVIOUS : MAGCAL_DUTY_SAMPLE;
+}
+
+int magcal_model_cal_valid(magcal_status_t st)
+{
+    return st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER || st == MAGCAL_REJ_BOUNDS || st == MAGCAL_REJ_COVARIANCE;
+}
+
+void magcal_track_start(magcal_track_t *t)
+{
+    memset(t, 0, sizeof(*t));
+}
+
+magcal_status_t magcal_track_check_time(const magcal_track_t *t, int64_t t_us, int64_t max_gap_us,
+                                        uint64_t *dt_us)
+{
+    *dt_us = 0u;
+    if (!t->have_time) {
+        return MAGCAL_OK;
+    }
+    if (t_us <= t->t_prev_us) {
+        return MAGCAL_REJ_TIME_NOT_INCREASING;
+    }
+    /* Unsigned: the difference of two int64 may not fit in an int64. */
+    const uint64_t d = (uint64_t)t_us - (uint64_t)t->t_prev_us;
+    if (d > (uint64_t)max_gap_us) {
+        return MAGCAL_REJ_TIME_JUMP;
+    }
+    *dt_us = d;
+    return MAGCAL_OK;
+}
+
+void magcal_track_clock(magcal_track_t *t, int64_t t_us, magcal_status_t time_st, magcal_status_t sample_st)
+{
+    if (time_st != MAGCAL_OK) {
+        t->t_prev_us = t_us;
+    } else if (sample_st == MAGCAL_OK || !t->have_time) {
+        t->t_prev_us = t_us;
+        t->have_time = 1u;
+    }
+}
+
+int magcal_track_tally(magcal_track_t *t, magcal_status_t st, uint32_t divergence_rejects)
+{
+    if (st == MAGCAL_OK) {
+        t->counters.used++;
+        t->reject_run = 0u;
+        return 0;
+    }
+    const int idx = magcal_reject_index(st);
+    if (idx >= 0) {
+        t->counters.rejected[idx]++;
+    }
+    /* A long run of outliers means the model no longer matches (e.g. a bias
+     * step beyond the gate): widen the covariance. Bounds rejections do not
+     * count: widening would only push the estimate further against the
+     * bounds. */
+    if (st == MAGCAL_REJ_OUTLIER && ++t->reject_run >= divergence_rejects) {
+        t->reject_run = 0u;
+        t->counters.inflations++;
+        return 1;
+    }
+    return 0;
+}
+
+int magcal_track_checkpoint_due(const magcal_track_t *t, magcal_status_t st)
+{
+    return st == MAGCAL_OK && t->counters.used % MAGCAL_CHECKPOINT_INTERVAL == 0u;
+}
+
+int magcal_track_enough_used(const magcal_track_t *t, uint32_t conv_min_used)
+{
+    return t->counters.used >= conv_min_used;
+}

@@ -1,0 +1,104 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Persistence of the float filter: magcal_save_size, magcal_save,
+ * magcal_restore. The buffer framing (header, CRC) is src/magcal_persist.c;
+ * the payload here is {x[n], lower triangle of P row by row, u32 used}, in
+ * the filter's normalised units. */
+#include <stddef.h>
+#include <string.h>
+
+#include "magcal_float.h"
+#include "magcal_persist.h"
+
+#define SCALAR_CODE ((uint8_t)sizeof(magcal_real_t))
+
+static uint32_t payload_bytes(uint32_t n)
+{
+    return (n + n * (n + 1u) / 2u) * (uint32_t)sizeof(magcal_real_t) + (uint32_t)sizeof(uint32_t);
+}
+
+uint32_t magcal_save_size(const magcal_filter_t *filt)
+{
+    if (filt == NULL || !magcal_filter_initialised(filt)) {
+        return 0u;
+    }
+    return magcal_persist_size(payload_bytes(filt->k.n));
+}
+
+magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t len, uint32_t *written)
+{
+    if (written != NULL) {
+        *written = 0u;
+    }
+    if (filt == NULL || buf == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const uint32_t n = filt->k.n;
+    const uint32_t payload = payload_bytes(n);
+    uint8_t *p = NULL;
+    const magcal_status_t st = magcal_persist_begin(buf, len, (uint8_t)n, SCALAR_CODE, payload, &p);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    memcpy(p, filt->e.x, (size_t)n * sizeof(magcal_real_t));
+    p += n * sizeof(magcal_real_t);
+    for (uint32_t i = 0; i < n; ++i) {
+        memcpy(p, &filt->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(magcal_real_t));
+        p += (i + 1u) * sizeof(magcal_real_t);
+    }
+    magcal_persist_put_u32(p, filt->track.counters.used);
+    magcal_persist_end(buf, payload);
+    if (written != NULL) {
+        *written = magcal_persist_size(payload);
+    }
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32_t len)
+{
+    if (filt == NULL || buf == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_claim(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    const uint32_t n = filt->k.n;
+    const uint8_t *p = NULL;
+    const magcal_status_t st = magcal_persist_open(buf, len, (uint8_t)n, SCALAR_CODE, payload_bytes(n), &p);
+    if (st != MAGCAL_OK) {
+        return st;
+    }
+    magcal_real_t x[MAGCAL_MAX_STATES];
+    memcpy(x, p, (size_t)n * sizeof(magcal_real_t));
+    p += n * sizeof(magcal_real_t);
+    if (!magcal_state_plausible(&filt->cfg, filt->k.inv_norm, x, (int)n)) {
+        return MAGCAL_ERR_PERSIST_VALUE;
+    }
+    /* Covariance into the workspace (full symmetric), check it factorises. */
+    const uint8_t *cov = p;
+    for (int pass = 0; pass < 2; ++pass) {
+        magcal_real_t *dst = (pass == 0) ? filt->S : filt->e.P;
+        p = cov;
+        for (uint32_t i = 0; i < n; ++i) {
+            for (uint32_t j = 0; j <= i; ++j) {
+                magcal_real_t v;
+                memcpy(&v, p, sizeof(v));
+                p += sizeof(v);
+                dst[i * n + j] = v;
+                dst[j * n + i] = v;
+            }
+        }
+        if (pass == 0 && !magcal_workspace_is_pd(filt)) {
+            memset(filt->S, 0, sizeof(filt->S));
+            return MAGCAL_ERR_PERSIST_VALUE;
+        }
+    }
+    memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
+    filt->track.counters.used = magcal_persist_get_u32(p);
+    filt->track.have_time = 0u;
+    filt->track.prev_duty_valid = 0u;
+    magcal_commit_loaded(filt);
+    return MAGCAL_OK;
+}

@@ -1,0 +1,48 @@
+# SPDX-License-Identifier: Apache-2.0
+# Tests of the fixed-point filter (library magcal_q31, include/magcal/magcal_q31.h).
+#   test_q31_math     primitives against double references at their range edges
+#   test_q31_filter   synthetic data (test/support/synth.h), no host files:
+#                     runs on the emulated no-FPU targets too
+#   test_q31_presets  every host_sim/scenarios/*.scn, fixed point vs float32 (host only)
+
+set(_q31_lib magcal_q31)
+
+magcal_add_test(NAME test_q31_math SOURCES test_q31_math.c FLAVOURS ${MAGCAL_SELECTED}
+  LIBS ${_q31_lib} LABELS q31 TIMEOUT 20)
+target_include_directories(test_q31_math_${MAGCAL_SELECTED} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+
+magcal_add_test(NAME test_q31_filter SOURCES test_q31_filter.c FLAVOURS ${MAGCAL_SELECTED}
+  LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
+
+if(TARGET hostsim_scenario)
+  magcal_add_test(NAME test_q31_presets SOURCES test_q31_presets.c FLAVOURS f32 HOST_ONLY
+    LIBS ${_q31_lib} hostsim_scenario LABELS q31 TIMEOUT 120)
+endif()
+
+# Protection: memory upsets (bit flips) and saved buffers, as test/unit's
+# test_upsets and test_persistence for the float filter.
+magcal_add_test(NAME test_q31_protect SOURCES test_q31_protect.c FLAVOURS ${MAGCAL_SELECTED}
+  LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 300)
+
+# Cross builds: the firmware images of the fixed-point filter are defined
+# with the others in cross/CMakeLists.txt (which cmake/MagcalTesting.cmake
+# adds first):
+#   magcal_fw_q31_min   integers only; check: it links no floating-point routine
+#   magcal_fw_q31_step  step driver for the instruction counts (QEMU plugin
+#                       cross/plugin/insn_between.c), model 18; also a test
+if(CMAKE_CROSSCOMPILING AND TARGET magcal_fw_q31_min)
+  add_test(NAME q31_fw_q31_min COMMAND magcal_fw_q31_min)
+  add_test(NAME q31_check_no_float
+    COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/check_no_float.sh ${CMAKE_NM}
+      $<TARGET_FILE:magcal_fw_q31_min> $<TARGET_FILE:${_q31_lib}>)
+  add_test(NAME q31_fw_q31_step COMMAND magcal_fw_q31_step)
+  set_tests_properties(q31_fw_q31_min q31_check_no_float q31_fw_q31_step PROPERTIES
+    LABELS "q31;cross;${MAGCAL_CROSS_TARGET}" TIMEOUT 300)
+  if(TARGET magcal_fw_q31_step_v6m)
+    # The real ARMv6-M core (QEMU microbit: Cortex-M0, 16 KB RAM).
+    set(_emu ${CMAKE_CROSSCOMPILING_EMULATOR})
+    list(TRANSFORM _emu REPLACE "^${MAGCAL_CROSS_QEMU_MACHINE}$" "${MAGCAL_CROSS_V6M_MACHINE}")
+    add_test(NAME q31_fw_q31_step_v6m COMMAND ${_emu} $<TARGET_FILE:magcal_fw_q31_step_v6m>)
+    set_tests_properties(q31_fw_q31_step_v6m PROPERTIES LABELS "q31;cross;${MAGCAL_CROSS_TARGET}" TIMEOUT 300)
+  endif()
+endif()
