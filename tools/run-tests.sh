@@ -3,18 +3,18 @@
 # The whole test suite, as CI runs it: installs missing Debian packages, then
 # builds and runs every stage with ctest.
 #   tools/run-tests.sh            all stages
-#   tools/run-tests.sh host       only the named stages (host sanitize cross lint misra fuzz coverage python)
+#   tools/run-tests.sh host       only the named stages (host integration sanitize cross lint misra fuzz coverage python)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=$(nproc 2>/dev/null || echo 2)
 stages=("$@")
-[ ${#stages[@]} -gt 0 ] || stages=(host sanitize cross lint misra fuzz coverage python)
+[ ${#stages[@]} -gt 0 ] || stages=(host integration sanitize cross lint misra fuzz coverage python)
 
 want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
 banner() { printf '\n==== %s ====\n' "$*"; }
 
 deps=(host)
-want cross && deps+=(cross)
+{ want cross || want integration; } && deps+=(cross)
 { want lint || want misra; } && deps+=(lint)
 want fuzz && deps+=(fuzz)
 want coverage && deps+=(coverage)
@@ -25,14 +25,23 @@ if want host; then
   banner "host: release build, both scalar flavours, all tests"
   cmake --preset host-release >/dev/null
   cmake --build --preset host-release -j "$JOBS"
-  ctest --preset host-release -j "$JOBS"
+  ctest --preset host-release -j "$JOBS" -LE integration   # the integration stage runs those
 fi
 
 if want sanitize; then
   banner "sanitize: ASan + UBSan build, all host tests"
   cmake --preset sanitize >/dev/null
   cmake --build --preset sanitize -j "$JOBS"
-  ctest --preset sanitize -j "$JOBS" -LE soak   # the year-long soak runs in the host stage
+  ctest --preset sanitize -j "$JOBS" -LE 'soak|integration'   # the year-long soak runs in the host stage
+fi
+
+if want integration; then
+  banner "integration: magcal in a firmware build (docs/integration.md): FetchContent, Make, Zephyr and PlatformIO manifests, on QEMU"
+  cmake --preset host-release >/dev/null
+  cmake --build --preset host-release -j "$JOBS"
+  ctest --preset host-release -N -L integration | grep -q integration_fetchcontent_cortex_m0plus ||
+    { echo "integration: the Cortex-M tests are not configured (arm-none-eabi-gcc, qemu-system-arm?)" >&2; exit 1; }
+  ctest --preset host-release -j "$JOBS" -L integration --output-on-failure
 fi
 
 if want cross; then
