@@ -350,8 +350,8 @@ def calibrate(data: Any, model: int | str | None = None, lag: int | None = None,
         ``["--options", "examples/skcube/replay.opts"]``); keyword options
         after them override them, as on the command line.
     name
-        The log name written into ``summary.json`` (default: the path, or
-        ``"<DataFrame>"``).
+        For a DataFrame or arrays, the log name written into ``summary.json``
+        (default ``"<DataFrame>"``, ``"<dict>"``, ...); a path is written as given.
     per_sample
         Also return the per-sample estimates (``estimates.csv``) as
         ``Result.estimates``.
