@@ -4,6 +4,8 @@
 #   integration_make_host[_double]   make/Makefile alone, a program on the archive
 #   integration_make_cortex_m0plus   the same for Cortex-M0+, the firmware on QEMU microbit
 #   integration_fetchcontent_<cpu>   firmware/ with its own toolchain file, FetchContent, QEMU
+#   integration_fetchcontent_git_cortex_m4f   the same, cloning the repository by file:// URL
+#   integration_subdirectory         add_subdirectory into a host project: only the libraries
 #   integration_docs                 the docs' firmware example is app.c; the README example compiles
 #   integration_manifests            zephyr/ and library.json: file lists and flags, built and run
 # The Arm ones need arm-none-eabi-gcc and qemu-system-arm (tools/deps.sh cross).
@@ -40,6 +42,10 @@ if(Python3_FOUND)
       ${PROJECT_BINARY_DIR}/generated/${MAGCAL_SELECTED} ${CMAKE_C_COMPILER} ${CMAKE_CURRENT_BINARY_DIR}/docs)
 endif()
 
+add_test(NAME integration_subdirectory
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DGENERATOR=${CMAKE_GENERATOR} -DVERSION=${PROJECT_VERSION}
+    -DWORK=${CMAKE_CURRENT_BINARY_DIR}/subdirectory -P ${CMAKE_CURRENT_SOURCE_DIR}/run_subdir.cmake)
+
 find_program(MAGCAL_MAKE_PROGRAM NAMES make gmake)
 if(MAGCAL_MAKE_PROGRAM)
   foreach(mode host host-double)
@@ -63,6 +69,15 @@ if(MAGCAL_MAKE_PROGRAM)
   add_test(NAME integration_make_cortex_m0plus
     COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DMODE=cortex-m0plus
       -DWORK=${CMAKE_CURRENT_BINARY_DIR}/make_cortex_m0plus -P ${CMAKE_CURRENT_SOURCE_DIR}/run_make.cmake)
+endif()
+# The same from a clone of the repository by URL (needs git and a git
+# checkout; tests the committed tree).
+find_package(Git QUIET)
+if(GIT_FOUND AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
+  add_test(NAME integration_fetchcontent_git_cortex_m4f
+    COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DCPU=cortex-m4f -DGENERATOR=${CMAKE_GENERATOR} -DFETCH=git
+      -DWORK=${CMAKE_CURRENT_BINARY_DIR}/fetchcontent_git_cortex_m4f -P ${CMAKE_CURRENT_SOURCE_DIR}/run_firmware.cmake)
+  set_tests_properties(integration_fetchcontent_git_cortex_m4f PROPERTIES TIMEOUT 600)
 endif()
 foreach(cpu cortex-m4f cortex-m0plus)
   string(REPLACE "-" "_" name ${cpu})

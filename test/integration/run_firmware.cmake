@@ -1,12 +1,13 @@
 # SPDX-License-Identifier: Apache-2.0
 # ctest script: the firmware project (firmware/) as a team would build it:
 # its own toolchain file, magcal from FetchContent (the source tree under
-# test, FETCHCONTENT_SOURCE_DIR_MAGCAL), built and run on QEMU.
+# test with FETCHCONTENT_SOURCE_DIR_MAGCAL, or with FETCH=git a clone of its
+# repository by file:// URL at HEAD), built and run on QEMU.
 # Checks: the image passes (firmware/main.c asserts the estimate against the
 # simulated truth), magcal built only its libraries (no host_sim, tests or
 # install rules in a sub-build), and on soft-float targets libm was linked
 # through magcal's target (sqrtf in the image; the toolchain file adds no -lm).
-#   -DSRC= -DWORK= -DCPU=cortex-m4f|cortex-m0plus -DGENERATOR=
+#   -DSRC= -DWORK= -DCPU=cortex-m4f|cortex-m0plus -DGENERATOR= [-DFETCH=git]
 file(REMOVE_RECURSE ${WORK})
 set(fw ${CMAKE_CURRENT_LIST_DIR}/firmware)
 function(run)
@@ -23,9 +24,17 @@ else()
   set(board microbit.ld)
   set(machine microbit)
 endif()
+if(FETCH STREQUAL "git")
+  # Clone the repository by URL at its current commit, as a team pulling a
+  # release would (the committed tree, not the work tree's changes).
+  run(git -C ${SRC} rev-parse HEAD)
+  string(STRIP "${last_out}" commit)
+  set(fetch -DMAGCAL_GIT_URL=file://${SRC} -DMAGCAL_GIT_TAG=${commit})
+else()
+  set(fetch -DFETCHCONTENT_SOURCE_DIR_MAGCAL=${SRC})
+endif()
 run(${CMAKE_COMMAND} -S ${fw} -B ${WORK} -G ${GENERATOR} -DCMAKE_BUILD_TYPE=Release
-    -DCMAKE_TOOLCHAIN_FILE=${fw}/toolchain-${CPU}.cmake -DBOARD_LDSCRIPT=${board}
-    -DFETCHCONTENT_SOURCE_DIR_MAGCAL=${SRC})
+    -DCMAKE_TOOLCHAIN_FILE=${fw}/toolchain-${CPU}.cmake -DBOARD_LDSCRIPT=${board} ${fetch})
 run(${CMAKE_COMMAND} --build ${WORK} -j2)
 # drop-in: only the flight libraries
 run(${CMAKE_COMMAND} --build ${WORK} --target help)

@@ -14,7 +14,13 @@ set(MAGCAL_GIT_TAG "main" CACHE STRING "Git tag or branch of magcal")
 set(BOARD_LDSCRIPT "mps2.ld" CACHE STRING "Linker script of the board (mps2.ld, microbit.ld)")
 
 include(FetchContent)
-FetchContent_Declare(magcal GIT_REPOSITORY "${MAGCAL_GIT_URL}" GIT_TAG "${MAGCAL_GIT_TAG}" GIT_SHALLOW TRUE)
+# A shallow clone needs a branch or a tag, not a commit hash.
+if(MAGCAL_GIT_TAG MATCHES "^[0-9a-f]+$")
+  set(_magcal_shallow FALSE)
+else()
+  set(_magcal_shallow TRUE)
+endif()
+FetchContent_Declare(magcal GIT_REPOSITORY "${MAGCAL_GIT_URL}" GIT_TAG "${MAGCAL_GIT_TAG}" GIT_SHALLOW ${_magcal_shallow})
 FetchContent_MakeAvailable(magcal)
 
 add_executable(firmware.elf main.c app.c board.c)
