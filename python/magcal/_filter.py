@@ -61,8 +61,14 @@ class StepResult:
 
     @property
     def status_names(self) -> list[str]:
+        """The status of each sample by name (``"OK"``, ``"REJ_OUTLIER"``, ...)."""
         s = np.atleast_1d(self.status)
         return [_name_of(int(c)) for c in s]
+
+    @property
+    def statuses(self) -> list:
+        """The status of each sample as :class:`Status` members."""
+        return [Status(int(c)) for c in np.atleast_1d(self.status)]
 
 
 @dataclass

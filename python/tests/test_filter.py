@@ -31,6 +31,7 @@ def test_filter_is_the_replay_forward_run(bdot):
     f = magcal.Filter(18)
     r = f.step(t, b, h, duty=u)
     assert (r.status == Status.OK).all()
+    assert set(r.statuses) == {Status.OK} and r.status_names[0] == "OK"
     assert r.b_cal_nT.shape == (len(t), 3)
     rep = magcal.calibrate(BDOT, warm_start=0)
     e = f.estimate

@@ -165,3 +165,12 @@ def test_timedelta_time_column():
     ref = magcal.calibrate(df)
     df2 = df.assign(t=pd.to_timedelta(df["t"], unit="s"))
     np.testing.assert_array_equal(magcal.calibrate(df2).estimate, ref.estimate)
+
+
+def test_timezone_aware_utc_is_converted():
+    """A tz-aware utc column (here Europe/Berlin) is the same instants in UTC."""
+    df = pd.read_csv(BDOT, comment="#").iloc[:2000].drop(columns=["href", "t"])
+    ref = magcal.calibrate(df)
+    df["utc"] = pd.to_datetime(df["utc"]).dt.tz_convert("Europe/Berlin")
+    np.testing.assert_array_equal(magcal.calibrate(df).estimate, ref.estimate)
+    assert ref.summary["config"]["reference"] == "igrf"
