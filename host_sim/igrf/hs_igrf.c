@@ -407,7 +407,19 @@ static int hs_name_is(const char *field, const char *const *names)
 
 enum { HS_COL_UTC, HS_COL_YEAR, HS_COL_LAT, HS_COL_LON, HS_COL_ALT, HS_NUM_COLS };
 
-static int hs_igrf_csv(const hs_igrf_opts_t *o)
+/* A --csv run in progress: where each column is, the line being read. */
+typedef struct {
+    const hs_igrf_opts_t *o;
+    FILE *out;
+    int col[HS_NUM_COLS];
+    int nfields;
+    long lineno;
+} hs_csv_t;
+
+static const char *const hs_col_label[HS_NUM_COLS] = {"utc", "year", "lat", "lon", "alt"};
+
+/* The header line: find the columns, echo it with X,Y,Z,F. */
+static int hs_csv_header(hs_csv_t *c, char **fields, int n, const char *line)
 {
     static const char *const utc_names[] = {"utc", NULL};
     static const char *const year_names[] = {"year", NULL};
@@ -416,17 +428,124 @@ static int hs_igrf_csv(const hs_igrf_opts_t *o)
     static const char *const alt_names[] = {"alt", "alt_km", "height_km", NULL};
     static const char *const *const col_names[HS_NUM_COLS] = {utc_names, year_names, lat_names, lon_names,
                                                                 alt_names};
-    static const char *const col_label[HS_NUM_COLS] = {"utc", "year", "lat", "lon", "alt"};
-    static char line[HS_LINE_MAX];
+    const char *csv = c->o->csv;
+    int status = HS_EXIT_OK;
+    int i, k;
+    for (i = 0; i < n; ++i) {
+        for (k = 0; k < HS_NUM_COLS; ++k) {
+            if (hs_name_is(fields[i], col_names[k])) {
+                if (c->col[k] >= 0) {
+                    fprintf(stderr, "%s: %s:%ld: two '%s' columns\n", hs_prog, csv, c->lineno, hs_col_label[k]);
+                    status = HS_EXIT_DATA;
+                }
+                c->col[k] = i;
+            }
+        }
+    }
+    if (status != HS_EXIT_OK) {
+        return status;
+    }
+    for (k = HS_COL_LAT; k <= HS_COL_ALT; ++k) {
+        if (c->col[k] < 0) {
+            fprintf(stderr, "%s: %s:%ld: header has no '%s' column (need lat, lon, alt and utc or year)\n", hs_prog,
+                    csv, c->lineno, hs_col_label[k]);
+            status = HS_EXIT_DATA;
+        }
+    }
+    if (c->col[HS_COL_UTC] >= 0 && c->col[HS_COL_YEAR] >= 0) {
+        fprintf(stderr, "%s: %s:%ld: header has both 'utc' and 'year'; keep one\n", hs_prog, csv, c->lineno);
+        status = HS_EXIT_DATA;
+    }
+    if (c->col[HS_COL_UTC] < 0 && c->col[HS_COL_YEAR] < 0 && !c->o->have_year) {
+        fprintf(stderr, "%s: %s:%ld: header has no 'utc' or 'year' column and no --year/--utc was given\n", hs_prog,
+                csv, c->lineno);
+        status = HS_EXIT_DATA;
+    }
+    if (status == HS_EXIT_OK) {
+        c->nfields = n;
+        fprintf(c->out, "%s,X,Y,Z,F\n", line);
+    }
+    return status;
+}
+
+/* A data line: its time and position, and the field there. */
+static int hs_csv_row(hs_csv_t *c, char **fields, const char *line)
+{
+    const char *csv = c->o->csv;
+    double year = c->o->year;
+    double v[HS_NUM_COLS];
+    magcal_igrf_field_t b;
+    magcal_igrf_status_t st;
+    int k;
+    if (c->col[HS_COL_UTC] >= 0) {
+        double unix_s;
+        const char *s = fields[c->col[HS_COL_UTC]];
+        if (hs_parse_utc(s, &unix_s) != 0 || hs_unix_to_decimal_year(unix_s, &year) != 0) {
+            fprintf(stderr, "%s: %s:%ld: column 'utc': '%s' is not a UTC time like 2025-06-01T12:00:00Z\n", hs_prog,
+                    csv, c->lineno, s);
+            return HS_EXIT_DATA;
+        }
+    }
+    for (k = HS_COL_YEAR; k < HS_NUM_COLS; ++k) {
+        if (c->col[k] >= 0 && hs_parse_double(fields[c->col[k]], &v[k]) != 0) {
+            fprintf(stderr, "%s: %s:%ld: column '%s': '%s' is not a number\n", hs_prog, csv, c->lineno,
+                    hs_col_label[k], fields[c->col[k]]);
+            return HS_EXIT_DATA;
+        }
+    }
+    if (c->col[HS_COL_YEAR] >= 0) {
+        year = v[HS_COL_YEAR];
+    }
+    st = magcal_igrf_geodetic(year, v[HS_COL_LAT], v[HS_COL_LON], v[HS_COL_ALT], c->o->degree, &b);
+    if (st != MAGCAL_IGRF_OK) {
+        fprintf(stderr, "%s: %s:%ld: %s: %s (year %.6f, lat %g, lon %g, alt %g km)\n", hs_prog, csv, c->lineno,
+                magcal_igrf_status_str(st), hs_igrf_explain(st), year, v[HS_COL_LAT], v[HS_COL_LON], v[HS_COL_ALT]);
+        return HS_EXIT_DATA;
+    }
+    fprintf(c->out, "%s,%.3f,%.3f,%.3f,%.3f\n", line, b.ned_nT[0], b.ned_nT[1], b.ned_nT[2], b.f_nT);
+    return HS_EXIT_OK;
+}
+
+/* One line of the file: comments and blanks skipped, the header, a row. */
+static int hs_csv_line(hs_csv_t *c, char *line, FILE *in)
+{
     static char work[HS_LINE_MAX];
     char *fields[HS_MAX_FIELDS];
-    int col[HS_NUM_COLS];
-    int nfields = 0;
-    int have_header = 0;
-    long lineno = 0;
+    const char *csv = c->o->csv;
+    int n;
+    if (hs_chomp(line, in) != 0) {
+        fprintf(stderr, "%s: %s:%ld: line longer than %d characters\n", hs_prog, csv, c->lineno, HS_LINE_MAX - 2);
+        return HS_EXIT_DATA;
+    }
+    if (line[0] == '#' || hs_is_blank(line)) {
+        return HS_EXIT_OK;
+    }
+    if (strchr(line, '"') != NULL) {
+        fprintf(stderr, "%s: %s:%ld: quoted fields are not supported\n", hs_prog, csv, c->lineno);
+        return HS_EXIT_DATA;
+    }
+    memcpy(work, line, strlen(line) + 1);
+    n = hs_split(work, fields, HS_MAX_FIELDS);
+    if (n < 0) {
+        fprintf(stderr, "%s: %s:%ld: more than %d fields\n", hs_prog, csv, c->lineno, HS_MAX_FIELDS);
+        return HS_EXIT_DATA;
+    }
+    if (c->nfields == 0) {
+        return hs_csv_header(c, fields, n, line);
+    }
+    if (n != c->nfields) {
+        fprintf(stderr, "%s: %s:%ld: %d fields, the header has %d\n", hs_prog, csv, c->lineno, n, c->nfields);
+        return HS_EXIT_DATA;
+    }
+    return hs_csv_row(c, fields, line);
+}
+
+static int hs_igrf_csv(const hs_igrf_opts_t *o)
+{
+    static char line[HS_LINE_MAX];
+    hs_csv_t c;
     int status = HS_EXIT_OK;
     FILE *in;
-    FILE *out = stdout;
     int k;
 
     if (o->have_lat || o->have_lon || o->have_alt || o->have_radius || o->have_colat) {
@@ -439,146 +558,42 @@ static int hs_igrf_csv(const hs_igrf_opts_t *o)
         fprintf(stderr, "%s: cannot open %s: %s\n", hs_prog, o->csv, strerror(errno));
         return HS_EXIT_DATA;
     }
+    memset(&c, 0, sizeof c);
+    c.o = o;
+    c.out = stdout;
     if (o->out != NULL) {
-        out = fopen(o->out, "w");
-        if (out == NULL) {
+        c.out = fopen(o->out, "w");
+        if (c.out == NULL) {
             fprintf(stderr, "%s: cannot write %s: %s\n", hs_prog, o->out, strerror(errno));
             fclose(in);
             return HS_EXIT_DATA;
         }
     }
     for (k = 0; k < HS_NUM_COLS; ++k) {
-        col[k] = -1;
+        c.col[k] = -1;
     }
     while (status == HS_EXIT_OK && fgets(line, sizeof line, in) != NULL) {
-        int n;
-        ++lineno;
-        if (hs_chomp(line, in) != 0) {
-            fprintf(stderr, "%s: %s:%ld: line longer than %d characters\n", hs_prog, o->csv, lineno, HS_LINE_MAX - 2);
-            status = HS_EXIT_DATA;
-            break;
-        }
-        if (line[0] == '#' || hs_is_blank(line)) {
-            continue;
-        }
-        if (strchr(line, '"') != NULL) {
-            fprintf(stderr, "%s: %s:%ld: quoted fields are not supported\n", hs_prog, o->csv, lineno);
-            status = HS_EXIT_DATA;
-            break;
-        }
-        memcpy(work, line, strlen(line) + 1);
-        n = hs_split(work, fields, HS_MAX_FIELDS);
-        if (n < 0) {
-            fprintf(stderr, "%s: %s:%ld: more than %d fields\n", hs_prog, o->csv, lineno, HS_MAX_FIELDS);
-            status = HS_EXIT_DATA;
-            break;
-        }
-        if (!have_header) {
-            int i;
-            for (i = 0; i < n; ++i) {
-                for (k = 0; k < HS_NUM_COLS; ++k) {
-                    if (hs_name_is(fields[i], col_names[k])) {
-                        if (col[k] >= 0) {
-                            fprintf(stderr, "%s: %s:%ld: two '%s' columns\n", hs_prog, o->csv, lineno, col_label[k]);
-                            status = HS_EXIT_DATA;
-                        }
-                        col[k] = i;
-                    }
-                }
-            }
-            if (status != HS_EXIT_OK) {
-                break;
-            }
-            for (k = HS_COL_LAT; k <= HS_COL_ALT; ++k) {
-                if (col[k] < 0) {
-                    fprintf(stderr, "%s: %s:%ld: header has no '%s' column (need lat, lon, alt and utc or year)\n",
-                            hs_prog, o->csv, lineno, col_label[k]);
-                    status = HS_EXIT_DATA;
-                }
-            }
-            if (col[HS_COL_UTC] >= 0 && col[HS_COL_YEAR] >= 0) {
-                fprintf(stderr, "%s: %s:%ld: header has both 'utc' and 'year'; keep one\n", hs_prog, o->csv, lineno);
-                status = HS_EXIT_DATA;
-            }
-            if (col[HS_COL_UTC] < 0 && col[HS_COL_YEAR] < 0 && !o->have_year) {
-                fprintf(stderr, "%s: %s:%ld: header has no 'utc' or 'year' column and no --year/--utc was given\n",
-                        hs_prog, o->csv, lineno);
-                status = HS_EXIT_DATA;
-            }
-            if (status != HS_EXIT_OK) {
-                break;
-            }
-            nfields = n;
-            have_header = 1;
-            fprintf(out, "%s,X,Y,Z,F\n", line);
-            continue;
-        }
-        if (n != nfields) {
-            fprintf(stderr, "%s: %s:%ld: %d fields, the header has %d\n", hs_prog, o->csv, lineno, n, nfields);
-            status = HS_EXIT_DATA;
-            break;
-        }
-        {
-            double year = o->year;
-            double v[HS_NUM_COLS];
-            magcal_igrf_field_t b;
-            magcal_igrf_status_t st;
-            if (col[HS_COL_UTC] >= 0) {
-                double unix_s;
-                const char *s = fields[col[HS_COL_UTC]];
-                if (hs_parse_utc(s, &unix_s) != 0 || hs_unix_to_decimal_year(unix_s, &year) != 0) {
-                    fprintf(stderr, "%s: %s:%ld: column 'utc': '%s' is not a UTC time like 2025-06-01T12:00:00Z\n",
-                            hs_prog, o->csv, lineno, s);
-                    status = HS_EXIT_DATA;
-                    break;
-                }
-            }
-            for (k = HS_COL_YEAR; k < HS_NUM_COLS; ++k) {
-                if (col[k] < 0) {
-                    continue;
-                }
-                if (hs_parse_double(fields[col[k]], &v[k]) != 0) {
-                    fprintf(stderr, "%s: %s:%ld: column '%s': '%s' is not a number\n", hs_prog, o->csv, lineno,
-                            col_label[k], fields[col[k]]);
-                    status = HS_EXIT_DATA;
-                    break;
-                }
-            }
-            if (status != HS_EXIT_OK) {
-                break;
-            }
-            if (col[HS_COL_YEAR] >= 0) {
-                year = v[HS_COL_YEAR];
-            }
-            st = magcal_igrf_geodetic(year, v[HS_COL_LAT], v[HS_COL_LON], v[HS_COL_ALT], o->degree, &b);
-            if (st != MAGCAL_IGRF_OK) {
-                fprintf(stderr, "%s: %s:%ld: %s: %s (year %.6f, lat %g, lon %g, alt %g km)\n", hs_prog, o->csv,
-                        lineno, magcal_igrf_status_str(st), hs_igrf_explain(st), year, v[HS_COL_LAT],
-                        v[HS_COL_LON], v[HS_COL_ALT]);
-                status = HS_EXIT_DATA;
-                break;
-            }
-            fprintf(out, "%s,%.3f,%.3f,%.3f,%.3f\n", line, b.ned_nT[0], b.ned_nT[1], b.ned_nT[2], b.f_nT);
-        }
+        ++c.lineno;
+        status = hs_csv_line(&c, line, in);
     }
     if (status == HS_EXIT_OK && ferror(in)) {
         fprintf(stderr, "%s: error reading %s\n", hs_prog, o->csv);
         status = HS_EXIT_DATA;
     }
-    if (status == HS_EXIT_OK && !have_header) {
+    if (status == HS_EXIT_OK && c.nfields == 0) {
         fprintf(stderr, "%s: %s: no header line\n", hs_prog, o->csv);
         status = HS_EXIT_DATA;
     }
     fclose(in);
-    if (out != stdout) {
-        if (fclose(out) != 0 && status == HS_EXIT_OK) {
+    if (c.out != stdout) {
+        if (fclose(c.out) != 0 && status == HS_EXIT_OK) {
             fprintf(stderr, "%s: error writing %s\n", hs_prog, o->out);
             status = HS_EXIT_DATA;
         }
         if (status != HS_EXIT_OK) {
             remove(o->out); /* no partial result file */
         }
-    } else if (fflush(out) != 0 && status == HS_EXIT_OK) {
+    } else if (fflush(c.out) != 0 && status == HS_EXIT_OK) {
         status = HS_EXIT_DATA;
     }
     return status;

@@ -257,6 +257,81 @@ static void show_progress(size_t k, size_t n)
     }
 }
 
+/* Sums of the forward pass. */
+typedef struct {
+    double ss_raw, ss_online;
+    size_t n_online;
+    int was_converged;
+} forward_sums_t;
+
+/* One sample of the forward pass: the online residual with the estimate
+ * of the moment, the step, and its record p. Returns the step's status. */
+static magcal_status_t forward_sample(run_t *r, const hs_log_row_t *row, const double *u_eff,
+                                      hs_replay_point_t *p, magcal_result_t *out)
+{
+    memset(p, 0, sizeof(*p));
+    p->t_s = row->t_s;
+    p->href_nT = row->href_nT;
+    p->raw_nT = hs_norm3(row->b_nT) - row->href_nT;
+    p->norm_innov = NAN;
+    p->bcal_norm_nT = NAN;
+    p->final_nT = NAN;
+    /* online residual: the calibration available before this sample */
+    p->online_nT = (r->uses_duty && u_eff == NULL) ? (double)NAN
+                                                    : cal_residual(r->filt, row->b_nT, u_eff, row->href_nT);
+    magcal_sample_t s;
+    row_to_sample(row, &s);
+    memset(out, 0, sizeof(*out));
+    const magcal_status_t st = warm_step(r->warm, r->filt, &s, out);
+    note_warm_start(r, row->t_s);
+    p->status = (int)st;
+    p->measured = !status_is_input_invalid(st) && isfinite(p->raw_nT) && (!r->uses_duty || u_eff != NULL);
+    p->valid = p->measured && st != MAGCAL_REJ_OUTLIER;
+    if (out->nis > 0 && isfinite((double)out->nis)) {
+        double sn = sqrt((double)out->nis);
+        p->norm_innov = (out->innovation_nT < 0) ? -sn : sn;
+    }
+    if (out->flags & MAGCAL_FLAG_CAL_VALID) {
+        double b[3] = {(double)out->b_cal_nT[0], (double)out->b_cal_nT[1], (double)out->b_cal_nT[2]};
+        p->bcal_norm_nT = hs_norm3(b);
+    }
+    return st;
+}
+
+/* What the forward pass learns from a sample: residual sums, the field
+ * direction, the convergence time. */
+static void forward_account(run_t *r, const hs_log_row_t *row, const hs_replay_point_t *p,
+                            const magcal_estimate_t *e, forward_sums_t *f)
+{
+    hs_replay_result_t *res = r->res;
+    if (p->valid) {
+        res->n_valid++;
+        f->ss_raw += p->raw_nT * p->raw_nT;
+        if (isfinite(p->online_nT)) {
+            f->ss_online += p->online_nT * p->online_nT;
+            f->n_online++;
+        }
+    }
+    if (has_direction((magcal_status_t)p->status, row->b_nT)) {
+        const double nb = hs_norm3(row->b_nT);
+        for (int i = 0; i < 3; ++i) {
+            r->sum_dir[i] += row->b_nT[i] / nb;
+        }
+        r->n_dir++;
+    }
+    if (e->converged && !f->was_converged) {
+        res->converged_at_s = row->t_s;
+        if (isnan(res->first_converged_s)) {
+            res->first_converged_s = row->t_s;
+        }
+    }
+    f->was_converged = e->converged;
+    if (isnan(res->t_first_s)) {
+        res->t_first_s = row->t_s;
+    }
+    res->t_last_s = row->t_s;
+}
+
 /* Pass 1: the filter forward over the rows. */
 static int forward_pass(run_t *r, FILE *est_csv)
 {
@@ -267,9 +342,8 @@ static int forward_pass(run_t *r, FILE *est_csv)
         progress = !r->o->quiet && isatty(fileno(stderr)) && n > HS_PROGRESS_MIN_ROWS;
     }
     const size_t progress_every = n / HS_PROGRESS_STEPS + 1;
-    double ss_raw = 0, ss_online = 0;
-    size_t n_online = 0;
-    int was_converged = 0;
+    forward_sums_t f;
+    memset(&f, 0, sizeof f);
     hs_log_row_t row, prev;
     memset(&prev, 0, sizeof prev);
     for (size_t k = 0; k < n; ++k) {
@@ -281,60 +355,12 @@ static int forward_pass(run_t *r, FILE *est_csv)
             u_eff = (r->o->lag == 1) ? (k > 0 ? prev.duty : NULL) : row.duty;
         }
         hs_replay_point_t p;
-        memset(&p, 0, sizeof p);
-        p.t_s = row.t_s;
-        p.href_nT = row.href_nT;
-        p.raw_nT = hs_norm3(row.b_nT) - row.href_nT;
-        p.norm_innov = NAN;
-        p.bcal_norm_nT = NAN;
-        p.final_nT = NAN;
-        /* online residual: the calibration available before this sample */
-        p.online_nT = (r->uses_duty && u_eff == NULL)
-                          ? (double)NAN
-                          : cal_residual(r->filt, row.b_nT, u_eff, row.href_nT);
-
-        magcal_sample_t s;
-        row_to_sample(&row, &s);
         magcal_result_t out;
-        memset(&out, 0, sizeof out);
-        const magcal_status_t st = warm_step(r->warm, r->filt, &s, &out);
-        note_warm_start(r, row.t_s);
-        p.status = (int)st;
-        p.measured = !status_is_input_invalid(st) && isfinite(p.raw_nT) && (!r->uses_duty || u_eff != NULL);
-        p.valid = p.measured && st != MAGCAL_REJ_OUTLIER;
-        if (out.nis > 0 && isfinite((double)out.nis)) {
-            double sn = sqrt((double)out.nis);
-            p.norm_innov = (out.innovation_nT < 0) ? -sn : sn;
-        }
-        if (out.flags & MAGCAL_FLAG_CAL_VALID) {
-            double b[3] = {(double)out.b_cal_nT[0], (double)out.b_cal_nT[1], (double)out.b_cal_nT[2]};
-            p.bcal_norm_nT = hs_norm3(b);
-        }
-        if (p.valid) {
-            res->n_valid++;
-            ss_raw += p.raw_nT * p.raw_nT;
-            if (isfinite(p.online_nT)) {
-                ss_online += p.online_nT * p.online_nT;
-                n_online++;
-            }
-        }
-        if (has_direction(st, row.b_nT)) {
-            const double nb = hs_norm3(row.b_nT);
-            for (int i = 0; i < 3; ++i) {
-                r->sum_dir[i] += row.b_nT[i] / nb;
-            }
-            r->n_dir++;
-        }
+        const magcal_status_t st = forward_sample(r, &row, u_eff, &p, &out);
         magcal_estimate_t e;
         magcal_get_estimate(r->filt, &e);
-        if (e.converged && !was_converged) {
-            res->converged_at_s = row.t_s;
-            if (isnan(res->first_converged_s)) {
-                res->first_converged_s = row.t_s;
-            }
-        }
-        was_converged = e.converged;
-        if (est_csv != NULL) {
+        forward_account(r, &row, &p, &e, &f);
+        if (est_csv != NULL && (r->o->every <= 1 || k % (size_t)r->o->every == 0 || k + 1 == n)) {
             hs_replay_write_estimate_row(est_csv, &row, st, &e, &out, p.norm_innov);
         }
         if (put_point(r->pts, k, &p) != 0) {
@@ -343,15 +369,11 @@ static int forward_pass(run_t *r, FILE *est_csv)
         if (progress && (k % progress_every == 0 || k + 1 == n)) {
             show_progress(k, n);
         }
-        if (k == 0) {
-            res->t_first_s = row.t_s;
-        }
-        res->t_last_s = row.t_s;
         prev = row;
     }
     res->n_pts = n;
-    res->rms_raw = hs_replay_rms(ss_raw, res->n_valid);
-    res->rms_online = hs_replay_rms(ss_online, n_online);
+    res->rms_raw = hs_replay_rms(f.ss_raw, res->n_valid);
+    res->rms_online = hs_replay_rms(f.ss_online, f.n_online);
     return 0;
 }
 

@@ -18,6 +18,10 @@ magcal_add_test(NAME replay_skcube SOURCES test_skcube.c rt_util.c
 # messages, directories, no shell, duplicated columns, exit codes.
 magcal_add_test(NAME replay_hostile SOURCES test_hostile.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)
+# Bounded memory: the record store on disk, and the command (rows on disk)
+# against the in-memory run on the same log.
+magcal_add_test(NAME replay_store SOURCES test_store.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)
 # The executable: --version, usage, exit statuses.
 magcal_add_test(NAME replay_exe SOURCES test_exe.c
   FLAVOURS f64 HOST_ONLY LIBS magcal_f64 LABELS replay host_sim TIMEOUT 60)
@@ -25,7 +29,7 @@ if(TARGET replay_exe_f64)
   target_compile_definitions(replay_exe_f64 PRIVATE HOSTSIM_EXE="$<TARGET_FILE:host_sim>")
   add_dependencies(replay_exe_f64 host_sim)
 endif()
-foreach(t replay_reader replay_cli replay_skcube replay_hostile)
+foreach(t replay_reader replay_cli replay_skcube replay_hostile replay_store)
   if(TARGET ${t}_f64)
     target_include_directories(${t}_f64 PRIVATE ${_rt_inc})
   endif()
@@ -48,5 +52,12 @@ if(TARGET hostsim_scenario)
     FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 60)
   if(TARGET replay_mapping_f64)
     target_include_directories(replay_mapping_f64 PRIVATE ${_rt_inc})
+  endif()
+  # Telemetry as it comes (issue 19): one log in five shapes (UTC+geodetic,
+  # Unix+ECEF m, GPS+ECI km, separate duty file, quoted ';' gzip): same estimate.
+  magcal_add_test(NAME replay_shapes SOURCES test_shapes.c rt_util.c rt_generate.c
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 120)
+  if(TARGET replay_shapes_f64)
+    target_include_directories(replay_shapes_f64 PRIVATE ${_rt_inc})
   endif()
 endif()
