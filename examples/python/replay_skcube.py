@@ -31,7 +31,10 @@ sk = magcal.calibrate(log, name="skcube_adcs_2017.csv", model=9,
                       map={"bx": "mag1X", "by": "mag1Y", "bz": "mag1Z"}, scale=59)
 print(sk)                                   # host_sim replay's summary
 print(sk.parameters()[["value", "sigma", "verdict", "why"]])
-paths = magcal.plots.plot_all(sk, out, prefix="skcube_")
+# The log's PWM columns are not given to the 9-state filter (their full scale is
+# undocumented); the residual against them shows what torquing leaves.
+pwm = log[["maxPwmCoilX", "maxPwmCoilY", "maxPwmCoilZ"]]
+paths = magcal.plots.plot_all(sk, out, prefix="skcube_", duty=pwm, duty_label="maxPwmCoil")
 
 # bdot: a generated log with known truth (host_sim generate, seed 202).
 bd = magcal.calibrate(ROOT / "examples/bdot/bdot.csv", truth=ROOT / "examples/bdot/bdot_truth.json")

@@ -202,10 +202,14 @@ def coverage(result, fig: Any = None):
     return fig
 
 
-def duty_residual(result, fig: Any = None):
+def duty_residual(result, fig: Any = None, duty: Any = None, label: str = "duty"):
     """Final residual against each coil's duty (used samples). A slope left
     after calibration is coupling the model does not remove (model 9 on a
-    log with torquing, a wrong --lag or --duty-scale)."""
+    log with torquing, a wrong --lag or --duty-scale).
+
+    ``duty`` (n x 3, one row per sample of ``result.residuals``) plots against
+    other columns than the replay's duties, e.g. the raw PWM of a log whose
+    full scale is unknown (``label`` names them on the axes)."""
     plt = _plt()
     if fig is None:
         fig = plt.figure(figsize=(12, 4))
@@ -214,24 +218,32 @@ def duty_residual(result, fig: Any = None):
     used = r["used"].to_numpy()
     res = r["final_nT"].to_numpy()
     lag = result.lag
+    if duty is not None:
+        u_all = np.asarray(duty.to_numpy() if hasattr(duty, "to_numpy") else duty, dtype=float)
+        if u_all.shape != (len(r), 3):
+            raise ValueError(f"duty: shape {u_all.shape}; expected ({len(r)}, 3), one row per sample of the result")
+    elif result.have_duty:
+        u_all = r[["ux", "uy", "uz"]].to_numpy()
+    else:
+        u_all = None
     for i, ax in enumerate(axes):
-        u = r[f"u{'xyz'[i]}"].to_numpy()
-        if lag == 1:
+        ax.set_xlabel(f"{label} {'xyz'[i]}" + (" (previous row, lag 1)" if lag == 1 and duty is None else ""))
+        ax.grid(alpha=0.3)
+        if u_all is None:
+            ax.text(0.5, 0.5, "no duty columns in the log", transform=ax.transAxes, ha="center")
+            continue
+        u = u_all[:, i]
+        if lag == 1 and duty is None:
             u = np.concatenate([[np.nan], u[:-1]])
         ok = used & np.isfinite(u) & np.isfinite(res)
         ax.plot(u[ok], res[ok], ".", ms=3, color=_USED, alpha=0.6)
         if ok.sum() > 2 and np.ptp(u[ok]) > 0:
             p = np.polyfit(u[ok], res[ok], 1)
             xs = np.linspace(u[ok].min(), u[ok].max(), 2)
-            ax.plot(xs, np.polyval(p, xs), "k-", lw=1, label=f"slope {p[0]:.1f} nT/duty")
+            ax.plot(xs, np.polyval(p, xs), "k-", lw=1, label=f"slope {p[0]:.3g} nT per {label} unit")
             ax.legend(fontsize=8)
-        ax.set_xlabel(f"duty u{'xyz'[i]}" + (" (previous row, lag 1)" if lag == 1 else ""))
-        ax.grid(alpha=0.3)
     axes[0].set_ylabel("calibrated |B| - |H| (nT)")
-    if not result.have_duty:
-        for ax in axes:
-            ax.text(0.5, 0.5, "no duty columns in the log", transform=ax.transAxes, ha="center")
-    fig.suptitle(f"{_name(result)}: residual against each coil's duty (model {result.model})")
+    fig.suptitle(f"{_name(result)}: residual against each coil's {label} (model {result.model})")
     fig.tight_layout()
     return fig
 
@@ -282,12 +294,15 @@ def residual_histogram(result, ax: Any = None, bins: int = 60):
     return fig
 
 
-def plot_all(result, out_dir: str | os.PathLike, prefix: str = "") -> list[str]:
-    """Write every figure as a PNG into out_dir; returns the paths."""
+def plot_all(result, out_dir: str | os.PathLike, prefix: str = "", duty: Any = None,
+             duty_label: str = "duty") -> list[str]:
+    """Write every figure as a PNG into out_dir; returns the paths
+    (``duty``, ``duty_label``: see :func:`duty_residual`)."""
     plt = _plt()
     os.makedirs(out_dir, exist_ok=True)
     figs = {"residual": residuals(result), "innovation": innovation(result), "coverage": coverage(result),
-            "duty_residual": duty_residual(result), "residual_histogram": residual_histogram(result)}
+            "duty_residual": duty_residual(result, duty=duty, label=duty_label),
+            "residual_histogram": residual_histogram(result)}
     if result.estimates is not None:
         figs["parameters"] = parameters(result)
     paths = []

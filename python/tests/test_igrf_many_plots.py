@@ -75,3 +75,15 @@ def test_plots_without_duty_or_estimates():
         magcal.plots.parameters(res)
     fig = magcal.plots.coverage(res)
     assert "spread 7.7 deg" in fig.axes[0].get_title()
+
+
+def test_duty_residual_with_other_columns():
+    log = pd.read_csv(SKCUBE, comment="#")
+    res = magcal.calibrate(log, args=["--options", str(SKCUBE_OPTS)])
+    pwm = log[["maxPwmCoilX", "maxPwmCoilY", "maxPwmCoilZ"]]
+    fig = magcal.plots.duty_residual(res, duty=pwm, label="maxPwmCoil")
+    dots = fig.axes[0].get_lines()[0]
+    used = res.residuals["used"].to_numpy()
+    np.testing.assert_array_equal(dots.get_xdata(), pwm["maxPwmCoilX"].to_numpy()[used])
+    with pytest.raises(ValueError, match=r"duty: shape \(10, 3\)"):
+        magcal.plots.duty_residual(res, duty=np.zeros((10, 3)))
