@@ -12,7 +12,10 @@
 #include <strings.h>
 #include <sys/stat.h>
 
+#include "hs_csv.h"
+#include "hs_filter.h"
 #include "hs_text.h"
+#include "hs_time.h"
 #include "magcal/magcal_igrf.h"
 
 /* Values beyond these are not a measurement of anything (they are about a
@@ -29,9 +32,16 @@
 #define HS_US_PER_S 1.0e6
 #define HS_DEFAULT_MAX_MESSAGES 20
 #define HS_ROWS_INITIAL 1024
+#define HS_ABSURD_POS_KM 1.0e6
+#define HS_KM_PER_M 1.0e-3
+/* Characters of the header a missing-column message lists */
+#define HS_FOUND_SIZE 400
+#define HS_UNIT_SIZE 16
 
 static const char *const col_names[HS_COL_COUNT] = {
-    "t", "utc", "bx", "by", "bz", "ux", "uy", "uz", "href", "href_sigma_nT", "lat", "lon", "alt"};
+    "t",    "utc",    "bx",     "by",     "bz",     "ux",    "uy",    "uz",   "href",
+    "href_sigma_nT",  "lat",    "lon",    "alt",    "unix",  "gps",   "ecef_x", "ecef_y",
+    "ecef_z", "eci_x", "eci_y", "eci_z"};
 
 static const char *const bad_str[HS_BAD_COUNT] = {
     "wrong number of fields", "text in a numeric field", "missing or NaN value",
@@ -57,6 +67,13 @@ void hs_log_options_default(hs_log_options_t *opt)
     }
     opt->ref = HS_REF_AUTO;
     opt->max_messages = HS_DEFAULT_MAX_MESSAGES;
+    opt->epoch_unix = NAN;
+    opt->duty_max_age_s = HS_DEFAULT_DUTY_MAX_AGE_S;
+    opt->from_t = NAN;
+    opt->to_t = NAN;
+    opt->from_unix = NAN;
+    opt->to_unix = NAN;
+    opt->decimate = 1;
 }
 
 const char *hs_log_column_name(hs_col_t col)
@@ -136,32 +153,6 @@ static char *trim(char *s)
         s[--n] = '\0';
     }
     return s;
-}
-
-/* Split s in place at commas; returns the number of fields (at most max;
- * *more is set when there were more). */
-static size_t split(char *s, char **fields, size_t max, int *more)
-{
-    size_t n = 0;
-    *more = 0;
-    char *p = s;
-    for (;;) {
-        char *comma = strchr(p, ',');
-        if (comma != NULL) {
-            *comma = '\0';
-        }
-        if (n < max) {
-            fields[n] = trim(p);
-        } else {
-            *more = 1;
-        }
-        ++n;
-        if (comma == NULL) {
-            break;
-        }
-        p = comma + 1;
-    }
-    return n;
 }
 
 typedef enum { NUM_OK = 0, NUM_EMPTY_OR_NAN, NUM_TEXT } num_status_t;
@@ -262,8 +253,52 @@ void hs_log_free(hs_log_t *log)
 typedef struct {
     int idx[HS_COL_COUNT];           /* field index of each logical column, -1 if absent */
     const char *name[HS_COL_COUNT];  /* its name in the file, for messages */
+    char unit[HS_COL_COUNT][HS_UNIT_SIZE]; /* its unit in brackets ("bx [nT]"), or "" */
     size_t nfields;
+    char sep;                        /* the field separator */
+    char found[HS_FOUND_SIZE];       /* the header's names, for messages */
+    int have_where;
+    hs_where_t where;                /* --where, compiled against this header */
 } header_t;
+
+/* "bx [nT]" -> "bx", unit "nT" (in place; the unit is copied). */
+static void strip_unit(char *name, char *unit, size_t size)
+{
+    unit[0] = '\0';
+    size_t n = strlen(name);
+    if (n < 2 || name[n - 1] != ']') {
+        return;
+    }
+    char *open = strrchr(name, '[');
+    if (open == NULL) {
+        return;
+    }
+    name[n - 1] = '\0';
+    snprintf(unit, size, "%s", trim(open + 1));
+    *open = '\0';
+    char *t = trim(name);
+    if (t != name) {
+        memmove(name, t, strlen(t) + 1);
+    }
+}
+
+/* The names of the header, comma-separated and shortened, for messages. */
+static void list_found(header_t *h, char **fields, size_t n)
+{
+    size_t used = 0;
+    h->found[0] = '\0';
+    for (size_t f = 0; f < n; ++f) {
+        char e[HS_ECHO_SIZE];
+        const int w = snprintf(h->found + used, sizeof h->found - used, "%s%s", f ? ", " : "",
+                               hs_echo(fields[f], e, sizeof e));
+        if (w < 0 || used + (size_t)w >= sizeof h->found) {
+            snprintf(h->found + (used < sizeof h->found - 5 ? used : sizeof h->found - 5),
+                     5, "...");
+            break;
+        }
+        used += (size_t)w;
+    }
+}
 
 /* Whether a header field can be a column name: no control characters
  * (names in any language, UTF-8 or not, are fine: unknown ones are ignored). */
@@ -325,24 +360,30 @@ static void warn_duplicates(diag_t *d, long lineno, char **fields, size_t n, con
 static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, header_t *h,
                                     diag_t *d, long lineno)
 {
-    size_t max = 1;
-    for (const char *p = line; *p != '\0'; ++p) {
-        max += (*p == ',');
-    }
+    h->sep = opt->sep ? opt->sep : hs_csv_detect_sep(line);
+    const size_t max = hs_csv_count(line, h->sep);
     char **fields = calloc(max, sizeof(*fields));
-    if (fields == NULL) {
+    char (*units)[HS_UNIT_SIZE] = calloc(max, sizeof(*units));
+    if (fields == NULL || units == NULL) {
+        free(fields);
+        free((void *)units);
         return HS_LOG_ERR_MEMORY;
     }
-    int more = 0;
-    size_t n = split(line, fields, max, &more);
+    size_t n = hs_csv_split(line, h->sep, fields, max);
     h->nfields = n;
+    for (size_t f = 0; f < n; ++f) {
+        strip_unit(fields[f], units[f], sizeof units[f]);
+    }
+    list_found(h, fields, n);
     for (int c = 0; c < HS_COL_COUNT; ++c) {
         h->idx[c] = -1;
+        h->unit[c][0] = '\0';
         const char *want = opt->names[c] ? opt->names[c] : col_names[c];
         h->name[c] = want;
         for (size_t f = 0; f < n; ++f) {
             if (strcasecmp(fields[f], want) == 0) {
                 h->idx[c] = (int)f;
+                memcpy(h->unit[c], units[f], sizeof h->unit[c]);
                 break;
             }
         }
@@ -364,15 +405,29 @@ static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, hea
         if (d->diag) {
             fprintf(d->diag,
                     "%s:%ld: not a CSV log: the header must be comma-separated column names "
-                    "(found %zu field%s)\n",
+                    "(or separated by ';' or tabs; found %zu field%s)\n",
                     d->path, lineno, n, n == 1 ? "" : "s");
         }
         free(fields);
+        free((void *)units);
         return HS_LOG_ERR_NOT_CSV;
     }
     warn_duplicates(d, lineno, fields, n, h);
+    hs_log_status_t st = HS_LOG_OK;
+    h->have_where = 0;
+    if (opt->where != NULL) {
+        char err[HS_FOUND_SIZE + 200];
+        if (hs_where_compile(&h->where, opt->where, fields, n, err, sizeof err) != 0) {
+            if (d->diag) {
+                fprintf(d->diag, "%s: --where: %s\n", d->path, err);
+            }
+            st = HS_LOG_ERR_OPTION;
+        }
+        h->have_where = 1;
+    }
     free(fields);
-    return HS_LOG_OK;
+    free((void *)units);
+    return st;
 }
 
 static void missing_column(diag_t *d, const hs_log_options_t *opt, hs_col_t c, const char *why)
@@ -390,16 +445,66 @@ static void missing_column(diag_t *d, const hs_log_options_t *opt, hs_col_t c, c
     }
 }
 
+/* After a missing-column message: what the header does hold. */
+static void header_found(diag_t *d, const header_t *h)
+{
+    if (d->diag != NULL) {
+        fprintf(d->diag, "%s: the header has: %s\n", d->path, h->found);
+    }
+}
+
+static int have3(const header_t *h, hs_col_t first)
+{
+    return h->idx[first] >= 0 && h->idx[first + 1] >= 0 && h->idx[first + 2] >= 0;
+}
+
+/* The absolute time: utc, then unix, then gps, then t with --epoch. */
+static int time_source(const header_t *h, const hs_log_options_t *opt)
+{
+    if (h->idx[HS_COL_UTC] >= 0) {
+        return HS_TIME_UTC;
+    }
+    if (h->idx[HS_COL_UNIX] >= 0) {
+        return HS_TIME_UNIX;
+    }
+    if (h->idx[HS_COL_GPS] >= 0) {
+        return HS_TIME_GPS;
+    }
+    return (h->idx[HS_COL_T] >= 0 && isfinite(opt->epoch_unix)) ? HS_TIME_EPOCH : HS_TIME_NONE;
+}
+
+/* The position: lat/lon/alt, then ecef_x/y/z, then eci_x/y/z. */
+static int pos_source(const header_t *h)
+{
+    if (h->idx[HS_COL_LAT] >= 0 && h->idx[HS_COL_LON] >= 0 && h->idx[HS_COL_ALT] >= 0) {
+        return HS_POS_GEODETIC;
+    }
+    return have3(h, HS_COL_ECEF_X) ? HS_POS_ECEF : have3(h, HS_COL_ECI_X) ? HS_POS_ECI : HS_POS_NONE;
+}
+
+/* km per unit of the Cartesian position: --pos-unit, else the header's. */
+static double pos_unit(const header_t *h, const hs_log_options_t *opt, int src)
+{
+    if (opt->pos_unit_km > 0) {
+        return opt->pos_unit_km;
+    }
+    const char *u = h->unit[src == HS_POS_ECI ? HS_COL_ECI_X : HS_COL_ECEF_X];
+    return strcmp(u, "m") == 0 ? HS_KM_PER_M : 1.0;
+}
+
 static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *opt,
                                      hs_log_t *log, diag_t *d)
 {
-    if (h->idx[HS_COL_T] < 0 && h->idx[HS_COL_UTC] < 0) {
-        missing_column(d, opt, HS_COL_T, " (nor 'utc'): no time");
+    log->time_source = time_source(h, opt);
+    if (h->idx[HS_COL_T] < 0 && log->time_source == HS_TIME_NONE) {
+        missing_column(d, opt, HS_COL_T, " (nor 'utc', 'unix' or 'gps'): no time");
+        header_found(d, h);
         return HS_LOG_ERR_COLUMN;
     }
     for (int c = HS_COL_BX; c <= HS_COL_BZ; ++c) {
         if (h->idx[c] < 0) {
             missing_column(d, opt, (hs_col_t)c, ": no magnetometer reading");
+            header_found(d, h);
             return HS_LOG_ERR_COLUMN;
         }
     }
@@ -407,21 +512,27 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
     for (int c = HS_COL_UX; c <= HS_COL_UZ; ++c) {
         nduty += (h->idx[c] >= 0);
     }
-    if (nduty != 0 && nduty != 3) {
+    if (nduty != 0 && nduty != 3 && opt->duty_path == NULL) {
         for (int c = HS_COL_UX; c <= HS_COL_UZ; ++c) {
             if (h->idx[c] < 0) {
                 missing_column(d, opt, (hs_col_t)c, " (duty columns come in threes)");
             }
         }
+        header_found(d, h);
         return HS_LOG_ERR_COLUMN;
     }
-    log->have_duty = (nduty == 3);
+    if (nduty != 0 && opt->duty_path != NULL && d->diag != NULL) {
+        fprintf(d->diag, "%s: warning: the duty columns of this file are ignored: the duty is read from %s "
+                         "(--duty-log)\n",
+                d->path, opt->duty_path);
+    }
+    log->have_duty = (nduty == 3) || opt->duty_path != NULL;
     log->have_href_sigma = (h->idx[HS_COL_HREF_SIGMA] >= 0);
     log->time_from_utc = (h->idx[HS_COL_T] < 0);
+    log->pos_source = pos_source(h);
+    log->pos_unit_km = pos_unit(h, opt, log->pos_source);
 
     int have_href = (h->idx[HS_COL_HREF] >= 0);
-    int have_pos = h->idx[HS_COL_LAT] >= 0 && h->idx[HS_COL_LON] >= 0 &&
-                   h->idx[HS_COL_ALT] >= 0 && h->idx[HS_COL_UTC] >= 0;
     hs_ref_mode_t ref = opt->ref;
     if (ref == HS_REF_AUTO) {
         ref = have_href ? HS_REF_HREF : HS_REF_IGRF;
@@ -429,19 +540,21 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
     if (ref == HS_REF_HREF) {
         if (!have_href) {
             missing_column(d, opt, HS_COL_HREF, ": no reference magnitude");
+            header_found(d, h);
             return HS_LOG_ERR_COLUMN;
         }
         log->ref_from_igrf = 0;
         return HS_LOG_OK;
     }
-    if (!have_pos) {
+    if (log->pos_source == HS_POS_NONE || log->time_source == HS_TIME_NONE) {
         if (d->diag) {
             fprintf(d->diag,
-                    "%s: no reference: the header has neither '%s' nor all of '%s', '%s', '%s' "
-                    "and '%s'\n",
-                    d->path, opt->names[HS_COL_HREF], opt->names[HS_COL_LAT],
-                    opt->names[HS_COL_LON], opt->names[HS_COL_ALT], opt->names[HS_COL_UTC]);
+                    "%s: no reference: the header has neither '%s' nor a position ('%s', '%s', '%s'; "
+                    "or ecef_x/y/z; or eci_x/y/z) with a time ('%s', unix, gps, or t with --epoch)\n",
+                    d->path, opt->names[HS_COL_HREF], opt->names[HS_COL_LAT], opt->names[HS_COL_LON],
+                    opt->names[HS_COL_ALT], opt->names[HS_COL_UTC]);
         }
+        header_found(d, h);
         return HS_LOG_ERR_COLUMN;
     }
     log->ref_from_igrf = 1;
@@ -481,6 +594,13 @@ static int absurd(hs_log_t *log, diag_t *d, long lineno, const header_t *h, hs_c
 static void report_igrf(diag_t *d, long lineno, const header_t *h, char **fields, int status)
 {
     char what[128];
+    const int geodetic = h->idx[HS_COL_LAT] >= 0 && h->idx[HS_COL_ALT] >= 0;
+    if (h->idx[HS_COL_UTC] < 0 && status == MAGCAL_IGRF_ERR_TIME) {
+        status = 0; /* the time came from another column: the generic message */
+    }
+    if (!geodetic && (status == MAGCAL_IGRF_ERR_RADIUS || status == MAGCAL_IGRF_ERR_LATITUDE)) {
+        status = 0;
+    }
     switch (status) {
     case MAGCAL_IGRF_ERR_TIME:
         snprintf(what, sizeof what, "is outside the years IGRF-14 covers (%.0f-%.0f)", MAGCAL_IGRF_YEAR_MIN,
@@ -508,111 +628,214 @@ typedef struct {
     double t0_utc;  /* utc of the first row (time from utc), NAN before it */
     double prev_t;  /* time of the last kept row */
     int have_prev;
+    int need_abs;   /* a row without its absolute time is skipped (the time or the reference needs it) */
+    double epoch;   /* --epoch (Unix s), NAN if none */
 } sequence_t;
 
-/* Convert one data line into a row. Returns 1 if the row is kept, 0 if skipped. */
-static int parse_row(char **fields, const header_t *h, const hs_log_options_t *opt,
-                     hs_log_t *log, diag_t *d, long lineno, sequence_t *seq, hs_log_row_t *row)
-{
-    memset(row, 0, sizeof(*row));
-    row->line = lineno;
-    double raw[3];
-    double unix_s = NAN;
-    double year = NAN;
+/* One data line being converted: its fields and where it is reported. */
+typedef struct {
+    char **fields;
+    const header_t *h;
+    hs_log_t *log;
+    diag_t *d;
+    long lineno;
+} line_t;
 
-    if (h->idx[HS_COL_UTC] >= 0 && (log->time_from_utc || log->ref_from_igrf)) {
-        if (hs_log_parse_utc(fields[h->idx[HS_COL_UTC]], &unix_s, &year) != 0) {
-            count_bad(log, HS_BAD_UTC, lineno);
-            report(d, lineno, "column 'utc': '%s' is not an ISO 8601 time%s",
-                   fields[h->idx[HS_COL_UTC]], "");
+static int line_number(const line_t *l, hs_col_t c, double *v, int nan_ok)
+{
+    return field_number(l->fields, l->h, c, v, nan_ok, l->log, l->d, l->lineno);
+}
+
+static int line_absurd(const line_t *l, hs_col_t c)
+{
+    return absurd(l->log, l->d, l->lineno, l->h, c, l->fields[l->h->idx[c]]);
+}
+
+/* The absolute time of the line from the utc, unix or gps column. With
+ * strict, an unreadable value is counted and reported. 1 or 0. */
+static int abs_time(const line_t *l, int strict, double *unix_s)
+{
+    const header_t *h = l->h;
+    const int src = l->log->time_source;
+    if (src == HS_TIME_UTC) {
+        const char *text = l->fields[h->idx[HS_COL_UTC]];
+        double year;
+        if (hs_log_parse_utc(text, unix_s, &year) == 0) {
+            return 1;
+        }
+        if (strict) {
+            count_bad(l->log, HS_BAD_UTC, l->lineno);
+            report(l->d, l->lineno, "column 'utc': '%s' is not an ISO 8601 time%s", text, "");
+        }
+        return 0;
+    }
+    const hs_col_t c = (src == HS_TIME_GPS) ? HS_COL_GPS : HS_COL_UNIX;
+    double v;
+    if (strict) {
+        if (line_number(l, c, &v, 0) != 0) {
             return 0;
         }
+    } else if (parse_number(l->fields[h->idx[c]], &v) != NUM_OK) {
+        return 0;
     }
-    if (log->time_from_utc) {
+    if (!(fabs(v) < HS_ABSURD_TIME_S)) {
+        return strict ? line_absurd(l, c) : 0;
+    }
+    if (src == HS_TIME_GPS) {
+        return hs_gps_to_unix(v, unix_s) == 0;
+    }
+    *unix_s = v;
+    return 1;
+}
+
+/* The time of the line: t as in the file, or the absolute time since the
+ * first row when there is no t; also the absolute time and *year for IGRF. */
+static int row_time(const line_t *l, sequence_t *seq, hs_log_row_t *row, double *year)
+{
+    double unix_s = NAN;
+    const int src = l->log->time_source;
+    if (src != HS_TIME_NONE && src != HS_TIME_EPOCH && !abs_time(l, seq->need_abs, &unix_s)) {
+        if (seq->need_abs) {
+            return 0;
+        }
+        unix_s = NAN;
+    }
+    if (l->log->time_from_utc) {
         if (isnan(seq->t0_utc)) {
             seq->t0_utc = unix_s;
         }
         row->t_s = unix_s - seq->t0_utc;
     } else {
-        if (field_number(fields, h, HS_COL_T, &row->t_s, 0, log, d, lineno) != 0) {
+        if (line_number(l, HS_COL_T, &row->t_s, 0) != 0) {
             return 0;
         }
         if (!(fabs(row->t_s) < HS_ABSURD_TIME_S)) {
-            return absurd(log, d, lineno, h, HS_COL_T, fields[h->idx[HS_COL_T]]);
+            return line_absurd(l, HS_COL_T);
+        }
+        if (src == HS_TIME_EPOCH) {
+            unix_s = seq->epoch + row->t_s;
         }
     }
+    row->unix_s = unix_s;
+    if (!isfinite(unix_s) || hs_unix_to_decimal_year(unix_s, year) != 0) {
+        *year = NAN;
+    }
+    return 1;
+}
 
-    int missing = 0;
+/* Three columns from first on (bx,by,bz or ux,uy,uz; empty = NaN), each
+ * below limit after scaling, permuted into the sensor frame. */
+static int row_vector(const line_t *l, hs_col_t first, double scale, const int axis[3], const int sign[3],
+                      double limit, double out[3])
+{
+    double raw[3];
     for (int i = 0; i < 3; ++i) {
-        if (field_number(fields, h, (hs_col_t)(HS_COL_BX + i), &raw[i], 1, log, d, lineno) != 0) {
+        const hs_col_t c = (hs_col_t)((int)first + i);
+        if (line_number(l, c, &raw[i], 1) != 0) {
             return 0;
         }
-        if (isnan(raw[i])) {
-            missing = 1;
-        } else if (!(fabs(raw[i] * opt->b_scale) < HS_ABSURD_FIELD_NT)) {
-            return absurd(log, d, lineno, h, (hs_col_t)(HS_COL_BX + i), fields[h->idx[HS_COL_BX + i]]);
+        if (!isnan(raw[i]) && !(fabs(raw[i] * scale) < limit)) {
+            return line_absurd(l, c);
         }
     }
     for (int i = 0; i < 3; ++i) {
-        row->b_nT[i] = (double)opt->b_sign[i] * raw[opt->b_axis[i]] * opt->b_scale;
+        out[i] = (double)sign[i] * raw[axis[i]] * scale;
     }
-    if (log->have_duty) {
-        for (int i = 0; i < 3; ++i) {
-            if (field_number(fields, h, (hs_col_t)(HS_COL_UX + i), &raw[i], 1, log, d, lineno) != 0) {
-                return 0;
-            }
-            if (!isnan(raw[i]) && !(fabs(raw[i] * opt->duty_scale) < HS_ABSURD_DUTY)) {
-                return absurd(log, d, lineno, h, (hs_col_t)(HS_COL_UX + i), fields[h->idx[HS_COL_UX + i]]);
-            }
-        }
-        for (int i = 0; i < 3; ++i) {
-            row->duty[i] = (double)opt->u_sign[i] * raw[opt->u_axis[i]] * opt->duty_scale;
-        }
-    }
+    return 1;
+}
 
-    if (log->ref_from_igrf) {
-        double lat, lon, alt;
-        if (field_number(fields, h, HS_COL_LAT, &lat, 0, log, d, lineno) != 0 ||
-            field_number(fields, h, HS_COL_LON, &lon, 0, log, d, lineno) != 0 ||
-            field_number(fields, h, HS_COL_ALT, &alt, 0, log, d, lineno) != 0) {
+/* IGRF-14 at an ECEF or ECI position (km after the unit). */
+static int row_cartesian(const line_t *l, double year, hs_log_row_t *row)
+{
+    const int eci = l->log->pos_source == HS_POS_ECI;
+    const hs_col_t first = eci ? HS_COL_ECI_X : HS_COL_ECEF_X;
+    double pos[3];
+    for (int i = 0; i < 3; ++i) {
+        const hs_col_t c = (hs_col_t)((int)first + i);
+        if (line_number(l, c, &pos[i], 0) != 0) {
             return 0;
         }
-        if (!(fabs(lat) <= 90.0)) {
-            return absurd(log, d, lineno, h, HS_COL_LAT, fields[h->idx[HS_COL_LAT]]);
-        }
-        if (!(fabs(lon) <= 360.0)) {
-            return absurd(log, d, lineno, h, HS_COL_LON, fields[h->idx[HS_COL_LON]]);
-        }
-        if (!(alt > HS_MIN_ALT_KM && alt < HS_ABSURD_ALT_KM)) {
-            return absurd(log, d, lineno, h, HS_COL_ALT, fields[h->idx[HS_COL_ALT]]);
-        }
-        const int ref = hs_ref_igrf(year, lat, lon, alt, &row->href_nT);
-        if (ref != 0) {
-            count_bad(log, HS_BAD_REF, lineno);
-            report_igrf(d, lineno, h, fields, ref);
-            return 0;
-        }
-    } else {
-        if (field_number(fields, h, HS_COL_HREF, &row->href_nT, 0, log, d, lineno) != 0) {
-            return 0;
-        }
-        if (!(row->href_nT > 0.0 && row->href_nT < HS_ABSURD_HREF_NT)) {
-            return absurd(log, d, lineno, h, HS_COL_HREF, fields[h->idx[HS_COL_HREF]]);
+        pos[i] *= l->log->pos_unit_km;
+        if (!(fabs(pos[i]) < HS_ABSURD_POS_KM)) {
+            return line_absurd(l, c);
         }
     }
-    if (log->have_href_sigma) {
-        double s;
-        if (field_number(fields, h, HS_COL_HREF_SIGMA, &s, 1, log, d, lineno) != 0) {
-            return 0;
-        }
-        if (isnan(s)) {
-            s = 0.0; /* none given for this sample: the configured value applies */
-        } else if (!(s >= 0.0 && s < HS_ABSURD_SIGMA_NT)) {
-            return absurd(log, d, lineno, h, HS_COL_HREF_SIGMA, fields[h->idx[HS_COL_HREF_SIGMA]]);
-        }
-        row->href_sigma_nT = s;
+    const int ref = eci ? hs_ref_igrf_eci(year, row->unix_s, pos, &row->href_nT)
+                        : hs_ref_igrf_ecef(year, pos, &row->href_nT);
+    if (ref != 0) {
+        count_bad(l->log, HS_BAD_REF, l->lineno);
+        report_igrf(l->d, l->lineno, l->h, l->fields, ref);
+        return 0;
     }
+    return 1;
+}
 
+/* The reference magnitude: the href column, or IGRF-14 at the position. */
+static int row_reference(const line_t *l, double year, hs_log_row_t *row)
+{
+    if (!l->log->ref_from_igrf) {
+        if (line_number(l, HS_COL_HREF, &row->href_nT, 0) != 0) {
+            return 0;
+        }
+        return (row->href_nT > 0.0 && row->href_nT < HS_ABSURD_HREF_NT) ? 1 : line_absurd(l, HS_COL_HREF);
+    }
+    if (l->log->pos_source != HS_POS_GEODETIC) {
+        return row_cartesian(l, year, row);
+    }
+    double lat, lon, alt;
+    if (line_number(l, HS_COL_LAT, &lat, 0) != 0 || line_number(l, HS_COL_LON, &lon, 0) != 0 ||
+        line_number(l, HS_COL_ALT, &alt, 0) != 0) {
+        return 0;
+    }
+    if (!(fabs(lat) <= 90.0)) {
+        return line_absurd(l, HS_COL_LAT);
+    }
+    if (!(fabs(lon) <= 360.0)) {
+        return line_absurd(l, HS_COL_LON);
+    }
+    if (!(alt > HS_MIN_ALT_KM && alt < HS_ABSURD_ALT_KM)) {
+        return line_absurd(l, HS_COL_ALT);
+    }
+    const int ref = hs_ref_igrf(year, lat, lon, alt, &row->href_nT);
+    if (ref != 0) {
+        count_bad(l->log, HS_BAD_REF, l->lineno);
+        report_igrf(l->d, l->lineno, l->h, l->fields, ref);
+        return 0;
+    }
+    return 1;
+}
+
+/* The per-sample reference sigma, 0 when none is given. */
+static int row_sigma(const line_t *l, hs_log_row_t *row)
+{
+    double s;
+    if (line_number(l, HS_COL_HREF_SIGMA, &s, 1) != 0) {
+        return 0;
+    }
+    if (isnan(s)) {
+        s = 0.0; /* none given for this sample: the configured value applies */
+    } else if (!(s >= 0.0 && s < HS_ABSURD_SIGMA_NT)) {
+        return line_absurd(l, HS_COL_HREF_SIGMA);
+    }
+    row->href_sigma_nT = s;
+    return 1;
+}
+
+/* Convert one data line into a row. Returns 1 if the row is kept, 0 if skipped. */
+static int parse_row(char **fields, const header_t *h, const hs_log_options_t *opt,
+                     hs_log_t *log, diag_t *d, long lineno, sequence_t *seq, hs_log_row_t *row)
+{
+    const line_t l = {fields, h, log, d, lineno};
+    double year = NAN;
+    memset(row, 0, sizeof(*row));
+    row->line = lineno;
+    if (!row_time(&l, seq, row, &year) ||
+        !row_vector(&l, HS_COL_BX, opt->b_scale, opt->b_axis, opt->b_sign, HS_ABSURD_FIELD_NT, row->b_nT) ||
+        (log->have_duty && opt->duty_path == NULL &&
+         !row_vector(&l, HS_COL_UX, opt->duty_scale, opt->u_axis, opt->u_sign, HS_ABSURD_DUTY, row->duty)) ||
+        !row_reference(&l, year, row) || (log->have_href_sigma && !row_sigma(&l, row))) {
+        return 0;
+    }
     if (seq->have_prev && !(row->t_s > seq->prev_t)) {
         char now[32], before[32];
         snprintf(now, sizeof now, "%.6f", row->t_s);
@@ -622,7 +845,7 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
         return 0;
     }
     row->t_us = (int64_t)llround(row->t_s * HS_US_PER_S);
-    if (missing) {
+    if (isnan(row->b_nT[0]) || isnan(row->b_nT[1]) || isnan(row->b_nT[2])) {
         log->missing++;
     }
     seq->prev_t = row->t_s;
@@ -630,11 +853,286 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
     return 1;
 }
 
+/* The torquer file of --duty-log: its rows are read ahead of the
+ * magnetometer rows and each duty is held until the next one, at most
+ * opt->duty_max_age_s (hold-last-value). */
+typedef struct {
+    hs_csv_t csv;
+    hs_log_t log;      /* its own flags and counts */
+    diag_t d;
+    header_t h;
+    char **fields;
+    sequence_t seq;
+    int by_unix;       /* merged on the absolute time (else on t as in both files) */
+    int have_cur, have_next, eof;
+    double cur_key, next_key;
+    double cur[3], next[3];
+} duty_stream_t;
+
+/* A read in progress. */
+typedef struct {
+    const hs_log_options_t *opt;
+    hs_log_t *log;
+    diag_t d;
+    header_t h;
+    int have_header;
+    char **fields; /* h.nfields pointers into the current line */
+    sequence_t seq;
+    hs_log_row_cb cb;
+    void *ctx;
+    size_t passed;  /* rows through --from/--to/--where, for --decimate */
+    duty_stream_t *duty;
+} reader_t;
+
+/* Whether a parsed row passes --from, --to, --where and --decimate
+ * (counted per filter in the log). */
+static int keep_row(reader_t *r, const hs_log_row_t *row)
+{
+    const hs_log_options_t *o = r->opt;
+    hs_log_t *log = r->log;
+    if ((isfinite(o->from_t) && row->t_s < o->from_t) ||
+        (isfinite(o->from_unix) && !(row->unix_s >= o->from_unix))) {
+        log->filtered_from++;
+        return 0;
+    }
+    if ((isfinite(o->to_t) && row->t_s > o->to_t) || (isfinite(o->to_unix) && !(row->unix_s <= o->to_unix))) {
+        log->filtered_to++;
+        return 0;
+    }
+    if (r->h.have_where && !hs_where_eval(&r->h.where, r->fields)) {
+        log->filtered_where++;
+        return 0;
+    }
+    const long every = o->decimate > 1 ? o->decimate : 1;
+    if (r->passed++ % (size_t)every != 0) {
+        log->filtered_decimate++;
+        return 0;
+    }
+    return 1;
+}
+
+/* The next usable row of the duty file into next_key/next; eof at the end. */
+static hs_log_status_t duty_advance(duty_stream_t *u, const hs_log_options_t *opt)
+{
+    u->have_next = 0;
+    while (!u->eof) {
+        char *rec;
+        size_t len;
+        long lineno;
+        const int got = hs_csv_next(&u->csv, &rec, &len, &lineno);
+        if (got < 0) {
+            return HS_LOG_ERR_OPEN;
+        }
+        if (got == 0) {
+            u->eof = 1;
+            break;
+        }
+        char *s = trim(rec);
+        if (*s == '\0' || *s == '#' || has_binary(rec, len)) {
+            continue;
+        }
+        if (hs_csv_split(s, u->h.sep, u->fields, u->h.nfields) != u->h.nfields) {
+            count_bad(&u->log, HS_BAD_FIELDS, lineno);
+            report(&u->d, lineno, "wrong number of fields%s%s", "", "");
+            continue;
+        }
+        const line_t l = {u->fields, &u->h, &u->log, &u->d, lineno};
+        hs_log_row_t row;
+        double year;
+        memset(&row, 0, sizeof row);
+        if (!row_time(&l, &u->seq, &row, &year) ||
+            !row_vector(&l, HS_COL_UX, opt->duty_scale, opt->u_axis, opt->u_sign, HS_ABSURD_DUTY, row.duty)) {
+            continue;
+        }
+        const double key = u->by_unix ? row.unix_s : row.t_s;
+        const double prev = u->have_cur ? u->cur_key : -HUGE_VAL;
+        if (!(key > prev)) {
+            count_bad(&u->log, HS_BAD_TIME, lineno);
+            report(&u->d, lineno, "time not after the previous duty row's%s%s", "", "");
+            continue;
+        }
+        u->log.n++;
+        u->next_key = key;
+        memcpy(u->next, row.duty, sizeof u->next);
+        u->have_next = 1;
+        break;
+    }
+    return HS_LOG_OK;
+}
+
+/* The duty at a magnetometer row: the last duty row at or before it, if
+ * younger than the maximum age; else unknown (NaN). */
+static hs_log_status_t duty_at(reader_t *r, hs_log_row_t *row)
+{
+    duty_stream_t *u = r->duty;
+    const double key = u->by_unix ? row->unix_s : row->t_s;
+    while (u->have_next && u->next_key <= key) {
+        u->cur_key = u->next_key;
+        memcpy(u->cur, u->next, sizeof u->cur);
+        u->have_cur = 1;
+        const hs_log_status_t st = duty_advance(u, r->opt);
+        if (st != HS_LOG_OK) {
+            return st;
+        }
+    }
+    const int fresh = u->have_cur && key - u->cur_key <= r->opt->duty_max_age_s;
+    for (int i = 0; i < 3; ++i) {
+        row->duty[i] = fresh ? u->cur[i] : (double)NAN;
+    }
+    r->log->duty_unknown += !fresh;
+    return HS_LOG_OK;
+}
+
+/* Open the duty file and read its header; it needs ux,uy,uz and a time
+ * shared with the magnetometer log. */
+static hs_log_status_t duty_open(reader_t *r, duty_stream_t *u)
+{
+    const hs_log_options_t *opt = r->opt;
+    memset(u, 0, sizeof(*u));
+    u->d = (diag_t){r->d.diag, opt->duty_path, 0, opt->max_messages};
+    if (hs_csv_open(&u->csv, opt->duty_path, r->d.diag) != 0) {
+        return HS_LOG_ERR_OPEN;
+    }
+    hs_log_status_t st = HS_LOG_ERR_EMPTY;
+    char *rec;
+    size_t len;
+    long lineno;
+    int got;
+    while ((got = hs_csv_next(&u->csv, &rec, &len, &lineno)) > 0) {
+        char *s = trim(rec);
+        if (*s == '\0' || *s == '#') {
+            continue;
+        }
+        hs_log_options_t dopt = *opt;
+        dopt.where = NULL; /* --where applies to the magnetometer log */
+        st = has_binary(rec, len) ? HS_LOG_ERR_NOT_CSV : parse_header(s, &dopt, &u->h, &u->d, lineno);
+        break;
+    }
+    if (st != HS_LOG_OK) {
+        if (r->d.diag && st == HS_LOG_ERR_EMPTY) {
+            fprintf(r->d.diag, "%s: empty duty log: no header line\n", opt->duty_path);
+        }
+        return st;
+    }
+    for (int c = HS_COL_UX; c <= HS_COL_UZ; ++c) {
+        if (u->h.idx[c] < 0) {
+            missing_column(&u->d, opt, (hs_col_t)c, " of the duty log (--duty-log)");
+            header_found(&u->d, &u->h);
+            return HS_LOG_ERR_COLUMN;
+        }
+    }
+    u->log.time_source = time_source(&u->h, opt);
+    u->log.time_from_utc = (u->h.idx[HS_COL_T] < 0);
+    const int mag_abs = r->log->time_source != HS_TIME_NONE;
+    u->by_unix = mag_abs && u->log.time_source != HS_TIME_NONE;
+    if (!u->by_unix && (r->h.idx[HS_COL_T] < 0 || u->h.idx[HS_COL_T] < 0)) {
+        if (r->d.diag) {
+            fprintf(r->d.diag, "%s: the duty log and %s share no time: both need an absolute time (utc, unix, "
+                               "gps or t with --epoch) or both a column t\n",
+                    opt->duty_path, r->d.path);
+        }
+        header_found(&u->d, &u->h);
+        return HS_LOG_ERR_COLUMN;
+    }
+    u->seq = (sequence_t){NAN, 0.0, 0, u->by_unix, opt->epoch_unix};
+    u->fields = calloc(u->h.nfields, sizeof(*u->fields));
+    if (u->fields == NULL) {
+        return HS_LOG_ERR_MEMORY;
+    }
+    return duty_advance(u, opt);
+}
+
+static int duty_close(reader_t *r, duty_stream_t *u)
+{
+    r->log->duty_rows = u->log.n;
+    r->log->duty_bad = u->log.bad_total;
+    free(u->fields);
+    return hs_csv_close(&u->csv, r->opt->duty_path, r->d.diag);
+}
+
+/* The first line that is not a comment: the header. */
+static hs_log_status_t read_header(reader_t *r, char *s, long lineno)
+{
+    hs_log_status_t status = parse_header(s, r->opt, &r->h, &r->d, lineno);
+    if (status == HS_LOG_OK) {
+        status = check_columns(&r->h, r->opt, r->log, &r->d);
+    }
+    if (status == HS_LOG_OK) {
+        r->fields = calloc(r->h.nfields, sizeof(*r->fields));
+        status = (r->fields != NULL) ? HS_LOG_OK : HS_LOG_ERR_MEMORY;
+    }
+    r->log->sep = r->h.sep;
+    /* the absolute time is required where the time, the reference, --from/--to
+     * as UTC or the merge with the duty log are based on it */
+    r->seq.need_abs = r->log->time_from_utc || r->log->ref_from_igrf || isfinite(r->opt->from_unix) ||
+                      isfinite(r->opt->to_unix);
+    r->seq.epoch = r->opt->epoch_unix;
+    if (status == HS_LOG_OK && r->opt->duty_path != NULL) {
+        status = duty_open(r, r->duty);
+        r->seq.need_abs = r->seq.need_abs || r->duty->by_unix;
+    }
+    r->have_header = (status == HS_LOG_OK);
+    return status;
+}
+
+/* One record of the file (len bytes, a BOM already removed). */
+static hs_log_status_t read_line(reader_t *r, char *line, size_t len, long lineno)
+{
+    if (has_binary(line, len)) {
+        if (!r->have_header) {
+            if (r->d.diag) {
+                fprintf(r->d.diag, "%s:%ld: not a CSV log: binary data\n", r->d.path, lineno);
+            }
+            return HS_LOG_ERR_NOT_CSV;
+        }
+        count_bad(r->log, HS_BAD_NUMBER, lineno);
+        report(&r->d, lineno, "binary data%s%s", "", "");
+        return HS_LOG_OK;
+    }
+    char *s = trim(line);
+    if (*s == '\0' || *s == '#') {
+        return HS_LOG_OK;
+    }
+    if (!r->have_header) {
+        return read_header(r, s, lineno);
+    }
+    size_t n = hs_csv_split(s, r->h.sep, r->fields, r->h.nfields);
+    if (n != r->h.nfields) {
+        char got[32], want[32];
+        snprintf(got, sizeof got, "%zu", n);
+        snprintf(want, sizeof want, "%zu", r->h.nfields);
+        count_bad(r->log, HS_BAD_FIELDS, lineno);
+        report(&r->d, lineno, "%s fields where the header has %s", got, want);
+        return HS_LOG_OK;
+    }
+    hs_log_row_t row;
+    if (!parse_row(r->fields, &r->h, r->opt, r->log, &r->d, lineno, &r->seq, &row) || !keep_row(r, &row)) {
+        return HS_LOG_OK;
+    }
+    if (r->duty != NULL) {
+        const hs_log_status_t st = duty_at(r, &row);
+        if (st != HS_LOG_OK) {
+            return st;
+        }
+    }
+    if (r->cb(r->ctx, &row) != 0) {
+        return HS_LOG_ERR_MEMORY;
+    }
+    if (r->log->n == 0) {
+        r->log->unix_first_s = row.unix_s;
+    }
+    r->log->unix_last_s = row.unix_s;
+    r->log->n++;
+    return HS_LOG_OK;
+}
+
 hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_log_t *log,
                             hs_log_row_cb cb, void *ctx, FILE *diag)
 {
+    static duty_stream_t duty; /* a header with its compiled filter: off the stack */
     memset(log, 0, sizeof(*log));
-    diag_t d = {diag, path, 0, opt->max_messages};
+    log->unix_first_s = NAN;
+    log->unix_last_s = NAN;
     for (int i = 0; i < 3; ++i) {
         if (opt->b_axis[i] < 0 || opt->b_axis[i] > 2 || opt->u_axis[i] < 0 || opt->u_axis[i] > 2) {
             if (diag) {
@@ -643,110 +1141,54 @@ hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_lo
             return HS_LOG_ERR_OPTION;
         }
     }
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) {
-        if (diag) {
-            fprintf(diag, "%s: cannot open: %s\n", path, strerror(errno));
-        }
+    hs_csv_t csv;
+    if (hs_csv_open(&csv, path, diag) != 0) {
         return HS_LOG_ERR_OPEN;
     }
-    struct stat st;
-    if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
-        if (diag) {
-            fprintf(diag, "%s: is a directory, not a log file\n", path);
-        }
-        fclose(f);
-        return HS_LOG_ERR_OPEN;
-    }
-    char *line = NULL;
-    size_t linecap = 0;
-    ssize_t len;
+    log->gzip = csv.gzip;
+    static reader_t r; /* the header holds the compiled --where: off the stack */
+    memset(&r, 0, sizeof r);
+    r.opt = opt;
+    r.log = log;
+    r.d = (diag_t){diag, path, 0, opt->max_messages};
+    r.seq = (sequence_t){NAN, 0.0, 0, 0, NAN};
+    r.cb = cb;
+    r.ctx = ctx;
+    memset(&duty, 0, sizeof duty);
+    r.duty = opt->duty_path != NULL ? &duty : NULL;
+    char *rec = NULL;
+    size_t len = 0;
     long lineno = 0;
-    int have_header = 0;
-    header_t h;
-    char **fields = NULL;
     hs_log_status_t status = HS_LOG_OK;
-    sequence_t seq = {NAN, 0.0, 0};
-
-    while ((len = getline(&line, &linecap, f)) >= 0) {
-        ++lineno;
-        if (lineno == 1 && len >= 3 && (unsigned char)line[0] == 0xEF &&
-            (unsigned char)line[1] == 0xBB && (unsigned char)line[2] == 0xBF) {
-            /* a UTF-8 byte-order mark, as spreadsheet exports write it */
-            memmove(line, line + 3, (size_t)len - 2);
-            len -= 3;
-        }
-        if (has_binary(line, (size_t)len)) {
-            if (!have_header) {
-                if (diag) {
-                    fprintf(diag, "%s:%ld: not a CSV log: binary data\n", path, lineno);
-                }
-                status = HS_LOG_ERR_NOT_CSV;
-                break;
-            }
-            count_bad(log, HS_BAD_NUMBER, lineno);
-            report(&d, lineno, "binary data%s%s", "", "");
-            continue;
-        }
-        char *s = trim(line);
-        if (*s == '\0' || *s == '#') {
-            continue;
-        }
-        if (!have_header) {
-            status = parse_header(s, opt, &h, &d, lineno);
-            if (status == HS_LOG_OK) {
-                status = check_columns(&h, opt, log, &d);
-            }
-            if (status != HS_LOG_OK) {
-                break;
-            }
-            fields = calloc(h.nfields, sizeof(*fields));
-            if (fields == NULL) {
-                status = HS_LOG_ERR_MEMORY;
-                break;
-            }
-            have_header = 1;
-            continue;
-        }
-        int more = 0;
-        size_t n = split(s, fields, h.nfields, &more);
-        if (n != h.nfields) {
-            char got[32], want[32];
-            snprintf(got, sizeof got, "%zu", n);
-            snprintf(want, sizeof want, "%zu", h.nfields);
-            count_bad(log, HS_BAD_FIELDS, lineno);
-            report(&d, lineno, "%s fields where the header has %s", got, want);
-            continue;
-        }
-        hs_log_row_t row;
-        if (parse_row(fields, &h, opt, log, &d, lineno, &seq, &row)) {
-            if (cb(ctx, &row) != 0) {
-                status = HS_LOG_ERR_MEMORY;
-                break;
-            }
-            log->n++;
-        }
+    int got = 0;
+    while (status == HS_LOG_OK && (got = hs_csv_next(&csv, &rec, &len, &lineno)) > 0) {
+        status = read_line(&r, rec, len, lineno);
     }
-    log->lines = lineno;
-    if (status == HS_LOG_OK && ferror(f)) {
+    log->lines = csv.lines;
+    if (status == HS_LOG_OK && got < 0) {
         if (diag) {
-            fprintf(diag, "%s:%ld: read error: %s\n", path, lineno + 1, strerror(errno));
+            fprintf(diag, "%s:%ld: read error: %s\n", path, csv.lines + 1, strerror(errno));
         }
         status = HS_LOG_ERR_OPEN;
     }
-    if (status == HS_LOG_OK && !have_header) {
+    const int close_failed = hs_csv_close(&csv, path, diag) != 0;
+    if (status == HS_LOG_OK && !r.have_header && !close_failed) {
         if (diag) {
             fprintf(diag, "%s: empty log: no header line%s\n", path,
-                    lineno > 0 ? " (only comments or blank lines)" : "");
+                    log->lines > 0 ? " (only comments or blank lines)" : "");
         }
         status = HS_LOG_ERR_EMPTY;
     }
     if (status == HS_LOG_ERR_MEMORY && diag) {
         fprintf(diag, "%s:%ld: out of memory (or of space for the temporary copy of the rows)\n", path, lineno);
     }
-    free(fields);
-    free(line);
-    fclose(f);
+    if (r.duty != NULL && r.duty->csv.f != NULL && duty_close(&r, r.duty) != 0 && status == HS_LOG_OK) {
+        status = HS_LOG_ERR_OPEN;
+    }
+    free(r.fields);
+    if (close_failed) {
+        status = HS_LOG_ERR_OPEN; /* a corrupt gzip: what was read is not the log */
+    }
     if (status != HS_LOG_OK) {
         log->n = 0;
     }

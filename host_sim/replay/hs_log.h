@@ -41,6 +41,14 @@ typedef enum {
     HS_COL_LAT,
     HS_COL_LON,
     HS_COL_ALT,
+    HS_COL_UNIX,   /* Unix seconds (UTC, no leap seconds) */
+    HS_COL_GPS,    /* GPS seconds since 1980-01-06T00:00:00Z (leap seconds counted) */
+    HS_COL_ECEF_X, /* position, Earth-fixed (km; m with a [m] unit or --pos-unit m) */
+    HS_COL_ECEF_Y,
+    HS_COL_ECEF_Z,
+    HS_COL_ECI_X,  /* position, inertial J2000-like frame (ECEF rotated by GMST, docs/replay.md) */
+    HS_COL_ECI_Y,
+    HS_COL_ECI_Z,
     HS_COL_COUNT
 } hs_col_t;
 
@@ -50,6 +58,22 @@ typedef enum {
     HS_REF_HREF,     /* the href column */
     HS_REF_IGRF      /* IGRF-14 at lat/lon/alt/utc */
 } hs_ref_mode_t;
+
+/* Where the absolute (UTC) time of a row comes from, in this order of
+ * preference when several columns exist. */
+typedef enum {
+    HS_TIME_NONE = 0, /* no absolute time: t only */
+    HS_TIME_UTC,      /* the utc column (ISO 8601) */
+    HS_TIME_UNIX,     /* the unix column */
+    HS_TIME_GPS,      /* the gps column */
+    HS_TIME_EPOCH     /* t + --epoch */
+} hs_time_src_t;
+
+/* Where the position for IGRF-14 comes from, in this order of preference. */
+typedef enum { HS_POS_NONE = 0, HS_POS_GEODETIC, HS_POS_ECEF, HS_POS_ECI } hs_pos_src_t;
+
+/* Default of --duty-max-age (s): a held torquer duty older than this is unknown. */
+#define HS_DEFAULT_DUTY_MAX_AGE_S 60.0
 
 /* Kinds of skipped lines. */
 typedef enum {
@@ -85,6 +109,16 @@ typedef struct {
     int u_sign[3];
     hs_ref_mode_t ref;
     int max_messages;                /* diagnostics printed per read before going quiet (default 20) */
+    /* telemetry as it comes (issue 19): */
+    char sep;                        /* field separator; 0: from the header (',' ';' or tab) */
+    double epoch_unix;               /* --epoch: Unix time of t = 0, NAN if none */
+    double pos_unit_km;              /* km per unit of ecef_/eci_ columns; 0: the header's [m]/[km], else km */
+    const char *duty_path;           /* --duty-log: torquer telemetry in its own file (merged), or NULL */
+    double duty_max_age_s;           /* --duty-max-age: a held duty older than this is unknown */
+    double from_t, to_t;             /* --from/--to in seconds of t (NAN: none) */
+    double from_unix, to_unix;       /* --from/--to as UTC (NAN: none) */
+    const char *where;               /* --where EXPR, or NULL */
+    long decimate;                   /* --decimate N: keep one row in N (1: all) */
 } hs_log_options_t;
 
 /* One usable line of the log, after mapping, scaling and axis permutation. */
@@ -96,6 +130,7 @@ typedef struct {
     double duty[3];      /* 0 when the log has no duty columns */
     double href_nT;
     double href_sigma_nT; /* 0: none given */
+    double unix_s;        /* absolute time (Unix seconds), NAN if the log has none */
 } hs_log_row_t;
 
 typedef struct {
@@ -111,6 +146,17 @@ typedef struct {
     size_t bad[HS_BAD_COUNT];
     size_t bad_total;
     long first_bad_line[HS_BAD_COUNT];
+    /* telemetry as it comes (issue 19): */
+    char sep;                  /* the separator used */
+    int gzip;                  /* the log was gzip-compressed */
+    int time_source;           /* hs_time_src_t of the absolute time */
+    int pos_source;            /* hs_pos_src_t of the IGRF position */
+    double pos_unit_km;        /* km per unit of the ecef_/eci_ columns */
+    double unix_first_s, unix_last_s; /* absolute time of the first and last kept row, NAN if none */
+    size_t filtered_from, filtered_to, filtered_where, filtered_decimate; /* rows left out, per filter */
+    size_t duty_rows;          /* --duty-log: rows of the duty file read */
+    size_t duty_unknown;       /* --duty-log: kept rows with no duty (none yet, or older than the max age) */
+    size_t duty_bad;           /* --duty-log: bad lines of the duty file */
 } hs_log_t;
 
 void hs_log_options_default(hs_log_options_t *opt);
@@ -144,6 +190,19 @@ hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_lo
 /* |H| (nT) from IGRF-14 at a geodetic position and a decimal year. 0, or
  * the (negative) magcal status of IGRF-14's refusal (MAGCAL_IGRF_ERR_*). */
 int hs_ref_igrf(double year, double lat_deg, double lon_deg, double alt_km, double *href_nT);
+/* The same at an ECEF position (km), by magcal_igrf_ecef. */
+int hs_ref_igrf_ecef(double year, const double pos_km[3], double *href_nT);
+/* The same at an inertial position (km) at Unix time unix_s: ECEF =
+ * Rz(-GMST) ECI, GMST of IAU 1982 with UT1 = UTC (the generator's). */
+int hs_ref_igrf_eci(double year, double unix_s, const double pos_km[3], double *href_nT);
+
+/* Unix seconds of GPS seconds (since 1980-01-06T00:00:00Z, leap seconds
+ * counted: GPS - UTC is 18 s since 2017). 0, or -1 if not finite. */
+int hs_gps_to_unix(double gps_s, double *unix_s);
+/* GPS seconds of Unix seconds. */
+double hs_unix_to_gps(double unix_s);
+/* Format Unix seconds as ISO 8601 UTC with milliseconds into buf. */
+void hs_format_utc(double unix_s, char *buf, size_t size);
 
 /* Parse an ISO 8601 UTC time ("2017-06-23T07:02:55.000Z", also with a space
  * instead of T, without a zone, with an offset; see hs_time.h) into seconds

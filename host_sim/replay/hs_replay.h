@@ -55,6 +55,7 @@ typedef struct {
     /* storage of the tokens read from options files (freed by hs_replay_opts_free) */
     char **owned;
     size_t n_owned;
+    long every;             /* --every N: one row in N of estimates.csv (0 or 1: all) */
 } hs_replay_opts_t;
 
 /* Exit statuses of hs_cmd_replay. */
@@ -226,6 +227,12 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
 int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *res);
 void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
                              const hs_replay_result_t *res);
+/* hs_replay_tlm.c: the telemetry options (--duty-log, --epoch, --from, --where,
+ * --every, ...; 0 or -1 after a message), their help, and their part of
+ * summary.json (time span in UTC, filters, covariance, options in effect). */
+int hs_replay_tlm_option(hs_replay_opts_t *o, const char *name, const char *v, FILE *err);
+void hs_replay_tlm_help(FILE *out);
+void hs_replay_tlm_summary(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log, const hs_replay_result_t *res);
 /* The plots (gnuplot, from estimates.csv and residuals.csv in out_dir).
  * Returns the number of PNGs written, -1 if gnuplot failed. */
 int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err);

@@ -185,6 +185,7 @@ void hs_replay_print_help(FILE *out)
             (double)c.k_rw_nT_sqrt_s, (double)c.gate_nis, sqrt((double)c.gate_nis),
             (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
             (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START);
+    hs_replay_tlm_help(out);
 }
 
 /* ---- parsing helpers ---------------------------------------------------- */
@@ -377,6 +378,12 @@ static int opt_axes(hs_replay_opts_t *o, const char *name, const char *v, FILE *
     return 0;
 }
 
+/* The telemetry options: hs_replay_tlm.c. */
+static int opt_telemetry(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    return hs_replay_tlm_option(o, name, v, err);
+}
+
 static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
     if (strcmp(v, "auto") == 0) {
@@ -443,6 +450,16 @@ static const opt_t options[] = {
     HANDLER("--axes", opt_axes),
     HANDLER("--duty-axes", opt_axes),
     HANDLER("--ref", opt_ref),
+    HANDLER("--duty-log", opt_telemetry),
+    HANDLER("--duty-max-age", opt_telemetry),
+    HANDLER("--epoch", opt_telemetry),
+    HANDLER("--pos-unit", opt_telemetry),
+    HANDLER("--sep", opt_telemetry),
+    HANDLER("--from", opt_telemetry),
+    HANDLER("--to", opt_telemetry),
+    HANDLER("--where", opt_telemetry),
+    HANDLER("--decimate", opt_telemetry),
+    HANDLER("--every", opt_telemetry),
 };
 
 /* Parse v into the double at field if it obeys the option's rule. */

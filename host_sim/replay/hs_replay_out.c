@@ -269,6 +269,7 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
         json_truth(f, o, res);
     }
     json_batch(f, res);
+    hs_replay_tlm_summary(f, o, log, res);
     fprintf(f, ",\n  \"run_time_s\": ");
     hs_json_num(f, res->run_time_s);
     fprintf(f, "\n}\n");

@@ -86,6 +86,109 @@ static void state_panel(FILE *g, const hs_replay_result_t *res, int i, const cha
           res->have_truth ? res->truth[i] : (double)NAN);
 }
 
+/* residual.png: |B| - href before and after. */
+static void plot_residuals(FILE *g, const hs_replay_result_t *res, const char *x)
+{
+    fprintf(g, "set terminal pngcairo size 1200,800 font ',11'\nset output 'residual.png'\n");
+    fprintf(g, "set multiplot layout 2,1 title '|B| - |H| before and after calibration (RMS over "
+               "valid samples: raw %.0f nT, final %.0f nT)'\n",
+            res->rms_raw, res->rms_final);
+    fprintf(g, "set title 'raw reading'\nset ylabel '|B_{raw}| - href (nT)'\n");
+    fprintf(g, "plot 'residuals.csv' using (%s):%d with points pt 7 ps 0.4 lc rgb '#969696' "
+               "title 'raw'\n",
+            x, RES_COL_RAW);
+    fprintf(g, "set title 'calibrated with the final estimate'\nset ylabel '|B_{cal}| - href (nT)'\n");
+    fprintf(g, "set key outside top center horizontal noopaque nobox\n");
+    fprintf(g,
+            "plot 'residuals.csv' using (%s):($%d==1&&$%d==0?$%d:NaN) with points pt 7 ps 0.4 lc "
+            "rgb '#08519c' title 'used by the filter', \\\n"
+            "     '' using (%s):($%d==1&&$%d==1?$%d:NaN) with points pt 5 ps 0.6 lc rgb '#fd8d3c' "
+            "title 'used, but beyond the gate with the final estimate', \\\n"
+            "     '' using (%s):($%d==1?NaN:$%d) with points pt 6 ps 0.8 lc rgb '#cb181d' "
+            "title 'rejected by the filter'\n",
+            x, RES_COL_USED, RES_COL_FLAGGED, RES_COL_FINAL, x, RES_COL_USED, RES_COL_FLAGGED,
+            RES_COL_FINAL, x, RES_COL_USED, RES_COL_FINAL);
+    fprintf(g, "unset multiplot\nset key inside top right opaque box vertical\n");
+
+}
+
+/* innovation.png: the normalised innovation and the online residual. */
+static void plot_innovation(FILE *g, const hs_replay_result_t *res, const char *x)
+{
+    fprintf(g, "set output 'innovation.png'\n");
+    fprintf(g, "set multiplot layout 2,1 title 'Innovation: the filter against each new sample'\n");
+    fprintf(g, "set title 'normalised innovation (innovation / its predicted sigma); gate at "
+               "+/- %.1f'\nset ylabel 'normalised innovation (-)'\n",
+            sqrt((double)res->cfg.gate_nis));
+    fprintf(g,
+            "set key outside top center horizontal noopaque nobox\ng = %.6g\nplot 'residuals.csv' using (%s):($%d==1?$%d:NaN) with points pt 7 ps 0.4 "
+            "lc rgb '#08519c' title 'used', \\\n"
+            "     '' using (%s):($%d==1?NaN:$%d) with points pt 6 ps 0.8 lc rgb '#cb181d' title "
+            "'rejected', \\\n"
+            "     g with lines dt 2 lc rgb 'black' title 'gate', -g with lines dt 2 lc rgb 'black' "
+            "notitle\n",
+            sqrt((double)res->cfg.gate_nis), x, RES_COL_USED, RES_COL_NINNOV, x, RES_COL_USED,
+            RES_COL_NINNOV);
+    fprintf(g, "set key inside top right opaque box vertical\n");
+    fprintf(g, "set title 'online residual: the estimate available before each sample'\n"
+               "set ylabel '|B_{cal}| - href (nT)'\n");
+    fprintf(g, "plot 'residuals.csv' using (%s):%d with points pt 7 ps 0.4 lc rgb '#238b45' "
+               "title 'online'\n",
+            x, RES_COL_ONLINE);
+    fprintf(g, "unset multiplot\n");
+
+}
+
+/* bias.png, D.png and (models 12, 18) K.png. Returns the number of PNGs. */
+static int plot_states(FILE *g, const hs_replay_result_t *res, int every, const char *x)
+{
+    /* bias */
+    fprintf(g, "set terminal pngcairo size 1200,900 font ',11'\nset output 'bias.png'\n");
+    fprintf(g, "set multiplot layout 3,1 title 'Bias estimate with its 3-sigma band'\n");
+    const char *axes = "xyz";
+    for (int i = 0; i < 3; ++i) {
+        char title[64];
+        snprintf(title, sizeof title, "bias b_%c", axes[i]);
+        state_panel(g, res, i, title, "nT", EST_COL_STATE0 + i, EST_COL_SIGMA0 + i, every, x, 1.0);
+    }
+    fprintf(g, "unset multiplot\n");
+
+    /* D */
+    fprintf(g, "set terminal pngcairo size 1400,900 font ',10'\nset output 'D.png'\n");
+    fprintf(g, "set multiplot layout 2,3 title 'Scale and non-orthogonality D (10^{-3}) with "
+               "the 3-sigma band'\n");
+    static const char *const dn[6] = {"D11", "D22", "D33", "D12", "D13", "D23"};
+    for (int i = 0; i < 6; ++i) {
+        state_panel(g, res, 3 + i, dn[i], "10^{-3}", EST_COL_STATE0 + 3 + i,
+                    EST_COL_SIGMA0 + 3 + i, every, x, 1000.0);
+    }
+    fprintf(g, "unset multiplot\n");
+
+    int n_png = 4;
+    if (res->model != MAGCAL_MODEL_9) {
+        fprintf(g, "set terminal pngcairo size 1400,%d font ',10'\nset output 'K.png'\n",
+                res->model == MAGCAL_MODEL_18 ? 1000 : 900);
+        fprintf(g, "set multiplot layout %s title 'Torquer coupling K (nT per unit duty; row = "
+                   "sensor axis, column = coil) with the 3-sigma band'\n",
+                res->model == MAGCAL_MODEL_18 ? "3,3" : "3,1");
+        for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) {
+                if (res->model == MAGCAL_MODEL_12 && r != c) {
+                    continue;
+                }
+                char title[32];
+                snprintf(title, sizeof title, "K%d%d", r + 1, c + 1);
+                int state = (res->model == MAGCAL_MODEL_12) ? 9 + r : 9 + 3 * r + c;
+                state_panel(g, res, state, title, "nT per duty", EST_COL_STATE0 + 9 + 3 * r + c,
+                            EST_COL_SIGMA0 + 9 + 3 * r + c, every, x, 1.0);
+            }
+        }
+        fprintf(g, "unset multiplot\n");
+        ++n_png;
+    }
+    return n_png;
+}
+
 /* `gnuplot plots.gp` in out_dir, output to plots.log there. Returns its
  * exit status, HS_EXEC_FAILED when it cannot be started, -1 on another error. */
 static int run_gnuplot(const char *out_dir)
@@ -140,95 +243,9 @@ int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err
     fprintf(g, "set datafile separator ','\nset datafile columnheaders\n");
     fprintf(g, "set grid\nset key top right opaque box\nset xlabel '%s'\n", xlabel);
 
-    /* residuals before and after */
-    fprintf(g, "set terminal pngcairo size 1200,800 font ',11'\nset output 'residual.png'\n");
-    fprintf(g, "set multiplot layout 2,1 title '|B| - |H| before and after calibration (RMS over "
-               "valid samples: raw %.0f nT, final %.0f nT)'\n",
-            res->rms_raw, res->rms_final);
-    fprintf(g, "set title 'raw reading'\nset ylabel '|B_{raw}| - href (nT)'\n");
-    fprintf(g, "plot 'residuals.csv' using (%s):%d with points pt 7 ps 0.4 lc rgb '#969696' "
-               "title 'raw'\n",
-            x, RES_COL_RAW);
-    fprintf(g, "set title 'calibrated with the final estimate'\nset ylabel '|B_{cal}| - href (nT)'\n");
-    fprintf(g, "set key outside top center horizontal noopaque nobox\n");
-    fprintf(g,
-            "plot 'residuals.csv' using (%s):($%d==1&&$%d==0?$%d:NaN) with points pt 7 ps 0.4 lc "
-            "rgb '#08519c' title 'used by the filter', \\\n"
-            "     '' using (%s):($%d==1&&$%d==1?$%d:NaN) with points pt 5 ps 0.6 lc rgb '#fd8d3c' "
-            "title 'used, but beyond the gate with the final estimate', \\\n"
-            "     '' using (%s):($%d==1?NaN:$%d) with points pt 6 ps 0.8 lc rgb '#cb181d' "
-            "title 'rejected by the filter'\n",
-            x, RES_COL_USED, RES_COL_FLAGGED, RES_COL_FINAL, x, RES_COL_USED, RES_COL_FLAGGED,
-            RES_COL_FINAL, x, RES_COL_USED, RES_COL_FINAL);
-    fprintf(g, "unset multiplot\nset key inside top right opaque box vertical\n");
-
-    /* online residual and innovation */
-    fprintf(g, "set output 'innovation.png'\n");
-    fprintf(g, "set multiplot layout 2,1 title 'Innovation: the filter against each new sample'\n");
-    fprintf(g, "set title 'normalised innovation (innovation / its predicted sigma); gate at "
-               "+/- %.1f'\nset ylabel 'normalised innovation (-)'\n",
-            sqrt((double)res->cfg.gate_nis));
-    fprintf(g,
-            "set key outside top center horizontal noopaque nobox\ng = %.6g\nplot 'residuals.csv' using (%s):($%d==1?$%d:NaN) with points pt 7 ps 0.4 "
-            "lc rgb '#08519c' title 'used', \\\n"
-            "     '' using (%s):($%d==1?NaN:$%d) with points pt 6 ps 0.8 lc rgb '#cb181d' title "
-            "'rejected', \\\n"
-            "     g with lines dt 2 lc rgb 'black' title 'gate', -g with lines dt 2 lc rgb 'black' "
-            "notitle\n",
-            sqrt((double)res->cfg.gate_nis), x, RES_COL_USED, RES_COL_NINNOV, x, RES_COL_USED,
-            RES_COL_NINNOV);
-    fprintf(g, "set key inside top right opaque box vertical\n");
-    fprintf(g, "set title 'online residual: the estimate available before each sample'\n"
-               "set ylabel '|B_{cal}| - href (nT)'\n");
-    fprintf(g, "plot 'residuals.csv' using (%s):%d with points pt 7 ps 0.4 lc rgb '#238b45' "
-               "title 'online'\n",
-            x, RES_COL_ONLINE);
-    fprintf(g, "unset multiplot\n");
-
-    /* bias */
-    fprintf(g, "set terminal pngcairo size 1200,900 font ',11'\nset output 'bias.png'\n");
-    fprintf(g, "set multiplot layout 3,1 title 'Bias estimate with its 3-sigma band'\n");
-    const char *axes = "xyz";
-    for (int i = 0; i < 3; ++i) {
-        char title[64];
-        snprintf(title, sizeof title, "bias b_%c", axes[i]);
-        state_panel(g, res, i, title, "nT", EST_COL_STATE0 + i, EST_COL_SIGMA0 + i, every, x, 1.0);
-    }
-    fprintf(g, "unset multiplot\n");
-
-    /* D */
-    fprintf(g, "set terminal pngcairo size 1400,900 font ',10'\nset output 'D.png'\n");
-    fprintf(g, "set multiplot layout 2,3 title 'Scale and non-orthogonality D (10^{-3}) with "
-               "the 3-sigma band'\n");
-    static const char *const dn[6] = {"D11", "D22", "D33", "D12", "D13", "D23"};
-    for (int i = 0; i < 6; ++i) {
-        state_panel(g, res, 3 + i, dn[i], "10^{-3}", EST_COL_STATE0 + 3 + i,
-                    EST_COL_SIGMA0 + 3 + i, every, x, 1000.0);
-    }
-    fprintf(g, "unset multiplot\n");
-
-    int n_png = 4;
-    if (res->model != MAGCAL_MODEL_9) {
-        fprintf(g, "set terminal pngcairo size 1400,%d font ',10'\nset output 'K.png'\n",
-                res->model == MAGCAL_MODEL_18 ? 1000 : 900);
-        fprintf(g, "set multiplot layout %s title 'Torquer coupling K (nT per unit duty; row = "
-                   "sensor axis, column = coil) with the 3-sigma band'\n",
-                res->model == MAGCAL_MODEL_18 ? "3,3" : "3,1");
-        for (int r = 0; r < 3; ++r) {
-            for (int c = 0; c < 3; ++c) {
-                if (res->model == MAGCAL_MODEL_12 && r != c) {
-                    continue;
-                }
-                char title[32];
-                snprintf(title, sizeof title, "K%d%d", r + 1, c + 1);
-                int state = (res->model == MAGCAL_MODEL_12) ? 9 + r : 9 + 3 * r + c;
-                state_panel(g, res, state, title, "nT per duty", EST_COL_STATE0 + 9 + 3 * r + c,
-                            EST_COL_SIGMA0 + 9 + 3 * r + c, every, x, 1.0);
-            }
-        }
-        fprintf(g, "unset multiplot\n");
-        ++n_png;
-    }
+    plot_residuals(g, res, x);
+    plot_innovation(g, res, x);
+    const int n_png = plot_states(g, res, every, x);
     fprintf(g, "unset output\n");
     fclose(g);
 

@@ -8,6 +8,10 @@ set(_rt_inc ${PROJECT_SOURCE_DIR}/host_sim ${CMAKE_CURRENT_SOURCE_DIR})
 # The log reader: format, mapping, scaling, every kind of bad input.
 magcal_add_test(NAME replay_reader SOURCES test_reader.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
+# Telemetry as it comes (issue 19): quoting, separators, units, times,
+# ECEF/ECI, the duty log merge, row filters, stdin and gzip.
+magcal_add_test(NAME replay_telemetry SOURCES test_telemetry.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
 # The command: exit codes, outputs, options files, bad lines end to end.
 magcal_add_test(NAME replay_cli SOURCES test_cli.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)
@@ -29,7 +33,7 @@ if(TARGET replay_exe_f64)
   target_compile_definitions(replay_exe_f64 PRIVATE HOSTSIM_EXE="$<TARGET_FILE:host_sim>")
   add_dependencies(replay_exe_f64 host_sim)
 endif()
-foreach(t replay_reader replay_cli replay_skcube replay_hostile replay_store)
+foreach(t replay_reader replay_telemetry replay_cli replay_skcube replay_hostile replay_store)
   if(TARGET ${t}_f64)
     target_include_directories(${t}_f64 PRIVATE ${_rt_inc})
   endif()
