@@ -8,7 +8,7 @@
 # install rules in a sub-build), and on soft-float targets libm was linked
 # through magcal's target (sqrtf in the image; the toolchain file adds no -lm).
 #   -DSRC= -DWORK= -DCPU=cortex-m4f|cortex-m0plus -DGENERATOR= [-DFETCH=git]
-file(REMOVE_RECURSE ${WORK})
+file(REMOVE_RECURSE ${WORK} ${WORK}-nolibm)
 set(fw ${CMAKE_CURRENT_LIST_DIR}/firmware)
 function(run)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
@@ -48,6 +48,17 @@ if(CPU STREQUAL "cortex-m0plus")
   run(arm-none-eabi-nm ${WORK}/firmware.elf)
   if(NOT last_out MATCHES " T sqrtf")
     message(FATAL_ERROR "no sqrtf from libm in the soft-float image")
+  endif()
+  # The control: without libm the same link fails as the issue describes,
+  # so the success above is the detection's doing.
+  if(NOT FETCH STREQUAL "git")
+    run(${CMAKE_COMMAND} -S ${fw} -B ${WORK}-nolibm -G ${GENERATOR} -DCMAKE_BUILD_TYPE=Release
+        -DCMAKE_TOOLCHAIN_FILE=${fw}/toolchain-${CPU}.cmake -DBOARD_LDSCRIPT=${board} ${fetch} -DMAGCAL_LINK_LIBM=OFF)
+    execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK}-nolibm -j2 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
+    if(rc EQUAL 0 OR NOT out MATCHES "undefined reference to `sqrtf'")
+      message(FATAL_ERROR "with MAGCAL_LINK_LIBM=OFF the M0+ link did not fail on sqrtf (rc ${rc}):\n${out}")
+    endif()
+    message(STATUS "control: MAGCAL_LINK_LIBM=OFF fails with undefined reference to sqrtf, as it must")
   endif()
 endif()
 run(qemu-system-arm -M ${machine} -nographic -monitor none -serial none
