@@ -16,6 +16,7 @@ add_library(hostsim_replay STATIC
   hs_replay_tlm.c
   hs_replay_report.c
   hs_replay_plot.c
+  hs_replay_html.c
   hs_replay.c)
 target_include_directories(hostsim_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # hostsim_scenario: the generator's Earth rotation (hs_gmst_rad) for ECI positions

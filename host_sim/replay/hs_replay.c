@@ -163,12 +163,16 @@ static int write_outputs(replay_cmd_t *c)
         fprintf(stderr, "replay: cannot write %s\n", c->p_sum);
         return HS_EXIT_OUTPUT;
     }
-    const int n_png = o->plots ? hs_replay_plot(o->out_dir, &c->res, stderr) : 0;
+    const int n_png = o->plots ? hs_replay_plot(o, &c->log, &c->rows, &c->pts, &c->res, stderr) : 0;
+    if (hs_replay_write_html(o, &c->log, &c->res) != 0) {
+        fprintf(stderr, "replay: cannot write %s/report.html\n", o->out_dir);
+        return HS_EXIT_OUTPUT;
+    }
     if (!o->quiet) {
         hs_replay_print_summary(stdout, o, &c->log, &c->res);
-        printf("\n  outputs in %s/: summary.json estimates.csv residuals.csv", o->out_dir);
+        printf("\n  outputs in %s/: summary.json estimates.csv residuals.csv report.html", o->out_dir);
         if (n_png > 0) {
-            printf(" residual.png innovation.png bias.png D.png%s", c->res.model != MAGCAL_MODEL_9 ? " K.png" : "");
+            printf(" and %d figures (PNG)", n_png);
         }
         printf("\n  (%zu samples in %.2f s)\n", c->res.samples, c->res.run_time_s);
     }

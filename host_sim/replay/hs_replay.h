@@ -233,8 +233,17 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
 int hs_replay_tlm_option(hs_replay_opts_t *o, const char *name, const char *v, FILE *err);
 void hs_replay_tlm_help(FILE *out);
 void hs_replay_tlm_summary(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log, const hs_replay_result_t *res);
-/* The plots (gnuplot, from estimates.csv and residuals.csv in out_dir).
- * Returns the number of PNGs written, -1 if gnuplot failed. */
-int hs_replay_plot(const char *out_dir, const hs_replay_result_t *res, FILE *err);
+/* The figures (hs_replay_plot.c, gnuplot) in o->out_dir, from the row and
+ * point stores of the run and estimates.csv there. Returns the number of
+ * PNGs written, -1 if gnuplot failed. */
+#define HS_REPLAY_N_FIGURES 9
+int hs_replay_plot(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
+                   const hs_replay_result_t *res, FILE *err);
+/* File name and caption of figure k (0..HS_REPLAY_N_FIGURES-1), or NULL. */
+const char *hs_replay_figure_file(int k);
+const char *hs_replay_figure_caption(int k);
+/* report.html in o->out_dir (hs_replay_html.c): the summary table and the
+ * figures written by this run, embedded (base64 PNG). 0 or -1. */
+int hs_replay_write_html(const hs_replay_opts_t *o, const hs_log_t *log, const hs_replay_result_t *res);
 
 #endif

@@ -64,4 +64,18 @@ if(TARGET hostsim_scenario)
   if(TARGET replay_shapes_f64)
     target_include_directories(replay_shapes_f64 PRIVATE ${_rt_inc})
   endif()
+  # report.html: self-contained, the table, every figure embedded byte for byte.
+  magcal_add_test(NAME replay_html SOURCES test_html.c rt_util.c rt_generate.c
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 120)
+  if(TARGET replay_html_f64)
+    target_include_directories(replay_html_f64 PRIVATE ${_rt_inc})
+  endif()
+endif()
+# report.html in headless Chromium (tools/deps.sh browser): the page's count
+# of decoded figures and a screenshot check; skipped (77) without chromium.
+if(TARGET host_sim AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME replay_report_browser
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_report_browser.sh $<TARGET_FILE:host_sim> ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/report_browser)
+  set_tests_properties(replay_report_browser PROPERTIES LABELS "replay;browser" SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
