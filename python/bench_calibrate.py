@@ -53,7 +53,11 @@ def cli_cpu(log, args, out) -> float:
 
 
 def strip(d: dict, keys) -> dict:
-    return {k: v for k, v in d.items() if k not in keys}
+    """Without keys and the output folder (calibrate() writes no files)."""
+    out = {k: v for k, v in d.items() if k not in keys}
+    if isinstance(out.get("options"), dict):
+        out["options"] = {k: v for k, v in out["options"].items() if k != "out"}
+    return out
 
 
 print(f"calibrate() vs {HOST_SIM}, median CPU time of {REPEATS} runs")

@@ -1,15 +1,19 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Turn a DataFrame, a mapping of arrays or a structured array into the
-columns the replay engine reads, with clear errors for bad input.
+"""A DataFrame, a mapping of arrays or a structured array as a log for
+host_sim's own reader, with clear errors for bad input.
 
-Column names are those of the CSV log format (docs/replay.md): ``t`` or
-``utc``, ``bx, by, bz``, optional ``ux, uy, uz``, ``href`` or ``lat, lon,
-alt`` with ``utc``, optional ``href_sigma_nT``; ``--map`` (``map=``)
-renames them exactly as for a CSV file. Names match case-insensitively,
-surrounding blanks ignored, as in the CSV reader.
+The columns a replay can use (``t``, ``utc``, ``bx, by, bz``, ``ux, uy, uz``,
+``href``, ``href_sigma_nT``, ``lat, lon, alt`` and whatever else the reader
+knows, as renamed by ``--map``) are checked here for type and shape, then
+written, values exact (``repr``), to a temporary CSV file that host_sim's
+reader reads with the same options as a log file: every reader option and
+rule applies unchanged. A line the reader would skip raises ValueError
+naming the column and the row instead.
 """
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Mapping
 from typing import Any
 
@@ -17,15 +21,21 @@ import numpy as np
 
 _B = ("bx", "by", "bz")
 _U = ("ux", "uy", "uz")
+_TEXT = ("utc",)  # logical columns holding text (the others are numbers)
+
+
+def _key(name: str) -> str:
+    """The name as the reader matches it: without a unit in brackets, case-folded."""
+    base = name.split("[", 1)[0] if "[" in name else name
+    return base.strip().lower()
 
 
 class _Table:
-    """Case-insensitive view of named 1-D columns."""
+    """Named 1-D columns, looked up as the reader looks them up."""
 
     def __init__(self, data: Any):
         self.cols: dict[str, tuple[str, Any]] = {}
         self.index_times = None
-        self.kind = type(data).__name__
         try:
             import pandas as pd
         except ImportError:  # pragma: no cover - pandas is a dependency
@@ -58,92 +68,47 @@ class _Table:
                 f"a numpy structured array or a path to a CSV log, not {type(data).__name__}")
 
     def _add(self, name: str, value: Any, label: str | None = None) -> None:
-        key = name.strip().lower()
+        key = _key(name)
         if key not in self.cols:
-            self.cols[key] = (label or name, value)
+            self.cols[key] = (name, value, label or name)
 
     def get(self, name: str):
-        return self.cols.get(name.strip().lower())
+        return self.cols.get(_key(name))
 
 
 def _label(logical: str, name: str) -> str:
-    return f"'{name}'" if name == logical else f"'{name}' (mapped from {logical})"
+    return f"'{name}'" if _key(name) == logical else f"'{name}' (mapped from {logical})"
 
 
-def _numeric(table: _Table, logical: str, name: str, n: int | None) -> np.ndarray | None:
-    got = table.get(name)
-    if got is None:
-        return None
-    label, value = got
-    arr = value.to_numpy() if hasattr(value, "to_numpy") else np.asarray(value)
+def _array(value: Any) -> np.ndarray:
+    return value.to_numpy() if hasattr(value, "to_numpy") else np.asarray(value)
+
+
+def _numbers(logical: str, label: str, value: Any, n: int) -> np.ndarray:
+    arr = _array(value)
     if arr.dtype.kind == "O":
-        # pandas nullable columns with pd.NA come as objects: accept numbers and missing values
-        try:
+        try:  # pandas nullable columns with pd.NA come as objects
             import pandas as pd
             if hasattr(value, "dtype") and pd.api.types.is_numeric_dtype(value.dtype):
                 arr = value.to_numpy(dtype=float, na_value=np.nan)
         except (ImportError, TypeError, ValueError):
             pass
+    if arr.dtype.kind == "m" and logical == "t":  # timedelta64: seconds since an origin
+        if np.isnat(arr).any():
+            row = int(np.flatnonzero(np.isnat(arr))[0])
+            raise ValueError(f"column {_label(logical, label)}, row {row}: missing time (NaT)")
+        arr = arr / np.timedelta64(1, "s")
     if arr.dtype.kind not in "fiu":
-        raise TypeError(f"column {_label(logical, label)} has dtype {arr.dtype}; expected numbers "
-                        "(float or int)")
+        raise TypeError(f"column {_label(logical, label)} has dtype {arr.dtype}; expected numbers (float or int)")
     if arr.ndim != 1:
         raise ValueError(f"column {_label(logical, label)} has shape {arr.shape}; expected one value per row")
-    if n is not None and arr.shape[0] != n:
+    if arr.shape[0] != n:
         raise ValueError(f"column {_label(logical, label)} has {arr.shape[0]} rows; the time column has {n}")
-    return np.ascontiguousarray(arr, dtype=np.float64)
+    return arr
 
 
-def _times(table: _Table, names: dict[str, str], need_utc) -> tuple[np.ndarray | None, list[str] | None, int, str]:
-    """(t seconds or None, utc strings or None, n, label of the time column);
-    need_utc(have_t) says whether the utc column is read at all (as in the CSV
-    reader: for the time when there is no t, or for IGRF)."""
-    t_got = table.get(names["t"])
-    utc_got = table.get(names["utc"])
-    t = None
-    utc = None
-    t_label = ""
-    if t_got is not None:
-        label, value = t_got
-        arr = value.to_numpy() if hasattr(value, "to_numpy") else np.asarray(value)
-        if arr.dtype.kind == "M" or _is_tz_datetime(value):
-            if utc_got is None:
-                utc_got = (label, value)
-                t_got = None
-        if t_got is not None and arr.dtype.kind == "m":  # timedelta64: seconds since an origin
-            if np.isnat(arr).any():
-                row = int(np.flatnonzero(np.isnat(arr))[0])
-                raise ValueError(f"column {_label('t', label)}, row {row}: missing time (NaT)")
-            t = np.ascontiguousarray(arr / np.timedelta64(1, "s"), dtype=np.float64)
-            t_label = label
-        elif t_got is not None:
-            t = _numeric(table, "t", names["t"], None)
-            t_label = label
-    if utc_got is not None and (t is None or need_utc(True)):
-        utc = _utc_strings("utc", *utc_got)
-        t_label = t_label or utc_got[0]
-    elif t_got is None and table.index_times is not None:
-        utc = _utc_strings("utc", "index", table.index_times)
-        t_label = "index"
-    if t is None and utc is None:
-        raise ValueError(f"missing time column: neither {_label('t', names['t'])} nor "
-                         f"{_label('utc', names['utc'])} (or a DatetimeIndex)")
-    n = len(t) if t is not None else len(utc)
-    if utc_got is not None and utc is None:
-        utc_len = len(utc_got[1])
-        if utc_len != n:
-            raise ValueError(f"column {_label('utc', utc_got[0])} has {utc_len} rows; the time column has {n}")
-    if t is not None and utc is not None and len(utc) != n:
-        raise ValueError(f"column {_label('utc', utc_got[0])} has {len(utc)} rows; the time column has {n}")
-    return t, utc, n, t_label
-
-
-def _is_tz_datetime(value: Any) -> bool:
-    return str(getattr(value, "dtype", "")).startswith("datetime64[") and "," in str(value.dtype)
-
-
-def _utc_strings(logical: str, label: str, value: Any) -> list[str]:
-    """ISO 8601 strings for host_sim's UTC parser (the CSV reader's)."""
+def _utc_strings(logical: str, label: str, value: Any, n: int) -> np.ndarray:
+    """ISO 8601 text for the reader's UTC parser."""
     dtype = getattr(value, "dtype", None)
     if dtype is not None and str(dtype).startswith("datetime64["):
         import pandas as pd
@@ -154,65 +119,79 @@ def _utc_strings(logical: str, label: str, value: Any) -> list[str]:
         if np.isnat(arr).any():
             row = int(np.flatnonzero(np.isnat(arr))[0])
             raise ValueError(f"column {_label(logical, label)}, row {row}: missing time (NaT)")
-        return [s + "Z" for s in np.datetime_as_string(arr)]
-    arr = value.to_numpy() if hasattr(value, "to_numpy") else np.asarray(value)
-    if arr.ndim != 1:
-        raise ValueError(f"column {_label(logical, label)} has shape {arr.shape}; expected one value per row")
-    if arr.dtype.kind == "M":
-        return _utc_strings(logical, label, arr)
-    if arr.dtype.kind not in "OUS":
-        raise TypeError(f"column {_label(logical, label)} has dtype {arr.dtype}; expected ISO 8601 "
-                        "strings or datetime64")
-    out = []
-    for row, s in enumerate(arr):
-        if isinstance(s, bytes):
-            s = s.decode("utf-8", "replace")
-        if not isinstance(s, str):
-            raise TypeError(f"column {_label(logical, label)}, row {row}: {s!r} is not an ISO 8601 string")
-        out.append(s.strip())
-    return out
+        out = [x + "Z" for x in np.datetime_as_string(arr).tolist()]
+    else:
+        arr = _array(value)
+        if arr.ndim != 1:
+            raise ValueError(f"column {_label(logical, label)} has shape {arr.shape}; expected one value per row")
+        if arr.dtype.kind == "M":
+            return _utc_strings(logical, label, arr, n)
+        if arr.dtype.kind not in "OUS":
+            raise TypeError(f"column {_label(logical, label)} has dtype {arr.dtype}; expected ISO 8601 "
+                            "strings or datetime64")
+        out = np.empty(arr.shape[0], dtype=object)
+        for row, s in enumerate(arr):
+            if isinstance(s, bytes):
+                s = s.decode("utf-8", "replace")
+            if not isinstance(s, str):
+                raise TypeError(f"column {_label(logical, label)}, row {row}: {s!r} is not an ISO 8601 string")
+            if any(c in s for c in ",\"\n\r"):
+                raise ValueError(f"column {_label(logical, label)}, row {row}: {s!r} is not an ISO 8601 time")
+            out[row] = s.strip()
+    if len(out) != n:
+        raise ValueError(f"column {_label(logical, label)} has {len(out)} rows; the time column has {n}")
+    return list(out)
 
 
-def columns(data: Any, names: dict[str, str], ref: str) -> dict[str, Any]:
-    """The columns for _magcal.replay, checked (TypeError/ValueError naming the column)."""
+def _text(arr: np.ndarray) -> np.ndarray:
+    """Exact text of numbers (repr: the shortest text strtod reads back as the
+    same double; nan, inf as such)."""
+    if arr.dtype.kind in "iu":
+        return [str(v) for v in arr.tolist()]
+    return [repr(v) for v in arr.astype(np.float64).tolist()]
+
+
+def write_log(data: Any, names: dict[str, str], tmpdir: str | None = None) -> tuple[str, int]:
+    """Check data and write the columns the reader can use to a temporary CSV
+    file: (path, number of rows). The caller removes the file."""
     table = _Table(data)
-
-    def need_utc(have_t: bool) -> bool:  # IGRF needs the utc column, the time may not
-        return ref == "igrf" or (ref == "auto" and table.get(names["href"]) is None)
-
-    t, utc, n, _ = _times(table, names, need_utc)
-    cols: dict[str, Any] = {"n": n, "t": t, "utc": utc, "names": {}}
-    for logical in names:
-        got = table.get(names[logical])
-        cols["names"][logical] = got[0] if got is not None else names[logical]
-    b = [_numeric(table, c, names[c], n) for c in _B]
-    for c, arr in zip(_B, b):
-        if arr is None:
+    wanted = {_key(v): logical for logical, v in names.items()}
+    if names.get("href_sigma_nT") == "href_sigma_nT":
+        wanted.setdefault("href_sigma", "href_sigma_nT")
+    found = [(table.cols[k], logical) for k, logical in wanted.items() if k in table.cols]
+    # the number of rows: from the first column found
+    lengths = [len(v) for (_, v, _), _ in found if hasattr(v, "__len__")]
+    have_time = any(logical in ("t", "utc", "unix", "gps") for _, logical in found)
+    if not have_time and table.index_times is None:
+        raise ValueError(f"missing time column: neither {_label('t', names['t'])} nor "
+                         f"{_label('utc', names['utc'])} (or a DatetimeIndex)")
+    n = lengths[0] if lengths else len(table.index_times)
+    for c in _B:
+        if table.get(names[c]) is None:
             raise ValueError(f"missing column {_label(c, names[c])}: no magnetometer reading")
-    cols["b"] = np.ascontiguousarray(np.stack(b, axis=1))
-    u = [_numeric(table, c, names[c], n) for c in _U]
-    have_u = [x is not None for x in u]
+    have_u = [table.get(names[c]) is not None for c in _U]
     if any(have_u) and not all(have_u):
         missing = [_label(c, names[c]) for c, h in zip(_U, have_u) if not h]
         raise ValueError(f"missing column {', '.join(missing)} (duty columns come in threes)")
-    cols["duty"] = np.ascontiguousarray(np.stack(u, axis=1)) if all(have_u) else None
-    cols["href"] = _numeric(table, "href", names["href"], n)
-    cols["href_sigma"] = _numeric(table, "href_sigma_nT", names["href_sigma_nT"], n)
-    if cols["href_sigma"] is None and names["href_sigma_nT"] == "href_sigma_nT":
-        cols["href_sigma"] = _numeric(table, "href_sigma_nT", "href_sigma", n)
-    for c in ("lat", "lon", "alt"):
-        cols[c] = _numeric(table, c, names[c], n)
-    use_href = ref == "href" or (ref == "auto" and cols["href"] is not None)
-    if use_href and cols["href"] is None:
-        raise ValueError(f"missing column {_label('href', names['href'])}: no reference magnitude")
-    if not use_href:
-        missing = [_label(c, names[c]) for c in ("lat", "lon", "alt") if cols[c] is None]
-        if utc is None:
-            missing.append(_label("utc", names["utc"]))
-        if missing:
-            raise ValueError(f"missing column {', '.join(missing)}: no reference (neither "
-                             f"{_label('href', names['href'])} nor a position with utc for IGRF-14)")
-    elif utc is not None and t is not None:
-        utc = None  # the CSV reader does not read utc when it has t and href
-    cols["utc"] = utc
-    return cols
+    header: list[str] = []
+    columns: list[np.ndarray] = []
+    for (name, value, label), logical in found:
+        if logical in _TEXT:
+            columns.append(_utc_strings(logical, label, value, n))
+        else:
+            columns.append(_text(_numbers(logical, label, value, n)))
+        header.append(name if "," not in name and '"' not in name else _key(name))
+    if not have_time:
+        header.append(names["utc"])
+        columns.append(_utc_strings("utc", "index", table.index_times, n))
+    fd, path = tempfile.mkstemp(prefix="pymagcal-", suffix=".csv", dir=tmpdir)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(",".join(header) + "\n")
+            if n:
+                f.write("\n".join(map(",".join, zip(*columns))))
+                f.write("\n")
+    except BaseException:
+        os.unlink(path)
+        raise
+    return path, n

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from . import _magcal
-from ._data import columns as _columns
+from ._data import write_log as _write_log
 
 __all__ = ["calibrate", "calibrate_many", "Result", "replay_help", "option_names", "to_args"]
 
@@ -259,11 +259,18 @@ class Result:
         return f"<pre>{html.escape(self.text)}</pre>"
 
 
+def _rows_of(text: str, tmp: str, source: str) -> str:
+    """The reader's messages about the temporary file, in rows of the data."""
+    text = re.sub(re.escape(tmp) + r":(\d+): ", lambda m: f"row {int(m.group(1)) - 2}: ", text)
+    text = text.replace(tmp, source).replace("; line skipped", "")
+    return text
+
+
 def _num(v: Any) -> float:
     return float("nan") if v is None else float(v)
 
 
-def _result(raw: dict, source: str) -> Result:
+def _result(raw: dict, source: str, first_line: int | None = None) -> Result:
     import pandas as pd
     summary = json.loads(raw["json"])
     names = list(raw["state_names"])
@@ -292,6 +299,13 @@ def _result(raw: dict, source: str) -> Result:
     est = None
     if raw["estimates_csv"] is not None:
         est = pd.read_csv(io.BytesIO(raw["estimates_csv"]))
+    if first_line is not None:  # a DataFrame: row positions instead of file lines
+        res["line"] -= first_line
+        if est is not None:
+            est["line"] -= first_line
+        res = res.rename(columns={"line": "row"})
+        if est is not None:
+            est = est.rename(columns={"line": "row"})
     values, sigmas = [], []
     for name in names:
         v, s = _state(summary, name)
@@ -380,16 +394,23 @@ def calibrate(data: Any, model: int | str | None = None, lag: int | None = None,
         path = os.fspath(data)
         raw = _magcal.replay(argv, path, None, per_sample)
         source = path
+        first_line = None
     else:
-        parsed = _magcal.parse_options(argv)
-        cols = _columns(data, parsed["names"], parsed["ref"])
+        parsed = _magcal.parse_options(argv)  # option errors first, with the parser's message
         source = name or f"<{type(data).__name__}>"
-        raw = _magcal.replay(argv, source, cols, per_sample)
-    if raw["messages"]:
-        for line in raw["messages"].splitlines():
-            if "warning" in line:
-                warnings.warn(line, stacklevel=2)
-    res = _result(raw, source)
+        tmp, _ = _write_log(data, parsed["names"])
+        try:
+            raw = _magcal.replay(argv, tmp, source, per_sample)
+        except ValueError as e:
+            raise ValueError(_rows_of(str(e), tmp, source)) from None
+        finally:
+            os.unlink(tmp)
+        raw["messages"] = _rows_of(raw["messages"], tmp, source)
+        first_line = 2  # the temporary file: line 1 is the header, row 0 is line 2
+    for line in raw["messages"].splitlines():
+        if "warning" in line:
+            warnings.warn(line, stacklevel=2)
+    res = _result(raw, source, first_line)
     if res.summary["used"] == 0:
         # host_sim replay writes its outputs and exits with status 6 here
         warnings.warn(f"{source}: no sample was used by the filter (all {res.summary['samples']} rejected); "

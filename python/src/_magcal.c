@@ -2,9 +2,8 @@
 /* magcal._magcal: the C side of the Python package (CPython C API).
  *
  * It adds no calibration logic of its own. The replay goes through host_sim's
- * option parser (hs_replay_parse_args), its log reader (hs_log_read) or rows
- * built from arrays with the same transformations (--map, --scale, --axes,
- * --duty-scale, --ref, the UTC parser and IGRF-14 of the reader), then
+ * option parser (hs_replay_parse_args), its log reader (hs_log_read; a
+ * DataFrame comes as a temporary CSV file written by the Python layer), then
  * hs_replay_run(), hs_replay_compare_truth(), hs_replay_bound() and the
  * writers of summary.json, estimates.csv and the human summary, in the order
  * `host_sim replay` calls them. The Filter and Q31Filter types wrap the
@@ -303,215 +302,6 @@ static PyObject *py_parse_options(PyObject *self, PyObject *args_obj)
     return d;
 }
 
-/* ---- rows from arrays ------------------------------------------------------ */
-
-static PyObject *col_get(PyObject *cols, const char *key)
-{
-    PyObject *v = PyDict_GetItemString(cols, key); /* borrowed */
-    return (v == Py_None) ? NULL : v;
-}
-
-typedef struct {
-    Py_buffer buf;
-    int have;
-    const double *p;
-} dcol_t;
-
-static int dcol_get(PyObject *cols, const char *key, Py_ssize_t n, dcol_t *c)
-{
-    memset(c, 0, sizeof(*c));
-    PyObject *v = col_get(cols, key);
-    if (v == NULL) {
-        return 0;
-    }
-    if (get_buf(v, &c->buf, 'd', n, 0, key) != 0) {
-        return -1;
-    }
-    c->have = 1;
-    c->p = (const double *)c->buf.buf;
-    return 0;
-}
-
-static void dcol_release(dcol_t *c)
-{
-    if (c->have) {
-        PyBuffer_Release(&c->buf);
-        c->have = 0;
-    }
-}
-
-/* Build an hs_log_t from the arrays in cols (keys: n, t, utc, b, duty, href,
- * href_sigma, lat, lon, alt; b and duty n x 3 in the data's own axes), with
- * the reader options of o applied as hs_log_read applies them. Values the
- * reader would skip a line for raise ValueError naming the column and row. */
-static int log_from_columns(PyObject *cols, const hs_replay_opts_t *o, hs_log_t *log)
-{
-    memset(log, 0, sizeof(*log));
-    PyObject *nobj = PyDict_GetItemString(cols, "n");
-    if (nobj == NULL) {
-        PyErr_SetString(PyExc_KeyError, "columns: no 'n'");
-        return -1;
-    }
-    Py_ssize_t n = PyLong_AsSsize_t(nobj);
-    if (n < 0) {
-        return -1;
-    }
-    PyObject *utc = col_get(cols, "utc");
-    dcol_t t, b, u, href, hsig, lat, lon, alt;
-    int rc = -1;
-    memset(&t, 0, sizeof t);
-    memset(&b, 0, sizeof b);
-    memset(&u, 0, sizeof u);
-    memset(&href, 0, sizeof href);
-    memset(&hsig, 0, sizeof hsig);
-    memset(&lat, 0, sizeof lat);
-    memset(&lon, 0, sizeof lon);
-    memset(&alt, 0, sizeof alt);
-    if (dcol_get(cols, "t", n, &t) != 0 || dcol_get(cols, "b", 3 * n, &b) != 0 ||
-        dcol_get(cols, "duty", 3 * n, &u) != 0 || dcol_get(cols, "href", n, &href) != 0 ||
-        dcol_get(cols, "href_sigma", n, &hsig) != 0 || dcol_get(cols, "lat", n, &lat) != 0 ||
-        dcol_get(cols, "lon", n, &lon) != 0 || dcol_get(cols, "alt", n, &alt) != 0) {
-        goto done;
-    }
-    PyObject *names = PyDict_GetItemString(cols, "names"); /* column names for messages */
-#define NAME(key) ((names && PyDict_GetItemString(names, key)) ? PyUnicode_AsUTF8(PyDict_GetItemString(names, key)) : key)
-    if (!b.have || (!t.have && utc == NULL)) {
-        PyErr_SetString(PyExc_ValueError, "no time or no magnetometer columns");
-        goto done;
-    }
-    if (utc != NULL && (!PyList_Check(utc) || PyList_GET_SIZE(utc) != n)) {
-        PyErr_SetString(PyExc_TypeError, "utc: internal error: expected a list of n strings");
-        goto done;
-    }
-    log->have_duty = u.have;
-    log->have_href_sigma = hsig.have;
-    log->time_from_utc = !t.have;
-    hs_ref_mode_t ref = o->log.ref;
-    const int have_pos = lat.have && lon.have && alt.have && utc != NULL;
-    if (ref == HS_REF_AUTO) {
-        ref = href.have ? HS_REF_HREF : HS_REF_IGRF;
-    }
-    if (ref == HS_REF_HREF && !href.have) {
-        PyErr_Format(PyExc_ValueError, "missing column '%s': no reference magnitude (--ref href)",
-                     NAME("href"));
-        goto done;
-    }
-    if (ref == HS_REF_IGRF && !have_pos) {
-        PyErr_Format(PyExc_ValueError,
-                     "no reference: the data have neither '%s' nor all of '%s', '%s', '%s' and '%s'",
-                     NAME("href"), NAME("lat"), NAME("lon"), NAME("alt"), NAME("utc"));
-        goto done;
-    }
-    log->ref_from_igrf = (ref == HS_REF_IGRF);
-    log->rows = calloc(n > 0 ? (size_t)n : 1u, sizeof(*log->rows));
-    if (log->rows == NULL) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    log->cap = (size_t)(n > 0 ? n : 1);
-    log->lines = (long)n;
-    double t0_utc = NAN;
-    for (Py_ssize_t k = 0; k < n; ++k) {
-        hs_log_row_t *row = &log->rows[k];
-        row->line = (long)k;
-        double unix_s = NAN, year = NAN;
-        if (utc != NULL && (log->time_from_utc || log->ref_from_igrf)) {
-            const char *s = PyUnicode_AsUTF8(PyList_GET_ITEM(utc, k));
-            if (s == NULL) {
-                goto done;
-            }
-            if (hs_log_parse_utc(s, &unix_s, &year) != 0) {
-                PyErr_Format(PyExc_ValueError, "column '%s', row %zd: '%s' is not an ISO 8601 time",
-                             NAME("utc"), k, s);
-                goto done;
-            }
-        }
-        if (log->time_from_utc) {
-            if (isnan(t0_utc)) {
-                t0_utc = unix_s;
-            }
-            row->t_s = unix_s - t0_utc;
-        } else {
-            row->t_s = t.p[k];
-            if (!isfinite(row->t_s)) {
-                PyErr_Format(PyExc_ValueError, "column '%s', row %zd: time is not finite", NAME("t"), k);
-                goto done;
-            }
-        }
-        if (k > 0 && !(row->t_s > log->rows[k - 1].t_s)) {
-            PyErr_Format(PyExc_ValueError,
-                         "column '%s', row %zd: time %.6f s is not after the previous row's %.6f s",
-                         log->time_from_utc ? NAME("utc") : NAME("t"), k, row->t_s,
-                         log->rows[k - 1].t_s);
-            goto done;
-        }
-        row->t_us = (int64_t)llround(row->t_s * US_PER_S);
-        int missing = 0;
-        for (int i = 0; i < 3; ++i) {
-            const double raw = b.p[3 * k + o->log.b_axis[i]];
-            missing |= isnan(raw);
-            row->b_nT[i] = (double)o->log.b_sign[i] * raw * o->log.b_scale;
-        }
-        log->missing += (size_t)missing;
-        if (u.have) {
-            for (int i = 0; i < 3; ++i) {
-                row->duty[i] = (double)o->log.u_sign[i] * u.p[3 * k + o->log.u_axis[i]] * o->log.duty_scale;
-            }
-        }
-        if (log->ref_from_igrf) {
-            const double la = lat.p[k], lo = lon.p[k], al = alt.p[k];
-            const char *bad = !isfinite(la) || !(fabs(la) <= 90.0) ? "lat"
-                              : !isfinite(lo) || !(fabs(lo) <= 360.0) ? "lon"
-                              : !isfinite(al) ? "alt" : NULL;
-            if (bad != NULL) {
-                PyErr_Format(PyExc_ValueError, "column '%s', row %zd: not a valid position (%g)",
-                             NAME(bad), k, strcmp(bad, "lat") == 0 ? la : (strcmp(bad, "lon") == 0 ? lo : al));
-                goto done;
-            }
-            if (hs_ref_igrf(year, la, lo, al, &row->href_nT) != 0) {
-                PyErr_Format(PyExc_ValueError,
-                             "row %zd: IGRF-14 cannot be evaluated at %s = %s, alt %g km (outside 1900-2030?)",
-                             k, NAME("utc"), PyUnicode_AsUTF8(PyList_GET_ITEM(utc, k)), al);
-                goto done;
-            }
-        } else {
-            row->href_nT = href.p[k];
-            if (!(row->href_nT > 0.0) || !isfinite(row->href_nT)) {
-                PyErr_Format(PyExc_ValueError, "column '%s', row %zd: reference magnitude %g is not a positive number",
-                             NAME("href"), k, row->href_nT);
-                goto done;
-            }
-        }
-        if (hsig.have) {
-            double s = hsig.p[k];
-            if (isnan(s)) {
-                s = 0.0; /* none given for this sample: the configured value applies */
-            } else if (!(s >= 0.0) || !isfinite(s)) {
-                PyErr_Format(PyExc_ValueError, "column '%s', row %zd: sigma %g is not a non-negative number",
-                             NAME("href_sigma_nT"), k, s);
-                goto done;
-            }
-            row->href_sigma_nT = s;
-        }
-        log->n++;
-    }
-#undef NAME
-    rc = 0;
-done:
-    dcol_release(&t);
-    dcol_release(&b);
-    dcol_release(&u);
-    dcol_release(&href);
-    dcol_release(&hsig);
-    dcol_release(&lat);
-    dcol_release(&lon);
-    dcol_release(&alt);
-    if (rc != 0) {
-        hs_log_free(log);
-    }
-    return rc;
-}
-
 /* ---- the replay ------------------------------------------------------------ */
 
 /* summary.json through its writer (it writes to a path). */
@@ -610,14 +400,17 @@ static PyObject *points_dict(const hs_replay_result_t *res, const hs_log_t *log)
 
 static PyObject *config_dict(const magcal_config_t *c);
 
-/* replay(args, log_path, columns, name, estimates) -> dict */
+/* replay(args, log_path, name, estimates) -> dict. With a name (a DataFrame
+ * written to a temporary file by the Python layer) the outputs carry the
+ * name, and a line the reader would skip raises ValueError instead. */
 static PyObject *py_replay(PyObject *self, PyObject *pargs)
 {
     (void)self;
-    PyObject *args_obj, *cols;
+    PyObject *args_obj;
     const char *log_path;
+    const char *name = NULL;
     int want_est;
-    if (!PyArg_ParseTuple(pargs, "OsOp", &args_obj, &log_path, &cols, &want_est)) {
+    if (!PyArg_ParseTuple(pargs, "Osz|p", &args_obj, &log_path, &name, &want_est)) {
         return NULL;
     }
     argv_t a;
@@ -646,21 +439,18 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
     if (mem_open(&diag) != 0) {
         goto done;
     }
-    if (cols == Py_None) {
-        hs_log_status_t ls = hs_log_read(o.log_path, &o.log, &log, diag.f);
-        if (ls == HS_LOG_ERR_OPEN) {
-            PyErr_SetFromErrnoWithFilename(PyExc_FileNotFoundError, o.log_path);
-            goto done;
-        }
-        if (ls != HS_LOG_OK) {
-            raise_mem(PyExc_ValueError, &diag, "the log cannot be used");
-            goto done;
-        }
-    } else if (!PyDict_Check(cols)) {
-        PyErr_SetString(PyExc_TypeError, "columns must be a dict");
+    hs_log_status_t ls = hs_log_read(o.log_path, &o.log, &log, diag.f);
+    if (ls == HS_LOG_ERR_OPEN) {
+        PyErr_SetFromErrnoWithFilename(PyExc_FileNotFoundError, o.log_path);
         goto done;
-    } else if (log_from_columns(cols, &o, &log) != 0) {
+    }
+    if (ls != HS_LOG_OK || (name != NULL && log.bad_total > 0)) {
+        raise_mem(PyExc_ValueError, &diag, "the log cannot be used");
         goto done;
+    }
+    if (name != NULL) {
+        o.log_path = name;
+        log.lines = log.lines > 0 ? log.lines - 1 : 0; /* rows, without the header line */
     }
     if (log.n == 0) {
         PyErr_Format(PyExc_ValueError, "%s: no usable sample in the log", o.log_path);
@@ -675,6 +465,8 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
         goto done;
     }
     o.progress = 0;
+    o.plots = 0; /* nothing is drawn or printed: the options in effect say so */
+    o.quiet = 1;
     if (est.f != NULL) {
         hs_replay_write_estimates_header(est.f);
     }

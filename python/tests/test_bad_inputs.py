@@ -16,17 +16,17 @@ def frame():
 def test_nan_time(frame):
     df = frame.copy()
     df.loc[17, "t"] = np.nan
-    with pytest.raises(ValueError, match=r"'t', row 17: time is not finite"):
+    with pytest.raises(ValueError, match=r"row 17: column 't': NaN"):
         magcal.calibrate(df)
 
 
 def test_nan_reference(frame):
     df = frame.copy()
     df.loc[5, "href"] = np.nan
-    with pytest.raises(ValueError, match=r"'href', row 5"):
+    with pytest.raises(ValueError, match=r"row 5: column 'href': NaN"):
         magcal.calibrate(df)
     df.loc[5, "href"] = np.inf
-    with pytest.raises(ValueError, match=r"'href', row 5"):
+    with pytest.raises(ValueError, match=r"row 5: column 'href': absurd value inf"):
         magcal.calibrate(df)
 
 
@@ -65,9 +65,11 @@ def test_missing_columns(frame):
         magcal.calibrate(frame.drop(columns=["uy"]))
     with pytest.raises(ValueError, match=r"missing time column"):
         magcal.calibrate(frame.drop(columns=["t", "utc"]))
-    with pytest.raises(ValueError, match=r"missing column 'href'"):
+    with pytest.raises(ValueError, match=r"required column 'href' not in the header"):
         magcal.calibrate(frame.drop(columns=["href"]), ref="href")
-    with pytest.raises(ValueError, match=r"'lat'.*no reference"):
+    with pytest.raises(ValueError, match=r"the header has: t, utc, bx, by, bz, ux, uy, uz, lat, lon, alt"):
+        magcal.calibrate(frame.drop(columns=["href"]), ref="href")
+    with pytest.raises(ValueError, match=r"no reference: the header has neither 'href'"):
         magcal.calibrate(frame.drop(columns=["href", "lat"]))
     with pytest.raises(ValueError, match=r"missing column 'mag1X' \(mapped from bx\)"):
         magcal.calibrate(frame, map={"bx": "mag1X"})
@@ -91,14 +93,14 @@ def test_wrong_shapes(frame):
 def test_time_not_increasing(frame):
     df = frame.copy()
     df.loc[30, "t"] = df.loc[29, "t"]
-    with pytest.raises(ValueError, match=r"'t', row 30: time .* is not after"):
+    with pytest.raises(ValueError, match=r"row 30: time 29.000000 s is not after the previous line's 29.000000 s"):
         magcal.calibrate(df)
 
 
 def test_bad_utc(frame):
     df = frame.drop(columns=["t", "href"])
     df.loc[3, "utc"] = "yesterday"
-    with pytest.raises(ValueError, match=r"'utc', row 3: 'yesterday' is not an ISO 8601 time"):
+    with pytest.raises(ValueError, match=r"row 3: column 'utc': 'yesterday' is not an ISO 8601 time"):
         magcal.calibrate(df)
     df = frame.drop(columns=["t"])
     df["utc"] = pd.to_datetime(df["utc"])
@@ -110,7 +112,7 @@ def test_bad_utc(frame):
 def test_bad_position(frame):
     df = frame.drop(columns=["href"])
     df.loc[8, "lat"] = 123.0
-    with pytest.raises(ValueError, match=r"'lat', row 8"):
+    with pytest.raises(ValueError, match=r"row 8: column 'lat': absurd value 123"):
         magcal.calibrate(df)
 
 

@@ -2,6 +2,7 @@
 """calibrate() against `host_sim replay` on the same data: identical
 summary.json, estimates.csv and residuals, from a path and from a DataFrame."""
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -18,10 +19,16 @@ FRAME_VARIABLE = VARIABLE | {"log", "log_lines"}
 
 
 def _without(d: dict, keys) -> dict:
-    return {k: v for k, v in d.items() if k not in keys}
+    """summary.json without keys, and without the output folder among the
+    options in effect (the CLI's --out; calibrate() writes no files)."""
+    out = {k: v for k, v in d.items() if k not in keys}
+    if isinstance(out.get("options"), dict):
+        out["options"] = {k: v for k, v in out["options"].items() if k != "out"}
+    return out
 
 
 def _text_without_time(s: str) -> str:
+    s = re.sub(r'"out": "[^"]*"', '"out": ""', s)
     return "\n".join(line for line in s.splitlines() if '"run_time_s"' not in line)
 
 
@@ -59,7 +66,9 @@ def test_dataframe_identical_to_cli(case, host_sim, tmp_path):
     assert _without(res.to_dict(), FRAME_VARIABLE) == _without(cli["summary"], FRAME_VARIABLE)
     assert res.summary["log"] == "<DataFrame>"
     est = pd.read_csv(cli["estimates"])
-    pd.testing.assert_frame_equal(res.estimates.drop(columns="line"), est.drop(columns="line"))
+    pd.testing.assert_frame_equal(res.estimates.drop(columns="row"), est.drop(columns="line"))
+    lines = est["line"].to_numpy()
+    assert (res.estimates["row"].to_numpy() == np.arange(len(df))).all() and (np.diff(lines) > 0).all()
 
 
 def test_skcube_keywords_equal_options_file(host_sim, tmp_path):
