@@ -42,6 +42,28 @@ static const char *det_word(hs_det_t d)
     return d == HS_DET_NONE ? "NOT DETERMINED" : d == HS_DET_WEAK ? "weakly determined" : "determined";
 }
 
+/* Telemetry as it comes: the time span, the filters, the duty log. */
+static void report_telemetry(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log)
+{
+    static const char *const src[] = {"t", "the utc column", "the unix column", "the gps column", "t + --epoch"};
+    if (isfinite(log->unix_first_s)) {
+        char a[40], b[40];
+        hs_format_utc(log->unix_first_s, a, sizeof a);
+        hs_format_utc(log->unix_last_s, b, sizeof b);
+        fprintf(out, "  time: %s to %s (UTC from %s)\n", a, b, src[log->time_source]);
+    }
+    const size_t filtered = log->filtered_from + log->filtered_to + log->filtered_where + log->filtered_decimate;
+    if (filtered > 0) {
+        fprintf(out, "  filters: %zu rows left out (--from %zu, --to %zu, --where %zu, --decimate %zu)\n", filtered,
+                log->filtered_from, log->filtered_to, log->filtered_where, log->filtered_decimate);
+    }
+    if (o->log.duty_path != NULL) {
+        fprintf(out, "  duty log: %s, %zu rows, %zu bad lines; %zu samples without a duty (none yet, or older than "
+                     "%g s)\n",
+                o->log.duty_path, log->duty_rows, log->duty_bad, log->duty_unknown, o->log.duty_max_age_s);
+    }
+}
+
 /* The log, the reference, the filter and what it did with the samples. */
 static void report_input(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log, const hs_replay_result_t *res)
 {
@@ -54,8 +76,10 @@ static void report_input(FILE *out, const hs_replay_opts_t *o, const hs_log_t *l
                     log->first_bad_line[k]);
         }
     }
-    fprintf(out, "  reference: %s%s\n", log->ref_from_igrf ? "IGRF-14 at lat/lon/alt/utc" : "href column",
-            log->have_href_sigma ? ", with a per-sample sigma" : "");
+    report_telemetry(out, o, log);
+    static const char *const pos[] = {"the position", "lat/lon/alt", "the ECEF position", "the ECI position"};
+    fprintf(out, "  reference: %s%s%s\n", log->ref_from_igrf ? "IGRF-14 at " : "href column",
+            log->ref_from_igrf ? pos[log->pos_source] : "", log->have_href_sigma ? ", with a per-sample sigma" : "");
     fprintf(out, "  filter: %d states%s, lag %d, noise %g/%g/%g nT, reference sigma %g nT, gate %g\n", res->model,
             res->model_auto ? " (chosen automatically)" : "", res->lag, (double)res->cfg.sensor_noise_nT[0],
             (double)res->cfg.sensor_noise_nT[1], (double)res->cfg.sensor_noise_nT[2], (double)res->cfg.ref_sigma_nT,
