@@ -44,8 +44,6 @@
 #define GN_STEP_TOL MAGCAL_R(1e-4)
 /* The Gauss-Newton step is halved at most this often to stay plausible. */
 #define GN_MAX_HALVINGS 6
-/* The documented sweep count is the one of the linear algebra. */
-typedef char magcal_batch_sweeps_agree[(MAGCAL_LA_JACOBI_SWEEPS == MAGCAL_BATCH_JACOBI_SWEEPS) ? 1 : -1];
 
 magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts)
 {
@@ -81,8 +79,7 @@ static void clear(magcal_batch_t *bt)
     memset(bt->cov, 0, sizeof(bt->cov));
 }
 
-magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *cfg,
-                                  const magcal_batch_options_t *opts)
+magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *cfg, const magcal_batch_options_t *opts)
 {
     if (batch == NULL || cfg == NULL) {
         return MAGCAL_ERR_NULL;
@@ -150,8 +147,8 @@ magcal_status_t magcal_batch_reset(magcal_batch_t *batch)
  *   z = |B|^2 - |H|^2 - tr(Sigma)
  * With y = (I + D) B - c = A H + eps exactly, |y|^2 = |H|^2 + 2 (A H)^T eps + |eps|^2,
  * so the noise of |B|^2 - |H|^2 has mean +tr(Sigma); subtracting it centres v. */
-static void regressor(const magcal_batch_t *bt, const magcal_real_t b[3], const magcal_real_t u[3],
-                      magcal_real_t h, magcal_real_t *a)
+static void regressor(const magcal_batch_t *bt, const magcal_real_t b[3], const magcal_real_t u[3], magcal_real_t h,
+                      magcal_real_t *a)
 {
     const int p = bt->p;
     /* -B_i^2 + sigma_i^2 has the expectation -B_true,i^2 (the noise mean removed) */
@@ -283,7 +280,8 @@ static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, 
 {
     magcal_real_t u[3];
     magcal_acting_duty(&bt->cfg, (int)bt->n, bt->prev_duty, s, u);
-    magcal_status_t st = magcal_sample_check(&bt->cfg, (int)bt->n, bt->prev_duty_valid, s); /* the checks of magcal_step */
+    magcal_status_t st =
+        magcal_sample_check(&bt->cfg, (int)bt->n, bt->prev_duty_valid, s); /* the checks of magcal_step */
     magcal_push_duty(&bt->prev_duty_valid, bt->prev_duty, s);
     const magcal_real_t inv = bt->inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
@@ -304,10 +302,10 @@ static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, 
     const magcal_real_t h = s->href_nT * inv;
     const magcal_real_t sref = (s->href_sigma_nT > MAGCAL_R(0.0) ? s->href_sigma_nT : bt->cfg.ref_sigma_nT) * inv;
     const magcal_real_t srel = bt->cfg.ref_sigma_rel * h;
-    const magcal_real_t proj = (b[0] * b[0] * bt->noise_var[0] + b[1] * b[1] * bt->noise_var[1] +
-                                b[2] * b[2] * bt->noise_var[2]) / bb;
-    const magcal_real_t var = MAGCAL_R(4.0) * h * h * (proj + sref * sref + srel * srel) +
-                              MAGCAL_R(2.0) * bt->trace_sigma2;
+    const magcal_real_t proj =
+        (b[0] * b[0] * bt->noise_var[0] + b[1] * b[1] * bt->noise_var[1] + b[2] * b[2] * bt->noise_var[2]) / bb;
+    const magcal_real_t var =
+        MAGCAL_R(4.0) * h * h * (proj + sref * sref + srel * srel) + MAGCAL_R(2.0) * bt->trace_sigma2;
     const magcal_real_t w = bt->w_nominal / var;
     if (!magcal_finite(w) || !(w > MAGCAL_R(0.0))) {
         bt->rejected++;
@@ -533,8 +531,8 @@ static magcal_status_t linear_step(magcal_batch_t *bt)
     if (HAVE_K && p == LIN_K) {
         for (int i = 0; i < 3; ++i) {
             for (int j = 0; j < 3; ++j) {
-                const magcal_real_t kij = im[i][0] * y[LIN_M + j] + im[i][1] * y[LIN_M + 3 + j] +
-                                          im[i][2] * y[LIN_M + 6 + j];
+                const magcal_real_t kij =
+                    im[i][0] * y[LIN_M + j] + im[i][1] * y[LIN_M + 3 + j] + im[i][2] * y[LIN_M + 6 + j];
                 if (HAVE_K18 && bt->n == (int)MAGCAL_MODEL_18) {
                     x[IDX_K + 3 * i + j] = kij;
                 } else if (i == j) {
@@ -720,8 +718,8 @@ static void to_calibration(const magcal_batch_t *bt, magcal_calibration_t *cal)
     magcal_state_to_calibration(bt->x, bt->n, bt->cfg.field_norm_nT, cal);
 }
 
-magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal,
-                                   magcal_real_t *cov, uint32_t cov_len)
+magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal, magcal_real_t *cov,
+                                   uint32_t cov_len)
 {
     if (batch == NULL || cal == NULL) {
         return MAGCAL_ERR_NULL;
@@ -827,8 +825,8 @@ magcal_status_t magcal_batch_load(magcal_batch_t *batch, magcal_filter_t *filt)
     return magcal_load_covariance(filt, &cal, cov, (uint32_t)(n * n));
 }
 
-magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt,
-                                  const magcal_sample_t *sample, magcal_result_t *result)
+magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt, const magcal_sample_t *sample,
+                                  magcal_result_t *result)
 {
     if (batch == NULL || filt == NULL || sample == NULL) {
         return MAGCAL_ERR_NULL;
@@ -851,8 +849,8 @@ magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt,
      * gate of a filter that has not converged (or has gone astray on
      * degenerate data) would select the samples that agree with a wrong
      * estimate. The duty history is kept either way. */
-    const int gated = st == MAGCAL_REJ_OUTLIER && batch->opt.skip_filter_outliers != 0u &&
-                      (r->flags & MAGCAL_FLAG_CONVERGED) != 0u;
+    const int gated =
+        st == MAGCAL_REJ_OUTLIER && batch->opt.skip_filter_outliers != 0u && (r->flags & MAGCAL_FLAG_CONVERGED) != 0u;
     const int use = !(st == MAGCAL_REJ_TIME_NOT_INCREASING || gated);
     const magcal_status_t added = add_sample(batch, sample, use);
     /* Solve at n_collect accepted samples and, while the data stay

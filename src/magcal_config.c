@@ -86,7 +86,8 @@ static int non_negative(magcal_real_t v)
 int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t k_nT)
 {
     return magcal_in_range(bias_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX) &&
-           magcal_in_range(d, LIM_D_SIGMA_MIN, LIM_D_SIGMA_MAX) && magcal_in_range(k_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX);
+           magcal_in_range(d, LIM_D_SIGMA_MIN, LIM_D_SIGMA_MAX) &&
+           magcal_in_range(k_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX);
 }
 
 magcal_status_t magcal_config_check(const magcal_config_t *c)
@@ -191,8 +192,7 @@ void magcal_derive(magcal_filter_t *f)
     {
         /* whole seconds and microseconds, each through int32 */
         const int32_t whole_s = (int32_t)cfg->max_gap_s;
-        const int32_t frac_us =
-            (int32_t)((cfg->max_gap_s - (magcal_real_t)whole_s) * (magcal_real_t)MAGCAL_US_PER_S);
+        const int32_t frac_us = (int32_t)((cfg->max_gap_s - (magcal_real_t)whole_s) * (magcal_real_t)MAGCAL_US_PER_S);
         f->k.max_gap_us = (int64_t)whole_s * MAGCAL_US_PER_S + frac_us;
     }
 

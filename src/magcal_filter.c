@@ -57,11 +57,9 @@ magcal_status_t magcal_reset(magcal_filter_t *filt)
     if (filt == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_claim(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
-    }
-    if (!magcal_config_intact(filt)) {
-        return MAGCAL_ERR_CORRUPT_CONFIG;
+    const magcal_status_t st = magcal_filter_open(filt);
+    if (st != MAGCAL_OK) {
+        return st;
     }
     magcal_derive(filt);
     magcal_seal_derived(filt);
@@ -184,9 +182,10 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     /* R = (sum_i y0_i^2 sigma_i^2) / |y0|^2 + (s_ref^2 + (rel |H|)^2) / N^2 */
     const magcal_real_t sref = (s->href_sigma_nT > MAGCAL_R(0.0) ? s->href_sigma_nT : f->cfg.ref_sigma_nT) * inv;
     const magcal_real_t srel = f->cfg.ref_sigma_rel * s->href_nT * inv;
-    const magcal_real_t rvar = (y0[0] * y0[0] * f->k.noise_var[0] + y0[1] * y0[1] * f->k.noise_var[1] +
-                                y0[2] * y0[2] * f->k.noise_var[2]) / z0sq +
-                               sref * sref + srel * srel;
+    const magcal_real_t rvar =
+        (y0[0] * y0[0] * f->k.noise_var[0] + y0[1] * y0[1] * f->k.noise_var[1] + y0[2] * y0[2] * f->k.noise_var[2]) /
+            z0sq +
+        sref * sref + srel * srel;
     pzz += rvar;
 
     const magcal_real_t nu = s->href_nT * inv - (z0 + dzhat);

@@ -79,6 +79,9 @@ int magcal_filter_claim(magcal_filter_t *f);
 void magcal_filter_mark(magcal_filter_t *f);
 /* 1 if the configuration copy matches its checksum. */
 int magcal_config_intact(const magcal_filter_t *f);
+/* Claim the object for a change: MAGCAL_OK, MAGCAL_ERR_NOT_INIT, or
+ * MAGCAL_ERR_CORRUPT_CONFIG if the configuration copy failed its checksum. */
+magcal_status_t magcal_filter_open(magcal_filter_t *f);
 /* Record the checksum of a block after every change of it. */
 void magcal_seal_config(magcal_filter_t *f);
 void magcal_seal_derived(magcal_filter_t *f);

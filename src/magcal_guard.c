@@ -65,6 +65,14 @@ int magcal_config_intact(const magcal_filter_t *f)
     return magcal_sum_equal(sum, f->sum_cfg);
 }
 
+magcal_status_t magcal_filter_open(magcal_filter_t *f)
+{
+    if (!magcal_filter_claim(f)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    return magcal_config_intact(f) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_CONFIG;
+}
+
 void magcal_seal_config(magcal_filter_t *f)
 {
     sum_cfg(f, f->sum_cfg);
@@ -182,11 +190,9 @@ magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered)
     if (filt == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_claim(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
-    }
-    if (!magcal_config_intact(filt)) {
-        return MAGCAL_ERR_CORRUPT_CONFIG;
+    const magcal_status_t st = magcal_filter_open(filt);
+    if (st != MAGCAL_OK) {
+        return st;
     }
     uint32_t sum[2];
     int fixed = 0;

@@ -115,8 +115,7 @@ static magcal_real_t igrf_deg_to_rad(magcal_real_t deg)
  * O(1) per column and the loop is not recursive. For m >= 1 the column
  * carries V_n^m = P_n^m / sin theta, which is finite at the poles, so Y needs
  * no division. Coefficients: g(t) = g_i + (t - t_i)/5 (g_{i+1} - g_i). */
-static void igrf_field_sphere(magcal_real_t year, const igrf_sphere_t *p, int degree,
-                              magcal_real_t ned[3])
+static void igrf_field_sphere(magcal_real_t year, const igrf_sphere_t *p, int degree, magcal_real_t ned[3])
 {
     const magcal_real_t t = p->cos_th;
     const magcal_real_t s = p->sin_th;
@@ -164,12 +163,12 @@ static void igrf_field_sphere(magcal_real_t year, const igrf_sphere_t *p, int de
          *   dP_m^m = k_m (cos(theta) P_{m-1}^{m-1} + sin(theta) dP_{m-1}^{m-1}),
          *   k_1 = 1, k_m = sqrt((2m - 1) / (2m)).
          * The column value v is P / w with w = 1 (m = 0) or sin(theta). */
-        magcal_real_t v_prev;  /* v_{n-1} */
+        magcal_real_t v_prev;                 /* v_{n-1} */
         magcal_real_t v_prev2 = IGRF_REAL(0); /* v_{n-2} */
-        magcal_real_t dp_prev; /* dP_{n-1} */
+        magcal_real_t dp_prev;                /* dP_{n-1} */
         magcal_real_t dp_prev2 = IGRF_REAL(0);
         magcal_real_t sq_prev = IGRF_REAL(0); /* sqrt((n-1)^2 - m^2) */
-        magcal_real_t sw;      /* sin(theta) * w */
+        magcal_real_t sw;                     /* sin(theta) * w */
         const magcal_real_t mr = IGRF_REAL(m);
         if (m == 0) {
             v_prev = IGRF_REAL(1);
@@ -222,8 +221,7 @@ static void igrf_field_sphere(magcal_real_t year, const igrf_sphere_t *p, int de
                 magcal_real_t b_nm = g * sin_m;
                 if (m > 0) {
                     const int32_t *row_h = magcal_igrf_coeffs[k + 1];
-                    const magcal_real_t h =
-                        IGRF_REAL(row_h[epoch]) + frac * IGRF_REAL(row_h[epoch + 1] - row_h[epoch]);
+                    const magcal_real_t h = IGRF_REAL(row_h[epoch]) + frac * IGRF_REAL(row_h[epoch + 1] - row_h[epoch]);
                     a_nm += h * sin_m;
                     b_nm -= h * cos_m;
                 }
@@ -272,9 +270,8 @@ static magcal_igrf_status_t igrf_finish(magcal_real_t year, const igrf_sphere_t 
     return MAGCAL_IGRF_OK;
 }
 
-magcal_igrf_status_t magcal_igrf_geocentric(magcal_real_t year, magcal_real_t radius_km,
-                                            magcal_real_t colat_deg, magcal_real_t lon_deg,
-                                            int degree, magcal_igrf_field_t *out)
+magcal_igrf_status_t magcal_igrf_geocentric(magcal_real_t year, magcal_real_t radius_km, magcal_real_t colat_deg,
+                                            magcal_real_t lon_deg, int degree, magcal_igrf_field_t *out)
 {
     igrf_sphere_t p;
     magcal_igrf_status_t st;
@@ -307,8 +304,8 @@ magcal_igrf_status_t magcal_igrf_geocentric(magcal_real_t year, magcal_real_t ra
     return igrf_finish(year, &p, degree, out);
 }
 
-magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t pos_km[3],
-                                      int degree, magcal_igrf_field_t *out)
+magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t pos_km[3], int degree,
+                                      magcal_igrf_field_t *out)
 {
     igrf_sphere_t p;
     magcal_igrf_status_t st;
@@ -355,9 +352,8 @@ magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t po
     return igrf_finish(year, &p, degree, out);
 }
 
-magcal_igrf_status_t magcal_igrf_geodetic(magcal_real_t year, magcal_real_t lat_deg,
-                                          magcal_real_t lon_deg, magcal_real_t height_km,
-                                          int degree, magcal_igrf_field_t *out)
+magcal_igrf_status_t magcal_igrf_geodetic(magcal_real_t year, magcal_real_t lat_deg, magcal_real_t lon_deg,
+                                          magcal_real_t height_km, int degree, magcal_igrf_field_t *out)
 {
     igrf_sphere_t p;
     magcal_igrf_status_t st;
@@ -399,8 +395,7 @@ magcal_igrf_status_t magcal_igrf_geodetic(magcal_real_t year, magcal_real_t lat_
      *   N = a / sqrt(1 - e^2 sin^2 lat),
      *   rho = (N + h) cos lat,  z = (N (1 - e^2) + h) sin lat,  r = sqrt(rho^2 + z^2),
      *   sin th = rho / r,  cos th = z / r. */
-    n_km = IGRF_REAL(IGRF_WGS84_A_KM) /
-           IGRF_SQRT(IGRF_REAL(1) - IGRF_REAL(IGRF_WGS84_E2) * sin_lat * sin_lat);
+    n_km = IGRF_REAL(IGRF_WGS84_A_KM) / IGRF_SQRT(IGRF_REAL(1) - IGRF_REAL(IGRF_WGS84_E2) * sin_lat * sin_lat);
     rho = (n_km + height_km) * cos_lat;
     zc = (n_km * IGRF_REAL(1.0 - IGRF_WGS84_E2) + height_km) * sin_lat;
     p.r_km = IGRF_SQRT(rho * rho + zc * zc);
@@ -431,8 +426,8 @@ static int igrf_is_leap(int year)
     return (year % 4 == 0 && year % 100 != 0) || (year % 400 == 0);
 }
 
-magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int hour, int minute,
-                                              magcal_real_t second, magcal_real_t *decimal_year)
+magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int hour, int minute, magcal_real_t second,
+                                              magcal_real_t *decimal_year)
 {
     static const int days_in_month[IGRF_MONTHS] = {31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
     int leap;

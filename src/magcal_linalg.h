@@ -7,7 +7,7 @@
 #include "magcal_real.h"
 
 /** Jacobi sweeps of the 3x3 eigen-decomposition at most (converges in 4-6);
- *  published as MAGCAL_BATCH_JACOBI_SWEEPS (src/magcal_batch.c checks they agree). */
+ *  published as MAGCAL_BATCH_JACOBI_SWEEPS (test/unit/test_linalg.c checks they agree). */
 #define MAGCAL_LA_JACOBI_SWEEPS 12
 
 /**

@@ -53,8 +53,7 @@ void magcal_track_start(magcal_track_t *t)
     memset(t, 0, sizeof(*t));
 }
 
-magcal_status_t magcal_track_check_time(const magcal_track_t *t, int64_t t_us, int64_t max_gap_us,
-                                        uint64_t *dt_us)
+magcal_status_t magcal_track_check_time(const magcal_track_t *t, int64_t t_us, int64_t max_gap_us, uint64_t *dt_us)
 {
     *dt_us = 0u;
     if (!t->have_time) {
@@ -97,12 +96,16 @@ int magcal_track_tally(magcal_track_t *t, magcal_status_t st, uint32_t divergenc
      * step beyond the gate): widen the covariance. Bounds rejections do not
      * count: widening would only push the estimate further against the
      * bounds. */
-    if (st == MAGCAL_REJ_OUTLIER && ++t->reject_run >= divergence_rejects) {
-        t->reject_run = 0u;
-        t->counters.inflations++;
-        return 1;
+    if (st != MAGCAL_REJ_OUTLIER) {
+        return 0;
     }
-    return 0;
+    t->reject_run++;
+    if (t->reject_run < divergence_rejects) {
+        return 0;
+    }
+    t->reject_run = 0u;
+    t->counters.inflations++;
+    return 1;
 }
 
 int magcal_track_checkpoint_due(const magcal_track_t *t, magcal_status_t st)

@@ -119,8 +119,7 @@ void magcal_track_start(magcal_track_t *t);
 /* Time check against the origin: MAGCAL_OK with *dt_us the elapsed time
  * (0 for the first sample), MAGCAL_REJ_TIME_NOT_INCREASING, or
  * MAGCAL_REJ_TIME_JUMP beyond max_gap_us. */
-magcal_status_t magcal_track_check_time(const magcal_track_t *t, int64_t t_us, int64_t max_gap_us,
-                                        uint64_t *dt_us);
+magcal_status_t magcal_track_check_time(const magcal_track_t *t, int64_t t_us, int64_t max_gap_us, uint64_t *dt_us);
 
 /* Move the time origin after a step with time status time_st and sample
  * status sample_st (the sample checks; not run if time_st failed): a bad

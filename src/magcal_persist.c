@@ -47,6 +47,39 @@ uint32_t magcal_persist_get_u32(const uint8_t *p)
     return v;
 }
 
+uint32_t magcal_persist_hash(uint32_t h, const void *data, uint32_t bytes)
+{
+    const uint8_t *p = (const uint8_t *)data;
+    uint32_t v = h;
+    for (uint32_t i = 0; i < bytes; ++i) {
+        v ^= p[i];
+        v *= 16777619u; /* the FNV-1a 32-bit prime */
+    }
+    return v;
+}
+
+uint32_t magcal_persist_estimate_bytes(uint32_t n, uint32_t elem)
+{
+    return (n + n * (n + 1u) / 2u) * elem + MAGCAL_PERSIST_MEANING_BYTES + (uint32_t)sizeof(uint32_t);
+}
+
+uint8_t *magcal_persist_put_estimate(uint8_t *p, const void *x, const void *m, uint32_t n, uint32_t elem,
+                                     const magcal_persist_meaning_t *meaning)
+{
+    const uint8_t *rows = (const uint8_t *)m;
+    uint8_t *q = p;
+    memcpy(q, x, (size_t)n * elem);
+    q += (size_t)n * elem;
+    for (uint32_t i = 0; i < n; ++i) {
+        memcpy(q, rows + (size_t)i * n * elem, (size_t)(i + 1u) * elem);
+        q += (size_t)(i + 1u) * elem;
+    }
+    magcal_persist_put_u32(q, meaning->field_norm_mnT);
+    magcal_persist_put_u32(q + 4, meaning->duty_lag);
+    magcal_persist_put_u32(q + 8, meaning->config_hash);
+    return q + MAGCAL_PERSIST_MEANING_BYTES;
+}
+
 uint32_t magcal_persist_size(uint32_t payload)
 {
     return MAGCAL_PERSIST_HEADER_BYTES + payload + MAGCAL_PERSIST_CRC_BYTES;
@@ -77,7 +110,8 @@ void magcal_persist_end(uint8_t *buf, uint32_t payload)
 }
 
 magcal_status_t magcal_persist_open(const uint8_t *buf, uint32_t len, uint8_t model, uint8_t scalar,
-                                    uint32_t payload, const uint8_t **payload_out)
+                                    const magcal_persist_meaning_t *meaning, uint32_t payload,
+                                    const uint8_t **payload_out)
 {
     if (len < MAGCAL_PERSIST_HEADER_BYTES) {
         return MAGCAL_ERR_PERSIST_TRUNCATED;
@@ -103,6 +137,12 @@ magcal_status_t magcal_persist_open(const uint8_t *buf, uint32_t len, uint8_t mo
     }
     if (crc32(buf, body) != magcal_persist_get_u32(buf + body)) {
         return MAGCAL_ERR_PERSIST_CRC;
+    }
+    /* the meaning block sits before the used-sample count, at the end */
+    const uint8_t *m = buf + body - sizeof(uint32_t) - MAGCAL_PERSIST_MEANING_BYTES;
+    if (magcal_persist_get_u32(m) != meaning->field_norm_mnT || magcal_persist_get_u32(m + 4) != meaning->duty_lag ||
+        magcal_persist_get_u32(m + 8) != meaning->config_hash) {
+        return MAGCAL_ERR_PERSIST_CONFIG;
     }
     *payload_out = buf + MAGCAL_PERSIST_HEADER_BYTES;
     return MAGCAL_OK;

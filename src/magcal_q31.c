@@ -31,18 +31,18 @@
 #define Q28_SHIFT 28
 #define Q30_SHIFT 30
 #define Q31_SHIFT 31
-#define Q8_FROM_Q28 20               /* nT Q8 = x_q28 * N / 2^20 */
+#define Q8_FROM_Q28 20 /* nT Q8 = x_q28 * N / 2^20 */
 #define DUTY_Q15_TO_Q28 13
-#define CONV_SHIFT 20                /* fractional bits of the input conversion gains */
+#define CONV_SHIFT 20 /* fractional bits of the input conversion gains */
 #define US_PER_S MAGCAL_US_PER_S
-#define POW5_6 15625                 /* 10^6 = 2^6 5^6 */
-#define POW5_12 244140625            /* 10^12 = 2^12 5^12 */
+#define POW5_6 15625      /* 10^6 = 2^6 5^6 */
+#define POW5_12 244140625 /* 10^12 = 2^12 5^12 */
 
 /* Defaults (see magcal_q31_config_t): the physical defaults of
  * src/magcal_model.h in this filter's units. */
 #define Q30_RATIO(num, den) ((uint32_t)((((uint64_t)(num) << 30) + (uint64_t)(den) / 2u) / (uint64_t)(den)))
-#define MICRO_RATIO(num, den) ((uint32_t)((uint64_t)(num) * 1000000u / (uint64_t)(den)))
-#define PICO_RATIO(num, den) ((uint32_t)((uint64_t)(num) * 1000000000000u / (uint64_t)(den)))
+#define MICRO_RATIO(num, den) ((uint32_t)((uint64_t)(num)*1000000u / (uint64_t)(den)))
+#define PICO_RATIO(num, den) ((uint32_t)((uint64_t)(num)*1000000000000u / (uint64_t)(den)))
 #define DEF_LSB_Q16 65536u /* 1 nT per count: the range in counts is the range in nT */
 #define DEF_FIELD_NORM_NT ((uint32_t)MAGCAL_DEF_FIELD_NORM_NT)
 #define DEF_NOISE_NT ((uint32_t)MAGCAL_DEF_SENSOR_NOISE_NT)
@@ -74,13 +74,14 @@
 #define LIM_NORM_MIN ((uint32_t)MAGCAL_LIM_FIELD_NORM_MIN_NT)
 #define LIM_NORM_MAX ((uint32_t)MAGCAL_LIM_FIELD_NORM_MAX_NT)
 #define LIM_NOISE_MAX ((uint32_t)MAGCAL_LIM_NOISE_MAX_NT)
-#define LIM_REL_MAX_Q31 ((uint32_t)((((uint64_t)MAGCAL_LIM_REF_REL_NUM << 31) + MAGCAL_LIM_REF_REL_DEN / 2) / MAGCAL_LIM_REF_REL_DEN))
+#define LIM_REL_MAX_Q31                                                                                                \
+    ((uint32_t)((((uint64_t)MAGCAL_LIM_REF_REL_NUM << 31) + MAGCAL_LIM_REF_REL_DEN / 2) / MAGCAL_LIM_REF_REL_DEN))
 #define LIM_GATE_MAX_Q16 (10000u * 65536u)
 #define LIM_ALPHA_MAX_Q16 (MAGCAL_LIM_UKF_ALPHA_MAX * Q16_ONE)
 #define LIM_BETA_MAX_Q16 (16 * Q16_ONE)
 #define LIM_KAPPA_MAX_Q16 (64 * Q16_ONE)
-#define LIM_RANGE_FIELDS 2u            /* range * lsb <= 2 field_norm */
-#define LIM_BOUND_FIELDS 4u            /* bias, K, href bounds <= 4 field_norm */
+#define LIM_RANGE_FIELDS 2u /* range * lsb <= 2 field_norm */
+#define LIM_BOUND_FIELDS 4u /* bias, K, href bounds <= 4 field_norm */
 #define LIM_GAP_MAX_S 1000000u
 #define LIM_INFLATION_MAX 10000u
 #define LIM_ENTRY_Q28 ((int32_t)4 << 28) /* |entry| of I + D - eig I beyond 4: implausible */
@@ -88,11 +89,11 @@
 #define RANK1_MANT_BITS 29 /* bits of the rotation coefficients in chol_rank1 */
 #define MAX_STEP_HALVINGS 4
 /* sqrt(2 s - s^2) for s = 1, 1/2, ..., 1/16, Q31: the downdate of a shortened step */
-static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {
-    2147483647, 1859775393, 1420470954, 1039636118, 747266183};
+static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {2147483647, 1859775393, 1420470954, 1039636118,
+                                                                747266183};
 
-#define PXZ_Q 43 /* cross covariance sums */
-#define NU_Q 24  /* normalised innovation */
+#define PXZ_Q 43             /* cross covariance sums */
+#define NU_Q 24              /* normalised innovation */
 #define MIN_FIELD_Q28 268435 /* 1e-3 normalised */
 #define MAX_FIELD_Q28 ((int32_t)MAGCAL_Q31_MAX_FIELD_NORMALISED << 28)
 #define MAX_PZZ_Q48 ((int64_t)1 << 54) /* Pzz < 64: sigma_z fits Q28 */
@@ -203,8 +204,7 @@ static void state_from_config(const magcal_q31_config_t *c, int32_t *x)
 /* y = base * B + D(v) B - b(v) - K(v) u, all Q28: the corrected field for
  * the state (base 1) or its change for a state offset (base 0).
  * 0, or -1 if a component left the Q28 range. */
-static int corrected_field(const int32_t *v, int n, int base, const int32_t b[3], const int32_t u[3],
-                           int32_t out[3])
+static int corrected_field(const int32_t *v, int n, int base, const int32_t b[3], const int32_t u[3], int32_t out[3])
 {
     const int32_t *d = &v[IDX_D];
     const uint8_t(*didx)[3] = magcal_model_d_index;
@@ -351,8 +351,7 @@ static magcal_status_t validate_config(const magcal_q31_config_t *c)
         }
     }
     if (c->init_bias_sigma_nT < 1u || c->init_bias_sigma_nT >= c->field_norm_nT || c->init_d_sigma_q30 == 0u ||
-        c->init_d_sigma_q30 >= (1u << Q30_SHIFT) || c->init_k_sigma_nT < 1u ||
-        c->init_k_sigma_nT >= c->field_norm_nT) {
+        c->init_d_sigma_q30 >= (1u << Q30_SHIFT) || c->init_k_sigma_nT < 1u || c->init_k_sigma_nT >= c->field_norm_nT) {
         return MAGCAL_ERR_CFG_INITIAL_SIGMA;
     }
     if (c->max_bias_nT < 1u || c->max_bias_nT > LIM_BOUND_FIELDS * c->field_norm_nT || c->max_k_nT < 1u ||
@@ -361,8 +360,7 @@ static magcal_status_t validate_config(const magcal_q31_config_t *c)
         return MAGCAL_ERR_CFG_BOUNDS;
     }
     if (c->lsb_nT_q16 == 0u || c->lsb_nT_q16 > LIM_LSB_Q16_MAX || c->sensor_range_counts == 0u ||
-        (uint64_t)c->sensor_range_counts * c->lsb_nT_q16 >
-            ((uint64_t)LIM_RANGE_FIELDS * c->field_norm_nT << 16)) {
+        (uint64_t)c->sensor_range_counts * c->lsb_nT_q16 > ((uint64_t)LIM_RANGE_FIELDS * c->field_norm_nT << 16)) {
         return MAGCAL_ERR_CFG_SENSOR_RANGE;
     }
     if (c->href_min_nT == 0u || c->href_min_nT >= c->href_max_nT ||
@@ -375,8 +373,7 @@ static magcal_status_t validate_config(const magcal_q31_config_t *c)
     if (c->conv_bias_sigma_nT == 0u || c->conv_d_sigma_q30 == 0u || c->conv_k_sigma_nT == 0u) {
         return MAGCAL_ERR_CFG_CONVERGENCE;
     }
-    if (c->divergence_rejects == 0u || c->divergence_inflation < 1u ||
-        c->divergence_inflation > LIM_INFLATION_MAX) {
+    if (c->divergence_rejects == 0u || c->divergence_inflation < 1u || c->divergence_inflation > LIM_INFLATION_MAX) {
         return MAGCAL_ERR_CFG_DIVERGENCE;
     }
     return MAGCAL_OK;
@@ -417,8 +414,8 @@ static int derive(magcal_q31_filter_t *f)
         if (i < IDX_D) {
             s0 = ratio_q31(c->init_bias_sigma_nT, norm);
             /* (rw 1e-6 / sigma0) in Q31 = rw 2^25 / (sigma0 5^6) */
-            rw = magcal_q31_sat32((int64_t)(((uint64_t)c->bias_rw_unT_sqrt_s << 25) /
-                                            ((uint64_t)c->init_bias_sigma_nT * POW5_6)));
+            rw = magcal_q31_sat32(
+                (int64_t)(((uint64_t)c->bias_rw_unT_sqrt_s << 25) / ((uint64_t)c->init_bias_sigma_nT * POW5_6)));
             cv = ratio_q31(c->conv_bias_sigma_nT, c->init_bias_sigma_nT);
         } else if (i < IDX_K) {
             s0 = (int32_t)(c->init_d_sigma_q30 << 1);
@@ -428,8 +425,8 @@ static int derive(magcal_q31_filter_t *f)
             cv = ratio_q31(c->conv_d_sigma_q30, c->init_d_sigma_q30);
         } else {
             s0 = ratio_q31(c->init_k_sigma_nT, norm);
-            rw = magcal_q31_sat32((int64_t)(((uint64_t)c->k_rw_unT_sqrt_s << 25) /
-                                            ((uint64_t)c->init_k_sigma_nT * POW5_6)));
+            rw = magcal_q31_sat32(
+                (int64_t)(((uint64_t)c->k_rw_unT_sqrt_s << 25) / ((uint64_t)c->init_k_sigma_nT * POW5_6)));
             cv = ratio_q31(c->conv_k_sigma_nT, c->init_k_sigma_nT);
         }
         f->k.s0_q31[i] = s0;
@@ -497,6 +494,15 @@ static int config_intact(const magcal_q31_filter_t *f)
     uint32_t sum[2];
     sum_cfg(f, sum);
     return magcal_sum_equal(sum, f->sum_cfg);
+}
+
+/* Claim the object for a change: MAGCAL_OK, MAGCAL_ERR_NOT_INIT or MAGCAL_ERR_CORRUPT_CONFIG. */
+static magcal_status_t filter_open(magcal_q31_filter_t *f)
+{
+    if (!magcal_magic_repair(&f->magic, Q31_MAGIC)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    return config_intact(f) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_CONFIG;
 }
 
 /* ------------------------------------------------------------------------
@@ -571,11 +577,9 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt)
     if (filt == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
-        return MAGCAL_ERR_NOT_INIT;
-    }
-    if (!config_intact(filt)) {
-        return MAGCAL_ERR_CORRUPT_CONFIG;
+    const magcal_status_t ost = filter_open(filt);
+    if (ost != MAGCAL_OK) {
+        return ost;
     }
     (void)derive(filt);
     sum_derived(filt, filt->sum_derived);
@@ -601,7 +605,8 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
     for (int k = first; k < n; ++k) {
         const int64_t lkk = L[k * n + k];
         const int64_t vk = v[k];
-        const int64_t r2 = magcal_q31_lmul((int32_t)lkk, (int32_t)lkk) + (int64_t)sign * magcal_q31_lmul((int32_t)vk, (int32_t)vk);
+        const int64_t r2 =
+            magcal_q31_lmul((int32_t)lkk, (int32_t)lkk) + (int64_t)sign * magcal_q31_lmul((int32_t)vk, (int32_t)vk);
         if (r2 <= 0) {
             return -1;
         }
@@ -625,7 +630,8 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
             const int32_t lik = L[i * n + k];
             const int32_t vi = v[i];
             /* L'_ik = (L_kk L_ik + sign v_k v_i) / r,  v'_i = (L_kk v_i - v_k L_ik) / r */
-            const int64_t a = magcal_q31_rshift64(magcal_q31_lmul(cm, lik) + (int64_t)sign * magcal_q31_lmul(sm, vi), e);
+            const int64_t a =
+                magcal_q31_rshift64(magcal_q31_lmul(cm, lik) + (int64_t)sign * magcal_q31_lmul(sm, vi), e);
             const int64_t b = magcal_q31_rshift64(magcal_q31_lmul(cm, vi) - magcal_q31_lmul(sm, lik), e);
             const int32_t ln = magcal_q31_sat32(a);
             L[i * n + k] = ln;
@@ -810,8 +816,8 @@ static int32_t norm3_q28(const int32_t a[3], const int32_t b[3], int sign)
  * 0, or -1 if a sigma point leaves the Q28 range. */
 #define SERIES_T_MAX_Q31 ((int32_t)1 << 23)
 #define SERIES_DY_MAX_Q28 ((int32_t)1 << 29)
-static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const magcal_q31_recip_t *rz2,
-                    int32_t *dzp, int32_t *dzm)
+static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const magcal_q31_recip_t *rz2, int32_t *dzp,
+                    int32_t *dzm)
 {
     int small = 1;
     for (int i = 0; i < 3; ++i) {
@@ -825,7 +831,7 @@ static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const 
         }
         for (int sgn = 1; sgn >= -1 && small; sgn -= 2) {
             const int32_t d1 = magcal_q31_div64((sgn > 0) ? c + 2 * a : c - 2 * a, rz2, 0); /* Q56 / Q28 -> Q28 */
-            const int32_t t = magcal_q31_div(d1, rz2, Q31_SHIFT);           /* Q31 */
+            const int32_t t = magcal_q31_div(d1, rz2, Q31_SHIFT);                           /* Q31 */
             if (t >= SERIES_T_MAX_Q31 || t <= -SERIES_T_MAX_Q31) {
                 small = 0;
                 break;
@@ -1033,7 +1039,8 @@ static void recover_estimate(magcal_q31_filter_t *f)
         memset(f->L_q31, 0, sizeof(f->L_q31));
         for (int i = 0; i < n; ++i) {
             const uint64_t v = f->checkpoint.var_q58[i];
-            const uint64_t w = (v == 0u || v > one_q58 / MAGCAL_RECOVERY_INFLATION) ? one_q58 : v * MAGCAL_RECOVERY_INFLATION;
+            const uint64_t w =
+                (v == 0u || v > one_q58 / MAGCAL_RECOVERY_INFLATION) ? one_q58 : v * MAGCAL_RECOVERY_INFLATION;
             const uint32_t r = magcal_q31_isqrt64(w << 4);
             f->L_q31[i * n + i] = (r > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)r;
         }
@@ -1054,11 +1061,9 @@ magcal_status_t magcal_q31_check(magcal_q31_filter_t *filt, uint8_t *recovered)
     if (filt == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
-        return MAGCAL_ERR_NOT_INIT;
-    }
-    if (!config_intact(filt)) {
-        return MAGCAL_ERR_CORRUPT_CONFIG;
+    const magcal_status_t ost = filter_open(filt);
+    if (ost != MAGCAL_OK) {
+        return ost;
     }
     uint32_t sum[2];
     int fixed = 0;
@@ -1243,7 +1248,7 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
         /* sigma_i = s0_i sqrt(P~_ii): Q29 from Q58, times Q31 -> Q31 */
         const uint32_t st = magcal_q31_isqrt64(scaled_var_q58(filt, i));
         const int64_t s_q31 = magcal_q31_rshift64((int64_t)filt->k.s0_q31[i] * (int64_t)st, 29);
-        if (i >= IDX_D && i < IDX_K) {
+        if (magcal_model_group(i) == MAGCAL_GROUP_D) {
             val[i] = magcal_q31_sat32((int64_t)filt->x_q28[i] * 4);
             sig[i] = magcal_q31_sat32(s_q31 >> 1);
         } else {
@@ -1259,16 +1264,12 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
         est->D_q30[i] = val[IDX_D + i];
         est->D_sigma_q30[i] = sig[IDX_D + i];
     }
-    if (n == (int)MAGCAL_MODEL_12) {
-        for (int i = 0; i < 3; ++i) {
-            est->K_nT_q8[i][i] = val[IDX_K + i];
-            est->K_sigma_nT_q8[i][i] = sig[IDX_K + i];
-        }
-    } else if (n == (int)MAGCAL_MODEL_18) {
-        for (int i = 0; i < 3; ++i) {
-            for (int j = 0; j < 3; ++j) {
-                est->K_nT_q8[i][j] = val[IDX_K + 3 * i + j];
-                est->K_sigma_nT_q8[i][j] = sig[IDX_K + 3 * i + j];
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            const int k = magcal_model_k_slot(n, i, j);
+            if (k >= 0) {
+                est->K_nT_q8[i][j] = val[k];
+                est->K_sigma_nT_q8[i][j] = sig[k];
             }
         }
     }
@@ -1288,8 +1289,8 @@ magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_
     return MAGCAL_OK;
 }
 
-magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3],
-                                 const int32_t duty_q15[3], int32_t b_cal_nT_q8[3])
+magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3], const int32_t duty_q15[3],
+                                 int32_t b_cal_nT_q8[3])
 {
     if (filt == NULL || b_counts == NULL || b_cal_nT_q8 == NULL) {
         return MAGCAL_ERR_NULL;
@@ -1320,7 +1321,20 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
 
 static uint32_t payload_bytes(uint32_t n)
 {
-    return (n + n * (n + 1u) / 2u) * (uint32_t)sizeof(int32_t) + (uint32_t)sizeof(uint32_t);
+    return magcal_persist_estimate_bytes(n, (uint32_t)sizeof(int32_t));
+}
+
+/* What the saved numbers mean: the state is divided by field_norm_nT, K is
+ * per unit of the duty that acted (lag), and the factor is that of the
+ * state scaled by the initial sigmas, so the hash covers those too. */
+static void meaning_of(const magcal_q31_filter_t *f, magcal_persist_meaning_t *m)
+{
+    const magcal_q31_config_t *c = &f->cfg;
+    const uint32_t fields[6] = {(uint32_t)c->model,    (uint32_t)c->duty_lag, c->field_norm_nT,
+                                c->init_bias_sigma_nT, c->init_d_sigma_q30,   c->init_k_sigma_nT};
+    m->field_norm_mnT = c->field_norm_nT * 1000u;
+    m->duty_lag = c->duty_lag;
+    m->config_hash = magcal_persist_hash(MAGCAL_PERSIST_HASH_SEED, fields, (uint32_t)sizeof(fields));
 }
 
 uint32_t magcal_q31_save_size(const magcal_q31_filter_t *filt)
@@ -1350,12 +1364,9 @@ magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, u
     if (st != MAGCAL_OK) {
         return st;
     }
-    memcpy(p, filt->x_q28, (size_t)n * sizeof(int32_t));
-    p += n * sizeof(int32_t);
-    for (uint32_t i = 0; i < n; ++i) {
-        memcpy(p, &filt->L_q31[(size_t)i * n], (size_t)(i + 1u) * sizeof(int32_t));
-        p += (i + 1u) * sizeof(int32_t);
-    }
+    magcal_persist_meaning_t meaning;
+    meaning_of(filt, &meaning);
+    p = magcal_persist_put_estimate(p, filt->x_q28, filt->L_q31, n, (uint32_t)sizeof(int32_t), &meaning);
     magcal_persist_put_u32(p, filt->track.counters.used);
     magcal_persist_end(buf, payload);
     if (written != NULL) {
@@ -1374,8 +1385,10 @@ magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf
     }
     const uint32_t n = filt->k.n;
     const uint8_t *p = NULL;
+    magcal_persist_meaning_t meaning;
+    meaning_of(filt, &meaning);
     const magcal_status_t st =
-        magcal_persist_open(buf, len, (uint8_t)n, (uint8_t)MAGCAL_PERSIST_SCALAR_Q31, payload_bytes(n), &p);
+        magcal_persist_open(buf, len, (uint8_t)n, (uint8_t)MAGCAL_PERSIST_SCALAR_Q31, &meaning, payload_bytes(n), &p);
     if (st != MAGCAL_OK) {
         return st;
     }
@@ -1402,7 +1415,7 @@ magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf
         p += (i + 1u) * sizeof(int32_t);
     }
     resync_var(filt);
-    filt->track.counters.used = magcal_persist_get_u32(p);
+    filt->track.counters.used = magcal_persist_get_u32(p + MAGCAL_PERSIST_MEANING_BYTES);
     filt->track.have_time = 0u;
     filt->track.prev_duty_valid = 0u;
     filt->track.reject_run = 0u;

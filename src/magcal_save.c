@@ -11,9 +11,27 @@
 
 #define SCALAR_CODE ((uint8_t)sizeof(magcal_real_t))
 
+/* What the saved numbers mean. The state and covariance are divided by
+ * field_norm_nT; K is per unit of the duty that acted (lag); the hash
+ * covers those fields, the model and the scalar type bit for bit. */
+static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
+{
+    const uint32_t model = (uint32_t)f->cfg.model;
+    const uint32_t lag = f->cfg.duty_lag;
+    const uint32_t scalar = (uint32_t)sizeof(magcal_real_t);
+    uint32_t h = MAGCAL_PERSIST_HASH_SEED;
+    h = magcal_persist_hash(h, &model, (uint32_t)sizeof(model));
+    h = magcal_persist_hash(h, &lag, (uint32_t)sizeof(lag));
+    h = magcal_persist_hash(h, &scalar, (uint32_t)sizeof(scalar));
+    h = magcal_persist_hash(h, &f->cfg.field_norm_nT, (uint32_t)sizeof(f->cfg.field_norm_nT));
+    m->field_norm_mnT = (uint32_t)(f->cfg.field_norm_nT * MAGCAL_R(1000.0) + MAGCAL_R(0.5));
+    m->duty_lag = lag;
+    m->config_hash = h;
+}
+
 static uint32_t payload_bytes(uint32_t n)
 {
-    return (n + n * (n + 1u) / 2u) * (uint32_t)sizeof(magcal_real_t) + (uint32_t)sizeof(uint32_t);
+    return magcal_persist_estimate_bytes(n, (uint32_t)sizeof(magcal_real_t));
 }
 
 uint32_t magcal_save_size(const magcal_filter_t *filt)
@@ -42,12 +60,9 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
     if (st != MAGCAL_OK) {
         return st;
     }
-    memcpy(p, filt->e.x, (size_t)n * sizeof(magcal_real_t));
-    p += n * sizeof(magcal_real_t);
-    for (uint32_t i = 0; i < n; ++i) {
-        memcpy(p, &filt->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(magcal_real_t));
-        p += (i + 1u) * sizeof(magcal_real_t);
-    }
+    magcal_persist_meaning_t meaning;
+    meaning_of(filt, &meaning);
+    p = magcal_persist_put_estimate(p, filt->e.x, filt->e.P, n, (uint32_t)sizeof(magcal_real_t), &meaning);
     magcal_persist_put_u32(p, filt->track.counters.used);
     magcal_persist_end(buf, payload);
     if (written != NULL) {
@@ -66,7 +81,9 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
     }
     const uint32_t n = filt->k.n;
     const uint8_t *p = NULL;
-    const magcal_status_t st = magcal_persist_open(buf, len, (uint8_t)n, SCALAR_CODE, payload_bytes(n), &p);
+    magcal_persist_meaning_t meaning;
+    meaning_of(filt, &meaning);
+    const magcal_status_t st = magcal_persist_open(buf, len, (uint8_t)n, SCALAR_CODE, &meaning, payload_bytes(n), &p);
     if (st != MAGCAL_OK) {
         return st;
     }
@@ -96,7 +113,7 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
         }
     }
     memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
-    filt->track.counters.used = magcal_persist_get_u32(p);
+    filt->track.counters.used = magcal_persist_get_u32(p + MAGCAL_PERSIST_MEANING_BYTES);
     filt->track.have_time = 0u;
     filt->track.prev_duty_valid = 0u;
     magcal_commit_loaded(filt);

@@ -8,21 +8,19 @@
 const char *magcal_status_str(magcal_status_t status)
 {
     switch (status) {
-#define MAGCAL_STATUS_NAME_(name, value) \
-    case name:                           \
-        return #name;
+#define MAGCAL_STATUS_NAME_(name, value)                                                                               \
+    case name: return #name;
         MAGCAL_STATUS_LIST(MAGCAL_STATUS_NAME_)
 #undef MAGCAL_STATUS_NAME_
-    default:
-        return "MAGCAL_UNKNOWN";
+    default: return "MAGCAL_UNKNOWN";
     }
 }
 
 const char *magcal_flag_str(uint32_t flag)
 {
-#define MAGCAL_FLAG_NAME_(name) \
-    if (flag == (name)) {       \
-        return #name;           \
+#define MAGCAL_FLAG_NAME_(name)                                                                                        \
+    if (flag == (name)) {                                                                                              \
+        return #name;                                                                                                  \
     }
     MAGCAL_FLAG_LIST(MAGCAL_FLAG_NAME_)
 #undef MAGCAL_FLAG_NAME_

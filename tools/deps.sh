@@ -4,10 +4,11 @@
 # upstream versions are the ones the project was built and tested with.
 #   tools/deps.sh host     compilers, CMake, CMocka, Eigen, gnuplot, python3
 #   tools/deps.sh cross    Arm and RISC-V bare-metal compilers, QEMU
-#   tools/deps.sh lint     cppcheck (with the MISRA addon), clang-tidy
+#   tools/deps.sh lint     cppcheck (with the MISRA addon), clang-tidy, clang-format-14
 #   tools/deps.sh fuzz     clang and its libFuzzer/sanitizer runtime
 #   tools/deps.sh coverage gcovr
 #   tools/deps.sh python   venv and headers of Debian's python3 (the Python package)
+#   tools/deps.sh browser  chromium (headless: the replay report test, replay_report_browser)
 # Several stages may be given at once. Needs root (or sudo) to install.
 set -euo pipefail
 
@@ -18,15 +19,16 @@ declare -A PIN=(
   [gcc-riscv64-unknown-elf]=12.2 [picolibc-riscv64-unknown-elf]=1.8 [qemu-system-misc]=7.2
   [cppcheck]=2.10 [clang-tidy]=14.0
   [clang]=14.0 [libclang-rt-14-dev]=14.0.6 [gcovr]=5.2
-  [python3-venv]=3.11 [python3-dev]=3.11
+  [python3-venv]=3.11 [python3-dev]=3.11 [chromium]=156
 )
 HOST_PKGS=(cmake gcc g++ make pkg-config python3 libcmocka-dev libeigen3-dev gnuplot-nox)
 CROSS_PKGS=(gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm gcc-riscv64-unknown-elf
             picolibc-riscv64-unknown-elf qemu-system-misc)
-LINT_PKGS=(cppcheck clang-tidy)
+LINT_PKGS=(cppcheck clang-tidy clang-format-14)
 FUZZ_PKGS=(clang libclang-rt-14-dev)
 COVERAGE_PKGS=(gcovr)
 PYTHON_PKGS=(python3 python3-venv python3-dev)
+BROWSER_PKGS=(chromium)
 
 installed() { dpkg-query -W -f '${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'; }
 
@@ -61,6 +63,7 @@ for stage in "$@"; do
     fuzz) ensure "${FUZZ_PKGS[@]}" ;;
     coverage) ensure "${COVERAGE_PKGS[@]}" ;;
     python) ensure "${PYTHON_PKGS[@]}" ;;
-    *) echo "deps: unknown stage '$stage' (host, cross, lint, fuzz, coverage, python)" >&2; exit 2 ;;
+    browser) ensure "${BROWSER_PKGS[@]}" ;;
+    *) echo "deps: unknown stage '$stage' (host, cross, lint, fuzz, coverage, python, browser)" >&2; exit 2 ;;
   esac
 done

@@ -24,4 +24,21 @@ if printf '%s\n' "$out" | grep -E '(warning|error):' ; then
   echo "lint: clang-tidy reported the findings above" >&2
   exit 1
 fi
+# Formatting: .clang-format (the present style), over src/ and include/ but
+# the generated coefficient table.
+CLANG_FORMAT=$(command -v clang-format-14 || command -v clang-format || true)
+if [ -z "$CLANG_FORMAT" ]; then
+  echo "lint: clang-format not found (tools/deps.sh lint installs clang-format-14)" >&2
+  exit 1
+fi
+mapfile -t FORMATTED < <(ls src/*.c src/*.h include/magcal/*.h | grep -v -e 'src/magcal_igrf_coeffs.c' -e 'magcal_adapt')
+echo "clang-format: ${#FORMATTED[@]} files"
+bad=0
+for f in "${FORMATTED[@]}"; do
+  if ! "$CLANG_FORMAT" --style=file "$f" | cmp -s "$f" -; then
+    echo "lint: $f is not formatted (run: $CLANG_FORMAT -i $f)" >&2
+    bad=1
+  fi
+done
+[ "$bad" -eq 0 ] || exit 1
 echo "lint: clean"

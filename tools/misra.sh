@@ -33,6 +33,9 @@ SUPPRESS=(
   "misra-c2012-18.4:src/magcal_persist.c"       # D16
   "misra-c2012-18.4:src/magcal_q31.c"           # D16
   "misra-c2012-11.5:src/magcal_integrity.c"     # D16 checksum over the bytes of an object
+  "misra-c2012-18.4:src/magcal_integrity.c"     # D16
+  "misra-c2012-21.15:src/magcal_integrity.c"    # D16
+  "misra-c2012-11.5:src/magcal_persist.c"       # D16 bytes of the saved matrix
   "misra-c2012-21.14:src/magcal_persist.c"      # D16 memcmp of the 4-byte binary magic
   "misra-c2012-21.16:src/magcal_persist.c"      # D16
   "misra-c2012-21.15:src/magcal_save.c"         # D16 memcpy between bytes and scalars (serialisation)
@@ -42,6 +45,9 @@ SUPPRESS=(
   "misra-c2012-13.4:src/magcal_linalg.c"        # D17
   "misra-c2012-20.7:include/magcal/magcal_status.h"  # D23 X-macro lists (one list generates the enum and the names)
   "misra-c2012-20.10:src/magcal_status.c"       # D23 # of the X-macro names
+  "misra-c2012-20.7:src/magcal_status.c"        # D23
+  "misra-c2012-20.5:src/magcal_status.c"        # D23 #undef of the X-macro helpers
+  "misra-c2012-20.5:include/magcal/magcal_status.h"  # D23
   "misra-c2012-20.10:test/*"                    # (tests are not flight code)
   "misra-c2012-10.1:src/magcal_q31*"            # D18 shifts of signed fixed-point values
   "misra-c2012-10.7:src/magcal_q31*"            # D18 int64 power-of-two scale factors

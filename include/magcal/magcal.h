@@ -79,7 +79,8 @@ extern "C" {
  */
 typedef struct magcal_config {
     magcal_model_t model; /**< 9, 12 or 18 states. Default: the argument of magcal_config_default. */
-    uint8_t duty_lag;     /**< 0: the duty given with a sample acted on it; 1: the one given with the previous sample did. Default 0. */
+    uint8_t
+        duty_lag; /**< 0: the duty given with a sample acted on it; 1: the one given with the previous sample did. Default 0. */
 
     /** Nominal field used to normalise all fields inside the filter (nT). Default 50,000. */
     magcal_real_t field_norm_nT;
@@ -164,15 +165,15 @@ typedef struct magcal_sample {
 
 /** What magcal_step did with a sample. */
 typedef struct magcal_result {
-    magcal_status_t status;     /**< same as the return value of magcal_step. */
-    uint32_t flags;             /**< MAGCAL_FLAG_* bits. */
+    magcal_status_t status; /**< same as the return value of magcal_step. */
+    uint32_t flags;         /**< MAGCAL_FLAG_* bits. */
     /** Calibrated field with the estimate after this step. Valid (flag
      *  MAGCAL_FLAG_CAL_VALID) when the sample's inputs were valid: status
      *  MAGCAL_OK, MAGCAL_REJ_OUTLIER, MAGCAL_REJ_BOUNDS or MAGCAL_REJ_COVARIANCE. */
     magcal_real_t b_cal_nT[3];
-    magcal_real_t residual_nT;  /**< |b_cal| - href after this step (valid if MAGCAL_FLAG_CAL_VALID). */
+    magcal_real_t residual_nT;   /**< |b_cal| - href after this step (valid if MAGCAL_FLAG_CAL_VALID). */
     magcal_real_t innovation_nT; /**< href - predicted magnitude before the update (0 if not computed). */
-    magcal_real_t nis;          /**< innovation^2 / its predicted variance (0 if not computed). */
+    magcal_real_t nis;           /**< innovation^2 / its predicted variance (0 if not computed). */
 } magcal_result_t;
 
 /** The current estimate with one-sigma uncertainties (square roots of the covariance diagonal). */
@@ -180,11 +181,11 @@ typedef struct magcal_estimate {
     magcal_model_t model;
     magcal_real_t bias_nT[3];
     magcal_real_t bias_sigma_nT[3];
-    magcal_real_t D[6];        /**< D11, D22, D33, D12, D13, D23 */
+    magcal_real_t D[6]; /**< D11, D22, D33, D12, D13, D23 */
     magcal_real_t D_sigma[6];
-    magcal_real_t K_nT[3][3];  /**< row = sensor axis, column = coil; zero where the model has none. */
+    magcal_real_t K_nT[3][3]; /**< row = sensor axis, column = coil; zero where the model has none. */
     magcal_real_t K_sigma_nT[3][3];
-    uint8_t converged;         /**< 1 if the convergence thresholds are met. */
+    uint8_t converged; /**< 1 if the convergence thresholds are met. */
 } magcal_estimate_t;
 
 /** A calibration to load (from ground or non-volatile memory). */
@@ -208,26 +209,26 @@ typedef struct magcal_filter {
     uint32_t sum_state[2];
     uint32_t sum_checkpoint[2];
     magcal_config_t cfg;
-    struct {
+    struct magcal_filter_derived {
         int64_t max_gap_us;
         magcal_real_t inv_norm;
         magcal_real_t noise_var[3];
-        magcal_real_t q[MAGCAL_MAX_STATES];    /* process noise variance per second */
-        magcal_real_t p0[MAGCAL_MAX_STATES];   /* initial variances, for reset and repair */
+        magcal_real_t q[MAGCAL_MAX_STATES];  /* process noise variance per second */
+        magcal_real_t p0[MAGCAL_MAX_STATES]; /* initial variances, for reset and repair */
         magcal_real_t conv_var[MAGCAL_MAX_STATES];
         magcal_real_t gamma, wc0, wi;
-        uint32_t n;                            /* states of the configured model */
+        uint32_t n; /* states of the configured model */
     } k;
-    struct {
+    struct magcal_filter_estimate {
         magcal_real_t x[MAGCAL_MAX_STATES];
         magcal_real_t P[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* n x n row-major; only the lower triangle is used */
         magcal_real_t prev_duty[3];
     } e;
-    struct {
+    struct magcal_filter_checkpoint {
         magcal_real_t x[MAGCAL_MAX_STATES];
         magcal_real_t var[MAGCAL_MAX_STATES];
-    } checkpoint;                              /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
-    magcal_track_t track;                      /* time origin, duty history, counters (src/magcal_model.c) */
+    } checkpoint;         /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
+    magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step (kept here, not on the stack) */
     magcal_real_t S[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* Cholesky factor, row j = column j of L */
     magcal_real_t dz_plus[MAGCAL_MAX_STATES];
@@ -267,8 +268,7 @@ magcal_status_t magcal_reset(magcal_filter_t *filt);
  *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_check; nothing was done), or a
  *         MAGCAL_REJ_* code.
  */
-magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample,
-                            magcal_result_t *result);
+magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample, magcal_result_t *result);
 
 /**
  * The current estimate with one-sigma uncertainties and the converged flag.
@@ -281,8 +281,7 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
  * row-major into cov (n = model). cov_len is the number of elements available.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG if cov_len < n * n.
  */
-magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t *cov,
-                                      uint32_t cov_len);
+magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t *cov, uint32_t cov_len);
 
 /**
  * Sample counters since init or reset.
@@ -297,8 +296,8 @@ magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG if an
  *         input or the result is not finite (b_cal is then left unchanged).
  */
-magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_raw_nT[3],
-                             const magcal_real_t duty[3], magcal_real_t b_cal_nT[3]);
+magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_raw_nT[3], const magcal_real_t duty[3],
+                             magcal_real_t b_cal_nT[3]);
 
 /**
  * Replace the estimate by a known calibration with the given one-sigma
@@ -306,9 +305,8 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_LOAD_VALUE,
  *         MAGCAL_ERR_LOAD_SIGMA (the filter is then unchanged).
  */
-magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *cal,
-                            magcal_real_t bias_sigma_nT, magcal_real_t d_sigma,
-                            magcal_real_t k_sigma_nT);
+magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *cal, magcal_real_t bias_sigma_nT,
+                            magcal_real_t d_sigma, magcal_real_t k_sigma_nT);
 
 /**
  * Replace the estimate by a known calibration and a full covariance in
@@ -319,8 +317,8 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
  *         cov_len < n * n, MAGCAL_ERR_LOAD_VALUE, MAGCAL_ERR_LOAD_SIGMA if cov
  *         is not finite or not positive definite (the filter is then unchanged).
  */
-magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal,
-                                       const magcal_real_t *cov, uint32_t cov_len);
+magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calibration_t *cal, const magcal_real_t *cov,
+                                       uint32_t cov_len);
 
 /**
  * Check the filter's memory for upsets (single-event upsets in RAM) and
@@ -356,12 +354,15 @@ magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config
 
 /**
  * Bytes magcal_save writes for this filter's model and scalar type.
- * Buffer format (version 1, native byte order and float format): a 16-byte
- * header {"MCAL" magic, u16 version, u8 model, u8 sizeof(magcal_real_t),
- * u16 byte-order mark 0x0102, u16 reserved, u32 payload bytes}, the payload
- * {state x[n], covariance lower triangle row by row (n (n + 1) / 2), in the
- * filter's normalised units, u32 used-sample count}, then the CRC-32 (IEEE
- * 802.3, reflected, of header and payload).
+ * Buffer format (version MAGCAL_PERSIST_VERSION = 2, native byte order and
+ * float format): a 16-byte header {"MCAL" magic, u16 version, u8 model,
+ * u8 sizeof(magcal_real_t), u16 byte-order mark 0x0102, u16 reserved, u32
+ * payload bytes}, the payload {state x[n], covariance lower triangle row by
+ * row (n (n + 1) / 2), in the filter's normalised units; what they mean:
+ * u32 field_norm_nT in 1e-3 nT, u32 duty_lag, u32 FNV-1a hash of the
+ * model, lag, scalar size and field_norm_nT; u32 used-sample count}, then
+ * the CRC-32 (IEEE 802.3, reflected, of header and payload). Version 1 (no
+ * meaning block) is refused.
  * @return the size, or 0 if filt is NULL or not initialised.
  */
 uint32_t magcal_save_size(const magcal_filter_t *filt);
@@ -378,7 +379,9 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
  * same model (e.g. after a reboot: magcal_init, then magcal_restore). Time
  * history is not restored: the next sample starts the clock.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a
- *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged).
+ *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged), among
+ *         them MAGCAL_ERR_PERSIST_CONFIG for a buffer saved by a filter with
+ *         another field_norm_nT or duty_lag.
  */
 magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32_t len);
 

@@ -140,7 +140,8 @@ extern "C" {
 typedef enum magcal_batch_phase {
     MAGCAL_BATCH_COLLECTING = 0, /**< samples go to the batch and to the (cold) filter. */
     MAGCAL_BATCH_LOADED = 1,     /**< the batch estimate was loaded into the filter. */
-    MAGCAL_BATCH_FAILED = 2      /**< the filter refused the solution (magcal_load_covariance); it goes on with its own estimate. */
+    MAGCAL_BATCH_FAILED =
+        2 /**< the filter refused the solution (magcal_load_covariance); it goes on with its own estimate. */
 } magcal_batch_phase_t;
 
 /** Options. magcal_batch_options_default() gives the documented defaults. */
@@ -157,15 +158,15 @@ typedef struct magcal_batch_options {
 
 /** Diagnostics of the last solve. */
 typedef struct magcal_batch_info {
-    uint32_t accepted;             /**< samples folded into the statistics. */
-    uint32_t rejected;             /**< samples refused by the input checks. */
-    uint32_t iterations;           /**< Gauss-Newton iterations run. */
-    magcal_status_t solve_status;  /**< last result of magcal_batch_solve (MAGCAL_BATCH_ERR_NOT_SOLVED before). */
+    uint32_t accepted;            /**< samples folded into the statistics. */
+    uint32_t rejected;            /**< samples refused by the input checks. */
+    uint32_t iterations;          /**< Gauss-Newton iterations run. */
+    magcal_status_t solve_status; /**< last result of magcal_batch_solve (MAGCAL_BATCH_ERR_NOT_SOLVED before). */
     magcal_batch_phase_t phase;
-    magcal_real_t rho_bias;        /**< smallest determination over b (refined; linear step if it failed there). */
-    magcal_real_t rho_d;           /**< over D. */
-    magcal_real_t rho_k;           /**< over K (1 for model 9). */
-    magcal_real_t last_step;       /**< dx^T F dx of the last iteration. */
+    magcal_real_t rho_bias;  /**< smallest determination over b (refined; linear step if it failed there). */
+    magcal_real_t rho_d;     /**< over D. */
+    magcal_real_t rho_k;     /**< over K (1 for model 9). */
+    magcal_real_t last_step; /**< dx^T F dx of the last iteration. */
 } magcal_batch_info_t;
 
 /**
@@ -174,30 +175,31 @@ typedef struct magcal_batch_info {
  */
 typedef struct magcal_batch {
     uint32_t magic;
-    uint8_t n;          /* states of the model */
-    uint8_t p;          /* linear parameters */
+    uint8_t n; /* states of the model */
+    uint8_t p; /* linear parameters */
     uint8_t prev_duty_valid;
     uint8_t phase;
     magcal_config_t cfg;
     magcal_batch_options_t opt;
     magcal_real_t inv_norm;
-    magcal_real_t noise_var[3];   /* normalised */
-    magcal_real_t trace_sigma;    /* tr(Sigma), normalised */
-    magcal_real_t trace_sigma2;   /* tr(Sigma^2) */
-    magcal_real_t w_nominal;      /* weight of a nominal sample; weights are stored divided by it */
+    magcal_real_t noise_var[3]; /* normalised */
+    magcal_real_t trace_sigma;  /* tr(Sigma), normalised */
+    magcal_real_t trace_sigma2; /* tr(Sigma^2) */
+    magcal_real_t w_nominal;    /* weight of a nominal sample; weights are stored divided by it */
     magcal_real_t prev_duty[3];
     uint32_t accepted, rejected, iterations;
     magcal_status_t solve_status;
     magcal_real_t rho[3];
     magcal_real_t last_step;
     /* sufficient statistics */
-    magcal_real_t wsum;                                          /* W */
-    magcal_real_t mean[MAGCAL_BATCH_MAX_AUG];                    /* [lbar; zbar] */
+    magcal_real_t wsum;                                             /* W */
+    magcal_real_t mean[MAGCAL_BATCH_MAX_AUG];                       /* [lbar; zbar] */
     magcal_real_t com[MAGCAL_BATCH_MAX_AUG * MAGCAL_BATCH_MAX_AUG]; /* C, row-major, lower triangle authoritative */
-    magcal_real_t eiv[MAGCAL_BATCH_MAX_NOISY * MAGCAL_BATCH_MAX_NOISY]; /* errors-in-variables correction of C, noisy entries */
+    magcal_real_t
+        eiv[MAGCAL_BATCH_MAX_NOISY * MAGCAL_BATCH_MAX_NOISY]; /* errors-in-variables correction of C, noisy entries */
     /* solution */
-    magcal_real_t x[MAGCAL_MAX_STATES];                          /* normalised state */
-    magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];    /* F^-1, normalised */
+    magcal_real_t x[MAGCAL_MAX_STATES];                       /* normalised state */
+    magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* F^-1, normalised */
     /* workspace (kept here, not on the stack) */
     magcal_real_t work_a[MAGCAL_BATCH_MAX_LIN * MAGCAL_BATCH_MAX_LIN];
     magcal_real_t work_l[MAGCAL_BATCH_MAX_LIN * MAGCAL_BATCH_MAX_LIN];
@@ -256,8 +258,8 @@ magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *s
  *         (cov_len < n * n), MAGCAL_BATCH_ERR_TOO_FEW, _ROTATION, _TORQUER,
  *         _NONPHYSICAL, _NUMERIC. On an error cal and cov are not written.
  */
-magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal,
-                                   magcal_real_t *cov, uint32_t cov_len);
+magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal, magcal_real_t *cov,
+                                   uint32_t cov_len);
 
 /**
  * The last successful solution as an estimate with one-sigma values
@@ -293,8 +295,8 @@ magcal_status_t magcal_batch_load(magcal_batch_t *batch, magcal_filter_t *filt);
  * @return the status of magcal_step for this sample (the batch outcome is
  *         in magcal_batch_get_info), or MAGCAL_ERR_NULL/MAGCAL_ERR_NOT_INIT.
  */
-magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt,
-                                  const magcal_sample_t *sample, magcal_result_t *result);
+magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt, const magcal_sample_t *sample,
+                                  magcal_result_t *result);
 
 /**
  * Diagnostics (counts, phase, last solve status, determinations).

@@ -82,21 +82,19 @@ typedef struct magcal_igrf_field {
  *  height above the ellipsoid (km). ned_nT is geodetic NED (the geocentric vector
  *  rotated about east by the geodetic-geocentric latitude difference).
  *  Returns MAGCAL_IGRF_OK or one of the errors listed above (file comment). */
-magcal_igrf_status_t magcal_igrf_geodetic(magcal_real_t year, magcal_real_t lat_deg,
-                                          magcal_real_t lon_deg, magcal_real_t height_km,
-                                          int degree, magcal_igrf_field_t *out);
+magcal_igrf_status_t magcal_igrf_geodetic(magcal_real_t year, magcal_real_t lat_deg, magcal_real_t lon_deg,
+                                          magcal_real_t height_km, int degree, magcal_igrf_field_t *out);
 
 /** Field at a geocentric position: radius (km), colatitude [0, 180] and east longitude (deg).
  *  ned_nT is geocentric NED. Returns MAGCAL_IGRF_OK or an error (file comment). */
-magcal_igrf_status_t magcal_igrf_geocentric(magcal_real_t year, magcal_real_t radius_km,
-                                            magcal_real_t colat_deg, magcal_real_t lon_deg,
-                                            int degree, magcal_igrf_field_t *out);
+magcal_igrf_status_t magcal_igrf_geocentric(magcal_real_t year, magcal_real_t radius_km, magcal_real_t colat_deg,
+                                            magcal_real_t lon_deg, int degree, magcal_igrf_field_t *out);
 
 /** Field at an ECEF position (km). ned_nT is geocentric NED. At the poles (x = y = 0) the
  *  NED axes are those of longitude 0. Returns MAGCAL_IGRF_OK, MAGCAL_IGRF_ERR_NULL (pos_km
  *  or out NULL) or another error (file comment). */
-magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t pos_km[3],
-                                      int degree, magcal_igrf_field_t *out);
+magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t pos_km[3], int degree,
+                                      magcal_igrf_field_t *out);
 
 /** Decimal year of a UTC calendar date and time (proleptic Gregorian; leap seconds ignored):
  *  year + (elapsed seconds since 1 January 00:00) / (seconds in that year).
@@ -106,8 +104,8 @@ magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t po
  *  MAGCAL_IGRF_ERR_NONFINITE (second NaN or infinite) or MAGCAL_IGRF_ERR_TIME (a field out
  *  of range). In float builds the result resolves about 0.0001 year (~1 h), which changes
  *  the field by well under 0.1 nT. */
-magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int hour, int minute,
-                                              magcal_real_t second, magcal_real_t *decimal_year);
+magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int hour, int minute, magcal_real_t second,
+                                              magcal_real_t *decimal_year);
 
 /** Same as magcal_status_str() ("MAGCAL_IGRF_ERR_TIME"; "MAGCAL_UNKNOWN" for a
  *  value that is no code); kept for existing callers. Never NULL. */

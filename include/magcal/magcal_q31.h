@@ -90,34 +90,37 @@ extern "C" {
  * gives the MAGCAL_ERR_CFG_* code of the float filter) and keeps a copy.
  */
 typedef struct magcal_q31_config {
-    magcal_model_t model;  /**< 9, 12 or 18. */
-    uint8_t duty_lag;      /**< 0 or 1, as in magcal_config_t. */
-    uint32_t lsb_nT_q16;   /**< nT per count, Q16 [1 (1.5e-5 nT) .. 1000 nT]. Default 1 nT (with the default range: +/-100,000 nT). */
-    uint32_t field_norm_nT; /**< normalising field [1000, 200000]. Default 50,000. */
+    magcal_model_t model; /**< 9, 12 or 18. */
+    uint8_t duty_lag;     /**< 0 or 1, as in magcal_config_t. */
+    uint32_t
+        lsb_nT_q16; /**< nT per count, Q16 [1 (1.5e-5 nT) .. 1000 nT]. Default 1 nT (with the default range: +/-100,000 nT). */
+    uint32_t field_norm_nT;      /**< normalising field [1000, 200000]. Default 50,000. */
     uint32_t sensor_noise_nT[3]; /**< one sigma per axis [1, 10000]. Default 100. */
-    uint32_t ref_sigma_nT; /**< reference error [0, 10000]. Default 100. */
-    uint32_t ref_sigma_rel_q31; /**< reference error relative to |H|, Q31 [0, 0.1]. Default 0. */
+    uint32_t ref_sigma_nT;       /**< reference error [0, 10000]. Default 100. */
+    uint32_t ref_sigma_rel_q31;  /**< reference error relative to |H|, Q31 [0, 0.1]. Default 0. */
     uint32_t bias_rw_unT_sqrt_s; /**< bias random walk, 1e-6 nT per sqrt(s). Default 10,000 (0.01). */
     uint32_t d_rw_p_sqrt_s;      /**< D random walk, 1e-12 per sqrt(s). Default 100,000 (1e-7). */
     uint32_t k_rw_unT_sqrt_s;    /**< K random walk, 1e-6 nT per sqrt(s). Default 10,000 (0.01). */
-    uint32_t gate_nis_q16;  /**< gate on the NIS, Q16 [1, 10000]. Default 25. */
-    int32_t ukf_alpha_q16;  /**< (0, 2]. Default 1. */
-    int32_t ukf_beta_q16;   /**< [0, 16]. Default 2. */
-    int32_t ukf_kappa_q16;  /**< [-n + 1, 64]; the weights must be non-negative. Default 0. */
-    int32_t init_bias_nT[3];   /**< initial estimate. Default 0. */
-    int32_t init_D_q30[6];     /**< D11 D22 D33 D12 D13 D23, Q30. Default 0. */
-    int32_t init_K_nT[3][3];   /**< nT per full duty; entries a model lacks are not read. */
+    uint32_t gate_nis_q16;       /**< gate on the NIS, Q16 [1, 10000]. Default 25. */
+    int32_t ukf_alpha_q16;       /**< (0, 2]. Default 1. */
+    int32_t ukf_beta_q16;        /**< [0, 16]. Default 2. */
+    int32_t ukf_kappa_q16;       /**< [-n + 1, 64]; the weights must be non-negative. Default 0. */
+    int32_t init_bias_nT[3];     /**< initial estimate. Default 0. */
+    int32_t init_D_q30[6];       /**< D11 D22 D33 D12 D13 D23, Q30. Default 0. */
+    int32_t init_K_nT[3][3];     /**< nT per full duty; entries a model lacks are not read. */
     uint32_t init_bias_sigma_nT; /**< [1, field_norm). Default 5,000. */
     uint32_t init_d_sigma_q30;   /**< (0, 1), Q30. Default 0.05. */
     uint32_t init_k_sigma_nT;    /**< [1, field_norm). Default 2,000. */
-    uint32_t max_bias_nT;   /**< |b_i| bound [1, 4 field_norm]. Default 20,000. */
-    uint32_t eig_min_q30;   /**< eigenvalues of I + D inside (eig_min, eig_max): 0 < min < 1 < max < 4, Q30. Default 0.5, 2. */
+    uint32_t max_bias_nT;        /**< |b_i| bound [1, 4 field_norm]. Default 20,000. */
+    uint32_t
+        eig_min_q30; /**< eigenvalues of I + D inside (eig_min, eig_max): 0 < min < 1 < max < 4, Q30. Default 0.5, 2. */
     uint32_t eig_max_q30;
-    uint32_t max_k_nT;      /**< |K_ij| bound [1, 4 field_norm]. Default 20,000. */
-    uint32_t sensor_range_counts; /**< |count| beyond this is saturated (MAGCAL_REJ_B_RANGE); range * lsb <= 2 field_norm. Default 100,000. */
-    uint32_t href_min_nT;   /**< valid |H| (0 < min < max <= 4 field_norm). Defaults 10,000, 100,000. */
+    uint32_t max_k_nT; /**< |K_ij| bound [1, 4 field_norm]. Default 20,000. */
+    uint32_t
+        sensor_range_counts; /**< |count| beyond this is saturated (MAGCAL_REJ_B_RANGE); range * lsb <= 2 field_norm. Default 100,000. */
+    uint32_t href_min_nT; /**< valid |H| (0 < min < max <= 4 field_norm). Defaults 10,000, 100,000. */
     uint32_t href_max_nT;
-    uint32_t max_gap_s;     /**< a longer gap is a time jump [1, 1e6]. Default 86,400. */
+    uint32_t max_gap_s;          /**< a longer gap is a time jump [1, 1e6]. Default 86,400. */
     uint32_t conv_bias_sigma_nT; /**< convergence thresholds (> 0). Defaults 50, 0.002 (Q30), 100, 50. */
     uint32_t conv_d_sigma_q30;
     uint32_t conv_k_sigma_nT;
@@ -132,10 +135,10 @@ typedef struct magcal_q31_config {
 
 /** One sample in sensor units. */
 typedef struct magcal_q31_sample {
-    int64_t t_us;          /**< microseconds, monotonic clock. */
-    int32_t b_counts[3];   /**< raw reading, counts. */
-    int32_t duty_q15[3];   /**< commanded duty, Q15, [-32768, 32768]. Ignored by model 9. */
-    uint32_t href_nT_q8;   /**< |H| in nT, Q8 (1/256 nT; an integer nT is href << 8). */
+    int64_t t_us;        /**< microseconds, monotonic clock. */
+    int32_t b_counts[3]; /**< raw reading, counts. */
+    int32_t duty_q15[3]; /**< commanded duty, Q15, [-32768, 32768]. Ignored by model 9. */
+    uint32_t href_nT_q8; /**< |H| in nT, Q8 (1/256 nT; an integer nT is href << 8). */
 } magcal_q31_sample_t;
 
 /** What magcal_q31_step did (fields as in magcal_result_t, nT in Q8, NIS in Q16). */
@@ -170,32 +173,32 @@ typedef struct magcal_q31_filter {
     uint32_t sum_state[2];
     uint32_t sum_checkpoint[2];
     magcal_q31_config_t cfg;
-    struct {
+    struct magcal_q31_derived {
         uint32_t n;
         int64_t max_gap_us;
-        int64_t lsb_q16;                      /* nT per count, Q16 */
-        int64_t count_gain;                   /* counts -> Q28: lsb_q16 2^32 / N (Q20) */
-        int64_t href_gain;                    /* nT Q8 -> Q28: 2^40 / N (Q20) */
-        int32_t s0_q31[MAGCAL_Q31_MAX_STATES];   /* initial sigma, normalised, Q31 */
-        int32_t gs0_q28[MAGCAL_Q31_MAX_STATES];  /* gamma * s0, Q28 */
-        int64_t qrate_q62[MAGCAL_Q31_MAX_STATES]; /* scaled random-walk variance per s, Q62 */
+        int64_t lsb_q16;                             /* nT per count, Q16 */
+        int64_t count_gain;                          /* counts -> Q28: lsb_q16 2^32 / N (Q20) */
+        int64_t href_gain;                           /* nT Q8 -> Q28: 2^40 / N (Q20) */
+        int32_t s0_q31[MAGCAL_Q31_MAX_STATES];       /* initial sigma, normalised, Q31 */
+        int32_t gs0_q28[MAGCAL_Q31_MAX_STATES];      /* gamma * s0, Q28 */
+        int64_t qrate_q62[MAGCAL_Q31_MAX_STATES];    /* scaled random-walk variance per s, Q62 */
         int64_t conv_var_q62[MAGCAL_Q31_MAX_STATES]; /* scaled convergence variance, Q62 */
-        int64_t noise_var_q48[3];             /* normalised sensor variance, Q48 */
-        int64_t ref_var_q48;                  /* normalised reference variance, Q48 */
+        int64_t noise_var_q48[3];                    /* normalised sensor variance, Q48 */
+        int64_t ref_var_q48;                         /* normalised reference variance, Q48 */
         int32_t wi_q31, wigamma_q31, wc0_q16;
         int32_t max_b_q28, max_k_q28, eig_min_q28, eig_max_q28;
         uint64_t gate_q48;
     } k;
-    int32_t x_q28[MAGCAL_Q31_MAX_STATES];     /* normalised state, Q28 */
+    int32_t x_q28[MAGCAL_Q31_MAX_STATES];                         /* normalised state, Q28 */
     int32_t L_q31[MAGCAL_Q31_MAX_STATES * MAGCAL_Q31_MAX_STATES]; /* scaled Cholesky factor, lower, row-major */
-    uint64_t var_q58[MAGCAL_Q31_MAX_STATES];  /* diagonal of the scaled covariance, Q58 */
+    uint64_t var_q58[MAGCAL_Q31_MAX_STATES];                      /* diagonal of the scaled covariance, Q58 */
     int32_t prev_duty_q15[3];
-    struct {
+    struct magcal_q31_checkpoint {
         int32_t x_q28[MAGCAL_Q31_MAX_STATES];
         uint64_t var_q58[MAGCAL_Q31_MAX_STATES];
-    } checkpoint;                             /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
-    int64_t pn_acc_us;                        /* elapsed time whose process noise is not yet added */
-    magcal_track_t track;                     /* time origin, duty history, counters (src/magcal_model.c) */
+    } checkpoint;         /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
+    int64_t pn_acc_us;    /* elapsed time whose process noise is not yet added */
+    magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step */
     int32_t dzp_q28[MAGCAL_Q31_MAX_STATES];
     int32_t dzm_q28[MAGCAL_Q31_MAX_STATES];
@@ -244,8 +247,8 @@ magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG
  *         (a count beyond sensor_range_counts or a duty beyond +/-1).
  */
-magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3],
-                                 const int32_t duty_q15[3], int32_t b_cal_nT_q8[3]);
+magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t b_counts[3], const int32_t duty_q15[3],
+                                 int32_t b_cal_nT_q8[3]);
 
 /**
  * Check the filter's memory for upsets and recover, as magcal_check does for
@@ -279,7 +282,9 @@ magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magca
  * magcal_save_size (16-byte header, payload, CRC-32) with scalar code 0x31
  * (a float filter refuses it, MAGCAL_ERR_PERSIST_FORMAT) and the payload
  * {x_q28[n], the lower triangle of the scaled Cholesky factor row by row
- * (int32, n (n + 1) / 2), u32 used-sample count}.
+ * (int32, n (n + 1) / 2), the meaning block (field_norm_nT in 1e-3 nT,
+ * duty_lag, a hash of model, lag, field_norm_nT and the three initial
+ * sigmas, which scale the factor), u32 used-sample count}.
  * @return the size, or 0 if filt is NULL or not initialised.
  */
 uint32_t magcal_q31_save_size(const magcal_q31_filter_t *filt);
@@ -298,8 +303,9 @@ magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, u
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a
  *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged):
  *         _TRUNCATED, _FORMAT (also a float filter's buffer), _VERSION,
- *         _MODEL, _CRC, _VALUE (implausible state or a factor whose diagonal
- *         is not positive).
+ *         _MODEL, _CRC, _CONFIG (saved by a filter with another
+ *         field_norm_nT, duty_lag or initial sigma), _VALUE (implausible
+ *         state or a factor whose diagonal is not positive).
  */
 magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf, uint32_t len);
 

@@ -37,6 +37,7 @@ extern "C" {
  * table of magcal_status_str() are generated from this list; add a code here
  * and nowhere else.
  */
+/* clang-format off */
 #define MAGCAL_STATUS_LIST(X) \
     X(MAGCAL_OK, 0)                        /* Success; for a step: the sample updated the estimate. */ \
     /* Call errors. */ \
@@ -87,6 +88,7 @@ extern "C" {
     X(MAGCAL_ERR_PERSIST_MODEL, -74)       /* restore: written by a filter with another model. */ \
     X(MAGCAL_ERR_PERSIST_CRC, -75)         /* restore: CRC-32 mismatch (corrupted). */ \
     X(MAGCAL_ERR_PERSIST_VALUE, -76)       /* restore: intact but its estimate is implausible, a variance outside its range, or its covariance not positive definite. */ \
+    X(MAGCAL_ERR_PERSIST_CONFIG, -77)      /* restore: written by a filter configured otherwise (another field normalisation, duty lag, or another value of a configuration field that changes the meaning of the saved numbers). */ \
     /* Batch initialiser (magcal_batch.h). */ \
     X(MAGCAL_BATCH_ERR_TOO_FEW, -80)       /* fewer samples than opts.min_samples (or than parameters). */ \
     X(MAGCAL_BATCH_ERR_ROTATION, -81)      /* b or D not determined: too little rotation or field change. */ \
@@ -100,6 +102,7 @@ extern "C" {
     X(MAGCAL_IGRF_ERR_LATITUDE, -92)       /* latitude outside [-90, 90] deg, or colatitude outside [0, 180] deg. */ \
     X(MAGCAL_IGRF_ERR_RADIUS, -93)         /* geocentric radius outside [MAGCAL_IGRF_MIN_RADIUS_KM, MAGCAL_IGRF_MAX_RADIUS_KM] (ECEF: |pos| too), or geodetic height below MAGCAL_IGRF_MIN_HEIGHT_KM or giving a radius beyond the maximum. */ \
     X(MAGCAL_IGRF_ERR_DEGREE, -94)         /* degree not in 1..MAGCAL_IGRF_MAX_DEGREE. */
+/* clang-format on */
 
 /** Status codes: the values of MAGCAL_STATUS_LIST, plus the two IGRF names
  *  kept for existing users (MAGCAL_IGRF_OK is MAGCAL_OK, MAGCAL_IGRF_ERR_NULL
@@ -108,7 +111,7 @@ typedef enum magcal_status {
 #define MAGCAL_STATUS_ENUMERATOR_(name, value) name = (value),
     MAGCAL_STATUS_LIST(MAGCAL_STATUS_ENUMERATOR_)
 #undef MAGCAL_STATUS_ENUMERATOR_
-    MAGCAL_IGRF_OK = MAGCAL_OK,
+        MAGCAL_IGRF_OK = MAGCAL_OK,
     MAGCAL_IGRF_ERR_NULL = MAGCAL_ERR_NULL
 } magcal_status_t;
 
@@ -120,16 +123,17 @@ typedef enum magcal_status {
 #define MAGCAL_FLAG_STEP_SHORTENED 0x02u /**< the update was shortened to stay inside the plausibility bounds. */
 #define MAGCAL_FLAG_COV_REPAIRED 0x04u   /**< the covariance was repaired (its factorisation failed). */
 #define MAGCAL_FLAG_CAL_VALID 0x08u      /**< the calibrated field and residual hold values for this sample. */
-#define MAGCAL_FLAG_SEU_RECOVERED 0x10u  /**< a corrupted internal state was detected before this sample and recovered (see the check function). */
-#define MAGCAL_FLAG_COV_INFLATED 0x20u   /**< divergence_rejects consecutive outliers: the covariance was inflated. */
+#define MAGCAL_FLAG_SEU_RECOVERED                                                                                      \
+    0x10u /**< a corrupted internal state was detected before this sample and recovered (see the check function). */
+#define MAGCAL_FLAG_COV_INFLATED 0x20u /**< divergence_rejects consecutive outliers: the covariance was inflated. */
 
 /** Every flag, for magcal_flag_str() and its test; add a flag here too. */
-#define MAGCAL_FLAG_LIST(X) \
-    X(MAGCAL_FLAG_CONVERGED) \
-    X(MAGCAL_FLAG_STEP_SHORTENED) \
-    X(MAGCAL_FLAG_COV_REPAIRED) \
-    X(MAGCAL_FLAG_CAL_VALID) \
-    X(MAGCAL_FLAG_SEU_RECOVERED) \
+#define MAGCAL_FLAG_LIST(X)                                                                                            \
+    X(MAGCAL_FLAG_CONVERGED)                                                                                           \
+    X(MAGCAL_FLAG_STEP_SHORTENED)                                                                                      \
+    X(MAGCAL_FLAG_COV_REPAIRED)                                                                                        \
+    X(MAGCAL_FLAG_CAL_VALID)                                                                                           \
+    X(MAGCAL_FLAG_SEU_RECOVERED)                                                                                       \
     X(MAGCAL_FLAG_COV_INFLATED)
 
 /** Measurement model: the number of states. */
@@ -149,6 +153,12 @@ typedef struct magcal_counters {
     uint32_t inflations; /**< covariance inflations after a run of rejections. */
 } magcal_counters_t;
 
+/** Version of the saved-buffer format (magcal_save, magcal_q31_save) that
+ *  magcal_restore and magcal_q31_restore accept; a buffer of another version
+ *  is refused with MAGCAL_ERR_PERSIST_VERSION. Version 2 added the meaning
+ *  block (field normalisation, duty lag, configuration hash). */
+#define MAGCAL_PERSIST_VERSION 2u
+
 /** Used samples between two checkpoints of the estimate (for upset recovery). */
 #define MAGCAL_CHECKPOINT_INTERVAL 64u
 
@@ -157,12 +167,12 @@ typedef struct magcal_counters {
  * the filter objects, members private. src/magcal_model.c keeps it.
  */
 typedef struct magcal_track {
-    int64_t t_prev_us;          /* time origin: the previous sample's time */
-    uint32_t reject_run;        /* consecutive outlier rejections */
-    uint8_t have_time;          /* a time origin exists */
-    uint8_t prev_duty_valid;    /* the previous sample gave a valid duty (lag 1) */
-    uint8_t converged;          /* the convergence thresholds are met */
-    uint8_t have_checkpoint;    /* a recovery checkpoint was taken */
+    int64_t t_prev_us;       /* time origin: the previous sample's time */
+    uint32_t reject_run;     /* consecutive outlier rejections */
+    uint8_t have_time;       /* a time origin exists */
+    uint8_t prev_duty_valid; /* the previous sample gave a valid duty (lag 1) */
+    uint8_t converged;       /* the convergence thresholds are met */
+    uint8_t have_checkpoint; /* a recovery checkpoint was taken */
     magcal_counters_t counters;
 } magcal_track_t;
 

@@ -298,7 +298,8 @@ static void test_save_restore_round_trip(void **state)
 {
     (void)state;
     const uint32_t size = magcal_q31_save_size(&base);
-    assert_int_equal(size, HEADER + (18u + 18u * 19u / 2u) * 4u + 4u + 4u);
+    /* header, x, factor, meaning block (12), used count, CRC */
+    assert_int_equal(size, HEADER + (18u + 18u * 19u / 2u) * 4u + 12u + 4u + 4u);
     uint32_t written = 1u;
     assert_int_equal(magcal_q31_save(&base, buf, size - 1u, &written), MAGCAL_ERR_PERSIST_SPACE);
     assert_int_equal(written, 0u);
@@ -363,9 +364,27 @@ static void test_restore_refused(void **state)
     assert_unchanged(&faulty);
     /* another version (valid CRC) */
     memcpy(forged, buf, size);
-    forged[4] = 2u;
+    forged[4] = (uint8_t)(MAGCAL_PERSIST_VERSION + 1u);
     fix_crc(forged, size);
     assert_int_equal(magcal_q31_restore(&faulty, forged, size), MAGCAL_ERR_PERSIST_VERSION);
+    /* a filter configured otherwise: the factor is of the state scaled by
+     * the initial sigmas, so another init_d_sigma changes its meaning, as
+     * another field normalisation or lag does */
+    for (int c = 0; c < 3; ++c) {
+        magcal_q31_config_t other = g_cfg;
+        if (c == 0) {
+            other.init_d_sigma_q30 /= 2u;
+        } else if (c == 1) {
+            other.field_norm_nT = 60000u;
+        } else {
+            other.duty_lag = 1u;
+        }
+        assert_int_equal(magcal_q31_init(&clean, &other), MAGCAL_OK);
+        memcpy(&snapshot, &clean, sizeof(clean));
+        assert_int_equal(magcal_q31_restore(&clean, buf, size), MAGCAL_ERR_PERSIST_CONFIG);
+        assert_unchanged(&clean);
+    }
+    memcpy(&snapshot, &faulty, sizeof(faulty));
     /* a float filter's buffer, and this buffer into a float filter */
     static magcal_filter_t ff;
     magcal_config_t fc;

@@ -134,6 +134,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_ERR_PERSIST_MODEL),
     SN(MAGCAL_ERR_PERSIST_CRC),
     SN(MAGCAL_ERR_PERSIST_VALUE),
+    SN(MAGCAL_ERR_PERSIST_CONFIG),
 };
 #define N_STATUS (sizeof(k_status) / sizeof(k_status[0]))
 
@@ -2187,7 +2188,7 @@ static void test_persist(void **state)
 {
     (void)state;
     const uint32_t n = 18u, sz = (uint32_t)sizeof(magcal_real_t);
-    const uint32_t payload = (n + n * (n + 1u) / 2u) * sz + 4u;
+    const uint32_t payload = (n + n * (n + 1u) / 2u) * sz + 12u + 4u; /* x, P, meaning block, used */
     const uint32_t size = 16u + payload + 4u;
     const uint32_t x_off = 16u, p_off = 16u + n * sz;
     uint32_t written = 99u;
@@ -2207,7 +2208,7 @@ static void test_persist(void **state)
     EXPECT_ST(magcal_save(&g_master.f, g_buf, size, &written), MAGCAL_OK);
     assert_int_equal(written, size);
     assert_memory_equal(g_buf, "MCAL", 4);
-    assert_int_equal(rd16(g_buf + 4), 1u);
+    assert_int_equal(rd16(g_buf + 4), MAGCAL_PERSIST_VERSION);
     assert_int_equal(g_buf[6], n);
     assert_int_equal(g_buf[7], sz);
     assert_int_equal(rd16(g_buf + 8), 0x0102u);
@@ -2223,6 +2224,9 @@ static void test_persist(void **state)
     ASSERT_NEAR(sqrt(rd_real(g_buf + p_off)) * (double)g_master.cfg.field_norm_nT, e.bias_sigma_nT[0],
                 8.0 * T_EPS * (double)e.bias_sigma_nT[0]);
     assert_int_equal(rd32(g_buf + size - 8u), cnt.used);
+    /* the meaning block: field normalisation (1e-3 nT), duty lag, configuration hash */
+    assert_int_equal(rd32(g_buf + size - 20u), (uint32_t)lround((double)g_master.cfg.field_norm_nT * 1000.0));
+    assert_int_equal(rd32(g_buf + size - 16u), g_master.cfg.duty_lag);
     memcpy(g_good, g_buf, size);
 
     /* Restored into a freshly initialised filter: the same estimate. */
@@ -2259,7 +2263,7 @@ static void test_persist(void **state)
         case 5: g_buf[7] = (uint8_t)(sz == 4u ? 8u : 4u); want = MAGCAL_ERR_PERSIST_FORMAT; break;
         case 6: wr16(g_buf + 8, 0x0201u); want = MAGCAL_ERR_PERSIST_FORMAT; break;
         case 7: g_buf[12] = (uint8_t)(g_buf[12] + 4u); want = MAGCAL_ERR_PERSIST_FORMAT; break;
-        case 8: wr16(g_buf + 4, 2u); want = MAGCAL_ERR_PERSIST_VERSION; break;
+        case 8: wr16(g_buf + 4, 1u); want = MAGCAL_ERR_PERSIST_VERSION; break; /* before the meaning block */
         case 9: wr16(g_buf + 4, 0u); want = MAGCAL_ERR_PERSIST_VERSION; break;
         case 10: g_buf[6] = 12u; want = MAGCAL_ERR_PERSIST_MODEL; break;
         case 11: g_buf[6] = 9u; want = MAGCAL_ERR_PERSIST_MODEL; break;
@@ -2297,6 +2301,15 @@ static void test_persist(void **state)
     g_copy = g_work.f;
     EXPECT_ST(magcal_restore(&g_work.f, g_good, size), MAGCAL_ERR_PERSIST_MODEL);
     assert_true(filter_same(&g_work.f, &g_copy));
+    /* A filter configured with another field normalisation. */
+    {
+        magcal_config_t other = g_master.cfg;
+        other.field_norm_nT = other.field_norm_nT * (magcal_real_t)0.8;
+        EXPECT_ST(magcal_init(&g_fresh, &other), MAGCAL_OK);
+        g_copy = g_fresh;
+        EXPECT_ST(magcal_restore(&g_fresh, g_good, size), MAGCAL_ERR_PERSIST_CONFIG);
+        assert_true(filter_same(&g_fresh, &g_copy));
+    }
 }
 
 /* ------------------------------------------------------------------------

@@ -9,6 +9,7 @@
 
 #include <cmocka.h>
 
+#include "magcal/magcal_batch.h"
 #include "magcal_linalg.h"
 #include "near.h"
 #include "synth.h"
@@ -143,6 +144,52 @@ static void test_sym3_pd(void **state)
     assert_int_equal(magcal_la_sym3_is_pd(nan_entry), 0);
 }
 
+/* L L^T x = b solved by magcal_la_chol_solve, for a known SPD matrix. */
+static void test_chol_solve(void **state)
+{
+    (void)state;
+    const magcal_real_t a[9] = {4, 2, 0.4f, 2, 5, 1, 0.4f, 1, 3};
+    const double x_true[3] = {1.5, -2.0, 0.25};
+    magcal_real_t lt[9], x[3];
+    for (int i = 0; i < 3; ++i) {
+        double b = 0.0;
+        for (int j = 0; j < 3; ++j) {
+            b += (double)a[i * 3 + j] * x_true[j];
+        }
+        x[i] = (magcal_real_t)b;
+    }
+    assert_int_equal(magcal_la_cholesky(a, lt, 3), 0);
+    magcal_la_chol_solve(lt, 3, x);
+    for (int i = 0; i < 3; ++i) {
+        ASSERT_NEAR(x[i], x_true[i], 1e-5);
+    }
+}
+
+/* Jacobi eigen-decomposition of a symmetric 3x3 and its inverse
+ * magcal_la_sym_from_eig give back the matrix; U is orthonormal; the
+ * documented sweep count is the batch header's. */
+static void test_jacobi3(void **state)
+{
+    (void)state;
+    assert_int_equal(MAGCAL_LA_JACOBI_SWEEPS, MAGCAL_BATCH_JACOBI_SWEEPS);
+    const magcal_real_t d[6] = {0.3f, -0.2f, 0.1f, 0.05f, -0.04f, 0.02f};
+    magcal_real_t m[3][3], u[3][3], back[3][3], e[3];
+    magcal_la_sym_unpack(d, (magcal_real_t)1.0, m);
+    assert_true(m[0][1] == d[3] && m[1][0] == d[3] && m[2][2] == (magcal_real_t)1.0 + d[2]);
+    magcal_la_jacobi3(m, e, u);
+    magcal_la_sym_from_eig(u, e, back);
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            ASSERT_NEAR(back[i][j], m[i][j], 1e-5);
+            double dot = 0.0;
+            for (int k = 0; k < 3; ++k) {
+                dot += (double)u[k][i] * (double)u[k][j];
+            }
+            ASSERT_NEAR(dot, i == j ? 1.0 : 0.0, 1e-5);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -150,6 +197,8 @@ int main(void)
         cmocka_unit_test(test_cholesky_known_3x3),
         cmocka_unit_test(test_cholesky_failure),
         cmocka_unit_test(test_sym3_pd),
+        cmocka_unit_test(test_chol_solve),
+        cmocka_unit_test(test_jacobi3),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

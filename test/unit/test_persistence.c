@@ -94,7 +94,8 @@ static void test_round_trip(void **state)
     magcal_config_t cfg;
     const uint32_t len = save_warm(buf, &cfg);
     const int n = (int)cfg.model;
-    assert_int_equal(len, HEADER + (uint32_t)(n + n * (n + 1) / 2) * sizeof(magcal_real_t) + 4u + 4u);
+    /* header, x, lower triangle of P, meaning block (12), used count, CRC */
+    assert_int_equal(len, HEADER + (uint32_t)(n + n * (n + 1) / 2) * sizeof(magcal_real_t) + 12u + 4u + 4u);
 
     /* A reboot: a fresh filter, then restore. */
     assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
@@ -153,10 +154,13 @@ static void test_refused_buffers(void **state)
     memcpy(bad, good, len);
     bad[0] = 'X';
     expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_FORMAT);
-    /* Wrong version. */
+    /* Wrong version: 1, the format before the meaning block, and the next one. */
+    assert_int_equal(MAGCAL_PERSIST_VERSION, 2u);
     memcpy(bad, good, len);
-    bad[4] = 2;
+    bad[4] = 1;
     bad[5] = 0;
+    expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VERSION);
+    bad[4] = 3;
     expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VERSION);
     /* Written with the other scalar type, or the other byte order. */
     memcpy(bad, good, len);
@@ -210,6 +214,35 @@ static void test_refused_buffers(void **state)
     assert_same_estimate(&target, &saved_from);
 }
 
+/* A buffer holds normalised numbers: a filter configured with another field
+ * normalisation or duty lag would read them as another calibration (issue
+ * 13, item 4: b_x 1201.5 -> 961.2 nT). It refuses them, unchanged. */
+static void test_refused_other_configuration(void **state)
+{
+    (void)state;
+    static uint8_t good[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm(good, &cfg);
+    for (int c = 0; c < 3; ++c) {
+        magcal_config_t other = cfg;
+        if (c == 0) {
+            other.field_norm_nT = cfg.field_norm_nT * (magcal_real_t)0.8;
+        } else if (c == 1) {
+            other.duty_lag = 1u;
+        } else {
+            other.field_norm_nT = cfg.field_norm_nT + (magcal_real_t)1.0; /* 1 nT: only the hash differs much */
+        }
+        assert_int_equal(magcal_init(&target, &other), MAGCAL_OK);
+        memcpy(&snapshot, &target, sizeof(target));
+        assert_int_equal(magcal_restore(&target, good, len), MAGCAL_ERR_PERSIST_CONFIG);
+        assert_same_estimate(&target, &snapshot);
+    }
+    /* The configuration it was saved with takes it. */
+    assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, good, len), MAGCAL_OK);
+    assert_same_estimate(&target, &saved_from);
+}
+
 static void test_save_errors(void **state)
 {
     (void)state;
@@ -237,6 +270,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_round_trip),
         cmocka_unit_test(test_refused_buffers),
+        cmocka_unit_test(test_refused_other_configuration),
         cmocka_unit_test(test_save_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
