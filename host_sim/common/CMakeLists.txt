@@ -5,6 +5,3 @@
 add_library(hostsim_common STATIC hs_time.c hs_json.c hs_text.c)
 target_include_directories(hostsim_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hostsim_common PUBLIC m PRIVATE magcal_host_flags)
-# Former name of the time helpers' library, until host_sim/scenario links
-# hostsim_common (to be removed then).
-add_library(hostsim_time ALIAS hostsim_common)
