@@ -225,15 +225,16 @@ char hs_csv_detect_sep(const char *header)
 
 size_t hs_csv_count(const char *rec, char sep)
 {
-    size_t n = 1;
-    int quoted = 0;
-    for (const char *p = rec; *p != '\0'; ++p) {
-        if (*p == '"') {
-            quoted = !quoted;
-        } else if (*p == sep && !quoted) {
-            ++n;
-        }
+    /* exactly what hs_csv_split finds (a quote inside an unquoted field is
+     * text there): split a copy without storing the fields */
+    const size_t len = strlen(rec);
+    char *copy = malloc(len + 1);
+    if (copy == NULL) {
+        return 1;
     }
+    memcpy(copy, rec, len + 1);
+    const size_t n = hs_csv_split(copy, sep, NULL, 0);
+    free(copy);
     return n;
 }
 

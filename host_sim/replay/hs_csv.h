@@ -45,7 +45,8 @@ char hs_csv_detect_sep(const char *header);
 /* Split a record in place at sep (quotes honoured, removed, "" -> ").
  * At most max fields are stored; returns the number of fields found. */
 size_t hs_csv_split(char *rec, char sep, char **fields, size_t max);
-/* Fields the record has (quotes honoured), for sizing the array. */
+/* Fields hs_csv_split finds in the record, for sizing the array (1 when
+ * out of memory: the split then stores the first field only). */
 size_t hs_csv_count(const char *rec, char sep);
 
 #endif /* HS_CSV_H */

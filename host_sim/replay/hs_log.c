@@ -370,6 +370,7 @@ static hs_log_status_t parse_header(char *line, const hs_log_options_t *opt, hea
         return HS_LOG_ERR_MEMORY;
     }
     size_t n = hs_csv_split(line, h->sep, fields, max);
+    n = n < max ? n : max; /* equal unless out of memory in hs_csv_count */
     h->nfields = n;
     for (size_t f = 0; f < n; ++f) {
         strip_unit(fields[f], units[f], sizeof units[f]);
@@ -1129,7 +1130,7 @@ static hs_log_status_t read_line(reader_t *r, char *line, size_t len, long linen
 hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_log_t *log,
                             hs_log_row_cb cb, void *ctx, FILE *diag)
 {
-    static duty_stream_t duty; /* a header with its compiled filter: off the stack */
+    duty_stream_t duty; /* about 3 kB each with its header: reentrant, no static */
     memset(log, 0, sizeof(*log));
     log->unix_first_s = NAN;
     log->unix_last_s = NAN;
@@ -1146,7 +1147,7 @@ hs_log_status_t hs_log_scan(const char *path, const hs_log_options_t *opt, hs_lo
         return HS_LOG_ERR_OPEN;
     }
     log->gzip = csv.gzip;
-    static reader_t r; /* the header holds the compiled --where: off the stack */
+    reader_t r;
     memset(&r, 0, sizeof r);
     r.opt = opt;
     r.log = log;

@@ -47,12 +47,12 @@ target_compile_options(fuzz_step_f32 PRIVATE ${FZ_NO_CMP})
 # host_sim libraries, so their source lists are followed; only what the
 # harness links is built.
 set(HS_ROOT ${MAGCAL_ROOT}/host_sim)
-foreach(part common batch replay)
+foreach(part common batch scenario replay)
   add_subdirectory(${HS_ROOT}/${part} hostsim_${part} EXCLUDE_FROM_ALL)
 endforeach()
 # clang defines NAN as a float: `double x = NAN` is a -Wdouble-promotion
 # warning with clang only (gcc builds of host_sim are clean).
-foreach(t hostsim_common hostsim_batch hostsim_replay)
+foreach(t hostsim_common hostsim_batch hostsim_scenario hostsim_replay)
   target_compile_options(${t} PRIVATE -Wno-error=double-promotion)
 endforeach()
 fz_add_harness(fuzz_log SOURCES fuzz_log.c LIBS hostsim_replay magcal_f64)

@@ -92,6 +92,16 @@ static void test_quoting_separators_units(void **state)
     assert_true(r.log.sep == '\t' && r.log.rows[1].b_nT[2] == 6);
     done(&r);
 
+    /* a quote inside an unquoted header field is text: the header is sized
+     * as it is split (a fuzz finding: they disagreed, a heap overflow) */
+    read_text("midquote.csv", "t,b\"x,by,bz,href\n0,1,2,3,40000\n", NULL, &r);
+    assert_int_equal(r.st, HS_LOG_ERR_NOT_CSV); /* the odd quote took the next line into the header */
+    done(&r);
+    read_text("midquote2.csv", "t,b\"x\",by,bz,href\n0,1,2,3,40000\n", NULL, &r);
+    assert_int_equal(r.st, HS_LOG_ERR_COLUMN);
+    assert_non_null(strstr(r.diag, "the header has: t, b\"x\", by, bz, href"));
+    done(&r);
+
     /* --sep forces a separator: ';' inside a comma file is then data */
     hs_log_options_t opt;
     hs_log_options_default(&opt);
