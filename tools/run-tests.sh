@@ -14,6 +14,7 @@ want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done;
 banner() { printf '\n==== %s ====\n' "$*"; }
 
 deps=(host)
+want host && deps+=(browser)   # replay_report_browser: report.html in headless chromium
 { want cross || want integration; } && deps+=(cross)
 { want lint || want misra; } && deps+=(lint)
 want fuzz && deps+=(fuzz)
