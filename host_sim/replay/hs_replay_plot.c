@@ -662,9 +662,10 @@ static void plot_histogram(FILE *g, const fig_t *f, double sample_sigma, size_t 
 {
     const double sig = predicted_sigma(f->res);
     fprintf(g, "set terminal pngcairo size 1100,650 font ',11'\nset output 'histogram.png'\n");
-    fprintf(g, "set title \"Residual |B_{cal}| - href of the used samples: RMS %.1f nT against a predicted "
-               "%.1f nT (sensor noise and reference sigma)%s\"\n",
-            sample_sigma, sig, outside > 0 ? "; some beyond the range" : "");
+    fprintf(g, "set key outside bottom center horizontal\n");
+    fprintf(g, "set title \"Residual |B_{cal}| - href of the used samples with the final estimate: RMS %.1f nT\\n"
+               "predicted by the filter's noise model (sensor noise, reference sigma): %.1f nT\"\n",
+            sample_sigma, sig);
     fprintf(g, "set xlabel 'residual with the final estimate (nT)'\nset ylabel 'density (1/nT)'\n");
     fprintf(g, "s = %.6g\nset style fill solid 0.5\n", sig);
     fprintf(g, "plot 'plot_hist.dat' using 1:2 with boxes lc rgb '#6baed6' title 'residuals (%zu beyond +/- %g "
