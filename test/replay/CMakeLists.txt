@@ -10,8 +10,8 @@ magcal_add_test(NAME replay_reader SOURCES test_reader.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
 # Telemetry as it comes (issue 19): quoting, separators, units, times,
 # ECEF/ECI, the duty log merge, row filters, stdin and gzip.
-magcal_add_test(NAME replay_telemetry SOURCES test_telemetry.c rt_util.c
-  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 60)
+magcal_add_test(NAME replay_telemetry SOURCES test_telemetry.c rt_util.c rt_generate.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 60)
 # The command: exit codes, outputs, options files, bad lines end to end.
 magcal_add_test(NAME replay_cli SOURCES test_cli.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)

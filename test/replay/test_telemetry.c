@@ -362,6 +362,71 @@ static void test_stdin_and_gzip(void **state)
     done(&r);
 }
 
+/* The command end to end: --from/--where/--decimate counted in summary.json,
+ * --every thinning estimates.csv, the UTC span, the full covariance (its
+ * diagonal is the square of the sigmas the summary prints, in its order)
+ * and the options in effect. */
+static void test_command_outputs(void **state)
+{
+    (void)state;
+    const char *dir = rt_tmpdir();
+    char scn[1024], log[1024], out[1024];
+    snprintf(scn, sizeof scn, "%s/host_sim/scenarios/tumble.scn", rt_source_dir());
+    snprintf(log, sizeof log, "%s", rt_path(dir, "tumble.csv"));
+    snprintf(out, sizeof out, "%s", rt_path(dir, "out_cmd"));
+    const char *gen[] = {"generate", scn, "--log", log, "--set", "duration=1200", NULL};
+    assert_int_equal(rt_run_generate(gen), 0);
+    const char *argv[] = {"replay", log, "--out", out, "--no-plots", "--quiet", "--from", "2025-03-20T06:01:40Z",
+                          "--where", "lat > -90 and not alt < 0", "--decimate", "2", "--every", "10", NULL};
+    assert_int_equal(rt_run_replay(NULL, argv), 0);
+    char *js = rt_read_file(rt_path(out, "summary.json"));
+    assert_non_null(js);
+    assert_true(rt_json_sub(js, "filtered", "from") == 100);
+    assert_true(rt_json_sub(js, "filtered", "where") == 0);
+    assert_true(rt_json_sub(js, "filtered", "decimate") == 550);
+    double v;
+    assert_int_equal(rt_json_numbers(js, "samples", &v, 1), 1);
+    assert_true(v == 550);
+    assert_non_null(strstr(js, "\"first_utc\": \"2025-03-20T06:01:40.000Z\""));
+    assert_non_null(strstr(js, "\"last_utc\": \"2025-03-20T06:19:58.000Z\""));
+    assert_non_null(strstr(js, "\"where\": \"lat > -90 and not alt < 0\""));
+    assert_non_null(strstr(js, "\"every\": 10"));
+    assert_non_null(strstr(js, "\"order\": [\"b_x\", \"b_y\", \"b_z\", \"D11\""));
+    /* the covariance: 9 x 9 for the 9-state model, symmetric, diagonal = sigma^2 */
+    const char *m = strstr(js, "\"matrix\": [");
+    assert_non_null(m);
+    double cov[81];
+    int n = 0;
+    for (const char *p = m + 11; n < 81 && *p != '}'; ++p) {
+        if ((*p >= '0' && *p <= '9') || *p == '-') {
+            char *end;
+            cov[n++] = strtod(p, &end);
+            p = end - 1;
+        }
+    }
+    assert_int_equal(n, 81);
+    double sb[3], sd[6];
+    assert_int_equal(rt_json_numbers(js, "bias_sigma_nT", sb, 3), 3);
+    assert_int_equal(rt_json_numbers(js, "D_sigma", sd, 6), 6);
+    for (int i = 0; i < 9; ++i) {
+        const double s = i < 3 ? sb[i] : sd[i - 3];
+        assert_true(fabs(sqrt(cov[i * 9 + i]) - s) <= 1e-6 * s);
+        for (int j = 0; j < 9; ++j) {
+            assert_true(fabs(cov[i * 9 + j] - cov[j * 9 + i]) <= 1e-9 * sqrt(cov[i * 9 + i] * cov[j * 9 + j]));
+        }
+    }
+    free(js);
+    /* estimates.csv: the header, one row in 10 and the last */
+    char *est = rt_read_file(rt_path(out, "estimates.csv"));
+    assert_non_null(est);
+    int lines = 0;
+    for (const char *p = est; *p != '\0'; ++p) {
+        lines += (*p == '\n');
+    }
+    assert_int_equal(lines, 1 + 55 + 1); /* rows 0, 10, ..., 540 and 549 */
+    free(est);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -372,6 +437,7 @@ int main(void)
         cmocka_unit_test(test_duty_log_merge),
         cmocka_unit_test(test_row_filters),
         cmocka_unit_test(test_stdin_and_gzip),
+        cmocka_unit_test(test_command_outputs),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
