@@ -1,24 +1,32 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* hs_log: the CSV log reader of host_sim replay.
  *
- * Format (docs/replay.md has the user's version):
+ * Format (docs/replay.md and docs/replay-telemetry.md have the user's version):
+ *   - RFC 4180 records (hs_csv.h): ',' ';' or tab separators (from the
+ *     header), quoted fields; a file, '-' (standard input) or gzip.
  *   - '#' comment lines and blank lines anywhere; the first other line is the
  *     header; columns are found by name (case-insensitive, surrounding blanks
- *     ignored), in any order; unknown columns are ignored (any name without
- *     control characters, non-ASCII too); a repeated name is a warning and
- *     the first is used; no quoting.
- *   - time: `t` (s, strictly increasing) or `utc` (ISO 8601) from which t is
- *     derived (seconds since the first sample).
+ *     and a unit in brackets, "bx [nT]", ignored), in any order; unknown
+ *     columns are ignored (any name without control characters, non-ASCII
+ *     too); a repeated name is a warning and the first is used.
+ *   - time: `t` (s, strictly increasing) is the filter's time; the absolute
+ *     time is `utc` (ISO 8601), else `unix`, else `gps` (leap seconds), else
+ *     `t` + --epoch; without `t`, t is the absolute time since the first row.
  *   - `bx,by,bz`: raw field (nT after --scale); empty or `nan` = missing sample.
- *   - `ux,uy,uz`: torquer duty in [-1, 1] (after --duty-scale), optional.
- *   - reference: `href` (nT), or `lat,lon,alt` (geodetic deg, deg, km) with
- *     `utc`, from which |H| is computed with IGRF-14; optional `href_sigma_nT`.
+ *   - `ux,uy,uz`: torquer duty in [-1, 1] (after --duty-scale), optional, or
+ *     from a duty log merged by time (opt->duty_path, hold-last-value up to
+ *     opt->duty_max_age_s, else NaN).
+ *   - reference: `href` (nT), or IGRF-14 at `lat,lon,alt` (geodetic deg, deg,
+ *     km), else `ecef_x/y/z`, else `eci_x/y/z` (km, or m), with the absolute
+ *     time; optional `href_sigma_nT`.
+ *   - row filters --from/--to/--where (hs_filter.h)/--decimate, counted.
  *
  * Lines that cannot be used are reported on the diagnostic stream as
  * "FILE:LINE: problem", skipped and counted by kind; the rest of the log is
- * still read. A missing required column, an empty or non-text file stop the
- * read with a negative status before any row is kept. The reference from
- * IGRF-14 is hs_ref_igrf.c, the UTC times hs_log_utc.c. */
+ * still read. A missing required column (the message lists the header), an
+ * empty or non-text file stop the read with a negative status before any row
+ * is kept. The reference from IGRF-14 is hs_ref_igrf.c, the times
+ * hs_log_utc.c. */
 #ifndef HS_LOG_H
 #define HS_LOG_H
 
