@@ -3,13 +3,16 @@
  * their interface (also used by the tests and the Python package).
  *
  *   hs_replay_opts.c     command line and options files
- *   hs_log*.c, hs_ref*.c the CSV log reader (hs_log.h)
+ *   hs_log*.c, hs_ref*.c the CSV log reader (hs_log.h); hs_csv.c its RFC 4180
+ *                        records, hs_filter.c the --where language
+ *   hs_replay_tlm.c      the telemetry options and their summary.json part
  *   hs_store.c           rows and per-sample records, in memory or on disk
  *   hs_replay_run.c      the passes of the filter over the log
  *   hs_replay_verdict.c  determination, truth, Cramer-Rao bound
  *   hs_replay_out.c      summary.json, estimates.csv, residuals.csv
  *   hs_replay_report.c   the human summary
  *   hs_replay_plot.c     the gnuplot figures
+ *   hs_replay_html.c     report.html
  *   hs_replay.c          hs_cmd_replay, tying them together */
 #ifndef HS_REPLAY_H
 #define HS_REPLAY_H
