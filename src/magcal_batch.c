@@ -276,12 +276,12 @@ static void eiv_apply(magcal_batch_t *bt, magcal_real_t sign)
 }
 
 /* Checks, duty history, and (if use) the statistics. */
-static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, int use)
+static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, uint8_t lag, int use)
 {
     magcal_real_t u[3];
-    magcal_acting_duty(&bt->cfg, (int)bt->n, bt->prev_duty, s, u);
+    magcal_acting_duty((int)bt->n, lag, bt->prev_duty, s, u);
     magcal_status_t st =
-        magcal_sample_check(&bt->cfg, (int)bt->n, bt->prev_duty_valid, s); /* the checks of magcal_step */
+        magcal_sample_check(&bt->cfg, (int)bt->n, lag, bt->prev_duty_valid, s); /* the checks of magcal_step */
     magcal_push_duty(&bt->prev_duty_valid, bt->prev_duty, s);
     const magcal_real_t inv = bt->inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
@@ -344,7 +344,9 @@ magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *s
     if (batch->magic != BATCH_MAGIC) {
         return MAGCAL_ERR_NOT_INIT;
     }
-    return add_sample(batch, sample, 1);
+    /* Alone, the batch knows only the configured lag (MAGCAL_LAG_AUTO: 0). */
+    const uint8_t lag = (batch->cfg.duty_lag == 1u) ? 1u : 0u;
+    return add_sample(batch, sample, lag, 1);
 }
 
 /* ------------------------------------------------------------------------
@@ -848,11 +850,15 @@ magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt, 
      * outliers are skipped only once the running filter is converged: the
      * gate of a filter that has not converged (or has gone astray on
      * degenerate data) would select the samples that agree with a wrong
-     * estimate. The duty history is kept either way. */
+     * estimate. The duty history is kept either way. Readings the
+     * filter's reading test called spikes are not measurements of the
+     * calibration either (the test is local: it needs no converged
+     * estimate while the duties stay constant). With MAGCAL_LAG_AUTO the
+     * batch takes the lag the filter uses. */
     const int gated =
         st == MAGCAL_REJ_OUTLIER && batch->opt.skip_filter_outliers != 0u && (r->flags & MAGCAL_FLAG_CONVERGED) != 0u;
-    const int use = !(st == MAGCAL_REJ_TIME_NOT_INCREASING || gated);
-    const magcal_status_t added = add_sample(batch, sample, use);
+    const int use = !(st == MAGCAL_REJ_TIME_NOT_INCREASING || st == MAGCAL_REJ_SPIKE || gated);
+    const magcal_status_t added = add_sample(batch, sample, magcal_lag_in_use(filt), use);
     /* Solve at n_collect accepted samples and, while the data stay
      * degenerate, again at every further n_collect (the statistics keep
      * growing; the cold filter runs meanwhile). */

@@ -4,6 +4,7 @@
  * from a valid configuration. */
 #include <string.h>
 
+#include "magcal_adapt_int.h"
 #include "magcal_float.h"
 
 /* Validation limits of the configuration (the shared ones: magcal_model.h). */
@@ -64,6 +65,7 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
     cfg->conv_min_used = MAGCAL_DEF_CONV_MIN_USED;
     cfg->divergence_rejects = MAGCAL_DEF_DIVERGENCE_REJECTS;
     cfg->divergence_inflation = (magcal_real_t)MAGCAL_DEF_DIVERGENCE_INFLATION;
+    magcal_adapt_defaults(cfg); /* adaptive: the self-check settings */
     cfg->integrity_check = 1u;
     return magcal_model_valid(model, MAGCAL_MAX_STATES) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
@@ -95,7 +97,7 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
     if (!magcal_model_valid(c->model, MAGCAL_MAX_STATES)) {
         return MAGCAL_ERR_CFG_MODEL;
     }
-    if (c->duty_lag > 1u) {
+    if (c->duty_lag > 1u && c->duty_lag != MAGCAL_LAG_AUTO) {
         return MAGCAL_ERR_CFG_LAG;
     }
     if (!magcal_in_range(c->field_norm_nT, LIM_FIELD_NORM_MIN, LIM_FIELD_NORM_MAX)) {
@@ -167,7 +169,7 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         c->divergence_inflation < MAGCAL_R(1.0)) {
         return MAGCAL_ERR_CFG_DIVERGENCE;
     }
-    return MAGCAL_OK;
+    return magcal_adapt_config_check(c); /* adaptive: the self-check settings */
 }
 
 void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)

@@ -5,6 +5,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "magcal_adapt_int.h"
 #include "magcal_float.h"
 #include "magcal_linalg.h"
 
@@ -28,6 +29,7 @@ static void start(magcal_filter_t *f)
     memset(&f->checkpoint, 0, sizeof(f->checkpoint));
     memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
     magcal_track_start(&f->track);
+    magcal_adapt_reset(&f->ad, f->cfg.duty_lag);
     magcal_seal_state(f);
 }
 
@@ -71,7 +73,8 @@ magcal_status_t magcal_reset(magcal_filter_t *filt)
  * Time update
  * ------------------------------------------------------------------------ */
 
-/* P_ii += q_i dt (random walk; the prediction of the mean is the identity). */
+/* P_ii += q_i dt (random walk; the prediction of the mean is the identity);
+ * the bias q_i times the drift adaptation's factor. */
 static void predict(magcal_filter_t *f, magcal_real_t dt)
 {
     const int n = (int)f->k.n;
@@ -80,7 +83,8 @@ static void predict(magcal_filter_t *f, magcal_real_t dt)
          * growth is skipped, so P stays positive definite). */
         magcal_real_t lo, hi;
         magcal_variance_range(f, i, &lo, &hi);
-        const magcal_real_t v = f->e.P[i * n + i] + f->k.q[i] * dt;
+        const magcal_real_t q = (i < MAGCAL_IDX_B + MAGCAL_N_BIAS) ? f->k.q[i] * f->ad.bias_q_scale : f->k.q[i];
+        const magcal_real_t v = f->e.P[i * n + i] + q * dt;
         if (v <= hi) {
             f->e.P[i * n + i] = v;
         }
@@ -135,7 +139,7 @@ static void repair_covariance(magcal_filter_t *f)
  * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2: the sensor noise projected on
  * the field direction plus the reference-field error. */
 static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
-                              magcal_result_t *r)
+                              const magcal_real_t *u_alt, magcal_adapt_in_t *ai, magcal_result_t *r)
 {
     const int n = (int)f->k.n;
     const magcal_real_t inv = f->k.inv_norm;
@@ -186,11 +190,31 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         (y0[0] * y0[0] * f->k.noise_var[0] + y0[1] * y0[1] * f->k.noise_var[1] + y0[2] * y0[2] * f->k.noise_var[2]) /
             z0sq +
         sref * sref + srel * srel;
-    pzz += rvar;
+    /* The noise the data show: R times the learnt scale squared. */
+    const magcal_real_t rscaled = rvar * f->ad.noise_scale * f->ad.noise_scale;
+    const magcal_real_t hph = pzz;
+    pzz += rscaled;
 
     const magcal_real_t nu = s->href_nT * inv - (z0 + dzhat);
     if (!magcal_finite(pzz) || !(pzz > MAGCAL_R(0.0)) || !magcal_finite(nu)) {
         return MAGCAL_REJ_NUMERIC;
+    }
+    /* What the self-checks see: e = y0 / |y0|, nu, its variance and parts,
+     * and nu with the other lag's duty, nu_alt = nu + |y0| - |y_alt| (the
+     * same sigma-point correction for both). */
+    for (int i = 0; i < 3; ++i) {
+        ai->e[i] = y0[i] / z0;
+    }
+    ai->nu = nu;
+    ai->s = pzz;
+    ai->hph = hph;
+    ai->r = rscaled;
+    ai->have_alt = 0;
+    if (u_alt != NULL) {
+        magcal_real_t ya[3];
+        magcal_corrected_field(f->e.x, n, MAGCAL_R(1.0), b, u_alt, ya);
+        ai->nu_alt = nu + z0 - magcal_sqrt(ya[0] * ya[0] + ya[1] * ya[1] + ya[2] * ya[2]);
+        ai->have_alt = magcal_finite(ai->nu_alt);
     }
     const magcal_real_t nis = nu * nu / pzz;
     r->innovation_nT = nu * f->cfg.field_norm_nT;
@@ -271,6 +295,131 @@ static void inflate_covariance(magcal_filter_t *f)
  * Step
  * ------------------------------------------------------------------------ */
 
+/* The duty lag in use: the configured one, or the one MAGCAL_LAG_AUTO chose. */
+uint8_t magcal_lag_in_use(const magcal_filter_t *f)
+{
+    return (f->cfg.duty_lag == MAGCAL_LAG_AUTO) ? (uint8_t)f->ad.lag : f->cfg.duty_lag;
+}
+
+/* The duty the other lag would use, or NULL (model 9, or that duty is not valid). */
+static const magcal_real_t *other_duty(const magcal_filter_t *f, uint8_t lag, const magcal_sample_t *s)
+{
+    magcal_status_t why = MAGCAL_OK;
+    if ((int)f->k.n == (int)MAGCAL_MODEL_9) {
+        return NULL;
+    }
+    if (lag != 0u) {
+        return magcal_duty_check(s->duty, &why) ? s->duty : NULL;
+    }
+    return (f->track.prev_duty_valid != 0u) ? f->e.prev_duty : NULL;
+}
+
+/* P_bb += v I, each variance capped at the top of its range: adding a
+ * non-negative diagonal keeps P positive definite. */
+static void open_bias(magcal_filter_t *f, magcal_real_t v)
+{
+    const int n = (int)f->k.n;
+    for (int i = MAGCAL_IDX_B; i < MAGCAL_IDX_B + MAGCAL_N_BIAS; ++i) {
+        magcal_real_t lo, hi;
+        magcal_variance_range(f, i, &lo, &hi);
+        const magcal_real_t p = f->e.P[i * n + i] + v;
+        f->e.P[i * n + i] = (p < hi) ? p : ((f->e.P[i * n + i] < hi) ? hi : f->e.P[i * n + i]);
+    }
+}
+
+/* What the self-checks decided for the covariance: open the bias, scale P
+ * (positive factor: P stays positive definite; skipped if a variance would
+ * leave its range), widen it after a lag switch. */
+static void apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal_result_t *r)
+{
+    const int n = (int)f->k.n;
+    if (act->open_bias_var > MAGCAL_R(0.0)) {
+        open_bias(f, act->open_bias_var);
+    }
+    if (act->jump) {
+        r->flags |= MAGCAL_FLAG_BIAS_JUMP;
+    }
+    if (act->p_scale != MAGCAL_R(1.0)) {
+        int fits = 1;
+        for (int i = 0; i < n; ++i) {
+            magcal_real_t lo, hi;
+            magcal_variance_range(f, i, &lo, &hi);
+            const magcal_real_t v = f->e.P[i * n + i] * act->p_scale;
+            fits = fits && v >= lo && v <= hi;
+        }
+        for (int i = 0; i < n && fits; ++i) {
+            for (int j = 0; j <= i; ++j) {
+                f->e.P[i * n + j] *= act->p_scale;
+            }
+        }
+    }
+    if (act->lag_switched) {
+        /* Every parameter was fitted with the other duty: widen as after
+         * a run of outliers. */
+        inflate_covariance(f);
+        r->flags |= MAGCAL_FLAG_LAG_SWITCHED;
+    }
+}
+
+/* The reading test before the update (MAGCAL_REJ_SPIKE, or a step that
+ * opens the bias covariance), the update, and what its innovation tells
+ * the self-checks. */
+static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
+                                      uint8_t lag, magcal_real_t dt, magcal_result_t *r)
+{
+    const int n = (int)f->k.n;
+    const int settled = f->track.converged != 0u;
+    const magcal_real_t inv = f->k.inv_norm;
+    const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
+    /* A reading the calibration maps to (almost) nothing, or beyond the
+     * range of the arithmetic, is refused as the update would refuse it,
+     * and does not enter the reading history. */
+    magcal_real_t y0[3];
+    magcal_corrected_field(f->e.x, n, MAGCAL_R(1.0), b, u, y0);
+    const magcal_real_t z0 = magcal_sqrt(y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2]);
+    if (!(z0 > MIN_FIELD_NORMALISED) || !magcal_finite(z0)) {
+        return MAGCAL_REJ_NUMERIC;
+    }
+    magcal_real_t open_var = MAGCAL_R(0.0);
+    const magcal_real_t noise_var = f->k.noise_var[0] + f->k.noise_var[1] + f->k.noise_var[2];
+    /* The duty that acted (the lag applied) tells the test when the
+     * torquer field changed, whether or not the model has terms for it. */
+    magcal_status_t why = MAGCAL_OK;
+    const magcal_real_t no_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
+    const magcal_real_t *commanded = no_duty;
+    if (lag == 0u && magcal_duty_check(s->duty, &why)) {
+        commanded = s->duty;
+    } else if (lag != 0u && f->track.prev_duty_valid != 0u) {
+        commanded = f->e.prev_duty;
+    } else {
+        /* no duty known: the torquer field is taken as constant */
+    }
+    const magcal_real_t *k = (settled && n == (int)MAGCAL_MODEL_18) ? &f->e.x[MAGCAL_IDX_K] : NULL;
+    const int reading =
+        magcal_adapt_reading(&f->ad, &f->cfg, b, commanded, k, dt, noise_var, f->k.p0[MAGCAL_IDX_B], &open_var);
+    if (reading == MAGCAL_READING_SPIKE) {
+        return MAGCAL_REJ_SPIKE;
+    }
+    if (reading == MAGCAL_READING_STEP) {
+        open_bias(f, open_var);
+        f->ad.last_jump_t_us = s->t_us;
+        r->flags |= MAGCAL_FLAG_BIAS_JUMP;
+    }
+    magcal_adapt_in_t ai;
+    memset(&ai, 0, sizeof(ai));
+    const magcal_status_t st = update(f, s, u, other_duty(f, lag, s), &ai, r);
+    if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.s > MAGCAL_R(0.0)) {
+        ai.converged = settled;
+        ai.t_us = s->t_us;
+        ai.dt = dt;
+        ai.bias = &f->e.x[MAGCAL_IDX_B];
+        magcal_adapt_act_t act;
+        magcal_adapt_innovation(&f->ad, &f->cfg, &ai, &act);
+        apply_adapt(f, &act, r);
+    }
+    return st;
+}
+
 /* Calibrated field of this sample with the current estimate, when the
  * inputs it needs are valid. */
 static void report_calibrated(const magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
@@ -314,8 +463,9 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     const int n = (int)filt->k.n;
     t->counters.samples++;
 
+    const uint8_t lag = magcal_lag_in_use(filt);
     magcal_real_t u[3];
-    magcal_acting_duty(&filt->cfg, n, filt->e.prev_duty, sample, u);
+    magcal_acting_duty(n, lag, filt->e.prev_duty, sample, u);
 
     uint64_t dt_us = 0u;
     const magcal_status_t time_st = magcal_track_check_time(t, sample->t_us, filt->k.max_gap_us, &dt_us);
@@ -325,12 +475,16 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         predict(filt, filt->cfg.max_gap_s);
     }
     if (time_st == MAGCAL_OK) {
-        sample_st = magcal_sample_check(&filt->cfg, n, t->prev_duty_valid, sample);
+        sample_st = magcal_sample_check(&filt->cfg, n, lag, t->prev_duty_valid, sample);
         st = sample_st;
         if (sample_st == MAGCAL_OK) {
-            predict(filt, seconds(dt_us));
-            st = update(filt, sample, u, r);
+            const magcal_real_t dt = seconds(dt_us);
+            predict(filt, dt);
+            st = checked_update(filt, sample, u, lag, dt, r);
         }
+    }
+    if (sample_st != MAGCAL_OK) {
+        magcal_adapt_restart(&filt->ad);
     }
     magcal_track_clock(t, sample->t_us, time_st, sample_st);
     magcal_push_duty(&t->prev_duty_valid, filt->e.prev_duty, sample);
@@ -342,9 +496,13 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     if (magcal_track_checkpoint_due(t, st)) {
         magcal_take_checkpoint(filt);
     }
-    magcal_seal_state(filt);
+    /* Converged is claimed only while the model fits the data. */
     t->converged = (uint8_t)magcal_estimate_converged(filt);
-    if (t->converged) {
+    filt->ad.mismatch = magcal_adapt_mismatch(&filt->ad, &filt->cfg);
+    magcal_seal_state(filt);
+    if (filt->ad.mismatch != 0u) {
+        r->flags |= MAGCAL_FLAG_MODEL_MISMATCH;
+    } else if (t->converged) {
         r->flags |= MAGCAL_FLAG_CONVERGED;
     }
     if (magcal_model_cal_valid(st)) {

@@ -44,6 +44,7 @@ int magcal_in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi);
 int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t k_nT);
 /* Normalised variance range of state i (the sigma ranges, squared). */
 void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi);
+
 /* The constants derived from f->cfg (f->k); the caller seals them. */
 void magcal_derive(magcal_filter_t *f);
 /* The configured initial estimate and covariance P = diag(p0). */
@@ -54,15 +55,17 @@ void magcal_initial_estimate(magcal_filter_t *f);
  * ------------------------------------------------------------------------ */
 
 /* MAGCAL_OK or the MAGCAL_REJ_* code of the first bad field. n is the
- * model's state count; prev_duty_valid tells whether the previous sample
- * gave a valid duty (lag 1). */
-magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, int prev_duty_valid, const magcal_sample_t *s);
+ * model's state count, lag the duty lag in use (0 or 1); prev_duty_valid
+ * tells whether the previous sample gave a valid duty (lag 1). */
+magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag, int prev_duty_valid,
+                                    const magcal_sample_t *s);
 /* 1 if every duty is finite and in [-1, 1]; else 0 and *why is the reason. */
 int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why);
 /* Copy into u the duty that acted on sample s (zero for model 9, the
  * previous duty prev with lag 1). */
-void magcal_acting_duty(const magcal_config_t *c, int n, const magcal_real_t prev[3], const magcal_sample_t *s,
-                        magcal_real_t u[3]);
+void magcal_acting_duty(int n, uint8_t lag, const magcal_real_t prev[3], const magcal_sample_t *s, magcal_real_t u[3]);
+/* The duty lag in use: cfg.duty_lag, or the lag MAGCAL_LAG_AUTO chose (src/magcal_filter.c). */
+uint8_t magcal_lag_in_use(const magcal_filter_t *f);
 /* After a sample: its duty acts on the next one (lag 1). */
 void magcal_push_duty(uint8_t *prev_valid, magcal_real_t prev[3], const magcal_sample_t *s);
 

@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "magcal_adapt_int.h"
 #include "magcal_float.h"
 #include "magcal_integrity.h"
 #include "magcal_linalg.h"
@@ -41,7 +42,9 @@ static void sum_derived(const magcal_filter_t *f, uint32_t out[2])
     magcal_sum_block(out, &f->k, sizeof(f->k));
 }
 
-/* The estimate: x[0..n), the lower triangle of P, the previous duty. */
+/* The estimate: x[0..n), the lower triangle of P, the previous duty, and
+ * the self-check state (it decides the noise scale, the random walk and
+ * the lag the next step uses). */
 static void sum_state(const magcal_filter_t *f, uint32_t out[2])
 {
     const uint32_t n = f->k.n;
@@ -51,6 +54,7 @@ static void sum_state(const magcal_filter_t *f, uint32_t out[2])
         magcal_sum_add(out, &f->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(f->e.P[0]));
     }
     magcal_sum_add(out, f->e.prev_duty, sizeof(f->e.prev_duty));
+    magcal_sum_add(out, &f->ad, sizeof(f->ad));
 }
 
 static void sum_checkpoint(const magcal_filter_t *f, uint32_t out[2])
@@ -138,6 +142,7 @@ void magcal_commit_loaded(magcal_filter_t *f)
     memset(f->S, 0, sizeof(f->S));
     f->track.reject_run = 0u;
     f->track.converged = (uint8_t)magcal_estimate_converged(f);
+    magcal_adapt_loaded(&f->ad);
     magcal_take_checkpoint(f);
     magcal_seal_state(f);
 }
@@ -179,6 +184,8 @@ static void recover_estimate(magcal_filter_t *f)
     }
     memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
     f->track.prev_duty_valid = 0u;
+    /* Which part was hit is unknown: the self-checks start afresh. */
+    magcal_adapt_reset(&f->ad, f->cfg.duty_lag);
     magcal_seal_state(f);
 }
 

@@ -20,7 +20,8 @@ int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why)
     return 1;
 }
 
-magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, int prev_duty_valid, const magcal_sample_t *s)
+magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag, int prev_duty_valid,
+                                    const magcal_sample_t *s)
 {
     for (int i = 0; i < 3; ++i) {
         if (!magcal_finite(s->b_nT[i])) {
@@ -41,7 +42,7 @@ magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, int prev_du
     if (!magcal_finite(s->href_sigma_nT) || s->href_sigma_nT < MAGCAL_R(0.0)) {
         return MAGCAL_REJ_HREF_SIGMA;
     }
-    const magcal_duty_source_t src = magcal_model_duty_source(n, c->duty_lag);
+    const magcal_duty_source_t src = magcal_model_duty_source(n, lag);
     if (src == MAGCAL_DUTY_SAMPLE) {
         magcal_status_t why = MAGCAL_OK;
         if (!magcal_duty_check(s->duty, &why)) {
@@ -53,10 +54,9 @@ magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, int prev_du
     return MAGCAL_OK;
 }
 
-void magcal_acting_duty(const magcal_config_t *c, int n, const magcal_real_t prev[3], const magcal_sample_t *s,
-                        magcal_real_t u[3])
+void magcal_acting_duty(int n, uint8_t lag, const magcal_real_t prev[3], const magcal_sample_t *s, magcal_real_t u[3])
 {
-    const magcal_duty_source_t src = magcal_model_duty_source(n, c->duty_lag);
+    const magcal_duty_source_t src = magcal_model_duty_source(n, lag);
     if (src == MAGCAL_DUTY_SAMPLE) {
         memcpy(u, s->duty, 3u * sizeof(u[0]));
     } else if (src == MAGCAL_DUTY_PREVIOUS) {

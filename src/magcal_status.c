@@ -30,7 +30,7 @@ const char *magcal_flag_str(uint32_t flag)
 int magcal_reject_index(magcal_status_t status)
 {
     const int s = (int)status;
-    if (s <= (int)MAGCAL_REJ_B_NONFINITE && s >= (int)MAGCAL_REJ_NUMERIC) {
+    if (s <= (int)MAGCAL_REJ_B_NONFINITE && s >= (int)MAGCAL_REJ_LAST) {
         return (int)MAGCAL_REJ_B_NONFINITE - s;
     }
     return -1;

@@ -30,6 +30,7 @@ static const char *reject_reason(magcal_status_t st)
     case MAGCAL_REJ_TIME_JUMP: return "first sample after a gap longer than --max-gap";
     case MAGCAL_REJ_NO_DUTY_HISTORY: return "lag 1 and no valid duty on the previous row";
     case MAGCAL_REJ_OUTLIER: return "outlier: innovation beyond the --gate";
+    case MAGCAL_REJ_SPIKE: return "spike: reading out of family with the ones before it";
     case MAGCAL_REJ_BOUNDS: return "update would leave the plausibility bounds";
     case MAGCAL_REJ_COVARIANCE: return "covariance repaired, sample skipped";
     case MAGCAL_REJ_NUMERIC: return "numerical problem, sample skipped";

@@ -286,7 +286,9 @@ static magcal_status_t forward_sample(run_t *r, const hs_log_row_t *row, const d
     note_warm_start(r, row->t_s);
     p->status = (int)st;
     p->measured = !status_is_input_invalid(st) && isfinite(p->raw_nT) && (!r->uses_duty || u_eff != NULL);
-    p->valid = p->measured && st != MAGCAL_REJ_OUTLIER;
+    /* Outliers of either test (the innovation gate, the reading test) are
+     * left out of the residual statistics. */
+    p->valid = p->measured && st != MAGCAL_REJ_OUTLIER && st != MAGCAL_REJ_SPIKE;
     if (out->nis > 0 && isfinite((double)out->nis)) {
         double sn = sqrt((double)out->nis);
         p->norm_innov = (out->innovation_nT < 0) ? -sn : sn;

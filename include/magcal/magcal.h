@@ -66,6 +66,7 @@
 
 #include "magcal/magcal_config.h"
 #include "magcal/magcal_status.h" /* magcal_status_t, MAGCAL_FLAG_*, magcal_model_t, magcal_counters_t */
+#include "magcal/magcal_adapt.h"   /* magcal_adapt_state_t, magcal_adapt_info_t, MAGCAL_LAG_AUTO */
 #include "magcal/magcal_version.h"
 
 #ifdef __cplusplus
@@ -79,8 +80,11 @@ extern "C" {
  */
 typedef struct magcal_config {
     magcal_model_t model; /**< 9, 12 or 18 states. Default: the argument of magcal_config_default. */
-    uint8_t
-        duty_lag; /**< 0: the duty given with a sample acted on it; 1: the one given with the previous sample did. Default 0. */
+    /** 0: the duty given with a sample acted on it; 1: the one given with the
+     *  previous sample did; MAGCAL_LAG_AUTO: the filter finds out (it starts
+     *  with 0 and switches when the other lag's innovations are more likely
+     *  by fit_lag_llr, see magcal_get_adapt). Default 0. */
+    uint8_t duty_lag;
 
     /** Nominal field used to normalise all fields inside the filter (nT). Default 50,000. */
     magcal_real_t field_norm_nT;
@@ -143,6 +147,40 @@ typedef struct magcal_config {
      *  Defaults 30 and 100. */
     uint32_t divergence_rejects;
     magcal_real_t divergence_inflation;
+
+    /* Self-checks and adaptation (docs/adaptive.md). They start once the
+     * estimate has converged; each has a setting that turns it off. */
+
+    /** Bias-jump test: the likelihood ratio of a bias offset over an
+     *  exponential window of jump_window samples (chi-square, 3 dof); above
+     *  jump_threshold the bias covariance is opened by the offset found.
+     *  Defaults 30 samples and 40; jump_window 0 turns the test off. */
+    uint32_t jump_window;
+    magcal_real_t jump_threshold;
+    /** Reading (spike) test: a reading whose third difference (the torquer
+     *  term removed) exceeds spike_threshold times its running RMS is
+     *  rejected with MAGCAL_REJ_SPIKE; two consistent ones in a row are a
+     *  step of the bias. Default 5; 0 turns the test off. */
+    magcal_real_t spike_threshold;
+    /** Measurement-noise scale learnt from the innovations over about
+     *  noise_window samples, within [noise_scale_min, noise_scale_max] times
+     *  the configured noise; the covariance follows it. Defaults 300, 0.5,
+     *  10; noise_window 0 keeps the configured noise. */
+    uint32_t noise_window;
+    magcal_real_t noise_scale_min;
+    magcal_real_t noise_scale_max;
+    /** Drift: while a bias offset persists over drift_window samples, the
+     *  bias random walk grows, up to drift_rw_max times bias_rw_nT_sqrt_s.
+     *  Defaults 1800 samples and 100; drift_window 0 turns it off. */
+    uint32_t drift_window;
+    magcal_real_t drift_rw_max;
+    /** Model fit over fit_window samples: MAGCAL_FLAG_MODEL_MISMATCH when
+     *  the other duty lag is more likely by fit_lag_llr (log-likelihood), or
+     *  the lag-one correlation of the innovations exceeds fit_autocorr, or
+     *  the noise scale sits at noise_scale_max. Defaults 500, 25, 0.5. */
+    uint32_t fit_window;
+    magcal_real_t fit_lag_llr;
+    magcal_real_t fit_autocorr;
 
     /** 1: check the filter's memory for upsets before every step (checksums
      *  and invariants, see magcal_check); 0: only when magcal_check is called.
@@ -229,6 +267,7 @@ typedef struct magcal_filter {
         magcal_real_t var[MAGCAL_MAX_STATES];
     } checkpoint;         /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
     magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
+    magcal_adapt_state_t ad; /* self-checks and adaptation (src/magcal_adapt.c); sealed with the estimate */
     /* workspace of one step (kept here, not on the stack) */
     magcal_real_t S[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* Cholesky factor, row j = column j of L */
     magcal_real_t dz_plus[MAGCAL_MAX_STATES];
@@ -288,6 +327,16 @@ magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
  */
 magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters_t *counters);
+
+/**
+ * What the filter has learnt about its own assumptions: bias jumps found
+ * (count, time and size of the last), the noise the data show, the bias
+ * random walk and drift rate in use, the duty lag in use and the evidence
+ * for the other one, and the causes of MAGCAL_FLAG_MODEL_MISMATCH
+ * (MAGCAL_MISFIT_*). docs/adaptive.md describes each test.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
+ */
+magcal_status_t magcal_get_adapt(const magcal_filter_t *filt, magcal_adapt_info_t *info);
 
 /**
  * Apply the current calibration to a raw sample: b_cal = (I + D) b_raw - b - K duty.

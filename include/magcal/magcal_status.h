@@ -47,7 +47,7 @@ extern "C" {
     X(MAGCAL_ERR_CORRUPT_CONFIG, -4)       /* The filter's copy of its configuration failed its checksum (a memory upset): nothing was done. Call the recover_config function with the configuration; the estimate is kept. */ \
     /* Configuration errors (init). Each names the field that is wrong. */ \
     X(MAGCAL_ERR_CFG_MODEL, -10)           /* model is not 9, 12 or 18, or larger than the states compiled in. */ \
-    X(MAGCAL_ERR_CFG_LAG, -11)             /* duty_lag is not 0 or 1. */ \
+    X(MAGCAL_ERR_CFG_LAG, -11)             /* duty_lag is not 0, 1 or MAGCAL_LAG_AUTO (2; float filter only). */ \
     X(MAGCAL_ERR_CFG_FIELD_NORM, -12)      /* field_norm_nT not finite or outside [1000, 200000]. */ \
     X(MAGCAL_ERR_CFG_SENSOR_NOISE, -13)    /* a sensor_noise_nT entry not finite or outside (0, 10000]. */ \
     X(MAGCAL_ERR_CFG_REF_SIGMA, -14)       /* ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */ \
@@ -62,6 +62,11 @@ extern "C" {
     X(MAGCAL_ERR_CFG_TIME, -23)            /* max_gap_s not finite, not positive or above 1e9 s (31 years). */ \
     X(MAGCAL_ERR_CFG_CONVERGENCE, -24)     /* a convergence threshold not finite or outside the initial-sigma ranges. */ \
     X(MAGCAL_ERR_CFG_DIVERGENCE, -25)      /* divergence_rejects is 0, or divergence_inflation not finite or below 1. */ \
+    X(MAGCAL_ERR_CFG_ADAPT_JUMP, -26)      /* jump_threshold not finite or below 1, or jump_window above 100000. */ \
+    X(MAGCAL_ERR_CFG_ADAPT_SPIKE, -27)     /* spike_threshold not finite, negative, or in (0, 2). */ \
+    X(MAGCAL_ERR_CFG_ADAPT_NOISE, -28)     /* noise_window above 100000, or noise_scale_min/max not finite or not 0 < min <= 1 <= max <= 100. */ \
+    X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000, or drift_rw_max not finite or outside [1, 1e4]. */ \
+    X(MAGCAL_ERR_CFG_ADAPT_FIT, -30)       /* fit_window 0 or above 1000000, fit_lag_llr not finite or below 1, or fit_autocorr outside (0, 1]. */ \
     /* Sample rejections (step). The estimate x is unchanged. */ \
     X(MAGCAL_REJ_B_NONFINITE, -40)         /* a raw field component is NaN or infinite. */ \
     X(MAGCAL_REJ_B_RANGE, -41)             /* a raw field component beyond +/- sensor_range_nT (saturated). */ \
@@ -77,6 +82,7 @@ extern "C" {
     X(MAGCAL_REJ_BOUNDS, -51)              /* the update would leave the plausibility bounds, even shortened. */ \
     X(MAGCAL_REJ_COVARIANCE, -52)          /* the covariance failed to factorise; it was repaired (see the result flags) and the sample skipped. */ \
     X(MAGCAL_REJ_NUMERIC, -53)             /* a non-finite or degenerate intermediate (e.g. corrected field of zero length); the estimate is unchanged (as for every rejection after the input checks, the covariance has grown by the process noise of the elapsed time). */ \
+    X(MAGCAL_REJ_SPIKE, -54)               /* the reading is out of family with the three before it (its third difference, the torquer term removed, beyond spike_threshold times its running RMS): a spike; the estimate is unchanged. */ \
     /* magcal_load errors. */ \
     X(MAGCAL_ERR_LOAD_VALUE, -60)          /* a calibration value the model uses is not finite or outside the plausibility bounds. */ \
     X(MAGCAL_ERR_LOAD_SIGMA, -61)          /* a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */ \
@@ -115,8 +121,11 @@ typedef enum magcal_status {
     MAGCAL_IGRF_ERR_NULL = MAGCAL_ERR_NULL
 } magcal_status_t;
 
+/** The last sample-rejection code: rejections are MAGCAL_REJ_B_NONFINITE
+ *  down to this one, contiguous (add a new one after it and move this). */
+#define MAGCAL_REJ_LAST MAGCAL_REJ_SPIKE
 /** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
-#define MAGCAL_REJECT_COUNT 16
+#define MAGCAL_REJECT_COUNT 17
 
 /** Flags in the result of a step (informational, several may be set). */
 #define MAGCAL_FLAG_CONVERGED 0x01u      /**< the estimate meets the convergence thresholds after this step. */
@@ -126,6 +135,10 @@ typedef enum magcal_status {
 #define MAGCAL_FLAG_SEU_RECOVERED                                                                                      \
     0x10u /**< a corrupted internal state was detected before this sample and recovered (see the check function). */
 #define MAGCAL_FLAG_COV_INFLATED 0x20u /**< divergence_rejects consecutive outliers: the covariance was inflated. */
+#define MAGCAL_FLAG_BIAS_JUMP 0x40u    /**< a bias jump was detected (reading step or jump test): the bias covariance was opened. */
+#define MAGCAL_FLAG_MODEL_MISMATCH                                                                                     \
+    0x80u /**< the innovations show that the model does not fit (magcal_adapt_info_t.mismatch says why); convergence is not claimed. */
+#define MAGCAL_FLAG_LAG_SWITCHED 0x100u /**< duty_lag MAGCAL_LAG_AUTO: the other lag explains the data better and is now used. */
 
 /** Every flag, for magcal_flag_str() and its test; add a flag here too. */
 #define MAGCAL_FLAG_LIST(X)                                                                                            \
@@ -134,7 +147,10 @@ typedef enum magcal_status {
     X(MAGCAL_FLAG_COV_REPAIRED)                                                                                        \
     X(MAGCAL_FLAG_CAL_VALID)                                                                                           \
     X(MAGCAL_FLAG_SEU_RECOVERED)                                                                                       \
-    X(MAGCAL_FLAG_COV_INFLATED)
+    X(MAGCAL_FLAG_COV_INFLATED)                                                                                        \
+    X(MAGCAL_FLAG_BIAS_JUMP)                                                                                           \
+    X(MAGCAL_FLAG_MODEL_MISMATCH)                                                                                      \
+    X(MAGCAL_FLAG_LAG_SWITCHED)
 
 /** Measurement model: the number of states. */
 typedef enum magcal_model {

@@ -557,6 +557,10 @@ static void test_warm_start_retry(void **state)
     synth_for_model(9, 41u, &sc);
     magcal_config_t cfg;
     batch_config(9, 100.0, 1e-3, &cfg);
+    /* The log below is stitched from two pieces (the field jumps where they
+     * meet): the reading test would rightly reject that reading, and this
+     * test counts every sample to 3,000. */
+    cfg.spike_threshold = 0;
     assert_int_equal(magcal_init(&filt_warm, &cfg), MAGCAL_OK);
     magcal_batch_options_t opt;
     assert_int_equal(magcal_batch_options_default(&opt), MAGCAL_OK);

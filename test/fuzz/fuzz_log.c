@@ -132,7 +132,7 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
         s.href_sigma_nT = row->href_sigma_nT;
         magcal_result_t r;
         const magcal_status_t st = magcal_step(&filt, &s, &r);
-        const int rej = (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_NUMERIC;
+        const int rej = (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_LAST;
         if ((st != MAGCAL_OK && !rej) || strcmp(magcal_status_str(st), "MAGCAL_UNKNOWN") == 0) {
             return fz_fail(fail, "row %zu: step returned %d", i, (int)st);
         }

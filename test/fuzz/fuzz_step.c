@@ -310,7 +310,7 @@ static int is_cfg_error(magcal_status_t st)
 
 static int is_rejection(magcal_status_t st)
 {
-    return (int)st <= -40 && (int)st >= -55; /* documented range of MAGCAL_REJ_* */
+    return (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_LAST;
 }
 
 static int status_named(magcal_status_t st)

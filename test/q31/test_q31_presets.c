@@ -178,6 +178,12 @@ static void run_preset(const char *name)
     assert_int_equal(magcal_q31_config_default(&qc, model), MAGCAL_OK);
     fc.duty_lag = (uint8_t)sc.lag;
     qc.duty_lag = (uint8_t)sc.lag;
+    /* Like against like: the fixed-point filter has no self-checks or
+     * adaptation yet (docs/fixed-point.md), so the float one runs without. */
+    fc.jump_window = 0u;
+    fc.spike_threshold = 0;
+    fc.noise_window = 0u;
+    fc.drift_window = 0u;
     for (int i = 0; i < 3; ++i) {
         fc.sensor_noise_nT[i] = (magcal_real_t)sc.noise_nT[i];
         qc.sensor_noise_nT[i] = (uint32_t)lround(sc.noise_nT[i]);

@@ -214,6 +214,12 @@ void make_inputs(const RunSpec &spec, synth_config_t &scfg, magcal_config_t &cfg
         cfg.sensor_noise_nT[i] = kSynthNoiseNT[i];
     }
     cfg.ref_sigma_nT = 0.0; // the synthetic href is exact
+    // The reference is the plain unscented filter: the self-checks and
+    // their adaptation (test_adapt) are off.
+    cfg.jump_window = 0u;
+    cfg.spike_threshold = 0.0;
+    cfg.noise_window = 0u;
+    cfg.drift_window = 0u;
     if (spec.special) {
         cfg.ref_sigma_nT = 10.0;
         cfg.ref_sigma_rel = 1e-4;

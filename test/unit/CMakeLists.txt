@@ -9,6 +9,7 @@ set(_unit_tests
   test_persistence   # save/restore round trip and every refused buffer
   test_upsets        # bit flips across the filter object: detection and recovery
   test_divergence    # a bias step beyond the gate is tracked, not rejected forever
+  test_adapt         # self-checks and adaptation: jumps, spikes, noise, drift, lag
 )
 # The status vocabulary (names, ranges, flags) of every component.
 magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)

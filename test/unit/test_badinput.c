@@ -111,6 +111,11 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_ERR_CFG_TIME),
     SN(MAGCAL_ERR_CFG_CONVERGENCE),
     SN(MAGCAL_ERR_CFG_DIVERGENCE),
+    SN(MAGCAL_ERR_CFG_ADAPT_JUMP),
+    SN(MAGCAL_ERR_CFG_ADAPT_SPIKE),
+    SN(MAGCAL_ERR_CFG_ADAPT_NOISE),
+    SN(MAGCAL_ERR_CFG_ADAPT_DRIFT),
+    SN(MAGCAL_ERR_CFG_ADAPT_FIT),
     SN(MAGCAL_REJ_B_NONFINITE),
     SN(MAGCAL_REJ_B_RANGE),
     SN(MAGCAL_REJ_DUTY_NONFINITE),
@@ -125,6 +130,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_REJ_BOUNDS),
     SN(MAGCAL_REJ_COVARIANCE),
     SN(MAGCAL_REJ_NUMERIC),
+    SN(MAGCAL_REJ_SPIKE),
     SN(MAGCAL_ERR_LOAD_VALUE),
     SN(MAGCAL_ERR_LOAD_SIGMA),
     SN(MAGCAL_ERR_PERSIST_SPACE),
@@ -157,7 +163,7 @@ static const status_name_t k_status_other[] = {
 
 static int is_rejection(magcal_status_t st)
 {
-    return st <= MAGCAL_REJ_B_NONFINITE && st >= MAGCAL_REJ_NUMERIC;
+    return st <= MAGCAL_REJ_B_NONFINITE && st >= MAGCAL_REJ_LAST;
 }
 
 /* ------------------------------------------------------------------------
@@ -271,6 +277,13 @@ static void test_config(magcal_config_t *cfg, magcal_model_t model, int lag)
     cfg->k_rw_nT_sqrt_s = (magcal_real_t)TC_K_RW;
     cfg->max_gap_s = (magcal_real_t)TC_MAX_GAP_S;
     cfg->sensor_range_nT = (magcal_real_t)TC_SENSOR_RANGE;
+    /* These tests check that a rejected sample leaves the covariance as the
+     * random walk alone makes it: the jump test and the adaptation of the
+     * noise and of the random walk (test_adapt) are off; the reading test
+     * stays on (test_spike_reading). */
+    cfg->jump_window = 0u;
+    cfg->noise_window = 0u;
+    cfg->drift_window = 0u;
 }
 
 static void to_sample(const synth_sample_t *in, magcal_sample_t *out)
@@ -1203,6 +1216,23 @@ static void test_numeric_zero_field(void **state)
     }
 }
 
+/* A converged filter and a reading 20,000 nT off on one axis, the duties
+ * unchanged: the reading test rejects it as a spike (its own status and
+ * counter), and the next reading is used. */
+static void test_spike_reading(void **state)
+{
+    (void)state;
+    master_warm();
+    for (int axis = 0; axis < 3; ++axis) {
+        magcal_sample_t s;
+        magcal_result_t r;
+        fresh_case(&s);
+        s.b_nT[axis] += (magcal_real_t)20000.0;
+        expect_rejection(&g_work, "spike", &s, MAGCAL_REJ_SPIKE, COV_SAME_OR_GROWN, 1.0, &r);
+        assert_true((r.flags & MAGCAL_FLAG_CAL_VALID) == 0u);
+    }
+}
+
 /* A huge raw field within a huge configured range: |B_cal|^2 overflows. */
 static void test_numeric_overflow(void **state)
 {
@@ -1423,6 +1453,24 @@ static const cfg_case_t k_cfg_cases[] = {
     C1(divergence_inflation, -100.0, MAGCAL_ERR_CFG_DIVERGENCE),
     C1(divergence_inflation, 1.0, MAGCAL_OK),
     C1(max_gap_s, 1e9, MAGCAL_OK), /* 31 years: finite and positive */
+
+    C1(jump_threshold, 0.5, MAGCAL_ERR_CFG_ADAPT_JUMP),
+    C1(jump_threshold, T_NAN, MAGCAL_ERR_CFG_ADAPT_JUMP),
+    C1(spike_threshold, -1.0, MAGCAL_ERR_CFG_ADAPT_SPIKE),
+    C1(spike_threshold, 1.5, MAGCAL_ERR_CFG_ADAPT_SPIKE),
+    C1(spike_threshold, T_INF, MAGCAL_ERR_CFG_ADAPT_SPIKE),
+    C1(spike_threshold, 0.0, MAGCAL_OK),
+    C1(noise_scale_min, 0.0, MAGCAL_ERR_CFG_ADAPT_NOISE),
+    C1(noise_scale_min, 1.5, MAGCAL_ERR_CFG_ADAPT_NOISE),
+    C1(noise_scale_max, 0.9, MAGCAL_ERR_CFG_ADAPT_NOISE),
+    C1(noise_scale_max, 101.0, MAGCAL_ERR_CFG_ADAPT_NOISE),
+    C1(noise_scale_max, T_NAN, MAGCAL_ERR_CFG_ADAPT_NOISE),
+    C1(drift_rw_max, 0.5, MAGCAL_ERR_CFG_ADAPT_DRIFT),
+    C1(drift_rw_max, T_NAN, MAGCAL_ERR_CFG_ADAPT_DRIFT),
+    C1(fit_lag_llr, 0.5, MAGCAL_ERR_CFG_ADAPT_FIT),
+    C1(fit_autocorr, 0.0, MAGCAL_ERR_CFG_ADAPT_FIT),
+    C1(fit_autocorr, 1.5, MAGCAL_ERR_CFG_ADAPT_FIT),
+    C1(fit_autocorr, T_NAN, MAGCAL_ERR_CFG_ADAPT_FIT),
 };
 
 static magcal_filter_t g_fz, g_fi;
@@ -1455,7 +1503,7 @@ static void check_init(const char *name, const magcal_config_t *cfg, magcal_stat
     if (expect == MAGCAL_OK) {
         /* initialised: the sample reaches the checks (lag 1 with torquers has no duty history yet) */
         const magcal_status_t want =
-            (cfg->duty_lag && cfg->model != MAGCAL_MODEL_9) ? MAGCAL_REJ_NO_DUTY_HISTORY : MAGCAL_OK;
+            (cfg->duty_lag == 1u && cfg->model != MAGCAL_MODEL_9) ? MAGCAL_REJ_NO_DUTY_HISTORY : MAGCAL_OK;
         EXPECT_ST(magcal_step(&g_fz, &s, &r), want);
         EXPECT_ST(magcal_step(&g_fi, &s, &r), want);
     } else {
@@ -1489,6 +1537,33 @@ static void test_config_fields(void **state)
     }
 }
 
+/* The integer settings of the self-checks (windows) and MAGCAL_LAG_AUTO. */
+static void test_config_adapt_windows(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.duty_lag = (uint8_t)MAGCAL_LAG_AUTO;
+    check_init("duty_lag = auto", &cfg, MAGCAL_OK);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.jump_window = 0u; /* off */
+    cfg.noise_window = 0u;
+    cfg.drift_window = 0u;
+    check_init("self-checks off", &cfg, MAGCAL_OK);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.jump_window = 100001u;
+    check_init("jump_window", &cfg, MAGCAL_ERR_CFG_ADAPT_JUMP);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.noise_window = 100001u;
+    check_init("noise_window", &cfg, MAGCAL_ERR_CFG_ADAPT_NOISE);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.drift_window = 1000001u;
+    check_init("drift_window", &cfg, MAGCAL_ERR_CFG_ADAPT_DRIFT);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.fit_window = 0u;
+    check_init("fit_window", &cfg, MAGCAL_ERR_CFG_ADAPT_FIT);
+}
+
 static void test_config_model_lag(void **state)
 {
     (void)state;
@@ -1515,7 +1590,7 @@ static void test_config_model_lag(void **state)
         if (want != MAGCAL_OK) {
             continue;
         }
-        static const unsigned bad_lags[] = {2u, 3u, 255u};
+        static const unsigned bad_lags[] = {3u, 4u, 255u}; /* 2 is MAGCAL_LAG_AUTO */
         for (size_t j = 0; j < 3; ++j) {
             cfg.duty_lag = (uint8_t)bad_lags[j];
             check_init("duty_lag", &cfg, MAGCAL_ERR_CFG_LAG);
@@ -2424,10 +2499,10 @@ static void test_reject_index(void **state)
             assert_int_equal(idx, -1);
         }
     }
-    assert_int_equal(n_rej, 14);
+    assert_int_equal(n_rej, MAGCAL_REJ_B_NONFINITE - MAGCAL_REJ_LAST + 1);
     for (int v = OTHER_MIN; v <= OTHER_MAX; ++v) {
         const magcal_status_t st = (magcal_status_t)v;
-        if (!(v <= (int)MAGCAL_REJ_B_NONFINITE && v >= (int)MAGCAL_REJ_NUMERIC)) {
+        if (!(v <= (int)MAGCAL_REJ_B_NONFINITE && v >= (int)MAGCAL_REJ_LAST)) {
             assert_int_equal(magcal_reject_index(st), -1);
         }
     }
@@ -2469,11 +2544,13 @@ int main(void)
         cmocka_unit_test(test_covariance_repair),
         cmocka_unit_test(test_bounds),
         cmocka_unit_test(test_numeric_zero_field),
+        cmocka_unit_test(test_spike_reading),
         cmocka_unit_test(test_numeric_overflow),
         cmocka_unit_test(test_numeric_huge_covariance),
         cmocka_unit_test(test_config_fields),
         cmocka_unit_test(test_config_model_lag),
         cmocka_unit_test(test_config_ukf_weights),
+        cmocka_unit_test(test_config_adapt_windows),
         cmocka_unit_test(test_null_pointers),
         cmocka_unit_test(test_not_initialised),
         cmocka_unit_test(test_covariance_buffer),

@@ -40,6 +40,12 @@ static void run(uint32_t divergence_rejects, outcome_t *out)
     magcal_config_default(&cfg, MAGCAL_MODEL_9);
     cfg.ref_sigma_nT = 0;
     cfg.divergence_rejects = divergence_rejects;
+    /* The mechanism under test alone: the jump and reading tests (which
+     * would see the step first, test_adapt) are off. */
+    cfg.jump_window = 0u;
+    cfg.spike_threshold = 0;
+    cfg.noise_window = 0u;
+    cfg.drift_window = 0u;
     assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
     memset(out, 0, sizeof(*out));
     synth_sample_t s;

@@ -47,6 +47,11 @@ static uint32_t save_warm(uint8_t *buf, magcal_config_t *cfg)
     synth_default_config(&sc, 77u, 1);
     synth_init(&gen, &sc);
     magcal_config_default(cfg, model_under_test());
+    /* A restored filter learns its noise scale and random walk afresh (they
+     * are not in the buffer): without that adaptation both filters below
+     * must continue identically. */
+    cfg->noise_window = 0u;
+    cfg->drift_window = 0u;
     assert_int_equal(magcal_init(&saved_from, cfg), MAGCAL_OK);
     feed(&saved_from, &gen, WARMUP);
     uint32_t written = 0;

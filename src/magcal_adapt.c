@@ -1,0 +1,535 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Self-checks and adaptation of the float filter: the reading (spike) test,
+ * the bias-jump test, the noise-scale, drift and lag adaptation, and the
+ * model-fit statistics. magcal_adapt_int.h says who calls what; the header
+ * magcal.h documents the configuration fields. */
+#include "magcal_adapt_int.h"
+
+#include <string.h>
+
+#include "magcal_float.h"
+#include "magcal_real.h"
+
+/* The reading test compares the reading with its extrapolation from the
+ * three before it, y_k - (3 y_k-1 - 3 y_k-2 + y_k-3): the third difference,
+ * zero for any field that turns with a constant angular acceleration and
+ * 20 sigma^2 per axis for white noise. */
+#define D3_NOISE_GAIN MAGCAL_R(20.0)
+/* Window of the running mean square of the third difference (samples). */
+#define D3_WINDOW MAGCAL_R(100.0)
+/* Spacing changes above this fraction restart the reading history. */
+#define DT_TOLERANCE MAGCAL_R(0.01)
+/* A step opens the bias variance by this fraction of its squared size:
+ * the size of a step seen through extrapolated readings is known to a
+ * factor of about two only. */
+#define STEP_OPEN_FRACTION MAGCAL_R(0.25)
+/* Two deviations belong to one step if they differ by less than this
+ * fraction of the first (squared) and by less than the test threshold. */
+#define STEP_CONSISTENCY MAGCAL_R(0.25)
+
+/* Innovations fed to the jump and drift tests are clipped to this many
+ * sigmas: a single wild sample cannot make a jump, a run of them can. */
+#define JUMP_CLIP MAGCAL_R(4.0)
+/* On a jump the bias variance opens by JUMP_OPEN_FACTOR |d|^2 plus the
+ * trace of the estimate's covariance, equally on every axis: from a few
+ * samples only the component along the field is known, so the jump's
+ * direction is left to the filter. */
+#define JUMP_OPEN_FACTOR MAGCAL_R(2.0)
+
+/* Noise scale: the mean absolute normalised innovation, clipped at
+ * NOISE_CLIP sigmas, is E min(|x|, 3) = 0.7971 for x ~ N(0, 1) (the clip
+ * keeps outliers from inflating the scale). */
+#define NOISE_CLIP MAGCAL_R(3.0)
+#define NOISE_CLIPPED_MEAN MAGCAL_R(0.7971)
+/* Shortest averaging window of the scale (samples), at the start. */
+#define NOISE_FIRST_WINDOW 20u
+/* The covariance follows the scale when it has moved by 2 %. */
+#define P_RESCALE_BAND MAGCAL_R(0.02)
+
+/* Drift: the bias random walk grows by 1/DRIFT_GROW_SAMPLES per sample
+ * while the drift test sees an offset (statistic above DRIFT_UP) and
+ * decays ten times slower while it sees none (below DRIFT_DOWN). */
+#define DRIFT_UP MAGCAL_R(10.0)
+#define DRIFT_DOWN MAGCAL_R(3.0)
+#define DRIFT_GROW_SAMPLES MAGCAL_R(600.0)
+#define DRIFT_DECAY_SAMPLES MAGCAL_R(6000.0)
+#define S_PER_H MAGCAL_R(3600.0)
+/* The drift rate reported is averaged over this many drift windows. */
+#define DRIFT_RATE_WINDOWS MAGCAL_R(2.0)
+
+/* Model fit: the statistics count only after this many converged
+ * innovations; an innovation enters them clipped at FIT_CLIP sigmas. */
+#define FIT_MIN_SAMPLES 300u
+#define FIT_CLIP MAGCAL_R(3.0)
+/* The noise scale is at its limit above this fraction of it. */
+#define NOISE_AT_LIMIT MAGCAL_R(0.999)
+
+#define HAVE_FIT_PREV 0x2u
+#define HAVE_BIAS_PREV 0x4u
+
+/* Defaults of the settings (magcal_config_t documents them). */
+#define DEF_JUMP_WINDOW 30u
+#define DEF_JUMP_THRESHOLD MAGCAL_R(40.0)
+#define DEF_SPIKE_THRESHOLD MAGCAL_R(5.0)
+#define DEF_NOISE_WINDOW 300u
+#define DEF_NOISE_SCALE_MIN MAGCAL_R(0.5)
+#define DEF_NOISE_SCALE_MAX MAGCAL_R(10.0)
+#define DEF_DRIFT_WINDOW 1800u
+#define DEF_DRIFT_RW_MAX MAGCAL_R(100.0)
+#define DEF_FIT_WINDOW 500u
+#define DEF_FIT_LAG_LLR MAGCAL_R(25.0)
+#define DEF_FIT_AUTOCORR MAGCAL_R(0.5)
+
+/* Their validation limits. */
+#define LIM_JUMP_WINDOW 100000u
+#define LIM_SPIKE_MIN MAGCAL_R(2.0)
+#define LIM_NOISE_WINDOW 100000u
+#define LIM_NOISE_SCALE_MAX MAGCAL_R(100.0)
+#define LIM_LONG_WINDOW 1000000u
+#define LIM_DRIFT_RW_MAX MAGCAL_R(1e4)
+
+void magcal_adapt_defaults(magcal_config_t *cfg)
+{
+    cfg->jump_window = DEF_JUMP_WINDOW;
+    cfg->jump_threshold = DEF_JUMP_THRESHOLD;
+    cfg->spike_threshold = DEF_SPIKE_THRESHOLD;
+    cfg->noise_window = DEF_NOISE_WINDOW;
+    cfg->noise_scale_min = DEF_NOISE_SCALE_MIN;
+    cfg->noise_scale_max = DEF_NOISE_SCALE_MAX;
+    cfg->drift_window = DEF_DRIFT_WINDOW;
+    cfg->drift_rw_max = DEF_DRIFT_RW_MAX;
+    cfg->fit_window = DEF_FIT_WINDOW;
+    cfg->fit_lag_llr = DEF_FIT_LAG_LLR;
+    cfg->fit_autocorr = DEF_FIT_AUTOCORR;
+}
+
+static int finite_in(magcal_real_t v, magcal_real_t lo, magcal_real_t hi)
+{
+    return magcal_finite(v) && v >= lo && v <= hi;
+}
+
+magcal_status_t magcal_adapt_config_check(const magcal_config_t *c)
+{
+    if (c->jump_window > LIM_JUMP_WINDOW || !magcal_finite(c->jump_threshold) ||
+        c->jump_threshold < MAGCAL_R(1.0)) {
+        return MAGCAL_ERR_CFG_ADAPT_JUMP;
+    }
+    if (!magcal_finite(c->spike_threshold) || c->spike_threshold < MAGCAL_R(0.0) ||
+        (c->spike_threshold > MAGCAL_R(0.0) && c->spike_threshold < LIM_SPIKE_MIN)) {
+        return MAGCAL_ERR_CFG_ADAPT_SPIKE;
+    }
+    if (c->noise_window > LIM_NOISE_WINDOW || !finite_in(c->noise_scale_min, MAGCAL_R(0.0), MAGCAL_R(1.0)) ||
+        !(c->noise_scale_min > MAGCAL_R(0.0)) || !finite_in(c->noise_scale_max, MAGCAL_R(1.0), LIM_NOISE_SCALE_MAX)) {
+        return MAGCAL_ERR_CFG_ADAPT_NOISE;
+    }
+    if (c->drift_window > LIM_LONG_WINDOW || !finite_in(c->drift_rw_max, MAGCAL_R(1.0), LIM_DRIFT_RW_MAX)) {
+        return MAGCAL_ERR_CFG_ADAPT_DRIFT;
+    }
+    if (c->fit_window == 0u || c->fit_window > LIM_LONG_WINDOW || !magcal_finite(c->fit_lag_llr) ||
+        c->fit_lag_llr < MAGCAL_R(1.0) || !(c->fit_autocorr > MAGCAL_R(0.0)) || !(c->fit_autocorr <= MAGCAL_R(1.0))) {
+        return MAGCAL_ERR_CFG_ADAPT_FIT;
+    }
+    return MAGCAL_OK;
+}
+
+static magcal_real_t clip(magcal_real_t v, magcal_real_t lim)
+{
+    if (v > lim) {
+        return lim;
+    }
+    return (v < -lim) ? -lim : v;
+}
+
+/* Exponential forgetting factor of a window of w samples: 1 - 1/w. */
+static magcal_real_t forget(uint32_t w)
+{
+    return MAGCAL_R(1.0) - MAGCAL_R(1.0) / (magcal_real_t)w;
+}
+
+void magcal_adapt_reset(magcal_adapt_state_t *a, uint8_t duty_lag)
+{
+    memset(a, 0, sizeof(*a));
+    a->noise_scale = MAGCAL_R(1.0);
+    a->noise_scale_p = MAGCAL_R(1.0);
+    a->bias_q_scale = MAGCAL_R(1.0);
+    a->lag = (duty_lag == 1u) ? 1u : 0u;
+}
+
+void magcal_adapt_restart(magcal_adapt_state_t *a)
+{
+    a->n_hist = 0u;
+    a->spike_run = 0u;
+}
+
+void magcal_adapt_loaded(magcal_adapt_state_t *a)
+{
+    a->noise_scale_p = MAGCAL_R(1.0);
+}
+
+static void push_reading(magcal_adapt_state_t *a, const magcal_real_t y[3], const magcal_real_t u[3])
+{
+    memmove(a->hist[1], a->hist[0], 2u * sizeof(a->hist[0]));
+    memmove(a->hist_u[1], a->hist_u[0], 2u * sizeof(a->hist_u[0]));
+    memcpy(a->hist[0], y, sizeof(a->hist[0]));
+    memcpy(a->hist_u[0], u, sizeof(a->hist_u[0]));
+    if (a->n_hist < 3u) {
+        a->n_hist++;
+    }
+}
+
+static magcal_real_t sq3(const magcal_real_t v[3])
+{
+    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+}
+
+int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t y[3],
+                         const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
+                         magcal_real_t max_open, magcal_real_t *open_var)
+{
+    if (a->n_hist == 0u || magcal_fabs(dt - a->hist_dt) > DT_TOLERANCE * a->hist_dt) {
+        magcal_adapt_restart(a);
+        a->hist_dt = dt;
+        push_reading(a, y, u);
+        return MAGCAL_READING_OK;
+    }
+    if (a->n_hist < 3u || !(cfg->spike_threshold > MAGCAL_R(0.0))) {
+        push_reading(a, y, u);
+        return MAGCAL_READING_OK;
+    }
+    /* The torquer field cancels in the difference when the commanded
+     * duties did not change over the four samples; otherwise the test is
+     * armed only if the filter removes it (full K, converged). */
+    int same_duty = 1;
+    for (int j = 0; j < 3; ++j) {
+        for (int i = 0; i < 3; ++i) {
+            if (a->hist_u[j][i] != u[i]) {
+                same_duty = 0;
+            }
+        }
+    }
+    const int armed = (k != NULL) || same_duty;
+
+    /* d3 = y - (3 h0 - 3 h1 + h2) - K (u - (3 u0 - 3 u1 + u2));
+     * threshold c^2 max(mean d3^2, 20 sigma^2 scale^2) */
+    magcal_real_t du[3], dev[3];
+    for (int i = 0; i < 3; ++i) {
+        a->pred[i] = MAGCAL_R(3.0) * a->hist[0][i] - MAGCAL_R(3.0) * a->hist[1][i] + a->hist[2][i];
+        du[i] = u[i] - (MAGCAL_R(3.0) * a->hist_u[0][i] - MAGCAL_R(3.0) * a->hist_u[1][i] + a->hist_u[2][i]);
+    }
+    for (int i = 0; i < 3; ++i) {
+        const magcal_real_t kdu = (k != NULL) ? k[3 * i] * du[0] + k[3 * i + 1] * du[1] + k[3 * i + 2] * du[2]
+                                              : MAGCAL_R(0.0);
+        dev[i] = y[i] - a->pred[i] - kdu;
+    }
+    const magcal_real_t m = sq3(dev);
+    const magcal_real_t floor_ms = D3_NOISE_GAIN * noise_var * a->noise_scale * a->noise_scale;
+    const magcal_real_t ref = (a->d3_ms > floor_ms) ? a->d3_ms : floor_ms;
+    const magcal_real_t thr = cfg->spike_threshold * cfg->spike_threshold * ref;
+    if (!(armed && m > thr)) {
+        a->spike_run = 0u;
+        if (armed) {
+            a->d3_ms += (m - a->d3_ms) / D3_WINDOW;
+        }
+        push_reading(a, y, u);
+        return MAGCAL_READING_OK;
+    }
+
+    a->spike_run++;
+    magcal_real_t diff[3];
+    for (int i = 0; i < 3; ++i) {
+        diff[i] = dev[i] - a->spike_dev[i];
+    }
+    const magcal_real_t dd = sq3(diff);
+    const magcal_real_t m_first = sq3(a->spike_dev);
+    const int consistent = a->spike_run >= 2u && dd < thr && dd < STEP_CONSISTENCY * m_first;
+    if (a->spike_run <= 2u && !consistent) {
+        /* Out of family: the history keeps the extrapolation instead. */
+        memcpy(a->spike_dev, dev, sizeof(dev));
+        push_reading(a, a->pred, u);
+        return MAGCAL_READING_SPIKE;
+    }
+    /* The reading moved and stayed (or kept failing): restart the history
+     * from it. Only a consistent step opens the bias covariance. */
+    magcal_adapt_restart(a);
+    a->hist_dt = dt;
+    push_reading(a, y, u);
+    if (!consistent) {
+        return MAGCAL_READING_OK;
+    }
+    magcal_real_t v = STEP_OPEN_FRACTION * ((m < m_first) ? m : m_first);
+    if (v > max_open) {
+        v = max_open;
+    }
+    *open_var = v;
+    for (int i = 0; i < 3; ++i) {
+        a->last_jump[i] = MAGCAL_R(0.5) * (dev[i] + a->spike_dev[i]);
+    }
+    a->jumps++;
+    a->holdoff = cfg->jump_window;
+    memset(a->jump_A, 0, sizeof(a->jump_A));
+    memset(a->jump_g, 0, sizeof(a->jump_g));
+    return MAGCAL_READING_STEP;
+}
+
+/* Accumulate one innovation for a bias offset delta: nu = h^T delta + w,
+ * h = -e (the magnitude grows by e^T delta), var w = s, forgetting lam:
+ * A = lam A + h h^T / s, g = lam g + h nu / s. */
+static void offset_accumulate(magcal_real_t A[6], magcal_real_t g[3], magcal_real_t lam, const magcal_real_t e[3],
+                              magcal_real_t nu, magcal_real_t s)
+{
+    const magcal_real_t w = MAGCAL_R(1.0) / s;
+    A[0] = lam * A[0] + e[0] * e[0] * w;
+    A[1] = lam * A[1] + e[1] * e[1] * w;
+    A[2] = lam * A[2] + e[2] * e[2] * w;
+    A[3] = lam * A[3] + e[0] * e[1] * w;
+    A[4] = lam * A[4] + e[0] * e[2] * w;
+    A[5] = lam * A[5] + e[1] * e[2] * w;
+    for (int i = 0; i < 3; ++i) {
+        g[i] = lam * g[i] - e[i] * nu * w;
+    }
+}
+
+/* The generalised likelihood ratio of an offset: d = A^-1 g (its
+ * estimate, covariance A^-1), T = g^T A^-1 g (chi-square, 3 dof, when
+ * there is none). 0 with d = 0 when A is not positive definite. A is
+ * inverted by its adjugate (symmetric 3x3). */
+static magcal_real_t offset_test(const magcal_real_t A[6], const magcal_real_t g[3], magcal_real_t d[3],
+                                 magcal_real_t *trace_inv)
+{
+    const magcal_real_t c11 = A[1] * A[2] - A[5] * A[5];
+    const magcal_real_t c12 = A[4] * A[5] - A[3] * A[2];
+    const magcal_real_t c13 = A[3] * A[5] - A[4] * A[1];
+    const magcal_real_t det = A[0] * c11 + A[3] * c12 + A[4] * c13;
+    memset(d, 0, 3u * sizeof(d[0]));
+    *trace_inv = MAGCAL_R(0.0);
+    if (!(A[0] > MAGCAL_R(0.0)) || !(c11 > MAGCAL_R(0.0)) || !(det > MAGCAL_R(0.0)) || !magcal_finite(det)) {
+        return MAGCAL_R(0.0);
+    }
+    const magcal_real_t inv[6] = {c11 / det,
+                                  (A[0] * A[2] - A[4] * A[4]) / det,
+                                  (A[0] * A[1] - A[3] * A[3]) / det,
+                                  c12 / det,
+                                  c13 / det,
+                                  (A[4] * A[3] - A[0] * A[5]) / det};
+    d[0] = inv[0] * g[0] + inv[3] * g[1] + inv[4] * g[2];
+    d[1] = inv[3] * g[0] + inv[1] * g[1] + inv[5] * g[2];
+    d[2] = inv[4] * g[0] + inv[5] * g[1] + inv[2] * g[2];
+    *trace_inv = inv[0] + inv[1] + inv[2];
+    const magcal_real_t t = g[0] * d[0] + g[1] * d[1] + g[2] * d[2];
+    return magcal_finite(t) ? t : MAGCAL_R(0.0);
+}
+
+/* Noise scale f (a stochastic approximation of E min(|nu|/sqrt(s), 3) =
+ * 0.7971): f *= 1 + (a / 0.7971 - 1) / w, bounded; the covariance is
+ * multiplied by (f / f_p)^2 when that ratio leaves 1 +/- 2 %, since a
+ * covariance built from measurements with a variance wrong by a factor
+ * is wrong by the same factor. Each step is weighted by r / s, the part
+ * of the innovation's variance that the noise explains, so an innovation
+ * dominated by the state's uncertainty hardly moves the scale. */
+static void adapt_noise(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in,
+                        magcal_adapt_act_t *act)
+{
+    if (cfg->noise_window == 0u) {
+        return;
+    }
+    magcal_real_t x = magcal_fabs(in->nu) / magcal_sqrt(in->s);
+    if (x > NOISE_CLIP) {
+        x = NOISE_CLIP;
+    }
+    /* The window grows from NOISE_FIRST_WINDOW to noise_window, so the
+     * first informative samples set the scale quickly. */
+    const uint32_t w = (a->noise_n + NOISE_FIRST_WINDOW < cfg->noise_window) ? a->noise_n + NOISE_FIRST_WINDOW
+                                                                            : cfg->noise_window;
+    a->noise_n++;
+    const magcal_real_t weight = in->r / in->s; /* how much of the innovation is noise */
+    magcal_real_t f =
+        a->noise_scale * (MAGCAL_R(1.0) + weight * (x / NOISE_CLIPPED_MEAN - MAGCAL_R(1.0)) / (magcal_real_t)w);
+    if (f > cfg->noise_scale_max) {
+        f = cfg->noise_scale_max;
+    }
+    if (f < cfg->noise_scale_min) {
+        f = cfg->noise_scale_min;
+    }
+    a->noise_scale = f;
+    const magcal_real_t ratio = (f * f) / (a->noise_scale_p * a->noise_scale_p);
+    if (ratio > MAGCAL_R(1.0) + P_RESCALE_BAND || ratio < MAGCAL_R(1.0) - P_RESCALE_BAND) {
+        act->p_scale = ratio;
+        a->noise_scale_p = f;
+    }
+}
+
+/* Bias random walk: q_b *= 1 + 1/600 while the drift test sees an offset
+ * (T > 10), /= (1 + 1/6000) while it sees none (T < 3), within
+ * [1, drift_rw_max^2]. */
+static void adapt_drift(magcal_adapt_state_t *a, const magcal_config_t *cfg)
+{
+    if (cfg->drift_window == 0u) {
+        return;
+    }
+    magcal_real_t d[3], tr;
+    const magcal_real_t t = offset_test(a->drift_A, a->drift_g, d, &tr);
+    magcal_real_t q = a->bias_q_scale;
+    if (t > DRIFT_UP) {
+        q *= MAGCAL_R(1.0) + MAGCAL_R(1.0) / DRIFT_GROW_SAMPLES;
+    } else if (t < DRIFT_DOWN) {
+        q *= MAGCAL_R(1.0) - MAGCAL_R(1.0) / DRIFT_DECAY_SAMPLES;
+    } else {
+        /* between the two: keep it */
+    }
+    const magcal_real_t qmax = cfg->drift_rw_max * cfg->drift_rw_max;
+    a->bias_q_scale = (q > qmax) ? qmax : ((q < MAGCAL_R(1.0)) ? MAGCAL_R(1.0) : q);
+}
+
+/* Running rate of the bias estimate over the drift window (per s):
+ * r += ((b - b_prev) - r dt) / W. */
+static void track_drift_rate(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in)
+{
+    if ((a->flags & HAVE_BIAS_PREV) != 0u && cfg->drift_window != 0u) {
+        for (int i = 0; i < 3; ++i) {
+            a->drift_rate[i] += ((in->bias[i] - a->bias_prev[i]) - a->drift_rate[i] * in->dt) /
+                                (DRIFT_RATE_WINDOWS * (magcal_real_t)cfg->drift_window);
+        }
+    }
+    memcpy(a->bias_prev, in->bias, sizeof(a->bias_prev));
+    a->flags |= HAVE_BIAS_PREV;
+}
+
+/* Model fit: the lag-one correlation sum(nu_k nu_k-1) / sum(nu_k^2) of the
+ * normalised, clipped innovations, and the log-likelihood ratio of the
+ * other lag, sum (nu^2 - nu_alt^2) / s (each term clipped), both with the
+ * forgetting of fit_window. */
+static void track_fit(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in)
+{
+    const magcal_real_t lam = forget(cfg->fit_window);
+    const magcal_real_t x = clip(in->nu / magcal_sqrt(in->s), FIT_CLIP);
+    if ((a->flags & HAVE_FIT_PREV) != 0u) {
+        a->fit_ac = lam * a->fit_ac + x * a->fit_prev;
+    }
+    a->fit_var = lam * a->fit_var + x * x;
+    a->fit_prev = x;
+    a->flags |= HAVE_FIT_PREV;
+    if (in->have_alt) {
+        const magcal_real_t c2 = JUMP_CLIP * JUMP_CLIP;
+        const magcal_real_t term = clip((in->nu * in->nu - in->nu_alt * in->nu_alt) / in->s, c2);
+        a->lag_llr = lam * a->lag_llr + term;
+    }
+}
+
+/* Jump test: when T = g^T A^-1 g exceeds jump_threshold, open the bias
+ * variance by 2 |d|^2 + tr(A^-1) on every axis and start the window anew. */
+static void test_jump(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in,
+                      magcal_adapt_act_t *act)
+{
+    if (a->holdoff > 0u) {
+        a->holdoff--;
+        return;
+    }
+    magcal_real_t d[3], tr;
+    const magcal_real_t t = offset_test(a->jump_A, a->jump_g, d, &tr);
+    if (!(t > cfg->jump_threshold)) {
+        return;
+    }
+    act->open_bias_var += JUMP_OPEN_FACTOR * sq3(d) + tr;
+    act->jump = 1;
+    memcpy(a->last_jump, d, sizeof(a->last_jump));
+    a->last_jump_t_us = in->t_us;
+    a->jumps++;
+    a->holdoff = cfg->jump_window;
+    memset(a->jump_A, 0, sizeof(a->jump_A));
+    memset(a->jump_g, 0, sizeof(a->jump_g));
+    memset(a->drift_A, 0, sizeof(a->drift_A));
+    memset(a->drift_g, 0, sizeof(a->drift_g));
+    memset(a->drift_rate, 0, sizeof(a->drift_rate));
+}
+
+void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in,
+                             magcal_adapt_act_t *act)
+{
+    act->open_bias_var = MAGCAL_R(0.0);
+    act->p_scale = MAGCAL_R(1.0);
+    act->lag_switched = 0;
+    act->jump = 0;
+    if (!(in->s > MAGCAL_R(0.0)) || !magcal_finite(in->nu)) {
+        return;
+    }
+    const magcal_real_t nu = clip(in->nu, JUMP_CLIP * magcal_sqrt(in->s));
+    if (cfg->jump_window != 0u) {
+        offset_accumulate(a->jump_A, a->jump_g, forget(cfg->jump_window), in->e, nu, in->s);
+    }
+    if (cfg->drift_window != 0u) {
+        offset_accumulate(a->drift_A, a->drift_g, forget(cfg->drift_window), in->e, nu, in->s);
+    }
+    track_drift_rate(a, cfg, in);
+    adapt_noise(a, cfg, in, act);
+    /* The statistics of the fit mean something once the state is known
+     * better than one measurement tells it. */
+    if (!in->converged && !(in->hph < in->r)) {
+        return;
+    }
+    a->armed++;
+    track_fit(a, cfg, in);
+    if (!in->converged) {
+        return;
+    }
+    adapt_drift(a, cfg);
+    if (cfg->duty_lag == MAGCAL_LAG_AUTO && a->lag_llr > cfg->fit_lag_llr) {
+        a->lag ^= 1u;
+        a->lag_llr = MAGCAL_R(0.0);
+        a->lag_switches++;
+        act->lag_switched = 1;
+    }
+    if (cfg->jump_window != 0u) {
+        test_jump(a, cfg, in, act);
+    }
+}
+
+uint32_t magcal_adapt_mismatch(const magcal_adapt_state_t *a, const magcal_config_t *cfg)
+{
+    uint32_t m = 0u;
+    if (a->armed < FIT_MIN_SAMPLES) {
+        return 0u;
+    }
+    if (cfg->duty_lag != MAGCAL_LAG_AUTO && a->lag_llr > cfg->fit_lag_llr) {
+        m |= MAGCAL_MISFIT_LAG;
+    }
+    if (a->fit_var > MAGCAL_R(0.0) && a->fit_ac > cfg->fit_autocorr * a->fit_var) {
+        m |= MAGCAL_MISFIT_CORRELATED;
+    }
+    if (cfg->noise_window != 0u && a->noise_scale >= NOISE_AT_LIMIT * cfg->noise_scale_max) {
+        m |= MAGCAL_MISFIT_NOISE;
+    }
+    return m;
+}
+
+void magcal_adapt_report(const magcal_adapt_state_t *a, const magcal_config_t *cfg, magcal_adapt_info_t *info)
+{
+    const magcal_real_t norm = cfg->field_norm_nT;
+    memset(info, 0, sizeof(*info));
+    info->jumps = a->jumps;
+    info->last_jump_t_us = a->last_jump_t_us;
+    for (int i = 0; i < 3; ++i) {
+        info->last_jump_nT[i] = a->last_jump[i] * norm;
+        info->noise_nT[i] = cfg->sensor_noise_nT[i] * a->noise_scale;
+        info->bias_drift_nT_h[i] = a->drift_rate[i] * norm * S_PER_H;
+    }
+    info->noise_scale = a->noise_scale;
+    info->bias_rw_nT_sqrt_s = cfg->bias_rw_nT_sqrt_s * magcal_sqrt(a->bias_q_scale);
+    info->lag = (uint8_t)a->lag;
+    info->lag_switches = a->lag_switches;
+    info->lag_evidence = a->lag_llr;
+    info->autocorr = (a->fit_var > MAGCAL_R(0.0)) ? a->fit_ac / a->fit_var : MAGCAL_R(0.0);
+    info->mismatch = magcal_adapt_mismatch(a, cfg);
+}
+
+magcal_status_t magcal_get_adapt(const magcal_filter_t *filt, magcal_adapt_info_t *info)
+{
+    if (filt == NULL || info == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    if (!magcal_filter_initialised(filt)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    magcal_adapt_report(&filt->ad, &filt->cfg, info);
+    info->lag = magcal_lag_in_use(filt);
+    return MAGCAL_OK;
+}

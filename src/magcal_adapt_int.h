@@ -1,0 +1,80 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* The self-checks and adaptation of the float filter (src/magcal_adapt.c):
+ * arithmetic on magcal_adapt_state_t and the inputs the step hands over;
+ * what they decide for the covariance comes back as an action that the
+ * filter applies, so this file never touches the estimate itself. */
+#ifndef MAGCAL_ADAPT_INT_H
+#define MAGCAL_ADAPT_INT_H
+
+#include <stdint.h>
+
+#include "magcal/magcal.h"
+
+/* Outcome of the reading test (magcal_adapt_reading). */
+#define MAGCAL_READING_OK 0    /* consistent with the previous readings */
+#define MAGCAL_READING_SPIKE 1 /* out of family: reject it */
+#define MAGCAL_READING_STEP 2  /* moved and stayed: a bias jump, open the bias covariance */
+
+/* One computed innovation, as the update saw it (normalised units). */
+typedef struct magcal_adapt_in {
+    magcal_real_t e[3];   /* unit direction of the corrected field */
+    magcal_real_t nu;     /* innovation |H| - predicted magnitude */
+    magcal_real_t s;      /* its predicted variance hph + r */
+    magcal_real_t hph;    /* the part from the state uncertainty */
+    magcal_real_t r;      /* the part from the measurement noise (scale applied) */
+    magcal_real_t nu_alt; /* the innovation with the other lag's duty (if have_alt) */
+    int have_alt;
+    int converged;        /* the estimate met its thresholds before this sample */
+    int64_t t_us;
+    magcal_real_t dt;     /* s since the previous sample */
+    const magcal_real_t *bias; /* the bias estimate after the update */
+} magcal_adapt_in_t;
+
+/* What the filter does to its covariance after an innovation. */
+typedef struct magcal_adapt_act {
+    magcal_real_t open_bias_var; /* add to each bias variance (0: nothing) */
+    magcal_real_t p_scale;       /* multiply the whole covariance (1: nothing) */
+    int lag_switched;            /* MAGCAL_LAG_AUTO changed the lag: widen the covariance */
+    int jump;                    /* a bias jump was detected */
+} magcal_adapt_act_t;
+
+/* The defaults of the self-check settings of magcal_config_t, and their
+ * checks (MAGCAL_OK or a MAGCAL_ERR_CFG_ADAPT_* code). */
+void magcal_adapt_defaults(magcal_config_t *cfg);
+magcal_status_t magcal_adapt_config_check(const magcal_config_t *c);
+
+/* Start: no history, scales 1, the configured lag (0 for MAGCAL_LAG_AUTO). */
+void magcal_adapt_reset(magcal_adapt_state_t *a, uint8_t duty_lag);
+
+/* The reading test, before the update. y: the raw reading (normalised),
+ * u: the duty commanded with it (all zero if none is known), k: the full
+ * torquer matrix row by row (normalised) when the filter knows it well
+ * enough to remove duty changes (model 18, converged), else NULL: the test
+ * then looks only where the duties did not change. dt: s since the
+ * previous sample, noise_var: the sum of the three configured noise
+ * variances (normalised), max_open: the largest bias variance a step may
+ * open. A STEP sets *open_var. */
+int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t y[3],
+                         const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
+                         magcal_real_t max_open, magcal_real_t *open_var);
+
+/* Any discontinuity of the sample stream (time jump, bad input): the
+ * reading history restarts. */
+void magcal_adapt_restart(magcal_adapt_state_t *a);
+
+/* After an update that computed an innovation (used or gated). */
+void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in,
+                             magcal_adapt_act_t *act);
+
+/* A covariance was loaded (batch warm start, magcal_load_covariance,
+ * restore): it was made with the configured noise, so the next adaptation
+ * step scales it to the present noise scale. */
+void magcal_adapt_loaded(magcal_adapt_state_t *a);
+
+/* MAGCAL_MISFIT_* bits for the present statistics (0: none). */
+uint32_t magcal_adapt_mismatch(const magcal_adapt_state_t *a, const magcal_config_t *cfg);
+
+/* The report of magcal_get_adapt (the fields that need no filter state). */
+void magcal_adapt_report(const magcal_adapt_state_t *a, const magcal_config_t *cfg, magcal_adapt_info_t *info);
+
+#endif /* MAGCAL_ADAPT_INT_H */

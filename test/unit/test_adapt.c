@@ -1,0 +1,273 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Self-checks and adaptation of the float filter on synthetic data of known
+ * truth (test/support/synth.c, fixed seeds): bias jumps are detected and
+ * followed, spikes rejected, a mis-set noise learnt, a fast drift followed,
+ * a wrong lag reported (and found with MAGCAL_LAG_AUTO), and none of it
+ * fires on clean data. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "magcal/magcal.h"
+#include "synth.h"
+
+typedef struct {
+    uint32_t flags_or;         /* every result flag seen */
+    uint32_t spikes;           /* MAGCAL_REJ_SPIKE */
+    uint32_t outliers;         /* MAGCAL_REJ_OUTLIER */
+    uint32_t used;
+    double t90_s;              /* first time after the jump at which 90 % of it is followed (-1: never) */
+    double worst_bias_z;       /* worst |b - b_true| / sigma at the end */
+    double worst_z;            /* worst over every parameter */
+    magcal_adapt_info_t info;
+    magcal_estimate_t est;
+} outcome_t;
+
+/* Run n samples of gen through a filter of cfg; the jump time (s) and
+ * vector are used to time how fast it is followed (jump_s < 0: none). */
+static void run(synth_t *gen, const magcal_config_t *cfg, int n, double jump_s, outcome_t *o)
+{
+    static magcal_filter_t f;
+    assert_int_equal(magcal_init(&f, cfg), MAGCAL_OK);
+    memset(o, 0, sizeof(*o));
+    o->t90_s = -1.0;
+    double b_before[3] = {0, 0, 0};
+    double jump[3] = {0, 0, 0};
+    synth_sample_t s;
+    for (int k = 0; k < n; ++k) {
+        synth_next(gen, &s);
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step(&f, &m, &r);
+        o->spikes += (st == MAGCAL_REJ_SPIKE);
+        o->outliers += (st == MAGCAL_REJ_OUTLIER);
+        o->used += (st == MAGCAL_OK);
+        o->flags_or |= r.flags;
+        const double t = (double)s.t_us * 1e-6;
+        magcal_estimate_t e;
+        if (jump_s >= 0.0 && t < jump_s) {
+            magcal_get_estimate(&f, &e);
+            for (int i = 0; i < 3; ++i) {
+                b_before[i] = (double)e.bias_nT[i];
+                jump[i] = s.bias_nT[i];
+            }
+        } else if (jump_s >= 0.0 && o->t90_s < 0.0) {
+            magcal_get_estimate(&f, &e);
+            double num = 0.0, den = 0.0;
+            for (int i = 0; i < 3; ++i) {
+                const double dj = s.bias_nT[i] - jump[i];
+                num += ((double)e.bias_nT[i] - b_before[i]) * dj;
+                den += dj * dj;
+            }
+            if (den > 0.0 && num >= 0.9 * den) {
+                o->t90_s = t - jump_s;
+            }
+        }
+    }
+    magcal_get_estimate(&f, &o->est);
+    assert_int_equal(magcal_get_adapt(&f, &o->info), MAGCAL_OK);
+    for (int i = 0; i < 3; ++i) {
+        const double z = fabs((double)o->est.bias_nT[i] - s.bias_nT[i]) / (double)o->est.bias_sigma_nT[i];
+        o->worst_bias_z = fmax(o->worst_bias_z, z);
+    }
+    o->worst_z = o->worst_bias_z;
+    for (int i = 0; i < 6; ++i) {
+        const double z = fabs((double)o->est.D[i] - gen->cfg.truth.D[i]) / (double)o->est.D_sigma[i];
+        if (z > 3.0) {
+            print_message("  D[%d] %.2f sigma off\n", i, z);
+        }
+        o->worst_z = fmax(o->worst_z, z);
+    }
+    for (int i = 0; i < 3 && cfg->model == MAGCAL_MODEL_18; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            const double z =
+                fabs((double)o->est.K_nT[i][j] - gen->cfg.truth.K_nT[i][j]) / (double)o->est.K_sigma_nT[i][j];
+            if (z > 3.0) {
+                print_message("  K[%d][%d] %.2f sigma off\n", i, j, z);
+            }
+            o->worst_z = fmax(o->worst_z, z);
+        }
+    }
+}
+
+static void config(magcal_config_t *cfg, magcal_model_t model)
+{
+    magcal_config_default(cfg, model);
+    cfg->ref_sigma_nT = (magcal_real_t)1.0; /* synth's |H| is exact */
+}
+
+/* Clean data: no jump, no spike, no misfit; the noise scale stays near 1. */
+static void test_clean_log_raises_nothing(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 11u, 1);
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    outcome_t o;
+    run(&gen, &cfg, 8000, -1.0, &o);
+    print_message("clean: jumps %u, spikes %u, mismatch 0x%x, noise scale %.3f, worst z %.2f\n", o.info.jumps,
+                  o.spikes, o.info.mismatch, (double)o.info.noise_scale, o.worst_z);
+    assert_int_equal(o.info.jumps, 0);
+    assert_true(o.spikes <= 2u);
+    assert_int_equal(o.info.mismatch, 0);
+    assert_int_equal(o.flags_or & MAGCAL_FLAG_MODEL_MISMATCH, 0);
+    assert_true(fabs((double)o.info.noise_scale - 1.0) < 0.1);
+    assert_true(o.worst_z < 4.0);
+}
+
+/* A bias jump of 800 nT (inside the gate for most samples) after
+ * convergence: detected, 90 % followed within 120 s, consistent at the end. */
+static void test_bias_jump_is_followed(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 12u, 1);
+    sc.step_period_s = 4000.0; /* one step at 4000 s: the next one is after the run */
+    sc.step_nT = 800.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    outcome_t o;
+    run(&gen, &cfg, 7000, 4000.0, &o);
+    print_message("jump 800 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f\n", o.info.jumps,
+                  o.t90_s, o.worst_bias_z, o.worst_z);
+    assert_true(o.info.jumps >= 1u);
+    assert_true((o.flags_or & MAGCAL_FLAG_BIAS_JUMP) != 0u);
+    assert_true(o.info.last_jump_t_us >= (int64_t)4000000000LL);
+    assert_true(o.t90_s >= 0.0 && o.t90_s <= 120.0);
+    assert_true(o.worst_bias_z < 3.0);
+
+    /* The same without the jump test: far slower (the behaviour it fixes). */
+    synth_init(&gen, &sc);
+    cfg.jump_window = 0u;
+    outcome_t off;
+    run(&gen, &cfg, 7000, 4000.0, &off);
+    print_message("jump test off: 90 %% after %.0f s\n", off.t90_s);
+    assert_true(off.t90_s < 0.0 || off.t90_s > 2.0 * o.t90_s);
+}
+
+/* Spikes of 10,000 nT in random directions on 1 % of the samples: the
+ * reading test rejects them with their own status; the estimate is
+ * consistent. */
+static void test_spikes_rejected(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 13u, 1);
+    sc.outlier_prob = 0.01;
+    sc.outlier_nT = 10000.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    outcome_t o;
+    run(&gen, &cfg, 8000, -1.0, &o);
+    print_message("spikes: %u spike, %u outlier rejections, worst z %.2f, jumps %u\n", o.spikes, o.outliers,
+                  o.worst_z, o.info.jumps);
+    assert_true(o.spikes >= 40u);
+    assert_true(o.worst_z < 4.0);
+    assert_int_equal(o.info.jumps, 0);
+}
+
+/* True noise 2.5 x the configured one: the scale is learnt (2.5 +/- 10 %),
+ * nothing good is rejected, the covariance is consistent. */
+static void test_noise_scale_learnt(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 14u, 1);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 250.0;
+    }
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18); /* told 100 nT */
+    outcome_t o;
+    run(&gen, &cfg, 8000, -1.0, &o);
+    print_message("noise x2.5: scale %.3f (noise %.0f nT), outliers %u, worst z %.2f\n",
+                  (double)o.info.noise_scale, (double)o.info.noise_nT[0], o.outliers, o.worst_z);
+    assert_true(fabs((double)o.info.noise_scale - 2.5) < 0.25);
+    assert_true(o.outliers < 40u); /* < 0.5 % */
+    /* Consistent to a factor of two in sigma (without the scale: 8.5; the
+     * replay-level figures over ten seeds are in docs/adaptive.md). */
+    assert_true(o.worst_z < 6.0);
+}
+
+/* Lag-1 data run with lag 0: the model-fit flag, cause MAGCAL_MISFIT_LAG,
+ * and no convergence claim; MAGCAL_LAG_AUTO finds lag 1. */
+static void test_wrong_lag_reported_and_found(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 15u, 1);
+    sc.lag = 1;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    outcome_t o;
+    run(&gen, &cfg, 6000, -1.0, &o);
+    print_message("lag 1 run as lag 0: mismatch 0x%x, evidence %.0f\n", o.info.mismatch, (double)o.info.lag_evidence);
+    assert_true((o.info.mismatch & MAGCAL_MISFIT_LAG) != 0u);
+    assert_true((o.flags_or & MAGCAL_FLAG_MODEL_MISMATCH) != 0u);
+    assert_int_equal(o.est.converged, 0);
+
+    synth_init(&gen, &sc);
+    cfg.duty_lag = MAGCAL_LAG_AUTO;
+    run(&gen, &cfg, 6000, -1.0, &o);
+    print_message("lag auto: lag %u after %u switches, mismatch 0x%x, worst z %.2f\n", o.info.lag,
+                  o.info.lag_switches, o.info.mismatch, o.worst_z);
+    assert_int_equal(o.info.lag, 1);
+    assert_int_equal(o.info.mismatch & MAGCAL_MISFIT_LAG, 0);
+    assert_true(o.worst_z < 4.0);
+}
+
+/* A bias drift of 40 nT/h (400 x the default random walk over an hour):
+ * the random walk is raised, the rate reported, the end consistent. */
+static void test_drift_followed(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 16u, 0);
+    sc.duty_hold_s = 0.0;
+    const double rate_nT_s = 40.0 / 3600.0;
+    sc.bias_drift_nT_s[0] = rate_nT_s;
+    sc.bias_drift_nT_s[2] = -rate_nT_s;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_9);
+    outcome_t o;
+    run(&gen, &cfg, 20000, -1.0, &o);
+    print_message("drift 40 nT/h: rw %.3f nT/sqrt(s), rate %.1f %.1f %.1f nT/h, bias z %.2f\n",
+                  (double)o.info.bias_rw_nT_sqrt_s, (double)o.info.bias_drift_nT_h[0],
+                  (double)o.info.bias_drift_nT_h[1], (double)o.info.bias_drift_nT_h[2], o.worst_bias_z);
+    assert_true((double)o.info.bias_rw_nT_sqrt_s > 2.0 * (double)cfg.bias_rw_nT_sqrt_s);
+    assert_true(fabs((double)o.info.bias_drift_nT_h[0] - 40.0) < 15.0);
+    assert_true(fabs((double)o.info.bias_drift_nT_h[2] + 40.0) < 15.0);
+    assert_true(o.worst_bias_z < 3.0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_clean_log_raises_nothing), cmocka_unit_test(test_bias_jump_is_followed),
+        cmocka_unit_test(test_spikes_rejected),          cmocka_unit_test(test_noise_scale_learnt),
+        cmocka_unit_test(test_wrong_lag_reported_and_found), cmocka_unit_test(test_drift_followed),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
