@@ -162,10 +162,24 @@ typedef struct {
     int warm_loaded;            /* 1 if the batch estimate was loaded */
     double warm_loaded_at_s;    /* time of the sample at which it was loaded */
     int warm_status;            /* magcal_status_t of the last batch solve */
+    /* What the forward filter learnt about its assumptions (magcal_get_adapt)
+     * and the model-fit check: the mismatch bits at the end, or seen on a
+     * large share (HS_MISFIT_SHARE) of the last tenth of the samples. */
+    int have_adapt;
+    magcal_adapt_info_t adapt;
+    size_t tail_samples;        /* samples in the last tenth of the log */
+    size_t tail_mismatch;       /* of them, steps with MAGCAL_FLAG_MODEL_MISMATCH */
+    unsigned tail_misfit_bits;  /* MAGCAL_MISFIT_* bits seen over them */
+    int model_misfit;           /* the model does not fit these data */
+    unsigned misfit_bits;       /* the causes (MAGCAL_MISFIT_*) */
     double run_time_s;
     /* time of the first and of the last sample (NAN without samples) */
     double t_first_s, t_last_s;
 } hs_replay_result_t;
+
+/* Share of the last tenth of the samples flagged MAGCAL_FLAG_MODEL_MISMATCH
+ * above which the replay says the model does not fit. */
+#define HS_MISFIT_SHARE 0.5
 
 /* Default of --warm-start (samples; the batch solver's own default). */
 #define HS_DEFAULT_WARM_START 3000

@@ -139,6 +139,71 @@ static void json_residuals(FILE *f, const hs_replay_result_t *res)
     fprintf(f, ",\n  \"flagged_by_final_estimate\": %zu,\n", res->n_flagged_final);
 }
 
+/* What the forward filter learnt about its assumptions (magcal_get_adapt). */
+static void json_adapt(FILE *f, const hs_replay_result_t *res)
+{
+    const magcal_adapt_info_t *a = &res->adapt;
+    if (!res->have_adapt) {
+        fprintf(f, "  \"adapt\": null,\n");
+        return;
+    }
+    double v3[3];
+    fprintf(f, "  \"adapt\": {\"bias_jumps\": %lu, \"last_jump_t_s\": ", (unsigned long)a->jumps);
+    hs_json_num(f, a->jumps > 0 ? (double)a->last_jump_t_us * 1e-6 : (double)NAN);
+    for (int i = 0; i < 3; ++i) {
+        v3[i] = (double)a->last_jump_nT[i];
+    }
+    fprintf(f, ", \"last_jump_nT\": [");
+    for (int i = 0; i < 3; ++i) {
+        fprintf(f, i ? ", " : "");
+        hs_json_num(f, v3[i]);
+    }
+    fprintf(f, "], \"noise_scale\": ");
+    hs_json_num(f, (double)a->noise_scale);
+    fprintf(f, ", \"noise_nT\": [");
+    for (int i = 0; i < 3; ++i) {
+        fprintf(f, i ? ", " : "");
+        hs_json_num(f, (double)a->noise_nT[i]);
+    }
+    fprintf(f, "], \"bias_rw_nT_sqrt_s\": ");
+    hs_json_num(f, (double)a->bias_rw_nT_sqrt_s);
+    fprintf(f, ", \"bias_drift_nT_h\": [");
+    for (int i = 0; i < 3; ++i) {
+        fprintf(f, i ? ", " : "");
+        hs_json_num(f, (double)a->bias_drift_nT_h[i]);
+    }
+    fprintf(f, "], \"lag\": %u, \"lag_switches\": %lu, \"lag_evidence_llr\": ", (unsigned)a->lag,
+            (unsigned long)a->lag_switches);
+    hs_json_num(f, (double)a->lag_evidence);
+    fprintf(f, ", \"autocorr\": ");
+    hs_json_num(f, (double)a->autocorr);
+    fprintf(f, ", \"mismatch\": %lu},\n", (unsigned long)a->mismatch);
+}
+
+/* The model-fit check (hs_replay_run.c). */
+static void json_model_fit(FILE *f, const hs_replay_result_t *res)
+{
+    fprintf(f, "  \"model_fit\": {\"fits\": %s, \"causes\": [", res->model_misfit ? "false" : "true");
+    const unsigned bits[3] = {MAGCAL_MISFIT_LAG, MAGCAL_MISFIT_CORRELATED, MAGCAL_MISFIT_NOISE};
+    const char *names[3] = {"lag", "correlated", "noise"};
+    int first = 1;
+    for (int i = 0; i < 3; ++i) {
+        if (res->misfit_bits & bits[i]) {
+            fprintf(f, "%s\"%s\"", first ? "" : ", ", names[i]);
+            first = 0;
+        }
+    }
+    fprintf(f, "], \"mismatch_bits_end\": %lu, \"tail_samples\": %zu, \"tail_mismatch_samples\": %zu, "
+               "\"lag_evidence_llr\": ",
+            res->have_adapt ? (unsigned long)res->adapt.mismatch : 0ul, res->tail_samples, res->tail_mismatch);
+    hs_json_num(f, res->have_adapt ? (double)res->adapt.lag_evidence : (double)NAN);
+    fprintf(f, ", \"autocorr\": ");
+    hs_json_num(f, res->have_adapt ? (double)res->adapt.autocorr : (double)NAN);
+    fprintf(f, ", \"noise_scale\": ");
+    hs_json_num(f, res->have_adapt ? (double)res->adapt.noise_scale : (double)NAN);
+    fprintf(f, "},\n");
+}
+
 /* Bias and scale along the mean field direction. */
 static void json_along_field(FILE *f, const hs_replay_result_t *res)
 {
@@ -262,6 +327,8 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     json_counts(f, o, log, res);
     json_estimate(f, &res->est);
     json_residuals(f, res);
+    json_adapt(f, res);
+    json_model_fit(f, res);
     json_along_field(f, res);
     json_determination(f, res);
     json_config(f, o, log, &res->cfg);

@@ -203,6 +203,56 @@ static void report_residuals(FILE *out, const hs_replay_result_t *res)
     }
 }
 
+/* What the filter learnt about its assumptions: jumps, noise, drift, lag. */
+static void report_adapt(FILE *out, const hs_replay_result_t *res)
+{
+    const magcal_adapt_info_t *a = &res->adapt;
+    if (!res->have_adapt) {
+        return;
+    }
+    if (a->jumps > 0) {
+        fprintf(out, "\n  bias jumps found: %lu, the last at t = %.1f s of (%.0f, %.0f, %.0f) nT\n",
+                (unsigned long)a->jumps, (double)a->last_jump_t_us * 1e-6, (double)a->last_jump_nT[0],
+                (double)a->last_jump_nT[1], (double)a->last_jump_nT[2]);
+    } else {
+        fprintf(out, "\n  bias jumps found: none\n");
+    }
+    fprintf(out, "  noise learnt: %.2f x the configured, (%.1f, %.1f, %.1f) nT\n", (double)a->noise_scale,
+            (double)a->noise_nT[0], (double)a->noise_nT[1], (double)a->noise_nT[2]);
+    fprintf(out, "  bias drift: (%.2f, %.2f, %.2f) nT/h; bias random walk in use %.3g nT/sqrt(s)\n",
+            (double)a->bias_drift_nT_h[0], (double)a->bias_drift_nT_h[1], (double)a->bias_drift_nT_h[2],
+            (double)a->bias_rw_nT_sqrt_s);
+    if (res->model != MAGCAL_MODEL_9) {
+        fprintf(out, "  duty lag in use: %u (log-likelihood of the other lag against it: %.1f)\n",
+                (unsigned)a->lag, (double)a->lag_evidence);
+    }
+}
+
+/* The model does not fit: the evidence and the likely cause. */
+static void report_misfit(FILE *out, const hs_replay_result_t *res)
+{
+    const magcal_adapt_info_t *a = &res->adapt;
+    fprintf(out, "\n  converged: NO -- the model does not fit these data\n");
+    fprintf(out, "    evidence: model-mismatch flag on %zu of the last %zu samples; "
+                 "lag log-likelihood ratio %.1f (limit %.1f), innovation autocorrelation %.2f "
+                 "(limit %.2f), noise scale %.2f (limit %.2f)\n",
+            res->tail_mismatch, res->tail_samples, (double)a->lag_evidence, (double)res->cfg.fit_lag_llr,
+            (double)a->autocorr, (double)res->cfg.fit_autocorr, (double)a->noise_scale,
+            (double)res->cfg.noise_scale_max);
+    if (res->misfit_bits & MAGCAL_MISFIT_LAG) {
+        fprintf(out, "    likely cause: the duty lag: the other lag (--lag %d) explains the data far better\n",
+                res->lag == 1 ? 0 : 1);
+    }
+    if (res->misfit_bits & MAGCAL_MISFIT_CORRELATED) {
+        fprintf(out, "    likely cause: an unmodelled variation (temperature, drift beyond its limit) "
+                     "or a model too small (try --model 18)\n");
+    }
+    if (res->misfit_bits & MAGCAL_MISFIT_NOISE) {
+        fprintf(out, "    likely cause: the residual is far above the noise (check --noise, the reference "
+                     "field, the time base)\n");
+    }
+}
+
 /* The warm start and the convergence. */
 static void report_start_and_convergence(FILE *out, const hs_replay_result_t *res)
 {
@@ -216,7 +266,9 @@ static void report_start_and_convergence(FILE *out, const hs_replay_result_t *re
         fprintf(out, "\n  warm start: not loaded (batch solve: %s); the filter started from the prior\n",
                 magcal_batch_status_str((magcal_status_t)res->warm_status));
     }
-    if (res->converged) {
+    if (res->model_misfit) {
+        report_misfit(out, res);
+    } else if (res->converged) {
         fprintf(out, "\n  converged: yes, since t = %.1f s\n", res->converged_at_s);
     } else {
         fprintf(out, "\n  converged: NO (the sigmas did not all reach the thresholds %g nT, %g, "
@@ -292,5 +344,6 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
     report_direction(out, res);
     report_residuals(out, res);
     report_start_and_convergence(out, res);
+    report_adapt(out, res);
     report_conclusion(out, res);
 }

@@ -362,6 +362,16 @@ static int forward_pass(run_t *r, FILE *est_csv)
         magcal_estimate_t e;
         magcal_get_estimate(r->filt, &e);
         forward_account(r, &row, &p, &e, &f);
+        if (k >= n - n / 10) {
+            res->tail_samples++;
+            if (out.flags & MAGCAL_FLAG_MODEL_MISMATCH) {
+                magcal_adapt_info_t ai;
+                res->tail_mismatch++;
+                if (magcal_get_adapt(r->filt, &ai) == MAGCAL_OK) {
+                    res->tail_misfit_bits |= (unsigned)ai.mismatch;
+                }
+            }
+        }
         if (est_csv != NULL && (r->o->every <= 1 || k % (size_t)r->o->every == 0 || k + 1 == n)) {
             hs_replay_write_estimate_row(est_csv, &row, st, &e, &out, p.norm_innov);
         }
@@ -568,6 +578,23 @@ static int backward_pass(run_t *r)
     return 0;
 }
 
+/* The model-fit check: the filter's mismatch bits at the end, or the flag
+ * on a large share of the last tenth of the samples. A run whose model
+ * does not fit never counts as converged. */
+static void model_fit_check(hs_replay_result_t *res)
+{
+    res->misfit_bits = res->have_adapt ? (unsigned)res->adapt.mismatch : 0u;
+    const int tail = res->tail_samples > 0 &&
+                     (double)res->tail_mismatch > HS_MISFIT_SHARE * (double)res->tail_samples;
+    if (tail) {
+        res->misfit_bits |= res->tail_misfit_bits;
+    }
+    res->model_misfit = res->misfit_bits != 0u || tail;
+    if (res->model_misfit) {
+        res->converged = 0;
+    }
+}
+
 int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
                         FILE *est_csv, hs_replay_result_t *res, FILE *err)
 {
@@ -600,6 +627,8 @@ int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store
     res->samples = rows->n;
     read_filter(r.filt, res->model, &res->est, &res->counters, res->cov);
     res->converged = res->est.converged;
+    res->have_adapt = magcal_get_adapt(r.filt, &res->adapt) == MAGCAL_OK;
+    model_fit_check(res);
     if (!res->converged) {
         res->converged_at_s = NAN;
     }

@@ -51,6 +51,12 @@ if(TARGET hostsim_scenario)
       target_compile_definitions(replay_e2e_${preset}_f64 PRIVATE RT_PRESET="${preset}")
     endif()
   endforeach()
+  # What the adaptive filter learns, in the replay (issue 12): model fit, jumps, lag.
+  magcal_add_test(NAME replay_adapt SOURCES test_adapt.c rt_util.c rt_generate.c
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 120)
+  if(TARGET replay_adapt_f64)
+    target_include_directories(replay_adapt_f64 PRIVATE ${_rt_inc})
+  endif()
   # Foreign column names, raw counts and a permuted axis order give the same calibration.
   magcal_add_test(NAME replay_mapping SOURCES test_mapping.c rt_util.c rt_generate.c
     FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 60)
@@ -78,4 +84,31 @@ if(TARGET host_sim AND NOT CMAKE_CROSSCOMPILING)
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_report_browser.sh $<TARGET_FILE:host_sim> ${PROJECT_SOURCE_DIR}
             ${CMAKE_CURRENT_BINARY_DIR}/report_browser)
   set_tests_properties(replay_report_browser PROPERTIES LABELS "replay;browser" SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+
+# Ground to flight (issue 17): host_sim replay --uplink / --c-init on
+# examples/bdot, run at build time; the test (both flavours) restores the
+# buffer of its scalar type and includes the C initialiser.
+if(TARGET host_sim AND NOT CMAKE_CROSSCOMPILING)
+  set(_ul ${CMAKE_CURRENT_BINARY_DIR}/uplink)
+  set(_ul_log ${PROJECT_SOURCE_DIR}/examples/bdot/bdot.csv)
+  set(_ul_run $<TARGET_FILE:host_sim> replay ${_ul_log} --quiet --no-plots)
+  add_custom_command(
+    OUTPUT ${_ul}/bdot_f32.bin ${_ul}/bdot_f64.bin ${_ul}/bdot_f32_norm45k.bin ${_ul}/magcal_ground_cal.h
+           ${_ul}/out/summary.json
+    COMMAND ${_ul_run} --out ${_ul}/out --uplink ${_ul}/bdot_f32.bin --uplink-scalar float
+            --c-init ${_ul}/magcal_ground_cal.h
+    COMMAND ${_ul_run} --out ${_ul}/out64 --uplink ${_ul}/bdot_f64.bin --uplink-scalar double
+    COMMAND ${_ul_run} --out ${_ul}/out45k --uplink ${_ul}/bdot_f32_norm45k.bin --uplink-norm 45000
+    DEPENDS host_sim ${_ul_log}
+    COMMENT "host_sim replay --uplink --c-init on examples/bdot")
+  add_custom_target(replay_uplink_data DEPENDS ${_ul}/bdot_f32.bin ${_ul}/magcal_ground_cal.h)
+  magcal_add_test(NAME replay_uplink SOURCES test_uplink.c FLAVOURS f32 f64 HOST_ONLY LABELS replay TIMEOUT 60)
+  foreach(fl f32 f64)
+    if(TARGET replay_uplink_${fl})
+      add_dependencies(replay_uplink_${fl} replay_uplink_data)
+      target_include_directories(replay_uplink_${fl} PRIVATE ${_ul})
+      target_compile_definitions(replay_uplink_${fl} PRIVATE RT_UPLINK_DIR="${_ul}")
+    endif()
+  endforeach()
 endif()

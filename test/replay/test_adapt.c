@@ -1,0 +1,119 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+#define _POSIX_C_SOURCE 200809L
+/* The replay on what the adaptive filter learns (issue 12), on logs from
+ * the generator (fixed seeds, asserted against their truth):
+ *   - pwm_lag1 (lag 1) replayed with --lag 0: "the model does not fit these
+ *     data" with the lag as the cause, never "converged: yes", and
+ *     summary.json model_fit.fits false; with --lag 1: it fits;
+ *   - bias_jump: the jumps found are printed and in summary.json adapt. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "rt_util.h"
+
+static const char *g_dir;
+
+/* Generate a shipped scenario into the test folder; the log's path. */
+static const char *generate(const char *name)
+{
+    static char log[1024];
+    char scn[1024], truth[1024], logname[128], truthname[128];
+    snprintf(scn, sizeof scn, "%s/host_sim/scenarios/%s.scn", rt_source_dir(), name);
+    snprintf(logname, sizeof logname, "%s.csv", name);
+    snprintf(truthname, sizeof truthname, "%s_truth.json", name);
+    snprintf(log, sizeof log, "%s", rt_path(g_dir, logname));
+    snprintf(truth, sizeof truth, "%s", rt_path(g_dir, truthname));
+    const char *argv[] = {"generate", scn, "--log", log, "--truth", truth, NULL};
+    assert_int_equal(rt_run_generate(argv), 0);
+    return log;
+}
+
+/* Replay log into out (extra options NULL-terminated); summary.json and the
+ * printed summary (both to free). */
+static char *replay(const char *log, const char *out, const char *const *extra, char **stdout_text)
+{
+    const char *argv[24];
+    int argc = 0;
+    const char *dir = rt_path(g_dir, out);
+    argv[argc++] = "replay";
+    argv[argc++] = log;
+    argv[argc++] = "--out";
+    argv[argc++] = dir;
+    argv[argc++] = "--no-plots";
+    for (int i = 0; extra != NULL && extra[i] != NULL; ++i) {
+        argv[argc++] = extra[i];
+    }
+    argv[argc] = NULL;
+    char so[1024];
+    snprintf(so, sizeof so, "%s.txt", dir);
+    assert_int_equal(rt_run_replay(so, argv), 0);
+    *stdout_text = rt_read_file(so);
+    assert_non_null(*stdout_text);
+    char *json = rt_read_file(rt_path(dir, "summary.json"));
+    assert_non_null(json);
+    return json;
+}
+
+static void test_wrong_lag_is_a_misfit(void **state)
+{
+    (void)state;
+    const char *log = generate("pwm_lag1");
+    const char *lag0[] = {"--lag", "0", NULL};
+    char *text;
+    char *json = replay(log, "lag0", lag0, &text);
+    assert_non_null(strstr(text, "the model does not fit these data"));
+    assert_non_null(strstr(text, "likely cause: the duty lag"));
+    assert_null(strstr(text, "converged: yes"));
+    assert_non_null(strstr(json, "\"fits\": false"));
+    assert_non_null(strstr(json, "\"causes\": [\"lag\""));
+    assert_non_null(strstr(json, "\"converged\": false"));
+    assert_true(rt_json_sub(json, "adapt", "lag_evidence_llr") > 25.0); /* fit_lag_llr default */
+    free(json);
+    free(text);
+
+    const char *lag1[] = {"--lag", "1", NULL};
+    json = replay(log, "lag1", lag1, &text);
+    assert_null(strstr(text, "the model does not fit these data"));
+    assert_non_null(strstr(text, "converged: yes"));
+    assert_non_null(strstr(json, "\"fits\": true"));
+    assert_true(rt_json_sub(json, "adapt", "lag_evidence_llr") < 0.0);
+    free(json);
+    free(text);
+}
+
+static void test_bias_jumps_are_reported(void **state)
+{
+    (void)state;
+    const char *log = generate("bias_jump");
+    char *text;
+    char *json = replay(log, "jump", NULL, &text);
+    const double jumps = rt_json_sub(json, "adapt", "bias_jumps");
+    assert_true(jumps >= 1.0);
+    const double t_jump = rt_json_sub(json, "adapt", "last_jump_t_s");
+    assert_true(isfinite(t_jump) && t_jump > 0.0);
+    char line[64];
+    snprintf(line, sizeof line, "bias jumps found: %.0f, the last at t = ", jumps);
+    assert_non_null(strstr(text, line));
+    assert_non_null(strstr(text, "noise learnt: "));
+    assert_non_null(strstr(text, "bias drift: "));
+    free(json);
+    free(text);
+}
+
+int main(void)
+{
+    g_dir = rt_tmpdir();
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_wrong_lag_is_a_misfit),
+        cmocka_unit_test(test_bias_jumps_are_reported),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
