@@ -5,6 +5,7 @@
  * magcal.h documents the configuration fields. */
 #include "magcal_adapt_int.h"
 
+#include <stddef.h>
 #include <string.h>
 
 #include "magcal_float.h"
@@ -110,8 +111,7 @@ static int finite_in(magcal_real_t v, magcal_real_t lo, magcal_real_t hi)
 
 magcal_status_t magcal_adapt_config_check(const magcal_config_t *c)
 {
-    if (c->jump_window > LIM_JUMP_WINDOW || !magcal_finite(c->jump_threshold) ||
-        c->jump_threshold < MAGCAL_R(1.0)) {
+    if (c->jump_window > LIM_JUMP_WINDOW || !magcal_finite(c->jump_threshold) || c->jump_threshold < MAGCAL_R(1.0)) {
         return MAGCAL_ERR_CFG_ADAPT_JUMP;
     }
     if (!magcal_finite(c->spike_threshold) || c->spike_threshold < MAGCAL_R(0.0) ||
@@ -152,7 +152,7 @@ void magcal_adapt_reset(magcal_adapt_state_t *a, uint8_t duty_lag)
     a->noise_scale = MAGCAL_R(1.0);
     a->noise_scale_p = MAGCAL_R(1.0);
     a->bias_q_scale = MAGCAL_R(1.0);
-    a->lag = (duty_lag == 1u) ? 1u : 0u;
+    a->lag = (duty_lag == 1u) ? (uint32_t)1u : (uint32_t)0u;
 }
 
 void magcal_adapt_restart(magcal_adapt_state_t *a)
@@ -217,43 +217,47 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         du[i] = u[i] - (MAGCAL_R(3.0) * a->hist_u[0][i] - MAGCAL_R(3.0) * a->hist_u[1][i] + a->hist_u[2][i]);
     }
     for (int i = 0; i < 3; ++i) {
-        const magcal_real_t kdu = (k != NULL) ? k[3 * i] * du[0] + k[3 * i + 1] * du[1] + k[3 * i + 2] * du[2]
-                                              : MAGCAL_R(0.0);
+        const magcal_real_t *row = (k != NULL) ? &k[(size_t)3 * (size_t)i] : NULL;
+        const magcal_real_t kdu = (row != NULL) ? row[0] * du[0] + row[1] * du[1] + row[2] * du[2] : MAGCAL_R(0.0);
         dev[i] = y[i] - a->pred[i] - kdu;
     }
     const magcal_real_t m = sq3(dev);
     const magcal_real_t floor_ms = D3_NOISE_GAIN * noise_var * a->noise_scale * a->noise_scale;
     const magcal_real_t ref = (a->d3_ms > floor_ms) ? a->d3_ms : floor_ms;
     const magcal_real_t thr = cfg->spike_threshold * cfg->spike_threshold * ref;
-    if (!(armed && m > thr)) {
-        a->spike_run = 0u;
-        if (armed) {
-            a->d3_ms += (m - a->d3_ms) / D3_WINDOW;
+    const int after_spike = a->spike_run != 0u;
+    a->spike_run = 0u;
+    if (!after_spike) {
+        if (!(armed && m > thr)) {
+            if (armed) {
+                a->d3_ms += (m - a->d3_ms) / D3_WINDOW;
+            }
+            push_reading(a, y, u);
+            return MAGCAL_READING_OK;
         }
-        push_reading(a, y, u);
-        return MAGCAL_READING_OK;
+        /* Out of family: reject it; the history keeps the extrapolation. */
+        memcpy(a->spike_dev, dev, sizeof(dev));
+        a->spike_run = 1u;
+        push_reading(a, a->pred, u);
+        return MAGCAL_READING_SPIKE;
     }
-
-    a->spike_run++;
+    /* The sample after a rejected one, judged against the extrapolation
+     * that stood in for it: the same deviation again means the reading
+     * moved and stayed (a step of the bias); anything else means the
+     * rejected one was a spike. Either way the history restarts from this
+     * reading (extrapolating further from an extrapolation would only add
+     * noise). */
     magcal_real_t diff[3];
     for (int i = 0; i < 3; ++i) {
         diff[i] = dev[i] - a->spike_dev[i];
     }
     const magcal_real_t dd = sq3(diff);
     const magcal_real_t m_first = sq3(a->spike_dev);
-    const int consistent = a->spike_run >= 2u && dd < thr && dd < STEP_CONSISTENCY * m_first;
-    if (a->spike_run <= 2u && !consistent) {
-        /* Out of family: the history keeps the extrapolation instead. */
-        memcpy(a->spike_dev, dev, sizeof(dev));
-        push_reading(a, a->pred, u);
-        return MAGCAL_READING_SPIKE;
-    }
-    /* The reading moved and stayed (or kept failing): restart the history
-     * from it. Only a consistent step opens the bias covariance. */
+    const int step = armed && m > thr && dd < thr && dd < STEP_CONSISTENCY * m_first;
     magcal_adapt_restart(a);
     a->hist_dt = dt;
     push_reading(a, y, u);
-    if (!consistent) {
+    if (!step) {
         return MAGCAL_READING_OK;
     }
     magcal_real_t v = STEP_OPEN_FRACTION * ((m < m_first) ? m : m_first);
@@ -305,12 +309,9 @@ static magcal_real_t offset_test(const magcal_real_t A[6], const magcal_real_t g
     if (!(A[0] > MAGCAL_R(0.0)) || !(c11 > MAGCAL_R(0.0)) || !(det > MAGCAL_R(0.0)) || !magcal_finite(det)) {
         return MAGCAL_R(0.0);
     }
-    const magcal_real_t inv[6] = {c11 / det,
-                                  (A[0] * A[2] - A[4] * A[4]) / det,
-                                  (A[0] * A[1] - A[3] * A[3]) / det,
-                                  c12 / det,
-                                  c13 / det,
-                                  (A[4] * A[3] - A[0] * A[5]) / det};
+    const magcal_real_t inv[6] = {
+        c11 / det, (A[0] * A[2] - A[4] * A[4]) / det, (A[0] * A[1] - A[3] * A[3]) / det, c12 / det,
+        c13 / det, (A[4] * A[3] - A[0] * A[5]) / det};
     d[0] = inv[0] * g[0] + inv[3] * g[1] + inv[4] * g[2];
     d[1] = inv[3] * g[0] + inv[1] * g[1] + inv[5] * g[2];
     d[2] = inv[4] * g[0] + inv[5] * g[1] + inv[2] * g[2];
@@ -338,8 +339,8 @@ static void adapt_noise(magcal_adapt_state_t *a, const magcal_config_t *cfg, con
     }
     /* The window grows from NOISE_FIRST_WINDOW to noise_window, so the
      * first informative samples set the scale quickly. */
-    const uint32_t w = (a->noise_n + NOISE_FIRST_WINDOW < cfg->noise_window) ? a->noise_n + NOISE_FIRST_WINDOW
-                                                                            : cfg->noise_window;
+    const uint32_t w =
+        (a->noise_n + NOISE_FIRST_WINDOW < cfg->noise_window) ? a->noise_n + NOISE_FIRST_WINDOW : cfg->noise_window;
     a->noise_n++;
     const magcal_real_t weight = in->r / in->s; /* how much of the innovation is noise */
     magcal_real_t f =

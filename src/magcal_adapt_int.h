@@ -24,9 +24,9 @@ typedef struct magcal_adapt_in {
     magcal_real_t r;      /* the part from the measurement noise (scale applied) */
     magcal_real_t nu_alt; /* the innovation with the other lag's duty (if have_alt) */
     int have_alt;
-    int converged;        /* the estimate met its thresholds before this sample */
+    int converged; /* the estimate met its thresholds before this sample */
     int64_t t_us;
-    magcal_real_t dt;     /* s since the previous sample */
+    magcal_real_t dt;          /* s since the previous sample */
     const magcal_real_t *bias; /* the bias estimate after the update */
 } magcal_adapt_in_t;
 

@@ -32,7 +32,7 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
     memcpy(est->bias_sigma_nT, sd.bias_nT, sizeof(est->bias_sigma_nT));
     memcpy(est->D_sigma, sd.D, sizeof(est->D_sigma));
     memcpy(est->K_sigma_nT, sd.K_nT, sizeof(est->K_sigma_nT));
-    est->converged = (uint8_t)(filt->track.converged != 0u && filt->ad.mismatch == 0u);
+    est->converged = (filt->track.converged != 0u && filt->ad.mismatch == 0u) ? 1u : 0u;
     return MAGCAL_OK;
 }
 

@@ -66,7 +66,7 @@
 
 #include "magcal/magcal_config.h"
 #include "magcal/magcal_status.h" /* magcal_status_t, MAGCAL_FLAG_*, magcal_model_t, magcal_counters_t */
-#include "magcal/magcal_adapt.h"   /* magcal_adapt_state_t, magcal_adapt_info_t, MAGCAL_LAG_AUTO */
+#include "magcal/magcal_adapt.h"  /* magcal_adapt_state_t, magcal_adapt_info_t, MAGCAL_LAG_AUTO */
 #include "magcal/magcal_version.h"
 
 #ifdef __cplusplus
@@ -265,8 +265,8 @@ typedef struct magcal_filter {
     struct magcal_filter_checkpoint {
         magcal_real_t x[MAGCAL_MAX_STATES];
         magcal_real_t var[MAGCAL_MAX_STATES];
-    } checkpoint;         /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
-    magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
+    } checkpoint;            /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
+    magcal_track_t track;    /* time origin, duty history, counters (src/magcal_model.c) */
     magcal_adapt_state_t ad; /* self-checks and adaptation (src/magcal_adapt.c); sealed with the estimate */
     /* workspace of one step (kept here, not on the stack) */
     magcal_real_t S[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* Cholesky factor, row j = column j of L */

@@ -24,9 +24,11 @@ extern "C" {
 #define MAGCAL_LAG_AUTO 2u
 
 /** Causes of MAGCAL_FLAG_MODEL_MISMATCH (magcal_adapt_info_t.mismatch). */
-#define MAGCAL_MISFIT_LAG 0x01u        /**< the other duty lag explains the data far better. */
-#define MAGCAL_MISFIT_CORRELATED 0x02u /**< the innovations are strongly correlated in time: an unmodelled variation (temperature, drift beyond its limit, model too small). */
-#define MAGCAL_MISFIT_NOISE 0x04u      /**< the measurement-noise scale is at its upper limit: the residual is far above the predicted noise. */
+#define MAGCAL_MISFIT_LAG 0x01u /**< the other duty lag explains the data far better. */
+#define MAGCAL_MISFIT_CORRELATED                                                                                       \
+    0x02u /**< the innovations are strongly correlated in time: an unmodelled variation (temperature, drift beyond its limit, model too small). */
+#define MAGCAL_MISFIT_NOISE                                                                                            \
+    0x04u /**< the measurement-noise scale is at its upper limit: the residual is far above the predicted noise. */
 
 /**
  * The self-check and adaptation state inside magcal_filter_t (private:
@@ -34,53 +36,56 @@ extern "C" {
  * field_norm_nT) like the rest of the filter.
  */
 typedef struct magcal_adapt_state {
-    magcal_real_t jump_A[6];    /* bias-jump test: sum of w h h^T / S (symmetric: 11 22 33 12 13 23) */
-    magcal_real_t jump_g[3];    /*                 sum of w h nu / S */
-    magcal_real_t drift_A[6];   /* the same over the drift window */
+    magcal_real_t jump_A[6];  /* bias-jump test: sum of w h h^T / S (symmetric: 11 22 33 12 13 23) */
+    magcal_real_t jump_g[3];  /*                 sum of w h nu / S */
+    magcal_real_t drift_A[6]; /* the same over the drift window */
     magcal_real_t drift_g[3];
-    magcal_real_t noise_scale;  /* sigma factor on the predicted measurement noise */
+    magcal_real_t noise_scale;   /* sigma factor on the predicted measurement noise */
     magcal_real_t noise_scale_p; /* the factor the covariance was last scaled for */
-    magcal_real_t bias_q_scale; /* factor on the bias random-walk variance */
-    magcal_real_t hist[3][3];   /* torquer-corrected readings, newest first */
-    magcal_real_t hist_u[3][3]; /* the duties that acted on them */
-    magcal_real_t hist_dt;      /* their spacing (s) */
-    magcal_real_t pred[3];      /* this sample's extrapolated reading */
-    magcal_real_t spike_dev[3]; /* deviation of the last flagged reading */
-    magcal_real_t d3_ms;        /* running mean square of the third difference */
-    magcal_real_t lag_llr;      /* running log-likelihood ratio, other lag against this one */
-    magcal_real_t fit_ac;       /* running sum of nu_k nu_k-1 (normalised, clipped) */
-    magcal_real_t fit_var;      /* running sum of nu_k^2 */
-    magcal_real_t fit_prev;     /* previous normalised innovation */
+    magcal_real_t bias_q_scale;  /* factor on the bias random-walk variance */
+    magcal_real_t hist[3][3];    /* torquer-corrected readings, newest first */
+    magcal_real_t hist_u[3][3];  /* the duties that acted on them */
+    magcal_real_t hist_dt;       /* their spacing (s) */
+    magcal_real_t pred[3];       /* this sample's extrapolated reading */
+    magcal_real_t spike_dev[3];  /* deviation of the last flagged reading */
+    magcal_real_t d3_ms;         /* running mean square of the third difference */
+    magcal_real_t lag_llr;       /* running log-likelihood ratio, other lag against this one */
+    magcal_real_t fit_ac;        /* running sum of nu_k nu_k-1 (normalised, clipped) */
+    magcal_real_t fit_var;       /* running sum of nu_k^2 */
+    magcal_real_t fit_prev;      /* previous normalised innovation */
     magcal_real_t drift_rate[3]; /* running rate of the bias estimate (per s) */
     magcal_real_t bias_prev[3];
     magcal_real_t last_jump[3]; /* size of the last detected jump (normalised) */
     int64_t last_jump_t_us;
-    uint32_t n_hist;            /* readings in hist (0..3) */
-    uint32_t spike_run;         /* consecutive flagged readings */
-    uint32_t holdoff;           /* samples before the jump test may fire again */
-    uint32_t armed;             /* innovations seen with the state known (converged, or better than one measurement) */
-    uint32_t noise_n;           /* innovations the noise scale has seen */
-    uint32_t jumps;             /* bias jumps detected */
-    uint32_t lag;               /* lag in use (0 or 1) */
+    uint32_t n_hist;    /* readings in hist (0..3) */
+    uint32_t spike_run; /* consecutive flagged readings */
+    uint32_t holdoff;   /* samples before the jump test may fire again */
+    uint32_t armed;     /* innovations seen with the state known (converged, or better than one measurement) */
+    uint32_t noise_n;   /* innovations the noise scale has seen */
+    uint32_t jumps;     /* bias jumps detected */
+    uint32_t lag;       /* lag in use (0 or 1) */
     uint32_t lag_switches;
-    uint32_t mismatch;          /* MAGCAL_MISFIT_* bits after the last step */
-    uint32_t flags;             /* bit 1 have fit_prev, bit 2 have bias_prev */
+    uint32_t mismatch; /* MAGCAL_MISFIT_* bits after the last step */
+    uint32_t flags;    /* bit 1 have fit_prev, bit 2 have bias_prev */
 } magcal_adapt_state_t;
 
 /** What the filter has learnt about its assumptions (magcal_get_adapt). */
 typedef struct magcal_adapt_info {
-    uint32_t jumps;              /**< bias jumps detected (spike test steps and jump test). */
-    int64_t last_jump_t_us;      /**< time of the last one (0 if none). */
+    uint32_t jumps;                /**< bias jumps detected (spike test steps and jump test). */
+    int64_t last_jump_t_us;        /**< time of the last one (0 if none). */
     magcal_real_t last_jump_nT[3]; /**< its estimated size (nT; from the jump test, or the reading step). */
-    magcal_real_t noise_scale;   /**< factor on the predicted measurement sigma (1 = as configured). */
-    magcal_real_t noise_nT[3];   /**< sensor_noise_nT times noise_scale: the noise the data show. */
-    magcal_real_t bias_rw_nT_sqrt_s; /**< bias random walk in use (bias_rw_nT_sqrt_s of the configuration, raised by the drift adaptation). */
-    magcal_real_t bias_drift_nT_h[3]; /**< rate of change of the bias estimate, averaged over about two drift windows (nT per hour). */
-    uint8_t lag;                 /**< duty lag in use (0 or 1; with MAGCAL_LAG_AUTO, the one chosen). */
-    uint32_t lag_switches;       /**< times MAGCAL_LAG_AUTO changed the lag. */
-    magcal_real_t lag_evidence;  /**< running log-likelihood ratio of the other lag against the one in use (> fit_lag_llr: the other explains the data better). */
-    magcal_real_t autocorr;      /**< lag-one correlation of the normalised innovations (near 0 when the model fits). */
-    uint32_t mismatch;           /**< MAGCAL_MISFIT_* bits (0: no sign of a misfit). */
+    magcal_real_t noise_scale;     /**< factor on the predicted measurement sigma (1 = as configured). */
+    magcal_real_t noise_nT[3];     /**< sensor_noise_nT times noise_scale: the noise the data show. */
+    magcal_real_t
+        bias_rw_nT_sqrt_s; /**< bias random walk in use (bias_rw_nT_sqrt_s of the configuration, raised by the drift adaptation). */
+    magcal_real_t bias_drift_nT_h
+        [3];     /**< rate of change of the bias estimate, averaged over about two drift windows (nT per hour). */
+    uint8_t lag; /**< duty lag in use (0 or 1; with MAGCAL_LAG_AUTO, the one chosen). */
+    uint32_t lag_switches; /**< times MAGCAL_LAG_AUTO changed the lag. */
+    magcal_real_t
+        lag_evidence; /**< running log-likelihood ratio of the other lag against the one in use (> fit_lag_llr: the other explains the data better). */
+    magcal_real_t autocorr; /**< lag-one correlation of the normalised innovations (near 0 when the model fits). */
+    uint32_t mismatch;      /**< MAGCAL_MISFIT_* bits (0: no sign of a misfit). */
 } magcal_adapt_info_t;
 
 #ifdef __cplusplus

@@ -135,10 +135,12 @@ typedef enum magcal_status {
 #define MAGCAL_FLAG_SEU_RECOVERED                                                                                      \
     0x10u /**< a corrupted internal state was detected before this sample and recovered (see the check function). */
 #define MAGCAL_FLAG_COV_INFLATED 0x20u /**< divergence_rejects consecutive outliers: the covariance was inflated. */
-#define MAGCAL_FLAG_BIAS_JUMP 0x40u    /**< a bias jump was detected (reading step or jump test): the bias covariance was opened. */
+#define MAGCAL_FLAG_BIAS_JUMP                                                                                          \
+    0x40u /**< a bias jump was detected (reading step or jump test): the bias covariance was opened. */
 #define MAGCAL_FLAG_MODEL_MISMATCH                                                                                     \
     0x80u /**< the innovations show that the model does not fit (magcal_adapt_info_t.mismatch says why); convergence is not claimed. */
-#define MAGCAL_FLAG_LAG_SWITCHED 0x100u /**< duty_lag MAGCAL_LAG_AUTO: the other lag explains the data better and is now used. */
+#define MAGCAL_FLAG_LAG_SWITCHED                                                                                       \
+    0x100u /**< duty_lag MAGCAL_LAG_AUTO: the other lag explains the data better and is now used. */
 
 /** Every flag, for magcal_flag_str() and its test; add a flag here too. */
 #define MAGCAL_FLAG_LIST(X)                                                                                            \
