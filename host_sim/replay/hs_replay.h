@@ -34,7 +34,7 @@ typedef struct {
     const char *out_dir;
     hs_log_options_t log;
     int model;            /* 9, 12, 18; 0 = automatic */
-    int lag;              /* 0 or 1 */
+    int lag;              /* 0 or 1; HS_LAG_AUTO: both tried, chosen by likelihood */
     double noise_nT[3];
     double ref_sigma_nT;
     double ref_sigma_rel;
@@ -167,6 +167,16 @@ typedef struct {
      * large share (HS_MISFIT_SHARE) of the last tenth of the samples. */
     int have_adapt;
     magcal_adapt_info_t adapt;
+    /* Lag chosen by likelihood (no --lag, a model with duties): the forward
+     * run with each lag, -2 log L = sum of log S + nu^2 / S over the
+     * innovations (nu^2 / S clipped at HS_LAG_NIS_CLIP), and what each saw. */
+    int lag_auto;
+    double lag_nll[2];
+    double lag_filter_llr[2];   /* the filter's lag evidence at the end of each run */
+    double lag_rms_online[2];
+    unsigned long lag_used[2];
+    int lag_misfit[2];
+    int lag_converged[2];
     size_t tail_samples;        /* samples in the last tenth of the log */
     size_t tail_mismatch;       /* of them, steps with MAGCAL_FLAG_MODEL_MISMATCH */
     unsigned tail_misfit_bits;  /* MAGCAL_MISFIT_* bits seen over them */
@@ -180,6 +190,11 @@ typedef struct {
 /* Share of the last tenth of the samples flagged MAGCAL_FLAG_MODEL_MISMATCH
  * above which the replay says the model does not fit. */
 #define HS_MISFIT_SHARE 0.5
+
+/* --lag not given: try both. */
+#define HS_LAG_AUTO (-1)
+/* Clip of one innovation's nu^2 / S in the lag likelihood (spikes). */
+#define HS_LAG_NIS_CLIP 100.0
 
 /* Default of --warm-start (samples; the batch solver's own default). */
 #define HS_DEFAULT_WARM_START 3000

@@ -180,6 +180,29 @@ static void json_adapt(FILE *f, const hs_replay_result_t *res)
     fprintf(f, ", \"mismatch\": %lu},\n", (unsigned long)a->mismatch);
 }
 
+/* The lag chosen by likelihood (hs_replay_run.c), or forced by --lag. */
+static void json_lag_choice(FILE *f, const hs_replay_result_t *res)
+{
+    if (!res->lag_auto) {
+        fprintf(f, "  \"lag_choice\": {\"chosen\": %d, \"forced\": true},\n", res->lag);
+        return;
+    }
+    fprintf(f, "  \"lag_choice\": {\"chosen\": %d, \"forced\": false, \"evidence\": ", res->lag);
+    /* log-likelihood of the chosen lag against the other */
+    hs_json_num(f, 0.5 * fabs(res->lag_nll[0] - res->lag_nll[1]));
+    for (int l = 0; l < 2; ++l) {
+        fprintf(f, ", \"lag%d\": {\"minus2_log_likelihood\": ", l);
+        hs_json_num(f, res->lag_nll[l]);
+        fprintf(f, ", \"filter_lag_evidence_llr\": ");
+        hs_json_num(f, res->lag_filter_llr[l]);
+        fprintf(f, ", \"residual_online_rms_nT\": ");
+        hs_json_num(f, res->lag_rms_online[l]);
+        fprintf(f, ", \"used\": %lu, \"converged\": %s, \"model_fits\": %s}", res->lag_used[l],
+                res->lag_converged[l] ? "true" : "false", res->lag_misfit[l] ? "false" : "true");
+    }
+    fprintf(f, "},\n");
+}
+
 /* The model-fit check (hs_replay_run.c). */
 static void json_model_fit(FILE *f, const hs_replay_result_t *res)
 {
@@ -329,6 +352,7 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     json_residuals(f, res);
     json_adapt(f, res);
     json_model_fit(f, res);
+    json_lag_choice(f, res);
     json_along_field(f, res);
     json_determination(f, res);
     json_config(f, o, log, &res->cfg);

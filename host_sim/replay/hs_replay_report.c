@@ -222,6 +222,12 @@ static void report_adapt(FILE *out, const hs_replay_result_t *res)
     fprintf(out, "  bias drift: (%.2f, %.2f, %.2f) nT/h; bias random walk in use %.3g nT/sqrt(s)\n",
             (double)a->bias_drift_nT_h[0], (double)a->bias_drift_nT_h[1], (double)a->bias_drift_nT_h[2],
             (double)a->bias_rw_nT_sqrt_s);
+    if (res->lag_auto) {
+        fprintf(out, "  duty lag: %d chosen by likelihood (log-likelihood %.1f above lag %d; "
+                     "-2 log L lag 0 %.1f, lag 1 %.1f; online residual %.1f / %.1f nT); --lag forces one\n",
+                res->lag, 0.5 * fabs(res->lag_nll[0] - res->lag_nll[1]), 1 - res->lag, res->lag_nll[0],
+                res->lag_nll[1], res->lag_rms_online[0], res->lag_rms_online[1]);
+    }
     if (res->model != MAGCAL_MODEL_9) {
         fprintf(out, "  duty lag in use: %u (log-likelihood of the other lag against it: %.1f)\n",
                 (unsigned)a->lag, (double)a->lag_evidence);

@@ -175,6 +175,7 @@ typedef struct {
     warm_t *warm;
     double sum_dir[3]; /* sum of the unit field over the used samples */
     size_t n_dir;
+    double nll;        /* -2 log L of the forward pass (up to a constant) */
 } run_t;
 
 /* Store point k: in place (memory, or a record already written) or at the end. */
@@ -260,6 +261,7 @@ static void show_progress(size_t k, size_t n)
 /* Sums of the forward pass. */
 typedef struct {
     double ss_raw, ss_online;
+    double nll; /* sum of log S + nu^2 / S (normalised units) */
     size_t n_online;
     int was_converged;
 } forward_sums_t;
@@ -362,6 +364,12 @@ static int forward_pass(run_t *r, FILE *est_csv)
         magcal_estimate_t e;
         magcal_get_estimate(r->filt, &e);
         forward_account(r, &row, &p, &e, &f);
+        if (out.nis > 0 && out.innovation_nT != 0 && isfinite((double)out.nis)) {
+            /* S = nu^2 / NIS, in units of the field norm so log S stays O(1) */
+            const double nu = (double)out.innovation_nT / (double)res->cfg.field_norm_nT;
+            const double nis = (double)out.nis;
+            f.nll += log(nu * nu / nis) + (nis < HS_LAG_NIS_CLIP ? nis : HS_LAG_NIS_CLIP);
+        }
         if (k >= n - n / 10) {
             res->tail_samples++;
             if (out.flags & MAGCAL_FLAG_MODEL_MISMATCH) {
@@ -386,6 +394,7 @@ static int forward_pass(run_t *r, FILE *est_csv)
     res->n_pts = n;
     res->rms_raw = hs_replay_rms(f.ss_raw, res->n_valid);
     res->rms_online = hs_replay_rms(f.ss_online, f.n_online);
+    r->nll = f.nll;
     return 0;
 }
 
@@ -595,8 +604,67 @@ static void model_fit_check(hs_replay_result_t *res)
     }
 }
 
+static int run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
+                     FILE *est_csv, hs_replay_result_t *res, FILE *err);
+
+/* No --lag and a model with duties: the whole run with each lag, the one
+ * of the higher likelihood kept (its outputs are written last). */
+static int run_lag_auto(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
+                        FILE *est_csv, hs_replay_result_t *res, FILE *err)
+{
+    static hs_replay_result_t trial; /* large (covariances); off the stack */
+    hs_replay_opts_t oc = *o;
+    double nll[2], llr[2], rms[2];
+    unsigned long used[2];
+    int misfit[2], conv[2];
+    for (int lag = 0; lag < 2; ++lag) {
+        oc.lag = lag;
+        oc.progress = 0;
+        trial.pts = res->pts;
+        const int rc = run_store(&oc, log, rows, pts, NULL, &trial, err);
+        if (rc != 0) {
+            return rc;
+        }
+        nll[lag] = trial.lag_nll[lag];
+        llr[lag] = trial.have_adapt ? (double)trial.adapt.lag_evidence : (double)NAN;
+        rms[lag] = trial.rms_online;
+        used[lag] = (unsigned long)trial.counters.used;
+        misfit[lag] = trial.model_misfit;
+        conv[lag] = trial.converged;
+        if (trial.model == MAGCAL_MODEL_9) {
+            /* no duties: the lag means nothing, one run is the answer */
+            oc.lag = 0;
+            return run_store(&oc, log, rows, pts, est_csv, res, err);
+        }
+    }
+    oc.lag = nll[1] < nll[0] ? 1 : 0;
+    oc.progress = o->progress;
+    const int rc = run_store(&oc, log, rows, pts, est_csv, res, err);
+    res->lag_auto = 1;
+    memcpy(res->lag_nll, nll, sizeof nll);
+    memcpy(res->lag_filter_llr, llr, sizeof llr);
+    memcpy(res->lag_rms_online, rms, sizeof rms);
+    memcpy(res->lag_used, used, sizeof used);
+    memcpy(res->lag_misfit, misfit, sizeof misfit);
+    memcpy(res->lag_converged, conv, sizeof conv);
+    return rc;
+}
+
 int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
                         FILE *est_csv, hs_replay_result_t *res, FILE *err)
+{
+    if (o->lag == HS_LAG_AUTO && o->model != MAGCAL_MODEL_9) {
+        return run_lag_auto(o, log, rows, pts, est_csv, res, err);
+    }
+    hs_replay_opts_t oc = *o;
+    if (oc.lag == HS_LAG_AUTO) {
+        oc.lag = 0;
+    }
+    return run_store(&oc, log, rows, pts, est_csv, res, err);
+}
+
+static int run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
+                     FILE *est_csv, hs_replay_result_t *res, FILE *err)
 {
     struct timespec t_start, t_end;
     clock_gettime(CLOCK_MONOTONIC, &t_start);
@@ -625,6 +693,7 @@ int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store
         return rc;
     }
     res->samples = rows->n;
+    res->lag_nll[res->lag] = r.nll;
     read_filter(r.filt, res->model, &res->est, &res->counters, res->cov);
     res->converged = res->est.converged;
     res->have_adapt = magcal_get_adapt(r.filt, &res->adapt) == MAGCAL_OK;

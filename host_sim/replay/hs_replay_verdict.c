@@ -246,7 +246,9 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
 
 void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res)
 {
-    /* the bound of this log at the truth, with the filter's noise model */
+    /* the bound of this log at the truth, with the filter's noise model
+     * and the lag the run used (res->lag: --lag, or the one chosen) */
+    (void)o;
     const int n = res->model;
     const hs_crb_model_t m = {n,
                               {(double)res->cfg.sensor_noise_nT[0], (double)res->cfg.sensor_noise_nT[1],
@@ -274,10 +276,10 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
         if (n == MAGCAL_MODEL_9) {
             memset(c.u_eff, 0, sizeof c.u_eff);
         } else {
-            memcpy(c.u_eff, o->lag == 1 ? prev_duty : row->duty, sizeof c.u_eff);
+            memcpy(c.u_eff, res->lag == 1 ? prev_duty : row->duty, sizeof c.u_eff);
         }
         memcpy(prev_duty, row->duty, sizeof prev_duty);
-        if (n == MAGCAL_MODEL_9 || o->lag != 1 || k > 0) {
+        if (n == MAGCAL_MODEL_9 || res->lag != 1 || k > 0) {
             (void)hs_crb_fisher_add(&m, res->truth, &c, j);
         }
     }

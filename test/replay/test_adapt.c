@@ -5,6 +5,8 @@
  *   - pwm_lag1 (lag 1) replayed with --lag 0: "the model does not fit these
  *     data" with the lag as the cause, never "converged: yes", and
  *     summary.json model_fit.fits false; with --lag 1: it fits;
+ *   - pwm_lag1 with no --lag: lag 1 chosen by likelihood, at most 1
+ *     parameter beyond 3 sigma;
  *   - bias_jump: the jumps found are printed and in summary.json adapt. */
 #include <math.h>
 #include <setjmp.h>
@@ -89,6 +91,25 @@ static void test_wrong_lag_is_a_misfit(void **state)
     free(text);
 }
 
+/* No --lag: both lags are run and the likelier kept; lag 1 for pwm_lag1,
+ * at most 1 parameter beyond 3 sigma of the truth. */
+static void test_lag_chosen_by_likelihood(void **state)
+{
+    (void)state;
+    const char *log = generate("pwm_lag1");
+    const char *truth[] = {"--truth", rt_path(g_dir, "pwm_lag1_truth.json"), NULL};
+    char *text;
+    char *json = replay(log, "lagauto", truth, &text);
+    assert_true(rt_json_sub(json, "lag_choice", "chosen") == 1.0);
+    assert_true(rt_json_sub(json, "lag_choice", "evidence") > 100.0);
+    assert_non_null(strstr(json, "\"lag1\": {\"minus2_log_likelihood\""));
+    assert_non_null(strstr(text, "duty lag: 1 chosen by likelihood"));
+    assert_true(rt_json_sub(json, "truth", "beyond_3_sigma") <= 1.0);
+    assert_non_null(strstr(json, "\"fits\": true"));
+    free(json);
+    free(text);
+}
+
 static void test_bias_jumps_are_reported(void **state)
 {
     (void)state;
@@ -113,6 +134,7 @@ int main(void)
     g_dir = rt_tmpdir();
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_wrong_lag_is_a_misfit),
+        cmocka_unit_test(test_lag_chosen_by_likelihood),
         cmocka_unit_test(test_bias_jumps_are_reported),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
