@@ -13,6 +13,7 @@
 
 #include "../commands.h"
 #include "hs_replay.h"
+#include "hs_uplink.h"
 
 #define HS_DIR_MODE 0777
 
@@ -216,6 +217,9 @@ int hs_cmd_replay(int argc, char **argv)
         }
         if (rc == HS_EXIT_OK) {
             rc = write_outputs(&c);
+        }
+        if (rc == HS_EXIT_OK) {
+            rc = hs_uplink_write(&c.o, &c.res, stderr);
         }
     }
     release(&c);

@@ -13,15 +13,17 @@
 #include <sys/stat.h>
 
 #include "hs_replay.h"
+#include "hs_uplink.h"
 #include "hs_text.h"
 
 void hs_replay_opts_default(hs_replay_opts_t *o)
 {
     memset(o, 0, sizeof(*o));
     hs_log_options_default(&o->log);
+    hs_uplink_reset();
     o->out_dir = HS_REPLAY_DEFAULT_OUT;
     o->model = 0;
-    o->lag = HS_LAG_AUTO;
+    o->lag = 0;
     for (int i = 0; i < 3; ++i) {
         o->noise_nT[i] = NAN;
     }
@@ -138,8 +140,7 @@ void hs_replay_print_help(FILE *out)
             "                       coupling K; 18 = + full 3x3 K (default: 18 if the log has\n"
             "                       duty columns that vary, else 9)\n"
             "  --lag 0|1            0: the duty of a row acted on that row's reading; 1: the\n"
-            "                       previous row's duty did (default: both are run and the\n"
-            "                       more likely one is kept, see summary.json lag_choice)\n"
+            "                       previous row's duty did (default 0)\n"
             "  --noise S | SX,SY,SZ sensor white noise, 1 sigma per axis, nT (default %g)\n"
             "  --ref-sigma S        reference-field error, 1 sigma, nT, for rows without a\n"
             "                       href_sigma_nT value (default %g)\n"
@@ -187,6 +188,7 @@ void hs_replay_print_help(FILE *out)
             (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
             (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START);
     hs_replay_tlm_help(out);
+    hs_uplink_help(out);
 }
 
 /* ---- parsing helpers ---------------------------------------------------- */
@@ -385,6 +387,13 @@ static int opt_telemetry(hs_replay_opts_t *o, const char *name, const char *v, F
     return hs_replay_tlm_option(o, name, v, err);
 }
 
+/* Ground to flight: hs_uplink.c. */
+static int opt_uplink(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    (void)o;
+    return hs_uplink_option(name, v, err);
+}
+
 static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
     if (strcmp(v, "auto") == 0) {
@@ -461,6 +470,10 @@ static const opt_t options[] = {
     HANDLER("--where", opt_telemetry),
     HANDLER("--decimate", opt_telemetry),
     HANDLER("--every", opt_telemetry),
+    HANDLER("--uplink", opt_uplink),
+    HANDLER("--uplink-scalar", opt_uplink),
+    HANDLER("--uplink-norm", opt_uplink),
+    HANDLER("--c-init", opt_uplink),
 };
 
 /* Parse v into the double at field if it obeys the option's rule. */
