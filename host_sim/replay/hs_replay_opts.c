@@ -23,7 +23,7 @@ void hs_replay_opts_default(hs_replay_opts_t *o)
     hs_uplink_reset();
     o->out_dir = HS_REPLAY_DEFAULT_OUT;
     o->model = 0;
-    o->lag = 0;
+    o->lag = HS_LAG_AUTO;
     for (int i = 0; i < 3; ++i) {
         o->noise_nT[i] = NAN;
     }
@@ -140,7 +140,8 @@ void hs_replay_print_help(FILE *out)
             "                       coupling K; 18 = + full 3x3 K (default: 18 if the log has\n"
             "                       duty columns that vary, else 9)\n"
             "  --lag 0|1            0: the duty of a row acted on that row's reading; 1: the\n"
-            "                       previous row's duty did (default 0)\n"
+            "                       previous row's duty did (default: both are run and the\n"
+            "                       more likely one is kept, see summary.json lag_choice)\n"
             "  --noise S | SX,SY,SZ sensor white noise, 1 sigma per axis, nT (default %g)\n"
             "  --ref-sigma S        reference-field error, 1 sigma, nT, for rows without a\n"
             "                       href_sigma_nT value (default %g)\n"
