@@ -11,6 +11,14 @@
 #define LIM_FIELD_NORM_MIN ((magcal_real_t)MAGCAL_LIM_FIELD_NORM_MIN_NT)
 #define LIM_FIELD_NORM_MAX ((magcal_real_t)MAGCAL_LIM_FIELD_NORM_MAX_NT)
 #define LIM_NOISE_MAX_NT ((magcal_real_t)MAGCAL_LIM_NOISE_MAX_NT)
+/* Smallest sensor noise relative to field_norm_nT: in float32 0.2 nT at
+ * 50,000 nT (twice the smallest that kept P positive definite); none in
+ * float64. */
+#if MAGCAL_REAL_IS_DOUBLE
+#define LIM_NOISE_MIN_REL MAGCAL_R(0.0)
+#else
+#define LIM_NOISE_MIN_REL MAGCAL_R(4e-6)
+#endif
 #define LIM_REF_REL_MAX MAGCAL_RATIO(MAGCAL_LIM_REF_REL_NUM, MAGCAL_LIM_REF_REL_DEN)
 #define LIM_ALPHA_MAX ((magcal_real_t)MAGCAL_LIM_UKF_ALPHA_MAX)
 /* Sigmas (initial, loaded, convergence thresholds) and random walks are kept
@@ -107,6 +115,13 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         if (!positive(c->sensor_noise_nT[i]) || c->sensor_noise_nT[i] > LIM_NOISE_MAX_NT) {
             return MAGCAL_ERR_CFG_SENSOR_NOISE;
         }
+        /* float32: a measurement variance this far below the field's keeps
+         * shrinking P past the precision of its entries on noise-free data
+         * and P stops being positive definite (issue 13 item 9: 2163 of 5000
+         * steps at 1e-6 nT, none at 0.1 nT with field_norm_nT 50,000). */
+        if (c->sensor_noise_nT[i] < c->field_norm_nT * LIM_NOISE_MIN_REL) {
+            return MAGCAL_ERR_CFG_SENSOR_NOISE;
+        }
     }
     if (!magcal_in_range(c->ref_sigma_nT, MAGCAL_R(0.0), LIM_NOISE_MAX_NT) ||
         !magcal_in_range(c->ref_sigma_rel, MAGCAL_R(0.0), LIM_REF_REL_MAX)) {
@@ -129,9 +144,14 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
             !non_negative(c->ukf_beta) || !magcal_finite(c->ukf_kappa)) {
             return MAGCAL_ERR_CFG_UKF;
         }
+        /* lambda first: with lambda >= 0 the divisor n + lambda is >= n
+         * (kappa = -n would divide by zero). */
         const magcal_real_t lambda = c->ukf_alpha * c->ukf_alpha * (n + c->ukf_kappa) - n;
+        if (!(lambda >= MAGCAL_R(0.0))) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
         const magcal_real_t wc0 = lambda / (n + lambda) + MAGCAL_R(1.0) - c->ukf_alpha * c->ukf_alpha + c->ukf_beta;
-        if (!(lambda >= MAGCAL_R(0.0)) || !(wc0 >= MAGCAL_R(0.0))) {
+        if (!(wc0 >= MAGCAL_R(0.0))) {
             return MAGCAL_ERR_CFG_UKF;
         }
     }

@@ -12,8 +12,9 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
     if (filt == NULL || est == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_initialised(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = magcal_filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const int n = (int)filt->k.n;
     magcal_real_t sig[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
@@ -32,7 +33,7 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
     memcpy(est->bias_sigma_nT, sd.bias_nT, sizeof(est->bias_sigma_nT));
     memcpy(est->D_sigma, sd.D, sizeof(est->D_sigma));
     memcpy(est->K_sigma_nT, sd.K_nT, sizeof(est->K_sigma_nT));
-    est->converged = (filt->track.converged != 0u && filt->ad.mismatch == 0u) ? 1u : 0u;
+    est->converged = (magcal_estimate_converged(filt) != 0 && filt->ad.mismatch == 0u) ? 1u : 0u;
     return MAGCAL_OK;
 }
 
@@ -41,8 +42,9 @@ magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t
     if (filt == NULL || cov == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_initialised(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = magcal_filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const int n = (int)filt->k.n;
     if (cov_len < (uint32_t)(n * n)) {
@@ -64,6 +66,7 @@ magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters
     if (filt == NULL || counters == NULL) {
         return MAGCAL_ERR_NULL;
     }
+    /* Bookkeeping, not protected by a checksum: only the magic word. */
     if (!magcal_filter_initialised(filt)) {
         return MAGCAL_ERR_NOT_INIT;
     }
@@ -77,8 +80,9 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
     if (filt == NULL || b_raw_nT == NULL || b_cal_nT == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_initialised(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = magcal_filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const magcal_real_t zero_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
     const magcal_real_t *u = (duty != NULL) ? duty : zero_duty;
@@ -115,8 +119,9 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
     if (filt == NULL || cal == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_claim(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t pst = magcal_filter_prepare(filt);
+    if (pst != MAGCAL_OK) {
+        return pst;
     }
     if (!magcal_sigmas_in_range(bias_sigma_nT, d_sigma, k_sigma_nT)) {
         return MAGCAL_ERR_LOAD_SIGMA;
@@ -150,8 +155,9 @@ magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calib
     if (filt == NULL || cal == NULL || cov == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_claim(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t pst = magcal_filter_prepare(filt);
+    if (pst != MAGCAL_OK) {
+        return pst;
     }
     const int n = (int)filt->k.n;
     if (cov_len < (uint32_t)(n * n)) {

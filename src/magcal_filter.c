@@ -38,14 +38,19 @@ magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
     if (filt == NULL || cfg == NULL) {
         return MAGCAL_ERR_NULL;
     }
+    /* cfg may lie inside filt (magcal_init(&f, &f.cfg)): copy it out
+     * before the object is cleared. memcpy, not assignment: the padding
+     * bytes are summed too. */
+    magcal_config_t c;
+    memcpy(&c, cfg, sizeof(c));
     filt->magic = 0u;
-    const magcal_status_t st = magcal_config_check(cfg);
+    const magcal_status_t st = magcal_config_check(&c);
     if (st != MAGCAL_OK) {
         return st;
     }
     memset(filt, 0, sizeof(*filt));
-    /* memcpy, not assignment: the padding bytes are summed too. */
-    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    memcpy(&filt->cfg, &c, sizeof(filt->cfg));
+    filt->cfg.integrity_check = magcal_integrity_flag(c.integrity_check);
     magcal_seal_config(filt);
     magcal_derive(filt);
     magcal_seal_derived(filt);

@@ -85,6 +85,19 @@ int magcal_config_intact(const magcal_filter_t *f);
 /* Claim the object for a change: MAGCAL_OK, MAGCAL_ERR_NOT_INIT, or
  * MAGCAL_ERR_CORRUPT_CONFIG if the configuration copy failed its checksum. */
 magcal_status_t magcal_filter_open(magcal_filter_t *f);
+/* Verify without changing anything (the read-only accessors): MAGCAL_OK,
+ * MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_CORRUPT_CONFIG, or MAGCAL_ERR_CORRUPT_STATE
+ * if the derived constants (the state count above all) or the estimate
+ * failed their checksum. With cfg.integrity_check 0 only the magic word and
+ * the bounds of the state count are checked. */
+magcal_status_t magcal_filter_verify(const magcal_filter_t *f);
+/* Before a function that replaces the estimate: magcal_check (the
+ * configuration must be intact; derived constants and estimate recovered),
+ * or with cfg.integrity_check 0 the magic word and the state count bounds. */
+magcal_status_t magcal_filter_prepare(magcal_filter_t *f);
+/* The stored form of cfg.integrity_check: MAGCAL_INTEGRITY_ON (all bits
+ * set) if requested, so that no single flipped bit turns checking off. */
+uint8_t magcal_integrity_flag(uint8_t requested);
 /* Record the checksum of a block after every change of it. */
 void magcal_seal_config(magcal_filter_t *f);
 void magcal_seal_derived(magcal_filter_t *f);

@@ -12,6 +12,9 @@
 #include "magcal_linalg.h"
 
 #define MAGCAL_MAGIC 0x4D43414Cu /* "MCAL": the object went through magcal_init */
+/* field_norm_nT times the stored 1 / field_norm_nT: a few rounding errors
+ * from 1 for the same norm. */
+#define NORM_MATCH_TOLERANCE MAGCAL_R(1e-5)
 
 int magcal_filter_initialised(const magcal_filter_t *f)
 {
@@ -67,6 +70,57 @@ int magcal_config_intact(const magcal_filter_t *f)
     uint32_t sum[2];
     sum_cfg(f, sum);
     return magcal_sum_equal(sum, f->sum_cfg);
+}
+
+/* The derived state count is what every loop and index uses: it must be
+ * the configured model (checked before any block is summed with it; the
+ * configuration itself was checked first). */
+static int count_intact(const magcal_filter_t *f)
+{
+    return f->k.n == (uint32_t)f->cfg.model;
+}
+
+/* The state count is within the compiled arrays (checked however the
+ * filter is configured: every accessor indexes with it). */
+static int count_bounded(const magcal_filter_t *f)
+{
+    return magcal_model_valid((magcal_model_t)f->k.n, MAGCAL_MAX_STATES);
+}
+
+magcal_status_t magcal_filter_verify(const magcal_filter_t *f)
+{
+    if (!magcal_filter_initialised(f)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (f->cfg.integrity_check == 0u) {
+        return count_bounded(f) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_STATE;
+    }
+    if (!magcal_config_intact(f)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    uint32_t sum[2];
+    sum_derived(f, sum);
+    if (!magcal_sum_equal(sum, f->sum_derived) || !count_intact(f)) {
+        return MAGCAL_ERR_CORRUPT_STATE;
+    }
+    sum_state(f, sum);
+    return magcal_sum_equal(sum, f->sum_state) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_STATE;
+}
+
+magcal_status_t magcal_filter_prepare(magcal_filter_t *f)
+{
+    if (!magcal_filter_claim(f)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (f->cfg.integrity_check == 0u) {
+        return count_bounded(f) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_STATE;
+    }
+    return magcal_check(f, NULL);
+}
+
+uint8_t magcal_integrity_flag(uint8_t requested)
+{
+    return (requested != 0u) ? MAGCAL_INTEGRITY_ON : 0u;
 }
 
 magcal_status_t magcal_filter_open(magcal_filter_t *f)
@@ -204,7 +258,7 @@ magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered)
     uint32_t sum[2];
     int fixed = 0;
     sum_derived(filt, sum);
-    if (!magcal_sum_equal(sum, filt->sum_derived)) {
+    if (!magcal_sum_equal(sum, filt->sum_derived) || !count_intact(filt)) {
         magcal_derive(filt);
         magcal_seal_derived(filt);
         fixed = 1;
@@ -239,7 +293,19 @@ magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config
     if ((uint32_t)cfg->model != filt->k.n && (uint32_t)cfg->model != (uint32_t)filt->cfg.model) {
         return MAGCAL_ERR_CFG_MODEL;
     }
-    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    /* The estimate is in units of the field norm it was made with: with
+     * intact derived constants, that is 1 / k.inv_norm, and another norm
+     * would rescale the estimate silently (issue 13 item 4). */
+    uint32_t dsum[2];
+    sum_derived(filt, dsum);
+    if (magcal_sum_equal(dsum, filt->sum_derived)) {
+        const magcal_real_t ratio = cfg->field_norm_nT * filt->k.inv_norm;
+        if (!(magcal_fabs(ratio - MAGCAL_R(1.0)) <= NORM_MATCH_TOLERANCE)) {
+            return MAGCAL_ERR_CFG_FIELD_NORM;
+        }
+    }
+    memmove(&filt->cfg, cfg, sizeof(filt->cfg));
+    filt->cfg.integrity_check = magcal_integrity_flag(filt->cfg.integrity_check);
     magcal_seal_config(filt);
     magcal_derive(filt);
     magcal_seal_derived(filt);

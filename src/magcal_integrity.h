@@ -16,6 +16,10 @@
 /* Variance inflation of a recovered checkpoint: its age is unknown. */
 #define MAGCAL_RECOVERY_INFLATION 4
 
+/* The stored "integrity checking on" flag: every bit set, so that a single
+ * flip leaves it non-zero (on). */
+#define MAGCAL_INTEGRITY_ON 0xFFu
+
 /* Fletcher-style sums s1 = sum w_i, s2 = sum s1_i (mod 2^32) over 32-bit
  * words: start, add blocks (a trailing partial word is not summed),
  * compare. */

@@ -505,6 +505,30 @@ static magcal_status_t filter_open(magcal_q31_filter_t *f)
     return config_intact(f) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_CONFIG;
 }
 
+/* Verify without changing anything (the read-only accessors), as
+ * magcal_filter_verify does for the float filter: the magic word, then
+ * with checking on the configuration, the derived constants with the state
+ * count, and the estimate; with checking off the state count's bounds. */
+static magcal_status_t filter_verify(const magcal_q31_filter_t *f)
+{
+    if (!magcal_magic_ok(f->magic, Q31_MAGIC)) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    if (f->cfg.integrity_check == 0u) {
+        return magcal_model_valid((magcal_model_t)f->k.n, NMAX) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_STATE;
+    }
+    if (!config_intact(f)) {
+        return MAGCAL_ERR_CORRUPT_CONFIG;
+    }
+    uint32_t sum[2];
+    sum_derived(f, sum);
+    if (!magcal_sum_equal(sum, f->sum_derived) || f->k.n != (uint32_t)f->cfg.model) {
+        return MAGCAL_ERR_CORRUPT_STATE;
+    }
+    sum_state(f, sum);
+    return magcal_sum_equal(sum, f->sum_state) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_STATE;
+}
+
 /* ------------------------------------------------------------------------
  * Initialisation
  * ------------------------------------------------------------------------ */
@@ -554,13 +578,17 @@ magcal_status_t magcal_q31_init(magcal_q31_filter_t *filt, const magcal_q31_conf
     if (filt == NULL || cfg == NULL) {
         return MAGCAL_ERR_NULL;
     }
+    /* cfg may lie inside filt: copy it out before the object is cleared. */
+    magcal_q31_config_t c;
+    memcpy(&c, cfg, sizeof(c));
     filt->magic = 0u;
-    magcal_status_t st = validate_config(cfg);
+    magcal_status_t st = validate_config(&c);
     if (st != MAGCAL_OK) {
         return st;
     }
     memset(filt, 0, sizeof(*filt));
-    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    memcpy(&filt->cfg, &c, sizeof(filt->cfg));
+    filt->cfg.integrity_check = (c.integrity_check != 0u) ? MAGCAL_INTEGRITY_ON : 0u;
     st = derive_checked(filt);
     if (st != MAGCAL_OK) {
         filt->magic = 0u;
@@ -1068,7 +1096,7 @@ magcal_status_t magcal_q31_check(magcal_q31_filter_t *filt, uint8_t *recovered)
     uint32_t sum[2];
     int fixed = 0;
     sum_derived(filt, sum);
-    if (!magcal_sum_equal(sum, filt->sum_derived)) {
+    if (!magcal_sum_equal(sum, filt->sum_derived) || filt->k.n != (uint32_t)filt->cfg.model) {
         (void)derive(filt); /* the intact configuration passed init: it fits */
         sum_derived(filt, filt->sum_derived);
         fixed = 1;
@@ -1105,7 +1133,8 @@ magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magca
     /* A refused configuration leaves the filter as it was. */
     magcal_q31_config_t old;
     memcpy(&old, &filt->cfg, sizeof(old));
-    memcpy(&filt->cfg, cfg, sizeof(filt->cfg));
+    memmove(&filt->cfg, cfg, sizeof(filt->cfg));
+    filt->cfg.integrity_check = (filt->cfg.integrity_check != 0u) ? MAGCAL_INTEGRITY_ON : 0u;
     st = derive_checked(filt);
     if (st != MAGCAL_OK) {
         memcpy(&filt->cfg, &old, sizeof(filt->cfg));
@@ -1236,8 +1265,9 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
     if (filt == NULL || est == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const int n = (int)filt->k.n;
     const uint32_t norm = filt->cfg.field_norm_nT;
@@ -1295,8 +1325,9 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
     if (filt == NULL || b_counts == NULL || b_cal_nT_q8 == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const int32_t zero3[3] = {0, 0, 0};
     const int32_t *du = (duty_q15 != NULL) ? duty_q15 : zero3;
@@ -1339,7 +1370,7 @@ static void meaning_of(const magcal_q31_filter_t *f, magcal_persist_meaning_t *m
 
 uint32_t magcal_q31_save_size(const magcal_q31_filter_t *filt)
 {
-    if (filt == NULL || !magcal_magic_ok(filt->magic, Q31_MAGIC)) {
+    if (filt == NULL || filter_verify(filt) != MAGCAL_OK) {
         return 0u;
     }
     return magcal_persist_size(payload_bytes(filt->k.n));
@@ -1353,8 +1384,9 @@ magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, u
     if (filt == NULL || buf == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_magic_ok(filt->magic, Q31_MAGIC)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const uint32_t n = filt->k.n;
     const uint32_t payload = payload_bytes(n);
@@ -1380,8 +1412,19 @@ magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf
     if (filt == NULL || buf == NULL) {
         return MAGCAL_ERR_NULL;
     }
+    /* The configuration must be intact, the derived constants (the state
+     * count) and the estimate are recovered first: a refused buffer leaves
+     * a sane filter. */
     if (!magcal_magic_repair(&filt->magic, Q31_MAGIC)) {
         return MAGCAL_ERR_NOT_INIT;
+    }
+    if (filt->cfg.integrity_check != 0u) {
+        const magcal_status_t cst = magcal_q31_check(filt, NULL);
+        if (cst != MAGCAL_OK) {
+            return cst;
+        }
+    } else if (!magcal_model_valid((magcal_model_t)filt->k.n, NMAX)) {
+        return MAGCAL_ERR_CORRUPT_STATE;
     }
     const uint32_t n = filt->k.n;
     const uint8_t *p = NULL;

@@ -5,6 +5,11 @@
 
 #include "magcal_float.h"
 
+/* A raw magnitude below this fraction of the smallest reference field is a
+ * sensor reading zero (stuck or disconnected), not a field: even a bias
+ * cancelling the field leaves more than the quantisation of a real sensor. */
+#define NEAR_ZERO_FRACTION MAGCAL_R(1e-3)
+
 int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why)
 {
     for (int i = 0; i < 3; ++i) {
@@ -31,6 +36,13 @@ magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag
     for (int i = 0; i < 3; ++i) {
         if (magcal_fabs(s->b_nT[i]) > c->sensor_range_nT) {
             return MAGCAL_REJ_B_RANGE;
+        }
+    }
+    {
+        const magcal_real_t m2 = s->b_nT[0] * s->b_nT[0] + s->b_nT[1] * s->b_nT[1] + s->b_nT[2] * s->b_nT[2];
+        const magcal_real_t lim = NEAR_ZERO_FRACTION * c->href_min_nT;
+        if (m2 < lim * lim) {
+            return MAGCAL_REJ_B_NEAR_ZERO;
         }
     }
     if (!magcal_finite(s->href_nT)) {

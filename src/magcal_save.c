@@ -36,7 +36,7 @@ static uint32_t payload_bytes(uint32_t n)
 
 uint32_t magcal_save_size(const magcal_filter_t *filt)
 {
-    if (filt == NULL || !magcal_filter_initialised(filt)) {
+    if (filt == NULL || magcal_filter_verify(filt) != MAGCAL_OK) {
         return 0u;
     }
     return magcal_persist_size(payload_bytes(filt->k.n));
@@ -50,8 +50,9 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
     if (filt == NULL || buf == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_initialised(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t vst = magcal_filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
     }
     const uint32_t n = filt->k.n;
     const uint32_t payload = payload_bytes(n);
@@ -76,8 +77,9 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
     if (filt == NULL || buf == NULL) {
         return MAGCAL_ERR_NULL;
     }
-    if (!magcal_filter_claim(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
+    const magcal_status_t pst = magcal_filter_prepare(filt);
+    if (pst != MAGCAL_OK) {
+        return pst;
     }
     const uint32_t n = filt->k.n;
     const uint8_t *p = NULL;

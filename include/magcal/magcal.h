@@ -182,9 +182,10 @@ typedef struct magcal_config {
     magcal_real_t fit_lag_llr;
     magcal_real_t fit_autocorr;
 
-    /** 1: check the filter's memory for upsets before every step (checksums
-     *  and invariants, see magcal_check); 0: only when magcal_check is called.
-     *  Default 1. */
+    /** Non-zero: check the filter's memory for upsets before every step and
+     *  accessor (checksums and invariants, see magcal_check; stored as 0xFF so
+     *  that no single flipped bit turns it off); 0: only when magcal_check is
+     *  called (the accessors still check the state count). Default 1. */
     uint8_t integrity_check;
 } magcal_config_t;
 
@@ -384,7 +385,12 @@ magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calib
  * checkpoint is also bad, by
  * the configured initial estimate. Each recovery is counted
  * (magcal_counters_t.recoveries). A corrupted configuration copy cannot be
- * repaired from inside: MAGCAL_ERR_CORRUPT_CONFIG.
+ * repaired from inside: MAGCAL_ERR_CORRUPT_CONFIG. With integrity_check on,
+ * every other function verifies the same checksums (and that the derived
+ * state count is the configured model) first: get_estimate, get_covariance,
+ * apply, save and save_size refuse with MAGCAL_ERR_CORRUPT_STATE (or
+ * MAGCAL_ERR_CORRUPT_CONFIG) and write nothing (save_size gives 0); load,
+ * load_covariance and restore run this check first.
  * @param recovered set to 1 if something was recovered, else 0 (may be NULL).
  * @return MAGCAL_OK (intact or recovered), MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
  *         MAGCAL_ERR_CORRUPT_CONFIG.
@@ -397,7 +403,9 @@ magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered);
  * (same model). The estimate, covariance and counters are kept (the
  * recoveries counter is incremented).
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, a MAGCAL_ERR_CFG_*
- *         code if cfg is invalid or of another model (MAGCAL_ERR_CFG_MODEL).
+ *         code if cfg is invalid or of another model (MAGCAL_ERR_CFG_MODEL),
+ *         or, while the derived constants are intact, of another
+ *         field_norm_nT (MAGCAL_ERR_CFG_FIELD_NORM: the estimate is in its units).
  */
 magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config_t *cfg);
 

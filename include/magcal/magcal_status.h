@@ -45,11 +45,12 @@ extern "C" {
     X(MAGCAL_ERR_NOT_INIT, -2)             /* The object was not initialised by its init function. */ \
     X(MAGCAL_ERR_ARG, -3)                  /* An argument is out of its documented domain (e.g. non-finite input to magcal_apply). */ \
     X(MAGCAL_ERR_CORRUPT_CONFIG, -4)       /* The filter's copy of its configuration failed its checksum (a memory upset): nothing was done. Call the recover_config function with the configuration; the estimate is kept. */ \
+    X(MAGCAL_ERR_CORRUPT_STATE, -5)        /* A read-only accessor (get_estimate, get_covariance, apply, save) found the estimate or the derived constants failing their checksum (a memory upset): nothing was returned or written. The step, check, or reset function recovers the estimate. */ \
     /* Configuration errors (init). Each names the field that is wrong. */ \
     X(MAGCAL_ERR_CFG_MODEL, -10)           /* model is not 9, 12 or 18, or larger than the states compiled in. */ \
     X(MAGCAL_ERR_CFG_LAG, -11)             /* duty_lag is not 0, 1 or MAGCAL_LAG_AUTO (2; float filter only). */ \
     X(MAGCAL_ERR_CFG_FIELD_NORM, -12)      /* field_norm_nT not finite or outside [1000, 200000]. */ \
-    X(MAGCAL_ERR_CFG_SENSOR_NOISE, -13)    /* a sensor_noise_nT entry not finite or outside (0, 10000]. */ \
+    X(MAGCAL_ERR_CFG_SENSOR_NOISE, -13)    /* a sensor_noise_nT entry not finite or outside (0, 10000], or in float32 below 4e-6 field_norm_nT (0.2 nT at 50,000 nT: below it the covariance loses positive definiteness). */ \
     X(MAGCAL_ERR_CFG_REF_SIGMA, -14)       /* ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */ \
     X(MAGCAL_ERR_CFG_PROCESS_NOISE, -15)   /* a random walk not finite or outside [0, 1e4] nT/sqrt(s) (bias, K) or [0, 1] 1/sqrt(s) (D). */ \
     X(MAGCAL_ERR_CFG_GATE, -16)            /* gate_nis not finite or below 1. */ \
@@ -83,6 +84,7 @@ extern "C" {
     X(MAGCAL_REJ_COVARIANCE, -52)          /* the covariance failed to factorise; it was repaired (see the result flags) and the sample skipped. */ \
     X(MAGCAL_REJ_NUMERIC, -53)             /* a non-finite or degenerate intermediate (e.g. corrected field of zero length); the estimate is unchanged (as for every rejection after the input checks, the covariance has grown by the process noise of the elapsed time). */ \
     X(MAGCAL_REJ_SPIKE, -54)               /* the reading is out of family with the three before it (its third difference, the torquer term removed, beyond spike_threshold times its running RMS): a spike; the estimate is unchanged. */ \
+    X(MAGCAL_REJ_B_NEAR_ZERO, -55)         /* the raw field magnitude is below 1e-3 times href_min_nT (10 nT by default): a stuck-at-zero or disconnected sensor, not a field. */ \
     /* magcal_load errors. */ \
     X(MAGCAL_ERR_LOAD_VALUE, -60)          /* a calibration value the model uses is not finite or outside the plausibility bounds. */ \
     X(MAGCAL_ERR_LOAD_SIGMA, -61)          /* a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */ \
@@ -123,9 +125,9 @@ typedef enum magcal_status {
 
 /** The last sample-rejection code: rejections are MAGCAL_REJ_B_NONFINITE
  *  down to this one, contiguous (add a new one after it and move this). */
-#define MAGCAL_REJ_LAST MAGCAL_REJ_SPIKE
+#define MAGCAL_REJ_LAST MAGCAL_REJ_B_NEAR_ZERO
 /** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
-#define MAGCAL_REJECT_COUNT 17
+#define MAGCAL_REJECT_COUNT 18
 
 /** Flags in the result of a step (informational, several may be set). */
 #define MAGCAL_FLAG_CONVERGED 0x01u      /**< the estimate meets the convergence thresholds after this step. */

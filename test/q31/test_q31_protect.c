@@ -212,6 +212,47 @@ static void test_bit_flips(void **state)
     assert_true(worst_after_recovery < 0.2 * NOISE_FLOOR_NT);
 }
 
+/* Issue 13 items 2, 3 and 5 for the q31 filter: a flip straight before a
+ * read-only accessor (before: MAGCAL_OK from the upset estimate; a state
+ * count of 50 indexed out of bounds), and any single flip of the stored
+ * integrity_check flag (before: bit 0 turned checking off). */
+static void test_accessors_refuse_upsets(void **state)
+{
+    (void)state;
+    warm_base();
+    for (int c = 0; c < 2; ++c) {
+        memcpy(&faulty, &base, sizeof(base));
+        if (c == 0) {
+            faulty.x_q28[0] ^= 1 << 20;
+        } else {
+            faulty.k.n = 50u;
+        }
+        magcal_q31_estimate_t e;
+        uint32_t written = 1u;
+        const int32_t b[3] = {1000, 2000, 3000};
+        int32_t y[3];
+        assert_int_equal(magcal_q31_get_estimate(&faulty, &e), MAGCAL_ERR_CORRUPT_STATE);
+        assert_int_equal(magcal_q31_save(&faulty, buf, BUF_MAX, &written), MAGCAL_ERR_CORRUPT_STATE);
+        assert_int_equal(written, 0u);
+        assert_int_equal(magcal_q31_save_size(&faulty), 0u);
+        assert_int_equal(magcal_q31_apply(&faulty, b, NULL, y), MAGCAL_ERR_CORRUPT_STATE);
+        uint8_t rec = 0u;
+        assert_int_equal(magcal_q31_check(&faulty, &rec), MAGCAL_OK);
+        assert_int_equal(rec, 1u);
+        assert_int_equal(magcal_q31_get_estimate(&faulty, &e), MAGCAL_OK);
+    }
+    for (unsigned bit = 0; bit < 8u; ++bit) {
+        memcpy(&faulty, &base, sizeof(base));
+        faulty.cfg.integrity_check = (uint8_t)(faulty.cfg.integrity_check ^ (1u << bit));
+        uint8_t rec = 0u;
+        assert_int_equal(magcal_q31_check(&faulty, &rec), MAGCAL_ERR_CORRUPT_CONFIG);
+        magcal_q31_sample_t m;
+        magcal_q31_result_t r;
+        to_q31(&samples[WARMUP], &m);
+        assert_int_equal(magcal_q31_step(&faulty, &m, &r), MAGCAL_ERR_CORRUPT_CONFIG);
+    }
+}
+
 static void test_check_and_recover_config(void **state)
 {
     (void)state;
@@ -423,6 +464,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_bit_flips),
+        cmocka_unit_test(test_accessors_refuse_upsets),
         cmocka_unit_test(test_check_and_recover_config),
         cmocka_unit_test(test_save_restore_round_trip),
         cmocka_unit_test(test_restore_refused),

@@ -36,3 +36,11 @@ if(TARGET magcal_igrf_f64)
     endif()
   endforeach()
 endif()
+
+# Fault-injection campaign over every public function (issue 13): the CI run
+# (default flip count) asserts 0 silent corruptions; the offline run is
+# fault_campaign_<flavour> 100000 (docs/reliability.md).
+magcal_add_test(NAME fault_campaign HOST_ONLY TIMEOUT 300
+  SOURCES fault_campaign.c
+  LIBS magcal_test_support
+  LABELS reliability)

@@ -11,6 +11,7 @@
  * so that the estimate under test is not the initial one. Large objects are
  * static so the test also fits the stack of an emulated target. */
 #include <float.h>
+#include <fenv.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -95,6 +96,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_ERR_NOT_INIT),
     SN(MAGCAL_ERR_ARG),
     SN(MAGCAL_ERR_CORRUPT_CONFIG),
+    SN(MAGCAL_ERR_CORRUPT_STATE),
     SN(MAGCAL_ERR_CFG_MODEL),
     SN(MAGCAL_ERR_CFG_LAG),
     SN(MAGCAL_ERR_CFG_FIELD_NORM),
@@ -131,6 +133,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_REJ_COVARIANCE),
     SN(MAGCAL_REJ_NUMERIC),
     SN(MAGCAL_REJ_SPIKE),
+    SN(MAGCAL_REJ_B_NEAR_ZERO),
     SN(MAGCAL_ERR_LOAD_VALUE),
     SN(MAGCAL_ERR_LOAD_SIGMA),
     SN(MAGCAL_ERR_PERSIST_SPACE),
@@ -1316,7 +1319,7 @@ static const cfg_case_t k_cfg_cases[] = {
     C1(sensor_noise_nT[1], 10001.0, MAGCAL_ERR_CFG_SENSOR_NOISE),
     C1(sensor_noise_nT[2], -T_INF, MAGCAL_ERR_CFG_SENSOR_NOISE),
     C1(sensor_noise_nT[2], 10000.0, MAGCAL_OK),
-    C1(sensor_noise_nT[0], 1e-3, MAGCAL_OK),
+    C1(sensor_noise_nT[0], 0.2, MAGCAL_OK), /* the float32 floor at 50,000 nT (test_float32_noise_floor) */
 
     C1(ref_sigma_nT, -1.0, MAGCAL_ERR_CFG_REF_SIGMA),
     C1(ref_sigma_nT, T_NAN, MAGCAL_ERR_CFG_REF_SIGMA),
@@ -1626,7 +1629,106 @@ static void test_config_ukf_weights(void **state)
         check_init("alpha 1, kappa 3 - n", &cfg, MAGCAL_ERR_CFG_UKF);
         cfg.ukf_kappa = (magcal_real_t)0.0;
         check_init("alpha 1, kappa 0", &cfg, MAGCAL_OK);
+        /* Issue 13 item 8: kappa = -n made n + lambda = 0 and the weight
+         * test divided by it before refusing (FE_DIVBYZERO raised). */
+        cfg.ukf_kappa = (magcal_real_t)(-(double)models[k]);
+        feclearexcept(FE_ALL_EXCEPT);
+        check_init("kappa -n", &cfg, MAGCAL_ERR_CFG_UKF);
+        assert_int_equal(fetestexcept(FE_DIVBYZERO | FE_INVALID), 0);
     }
+}
+
+/* Issue 13 item 9: float32 accepted a sensor noise of 1e-6 nT with
+ * ref_sigma 0, and on noise-free data the covariance then stopped being
+ * positive definite without any status (2163 of 5000 steps). Now float32
+ * refuses a noise below 4e-6 field_norm_nT, and at that floor P stays
+ * positive definite (checked by a Cholesky factorisation in double). */
+static void test_float32_noise_floor(void **state)
+{
+    (void)state;
+    if ((int)MAGCAL_MODEL_18 > MAGCAL_MAX_STATES) {
+        return;
+    }
+    magcal_config_t cfg;
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.ref_sigma_nT = (magcal_real_t)0.0;
+    for (int i = 0; i < 3; ++i) {
+        cfg.sensor_noise_nT[i] = (magcal_real_t)1e-6;
+    }
+    check_init("sensor noise 1e-6 nT", &cfg,
+               sizeof(magcal_real_t) < sizeof(double) ? MAGCAL_ERR_CFG_SENSOR_NOISE : MAGCAL_OK);
+    const double floor_nT = 4e-6 * (double)cfg.field_norm_nT;
+    for (int i = 0; i < 3; ++i) {
+        cfg.sensor_noise_nT[i] = (magcal_real_t)floor_nT;
+    }
+    static magcal_filter_t f;
+    EXPECT_ST(magcal_init(&f, &cfg), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 31u, 1);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 0.0;
+    }
+    synth_init(&gen, &sc);
+    int not_pd = 0;
+    for (int k = 0; k < 1500; ++k) { /* the first failure was at step 273 */
+        synth_sample_t ss;
+        synth_next(&gen, &ss);
+        magcal_sample_t m;
+        m.t_us = ss.t_us;
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)ss.b_nT[i];
+            m.duty[i] = (magcal_real_t)ss.duty[i];
+        }
+        m.href_nT = (magcal_real_t)ss.href_nT;
+        m.href_sigma_nT = (magcal_real_t)0.0;
+        magcal_result_t r;
+        (void)magcal_step(&f, &m, &r);
+        static magcal_real_t cov[NMAX * NMAX];
+        static double d[NMAX * NMAX];
+        EXPECT_ST(magcal_get_covariance(&f, cov, (uint32_t)(NMAX * NMAX)), MAGCAL_OK);
+        for (int i = 0; i < 18 * 18; ++i) {
+            d[i] = (double)cov[i];
+        }
+        not_pd += !is_pd(d, 18);
+    }
+    assert_int_equal(not_pd, 0);
+    magcal_estimate_t e;
+    EXPECT_ST(magcal_get_estimate(&f, &e), MAGCAL_OK);
+    assert_true(fabs((double)e.bias_nT[0] - sc.truth.bias_nT[0]) < 1.0);
+}
+
+/* Issue 13 item 6: a stuck-at-zero sensor (readings exactly 0, 0, 0) was
+ * used: 100 such samples moved the bias of a converged filter by 5.7 uT and
+ * lost convergence. Now each is MAGCAL_REJ_B_NEAR_ZERO, and so is a reading
+ * a few nT from zero; the estimate stays. */
+static void test_stuck_zero(void **state)
+{
+    (void)state;
+    master_converged();
+    magcal_sample_t s;
+    magcal_result_t r;
+    fresh_case(&s);
+    magcal_estimate_t e0, e1;
+    EXPECT_ST(magcal_get_estimate(&g_work.f, &e0), MAGCAL_OK);
+    assert_true(e0.converged);
+    for (int k = 0; k < 100; ++k) {
+        const magcal_real_t v = (k == 99) ? (magcal_real_t)3.0 : (magcal_real_t)0.0;
+        s.b_nT[0] = v;
+        s.b_nT[1] = (magcal_real_t)0.0;
+        s.b_nT[2] = (k % 2 == 0) ? (magcal_real_t)-0.0 : (magcal_real_t)0.0;
+        s.t_us += 1000000;
+        EXPECT_ST(rig_step(&g_work, &s, &r), MAGCAL_REJ_B_NEAR_ZERO);
+        expect_not_computed(&r);
+    }
+    EXPECT_ST(magcal_get_estimate(&g_work.f, &e1), MAGCAL_OK);
+    assert_true(e1.converged);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs((double)e1.bias_nT[i] - (double)e0.bias_nT[i]) < 1.0);
+    }
+    magcal_counters_t c;
+    EXPECT_ST(magcal_get_counters(&g_work.f, &c), MAGCAL_OK);
+    assert_int_equal(c.rejected[magcal_reject_index(MAGCAL_REJ_B_NEAR_ZERO)], 100u);
 }
 
 /* ------------------------------------------------------------------------
@@ -2149,14 +2251,28 @@ static void test_integrity(void **state)
 
     /* A corrupted configuration copy: nothing is done until it is replaced. */
     fresh_case(&s);
-    flip_bit(&g_work.f.cfg.gate_nis, 3u);
     take(&g_work.f, &g_before);
+    flip_bit(&g_work.f.cfg.gate_nis, 3u);
+    static magcal_filter_t upset;
+    memcpy(&upset, &g_work.f, sizeof(upset));
     EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_ERR_CORRUPT_CONFIG);
     memset(&r, 0x5A, sizeof(r));
     EXPECT_ST(magcal_step(&g_work.f, &s, &r), MAGCAL_ERR_CORRUPT_CONFIG);
     assert_int_equal(r.status, MAGCAL_ERR_CORRUPT_CONFIG);
-    take(&g_work.f, &g_after);
-    assert_memory_equal(&g_before, &g_after, sizeof(g_before));
+    /* Issue 13 item 2: the read-only accessors refuse too (they answered
+     * MAGCAL_OK from the upset object before). */
+    {
+        magcal_estimate_t e;
+        magcal_real_t y[3];
+        const magcal_real_t b[3] = {(magcal_real_t)20000.0, (magcal_real_t)0.0, (magcal_real_t)0.0};
+        uint8_t buf[4096];
+        uint32_t w = 1u;
+        EXPECT_ST(magcal_get_estimate(&g_work.f, &e), MAGCAL_ERR_CORRUPT_CONFIG);
+        EXPECT_ST(magcal_apply(&g_work.f, b, NULL, y), MAGCAL_ERR_CORRUPT_CONFIG);
+        EXPECT_ST(magcal_save(&g_work.f, buf, (uint32_t)sizeof(buf), &w), MAGCAL_ERR_CORRUPT_CONFIG);
+        assert_int_equal(w, 0u);
+    }
+    assert_memory_equal(&upset, &g_work.f, sizeof(upset));
     {
         magcal_config_t other;
         EXPECT_ST(magcal_config_default(&other, MAGCAL_MODEL_12), MAGCAL_OK);
@@ -2198,10 +2314,44 @@ static void test_integrity(void **state)
         assert_int_equal(rec, 0u);
     }
 
+    /* Issue 13 items 2 and 5: a flip in the estimate or in the derived
+     * state count, then a read-only accessor. Before, get_estimate and
+     * apply answered MAGCAL_OK from the upset estimate, and a state count
+     * of 50 made get_estimate, save, load and load_covariance index out of
+     * bounds (ASan stack-buffer-overflow). Now they refuse with
+     * MAGCAL_ERR_CORRUPT_STATE; the functions that replace the estimate
+     * recover first and succeed. */
+    for (int c = 0; c < 2; ++c) {
+        g_work = g_master;
+        if (c == 0) {
+            flip_bit(&g_work.f.e.x[0], 40u);
+        } else {
+            g_work.f.k.n = 50u;
+        }
+        magcal_estimate_t e;
+        magcal_real_t y[3];
+        const magcal_real_t b[3] = {(magcal_real_t)20000.0, (magcal_real_t)0.0, (magcal_real_t)0.0};
+        static magcal_real_t cov[NMAX * NMAX];
+        uint8_t buf[4096];
+        uint32_t w = 1u;
+        EXPECT_ST(note(magcal_get_estimate(&g_work.f, &e)), MAGCAL_ERR_CORRUPT_STATE);
+        EXPECT_ST(magcal_apply(&g_work.f, b, NULL, y), MAGCAL_ERR_CORRUPT_STATE);
+        EXPECT_ST(magcal_get_covariance(&g_work.f, cov, (uint32_t)(NMAX * NMAX)), MAGCAL_ERR_CORRUPT_STATE);
+        EXPECT_ST(magcal_save(&g_work.f, buf, (uint32_t)sizeof(buf), &w), MAGCAL_ERR_CORRUPT_STATE);
+        assert_int_equal(w, 0u);
+        assert_int_equal(magcal_save_size(&g_work.f), 0u);
+        magcal_calibration_t cal;
+        memset(&cal, 0, sizeof(cal));
+        EXPECT_ST(magcal_load(&g_work.f, &cal, (magcal_real_t)100.0, (magcal_real_t)1e-3, (magcal_real_t)100.0),
+                  MAGCAL_OK);
+        EXPECT_ST(magcal_get_estimate(&g_work.f, &e), MAGCAL_OK);
+        assert_int_equal(g_work.f.k.n, 18u);
+    }
+
     /* Corrupted derived constants are recomputed; the estimate is kept. */
     g_work = g_master;
-    g_work.f.k.q[0] = (magcal_real_t)1e6;
     take(&g_work.f, &g_before);
+    g_work.f.k.q[0] = (magcal_real_t)1e6;
     EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_OK);
     assert_int_equal(rec, 1u);
     take(&g_work.f, &g_after);
@@ -2499,7 +2649,7 @@ static void test_reject_index(void **state)
             assert_int_equal(idx, -1);
         }
     }
-    assert_int_equal(n_rej, MAGCAL_REJ_B_NONFINITE - MAGCAL_REJ_LAST + 1);
+    assert_int_equal(n_rej, (int)MAGCAL_REJ_B_NONFINITE - (int)MAGCAL_REJ_LAST + 1);
     for (int v = OTHER_MIN; v <= OTHER_MAX; ++v) {
         const magcal_status_t st = (magcal_status_t)v;
         if (!(v <= (int)MAGCAL_REJ_B_NONFINITE && v >= (int)MAGCAL_REJ_LAST)) {
@@ -2550,6 +2700,8 @@ int main(void)
         cmocka_unit_test(test_config_fields),
         cmocka_unit_test(test_config_model_lag),
         cmocka_unit_test(test_config_ukf_weights),
+        cmocka_unit_test(test_stuck_zero),
+        cmocka_unit_test(test_float32_noise_floor),
         cmocka_unit_test(test_config_adapt_windows),
         cmocka_unit_test(test_null_pointers),
         cmocka_unit_test(test_not_initialised),

@@ -156,10 +156,106 @@ static void test_bit_flips(void **state)
     assert_true(worst_after_recovery < 0.2 * NOISE_FLOOR_NT);
 }
 
+/* Issue 13 item 3: cfg.integrity_check was stored as given (1), so one
+ * flip of its bit 0 turned the step's checks off for good (the fault test
+ * counted it harmless; 655 of 2,000 later flips were then silent). It is
+ * stored with every bit set: any single flip leaves it on, and the step
+ * reports the configuration copy's checksum. */
+static void test_integrity_flag_flip(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    magcal_config_default(&cfg, MAGCAL_MODEL_9);
+    assert_int_equal(magcal_init(&base, &cfg), MAGCAL_OK);
+    const magcal_sample_t m = {1000000, {20000, 1000, -3000}, {0, 0, 0}, 20250, 0};
+    for (unsigned bit = 0; bit < 8u; ++bit) {
+        memcpy(&faulty, &base, sizeof(base));
+        faulty.cfg.integrity_check = (uint8_t)(faulty.cfg.integrity_check ^ (1u << bit));
+        faulty.e.x[0] = (magcal_real_t)0.5; /* and an upset estimate */
+        magcal_result_t r;
+        assert_int_equal(magcal_step(&faulty, &m, &r), MAGCAL_ERR_CORRUPT_CONFIG);
+        assert_int_equal(magcal_recover_config(&faulty, &cfg), MAGCAL_OK);
+        assert_int_equal(magcal_step(&faulty, &m, &r), MAGCAL_OK);
+        assert_true((r.flags & MAGCAL_FLAG_SEU_RECOVERED) != 0u);
+    }
+}
+
+/* Issue 13 item 1: a flip between a step and magcal_save was written under a
+ * fresh CRC and accepted by magcal_restore after the reboot (b_x 1197.0 ->
+ * 598.5 nT). Now save verifies the estimate's checksum first. */
+static void test_save_after_flip(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    magcal_config_default(&cfg, MAGCAL_MODEL_9);
+    cfg.init_bias_nT[0] = (magcal_real_t)1197.0;
+    assert_int_equal(magcal_init(&base, &cfg), MAGCAL_OK);
+    static uint8_t buf[4096];
+    uint32_t w = 0u;
+    const size_t bits = sizeof(base.e.x[0]) * 8u;
+    for (size_t bit = 0; bit < bits; ++bit) {
+        memcpy(&faulty, &base, sizeof(base));
+        unsigned char *p = (unsigned char *)&faulty.e.x[0];
+        p[bit / 8u] = (unsigned char)(p[bit / 8u] ^ (1u << (bit % 8u)));
+        assert_int_equal(magcal_save(&faulty, buf, (uint32_t)sizeof(buf), &w), MAGCAL_ERR_CORRUPT_STATE);
+        assert_int_equal(w, 0u);
+    }
+    assert_int_equal(magcal_save(&base, buf, (uint32_t)sizeof(buf), &w), MAGCAL_OK);
+    assert_int_equal(magcal_init(&clean, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&clean, buf, w), MAGCAL_OK);
+    magcal_estimate_t e;
+    assert_int_equal(magcal_get_estimate(&clean, &e), MAGCAL_OK);
+    assert_true(fabs((double)e.bias_nT[0] - 1197.0) < 1e-3);
+}
+
+/* Issue 13 item 7: magcal_init(&f, &f.cfg) cleared the object, then copied
+ * the (now zero) configuration over itself: undefined behaviour, MAGCAL_OK
+ * with an all-zero configuration. */
+static void test_init_from_own_config(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    magcal_config_default(&cfg, MAGCAL_MODEL_12);
+    cfg.field_norm_nT = (magcal_real_t)42000.0;
+    assert_int_equal(magcal_init(&base, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_init(&base, &base.cfg), MAGCAL_OK);
+    assert_int_equal((int)base.cfg.model, (int)MAGCAL_MODEL_12);
+    assert_true(base.cfg.field_norm_nT == (magcal_real_t)42000.0);
+    assert_true(base.cfg.sensor_noise_nT[0] == cfg.sensor_noise_nT[0]);
+    uint8_t rec = 1u;
+    assert_int_equal(magcal_check(&base, &rec), MAGCAL_OK);
+    assert_int_equal(rec, 0u);
+}
+
+/* Issue 13 item 4 (recover_config): a configuration with another
+ * field_norm_nT was accepted and the normalised estimate reinterpreted
+ * (b_x 1201.5 -> 961.2 nT). Now refused while the derived constants that
+ * record the norm are intact. */
+static void test_recover_config_other_norm(void **state)
+{
+    (void)state;
+    magcal_config_t cfg, other;
+    magcal_config_default(&cfg, MAGCAL_MODEL_9);
+    cfg.init_bias_nT[0] = (magcal_real_t)1201.5;
+    assert_int_equal(magcal_init(&faulty, &cfg), MAGCAL_OK);
+    other = cfg;
+    other.field_norm_nT = (magcal_real_t)(0.8 * (double)cfg.field_norm_nT);
+    faulty.cfg.gate_nis = (magcal_real_t)((double)faulty.cfg.gate_nis * 2.0); /* the upset */
+    assert_int_equal(magcal_recover_config(&faulty, &other), MAGCAL_ERR_CFG_FIELD_NORM);
+    assert_int_equal(magcal_recover_config(&faulty, &cfg), MAGCAL_OK);
+    magcal_estimate_t e;
+    assert_int_equal(magcal_get_estimate(&faulty, &e), MAGCAL_OK);
+    assert_true(fabs((double)e.bias_nT[0] - 1201.5) < 1e-2);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_bit_flips),
+        cmocka_unit_test(test_integrity_flag_flip),
+        cmocka_unit_test(test_save_after_flip),
+        cmocka_unit_test(test_init_from_own_config),
+        cmocka_unit_test(test_recover_config_other_norm),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
