@@ -214,8 +214,10 @@ def measure(name, model, args, plugin):
     row["state"] = sizeof_filter(tool, build, flavour)
 
     ci = []
-    for dirpath, _, files in os.walk(os.path.join(build, "magcal", "CMakeFiles", "magcal_%s.dir" % flavour)):
-        ci += [os.path.join(dirpath, f) for f in files if f.endswith(".ci")]
+    # the flavour's own objects and the integer core built into it
+    for lib_dir in ("magcal_%s.dir" % flavour, "magcal_core.dir", "magcal_version_obj.dir"):
+        for dirpath, _, files in os.walk(os.path.join(build, "magcal", "CMakeFiles", lib_dir)):
+            ci += [os.path.join(dirpath, f) for f in files if f.endswith(".ci")]
     frames, edges, names, by_name = parse_ci(ci)
     depth, path, ext, dyn = worst_stack(frames, edges, names, by_name, "magcal_step")
     row["stack"] = depth
@@ -297,8 +299,9 @@ def measure_q31(name, model, args, plugin):
     e_t = size_of(tool, [os.path.join(fw, "magcal_fw_empty")])[0]
     row["linked_filter"] = size_of(tool, [os.path.join(fw, "magcal_fw_q31_min")])[0] - e_t
     ci = []
-    for dirpath, _, files in os.walk(os.path.join(build, "magcal", "CMakeFiles", "magcal_q31.dir")):
-        ci += [os.path.join(dirpath, f) for f in files if f.endswith(".ci")]
+    for lib_dir in ("magcal_q31.dir", "magcal_core.dir", "magcal_version_obj.dir"):
+        for dirpath, _, files in os.walk(os.path.join(build, "magcal", "CMakeFiles", lib_dir)):
+            ci += [os.path.join(dirpath, f) for f in files if f.endswith(".ci")]
     frames, edges, names, by_name = parse_ci(ci)
     depth, path, ext, dyn = worst_stack(frames, edges, names, by_name, "magcal_q31_step")
     row["stack"] = depth
@@ -306,7 +309,7 @@ def measure_q31(name, model, args, plugin):
     row["stack_path"] = " > ".join(path)
     row["stack_external"] = " ".join(sorted(x for x in ext if not x.startswith("__builtin")))
     images = [os.path.join(fw, "magcal_fw_q31_min"), lib]
-    r = run(["sh", os.path.join(ROOT, "test", "fixed", "check_no_float.sh"), tool + "nm"] + images, check=False)
+    r = run(["sh", os.path.join(ROOT, "test", "q31", "check_no_float.sh"), tool + "nm"] + images, check=False)
     ok = r.returncode == 0
     checks = ["no-float " + ("ok" if ok else "FAIL")]
     r = run(["sh", os.path.join(ROOT, "cross", "check-image.sh"), "no-heap-printf", tool + "nm"] + images, check=False)
