@@ -17,7 +17,7 @@ declare -A PIN=(
   [libcmocka-dev]=1.1.5 [libeigen3-dev]=3.4.0 [gnuplot-nox]=5.4
   [gcc-arm-none-eabi]=12.2 [libnewlib-arm-none-eabi]=3.3.0 [qemu-system-arm]=7.2
   [gcc-riscv64-unknown-elf]=12.2 [picolibc-riscv64-unknown-elf]=1.8 [qemu-system-misc]=7.2
-  [cppcheck]=2.10 [clang-tidy]=14.0
+  [cppcheck]=2.10 [clang-tidy]=14.0 [clang-format-14]=14.0
   [clang]=14.0 [libclang-rt-14-dev]=14.0.6 [gcovr]=5.2
   [python3-venv]=3.11 [python3-dev]=3.11 [chromium]=156
 )
