@@ -46,13 +46,17 @@ typedef struct {
     double init_d_sigma;
     double init_k_sigma_nT;
     double sensor_range_nT;
+    double max_bias_nT;   /* plausibility bounds; NAN: bias from the log, the rest the filter's */
+    double max_k_nT;
+    double eig_min, eig_max;
     double max_gap_s;
     int quiet;
     int plots;            /* 1: write PNGs (default) */
     int progress;         /* -1 automatic (stderr is a terminal and the log is long), 0, 1 */
     const char *truth_path; /* --truth: a generator truth file to compare with, or NULL */
     int batch;              /* --batch: report the batch TWOSTEP solution instead of the filter's */
-    long warm_start;        /* --warm-start N: batch-initialise the filter after N samples (0: cold start) */
+    long warm_start;        /* --warm-start N: batch-initialise the filter after N samples (0: cold start;
+                               HS_WARM_START_AUTO: min(HS_DEFAULT_WARM_START, max(HS_WARM_START_MIN, rows / 2))) */
     const char *option_files[HS_REPLAY_MAX_OPTION_FILES];
     int n_option_files;
     /* storage of the tokens read from options files (freed by hs_replay_opts_free) */
@@ -182,6 +186,11 @@ typedef struct {
     unsigned tail_misfit_bits;  /* MAGCAL_MISFIT_* bits seen over them */
     int model_misfit;           /* the model does not fit these data */
     unsigned misfit_bits;       /* the causes (MAGCAL_MISFIT_*) */
+    /* Bias prior and bound from the log (no --init-sigma / --max-bias): the
+     * raw RMS of |B| - |H| and what was derived from it. */
+    double raw_rms_prior_nT;
+    int bias_prior_from_log;
+    int bias_bound_from_log;
     double run_time_s;
     /* time of the first and of the last sample (NAN without samples) */
     double t_first_s, t_last_s;
@@ -195,6 +204,16 @@ typedef struct {
 #define HS_LAG_AUTO (-1)
 /* Clip of one innovation's nu^2 / S in the lag likelihood (spikes). */
 #define HS_LAG_NIS_CLIP 100.0
+
+/* --warm-start not given: half the log, within [HS_WARM_START_MIN, HS_DEFAULT_WARM_START]. */
+#define HS_WARM_START_AUTO (-1L)
+#define HS_WARM_START_MIN 500
+/* Bias prior from the log: at least HS_BIAS_PRIOR_RAW_FACTOR x the raw RMS
+ * of |B| - |H|, at most HS_BIAS_PRIOR_CAP_NT; the bound HS_BIAS_BOUND_FACTOR
+ * x the prior (never below the filter's default). */
+#define HS_BIAS_PRIOR_RAW_FACTOR 2.0
+#define HS_BIAS_BOUND_FACTOR 3.0
+#define HS_BIAS_PRIOR_CAP_NT 100000.0
 
 /* Default of --warm-start (samples; the batch solver's own default). */
 #define HS_DEFAULT_WARM_START 3000

@@ -37,9 +37,13 @@ void hs_replay_opts_default(hs_replay_opts_t *o)
     o->init_d_sigma = NAN;
     o->init_k_sigma_nT = NAN;
     o->sensor_range_nT = NAN;
+    o->max_bias_nT = NAN;
+    o->max_k_nT = NAN;
+    o->eig_min = NAN;
+    o->eig_max = NAN;
     o->max_gap_s = NAN;
     o->plots = 1;
-    o->warm_start = HS_DEFAULT_WARM_START;
+    o->warm_start = HS_WARM_START_AUTO;
     o->progress = -1;
 }
 
@@ -75,6 +79,10 @@ magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_co
     cfg->k_rw_nT_sqrt_s = pick(o->k_rw, cfg->k_rw_nT_sqrt_s);
     cfg->gate_nis = pick(o->gate_nis, cfg->gate_nis);
     cfg->init_bias_sigma_nT = pick(o->init_bias_sigma_nT, cfg->init_bias_sigma_nT);
+    cfg->max_bias_nT = pick(o->max_bias_nT, cfg->max_bias_nT);
+    cfg->max_k_nT = pick(o->max_k_nT, cfg->max_k_nT);
+    cfg->eig_min = pick(o->eig_min, cfg->eig_min);
+    cfg->eig_max = pick(o->eig_max, cfg->eig_max);
     cfg->init_d_sigma = pick(o->init_d_sigma, cfg->init_d_sigma);
     cfg->init_k_sigma_nT = pick(o->init_k_sigma_nT, cfg->init_k_sigma_nT);
     cfg->sensor_range_nT = pick(o->sensor_range_nT, cfg->sensor_range_nT);
@@ -95,6 +103,7 @@ const char *hs_replay_config_option(magcal_status_t st)
     case MAGCAL_ERR_CFG_INITIAL_SIGMA: return "--init-sigma: B and K in [1e-3, 1e7] nT, D in [1e-9, 10]";
     case MAGCAL_ERR_CFG_CONVERGENCE:
         return "--init-sigma: the filter's convergence thresholds must lie in the initial-sigma ranges";
+    case MAGCAL_ERR_CFG_BOUNDS: return "--max-bias, --max-k: positive (nT); --eig-range MIN,MAX: MIN in (0, 1), MAX > 1";
     case MAGCAL_ERR_CFG_SENSOR_RANGE: return "--sensor-range: a finite positive number (nT)";
     case MAGCAL_ERR_CFG_TIME: return "--max-gap: positive, at most 1e9 s";
     default: return "a setting without an option (a default of the filter)";
@@ -155,6 +164,12 @@ void hs_replay_print_help(FILE *out)
             "  --init-sigma B,D,K   initial 1-sigma of bias (nT), D (-) and K (nT per duty)\n"
             "                       (default %g,%g,%g); these are also the 'plausible range'\n"
             "                       against which parameters are called not determined\n"
+            "  --max-bias B         plausibility bound |b_i| <= B nT (default %g, or, when\n"
+            "                       twice the raw RMS of |B| - |H| exceeds it, 3 x the prior)\n"
+            "  --max-k K            plausibility bound |K_ij| <= K nT (default %g)\n"
+            "  --eig-range MIN,MAX  eigenvalues of I + D inside (MIN, MAX) (default %g,%g)\n"
+            "                       In that case, without --init-sigma, the bias prior is\n"
+            "                       twice that raw RMS (capped at %g nT); both are printed\n"
             "  --sensor-range R     |component| beyond R nT is saturated (default %g)\n"
             "  --max-gap S          a gap longer than S seconds restarts the time base\n"
             "                       (default %g)\n"
@@ -162,7 +177,8 @@ void hs_replay_print_help(FILE *out)
             "                       and start the filter from that estimate and covariance\n"
             "                       (magcal_batch_step; retried every N samples while the\n"
             "                       data are degenerate); 0 = cold start from the prior.\n"
-            "                       A log shorter than N samples is a cold start. (default %d)\n"
+            "                       A log shorter than N samples is a cold start. (default:\n"
+            "                       min(%d, max(%d, rows / 2)))\n"
             "\n"
             "Reading foreign logs:\n"
             "  --map NAME=COL[,NAME=COL...]\n"
@@ -187,7 +203,9 @@ void hs_replay_print_help(FILE *out)
             (double)c.ref_sigma_rel, (double)c.bias_rw_nT_sqrt_s, (double)c.d_rw_sqrt_s,
             (double)c.k_rw_nT_sqrt_s, (double)c.gate_nis, sqrt((double)c.gate_nis),
             (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
-            (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START);
+            (double)c.max_bias_nT, (double)c.max_k_nT, (double)c.eig_min, (double)c.eig_max,
+            HS_BIAS_PRIOR_CAP_NT, (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START,
+            HS_WARM_START_MIN);
     hs_replay_tlm_help(out);
     hs_uplink_help(out);
 }
@@ -309,6 +327,17 @@ static int opt_warm_start(hs_replay_opts_t *o, const char *name, const char *v, 
         return -1;
     }
     o->warm_start = (long)n;
+    return 0;
+}
+
+static int opt_eig_range(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double l2[2];
+    if (parse_list(v, l2, 2, 0) != 0 || !(l2[0] > 0 && l2[0] < 1 && l2[1] > 1)) {
+        return bad_value(err, name, v, "must be MIN,MAX with 0 < MIN < 1 < MAX");
+    }
+    o->eig_min = l2[0];
+    o->eig_max = l2[1];
     return 0;
 }
 
@@ -453,6 +482,9 @@ static const opt_t options[] = {
     NUMBER("--k-rw", k_rw, NUM_NON_NEGATIVE, "must be a non-negative number"),
     NUMBER("--gate", gate_nis, NUM_AT_LEAST_ONE, "must be a number >= 1 (normalised innovation squared)"),
     HANDLER("--init-sigma", opt_init_sigma),
+    NUMBER("--max-bias", max_bias_nT, NUM_POSITIVE, "must be a positive number (nT)"),
+    NUMBER("--max-k", max_k_nT, NUM_POSITIVE, "must be a positive number (nT)"),
+    HANDLER("--eig-range", opt_eig_range),
     NUMBER("--sensor-range", sensor_range_nT, NUM_POSITIVE, "must be a positive number (nT)"),
     NUMBER("--max-gap", max_gap_s, NUM_POSITIVE, "must be a positive number (s)"),
     HANDLER("--map", opt_map),

@@ -290,6 +290,8 @@ static void json_config(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log,
     fprintf(f, ", \"gate_nis\": %g, \"init_sigma\": [%g, %g, %g], \"sensor_range_nT\": %g", (double)c->gate_nis,
             (double)c->init_bias_sigma_nT, (double)c->init_d_sigma, (double)c->init_k_sigma_nT,
             (double)c->sensor_range_nT);
+    fprintf(f, ", \"max_bias_nT\": %g, \"max_k_nT\": %g, \"eig_range\": [%g, %g]", (double)c->max_bias_nT,
+            (double)c->max_k_nT, (double)c->eig_min, (double)c->eig_max);
     fprintf(f, ", \"b_scale\": %g, \"duty_scale\": %g, \"reference\": \"%s\"}", o->log.b_scale, o->log.duty_scale,
             log->ref_from_igrf ? "igrf" : "href");
 }
@@ -353,6 +355,11 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     json_adapt(f, res);
     json_model_fit(f, res);
     json_lag_choice(f, res);
+    fprintf(f, "  \"bias_prior\": {\"raw_rms_nT\": ");
+    hs_json_num(f, res->raw_rms_prior_nT);
+    fprintf(f, ", \"sigma_nT\": %g, \"sigma_from_log\": %s, \"bound_nT\": %g, \"bound_from_log\": %s},\n",
+            (double)res->cfg.init_bias_sigma_nT, res->bias_prior_from_log ? "true" : "false",
+            (double)res->cfg.max_bias_nT, res->bias_bound_from_log ? "true" : "false");
     json_along_field(f, res);
     json_determination(f, res);
     json_config(f, o, log, &res->cfg);

@@ -210,6 +210,12 @@ static void report_adapt(FILE *out, const hs_replay_result_t *res)
     if (!res->have_adapt) {
         return;
     }
+    if (res->bias_prior_from_log || res->bias_bound_from_log) {
+        fprintf(out, "\n  bias prior from the log (raw RMS of |B| - |H| %.0f nT): sigma %.0f nT%s, bound %.0f nT%s\n",
+                res->raw_rms_prior_nT, (double)res->cfg.init_bias_sigma_nT,
+                res->bias_prior_from_log ? " (2 x raw RMS)" : " (default)", (double)res->cfg.max_bias_nT,
+                res->bias_bound_from_log ? " (3 x prior)" : " (default)");
+    }
     if (a->jumps > 0) {
         fprintf(out, "\n  bias jumps found: %lu, the last at t = %.1f s of (%.0f, %.0f, %.0f) nT\n",
                 (unsigned long)a->jumps, (double)a->last_jump_t_us * 1e-6, (double)a->last_jump_nT[0],

@@ -192,6 +192,55 @@ static int put_point(hs_store_t *pts, size_t k, const hs_replay_point_t *p)
     return hs_store_append(pts, p);
 }
 
+/* Without --init-sigma / --max-bias: the bias prior at least twice the raw
+ * RMS of |B| - |H| of the log, the bound three times the prior, both capped
+ * (HS_BIAS_PRIOR_CAP_NT), neither below the filter's default. */
+static void bias_prior_from_log(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res)
+{
+    double ss = 0;
+    size_t n = 0;
+    for (size_t k = 0; k < rows->n; ++k) {
+        const hs_log_row_t *row = hs_store_get(rows, k);
+        if (row == NULL) {
+            return;
+        }
+        const double d = hs_norm3(row->b_nT) - row->href_nT;
+        if (isfinite(d)) {
+            ss += d * d;
+            n++;
+        }
+    }
+    res->raw_rms_prior_nT = hs_replay_rms(ss, n);
+    if (!isfinite(res->raw_rms_prior_nT)) {
+        return;
+    }
+    magcal_config_t *c = &res->cfg;
+    /* Only when the defaults cannot hold the bias the raw residual suggests
+     * (twice the raw RMS beyond the default bound): a prior wider than needed
+     * lets a weakly observed log trade the bias against D (the 317-sample
+     * skCube log: final residual 2,950 nT instead of 660 with a 19,800 nT prior). */
+    const double want = HS_BIAS_PRIOR_RAW_FACTOR * res->raw_rms_prior_nT;
+    if (!(want > (double)c->max_bias_nT)) {
+        return;
+    }
+    if (isnan(o->init_bias_sigma_nT)) {
+        double prior = want;
+        prior = prior > HS_BIAS_PRIOR_CAP_NT ? HS_BIAS_PRIOR_CAP_NT : prior;
+        if (prior > (double)c->init_bias_sigma_nT) {
+            c->init_bias_sigma_nT = (magcal_real_t)prior;
+            res->bias_prior_from_log = 1;
+        }
+    }
+    if (isnan(o->max_bias_nT)) {
+        double bound = HS_BIAS_BOUND_FACTOR * (double)c->init_bias_sigma_nT;
+        bound = bound > HS_BIAS_BOUND_FACTOR * HS_BIAS_PRIOR_CAP_NT ? HS_BIAS_BOUND_FACTOR * HS_BIAS_PRIOR_CAP_NT : bound;
+        if (bound > (double)c->max_bias_nT) {
+            c->max_bias_nT = (magcal_real_t)bound;
+            res->bias_bound_from_log = 1;
+        }
+    }
+}
+
 /* Model, configuration, filter and warm start. 0, or HS_EXIT_FILTER. */
 static int setup(run_t *r, const hs_log_t *log)
 {
@@ -207,6 +256,7 @@ static int setup(run_t *r, const hs_log_t *log)
     res->lag = r->o->lag;
     magcal_status_t st = hs_replay_config(r->o, model, &res->cfg);
     if (st == MAGCAL_OK) {
+        bias_prior_from_log(r->o, r->rows, res);
         st = magcal_init(&filt, &res->cfg);
     }
     if (st != MAGCAL_OK) {
@@ -214,11 +264,16 @@ static int setup(run_t *r, const hs_log_t *log)
                 hs_replay_config_option(st));
         return HS_EXIT_FILTER;
     }
-    if (warm_init(&warm, &res->cfg, r->o->warm_start) != 0) {
-        fprintf(r->err, "replay: --warm-start %ld: the batch initialiser refused it\n", r->o->warm_start);
+    long n_warm = r->o->warm_start;
+    if (n_warm == HS_WARM_START_AUTO) {
+        const long half = (long)(r->rows->n / 2);
+        n_warm = half < HS_WARM_START_MIN ? HS_WARM_START_MIN : (half > HS_DEFAULT_WARM_START ? HS_DEFAULT_WARM_START : half);
+    }
+    if (warm_init(&warm, &res->cfg, n_warm) != 0) {
+        fprintf(r->err, "replay: --warm-start %ld: the batch initialiser refused it\n", n_warm);
         return HS_EXIT_FILTER;
     }
-    res->warm_start = warm.on ? r->o->warm_start : 0;
+    res->warm_start = warm.on ? n_warm : 0;
     res->warm_loaded_at_s = NAN;
     res->warm_status = (int)MAGCAL_BATCH_ERR_NOT_SOLVED;
     r->uses_duty = (model != MAGCAL_MODEL_9);
@@ -559,7 +614,7 @@ static int backward_pass(run_t *r)
     magcal_config_t cfg = res->cfg;
     cfg.duty_lag = 0;
     memset(&res->bwd_est, 0, sizeof res->bwd_est);
-    if (magcal_init(&bf, &cfg) != MAGCAL_OK || n == 0 || warm_init(&bw, &cfg, r->o->warm_start) != 0) {
+    if (magcal_init(&bf, &cfg) != MAGCAL_OK || n == 0 || warm_init(&bw, &cfg, res->warm_start) != 0) {
         return 0;
     }
     hs_log_row_t row, before;

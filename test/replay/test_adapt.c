@@ -7,6 +7,8 @@
  *     summary.json model_fit.fits false; with --lag 1: it fits;
  *   - pwm_lag1 with no --lag: lag 1 chosen by likelihood, at most 1
  *     parameter beyond 3 sigma;
+ *   - big_bias (30,000 nT): the prior and bound from the log, the final
+ *     residual within 1.05 x the floor, at most 1 parameter beyond 3 sigma;
  *   - bias_jump: the jumps found are printed and in summary.json adapt. */
 #include <math.h>
 #include <setjmp.h>
@@ -110,6 +112,25 @@ static void test_lag_chosen_by_likelihood(void **state)
     free(text);
 }
 
+/* A 30,000 nT bias in 1,500 samples with the default options: the bias
+ * prior and bound come from the log, the residual is at the floor. */
+static void test_big_bias_prior_from_log(void **state)
+{
+    (void)state;
+    const char *log = generate("big_bias");
+    const char *truth[] = {"--truth", rt_path(g_dir, "big_bias_truth.json"), NULL};
+    char *text;
+    char *json = replay(log, "bigbias", truth, &text);
+    assert_non_null(strstr(text, "bias prior from the log"));
+    assert_true(rt_json_sub(json, "config", "max_bias_nT") > 30000.0);
+    assert_true(rt_json_sub(json, "truth", "beyond_3_sigma") <= 1.0);
+    const double fin = rt_json_sub(json, "residual_rms_nT", "final");
+    const double floor_nT = rt_json_sub(json, "truth", "noise_floor_nT");
+    assert_true(isfinite(fin) && isfinite(floor_nT) && fin <= 1.05 * floor_nT);
+    free(json);
+    free(text);
+}
+
 static void test_bias_jumps_are_reported(void **state)
 {
     (void)state;
@@ -135,6 +156,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_wrong_lag_is_a_misfit),
         cmocka_unit_test(test_lag_chosen_by_likelihood),
+        cmocka_unit_test(test_big_bias_prior_from_log),
         cmocka_unit_test(test_bias_jumps_are_reported),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
