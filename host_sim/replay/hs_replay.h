@@ -174,6 +174,9 @@ typedef struct {
     /* Lag chosen by likelihood (no --lag, a model with duties): the forward
      * run with each lag, -2 log L = sum of log S + nu^2 / S over the
      * innovations (nu^2 / S clipped at HS_LAG_NIS_CLIP), and what each saw. */
+    /* The forward run found bias jumps: the bias is not compared with the
+     * backward run (which ends with the bias before them). */
+    int bias_cmp_skipped;
     int lag_auto;
     double lag_nll[2];
     double lag_filter_llr[2];   /* the filter's lag evidence at the end of each run */

@@ -355,6 +355,7 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     json_adapt(f, res);
     json_model_fit(f, res);
     json_lag_choice(f, res);
+    fprintf(f, "  \"bias_forward_backward_compared\": %s,\n", res->bias_cmp_skipped ? "false" : "true");
     fprintf(f, "  \"bias_prior\": {\"raw_rms_nT\": ");
     hs_json_num(f, res->raw_rms_prior_nT);
     fprintf(f, ", \"sigma_nT\": %g, \"sigma_from_log\": %s, \"bound_nT\": %g, \"bound_from_log\": %s},\n",

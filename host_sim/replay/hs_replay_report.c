@@ -116,7 +116,7 @@ static void why_not(const hs_replay_result_t *res, int i, char *why, size_t size
         n += (size_t)snprintf(why + n, size - n, "%ssigma ~ prior", sep);
         sep = ", ";
     }
-    if (res->fwd_bwd_z[i] > HS_DET_FWD_BWD_Z) {
+    if (res->fwd_bwd_z[i] > HS_DET_FWD_BWD_Z && !(i < 3 && res->bias_cmp_skipped)) {
         n += (size_t)snprintf(why + n, size - n, "%sruns disagree", sep);
         sep = ", ";
     } else if (res->inconsistent[i] && res->sigma_ratio[i] <= HS_DET_NONE_RATIO) {
@@ -220,6 +220,8 @@ static void report_adapt(FILE *out, const hs_replay_result_t *res)
         fprintf(out, "\n  bias jumps found: %lu, the last at t = %.1f s of (%.0f, %.0f, %.0f) nT\n",
                 (unsigned long)a->jumps, (double)a->last_jump_t_us * 1e-6, (double)a->last_jump_nT[0],
                 (double)a->last_jump_nT[1], (double)a->last_jump_nT[2]);
+        fprintf(out, "  (the bias is not compared with the backward run, which ends with the bias before "
+                     "the jumps)\n");
     } else {
         fprintf(out, "\n  bias jumps found: none\n");
     }

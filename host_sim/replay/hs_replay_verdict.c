@@ -128,10 +128,13 @@ static void along_field_verdict(hs_replay_result_t *res)
                 &res->scale_along, &res->scale_along_sigma);
     along_field(&res->bwd_est, res->bwd_cov, res->model, res->mean_dir, &res->bwd_bias_along_nT,
                 &res->bwd_bias_along_sigma_nT, &res->bwd_scale_along, &res->bwd_scale_along_sigma);
+    /* after bias jumps the backward run ends at the start of the log with
+     * the bias before them: their disagreement is the jump, not a doubt */
+    const int skip = res->bias_cmp_skipped;
     res->along_bias_determined =
-        agree(res->bias_along_nT, res->bias_along_sigma_nT, res->bwd_bias_along_nT, res->bwd_bias_along_sigma_nT) &&
+        (skip || agree(res->bias_along_nT, res->bias_along_sigma_nT, res->bwd_bias_along_nT, res->bwd_bias_along_sigma_nT)) &&
         res->bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT &&
-        res->bwd_bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT;
+        (skip || res->bwd_bias_along_sigma_nT < HS_DET_NONE_RATIO * (double)res->cfg.init_bias_sigma_nT);
     res->along_scale_determined =
         agree(res->scale_along, res->scale_along_sigma, res->bwd_scale_along, res->bwd_scale_along_sigma) &&
         res->scale_along_sigma < HS_DET_NONE_RATIO * (double)res->cfg.init_d_sigma &&
@@ -156,6 +159,9 @@ static void parameter_verdicts(hs_replay_result_t *res)
         res->bwd_sigma_ratio[i] = sb / prior_sigma;
         /* agreement with a run that learnt nothing confirms nothing */
         res->inconsistent[i] = res->fwd_bwd_z[i] > HS_DET_FWD_BWD_Z || res->bwd_sigma_ratio[i] > HS_DET_NONE_RATIO;
+        if (i < 3 && res->bias_cmp_skipped) {
+            res->inconsistent[i] = 0; /* the bias before the jumps: see along_field_verdict */
+        }
         res->implausible[i] = res->prior_z[i] > HS_DET_PRIOR_Z;
         res->det[i] = (r > HS_DET_NONE_RATIO || res->inconsistent[i] || res->implausible[i]) ? HS_DET_NONE
                       : (r > HS_DET_WEAK_RATIO)                                                ? HS_DET_WEAK
@@ -165,6 +171,7 @@ static void parameter_verdicts(hs_replay_result_t *res)
 
 void hs_replay_verdicts(hs_replay_result_t *res)
 {
+    res->bias_cmp_skipped = res->have_adapt && res->adapt.jumps > 0;
     along_field_verdict(res);
     parameter_verdicts(res);
     if (res->counters.used == 0) {

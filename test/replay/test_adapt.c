@@ -146,6 +146,13 @@ static void test_bias_jumps_are_reported(void **state)
     assert_non_null(strstr(text, line));
     assert_non_null(strstr(text, "noise learnt: "));
     assert_non_null(strstr(text, "bias drift: "));
+    /* the backward run ends with the bias before the jumps: no "runs disagree" for the bias */
+    assert_non_null(strstr(json, "\"bias_forward_backward_compared\": false"));
+    for (const char *l = strstr(text, "\n    b_"); l != NULL; l = strstr(l + 1, "\n    b_")) {
+        const char *e = strchr(l + 1, '\n');
+        const char *d = strstr(l, "runs disagree");
+        assert_true(d == NULL || (e != NULL && d > e));
+    }
     free(json);
     free(text);
 }
