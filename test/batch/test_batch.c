@@ -190,7 +190,9 @@ static void check_exact(int n)
         sc.noise_nT[i] = 0.0;
     }
     magcal_config_t cfg;
-    batch_config(n, 0.01, 0.0, &cfg);
+    /* 0.5 nT: the configured noise only weights the samples here, and a
+     * float32 filter refuses one below 0.2 nT (4e-6 of field_norm_nT). */
+    batch_config(n, 0.5, 0.0, &cfg);
     magcal_calibration_t cal;
     static magcal_real_t cov[MAX_N * MAX_N];
     assert_int_equal(solve_synth(&sc, &cfg, 2000, &cal, cov), MAGCAL_OK);
