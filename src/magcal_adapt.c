@@ -381,14 +381,17 @@ static void adapt_drift(magcal_adapt_state_t *a, const magcal_config_t *cfg)
     a->bias_q_scale = (q > qmax) ? qmax : ((q < MAGCAL_R(1.0)) ? MAGCAL_R(1.0) : q);
 }
 
-/* Running rate of the bias estimate over the drift window (per s):
- * r += ((b - b_prev) - r dt) / W. */
+/* Running rate of the bias estimate (per s), averaged over T = two drift
+ * windows of seconds: r += dt / (dt + T) ((b - b_prev) / dt - r). */
 static void track_drift_rate(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in)
 {
-    if ((a->flags & HAVE_BIAS_PREV) != 0u && cfg->drift_window != 0u) {
+    if ((a->flags & HAVE_BIAS_PREV) != 0u && cfg->drift_window != 0u && in->dt > MAGCAL_R(0.0)) {
+        /* alpha = dt / (dt + T) keeps the average stable across long gaps */
+        const magcal_real_t horizon = DRIFT_RATE_WINDOWS * (magcal_real_t)cfg->drift_window;
+        const magcal_real_t alpha = in->dt / (in->dt + horizon);
         for (int i = 0; i < 3; ++i) {
-            a->drift_rate[i] += ((in->bias[i] - a->bias_prev[i]) - a->drift_rate[i] * in->dt) /
-                                (DRIFT_RATE_WINDOWS * (magcal_real_t)cfg->drift_window);
+            const magcal_real_t rate = (in->bias[i] - a->bias_prev[i]) / in->dt;
+            a->drift_rate[i] += alpha * (rate - a->drift_rate[i]);
         }
     }
     memcpy(a->bias_prev, in->bias, sizeof(a->bias_prev));
