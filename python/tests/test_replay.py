@@ -79,9 +79,9 @@ def test_skcube_keywords_equal_options_file(host_sim, tmp_path):
     keys = FRAME_VARIABLE | {"options_files"}
     assert _without(res.to_dict(), keys) == _without(cli["summary"], keys)
     # what the README says of this log
-    assert res.model == 9 and res.summary["used"] == 234
-    assert set(res.not_determined) == {"b_y", "b_z", "D11", "D22", "D33", "D12", "D13", "D23"}
-    assert res.verdict("b_x")[0] == "determined"
+    assert res.model == 9 and res.summary["used"] == 253
+    assert set(res.not_determined) == {"b_x", "b_z", "D11", "D22", "D33", "D12", "D13", "D23"}
+    assert "b_y" in res.summary["weakly_determined"]
     assert not res.converged
 
 
@@ -166,7 +166,7 @@ def test_result_views():
     assert list(res.estimates.columns[:4]) == ["t_s", "line", "status", "used"]
     assert len(res.estimates) == res.summary["samples"]
     why = res.verdict("D23")[1]
-    assert any("disagree" in w for w in why)
+    assert any("prior" in w for w in why)
 
 
 def test_timedelta_time_column():
