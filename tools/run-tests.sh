@@ -40,7 +40,8 @@ if want integration; then
   banner "integration: magcal in a firmware build (docs/integration.md): FetchContent, Make, Zephyr and PlatformIO manifests, on QEMU"
   cmake --preset host-release >/dev/null
   cmake --build --preset host-release -j "$JOBS"
-  ctest --preset host-release -N -L integration | grep -q integration_fetchcontent_cortex_m0plus ||
+  # grep without -q reads the whole list: with pipefail, -q could end the pipe early (SIGPIPE)
+  ctest --preset host-release -N -L integration | grep integration_fetchcontent_cortex_m0plus >/dev/null ||
     { echo "integration: the Cortex-M tests are not configured (arm-none-eabi-gcc, qemu-system-arm?)" >&2; exit 1; }
   ctest --preset host-release -j "$JOBS" -L integration --output-on-failure
 fi
