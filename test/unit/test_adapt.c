@@ -117,8 +117,8 @@ static void test_clean_log_raises_nothing(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 8000, -1.0, &o);
-    print_message("clean: jumps %u, spikes %u, mismatch 0x%x, noise scale %.3f, worst z %.2f\n", o.info.jumps,
-                  o.spikes, o.info.mismatch, (double)o.info.noise_scale, o.worst_z);
+    print_message("clean: jumps %u, spikes %u, mismatch 0x%x, noise scale %.3f, worst z %.2f\n", (unsigned)o.info.jumps,
+                  (unsigned)o.spikes, (unsigned)o.info.mismatch, (double)o.info.noise_scale, o.worst_z);
     assert_int_equal(o.info.jumps, 0);
     assert_true(o.spikes <= 2u);
     assert_int_equal(o.info.mismatch, 0);
@@ -142,7 +142,7 @@ static void test_bias_jump_is_followed(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 7000, 4000.0, &o);
-    print_message("jump 800 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f\n", o.info.jumps,
+    print_message("jump 800 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f\n", (unsigned)o.info.jumps,
                   o.t90_s, o.worst_bias_z, o.worst_z);
     assert_true(o.info.jumps >= 1u);
     assert_true((o.flags_or & MAGCAL_FLAG_BIAS_JUMP) != 0u);
@@ -175,8 +175,8 @@ static void test_spikes_rejected(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 8000, -1.0, &o);
-    print_message("spikes: %u spike, %u outlier rejections, worst z %.2f, jumps %u\n", o.spikes, o.outliers,
-                  o.worst_z, o.info.jumps);
+    print_message("spikes: %u spike, %u outlier rejections, worst z %.2f, jumps %u\n", (unsigned)o.spikes, (unsigned)o.outliers,
+                  o.worst_z, (unsigned)o.info.jumps);
     assert_true(o.spikes >= 40u);
     assert_true(o.worst_z < 4.0);
     assert_int_equal(o.info.jumps, 0);
@@ -199,7 +199,7 @@ static void test_noise_scale_learnt(void **state)
     outcome_t o;
     run(&gen, &cfg, 8000, -1.0, &o);
     print_message("noise x2.5: scale %.3f (noise %.0f nT), outliers %u, worst z %.2f\n",
-                  (double)o.info.noise_scale, (double)o.info.noise_nT[0], o.outliers, o.worst_z);
+                  (double)o.info.noise_scale, (double)o.info.noise_nT[0], (unsigned)o.outliers, o.worst_z);
     assert_true(fabs((double)o.info.noise_scale - 2.5) < 0.25);
     assert_true(o.outliers < 40u); /* < 0.5 % */
     /* Consistent to a factor of two in sigma (without the scale: 8.5; the
@@ -221,7 +221,7 @@ static void test_wrong_lag_reported_and_found(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 6000, -1.0, &o);
-    print_message("lag 1 run as lag 0: mismatch 0x%x, evidence %.0f\n", o.info.mismatch, (double)o.info.lag_evidence);
+    print_message("lag 1 run as lag 0: mismatch 0x%x, evidence %.0f\n", (unsigned)o.info.mismatch, (double)o.info.lag_evidence);
     assert_true((o.info.mismatch & MAGCAL_MISFIT_LAG) != 0u);
     assert_true((o.flags_or & MAGCAL_FLAG_MODEL_MISMATCH) != 0u);
     assert_int_equal(o.est.converged, 0);
@@ -229,8 +229,8 @@ static void test_wrong_lag_reported_and_found(void **state)
     synth_init(&gen, &sc);
     cfg.duty_lag = MAGCAL_LAG_AUTO;
     run(&gen, &cfg, 6000, -1.0, &o);
-    print_message("lag auto: lag %u after %u switches, mismatch 0x%x, worst z %.2f\n", o.info.lag,
-                  o.info.lag_switches, o.info.mismatch, o.worst_z);
+    print_message("lag auto: lag %u after %u switches, mismatch 0x%x, worst z %.2f\n", (unsigned)o.info.lag,
+                  (unsigned)o.info.lag_switches, (unsigned)o.info.mismatch, o.worst_z);
     assert_int_equal(o.info.lag, 1);
     assert_int_equal(o.info.mismatch & MAGCAL_MISFIT_LAG, 0);
     assert_true(o.worst_z < 4.0);

@@ -22,6 +22,15 @@
 
 #include <cmocka.h>
 
+/* The floating-point exceptions the kappa test checks; bare-metal C
+ * libraries without an FPU environment define none of them (0: nothing to
+ * check there, the refusal itself is still tested). */
+#if defined(FE_DIVBYZERO) && defined(FE_INVALID)
+#define FP_TRAPS_CHECKED (FE_DIVBYZERO | FE_INVALID)
+#else
+#define FP_TRAPS_CHECKED 0
+#endif
+
 #include "magcal/magcal.h"
 #include "near.h"
 #include "synth.h"
@@ -1634,7 +1643,7 @@ static void test_config_ukf_weights(void **state)
         cfg.ukf_kappa = (magcal_real_t)(-(double)models[k]);
         feclearexcept(FE_ALL_EXCEPT);
         check_init("kappa -n", &cfg, MAGCAL_ERR_CFG_UKF);
-        assert_int_equal(fetestexcept(FE_DIVBYZERO | FE_INVALID), 0);
+        assert_int_equal(fetestexcept(FP_TRAPS_CHECKED), 0);
     }
 }
 
