@@ -8,7 +8,6 @@
 #include <stddef.h>
 #include <string.h>
 
-#include "magcal_float.h"
 #include "magcal_real.h"
 
 /* The reading test compares the reading with its extrapolation from the
@@ -523,17 +522,4 @@ void magcal_adapt_report(const magcal_adapt_state_t *a, const magcal_config_t *c
     info->lag_evidence = a->lag_llr;
     info->autocorr = (a->fit_var > MAGCAL_R(0.0)) ? a->fit_ac / a->fit_var : MAGCAL_R(0.0);
     info->mismatch = magcal_adapt_mismatch(a, cfg);
-}
-
-magcal_status_t magcal_get_adapt(const magcal_filter_t *filt, magcal_adapt_info_t *info)
-{
-    if (filt == NULL || info == NULL) {
-        return MAGCAL_ERR_NULL;
-    }
-    if (!magcal_filter_initialised(filt)) {
-        return MAGCAL_ERR_NOT_INIT;
-    }
-    magcal_adapt_report(&filt->ad, &filt->cfg, info);
-    info->lag = magcal_lag_in_use(filt);
-    return MAGCAL_OK;
 }

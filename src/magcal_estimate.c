@@ -1,10 +1,11 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* Reading and replacing the float filter's estimate: magcal_get_estimate,
- * magcal_get_covariance, magcal_get_counters, magcal_apply, magcal_load,
+ * magcal_get_covariance, magcal_get_counters, magcal_get_adapt, magcal_apply, magcal_load,
  * magcal_load_covariance. */
 #include <stddef.h>
 #include <string.h>
 
+#include "magcal_adapt_int.h"
 #include "magcal_float.h"
 
 magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate_t *est)
@@ -189,5 +190,20 @@ magcal_status_t magcal_load_covariance(magcal_filter_t *filt, const magcal_calib
     }
     memcpy(filt->e.x, x, (size_t)n * sizeof(x[0]));
     magcal_commit_loaded(filt);
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_get_adapt(const magcal_filter_t *filt, magcal_adapt_info_t *info)
+{
+    if (filt == NULL || info == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    /* The self-check state is sealed with the estimate: verified like it. */
+    const magcal_status_t vst = magcal_filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
+    }
+    magcal_adapt_report(&filt->ad, &filt->cfg, info);
+    info->lag = magcal_lag_in_use(filt);
     return MAGCAL_OK;
 }

@@ -335,7 +335,8 @@ magcal_status_t magcal_get_counters(const magcal_filter_t *filt, magcal_counters
  * random walk and drift rate in use, the duty lag in use and the evidence
  * for the other one, and the causes of MAGCAL_FLAG_MODEL_MISMATCH
  * (MAGCAL_MISFIT_*). docs/adaptive.md describes each test.
- * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
+ * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_CORRUPT_CONFIG or
+ *         MAGCAL_ERR_CORRUPT_STATE (a memory upset, as for magcal_get_estimate).
  */
 magcal_status_t magcal_get_adapt(const magcal_filter_t *filt, magcal_adapt_info_t *info);
 
