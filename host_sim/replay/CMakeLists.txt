@@ -22,7 +22,7 @@ add_library(hostsim_replay STATIC
 target_include_directories(hostsim_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # hs_uplink.c frames a float32 magcal_save buffer with the library's own
 # persistence helpers (integer only, part of every flight library).
-target_include_directories(hostsim_replay PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_include_directories(hostsim_replay PRIVATE ${magcal_SOURCE_DIR}/src)
 # hostsim_scenario: the generator's Earth rotation (hs_gmst_rad) for ECI positions
 target_link_libraries(hostsim_replay PUBLIC magcal_f64 magcal_igrf_f64 hostsim_batch hostsim_common hostsim_scenario
   PRIVATE magcal_host_flags)
