@@ -17,9 +17,9 @@
 #define FZ_MAX_OPS 1000
 #define FZ_MAX_STEPS 1000
 #define FZ_N_MAX MAGCAL_MAX_STATES
-#define FZ_KNOWN_FLAGS                                                                                 \
-    (MAGCAL_FLAG_CONVERGED | MAGCAL_FLAG_STEP_SHORTENED | MAGCAL_FLAG_COV_REPAIRED | MAGCAL_FLAG_CAL_VALID | \
-     MAGCAL_FLAG_SEU_RECOVERED | MAGCAL_FLAG_COV_INFLATED)
+/* Every flag the header documents (its X-macro list), so a new flag needs no edit here. */
+#define FZ_FLAG_BIT(f) | (f)
+#define FZ_KNOWN_FLAGS (0u MAGCAL_FLAG_LIST(FZ_FLAG_BIT))
 /* Magnitude beyond which an injected value is "extreme" for the tolerated
  * findings F1 and F5 (docs/reliability.md). */
 #define FZ_HUGE 1e15
