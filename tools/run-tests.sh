@@ -11,7 +11,14 @@ stages=("$@")
 [ ${#stages[@]} -gt 0 ] || stages=(host integration sanitize cross lint misra fuzz coverage python)
 
 want() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
-banner() { printf '\n==== %s ====\n' "$*"; }
+# Each banner closes the previous stage's clock; the summary prints every stage's minutes.
+times=()
+stage_name=""
+stage_t0=$SECONDS
+stage_done() { [ -z "$stage_name" ] || times+=("$stage_name $(( (SECONDS - stage_t0) / 60 )) min $(( (SECONDS - stage_t0) % 60 )) s"); }
+banner() { stage_done; stage_name=${1%%:*}; stage_t0=$SECONDS; printf '\n==== %s ====\n' "$*"; }
+stage_times() { stage_done; stage_name=""; [ ${#times[@]} -eq 0 ] || printf '  %s\n' "${times[@]}"; }
+trap stage_times EXIT   # also after a failing stage
 
 deps=(host)
 want host && deps+=(browser)   # replay_report_browser: report.html in headless chromium
@@ -73,4 +80,4 @@ if want python; then
   banner "python: pip install ./python in a venv, pytest (docs/python.md)"
   tools/run-python.sh test
 fi
-echo "run-tests: all requested stages passed (${stages[*]})"
+echo "run-tests: all requested stages passed (${stages[*]}) in $(( SECONDS / 60 )) min"
