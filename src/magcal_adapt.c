@@ -79,6 +79,7 @@
 #define DEF_FIT_WINDOW 500u
 #define DEF_FIT_LAG_LLR MAGCAL_R(25.0)
 #define DEF_FIT_AUTOCORR MAGCAL_R(0.5)
+#define DEF_STUCK_RUN 10u
 
 /* Their validation limits. */
 #define LIM_JUMP_WINDOW 100000u
@@ -87,12 +88,17 @@
 #define LIM_NOISE_SCALE_MAX MAGCAL_R(100.0)
 #define LIM_LONG_WINDOW 1000000u
 #define LIM_DRIFT_RW_MAX MAGCAL_R(1e4)
+/* A run of one reading is every reading; runs longer than this are no
+ * longer a test. */
+#define LIM_STUCK_RUN_MIN 2u
+#define LIM_STUCK_RUN_MAX 100000u
 
 void magcal_adapt_defaults(magcal_config_t *cfg)
 {
     cfg->jump_window = DEF_JUMP_WINDOW;
     cfg->jump_threshold = DEF_JUMP_THRESHOLD;
     cfg->spike_threshold = DEF_SPIKE_THRESHOLD;
+    cfg->stuck_run = DEF_STUCK_RUN;
     cfg->noise_window = DEF_NOISE_WINDOW;
     cfg->noise_scale_min = DEF_NOISE_SCALE_MIN;
     cfg->noise_scale_max = DEF_NOISE_SCALE_MAX;
@@ -115,6 +121,9 @@ magcal_status_t magcal_adapt_config_check(const magcal_config_t *c)
     }
     if (!magcal_finite(c->spike_threshold) || c->spike_threshold < MAGCAL_R(0.0) ||
         (c->spike_threshold > MAGCAL_R(0.0) && c->spike_threshold < LIM_SPIKE_MIN)) {
+        return MAGCAL_ERR_CFG_ADAPT_SPIKE;
+    }
+    if ((c->stuck_run != 0u && c->stuck_run < LIM_STUCK_RUN_MIN) || c->stuck_run > LIM_STUCK_RUN_MAX) {
         return MAGCAL_ERR_CFG_ADAPT_SPIKE;
     }
     if (c->noise_window > LIM_NOISE_WINDOW || !finite_in(c->noise_scale_min, MAGCAL_R(0.0), MAGCAL_R(1.0)) ||
@@ -158,6 +167,30 @@ void magcal_adapt_restart(magcal_adapt_state_t *a)
 {
     a->n_hist = 0u;
     a->spike_run = 0u;
+}
+
+int magcal_adapt_stuck(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t b_nT[3])
+{
+    if (cfg->stuck_run == 0u) {
+        return 0;
+    }
+    /* Exact equality on purpose: a working sensor's noise changes at least
+     * one component between two samples, a stuck one repeats its bits. */
+    const int same =
+        a->stuck_n > 0u && b_nT[0] == a->stuck_ref[0] && b_nT[1] == a->stuck_ref[1] && b_nT[2] == a->stuck_ref[2];
+    if (!same) {
+        memcpy(a->stuck_ref, b_nT, sizeof(a->stuck_ref));
+        a->stuck_n = 1u;
+        return 0;
+    }
+    if (a->stuck_n < cfg->stuck_run) {
+        a->stuck_n++;
+    }
+    if (a->stuck_n < cfg->stuck_run) {
+        return 0;
+    }
+    magcal_adapt_restart(a);
+    return 1;
 }
 
 void magcal_adapt_loaded(magcal_adapt_state_t *a)

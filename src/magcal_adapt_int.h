@@ -58,6 +58,12 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
                          magcal_real_t max_open, magcal_real_t *open_var);
 
+/* The stuck-sensor test, before the reading test: 1 when b_nT (the raw
+ * reading, nT) completes or continues a run of cfg->stuck_run readings
+ * exactly equal (reject it with MAGCAL_REJ_STUCK; the reading history
+ * restarts), else 0. */
+int magcal_adapt_stuck(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t b_nT[3]);
+
 /* Any discontinuity of the sample stream (time jump, bad input): the
  * reading history restarts. */
 void magcal_adapt_restart(magcal_adapt_state_t *a);

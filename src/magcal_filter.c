@@ -366,9 +366,9 @@ static void apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magca
     }
 }
 
-/* The reading test before the update (MAGCAL_REJ_SPIKE, or a step that
- * opens the bias covariance), the update, and what its innovation tells
- * the self-checks. */
+/* The stuck-sensor and reading tests before the update (MAGCAL_REJ_STUCK,
+ * MAGCAL_REJ_SPIKE, or a step that opens the bias covariance), the update,
+ * and what its innovation tells the self-checks. */
 static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
                                       uint8_t lag, magcal_real_t dt, magcal_result_t *r)
 {
@@ -376,6 +376,9 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     const int settled = f->track.converged != 0u;
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
+    if (magcal_adapt_stuck(&f->ad, &f->cfg, s->b_nT)) {
+        return MAGCAL_REJ_STUCK;
+    }
     /* A reading the calibration maps to (almost) nothing, or beyond the
      * range of the arithmetic, is refused as the update would refuse it,
      * and does not enter the reading history. */

@@ -162,6 +162,14 @@ typedef struct magcal_config {
      *  rejected with MAGCAL_REJ_SPIKE; two consistent ones in a row are a
      *  step of the bias. Default 5; 0 turns the test off. */
     magcal_real_t spike_threshold;
+    /** Stuck-sensor test: a reading that completes a run of stuck_run raw
+     *  readings exactly equal (bit for bit, one after the other among the
+     *  samples that passed the input checks) is rejected with
+     *  MAGCAL_REJ_STUCK, and so is every further one of the run: a real
+     *  sensor's noise moves at least one component between two samples.
+     *  Default 10; 0 turns the test off (a coarsely quantised, quiet sensor
+     *  may need a longer run). */
+    uint32_t stuck_run;
     /** Measurement-noise scale learnt from the innovations over about
      *  noise_window samples, within [noise_scale_min, noise_scale_max] times
      *  the configured noise; the covariance follows it. Defaults 300, 0.5,

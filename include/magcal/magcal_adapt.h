@@ -56,9 +56,11 @@ typedef struct magcal_adapt_state {
     magcal_real_t drift_rate[3]; /* running rate of the bias estimate (per s) */
     magcal_real_t bias_prev[3];
     magcal_real_t last_jump[3]; /* size of the last detected jump (normalised) */
+    magcal_real_t stuck_ref[3]; /* stuck-sensor test: the last raw reading (nT, not normalised: compared bit for bit) */
     int64_t last_jump_t_us;
     uint32_t n_hist;    /* readings in hist (0..3) */
     uint32_t spike_run; /* consecutive flagged readings */
+    uint32_t stuck_n;   /* readings equal to stuck_ref in a row (saturates at stuck_run) */
     uint32_t holdoff;   /* samples before the jump test may fire again */
     uint32_t armed;     /* innovations seen with the state known (converged, or better than one measurement) */
     uint32_t noise_n;   /* innovations the noise scale has seen */

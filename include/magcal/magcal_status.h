@@ -13,7 +13,7 @@
  *
  *   -1 .. -9    call errors (nothing was changed; -4 asks for the configuration again),
  *   -10 .. -39  configuration refused by an init (the name gives the field),
- *   -40 .. -55  sample rejected by a step (the estimate is unchanged),
+ *   -40 .. -59  sample rejected by a step (the estimate is unchanged),
  *   -60 .. -69  refused calibration in magcal_load,
  *   -70 .. -79  refused buffer in save / restore,
  *   -80 .. -89  batch initialiser (magcal_batch.h),
@@ -64,7 +64,7 @@ extern "C" {
     X(MAGCAL_ERR_CFG_CONVERGENCE, -24)     /* a convergence threshold not finite or outside the initial-sigma ranges. */ \
     X(MAGCAL_ERR_CFG_DIVERGENCE, -25)      /* divergence_rejects is 0, or divergence_inflation not finite or below 1. */ \
     X(MAGCAL_ERR_CFG_ADAPT_JUMP, -26)      /* jump_threshold not finite or below 1, or jump_window above 100000. */ \
-    X(MAGCAL_ERR_CFG_ADAPT_SPIKE, -27)     /* spike_threshold not finite, negative, or in (0, 2). */ \
+    X(MAGCAL_ERR_CFG_ADAPT_SPIKE, -27)     /* spike_threshold not finite, negative, or in (0, 2); or stuck_run 1 or above 100000. */ \
     X(MAGCAL_ERR_CFG_ADAPT_NOISE, -28)     /* noise_window above 100000, or noise_scale_min/max not finite or not 0 < min <= 1 <= max <= 100. */ \
     X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000, or drift_rw_max not finite or outside [1, 1e4]. */ \
     X(MAGCAL_ERR_CFG_ADAPT_FIT, -30)       /* fit_window 0 or above 1000000, fit_lag_llr not finite or below 1, or fit_autocorr outside (0, 1]. */ \
@@ -85,6 +85,7 @@ extern "C" {
     X(MAGCAL_REJ_NUMERIC, -53)             /* a non-finite or degenerate intermediate (e.g. corrected field of zero length); the estimate is unchanged (as for every rejection after the input checks, the covariance has grown by the process noise of the elapsed time). */ \
     X(MAGCAL_REJ_SPIKE, -54)               /* the reading is out of family with the three before it (its third difference, the torquer term removed, beyond spike_threshold times its running RMS): a spike; the estimate is unchanged. */ \
     X(MAGCAL_REJ_B_NEAR_ZERO, -55)         /* the raw field magnitude is below 1e-3 times href_min_nT (10 nT by default): a stuck-at-zero or disconnected sensor, not a field. */ \
+    X(MAGCAL_REJ_STUCK, -56)               /* a run of identical raw readings: the sensor is stuck (stuck_run readings in a row exactly equal, this one included; the run's first stuck_run - 1 readings were used); the estimate is unchanged. */ \
     /* magcal_load errors. */ \
     X(MAGCAL_ERR_LOAD_VALUE, -60)          /* a calibration value the model uses is not finite or outside the plausibility bounds. */ \
     X(MAGCAL_ERR_LOAD_SIGMA, -61)          /* a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */ \
@@ -125,7 +126,7 @@ typedef enum magcal_status {
 
 /** The last sample-rejection code: rejections are MAGCAL_REJ_B_NONFINITE
  *  down to this one, contiguous (add a new one after it and move this). */
-#define MAGCAL_REJ_LAST MAGCAL_REJ_B_NEAR_ZERO
+#define MAGCAL_REJ_LAST MAGCAL_REJ_STUCK
 /** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
 #define MAGCAL_REJECT_COUNT 18
 

@@ -143,6 +143,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_REJ_NUMERIC),
     SN(MAGCAL_REJ_SPIKE),
     SN(MAGCAL_REJ_B_NEAR_ZERO),
+    SN(MAGCAL_REJ_STUCK),
     SN(MAGCAL_ERR_LOAD_VALUE),
     SN(MAGCAL_ERR_LOAD_SIGMA),
     SN(MAGCAL_ERR_PERSIST_SPACE),
@@ -1740,6 +1741,80 @@ static void test_stuck_zero(void **state)
     assert_int_equal(c.rejected[magcal_reject_index(MAGCAL_REJ_B_NEAR_ZERO)], 100u);
 }
 
+/* A sensor stuck at a plausible reading (issue 13): 100 readings exactly
+ * equal to a real one, a second apart, on a converged filter. The first
+ * stuck_run - 1 are used like any sample; every later one is
+ * MAGCAL_REJ_STUCK, counted, computes nothing and leaves the estimate bit
+ * for bit; the bias has moved by less than the sensor noise. Readings that
+ * vary slowly (0.01 nT per sample on one axis) are never flagged, nor are
+ * exact repeats with stuck_run 0; stuck_run 1 and above 100000 are refused. */
+#define STUCK_REPEATS 100
+#define SLOW_READINGS 500
+#define SLOW_STEP_NT 0.01
+static void test_stuck_run(void **state)
+{
+    (void)state;
+    master_converged();
+    magcal_sample_t s0, s;
+    magcal_result_t r;
+    fresh_case(&s0);
+    magcal_estimate_t e0, e_run, e1;
+    EXPECT_ST(magcal_get_estimate(&g_work.f, &e0), MAGCAL_OK);
+    assert_true(e0.converged);
+    const int run = (int)g_work.cfg.stuck_run;
+    assert_true(run >= 2 && run < STUCK_REPEATS);
+    s = s0;
+    for (int k = 0; k < STUCK_REPEATS; ++k) {
+        s.t_us += US_PER_S;
+        if (k + 1 < run) {
+            EXPECT_ST(rig_step(&g_work, &s, &r), MAGCAL_OK);
+            EXPECT_ST(magcal_get_estimate(&g_work.f, &e_run), MAGCAL_OK);
+        } else {
+            EXPECT_ST(rig_step(&g_work, &s, &r), MAGCAL_REJ_STUCK);
+            expect_not_computed(&r);
+        }
+    }
+    EXPECT_ST(magcal_get_estimate(&g_work.f, &e1), MAGCAL_OK);
+    assert_true(est_values_equal(&e1, &e_run));
+    assert_true(e1.converged);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs((double)e1.bias_nT[i] - (double)e0.bias_nT[i]) < (double)g_work.cfg.sensor_noise_nT[i]);
+    }
+    magcal_counters_t c;
+    EXPECT_ST(magcal_get_counters(&g_work.f, &c), MAGCAL_OK);
+    assert_int_equal(c.rejected[magcal_reject_index(MAGCAL_REJ_STUCK)], (uint32_t)(STUCK_REPEATS - run + 1));
+
+    /* The sensor recovers, or only drifts slowly: nothing flagged. */
+    for (int k = 0; k < SLOW_READINGS; ++k) {
+        s.t_us += US_PER_S;
+        s.b_nT[0] = (magcal_real_t)((double)s0.b_nT[0] + SLOW_STEP_NT * (double)(k + 1));
+        const magcal_status_t st = rig_step(&g_work, &s, &r);
+        assert_int_not_equal(st, MAGCAL_REJ_STUCK);
+    }
+    EXPECT_ST(magcal_get_counters(&g_work.f, &c), MAGCAL_OK);
+    assert_int_equal(c.rejected[magcal_reject_index(MAGCAL_REJ_STUCK)], (uint32_t)(STUCK_REPEATS - run + 1));
+
+    /* stuck_run 0: the test is off; 1 and beyond the limit are refused. */
+    magcal_config_t cfg = g_work.cfg;
+    cfg.integrity_check = 1u;
+    cfg.stuck_run = 0u;
+    magcal_filter_t f;
+    EXPECT_ST(magcal_init(&f, &cfg), MAGCAL_OK);
+    s = s0;
+    for (int k = 0; k < STUCK_REPEATS; ++k) {
+        s.t_us += US_PER_S;
+        assert_int_not_equal(magcal_step(&f, &s, &r), MAGCAL_REJ_STUCK);
+    }
+    cfg.stuck_run = 1u;
+    EXPECT_ST(magcal_init(&f, &cfg), MAGCAL_ERR_CFG_ADAPT_SPIKE);
+    cfg.stuck_run = 100001u;
+    EXPECT_ST(magcal_init(&f, &cfg), MAGCAL_ERR_CFG_ADAPT_SPIKE);
+    cfg.stuck_run = 100000u;
+    EXPECT_ST(magcal_init(&f, &cfg), MAGCAL_OK);
+    cfg.stuck_run = 2u;
+    EXPECT_ST(magcal_init(&f, &cfg), MAGCAL_OK);
+}
+
 /* ------------------------------------------------------------------------
  * Call errors
  * ------------------------------------------------------------------------ */
@@ -2710,6 +2785,7 @@ int main(void)
         cmocka_unit_test(test_config_model_lag),
         cmocka_unit_test(test_config_ukf_weights),
         cmocka_unit_test(test_stuck_zero),
+        cmocka_unit_test(test_stuck_run),
         cmocka_unit_test(test_float32_noise_floor),
         cmocka_unit_test(test_config_adapt_windows),
         cmocka_unit_test(test_null_pointers),

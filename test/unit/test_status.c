@@ -37,7 +37,7 @@ static const range_t k_ranges[] = {
     {"MAGCAL_ERR_LOAD_", -69, -60},
     {"MAGCAL_ERR_PERSIST_", -79, -70},
     {"MAGCAL_ERR_", -9, -1},
-    {"MAGCAL_REJ_", -55, -40},
+    {"MAGCAL_REJ_", -59, -40},
     {"MAGCAL_BATCH_ERR_", -89, -80},
     {"MAGCAL_IGRF_ERR_", -99, -90},
 };
