@@ -33,6 +33,7 @@
 #define Q31_SHIFT 31
 #define Q8_FROM_Q28 20 /* nT Q8 = x_q28 * N / 2^20 */
 #define DUTY_Q15_TO_Q28 13
+#define DUTY_Q15_SHIFT 15
 #define CONV_SHIFT 20 /* fractional bits of the input conversion gains */
 #define US_PER_S MAGCAL_US_PER_S
 #define POW5_6 15625      /* 10^6 = 2^6 5^6 */
@@ -68,6 +69,17 @@
 #define DEF_CONV_MIN_USED MAGCAL_DEF_CONV_MIN_USED
 #define DEF_DIV_REJECTS MAGCAL_DEF_DIVERGENCE_REJECTS
 #define DEF_DIV_INFLATION ((uint32_t)MAGCAL_DEF_DIVERGENCE_INFLATION)
+/* Self-checks: the float filter's defaults (src/magcal_adapt.c), plus the
+ * stuck-reading run and the mean-NIS limit that stand in for the noise
+ * adaptation the fixed-point filter does not have. */
+#define DEF_SPIKE_THRESHOLD_Q16 (5u * 65536u)
+#define DEF_STUCK_RUN 10u
+#define DEF_JUMP_WINDOW 30u
+#define DEF_JUMP_THRESHOLD_Q16 (40u * 65536u)
+#define DEF_FIT_WINDOW 500u
+#define DEF_FIT_AUTOCORR_Q16 32768u /* 0.5 */
+#define DEF_FIT_NIS_Q16 (3u * 65536u)
+#define DEF_FIT_LAG_LLR_Q16 (25u * 65536u)
 
 /* Validation limits. */
 #define LIM_LSB_Q16_MAX (1000u * 65536u)
@@ -85,6 +97,15 @@
 #define LIM_GAP_MAX_S 1000000u
 #define LIM_INFLATION_MAX 10000u
 #define LIM_ENTRY_Q28 ((int32_t)4 << 28) /* |entry| of I + D - eig I beyond 4: implausible */
+#define LIM_SPIKE_MIN_Q16 (2u * 65536u)
+#define LIM_SPIKE_MAX_Q16 (16u * 65536u) /* c^2 max(mean d3^2, floor) then fits Q48 */
+#define LIM_STUCK_MIN 2u                 /* a run of 1 would refuse every reading */
+#define LIM_STUCK_MAX 100000u
+#define LIM_JUMP_WINDOW_MIN 4u
+#define LIM_JUMP_WINDOW_MAX 256u /* the jump sums and their adjugate fit int64 (docs/fixed-point.md) */
+#define LIM_JUMP_THRESHOLD_MAX_Q16 (10000u * 65536u)
+#define LIM_FIT_WINDOW_MAX 100000u
+#define LIM_FIT_NIS_MAX_Q16 (9u * 65536u) /* the clipped NIS cannot exceed 9 */
 
 #define RANK1_MANT_BITS 29 /* bits of the rotation coefficients in chol_rank1 */
 #define MAX_STEP_HALVINGS 4
@@ -97,6 +118,34 @@ static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {2147483647, 1859
 #define MIN_FIELD_Q28 268435 /* 1e-3 normalised */
 #define MAX_FIELD_Q28 ((int32_t)MAGCAL_Q31_MAX_FIELD_NORMALISED << 28)
 #define MAX_PZZ_Q48 ((int64_t)1 << 54) /* Pzz < 64: sigma_z fits Q28 */
+
+/* Self-checks (the float filter's, src/magcal_adapt.c; docs/adaptive.md).
+ * A raw magnitude below href_min / NEAR_ZERO_PER is a sensor reading zero. */
+#define NEAR_ZERO_PER 1000
+/* The third difference of white noise has 20 sigma^2 per axis. */
+#define D3_NOISE_GAIN 20u
+/* Its running mean square forgets with 1 - 2^-D3_WINDOW_SHIFT (128
+ * samples; the float filter's 100, as a shift). */
+#define D3_WINDOW_SHIFT 7
+/* Spacing changes above 1/DT_TOLERANCE_PER restart the reading history. */
+#define DT_TOLERANCE_PER 100
+/* Deviations are clamped at 4 field norms (Q28) before squaring: three
+ * squares then fit Q56 in an int64. */
+#define DEV_CLAMP_Q28 ((int64_t)1 << 30)
+/* Innovations enter the jump test clipped at 4 sigma, the fit statistics
+ * at 3 sigma (Q24). */
+#define JUMP_CLIP_Q24 ((int32_t)4 << NU_Q)
+#define FIT_CLIP_Q24 ((int32_t)3 << NU_Q)
+/* A term of the lag log-likelihood ratio is clipped at 16 (4 sigma squared, Q24). */
+#define LLR_CLIP_Q24 ((int64_t)16 << NU_Q)
+/* The fit statistics say nothing before this many armed innovations. */
+#define FIT_MIN_SAMPLES 300u
+/* A jump estimate is clamped at 4096 innovation sigmas (Q16), its
+ * determinant must exceed 1/1024 (Q16): below, A is too close to singular
+ * for its Q16 entries. */
+#define JUMP_D_MAX_Q16 ((int64_t)1 << 28)
+#define JUMP_DET_MIN_Q16 64
+#define HAVE_FIT_PREV 0x1u
 
 magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model_t model)
 {
@@ -135,6 +184,14 @@ magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model
     cfg->conv_min_used = DEF_CONV_MIN_USED;
     cfg->divergence_rejects = DEF_DIV_REJECTS;
     cfg->divergence_inflation = DEF_DIV_INFLATION;
+    cfg->spike_threshold_q16 = DEF_SPIKE_THRESHOLD_Q16;
+    cfg->stuck_run = DEF_STUCK_RUN;
+    cfg->jump_window = DEF_JUMP_WINDOW;
+    cfg->jump_threshold_q16 = DEF_JUMP_THRESHOLD_Q16;
+    cfg->fit_window = DEF_FIT_WINDOW;
+    cfg->fit_autocorr_q16 = DEF_FIT_AUTOCORR_Q16;
+    cfg->fit_nis_q16 = DEF_FIT_NIS_Q16;
+    cfg->fit_lag_llr_q16 = DEF_FIT_LAG_LLR_Q16;
     cfg->integrity_check = 1u;
     return magcal_model_valid(model, NMAX) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
@@ -308,6 +365,28 @@ static void resync_var(magcal_q31_filter_t *f)
  * Configuration
  * ------------------------------------------------------------------------ */
 
+/* The self-check settings (the float filter's MAGCAL_ERR_CFG_ADAPT_* codes;
+ * the stuck-reading run is an input check of the reading, as the spike test). */
+static magcal_status_t validate_checks(const magcal_q31_config_t *c)
+{
+    if ((c->spike_threshold_q16 != 0u &&
+         (c->spike_threshold_q16 < LIM_SPIKE_MIN_Q16 || c->spike_threshold_q16 > LIM_SPIKE_MAX_Q16)) ||
+        (c->stuck_run != 0u && (c->stuck_run < LIM_STUCK_MIN || c->stuck_run > LIM_STUCK_MAX))) {
+        return MAGCAL_ERR_CFG_ADAPT_SPIKE;
+    }
+    if ((c->jump_window != 0u && (c->jump_window < LIM_JUMP_WINDOW_MIN || c->jump_window > LIM_JUMP_WINDOW_MAX)) ||
+        c->jump_threshold_q16 < (uint32_t)Q16_ONE || c->jump_threshold_q16 > LIM_JUMP_THRESHOLD_MAX_Q16) {
+        return MAGCAL_ERR_CFG_ADAPT_JUMP;
+    }
+    if (c->fit_window == 0u || c->fit_window > LIM_FIT_WINDOW_MAX || c->fit_autocorr_q16 == 0u ||
+        c->fit_autocorr_q16 > (uint32_t)Q16_ONE ||
+        (c->fit_nis_q16 != 0u && (c->fit_nis_q16 <= (uint32_t)Q16_ONE || c->fit_nis_q16 >= LIM_FIT_NIS_MAX_Q16)) ||
+        c->fit_lag_llr_q16 < (uint32_t)Q16_ONE || c->fit_lag_llr_q16 > LIM_JUMP_THRESHOLD_MAX_Q16) {
+        return MAGCAL_ERR_CFG_ADAPT_FIT;
+    }
+    return MAGCAL_OK;
+}
+
 static magcal_status_t validate_config(const magcal_q31_config_t *c)
 {
     if (!magcal_model_valid(c->model, NMAX)) {
@@ -376,13 +455,19 @@ static magcal_status_t validate_config(const magcal_q31_config_t *c)
     if (c->divergence_rejects == 0u || c->divergence_inflation < 1u || c->divergence_inflation > LIM_INFLATION_MAX) {
         return MAGCAL_ERR_CFG_DIVERGENCE;
     }
-    return MAGCAL_OK;
+    return validate_checks(c);
 }
 
 /* Scaled random-walk variance per second (rw / s0)^2 in Q62 from the ratio in Q31. */
 static int64_t sq_q62(int32_t r_q31)
 {
     return (int64_t)r_q31 * (int64_t)r_q31;
+}
+
+/* Forgetting factor 1 - 1/w of a window of w samples, Q31 (0 for w = 0). */
+static int32_t forgetting_q31(uint32_t w)
+{
+    return (w == 0u) ? 0 : (int32_t)(((uint64_t)1 << Q31_SHIFT) - (((uint64_t)1 << Q31_SHIFT) + w / 2u) / w);
 }
 
 /* Constants derived from the configuration. 0, or -1 if gamma s0 does not fit Q28. */
@@ -449,6 +534,17 @@ static int derive(magcal_q31_filter_t *f)
     f->k.eig_min_q28 = (int32_t)(c->eig_min_q30 >> 2);
     f->k.eig_max_q28 = (int32_t)(c->eig_max_q30 >> 2);
     f->k.gate_q48 = (uint64_t)c->gate_nis_q16 << 32;
+    {
+        /* |B| < 1e-3 href_min (the float filter's rule, src/magcal_sample.c) */
+        const int64_t lim = (((int64_t)c->href_min_nT << Q28_SHIFT) / NEAR_ZERO_PER) / norm;
+        f->k.near_zero_q56 = (uint64_t)(lim * lim);
+    }
+    f->k.d3_floor_q48 =
+        (uint64_t)D3_NOISE_GAIN * (uint64_t)(f->k.noise_var_q48[0] + f->k.noise_var_q48[1] + f->k.noise_var_q48[2]);
+    f->k.spike_c2_q16 = (uint32_t)(((uint64_t)c->spike_threshold_q16 * c->spike_threshold_q16) >> 16);
+    f->k.jump_lambda_q31 = forgetting_q31(c->jump_window);
+    f->k.fit_lambda_q31 = forgetting_q31(c->fit_window);
+    f->k.jump_threshold_q16 = c->jump_threshold_q16;
     return bad ? -1 : 0;
 }
 
@@ -477,6 +573,7 @@ static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
     }
     magcal_sum_add(out, f->var_q58, (size_t)n * sizeof(f->var_q58[0]));
     magcal_sum_add(out, f->prev_duty_q15, sizeof(f->prev_duty_q15));
+    magcal_sum_add(out, &f->ad, sizeof(f->ad));
 }
 
 static void sum_checkpoint(const magcal_q31_filter_t *f, uint32_t out[2])
@@ -552,6 +649,7 @@ static void start(magcal_q31_filter_t *f)
     memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
     memset(&f->checkpoint, 0, sizeof(f->checkpoint));
     f->pn_acc_us = 0;
+    memset(&f->ad, 0, sizeof(f->ad));
     magcal_track_start(&f->track);
     seal_state(f);
 }
@@ -800,10 +898,21 @@ static int counts_valid(const magcal_q31_filter_t *f, const int32_t b[3])
     return 1;
 }
 
-static magcal_status_t check_sample(const magcal_q31_filter_t *f, const magcal_q31_sample_t *s)
+/* b: the reading in Q28 (valid once the counts are in range). */
+static magcal_status_t check_sample(const magcal_q31_filter_t *f, const magcal_q31_sample_t *s, const int32_t b[3])
 {
     if (!counts_valid(f, s->b_counts)) {
         return MAGCAL_REJ_B_RANGE;
+    }
+    {
+        /* |B|^2 < (1e-3 href_min)^2 in Q56 (|b_i| <= 2: no overflow) */
+        uint64_t m2 = 0u;
+        for (int i = 0; i < 3; ++i) {
+            m2 += (uint64_t)magcal_q31_lmul(b[i], b[i]);
+        }
+        if (m2 < f->k.near_zero_q56) {
+            return MAGCAL_REJ_B_NEAR_ZERO;
+        }
     }
     if (s->href_nT_q8 < ((uint64_t)f->cfg.href_min_nT << 8) || s->href_nT_q8 > ((uint64_t)f->cfg.href_max_nT << 8)) {
         return MAGCAL_REJ_HREF_RANGE;
@@ -883,6 +992,18 @@ static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const 
     return 0;
 }
 
+/* One computed innovation, as the self-checks see it. */
+typedef struct {
+    int32_t e_q30[3];    /* unit direction of the corrected field */
+    int32_t nut_q24;     /* nu / sigma_z */
+    int32_t sz_q28;      /* sigma_z */
+    int64_t pzz_q48;     /* sigma_z^2 */
+    int64_t hph_q48;     /* the part of it from the state's uncertainty */
+    int32_t nut_alt_q24; /* nu / sigma_z with the other lag's duty (if have_alt) */
+    int have_alt;
+    int valid;
+} innov_t;
+
 /* The unscented update of the float filter (src/magcal_filter.c, update()) in the
  * square-root form:
  *   sigma points x +/- gamma s0_i L~_ij, dz_j+/- = |y0 +/- dy_j| - |y0|
@@ -892,9 +1013,13 @@ static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const 
  *   w_i = Wi gamma sum_j L~_ij (dz_j+ - dz_j-) / sigma_z  (= Pxz~_i / sigma_z),
  *   x_i += s s0_i w_i nu~ (s = 1, 1/2, ... to stay plausible),
  *   L~ L~^T -= (2 s - s^2) w w^T  (rank-1 downdate).
- * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2 + (rel |H|)^2. */
-static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const int32_t u[3], int32_t href_q28,
-                              magcal_q31_result_t *r)
+ * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2 + (rel |H|)^2.
+ * *ai receives the innovation for the self-checks (valid once it exists,
+ * also for an outlier), and with the other lag's duty u_alt (Q28, NULL if
+ * none) nu_alt = nu + |y0| - |y_alt| (the same sigma-point correction),
+ * computed only where u_alt differs from u. */
+static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const int32_t u[3], const int32_t *u_alt,
+                              int32_t href_q28, innov_t *ai, magcal_q31_result_t *r)
 {
     const int n = (int)f->k.n;
     const int32_t *L = f->L_q31;
@@ -939,6 +1064,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     }
     int64_t pzz = magcal_q31_mul64(se, f->k.wi_q31, Q31_SHIFT);
     pzz += (((int64_t)dzhat * dzhat) >> 24) * f->k.wc0_q16; /* Q32 x Q16 */
+    ai->hph_q48 = pzz;
     {
         /* R: unit vector e = y0 / |y0| (Q30), sum e_i^2 sigma_i^2 */
         magcal_q31_recip_t rz;
@@ -946,6 +1072,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         for (int i = 0; i < 3; ++i) {
             const int32_t e = magcal_q31_div(y0[i], &rz, Q30_SHIFT);
             const int32_t e2 = magcal_q31_mul(e, e, 29); /* Q31 */
+            ai->e_q30[i] = e;
             pzz += magcal_q31_mul64(f->k.noise_var_q48[i], e2, Q31_SHIFT);
         }
         pzz += f->k.ref_var_q48;
@@ -967,6 +1094,20 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     const uint64_t nis_q48 = (uint64_t)((int64_t)nut * nut);
     r->innovation_nT_q8 = q28_to_nt_q8(nu, f->cfg.field_norm_nT);
     r->nis_q16 = (nis_q48 >> 32) > UINT32_MAX ? UINT32_MAX : (uint32_t)(nis_q48 >> 32);
+    ai->nut_q24 = nut;
+    ai->sz_q28 = sz;
+    ai->pzz_q48 = pzz;
+    ai->valid = 1;
+    if (u_alt != NULL) {
+        ai->have_alt = 1;
+        ai->nut_alt_q24 = nut;
+        if (u_alt[0] != u[0] || u_alt[1] != u[1] || u_alt[2] != u[2]) {
+            int32_t ya[3];
+            const int32_t za = (corrected_field(f->x_q28, n, 1, b, u_alt, ya) == 0) ? norm3_q28(ya, zero3, 1) : -1;
+            ai->have_alt = (za >= 0);
+            ai->nut_alt_q24 = magcal_q31_add(nut, magcal_q31_div(z0 - za, &rsz, NU_Q));
+        }
+    }
     if (nut == INT32_MAX || nut == INT32_MIN || nis_q48 > f->k.gate_q48) {
         return MAGCAL_REJ_OUTLIER;
     }
@@ -1019,6 +1160,426 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     }
     memcpy(f->x_q28, f->cand_q28, (size_t)n * sizeof(f->x_q28[0]));
     return MAGCAL_OK;
+}
+
+/* ------------------------------------------------------------------------
+ * Self-checks: reading (spike) test, bias-jump test, model fit
+ * (the float filter's, src/magcal_adapt.c; docs/adaptive.md)
+ * ------------------------------------------------------------------------ */
+
+/* v * f / 2^16 for f_q16 < 2^32, saturated at UINT64_MAX. */
+static uint64_t scale_u64_q16(uint64_t v, uint32_t f_q16)
+{
+    const uint64_t hi = v >> 16;
+    if (f_q16 != 0u && hi > UINT64_MAX / f_q16) {
+        return UINT64_MAX;
+    }
+    return hi * f_q16 + (((v & 0xFFFFu) * f_q16) >> 16);
+}
+
+static int32_t clip32(int32_t v, int32_t lim)
+{
+    return (v > lim) ? lim : ((v < -lim) ? -lim : v);
+}
+
+static int64_t clamp64(int64_t v, int64_t lim)
+{
+    return (v > lim) ? lim : ((v < -lim) ? -lim : v);
+}
+
+/* |v|^2 in Q48 of three Q28 components (each below DEV_CLAMP_Q28). */
+static uint64_t sq3_q48(const int64_t v[3])
+{
+    uint64_t s = 0u;
+    for (int i = 0; i < 3; ++i) {
+        s += (uint64_t)(v[i] * v[i]) >> 8;
+    }
+    return s;
+}
+
+/* P~_bb += min(sd^2 / s0_b^2, 1 - P~_bb) on each bias axis (sd normalised,
+ * Q28): one rank-1 update per axis with v = sqrt(that) e_i, as the process
+ * noise is added, so the bias variances open up to the initial ones and
+ * no further (the factor stays in Q31). */
+static void open_bias(magcal_q31_filter_t *f, int64_t sd_q28)
+{
+    const uint64_t one_q58 = (uint64_t)1 << 58;
+    int32_t *v = f->w_q31; /* workspace, free outside the update */
+    if (sd_q28 <= 0) {
+        return;
+    }
+    for (int i = IDX_B; i < IDX_B + N_BIAS; ++i) {
+        const int64_t s0 = f->k.s0_q31[i];
+        /* r = sd / s0, Q31 (sd in Q31 is sd_q28 2^3) */
+        const uint64_t r =
+            (sd_q28 >= (s0 >> 3)) ? (uint64_t)INT32_MAX : (uint64_t)ratio_q31((uint64_t)sd_q28 << 3, (uint64_t)s0);
+        const uint64_t var = scaled_var_q58(f, i);
+        if (var >= one_q58) {
+            continue;
+        }
+        uint64_t inc = (r * r) >> 4;
+        if (inc > one_q58 - var) {
+            inc = one_q58 - var;
+        }
+        const uint32_t sq = magcal_q31_isqrt64(inc << 4);
+        if (sq == 0u) {
+            continue;
+        }
+        memset(v, 0, sizeof(f->w_q31));
+        v[i] = (sq > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)sq;
+        if (chol_rank1(f, v, i, 1) != 0) {
+            repair_covariance(f);
+            return;
+        }
+    }
+    resync_var(f);
+}
+
+/* Any discontinuity of the sample stream: the reading history restarts. */
+static void reading_restart(magcal_q31_filter_t *f)
+{
+    f->ad.n_hist = 0u;
+    f->ad.spike_run = 0u;
+}
+
+static void push_reading(magcal_q31_filter_t *f, const int32_t y[3], const int32_t u[3])
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    memmove(a->hist_q28[1], a->hist_q28[0], 2u * sizeof(a->hist_q28[0]));
+    memmove(a->hist_u_q15[1], a->hist_u_q15[0], 2u * sizeof(a->hist_u_q15[0]));
+    memcpy(a->hist_q28[0], y, sizeof(a->hist_q28[0]));
+    memcpy(a->hist_u_q15[0], u, sizeof(a->hist_u_q15[0]));
+    if (a->n_hist < 3u) {
+        a->n_hist++;
+    }
+}
+
+/* A bias jump was found: count it, keep its size and time, and let the
+ * jump test start a new window after a hold-off. */
+static void note_jump(magcal_q31_filter_t *f, const int64_t d_q28[3], int64_t t_us)
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    for (int i = 0; i < 3; ++i) {
+        a->last_jump_q28[i] = magcal_q31_sat32(d_q28[i]);
+    }
+    a->last_jump_t_us = t_us;
+    a->jumps++;
+    a->holdoff = f->cfg.jump_window;
+    memset(a->jump_A_q16, 0, sizeof(a->jump_A_q16));
+    memset(a->jump_g_q16, 0, sizeof(a->jump_g_q16));
+}
+
+/* Outcome of the reading test. */
+#define READING_OK 0
+#define READING_SPIKE 1
+#define READING_STEP 2
+
+/* The reading test before the update (as magcal_adapt_reading): the third
+ * difference d3 = y - (3 h0 - 3 h1 + h2) - K (u - (3 u0 - 3 u1 + u2)) of
+ * the raw reading y (Q28) against the three before it, the torquer term
+ * only when k (the full K, Q28, row by row) is given, otherwise armed only
+ * where the duties u (Q15) did not change; a spike if
+ * |d3|^2 > c^2 max(mean |d3|^2, 20 sum sigma^2). The reading after a spike
+ * with the same deviation again is a step of the bias: its variance opens
+ * by a quarter of the step's squared size (*open_var, Q48). */
+static int reading_test(magcal_q31_filter_t *f, const int32_t y[3], const int32_t u[3], const int32_t *k, int64_t dt_us,
+                        uint64_t *open_var)
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    int64_t dt_dev = dt_us - a->hist_dt_us;
+    dt_dev = (dt_dev < 0) ? -dt_dev : dt_dev;
+    if (a->n_hist == 0u || dt_dev * DT_TOLERANCE_PER > a->hist_dt_us) {
+        reading_restart(f);
+        a->hist_dt_us = dt_us;
+        push_reading(f, y, u);
+        return READING_OK;
+    }
+    if (a->n_hist < 3u || f->cfg.spike_threshold_q16 == 0u) {
+        push_reading(f, y, u);
+        return READING_OK;
+    }
+    int same_duty = 1;
+    for (int j = 0; j < 3; ++j) {
+        for (int i = 0; i < 3; ++i) {
+            same_duty &= (a->hist_u_q15[j][i] == u[i]);
+        }
+    }
+    const int armed = (k != NULL) || same_duty;
+    int64_t du[3], dev[3];
+    int32_t pred[3];
+    for (int i = 0; i < 3; ++i) {
+        const int64_t p = 3 * (int64_t)a->hist_q28[0][i] - 3 * (int64_t)a->hist_q28[1][i] + a->hist_q28[2][i];
+        pred[i] = magcal_q31_sat32(p);
+        du[i] =
+            (int64_t)u[i] - (3 * (int64_t)a->hist_u_q15[0][i] - 3 * (int64_t)a->hist_u_q15[1][i] + a->hist_u_q15[2][i]);
+        dev[i] = (int64_t)y[i] - p;
+    }
+    for (int i = 0; (k != NULL) && i < 3; ++i) {
+        /* K (Q28) du (Q15, |du| <= 8): Q43 -> Q28 */
+        int64_t kdu = 0;
+        for (int j = 0; j < 3; ++j) {
+            kdu += (int64_t)k[3 * i + j] * du[j];
+        }
+        dev[i] -= magcal_q31_rshift64(kdu, DUTY_Q15_SHIFT);
+    }
+    for (int i = 0; i < 3; ++i) {
+        dev[i] = clamp64(dev[i], DEV_CLAMP_Q28);
+    }
+    const uint64_t m = sq3_q48(dev);
+    const uint64_t ms = (uint64_t)a->d3_ms_q48;
+    const uint64_t thr = scale_u64_q16((ms > f->k.d3_floor_q48) ? ms : f->k.d3_floor_q48, f->k.spike_c2_q16);
+    const int after_spike = a->spike_run != 0u;
+    a->spike_run = 0u;
+    if (!after_spike) {
+        if (!(armed && m > thr)) {
+            if (armed) {
+                /* mean += (m - mean) / 128 */
+                a->d3_ms_q48 += ((int64_t)m - a->d3_ms_q48) >> D3_WINDOW_SHIFT;
+            }
+            push_reading(f, y, u);
+            return READING_OK;
+        }
+        /* Out of family: reject it; the history keeps the extrapolation. */
+        for (int i = 0; i < 3; ++i) {
+            a->spike_dev_q28[i] = (int32_t)dev[i];
+        }
+        a->spike_run = 1u;
+        push_reading(f, pred, u);
+        return READING_SPIKE;
+    }
+    /* The sample after a rejected one: the same deviation again means the
+     * reading moved and stayed (a step of the bias), anything else that the
+     * rejected one was a spike; the history restarts from this reading. */
+    int64_t diff[3], first[3], mid[3];
+    for (int i = 0; i < 3; ++i) {
+        first[i] = a->spike_dev_q28[i];
+        diff[i] = clamp64(dev[i] - first[i], DEV_CLAMP_Q28);
+        mid[i] = (dev[i] + first[i]) / 2;
+    }
+    const uint64_t dd = sq3_q48(diff);
+    const uint64_t m_first = sq3_q48(first);
+    const int step = armed && m > thr && dd < thr && dd < (m_first >> 2);
+    reading_restart(f);
+    a->hist_dt_us = dt_us;
+    push_reading(f, y, u);
+    if (!step) {
+        return READING_OK;
+    }
+    *open_var = ((m < m_first) ? m : m_first) >> 2;
+    note_jump(f, mid, 0);
+    return READING_STEP;
+}
+
+/* The likelihood ratio of a bias offset delta from the innovations
+ * nu_k = -e_k^T delta + w_k, normalised by their sigma (x_k = nu_k /
+ * sigma_k, clipped at 4): with A = sum lam^j e e^T, g = -sum lam^j e x,
+ * the offset in sigmas is d = A^-1 g and T = g^T A^-1 g (chi-square, 3
+ * dof, when there is none). A^-1 = adj(A) / det(A), so the test
+ * T > threshold is g^T adj(A) g > threshold det(A): no division per step.
+ * Q16 entries (|A_ij| <= w <= 256, |g_i| <= 4 w): cofactors below 2^33,
+ * det below 2^41, adj(A) g below 2^44, all in int64. Returns 1 on a jump,
+ * with d (Q16, clamped) and tr(A^-1) (Q16). */
+static int jump_test(const struct magcal_q31_adapt *a, uint32_t thr_q16, int64_t d_q16[3], int64_t *tr_q16)
+{
+    const int64_t A0 = a->jump_A_q16[0], A1 = a->jump_A_q16[1], A2 = a->jump_A_q16[2];
+    const int64_t A3 = a->jump_A_q16[3], A4 = a->jump_A_q16[4], A5 = a->jump_A_q16[5];
+    const int64_t c11 = magcal_q31_rshift64(A1 * A2 - A5 * A5, 16);
+    const int64_t c22 = magcal_q31_rshift64(A0 * A2 - A4 * A4, 16);
+    const int64_t c33 = magcal_q31_rshift64(A0 * A1 - A3 * A3, 16);
+    const int64_t c12 = magcal_q31_rshift64(A4 * A5 - A3 * A2, 16);
+    const int64_t c13 = magcal_q31_rshift64(A3 * A5 - A4 * A1, 16);
+    const int64_t c23 = magcal_q31_rshift64(A4 * A3 - A0 * A5, 16);
+    const int64_t det = magcal_q31_rshift64(A0 * c11 + A3 * c12 + A4 * c13, 16);
+    if (A0 <= 0 || c11 <= 0 || det < JUMP_DET_MIN_Q16) {
+        return 0;
+    }
+    const int64_t g0 = a->jump_g_q16[0], g1 = a->jump_g_q16[1], g2 = a->jump_g_q16[2];
+    const int64_t ag[3] = {magcal_q31_rshift64(c11 * g0 + c12 * g1 + c13 * g2, 16),
+                           magcal_q31_rshift64(c12 * g0 + c22 * g1 + c23 * g2, 16),
+                           magcal_q31_rshift64(c13 * g0 + c23 * g1 + c33 * g2, 16)};
+    const int64_t q = magcal_q31_mul64(ag[0], (int32_t)g0, 16) + magcal_q31_mul64(ag[1], (int32_t)g1, 16) +
+                      magcal_q31_mul64(ag[2], (int32_t)g2, 16);
+    if (q <= magcal_q31_mul64(det, (int32_t)thr_q16, 16)) {
+        return 0;
+    }
+    /* d = adj(A) g / det and tr(A^-1), with det brought below 2^31 first
+     * (the same shift on the numerators) and |d| clamped. */
+    const int sh = magcal_q31_bitlen((uint32_t)(det >> 31));
+    const int64_t dn = det >> sh;
+    for (int i = 0; i < 3; ++i) {
+        const int64_t num = magcal_q31_rshift64(ag[i], sh);
+        d_q16[i] = (num >= (JUMP_D_MAX_Q16 >> 16) * dn || -num >= (JUMP_D_MAX_Q16 >> 16) * dn)
+                       ? ((num > 0) ? JUMP_D_MAX_Q16 : -JUMP_D_MAX_Q16)
+                       : (num * Q16_ONE) / dn;
+    }
+    const int64_t tn = magcal_q31_rshift64(c11 + c22 + c33, sh);
+    *tr_q16 = (tn >= (JUMP_D_MAX_Q16 >> 16) * dn) ? JUMP_D_MAX_Q16 : (tn * Q16_ONE) / dn;
+    return 1;
+}
+
+/* After an innovation (used or gated): the jump sums, the fit statistics
+ * and, once converged, the jump test; a jump opens the bias variance by
+ * 2 |d|^2 + tr(A^-1) (in innovation variances) on every axis, as the float
+ * filter (the direction is left to the filter). */
+static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int settled, int64_t t_us,
+                             magcal_q31_result_t *r)
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    if (f->cfg.jump_window != 0u) {
+        /* A = lam A + e e^T (Q60 -> Q16), g = lam g - e x (Q54 -> Q16) */
+        const int32_t lam = f->k.jump_lambda_q31;
+        const int32_t *e = in->e_q30;
+        const int32_t x = clip32(in->nut_q24, JUMP_CLIP_Q24);
+        static const uint8_t pair[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+        for (int i = 0; i < 6; ++i) {
+            const int64_t ee = magcal_q31_rshift64(magcal_q31_lmul(e[pair[i][0]], e[pair[i][1]]), 44);
+            a->jump_A_q16[i] = magcal_q31_sat32((int64_t)magcal_q31_mul(a->jump_A_q16[i], lam, Q31_SHIFT) + ee);
+        }
+        for (int i = 0; i < 3; ++i) {
+            const int64_t ex = magcal_q31_rshift64(magcal_q31_lmul(e[i], x), 38);
+            a->jump_g_q16[i] = magcal_q31_sat32((int64_t)magcal_q31_mul(a->jump_g_q16[i], lam, Q31_SHIFT) - ex);
+        }
+    }
+    /* The fit statistics mean something once the state is known better
+     * than one measurement tells it (Pzz - R < R). */
+    if (!settled && !(2 * in->hph_q48 < in->pzz_q48)) {
+        return;
+    }
+    if (a->armed < UINT32_MAX) {
+        a->armed++;
+    }
+    {
+        /* lag-one correlation sum x_k x_k-1 / sum x_k^2 and the mean x^2,
+         * x clipped at 3, forgetting 1 - 1/fit_window */
+        const int32_t lam = f->k.fit_lambda_q31;
+        const int32_t x = clip32(in->nut_q24, FIT_CLIP_Q24);
+        if ((a->flags & HAVE_FIT_PREV) != 0u) {
+            a->fit_ac_q24 = magcal_q31_mul64(a->fit_ac_q24, lam, Q31_SHIFT) +
+                            magcal_q31_rshift64(magcal_q31_lmul(x, a->fit_prev_q24), NU_Q);
+        }
+        a->fit_var_q24 =
+            magcal_q31_mul64(a->fit_var_q24, lam, Q31_SHIFT) + magcal_q31_rshift64(magcal_q31_lmul(x, x), NU_Q);
+        a->fit_w_q24 = magcal_q31_mul64(a->fit_w_q24, lam, Q31_SHIFT) + ((int64_t)1 << NU_Q);
+        a->fit_prev_q24 = x;
+        a->flags |= HAVE_FIT_PREV;
+        if (in->have_alt) {
+            /* sum (nu^2 - nu_alt^2) / s, each term clipped at 16 */
+            const int64_t term = magcal_q31_rshift64(
+                magcal_q31_lmul(in->nut_q24, in->nut_q24) - magcal_q31_lmul(in->nut_alt_q24, in->nut_alt_q24), NU_Q);
+            a->lag_llr_q24 = magcal_q31_mul64(a->lag_llr_q24, lam, Q31_SHIFT) + clamp64(term, LLR_CLIP_Q24);
+        }
+    }
+    if (!settled || f->cfg.jump_window == 0u) {
+        return;
+    }
+    if (a->holdoff > 0u) {
+        a->holdoff--;
+        return;
+    }
+    int64_t d[3], tr;
+    if (!jump_test(a, f->k.jump_threshold_q16, d, &tr)) {
+        return;
+    }
+    /* open by sd = sqrt(2 |d|^2 + tr) sigma_z; the jump is d sigma_z */
+    const int64_t dd = magcal_q31_rshift64(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], 16);
+    const uint32_t sf = magcal_q31_isqrt64((uint64_t)(2 * dd + tr) << 16); /* Q16 */
+    const int64_t sd = magcal_q31_rshift64((int64_t)sf * in->sz_q28, 16);
+    int64_t jump_q28[3];
+    for (int i = 0; i < 3; ++i) {
+        jump_q28[i] = magcal_q31_rshift64(d[i] * in->sz_q28, 16);
+    }
+    open_bias(f, sd);
+    note_jump(f, jump_q28, t_us);
+    r->flags |= MAGCAL_FLAG_BIAS_JUMP;
+}
+
+/* MAGCAL_Q31_MISFIT_* bits for the present fit statistics. */
+static uint32_t misfit(const magcal_q31_filter_t *f)
+{
+    const struct magcal_q31_adapt *a = &f->ad;
+    uint32_t m = 0u;
+    if (a->armed < FIT_MIN_SAMPLES) {
+        return 0u;
+    }
+    if (a->lag_llr_q24 > ((int64_t)f->cfg.fit_lag_llr_q16 << (NU_Q - 16))) {
+        m |= MAGCAL_Q31_MISFIT_LAG;
+    }
+    if (a->fit_var_q24 > 0 && a->fit_ac_q24 > magcal_q31_mul64(a->fit_var_q24, (int32_t)f->cfg.fit_autocorr_q16, 16)) {
+        m |= MAGCAL_Q31_MISFIT_CORRELATED;
+    }
+    if (f->cfg.fit_nis_q16 != 0u && a->fit_var_q24 > magcal_q31_mul64(a->fit_w_q24, (int32_t)f->cfg.fit_nis_q16, 16)) {
+        m |= MAGCAL_Q31_MISFIT_NOISE;
+    }
+    return m;
+}
+
+/* A run of identical raw readings: 1 once it is stuck_run long. Every
+ * reading that reaches the sample checks counts. */
+static int stuck_reading(magcal_q31_filter_t *f, const int32_t c[3])
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    if (f->cfg.stuck_run == 0u) {
+        return 0;
+    }
+    if (a->stuck_n > 0u && c[0] == a->stuck_counts[0] && c[1] == a->stuck_counts[1] && c[2] == a->stuck_counts[2]) {
+        if (a->stuck_n < f->cfg.stuck_run) {
+            a->stuck_n++;
+        }
+    } else {
+        memcpy(a->stuck_counts, c, sizeof(a->stuck_counts));
+        a->stuck_n = 1u;
+    }
+    return a->stuck_n >= f->cfg.stuck_run;
+}
+
+/* The reading test (MAGCAL_REJ_SPIKE, or a step that opens the bias
+ * covariance), the update, and what its innovation tells the self-checks. */
+static magcal_status_t checked_update(magcal_q31_filter_t *f, const magcal_q31_sample_t *s, const int32_t b[3],
+                                      const int32_t u[3], int64_t dt_us, magcal_q31_result_t *r)
+{
+    const int n = (int)f->k.n;
+    const int settled = f->track.converged != 0u;
+    /* The duty that acted (the lag applied) tells the test when the
+     * torquer field changed, whether or not the model has terms for it. */
+    const int32_t zero3[3] = {0, 0, 0};
+    const int32_t *commanded = zero3;
+    if (f->cfg.duty_lag == 0u && duty_valid(s->duty_q15)) {
+        commanded = s->duty_q15;
+    } else if (f->cfg.duty_lag != 0u && f->track.prev_duty_valid != 0u) {
+        commanded = f->prev_duty_q15;
+    } else {
+        /* no duty known: the torquer field is taken as constant */
+    }
+    const int32_t *k = (settled && n == (int)MAGCAL_MODEL_18) ? &f->x_q28[IDX_K] : NULL;
+    uint64_t open_var = 0u;
+    const int reading = reading_test(f, b, commanded, k, dt_us, &open_var);
+    if (reading == READING_SPIKE) {
+        return MAGCAL_REJ_SPIKE;
+    }
+    if (reading == READING_STEP) {
+        /* sd = sqrt(v): Q48 -> Q24 -> Q28 */
+        open_bias(f, (int64_t)magcal_q31_isqrt64(open_var) << 4);
+        f->ad.last_jump_t_us = s->t_us;
+        r->flags |= MAGCAL_FLAG_BIAS_JUMP;
+    }
+    /* The duty the other lag would use (Q28), when it is valid. */
+    int32_t ua[3];
+    const int32_t *other = NULL;
+    if (n != (int)MAGCAL_MODEL_9) {
+        const int32_t *d = (f->cfg.duty_lag == 0u) ? f->prev_duty_q15 : s->duty_q15;
+        const int valid = (f->cfg.duty_lag == 0u) ? (f->track.prev_duty_valid != 0u) : duty_valid(s->duty_q15);
+        for (int i = 0; valid && i < 3; ++i) {
+            ua[i] = d[i] * (1 << DUTY_Q15_TO_Q28);
+        }
+        other = valid ? ua : NULL;
+    }
+    innov_t ai;
+    memset(&ai, 0, sizeof(ai));
+    const magcal_status_t st = update(f, b, u, other, href_to_q28(f, s->href_nT_q8), &ai, r);
+    if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.valid) {
+        after_innovation(f, &ai, settled, s->t_us, r);
+    }
+    return st;
 }
 
 /* ------------------------------------------------------------------------
@@ -1078,6 +1639,7 @@ static void recover_estimate(magcal_q31_filter_t *f)
     }
     memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
     f->track.prev_duty_valid = 0u;
+    memset(&f->ad, 0, sizeof(f->ad)); /* the self-checks start again, as the float filter's */
     seal_state(f);
 }
 
@@ -1219,15 +1781,22 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
     }
     int32_t b[3] = {0, 0, 0};
     if (time_st == MAGCAL_OK) {
-        sample_st = check_sample(filt, sample);
+        for (int i = 0; i < 3; ++i) {
+            b[i] = counts_to_q28(filt, sample->b_counts[i]);
+        }
+        const int stuck = stuck_reading(filt, sample->b_counts);
+        sample_st = check_sample(filt, sample, b);
+        if (sample_st == MAGCAL_OK && stuck) {
+            sample_st = MAGCAL_REJ_STUCK;
+        }
         st = sample_st;
         if (sample_st == MAGCAL_OK) {
             predict(filt, (int64_t)dt_us);
-            for (int i = 0; i < 3; ++i) {
-                b[i] = counts_to_q28(filt, sample->b_counts[i]);
-            }
-            st = update(filt, b, u, href_to_q28(filt, sample->href_nT_q8), r);
+            st = checked_update(filt, sample, b, u, (int64_t)dt_us, r);
         }
+    }
+    if (sample_st != MAGCAL_OK) {
+        reading_restart(filt);
     }
     magcal_track_clock(t, sample->t_us, time_st, sample_st);
 
@@ -1244,9 +1813,13 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
     if (magcal_track_checkpoint_due(t, st)) {
         take_checkpoint(filt);
     }
+    filt->ad.mismatch = misfit(filt);
     seal_state(filt);
+    /* Converged is claimed only while the model fits the data. */
     t->converged = (uint8_t)is_converged(filt);
-    if (t->converged) {
+    if (filt->ad.mismatch != 0u) {
+        r->flags |= MAGCAL_FLAG_MODEL_MISMATCH;
+    } else if (t->converged) {
         r->flags |= MAGCAL_FLAG_CONVERGED;
     }
     if (magcal_model_cal_valid(st)) {
@@ -1303,7 +1876,36 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
             }
         }
     }
-    est->converged = filt->track.converged;
+    est->converged = (filt->track.converged != 0u && filt->ad.mismatch == 0u) ? 1u : 0u;
+    return MAGCAL_OK;
+}
+
+magcal_status_t magcal_q31_get_adapt(const magcal_q31_filter_t *filt, magcal_q31_adapt_info_t *info)
+{
+    if (filt == NULL || info == NULL) {
+        return MAGCAL_ERR_NULL;
+    }
+    const magcal_status_t vst = filter_verify(filt);
+    if (vst != MAGCAL_OK) {
+        return vst;
+    }
+    const struct magcal_q31_adapt *a = &filt->ad;
+    memset(info, 0, sizeof(*info));
+    info->jumps = a->jumps;
+    info->last_jump_t_us = a->last_jump_t_us;
+    for (int i = 0; i < 3; ++i) {
+        info->last_jump_nT_q8[i] = q28_to_nt_q8(a->last_jump_q28[i], filt->cfg.field_norm_nT);
+    }
+    /* ratios of the running sums, Q16 (sums below 2^44: no overflow) */
+    if (a->fit_var_q24 > 0) {
+        info->autocorr_q16 = magcal_q31_sat32((a->fit_ac_q24 * Q16_ONE) / a->fit_var_q24);
+    }
+    if (a->fit_w_q24 > 0) {
+        info->mean_nis_q16 = (uint32_t)magcal_q31_sat32((a->fit_var_q24 * Q16_ONE) / a->fit_w_q24);
+    }
+    info->lag_evidence_q16 = magcal_q31_sat32(magcal_q31_rshift64(a->lag_llr_q24, NU_Q - 16));
+    info->fit_samples = a->armed;
+    info->mismatch = a->mismatch;
     return MAGCAL_OK;
 }
 
@@ -1464,6 +2066,7 @@ magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf
     filt->track.reject_run = 0u;
     filt->pn_acc_us = 0;
     filt->track.converged = (uint8_t)is_converged(filt);
+    reading_restart(filt);
     take_checkpoint(filt);
     seal_state(filt);
     return MAGCAL_OK;

@@ -127,6 +127,22 @@ typedef struct magcal_q31_config {
     uint32_t conv_min_used;
     uint32_t divergence_rejects;   /**< > 0. Default 30. */
     uint32_t divergence_inflation; /**< integer factor [1, 10000]. Default 100. */
+    /* Self-checks (docs/adaptive.md, "Fixed point"). Errors: MAGCAL_ERR_CFG_ADAPT_SPIKE,
+     * _JUMP, _FIT. */
+    uint32_t
+        spike_threshold_q16; /**< reading (spike) test: c of |d3|^2 > c^2 max(mean d3^2, 20 sigma^2), Q16, 0 = off, else [2, 16]. Default 5. */
+    uint32_t
+        stuck_run; /**< this many identical raw readings in a row and later ones are MAGCAL_REJ_STUCK; 0 = off, else [2, 100000]. Default 10. */
+    uint32_t
+        jump_window; /**< bias-jump test: window of the likelihood ratio (forgetting 1 - 1/w), samples; 0 = off, else [4, 256]. Default 30. */
+    uint32_t jump_threshold_q16; /**< the ratio T = g^T A^-1 g above this is a jump, Q16 [1, 10000]. Default 40. */
+    uint32_t fit_window; /**< model-fit statistics: window (forgetting 1 - 1/w), samples [1, 100000]. Default 500. */
+    uint32_t
+        fit_autocorr_q16; /**< lag-one correlation of the normalised innovations above this: MAGCAL_Q31_MISFIT_CORRELATED, Q16 (0, 1]. Default 0.5. */
+    uint32_t
+        fit_nis_q16; /**< mean normalised innovation squared (each clipped at 9) above this: MAGCAL_Q31_MISFIT_NOISE, Q16; 0 = off, else (1, 9). Default 3. */
+    uint32_t
+        fit_lag_llr_q16; /**< log-likelihood ratio of the other duty lag above this: MAGCAL_Q31_MISFIT_LAG, Q16 [1, 10000]. Default 25. */
     /** 1: check the filter's memory for upsets before every step (as
      *  magcal_config_t.integrity_check; see magcal_q31_check); 0: only when
      *  magcal_q31_check is called. Default 1. */
@@ -188,6 +204,12 @@ typedef struct magcal_q31_filter {
         int32_t wi_q31, wigamma_q31, wc0_q16;
         int32_t max_b_q28, max_k_q28, eig_min_q28, eig_max_q28;
         uint64_t gate_q48;
+        uint64_t near_zero_q56;  /* (1e-3 href_min)^2, normalised, Q56: smaller |B|^2 is MAGCAL_REJ_B_NEAR_ZERO */
+        uint64_t d3_floor_q48;   /* 20 sum sigma_i^2: the third difference of white noise */
+        uint32_t spike_c2_q16;   /* spike_threshold^2 */
+        int32_t jump_lambda_q31; /* 1 - 1 / jump_window */
+        int32_t fit_lambda_q31;  /* 1 - 1 / fit_window */
+        uint32_t jump_threshold_q16;
     } k;
     int32_t x_q28[MAGCAL_Q31_MAX_STATES];                         /* normalised state, Q28 */
     int32_t L_q31[MAGCAL_Q31_MAX_STATES * MAGCAL_Q31_MAX_STATES]; /* scaled Cholesky factor, lower, row-major */
@@ -196,8 +218,35 @@ typedef struct magcal_q31_filter {
     struct magcal_q31_checkpoint {
         int32_t x_q28[MAGCAL_Q31_MAX_STATES];
         uint64_t var_q58[MAGCAL_Q31_MAX_STATES];
-    } checkpoint;         /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
-    int64_t pn_acc_us;    /* elapsed time whose process noise is not yet added */
+    } checkpoint;      /* last good estimate, every MAGCAL_CHECKPOINT_INTERVAL used samples */
+    int64_t pn_acc_us; /* elapsed time whose process noise is not yet added */
+    /* Self-checks (sealed with the estimate; no padding: summed as bytes). */
+    struct magcal_q31_adapt {
+        int64_t hist_dt_us;       /* spacing of the readings in hist */
+        int64_t d3_ms_q48;        /* running mean square of the third difference, normalised, Q48 */
+        int64_t last_jump_t_us;   /* time of the last detected jump (0: none) */
+        int64_t fit_ac_q24;       /* running sum of x_k x_k-1 (x = nu / sigma_z clipped at 3) */
+        int64_t fit_var_q24;      /* running sum of x_k^2 */
+        int64_t fit_w_q24;        /* running sum of the weights */
+        int64_t lag_llr_q24;      /* running log-likelihood ratio, the other duty lag against this one */
+        int32_t hist_q28[3][3];   /* raw readings (normalised), newest first */
+        int32_t hist_u_q15[3][3]; /* the duties that acted on them */
+        int32_t spike_dev_q28[3]; /* deviation of the last rejected reading */
+        int32_t last_jump_q28[3]; /* size of the last detected jump (normalised) */
+        int32_t jump_A_q16[6];    /* bias-jump test: sum w e e^T (11 22 33 12 13 23) */
+        int32_t jump_g_q16[3];    /*                 -sum w e x (x = nu / sigma_z clipped at 4) */
+        int32_t stuck_counts[3];  /* the raw reading of the present run */
+        int32_t fit_prev_q24;     /* previous x */
+        uint32_t n_hist;          /* readings in hist (0..3) */
+        uint32_t spike_run;       /* 1 after a rejected reading */
+        uint32_t stuck_n;         /* length of the run of identical readings */
+        uint32_t holdoff;         /* samples before the jump test may fire again */
+        uint32_t armed;           /* innovations with the state known (converged, or better than the noise) */
+        uint32_t jumps;           /* bias jumps detected */
+        uint32_t mismatch;        /* MAGCAL_Q31_MISFIT_* after the last step */
+        uint32_t flags;           /* bit 0: fit_prev valid */
+        uint32_t spare;           /* zero: the size stays a multiple of 8 */
+    } ad;
     magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step */
     int32_t dzp_q28[MAGCAL_Q31_MAX_STATES];
@@ -206,6 +255,30 @@ typedef struct magcal_q31_filter {
     int32_t w_q31[MAGCAL_Q31_MAX_STATES];
     int32_t cand_q28[MAGCAL_Q31_MAX_STATES];
 } magcal_q31_filter_t;
+
+/** Causes of MAGCAL_FLAG_MODEL_MISMATCH in the fixed-point filter
+ *  (magcal_q31_adapt_info_t.mismatch; the values of magcal_adapt.h's
+ *  MAGCAL_MISFIT_LAG, _CORRELATED and _NOISE). */
+#define MAGCAL_Q31_MISFIT_LAG                                                                                          \
+    0x01u /**< the other duty lag explains the data far better (models 12 and 18): duty_lag is wrong. */
+#define MAGCAL_Q31_MISFIT_CORRELATED                                                                                   \
+    0x02u /**< lag-one correlation of the normalised innovations above fit_autocorr: an unmodelled variation or a wrong duty lag. */
+#define MAGCAL_Q31_MISFIT_NOISE                                                                                        \
+    0x04u /**< mean normalised innovation squared above fit_nis: the residual is far above the predicted noise (the fixed-point filter does not learn the noise). */
+
+/** What the self-checks found (magcal_q31_get_adapt). */
+typedef struct magcal_q31_adapt_info {
+    uint32_t jumps;             /**< bias jumps detected (reading step or jump test). */
+    int64_t last_jump_t_us;     /**< time of the last one (0 if none). */
+    int32_t last_jump_nT_q8[3]; /**< its estimated size, nT Q8 (saturated). */
+    int32_t autocorr_q16; /**< lag-one correlation of the normalised innovations, Q16 (near 0 when the model fits). */
+    uint32_t
+        mean_nis_q16; /**< mean normalised innovation squared (each clipped at 9), Q16 (near 1 when the model fits). */
+    int32_t
+        lag_evidence_q16; /**< running log-likelihood ratio of the other duty lag against the one configured, Q16 (> fit_lag_llr: the other explains the data better). */
+    uint32_t fit_samples; /**< innovations the fit statistics have seen (they say nothing before 300). */
+    uint32_t mismatch;    /**< MAGCAL_Q31_MISFIT_* bits (0: no sign of a misfit). */
+} magcal_q31_adapt_info_t;
 
 /** Defaults documented in magcal_q31_config_t. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_CFG_MODEL (cfg still filled). */
 magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model_t model);
@@ -227,8 +300,8 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt);
  * unchanged; result fields saturate at their Q range.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
  *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_q31_check; nothing was done),
- *         or a MAGCAL_REJ_* code: B_RANGE, DUTY_RANGE, HREF_RANGE, TIME_NOT_INCREASING,
- *         TIME_JUMP, NO_DUTY_HISTORY, OUTLIER, BOUNDS, COVARIANCE, NUMERIC
+ *         or a MAGCAL_REJ_* code: B_RANGE, B_NEAR_ZERO, STUCK, DUTY_RANGE, HREF_RANGE,
+ *         TIME_NOT_INCREASING, TIME_JUMP, NO_DUTY_HISTORY, SPIKE, OUTLIER, BOUNDS, COVARIANCE, NUMERIC
  *         (integers have no NaN: the *_NONFINITE codes do not occur).
  */
 magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_sample_t *sample,
@@ -237,6 +310,11 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
 /** Current estimate and one-sigma: b, K in nT Q8, D in Q30 (saturated at
  *  +/-8.4e6 nT and +/-2). @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
 magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_q31_estimate_t *est);
+
+/** What the self-checks found (bias jumps, model fit). @return MAGCAL_OK,
+ *  MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_CORRUPT_* (as
+ *  magcal_q31_get_estimate). */
+magcal_status_t magcal_q31_get_adapt(const magcal_q31_filter_t *filt, magcal_q31_adapt_info_t *info);
 
 /** Sample counters. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
 magcal_status_t magcal_q31_get_counters(const magcal_q31_filter_t *filt, magcal_counters_t *counters);

@@ -4,6 +4,8 @@
 #   test_q31_filter   synthetic data (test/support/synth.h), no host files:
 #                     runs on the emulated no-FPU targets too
 #   test_q31_presets  every host_sim/scenarios/*.scn, fixed point vs float32 (host only)
+#   test_q31_adapt    the self-checks (spike, bias jump, model fit, near-zero and
+#                     stuck readings) on scenarios of the generator (host only)
 
 set(_q31_lib magcal_q31)
 
@@ -17,6 +19,8 @@ magcal_add_test(NAME test_q31_filter SOURCES test_q31_filter.c FLAVOURS ${MAGCAL
 if(TARGET hostsim_scenario)
   magcal_add_test(NAME test_q31_presets SOURCES test_q31_presets.c FLAVOURS f32 HOST_ONLY
     LIBS ${_q31_lib} hostsim_scenario LABELS q31 TIMEOUT 120)
+  magcal_add_test(NAME test_q31_adapt SOURCES test_q31_adapt.c FLAVOURS f32 HOST_ONLY
+    LIBS ${_q31_lib} hostsim_scenario magcal_test_support LABELS q31 TIMEOUT 120)
 endif()
 
 # Protection: memory upsets (bit flips) and saved buffers, as test/unit's

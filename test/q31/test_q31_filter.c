@@ -131,9 +131,10 @@ static void test_bad_inputs(void **state)
     assert_int_equal(magcal_q31_step(NULL, &good, &r), MAGCAL_ERR_NULL);
     assert_int_equal(magcal_q31_step(&g_filt, NULL, &r), MAGCAL_ERR_NULL);
     {
-        /* a zero corrected field has no direction: numeric rejection, not garbage */
+        /* a zero reading is a stuck or disconnected sensor, not a field
+         * (as in the float filter); test_q31_adapt.c has the rest */
         const magcal_q31_sample_t zero = {0, {0, 0, 0}, {0, 0, 0}, 45000u << 8};
-        assert_int_equal(magcal_q31_step(&g_filt, &zero, &r), MAGCAL_REJ_NUMERIC);
+        assert_int_equal(magcal_q31_step(&g_filt, &zero, &r), MAGCAL_REJ_B_NEAR_ZERO);
         assert_true((r.flags & MAGCAL_FLAG_CAL_VALID) == 0u);
     }
     assert_int_equal(magcal_q31_step(&g_filt, &good, &r), MAGCAL_OK);
@@ -181,7 +182,7 @@ static void test_bad_inputs(void **state)
     magcal_counters_t cnt;
     assert_int_equal(magcal_q31_get_counters(&g_filt, &cnt), MAGCAL_OK);
     assert_int_equal(cnt.used, 1u);
-    assert_int_equal(cnt.rejected[MAGCAL_REJ_B_NONFINITE - MAGCAL_REJ_NUMERIC], 1u);
+    assert_int_equal(cnt.rejected[MAGCAL_REJ_B_NONFINITE - MAGCAL_REJ_B_NEAR_ZERO], 1u);
     assert_int_equal(cnt.rejected[MAGCAL_REJ_B_NONFINITE - MAGCAL_REJ_HREF_RANGE], 2u);
 
     /* lag 1: the first sample has no duty history */
@@ -375,6 +376,9 @@ static void test_divergence_and_reset(void **state)
     synth_init(&gen, &sc);
     magcal_q31_config_t c;
     default_cfg(&c, MAGCAL_MODEL_9);
+    /* the run of outliers would also be a bias jump for the jump test,
+     * which opens the bias covariance: this test is about the inflation */
+    c.jump_window = 0u;
     assert_int_equal(magcal_q31_init(&g_filt, &c), MAGCAL_OK);
     synth_sample_t in;
     magcal_q31_sample_t s;

@@ -178,12 +178,16 @@ static void run_preset(const char *name)
     assert_int_equal(magcal_q31_config_default(&qc, model), MAGCAL_OK);
     fc.duty_lag = (uint8_t)sc.lag;
     qc.duty_lag = (uint8_t)sc.lag;
-    /* Like against like: the fixed-point filter has no self-checks or
-     * adaptation yet (docs/fixed-point.md), so the float one runs without. */
+    /* Like against like: the arithmetic of the estimator is compared, so
+     * both run without the self-checks that change the estimate (the
+     * fixed-point filter has no noise or drift adaptation; its own checks
+     * are tested in test_q31_adapt.c). */
     fc.jump_window = 0u;
     fc.spike_threshold = 0;
     fc.noise_window = 0u;
     fc.drift_window = 0u;
+    qc.jump_window = 0u;
+    qc.spike_threshold_q16 = 0u;
     for (int i = 0; i < 3; ++i) {
         fc.sensor_noise_nT[i] = (magcal_real_t)sc.noise_nT[i];
         qc.sensor_noise_nT[i] = (uint32_t)lround(sc.noise_nT[i]);
