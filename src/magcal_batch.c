@@ -44,6 +44,14 @@
 #define GN_STEP_TOL MAGCAL_R(1e-4)
 /* The Gauss-Newton step is halved at most this often to stay plausible. */
 #define GN_MAX_HALVINGS 6
+/* Solves per magcal_batch_solve: the first, and one more per K column the
+ * solve itself finds undetermined (three duty channels). */
+#define DROP_PASSES 4
+/* A duty channel is idle when the best-case sigma of its K entries from
+ * the data exceeds this share of the prior sigma (screen_duties). */
+#define IDLE_PRIOR_RATIO MAGCAL_R(1.0)
+/* Duty channels (coils), one K column each. */
+#define N_DUTY 3
 
 magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts)
 {
@@ -55,6 +63,7 @@ magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts)
     opts->min_samples = DEF_MIN_SAMPLES;
     opts->min_info_ratio = DEF_MIN_INFO_RATIO;
     opts->skip_filter_outliers = 1u;
+    opts->drop_idle_k = 1u;
     return MAGCAL_OK;
 }
 
@@ -71,6 +80,10 @@ static void clear(magcal_batch_t *bt)
         bt->rho[i] = MAGCAL_R(0.0);
     }
     bt->last_step = MAGCAL_R(0.0);
+    bt->k_drop = 0u;
+    bt->k_idle = 0u;
+    bt->lin_off = 0u;
+    memset(bt->duty_sd, 0, sizeof(bt->duty_sd));
     bt->wsum = MAGCAL_R(0.0);
     memset(bt->mean, 0, sizeof(bt->mean));
     memset(bt->com, 0, sizeof(bt->com));
@@ -436,68 +449,223 @@ static int plausible(const magcal_batch_t *bt, const magcal_real_t *x)
     return magcal_state_plausible(&bt->cfg, bt->inv_norm, x, bt->n);
 }
 
-/* Step 1: centred linear least squares C_ll theta = C_lz, solved on the
- * unit-diagonal scaling S C_ll S (S = diag(C_ii^-1/2)): the Cholesky pivots
- * L_jj^2 of the scaled matrix are 1 - R^2 of regressor j on the previous
- * ones, the determination tested per group. Then the recovery of x. */
-static magcal_status_t linear_step(magcal_batch_t *bt)
+static uint32_t bit32(int i)
+{
+    return (uint32_t)1u << (uint32_t)i;
+}
+
+static uint8_t bit8(int i)
+{
+    return (uint8_t)(1u << (unsigned)i);
+}
+
+/* The linear parameters that involve the duty channels in chans: M_ij,
+ * g_j, and every Q entry with a factor u_j. */
+static uint32_t lin_of_channels(uint8_t chans)
+{
+    /* duty channels of the Q entries (u_a u_b): Q11 Q22 Q33 Q12 Q13 Q23 */
+    static const int q_chan_a[6] = {0, 1, 2, 0, 0, 1};
+    static const int q_chan_b[6] = {0, 1, 2, 1, 2, 2};
+    uint32_t off = 0u;
+    for (int c = 0; c < N_DUTY; ++c) {
+        if ((chans & bit8(c)) != 0u) {
+            for (int i = 0; i < 3; ++i) {
+                off |= bit32(LIN_M + 3 * i + c);
+            }
+            off |= bit32(LIN_G + c);
+        }
+    }
+    for (int r = 0; r < 6; ++r) {
+        if ((chans & (uint8_t)(bit8(q_chan_a[r]) | bit8(q_chan_b[r]))) != 0u) {
+            off |= bit32(LIN_Q + r);
+        }
+    }
+    return off;
+}
+
+/* Duty channel of state i (K states only). */
+static int chan_of_state(const magcal_batch_t *bt, int i)
+{
+    return (bt->n == (int)MAGCAL_MODEL_12) ? (i - IDX_K) : ((i - IDX_K) % 3);
+}
+
+static int state_dropped(const magcal_batch_t *bt, int i)
+{
+    return HAVE_K && i >= IDX_K && (bt->k_drop & bit8(chan_of_state(bt, i))) != 0u;
+}
+
+/* Screen of the duty channels before the solve. With the weighted duty
+ * covariance S = C_gg / (4 W) (the regressor of g_j is -2 u_j), channel j
+ * is idle if sqrt(S_jj) < MAGCAL_BATCH_IDLE_DUTY_SD or if the best-case
+ * variance of one entry of its K column,
+ *     var_j = 3 var_nominal / (|B|^2 4 W r_j)   (|B|^2 = E |B_true|^2),
+ * exceeds the prior variance, with r_j = S_jj. Channels taken in order of
+ * decreasing S_jj: r_j = S_jj - S_jk S_kk^-1 S_kj over the channels k kept
+ * so far (a Cholesky of S on the kept ones, a Gram-Schmidt rank test);
+ * r_j < min_info_ratio S_jj or the same prior test on r_j: not
+ * independently excited. */
+static void screen_duties(magcal_batch_t *bt)
+{
+    const int m = bt->p + 1;
+    const magcal_real_t w4 = MAGCAL_R(4.0) * bt->wsum;
+    magcal_real_t sv[N_DUTY][N_DUTY];
+    for (int i = 0; i < N_DUTY; ++i) {
+        for (int j = 0; j <= i; ++j) {
+            const magcal_real_t v = bt->com[(LIN_G + i) * m + LIN_G + j] / w4;
+            sv[i][j] = v;
+            sv[j][i] = v;
+        }
+        bt->duty_sd[i] = (sv[i][i] > MAGCAL_R(0.0)) ? magcal_sqrt(sv[i][i]) : MAGCAL_R(0.0);
+    }
+    const magcal_real_t b2 = -(bt->mean[LIN_E + 0] + bt->mean[LIN_E + 1] + bt->mean[LIN_E + 2]);
+    const magcal_real_t ks = bt->cfg.init_k_sigma_nT * bt->inv_norm * IDLE_PRIOR_RATIO;
+    /* least variance a channel needs: var_j <= ks^2 */
+    const magcal_real_t den = b2 * w4 * ks * ks;
+    const magcal_real_t r_min = (den > MAGCAL_R(0.0)) ? MAGCAL_R(3.0) * bt->w_nominal / den : MAGCAL_R(0.0);
+    int order[N_DUTY] = {0, 1, 2};
+    for (int i = 1; i < N_DUTY; ++i) {
+        for (int j = i; j > 0 && sv[order[j]][order[j]] > sv[order[j - 1]][order[j - 1]]; --j) {
+            const int t = order[j];
+            order[j] = order[j - 1];
+            order[j - 1] = t;
+        }
+    }
+    magcal_real_t lk[N_DUTY][N_DUTY]; /* rows: kept channels, factor of S over them */
+    int kept[N_DUTY] = {0, 0, 0};
+    memset(lk, 0, sizeof(lk));
+    int nk = 0;
+    for (int o = 0; o < N_DUTY; ++o) {
+        const int j = order[o];
+        const magcal_real_t sjj = sv[j][j];
+        if (!(bt->duty_sd[j] >= MAGCAL_BATCH_IDLE_DUTY_SD) || !(sjj >= r_min) || !magcal_finite(sjj)) {
+            bt->k_idle |= bit8(j);
+            continue;
+        }
+        /* L v = S_Kj, r = S_jj - |v|^2 */
+        magcal_real_t v[N_DUTY];
+        magcal_real_t r = sjj;
+        for (int a = 0; a < nk; ++a) {
+            magcal_real_t t = sv[kept[a]][j];
+            for (int c = 0; c < a; ++c) {
+                t -= lk[a][c] * v[c];
+            }
+            v[a] = t / lk[a][a];
+            r -= v[a] * v[a];
+        }
+        if (!(r > bt->opt.min_info_ratio * sjj) || !(r >= r_min)) {
+            bt->k_drop |= bit8(j);
+            continue;
+        }
+        for (int c = 0; c < nk; ++c) {
+            lk[nk][c] = v[c];
+        }
+        lk[nk][nk] = magcal_sqrt(r);
+        kept[nk] = j;
+        nk++;
+    }
+    bt->k_drop |= bt->k_idle;
+}
+
+/* Step 1: centred linear least squares C_ll theta = C_lz over the linear
+ * parameters not left out (lin_off), solved on the unit-diagonal scaling
+ * S C_ll S (S = diag(C_ii^-1/2)): the Cholesky pivots L_jj^2 of the scaled
+ * matrix are 1 - R^2 of regressor j on the previous ones, the
+ * determination tested per group. A nuisance entry (g, Q) whose pivot
+ * fails is collinear with the earlier ones: it is left out and the
+ * factorisation repeated (the fit loses nothing). A failing M entry sets
+ * *drop to its duty channel. Then the recovery of x. */
+static magcal_status_t linear_step(magcal_batch_t *bt, int *drop)
 {
     const int p = bt->p;
     const int m = p + 1;
     magcal_real_t *as = bt->work_a;
     magcal_real_t *lt = bt->work_l;
     magcal_real_t *sc = bt->theta_p; /* scale factors */
+    magcal_real_t *yc = bt->vec;     /* solution over the parameters in use */
     magcal_real_t *y = bt->theta;
-    for (int i = 0; i < p; ++i) {
-        const magcal_real_t cii = bt->com[i * m + i];
-        if (!(cii > MAGCAL_R(0.0)) || !magcal_finite(cii)) {
-            const int g = group_of_lin(i);
-            bt->rho[g] = MAGCAL_R(0.0);
-            return (g == GROUP_K) ? MAGCAL_BATCH_ERR_TORQUER : MAGCAL_BATCH_ERR_ROTATION;
-        }
-        sc[i] = MAGCAL_R(1.0) / magcal_sqrt(cii);
-    }
-    for (int i = 0; i < p; ++i) {
-        for (int j = 0; j <= i; ++j) {
-            as[i * p + j] = bt->com[i * m + j] * sc[i] * sc[j];
-        }
-    }
-    /* Factorise column by column to see which pivot fails first. */
+    uint8_t *act = bt->act;
     const magcal_real_t lim = bt->opt.min_info_ratio;
     magcal_real_t rmin[3] = {MAGCAL_R(1.0), MAGCAL_R(1.0), MAGCAL_R(1.0)};
-    for (int j = 0; j < p; ++j) {
-        /* L_jj^2 = A_jj - sum_{k<j} L_jk^2 */
-        magcal_real_t dj = as[j * p + j];
-        for (int k = 0; k < j; ++k) {
-            dj -= lt[k * p + j] * lt[k * p + j];
+    int pa = 0, solved = 0;
+    *drop = -1;
+    /* each repetition leaves one more entry out: at most p */
+    for (int pass = 0; pass <= p && !solved; ++pass) {
+        pa = 0;
+        for (int i = 0; i < p; ++i) {
+            if ((bt->lin_off & bit32(i)) == 0u) {
+                act[pa] = (uint8_t)i;
+                pa++;
+            }
         }
-        const int g = group_of_lin(j);
-        if (dj < rmin[g]) {
-            rmin[g] = dj;
+        for (int i = 0; i < 3; ++i) {
+            rmin[i] = MAGCAL_R(1.0);
         }
-        if (!(dj > lim) || !magcal_finite(dj)) {
+        int failed = -1;
+        for (int a = 0; a < pa && failed < 0; ++a) {
+            const magcal_real_t cii = bt->com[act[a] * m + act[a]];
+            if (!(cii > MAGCAL_R(0.0)) || !magcal_finite(cii)) {
+                failed = act[a];
+                rmin[group_of_lin(failed)] = MAGCAL_R(0.0);
+            } else {
+                sc[a] = MAGCAL_R(1.0) / magcal_sqrt(cii);
+            }
+        }
+        for (int a = 0; a < pa && failed < 0; ++a) {
+            for (int c = 0; c <= a; ++c) {
+                as[a * pa + c] = bt->com[act[a] * m + act[c]] * sc[a] * sc[c];
+            }
+        }
+        /* Factorise column by column to see which pivot fails first. */
+        for (int j = 0; j < pa && failed < 0; ++j) {
+            /* L_jj^2 = A_jj - sum_{k<j} L_jk^2 */
+            magcal_real_t dj = as[j * pa + j];
+            for (int k = 0; k < j; ++k) {
+                dj -= lt[k * pa + j] * lt[k * pa + j];
+            }
+            const int g = group_of_lin(act[j]);
+            if (dj < rmin[g]) {
+                rmin[g] = dj;
+            }
+            if (!(dj > lim) || !magcal_finite(dj)) {
+                failed = act[j];
+            } else {
+                const magcal_real_t ljj = magcal_sqrt(dj);
+                lt[j * pa + j] = ljj;
+                for (int i = j + 1; i < pa; ++i) {
+                    magcal_real_t sum = as[i * pa + j];
+                    for (int k = 0; k < j; ++k) {
+                        sum -= lt[k * pa + i] * lt[k * pa + j];
+                    }
+                    lt[j * pa + i] = sum / ljj;
+                }
+            }
+        }
+        if (failed < 0) {
+            solved = 1;
+        } else if (failed >= LIN_G) {
+            bt->lin_off |= bit32(failed);
+        } else {
             for (int i = 0; i < 3; ++i) {
                 bt->rho[i] = rmin[i];
             }
-            return (g == GROUP_K) ? MAGCAL_BATCH_ERR_TORQUER : MAGCAL_BATCH_ERR_ROTATION;
-        }
-        const magcal_real_t ljj = magcal_sqrt(dj);
-        lt[j * p + j] = ljj;
-        for (int i = j + 1; i < p; ++i) {
-            magcal_real_t s = as[i * p + j];
-            for (int k = 0; k < j; ++k) {
-                s -= lt[k * p + i] * lt[k * p + j];
+            if (group_of_lin(failed) == GROUP_K) {
+                *drop = (failed - LIN_M) % 3;
+                return MAGCAL_BATCH_ERR_TORQUER;
             }
-            lt[j * p + i] = s / ljj;
+            return MAGCAL_BATCH_ERR_ROTATION;
         }
     }
-    for (int i = 0; i < p; ++i) {
-        y[i] = bt->com[p * m + i] * sc[i];
+    if (!solved) {
+        return MAGCAL_BATCH_ERR_NUMERIC;
     }
-    magcal_la_chol_solve(lt, p, y);
-    for (int i = 0; i < p; ++i) {
-        y[i] *= sc[i];
-        if (!magcal_finite(y[i])) {
+    for (int a = 0; a < pa; ++a) {
+        yc[a] = bt->com[p * m + act[a]] * sc[a];
+    }
+    magcal_la_chol_solve(lt, pa, yc);
+    memset(y, 0, (size_t)p * sizeof(y[0]));
+    for (int a = 0; a < pa; ++a) {
+        y[act[a]] = yc[a] * sc[a];
+        if (!magcal_finite(y[act[a]])) {
             return MAGCAL_BATCH_ERR_NUMERIC;
         }
     }
@@ -541,6 +709,14 @@ static magcal_status_t linear_step(magcal_batch_t *bt)
                     x[IDX_K + i] = kij;
                 }
             }
+        }
+    }
+    /* dropped columns at their prior (the refinement keeps them there) */
+    for (int i = IDX_K; i < bt->n; ++i) {
+        if (state_dropped(bt, i)) {
+            const int c = chan_of_state(bt, i);
+            const int r = (bt->n == (int)MAGCAL_MODEL_12) ? c : (i - IDX_K) / 3;
+            x[i] = bt->cfg.init_K_nT[r][c] * bt->inv_norm;
         }
     }
     for (int i = 0; i < 3; ++i) {
@@ -620,10 +796,23 @@ static void gn_system(magcal_batch_t *bt)
         }
         bt->rhs[i] -= s;
     }
+    /* A dropped state is held: F_jj = 1, its row and column zero, no step. */
+    for (int j = 0; j < n; ++j) {
+        if (state_dropped(bt, j)) {
+            for (int i = 0; i < n; ++i) {
+                bt->work_a[i * n + j] = MAGCAL_R(0.0);
+                bt->work_a[j * n + i] = MAGCAL_R(0.0);
+            }
+            bt->work_a[j * n + j] = MAGCAL_R(1.0);
+            bt->rhs[j] = MAGCAL_R(0.0);
+        }
+    }
 }
 
-/* Step 2: Gauss-Newton on the statistics, then F^-1 and the determinations. */
-static magcal_status_t refine(magcal_batch_t *bt)
+/* Step 2: Gauss-Newton on the statistics, then F^-1 and the
+ * determinations; *drop gets the duty channel of the least determined K
+ * state when that group fails. */
+static magcal_status_t refine(magcal_batch_t *bt, int *drop)
 {
     const int n = bt->n;
     magcal_real_t *lt = bt->work_l;
@@ -678,6 +867,7 @@ static magcal_status_t refine(magcal_batch_t *bt)
     }
     /* rho_j = 1 / (F_jj (F^-1)_jj), smallest per group */
     magcal_real_t rmin[3] = {MAGCAL_R(1.0), MAGCAL_R(1.0), MAGCAL_R(1.0)};
+    int worst_k = -1;
     for (int j = 0; j < n; ++j) {
         const magcal_real_t rj = MAGCAL_R(1.0) / (bt->work_a[j * n + j] * bt->cov[j * n + j]);
         if (!magcal_finite(rj)) {
@@ -686,6 +876,9 @@ static magcal_status_t refine(magcal_batch_t *bt)
         const int g = group_of_state(j);
         if (rj < rmin[g]) {
             rmin[g] = rj;
+            if (g == GROUP_K) {
+                worst_k = j;
+            }
         }
     }
     for (int i = 0; i < 3; ++i) {
@@ -696,14 +889,24 @@ static magcal_status_t refine(magcal_batch_t *bt)
         return MAGCAL_BATCH_ERR_ROTATION;
     }
     if (rmin[GROUP_K] < lim) {
+        *drop = (worst_k >= 0) ? chan_of_state(bt, worst_k) : -1;
         return MAGCAL_BATCH_ERR_TORQUER;
     }
     /* Physical covariance scale: cov = var_nominal F^-1 (weights were
-     * stored divided by 1 / var_nominal). */
-    for (int i = 0; i < n * n; ++i) {
-        bt->cov[i] *= bt->w_nominal;
-        if (!magcal_finite(bt->cov[i])) {
-            return MAGCAL_BATCH_ERR_NUMERIC;
+     * stored divided by 1 / var_nominal); a dropped state gets the prior
+     * variance and no correlation. */
+    const magcal_real_t kvar = bt->cfg.init_k_sigma_nT * bt->inv_norm * bt->cfg.init_k_sigma_nT * bt->inv_norm;
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < n; ++j) {
+            magcal_real_t *c = &bt->cov[i * n + j];
+            if (state_dropped(bt, i) || state_dropped(bt, j)) {
+                *c = (i == j) ? kvar : MAGCAL_R(0.0);
+            } else {
+                *c *= bt->w_nominal;
+            }
+            if (!magcal_finite(*c)) {
+                return MAGCAL_BATCH_ERR_NUMERIC;
+            }
         }
     }
     return MAGCAL_OK;
@@ -738,9 +941,28 @@ magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *
         st = MAGCAL_BATCH_ERR_TOO_FEW;
     } else {
         eiv_apply(batch, MAGCAL_R(-1.0));
-        st = linear_step(batch);
-        if (st == MAGCAL_OK) {
-            st = refine(batch);
+        batch->k_drop = 0u;
+        batch->k_idle = 0u;
+        if (HAVE_K && batch->p == LIN_K) {
+            screen_duties(batch);
+            if (batch->opt.drop_idle_k == 0u) {
+                batch->k_drop = 0u; /* reported in k_idle, refused by the solve */
+            }
+        }
+        st = MAGCAL_BATCH_ERR_NUMERIC;
+        int again = 1;
+        for (int pass = 0; pass < DROP_PASSES && again; ++pass) {
+            int drop = -1;
+            batch->lin_off = lin_of_channels(batch->k_drop);
+            st = linear_step(batch, &drop);
+            if (st == MAGCAL_OK) {
+                st = refine(batch, &drop);
+            }
+            again = st == MAGCAL_BATCH_ERR_TORQUER && batch->opt.drop_idle_k != 0u && drop >= 0 &&
+                    (batch->k_drop & bit8(drop)) == 0u;
+            if (again) {
+                batch->k_drop |= bit8(drop);
+            }
         }
         eiv_apply(batch, MAGCAL_R(1.0));
     }
@@ -891,6 +1113,9 @@ magcal_status_t magcal_batch_get_info(const magcal_batch_t *batch, magcal_batch_
     info->rho_d = batch->rho[GROUP_D];
     info->rho_k = batch->rho[GROUP_K];
     info->last_step = batch->last_step;
+    info->k_dropped = batch->k_drop;
+    info->k_idle = (uint8_t)(batch->k_idle & batch->k_drop);
+    memcpy(info->duty_sd, batch->duty_sd, sizeof(info->duty_sd));
     return MAGCAL_OK;
 }
 

@@ -89,11 +89,46 @@
  * (0, 1]: the share of the information on x_j not explained by the other
  * parameters (1 - R^2 of its Jacobian column on the others). If the
  * smallest rho over b and D is below opts.min_info_ratio the solve returns
- * MAGCAL_BATCH_ERR_ROTATION (too little rotation / field change); over the
- * K terms, MAGCAL_BATCH_ERR_TORQUER (torquers never varied independently).
- * The same groups are tested on the linear step (scaled Cholesky pivots of
- * C_ll, which are the same kind of ratio for the linear parameters), so the
- * status is reported before a meaningless refinement is attempted.
+ * MAGCAL_BATCH_ERR_ROTATION (too little rotation / field change): there is
+ * no partial answer to give. The same groups are tested on the linear step
+ * (scaled Cholesky pivots of C_ll, which are the same kind of ratio for
+ * the linear parameters), so the status is reported before a meaningless
+ * refinement is attempted.
+ *
+ * ## Torquer channels that never move: dropped, not refused
+ *
+ * A duty channel j that does not vary leaves column j of K (K_1j..K_3j,
+ * or K_jj in model 12) unobservable: K_j u_j is a second constant bias.
+ * With opts.drop_idle_k (default 1) the solve drops such columns, solves
+ * the rest and returns MAGCAL_OK; magcal_batch_info_t.k_dropped names them
+ * (bit j = duty channel j, i.e. coil j + 1), k_idle says which of those
+ * never moved. A channel is dropped when, with s_j^2 the weighted variance
+ * of u_j over the collected samples (duty full scale 1),
+ *
+ *   - it never moved: s_j < MAGCAL_BATCH_IDLE_DUTY_SD, or the data could
+ *     not determine an entry of its column better than the prior even in
+ *     the best case: sqrt(3 var_nominal / (|B|^2 4 W s_j^2)) (normalised)
+ *     above cfg.init_k_sigma_nT (k_idle);
+ *   - or it moved only together with the others: its variance left after
+ *     projecting on the channels kept so far (taken in order of decreasing
+ *     variance, a Gram-Schmidt rank test of the duty covariance) is below
+ *     opts.min_info_ratio times s_j^2, or fails the prior test above;
+ *   - or, after these screens, the solve itself finds the column not
+ *     determined (a pivot of its M entries, or rho of one of its K states,
+ *     below opts.min_info_ratio): that channel is dropped and the solve
+ *     repeated (at most three times).
+ *
+ * A dropped column is held at its prior (cfg.init_K_nT) in the solution;
+ * its covariance rows are zero except the diagonal, the prior variance
+ * cfg.init_k_sigma_nT^2, so the filter loaded from it keeps the column as
+ * uncertain as before rather than confidently at its prior. While u_j
+ * stays at a constant c_j the bias absorbs (K_j - K_j,prior) c_j (exact for
+ * the readings of the log: an idle coil at 0 changes nothing). A column
+ * dropped because it moved with another is absorbed by that one (only the
+ * combination is observable). Collinear nuisance terms of the linear step
+ * (g, Q: e.g. u_j^2 = u_j for on/off duties) are left out of the linear
+ * solve silently; they are not states. With opts.drop_idle_k = 0 the solve
+ * refuses as before with MAGCAL_BATCH_ERR_TORQUER.
  *
  * ## Precision
  *
@@ -135,6 +170,9 @@ extern "C" {
 #define MAGCAL_BATCH_JACOBI_SWEEPS 12
 /** Gauss-Newton iterations at most (the stop on dx^T F dx is 1e-4). */
 #define MAGCAL_BATCH_MAX_ITER 10
+/** A duty channel whose standard deviation over the collected samples is
+ *  below this (duty full scale 1; a 10-bit PWM step) never moved. */
+#define MAGCAL_BATCH_IDLE_DUTY_SD MAGCAL_R(1e-3)
 
 /** Phases of the warm start (magcal_batch_step). */
 typedef enum magcal_batch_phase {
@@ -154,6 +192,10 @@ typedef struct magcal_batch_options {
     magcal_real_t min_info_ratio;
     /** Warm start: skip samples the running filter, once converged, gated out as outliers. Default 1. */
     uint8_t skip_filter_outliers;
+    /** Drop the K columns of duty channels that never move or are not
+     *  independently excited (file comment) instead of refusing with
+     *  MAGCAL_BATCH_ERR_TORQUER. Default 1. */
+    uint8_t drop_idle_k;
 } magcal_batch_options_t;
 
 /** Diagnostics of the last solve. */
@@ -165,8 +207,16 @@ typedef struct magcal_batch_info {
     magcal_batch_phase_t phase;
     magcal_real_t rho_bias;  /**< smallest determination over b (refined; linear step if it failed there). */
     magcal_real_t rho_d;     /**< over D. */
-    magcal_real_t rho_k;     /**< over K (1 for model 9). */
+    magcal_real_t rho_k;     /**< over K (1 for model 9), over the columns kept. */
     magcal_real_t last_step; /**< dx^T F dx of the last iteration. */
+    /** K columns left out of the last solve, bit j = duty channel j (coil
+     *  j + 1); 0 for model 9. Held at the prior with the prior variance. */
+    uint8_t k_dropped;
+    /** The dropped columns whose duty never moved (subset of k_dropped);
+     *  the others moved only with other channels or were not determined. */
+    uint8_t k_idle;
+    /** Standard deviation of each duty channel over the collected samples (0 for model 9). */
+    magcal_real_t duty_sd[3];
 } magcal_batch_info_t;
 
 /**
@@ -191,6 +241,11 @@ typedef struct magcal_batch {
     magcal_status_t solve_status;
     magcal_real_t rho[3];
     magcal_real_t last_step;
+    uint8_t k_drop;   /* dropped duty channels (bit mask) */
+    uint8_t k_idle;   /* of which idle */
+    uint32_t lin_off; /* linear parameters left out of the linear step (bit mask, p <= 27) */
+    magcal_real_t duty_sd[3];
+    uint8_t act[MAGCAL_BATCH_MAX_LIN]; /* linear parameters in the linear step */
     /* sufficient statistics */
     magcal_real_t wsum;                                             /* W */
     magcal_real_t mean[MAGCAL_BATCH_MAX_AUG];                       /* [lbar; zbar] */
@@ -255,8 +310,10 @@ magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *s
  * The statistics are kept: more samples may be added and solved again.
  * cov may be NULL (cov_len is then ignored).
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG
- *         (cov_len < n * n), MAGCAL_BATCH_ERR_TOO_FEW, _ROTATION, _TORQUER,
- *         _NONPHYSICAL, _NUMERIC. On an error cal and cov are not written.
+ *         (cov_len < n * n), MAGCAL_BATCH_ERR_TOO_FEW, _ROTATION, _TORQUER
+ *         (only with opts.drop_idle_k = 0), _NONPHYSICAL, _NUMERIC. On an
+ *         error cal and cov are not written. MAGCAL_OK may come with K
+ *         columns dropped (magcal_batch_get_info: k_dropped).
  */
 magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal, magcal_real_t *cov,
                                    uint32_t cov_len);
@@ -299,7 +356,8 @@ magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt, 
                                   magcal_result_t *result);
 
 /**
- * Diagnostics (counts, phase, last solve status, determinations).
+ * Diagnostics (counts, phase, last solve status, determinations, the K
+ * columns dropped and the duty spreads).
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT.
  */
 magcal_status_t magcal_batch_get_info(const magcal_batch_t *batch, magcal_batch_info_t *info);

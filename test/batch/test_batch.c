@@ -309,7 +309,9 @@ static void test_no_rotation_18(void **state)
     check_no_rotation(18);
 }
 
-/* Torquers never varied: K u is a second constant bias: TORQUER. */
+/* Torquers never varied: K u is a second constant bias. Every K column is
+ * dropped (named in k_dropped, all idle) and the rest solved; the refusal
+ * with drop_idle_k = 0 and the partial cases are in test_batch_idle.c. */
 static void check_constant_torquers(int n)
 {
     if (n > MAGCAL_MAX_STATES) {
@@ -322,10 +324,16 @@ static void check_constant_torquers(int n)
     batch_config(n, 100.0, 1e-3, &cfg);
     magcal_calibration_t cal;
     static magcal_real_t cov[MAX_N * MAX_N];
-    assert_int_equal(solve_synth(&sc, &cfg, 3000, &cal, cov), MAGCAL_BATCH_ERR_TORQUER);
-    /* the same rotation with varying duties solves */
+    assert_int_equal(solve_synth(&sc, &cfg, 3000, &cal, cov), MAGCAL_OK);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.k_dropped, 0x7u);
+    assert_int_equal(info.k_idle, 0x7u);
+    /* the same rotation with varying duties solves with every column */
     synth_for_model(n, 21u, &sc);
     assert_int_equal(solve_synth(&sc, &cfg, 3000, &cal, cov), MAGCAL_OK);
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.k_dropped, 0u);
 }
 
 static void test_constant_torquers_12(void **state)
