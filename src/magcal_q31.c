@@ -146,6 +146,17 @@ static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {2147483647, 1859
 #define JUMP_D_MAX_Q16 ((int64_t)1 << 28)
 #define JUMP_DET_MIN_Q16 64
 #define HAVE_FIT_PREV 0x1u
+#define DRIFT_SEEN 0x2u
+/* Drift test: the jump test's statistic over 2^DRIFT_WINDOW_SHIFT
+ * innovations (the float filter's drift_window, 1,800, as a shift), its
+ * sums kept as means in Q24; a misfit above DRIFT_MISFIT_T (chi-square, 3
+ * dof: clean logs stay near 3). */
+#define DRIFT_WINDOW_SHIFT 11
+#define DRIFT_MISFIT_T 25
+#define DRIFT_DET_MIN_Q24 16 /* 1e-6: below, A is too close to singular for its Q24 entries */
+/* After a jump the drift window starts again this many innovations later:
+ * the filter is still following the jump (90 % within 120 s). */
+#define DRIFT_RESTART 300u
 
 magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model_t model)
 {
@@ -1267,6 +1278,10 @@ static void note_jump(magcal_q31_filter_t *f, const int64_t d_q28[3], int64_t t_
     a->holdoff = f->cfg.jump_window;
     memset(a->jump_A_q16, 0, sizeof(a->jump_A_q16));
     memset(a->jump_g_q16, 0, sizeof(a->jump_g_q16));
+    memset(a->drift_A_q24, 0, sizeof(a->drift_A_q24));
+    memset(a->drift_g_q24, 0, sizeof(a->drift_g_q24));
+    a->flags &= ~DRIFT_SEEN;
+    a->drift_holdoff = DRIFT_RESTART;
 }
 
 /* Outcome of the reading test. */
@@ -1417,6 +1432,33 @@ static int jump_test(const struct magcal_q31_adapt *a, uint32_t thr_q16, int64_t
     return 1;
 }
 
+/* The drift test: T = w g'^T A'^-1 g' > DRIFT_MISFIT_T for the means A',
+ * g' of the sums over w = 2^DRIFT_WINDOW_SHIFT innovations (the sums are
+ * w times the means), as w g'^T adj(A') g' > T det(A'). Q24 entries below
+ * 1 (A') and 4 (g'): cofactors and det below 2^24, adj(A') g' below 2^28,
+ * the quadratic form below 2^31 (Q24). */
+static int drift_test(const struct magcal_q31_adapt *a)
+{
+    const int64_t A0 = a->drift_A_q24[0], A1 = a->drift_A_q24[1], A2 = a->drift_A_q24[2];
+    const int64_t A3 = a->drift_A_q24[3], A4 = a->drift_A_q24[4], A5 = a->drift_A_q24[5];
+    const int64_t c11 = magcal_q31_rshift64(A1 * A2 - A5 * A5, NU_Q);
+    const int64_t c22 = magcal_q31_rshift64(A0 * A2 - A4 * A4, NU_Q);
+    const int64_t c33 = magcal_q31_rshift64(A0 * A1 - A3 * A3, NU_Q);
+    const int64_t c12 = magcal_q31_rshift64(A4 * A5 - A3 * A2, NU_Q);
+    const int64_t c13 = magcal_q31_rshift64(A3 * A5 - A4 * A1, NU_Q);
+    const int64_t c23 = magcal_q31_rshift64(A4 * A3 - A0 * A5, NU_Q);
+    const int64_t det = magcal_q31_rshift64(A0 * c11 + A3 * c12 + A4 * c13, NU_Q);
+    if (A0 <= 0 || c11 <= 0 || det < DRIFT_DET_MIN_Q24) {
+        return 0;
+    }
+    const int64_t g0 = a->drift_g_q24[0], g1 = a->drift_g_q24[1], g2 = a->drift_g_q24[2];
+    const int64_t ag0 = magcal_q31_rshift64(c11 * g0 + c12 * g1 + c13 * g2, NU_Q);
+    const int64_t ag1 = magcal_q31_rshift64(c12 * g0 + c22 * g1 + c23 * g2, NU_Q);
+    const int64_t ag2 = magcal_q31_rshift64(c13 * g0 + c23 * g1 + c33 * g2, NU_Q);
+    const int64_t q = magcal_q31_rshift64(ag0 * g0 + ag1 * g1 + ag2 * g2, NU_Q);
+    return q * ((int64_t)1 << DRIFT_WINDOW_SHIFT) > (int64_t)DRIFT_MISFIT_T * det;
+}
+
 /* After an innovation (used or gated): the jump sums, the fit statistics
  * and, once converged, the jump test; a jump opens the bias variance by
  * 2 |d|^2 + tr(A^-1) (in innovation variances) on every axis, as the float
@@ -1438,6 +1480,16 @@ static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int sett
         for (int i = 0; i < 3; ++i) {
             const int64_t ex = magcal_q31_rshift64(magcal_q31_lmul(e[i], x), 38);
             a->jump_g_q16[i] = magcal_q31_sat32((int64_t)magcal_q31_mul(a->jump_g_q16[i], lam, Q31_SHIFT) - ex);
+        }
+        /* the same as means over the drift window (Q60 -> Q24, Q54 -> Q24):
+         * m += (v - m) / 2048 */
+        for (int i = 0; a->drift_holdoff == 0u && i < 6; ++i) {
+            const int64_t ee = magcal_q31_rshift64(magcal_q31_lmul(e[pair[i][0]], e[pair[i][1]]), 36);
+            a->drift_A_q24[i] += (int32_t)((ee - a->drift_A_q24[i]) >> DRIFT_WINDOW_SHIFT);
+        }
+        for (int i = 0; a->drift_holdoff == 0u && i < 3; ++i) {
+            const int64_t ex = -magcal_q31_rshift64(magcal_q31_lmul(e[i], x), 30);
+            a->drift_g_q24[i] += (int32_t)((ex - a->drift_g_q24[i]) >> DRIFT_WINDOW_SHIFT);
         }
     }
     /* The fit statistics mean something once the state is known better
@@ -1472,6 +1524,10 @@ static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int sett
     if (!settled || f->cfg.jump_window == 0u) {
         return;
     }
+    if (a->drift_holdoff > 0u) {
+        a->drift_holdoff--;
+    }
+    a->flags = drift_test(a) ? (a->flags | DRIFT_SEEN) : (a->flags & ~DRIFT_SEEN);
     if (a->holdoff > 0u) {
         a->holdoff--;
         return;
@@ -1506,6 +1562,9 @@ static uint32_t misfit(const magcal_q31_filter_t *f)
     }
     if (a->fit_var_q24 > 0 && a->fit_ac_q24 > magcal_q31_mul64(a->fit_var_q24, (int32_t)f->cfg.fit_autocorr_q16, 16)) {
         m |= MAGCAL_Q31_MISFIT_CORRELATED;
+    }
+    if ((a->flags & DRIFT_SEEN) != 0u) {
+        m |= MAGCAL_Q31_MISFIT_DRIFT;
     }
     if (f->cfg.fit_nis_q16 != 0u && a->fit_var_q24 > magcal_q31_mul64(a->fit_w_q24, (int32_t)f->cfg.fit_nis_q16, 16)) {
         m |= MAGCAL_Q31_MISFIT_NOISE;

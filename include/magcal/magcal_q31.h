@@ -237,15 +237,18 @@ typedef struct magcal_q31_filter {
         int32_t jump_g_q16[3];    /*                 -sum w e x (x = nu / sigma_z clipped at 4) */
         int32_t stuck_counts[3];  /* the raw reading of the present run */
         int32_t fit_prev_q24;     /* previous x */
-        uint32_t n_hist;          /* readings in hist (0..3) */
-        uint32_t spike_run;       /* 1 after a rejected reading */
-        uint32_t stuck_n;         /* length of the run of identical readings */
-        uint32_t holdoff;         /* samples before the jump test may fire again */
-        uint32_t armed;           /* innovations with the state known (converged, or better than the noise) */
-        uint32_t jumps;           /* bias jumps detected */
-        uint32_t mismatch;        /* MAGCAL_Q31_MISFIT_* after the last step */
-        uint32_t flags;           /* bit 0: fit_prev valid */
-        uint32_t spare;           /* zero: the size stays a multiple of 8 */
+        int32_t drift_A_q24[6];   /* drift test: the jump test's sums as means over a long window */
+        int32_t drift_g_q24[3];
+        uint32_t n_hist;        /* readings in hist (0..3) */
+        uint32_t spike_run;     /* 1 after a rejected reading */
+        uint32_t stuck_n;       /* length of the run of identical readings */
+        uint32_t holdoff;       /* samples before the jump test may fire again */
+        uint32_t drift_holdoff; /* innovations before the drift test starts its window again */
+        uint32_t spare;         /* zero: the size stays a multiple of 8 */
+        uint32_t armed;         /* innovations with the state known (converged, or better than the noise) */
+        uint32_t jumps;         /* bias jumps detected */
+        uint32_t mismatch;      /* MAGCAL_Q31_MISFIT_* after the last step */
+        uint32_t flags;         /* bit 0: fit_prev valid, bit 1: drift test above its limit */
     } ad;
     magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step */
@@ -265,6 +268,8 @@ typedef struct magcal_q31_filter {
     0x02u /**< lag-one correlation of the normalised innovations above fit_autocorr: an unmodelled variation or a wrong duty lag. */
 #define MAGCAL_Q31_MISFIT_NOISE                                                                                        \
     0x04u /**< mean normalised innovation squared above fit_nis: the residual is far above the predicted noise (the fixed-point filter does not learn the noise). */
+#define MAGCAL_Q31_MISFIT_DRIFT                                                                                        \
+    0x08u /**< a persistent bias offset over the last ~2,000 innovations: the bias moves faster than bias_rw_unT_sqrt_s allows (the fixed-point filter does not raise it itself). */
 
 /** What the self-checks found (magcal_q31_get_adapt). */
 typedef struct magcal_q31_adapt_info {

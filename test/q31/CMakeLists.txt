@@ -21,6 +21,12 @@ if(TARGET hostsim_scenario)
     LIBS ${_q31_lib} hostsim_scenario LABELS q31 TIMEOUT 120)
   magcal_add_test(NAME test_q31_adapt SOURCES test_q31_adapt.c FLAVOURS f32 HOST_ONLY
     LIBS ${_q31_lib} hostsim_scenario magcal_test_support LABELS q31 TIMEOUT 120)
+  # Measuring program, not a test: the self-checks over a long scenario
+  # (the false-alarm rate of the jump test on the clean 10-day log).
+  if(NOT CMAKE_CROSSCOMPILING)
+    add_executable(q31_long_run q31_long_run.c)
+    target_link_libraries(q31_long_run PRIVATE ${_q31_lib} hostsim_scenario m)
+  endif()
 endif()
 
 # Protection: memory upsets (bit flips) and saved buffers, as test/unit's

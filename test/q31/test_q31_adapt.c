@@ -9,6 +9,7 @@
  *   pwm_lag1   run with the wrong lag (0): MAGCAL_FLAG_MODEL_MISMATCH and
  *              no convergence claimed; with the right lag (and on bdot):
  *              no mismatch and no jump detected, ever;
+ *   drift_10d  shortened, 20 nT/h: the drift misfit, no convergence claimed;
  * and on the synthetic generator (test/support/synth.h): readings of
  * near-zero magnitude and runs of identical readings rejected with their
  * own status, the estimate unmoved; the new settings validated.
@@ -214,6 +215,9 @@ static void test_bias_jumps_followed(void **state)
     }
     assert_true(bias_z < SIGMA_LIMIT);
     assert_true(out <= 1);
+    /* the jumps are followed, not taken for a misfit (the drift test
+     * starts its window again after each) */
+    assert_int_equal(r->flags_or & MAGCAL_FLAG_MODEL_MISMATCH, 0u);
     free(r);
 
     /* The same log without the jump test: the jumps are not followed in time
@@ -279,6 +283,37 @@ static void test_wrong_lag_is_a_misfit(void **state)
                   info.mean_nis_q16 / Q16, (unsigned)info.fit_samples, (unsigned)e.converged);
     assert_true((r->flags_or & MAGCAL_FLAG_MODEL_MISMATCH) != 0u);
     assert_true((info.mismatch & MAGCAL_Q31_MISFIT_LAG) != 0u);
+    assert_int_equal(e.converged, 0);
+    free(r);
+}
+
+/* A bias drift far beyond the random walk (20 nT/h on each axis; the
+ * fixed-point filter does not raise the random walk itself): the drift
+ * test says so and convergence is not claimed. */
+static void test_fast_drift_is_a_misfit(void **state)
+{
+    (void)state;
+    char err[256];
+    hs_scenario_t sc;
+    load("drift_10d", &sc);
+    assert_int_equal(hs_scenario_set_assign(&sc, "duration=20000", err, sizeof(err)), 0);
+    assert_int_equal(hs_scenario_set_assign(&sc, "bias_drift=0,20,-20,20", err, sizeof(err)), 0);
+    magcal_q31_config_t qc;
+    config(&sc, &qc, (uint8_t)sc.lag);
+    hs_truth_t truth;
+    run_t *r = run_scenario(&sc, &qc, &truth);
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
+    magcal_q31_estimate_t e;
+    assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
+    double bias_z = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        const double z = fabs(e.bias_nT_q8[i] / Q8 - r->bias_true[i]) / (e.bias_sigma_nT_q8[i] / Q8);
+        bias_z = (z > bias_z) ? z : bias_z;
+    }
+    print_message("drift 20 nT/h, 20,000 s: mismatch 0x%x, final bias z %.1f, %u jumps, converged %u\n",
+                  (unsigned)info.mismatch, bias_z, (unsigned)info.jumps, (unsigned)e.converged);
+    assert_true((info.mismatch & MAGCAL_Q31_MISFIT_DRIFT) != 0u);
     assert_int_equal(e.converged, 0);
     free(r);
 }
@@ -514,10 +549,10 @@ static void test_settings_validated(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_settings_validated),       cmocka_unit_test(test_near_zero_rejected),
-        cmocka_unit_test(test_stuck_rejected),           cmocka_unit_test(test_bias_jumps_followed),
-        cmocka_unit_test(test_spikes_rejected),          cmocka_unit_test(test_wrong_lag_is_a_misfit),
-        cmocka_unit_test(test_clean_logs_raise_nothing),
+        cmocka_unit_test(test_settings_validated),     cmocka_unit_test(test_near_zero_rejected),
+        cmocka_unit_test(test_stuck_rejected),         cmocka_unit_test(test_bias_jumps_followed),
+        cmocka_unit_test(test_spikes_rejected),        cmocka_unit_test(test_wrong_lag_is_a_misfit),
+        cmocka_unit_test(test_fast_drift_is_a_misfit), cmocka_unit_test(test_clean_logs_raise_nothing),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
