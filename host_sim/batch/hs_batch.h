@@ -111,7 +111,10 @@ typedef struct {
 
 /* Run the batch over the samples of src (the lag of cfg is applied as in
  * magcal_step), then the gated passes. opts may be NULL. Returns 0 when the
- * solve succeeded, -1 otherwise (res->status says why). */
+ * solve succeeded, -1 otherwise (res->status says why). The K columns of
+ * duty channels that never move are dropped, not refused (opts->drop_idle_k,
+ * default on): res->info.k_dropped names them, res->est and res->cov hold
+ * them at the prior with the prior sigma. */
 int hs_batch_run_source(const magcal_config_t *cfg, const magcal_batch_options_t *opts, hs_sample_source_t *src,
                         hs_batch_result_t *res);
 /* The same over n_samples samples in memory. */

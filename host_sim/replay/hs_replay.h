@@ -103,6 +103,13 @@ typedef struct {
 /* Determination of a parameter: posterior sigma against its prior. */
 typedef enum { HS_DET_GOOD = 0, HS_DET_WEAK, HS_DET_NONE } hs_det_t;
 
+/* K columns a batch solve dropped (magcal_batch_info_t; bit j = coil j + 1). */
+typedef struct {
+    unsigned dropped;   /* k_dropped: held at the prior with the prior variance */
+    unsigned idle;      /* k_idle: of which the duty never moved (the others moved only with other coils) */
+    double duty_sd[3];  /* standard deviation of each duty over the collected samples */
+} hs_k_drop_t;
+
 typedef struct {
     int model;
     int lag;
@@ -166,6 +173,8 @@ typedef struct {
     int warm_loaded;            /* 1 if the batch estimate was loaded */
     double warm_loaded_at_s;    /* time of the sample at which it was loaded */
     int warm_status;            /* magcal_status_t of the last batch solve */
+    hs_k_drop_t warm_k_drop;    /* K columns that solve dropped (and --batch's: batch_k_drop) */
+    hs_k_drop_t batch_k_drop;
     /* What the forward filter learnt about its assumptions (magcal_get_adapt)
      * and the model-fit check: the mismatch bits at the end, or seen on a
      * large share (HS_MISFIT_SHARE) of the last tenth of the samples. */
@@ -278,6 +287,9 @@ void hs_replay_write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_statu
 int hs_replay_write_residuals_store(const char *path, hs_store_t *pts);
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
                                  const hs_replay_result_t *res);
+/* hs_replay_run.c: the "k_dropped" member of a batch block of summary.json
+ * (coils dropped, those that never moved, the duty spreads). */
+void hs_replay_json_k_drop(FILE *f, const hs_k_drop_t *k);
 int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *res);
 void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
                              const hs_replay_result_t *res);

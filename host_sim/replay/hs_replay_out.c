@@ -331,12 +331,16 @@ static void json_batch(FILE *f, const hs_replay_result_t *res)
             fprintf(f, "%s", i ? ", " : "");
             hs_json_num(f, res->batch_rho[i]);
         }
-        fprintf(f, "]}");
+        fprintf(f, "]");
+        hs_replay_json_k_drop(f, &res->batch_k_drop);
+        fprintf(f, "}");
     }
     fprintf(f, ",\n  \"warm_start\": {\"samples\": %ld, \"loaded\": %s, \"loaded_at_s\": ", res->warm_start,
             res->warm_loaded ? "true" : "false");
     hs_json_num(f, res->warm_loaded_at_s);
-    fprintf(f, ", \"status\": \"%s\"}", magcal_batch_status_str((magcal_status_t)res->warm_status));
+    fprintf(f, ", \"status\": \"%s\"", magcal_batch_status_str((magcal_status_t)res->warm_status));
+    hs_replay_json_k_drop(f, &res->warm_k_drop);
+    fprintf(f, "}");
 }
 
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,

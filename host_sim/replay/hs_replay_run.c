@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "hs_batch.h"
+#include "hs_json.h"
 #include "hs_replay.h"
 #include "hs_vec.h"
 #include "magcal/magcal_batch.h"
@@ -290,6 +291,16 @@ static int has_direction(magcal_status_t st, const double b[3])
     return st == MAGCAL_OK && nb > 0.0 && isfinite(nb);
 }
 
+/* The K columns a batch solve dropped instead of refusing (magcal_batch.h). */
+static void note_k_drop(const magcal_batch_info_t *bi, hs_k_drop_t *k)
+{
+    k->dropped = bi->k_dropped;
+    k->idle = bi->k_idle;
+    for (int j = 0; j < 3; ++j) {
+        k->duty_sd[j] = (double)bi->duty_sd[j];
+    }
+}
+
 /* Whether the warm start has loaded its batch solution. */
 static void note_warm_start(run_t *r, double t_s)
 {
@@ -301,6 +312,51 @@ static void note_warm_start(run_t *r, double t_s)
     if (bi.phase == MAGCAL_BATCH_LOADED) {
         r->res->warm_loaded = 1;
         r->res->warm_loaded_at_s = t_s;
+        note_k_drop(&bi, &r->res->warm_k_drop);
+    }
+}
+
+/* The coils (1-3) of a mask as a JSON list. */
+static void json_coils(FILE *f, unsigned mask)
+{
+    const char *sep = "";
+    fprintf(f, "[");
+    for (int j = 0; j < 3; ++j) {
+        if (mask & (1u << j)) {
+            fprintf(f, "%s%d", sep, j + 1);
+            sep = ", ";
+        }
+    }
+    fprintf(f, "]");
+}
+
+void hs_replay_json_k_drop(FILE *f, const hs_k_drop_t *k)
+{
+    fprintf(f, ", \"k_dropped\": {\"coils\": ");
+    json_coils(f, k->dropped);
+    fprintf(f, ", \"never_moved\": ");
+    json_coils(f, k->idle);
+    fprintf(f, ", \"duty_sd\": [");
+    for (int j = 0; j < 3; ++j) {
+        fprintf(f, "%s", j ? ", " : "");
+        hs_json_num(f, k->duty_sd[j]);
+    }
+    fprintf(f, "]}");
+}
+
+/* One line per dropped column: which and why. */
+static void print_k_drop(FILE *err, const char *what, const hs_k_drop_t *k)
+{
+    for (int j = 0; j < 3; ++j) {
+        if (k->dropped & (1u << j)) {
+            fprintf(err,
+                    "replay: %s: K column of coil %d dropped: %s (duty sd %.4f); held at the prior with its "
+                    "prior sigma\n",
+                    what, j + 1,
+                    (k->idle & (1u << j)) ? "its duty never moved"
+                                          : "its duty did not move independently of the other coils",
+                    k->duty_sd[j]);
+        }
     }
 }
 
@@ -495,6 +551,7 @@ static int batch_pass(run_t *r)
     res->batch_rho[0] = (double)br.info.rho_bias;
     res->batch_rho[1] = (double)br.info.rho_d;
     res->batch_rho[2] = (double)br.info.rho_k;
+    note_k_drop(&br.info, &res->batch_k_drop);
     if (!ok) {
         fprintf(r->err, "replay: --batch: %s (determination b %.2g, D %.2g, K %.2g)\n",
                 magcal_batch_status_str(br.status), res->batch_rho[0], res->batch_rho[1], res->batch_rho[2]);
@@ -708,14 +765,21 @@ static int run_lag_auto(const hs_replay_opts_t *o, const hs_log_t *log, hs_store
 int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
                         FILE *est_csv, hs_replay_result_t *res, FILE *err)
 {
+    int rc;
     if (o->lag == HS_LAG_AUTO && o->model != MAGCAL_MODEL_9) {
-        return run_lag_auto(o, log, rows, pts, est_csv, res, err);
+        rc = run_lag_auto(o, log, rows, pts, est_csv, res, err);
+    } else {
+        hs_replay_opts_t oc = *o;
+        if (oc.lag == HS_LAG_AUTO) {
+            oc.lag = 0;
+        }
+        rc = run_store(&oc, log, rows, pts, est_csv, res, err);
     }
-    hs_replay_opts_t oc = *o;
-    if (oc.lag == HS_LAG_AUTO) {
-        oc.lag = 0;
+    if (rc == 0) {
+        print_k_drop(err, "warm start", &res->warm_k_drop);
+        print_k_drop(err, "--batch", &res->batch_k_drop);
     }
-    return run_store(&oc, log, rows, pts, est_csv, res, err);
+    return rc;
 }
 
 static int run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
