@@ -1622,19 +1622,16 @@ static magcal_status_t checked_update(magcal_q31_filter_t *f, const magcal_q31_s
         r->flags |= MAGCAL_FLAG_BIAS_JUMP;
     }
     /* The duty the other lag would use (Q28), when it is valid. */
-    int32_t ua[3];
-    const int32_t *other = NULL;
-    if (n != (int)MAGCAL_MODEL_9) {
-        const int32_t *d = (f->cfg.duty_lag == 0u) ? f->prev_duty_q15 : s->duty_q15;
-        const int valid = (f->cfg.duty_lag == 0u) ? (f->track.prev_duty_valid != 0u) : duty_valid(s->duty_q15);
-        for (int i = 0; valid && i < 3; ++i) {
-            ua[i] = d[i] * (1 << DUTY_Q15_TO_Q28);
-        }
-        other = valid ? ua : NULL;
+    int32_t ua[3] = {0, 0, 0};
+    const int32_t *d = (f->cfg.duty_lag == 0u) ? f->prev_duty_q15 : s->duty_q15;
+    const int have_other = (n != (int)MAGCAL_MODEL_9) &&
+                           ((f->cfg.duty_lag == 0u) ? (f->track.prev_duty_valid != 0u) : duty_valid(s->duty_q15));
+    for (int i = 0; have_other && i < 3; ++i) {
+        ua[i] = d[i] * (1 << DUTY_Q15_TO_Q28);
     }
     innov_t ai;
     memset(&ai, 0, sizeof(ai));
-    const magcal_status_t st = update(f, b, u, other, href_to_q28(f, s->href_nT_q8), &ai, r);
+    const magcal_status_t st = update(f, b, u, have_other ? ua : NULL, href_to_q28(f, s->href_nT_q8), &ai, r);
     if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.valid) {
         after_innovation(f, &ai, settled, s->t_us, r);
     }

@@ -15,6 +15,16 @@
  * magcal_q31_save, magcal_q31_restore), through the code the float filter
  * uses. Not provided: magcal_load, magcal_get_covariance.
  *
+ * Self-checks (as the float filter's, docs/adaptive.md): readings of
+ * near-zero magnitude (MAGCAL_REJ_B_NEAR_ZERO) and runs of identical
+ * readings (MAGCAL_REJ_STUCK) are refused; a reading out of family with the
+ * three before it is a spike (MAGCAL_REJ_SPIKE); a likelihood-ratio test on
+ * the normalised innovations finds bias jumps and opens the bias
+ * covariance (MAGCAL_FLAG_BIAS_JUMP); the fit statistics (other duty lag,
+ * correlation, mean NIS, persistent drift) raise MAGCAL_FLAG_MODEL_MISMATCH
+ * and convergence is then not claimed. magcal_q31_get_adapt reports them.
+ * The noise, drift and lag adaptation of the float filter are not here.
+ *
  * What differs is the arithmetic: int32 values, int64 intermediates, no
  * floating point anywhere (no float or double type, no soft-float helper
  * routine is linked). Every operation saturates on overflow, never wraps.
