@@ -150,7 +150,7 @@ static int run(replay_cmd_t *c)
 static int write_outputs(replay_cmd_t *c)
 {
     const hs_replay_opts_t *o = &c->o;
-    if (hs_replay_write_residuals_store(c->p_res, &c->pts) != 0) {
+    if (hs_replay_write_residuals_every(c->p_res, &c->pts, o->every) != 0) {
         fprintf(stderr, "replay: cannot write %s\n", c->p_res);
         return HS_EXIT_OUTPUT;
     }

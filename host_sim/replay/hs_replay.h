@@ -17,6 +17,7 @@
 #ifndef HS_REPLAY_H
 #define HS_REPLAY_H
 
+#include <limits.h>
 #include <stddef.h>
 #include <stdio.h>
 
@@ -62,7 +63,8 @@ typedef struct {
     /* storage of the tokens read from options files (freed by hs_replay_opts_free) */
     char **owned;
     size_t n_owned;
-    long every;             /* --every N: one row in N of estimates.csv (0 or 1: all) */
+    long every;             /* --every N: one row in N of estimates.csv and residuals.csv, and the
+                               last (0 or 1: all; statistics and plots use every sample) */
 } hs_replay_opts_t;
 
 /* Exit statuses of hs_cmd_replay. */
@@ -283,8 +285,21 @@ void hs_replay_write_estimates_header(FILE *f);
 void hs_replay_write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_status_t st,
                                   const magcal_estimate_t *e, const magcal_result_t *r,
                                   double norm_innov);
-/* residuals.csv from the per-sample records of a store. */
+/* Text of the CSV numbers (docs/replay.md, section 3), written by hs_fmt.h
+ * exactly as printf writes them: t_s %.6f; states, sigmas, norm_innovation,
+ * nis and innovation_nT %.6g; href_nT and bcal_norm_nT %.3f; the residuals
+ * of residuals.csv %.4g. */
+#define HS_CSV_TIME_DECIMALS 6
+#define HS_CSV_EST_DIGITS 6
+#define HS_CSV_FIELD_DECIMALS 3
+#define HS_CSV_RES_DIGITS 4
+/* --every N: at most this many rows apart (what the long can hold). */
+#define HS_EVERY_MAX LONG_MAX
+/* residuals.csv from the per-sample records of a store: every record, or
+ * (hs_replay_write_residuals_every) one in every (and the last), the rows
+ * that --every keeps in estimates.csv. */
 int hs_replay_write_residuals_store(const char *path, hs_store_t *pts);
+int hs_replay_write_residuals_every(const char *path, hs_store_t *pts, long every);
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
                                  const hs_replay_result_t *res);
 /* hs_replay_run.c: the "k_dropped" member of a batch block of summary.json
@@ -294,7 +309,7 @@ int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *re
 void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
                              const hs_replay_result_t *res);
 /* hs_replay_tlm.c: the telemetry options (--duty-log, --epoch, --from, --where,
- * --every, ...; 0 or -1 after a message), their help, and their part of
+ * --decimate, ...; 0 or -1 after a message), their help, and their part of
  * summary.json (time span in UTC, filters, covariance, options in effect). */
 int hs_replay_tlm_option(hs_replay_opts_t *o, const char *name, const char *v, FILE *err);
 void hs_replay_tlm_help(FILE *out);

@@ -132,6 +132,10 @@ void hs_replay_print_help(FILE *out)
             "  --options FILE       read further options from FILE (whitespace-separated,\n"
             "                       '#' starts a comment); options after it override it\n"
             "  --no-plots           do not run gnuplot\n"
+            "  --every N            write one row in N (and the last) to estimates.csv and\n"
+            "                       residuals.csv, N from 1 to %ld (default 1: every row);\n"
+            "                       summary.json, the statistics and the plots still use\n"
+            "                       every sample\n"
             "  --truth FILE         a truth JSON of host_sim generate: show the true values,\n"
             "                       the error in sigmas, the Cramer-Rao bound, and the truth\n"
             "                       in the plots\n"
@@ -199,7 +203,7 @@ void hs_replay_print_help(FILE *out)
             "6 no sample was used (every one rejected): the outputs are written, nothing\n"
             "is determined.\n"
             "Bad lines are reported as FILE:LINE, skipped and counted; the rest is used.\n",
-            HS_REPLAY_DEFAULT_OUT, (double)c.sensor_noise_nT[0], (double)c.ref_sigma_nT,
+            HS_REPLAY_DEFAULT_OUT, (long)HS_EVERY_MAX, (double)c.sensor_noise_nT[0], (double)c.ref_sigma_nT,
             (double)c.ref_sigma_rel, (double)c.bias_rw_nT_sqrt_s, (double)c.d_rw_sqrt_s,
             (double)c.k_rw_nT_sqrt_s, (double)c.gate_nis, sqrt((double)c.gate_nis),
             (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
@@ -327,6 +331,22 @@ static int opt_warm_start(hs_replay_opts_t *o, const char *name, const char *v, 
         return -1;
     }
     o->warm_start = (long)n;
+    return 0;
+}
+
+static int opt_every(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    /* digits only (no sign, no blank), 1 to HS_EVERY_MAX = LONG_MAX (beyond it: ERANGE) */
+    char *end = NULL;
+    errno = 0;
+    const long n = isdigit((unsigned char)v[0]) ? strtol(v, &end, 10) : 0;
+    if (end == NULL || end == v || *end != '\0' || errno == ERANGE || n < 1) {
+        char echo[HS_ECHO_SIZE];
+        fprintf(err, "replay: %s needs a whole number of rows from 1 to %ld, not '%s'\n", name, (long)HS_EVERY_MAX,
+                hs_echo(v, echo, sizeof echo));
+        return -1;
+    }
+    o->every = n;
     return 0;
 }
 
@@ -470,6 +490,7 @@ static const opt_t options[] = {
     FLAG("--batch", NULL, batch, 1),
     PATH("--out", "-o", out_dir),
     PATH("--truth", NULL, truth_path),
+    HANDLER("--every", opt_every),
     HANDLER("--warm-start", opt_warm_start),
     HANDLER("--model", opt_model),
     HANDLER("--lag", opt_lag),
@@ -502,7 +523,6 @@ static const opt_t options[] = {
     HANDLER("--to", opt_telemetry),
     HANDLER("--where", opt_telemetry),
     HANDLER("--decimate", opt_telemetry),
-    HANDLER("--every", opt_telemetry),
     HANDLER("--uplink", opt_uplink),
     HANDLER("--uplink-scalar", opt_uplink),
     HANDLER("--uplink-norm", opt_uplink),

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "hs_fmt.h"
 #include "hs_json.h"
 #include "hs_replay.h"
 #include "hs_vec.h"
@@ -391,67 +392,124 @@ void hs_replay_write_estimates_header(FILE *f)
     fprintf(f, ",norm_innovation,nis,innovation_nT,bcal_norm_nT,href_nT\n");
 }
 
+/* Text of a row of estimates.csv or residuals.csv: room for every field at
+ * its longest (HS_FMT_MAX each), so a row is one fwrite. */
+#define HS_ROW_BUF (48 * HS_FMT_MAX)
+/* residuals.csv is collected this many bytes at a time. */
+#define HS_RES_BUF (1 << 16)
+
 /* b, D, K (row-major) of an estimate's values or sigmas, %.6g each. */
-static void estimate_fields(FILE *f, const magcal_real_t b[3], const magcal_real_t d[6], const magcal_real_t k[3][3])
+static void estimate_fields(hs_out_t *w, const magcal_real_t b[3], const magcal_real_t d[6],
+                            const magcal_real_t k[3][3])
 {
     for (int i = 0; i < 3; ++i) {
-        fprintf(f, ",%.6g", (double)b[i]);
+        hs_out_char(w, ',');
+        hs_out_g(w, (double)b[i], HS_CSV_EST_DIGITS);
     }
     for (int i = 0; i < HS_N_D; ++i) {
-        fprintf(f, ",%.6g", (double)d[i]);
+        hs_out_char(w, ',');
+        hs_out_g(w, (double)d[i], HS_CSV_EST_DIGITS);
     }
     for (int i = 0; i < 9; ++i) {
-        fprintf(f, ",%.6g", (double)k[i / 3][i % 3]);
+        hs_out_char(w, ',');
+        hs_out_g(w, (double)k[i / 3][i % 3], HS_CSV_EST_DIGITS);
     }
 }
 
+/* The text is that of the fprintf formats of docs/replay.md: %.6f for
+ * t_s, %.6g for the states, sigmas and innovations, %.3f for the fields
+ * (hs_fmt.h writes exactly printf's characters). */
 void hs_replay_write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_status_t st, const magcal_estimate_t *e,
                                   const magcal_result_t *r, double norm_innov)
 {
-    fprintf(f, "%.6f,%ld,%s,%d", row->t_s, row->line, magcal_status_str(st), st == MAGCAL_OK);
-    estimate_fields(f, e->bias_nT, e->D, e->K_nT);
-    estimate_fields(f, e->bias_sigma_nT, e->D_sigma, e->K_sigma_nT);
+    char buf[HS_ROW_BUF];
+    hs_out_t w;
+    hs_out_init(&w, f, buf, sizeof buf);
+    hs_out_f(&w, row->t_s, HS_CSV_TIME_DECIMALS);
+    hs_out_char(&w, ',');
+    hs_out_long(&w, row->line);
+    hs_out_char(&w, ',');
+    hs_out_str(&w, magcal_status_str(st));
+    hs_out_str(&w, st == MAGCAL_OK ? ",1" : ",0");
+    estimate_fields(&w, e->bias_nT, e->D, e->K_nT);
+    estimate_fields(&w, e->bias_sigma_nT, e->D_sigma, e->K_sigma_nT);
     if (isnan(norm_innov)) {
-        fprintf(f, ",,,");
+        hs_out_str(&w, ",,,");
     } else {
-        fprintf(f, ",%.6g,%.6g,%.6g", norm_innov, (double)r->nis, (double)r->innovation_nT);
+        const double v[3] = {norm_innov, (double)r->nis, (double)r->innovation_nT};
+        for (int i = 0; i < 3; ++i) {
+            hs_out_char(&w, ',');
+            hs_out_g(&w, v[i], HS_CSV_EST_DIGITS);
+        }
     }
+    hs_out_char(&w, ',');
     if (r->flags & MAGCAL_FLAG_CAL_VALID) {
         double b[3] = {(double)r->b_cal_nT[0], (double)r->b_cal_nT[1], (double)r->b_cal_nT[2]};
-        fprintf(f, ",%.3f", hs_norm3(b));
-    } else {
-        fprintf(f, ",");
+        hs_out_f(&w, hs_norm3(b), HS_CSV_FIELD_DECIMALS);
     }
-    fprintf(f, ",%.3f\n", row->href_nT);
+    hs_out_char(&w, ',');
+    hs_out_f(&w, row->href_nT, HS_CSV_FIELD_DECIMALS);
+    hs_out_char(&w, '\n');
+    (void)hs_out_flush(&w); /* a failed write shows in ferror(f), which the caller checks at fclose */
 }
 
-int hs_replay_write_residuals_store(const char *path, hs_store_t *pts)
+int hs_replay_write_residuals_every(const char *path, hs_store_t *pts, long every)
 {
     FILE *f = fopen(path, "w");
     if (f == NULL) {
         return -1;
     }
-    fprintf(f, "t_s,status,valid,used,href_nT,raw_nT,online_nT,final_nT,norm_innovation,"
-               "flagged\n");
+    char *buf = malloc(HS_RES_BUF);
+    if (buf == NULL) {
+        fclose(f);
+        return -1;
+    }
+    hs_out_t w;
+    hs_out_init(&w, f, buf, HS_RES_BUF);
+    hs_out_str(&w, "t_s,status,valid,used,href_nT,raw_nT,online_nT,final_nT,norm_innovation,"
+                   "flagged\n");
+    const size_t step = every > 1 ? (size_t)every : 1u;
     int rc = 0;
     for (size_t k = 0; k < pts->n; ++k) {
+        /* one row in every (and the last), the rows estimates.csv keeps */
+        if (k % step != 0 && k + 1 != pts->n) {
+            continue;
+        }
         const hs_replay_point_t *p = hs_store_get(pts, k);
         if (p == NULL) {
             rc = -1;
             break;
         }
-        fprintf(f, "%.6f,%s,%d,%d,%.3f,", p->t_s, magcal_status_str((magcal_status_t)p->status), p->valid,
-                p->status == MAGCAL_OK, p->href_nT);
+        hs_out_f(&w, p->t_s, HS_CSV_TIME_DECIMALS);
+        hs_out_char(&w, ',');
+        hs_out_str(&w, magcal_status_str((magcal_status_t)p->status));
+        hs_out_char(&w, ',');
+        hs_out_long(&w, p->valid);
+        hs_out_char(&w, ',');
+        hs_out_long(&w, p->status == MAGCAL_OK);
+        hs_out_char(&w, ',');
+        hs_out_f(&w, p->href_nT, HS_CSV_FIELD_DECIMALS);
+        hs_out_char(&w, ',');
         const double v[4] = {p->raw_nT, p->online_nT, p->final_nT, p->norm_innov};
         for (int i = 0; i < 4; ++i) {
             if (isfinite(v[i])) {
-                fprintf(f, "%.4g", v[i]);
+                hs_out_g(&w, v[i], HS_CSV_RES_DIGITS);
             }
-            fputc(',', f);
+            hs_out_char(&w, ',');
         }
-        fprintf(f, "%d\n", p->flagged);
+        hs_out_long(&w, p->flagged);
+        hs_out_char(&w, '\n');
     }
+    if (hs_out_flush(&w) != 0) {
+        rc = -1;
+    }
+    free(buf);
     return (fclose(f) == 0 && rc == 0) ? 0 : -1;
+}
+
+int hs_replay_write_residuals_store(const char *path, hs_store_t *pts)
+{
+    return hs_replay_write_residuals_every(path, pts, 1);
 }
 
 int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *res)

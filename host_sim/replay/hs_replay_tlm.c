@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* hs_replay_tlm: the options of host_sim replay for telemetry as it comes
  * (issue 19: time and position kinds, separators, the duty log, row
- * filters, --every) and what summary.json says about them (the filters,
+ * filters) and what summary.json says about them (the filters,
  * the time span in UTC, the full covariance, the options in effect).
  * The option table of hs_replay_opts.c lists each of them once and hands
  * its value to hs_replay_tlm_option. */
@@ -111,10 +111,6 @@ int hs_replay_tlm_option(hs_replay_opts_t *o, const char *name, const char *v, F
         if (whole_number(v, &lo->decimate) != 0) {
             return bad(err, name, v, "must be a whole number >= 1");
         }
-    } else if (strcmp(name, "--every") == 0) {
-        if (whole_number(v, &o->every) != 0) {
-            return bad(err, name, v, "must be a whole number >= 1");
-        }
     } else {
         return bad(err, name, v, "unknown option");
     }
@@ -145,8 +141,7 @@ void hs_replay_tlm_help(FILE *out)
             "  --where EXPR         use only rows where EXPR holds: COLUMN OP NUMBER joined\n"
             "                       by and/or/not and parentheses, OP one of < <= > >= == !=\n"
             "                       (e.g. \"eclipse == 0 and mode != 3\")\n"
-            "  --decimate N         use one row in N (after the other filters)\n"
-            "  --every N            write one row in N to estimates.csv (the last always)\n",
+            "  --decimate N         use one row in N (after the other filters)\n",
             HS_DEFAULT_DUTY_MAX_AGE_S);
 }
 

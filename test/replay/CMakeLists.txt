@@ -26,6 +26,10 @@ magcal_add_test(NAME replay_hostile SOURCES test_hostile.c rt_util.c
 # against the in-memory run on the same log.
 magcal_add_test(NAME replay_store SOURCES test_store.c rt_util.c
   FLAVOURS f64 HOST_ONLY LIBS hostsim_replay magcal_test_support LABELS replay TIMEOUT 60)
+# The CSV number text (host_sim/common/hs_fmt.h) is printf's, character for
+# character; estimates.csv and residuals.csv rows as fprintf wrote them; --every.
+magcal_add_test(NAME replay_fmt SOURCES test_fmt.c rt_util.c
+  FLAVOURS f64 HOST_ONLY LIBS hostsim_replay LABELS replay TIMEOUT 120)
 # The executable: --version, usage, exit statuses.
 magcal_add_test(NAME replay_exe SOURCES test_exe.c
   FLAVOURS f64 HOST_ONLY LIBS magcal_f64 LABELS replay host_sim TIMEOUT 60)
@@ -33,7 +37,7 @@ if(TARGET replay_exe_f64)
   target_compile_definitions(replay_exe_f64 PRIVATE HOSTSIM_EXE="$<TARGET_FILE:host_sim>")
   add_dependencies(replay_exe_f64 host_sim)
 endif()
-foreach(t replay_reader replay_telemetry replay_cli replay_skcube replay_hostile replay_store)
+foreach(t replay_reader replay_telemetry replay_cli replay_skcube replay_hostile replay_store replay_fmt)
   if(TARGET ${t}_f64)
     target_include_directories(${t}_f64 PRIVATE ${_rt_inc})
   endif()

@@ -193,6 +193,42 @@ static void test_warm_start_range(void **state)
     free(js);
 }
 
+/* --every: digits only, 1 to LONG_MAX (what it is stored in); the message
+ * gives the range. LONG_MAX itself keeps the first row and the last. */
+static void test_every_range(void **state)
+{
+    (void)state;
+    const char *log = tpath("plain_every.csv");
+    write_log(log, NULL, 1.0);
+    char range[64];
+    snprintf(range, sizeof range, "from 1 to %ld", LONG_MAX);
+    const char *bad[] = {"0", "-1", "+5", " 5", "1.5", "7x", "", "9223372036854775808", "99999999999999999999999"};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
+        const char *argv[] = {"replay", log, "--every", bad[i], "--out", tpath("every_bad"), NULL};
+        char *err = NULL;
+        free(run("every_bad", argv, HS_EXIT_USAGE, &err));
+        assert_non_null(strstr(err, "--every"));
+        assert_non_null(strstr(err, range));
+        free(err);
+    }
+    char max[32];
+    snprintf(max, sizeof max, "%ld", LONG_MAX);
+    const char *out = tpath("every_max");
+    const char *argv[] = {"replay", log, "--every", max, "--out", out, "--no-plots", NULL};
+    free(run("every_max", argv, 0, NULL));
+    const char *files[] = {"estimates.csv", "residuals.csv"};
+    for (int f = 0; f < 2; ++f) {
+        char *csv = rt_read_file(rt_path(out, files[f]));
+        assert_non_null(csv);
+        int lines = 0;
+        for (const char *p = csv; *p != '\0'; ++p) {
+            lines += *p == '\n';
+        }
+        assert_int_equal(lines, 1 + 2); /* the header, the first row and the last */
+        free(csv);
+    }
+}
+
 /* Item 14: a log path that is not UTF-8 still gives valid UTF-8 JSON. */
 static void test_summary_is_utf8(void **state)
 {
@@ -406,6 +442,7 @@ int main(void)
         cmocka_unit_test(test_no_sample_used),
         cmocka_unit_test(test_zero_reading_direction),
         cmocka_unit_test(test_warm_start_range),
+        cmocka_unit_test(test_every_range),
         cmocka_unit_test(test_summary_is_utf8),
         cmocka_unit_test(test_non_ascii_column_ignored),
         cmocka_unit_test(test_long_field_truncated),

@@ -363,9 +363,9 @@ static void test_stdin_and_gzip(void **state)
 }
 
 /* The command end to end: --from/--where/--decimate counted in summary.json,
- * --every thinning estimates.csv, the UTC span, the full covariance (its
- * diagonal is the square of the sigmas the summary prints, in its order)
- * and the options in effect. */
+ * --every thinning estimates.csv and residuals.csv to the same rows, the
+ * UTC span, the full covariance (its diagonal is the square of the sigmas
+ * the summary prints, in its order) and the options in effect. */
 static void test_command_outputs(void **state)
 {
     (void)state;
@@ -424,6 +424,24 @@ static void test_command_outputs(void **state)
         lines += (*p == '\n');
     }
     assert_int_equal(lines, 1 + 55 + 1); /* rows 0, 10, ..., 540 and 549 */
+    /* residuals.csv: the same rows, so the same times in the first column */
+    char *resid = rt_read_file(rt_path(out, "residuals.csv"));
+    assert_non_null(resid);
+    const char *pe = strchr(est, '\n'), *pr = strchr(resid, '\n');
+    int rows = 0;
+    while (pe != NULL && pr != NULL && pe[1] != '\0' && pr[1] != '\0') {
+        ++pe;
+        ++pr;
+        const size_t te = strcspn(pe, ","), tr = strcspn(pr, ",");
+        assert_int_equal(te, tr);
+        assert_memory_equal(pe, pr, te);
+        ++rows;
+        pe = strchr(pe, '\n');
+        pr = strchr(pr, '\n');
+    }
+    assert_int_equal(rows, 55 + 1);
+    assert_true(pe != NULL && pr != NULL && pe[1] == '\0' && pr[1] == '\0');
+    free(resid);
     free(est);
 }
 
