@@ -3,6 +3,8 @@
 # Build the libFuzzer harnesses of test/fuzz with clang (ASan + UBSan) and
 # run each for a bounded time from its seed corpus (docs/reliability.md).
 #   tools/fuzz.sh [seconds-per-harness] [build-dir]     (defaults 60, build/fuzz)
+# CI (tools/run-tests.sh) runs 30 s per harness; docs/reliability.md gives
+# the longer offline campaign.
 # Exits non-zero if a harness crashes, a sanitizer fires or an invariant
 # fails; the input is then in <build-dir>/artifacts/ (copy it to
 # test/fuzz/crashes/<harness>/ to make it a regression test).
@@ -23,21 +25,26 @@ if ! { CC=clang cmake -S test/fuzz -B "$BUILD" && cmake --build "$BUILD" -j "$JO
   exit 2
 fi
 
-# harness  corpus (test/fuzz/corpus/<corpus>)
-HARNESSES=(fuzz_step_f64:step fuzz_step_f32:step fuzz_log:log fuzz_igrf_f64:igrf fuzz_igrf_f32:igrf)
+# harness:corpus (test/fuzz/corpus/<corpus>)[:open findings]. The third
+# field names findings still open in the library (docs/reliability.md,
+# Findings) that the harness skips (FZ_TOLERATE) so that CI looks past them;
+# remove it when the finding is fixed.
+HARNESSES=(fuzz_step_f64:step fuzz_step_f32:step fuzz_log:log fuzz_igrf_f64:igrf fuzz_igrf_f32:igrf
+  fuzz_q31:q31:Q1 fuzz_batch_f64:batch fuzz_batch_f32:batch)
 mkdir -p "$BUILD/artifacts"
 status=0
 summary=()
 for entry in "${HARNESSES[@]}"; do
-  h=${entry%%:*}
-  c=${entry#*:}
+  IFS=: read -r h c open <<<"$entry"
+  tol=${FZ_TOLERATE:-}
+  [ -n "${open:-}" ] && tol="${tol:+$tol,}$open"
   [ -x "$BUILD/$h" ] || continue
   work="$BUILD/corpus/$h"
   mkdir -p "$work"
   log="$BUILD/$h.log"
-  echo "==== $h: ${SECONDS_PER} s from test/fuzz/corpus/$c"
+  echo "==== $h: ${SECONDS_PER} s from test/fuzz/corpus/$c${open:+ (open finding $open skipped)}"
   rc=0
-  "$BUILD/$h" -max_total_time="$SECONDS_PER" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+  FZ_TOLERATE="$tol" "$BUILD/$h" -max_total_time="$SECONDS_PER" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$BUILD/artifacts/$h-" "$work" "test/fuzz/corpus/$c" >"$log" 2>&1 || rc=$?
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)

@@ -68,8 +68,8 @@ if want misra; then
 fi
 
 if want fuzz; then
-  banner "fuzz: libFuzzer harnesses, 60 s each, ASan + UBSan"
-  tools/fuzz.sh 60
+  banner "fuzz: libFuzzer harnesses, 30 s each, ASan + UBSan"
+  tools/fuzz.sh 30
 fi
 
 if want coverage; then

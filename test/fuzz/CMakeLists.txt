@@ -63,3 +63,16 @@ if(TARGET magcal_igrf_f64 AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_igrf.c)
   target_compile_options(fuzz_igrf_f64 PRIVATE ${FZ_NO_CMP})
   target_compile_options(fuzz_igrf_f32 PRIVATE ${FZ_NO_CMP})
 endif()
+
+# The fixed-point filter (integer only) and the batch initialiser (part of
+# each float library).
+if(TARGET magcal_q31)
+  fz_add_harness(fuzz_q31 SOURCES fuzz_q31.c LIBS magcal_q31)
+  target_compile_options(fuzz_q31 PRIVATE ${FZ_NO_CMP})
+endif()
+foreach(fl f64 f32)
+  if(TARGET magcal_${fl})
+    fz_add_harness(fuzz_batch_${fl} SOURCES fuzz_batch.c LIBS magcal_${fl})
+    target_compile_options(fuzz_batch_${fl} PRIVATE ${FZ_NO_CMP})
+  endif()
+endforeach()

@@ -170,6 +170,10 @@ static void build_config(fz_reader_t *r, fz_cfg_t *fc)
     const uint8_t ic = fz_u8(r);
     if (ic >= 128u) {
         c->integrity_check = (ic >= 250u) ? ic : 0u;
+    } else if (ic >= 100u) {
+        /* the stuck-sensor run: off, 1 (invalid) or short runs the repeated samples reach */
+        c->stuck_run = (uint32_t)(ic - 100u);
+        fc->mutated += (c->stuck_run == 1u);
     }
 }
 
@@ -262,6 +266,9 @@ static int documented_invalid(const magcal_config_t *c)
         return 1;
     }
     if (c->divergence_rejects == 0u || bad_finite(d_of(c->divergence_inflation)) || c->divergence_inflation < 1) {
+        return 1;
+    }
+    if (c->stuck_run == 1u || c->stuck_run > 100000u) {
         return 1;
     }
     return 0;

@@ -8,6 +8,12 @@ input format is that of fz_step_run (fuzz_step.c).
 log/: small CSV logs of each documented layout (t or utc time, href or
 position reference, with and without duty and sigma columns), prefixed by
 the option byte of fz_log_run (fuzz_log.c).
+q31/: the fixed-point filter (fz_q31_run, fuzz_q31.c): each model and lag
+with the default configuration, generated runs of samples (to convergence),
+then every kind of call.
+batch/: the batch initialiser (fz_batch_run, fuzz_batch.c): each model and
+lag, generated samples, solves with each covariance buffer, get_estimate,
+load, the warm start, reset.
 """
 import os
 import random
@@ -33,6 +39,54 @@ def step_seed(model_byte, lag_byte, n_samples, rng, extra=b""):
         out += bytes([rng.randrange(256) for _ in range(5)])  # direction, magnitude
         out += bytes([rng.randrange(256) for _ in range(3)])  # duty
         out += bytes([rng.randrange(256) for _ in range(3)])  # noise
+    return bytes(out)
+
+
+def truth(rng):
+    """bias, K row (always read), then D, as fz_q31_run / fz_batch_run read them"""
+    out = bytearray()
+    for _ in range(3):
+        out += bytes([rng.randrange(256)])
+        out += bytes([rng.randrange(256) for _ in range(3)])
+    out += bytes([rng.randrange(-3, 4) & 0xFF for _ in range(6)])
+    return out
+
+
+def q31_seed(model_byte, lag_byte, rng, mutations=b""):
+    out = bytearray([model_byte, lag_byte, len(mutations) // 2]) + mutations + bytes([0])
+    out += truth(rng) + bytes(2)                       # start time 0
+    # generated runs: 1 s spacing to convergence, then a burst 5 ms apart
+    out += bytes([241, 255, 130, rng.randrange(256), rng.randrange(256)])
+    out += bytes([241, 255, 130, rng.randrange(256), rng.randrange(256)])
+    out += bytes([240, 63, 4, rng.randrange(256), rng.randrange(256)])
+    for _ in range(20):                                 # plausible samples from the input
+        out += bytes([2]) + bytes(rng.randrange(256) for _ in range(11))
+    out += bytes([180, 20])                              # a stuck reading, 21 times
+    # a raw sample with small counts (|count| < 65536), then corrupted samples of each kind but
+    # counts of INT32_MAX / INT32_MIN (finding Q1, docs/reliability.md: crashes/q31/Q1-*)
+    out += bytes([160, 3]) + b"".join(bytes([rng.randrange(256), rng.randrange(256), 0, 0, 0, 64, 1])
+                                      for _ in range(3)) + bytes([0, 0x40, 0x9C, 0])
+    for k in range(2, 12):
+        out += bytes([170 + k % 10]) + bytes(rng.randrange(256) for _ in range(12)) + bytes([k, k % 3])
+    for code, extra in ((195, 13), (196, 13), (205, 0), (210, 0), (220, 3), (225, 2), (230, 0), (235, 0),
+                        (250, 11), (190, 0), (240, 40)):
+        out += bytes([code]) + bytes(rng.randrange(256) for _ in range(extra))
+    return bytes(out)
+
+
+def batch_seed(model_byte, lag_byte, rng, opt=0, fields=None):
+    out = bytearray([model_byte, lag_byte]) + (fields if fields is not None else bytes(17)) + bytes([opt])
+    out += truth(rng)
+    out += bytes([180, 255, rng.randrange(256), rng.randrange(256)])   # 256 generated samples
+    out += bytes([190, 0])                                             # solve, full covariance
+    out += bytes([205, 215, 0, 215, 1])                                # estimate, load, load into another model
+    for _ in range(10):
+        out += bytes([3]) + bytes(rng.randrange(256) for _ in range(11))
+    out += bytes([171, 9]) + bytes(rng.randrange(256) for _ in range(12))  # corrupted sample
+    out += bytes([191, 1, 5, 192, 2])                                  # solve: short cov, NULL cov
+    for _ in range(30):                                                # the warm start
+        out += bytes([230, 0]) + bytes(rng.randrange(256) for _ in range(11))
+    out += bytes([246, 252, 205, 190, 0])                              # info, reset, estimate, solve (too few)
     return bytes(out)
 
 
@@ -85,6 +139,18 @@ def main():
     # href in uT: the filter uses no sample (no verdict may be printed)
     write("log", "href_in_uT", b"\x00" + ("t,bx,by,bz,href\n" + "".join(
         f"{i},{30000 + 100 * i},{-20000 + 50 * i},{10000 - 30 * i},{38.0 + 0.01 * i:.2f}\n" for i in range(60))).encode())
+
+    # fixed-point filter and batch (their own generator: the seeds above stay as they were)
+    rng = random.Random(20261217)
+    for mname, mb in (("m9", 0), ("m12", 100), ("m18", 200)):
+        for lname, lb in (("lag0", 0), ("lag1", 130)):
+            write("q31", f"{mname}_{lname}", q31_seed(mb, lb, rng))
+            write("batch", f"{mname}_{lname}", batch_seed(mb, lb, rng))
+    write("batch", "m18_lagauto_nodrop", batch_seed(200, 210, rng, opt=16))
+    write("batch", "m12_min_samples_big", batch_seed(100, 0, rng, opt=2) )
+    # an invalid configuration each: q31 lsb 0 (word 0, mutation 0); batch gate_nis 0
+    write("q31", "m9_bad_lsb", q31_seed(0, 0, rng, mutations=bytes([0, 0])))
+    write("batch", "m9_bad_gate", batch_seed(0, 0, rng, fields=bytes(16) + bytes([200, 0])))
 
 
 if __name__ == "__main__":

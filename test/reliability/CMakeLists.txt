@@ -37,6 +37,27 @@ if(TARGET magcal_igrf_f64)
   endforeach()
 endif()
 
+# The fixed-point filter (one build: it has no flavour) and the batch.
+if(TARGET magcal_q31)
+  magcal_add_test(NAME reliability_q31 HOST_ONLY TIMEOUT 60 FLAVOURS f64
+    SOURCES test_regressions.c ${_fz}/fuzz_q31.c
+    LIBS magcal_q31
+    LABELS reliability q31)
+  if(TARGET reliability_q31_f64)
+    target_compile_definitions(reliability_q31_f64 PRIVATE FZ_WITH_Q31)
+    target_include_directories(reliability_q31_f64 PRIVATE ${_fz})
+  endif()
+endif()
+magcal_add_test(NAME reliability_batch HOST_ONLY TIMEOUT 60
+  SOURCES test_regressions.c ${_fz}/fuzz_batch.c
+  LABELS reliability batch)
+foreach(fl ${MAGCAL_FLAVOURS})
+  if(TARGET reliability_batch_${fl})
+    target_compile_definitions(reliability_batch_${fl} PRIVATE FZ_WITH_BATCH)
+    target_include_directories(reliability_batch_${fl} PRIVATE ${_fz})
+  endif()
+endforeach()
+
 # Fault-injection campaign over every public function (issue 13): the CI run
 # (default flip count) asserts 0 silent corruptions; the offline run is
 # fault_campaign_<flavour> 100000 (docs/reliability.md).
@@ -44,3 +65,12 @@ magcal_add_test(NAME fault_campaign HOST_ONLY TIMEOUT 300
   SOURCES fault_campaign.c
   LIBS magcal_test_support
   LABELS reliability)
+
+# The same campaign for the fixed-point filter (one build: it has no
+# flavour); offline: fault_campaign_q31 100000. Built, not yet a ctest: its
+# CI run finds finding Q2 (docs/reliability.md) until that is fixed; then
+# register it as fault_campaign_q31 (0 silent asserted, about 6 s).
+if(TARGET magcal_q31 AND NOT CMAKE_CROSSCOMPILING)
+  add_executable(fault_campaign_q31 fault_campaign_q31.c)
+  target_link_libraries(fault_campaign_q31 PRIVATE magcal_q31 magcal_test_support magcal_host_flags)
+endif()

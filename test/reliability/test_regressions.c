@@ -9,9 +9,11 @@
  * A crash file fails here until the finding it reproduces is fixed
  * (docs/reliability.md lists the open ones).
  *
- * Built three times: with FZ_WITH_STEP (the filter harness, both
- * flavours), FZ_WITH_IGRF (the IGRF harness, both flavours) and
- * FZ_WITH_LOG (the replay log reader, f64 with host_sim). */
+ * Built five times: with FZ_WITH_STEP (the filter harness, both
+ * flavours), FZ_WITH_IGRF (the IGRF harness, both flavours),
+ * FZ_WITH_LOG (the replay log reader, f64 with host_sim), FZ_WITH_Q31
+ * (the fixed-point filter) and FZ_WITH_BATCH (the batch initialiser, both
+ * flavours). */
 #define _GNU_SOURCE /* opendir, memfd_create in fuzz_log.c */
 #include <dirent.h>
 #include <setjmp.h>
@@ -35,6 +37,12 @@
 #endif
 #ifdef FZ_WITH_IGRF
 #include "fuzz_igrf.h"
+#endif
+#ifdef FZ_WITH_Q31
+#include "fuzz_q31.h"
+#endif
+#ifdef FZ_WITH_BATCH
+#include "fuzz_batch.h"
 #endif
 
 typedef int (*fz_run_fn)(const uint8_t *data, size_t size, fz_fail_t *fail);
@@ -311,6 +319,14 @@ int main(void)
         const struct CMUnitTest t = cmocka_unit_test(ecef_near_axis);
         tests[n_tests++] = t;
     }
+#endif
+#ifdef FZ_WITH_Q31
+    seeds += add_dir(root, "test/fuzz/corpus/q31", "seed/q31", fz_q31_run);
+    (void)add_dir(root, "test/fuzz/crashes/q31", "crash/q31", fz_q31_run);
+#endif
+#ifdef FZ_WITH_BATCH
+    seeds += add_dir(root, "test/fuzz/corpus/batch", "seed/batch", fz_batch_run);
+    (void)add_dir(root, "test/fuzz/crashes/batch", "crash/batch", fz_batch_run);
 #endif
     if (seeds == 0) {
         fprintf(stderr, "no seed corpus under %s/test/fuzz/corpus\n", root);
