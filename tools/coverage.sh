@@ -6,7 +6,11 @@
 # never taken. Uses gcovr if installed, else lcov, else plain gcov.
 #   tools/coverage.sh [build-dir]      (default build/coverage)
 #   COVERAGE_TOOL=gcovr|lcov|gcov      force one report tool (default: the first found)
-# Exits non-zero only if the build or a test fails.
+# Exits non-zero if the build or a test fails, or (gcovr) if the branch
+# coverage of a group of flight sources falls below its floor in
+# BRANCH_FLOORS (the figures reached, a little under them so that small
+# changes of the sources do not fail it; docs/reliability.md).
+#   COVERAGE_FLOORS=0                  report only, no floor checked
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -35,7 +39,7 @@ echo "==== coverage of src/*.c (host tests, both scalar flavours merged) ===="
 TOOL=${COVERAGE_TOOL:-}
 if [ -z "$TOOL" ]; then
   if command -v gcovr >/dev/null 2>&1; then TOOL=gcovr
-  elif [ "$TOOL" = lcov ]; then TOOL=lcov
+  elif command -v lcov >/dev/null 2>&1; then TOOL=lcov
   else TOOL=gcov
   fi
 fi
@@ -66,6 +70,55 @@ for f in data["files"]:
             print(f"  {n:4d}: {taken}/{len(br)} | {src[n - 1].strip()}")
     print(f"  ({count} branch outcomes never taken)")
 PY
+  # Branch coverage per group of flight sources against its floor (percent).
+  # Measured 17 December 2026; each floor about 1 point under the figure
+  # reached (the sources were still changing that day).
+  BRANCH_FLOORS="float:95.0 batch:84.5 q31:84.0 q31_math:69.5 igrf:97.5 total:89.0"
+  floor_rc=0
+  python3 - "$BUILD/coverage.json" "${COVERAGE_FLOORS:-1}" $BRANCH_FLOORS <<'PY' || floor_rc=$?
+import json, os, sys
+data = json.load(open(sys.argv[1]))
+check = sys.argv[2] != "0"
+floors = dict(a.split(":") for a in sys.argv[3:])
+def group(name):
+    base = os.path.basename(name)
+    if base == "magcal_batch.c":
+        return "batch"
+    if base == "magcal_q31.c":
+        return "q31"
+    if base == "magcal_q31_math.c":
+        return "q31_math"
+    if base.startswith("magcal_igrf"):
+        return "igrf"
+    return "float"  # the float filter and the integer core it shares
+tot = {}
+for f in data["files"]:
+    g = group(f["file"])
+    for ln in f["lines"]:
+        if ln.get("gcovr/noncode"):
+            continue
+        for b in ln.get("branches", []):
+            for k in (g, "total"):
+                c = tot.setdefault(k, [0, 0])
+                c[1] += 1
+                c[0] += b["count"] > 0
+print("\nBranch coverage per group (floor: tools/coverage.sh BRANCH_FLOORS):")
+bad = 0
+for g in ("float", "batch", "q31", "q31_math", "igrf", "total"):
+    if g not in tot:
+        continue
+    cov, n = tot[g]
+    pct = 100.0 * cov / n if n else 100.0
+    fl = float(floors.get(g, 0))
+    low = check and pct < fl
+    bad |= low
+    print(f"  {g:9s} {cov:5d} / {n:5d}  {pct:5.1f} %  floor {fl:4.1f} %{'  BELOW THE FLOOR' if low else ''}")
+sys.exit(3 if bad else 0)
+PY
+  if [ "$floor_rc" -ne 0 ]; then
+    echo "coverage: branch coverage below its floor (tools/coverage.sh BRANCH_FLOORS)" >&2
+    [ "$test_rc" -ne 0 ] || test_rc=$floor_rc
+  fi
 elif [ "$TOOL" = lcov ]; then
   lcov -q --capture --directory "$BUILD" --rc lcov_branch_coverage=1 -o "$BUILD/all.info"
   lcov -q --extract "$BUILD/all.info" "$ROOT/src/*.c" --rc lcov_branch_coverage=1 -o "$BUILD/src.info"
