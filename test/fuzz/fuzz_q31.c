@@ -147,6 +147,11 @@ typedef struct {
     int32_t prev_duty[3]; /* duty of the previous sample (lag 1 truth) */
     magcal_q31_sample_t last;
     int have_last;
+    /* the estimate and counters after the last checked step (valid while
+     * nothing else was called since): saves two reads per step */
+    magcal_q31_estimate_t cached_est;
+    magcal_counters_t cached_cnt;
+    int have_cached;
     int steps;
     uint8_t buf[FZ_BUF_MAX];
     uint8_t buf2[FZ_BUF_MAX];
@@ -327,9 +332,13 @@ static int step_checked(fz_q31_t *x, const magcal_q31_sample_t *s, fz_fail_t *fa
 {
     magcal_q31_estimate_t before, after;
     magcal_counters_t c0, c1;
-    if (estimate_ok(x, &before, fail) || magcal_q31_get_counters(&x->filt, &c0) != MAGCAL_OK) {
+    if (x->have_cached) {
+        before = x->cached_est;
+        c0 = x->cached_cnt;
+    } else if (estimate_ok(x, &before, fail) || magcal_q31_get_counters(&x->filt, &c0) != MAGCAL_OK) {
         return 1;
     }
+    x->have_cached = 0;
     magcal_q31_result_t res;
     memset(&res, 0xA5, sizeof res);
     const magcal_status_t st = magcal_q31_step(&x->filt, s, &res);
@@ -369,6 +378,9 @@ static int step_checked(fz_q31_t *x, const magcal_q31_sample_t *s, fz_fail_t *fa
     if (st == MAGCAL_OK ? c1.used != c0.used + 1u : c1.rejected[idx] != c0.rejected[idx] + 1u) {
         return fz_fail(fail, "status %s not counted in its slot", magcal_status_str(st));
     }
+    x->cached_est = after;
+    x->cached_cnt = c1;
+    x->have_cached = 1;
     return 0;
 }
 
@@ -546,6 +558,9 @@ static int run_ops(fz_reader_t *r, fz_q31_t *x, fz_fail_t *fail)
         const uint8_t code = fz_u8(r);
         magcal_q31_sample_t s;
         int bad = 0;
+        if (code >= 190u && !(code >= 240u && code < 245u)) {
+            x->have_cached = 0; /* a call other than a step */
+        }
         if (code < 160u) {
             plausible(r, x, dt_of(code), &s);
             bad = step_checked(x, &s, fail);
