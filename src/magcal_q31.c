@@ -1837,8 +1837,12 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
     }
     int32_t b[3] = {0, 0, 0};
     if (time_st == MAGCAL_OK) {
-        for (int i = 0; i < 3; ++i) {
-            b[i] = counts_to_q28(filt, sample->b_counts[i]);
+        /* Converted only within the sensor range: beyond it c G can
+         * overflow int64; check_sample then refuses the counts. */
+        if (counts_valid(filt, sample->b_counts)) {
+            for (int i = 0; i < 3; ++i) {
+                b[i] = counts_to_q28(filt, sample->b_counts[i]);
+            }
         }
         const int stuck = stuck_reading(filt, sample->b_counts);
         sample_st = check_sample(filt, sample, b);
@@ -1932,7 +1936,9 @@ magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_
             }
         }
     }
-    est->converged = (filt->track.converged != 0u && filt->ad.mismatch == 0u) ? 1u : 0u;
+    /* From the sealed covariance, not track.converged (no checksum covers
+     * the bookkeeping: one flip there must not change the answer). */
+    est->converged = (is_converged(filt) && filt->ad.mismatch == 0u) ? 1u : 0u;
     return MAGCAL_OK;
 }
 

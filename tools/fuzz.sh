@@ -30,7 +30,7 @@ fi
 # Findings) that the harness skips (FZ_TOLERATE) so that CI looks past them;
 # remove it when the finding is fixed.
 HARNESSES=(fuzz_step_f64:step fuzz_step_f32:step fuzz_log:log fuzz_igrf_f64:igrf fuzz_igrf_f32:igrf
-  fuzz_q31:q31:Q1 fuzz_batch_f64:batch fuzz_batch_f32:batch)
+  fuzz_q31:q31 fuzz_batch_f64:batch fuzz_batch_f32:batch)
 mkdir -p "$BUILD/artifacts"
 status=0
 summary=()

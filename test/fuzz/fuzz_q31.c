@@ -244,10 +244,11 @@ static int64_t t_plus(int64_t t, int64_t d)
     return (int64_t)((uint64_t)t + (uint64_t)d);
 }
 
-/* Known finding Q1 (docs/reliability.md): the step converts a count to Q28
- * before its range check, and a count beyond about 1.6e9 overflows int64.
- * With FZ_TOLERATE=Q1 in the environment counts are kept within twice the
- * sensor range (and 2^30), so that a campaign can look past it. */
+/* Finding Q1 (docs/reliability.md, fixed): the step converted a count to
+ * Q28 before its range check, and a count beyond about 1.6e9 overflowed
+ * int64. With FZ_TOLERATE=Q1 in the environment counts are kept within
+ * twice the sensor range (and 2^30), for a campaign against an older
+ * library. */
 static int tolerate(const char *id)
 {
     const char *t = getenv("FZ_TOLERATE");

@@ -460,6 +460,30 @@ static void test_restore_refused(void **state)
     assert_int_equal(magcal_q31_restore(&faulty, buf, size), MAGCAL_OK);
 }
 
+/* Findings Q1 and Q2 of docs/reliability.md. Q1: a count far beyond the
+ * sensor range is refused before its conversion (which overflowed int64:
+ * UBSan fails this test without the fix). Q2: the converged flag of the
+ * estimate does not follow a flip of the unsealed bookkeeping. */
+static void test_fault_findings(void **state)
+{
+    (void)state;
+    warm_base();
+    memcpy(&faulty, &base, sizeof(base));
+    magcal_q31_sample_t m;
+    magcal_q31_result_t r;
+    to_q31(&samples[WARMUP], &m);
+    m.b_counts[0] = INT32_MAX;
+    m.b_counts[2] = INT32_MIN;
+    assert_int_equal(magcal_q31_step(&faulty, &m, &r), MAGCAL_REJ_B_RANGE);
+    assert_true(calibration_difference(&faulty, &base) == 0.0);
+
+    memcpy(&faulty, &base, sizeof(base));
+    faulty.track.converged = (uint8_t)(faulty.track.converged ^ 1u);
+    magcal_q31_estimate_t e;
+    assert_int_equal(magcal_q31_get_estimate(&faulty, &e), MAGCAL_OK);
+    assert_int_equal(e.converged, 1u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -468,6 +492,7 @@ int main(void)
         cmocka_unit_test(test_check_and_recover_config),
         cmocka_unit_test(test_save_restore_round_trip),
         cmocka_unit_test(test_restore_refused),
+        cmocka_unit_test(test_fault_findings),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
