@@ -67,10 +67,12 @@ magcal_add_test(NAME fault_campaign HOST_ONLY TIMEOUT 300
   LABELS reliability)
 
 # The same campaign for the fixed-point filter (one build: it has no
-# flavour); offline: fault_campaign_q31 100000. Built, not yet a ctest: its
-# CI run finds finding Q2 (docs/reliability.md) until that is fixed; then
-# register it as fault_campaign_q31 (0 silent asserted, about 6 s).
-if(TARGET magcal_q31 AND NOT CMAKE_CROSSCOMPILING)
-  add_executable(fault_campaign_q31 fault_campaign_q31.c)
-  target_link_libraries(fault_campaign_q31 PRIVATE magcal_q31 magcal_test_support magcal_host_flags)
+# flavour, the _f64 suffix is the framework's): the CI run (default flip
+# count, about 3 s) asserts 0 silent corruptions; the offline run is
+# fault_campaign_q31_f64 100000 (docs/reliability.md).
+if(TARGET magcal_q31)
+  magcal_add_test(NAME fault_campaign_q31 HOST_ONLY TIMEOUT 120 FLAVOURS f64
+    SOURCES fault_campaign_q31.c
+    LIBS magcal_q31 magcal_test_support
+    LABELS reliability q31)
 endif()
