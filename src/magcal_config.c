@@ -23,11 +23,12 @@
 #define LIM_ALPHA_MAX ((magcal_real_t)MAGCAL_LIM_UKF_ALPHA_MAX)
 /* Sigmas (initial, loaded, convergence thresholds) and random walks are kept
  * in ranges whose normalised squares are normal numbers in float32 for any
- * field_norm_nT, so no variance over- or underflows. */
-#define LIM_SIGMA_NT_MIN MAGCAL_R(1e-3)
-#define LIM_SIGMA_NT_MAX MAGCAL_R(1e7)
-#define LIM_D_SIGMA_MIN MAGCAL_R(1e-9)
-#define LIM_D_SIGMA_MAX MAGCAL_R(10.0)
+ * field_norm_nT, so no variance over- or underflows (the sigma ranges:
+ * src/magcal_float.h, with magcal_variance_range). */
+#define LIM_SIGMA_NT_MIN MAGCAL_SIGMA_NT_MIN
+#define LIM_SIGMA_NT_MAX MAGCAL_SIGMA_NT_MAX
+#define LIM_D_SIGMA_MIN MAGCAL_D_SIGMA_MIN
+#define LIM_D_SIGMA_MAX MAGCAL_D_SIGMA_MAX
 #define LIM_RW_NT_MAX MAGCAL_R(1e4)
 #define LIM_D_RW_MAX MAGCAL_R(1.0)
 /* Longest max_gap_s: its whole seconds must fit an int32 (conversions
@@ -190,18 +191,6 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         return MAGCAL_ERR_CFG_DIVERGENCE;
     }
     return magcal_adapt_config_check(c); /* adaptive: the self-check settings */
-}
-
-void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
-{
-    if (magcal_model_group(i) == MAGCAL_GROUP_D) {
-        *lo = LIM_D_SIGMA_MIN * LIM_D_SIGMA_MIN;
-        *hi = LIM_D_SIGMA_MAX * LIM_D_SIGMA_MAX;
-    } else {
-        const magcal_real_t a = LIM_SIGMA_NT_MIN * f->k.inv_norm, b = LIM_SIGMA_NT_MAX * f->k.inv_norm;
-        *lo = a * a;
-        *hi = b * b;
-    }
 }
 
 void magcal_derive(magcal_filter_t *f)

@@ -7,6 +7,7 @@
 
 #include "magcal_adapt_int.h"
 #include "magcal_float.h"
+#include "magcal_integrity.h"
 #include "magcal_linalg.h"
 
 /* The update is shortened by halving at most this many times to stay
@@ -142,16 +143,16 @@ static void repair_covariance(magcal_filter_t *f)
  *   Pxz = Wi gamma sum_j L_j (dz_j+ - dz_j-),  G = Pxz / Pzz,
  *   x += G nu,  P -= G G^T Pzz,  nu = |H| - zhat.
  * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2: the sensor noise projected on
- * the field direction plus the reference-field error. */
-static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
-                              const magcal_real_t *u_alt, magcal_adapt_in_t *ai, magcal_result_t *r)
+ * the field direction plus the reference-field error. On MAGCAL_OK,
+ * p_block holds the checksum of the new lower triangle of P on its own,
+ * made as it is written (magcal_seal_state_p). b is the normalised
+ * reading, y0 = y(x) (checked_update computed both). */
+static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t b[3],
+                              const magcal_real_t u[3], const magcal_real_t y0[3], const magcal_real_t *u_alt,
+                              magcal_adapt_in_t *ai, magcal_result_t *r, uint32_t p_block[2])
 {
     const int n = (int)f->k.n;
     const magcal_real_t inv = f->k.inv_norm;
-    const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
-
-    magcal_real_t y0[3];
-    magcal_corrected_field(f->e.x, n, MAGCAL_R(1.0), b, u, y0);
     const magcal_real_t z0sq = y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2];
     const magcal_real_t z0 = magcal_sqrt(z0sq);
     if (!(z0 > MIN_FIELD_NORMALISED) || !magcal_finite(z0)) {
@@ -228,14 +229,33 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         return MAGCAL_REJ_OUTLIER;
     }
 
-    /* G = Pxz / Pzz with Pxz_i = Wi gamma sum_{j<=i} L_ij (dz_j+ - dz_j-) */
+    /* G = Pxz / Pzz with Pxz_i = Wi gamma sum_{j<=i} L_ij (dz_j+ - dz_j-).
+     * Row j of S is column j of L, so the sums run along rows of S, two
+     * at a time; each G_i still adds its terms in increasing j. */
     const magcal_real_t gscale = f->k.wi * f->k.gamma / pzz;
     for (int i = 0; i < n; ++i) {
-        magcal_real_t acc = MAGCAL_R(0.0);
-        for (int j = 0; j <= i; ++j) {
-            acc += f->S[j * n + i] * (f->dz_plus[j] - f->dz_minus[j]);
+        f->gain[i] = MAGCAL_R(0.0);
+    }
+    int jj = 0;
+    for (; jj + 1 < n; jj += 2) {
+        const magcal_real_t w0 = f->dz_plus[jj] - f->dz_minus[jj];
+        const magcal_real_t w1 = f->dz_plus[jj + 1] - f->dz_minus[jj + 1];
+        const magcal_real_t *r0 = &f->S[(size_t)jj * (size_t)n];
+        const magcal_real_t *r1 = &f->S[(size_t)(jj + 1) * (size_t)n];
+        f->gain[jj] += r0[jj] * w0;
+        for (int i = jj + 1; i < n; ++i) {
+            magcal_real_t g = f->gain[i];
+            g += r0[i] * w0;
+            g += r1[i] * w1;
+            f->gain[i] = g;
         }
-        f->gain[i] = acc * gscale;
+    }
+    if (jj < n) {
+        const magcal_real_t w = f->dz_plus[jj] - f->dz_minus[jj];
+        f->gain[jj] += f->S[jj * n + jj] * w;
+    }
+    for (int i = 0; i < n; ++i) {
+        f->gain[i] *= gscale;
         if (!magcal_finite(f->gain[i])) {
             return MAGCAL_REJ_NUMERIC;
         }
@@ -243,7 +263,9 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
 
     /* Shorten the step x + s G nu (s = 1, 1/2, ...) until it is plausible. */
     magcal_real_t step = MAGCAL_R(1.0);
-    magcal_real_t cand[MAGCAL_MAX_STATES] = {MAGCAL_R(0.0)};
+    /* The candidate state lives in the workspace (dz_plus is no longer
+     * needed), not on the stack. */
+    magcal_real_t *cand = f->dz_plus;
     int ok = 0;
     for (int h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
         for (int i = 0; i < n; ++i) {
@@ -260,15 +282,19 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     if (step < MAGCAL_R(1.0)) {
         r->flags |= MAGCAL_FLAG_STEP_SHORTENED;
     }
-    memcpy(f->e.x, cand, (size_t)n * sizeof(cand[0]));
+    memcpy(f->e.x, cand, (size_t)n * sizeof(f->e.x[0]));
 
     /* Covariance with the gain s G (Joseph form for a scalar measurement):
      * P -= (2 s - s^2) G G^T Pzz; s = 1 is the optimal update. */
     const magcal_real_t pscale = (MAGCAL_R(2.0) * step - step * step) * pzz;
+    p_block[0] = 0u;
+    p_block[1] = 0u;
     for (int i = 0; i < n; ++i) {
         const magcal_real_t gi = f->gain[i] * pscale;
+        magcal_real_t *row = &f->e.P[(size_t)i * (size_t)n];
         for (int j = 0; j <= i; ++j) {
-            f->e.P[i * n + j] -= gi * f->gain[j];
+            row[j] -= gi * f->gain[j];
+            magcal_sum_value(p_block, row[j]);
         }
     }
     return MAGCAL_OK;
@@ -334,12 +360,14 @@ static void open_bias(magcal_filter_t *f, magcal_real_t v)
 
 /* What the self-checks decided for the covariance: open the bias, scale P
  * (positive factor: P stays positive definite; skipped if a variance would
- * leave its range), widen it after a lag switch. */
-static void apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal_result_t *r)
+ * leave its range), widen it after a lag switch. 1 if P was changed. */
+static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal_result_t *r)
 {
     const int n = (int)f->k.n;
+    int changed = 0;
     if (act->open_bias_var > MAGCAL_R(0.0)) {
         open_bias(f, act->open_bias_var);
+        changed = 1;
     }
     if (act->jump) {
         r->flags |= MAGCAL_FLAG_BIAS_JUMP;
@@ -357,20 +385,25 @@ static void apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magca
                 f->e.P[i * n + j] *= act->p_scale;
             }
         }
+        changed = changed || fits;
     }
     if (act->lag_switched) {
         /* Every parameter was fitted with the other duty: widen as after
          * a run of outliers. */
         inflate_covariance(f);
         r->flags |= MAGCAL_FLAG_LAG_SWITCHED;
+        changed = 1;
     }
+    return changed;
 }
 
 /* The stuck-sensor and reading tests before the update (MAGCAL_REJ_STUCK,
  * MAGCAL_REJ_SPIKE, or a step that opens the bias covariance), the update,
- * and what its innovation tells the self-checks. */
+ * and what its innovation tells the self-checks. *p_fresh is 1 if p_block
+ * is the checksum of P as the step leaves it (update's, P unchanged since). */
 static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
-                                      uint8_t lag, magcal_real_t dt, magcal_result_t *r)
+                                      uint8_t lag, magcal_real_t dt, magcal_result_t *r, uint32_t p_block[2],
+                                      int *p_fresh)
 {
     const int n = (int)f->k.n;
     const int settled = f->track.converged != 0u;
@@ -415,7 +448,8 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     }
     magcal_adapt_in_t ai;
     memset(&ai, 0, sizeof(ai));
-    const magcal_status_t st = update(f, s, u, other_duty(f, lag, s), &ai, r);
+    const magcal_status_t st = update(f, s, b, u, y0, other_duty(f, lag, s), &ai, r, p_block);
+    *p_fresh = st == MAGCAL_OK;
     if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.s > MAGCAL_R(0.0)) {
         ai.converged = settled;
         ai.t_us = s->t_us;
@@ -423,7 +457,9 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
         ai.bias = &f->e.x[MAGCAL_IDX_B];
         magcal_adapt_act_t act;
         magcal_adapt_innovation(&f->ad, &f->cfg, &ai, &act);
-        apply_adapt(f, &act, r);
+        if (apply_adapt(f, &act, r)) {
+            *p_fresh = 0;
+        }
     }
     return st;
 }
@@ -456,9 +492,19 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         return MAGCAL_ERR_NOT_INIT;
     }
     memset(r, 0, sizeof(*r));
+    magcal_track_t *t = &filt->track;
     if (filt->cfg.integrity_check != 0u) {
+        /* The estimate every step; the configuration and the constants
+         * derived from it, which never change, every
+         * MAGCAL_CONFIG_CHECK_INTERVAL samples (and before every
+         * checkpoint and accessor). */
         uint8_t recovered = 0u;
-        const magcal_status_t chk = magcal_check(filt, &recovered);
+        const int full =
+            (t->counters.samples % MAGCAL_CONFIG_CHECK_INTERVAL) == 0u || !magcal_filter_count_intact(filt);
+        magcal_status_t chk = full ? MAGCAL_ERR_CORRUPT_STATE : magcal_check_estimate(filt);
+        if (chk == MAGCAL_ERR_CORRUPT_STATE) {
+            chk = magcal_check(filt, &recovered);
+        }
         if (chk != MAGCAL_OK) {
             r->status = chk;
             return chk;
@@ -467,7 +513,6 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
             r->flags |= MAGCAL_FLAG_SEU_RECOVERED;
         }
     }
-    magcal_track_t *t = &filt->track;
     const int n = (int)filt->k.n;
     t->counters.samples++;
 
@@ -479,6 +524,9 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     const magcal_status_t time_st = magcal_track_check_time(t, sample->t_us, filt->k.max_gap_us, &dt_us);
     magcal_status_t sample_st = time_st;
     magcal_status_t st = time_st;
+    /* The checksum of P made by the update, while P is as it left it. */
+    uint32_t p_block[2] = {0u, 0u};
+    int p_fresh = 0;
     if (time_st == MAGCAL_REJ_TIME_JUMP) {
         predict(filt, filt->cfg.max_gap_s);
     }
@@ -488,7 +536,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         if (sample_st == MAGCAL_OK) {
             const magcal_real_t dt = seconds(dt_us);
             predict(filt, dt);
-            st = checked_update(filt, sample, u, lag, dt, r);
+            st = checked_update(filt, sample, u, lag, dt, r, p_block, &p_fresh);
         }
     }
     if (sample_st != MAGCAL_OK) {
@@ -500,6 +548,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     if (magcal_track_tally(t, st, filt->cfg.divergence_rejects)) {
         inflate_covariance(filt);
         r->flags |= MAGCAL_FLAG_COV_INFLATED;
+        p_fresh = 0;
     }
     if (magcal_track_checkpoint_due(t, st)) {
         magcal_take_checkpoint(filt);
@@ -507,7 +556,11 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     /* Converged is claimed only while the model fits the data. */
     t->converged = (uint8_t)magcal_estimate_converged(filt);
     filt->ad.mismatch = magcal_adapt_mismatch(&filt->ad, &filt->cfg);
-    magcal_seal_state(filt);
+    if (p_fresh) {
+        magcal_seal_state_p(filt, p_block);
+    } else {
+        magcal_seal_state(filt);
+    }
     if (filt->ad.mismatch != 0u) {
         r->flags |= MAGCAL_FLAG_MODEL_MISMATCH;
     } else if (t->converged) {

@@ -6,6 +6,9 @@
 #ifndef MAGCAL_FLOAT_H
 #define MAGCAL_FLOAT_H
 
+#include <stddef.h>
+#include <string.h>
+
 #include "magcal/magcal.h"
 #include "magcal_model.h"
 #include "magcal_real.h"
@@ -27,9 +30,32 @@ magcal_real_t magcal_state_scale(int i, magcal_real_t norm);
 /* 1 if x is finite and inside the plausibility bounds of cfg. */
 int magcal_state_plausible(const magcal_config_t *cfg, magcal_real_t inv_norm, const magcal_real_t *x, int n);
 /* out = base * B + D(v) B - b(v) - K(v) u (normalised): the corrected field
- * for a state (base 1) or its change for a state offset (base 0). */
-void magcal_corrected_field(const magcal_real_t *v, int n, magcal_real_t base, const magcal_real_t b[3],
-                            const magcal_real_t u[3], magcal_real_t out[3]);
+ * for a state (base 1) or its change for a state offset (base 0). The
+ * model is linear in the state, so base 0 gives the change for an offset.
+ * D is written out with the map magcal_model_d_index. Inline: it runs for
+ * every sigma point (out of line it cost 4-11 % of a step on the
+ * Cortex-M4F, docs/targets.md). */
+static inline void magcal_corrected_field(const magcal_real_t *v, int n, magcal_real_t base, const magcal_real_t b[3],
+                                          const magcal_real_t u[3], magcal_real_t out[3])
+{
+    const magcal_real_t *d = &v[MAGCAL_IDX_D];
+    /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
+    out[0] = base * b[0] + d[0] * b[0] + d[3] * b[1] + d[4] * b[2] - v[MAGCAL_IDX_B + 0];
+    out[1] = base * b[1] + d[3] * b[0] + d[1] * b[1] + d[5] * b[2] - v[MAGCAL_IDX_B + 1];
+    out[2] = base * b[2] + d[4] * b[0] + d[5] * b[1] + d[2] * b[2] - v[MAGCAL_IDX_B + 2];
+    if (n == (int)MAGCAL_MODEL_12) {
+        for (int i = 0; i < 3; ++i) {
+            out[i] -= v[MAGCAL_IDX_K + i] * u[i];
+        }
+    } else if (n == (int)MAGCAL_MODEL_18) {
+        for (int i = 0; i < 3; ++i) {
+            const magcal_real_t *k = &v[MAGCAL_IDX_K + 3 * i];
+            out[i] -= k[0] * u[0] + k[1] * u[1] + k[2] * u[2];
+        }
+    } else {
+        /* model 9: no torquer terms */
+    }
+}
 
 /* ------------------------------------------------------------------------
  * Configuration (src/magcal_config.c)
@@ -42,8 +68,29 @@ magcal_status_t magcal_config_check(const magcal_config_t *c);
 int magcal_in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi);
 /* One-sigma values of the three groups within their documented ranges. */
 int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t k_nT);
-/* Normalised variance range of state i (the sigma ranges, squared). */
-void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi);
+/* The documented sigma ranges (initial, loaded, convergence thresholds):
+ * bias and K in nT, D dimensionless. Their normalised squares are normal
+ * numbers in float32 for any field_norm_nT, so no variance over- or
+ * underflows. */
+#define MAGCAL_SIGMA_NT_MIN MAGCAL_R(1e-3)
+#define MAGCAL_SIGMA_NT_MAX MAGCAL_R(1e7)
+#define MAGCAL_D_SIGMA_MIN MAGCAL_R(1e-9)
+#define MAGCAL_D_SIGMA_MAX MAGCAL_R(10.0)
+/* Normalised variance range of state i (the sigma ranges, squared). Inline:
+ * the time update and the covariance adjustments call it per state. The D
+ * states are the block MAGCAL_IDX_D .. + MAGCAL_N_D of the layout
+ * (src/magcal_model.h, group MAGCAL_GROUP_D). */
+static inline void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
+{
+    if (i >= MAGCAL_IDX_D && i < MAGCAL_IDX_D + MAGCAL_N_D) {
+        *lo = MAGCAL_D_SIGMA_MIN * MAGCAL_D_SIGMA_MIN;
+        *hi = MAGCAL_D_SIGMA_MAX * MAGCAL_D_SIGMA_MAX;
+    } else {
+        const magcal_real_t a = MAGCAL_SIGMA_NT_MIN * f->k.inv_norm, b = MAGCAL_SIGMA_NT_MAX * f->k.inv_norm;
+        *lo = a * a;
+        *hi = b * b;
+    }
+}
 
 /* The constants derived from f->cfg (f->k); the caller seals them. */
 void magcal_derive(magcal_filter_t *f);
@@ -95,6 +142,15 @@ magcal_status_t magcal_filter_verify(const magcal_filter_t *f);
  * configuration must be intact; derived constants and estimate recovered),
  * or with cfg.integrity_check 0 the magic word and the state count bounds. */
 magcal_status_t magcal_filter_prepare(magcal_filter_t *f);
+/* The checks at the start of magcal_step: magcal_check (in full) every
+ * MAGCAL_CONFIG_CHECK_INTERVAL samples, when the state count disagrees with
+ * the configured model (magcal_filter_count_intact 0: every loop and index
+ * uses it), and when magcal_check_estimate fails; otherwise only that:
+ * MAGCAL_OK if the estimate matches its checksum and invariants, else
+ * MAGCAL_ERR_CORRUPT_STATE (nothing recovered: the invariants depend on the
+ * configuration too, so the full check decides). */
+int magcal_filter_count_intact(const magcal_filter_t *f);
+magcal_status_t magcal_check_estimate(const magcal_filter_t *filt);
 /* The stored form of cfg.integrity_check: MAGCAL_INTEGRITY_ON (all bits
  * set) if requested, so that no single flipped bit turns checking off. */
 uint8_t magcal_integrity_flag(uint8_t requested);
@@ -102,6 +158,21 @@ uint8_t magcal_integrity_flag(uint8_t requested);
 void magcal_seal_config(magcal_filter_t *f);
 void magcal_seal_derived(magcal_filter_t *f);
 void magcal_seal_state(magcal_filter_t *f);
+/* Add the words of v to a block's Fletcher sums (s1 += w; s2 += s1, in
+ * memory order), for a block summed from {0, 0} while it is written. */
+static inline void magcal_sum_value(uint32_t block[2], magcal_real_t v)
+{
+    uint32_t w[sizeof(magcal_real_t) / sizeof(uint32_t)];
+    memcpy(w, &v, sizeof(w));
+    for (size_t i = 0u; i < sizeof(w) / sizeof(w[0]); ++i) {
+        block[0] += w[i];
+        block[1] += block[0];
+    }
+}
+/* magcal_seal_state with the sum of the lower triangle of P made while it
+ * was written (magcal_sum_value from {0, 0}, row by row; joined with
+ * magcal_sum_join, src/magcal_integrity.h). */
+void magcal_seal_state_p(magcal_filter_t *f, const uint32_t p_block[2]);
 /* Keep the current estimate as the recovery checkpoint. */
 void magcal_take_checkpoint(magcal_filter_t *f);
 /* The convergence test: enough samples used, every variance below its threshold. */

@@ -47,17 +47,27 @@ static void sum_derived(const magcal_filter_t *f, uint32_t out[2])
 
 /* The estimate: x[0..n), the lower triangle of P, the previous duty, and
  * the self-check state (it decides the noise scale, the random walk and
- * the lag the next step uses). */
-static void sum_state(const magcal_filter_t *f, uint32_t out[2])
+ * the lag the next step uses). p_block, if not NULL, is the sum of the
+ * lower triangle of P alone (magcal_sum_value from {0, 0}, row by row),
+ * made while the step wrote it. */
+static void sum_state_with(const magcal_filter_t *f, const uint32_t *p_block, uint32_t out[2])
 {
     const uint32_t n = f->k.n;
     magcal_sum_start(out);
     magcal_sum_add(out, f->e.x, (size_t)n * sizeof(f->e.x[0]));
-    for (uint32_t i = 0; i < n; ++i) {
-        magcal_sum_add(out, &f->e.P[(size_t)i * n], (size_t)(i + 1u) * sizeof(f->e.P[0]));
+    if (p_block != NULL) {
+        const size_t words = (size_t)n * (size_t)(n + 1u) / 2u * (sizeof(f->e.P[0]) / sizeof(uint32_t));
+        magcal_sum_join(out, p_block, words);
+    } else {
+        magcal_sum_add_lower(out, f->e.P, (size_t)n, sizeof(f->e.P[0]));
     }
     magcal_sum_add(out, f->e.prev_duty, sizeof(f->e.prev_duty));
     magcal_sum_add(out, &f->ad, sizeof(f->ad));
+}
+
+static void sum_state(const magcal_filter_t *f, uint32_t out[2])
+{
+    sum_state_with(f, NULL, out);
 }
 
 static void sum_checkpoint(const magcal_filter_t *f, uint32_t out[2])
@@ -146,12 +156,34 @@ void magcal_seal_state(magcal_filter_t *f)
     sum_state(f, f->sum_state);
 }
 
+void magcal_seal_state_p(magcal_filter_t *f, const uint32_t p_block[2])
+{
+    sum_state_with(f, p_block, f->sum_state);
+}
+
 /* ------------------------------------------------------------------------
  * Checkpoints and the invariants of an estimate
  * ------------------------------------------------------------------------ */
 
+/* The configuration copy and the derived constants match their checksums
+ * (and the state count the configured model). */
+static int constants_intact(const magcal_filter_t *f)
+{
+    uint32_t sum[2];
+    sum_derived(f, sum);
+    return magcal_config_intact(f) && magcal_sum_equal(sum, f->sum_derived) && count_intact(f);
+}
+
+/* The step verifies the configuration and the derived constants only every
+ * MAGCAL_CONFIG_CHECK_INTERVAL samples, so they are verified here too: a
+ * checkpoint is only ever made of steps that all ran with intact constants
+ * (an upset persists until it is repaired), and recovery from a late
+ * detection can return to it. If they fail, the previous checkpoint stays. */
 void magcal_take_checkpoint(magcal_filter_t *f)
 {
+    if (!constants_intact(f)) {
+        return;
+    }
     const int n = (int)f->k.n;
     memset(&f->checkpoint, 0, sizeof(f->checkpoint));
     memcpy(f->checkpoint.x, f->e.x, (size_t)n * sizeof(f->e.x[0]));
@@ -259,21 +291,43 @@ magcal_status_t magcal_check(magcal_filter_t *filt, uint8_t *recovered)
     int fixed = 0;
     sum_derived(filt, sum);
     if (!magcal_sum_equal(sum, filt->sum_derived) || !count_intact(filt)) {
+        /* The step may have used the upset constants for up to
+         * MAGCAL_CONFIG_CHECK_INTERVAL samples: the estimate returns to
+         * the checkpoint, which predates the upset. */
         magcal_derive(filt);
         magcal_seal_derived(filt);
-        fixed = 1;
-    }
-    const int n = (int)filt->k.n;
-    sum_state(filt, sum);
-    if (!magcal_sum_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->e.x, filt->e.P, n + 1)) {
         recover_estimate(filt);
         fixed = 1;
+    } else {
+        /* The estimate against its checksum and invariants. */
+        const int n = (int)filt->k.n;
+        sum_state(filt, sum);
+        if (!magcal_sum_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->e.x, filt->e.P, n + 1)) {
+            recover_estimate(filt);
+            fixed = 1;
+        }
     }
     if (fixed) {
         filt->track.counters.recoveries++;
         if (recovered != NULL) {
             *recovered = 1u;
         }
+    }
+    return MAGCAL_OK;
+}
+
+int magcal_filter_count_intact(const magcal_filter_t *f)
+{
+    return count_intact(f);
+}
+
+magcal_status_t magcal_check_estimate(const magcal_filter_t *filt)
+{
+    uint32_t sum[2];
+    const int n = (int)filt->k.n;
+    sum_state(filt, sum);
+    if (!magcal_sum_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->e.x, filt->e.P, n + 1)) {
+        return MAGCAL_ERR_CORRUPT_STATE;
     }
     return MAGCAL_OK;
 }
@@ -304,11 +358,24 @@ magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config
             return MAGCAL_ERR_CFG_FIELD_NORM;
         }
     }
+    const int was_intact = magcal_config_intact(filt);
     memmove(&filt->cfg, cfg, sizeof(filt->cfg));
     filt->cfg.integrity_check = magcal_integrity_flag(filt->cfg.integrity_check);
     magcal_seal_config(filt);
     magcal_derive(filt);
     magcal_seal_derived(filt);
+    if (!was_intact) {
+        /* The steps since the configuration was last verified (at most
+         * MAGCAL_CONFIG_CHECK_INTERVAL) may have used the upset copy: the
+         * estimate returns to the checkpoint, which predates the upset. An
+         * estimate that fails its own checksum is left to the next check,
+         * which recovers it the same way and reports it. */
+        uint32_t sum[2];
+        sum_state(filt, sum);
+        if (magcal_sum_equal(sum, filt->sum_state)) {
+            recover_estimate(filt);
+        }
+    }
     filt->track.counters.recoveries++;
     return MAGCAL_OK;
 }

@@ -4,20 +4,52 @@
  * eigen-decomposition and its inverse. magcal_linalg.h documents each. */
 #include "magcal_linalg.h"
 
+#include <stddef.h>
 #include <string.h>
 
 /* Off-diagonal magnitude below which a Jacobi sweep stops, relative to the
  * diagonal. */
 #define JACOBI_EPS MAGCAL_R(1e-12)
 
+/* Rows of the column being factored that one pass of the inner loop of
+ * magcal_la_cholesky updates (register accumulators). */
+#define CHOL_BLOCK 4
+
 int magcal_la_cholesky(const magcal_real_t *p, magcal_real_t *lt, int n)
 {
     for (int j = 0; j < n; ++j) {
-        /* L_jj = sqrt(P_jj - sum_{k<j} L_jk^2) */
-        magcal_real_t d = p[j * n + j];
-        for (int k = 0; k < j; ++k) {
-            d -= lt[k * n + j] * lt[k * n + j];
+        /* Column j of L (row j of lt), before the division by L_jj:
+         *   c_i = P_ij - sum_{k<j} L_ik L_jk,  i >= j,  L_jj = sqrt(c_j).
+         * Each c_i subtracts its products in increasing k, as a dot product
+         * would, but the inner loop runs along row k of lt (contiguous) for
+         * CHOL_BLOCK rows i at once. P_ij is read below the diagonal, so p
+         * may be lt: rows i > j of lt are not written yet. */
+        magcal_real_t *out = &lt[(size_t)j * (size_t)n];
+        int i = j;
+        for (; i + CHOL_BLOCK <= n; i += CHOL_BLOCK) {
+            magcal_real_t c0 = p[i * n + j], c1 = p[(i + 1) * n + j];
+            magcal_real_t c2 = p[(i + 2) * n + j], c3 = p[(i + 3) * n + j];
+            for (int k = 0; k < j; ++k) {
+                const magcal_real_t *row = &lt[(size_t)k * (size_t)n + (size_t)i];
+                const magcal_real_t a = lt[k * n + j];
+                c0 -= row[0] * a;
+                c1 -= row[1] * a;
+                c2 -= row[2] * a;
+                c3 -= row[3] * a;
+            }
+            out[i] = c0;
+            out[i + 1] = c1;
+            out[i + 2] = c2;
+            out[i + 3] = c3;
         }
+        for (; i < n; ++i) {
+            magcal_real_t c = p[i * n + j];
+            for (int k = 0; k < j; ++k) {
+                c -= lt[k * n + i] * lt[k * n + j];
+            }
+            out[i] = c;
+        }
+        const magcal_real_t d = out[j];
         if (!(d > MAGCAL_R(0.0)) || !magcal_finite(d)) {
             return -1;
         }
@@ -25,17 +57,13 @@ int magcal_la_cholesky(const magcal_real_t *p, magcal_real_t *lt, int n)
         const magcal_real_t inv = MAGCAL_R(1.0) / ljj;
         /* Row j of lt left of the diagonal is L^T below it: zero. (Those
          * entries of p were last read by earlier columns, so p may be lt.) */
-        for (int i = 0; i < j; ++i) {
-            lt[j * n + i] = MAGCAL_R(0.0);
+        for (i = 0; i < j; ++i) {
+            out[i] = MAGCAL_R(0.0);
         }
-        lt[j * n + j] = ljj;
-        /* L_ij = (P_ij - sum_{k<j} L_ik L_jk) / L_jj, i > j */
-        for (int i = j + 1; i < n; ++i) {
-            magcal_real_t s = p[i * n + j];
-            for (int k = 0; k < j; ++k) {
-                s -= lt[k * n + i] * lt[k * n + j];
-            }
-            lt[j * n + i] = s * inv;
+        out[j] = ljj;
+        /* L_ij = c_i / L_jj, i > j */
+        for (i = j + 1; i < n; ++i) {
+            out[i] *= inv;
         }
     }
     return 0;

@@ -90,26 +90,3 @@ int magcal_state_plausible(const magcal_config_t *cfg, magcal_real_t inv_norm, c
     }
     return magcal_la_sym3_is_pd(lo) && magcal_la_sym3_is_pd(hi);
 }
-
-/* The model is linear in the state, so base 0 gives the change for an
- * offset. D is written out with the map magcal_model_d_index: this runs
- * for every sigma point. */
-void magcal_corrected_field(const magcal_real_t *v, int n, magcal_real_t base, const magcal_real_t b[3],
-                            const magcal_real_t u[3], magcal_real_t out[3])
-{
-    const magcal_real_t *d = &v[MAGCAL_IDX_D];
-    /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
-    out[0] = base * b[0] + d[0] * b[0] + d[3] * b[1] + d[4] * b[2] - v[MAGCAL_IDX_B + 0];
-    out[1] = base * b[1] + d[3] * b[0] + d[1] * b[1] + d[5] * b[2] - v[MAGCAL_IDX_B + 1];
-    out[2] = base * b[2] + d[4] * b[0] + d[5] * b[1] + d[2] * b[2] - v[MAGCAL_IDX_B + 2];
-    if (n == (int)MAGCAL_MODEL_12) {
-        for (int i = 0; i < 3; ++i) {
-            out[i] -= v[MAGCAL_IDX_K + i] * u[i];
-        }
-    } else if (n == (int)MAGCAL_MODEL_18) {
-        for (int i = 0; i < 3; ++i) {
-            const magcal_real_t *k = &v[MAGCAL_IDX_K + 3 * i];
-            out[i] -= k[0] * u[0] + k[1] * u[1] + k[2] * u[2];
-        }
-    }
-}

@@ -41,6 +41,7 @@ SUPPRESS=(
   "misra-c2012-21.15:src/magcal_save.c"         # D16 memcpy between bytes and scalars (serialisation)
   "misra-c2012-21.15:src/magcal_persist.c"      # D16
   "misra-c2012-21.15:src/magcal_q31.c"          # D16
+  "misra-c2012-21.15:src/magcal_float.h"        # D16 the words of a covariance entry, summed as the step writes it
   "misra-c2012-13.4:src/magcal_batch.c"         # D17 chained assignment of symmetric entries
   "misra-c2012-13.4:src/magcal_linalg.c"        # D17
   "misra-c2012-20.7:include/magcal/magcal_status.h"  # D23 X-macro lists (one list generates the enum and the names)

@@ -2333,13 +2333,18 @@ static void test_integrity(void **state)
     EXPECT_ST(magcal_check(&g_master.f, &rec), MAGCAL_OK);
     assert_int_equal(rec, 0u);
 
-    /* A corrupted configuration copy: nothing is done until it is replaced. */
+    /* A corrupted configuration copy: magcal_check and the accessors refuse
+     * at once, the step within 16 samples (it verifies the configuration
+     * every MAGCAL_CONFIG_CHECK_INTERVAL samples, docs/reliability.md);
+     * from then on nothing is done until it is replaced. */
     fresh_case(&s);
-    take(&g_work.f, &g_before);
     flip_bit(&g_work.f.cfg.gate_nis, 3u);
+    EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_ERR_CORRUPT_CONFIG);
+    for (int k = 0; k < 16 && magcal_step(&g_work.f, &s, &r) != MAGCAL_ERR_CORRUPT_CONFIG; ++k) {
+        rig_next(&g_work, &s);
+    }
     static magcal_filter_t upset;
     memcpy(&upset, &g_work.f, sizeof(upset));
-    EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_ERR_CORRUPT_CONFIG);
     memset(&r, 0x5A, sizeof(r));
     EXPECT_ST(magcal_step(&g_work.f, &s, &r), MAGCAL_ERR_CORRUPT_CONFIG);
     assert_int_equal(r.status, MAGCAL_ERR_CORRUPT_CONFIG);
@@ -2367,11 +2372,14 @@ static void test_integrity(void **state)
         EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_ERR_CORRUPT_CONFIG);
     }
     EXPECT_ST(magcal_recover_config(&g_work.f, &g_work.cfg), MAGCAL_OK);
+    /* The steps before the detection may have used the upset copy: the
+     * estimate returns to the checkpoint, made while the copy was intact. */
     take(&g_work.f, &g_after);
-    assert_memory_equal(&g_before.est, &g_after.est, sizeof(g_before.est));
-    assert_memory_equal(g_before.cov, g_after.cov, sizeof(g_before.cov));
-    assert_int_equal(g_before.cnt.used, g_after.cnt.used);
-    assert_int_equal(g_before.cnt.samples, g_after.cnt.samples);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(g_after.est.bias_nT[i] == upset.checkpoint.x[i] * g_work.cfg.field_norm_nT);
+    }
+    assert_int_equal(upset.track.counters.used, g_after.cnt.used);
+    assert_int_equal(upset.track.counters.samples, g_after.cnt.samples);
     EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_OK);
     assert_int_equal(rec, 0u);
     expect_used(&g_work, "after recover_config", &s);
@@ -2432,15 +2440,19 @@ static void test_integrity(void **state)
         assert_int_equal(g_work.f.k.n, 18u);
     }
 
-    /* Corrupted derived constants are recomputed; the estimate is kept. */
+    /* Corrupted derived constants are recomputed; the steps since they were
+     * last verified may have used them, so the estimate returns to the
+     * checkpoint. */
     g_work = g_master;
     take(&g_work.f, &g_before);
     g_work.f.k.q[0] = (magcal_real_t)1e6;
     EXPECT_ST(magcal_check(&g_work.f, &rec), MAGCAL_OK);
     assert_int_equal(rec, 1u);
     take(&g_work.f, &g_after);
-    assert_memory_equal(&g_before.est, &g_after.est, sizeof(g_before.est));
-    assert_memory_equal(g_before.cov, g_after.cov, sizeof(g_before.cov));
+    assert_true(g_master.f.track.have_checkpoint != 0u);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(g_after.est.bias_nT[i] == g_master.f.checkpoint.x[i] * g_work.cfg.field_norm_nT);
+    }
     assert_int_equal(g_after.cnt.recoveries, g_before.cnt.recoveries + 1u);
     assert_memory_equal(&g_work.f.k, &g_master.f.k, sizeof(g_work.f.k));
 }
