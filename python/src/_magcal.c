@@ -624,6 +624,18 @@ static const field_t cfg_fields[] = {
     FLD(magcal_config_t, conv_min_used, F_U32, 1),
     FLD(magcal_config_t, divergence_rejects, F_U32, 1),
     FLD(magcal_config_t, divergence_inflation, F_REAL, 1),
+    FLD(magcal_config_t, jump_window, F_U32, 1),
+    FLD(magcal_config_t, jump_threshold, F_REAL, 1),
+    FLD(magcal_config_t, spike_threshold, F_REAL, 1),
+    FLD(magcal_config_t, stuck_run, F_U32, 1),
+    FLD(magcal_config_t, noise_window, F_U32, 1),
+    FLD(magcal_config_t, noise_scale_min, F_REAL, 1),
+    FLD(magcal_config_t, noise_scale_max, F_REAL, 1),
+    FLD(magcal_config_t, drift_window, F_U32, 1),
+    FLD(magcal_config_t, drift_rw_max, F_REAL, 1),
+    FLD(magcal_config_t, fit_window, F_U32, 1),
+    FLD(magcal_config_t, fit_lag_llr, F_REAL, 1),
+    FLD(magcal_config_t, fit_autocorr, F_REAL, 1),
     FLD(magcal_config_t, integrity_check, F_U8, 1),
     {NULL, 0, F_REAL, 0}};
 
@@ -662,6 +674,15 @@ static const field_t q31_fields[] = {
     FLD(magcal_q31_config_t, conv_min_used, F_U32, 1),
     FLD(magcal_q31_config_t, divergence_rejects, F_U32, 1),
     FLD(magcal_q31_config_t, divergence_inflation, F_U32, 1),
+    FLD(magcal_q31_config_t, spike_threshold_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, stuck_run, F_U32, 1),
+    FLD(magcal_q31_config_t, jump_window, F_U32, 1),
+    FLD(magcal_q31_config_t, jump_threshold_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, fit_window, F_U32, 1),
+    FLD(magcal_q31_config_t, fit_autocorr_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, fit_nis_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, fit_lag_llr_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, integrity_check, F_U8, 1),
     {NULL, 0, F_REAL, 0}};
 #undef FLD
 

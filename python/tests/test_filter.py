@@ -117,6 +117,26 @@ def test_q31_filter_recovers_the_bdot_truth(bdot):
         q.step(t[:2], b[:2], np.zeros(2, np.uint32))
 
 
+def test_self_check_settings_reach_both_filters(bdot):
+    """The self-check settings of both configurations are fields of their
+    config dicts: a stuck run of 3 readings is refused from the third on,
+    by the float filter and by the fixed-point one."""
+    _, t, b, u, h = bdot
+    f = magcal.Filter(9, stuck_run=3, jump_window=50)
+    assert f.config["stuck_run"] == 3 and f.config["jump_window"] == 50
+    st = [f.step(t[k], b[0], h[0]).status for k in range(4)]
+    assert st[:2] == [Status.OK, Status.OK] and st[2:] == [Status.REJ_STUCK] * 2
+    q = magcal.Q31Filter(9, stuck_run=3, fit_window=800)
+    assert q.config["stuck_run"] == 3 and q.config["fit_window"] == 800
+    n = 4
+    r = q.step(t[:n], np.repeat(np.round(b[:1]).astype(np.int32), n, axis=0),
+               np.repeat(np.round(h[:1] * 256).astype(np.uint32), n))
+    assert list(r.status[:2]) == [Status.OK, Status.OK]
+    assert list(r.status[2:]) == [Status.REJ_STUCK] * 2
+    with pytest.raises(ValueError, match="MAGCAL_ERR_CFG"):
+        magcal.Filter(9, stuck_run=1)
+
+
 def test_version_is_the_c_library_version():
     import importlib.metadata
     import re
