@@ -256,3 +256,66 @@ void magcal_initial_estimate(magcal_filter_t *f)
         f->e.P[i * n + i] = f->k.p0[i];
     }
 }
+
+/* The configuration field by field into a cleared struct: the caller's
+ * padding bytes may be uninitialised, and the configuration checksum sums
+ * the bytes of the copy (issue 13 item 10). dst may overlap src
+ * (magcal_init(&f, &f.cfg)): the fields go through a local copy. */
+void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src)
+{
+    magcal_config_t c;
+    memset(&c, 0, sizeof(c));
+    c.model = src->model;
+    c.duty_lag = src->duty_lag;
+    c.field_norm_nT = src->field_norm_nT;
+    for (int i = 0; i < 3; ++i) {
+        c.sensor_noise_nT[i] = src->sensor_noise_nT[i];
+        c.init_bias_nT[i] = src->init_bias_nT[i];
+        for (int j = 0; j < 3; ++j) {
+            c.init_K_nT[i][j] = src->init_K_nT[i][j];
+        }
+    }
+    for (int i = 0; i < 6; ++i) {
+        c.init_D[i] = src->init_D[i];
+    }
+    c.ref_sigma_nT = src->ref_sigma_nT;
+    c.ref_sigma_rel = src->ref_sigma_rel;
+    c.bias_rw_nT_sqrt_s = src->bias_rw_nT_sqrt_s;
+    c.d_rw_sqrt_s = src->d_rw_sqrt_s;
+    c.k_rw_nT_sqrt_s = src->k_rw_nT_sqrt_s;
+    c.gate_nis = src->gate_nis;
+    c.ukf_alpha = src->ukf_alpha;
+    c.ukf_beta = src->ukf_beta;
+    c.ukf_kappa = src->ukf_kappa;
+    c.init_bias_sigma_nT = src->init_bias_sigma_nT;
+    c.init_d_sigma = src->init_d_sigma;
+    c.init_k_sigma_nT = src->init_k_sigma_nT;
+    c.max_bias_nT = src->max_bias_nT;
+    c.eig_min = src->eig_min;
+    c.eig_max = src->eig_max;
+    c.max_k_nT = src->max_k_nT;
+    c.sensor_range_nT = src->sensor_range_nT;
+    c.href_min_nT = src->href_min_nT;
+    c.href_max_nT = src->href_max_nT;
+    c.max_gap_s = src->max_gap_s;
+    c.conv_bias_sigma_nT = src->conv_bias_sigma_nT;
+    c.conv_d_sigma = src->conv_d_sigma;
+    c.conv_k_sigma_nT = src->conv_k_sigma_nT;
+    c.conv_min_used = src->conv_min_used;
+    c.divergence_rejects = src->divergence_rejects;
+    c.divergence_inflation = src->divergence_inflation;
+    c.jump_window = src->jump_window;
+    c.jump_threshold = src->jump_threshold;
+    c.spike_threshold = src->spike_threshold;
+    c.stuck_run = src->stuck_run;
+    c.noise_window = src->noise_window;
+    c.noise_scale_min = src->noise_scale_min;
+    c.noise_scale_max = src->noise_scale_max;
+    c.drift_window = src->drift_window;
+    c.drift_rw_max = src->drift_rw_max;
+    c.fit_window = src->fit_window;
+    c.fit_lag_llr = src->fit_lag_llr;
+    c.fit_autocorr = src->fit_autocorr;
+    c.integrity_check = src->integrity_check;
+    memcpy(dst, &c, sizeof(*dst));
+}

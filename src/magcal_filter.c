@@ -40,10 +40,10 @@ magcal_status_t magcal_init(magcal_filter_t *filt, const magcal_config_t *cfg)
         return MAGCAL_ERR_NULL;
     }
     /* cfg may lie inside filt (magcal_init(&f, &f.cfg)): copy it out
-     * before the object is cleared. memcpy, not assignment: the padding
-     * bytes are summed too. */
+     * before the object is cleared, field by field: the caller's padding
+     * bytes may be uninitialised and the checksum sums the copy's bytes. */
     magcal_config_t c;
-    memcpy(&c, cfg, sizeof(c));
+    magcal_config_copy(&c, cfg);
     filt->magic = 0u;
     const magcal_status_t st = magcal_config_check(&c);
     if (st != MAGCAL_OK) {

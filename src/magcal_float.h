@@ -64,6 +64,8 @@ static inline void magcal_corrected_field(const magcal_real_t *v, int n, magcal_
 /* The checks of magcal_init, shared with the batch: MAGCAL_OK or the
  * MAGCAL_ERR_CFG_* code of a bad field. */
 magcal_status_t magcal_config_check(const magcal_config_t *c);
+/* src field by field into a cleared *dst (padding zero; dst may overlap src). */
+void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src);
 /* v finite and in [lo, hi]. */
 int magcal_in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi);
 /* One-sigma values of the three groups within their documented ranges. */

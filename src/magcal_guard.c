@@ -359,7 +359,7 @@ magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config
         }
     }
     const int was_intact = magcal_config_intact(filt);
-    memmove(&filt->cfg, cfg, sizeof(filt->cfg));
+    magcal_config_copy(&filt->cfg, cfg); /* field by field, padding zero */
     filt->cfg.integrity_check = magcal_integrity_flag(filt->cfg.integrity_check);
     magcal_seal_config(filt);
     magcal_derive(filt);

@@ -76,3 +76,9 @@ if(TARGET magcal_q31)
     LIBS magcal_q31 magcal_test_support
     LABELS reliability q31)
 endif()
+
+# Issue 13 item 10: the configuration's padding bytes are not copied (so not
+# summed by the configuration checksum).
+magcal_add_test(NAME config_padding HOST_ONLY TIMEOUT 60
+  SOURCES test_config_padding.c
+  LABELS reliability unit)
