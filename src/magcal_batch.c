@@ -1076,10 +1076,12 @@ magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt, 
      * filter's reading test called spikes are not measurements of the
      * calibration either (the test is local: it needs no converged
      * estimate while the duties stay constant). With MAGCAL_LAG_AUTO the
-     * batch takes the lag the filter uses. */
+     * batch takes the lag the filter uses. A stuck sensor's repeats are
+     * not measurements either. */
     const int gated =
         st == MAGCAL_REJ_OUTLIER && batch->opt.skip_filter_outliers != 0u && (r->flags & MAGCAL_FLAG_CONVERGED) != 0u;
-    const int use = !(st == MAGCAL_REJ_TIME_NOT_INCREASING || st == MAGCAL_REJ_SPIKE || gated);
+    const int use =
+        !(st == MAGCAL_REJ_TIME_NOT_INCREASING || st == MAGCAL_REJ_SPIKE || st == MAGCAL_REJ_STUCK || gated);
     const magcal_status_t added = add_sample(batch, sample, magcal_lag_in_use(filt), use);
     /* Solve at n_collect accepted samples and, while the data stay
      * degenerate, again at every further n_collect (the statistics keep

@@ -31,6 +31,8 @@ static const char *reject_reason(magcal_status_t st)
     case MAGCAL_REJ_NO_DUTY_HISTORY: return "lag 1 and no valid duty on the previous row";
     case MAGCAL_REJ_OUTLIER: return "outlier: innovation beyond the --gate";
     case MAGCAL_REJ_SPIKE: return "spike: reading out of family with the ones before it";
+    case MAGCAL_REJ_STUCK: return "stuck sensor: a run of identical readings";
+    case MAGCAL_REJ_B_NEAR_ZERO: return "magnetometer reading of near-zero magnitude";
     case MAGCAL_REJ_BOUNDS: return "update would leave the plausibility bounds";
     case MAGCAL_REJ_COVARIANCE: return "covariance repaired, sample skipped";
     case MAGCAL_REJ_NUMERIC: return "numerical problem, sample skipped";

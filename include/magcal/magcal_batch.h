@@ -298,8 +298,10 @@ magcal_status_t magcal_batch_reset(magcal_batch_t *batch);
  * @return MAGCAL_OK (sample used), MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or
  *         the MAGCAL_REJ_* code of the failed input check (B not finite or
  *         saturated, duty, reference magnitude or sigma invalid, no duty
- *         history with lag 1); a refused sample changes nothing but the
- *         duty history and the rejected count.
+ *         history with lag 1), or MAGCAL_REJ_NUMERIC when the sample's
+ *         weight is not finite and positive (e.g. a per-sample reference
+ *         sigma so large that its inverse square underflows); a refused
+ *         sample changes nothing but the duty history and the rejected count.
  */
 magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *sample);
 

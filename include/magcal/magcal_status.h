@@ -101,7 +101,7 @@ extern "C" {
     /* Batch initialiser (magcal_batch.h). */ \
     X(MAGCAL_BATCH_ERR_TOO_FEW, -80)       /* fewer samples than opts.min_samples (or than parameters). */ \
     X(MAGCAL_BATCH_ERR_ROTATION, -81)      /* b or D not determined: too little rotation or field change. */ \
-    X(MAGCAL_BATCH_ERR_TORQUER, -82)       /* K not determined: torquers constant, off, or varied with the field. */ \
+    X(MAGCAL_BATCH_ERR_TORQUER, -82)       /* K not determined and not dropped (magcal_batch_options_t.drop_idle_k = 0): torquers constant, off, or varied with the field. */ \
     X(MAGCAL_BATCH_ERR_NONPHYSICAL, -83)   /* the solution has 1 + s_i <= 0 or leaves the plausibility bounds. */ \
     X(MAGCAL_BATCH_ERR_NUMERIC, -84)       /* a factorisation failed or a value is not finite. */ \
     X(MAGCAL_BATCH_ERR_NOT_SOLVED, -85)    /* no successful solve yet (magcal_batch_load). */ \
