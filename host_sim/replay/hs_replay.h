@@ -302,9 +302,6 @@ int hs_replay_write_residuals_store(const char *path, hs_store_t *pts);
 int hs_replay_write_residuals_every(const char *path, hs_store_t *pts, long every);
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
                                  const hs_replay_result_t *res);
-/* hs_replay_run.c: the "k_dropped" member of a batch block of summary.json
- * (coils dropped, those that never moved, the duty spreads). */
-void hs_replay_json_k_drop(FILE *f, const hs_k_drop_t *k);
 int hs_replay_write_residuals_csv(const char *path, const hs_replay_result_t *res);
 void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_t *log,
                              const hs_replay_result_t *res);

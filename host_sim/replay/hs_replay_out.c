@@ -322,6 +322,36 @@ static void json_truth(FILE *f, const hs_replay_opts_t *o, const hs_replay_resul
     fprintf(f, "}");
 }
 
+/* The coils (1-3) of a mask as a JSON list. */
+static void json_coils(FILE *f, unsigned mask)
+{
+    const char *sep = "";
+    fprintf(f, "[");
+    for (int j = 0; j < 3; ++j) {
+        if (mask & (1u << j)) {
+            fprintf(f, "%s%d", sep, j + 1);
+            sep = ", ";
+        }
+    }
+    fprintf(f, "]");
+}
+
+/* The "k_dropped" member of a batch block: coils dropped, those that
+ * never moved, the duty spreads. */
+static void json_k_drop(FILE *f, const hs_k_drop_t *k)
+{
+    fprintf(f, ", \"k_dropped\": {\"coils\": ");
+    json_coils(f, k->dropped);
+    fprintf(f, ", \"never_moved\": ");
+    json_coils(f, k->idle);
+    fprintf(f, ", \"duty_sd\": [");
+    for (int j = 0; j < 3; ++j) {
+        fprintf(f, "%s", j ? ", " : "");
+        hs_json_num(f, k->duty_sd[j]);
+    }
+    fprintf(f, "]}");
+}
+
 /* --batch and the warm start. */
 static void json_batch(FILE *f, const hs_replay_result_t *res)
 {
@@ -333,14 +363,14 @@ static void json_batch(FILE *f, const hs_replay_result_t *res)
             hs_json_num(f, res->batch_rho[i]);
         }
         fprintf(f, "]");
-        hs_replay_json_k_drop(f, &res->batch_k_drop);
+        json_k_drop(f, &res->batch_k_drop);
         fprintf(f, "}");
     }
     fprintf(f, ",\n  \"warm_start\": {\"samples\": %ld, \"loaded\": %s, \"loaded_at_s\": ", res->warm_start,
             res->warm_loaded ? "true" : "false");
     hs_json_num(f, res->warm_loaded_at_s);
     fprintf(f, ", \"status\": \"%s\"", magcal_batch_status_str((magcal_status_t)res->warm_status));
-    hs_replay_json_k_drop(f, &res->warm_k_drop);
+    json_k_drop(f, &res->warm_k_drop);
     fprintf(f, "}");
 }
 

@@ -316,34 +316,6 @@ static void note_warm_start(run_t *r, double t_s)
     }
 }
 
-/* The coils (1-3) of a mask as a JSON list. */
-static void json_coils(FILE *f, unsigned mask)
-{
-    const char *sep = "";
-    fprintf(f, "[");
-    for (int j = 0; j < 3; ++j) {
-        if (mask & (1u << j)) {
-            fprintf(f, "%s%d", sep, j + 1);
-            sep = ", ";
-        }
-    }
-    fprintf(f, "]");
-}
-
-void hs_replay_json_k_drop(FILE *f, const hs_k_drop_t *k)
-{
-    fprintf(f, ", \"k_dropped\": {\"coils\": ");
-    json_coils(f, k->dropped);
-    fprintf(f, ", \"never_moved\": ");
-    json_coils(f, k->idle);
-    fprintf(f, ", \"duty_sd\": [");
-    for (int j = 0; j < 3; ++j) {
-        fprintf(f, "%s", j ? ", " : "");
-        hs_json_num(f, k->duty_sd[j]);
-    }
-    fprintf(f, "]}");
-}
-
 /* One line per dropped column: which and why. */
 static void print_k_drop(FILE *err, const char *what, const hs_k_drop_t *k)
 {

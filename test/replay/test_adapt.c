@@ -9,7 +9,10 @@
  *     parameter beyond 3 sigma;
  *   - big_bias (30,000 nT): the prior and bound from the log, the final
  *     residual within 1.05 x the floor, at most 1 parameter beyond 3 sigma;
- *   - bias_jump: the jumps found are printed and in summary.json adapt. */
+ *   - bias_jump: the jumps found are printed and in summary.json adapt;
+ *   - coils_idle (coil 3 never driven): the warm start drops its K column
+ *     (summary.json warm_start.k_dropped) instead of refusing, and the
+ *     final residual and parameters meet the clean-data aims. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -157,6 +160,27 @@ static void test_bias_jumps_are_reported(void **state)
     free(text);
 }
 
+static void test_idle_coil_dropped_by_warm_start(void **state)
+{
+    (void)state;
+    const char *log = generate("coils_idle");
+    const char *truth[] = {"--truth", rt_path(g_dir, "coils_idle_truth.json"), NULL};
+    char *text;
+    char *json = replay(log, "idle", truth, &text);
+    const char *ws = strstr(json, "\"warm_start\"");
+    assert_non_null(ws);
+    const char *kd = strstr(ws, "\"k_dropped\": {\"coils\": [3], \"never_moved\": [3]");
+    assert_non_null(kd);
+    const char *st = strstr(ws, "\"status\": \"MAGCAL_OK\"");
+    assert_non_null(st);
+    assert_true(rt_json_sub(json, "truth", "beyond_3_sigma") <= 1.0);
+    const double fin = rt_json_sub(json, "residual_rms_nT", "final");
+    const double floor_nT = rt_json_sub(json, "truth", "noise_floor_nT");
+    assert_true(isfinite(fin) && isfinite(floor_nT) && fin <= 1.05 * floor_nT);
+    free(json);
+    free(text);
+}
+
 int main(void)
 {
     g_dir = rt_tmpdir();
@@ -165,6 +189,7 @@ int main(void)
         cmocka_unit_test(test_lag_chosen_by_likelihood),
         cmocka_unit_test(test_big_bias_prior_from_log),
         cmocka_unit_test(test_bias_jumps_are_reported),
+        cmocka_unit_test(test_idle_coil_dropped_by_warm_start),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
