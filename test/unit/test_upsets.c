@@ -16,7 +16,11 @@
 #include "magcal/magcal.h"
 #include "synth.h"
 
+#ifdef MAGCAL_TEST_ON_TARGET
+#define TRIALS 500 /* emulated targets: 2,000 take 4.5 minutes on a soft-float core; the host runs them all */
+#else
 #define TRIALS 2000
+#endif
 #define WARMUP 3000
 #define AFTER 40          /* steps run after each flip */
 #define N_PROBES 16       /* raw samples on which the calibrations are compared */
