@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "magcal/magcal_batch.h"
+#include "fuzz_real.h"
 
 #define FZ_MAX_OPS 400
 #define FZ_MAX_SAMPLES 4000
@@ -22,26 +23,6 @@
 #define FZ_PI 3.14159265358979323846
 #define FZ_BOUND_SLACK 1e-4
 #define US_PER_S 1000000
-
-static double d_of(magcal_real_t v)
-{
-    return (double)v;
-}
-
-static magcal_real_t real_of(double d)
-{
-#if MAGCAL_REAL_IS_DOUBLE
-    return d;
-#else
-    if (d > (double)FLT_MAX) {
-        return (magcal_real_t)INFINITY;
-    }
-    if (d < -(double)FLT_MAX) {
-        return (magcal_real_t)-INFINITY;
-    }
-    return (magcal_real_t)d;
-#endif
-}
 
 static double mutate_value(fz_reader_t *r, double v)
 {

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "magcal/magcal_igrf.h"
+#include "fuzz_real.h"
 
 /* Largest plausible intensity anywhere above the surface (nT): the field at
  * the poles is below 70,000 nT. */
@@ -24,26 +25,6 @@
 /* Heights (km) above which the 6300 km radius limit cannot refuse a point:
  * the polar radius is 6356.75 km. */
 #define FZ_IGRF_POLAR_SAFE_KM (-56.0)
-
-static double d_of(magcal_real_t v)
-{
-    return (double)v;
-}
-
-static magcal_real_t real_of(double d)
-{
-#if MAGCAL_REAL_IS_DOUBLE
-    return d;
-#else
-    if (d > (double)FLT_MAX) {
-        return (magcal_real_t)INFINITY;
-    }
-    if (d < -(double)FLT_MAX) {
-        return (magcal_real_t)-INFINITY;
-    }
-    return (magcal_real_t)d;
-#endif
-}
 
 /* A value in [lo, hi] (mostly), at an edge of it, or anything. */
 static magcal_real_t value(fz_reader_t *r, double lo, double hi)

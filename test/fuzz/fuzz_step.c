@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "magcal/magcal.h"
+#include "fuzz_real.h"
 
 /* Longest call sequence of one input (operations, and filter steps within
  * them): bounds the time per input. */
@@ -27,27 +28,6 @@
 /* Relative slack of the bound checks: the estimate goes through a
  * normalisation and back, in float for the f32 flavour. */
 #define FZ_BOUND_SLACK 1e-4
-
-static double d_of(magcal_real_t v)
-{
-    return (double)v;
-}
-
-/* double -> magcal_real_t without the undefined out-of-range conversion. */
-static magcal_real_t real_of(double d)
-{
-#if MAGCAL_REAL_IS_DOUBLE
-    return d;
-#else
-    if (d > (double)FLT_MAX) {
-        return (magcal_real_t)INFINITY;
-    }
-    if (d < -(double)FLT_MAX) {
-        return (magcal_real_t)-INFINITY;
-    }
-    return (magcal_real_t)d;
-#endif
-}
 
 /* Special values and scalings a mutated field may take. */
 static double mutate_value(fz_reader_t *r, double v)
