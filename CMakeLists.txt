@@ -76,7 +76,7 @@ target_link_libraries(magcal_core PRIVATE magcal_flight_flags)
 set(MAGCAL_FILTER_SOURCES src/magcal_state.c src/magcal_config.c src/magcal_sample.c src/magcal_guard.c
   src/magcal_filter.c src/magcal_adapt.c src/magcal_estimate.c src/magcal_save.c src/magcal_linalg.c src/magcal_batch.c
   $<TARGET_OBJECTS:magcal_core>)
-set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_coeffs.c $<TARGET_OBJECTS:magcal_core>)
+set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_frames.c src/magcal_igrf_coeffs.c $<TARGET_OBJECTS:magcal_core>)
 
 function(magcal_add_flavour suffix real)
   set(gen "${PROJECT_BINARY_DIR}/generated/${suffix}")

@@ -43,6 +43,8 @@
 #ifndef MAGCAL_MAGCAL_IGRF_H
 #define MAGCAL_MAGCAL_IGRF_H
 
+#include <stdint.h>
+
 #include "magcal/magcal_config.h"
 #include "magcal/magcal_status.h"
 
@@ -106,6 +108,53 @@ magcal_igrf_status_t magcal_igrf_ecef(magcal_real_t year, const magcal_real_t po
  *  the field by well under 0.1 nT. */
 magcal_igrf_status_t magcal_igrf_decimal_year(int year, int month, int day, int hour, int minute, magcal_real_t second,
                                               magcal_real_t *decimal_year);
+
+/* ------------------------------------------------------------------------
+ * Inertial frame (src/magcal_igrf_frames.c), for an attitude given against
+ * an inertial frame (a star tracker's quaternion, body from J2000).
+ *
+ * Time is UTC as POSIX microseconds (since 1970-01-01 00:00:00, leap seconds
+ * not counted), an integer so that the Earth rotation (0.004 deg per s)
+ * keeps its precision in float32 builds. "J2000" is the mean equator and
+ * equinox of J2000.0 (within 0.02 arcsec of the GCRF used by star trackers).
+ *
+ * Earth-rotation model: r_ecef = R3(GMST) P r_j2000, P the IAU 1976
+ * precession, GMST the IAU 2006 mean sidereal time (from the Earth rotation
+ * angle). Neglected: nutation, the equation of the equinoxes, polar motion,
+ * UT1 - UTC; together below 0.01 deg (docs/igrf.md gives each term). Float32
+ * builds resolve the rotation to about 1e-6 rad.
+ *
+ * Each returns MAGCAL_IGRF_OK, MAGCAL_IGRF_ERR_NULL, or MAGCAL_IGRF_ERR_TIME
+ * when the time is outside the compiled IGRF epochs (the outputs are then
+ * zero, or the identity for a matrix); magcal_igrf_eci also the errors of
+ * magcal_igrf_ecef.
+ * ------------------------------------------------------------------------ */
+
+/** Decimal year of a POSIX time (UTC microseconds), as magcal_igrf_decimal_year. */
+magcal_igrf_status_t magcal_igrf_unix_year(int64_t unix_us, magcal_real_t *decimal_year);
+
+/** Greenwich mean sidereal time (rad, in [0, 2 pi)) at a POSIX time. */
+magcal_igrf_status_t magcal_igrf_gmst(int64_t unix_us, magcal_real_t *gmst_rad);
+
+/** Precession matrix P from J2000 to the mean equator and equinox of date:
+ *  r_mod = P r_j2000 (row-major). */
+magcal_igrf_status_t magcal_igrf_precession(int64_t unix_us, magcal_real_t p[3][3]);
+
+/** Rotation from J2000 to ECEF at a POSIX time: r_ecef = rot r_j2000 (row-major). */
+magcal_igrf_status_t magcal_igrf_eci_to_ecef(int64_t unix_us, magcal_real_t rot[3][3]);
+
+/** Result of magcal_igrf_eci. */
+typedef struct magcal_igrf_eci_field {
+    magcal_real_t eci_nT[3];      /**< the field in J2000 (nT). */
+    magcal_real_t ecef_nT[3];     /**< the same vector in ECEF (nT). */
+    magcal_real_t pos_ecef_km[3]; /**< the position in ECEF (km). */
+    magcal_real_t f_nT;           /**< total intensity |B|. */
+} magcal_igrf_eci_field_t;
+
+/** Field at a J2000 position (km) at a POSIX time: the reference vector H
+ *  of an attitude-aided calibration whose attitude is body from J2000. */
+magcal_igrf_status_t magcal_igrf_eci(int64_t unix_us, const magcal_real_t pos_eci_km[3], int degree,
+                                     magcal_igrf_eci_field_t *out);
 
 /** Same as magcal_status_str() ("MAGCAL_IGRF_ERR_TIME"; "MAGCAL_UNKNOWN" for a
  *  value that is no code); kept for existing callers. Never NULL. */

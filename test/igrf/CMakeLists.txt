@@ -6,6 +6,7 @@
 # only); test_igrf_api needs no files and also runs on emulated targets.
 magcal_add_test(NAME test_igrf_reference SOURCES test_igrf_reference.c IGRF HOST_ONLY LABELS igrf)
 magcal_add_test(NAME test_igrf_api SOURCES test_igrf_api.c IGRF LABELS igrf)
+magcal_add_test(NAME test_igrf_frames SOURCES test_igrf_frames.c IGRF LABELS igrf)
 
 if(CMAKE_CROSSCOMPILING)
   return()
