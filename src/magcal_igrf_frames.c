@@ -45,7 +45,7 @@
 #define UNIX_US_J2000 ((int64_t)946728000 * US_PER_S)
 /* Beyond this the day count is meaningless for the IGRF (and the integer
  * arithmetic below stays far from overflow). */
-#define UNIX_US_LIMIT ((int64_t)1 << 60)
+#define UNIX_US_LIMIT INT64_C(1152921504606846976) /* 2^60 */
 
 /* Earth rotation angle (IERS 2003): ERA = 2 pi (0.7790572732640 + 1.00273781191135448 Du),
  * Du = UT1 days from J2000. The excess rate 0.00273781191135448 turns per day
