@@ -103,6 +103,7 @@ static const hs_key_t keys[] = {
     {"temp_ref", K_NUM, 1, OFF(temp_ref_C), -150.0, 150.0, "C", "reference temperature T0 of the coefficients"},
     {"bias_temp", K_NUM, 3, OFF(bias_temp_nT_C), -1e5, 1e5, "nT/C", "c_b: b += c_b (T - T0)"},
     {"D_temp", K_NUM, 3, OFF(D_temp_C), -0.1, 0.1, "1/C", "c_D: D11 D22 D33 += c_D (T - T0)"},
+    {"temp_column", K_INT, 1, OFF(temp_column), 0, 1, "0|1", "1: write the 'temp' column; 0: leave it out (the sensor still follows the temperature: a log without its temperature telemetry)"},
     {"aux_channels", K_INT, 1, OFF(n_aux), 0, HS_MAX_AUX, "-", "number of auxiliary channels (columns aux1, aux2)"},
     {"aux1_sun", K_NUM, 1, OFF(aux[0].sun_A), -1e3, 1e3, "A", "aux1 level in sunlight (times the panel factor)"},
     {"aux1_eclipse", K_NUM, 1, OFF(aux[0].eclipse_A), -1e3, 1e3, "A", "aux1 level in eclipse"},
@@ -219,6 +220,7 @@ void hs_scenario_defaults(hs_scenario_t *sc)
     sc->temp_noise_C = 0.05;
     sc->temp_lsb_C = 0.1;
     sc->temp_ref_C = 20.0;
+    sc->temp_column = 1;
     sc->att_sigma_factor = 1.0;
 }
 

@@ -164,6 +164,7 @@ typedef struct hs_scenario {
     double temp_ref_C;    /**< T0 of the coefficients */
     double bias_temp_nT_C[3]; /**< c_b: b += c_b (T - T0) */
     double D_temp_C[3];   /**< c_D: diagonal of D += c_D (T - T0) */
+    int temp_column;      /**< 1: the log has the temp column (default); 0: left out (the sensor still sees T) */
     int n_aux;            /**< 0, 1 or 2 channels logged and applied */
     hs_aux_t aux[HS_MAX_AUX];
     /* attitude output (off by default) */

@@ -29,7 +29,7 @@ static void write_header(FILE *f, const hs_scenario_t *sc)
     fprintf(f, "# host_sim generate: scenario '%s', file '%s', seed %llu, mode %s\n", sc->name, sc->source,
             (unsigned long long)sc->seed, hs_mode_name(sc->mode));
     fprintf(f, "# b in nT (sensor frame, raw), u duty [-1,1], href |IGRF| nT, lat/lon geodetic deg, alt km (WGS84)\n");
-    if (sc->temp_profile != HS_TEMP_NONE || sc->n_aux > 0) {
+    if ((sc->temp_profile != HS_TEMP_NONE && sc->temp_column) || sc->n_aux > 0) {
         fprintf(f, "# temp: sensor temperature telemetry, C; aux1, aux2: auxiliary currents, A\n");
     }
     if (sc->att_frame != HS_ATT_NONE) {
@@ -39,7 +39,7 @@ static void write_header(FILE *f, const hs_scenario_t *sc)
                 hs_att_frame_name(sc->att_frame));
     }
     fputs(HS_LOG_BASE_COLUMNS, f);
-    if (sc->temp_profile != HS_TEMP_NONE) {
+    if (sc->temp_profile != HS_TEMP_NONE && sc->temp_column) {
         fputs(",temp", f);
     }
     for (int j = 0; j < sc->n_aux; ++j) {
@@ -58,7 +58,7 @@ static void write_header(FILE *f, const hs_scenario_t *sc)
 static void write_extra_columns(FILE *f, const hs_writer_t *w, const hs_sample_t *s)
 {
     const hs_scenario_t *sc = w->sc;
-    if (sc->temp_profile != HS_TEMP_NONE) {
+    if (sc->temp_profile != HS_TEMP_NONE && sc->temp_column) {
         fprintf(f, ",%.4f", s->temp_log_C);
     }
     for (int j = 0; j < sc->n_aux; ++j) {
@@ -185,8 +185,9 @@ static void truth_inputs(FILE *f, const hs_scenario_t *sc, const hs_truth_t *tr)
         json_vec(f, sc->bias_temp_nT_C, 3);
         fprintf(f, ", \"D_coef_per_C\": ");
         json_vec(f, sc->D_temp_C, 3);
-        fprintf(f, ", \"true_min_C\": %.6f, \"true_max_C\": %.6f, \"true_mean_C\": %.6f, \"sunlit_fraction\": %.6f}",
-                tr->temp_min_C, tr->temp_max_C, tr->temp_mean_C, sun_frac);
+        fprintf(f, ", \"true_min_C\": %.6f, \"true_max_C\": %.6f, \"true_mean_C\": %.6f, \"sunlit_fraction\": %.6f%s}",
+                tr->temp_min_C, tr->temp_max_C, tr->temp_mean_C, sun_frac,
+                sc->temp_column ? "" : ", \"column\": false");
     }
     if (sc->n_aux > 0) {
         fprintf(f, ",\n  \"aux\": [");

@@ -256,6 +256,43 @@ static void test_floor_with_terms(void **state)
     free(json);
 }
 
+/* temp_column = 0: the same readings without the temp column (the judged
+ * "same log without the temperature column" of issue 14), the truth says so. */
+static void test_temp_column_dropped(void **state)
+{
+    (void)state;
+    hs_scenario_t sc;
+    assert_int_equal(scn_load_preset("temp_orbit", &sc), 0);
+    scn_set_ok(&sc, "duration", "3000");
+    hs_truth_t tr, tr0;
+    scn_write_ok(&sc, "scn_tcol.csv", "scn_tcol.json", &tr);
+    scn_set_ok(&sc, "temp_column", "0");
+    scn_write_ok(&sc, "scn_tcol0.csv", "scn_tcol0.json", &tr0);
+    scn_table_t t, t0;
+    assert_int_equal(scn_read_table("scn_tcol.csv", &t), (long)tr.samples);
+    assert_int_equal(scn_read_table("scn_tcol0.csv", &t0), (long)tr0.samples);
+    assert_int_equal(t.ncols, 13);
+    assert_string_equal(t.names[12], "temp");
+    assert_int_equal(t0.ncols, 12);
+    for (long k = 0; k < t.nrows; ++k) {
+        for (int c = 0; c < 12; ++c) {
+            const double a = scn_at(&t, k, c), b = scn_at(&t0, k, c);
+            assert_true((isnan(a) && isnan(b)) || a == b);
+        }
+    }
+    assert_true(tr.noise_floor_nT == tr0.noise_floor_nT);
+    scn_table_free(&t);
+    scn_table_free(&t0);
+    char *json = scn_slurp("scn_tcol0.json", NULL);
+    assert_non_null(json);
+    assert_non_null(strstr(json, "\"column\": false}"));
+    free(json);
+    json = scn_slurp("scn_tcol.json", NULL);
+    assert_non_null(json);
+    assert_null(strstr(json, "\"column\": false"));
+    free(json);
+}
+
 /* Sun and shadow: the Sun at the equinox is near the vernal point; the
  * shadow is the cylinder behind the Earth. */
 static void test_sun_shadow(void **state)
@@ -302,7 +339,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_temperature_profile), cmocka_unit_test(test_model_terms),
         cmocka_unit_test(test_floor_with_terms),    cmocka_unit_test(test_sun_shadow),
-        cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_errors),              cmocka_unit_test(test_temp_column_dropped),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
