@@ -9,6 +9,18 @@ set(MAGCAL_SCALAR "float" CACHE STRING "Scalar type of the installed library: fl
 set_property(CACHE MAGCAL_SCALAR PROPERTY STRINGS float double)
 set(MAGCAL_MAX_MODEL 18 CACHE STRING "Largest model compiled in (9, 12 or 18 states); sizes the filter struct")
 set_property(CACHE MAGCAL_MAX_MODEL PROPERTY STRINGS 9 12 18)
+# Term states compiled in (issue 14: temperature and auxiliary-input terms,
+# 3 states per term, docs/temperature.md). Default 12 (every term) for the
+# top-level host build, which the tests, host_sim, the benchmarks and Python
+# use; 0 when cross-compiling or pulled into another project, so firmware
+# keeps its footprint unless it asks.
+if(CMAKE_CROSSCOMPILING OR NOT CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(_magcal_terms_default 0)
+else()
+  set(_magcal_terms_default 12)
+endif()
+set(MAGCAL_MAX_TERMS ${_magcal_terms_default} CACHE STRING "Term states compiled in (0, 3, 6, 9 or 12: temperature and auxiliary-input terms, 3 per term); sizes the filter struct with MAGCAL_MAX_MODEL")
+set_property(CACHE MAGCAL_MAX_TERMS PROPERTY STRINGS 0 3 6 9 12)
 set(MAGCAL_IGRF_MAX_DEGREE 13 CACHE STRING "Largest IGRF degree compiled into the coefficient table (1..13)")
 # Drop-in use: pulled into a firmware build with add_subdirectory or
 # FetchContent, magcal builds its flight libraries only; host_sim, the
@@ -35,6 +47,10 @@ endif()
 if(NOT MAGCAL_MAX_MODEL MATCHES "^(9|12|18)$")
   message(FATAL_ERROR "MAGCAL_MAX_MODEL must be 9, 12 or 18, not '${MAGCAL_MAX_MODEL}'")
 endif()
+if(NOT MAGCAL_MAX_TERMS MATCHES "^(0|3|6|9|12)$")
+  message(FATAL_ERROR "MAGCAL_MAX_TERMS must be 0, 3, 6, 9 or 12, not '${MAGCAL_MAX_TERMS}'")
+endif()
+math(EXPR MAGCAL_MAX_STATES "${MAGCAL_MAX_MODEL} + ${MAGCAL_MAX_TERMS}")
 if(NOT MAGCAL_IGRF_MAX_DEGREE MATCHES "^([1-9]|1[0-3])$")
   message(FATAL_ERROR "MAGCAL_IGRF_MAX_DEGREE must be 1..13, not '${MAGCAL_IGRF_MAX_DEGREE}'")
 endif()

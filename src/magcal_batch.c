@@ -27,8 +27,8 @@
 
 /* Whether this build has torquer states at all (MAGCAL_MAX_MODEL > 9): a
  * constant, so the torquer branches vanish from a 9-state build. */
-#define HAVE_K (MAGCAL_MAX_STATES > 9)
-#define HAVE_K18 (MAGCAL_MAX_STATES >= 18)
+#define HAVE_K (MAGCAL_MAX_MODEL > 9)
+#define HAVE_K18 (MAGCAL_MAX_MODEL >= 18)
 
 /* Groups of the determination tests: the state groups of the model. */
 #define GROUP_BIAS MAGCAL_GROUP_BIAS
@@ -292,9 +292,9 @@ static void eiv_apply(magcal_batch_t *bt, magcal_real_t sign)
 static magcal_status_t add_sample(magcal_batch_t *bt, const magcal_sample_t *s, uint8_t lag, int use)
 {
     magcal_real_t u[3];
-    magcal_acting_duty((int)bt->n, lag, bt->prev_duty, s, u);
+    magcal_acting_duty((int)bt->cfg.model, lag, bt->prev_duty, s, u);
     magcal_status_t st =
-        magcal_sample_check(&bt->cfg, (int)bt->n, lag, bt->prev_duty_valid, s); /* the checks of magcal_step */
+        magcal_sample_check(&bt->cfg, (int)bt->cfg.model, lag, bt->prev_duty_valid, s); /* the checks of magcal_step */
     magcal_push_duty(&bt->prev_duty_valid, bt->prev_duty, s);
     const magcal_real_t inv = bt->inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
@@ -443,10 +443,19 @@ static void theta_of_x(const magcal_batch_t *bt, const magcal_real_t *x, magcal_
     th[bt->p] = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
 }
 
+/* The state layout of the batch: the base model, no term states (issue 14
+ * terms in the batch: t2). */
+static void batch_layout(const magcal_batch_t *bt, magcal_layout_t *l)
+{
+    (void)magcal_layout_make(l, (magcal_model_t)bt->n, 0u, MAGCAL_MAX_STATES);
+}
+
 /* Plausibility as in the filter. */
 static int plausible(const magcal_batch_t *bt, const magcal_real_t *x)
 {
-    return magcal_state_plausible(&bt->cfg, bt->inv_norm, x, bt->n);
+    magcal_layout_t l;
+    batch_layout(bt, &l);
+    return magcal_state_plausible(&bt->cfg, &l, bt->inv_norm, x);
 }
 
 static uint32_t bit32(int i)
@@ -915,12 +924,16 @@ static magcal_status_t refine(magcal_batch_t *bt, int *drop)
 /* Physical scale of state i: nT for bias and K, 1 for D. */
 static magcal_real_t state_scale(const magcal_batch_t *bt, int i)
 {
-    return magcal_state_scale(i, bt->cfg.field_norm_nT);
+    magcal_layout_t l;
+    batch_layout(bt, &l);
+    return magcal_state_scale(&l, &bt->cfg.aux, i, bt->cfg.field_norm_nT);
 }
 
 static void to_calibration(const magcal_batch_t *bt, magcal_calibration_t *cal)
 {
-    magcal_state_to_calibration(bt->x, bt->n, bt->cfg.field_norm_nT, cal);
+    magcal_layout_t l;
+    batch_layout(bt, &l);
+    magcal_state_to_calibration(bt->x, &l, &bt->cfg.aux, bt->cfg.field_norm_nT, cal);
 }
 
 magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *cal, magcal_real_t *cov,

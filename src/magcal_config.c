@@ -35,6 +35,27 @@
  * between float and 64-bit integers would pull double-precision helpers
  * into a float32 build). */
 #define LIM_MAX_GAP_S MAGCAL_R(1e9)
+/* Term settings (magcal_terms_config_t documents each). */
+#define LIM_TEMP_ABS_C MAGCAL_R(1000.0)
+#define LIM_TEMP_SCALE_MIN_C MAGCAL_R(0.01)
+#define LIM_TEMP_SCALE_MAX_C MAGCAL_R(1000.0)
+#define LIM_AUX_SCALE_MIN MAGCAL_R(1e-6)
+#define LIM_AUX_SCALE_MAX MAGCAL_R(1e6)
+#define LIM_AUX_MAX MAGCAL_R(1e9)
+/* Term defaults (physical units). */
+#define DEF_TEMP_REF_C MAGCAL_R(20.0)
+#define DEF_TEMP_SCALE_C MAGCAL_R(10.0)
+#define DEF_TEMP_MIN_C MAGCAL_R(-80.0)
+#define DEF_TEMP_MAX_C MAGCAL_R(150.0)
+#define DEF_AUX_SCALE MAGCAL_R(1.0)
+#define DEF_AUX_MAX MAGCAL_R(1000.0)
+#define DEF_HOLD_S MAGCAL_R(60.0)
+#define DEF_TEMP_BIAS_SIGMA_NT_C MAGCAL_R(50.0)
+#define DEF_TEMP_D_SIGMA_C MAGCAL_R(5e-4)
+#define DEF_AUX_G_SIGMA_NT MAGCAL_R(1000.0)
+#define DEF_MAX_TEMP_BIAS_NT_C MAGCAL_R(2000.0)
+#define DEF_MAX_TEMP_D_C MAGCAL_R(0.01)
+#define DEF_MAX_AUX_G_NT MAGCAL_R(20000.0)
 
 magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model)
 {
@@ -76,7 +97,23 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
     cfg->divergence_inflation = (magcal_real_t)MAGCAL_DEF_DIVERGENCE_INFLATION;
     magcal_adapt_defaults(cfg); /* adaptive: the self-check settings */
     cfg->integrity_check = 1u;
-    return magcal_model_valid(model, MAGCAL_MAX_STATES) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
+    cfg->aux.terms = 0u;
+    cfg->aux.temp_ref_C = DEF_TEMP_REF_C;
+    cfg->aux.temp_scale_C = DEF_TEMP_SCALE_C;
+    cfg->aux.temp_min_C = DEF_TEMP_MIN_C;
+    cfg->aux.temp_max_C = DEF_TEMP_MAX_C;
+    for (int j = 0; j < 2; ++j) {
+        cfg->aux.aux_scale[j] = DEF_AUX_SCALE;
+        cfg->aux.aux_max[j] = DEF_AUX_MAX;
+    }
+    cfg->aux.hold_s = DEF_HOLD_S;
+    cfg->aux.init_temp_bias_sigma_nT_C = DEF_TEMP_BIAS_SIGMA_NT_C;
+    cfg->aux.init_temp_D_sigma_C = DEF_TEMP_D_SIGMA_C;
+    cfg->aux.init_aux_G_sigma_nT = DEF_AUX_G_SIGMA_NT;
+    cfg->aux.max_temp_bias_nT_C = DEF_MAX_TEMP_BIAS_NT_C;
+    cfg->aux.max_temp_D_C = DEF_MAX_TEMP_D_C;
+    cfg->aux.max_aux_G_nT = DEF_MAX_AUX_G_NT;
+    return magcal_model_valid(model, MAGCAL_MAX_MODEL) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
 
 int magcal_in_range(magcal_real_t v, magcal_real_t lo, magcal_real_t hi)
@@ -101,9 +138,90 @@ int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t
            magcal_in_range(k_nT, LIM_SIGMA_NT_MIN, LIM_SIGMA_NT_MAX);
 }
 
+/* The normalised one-sigma of each term kind (c_b and G like the bias,
+ * c_D like D) from its physical value. */
+magcal_real_t magcal_term_sigma(const magcal_config_t *c, int k)
+{
+    const magcal_terms_config_t *a = &c->aux;
+    const magcal_real_t inv = MAGCAL_R(1.0) / c->field_norm_nT;
+    switch (k) {
+    case MAGCAL_TERMK_TEMP_BIAS: return a->init_temp_bias_sigma_nT_C * a->temp_scale_C * inv;
+    case MAGCAL_TERMK_TEMP_SCALE: return a->init_temp_D_sigma_C * a->temp_scale_C;
+    case MAGCAL_TERMK_AUX1: return a->init_aux_G_sigma_nT * a->aux_scale[0] * inv;
+    default: return a->init_aux_G_sigma_nT * a->aux_scale[1] * inv;
+    }
+}
+
+/* The normalised random walk (per sqrt(s)) of each term kind. */
+static magcal_real_t term_rw(const magcal_config_t *c, int k)
+{
+    const magcal_terms_config_t *a = &c->aux;
+    const magcal_real_t inv = MAGCAL_R(1.0) / c->field_norm_nT;
+    switch (k) {
+    case MAGCAL_TERMK_TEMP_BIAS: return a->temp_bias_rw * a->temp_scale_C * inv;
+    case MAGCAL_TERMK_TEMP_SCALE: return a->temp_D_rw * a->temp_scale_C;
+    case MAGCAL_TERMK_AUX1: return a->aux_G_rw * a->aux_scale[0] * inv;
+    default: return a->aux_G_rw * a->aux_scale[1] * inv;
+    }
+}
+
+/* The checks of cfg.aux (MAGCAL_ERR_CFG_TERMS): the settings are checked
+ * whether or not a term is enabled, so that enabling one later cannot
+ * meet an unchecked value. The normalised sigmas and random walks must lie
+ * in the ranges of the bias (c_b, G) or D (c_D), whose squares are normal
+ * float32 numbers. */
+static magcal_status_t terms_check(const magcal_config_t *c)
+{
+    const magcal_terms_config_t *a = &c->aux;
+    magcal_layout_t l;
+    if (!magcal_layout_make(&l, c->model, a->terms, MAGCAL_MAX_STATES)) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
+    if (!magcal_in_range(a->temp_ref_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) ||
+        !magcal_in_range(a->temp_scale_C, LIM_TEMP_SCALE_MIN_C, LIM_TEMP_SCALE_MAX_C) ||
+        !magcal_in_range(a->temp_min_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) ||
+        !magcal_in_range(a->temp_max_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) || !(a->temp_min_C < a->temp_max_C) ||
+        !magcal_in_range(a->hold_s, MAGCAL_R(0.0), LIM_MAX_GAP_S)) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
+    for (int j = 0; j < 2; ++j) {
+        if (!magcal_in_range(a->aux_scale[j], LIM_AUX_SCALE_MIN, LIM_AUX_SCALE_MAX) || !positive(a->aux_max[j]) ||
+            a->aux_max[j] > LIM_AUX_MAX) {
+            return MAGCAL_ERR_CFG_TERMS;
+        }
+    }
+    if (!positive(a->max_temp_bias_nT_C) || !positive(a->max_temp_D_C) || !positive(a->max_aux_G_nT)) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
+    const magcal_real_t inv = MAGCAL_R(1.0) / c->field_norm_nT;
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        const int d_like = k == MAGCAL_TERMK_TEMP_SCALE;
+        const magcal_real_t lo = d_like ? LIM_D_SIGMA_MIN : LIM_SIGMA_NT_MIN * inv;
+        const magcal_real_t hi = d_like ? LIM_D_SIGMA_MAX : LIM_SIGMA_NT_MAX * inv;
+        const magcal_real_t rw_hi = d_like ? LIM_D_RW_MAX : LIM_RW_NT_MAX * inv;
+        if (!magcal_in_range(magcal_term_sigma(c, k), lo, hi) ||
+            !magcal_in_range(term_rw(c, k), MAGCAL_R(0.0), rw_hi)) {
+            return MAGCAL_ERR_CFG_TERMS;
+        }
+    }
+    for (int i = 0; i < 3; ++i) {
+        if (!magcal_finite(a->init_temp_bias_nT_C[i]) || !magcal_finite(a->init_temp_D_C[i]) ||
+            !magcal_finite(a->init_aux_G_nT[0][i]) || !magcal_finite(a->init_aux_G_nT[1][i])) {
+            return MAGCAL_ERR_CFG_TERMS;
+        }
+    }
+    /* The initial term values within their bounds (the base states were
+     * checked before: a failure here is a term's). */
+    magcal_real_t x[MAGCAL_MAX_STATES];
+    magcal_calibration_t cal;
+    magcal_initial_calibration(c, &cal);
+    magcal_state_from_calibration(x, &l, a, inv, &cal);
+    return magcal_state_plausible(c, &l, inv, x) ? MAGCAL_OK : MAGCAL_ERR_CFG_TERMS;
+}
+
 magcal_status_t magcal_config_check(const magcal_config_t *c)
 {
-    if (!magcal_model_valid(c->model, MAGCAL_MAX_STATES)) {
+    if (!magcal_model_valid(c->model, MAGCAL_MAX_MODEL)) {
         return MAGCAL_ERR_CFG_MODEL;
     }
     if (c->duty_lag > 1u && c->duty_lag != MAGCAL_LAG_AUTO) {
@@ -164,12 +282,14 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         return MAGCAL_ERR_CFG_BOUNDS;
     }
     {
+        /* the base states here; the terms' initial values in terms_check */
         magcal_real_t x[MAGCAL_MAX_STATES];
-        const int n = (int)c->model;
+        magcal_layout_t l;
+        (void)magcal_layout_make(&l, c->model, 0u, MAGCAL_MAX_STATES);
         magcal_calibration_t cal;
         magcal_initial_calibration(c, &cal);
-        magcal_state_from_calibration(x, n, MAGCAL_R(1.0) / c->field_norm_nT, &cal);
-        if (!magcal_state_plausible(c, MAGCAL_R(1.0) / c->field_norm_nT, x, n)) {
+        magcal_state_from_calibration(x, &l, &c->aux, MAGCAL_R(1.0) / c->field_norm_nT, &cal);
+        if (!magcal_state_plausible(c, &l, MAGCAL_R(1.0) / c->field_norm_nT, x)) {
             return MAGCAL_ERR_CFG_INITIAL_STATE;
         }
     }
@@ -190,16 +310,34 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         c->divergence_inflation < MAGCAL_R(1.0)) {
         return MAGCAL_ERR_CFG_DIVERGENCE;
     }
+    {
+        const magcal_status_t tst = terms_check(c);
+        if (tst != MAGCAL_OK) {
+            return tst;
+        }
+    }
     return magcal_adapt_config_check(c); /* adaptive: the self-check settings */
 }
 
 void magcal_derive(magcal_filter_t *f)
 {
     const magcal_config_t *cfg = &f->cfg;
-    const int n = (int)cfg->model;
     memset(&f->k, 0, sizeof(f->k));
+    (void)magcal_layout_make(&f->k.lay, cfg->model, cfg->aux.terms, MAGCAL_MAX_STATES);
+    const int n = (int)f->k.lay.n;
     f->k.n = (uint32_t)n;
     f->k.inv_norm = MAGCAL_R(1.0) / cfg->field_norm_nT;
+    f->k.temp_ref = cfg->aux.temp_ref_C;
+    f->k.inv_temp_scale = MAGCAL_R(1.0) / cfg->aux.temp_scale_C;
+    for (int j = 0; j < 2; ++j) {
+        f->k.inv_aux_scale[j] = MAGCAL_R(1.0) / cfg->aux.aux_scale[j];
+    }
+    {
+        /* whole seconds and microseconds, each through int32 */
+        const int32_t whole_s = (int32_t)cfg->aux.hold_s;
+        const int32_t frac_us = (int32_t)((cfg->aux.hold_s - (magcal_real_t)whole_s) * (magcal_real_t)MAGCAL_US_PER_S);
+        f->k.hold_us = (int64_t)whole_s * MAGCAL_US_PER_S + frac_us;
+    }
     {
         /* whole seconds and microseconds, each through int32 */
         const int32_t whole_s = (int32_t)cfg->max_gap_s;
@@ -216,8 +354,15 @@ void magcal_derive(magcal_filter_t *f)
      * p0 and convergence threshold. */
     for (int i = 0; i < n; ++i) {
         magcal_real_t rw, s0, sc;
-        const int g = magcal_model_group(i);
-        if (g == MAGCAL_GROUP_BIAS) {
+        const int g = magcal_layout_group(&f->k.lay, i);
+        if (g >= MAGCAL_GROUP_TEMP_BIAS) {
+            /* a term: its random walk and prior; no convergence threshold
+             * (the terms are not part of converged) */
+            const int kind = magcal_term_kind(&f->k.lay, i);
+            rw = term_rw(cfg, kind);
+            s0 = magcal_term_sigma(cfg, kind);
+            sc = s0;
+        } else if (g == MAGCAL_GROUP_BIAS) {
             rw = cfg->bias_rw_nT_sqrt_s * inv;
             s0 = cfg->init_bias_sigma_nT * inv;
             sc = cfg->conv_bias_sigma_nT * inv;
@@ -250,7 +395,7 @@ void magcal_initial_estimate(magcal_filter_t *f)
     const int n = (int)f->k.n;
     magcal_calibration_t cal;
     magcal_initial_calibration(&f->cfg, &cal);
-    magcal_state_from_calibration(f->e.x, n, f->k.inv_norm, &cal);
+    magcal_state_from_calibration(f->e.x, &f->k.lay, &f->cfg.aux, f->k.inv_norm, &cal);
     memset(f->e.P, 0, sizeof(f->e.P));
     for (int i = 0; i < n; ++i) {
         f->e.P[i * n + i] = f->k.p0[i];
@@ -317,5 +462,33 @@ void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src)
     c.fit_lag_llr = src->fit_lag_llr;
     c.fit_autocorr = src->fit_autocorr;
     c.integrity_check = src->integrity_check;
+    {
+        const magcal_terms_config_t *a = &src->aux;
+        c.aux.terms = a->terms;
+        c.aux.temp_ref_C = a->temp_ref_C;
+        c.aux.temp_scale_C = a->temp_scale_C;
+        c.aux.temp_min_C = a->temp_min_C;
+        c.aux.temp_max_C = a->temp_max_C;
+        c.aux.hold_s = a->hold_s;
+        for (int j = 0; j < 2; ++j) {
+            c.aux.aux_scale[j] = a->aux_scale[j];
+            c.aux.aux_max[j] = a->aux_max[j];
+        }
+        for (int i = 0; i < 3; ++i) {
+            c.aux.init_temp_bias_nT_C[i] = a->init_temp_bias_nT_C[i];
+            c.aux.init_temp_D_C[i] = a->init_temp_D_C[i];
+            c.aux.init_aux_G_nT[0][i] = a->init_aux_G_nT[0][i];
+            c.aux.init_aux_G_nT[1][i] = a->init_aux_G_nT[1][i];
+        }
+        c.aux.init_temp_bias_sigma_nT_C = a->init_temp_bias_sigma_nT_C;
+        c.aux.init_temp_D_sigma_C = a->init_temp_D_sigma_C;
+        c.aux.init_aux_G_sigma_nT = a->init_aux_G_sigma_nT;
+        c.aux.temp_bias_rw = a->temp_bias_rw;
+        c.aux.temp_D_rw = a->temp_D_rw;
+        c.aux.aux_G_rw = a->aux_G_rw;
+        c.aux.max_temp_bias_nT_C = a->max_temp_bias_nT_C;
+        c.aux.max_temp_D_C = a->max_temp_D_C;
+        c.aux.max_aux_G_nT = a->max_aux_G_nT;
+    }
     memcpy(dst, &c, sizeof(*dst));
 }

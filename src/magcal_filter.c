@@ -29,6 +29,7 @@ static void start(magcal_filter_t *f)
     memset(f->S, 0, sizeof(f->S));
     memset(&f->checkpoint, 0, sizeof(f->checkpoint));
     memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
+    magcal_forget_inputs(f);
     magcal_track_start(&f->track);
     magcal_adapt_reset(&f->ad, f->cfg.duty_lag);
     magcal_seal_state(f);
@@ -148,10 +149,13 @@ static void repair_covariance(magcal_filter_t *f)
  * made as it is written (magcal_seal_state_p). b is the normalised
  * reading, y0 = y(x) (checked_update computed both). */
 static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t b[3],
-                              const magcal_real_t u[3], const magcal_real_t y0[3], const magcal_real_t *u_alt,
-                              magcal_adapt_in_t *ai, magcal_result_t *r, uint32_t p_block[2])
+                              const magcal_real_t u[3], const magcal_term_in_t *tin, const magcal_real_t y0[3],
+                              const magcal_real_t *u_alt, magcal_adapt_in_t *ai, magcal_result_t *r,
+                              uint32_t p_block[2])
 {
     const int n = (int)f->k.n;
+    const int model = (int)f->k.lay.model;
+    const int terms = magcal_has_terms(&f->k.lay);
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t z0sq = y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2];
     const magcal_real_t z0 = magcal_sqrt(z0sq);
@@ -168,7 +172,11 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     magcal_real_t sum_dz = MAGCAL_R(0.0);
     for (int j = 0; j < n; ++j) {
         magcal_real_t dy[3];
-        magcal_corrected_field(&f->S[(size_t)j * (size_t)n], n, MAGCAL_R(0.0), b, u, dy);
+        const magcal_real_t *col = &f->S[(size_t)j * (size_t)n];
+        magcal_corrected_field(col, model, MAGCAL_R(0.0), b, u, dy);
+        if (terms) {
+            magcal_term_field(col, &f->k.lay, tin, b, dy);
+        }
         magcal_real_t a = MAGCAL_R(0.0), c = MAGCAL_R(0.0), zp = MAGCAL_R(0.0), zm = MAGCAL_R(0.0);
         for (int i = 0; i < 3; ++i) {
             dy[i] *= f->k.gamma;
@@ -218,7 +226,10 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     ai->have_alt = 0;
     if (u_alt != NULL) {
         magcal_real_t ya[3];
-        magcal_corrected_field(f->e.x, n, MAGCAL_R(1.0), b, u_alt, ya);
+        magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u_alt, ya);
+        if (terms) {
+            magcal_term_field(f->e.x, &f->k.lay, tin, b, ya);
+        }
         ai->nu_alt = nu + z0 - magcal_sqrt(ya[0] * ya[0] + ya[1] * ya[1] + ya[2] * ya[2]);
         ai->have_alt = magcal_finite(ai->nu_alt);
     }
@@ -271,7 +282,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         for (int i = 0; i < n; ++i) {
             cand[i] = f->e.x[i] + step * f->gain[i] * nu;
         }
-        ok = magcal_state_plausible(&f->cfg, inv, cand, n);
+        ok = magcal_state_plausible(&f->cfg, &f->k.lay, inv, cand);
         if (!ok) {
             step *= MAGCAL_R(0.5);
         }
@@ -336,7 +347,7 @@ uint8_t magcal_lag_in_use(const magcal_filter_t *f)
 static const magcal_real_t *other_duty(const magcal_filter_t *f, uint8_t lag, const magcal_sample_t *s)
 {
     magcal_status_t why = MAGCAL_OK;
-    if ((int)f->k.n == (int)MAGCAL_MODEL_9) {
+    if ((int)f->k.lay.model == (int)MAGCAL_MODEL_9) {
         return NULL;
     }
     if (lag != 0u) {
@@ -402,10 +413,10 @@ static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal
  * and what its innovation tells the self-checks. *p_fresh is 1 if p_block
  * is the checksum of P as the step leaves it (update's, P unchanged since). */
 static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
-                                      uint8_t lag, magcal_real_t dt, magcal_result_t *r, uint32_t p_block[2],
-                                      int *p_fresh)
+                                      const magcal_term_in_t *tin, uint8_t lag, magcal_real_t dt, magcal_result_t *r,
+                                      uint32_t p_block[2], int *p_fresh)
 {
-    const int n = (int)f->k.n;
+    const int model = (int)f->k.lay.model;
     const int settled = f->track.converged != 0u;
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
@@ -416,7 +427,10 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
      * range of the arithmetic, is refused as the update would refuse it,
      * and does not enter the reading history. */
     magcal_real_t y0[3];
-    magcal_corrected_field(f->e.x, n, MAGCAL_R(1.0), b, u, y0);
+    magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u, y0);
+    if (magcal_has_terms(&f->k.lay)) {
+        magcal_term_field(f->e.x, &f->k.lay, tin, b, y0);
+    }
     const magcal_real_t z0 = magcal_sqrt(y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2]);
     if (!(z0 > MIN_FIELD_NORMALISED) || !magcal_finite(z0)) {
         return MAGCAL_REJ_NUMERIC;
@@ -435,7 +449,7 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     } else {
         /* no duty known: the torquer field is taken as constant */
     }
-    const magcal_real_t *k = (settled && n == (int)MAGCAL_MODEL_18) ? &f->e.x[MAGCAL_IDX_K] : NULL;
+    const magcal_real_t *k = (settled && model == (int)MAGCAL_MODEL_18) ? &f->e.x[MAGCAL_IDX_K] : NULL;
     const int reading =
         magcal_adapt_reading(&f->ad, &f->cfg, b, commanded, k, dt, noise_var, f->k.p0[MAGCAL_IDX_B], &open_var);
     if (reading == MAGCAL_READING_SPIKE) {
@@ -448,7 +462,7 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     }
     magcal_adapt_in_t ai;
     memset(&ai, 0, sizeof(ai));
-    const magcal_status_t st = update(f, s, b, u, y0, other_duty(f, lag, s), &ai, r, p_block);
+    const magcal_status_t st = update(f, s, b, u, tin, y0, other_duty(f, lag, s), &ai, r, p_block);
     *p_fresh = st == MAGCAL_OK;
     if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.s > MAGCAL_R(0.0)) {
         ai.converged = settled;
@@ -467,13 +481,16 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
 /* Calibrated field of this sample with the current estimate, when the
  * inputs it needs are valid. */
 static void report_calibrated(const magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
-                              magcal_result_t *r)
+                              const magcal_term_in_t *tin, magcal_result_t *r)
 {
     magcal_real_t y[3];
     const magcal_real_t norm = f->cfg.field_norm_nT;
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
-    magcal_corrected_field(f->e.x, (int)f->k.n, MAGCAL_R(1.0), b, u, y);
+    magcal_corrected_field(f->e.x, (int)f->k.lay.model, MAGCAL_R(1.0), b, u, y);
+    if (magcal_has_terms(&f->k.lay)) {
+        magcal_term_field(f->e.x, &f->k.lay, tin, b, y);
+    }
     for (int i = 0; i < 3; ++i) {
         r->b_cal_nT[i] = y[i] * norm;
     }
@@ -513,12 +530,13 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
             r->flags |= MAGCAL_FLAG_SEU_RECOVERED;
         }
     }
-    const int n = (int)filt->k.n;
+    const int model = (int)filt->k.lay.model;
     t->counters.samples++;
 
     const uint8_t lag = magcal_lag_in_use(filt);
     magcal_real_t u[3];
-    magcal_acting_duty(n, lag, filt->e.prev_duty, sample, u);
+    magcal_acting_duty(model, lag, filt->e.prev_duty, sample, u);
+    magcal_term_in_t tin = {MAGCAL_R(0.0), {MAGCAL_R(0.0), MAGCAL_R(0.0)}};
 
     uint64_t dt_us = 0u;
     const magcal_status_t time_st = magcal_track_check_time(t, sample->t_us, filt->k.max_gap_us, &dt_us);
@@ -531,12 +549,15 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         predict(filt, filt->cfg.max_gap_s);
     }
     if (time_st == MAGCAL_OK) {
-        sample_st = magcal_sample_check(&filt->cfg, n, lag, t->prev_duty_valid, sample);
+        sample_st = magcal_sample_check(&filt->cfg, model, lag, t->prev_duty_valid, sample);
+        if (sample_st == MAGCAL_OK && magcal_has_terms(&filt->k.lay)) {
+            sample_st = magcal_term_inputs(filt, sample, &tin);
+        }
         st = sample_st;
         if (sample_st == MAGCAL_OK) {
             const magcal_real_t dt = seconds(dt_us);
             predict(filt, dt);
-            st = checked_update(filt, sample, u, lag, dt, r, p_block, &p_fresh);
+            st = checked_update(filt, sample, u, &tin, lag, dt, r, p_block, &p_fresh);
         }
     }
     if (sample_st != MAGCAL_OK) {
@@ -567,7 +588,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         r->flags |= MAGCAL_FLAG_CONVERGED;
     }
     if (magcal_model_cal_valid(st)) {
-        report_calibrated(filt, sample, u, r);
+        report_calibrated(filt, sample, u, &tin, r);
     }
     r->status = st;
     return st;

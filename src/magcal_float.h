@@ -19,35 +19,43 @@
 
 /* The configured initial estimate as a calibration. */
 void magcal_initial_calibration(const magcal_config_t *c, magcal_calibration_t *cal);
-/* Normalised state x (n entries) of a calibration in physical units (K
- * entries the model lacks are not read). */
-void magcal_state_from_calibration(magcal_real_t *x, int n, magcal_real_t inv_norm, const magcal_calibration_t *cal);
-/* The calibration of a normalised state (K entries the model lacks are 0).
- * With x the one-sigma values instead, the one-sigma calibration. */
-void magcal_state_to_calibration(const magcal_real_t *x, int n, magcal_real_t norm, magcal_calibration_t *cal);
-/* Physical scale of state i: norm (nT) for bias and K, 1 for D. */
-magcal_real_t magcal_state_scale(int i, magcal_real_t norm);
-/* 1 if x is finite and inside the plausibility bounds of cfg. */
-int magcal_state_plausible(const magcal_config_t *cfg, magcal_real_t inv_norm, const magcal_real_t *x, int n);
-/* out = base * B + D(v) B - b(v) - K(v) u (normalised): the corrected field
- * for a state (base 1) or its change for a state offset (base 0). The
- * model is linear in the state, so base 0 gives the change for an offset.
- * D is written out with the map magcal_model_d_index. Inline: it runs for
- * every sigma point (out of line it cost 4-11 % of a step on the
- * Cortex-M4F, docs/targets.md). */
-static inline void magcal_corrected_field(const magcal_real_t *v, int n, magcal_real_t base, const magcal_real_t b[3],
-                                          const magcal_real_t u[3], magcal_real_t out[3])
+/* Normalised state x (l->n entries) of a calibration in physical units (K
+ * entries the model lacks and terms not enabled are not read); aux gives
+ * the normalisation of the term states. */
+void magcal_state_from_calibration(magcal_real_t *x, const magcal_layout_t *l, const magcal_terms_config_t *aux,
+                                   magcal_real_t inv_norm, const magcal_calibration_t *cal);
+/* The calibration of a normalised state (K entries the model lacks and
+ * terms not enabled are 0). With x the one-sigma values instead, the
+ * one-sigma calibration. */
+void magcal_state_to_calibration(const magcal_real_t *x, const magcal_layout_t *l, const magcal_terms_config_t *aux,
+                                 magcal_real_t norm, magcal_calibration_t *cal);
+/* Physical scale of state i (physical = normalised times it): norm (nT)
+ * for bias and K, 1 for D; norm / temp_scale_C for c_b, 1 / temp_scale_C
+ * for c_D, norm / aux_scale[j] for G_j. */
+magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_config_t *aux, int i, magcal_real_t norm);
+/* 1 if x (l->n entries) is finite and inside the plausibility bounds of cfg. */
+int magcal_state_plausible(const magcal_config_t *cfg, const magcal_layout_t *l, magcal_real_t inv_norm,
+                           const magcal_real_t *x);
+/* out = base * B + D(v) B - b(v) - K(v) u (normalised) for a base model
+ * (9, 12, 18): the corrected field for a state (base 1) or its change for
+ * a state offset (base 0). The model is linear in the state, so base 0
+ * gives the change for an offset. D is written out with the map
+ * magcal_model_d_index. Inline: it runs for every sigma point (out of line
+ * it cost 4-11 % of a step on the Cortex-M4F, docs/targets.md). The term
+ * states add magcal_term_field. */
+static inline void magcal_corrected_field(const magcal_real_t *v, int model, magcal_real_t base,
+                                          const magcal_real_t b[3], const magcal_real_t u[3], magcal_real_t out[3])
 {
     const magcal_real_t *d = &v[MAGCAL_IDX_D];
     /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
     out[0] = base * b[0] + d[0] * b[0] + d[3] * b[1] + d[4] * b[2] - v[MAGCAL_IDX_B + 0];
     out[1] = base * b[1] + d[3] * b[0] + d[1] * b[1] + d[5] * b[2] - v[MAGCAL_IDX_B + 1];
     out[2] = base * b[2] + d[4] * b[0] + d[5] * b[1] + d[2] * b[2] - v[MAGCAL_IDX_B + 2];
-    if (n == (int)MAGCAL_MODEL_12) {
+    if (model == (int)MAGCAL_MODEL_12) {
         for (int i = 0; i < 3; ++i) {
             out[i] -= v[MAGCAL_IDX_K + i] * u[i];
         }
-    } else if (n == (int)MAGCAL_MODEL_18) {
+    } else if (model == (int)MAGCAL_MODEL_18) {
         for (int i = 0; i < 3; ++i) {
             const magcal_real_t *k = &v[MAGCAL_IDX_K + 3 * i];
             out[i] -= k[0] * u[0] + k[1] * u[1] + k[2] * u[2];
@@ -57,6 +65,54 @@ static inline void magcal_corrected_field(const magcal_real_t *v, int n, magcal_
     }
 }
 
+/* The normalised inputs of the terms for one sample:
+ * tau = (T - T0) / temp_scale_C, a'_j = a_j / aux_scale[j]. */
+typedef struct magcal_term_in {
+    magcal_real_t tau;
+    magcal_real_t a[2];
+} magcal_term_in_t;
+
+/* out += the term contributions of state (or offset) v, normalised:
+ * out_i += c_D,i tau B_i - c_b,i tau - G1_i a'_1 - G2_i a'_2 (linear in v,
+ * so the same for a state and an offset). Only the enabled terms. */
+static inline void magcal_term_field(const magcal_real_t *v, const magcal_layout_t *l, const magcal_term_in_t *in,
+                                     const magcal_real_t b[3], magcal_real_t out[3])
+{
+    const unsigned t = l->terms;
+    if ((t & MAGCAL_TERM_TEMP_BIAS) != 0u) {
+        const magcal_real_t *c = &v[l->first[MAGCAL_TERMK_TEMP_BIAS]];
+        for (int i = 0; i < 3; ++i) {
+            out[i] -= c[i] * in->tau;
+        }
+    }
+    if ((t & MAGCAL_TERM_TEMP_SCALE) != 0u) {
+        const magcal_real_t *c = &v[l->first[MAGCAL_TERMK_TEMP_SCALE]];
+        for (int i = 0; i < 3; ++i) {
+            out[i] += c[i] * in->tau * b[i];
+        }
+    }
+    if ((t & MAGCAL_TERM_AUX1) != 0u) {
+        const magcal_real_t *g = &v[l->first[MAGCAL_TERMK_AUX1]];
+        for (int i = 0; i < 3; ++i) {
+            out[i] -= g[i] * in->a[0];
+        }
+    }
+    if ((t & MAGCAL_TERM_AUX2) != 0u) {
+        const magcal_real_t *g = &v[l->first[MAGCAL_TERMK_AUX2]];
+        for (int i = 0; i < 3; ++i) {
+            out[i] -= g[i] * in->a[1];
+        }
+    }
+}
+
+/* 1 if the build has term states and the layout enables one: the step
+ * adds magcal_term_field only then (a constant 0 in a build without term
+ * states, so the compiler drops that code). */
+static inline int magcal_has_terms(const magcal_layout_t *l)
+{
+    return MAGCAL_MAX_TERM_STATES_COMPILED > 0 && l->terms != 0u;
+}
+
 /* ------------------------------------------------------------------------
  * Configuration (src/magcal_config.c)
  * ------------------------------------------------------------------------ */
@@ -64,6 +120,8 @@ static inline void magcal_corrected_field(const magcal_real_t *v, int n, magcal_
 /* The checks of magcal_init, shared with the batch: MAGCAL_OK or the
  * MAGCAL_ERR_CFG_* code of a bad field. */
 magcal_status_t magcal_config_check(const magcal_config_t *c);
+/* The normalised initial one-sigma of term kind k (MAGCAL_TERMK_*). */
+magcal_real_t magcal_term_sigma(const magcal_config_t *c, int k);
 /* src field by field into a cleared *dst (padding zero; dst may overlap src). */
 void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src);
 /* v finite and in [lo, hi]. */
@@ -81,10 +139,20 @@ int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t
 /* Normalised variance range of state i (the sigma ranges, squared). Inline:
  * the time update and the covariance adjustments call it per state. The D
  * states are the block MAGCAL_IDX_D .. + MAGCAL_N_D of the layout
- * (src/magcal_model.h, group MAGCAL_GROUP_D). */
-static inline void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
+ * (src/magcal_model.h, group MAGCAL_GROUP_D), and c_D (MAGCAL_GROUP_TEMP_D)
+ * shares their range; c_b and G share the bias range. */
+static inline int magcal_d_like(const magcal_layout_t *l, int i)
 {
     if (i >= MAGCAL_IDX_D && i < MAGCAL_IDX_D + MAGCAL_N_D) {
+        return 1;
+    }
+    /* c_D (group MAGCAL_GROUP_TEMP_D) is dimensionless like D */
+    return magcal_has_terms(l) && (l->terms & MAGCAL_TERM_TEMP_SCALE) != 0u &&
+           i >= (int)l->first[MAGCAL_TERMK_TEMP_SCALE] && i < (int)l->first[MAGCAL_TERMK_TEMP_SCALE] + MAGCAL_TERM_N;
+}
+static inline void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
+{
+    if (magcal_d_like(&f->k.lay, i)) {
         *lo = MAGCAL_D_SIGMA_MIN * MAGCAL_D_SIGMA_MIN;
         *hi = MAGCAL_D_SIGMA_MAX * MAGCAL_D_SIGMA_MAX;
     } else {
@@ -103,18 +171,29 @@ void magcal_initial_estimate(magcal_filter_t *f);
  * Sample checks (src/magcal_sample.c), shared by magcal_step and the batch
  * ------------------------------------------------------------------------ */
 
-/* MAGCAL_OK or the MAGCAL_REJ_* code of the first bad field. n is the
- * model's state count, lag the duty lag in use (0 or 1); prev_duty_valid
- * tells whether the previous sample gave a valid duty (lag 1). */
-magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag, int prev_duty_valid,
+/* MAGCAL_OK or the MAGCAL_REJ_* code of the first bad field (the term
+ * inputs not included: magcal_term_inputs). model is the base model (9,
+ * 12, 18; not the state count), lag the duty lag in use (0 or 1);
+ * prev_duty_valid tells whether the previous sample gave a valid duty
+ * (lag 1). */
+magcal_status_t magcal_sample_check(const magcal_config_t *c, int model, uint8_t lag, int prev_duty_valid,
                                     const magcal_sample_t *s);
 /* 1 if every duty is finite and in [-1, 1]; else 0 and *why is the reason. */
 int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why);
-/* Copy into u the duty that acted on sample s (zero for model 9, the
+/* Copy into u the duty that acted on sample s (zero for base model 9, the
  * previous duty prev with lag 1). */
-void magcal_acting_duty(int n, uint8_t lag, const magcal_real_t prev[3], const magcal_sample_t *s, magcal_real_t u[3]);
+void magcal_acting_duty(int model, uint8_t lag, const magcal_real_t prev[3], const magcal_sample_t *s,
+                        magcal_real_t u[3]);
 /* The duty lag in use: cfg.duty_lag, or the lag MAGCAL_LAG_AUTO chose (src/magcal_filter.c). */
 uint8_t magcal_lag_in_use(const magcal_filter_t *f);
+/* The normalised term inputs of sample s for the enabled terms (zero for
+ * the others), a NaN input replaced by the held one if at most hold_s
+ * old; the valid inputs become the held ones. MAGCAL_OK,
+ * MAGCAL_REJ_AUX_MISSING or MAGCAL_REJ_AUX_RANGE (the hold then unchanged).
+ * The caller seals the estimate (the hold is part of it). */
+magcal_status_t magcal_term_inputs(magcal_filter_t *f, const magcal_sample_t *s, magcal_term_in_t *in);
+/* No held term input (start, recovery, restore). */
+void magcal_forget_inputs(magcal_filter_t *f);
 /* After a sample: its duty acts on the next one (lag 1). */
 void magcal_push_duty(uint8_t *prev_valid, magcal_real_t prev[3], const magcal_sample_t *s);
 

@@ -45,9 +45,9 @@ static void sum_derived(const magcal_filter_t *f, uint32_t out[2])
     magcal_sum_block(out, &f->k, sizeof(f->k));
 }
 
-/* The estimate: x[0..n), the lower triangle of P, the previous duty, and
- * the self-check state (it decides the noise scale, the random walk and
- * the lag the next step uses). p_block, if not NULL, is the sum of the
+/* The estimate: x[0..n), the lower triangle of P, the previous duty, the
+ * self-check state (it decides the noise scale, the random walk and the
+ * lag the next step uses) and, with terms, the held term inputs. p_block, if not NULL, is the sum of the
  * lower triangle of P alone (magcal_sum_value from {0, 0}, row by row),
  * made while the step wrote it. */
 static void sum_state_with(const magcal_filter_t *f, const uint32_t *p_block, uint32_t out[2])
@@ -63,6 +63,12 @@ static void sum_state_with(const magcal_filter_t *f, const uint32_t *p_block, ui
     }
     magcal_sum_add(out, f->e.prev_duty, sizeof(f->e.prev_duty));
     magcal_sum_add(out, &f->ad, sizeof(f->ad));
+    if (magcal_has_terms(&f->k.lay)) {
+        /* the held term inputs decide the next steps like the previous duty */
+        magcal_sum_add(out, f->e.in_last, sizeof(f->e.in_last));
+        magcal_sum_add(out, f->e.in_t_us, sizeof(f->e.in_t_us));
+        magcal_sum_add(out, f->e.in_valid, sizeof(f->e.in_valid));
+    }
 }
 
 static void sum_state(const magcal_filter_t *f, uint32_t out[2])
@@ -82,19 +88,23 @@ int magcal_config_intact(const magcal_filter_t *f)
     return magcal_sum_equal(sum, f->sum_cfg);
 }
 
-/* The derived state count is what every loop and index uses: it must be
- * the configured model (checked before any block is summed with it; the
- * configuration itself was checked first). */
+/* The derived state count and layout are what every loop and index uses:
+ * they must be the configured model and terms (checked before any block is
+ * summed with them; the configuration itself was checked first). */
 static int count_intact(const magcal_filter_t *f)
 {
-    return f->k.n == (uint32_t)f->cfg.model;
+    const magcal_layout_t *l = &f->k.lay;
+    const int fits = l->model == (uint8_t)f->cfg.model && l->terms == f->cfg.aux.terms && f->k.n == (uint32_t)l->n &&
+                     (int)l->n == (int)l->model + magcal_terms_states(l->terms);
+    /* with terms, their indices too (the step indexes with them) */
+    return fits && (l->terms == 0u || magcal_layout_valid(l, MAGCAL_MAX_STATES));
 }
 
-/* The state count is within the compiled arrays (checked however the
- * filter is configured: every accessor indexes with it). */
+/* The state count and layout are within the compiled arrays (checked
+ * however the filter is configured: every accessor indexes with them). */
 static int count_bounded(const magcal_filter_t *f)
 {
-    return magcal_model_valid((magcal_model_t)f->k.n, MAGCAL_MAX_STATES);
+    return magcal_layout_valid(&f->k.lay, MAGCAL_MAX_STATES) && f->k.n == (uint32_t)f->k.lay.n;
 }
 
 magcal_status_t magcal_filter_verify(const magcal_filter_t *f)
@@ -198,7 +208,7 @@ void magcal_take_checkpoint(magcal_filter_t *f)
 static int estimate_sane(const magcal_filter_t *f, const magcal_real_t *x, const magcal_real_t *var, int stride)
 {
     const int n = (int)f->k.n;
-    if (!magcal_state_plausible(&f->cfg, f->k.inv_norm, x, n)) {
+    if (!magcal_state_plausible(&f->cfg, &f->k.lay, f->k.inv_norm, x)) {
         return 0;
     }
     for (int i = 0; i < n; ++i) {
@@ -210,12 +220,14 @@ static int estimate_sane(const magcal_filter_t *f, const magcal_real_t *x, const
     return 1;
 }
 
+/* The base states only: the terms are not part of converged (a constant
+ * temperature must not block the convergence of b, D and K). */
 int magcal_estimate_converged(const magcal_filter_t *f)
 {
     if (!magcal_track_enough_used(&f->track, f->cfg.conv_min_used)) {
         return 0;
     }
-    for (int i = 0; i < (int)f->k.n; ++i) {
+    for (int i = 0; i < (int)f->k.lay.model; ++i) {
         if (!(f->e.P[i * (int)f->k.n + i] <= f->k.conv_var[i])) {
             return 0;
         }
@@ -270,6 +282,7 @@ static void recover_estimate(magcal_filter_t *f)
     }
     memset(f->e.prev_duty, 0, sizeof(f->e.prev_duty));
     f->track.prev_duty_valid = 0u;
+    magcal_forget_inputs(f);
     /* Which part was hit is unknown: the self-checks start afresh. */
     magcal_adapt_reset(&f->ad, f->cfg.duty_lag);
     magcal_seal_state(f);

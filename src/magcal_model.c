@@ -24,23 +24,91 @@ int magcal_model_group(int i)
     return MAGCAL_GROUP_K;
 }
 
-int magcal_model_k_slot(int n, int row, int col)
+int magcal_model_k_slot(int model, int row, int col)
 {
-    if (n == (int)MAGCAL_MODEL_18) {
+    if (model == (int)MAGCAL_MODEL_18) {
         return MAGCAL_IDX_K + 3 * row + col;
     }
-    if (n == (int)MAGCAL_MODEL_12 && row == col) {
+    if (model == (int)MAGCAL_MODEL_12 && row == col) {
         return MAGCAL_IDX_K + row;
     }
     return -1;
 }
 
-magcal_duty_source_t magcal_model_duty_source(int n, uint8_t duty_lag)
+magcal_duty_source_t magcal_model_duty_source(int model, uint8_t duty_lag)
 {
-    if (n <= (int)MAGCAL_MODEL_9) {
+    if (model <= (int)MAGCAL_MODEL_9) {
         return MAGCAL_DUTY_NONE;
     }
     return (duty_lag != 0u) ? MAGCAL_DUTY_PREVIOUS : MAGCAL_DUTY_SAMPLE;
+}
+
+/* The group of each term kind's states. */
+static const uint8_t term_group[MAGCAL_TERM_KINDS] = {MAGCAL_GROUP_TEMP_BIAS, MAGCAL_GROUP_TEMP_D, MAGCAL_GROUP_AUX,
+                                                      MAGCAL_GROUP_AUX};
+
+int magcal_terms_states(unsigned terms)
+{
+    int count = 0;
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        if ((terms & (1u << k)) != 0u) {
+            count += MAGCAL_TERM_N;
+        }
+    }
+    return count;
+}
+
+int magcal_layout_make(magcal_layout_t *l, magcal_model_t model, unsigned terms, int max_states)
+{
+    memset(l, 0, sizeof(*l));
+    l->model = (uint8_t)model;
+    l->n = (uint8_t)model;
+    if (!magcal_model_valid(model, max_states)) {
+        return 0;
+    }
+    if ((terms & ~MAGCAL_TERM_BITS_ALL) != 0u || (int)model + magcal_terms_states(terms) > max_states) {
+        return 0;
+    }
+    int next = (int)model;
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        if ((terms & (1u << k)) != 0u) {
+            l->first[k] = (uint8_t)next;
+            next += MAGCAL_TERM_N;
+        }
+    }
+    l->terms = (uint8_t)terms;
+    l->n = (uint8_t)next;
+    return 1;
+}
+
+int magcal_layout_valid(const magcal_layout_t *l, int max_states)
+{
+    magcal_layout_t want;
+    if (!magcal_layout_make(&want, (magcal_model_t)l->model, l->terms, max_states)) {
+        return 0;
+    }
+    return memcmp(&want, l, sizeof(want)) == 0;
+}
+
+int magcal_term_kind(const magcal_layout_t *l, int i)
+{
+    int kind = -1;
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        const int f = (int)l->first[k];
+        if ((l->terms & (1u << k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
+            kind = k;
+        }
+    }
+    return kind;
+}
+
+int magcal_layout_group(const magcal_layout_t *l, int i)
+{
+    if (i < (int)l->model) {
+        return magcal_model_group(i);
+    }
+    const int kind = magcal_term_kind(l, i);
+    return (kind >= 0) ? (int)term_group[kind] : MAGCAL_GROUP_AUX;
 }
 
 int magcal_model_cal_valid(magcal_status_t st)

@@ -13,8 +13,11 @@
 #include "magcal/magcal_status.h"
 
 /* State layout: b (3), D (6: D11 D22 D33 D12 D13 D23), then K (none, the
- * diagonal K11 K22 K33, or the full matrix row by row). A new state group
- * (e.g. temperature terms) goes after K and gets its group here. */
+ * diagonal K11 K22 K33, or the full matrix row by row): the base model
+ * (9, 12, 18). Then, for each enabled term kind in the order below, its 3
+ * states (x, y, z sensor axis): n = model + 3 per term (magcal_layout_t).
+ * Everything indexed by the base model (K slots, the duty source) takes the
+ * base model, never n. */
 #define MAGCAL_IDX_B 0
 #define MAGCAL_IDX_D 3
 #define MAGCAL_IDX_K 9
@@ -28,6 +31,32 @@
 #define MAGCAL_GROUP_BIAS 0
 #define MAGCAL_GROUP_D 1
 #define MAGCAL_GROUP_K 2
+#define MAGCAL_GROUP_TEMP_BIAS 3 /* c_b: variance ranges, bounds like the bias (nT) */
+#define MAGCAL_GROUP_TEMP_D 4    /* c_D: like D */
+#define MAGCAL_GROUP_AUX 5       /* G_j: like the bias (nT) */
+
+/* Term kinds (the bit of kind k is 1 << k; magcal.h names the bits
+ * MAGCAL_TERM_*) and the states of one term. */
+#define MAGCAL_TERMK_TEMP_BIAS 0
+#define MAGCAL_TERMK_TEMP_SCALE 1
+#define MAGCAL_TERMK_AUX1 2
+#define MAGCAL_TERMK_AUX2 3
+#define MAGCAL_TERM_N 3
+#define MAGCAL_TERM_BITS_ALL ((1u << MAGCAL_TERM_KINDS) - 1u)
+
+/* The layout of a base model with the term bits terms: 1 and *l filled if
+ * the model is valid, terms has no unknown bit and n fits max_states; else
+ * 0 (*l is then filled with the base model alone). */
+int magcal_layout_make(magcal_layout_t *l, magcal_model_t model, unsigned terms, int max_states);
+/* 1 if *l is what magcal_layout_make gives for its model and terms and fits
+ * max_states (every index it holds is then within the arrays). */
+int magcal_layout_valid(const magcal_layout_t *l, int max_states);
+/* Term states of the term bits (3 per bit). */
+int magcal_terms_states(unsigned terms);
+/* Group (MAGCAL_GROUP_*) of state i of a layout. */
+int magcal_layout_group(const magcal_layout_t *l, int i);
+/* Term kind (MAGCAL_TERMK_*) of state i of a layout, or -1 for a base state. */
+int magcal_term_kind(const magcal_layout_t *l, int i);
 
 /* D as a symmetric matrix: the offset in D (0..5) of entry (row, col). */
 extern const uint8_t magcal_model_d_index[3][3];
@@ -35,12 +64,13 @@ extern const uint8_t magcal_model_d_index[3][3];
 /* 1 if m is 9, 12 or 18 and at most max_states. */
 int magcal_model_valid(magcal_model_t m, int max_states);
 
-/* Group (MAGCAL_GROUP_*) of state i. */
+/* Group (MAGCAL_GROUP_BIAS, _D, _K) of state i < model of a base model
+ * (the term states: magcal_layout_group). */
 int magcal_model_group(int i);
 
-/* State index of K[row][col] for an n-state model, or -1 if the model has
- * no such state (model 9: none; model 12: the diagonal). */
-int magcal_model_k_slot(int n, int row, int col);
+/* State index of K[row][col] for a base model (9, 12, 18), or -1 if the
+ * model has no such state (model 9: none; model 12: the diagonal). */
+int magcal_model_k_slot(int model, int row, int col);
 
 /* Which duty acts on a sample: none (model 9), the sample's own (lag 0) or
  * the previous sample's (lag 1). */
@@ -49,7 +79,7 @@ typedef enum magcal_duty_source {
     MAGCAL_DUTY_SAMPLE = 1,
     MAGCAL_DUTY_PREVIOUS = 2
 } magcal_duty_source_t;
-magcal_duty_source_t magcal_model_duty_source(int n, uint8_t duty_lag);
+magcal_duty_source_t magcal_model_duty_source(int model, uint8_t duty_lag);
 
 /* 1 if the status leaves a calibrated field to report for the sample (the
  * inputs were valid): OK, OUTLIER, BOUNDS, COVARIANCE. */

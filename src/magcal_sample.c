@@ -25,7 +25,7 @@ int magcal_duty_check(const magcal_real_t u[3], magcal_status_t *why)
     return 1;
 }
 
-magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag, int prev_duty_valid,
+magcal_status_t magcal_sample_check(const magcal_config_t *c, int model, uint8_t lag, int prev_duty_valid,
                                     const magcal_sample_t *s)
 {
     for (int i = 0; i < 3; ++i) {
@@ -54,7 +54,7 @@ magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag
     if (!magcal_finite(s->href_sigma_nT) || s->href_sigma_nT < MAGCAL_R(0.0)) {
         return MAGCAL_REJ_HREF_SIGMA;
     }
-    const magcal_duty_source_t src = magcal_model_duty_source(n, lag);
+    const magcal_duty_source_t src = magcal_model_duty_source(model, lag);
     if (src == MAGCAL_DUTY_SAMPLE) {
         magcal_status_t why = MAGCAL_OK;
         if (!magcal_duty_check(s->duty, &why)) {
@@ -66,9 +66,10 @@ magcal_status_t magcal_sample_check(const magcal_config_t *c, int n, uint8_t lag
     return MAGCAL_OK;
 }
 
-void magcal_acting_duty(int n, uint8_t lag, const magcal_real_t prev[3], const magcal_sample_t *s, magcal_real_t u[3])
+void magcal_acting_duty(int model, uint8_t lag, const magcal_real_t prev[3], const magcal_sample_t *s,
+                        magcal_real_t u[3])
 {
-    const magcal_duty_source_t src = magcal_model_duty_source(n, lag);
+    const magcal_duty_source_t src = magcal_model_duty_source(model, lag);
     if (src == MAGCAL_DUTY_SAMPLE) {
         memcpy(u, s->duty, 3u * sizeof(u[0]));
     } else if (src == MAGCAL_DUTY_PREVIOUS) {
@@ -88,4 +89,62 @@ void magcal_push_duty(uint8_t *prev_valid, magcal_real_t prev[3], const magcal_s
     if (valid) {
         memcpy(prev, s->duty, 3u * sizeof(prev[0]));
     }
+}
+
+void magcal_forget_inputs(magcal_filter_t *f)
+{
+    memset(f->e.in_last, 0, sizeof(f->e.in_last));
+    memset(f->e.in_t_us, 0, sizeof(f->e.in_t_us));
+    memset(f->e.in_valid, 0, sizeof(f->e.in_valid));
+}
+
+/* 1 if the held value of input slot k (0 temperature, 1 and 2 the
+ * channels) is at most hold_us old at t_us. */
+static int held_fresh(const magcal_filter_t *f, int k, int64_t t_us)
+{
+    const int64_t t0 = f->e.in_t_us[k];
+    /* unsigned: the difference of two int64 may not fit in an int64 */
+    return f->e.in_valid[k] != 0u && t_us >= t0 && (uint64_t)t_us - (uint64_t)t0 <= (uint64_t)f->k.hold_us;
+}
+
+magcal_status_t magcal_term_inputs(magcal_filter_t *f, const magcal_sample_t *s, magcal_term_in_t *in)
+{
+    const magcal_terms_config_t *a = &f->cfg.aux;
+    const unsigned t = f->k.lay.terms;
+    const magcal_real_t raw[3] = {s->temp_C, s->aux[0], s->aux[1]};
+    const int need[3] = {(t & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) != 0u, (t & MAGCAL_TERM_AUX1) != 0u,
+                         (t & MAGCAL_TERM_AUX2) != 0u};
+    const magcal_real_t lo[3] = {a->temp_min_C, -a->aux_max[0], -a->aux_max[1]};
+    const magcal_real_t hi[3] = {a->temp_max_C, a->aux_max[0], a->aux_max[1]};
+    magcal_real_t v[3] = {f->k.temp_ref, MAGCAL_R(0.0), MAGCAL_R(0.0)};
+    /* Every input checked before any is held: a refused sample leaves the
+     * hold as it was. NaN is "not available"; an infinite or
+     * out-of-range value is refused. */
+    for (int k = 0; k < 3; ++k) {
+        if (!need[k]) {
+            continue;
+        }
+        if (isnan(raw[k])) {
+            if (!held_fresh(f, k, s->t_us)) {
+                return MAGCAL_REJ_AUX_MISSING;
+            }
+            v[k] = f->e.in_last[k];
+        } else if (!magcal_in_range(raw[k], lo[k], hi[k])) {
+            return MAGCAL_REJ_AUX_RANGE;
+        } else {
+            v[k] = raw[k];
+        }
+    }
+    for (int k = 0; k < 3; ++k) {
+        if (need[k] && !isnan(raw[k])) {
+            f->e.in_last[k] = raw[k];
+            f->e.in_t_us[k] = s->t_us;
+            f->e.in_valid[k] = 1u;
+        }
+    }
+    /* tau = (T - T0) / temp_scale_C, a'_j = a_j / aux_scale[j] */
+    in->tau = (v[0] - f->k.temp_ref) * f->k.inv_temp_scale;
+    in->a[0] = v[1] * f->k.inv_aux_scale[0];
+    in->a[1] = v[2] * f->k.inv_aux_scale[1];
+    return MAGCAL_OK;
 }

@@ -12,8 +12,9 @@
 #define SCALAR_CODE ((uint8_t)sizeof(magcal_real_t))
 
 /* What the saved numbers mean. The state and covariance are divided by
- * field_norm_nT; K is per unit of the duty that acted (lag); the hash
- * covers those fields, the model and the scalar type bit for bit. */
+ * field_norm_nT; K is per unit of the duty that acted (lag); the term
+ * states per unit of the normalised inputs; the hash covers those fields,
+ * the model and the scalar type bit for bit. */
 static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
 {
     const uint32_t model = (uint32_t)f->cfg.model;
@@ -24,6 +25,16 @@ static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
     h = magcal_persist_hash(h, &lag, (uint32_t)sizeof(lag));
     h = magcal_persist_hash(h, &scalar, (uint32_t)sizeof(scalar));
     h = magcal_persist_hash(h, &f->cfg.field_norm_nT, (uint32_t)sizeof(f->cfg.field_norm_nT));
+    if (f->cfg.aux.terms != 0u) {
+        /* with terms the state also means per unit of tau and a'_j: the
+         * hash covers the terms and their normalisation (with none, the
+         * bytes are those of a filter without terms) */
+        const uint32_t terms = f->cfg.aux.terms;
+        h = magcal_persist_hash(h, &terms, (uint32_t)sizeof(terms));
+        h = magcal_persist_hash(h, &f->cfg.aux.temp_ref_C, (uint32_t)sizeof(f->cfg.aux.temp_ref_C));
+        h = magcal_persist_hash(h, &f->cfg.aux.temp_scale_C, (uint32_t)sizeof(f->cfg.aux.temp_scale_C));
+        h = magcal_persist_hash(h, f->cfg.aux.aux_scale, (uint32_t)sizeof(f->cfg.aux.aux_scale));
+    }
     m->field_norm_mnT = (uint32_t)(f->cfg.field_norm_nT * MAGCAL_R(1000.0) + MAGCAL_R(0.5));
     m->duty_lag = lag;
     m->config_hash = h;
@@ -92,7 +103,7 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
     magcal_real_t x[MAGCAL_MAX_STATES];
     memcpy(x, p, (size_t)n * sizeof(magcal_real_t));
     p += n * sizeof(magcal_real_t);
-    if (!magcal_state_plausible(&filt->cfg, filt->k.inv_norm, x, (int)n)) {
+    if (!magcal_state_plausible(&filt->cfg, &filt->k.lay, filt->k.inv_norm, x)) {
         return MAGCAL_ERR_PERSIST_VALUE;
     }
     /* Covariance into the workspace (full symmetric), check it factorises. */
@@ -118,6 +129,7 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
     filt->track.counters.used = magcal_persist_get_u32(p + MAGCAL_PERSIST_MEANING_BYTES);
     filt->track.have_time = 0u;
     filt->track.prev_duty_valid = 0u;
+    magcal_forget_inputs(filt);
     magcal_commit_loaded(filt);
     return MAGCAL_OK;
 }

@@ -7,15 +7,54 @@
 #include "magcal_float.h"
 #include "magcal_linalg.h"
 
+/* The public term bits are the model's term kinds (bit 1 << kind). */
+typedef char
+    magcal_term_bits_agree[(MAGCAL_TERM_TEMP_BIAS == (1u << MAGCAL_TERMK_TEMP_BIAS) &&
+                            MAGCAL_TERM_TEMP_SCALE == (1u << MAGCAL_TERMK_TEMP_SCALE) &&
+                            MAGCAL_TERM_AUX1 == (1u << MAGCAL_TERMK_AUX1) &&
+                            MAGCAL_TERM_AUX2 == (1u << MAGCAL_TERMK_AUX2) && MAGCAL_TERMS_ALL == MAGCAL_TERM_BITS_ALL &&
+                            MAGCAL_MAX_TERM_STATES == MAGCAL_TERM_KINDS * MAGCAL_TERM_N)
+                               ? 1
+                               : -1];
+
 void magcal_initial_calibration(const magcal_config_t *c, magcal_calibration_t *cal)
 {
+    memset(cal, 0, sizeof(*cal));
     memcpy(cal->bias_nT, c->init_bias_nT, sizeof(cal->bias_nT));
     memcpy(cal->D, c->init_D, sizeof(cal->D));
     memcpy(cal->K_nT, c->init_K_nT, sizeof(cal->K_nT));
+    memcpy(cal->temp_bias_nT_C, c->aux.init_temp_bias_nT_C, sizeof(cal->temp_bias_nT_C));
+    memcpy(cal->temp_D_C, c->aux.init_temp_D_C, sizeof(cal->temp_D_C));
+    memcpy(cal->aux_G_nT, c->aux.init_aux_G_nT, sizeof(cal->aux_G_nT));
 }
 
-void magcal_state_from_calibration(magcal_real_t *x, int n, magcal_real_t inv_norm, const magcal_calibration_t *cal)
+/* The physical values of term kind k in a calibration (3 entries), and the
+ * factor that makes them normalised states: c_b temp_scale / norm, c_D
+ * temp_scale, G_j aux_scale[j] / norm. */
+static magcal_real_t *term_values(magcal_calibration_t *cal, int k)
 {
+    switch (k) {
+    case MAGCAL_TERMK_TEMP_BIAS: return cal->temp_bias_nT_C;
+    case MAGCAL_TERMK_TEMP_SCALE: return cal->temp_D_C;
+    case MAGCAL_TERMK_AUX1: return cal->aux_G_nT[0];
+    default: return cal->aux_G_nT[1];
+    }
+}
+
+static magcal_real_t term_factor(const magcal_terms_config_t *aux, int k, magcal_real_t inv_norm)
+{
+    switch (k) {
+    case MAGCAL_TERMK_TEMP_BIAS: return aux->temp_scale_C * inv_norm;
+    case MAGCAL_TERMK_TEMP_SCALE: return aux->temp_scale_C;
+    case MAGCAL_TERMK_AUX1: return aux->aux_scale[0] * inv_norm;
+    default: return aux->aux_scale[1] * inv_norm;
+    }
+}
+
+void magcal_state_from_calibration(magcal_real_t *x, const magcal_layout_t *l, const magcal_terms_config_t *aux,
+                                   magcal_real_t inv_norm, const magcal_calibration_t *cal)
+{
+    const int model = (int)l->model;
     for (int i = 0; i < MAGCAL_N_BIAS; ++i) {
         x[MAGCAL_IDX_B + i] = cal->bias_nT[i] * inv_norm;
     }
@@ -24,16 +63,32 @@ void magcal_state_from_calibration(magcal_real_t *x, int n, magcal_real_t inv_no
     }
     for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) {
-            const int s = magcal_model_k_slot(n, i, j);
+            const int s = magcal_model_k_slot(model, i, j);
             if (s >= 0) {
                 x[s] = cal->K_nT[i][j] * inv_norm;
             }
         }
     }
+    if (l->terms == 0u) {
+        return;
+    }
+    magcal_calibration_t c;
+    memcpy(&c, cal, sizeof(c));
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        if ((l->terms & (1u << k)) != 0u) {
+            const magcal_real_t *v = term_values(&c, k);
+            const magcal_real_t f = term_factor(aux, k, inv_norm);
+            for (int i = 0; i < MAGCAL_TERM_N; ++i) {
+                x[(int)l->first[k] + i] = v[i] * f;
+            }
+        }
+    }
 }
 
-void magcal_state_to_calibration(const magcal_real_t *x, int n, magcal_real_t norm, magcal_calibration_t *cal)
+void magcal_state_to_calibration(const magcal_real_t *x, const magcal_layout_t *l, const magcal_terms_config_t *aux,
+                                 magcal_real_t norm, magcal_calibration_t *cal)
 {
+    const int model = (int)l->model;
     memset(cal, 0, sizeof(*cal));
     for (int i = 0; i < MAGCAL_N_BIAS; ++i) {
         cal->bias_nT[i] = x[MAGCAL_IDX_B + i] * norm;
@@ -43,24 +98,65 @@ void magcal_state_to_calibration(const magcal_real_t *x, int n, magcal_real_t no
     }
     for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) {
-            const int s = magcal_model_k_slot(n, i, j);
+            const int s = magcal_model_k_slot(model, i, j);
             if (s >= 0) {
                 cal->K_nT[i][j] = x[s] * norm;
             }
         }
     }
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        if ((l->terms & (1u << k)) != 0u) {
+            magcal_real_t *v = term_values(cal, k);
+            /* divided by the normalisation factor (norm in place of 1 / norm) */
+            const magcal_real_t f = term_factor(aux, k, MAGCAL_R(1.0) / norm);
+            for (int i = 0; i < MAGCAL_TERM_N; ++i) {
+                v[i] = x[(int)l->first[k] + i] / f;
+            }
+        }
+    }
 }
 
-magcal_real_t magcal_state_scale(int i, magcal_real_t norm)
+magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_config_t *aux, int i, magcal_real_t norm)
 {
-    return (magcal_model_group(i) == MAGCAL_GROUP_D) ? MAGCAL_R(1.0) : norm;
+    if (i < (int)l->model) {
+        return (magcal_model_group(i) == MAGCAL_GROUP_D) ? MAGCAL_R(1.0) : norm;
+    }
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        const int f = (int)l->first[k];
+        if ((l->terms & (1u << k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
+            return MAGCAL_R(1.0) / term_factor(aux, k, MAGCAL_R(1.0) / norm);
+        }
+    }
+    return norm;
+}
+
+/* 1 if the 3 states of term kind k are within +/- lim (physical units). */
+static int term_in_bounds(const magcal_config_t *cfg, const magcal_layout_t *l, magcal_real_t inv_norm,
+                          const magcal_real_t *x, int k)
+{
+    if ((l->terms & (1u << k)) == 0u) {
+        return 1;
+    }
+    const magcal_real_t lim = (k == MAGCAL_TERMK_TEMP_BIAS)    ? cfg->aux.max_temp_bias_nT_C
+                              : (k == MAGCAL_TERMK_TEMP_SCALE) ? cfg->aux.max_temp_D_C
+                                                               : cfg->aux.max_aux_G_nT;
+    const magcal_real_t max = lim * term_factor(&cfg->aux, k, inv_norm);
+    for (int i = 0; i < MAGCAL_TERM_N; ++i) {
+        if (magcal_fabs(x[(int)l->first[k] + i]) > max) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 /* Plausibility: |b_i| <= max_bias, every eigenvalue of I + D in
- * [eig_min, eig_max], |K_ij| <= max_k. The eigenvalue condition is
- * (I + D - eig_min I) > 0 and (eig_max I - I - D) > 0 (positive definite). */
-int magcal_state_plausible(const magcal_config_t *cfg, magcal_real_t inv_norm, const magcal_real_t *x, int n)
+ * [eig_min, eig_max], |K_ij| <= max_k, each term within its bound. The
+ * eigenvalue condition is (I + D - eig_min I) > 0 and
+ * (eig_max I - I - D) > 0 (positive definite). */
+int magcal_state_plausible(const magcal_config_t *cfg, const magcal_layout_t *l, magcal_real_t inv_norm,
+                           const magcal_real_t *x)
 {
+    const int n = (int)l->n;
     const magcal_real_t max_b = cfg->max_bias_nT * inv_norm;
     const magcal_real_t max_k = cfg->max_k_nT * inv_norm;
     for (int i = 0; i < n; ++i) {
@@ -73,9 +169,16 @@ int magcal_state_plausible(const magcal_config_t *cfg, magcal_real_t inv_norm, c
             return 0;
         }
     }
-    for (int i = MAGCAL_IDX_K; i < n; ++i) {
+    for (int i = MAGCAL_IDX_K; i < (int)l->model; ++i) {
         if (magcal_fabs(x[i]) > max_k) {
             return 0;
+        }
+    }
+    if (magcal_has_terms(l)) {
+        for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+            if (!term_in_bounds(cfg, l, inv_norm, x, k)) {
+                return 0;
+            }
         }
     }
     const magcal_real_t *d = &x[MAGCAL_IDX_D];

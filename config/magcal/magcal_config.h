@@ -4,13 +4,18 @@
  * Makefile: make/magcal.mk; vendor IDEs; PlatformIO): put config/ on the
  * include path beside include/. A CMake build generates its own
  * magcal/magcal_config.h from cmake/magcal_config.h.in instead; with the
- * default options (MAGCAL_SCALAR=float, MAGCAL_MAX_MODEL=18,
- * MAGCAL_IGRF_MAX_DEGREE=13, MAGCAL_IGRF_FIRST_EPOCH=1900) the two agree,
- * version included (test integration_default_config).
+ * default options of a firmware build (MAGCAL_SCALAR=float,
+ * MAGCAL_MAX_MODEL=18, MAGCAL_MAX_TERMS=0, MAGCAL_IGRF_MAX_DEGREE=13,
+ * MAGCAL_IGRF_FIRST_EPOCH=1900) the two agree, version included (test
+ * integration_default_config; the top-level host build compiles the term
+ * states in, MAGCAL_MAX_TERMS=12, and the test defines
+ * MAGCAL_MAX_TERM_STATES_COMPILED to match).
  *
  * Other options, as littlefs does with LFS_CONFIG: write a header that
- * defines any of MAGCAL_REAL_IS_DOUBLE, MAGCAL_MAX_STATES,
- * MAGCAL_IGRF_MAX_DEGREE, MAGCAL_IGRF_FIRST_EPOCH (macros only, no
+ * defines any of MAGCAL_REAL_IS_DOUBLE, MAGCAL_MAX_MODEL,
+ * MAGCAL_MAX_TERM_STATES_COMPILED, MAGCAL_MAX_STATES (older name of the
+ * largest model when the other two are not given), MAGCAL_IGRF_MAX_DEGREE,
+ * MAGCAL_IGRF_FIRST_EPOCH (macros only, no
  * typedef), and compile everything, library and application alike, with
  *     -DMAGCAL_CONFIG_HEADER=my_magcal_config.h
  * (the file name without quotes; the header must be on the include path).
@@ -45,9 +50,25 @@
 #define MAGCAL_REAL_IS_DOUBLE 0
 #endif
 
-/** Largest number of filter states compiled in (9, 12 or 18). */
+/** Term states compiled in (0, 3, 6, 9 or 12: temperature and auxiliary-input
+ *  terms, 3 states each; docs/temperature.md). */
+#ifndef MAGCAL_MAX_TERM_STATES_COMPILED
+#define MAGCAL_MAX_TERM_STATES_COMPILED 0
+#endif
+
+/** Largest model compiled in (9, 12 or 18 states). */
+#ifndef MAGCAL_MAX_MODEL
+#ifdef MAGCAL_MAX_STATES
+#define MAGCAL_MAX_MODEL (MAGCAL_MAX_STATES - MAGCAL_MAX_TERM_STATES_COMPILED)
+#else
+#define MAGCAL_MAX_MODEL 18
+#endif
+#endif
+
+/** Largest number of filter states compiled in: MAGCAL_MAX_MODEL +
+ *  MAGCAL_MAX_TERM_STATES_COMPILED. */
 #ifndef MAGCAL_MAX_STATES
-#define MAGCAL_MAX_STATES 18
+#define MAGCAL_MAX_STATES (MAGCAL_MAX_MODEL + MAGCAL_MAX_TERM_STATES_COMPILED)
 #endif
 
 /** Largest IGRF degree in the compiled coefficient table (1..13). */
@@ -63,8 +84,16 @@
 #if (MAGCAL_REAL_IS_DOUBLE != 0) && (MAGCAL_REAL_IS_DOUBLE != 1)
 #error "MAGCAL_REAL_IS_DOUBLE must be 0 or 1"
 #endif
-#if (MAGCAL_MAX_STATES != 9) && (MAGCAL_MAX_STATES != 12) && (MAGCAL_MAX_STATES != 18)
-#error "MAGCAL_MAX_STATES must be 9, 12 or 18"
+#if (MAGCAL_MAX_TERM_STATES_COMPILED != 0) && (MAGCAL_MAX_TERM_STATES_COMPILED != 3) &&                          \
+    (MAGCAL_MAX_TERM_STATES_COMPILED != 6) && (MAGCAL_MAX_TERM_STATES_COMPILED != 9) &&                          \
+    (MAGCAL_MAX_TERM_STATES_COMPILED != 12)
+#error "MAGCAL_MAX_TERM_STATES_COMPILED must be 0, 3, 6, 9 or 12"
+#endif
+#if (MAGCAL_MAX_MODEL != 9) && (MAGCAL_MAX_MODEL != 12) && (MAGCAL_MAX_MODEL != 18)
+#error "MAGCAL_MAX_STATES must be 9, 12 or 18 (the largest model) plus MAGCAL_MAX_TERM_STATES_COMPILED"
+#endif
+#if MAGCAL_MAX_STATES != MAGCAL_MAX_MODEL + MAGCAL_MAX_TERM_STATES_COMPILED
+#error "MAGCAL_MAX_STATES must be MAGCAL_MAX_MODEL + MAGCAL_MAX_TERM_STATES_COMPILED"
 #endif
 #if (MAGCAL_IGRF_MAX_DEGREE < 1) || (MAGCAL_IGRF_MAX_DEGREE > 13)
 #error "MAGCAL_IGRF_MAX_DEGREE must be 1..13"

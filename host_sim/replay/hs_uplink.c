@@ -219,17 +219,17 @@ static int write_c_init(const char *path, const hs_replay_opts_t *o, const hs_re
     fputs("#ifndef MAGCAL_GROUND_CAL_H\n#define MAGCAL_GROUND_CAL_H\n\n#include \"magcal/magcal.h\"\n\n", f);
     fprintf(f, "#define MAGCAL_GROUND_MODEL MAGCAL_MODEL_%d\n#define MAGCAL_GROUND_N %du\n", n, n);
     fprintf(f, "#define MAGCAL_GROUND_DUTY_LAG %du\n", res->lag);
-    fputs("\nstatic const magcal_calibration_t magcal_ground_cal = {\n    {", f);
+    fputs("\nstatic const magcal_calibration_t magcal_ground_cal = {\n    .bias_nT = {", f);
     for (int i = 0; i < 3; ++i) {
         fputs(i ? ", " : "", f);
         put_real(f, res->est.bias_nT[i]);
     }
-    fputs("},\n    {", f);
+    fputs("},\n    .D = {", f);
     for (int i = 0; i < 6; ++i) {
         fputs(i ? ", " : "", f);
         put_real(f, res->est.D[i]);
     }
-    fputs("},\n    {", f);
+    fputs("},\n    .K_nT = {", f);
     for (int r = 0; r < 3; ++r) {
         fputs(r ? ", {" : "{", f);
         for (int c = 0; c < 3; ++c) {

@@ -31,6 +31,19 @@
  *
  * Calibrated field: B_cal = (I3 + D) B_raw - b - K u.
  *
+ * Optional terms (cfg.aux.terms, MAGCAL_TERM_* bits; docs/temperature.md):
+ * with a sensor temperature T (sample temp_C) and up to two auxiliary
+ * channels a_j (sample aux[j], e.g. solar-array currents in A),
+ *
+ *     B_cal = (I3 + D(T)) B_raw - b(T) - K u - G1 a1 - G2 a2,
+ *     b(T) = b + c_b (T - T0),   D(T) = D + diag(c_D) (T - T0),
+ *
+ * each enabled term adding 3 states after K, in the order c_b (nT/C), c_D
+ * (1/C), G1, G2 (nT per unit of the channel), x, y, z sensor axis each.
+ * With no term enabled the state, every result and every saved byte are
+ * those of the 9/12/18 models. MAGCAL_MAX_TERM_STATES_COMPILED (the CMake
+ * option MAGCAL_MAX_TERMS) says how many term states the build holds.
+ *
  * ## How to use it
  *
  *     magcal_config_t cfg;
@@ -39,7 +52,7 @@
  *     cfg.sensor_noise_nT[0] = 120.0f; ... adjust to the sensor
  *     if (magcal_init(&filt, &cfg) != MAGCAL_OK) { ... }
  *     for each magnetometer sample:
- *         magcal_sample_t s = { t_us, {bx, by, bz}, {ux, uy, uz}, href, 0 };
+ *         magcal_sample_t s = { t_us, {bx, by, bz}, {ux, uy, uz}, href, 0, temp, {a1, a2} };
  *         magcal_result_t r;
  *         magcal_status_t st = magcal_step(&filt, &s, &r);
  *         // st == MAGCAL_OK: sample used; r.b_cal_nT is the calibrated field
@@ -72,6 +85,61 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** Term bits of magcal_terms_config_t.terms (3 states each, in this order after K). */
+#define MAGCAL_TERM_TEMP_BIAS 0x01u  /**< c_b: bias temperature coefficients, nT/C */
+#define MAGCAL_TERM_TEMP_SCALE 0x02u /**< c_D: coefficients of the diagonal of D, 1/C */
+#define MAGCAL_TERM_AUX1 0x04u       /**< G1: field per unit of auxiliary channel 1, nT per unit */
+#define MAGCAL_TERM_AUX2 0x08u       /**< G2: field per unit of auxiliary channel 2, nT per unit */
+#define MAGCAL_TERMS_ALL 0x0Fu
+/** Term states when every term is enabled. */
+#define MAGCAL_MAX_TERM_STATES 12
+/** A term is determined (magcal_estimate_t.determined) when each of its
+ *  sigmas is below this fraction of its initial sigma. */
+#define MAGCAL_TERM_DETERMINED 0.5
+
+/**
+ * Temperature and auxiliary-input terms (magcal_config_t.aux;
+ * docs/temperature.md). Inside the filter the inputs are normalised:
+ * tau = (T - temp_ref_C) / temp_scale_C and a'_j = a_j / aux_scale[j], so
+ * the term states are of the order of the other states. Defaults in each
+ * field's comment; magcal_init refuses a bad field with MAGCAL_ERR_CFG_TERMS.
+ */
+typedef struct magcal_terms_config {
+    uint8_t terms;              /**< MAGCAL_TERM_* bits. Default 0 (no term: the 9/12/18 model). */
+    magcal_real_t temp_ref_C;   /**< T0, the temperature at which b and D hold (C). Default 20; |T0| <= 1000. */
+    magcal_real_t temp_scale_C; /**< normalisation of T - T0 (C). Default 10; in [0.01, 1000]. */
+    /** Valid telemetry: a temperature outside [temp_min_C, temp_max_C] is
+     *  rejected (MAGCAL_REJ_AUX_RANGE). Defaults -80, 150. */
+    magcal_real_t temp_min_C;
+    magcal_real_t temp_max_C;
+    magcal_real_t aux_scale[2]; /**< normalisation of each channel (its units). Default 1; in [1e-6, 1e6]. */
+    magcal_real_t aux_max[2];   /**< |a_j| above this is rejected (MAGCAL_REJ_AUX_RANGE). Default 1000; positive. */
+    /** A NaN input is replaced by the last valid one if that is at most
+     *  hold_s old, else the sample is rejected (MAGCAL_REJ_AUX_MISSING).
+     *  Default 60 s; in [0, 1e9]. */
+    magcal_real_t hold_s;
+    magcal_real_t init_temp_bias_nT_C[3]; /**< initial c_b (nT/C). Default 0. */
+    magcal_real_t init_temp_D_C[3];       /**< initial c_D (1/C). Default 0. */
+    magcal_real_t init_aux_G_nT[2][3];    /**< initial G_j, row = channel (nT per unit). Default 0. */
+    /** Initial one-sigma per term: c_b (nT/C), c_D (1/C), G (nT per unit).
+     *  Defaults 50, 5e-4, 1000. Their normalised values (times temp_scale_C
+     *  or aux_scale, divided by field_norm_nT for c_b and G) must lie in the
+     *  ranges of the initial sigmas of b (nT) and D. */
+    magcal_real_t init_temp_bias_sigma_nT_C;
+    magcal_real_t init_temp_D_sigma_C;
+    magcal_real_t init_aux_G_sigma_nT;
+    /** Random walks per sqrt(s) in physical units (c_b nT/C, c_D 1/C, G nT
+     *  per unit). Default 0 (constant coefficients). */
+    magcal_real_t temp_bias_rw;
+    magcal_real_t temp_D_rw;
+    magcal_real_t aux_G_rw;
+    /** Plausibility bounds: |c_b_i| <= max_temp_bias_nT_C, |c_D_i| <=
+     *  max_temp_D_C, |G_ji| <= max_aux_G_nT. Defaults 2000, 0.01, 20000. */
+    magcal_real_t max_temp_bias_nT_C;
+    magcal_real_t max_temp_D_C;
+    magcal_real_t max_aux_G_nT;
+} magcal_terms_config_t;
 
 /**
  * Configuration. Fill with magcal_config_default() and change what differs;
@@ -195,6 +263,9 @@ typedef struct magcal_config {
      *  that no single flipped bit turns it off); 0: only when magcal_check is
      *  called (the accessors still check the state count). Default 1. */
     uint8_t integrity_check;
+
+    /** Temperature and auxiliary-input terms (default: none). */
+    magcal_terms_config_t aux;
 } magcal_config_t;
 
 /** One magnetometer sample, the input of magcal_step. */
@@ -208,6 +279,14 @@ typedef struct magcal_sample {
     /** One-sigma error of href_nT for this sample (nT), replacing ref_sigma_nT;
      *  0 means use the configured value. */
     magcal_real_t href_sigma_nT;
+    /** Sensor temperature (C); NaN = not available. Read only when a
+     *  temperature term is enabled (cfg.aux.terms). */
+    magcal_real_t temp_C;
+    /** Auxiliary channels (e.g. currents in A); NaN = not available. Read
+     *  only when MAGCAL_TERM_AUX1 / MAGCAL_TERM_AUX2 is enabled. Firmware
+     *  that enables a term should set the inputs it lacks to NAN, never
+     *  leave them uninitialised. */
+    magcal_real_t aux[2];
 } magcal_sample_t;
 
 /** What magcal_step did with a sample. */
@@ -232,7 +311,16 @@ typedef struct magcal_estimate {
     magcal_real_t D_sigma[6];
     magcal_real_t K_nT[3][3]; /**< row = sensor axis, column = coil; zero where the model has none. */
     magcal_real_t K_sigma_nT[3][3];
-    uint8_t converged; /**< 1 if the convergence thresholds are met. */
+    /** 1 if the convergence thresholds are met (b, D, K; the terms do not
+     *  take part: a constant temperature must not block convergence). */
+    uint8_t converged;
+    uint8_t terms; /**< cfg.aux.terms. */
+    uint8_t
+        determined; /**< MAGCAL_TERM_* bits of the terms whose every sigma is below MAGCAL_TERM_DETERMINED times its initial sigma. */
+    /* The terms (zero where not enabled), physical units, x y z sensor axis. */
+    magcal_real_t temp_bias_nT_C[3], temp_bias_sigma_nT_C[3];
+    magcal_real_t temp_D_C[3], temp_D_sigma_C[3];
+    magcal_real_t aux_G_nT[2][3], aux_G_sigma_nT[2][3]; /**< row = channel */
 } magcal_estimate_t;
 
 /** A calibration to load (from ground or non-volatile memory). */
@@ -240,6 +328,10 @@ typedef struct magcal_calibration {
     magcal_real_t bias_nT[3];
     magcal_real_t D[6];
     magcal_real_t K_nT[3][3]; /**< entries the model lacks are not read. */
+    /* The terms (read only when enabled; see magcal_estimate_t). */
+    magcal_real_t temp_bias_nT_C[3];
+    magcal_real_t temp_D_C[3];
+    magcal_real_t aux_G_nT[2][3];
 } magcal_calibration_t;
 
 /**
@@ -264,12 +356,20 @@ typedef struct magcal_filter {
         magcal_real_t p0[MAGCAL_MAX_STATES]; /* initial variances, for reset and repair */
         magcal_real_t conv_var[MAGCAL_MAX_STATES];
         magcal_real_t gamma, wc0, wi;
-        uint32_t n; /* states of the configured model */
+        uint32_t n;          /* states: the model's plus 3 per enabled term */
+        magcal_layout_t lay; /* base model, terms and their first indices (src/magcal_model.h) */
+        /* term inputs: T0, 1 / temp_scale_C, 1 / aux_scale[j]; hold_s in us */
+        magcal_real_t temp_ref, inv_temp_scale, inv_aux_scale[2];
+        int64_t hold_us;
     } k;
     struct magcal_filter_estimate {
         magcal_real_t x[MAGCAL_MAX_STATES];
         magcal_real_t P[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* n x n row-major; only the lower triangle is used */
         magcal_real_t prev_duty[3];
+        /* last valid term inputs (temp_C, aux[0], aux[1]) and their times, for the hold */
+        magcal_real_t in_last[3];
+        int64_t in_t_us[3];
+        uint8_t in_valid[3];
     } e;
     struct magcal_filter_checkpoint {
         magcal_real_t x[MAGCAL_MAX_STATES];
@@ -325,8 +425,9 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
 magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate_t *est);
 
 /**
- * The covariance of the state in physical units (nT, -, nT per duty), n x n
- * row-major into cov (n = model). cov_len is the number of elements available.
+ * The covariance of the state in physical units (nT, -, nT per duty; the
+ * terms nT/C, 1/C, nT per unit), n x n row-major into cov (n = model + 3
+ * per enabled term). cov_len is the number of elements available.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG if cov_len < n * n.
  */
 magcal_status_t magcal_get_covariance(const magcal_filter_t *filt, magcal_real_t *cov, uint32_t cov_len);
@@ -359,8 +460,21 @@ magcal_status_t magcal_apply(const magcal_filter_t *filt, const magcal_real_t b_
                              magcal_real_t b_cal_nT[3]);
 
 /**
+ * magcal_apply with the term inputs: b_cal = (I + D(T)) b_raw - b(T) - K duty
+ * - G1 a1 - G2 a2 (magcal_apply takes T = T0 and a = 0). temp_C and aux (2
+ * values, or NULL for zero) are read only for the enabled terms and must
+ * then be finite (no hold, no range check). b_cal may alias b_raw.
+ * @return as magcal_apply; MAGCAL_ERR_ARG also for a non-finite input of an
+ *         enabled term.
+ */
+magcal_status_t magcal_apply_aux(const magcal_filter_t *filt, const magcal_real_t b_raw_nT[3],
+                                 const magcal_real_t duty[3], magcal_real_t temp_C, const magcal_real_t aux[2],
+                                 magcal_real_t b_cal_nT[3]);
+
+/**
  * Replace the estimate by a known calibration with the given one-sigma
- * uncertainties (the covariance becomes diagonal). Counters are kept.
+ * uncertainties (the covariance becomes diagonal; the enabled terms take
+ * their configured initial sigmas, cfg.aux.init_*_sigma). Counters are kept.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_LOAD_VALUE,
  *         MAGCAL_ERR_LOAD_SIGMA (the filter is then unchanged).
  */
@@ -369,8 +483,8 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
 
 /**
  * Replace the estimate by a known calibration and a full covariance in
- * physical units (n x n row-major, n = model, state order as in the file
- * comment; e.g. from a batch solution). cov must be symmetric positive
+ * physical units (n x n row-major, n = model + 3 per enabled term, state
+ * order as in the file comment; e.g. from a batch solution). cov must be symmetric positive
  * definite; only its lower triangle is read.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG if
  *         cov_len < n * n, MAGCAL_ERR_LOAD_VALUE, MAGCAL_ERR_LOAD_SIGMA if cov

@@ -162,10 +162,10 @@ extern "C" {
 #endif
 
 /** Largest number of linear parameters theta and of augmented entries [l; z]. */
-#define MAGCAL_BATCH_MAX_LIN ((MAGCAL_MAX_STATES) > 9 ? 27 : 9)
+#define MAGCAL_BATCH_MAX_LIN ((MAGCAL_MAX_MODEL) > 9 ? 27 : 9)
 #define MAGCAL_BATCH_MAX_AUG (MAGCAL_BATCH_MAX_LIN + 1)
 /** Largest number of entries of [l; z] that carry sensor noise (E, c, M, z). */
-#define MAGCAL_BATCH_MAX_NOISY ((MAGCAL_MAX_STATES) > 9 ? 19 : 10)
+#define MAGCAL_BATCH_MAX_NOISY ((MAGCAL_MAX_MODEL) > 9 ? 19 : 10)
 /** Jacobi sweeps of the 3x3 eigen-decomposition (converges in 4-6). */
 #define MAGCAL_BATCH_JACOBI_SWEEPS 12
 /** Gauss-Newton iterations at most (the stop on dx^T F dx is 1e-4). */

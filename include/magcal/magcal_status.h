@@ -68,6 +68,7 @@ extern "C" {
     X(MAGCAL_ERR_CFG_ADAPT_NOISE, -28)     /* noise_window above 100000, or noise_scale_min/max not finite or not 0 < min <= 1 <= max <= 100. */ \
     X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000, or drift_rw_max not finite or outside [1, 1e4]. */ \
     X(MAGCAL_ERR_CFG_ADAPT_FIT, -30)       /* fit_window 0 or above 1000000, fit_lag_llr not finite or below 1, or fit_autocorr outside (0, 1]. */ \
+    X(MAGCAL_ERR_CFG_TERMS, -31)           /* a field of aux (magcal_terms_config_t) is bad: unknown term bits, more term states than compiled in (model + 3 per term > MAGCAL_MAX_STATES), or a value not finite or outside its documented range. */ \
     /* Sample rejections (step). The estimate x is unchanged. */ \
     X(MAGCAL_REJ_B_NONFINITE, -40)         /* a raw field component is NaN or infinite. */ \
     X(MAGCAL_REJ_B_RANGE, -41)             /* a raw field component beyond +/- sensor_range_nT (saturated). */ \
@@ -86,6 +87,8 @@ extern "C" {
     X(MAGCAL_REJ_SPIKE, -54)               /* the reading is out of family with the three before it (its third difference, the torquer term removed, beyond spike_threshold times its running RMS): a spike; the estimate is unchanged. */ \
     X(MAGCAL_REJ_B_NEAR_ZERO, -55)         /* the raw field magnitude is below 1e-3 times href_min_nT (10 nT by default): a stuck-at-zero or disconnected sensor, not a field. */ \
     X(MAGCAL_REJ_STUCK, -56)               /* a run of identical raw readings: the sensor is stuck (stuck_run readings in a row exactly equal, this one included; the run's first stuck_run - 1 readings were used); the estimate is unchanged. */ \
+    X(MAGCAL_REJ_AUX_MISSING, -57)         /* an enabled term's input (temp_C, aux[j]) is NaN and no valid value of it is at most aux.hold_s old. */ \
+    X(MAGCAL_REJ_AUX_RANGE, -58)           /* an enabled term's input is infinite or outside its range (aux.temp_min_C..temp_max_C, |aux[j]| <= aux.aux_max[j]). */ \
     /* magcal_load errors. */ \
     X(MAGCAL_ERR_LOAD_VALUE, -60)          /* a calibration value the model uses is not finite or outside the plausibility bounds. */ \
     X(MAGCAL_ERR_LOAD_SIGMA, -61)          /* a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */ \
@@ -126,9 +129,9 @@ typedef enum magcal_status {
 
 /** The last sample-rejection code: rejections are MAGCAL_REJ_B_NONFINITE
  *  down to this one, contiguous (add a new one after it and move this). */
-#define MAGCAL_REJ_LAST MAGCAL_REJ_STUCK
+#define MAGCAL_REJ_LAST MAGCAL_REJ_AUX_RANGE
 /** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
-#define MAGCAL_REJECT_COUNT 18
+#define MAGCAL_REJECT_COUNT 20
 
 /** Flags in the result of a step (informational, several may be set). */
 #define MAGCAL_FLAG_CONVERGED 0x01u      /**< the estimate meets the convergence thresholds after this step. */
@@ -196,6 +199,24 @@ typedef struct magcal_track {
     uint8_t have_checkpoint; /* a recovery checkpoint was taken */
     magcal_counters_t counters;
 } magcal_track_t;
+
+/** Kinds of model term (temperature bias, temperature scale, auxiliary
+ *  channels 1 and 2); magcal.h names their bits (MAGCAL_TERM_*). */
+#define MAGCAL_TERM_KINDS 4
+
+/**
+ * The state layout of a filter (private; src/magcal_model.h keeps it): the
+ * base model (9, 12, 18: b, D, K), the state count n (the base model plus 3
+ * per enabled term), the enabled term bits, and the index of the first of
+ * the 3 states of each term kind (0 where not enabled).
+ */
+typedef struct magcal_layout {
+    uint8_t model;
+    uint8_t n;
+    uint8_t terms;
+    uint8_t first[MAGCAL_TERM_KINDS];
+    uint8_t reserved;
+} magcal_layout_t;
 
 /** Name of a status code ("MAGCAL_REJ_OUTLIER"), or "MAGCAL_UNKNOWN". Never NULL. */
 const char *magcal_status_str(magcal_status_t status);

@@ -15,7 +15,7 @@ endif()
 
 add_test(NAME integration_default_config
   COMMAND ${CMAKE_COMMAND} -DCC=${CMAKE_C_COMPILER} -DSRC=${PROJECT_SOURCE_DIR}
-    -DGEN=${PROJECT_BINARY_DIR}/generated -DWORK=${CMAKE_CURRENT_BINARY_DIR}/default_config
+    -DGEN=${PROJECT_BINARY_DIR}/generated -DWORK=${CMAKE_CURRENT_BINARY_DIR}/default_config -DTERMS=${MAGCAL_MAX_TERMS}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_default_config.cmake)
 
 # The flight sources of the CMake build, for the manifests to be compared with.

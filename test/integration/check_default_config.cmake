@@ -5,7 +5,9 @@
 # generated float64 header. Also: the two define the same public MAGCAL_*
 # macros, so a macro added to cmake/magcal_config.h.in must be added to the
 # shipped header too.
-#   -DCC= -DSRC= (source root) -DGEN= (generated/ of a default build) -DWORK=
+# The build's MAGCAL_MAX_TERMS (12 on the host by default, 0 in the shipped
+# header) is given to the shipped header as MAGCAL_MAX_TERM_STATES_COMPILED.
+#   -DCC= -DSRC= (source root) -DGEN= (generated/ of a default build) -DWORK= -DTERMS=
 file(REMOVE_RECURSE ${WORK})
 file(MAKE_DIRECTORY ${WORK})
 set(here ${CMAKE_CURRENT_LIST_DIR})
@@ -39,10 +41,13 @@ function(agree a b)
   message(STATUS "${a} == ${b}:\n${${a}_out}")
 endfunction()
 
-probe(shipped -I${SRC}/config)
+if(NOT DEFINED TERMS)
+  set(TERMS 0)
+endif()
+probe(shipped -I${SRC}/config -DMAGCAL_MAX_TERM_STATES_COMPILED=${TERMS})
 probe(generated_f32 -I${GEN}/f32)
 agree(shipped generated_f32)
-probe(shipped_double -I${SRC}/config -I${here}/override -DMAGCAL_CONFIG_HEADER=double_config.h)
+probe(shipped_double -I${SRC}/config -DMAGCAL_MAX_TERM_STATES_COMPILED=${TERMS} -I${here}/override -DMAGCAL_CONFIG_HEADER=double_config.h)
 probe(generated_f64 -I${GEN}/f64)
 agree(shipped_double generated_f64)
 # An invalid override must stop the build, not pass silently.

@@ -13,6 +13,8 @@ int main(void)
     printf("MAGCAL_VERSION 0x%06x\n", (unsigned)MAGCAL_VERSION);
     printf("MAGCAL_VERSION_STRING %s\n", MAGCAL_VERSION_STRING);
     printf("MAGCAL_REAL_IS_DOUBLE %d\n", (int)MAGCAL_REAL_IS_DOUBLE);
+    printf("MAGCAL_MAX_MODEL %d\n", (int)MAGCAL_MAX_MODEL);
+    printf("MAGCAL_MAX_TERM_STATES_COMPILED %d\n", (int)MAGCAL_MAX_TERM_STATES_COMPILED);
     printf("MAGCAL_MAX_STATES %d\n", (int)MAGCAL_MAX_STATES);
     printf("MAGCAL_IGRF_MAX_DEGREE %d\n", (int)MAGCAL_IGRF_MAX_DEGREE);
     printf("MAGCAL_IGRF_FIRST_EPOCH %d\n", (int)MAGCAL_IGRF_FIRST_EPOCH);

@@ -39,6 +39,12 @@ static const field_t k_fields[] = {
     FIELD(stuck_run),      FIELD(noise_window),       FIELD(noise_scale_min),    FIELD(noise_scale_max),
     FIELD(drift_window),   FIELD(drift_rw_max),       FIELD(fit_window),         FIELD(fit_lag_llr),
     FIELD(fit_autocorr),   FIELD(integrity_check),
+    /* issue 14: the terms (a nested struct with padding of its own) */
+    FIELD(aux.terms), FIELD(aux.temp_ref_C), FIELD(aux.temp_scale_C), FIELD(aux.temp_min_C), FIELD(aux.temp_max_C),
+    FIELD(aux.aux_scale), FIELD(aux.aux_max), FIELD(aux.hold_s), FIELD(aux.init_temp_bias_nT_C),
+    FIELD(aux.init_temp_D_C), FIELD(aux.init_aux_G_nT), FIELD(aux.init_temp_bias_sigma_nT_C),
+    FIELD(aux.init_temp_D_sigma_C), FIELD(aux.init_aux_G_sigma_nT), FIELD(aux.temp_bias_rw), FIELD(aux.temp_D_rw),
+    FIELD(aux.aux_G_rw), FIELD(aux.max_temp_bias_nT_C), FIELD(aux.max_temp_D_C), FIELD(aux.max_aux_G_nT),
 };
 #define N_FIELDS (sizeof(k_fields) / sizeof(k_fields[0]))
 #define GARBAGE 0xA5u
@@ -144,6 +150,20 @@ static void test_every_field_copied(void **state)
         c.init_D[i] = (magcal_real_t)(1e-4 * (i + 1));
     }
     c.integrity_check = 0xFFu; /* as the filter stores it */
+    if (MAGCAL_MAX_STATES >= (int)MAGCAL_MODEL_18 + MAGCAL_MAX_TERM_STATES) {
+        c.aux.terms = (uint8_t)MAGCAL_TERMS_ALL;
+    } else {
+        skip(); /* a build without the term states cannot hold every field non-zero and valid */
+    }
+    for (int i = 0; i < 3; ++i) {
+        c.aux.init_temp_bias_nT_C[i] = (magcal_real_t)(1.0 + i);
+        c.aux.init_temp_D_C[i] = (magcal_real_t)(1e-5 * (i + 1));
+        c.aux.init_aux_G_nT[0][i] = (magcal_real_t)(5.0 + i);
+        c.aux.init_aux_G_nT[1][i] = (magcal_real_t)(-5.0 - i);
+    }
+    c.aux.temp_bias_rw = (magcal_real_t)1e-3;
+    c.aux.temp_D_rw = (magcal_real_t)1e-9;
+    c.aux.aux_G_rw = (magcal_real_t)1e-2;
     const unsigned char *q = (const unsigned char *)&c;
     for (size_t i = 0; i < N_FIELDS; ++i) {
         int nonzero = 0;

@@ -96,7 +96,7 @@ static void test_one_year(void **state)
     for (long k = 0; k < steps; ++k) {
         synth_sample_t s;
         synth_next(&gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0};
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
         for (int i = 0; i < 3; ++i) {
             m.b_nT[i] = (magcal_real_t)s.b_nT[i];
             m.duty[i] = (magcal_real_t)s.duty[i];

@@ -41,7 +41,7 @@ static void run(synth_t *gen, const magcal_config_t *cfg, int n, double jump_s, 
     synth_sample_t s;
     for (int k = 0; k < n; ++k) {
         synth_next(gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0};
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
         for (int i = 0; i < 3; ++i) {
             m.b_nT[i] = (magcal_real_t)s.b_nT[i];
             m.duty[i] = (magcal_real_t)s.duty[i];

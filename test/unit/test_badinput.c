@@ -48,7 +48,7 @@
 
 /* The tests use every model, so they need a library built with
  * MAGCAL_MAX_MODEL=18 (the default); with a smaller one they are skipped. */
-#if MAGCAL_MAX_STATES >= 18
+#if MAGCAL_MAX_MODEL >= 18
 
 /* Test configuration: the defaults with random walks large enough that one
  * second, or one maximal gap, of process noise is clearly visible in the
@@ -127,6 +127,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_ERR_CFG_ADAPT_NOISE),
     SN(MAGCAL_ERR_CFG_ADAPT_DRIFT),
     SN(MAGCAL_ERR_CFG_ADAPT_FIT),
+    SN(MAGCAL_ERR_CFG_TERMS),
     SN(MAGCAL_REJ_B_NONFINITE),
     SN(MAGCAL_REJ_B_RANGE),
     SN(MAGCAL_REJ_DUTY_NONFINITE),
@@ -144,6 +145,8 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_REJ_SPIKE),
     SN(MAGCAL_REJ_B_NEAR_ZERO),
     SN(MAGCAL_REJ_STUCK),
+    SN(MAGCAL_REJ_AUX_MISSING),
+    SN(MAGCAL_REJ_AUX_RANGE),
     SN(MAGCAL_ERR_LOAD_VALUE),
     SN(MAGCAL_ERR_LOAD_SIGMA),
     SN(MAGCAL_ERR_PERSIST_SPACE),
@@ -1577,6 +1580,59 @@ static void test_config_adapt_windows(void **state)
     check_init("fit_window", &cfg, MAGCAL_ERR_CFG_ADAPT_FIT);
 }
 
+/* Issue 14: a bad term setting is refused at init (MAGCAL_ERR_CFG_TERMS);
+ * an enabled term's input NaN with nothing held is MAGCAL_REJ_AUX_MISSING,
+ * infinite or out of range MAGCAL_REJ_AUX_RANGE, and neither changes the
+ * estimate (test/unit/test_terms.c tests the terms themselves). */
+static void test_config_terms(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+    cfg.aux.terms = 0x10u; /* no such term */
+    check_init("aux.terms 0x10", &cfg, MAGCAL_ERR_CFG_TERMS);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+    cfg.aux.temp_scale_C = (magcal_real_t)0.0;
+    check_init("aux.temp_scale_C 0", &cfg, MAGCAL_ERR_CFG_TERMS);
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+    cfg.aux.init_temp_bias_sigma_nT_C = (magcal_real_t)NAN;
+    check_init("aux.init_temp_bias_sigma_nT_C NaN", &cfg, MAGCAL_ERR_CFG_TERMS);
+    if (MAGCAL_MAX_TERM_STATES_COMPILED < 3) {
+        EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+        cfg.aux.terms = (uint8_t)MAGCAL_TERM_TEMP_BIAS;
+        check_init("aux.terms without term states", &cfg, MAGCAL_ERR_CFG_TERMS);
+        skip();
+    }
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+    cfg.aux.terms = (uint8_t)MAGCAL_TERM_TEMP_BIAS;
+    cfg.aux.hold_s = (magcal_real_t)0.0;
+    EXPECT_ST(magcal_init(&g_fz, &cfg), MAGCAL_OK);
+    synth_t gen;
+    synth_config_t sc;
+    synth_sample_t raw;
+    synth_default_config(&sc, SEED, 0);
+    synth_init(&gen, &sc);
+    magcal_sample_t s;
+    magcal_result_t r;
+    magcal_estimate_t e0, e1;
+    synth_next(&gen, &raw);
+    to_sample(&raw, &s);
+    s.temp_C = (magcal_real_t)NAN;
+    EXPECT_ST(magcal_get_estimate(&g_fz, &e0), MAGCAL_OK);
+    EXPECT_ST(magcal_step(&g_fz, &s, &r), MAGCAL_REJ_AUX_MISSING);
+    s.t_us += US_PER_S;
+    s.temp_C = (magcal_real_t)INFINITY;
+    EXPECT_ST(magcal_step(&g_fz, &s, &r), MAGCAL_REJ_AUX_RANGE);
+    s.t_us += US_PER_S;
+    s.temp_C = cfg.aux.temp_max_C + (magcal_real_t)1.0;
+    EXPECT_ST(magcal_step(&g_fz, &s, &r), MAGCAL_REJ_AUX_RANGE);
+    EXPECT_ST(magcal_get_estimate(&g_fz, &e1), MAGCAL_OK);
+    assert_memory_equal(&e0, &e1, sizeof(e0));
+    s.t_us += US_PER_S;
+    s.temp_C = (magcal_real_t)25.0;
+    EXPECT_ST(magcal_step(&g_fz, &s, &r), MAGCAL_OK);
+}
+
 static void test_config_model_lag(void **state)
 {
     (void)state;
@@ -1597,7 +1653,7 @@ static void test_config_model_lag(void **state)
     static const magcal_model_t models[] = {MAGCAL_MODEL_9, MAGCAL_MODEL_12, MAGCAL_MODEL_18};
     for (size_t k = 0; k < 3; ++k) {
         magcal_config_t cfg;
-        const magcal_status_t want = ((int)models[k] <= MAGCAL_MAX_STATES) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
+        const magcal_status_t want = ((int)models[k] <= MAGCAL_MAX_MODEL) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
         EXPECT_ST(magcal_config_default(&cfg, models[k]), want);
         check_init("supported model", &cfg, want);
         if (want != MAGCAL_OK) {
@@ -1628,7 +1684,7 @@ static void test_config_ukf_weights(void **state)
     static const magcal_model_t models[] = {MAGCAL_MODEL_9, MAGCAL_MODEL_12, MAGCAL_MODEL_18};
     for (size_t k = 0; k < 3; ++k) {
         magcal_config_t cfg;
-        if ((int)models[k] > MAGCAL_MAX_STATES) {
+        if ((int)models[k] > MAGCAL_MAX_MODEL) {
             continue;
         }
         EXPECT_ST(magcal_config_default(&cfg, models[k]), MAGCAL_OK);
@@ -1656,7 +1712,7 @@ static void test_config_ukf_weights(void **state)
 static void test_float32_noise_floor(void **state)
 {
     (void)state;
-    if ((int)MAGCAL_MODEL_18 > MAGCAL_MAX_STATES) {
+    if ((int)MAGCAL_MODEL_18 > MAGCAL_MAX_MODEL) {
         return;
     }
     magcal_config_t cfg;
@@ -1978,7 +2034,7 @@ static void test_covariance_buffer(void **state)
     static const magcal_model_t models[] = {MAGCAL_MODEL_9, MAGCAL_MODEL_12, MAGCAL_MODEL_18};
     static magcal_real_t cov[NMAX * NMAX + 1], cov0[NMAX * NMAX + 1];
     for (size_t k = 0; k < 3; ++k) {
-        if ((int)models[k] > MAGCAL_MAX_STATES) {
+        if ((int)models[k] > MAGCAL_MAX_MODEL) {
             continue;
         }
         const uint32_t n = (uint32_t)models[k];
@@ -2144,7 +2200,7 @@ static void test_load_then_apply(void **state)
     static const magcal_model_t models[] = {MAGCAL_MODEL_9, MAGCAL_MODEL_12, MAGCAL_MODEL_18};
     for (size_t mk = 0; mk < 3; ++mk) {
         const magcal_model_t model = models[mk];
-        if ((int)model > MAGCAL_MAX_STATES) {
+        if ((int)model > MAGCAL_MAX_MODEL) {
             continue;
         }
         const int n = (int)model;
@@ -2765,6 +2821,11 @@ static void test_every_status_produced(void **state)
     int missing = 0;
     for (size_t i = 0; i < N_STATUS; ++i) {
         const int s = (int)k_status[i].code;
+        /* a build without term states cannot reach the term inputs */
+        const int needs_terms = k_status[i].code == MAGCAL_REJ_AUX_MISSING || k_status[i].code == MAGCAL_REJ_AUX_RANGE;
+        if (needs_terms && MAGCAL_MAX_TERM_STATES_COMPILED == 0) {
+            continue;
+        }
         if (!g_seen[s - STATUS_MIN]) {
             print_error("never produced: %s\n", k_status[i].name);
             ++missing;
@@ -2795,6 +2856,7 @@ int main(void)
         cmocka_unit_test(test_numeric_huge_covariance),
         cmocka_unit_test(test_config_fields),
         cmocka_unit_test(test_config_model_lag),
+        cmocka_unit_test(test_config_terms),
         cmocka_unit_test(test_config_ukf_weights),
         cmocka_unit_test(test_stuck_zero),
         cmocka_unit_test(test_stuck_run),
@@ -2817,7 +2879,7 @@ int main(void)
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
 
-#else /* MAGCAL_MAX_STATES < 18 */
+#else /* MAGCAL_MAX_MODEL < 18 */
 
 static void test_needs_model_18(void **state)
 {

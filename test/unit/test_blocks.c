@@ -142,7 +142,7 @@ static void test_measurement_against_finite_differences(void **state)
         const double r = ysy / yy + ref_sigma * ref_sigma;
 
         const double href = h0 + 300.0;
-        magcal_sample_t s = {0, {b_raw[0], b_raw[1], b_raw[2]}, {duty[0], duty[1], duty[2]}, (magcal_real_t)href, 0};
+        magcal_sample_t s = {0, {b_raw[0], b_raw[1], b_raw[2]}, {duty[0], duty[1], duty[2]}, (magcal_real_t)href, 0, NAN, {NAN, NAN}};
         magcal_result_t res;
         assert_int_equal(magcal_step(&f, &s, &res), MAGCAL_OK);
         /* innovation = href - zhat, zhat = h(x) + curvature term (< 1 nT here) */

@@ -63,7 +63,7 @@ static void pack(int n, const double bias[3], const double d[6], const double k[
 
 static void run_case(magcal_model_t model, truth_kind_t kind, int lag, uint64_t seed, int n_samples, run_t *out)
 {
-    if ((int)model > MAGCAL_MAX_STATES) {
+    if ((int)model > MAGCAL_MAX_MODEL) {
         skip(); /* this build was configured with a smaller MAGCAL_MAX_MODEL */
     }
     synth_config_t sc;

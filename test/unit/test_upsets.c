@@ -171,7 +171,7 @@ static void test_integrity_flag_flip(void **state)
     magcal_config_t cfg;
     magcal_config_default(&cfg, MAGCAL_MODEL_9);
     assert_int_equal(magcal_init(&base, &cfg), MAGCAL_OK);
-    const magcal_sample_t m = {1000000, {20000, 1000, -3000}, {0, 0, 0}, 20250, 0};
+    const magcal_sample_t m = {1000000, {20000, 1000, -3000}, {0, 0, 0}, 20250, 0, NAN, {NAN, NAN}};
     for (unsigned bit = 0; bit < 8u; ++bit) {
         memcpy(&faulty, &base, sizeof(base));
         faulty.cfg.integrity_check = (uint8_t)(faulty.cfg.integrity_check ^ (1u << bit));

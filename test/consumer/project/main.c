@@ -38,7 +38,7 @@ int main(void)
     int used = 0;
     for (int k = 0; k < 2000; ++k) {
         const double a = 0.05 * k, e = 0.031 * k;
-        magcal_sample_t s = {(int64_t)k * 1000000, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)h, 0};
+        magcal_sample_t s = {(int64_t)k * 1000000, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)h, 0, NAN, {NAN, NAN}};
         s.b_nT[0] = (magcal_real_t)(h * cos(a) * cos(e) + bias[0]);
         s.b_nT[1] = (magcal_real_t)(h * sin(a) * cos(e) + bias[1]);
         s.b_nT[2] = (magcal_real_t)(h * sin(e) + bias[2]);

@@ -6,6 +6,7 @@
  * magnetometer sample, the calibrated field for the attitude estimator, and
  * the estimate saved for the next boot.
  */
+#include <math.h>
 #include <stdint.h>
 
 #include "app.h"
@@ -52,7 +53,7 @@ magcal_status_t app_mag_init(void)
 
 magcal_status_t app_mag_sample(int64_t t_us, const float raw_nT[3], float href_nT, float cal_nT[3])
 {
-    magcal_sample_t s = {t_us, {raw_nT[0], raw_nT[1], raw_nT[2]}, {0.0f, 0.0f, 0.0f}, href_nT, 0.0f};
+    magcal_sample_t s = {t_us, {raw_nT[0], raw_nT[1], raw_nT[2]}, {0.0f, 0.0f, 0.0f}, href_nT, 0.0f, NAN, {NAN, NAN}};
     magcal_result_t r;
     magcal_status_t st = magcal_step(&mag_filter, &s, &r);
     /* A rejected sample (st < 0) still has a calibrated field when its
