@@ -4,7 +4,11 @@
  * inside, at the edges of and outside their documented domains. Checked:
  * the documented status for each domain violation, in the documented order
  * of the checks; *out all zeros on error; on success a finite field whose
- * magnitude matches its NED and ECEF vectors. See docs/reliability.md. */
+ * magnitude matches its NED and ECEF vectors. The inertial-frame functions
+ * (magcal_igrf_eci, _eci_to_ecef, _unix_year): a documented status, zero
+ * (identity) outputs on error, an orthonormal rotation, and a J2000 field of
+ * the ECEF field's length at a position of the same radius. See
+ * docs/reliability.md. */
 #include "fuzz_igrf.h"
 
 #include <float.h>
@@ -120,6 +124,94 @@ static magcal_igrf_status_t expected(int nonfinite, int degree, magcal_real_t ye
     return MAGCAL_IGRF_OK;
 }
 
+/* POSIX microseconds of the compiled IGRF range: 1900.0 (-2,208,988,800 s)
+ * to 2030.0 (1,893,456,000 s). */
+#define FZ_UNIX_S_1900 (-2208988800.0)
+#define FZ_UNIX_S_2030 1893456000.0
+/* Orthonormality of the rotation (float flavour rounding). */
+#define FZ_ROT_TOL 1e-5
+/* The inertial-frame case is chosen by a selector byte from this value up,
+ * so the older cases keep their inputs. */
+#define FZ_FRAMES_SEL 240u
+
+static int64_t unix_time(fz_reader_t *r)
+{
+    const uint8_t sel = fz_u8(r);
+    if (sel < 200u) {
+        return (int64_t)(fz_unit(r, FZ_UNIX_S_1900, FZ_UNIX_S_2030) * 1e6) + (int64_t)(int32_t)fz_u16(r);
+    }
+    if (sel < 240u) {
+        const double edge = (sel & 1u) ? FZ_UNIX_S_2030 : FZ_UNIX_S_1900;
+        return (int64_t)(edge * 1e6) + (int64_t)(int16_t)fz_u16(r) * 1000000;
+    }
+    return (int64_t)fz_u64(r);
+}
+
+static int frames_call(fz_reader_t *r, int degree, fz_fail_t *fail)
+{
+    const int64_t t = unix_time(r);
+    magcal_real_t pos[3];
+    double r2 = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        pos[i] = value(r, -60000.0, 60000.0);
+        r2 += d_of(pos[i]) * d_of(pos[i]);
+    }
+    magcal_real_t rot[3][3];
+    memset(rot, 0x5A, sizeof rot);
+    const magcal_igrf_status_t rs = magcal_igrf_eci_to_ecef(t, rot);
+    if (rs != MAGCAL_IGRF_OK && rs != MAGCAL_IGRF_ERR_TIME) {
+        return fz_fail(fail, "eci_to_ecef returned %s", magcal_igrf_status_str(rs));
+    }
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            double dot = 0.0;
+            for (int k = 0; k < 3; ++k) {
+                dot += d_of(rot[i][k]) * d_of(rot[j][k]);
+            }
+            const double want = (i == j) ? 1.0 : 0.0;
+            if (rs == MAGCAL_IGRF_OK ? !(fabs(dot - want) < FZ_ROT_TOL) : d_of(rot[i][j]) != want) {
+                return fz_fail(fail, "eci_to_ecef(%lld) %s: row %d . row %d = %g", (long long)t,
+                               magcal_igrf_status_str(rs), i, j, dot);
+            }
+        }
+    }
+    magcal_igrf_eci_field_t out;
+    memset(&out, 0x5A, sizeof out);
+    const magcal_igrf_status_t st = magcal_igrf_eci(t, pos, degree, &out);
+    const int nf = !is_fin(pos[0]) || !is_fin(pos[1]) || !is_fin(pos[2]);
+    if (strcmp(magcal_igrf_status_str(st), "MAGCAL_IGRF_UNKNOWN") == 0) {
+        return fz_fail(fail, "eci returned the unnamed status %d", (int)st);
+    }
+    if (nf && st != MAGCAL_IGRF_ERR_NONFINITE) {
+        return fz_fail(fail, "eci with a non-finite position returned %s", magcal_igrf_status_str(st));
+    }
+    if (!nf && rs == MAGCAL_IGRF_ERR_TIME && st != MAGCAL_IGRF_ERR_TIME) {
+        return fz_fail(fail, "eci at a time eci_to_ecef refuses returned %s", magcal_igrf_status_str(st));
+    }
+    if (st != MAGCAL_IGRF_OK) {
+        for (int i = 0; i < 3; ++i) {
+            if (out.eci_nT[i] != 0 || out.ecef_nT[i] != 0 || out.pos_ecef_km[i] != 0) {
+                return fz_fail(fail, "eci returned %s but out is not all zeros", magcal_igrf_status_str(st));
+            }
+        }
+        return (out.f_nT == 0) ? 0 : fz_fail(fail, "eci returned %s with f %g", magcal_igrf_status_str(st),
+                                             d_of(out.f_nT));
+    }
+    double e2 = 0.0, c2 = 0.0, p2 = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        e2 += d_of(out.eci_nT[i]) * d_of(out.eci_nT[i]);
+        c2 += d_of(out.ecef_nT[i]) * d_of(out.ecef_nT[i]);
+        p2 += d_of(out.pos_ecef_km[i]) * d_of(out.pos_ecef_km[i]);
+    }
+    const double f = d_of(out.f_nT);
+    if (!(f > 0.0) || !(f < FZ_IGRF_MAX_NT) || fabs(sqrt(e2) - f) > FZ_IGRF_NORM_TOL * f ||
+        fabs(sqrt(c2) - f) > FZ_IGRF_NORM_TOL * f || fabs(sqrt(p2) - sqrt(r2)) > FZ_IGRF_NORM_TOL * sqrt(r2)) {
+        return fz_fail(fail, "eci(%lld): f %.9g, |eci| %.9g, |ecef| %.9g, |pos| %.9g of %.9g", (long long)t, f,
+                       sqrt(e2), sqrt(c2), sqrt(p2), sqrt(r2));
+    }
+    return 0;
+}
+
 static int one_call(fz_reader_t *r, fz_fail_t *fail)
 {
     magcal_igrf_field_t out;
@@ -128,6 +220,9 @@ static int one_call(fz_reader_t *r, fz_fail_t *fail)
     const magcal_real_t year = value(r, MAGCAL_IGRF_YEAR_MIN, MAGCAL_IGRF_YEAR_MAX);
     const uint8_t dsel = fz_u8(r);
     const int degree = (dsel < 200u) ? 1 + dsel % MAGCAL_IGRF_MAX_DEGREE : (int)(int8_t)fz_u8(r);
+    if (which >= FZ_FRAMES_SEL) {
+        return frames_call(r, degree, fail);
+    }
     switch (which % 4u) {
     case 0: {
         const magcal_real_t lat = value(r, -90.0, 90.0);
