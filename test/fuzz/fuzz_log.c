@@ -307,7 +307,8 @@ static int check_summary(const hs_log_t *log, fz_fail_t *fail)
     o.log_path = "fuzz\xff.csv"; /* not UTF-8: the summary must still be */
     o.quiet = 1;
     o.plots = 0;
-    if (hs_replay_run(&o, log, NULL, &res, devnull()) != 0) {
+    /* estimates.csv to /dev/null: its writer (hs_fmt) runs on every row */
+    if (hs_replay_run(&o, log, devnull(), &res, devnull()) != 0) {
         hs_replay_result_free(&res);
         return fz_fail(fail, "replay refused a log the reader accepted (%zu rows)", log->n);
     }
