@@ -191,7 +191,7 @@ static double residual_ratio(const double *x, int model, int only_blanked)
 {
     double ss = 0.0, sf = 0.0;
     size_t cnt = 0;
-    hs_crb_model_t m = {model, {1, 1, 1}, 0, 0};
+    hs_crb_model_t m = {model, {1, 1, 1}, 0, 0, 0u, 0.0};
     for (size_t k = 0; k < n_samples; ++k) {
         const bench_sample_t *b = &samples[k];
         if (!b->valid || (only_blanked && !blanked(b))) {
@@ -379,7 +379,7 @@ int main(int argc, char **argv)
                 fprintf(stderr, "%s: %s\n", presets[p], err);
                 return 1;
             }
-            hs_crb_model_t nm = {18, {0, 0, 0}, 0.0, 0.0};
+            hs_crb_model_t nm = {18, {0, 0, 0}, 0.0, 0.0, 0u, 0.0};
             for (int i = 0; i < 3; ++i) {
                 nm.noise_nT[i] = sqrt(sc.noise_nT[i] * sc.noise_nT[i] + sc.lsb_nT * sc.lsb_nT / 12.0);
             }

@@ -10,6 +10,44 @@
 #define HS_N_BIAS 3
 #define HS_IDX_D 3
 #define HS_IDX_K 9
+/* Term bits in state order (magcal.h): c_b, c_D, G1, G2. */
+#define HS_N_TERMS 4
+#define HS_TERM_STATES 3
+
+static const unsigned hs_term_bit[HS_N_TERMS] = {MAGCAL_TERM_TEMP_BIAS, MAGCAL_TERM_TEMP_SCALE, MAGCAL_TERM_AUX1,
+                                                 MAGCAL_TERM_AUX2};
+
+int hs_crb_states(const hs_crb_model_t *m)
+{
+    if (m->model != 9 && m->model != 12 && m->model != 18) {
+        return -1;
+    }
+    if ((m->terms & ~(unsigned)MAGCAL_TERMS_ALL) != 0u) {
+        return -1;
+    }
+    int n = m->model;
+    for (int t = 0; t < HS_N_TERMS; ++t) {
+        if ((m->terms & hs_term_bit[t]) != 0u) {
+            n += HS_TERM_STATES;
+        }
+    }
+    return n;
+}
+
+int hs_crb_pack_terms(unsigned terms, const double temp_bias_nT_C[3], const double temp_d_C[3],
+                      const double aux_g[2][3], double *x_terms)
+{
+    const double *src[HS_N_TERMS] = {temp_bias_nT_C, temp_d_C, aux_g[0], aux_g[1]};
+    int k = 0;
+    for (int t = 0; t < HS_N_TERMS; ++t) {
+        if ((terms & hs_term_bit[t]) != 0u) {
+            for (int i = 0; i < HS_TERM_STATES; ++i) {
+                x_terms[k++] = src[t][i];
+            }
+        }
+    }
+    return k;
+}
 
 void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], const double k_nT[3][3],
                        double *x)
@@ -31,10 +69,37 @@ void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], co
     }
 }
 
-/* y = (I + D) B - b - K u at x. */
-static void corrected(int model, const double *x, const double b[3], const double u[3], double y[3])
+/* The inputs of the terms for one sample: the multiplier of each term's
+ * three states in y (T - T0 for c_b and c_D, a_j for G_j), and the index of
+ * each enabled term's first state (-1 if not enabled). */
+typedef struct {
+    double in[HS_N_TERMS];
+    int idx[HS_N_TERMS];
+} hs_term_inputs_t;
+
+static void term_inputs(const hs_crb_model_t *m, const hs_crb_sample_t *s, hs_term_inputs_t *ti)
 {
+    const double dt = s->temp_C - m->temp_ref_C;
+    ti->in[0] = dt;
+    ti->in[1] = dt;
+    ti->in[2] = s->aux[0];
+    ti->in[3] = s->aux[1];
+    int next = m->model;
+    for (int t = 0; t < HS_N_TERMS; ++t) {
+        ti->idx[t] = -1;
+        if ((m->terms & hs_term_bit[t]) != 0u) {
+            ti->idx[t] = next;
+            next += HS_TERM_STATES;
+        }
+    }
+}
+
+/* y = (I + D + diag(c_D) (T - T0)) B - b - c_b (T - T0) - K u - G1 a1 - G2 a2 at x. */
+static void corrected(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double y[3])
+{
+    const int model = m->model;
     const double *d = &x[HS_IDX_D];
+    const double *b = s->b_nT, *u = s->u_eff;
     y[0] = b[0] + d[0] * b[0] + d[3] * b[1] + d[4] * b[2] - x[0];
     y[1] = b[1] + d[3] * b[0] + d[1] * b[1] + d[5] * b[2] - x[1];
     y[2] = b[2] + d[4] * b[0] + d[5] * b[1] + d[2] * b[2] - x[2];
@@ -47,12 +112,27 @@ static void corrected(int model, const double *x, const double b[3], const doubl
             y[i] -= x[HS_IDX_K + 3 * i] * u[0] + x[HS_IDX_K + 3 * i + 1] * u[1] + x[HS_IDX_K + 3 * i + 2] * u[2];
         }
     }
+    if (m->terms == 0u) {
+        return;
+    }
+    hs_term_inputs_t ti;
+    term_inputs(m, s, &ti);
+    for (int t = 0; t < HS_N_TERMS; ++t) {
+        if (ti.idx[t] < 0) {
+            continue;
+        }
+        for (int i = 0; i < 3; ++i) {
+            const double c = x[ti.idx[t] + i] * ti.in[t];
+            /* c_D scales the reading; the others add to the bias */
+            y[i] += (t == 1) ? c * b[i] : -c;
+        }
+    }
 }
 
 int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *grad, double *r_var)
 {
     double y[3];
-    corrected(m->model, x, s->b_nT, s->u_eff, y);
+    corrected(m, x, s, y);
     const double yy = y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
     if (!(yy > 0.0) || !isfinite(yy)) {
         return -1;
@@ -83,6 +163,19 @@ int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *
             }
         }
     }
+    /* dh/dc_b_i = -yhat_i (T - T0), dh/dc_D_i = yhat_i B_i (T - T0), dh/dG_ji = -yhat_i a_j */
+    if (m->terms != 0u) {
+        hs_term_inputs_t ti;
+        term_inputs(m, s, &ti);
+        for (int t = 0; t < HS_N_TERMS; ++t) {
+            if (ti.idx[t] < 0) {
+                continue;
+            }
+            for (int i = 0; i < 3; ++i) {
+                grad[ti.idx[t] + i] = (t == 1) ? e[i] * b[i] * ti.in[t] : -e[i] * ti.in[t];
+            }
+        }
+    }
     /* R = yhat^T Sigma yhat + s_ref^2 + (rel |H|)^2 */
     const double sref = s->href_sigma_nT > 0.0 ? s->href_sigma_nT : m->ref_sigma_nT;
     const double srel = m->ref_sigma_rel * s->href_nT;
@@ -94,21 +187,30 @@ int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *
     return r > 0.0 ? 0 : -1;
 }
 
-static int sample_finite(const hs_crb_sample_t *s)
+/* Every value the bound reads is finite (the inputs only of enabled terms). */
+static int sample_finite(const hs_crb_model_t *m, const hs_crb_sample_t *s)
 {
     for (int i = 0; i < 3; ++i) {
         if (!isfinite(s->b_nT[i]) || !isfinite(s->u_eff[i])) {
             return 0;
         }
     }
+    const unsigned temp = (unsigned)MAGCAL_TERM_TEMP_BIAS | (unsigned)MAGCAL_TERM_TEMP_SCALE;
+    if ((m->terms & temp) != 0u && !isfinite(s->temp_C)) {
+        return 0;
+    }
+    if (((m->terms & MAGCAL_TERM_AUX1) != 0u && !isfinite(s->aux[0])) ||
+        ((m->terms & MAGCAL_TERM_AUX2) != 0u && !isfinite(s->aux[1]))) {
+        return 0;
+    }
     return isfinite(s->href_nT) && isfinite(s->href_sigma_nT);
 }
 
 int hs_crb_fisher_add(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *j)
 {
-    const int n = m->model;
+    const int n = hs_crb_states(m);
     double g[HS_CRB_MAX_N], r;
-    if (!sample_finite(s) || hs_crb_row(m, x, s, g, &r) != 0) {
+    if (n < 0 || !sample_finite(m, s) || hs_crb_row(m, x, s, g, &r) != 0) {
         return 0;
     }
     for (int i = 0; i < n; ++i) {
@@ -123,8 +225,8 @@ int hs_crb_fisher_add(const hs_crb_model_t *m, const double *x, const hs_crb_sam
 int hs_crb_fisher(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, size_t n_samples,
                   double *j_out, size_t *used)
 {
-    const int n = m->model;
-    if (n != 9 && n != 12 && n != 18) {
+    const int n = hs_crb_states(m);
+    if (n < 0) {
         return -1;
     }
     memset(j_out, 0, (size_t)(n * n) * sizeof(double));
@@ -259,8 +361,9 @@ static int sample_residual(const magcal_config_t *cfg, const double *x, const ma
     }
     hs_crb_model_t m = {n, {(double)cfg->sensor_noise_nT[0], (double)cfg->sensor_noise_nT[1],
                             (double)cfg->sensor_noise_nT[2]},
-                        (double)cfg->ref_sigma_nT, (double)cfg->ref_sigma_rel};
+                        (double)cfg->ref_sigma_nT, (double)cfg->ref_sigma_rel, 0u, 0.0};
     hs_crb_sample_t c;
+    memset(&c, 0, sizeof c);
     memcpy(c.b_nT, b, sizeof b);
     memcpy(c.u_eff, u, sizeof u);
     c.href_nT = (double)s->href_nT;
@@ -270,7 +373,7 @@ static int sample_residual(const magcal_config_t *cfg, const double *x, const ma
         return -1;
     }
     double y[3];
-    corrected(n, x, b, u, y);
+    corrected(&m, x, &c, y);
     *res_nT = sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2]) - c.href_nT;
     return 0;
 }

@@ -12,12 +12,17 @@
  *    covariance.
  *
  * Measurement model of the bound (the filter's, magcal.h and src/magcal.c):
- *   h_k(x) = |y_k|, y_k = (I + D) B_k - b - K u_k (nT),
+ *   h_k(x) = |y_k|, y_k = (I + D(T_k)) B_k - b(T_k) - K u_k - G1 a1_k - G2 a2_k (nT),
+ *   b(T) = b0 + c_b (T - T0), D(T) = D0 + diag(c_D) (T - T0) (docs/temperature.md),
  *   R_k = y_k^T Sigma y_k / |y_k|^2 + s_ref,k^2 + (ref_sigma_rel |H_k|)^2,
  *   J = sum_k (dh_k/dx)^T (dh_k/dx) / R_k, x in physical units and state
- *   order (b nT, D, K nT per duty), evaluated at the truth. dh/dx = yhat^T dy/dx:
+ *   order (b nT, D, K nT per duty, then the enabled terms: c_b nT/C, c_D 1/C,
+ *   G1, G2 nT per unit of the channel), evaluated at the truth.
+ *   dh/dx = yhat^T dy/dx:
  *   dy/db_i = -e_i, dy/dD_ii = B_i e_i, dy/dD_pq = B_q e_p + B_p e_q,
- *   dy/dK_ij = -u_j e_i.
+ *   dy/dK_ij = -u_j e_i, dy/dc_b_i = -(T - T0) e_i, dy/dc_D_i = (T - T0) B_i e_i,
+ *   dy/dG_ji = -a_j e_i. T and a_j are the logged inputs (their telemetry
+ *   noise is not in the bound).
  * Every function returning int returns 0 on success and -1 on error. */
 #ifndef HS_BATCH_H
 #define HS_BATCH_H
@@ -32,28 +37,55 @@
 extern "C" {
 #endif
 
-#define HS_CRB_MAX_N 18
+/* 18 model states and 12 term states. */
+#define HS_CRB_MAX_N 30
+
+#ifndef MAGCAL_TERM_TEMP_BIAS /* TEMPORARY until magcal.h has them */
+#define MAGCAL_TERM_TEMP_BIAS 0x01u
+#define MAGCAL_TERM_TEMP_SCALE 0x02u
+#define MAGCAL_TERM_AUX1 0x04u
+#define MAGCAL_TERM_AUX2 0x08u
+#define MAGCAL_TERMS_ALL 0x0Fu
+#endif
 
 /* One sample for the bound: the raw reading, the duty that acted on it
- * (lag already applied) and the reference magnitude (and its sigma, 0 = use
- * the model's ref_sigma_nT). */
+ * (lag already applied), the reference magnitude (and its sigma, 0 = use
+ * the model's ref_sigma_nT), and the inputs of the terms (read only when
+ * the matching term is enabled; a sample with a NaN input of an enabled
+ * term counts for nothing). */
 typedef struct {
     double b_nT[3];
     double u_eff[3];
     double href_nT;
     double href_sigma_nT;
+    double temp_C; /* sensor temperature, C */
+    double aux[2]; /* auxiliary channels, their own units */
 } hs_crb_sample_t;
 
-/* The noise model and the number of states. */
+/* The noise model and the number of states: n = model + 3 per bit of terms
+ * (hs_crb_states). */
 typedef struct {
     int model;            /* 9, 12, 18 */
     double noise_nT[3];   /* sensor noise, one sigma per axis */
     double ref_sigma_nT;  /* reference-field error */
     double ref_sigma_rel; /* reference error proportional to |H| */
+    unsigned terms;       /* MAGCAL_TERM_* bits (0: the model alone) */
+    double temp_ref_C;    /* T0 of the temperature terms */
 } hs_crb_model_t;
 
+/* Number of states of the bound (model + 3 per term), or -1 if the model or
+ * the terms are not valid. */
+int hs_crb_states(const hs_crb_model_t *m);
+
+/* The term states of the truth after the model's (x + model): for each
+ * enabled bit in the order c_b (nT/C), c_D (1/C), G1, G2 (nT per unit).
+ * Returns the number of values written. */
+int hs_crb_pack_terms(unsigned terms, const double temp_bias_nT_C[3], const double temp_d_C[3],
+                      const double aux_g[2][3], double *x_terms);
+
 /* Truth in state order for a model from bias, D (D11 D22 D33 D12 D13 D23)
- * and K (row = sensor axis): n = model values written into x. */
+ * and K (row = sensor axis): n = model values written into x (the terms:
+ * hs_crb_pack_terms). */
 void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], const double k_nT[3][3],
                        double *x);
 

@@ -261,7 +261,9 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
                               {(double)res->cfg.sensor_noise_nT[0], (double)res->cfg.sensor_noise_nT[1],
                                (double)res->cfg.sensor_noise_nT[2]},
                               (double)res->cfg.ref_sigma_nT,
-                              (double)res->cfg.ref_sigma_rel};
+                              (double)res->cfg.ref_sigma_rel,
+                              0u,
+                              0.0};
     double j[HS_CRB_MAX_N * HS_CRB_MAX_N];
     res->have_crb = 0;
     if (!res->have_truth || n < MAGCAL_MODEL_9 || n > HS_CRB_MAX_N) {

@@ -26,7 +26,7 @@ static void test_fisher_hand(void **state)
     (void)state;
     const double h = 30000.0, b0 = 500.0, s1 = 100.0, s2 = 50.0, s3 = 80.0, sref = 20.0;
     const double c = h / sqrt(2.0), r2 = 1.0 / sqrt(2.0);
-    hs_crb_model_t m = {9, {s1, s2, s3}, sref, 0.0};
+    hs_crb_model_t m = {9, {s1, s2, s3}, sref, 0.0, 0u, 0.0};
     const double bias[3] = {b0, 0.0, 0.0}, d[6] = {0, 0, 0, 0, 0, 0}, k[3][3] = {{0}};
     double x[18];
     hs_crb_pack_state(9, bias, d, k, x);
@@ -57,7 +57,7 @@ static void test_fisher_hand(void **state)
 static void test_fisher_k(void **state)
 {
     (void)state;
-    hs_crb_model_t m = {18, {100.0, 100.0, 100.0}, 0.0, 0.0};
+    hs_crb_model_t m = {18, {100.0, 100.0, 100.0}, 0.0, 0.0, 0u, 0.0};
     double x[18] = {0};
     hs_crb_sample_t s;
     memset(&s, 0, sizeof s);
@@ -106,6 +106,89 @@ static void synth_samples(int n, int count, uint64_t seed, hs_crb_sample_t *cs, 
     }
 }
 
+/* Term columns: B = (h, 0, 0), x = 0, T - T0 = 5 C, a = (2, -3): yhat = e_x,
+ * dh/dc_b = (-5, 0, 0), dh/dc_D = (5 h, 0, 0), dh/dG1 = (-2, 0, 0),
+ * dh/dG2 = (3, 0, 0), in the state order after K. */
+static void test_fisher_terms(void **state)
+{
+    (void)state;
+    const double h = 40000.0;
+    hs_crb_model_t m = {18, {100.0, 100.0, 100.0}, 0.0, 0.0, MAGCAL_TERMS_ALL, 20.0};
+    assert_int_equal(hs_crb_states(&m), 30);
+    double x[HS_CRB_MAX_N] = {0};
+    hs_crb_sample_t s;
+    memset(&s, 0, sizeof s);
+    s.b_nT[0] = h;
+    s.href_nT = h;
+    s.temp_C = 25.0;
+    s.aux[0] = 2.0;
+    s.aux[1] = -3.0;
+    double g[HS_CRB_MAX_N], r;
+    assert_int_equal(hs_crb_row(&m, x, &s, g, &r), 0);
+    const double want[12] = {-5.0, 0, 0, 5.0 * h, 0, 0, -2.0, 0, 0, 3.0, 0, 0};
+    for (int i = 0; i < 12; ++i) {
+        ASSERT_NEAR(g[18 + i], want[i], 1e-9);
+    }
+    /* only c_D and G2: their columns follow K directly */
+    m.terms = MAGCAL_TERM_TEMP_SCALE | MAGCAL_TERM_AUX2;
+    assert_int_equal(hs_crb_states(&m), 24);
+    assert_int_equal(hs_crb_row(&m, x, &s, g, &r), 0);
+    ASSERT_NEAR(g[18], 5.0 * h, 1e-9);
+    ASSERT_NEAR(g[21], 3.0, 1e-12);
+    /* an enabled term's missing input: the sample counts for nothing */
+    double j[24 * 24];
+    memset(j, 0, sizeof j);
+    s.aux[1] = (double)NAN;
+    assert_int_equal(hs_crb_fisher_add(&m, x, &s, j), 0);
+    m.terms = MAGCAL_TERM_TEMP_SCALE; /* aux2 not read */
+    assert_int_equal(hs_crb_fisher_add(&m, x, &s, j), 1);
+    m.terms = 0x10u;
+    assert_int_equal(hs_crb_states(&m), -1);
+}
+
+/* The row against central differences of h = |y| at a state with every
+ * term non-zero, y written out here from the model of docs/temperature.md. */
+static double h_of(const double *x, const hs_crb_sample_t *s, double t0)
+{
+    const double *b = s->b_nT, *u = s->u_eff;
+    const double dt = s->temp_C - t0;
+    const double dm[3][3] = {{x[3] + x[21] * dt, x[6], x[7]}, {x[6], x[4] + x[22] * dt, x[8]},
+                             {x[7], x[8], x[5] + x[23] * dt}};
+    double y[3];
+    for (int i = 0; i < 3; ++i) {
+        y[i] = b[i] - x[i] - x[18 + i] * dt - x[24 + i] * s->aux[0] - x[27 + i] * s->aux[1];
+        for (int k = 0; k < 3; ++k) {
+            y[i] += dm[i][k] * b[k] - x[9 + 3 * i + k] * u[k];
+        }
+    }
+    return sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
+}
+
+static void test_row_terms_numeric(void **state)
+{
+    (void)state;
+    const hs_crb_model_t m = {18, {100.0, 80.0, 120.0}, 50.0, 0.0, MAGCAL_TERMS_ALL, 20.0};
+    double x[30];
+    const double bias[3] = {800, -1200, 400}, d[6] = {0.01, -0.02, 0.015, 0.004, -0.003, 0.002};
+    const double k[3][3] = {{1500, -300, 200}, {400, 1800, -600}, {-100, 700, 2100}};
+    const double cb[3] = {20, -15, 25}, cd[3] = {2e-4, -1.5e-4, 2.5e-4}, gg[2][3] = {{250, -180, 120}, {-150, 90, 200}};
+    hs_crb_pack_state(18, bias, d, k, x);
+    assert_int_equal(hs_crb_pack_terms(MAGCAL_TERMS_ALL, cb, cd, gg, &x[18]), 12);
+    hs_crb_sample_t s = {{21000.0, -33000.0, 14000.0}, {0.4, -0.7, 0.2}, 41000.0, 0.0, 31.5, {1.3, -0.6}};
+    double g[30], r;
+    assert_int_equal(hs_crb_row(&m, x, &s, g, &r), 0);
+    for (int i = 0; i < 30; ++i) {
+        const double step = (i >= 3 && i < 9) || (i >= 21 && i < 24) ? 1e-7 : 1e-2;
+        double xp[30], xm[30];
+        memcpy(xp, x, sizeof xp);
+        memcpy(xm, x, sizeof xm);
+        xp[i] += step;
+        xm[i] -= step;
+        const double num = (h_of(xp, &s, 20.0) - h_of(xm, &s, 20.0)) / (2.0 * step);
+        ASSERT_NEAR(g[i], num, 1e-6 * (fabs(num) + 1.0));
+    }
+}
+
 #define N_CMP 3000
 static hs_crb_sample_t crb_s[N_CMP];
 static magcal_sample_t mag_s[N_CMP];
@@ -121,7 +204,7 @@ static void test_bound_vs_batch(void **state)
     }
     synth_truth_t t;
     synth_samples(18, N_CMP, 77u, crb_s, mag_s, &t);
-    hs_crb_model_t m = {18, {100.0, 100.0, 100.0}, 1e-3, 0.0};
+    hs_crb_model_t m = {18, {100.0, 100.0, 100.0}, 1e-3, 0.0, 0u, 0.0};
     double x[18], j[324], cov[324], sig[18];
     hs_crb_pack_state(18, t.bias_nT, t.D, (const double(*)[3])t.K_nT, x);
     assert_int_equal(hs_crb_fisher(&m, x, crb_s, N_CMP, j, NULL), 0);
@@ -222,6 +305,8 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_fisher_hand),
         cmocka_unit_test(test_fisher_k),
+        cmocka_unit_test(test_fisher_terms),
+        cmocka_unit_test(test_row_terms_numeric),
         cmocka_unit_test(test_bound_vs_batch),
         cmocka_unit_test(test_bound_singular),
         cmocka_unit_test(test_host_gating),
