@@ -359,15 +359,26 @@ static int sample_residual(const magcal_config_t *cfg, const double *x, const ma
     if (!ok) {
         return -1;
     }
-    hs_crb_model_t m = {n, {(double)cfg->sensor_noise_nT[0], (double)cfg->sensor_noise_nT[1],
-                            (double)cfg->sensor_noise_nT[2]},
-                        (double)cfg->ref_sigma_nT, (double)cfg->ref_sigma_rel, 0u, 0.0};
+    hs_crb_model_t m = {n,
+                        {(double)cfg->sensor_noise_nT[0], (double)cfg->sensor_noise_nT[1],
+                         (double)cfg->sensor_noise_nT[2]},
+                        (double)cfg->ref_sigma_nT,
+                        (double)cfg->ref_sigma_rel,
+                        (unsigned)cfg->aux.terms,
+                        (double)cfg->aux.temp_ref_C};
     hs_crb_sample_t c;
     memset(&c, 0, sizeof c);
     memcpy(c.b_nT, b, sizeof b);
     memcpy(c.u_eff, u, sizeof u);
     c.href_nT = (double)s->href_nT;
     c.href_sigma_nT = (double)s->href_sigma_nT;
+    c.temp_C = (double)s->temp_C;
+    c.aux[0] = (double)s->aux[0];
+    c.aux[1] = (double)s->aux[1];
+    /* as the batch: a missing input of an enabled term drops the sample */
+    if (!sample_finite(&m, &c)) {
+        return -1;
+    }
     double g[HS_CRB_MAX_N];
     if (hs_crb_row(&m, x, &c, g, r_var) != 0) {
         return -1;
@@ -378,8 +389,9 @@ static int sample_residual(const magcal_config_t *cfg, const double *x, const ma
     return 0;
 }
 
-static void calibration_to_x(int n, const magcal_calibration_t *cal, double *x)
+static void calibration_to_x(const magcal_config_t *cfg, const magcal_calibration_t *cal, double *x)
 {
+    const int n = (int)cfg->model;
     double kd[3][3];
     for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) {
@@ -390,6 +402,14 @@ static void calibration_to_x(int n, const magcal_calibration_t *cal, double *x)
     const double dd[6] = {(double)cal->D[0], (double)cal->D[1], (double)cal->D[2],
                           (double)cal->D[3], (double)cal->D[4], (double)cal->D[5]};
     hs_crb_pack_state(n, bd, dd, (const double(*)[3])kd, x);
+    double tb[3], td[3], tg[2][3];
+    for (int i = 0; i < 3; ++i) {
+        tb[i] = (double)cal->temp_bias_nT_C[i];
+        td[i] = (double)cal->temp_D_C[i];
+        tg[0][i] = (double)cal->aux_G_nT[0][i];
+        tg[1][i] = (double)cal->aux_G_nT[1][i];
+    }
+    (void)hs_crb_pack_terms((unsigned)cfg->aux.terms, tb, td, (const double(*)[3])tg, &x[n]);
 }
 
 /* One pass over the source into a fresh accumulator: every sample (pass
@@ -443,12 +463,18 @@ static int final_residual(const magcal_config_t *cfg, hs_sample_source_t *src, c
 int hs_batch_run_source(const magcal_config_t *cfg, const magcal_batch_options_t *opts, hs_sample_source_t *src,
                         hs_batch_result_t *res)
 {
-    static magcal_batch_t bt; /* ~30 kB: off the stack */
-    const int n = (int)cfg->model;
+    static magcal_batch_t bt; /* 30 kB, 200 kB with the terms compiled in: off the stack */
+    const hs_crb_model_t shape = {(int)cfg->model, {0, 0, 0}, 0.0, 0.0, (unsigned)cfg->aux.terms, 0.0};
+    const int n = hs_crb_states(&shape);
     magcal_calibration_t cal;
     magcal_real_t cov[HS_CRB_MAX_N * HS_CRB_MAX_N];
     double x[HS_CRB_MAX_N] = {0};
     memset(res, 0, sizeof(*res));
+    if (n < 0) {
+        res->status = MAGCAL_ERR_CFG_TERMS;
+        return -1;
+    }
+    res->n = n;
     /* Pass 0 uses every sample; passes 1.. re-solve without the gated ones
      * until the gated set no longer changes. */
     long prev_gated = -1;
@@ -468,7 +494,7 @@ int hs_batch_run_source(const magcal_config_t *cfg, const magcal_batch_options_t
             return -1;
         }
         res->n_gated = (size_t)gated;
-        calibration_to_x(n, &cal, x);
+        calibration_to_x(cfg, &cal, x);
         if (gated == prev_gated) {
             break;
         }

@@ -114,12 +114,17 @@ int hs_crb_bound(const double *j, int n, double *cov_out, double *sigma_out);
  * sub-matrix is not positive definite. */
 int hs_crb_bound_observable(const double *j, int n, double *sigma_out, int *observable);
 
-/* Result of a batch run, in the replay's shape. */
+/* Result of a batch run, in the replay's shape. With terms (cfg.aux.terms)
+ * est also holds them: temp_bias_nT_C, temp_D_C, aux_G_nT with their
+ * sigmas (*_sigma_*), terms and determined; info.terms_dropped names the
+ * terms held at their prior (prior value and sigma), info.terms_idle those
+ * whose input did not vary, info.temp_sd_C / aux_sd the input spreads. */
 typedef struct {
     magcal_status_t status;   /* of magcal_batch_solve (or of init) */
     magcal_batch_info_t info;
-    magcal_estimate_t est;    /* bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT */
-    double cov[HS_CRB_MAX_N * HS_CRB_MAX_N]; /* n x n, physical units */
+    magcal_estimate_t est;    /* bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT, the terms */
+    int n;                    /* states: model + 3 per enabled term */
+    double cov[HS_CRB_MAX_N * HS_CRB_MAX_N]; /* n x n, physical units, state order of hs_crb_pack_* */
     double rms_final_nT;      /* RMS of |B_cal| - |H| over the usable samples (outliers too), final estimate */
     size_t n_rms;
     size_t n_gated;           /* samples left out of the final solve by the residual gate */

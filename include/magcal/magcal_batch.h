@@ -39,6 +39,62 @@
  *
  *     var(v) = 4 |H|^2 (Bhat^T Sigma Bhat + s_ref^2) + 2 tr(Sigma^2).
  *
+ * ## Temperature and auxiliary terms (cfg.aux.terms)
+ *
+ * With the terms of magcal.h, y = (I + D0 + C tau) B - P w, P = [b0 K c_b
+ * G1 G2], w = [1; u; tau; a'_1; a'_2] (the enabled inputs, normalised as in
+ * the filter: tau = (T - T0) / temp_scale_C, a'_j = a_j / aux_scale[j]),
+ * C = diag(c_D). c_b and G are biases with an input, exactly like a K
+ * column: the linear step treats the inputs v = (u, tau, a'_1, a'_2) alike
+ * (M = (I + D) [K c_b G], g and Q over all of them), so with c_b and G the
+ * centred TWOSTEP estimate is still exact for the noise-free data.
+ *
+ * c_D multiplies the reading, not a bias: |y|^2 gains
+ *
+ *     -tau B^T (A0 C + C A0) B - tau^2 B^T C^2 B + 2 tau B^T C P w,
+ *
+ * whose regressors (F1: tau times the six E patterns, F2: tau^2 B_i^2, CP:
+ * 2 tau B_i w_k) are accumulated with the others. The linear step leaves
+ * them out (c_D starts at its configured initial value: C tau is about
+ * 1e-3, a second-order effect on the other linear parameters), and the
+ * Gauss-Newton refinement fits c_D with every other state on the full
+ * statistics: theta(x) includes F1, F2, CP, still quadratic in x, so the
+ * refinement and its covariance F^-1 are exact for c_D as for the other
+ * states. Why not leave c_D at its prior: on temp_orbit (+/-0.3 % of scale
+ * over the orbit) the unmodelled scale swing would be absorbed into c_b and
+ * D and reported with a confident, wrong covariance; a second linear stage
+ * would need the same statistics and would still not give the covariance.
+ * Cost with every term and model 18: 84 linear parameters instead of 27
+ * (magcal_batch_t 186 kB in float64, 93 kB in float32; a build with
+ * MAGCAL_MAX_TERMS = 0, the firmware default, keeps the 27 and today's
+ * size). The telemetry noise of the inputs is not corrected (errors in
+ * variables of T and a_j): at 0.1 C on a +/-15 C swing it attenuates the
+ * coefficients by about 1e-5.
+ *
+ * Observability: a term is fitted only if its input varied. Before the
+ * solve, the inputs of c_b, G1, G2 go through the same screen as the duty
+ * channels (below): idle if the input's standard deviation over the
+ * collected samples is below opts.min_temp_sd_C (temperature; default
+ * 0.5 C, since a constant temperature still shows its telemetry noise,
+ * which does not act on the field) or opts.min_aux_sd (auxiliary channel),
+ * or if even the best case could not beat the prior sigma; dropped if it
+ * moved only together with another input (Gram-Schmidt over the duties and
+ * the term inputs together). c_D is dropped when the temperature is idle
+ * (the same spread test, and the best-case variance
+ * 5 var_nominal / (4 W |B|^4 s_tau^2) against its prior). After the solve a
+ * term state with rho below opts.min_info_ratio drops its term and the
+ * solve is repeated. A dropped term is held at its configured initial value
+ * with its initial variance and no correlation (the filter loaded from the
+ * solution keeps it as uncertain as before); magcal_batch_info_t names the
+ * dropped terms (terms_dropped) and the idle ones (terms_idle), and
+ * magcal_batch_get_estimate reports them not determined. With a constant
+ * temperature T_c the bias then holds b0 + c_b (T_c - T0), D likewise: the
+ * readings of the log are explained exactly. Terms are always dropped,
+ * never refused (drop_idle_k concerns the duty channels only).
+ *
+ * With no term enabled every statistic, every step and every result are
+ * those of the 9/12/18 models, bit for bit.
+ *
  * ## Constant memory: how both steps get their data
  *
  * magcal_batch_add() folds each sample into weighted running means and
@@ -161,11 +217,34 @@
 extern "C" {
 #endif
 
-/** Largest number of linear parameters theta and of augmented entries [l; z]. */
-#define MAGCAL_BATCH_MAX_LIN ((MAGCAL_MAX_MODEL) > 9 ? 27 : 9)
+/** Term columns compiled in (MAGCAL_MAX_TERM_STATES_COMPILED / 3). */
+#define MAGCAL_BATCH_TERMS_COMPILED ((MAGCAL_MAX_TERM_STATES_COMPILED) / 3)
+/** Largest number of inputs of the linear step: the duty channels and the
+ *  inputs of c_b, G1, G2 (T, a1, a2). */
+#define MAGCAL_BATCH_MAX_INPUTS                                                                                        \
+    (((MAGCAL_MAX_MODEL) > 9 ? 3 : 0) + ((MAGCAL_BATCH_TERMS_COMPILED) > 3 ? 3 : (MAGCAL_BATCH_TERMS_COMPILED)))
+/** Linear parameters with nv inputs: E 6, c 3, M 3 nv, g nv, Q nv (nv + 1) / 2. */
+#define MAGCAL_BATCH_LIN_OF(nv) (9 + 4 * (nv) + (nv) * ((nv) + 1) / 2)
+/** Entries of the c_D block: F1 6, F2 3, CP 3 (1 + nv). */
+#define MAGCAL_BATCH_CD_OF(nv) (12 + 3 * (nv))
+/** Largest number of linear parameters theta and of augmented entries [l; z]
+ *  (27 and 9 without terms; 84 with every term and model 18). */
+#define MAGCAL_BATCH_MAX_LIN                                                                                           \
+    (MAGCAL_BATCH_LIN_OF(MAGCAL_BATCH_MAX_INPUTS) +                                                                    \
+     ((MAGCAL_BATCH_TERMS_COMPILED) > 0 ? MAGCAL_BATCH_CD_OF(MAGCAL_BATCH_MAX_INPUTS) : 0))
 #define MAGCAL_BATCH_MAX_AUG (MAGCAL_BATCH_MAX_LIN + 1)
-/** Largest number of entries of [l; z] that carry sensor noise (E, c, M, z). */
-#define MAGCAL_BATCH_MAX_NOISY ((MAGCAL_MAX_MODEL) > 9 ? 19 : 10)
+/** Largest linear step (the c_D block is never in it; 27 and 9 without
+ *  terms) and so the side of the solve workspace (also >= the states). */
+#define MAGCAL_BATCH_MAX_SOLVE MAGCAL_BATCH_LIN_OF(MAGCAL_BATCH_MAX_INPUTS)
+/** Largest number of entries of [l; z] that carry sensor noise (E, c, M,
+ *  the c_D block, z). */
+#define MAGCAL_BATCH_MAX_NOISY                                                                                         \
+    (10 + 3 * (MAGCAL_BATCH_MAX_INPUTS) +                                                                              \
+     ((MAGCAL_BATCH_TERMS_COMPILED) > 0 ? MAGCAL_BATCH_CD_OF(MAGCAL_BATCH_MAX_INPUTS) : 0))
+/** State groups of the determinations (bias, D, K, c_b, c_D, G). */
+#define MAGCAL_BATCH_GROUPS 6
+/** Input channels of the drop masks: duties 0..2, T (c_b), a1, a2, c_D. */
+#define MAGCAL_BATCH_CHANNELS 7
 /** Jacobi sweeps of the 3x3 eigen-decomposition (converges in 4-6). */
 #define MAGCAL_BATCH_JACOBI_SWEEPS 12
 /** Gauss-Newton iterations at most (the stop on dx^T F dx is 1e-4). */
@@ -194,8 +273,15 @@ typedef struct magcal_batch_options {
     uint8_t skip_filter_outliers;
     /** Drop the K columns of duty channels that never move or are not
      *  independently excited (file comment) instead of refusing with
-     *  MAGCAL_BATCH_ERR_TORQUER. Default 1. */
+     *  MAGCAL_BATCH_ERR_TORQUER. Default 1. (Terms are always dropped.) */
     uint8_t drop_idle_k;
+    /** Least standard deviation of the temperature over the collected
+     *  samples for c_b and c_D to be fitted, C. Default 0.5 (a few times a
+     *  typical telemetry noise, which does not act on the field). */
+    magcal_real_t min_temp_sd_C;
+    /** Least standard deviation of an auxiliary channel for its G to be
+     *  fitted, in the channel's units. Default 1e-3. */
+    magcal_real_t min_aux_sd;
 } magcal_batch_options_t;
 
 /** Diagnostics of the last solve. */
@@ -217,6 +303,19 @@ typedef struct magcal_batch_info {
     uint8_t k_idle;
     /** Standard deviation of each duty channel over the collected samples (0 for model 9). */
     magcal_real_t duty_sd[3];
+    /** Terms (MAGCAL_TERM_* bits) held at their prior with the prior
+     *  variance: their input did not vary enough, moved only with another
+     *  input, or the solve found them not determined. */
+    uint8_t terms_dropped;
+    /** The dropped terms whose input did not vary (spread below
+     *  opts.min_temp_sd_C / min_aux_sd, or too small to beat the prior). */
+    uint8_t terms_idle;
+    /** Smallest determination over the term states kept (1 if none). */
+    magcal_real_t rho_terms;
+    /** Standard deviation of the temperature (C) and of the auxiliary
+     *  channels (their units) over the collected samples (0 when not used). */
+    magcal_real_t temp_sd_C;
+    magcal_real_t aux_sd[2];
 } magcal_batch_info_t;
 
 /**
@@ -225,7 +324,7 @@ typedef struct magcal_batch_info {
  */
 typedef struct magcal_batch {
     uint32_t magic;
-    uint8_t n; /* states of the model */
+    uint8_t n; /* states of the model and the terms */
     uint8_t p; /* linear parameters */
     uint8_t prev_duty_valid;
     uint8_t phase;
@@ -239,13 +338,27 @@ typedef struct magcal_batch {
     magcal_real_t prev_duty[3];
     uint32_t accepted, rejected, iterations;
     magcal_status_t solve_status;
-    magcal_real_t rho[3];
+    magcal_real_t rho[MAGCAL_BATCH_GROUPS]; /* per state group */
     magcal_real_t last_step;
-    uint8_t k_drop;   /* dropped duty channels (bit mask) */
-    uint8_t k_idle;   /* of which idle */
-    uint32_t lin_off; /* linear parameters left out of the linear step (bit mask, p <= 27) */
+    /* layout (magcal_batch_init) */
+    magcal_layout_t lay;                      /* the filter's state layout of cfg.model and cfg.aux.terms */
+    uint8_t n_model;                          /* states of the model alone */
+    uint8_t terms;                            /* cfg.aux.terms */
+    uint8_t nv;                               /* inputs of the linear step */
+    uint8_t nz;                               /* noisy entries of [l; z] */
+    uint8_t lin_m, lin_g, lin_q, lin_cd;      /* offsets of M, g, Q and the c_D block */
+    uint8_t vch[MAGCAL_BATCH_MAX_INPUTS + 1]; /* channel of each input */
+    int8_t vpos[MAGCAL_BATCH_CHANNELS];       /* input of each channel, -1 if none */
+    int8_t tidx[4];                           /* first state of each term, -1 if not enabled */
+    uint8_t nz_idx[MAGCAL_BATCH_MAX_NOISY];   /* entry of [l; z] of each noisy entry */
+    uint8_t nz_kind[MAGCAL_BATCH_MAX_NOISY];  /* its E pattern, z or linear */
+    uint8_t nz_pow[MAGCAL_BATCH_MAX_NOISY];   /* its power of tau */
+    uint8_t drop;                             /* channels dropped (bit mask of MAGCAL_BATCH_CHANNELS) */
+    uint8_t idle;                             /* of which idle */
+    uint8_t lin_off[MAGCAL_BATCH_MAX_LIN];    /* linear parameters left out of the linear step */
     magcal_real_t duty_sd[3];
-    uint8_t act[MAGCAL_BATCH_MAX_LIN]; /* linear parameters in the linear step */
+    magcal_real_t in_mean[3], in_m2[3], in_sd[3]; /* temperature (C), aux1, aux2 (units) */
+    uint8_t act[MAGCAL_BATCH_MAX_LIN];            /* linear parameters in the linear step */
     /* sufficient statistics */
     magcal_real_t wsum;                                             /* W */
     magcal_real_t mean[MAGCAL_BATCH_MAX_AUG];                       /* [lbar; zbar] */
@@ -256,15 +369,16 @@ typedef struct magcal_batch {
     magcal_real_t x[MAGCAL_MAX_STATES];                       /* normalised state */
     magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* F^-1, normalised */
     /* workspace (kept here, not on the stack) */
-    magcal_real_t work_a[MAGCAL_BATCH_MAX_LIN * MAGCAL_BATCH_MAX_LIN];
-    magcal_real_t work_l[MAGCAL_BATCH_MAX_LIN * MAGCAL_BATCH_MAX_LIN];
+    magcal_real_t work_a[MAGCAL_BATCH_MAX_SOLVE * MAGCAL_BATCH_MAX_SOLVE];
+    magcal_real_t work_l[MAGCAL_BATCH_MAX_SOLVE * MAGCAL_BATCH_MAX_SOLVE];
     magcal_real_t tjac[MAGCAL_BATCH_MAX_AUG * MAGCAL_MAX_STATES]; /* [T; d beta/dx], (p + 1) x n */
     magcal_real_t ct[MAGCAL_BATCH_MAX_LIN * MAGCAL_MAX_STATES];   /* C_ll T */
     magcal_real_t theta[MAGCAL_BATCH_MAX_AUG];
     magcal_real_t theta_p[MAGCAL_BATCH_MAX_AUG];
     magcal_real_t theta_m[MAGCAL_BATCH_MAX_AUG];
     magcal_real_t vec[MAGCAL_BATCH_MAX_AUG];
-    magcal_real_t alpha[MAGCAL_BATCH_MAX_AUG * 3]; /* noise gradients of one sample (errors-in-variables correction) */
+    magcal_real_t
+        alpha[MAGCAL_BATCH_MAX_NOISY * 3]; /* noise gradients of one sample (errors-in-variables correction) */
     magcal_real_t rhs[MAGCAL_MAX_STATES];
 } magcal_batch_t;
 
@@ -300,15 +414,21 @@ magcal_status_t magcal_batch_reset(magcal_batch_t *batch);
  *         saturated, duty, reference magnitude or sigma invalid, no duty
  *         history with lag 1), or MAGCAL_REJ_NUMERIC when the sample's
  *         weight is not finite and positive (e.g. a per-sample reference
- *         sigma so large that its inverse square underflows); a refused
- *         sample changes nothing but the duty history and the rejected count.
+ *         sigma so large that its inverse square underflows); with terms
+ *         enabled, MAGCAL_REJ_AUX_MISSING (an enabled term's input is NaN:
+ *         the batch does not hold the last value as the filter does) or
+ *         MAGCAL_REJ_AUX_RANGE (infinite or outside cfg.aux's ranges). A
+ *         refused sample changes nothing but the duty history and the
+ *         rejected count.
  */
 magcal_status_t magcal_batch_add(magcal_batch_t *batch, const magcal_sample_t *sample);
 
 /**
  * Solve (linear step, then Gauss-Newton on the stored statistics) and
  * write the calibration and its covariance in physical units (n x n
- * row-major, state order of magcal.h, n = model) into cal and cov.
+ * row-major, state order of magcal.h, n = model + 3 per enabled term; the
+ * terms nT/C, 1/C, nT per unit) into cal and cov, so that
+ * magcal_load_covariance takes them directly.
  * The statistics are kept: more samples may be added and solved again.
  * cov may be NULL (cov_len is then ignored).
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_ARG
@@ -322,7 +442,8 @@ magcal_status_t magcal_batch_solve(magcal_batch_t *batch, magcal_calibration_t *
 
 /**
  * The last successful solution as an estimate with one-sigma values
- * (converged is set to 1).
+ * (converged is set to 1; terms and determined as the filter reports them:
+ * a dropped term is not determined).
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_BATCH_ERR_NOT_SOLVED.
  */
 magcal_status_t magcal_batch_get_estimate(const magcal_batch_t *batch, magcal_estimate_t *est);

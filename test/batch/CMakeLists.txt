@@ -9,3 +9,8 @@ if(TARGET hostsim_batch)
   magcal_add_test(NAME test_batch_crb SOURCES test_batch_crb.c FLAVOURS f64 LIBS hostsim_batch magcal_test_support
                   HOST_ONLY LABELS batch TIMEOUT 60)
 endif()
+# The temperature and auxiliary terms on the generator's presets (issue 14).
+if(TARGET hostsim_batch AND TARGET hostsim_scenario AND MAGCAL_MAX_TERMS GREATER_EQUAL 12)
+  magcal_add_test(NAME test_batch_terms SOURCES test_batch_terms.c FLAVOURS f64 IGRF HOST_ONLY
+                  LIBS hostsim_batch hostsim_scenario magcal_test_support LABELS batch TIMEOUT 120)
+endif()

@@ -633,9 +633,187 @@ static void test_warm_start_retry(void **state)
     }
 }
 
+/* ---- temperature and auxiliary terms (issue 14) --------------------------- */
+
+#define TERMS_N 30
+#define TERMS_SAMPLES 4000
+#define TERMS_T0 20.0
+static const double terms_cb[3] = {20.0, -15.0, 25.0};    /* nT/C */
+static const double terms_cd[3] = {2e-4, -1.5e-4, 2.5e-4}; /* 1/C */
+static const double terms_g[2][3] = {{250.0, -180.0, 120.0}, {-150.0, 90.0, 200.0}};
+
+/* Sample k of a synthetic run with every term: T swings +/-15 C, a1 steps
+ * between random levels in [0, 2], a2 follows a slower sine; B =
+ * (I + D + diag(c_D)(T - T0))^-1 (A H + b + c_b (T - T0) + K u + G1 a1 + G2 a2). */
+static void terms_sample(synth_t *gen, const synth_truth_t *t, int k, uint64_t *rng, double *a1, magcal_sample_t *m)
+{
+    synth_sample_t s;
+    synth_next(gen, &s);
+    const double temp = TERMS_T0 + 15.0 * sin(2.0 * 3.14159265358979 * k / 1500.0) + 2.0;
+    const double dt = temp - TERMS_T0;
+    if (k % 37 == 0) {
+        *rng = *rng * 6364136223846793005u + 1442695040888963407u;
+        *a1 = 2.0 * (double)(*rng >> 11) / 9007199254740992.0;
+    }
+    const double a2 = 0.3 + 0.8 * cos(2.0 * 3.14159265358979 * k / 2300.0);
+    double v[3];
+    for (int i = 0; i < 3; ++i) {
+        v[i] = s.h_sensor[i] + t->bias_nT[i] + terms_cb[i] * dt + terms_g[0][i] * *a1 + terms_g[1][i] * a2;
+        for (int j = 0; j < 3; ++j) {
+            v[i] += t->K_nT[i][j] * s.duty[j];
+        }
+    }
+    /* solve (I + D(T)) B = v by Cramer's rule */
+    const double a[3][3] = {{1.0 + t->D[0] + terms_cd[0] * dt, t->D[3], t->D[4]},
+                            {t->D[3], 1.0 + t->D[1] + terms_cd[1] * dt, t->D[5]},
+                            {t->D[4], t->D[5], 1.0 + t->D[2] + terms_cd[2] * dt}};
+    const double det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+                       a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+                       a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+    memset(m, 0, sizeof(*m));
+    for (int c = 0; c < 3; ++c) {
+        double r[3][3];
+        memcpy(r, a, sizeof r);
+        for (int i = 0; i < 3; ++i) {
+            r[i][c] = v[i];
+        }
+        const double dc = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) -
+                          r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0]) +
+                          r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+        m->b_nT[c] = (magcal_real_t)(dc / det);
+        m->duty[c] = (magcal_real_t)s.duty[c];
+    }
+    m->t_us = s.t_us;
+    m->href_nT = (magcal_real_t)s.href_nT;
+    m->temp_C = (magcal_real_t)temp;
+    m->aux[0] = (magcal_real_t)*a1;
+    m->aux[1] = (magcal_real_t)a2;
+}
+
+/* Noise-free data with every term: the batch recovers every state (c_b and
+ * G through the linear step, c_D through the refinement). */
+static void test_terms_exact(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < TERMS_N) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(18, 5u, &sc);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 0.0;
+    }
+    magcal_config_t cfg;
+    batch_config(18, 0.5, 0.0, &cfg);
+    cfg.aux.terms = MAGCAL_TERMS_ALL;
+    cfg.aux.temp_ref_C = (magcal_real_t)TERMS_T0;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    synth_t gen;
+    synth_init(&gen, &sc);
+    uint64_t rng = 99u;
+    double a1 = 0.0;
+    for (int k = 0; k < TERMS_SAMPLES; ++k) {
+        magcal_sample_t m;
+        terms_sample(&gen, &sc.truth, k, &rng, &a1, &m);
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    magcal_calibration_t cal;
+    static magcal_real_t tcov[TERMS_N * TERMS_N];
+    assert_int_equal(magcal_batch_solve(&batch, &cal, tcov, TERMS_N * TERMS_N), MAGCAL_OK);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.terms_dropped, 0);
+    double x[MAX_N], t[MAX_N];
+    pack_cal(18, &cal, x);
+    pack_truth(18, &sc.truth, t);
+    const double tol_rel = MAGCAL_REAL_IS_DOUBLE ? 1e-6 : 3e-3;
+    double worst = 0.0;
+    for (int i = 0; i < 18; ++i) {
+        const double rel = fabs(x[i] - t[i]) / ((i >= 3 && i < 9) ? 1.0 : 50000.0);
+        worst = fmax(worst, rel);
+        if (!(rel <= tol_rel)) {
+            fail_msg("state %d: %.9g vs truth %.9g (relative %.3g)", i, x[i], t[i], rel);
+        }
+    }
+    /* the terms, relative to their normalisation (temp_scale_C 10, aux_scale 1) */
+    for (int i = 0; i < 3; ++i) {
+        const double e[4] = {fabs((double)cal.temp_bias_nT_C[i] - terms_cb[i]) * 10.0 / 50000.0,
+                             fabs((double)cal.temp_D_C[i] - terms_cd[i]) * 10.0,
+                             fabs((double)cal.aux_G_nT[0][i] - terms_g[0][i]) / 50000.0,
+                             fabs((double)cal.aux_G_nT[1][i] - terms_g[1][i]) / 50000.0};
+        for (int k = 0; k < 4; ++k) {
+            worst = fmax(worst, e[k]);
+            if (!(e[k] <= tol_rel)) {
+                fail_msg("term %d axis %d: relative error %.3g", k, i, e[k]);
+            }
+        }
+    }
+    print_message("every term, noise-free: worst relative error %.3g\n", worst);
+    /* the estimate reports them determined, and the filter takes the solution */
+    magcal_estimate_t est;
+    assert_int_equal(magcal_batch_get_estimate(&batch, &est), MAGCAL_OK);
+    assert_int_equal(est.terms, MAGCAL_TERMS_ALL);
+    assert_int_equal(est.determined, MAGCAL_TERMS_ALL);
+    assert_int_equal(magcal_init(&filt_warm, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_batch_load(&batch, &filt_warm), MAGCAL_OK);
+    magcal_estimate_t fe;
+    assert_int_equal(magcal_get_estimate(&filt_warm, &fe), MAGCAL_OK);
+    for (int i = 0; i < 3; ++i) {
+        ASSERT_NEAR(fe.temp_D_C[i], est.temp_D_C[i], 1e-6 * fabs((double)est.temp_D_C[i]) + 1e-12);
+        ASSERT_NEAR(fe.aux_G_sigma_nT[1][i], est.aux_G_sigma_nT[1][i], 1e-3 * (double)est.aux_G_sigma_nT[1][i]);
+    }
+}
+
+/* The term inputs are checked like the filter's, without its hold: a NaN
+ * input of an enabled term drops the sample (MAGCAL_REJ_AUX_MISSING), an
+ * infinite or out-of-range one is refused (MAGCAL_REJ_AUX_RANGE); the
+ * input of a term not enabled is not read. */
+static void test_terms_rejects(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < 24) {
+        skip();
+    }
+    magcal_config_t cfg;
+    batch_config(18, 100.0, 100.0, &cfg);
+    cfg.aux.terms = MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_AUX2;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    magcal_sample_t m;
+    memset(&m, 0, sizeof(m));
+    m.b_nT[0] = (magcal_real_t)30000.0;
+    m.href_nT = (magcal_real_t)30000.0;
+    m.temp_C = (magcal_real_t)NAN;
+    m.aux[0] = (magcal_real_t)NAN; /* aux1 not enabled: not read */
+    m.aux[1] = (magcal_real_t)0.5;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_AUX_MISSING);
+    m.temp_C = (magcal_real_t)INFINITY;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_AUX_RANGE);
+    m.temp_C = (magcal_real_t)200.0;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_AUX_RANGE);
+    m.temp_C = (magcal_real_t)25.0;
+    m.aux[1] = (magcal_real_t)NAN;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_AUX_MISSING);
+    m.aux[1] = (magcal_real_t)2000.0;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_AUX_RANGE);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.accepted, 0);
+    assert_int_equal(info.rejected, 5);
+    m.aux[1] = (magcal_real_t)-0.5;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    /* the same sample with terms 0: temperature and channels not read */
+    cfg.aux.terms = 0u;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    m.temp_C = (magcal_real_t)NAN;
+    m.aux[1] = (magcal_real_t)NAN;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_terms_exact),
+        cmocka_unit_test(test_terms_rejects),
         cmocka_unit_test(test_within_sigma_9),      cmocka_unit_test(test_within_sigma_12),
         cmocka_unit_test(test_within_sigma_18),     cmocka_unit_test(test_exact_9),
         cmocka_unit_test(test_exact_12),            cmocka_unit_test(test_exact_18),
