@@ -406,7 +406,7 @@ static void eiv_correct(magcal_batch_t *bt, const magcal_real_t b[3], const magc
             if (ix < LIN_M) {
                 axis = ix - LIN_C;
                 k = -1;
-            } else if (ix < bt->lin_g) {
+            } else if (ix < bt->lin_g && nv > 0) {
                 axis = (ix - LIN_M) / nv;
                 k = (ix - LIN_M) % nv;
             } else {
@@ -608,7 +608,7 @@ static int group_of_lin(const magcal_batch_t *bt, int j)
     if (j < LIN_M) {
         return GROUP_BIAS;
     }
-    if (j < bt->lin_g) {
+    if (j < bt->lin_g && bt->nv > 0u) {
         const int c = bt->vch[(j - LIN_M) % bt->nv];
         return (c < N_DUTY) ? GROUP_K : ((c == CH_TEMP) ? GROUP_TB : GROUP_AUX);
     }
@@ -1012,7 +1012,7 @@ static magcal_status_t linear_step(magcal_batch_t *bt, int *drop)
             for (int i = 0; i < N_GROUPS; ++i) {
                 bt->rho[i] = rmin[i];
             }
-            if (failed >= LIN_M) {
+            if (failed >= LIN_M && bt->nv > 0u) {
                 /* an M entry: its input channel is not determined */
                 *drop = bt->vch[(failed - LIN_M) % bt->nv];
                 return MAGCAL_BATCH_ERR_TORQUER;

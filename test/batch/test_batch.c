@@ -645,20 +645,28 @@ static const double terms_g[2][3] = {{250.0, -180.0, 120.0}, {-150.0, 90.0, 200.
 /* Sample k of a synthetic run with every term: T swings +/-15 C, a1 steps
  * between random levels in [0, 2], a2 follows a slower sine; B =
  * (I + D + diag(c_D)(T - T0))^-1 (A H + b + c_b (T - T0) + K u + G1 a1 + G2 a2). */
-static void terms_sample(synth_t *gen, const synth_truth_t *t, int k, uint64_t *rng, double *a1, magcal_sample_t *m)
+static double terms_uniform(uint64_t *rng)
+{
+    *rng = *rng * 6364136223846793005u + 1442695040888963407u;
+    return ((double)(*rng >> 11) + 0.5) / 9007199254740992.0;
+}
+
+static void terms_sample(synth_t *gen, const synth_truth_t *t, int k, uint64_t *rng, double *a1, double noise_nT,
+                         magcal_sample_t *m)
 {
     synth_sample_t s;
     synth_next(gen, &s);
     const double temp = TERMS_T0 + 15.0 * sin(2.0 * 3.14159265358979 * k / 1500.0) + 2.0;
     const double dt = temp - TERMS_T0;
     if (k % 37 == 0) {
-        *rng = *rng * 6364136223846793005u + 1442695040888963407u;
-        *a1 = 2.0 * (double)(*rng >> 11) / 9007199254740992.0;
+        *a1 = 2.0 * terms_uniform(rng);
     }
     const double a2 = 0.3 + 0.8 * cos(2.0 * 3.14159265358979 * k / 2300.0);
     double v[3];
     for (int i = 0; i < 3; ++i) {
-        v[i] = s.h_sensor[i] + t->bias_nT[i] + terms_cb[i] * dt + terms_g[0][i] * *a1 + terms_g[1][i] * a2;
+        /* Box-Muller noise */
+        const double eps = noise_nT * sqrt(-2.0 * log(terms_uniform(rng))) * cos(6.283185307179586 * terms_uniform(rng));
+        v[i] = s.h_sensor[i] + t->bias_nT[i] + terms_cb[i] * dt + terms_g[0][i] * *a1 + terms_g[1][i] * a2 + eps;
         for (int j = 0; j < 3; ++j) {
             v[i] += t->K_nT[i][j] * s.duty[j];
         }
@@ -714,7 +722,7 @@ static void test_terms_exact(void **state)
     double a1 = 0.0;
     for (int k = 0; k < TERMS_SAMPLES; ++k) {
         magcal_sample_t m;
-        terms_sample(&gen, &sc.truth, k, &rng, &a1, &m);
+        terms_sample(&gen, &sc.truth, k, &rng, &a1, 0.0, &m);
         assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
     }
     magcal_calibration_t cal;
@@ -762,6 +770,65 @@ static void test_terms_exact(void **state)
         ASSERT_NEAR(fe.temp_D_C[i], est.temp_D_C[i], 1e-6 * fabs((double)est.temp_D_C[i]) + 1e-12);
         ASSERT_NEAR(fe.aux_G_sigma_nT[1][i], est.aux_G_sigma_nT[1][i], 1e-3 * (double)est.aux_G_sigma_nT[1][i]);
     }
+}
+
+/* With 100 nT noise, the 30 states against the truth in both flavours
+ * (float32: 84 linear parameters accumulated over 6,000 samples): the sum
+ * of the squared errors in sigmas below the 99.9 % point of chi-square
+ * with 30 degrees of freedom, and every error within 4 sigma. */
+#define TERMS_CHI2_999 59.7
+static void test_terms_noisy(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < TERMS_N) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(18, 21u, &sc);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 0.0;
+    }
+    magcal_config_t cfg;
+    batch_config(18, 100.0, 1e-3, &cfg);
+    cfg.aux.terms = MAGCAL_TERMS_ALL;
+    cfg.aux.temp_ref_C = (magcal_real_t)TERMS_T0;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    synth_t gen;
+    synth_init(&gen, &sc);
+    uint64_t rng = 1234u;
+    double a1 = 0.0;
+    for (int k = 0; k < 6000; ++k) {
+        magcal_sample_t m;
+        terms_sample(&gen, &sc.truth, k, &rng, &a1, 100.0, &m);
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    magcal_calibration_t cal;
+    static magcal_real_t tcov[TERMS_N * TERMS_N];
+    assert_int_equal(magcal_batch_solve(&batch, &cal, tcov, TERMS_N * TERMS_N), MAGCAL_OK);
+    double x[TERMS_N], t[TERMS_N];
+    pack_cal(18, &cal, x);
+    pack_truth(18, &sc.truth, t);
+    for (int i = 0; i < 3; ++i) {
+        x[18 + i] = (double)cal.temp_bias_nT_C[i];
+        x[21 + i] = (double)cal.temp_D_C[i];
+        x[24 + i] = (double)cal.aux_G_nT[0][i];
+        x[27 + i] = (double)cal.aux_G_nT[1][i];
+        t[18 + i] = terms_cb[i];
+        t[21 + i] = terms_cd[i];
+        t[24 + i] = terms_g[0][i];
+        t[27 + i] = terms_g[1][i];
+    }
+    double worst = 0.0, chi2 = 0.0;
+    for (int i = 0; i < TERMS_N; ++i) {
+        const double z = (x[i] - t[i]) / sqrt((double)tcov[i * TERMS_N + i]);
+        worst = fmax(worst, fabs(z));
+        chi2 += z * z;
+        if (!(fabs(z) <= 4.0)) {
+            fail_msg("state %d: %.9g vs truth %.9g (z %.2f)", i, x[i], t[i], z);
+        }
+    }
+    print_message("every term, 100 nT noise: sum of z^2 %.1f over the 30 states, worst |z| %.2f\n", chi2, worst);
+    assert_true(chi2 < TERMS_CHI2_999);
 }
 
 /* The term inputs are checked like the filter's, without its hold: a NaN
@@ -813,6 +880,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_terms_exact),
+        cmocka_unit_test(test_terms_noisy),
         cmocka_unit_test(test_terms_rejects),
         cmocka_unit_test(test_within_sigma_9),      cmocka_unit_test(test_within_sigma_12),
         cmocka_unit_test(test_within_sigma_18),     cmocka_unit_test(test_exact_9),
