@@ -385,9 +385,11 @@ static void eiv_correct(magcal_batch_t *bt, const magcal_real_t b[3], const magc
      * noisy entry r; a linear entry 2 B_i f has alpha 2 f sd_i e_i */
     magcal_real_t *al = bt->alpha;
     memset(al, 0, (size_t)nz * 3u * sizeof(al[0]));
+    magcal_real_t fs[MAGCAL_BATCH_MAX_NOISY];
     for (int r = 0; r < nz; ++r) {
         const int kind = bt->nz_kind[r];
         const magcal_real_t f = nz_scale(bt, r, tau);
+        fs[r] = f;
         magcal_real_t *ar = &al[(size_t)r * 3u];
         if (kind < 3) {
             ar[kind] = f * MAGCAL_R(-2.0) * b[kind] * sd[kind];
@@ -419,10 +421,10 @@ static void eiv_correct(magcal_batch_t *bt, const magcal_real_t b[3], const magc
     }
     for (int r = 0; r < nz; ++r) {
         const magcal_real_t *ar = &al[(size_t)r * 3u];
-        const magcal_real_t fr = nz_scale(bt, r, tau);
+        const magcal_real_t fr = fs[r];
         for (int c = 0; c <= r; ++c) {
             const magcal_real_t *ac = &al[(size_t)c * 3u];
-            const magcal_real_t fc = nz_scale(bt, c, tau);
+            const magcal_real_t fc = fs[c];
             const magcal_real_t cv =
                 ar[0] * ac[0] + ar[1] * ac[1] + ar[2] * ac[2] - fr * fc * eiv_gamma(bt, bt->nz_kind[r], bt->nz_kind[c]);
             bt->eiv[r * MAGCAL_BATCH_MAX_NOISY + c] += w * cv;
