@@ -40,14 +40,6 @@ extern "C" {
 /* 18 model states and 12 term states. */
 #define HS_CRB_MAX_N 30
 
-#ifndef MAGCAL_TERM_TEMP_BIAS /* TEMPORARY until magcal.h has them */
-#define MAGCAL_TERM_TEMP_BIAS 0x01u
-#define MAGCAL_TERM_TEMP_SCALE 0x02u
-#define MAGCAL_TERM_AUX1 0x04u
-#define MAGCAL_TERM_AUX2 0x08u
-#define MAGCAL_TERMS_ALL 0x0Fu
-#endif
-
 /* One sample for the bound: the raw reading, the duty that acted on it
  * (lag already applied), the reference magnitude (and its sigma, 0 = use
  * the model's ref_sigma_nT), and the inputs of the terms (read only when
