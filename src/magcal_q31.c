@@ -80,6 +80,11 @@
 #define DEF_FIT_AUTOCORR_Q16 32768u /* 0.5 */
 #define DEF_FIT_NIS_Q16 (3u * 65536u)
 #define DEF_FIT_LAG_LLR_Q16 (25u * 65536u)
+#define DEF_NOISE_WINDOW 300u
+#define DEF_NOISE_SCALE_MIN_Q16 32768u         /* 0.5 */
+#define DEF_NOISE_SCALE_MAX_Q16 (10u * 65536u) /* 10 */
+#define DEF_DRIFT_WINDOW 1800u
+#define DEF_DRIFT_RW_MAX 100u
 
 /* Validation limits. */
 #define LIM_LSB_Q16_MAX (1000u * 65536u)
@@ -106,6 +111,11 @@
 #define LIM_JUMP_THRESHOLD_MAX_Q16 (10000u * 65536u)
 #define LIM_FIT_WINDOW_MAX 100000u
 #define LIM_FIT_NIS_MAX_Q16 (9u * 65536u) /* the clipped NIS cannot exceed 9 */
+#define LIM_NOISE_WINDOW_MAX 100000u
+#define LIM_NOISE_SCALE_MAX_Q16 (100u * 65536u)
+#define LIM_DRIFT_WINDOW_MIN 16u
+#define LIM_DRIFT_WINDOW_MAX 65536u /* the drift means keep Q24 resolution (magcal_q31.h) */
+#define LIM_DRIFT_RW_MAX 10000u
 
 #define RANK1_MANT_BITS 29 /* bits of the rotation coefficients in chol_rank1 */
 #define MAX_STEP_HALVINGS 4
@@ -147,12 +157,31 @@ static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {2147483647, 1859
 #define JUMP_DET_MIN_Q16 64
 #define HAVE_FIT_PREV 0x1u
 #define DRIFT_SEEN 0x2u
-/* Drift test: the jump test's statistic over 2^DRIFT_WINDOW_SHIFT
- * innovations (the float filter's drift_window, 1,800, as a shift), its
- * sums kept as means in Q24; a misfit above DRIFT_MISFIT_T (chi-square, 3
- * dof: clean logs stay near 3). */
-#define DRIFT_WINDOW_SHIFT 11
+#define HAVE_BIAS_PREV 0x4u
+/* Drift test: the jump test's statistic over drift_window innovations,
+ * its sums kept as means in Q24. The bias random walk grows by
+ * 1/DRIFT_GROW_SAMPLES per innovation above DRIFT_UP_T and decays ten
+ * times slower below DRIFT_DOWN_T (the float filter's rule); at its limit,
+ * above DRIFT_MISFIT_T (chi-square, 3 dof: clean logs stay near 3), the
+ * drift is a misfit. */
+#define DRIFT_UP_T 10
+#define DRIFT_DOWN_T 3
 #define DRIFT_MISFIT_T 25
+#define DRIFT_GROW_SAMPLES 600
+#define DRIFT_DECAY_SAMPLES 6000
+/* The reported drift rate is averaged over this many drift windows. */
+#define DRIFT_RATE_WINDOWS 2u
+#define US_PER_H 3600000000LL
+/* Noise scale: E min(|x|, 3) = 0.7971 for x ~ N(0, 1); its inverse in Q30
+ * (2^30 / 0.7971). The averaging window grows from NOISE_FIRST_WINDOW to
+ * noise_window. */
+#define NOISE_CLIP_Q24 ((int32_t)3 << NU_Q)
+#define NOISE_INV_MEAN_Q30 1347060374
+#define NOISE_FIRST_WINDOW 20u
+/* The noise scale is at its limit within 2^-NOISE_AT_LIMIT_SHIFT of it
+ * (the float filter's 0.999). */
+#define NOISE_AT_LIMIT_SHIFT 10
+#define Q24_ONE ((int32_t)1 << NU_Q)
 #define DRIFT_DET_MIN_Q24 16 /* 1e-6: below, A is too close to singular for its Q24 entries */
 /* After a jump the drift window starts again this many innovations later:
  * the filter is still following the jump (90 % within 120 s). */
@@ -203,6 +232,11 @@ magcal_status_t magcal_q31_config_default(magcal_q31_config_t *cfg, magcal_model
     cfg->fit_autocorr_q16 = DEF_FIT_AUTOCORR_Q16;
     cfg->fit_nis_q16 = DEF_FIT_NIS_Q16;
     cfg->fit_lag_llr_q16 = DEF_FIT_LAG_LLR_Q16;
+    cfg->noise_window = DEF_NOISE_WINDOW;
+    cfg->noise_scale_min_q16 = DEF_NOISE_SCALE_MIN_Q16;
+    cfg->noise_scale_max_q16 = DEF_NOISE_SCALE_MAX_Q16;
+    cfg->drift_window = DEF_DRIFT_WINDOW;
+    cfg->drift_rw_max = DEF_DRIFT_RW_MAX;
     cfg->integrity_check = 1u;
     return magcal_model_valid(model, NMAX) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
@@ -395,6 +429,15 @@ static magcal_status_t validate_checks(const magcal_q31_config_t *c)
         c->fit_lag_llr_q16 < (uint32_t)Q16_ONE || c->fit_lag_llr_q16 > LIM_JUMP_THRESHOLD_MAX_Q16) {
         return MAGCAL_ERR_CFG_ADAPT_FIT;
     }
+    if (c->noise_window > LIM_NOISE_WINDOW_MAX || c->noise_scale_min_q16 == 0u ||
+        c->noise_scale_min_q16 > (uint32_t)Q16_ONE || c->noise_scale_max_q16 < (uint32_t)Q16_ONE ||
+        c->noise_scale_max_q16 > LIM_NOISE_SCALE_MAX_Q16) {
+        return MAGCAL_ERR_CFG_ADAPT_NOISE;
+    }
+    if ((c->drift_window != 0u && (c->drift_window < LIM_DRIFT_WINDOW_MIN || c->drift_window > LIM_DRIFT_WINDOW_MAX)) ||
+        c->drift_rw_max < 1u || c->drift_rw_max > LIM_DRIFT_RW_MAX) {
+        return MAGCAL_ERR_CFG_ADAPT_DRIFT;
+    }
     return MAGCAL_OK;
 }
 
@@ -403,7 +446,7 @@ static magcal_status_t validate_config(const magcal_q31_config_t *c)
     if (!magcal_model_valid(c->model, NMAX)) {
         return MAGCAL_ERR_CFG_MODEL;
     }
-    if (c->duty_lag > 1u) {
+    if (c->duty_lag > MAGCAL_Q31_LAG_AUTO) {
         return MAGCAL_ERR_CFG_LAG;
     }
     if (c->field_norm_nT < LIM_NORM_MIN || c->field_norm_nT > LIM_NORM_MAX) {
@@ -556,6 +599,9 @@ static int derive(magcal_q31_filter_t *f)
     f->k.jump_lambda_q31 = forgetting_q31(c->jump_window);
     f->k.fit_lambda_q31 = forgetting_q31(c->fit_window);
     f->k.jump_threshold_q16 = c->jump_threshold_q16;
+    f->k.drift_inv_w_q31 = (c->drift_window == 0u) ? 0 : (int32_t)(((uint64_t)1 << Q31_SHIFT) / c->drift_window);
+    f->k.drift_rate_den_s = DRIFT_RATE_WINDOWS * c->drift_window;
+    f->k.bias_q_max_q24 = ((int64_t)c->drift_rw_max * c->drift_rw_max) << NU_Q;
     return bad ? -1 : 0;
 }
 
@@ -573,7 +619,9 @@ static void sum_derived(const magcal_q31_filter_t *f, uint32_t out[2])
     magcal_sum_block(out, &f->k, sizeof(f->k));
 }
 
-/* The estimate: x[0..n), the lower triangle of L, the variances, the previous duty. */
+/* The estimate: x[0..n), the lower triangle of L, the variances, the
+ * previous duty, the self-check and adaptation state, and the time whose
+ * process noise is pending (an upset there would inflate the covariance). */
 static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
 {
     const uint32_t n = f->k.n;
@@ -585,6 +633,7 @@ static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
     magcal_sum_add(out, f->var_q58, (size_t)n * sizeof(f->var_q58[0]));
     magcal_sum_add(out, f->prev_duty_q15, sizeof(f->prev_duty_q15));
     magcal_sum_add(out, &f->ad, sizeof(f->ad));
+    magcal_sum_add(out, &f->pn_acc_us, sizeof(f->pn_acc_us));
 }
 
 static void sum_checkpoint(const magcal_q31_filter_t *f, uint32_t out[2])
@@ -654,13 +703,30 @@ static void initial_estimate(magcal_q31_filter_t *f)
     resync_var(f);
 }
 
+/* The self-checks and the adaptation start again: noise scale and random
+ * walk as configured, the lag MAGCAL_Q31_LAG_AUTO starts from 0. */
+static void adapt_reset(magcal_q31_filter_t *f)
+{
+    memset(&f->ad, 0, sizeof(f->ad));
+    f->ad.noise_scale_q24 = Q24_ONE;
+    f->ad.noise_scale_p_q24 = Q24_ONE;
+    f->ad.bias_q_scale_q24 = (int64_t)Q24_ONE;
+    f->ad.lag = (f->cfg.duty_lag == 1u) ? 1u : 0u;
+}
+
+/* The duty lag in use: the configured one, or the one MAGCAL_Q31_LAG_AUTO chose. */
+static uint8_t lag_in_use(const magcal_q31_filter_t *f)
+{
+    return (f->cfg.duty_lag == MAGCAL_Q31_LAG_AUTO) ? (uint8_t)(f->ad.lag & 1u) : f->cfg.duty_lag;
+}
+
 static void start(magcal_q31_filter_t *f)
 {
     initial_estimate(f);
     memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
     memset(&f->checkpoint, 0, sizeof(f->checkpoint));
     f->pn_acc_us = 0;
-    memset(&f->ad, 0, sizeof(f->ad));
+    adapt_reset(f);
     magcal_track_start(&f->track);
     seal_state(f);
 }
@@ -800,24 +866,50 @@ static void repair_covariance(magcal_q31_filter_t *f)
     resync_var(f);
 }
 
+/* q T / 10^6 for a rate q (Q62, per s) and T us > 0, saturated at 1 (Q62):
+ * whole seconds and the rest apart, so a raised rate does not overflow. */
+static int64_t rate_times_us(int64_t q, int64_t t_us)
+{
+    const int64_t one = (int64_t)1 << 62;
+    const int64_t secs = t_us / US_PER_S;
+    const int64_t rest = t_us % US_PER_S;
+    if (secs > 0 && q > one / secs) {
+        return one;
+    }
+    const int64_t whole = q * secs;
+    const int64_t part = (q / US_PER_S) * rest + ((q % US_PER_S) * rest) / US_PER_S;
+    return (part >= one - whole) ? one : whole + part;
+}
+
+/* The bias rate times the drift adaptation's factor (Q24), saturated at 1 (Q62). */
+static int64_t bias_rate_q62(const magcal_q31_filter_t *f, int64_t q)
+{
+    const int64_t s = f->ad.bias_q_scale_q24;
+    if (s <= (int64_t)Q24_ONE) {
+        return q;
+    }
+    const int64_t whole = s >> NU_Q;
+    const int64_t one = (int64_t)1 << 62;
+    if (q > one / (whole + 1)) {
+        return one;
+    }
+    return q * whole + magcal_q31_mul64(q, (int32_t)(s & (Q24_ONE - 1)), NU_Q);
+}
+
 /* P~ += diag(q~ T): one rank-1 update per state with v = sqrt(q~_i T) e_i
- * (zero above row i, so the update starts there). */
+ * (zero above row i, so the update starts there); the bias rate is raised
+ * by the drift adaptation. */
 static int add_process_noise(magcal_q31_filter_t *f, int64_t t_us)
 {
     const int n = (int)f->k.n;
     int32_t *v = f->w_q31; /* workspace, free outside the update */
     for (int i = 0; i < n; ++i) {
-        const int64_t q = f->k.qrate_q62[i];
-        int64_t var;
+        const int64_t q = (i < IDX_D) ? bias_rate_q62(f, f->k.qrate_q62[i]) : f->k.qrate_q62[i];
         if (q == 0 || t_us <= 0) {
             continue;
         }
         /* var = q T / 10^6 (Q62), saturated at 1 */
-        if (t_us > INT64_MAX / q) {
-            var = (int64_t)1 << 62;
-        } else {
-            var = (q * t_us) / US_PER_S;
-        }
+        const int64_t var = rate_times_us(q, t_us);
         const uint32_t s = magcal_q31_isqrt64((uint64_t)var);
         if (s == 0u) {
             continue;
@@ -929,7 +1021,7 @@ static magcal_status_t check_sample(const magcal_q31_filter_t *f, const magcal_q
         return MAGCAL_REJ_HREF_RANGE;
     }
     if ((int)f->k.n > (int)MAGCAL_MODEL_9) {
-        if (f->cfg.duty_lag == 0u) {
+        if (lag_in_use(f) == 0u) {
             if (!duty_valid(s->duty_q15)) {
                 return MAGCAL_REJ_DUTY_RANGE;
             }
@@ -1003,6 +1095,24 @@ static int sigma_dz(const int32_t y0[3], const int32_t dy[3], int32_t z0, const 
     return 0;
 }
 
+/* v * f / 2^16 for f_q16 < 2^32, saturated at UINT64_MAX. */
+static uint64_t scale_u64_q16(uint64_t v, uint32_t f_q16)
+{
+    const uint64_t hi = v >> 16;
+    /* below 2^32 both: the product fits (the usual case, no division) */
+    if ((hi >> 32) != 0u && f_q16 != 0u && hi > UINT64_MAX / f_q16) {
+        return UINT64_MAX;
+    }
+    return hi * f_q16 + (((v & 0xFFFFu) * f_q16) >> 16);
+}
+
+/* f^2 of the noise scale in Q16 (f in Q24 below 2^31: f^2 below 2^62). */
+static uint32_t noise_f2_q16(const magcal_q31_filter_t *f)
+{
+    const int64_t v = f->ad.noise_scale_q24;
+    return (uint32_t)((uint64_t)(v * v) >> 32);
+}
+
 /* One computed innovation, as the self-checks see it. */
 typedef struct {
     int32_t e_q30[3];    /* unit direction of the corrected field */
@@ -1010,6 +1120,7 @@ typedef struct {
     int32_t sz_q28;      /* sigma_z */
     int64_t pzz_q48;     /* sigma_z^2 */
     int64_t hph_q48;     /* the part of it from the state's uncertainty */
+    int64_t r_q48;       /* the part from the measurement noise (R times f^2) */
     int32_t nut_alt_q24; /* nu / sigma_z with the other lag's duty (if have_alt) */
     int have_alt;
     int valid;
@@ -1024,7 +1135,8 @@ typedef struct {
  *   w_i = Wi gamma sum_j L~_ij (dz_j+ - dz_j-) / sigma_z  (= Pxz~_i / sigma_z),
  *   x_i += s s0_i w_i nu~ (s = 1, 1/2, ... to stay plausible),
  *   L~ L~^T -= (2 s - s^2) w w^T  (rank-1 downdate).
- * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2 + (rel |H|)^2.
+ * R = f^2 (y0^T Sigma y0 / |y0|^2 + sigma_ref^2 + (rel |H|)^2), f the
+ * learnt noise scale.
  * *ai receives the innovation for the self-checks (valid once it exists,
  * also for an outlier), and with the other lag's duty u_alt (Q28, NULL if
  * none) nu_alt = nu + |y0| - |y_alt| (the same sigma-point correction),
@@ -1080,17 +1192,22 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         /* R: unit vector e = y0 / |y0| (Q30), sum e_i^2 sigma_i^2 */
         magcal_q31_recip_t rz;
         (void)magcal_q31_recip((uint32_t)z0, &rz);
+        int64_t rv = 0;
         for (int i = 0; i < 3; ++i) {
             const int32_t e = magcal_q31_div(y0[i], &rz, Q30_SHIFT);
             const int32_t e2 = magcal_q31_mul(e, e, 29); /* Q31 */
             ai->e_q30[i] = e;
-            pzz += magcal_q31_mul64(f->k.noise_var_q48[i], e2, Q31_SHIFT);
+            rv += magcal_q31_mul64(f->k.noise_var_q48[i], e2, Q31_SHIFT);
         }
-        pzz += f->k.ref_var_q48;
+        rv += f->k.ref_var_q48;
         if (f->cfg.ref_sigma_rel_q31 != 0u) {
             const int64_t srel = magcal_q31_mul((int32_t)f->cfg.ref_sigma_rel_q31, href_q28, Q31_SHIFT);
-            pzz += (srel * srel) >> 8;
+            rv += (srel * srel) >> 8;
         }
+        /* times f^2, held below MAX_PZZ_Q48 (beyond it: MAGCAL_REJ_NUMERIC below) */
+        const uint64_t rs = scale_u64_q16((uint64_t)rv, noise_f2_q16(f));
+        ai->r_q48 = (rs >= (uint64_t)MAX_PZZ_Q48) ? MAX_PZZ_Q48 : (int64_t)rs;
+        pzz += ai->r_q48;
     }
     if (pzz <= 0 || pzz >= MAX_PZZ_Q48) {
         return MAGCAL_REJ_NUMERIC;
@@ -1177,16 +1294,6 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
  * Self-checks: reading (spike) test, bias-jump test, model fit
  * (the float filter's, src/magcal_adapt.c; docs/adaptive.md)
  * ------------------------------------------------------------------------ */
-
-/* v * f / 2^16 for f_q16 < 2^32, saturated at UINT64_MAX. */
-static uint64_t scale_u64_q16(uint64_t v, uint32_t f_q16)
-{
-    const uint64_t hi = v >> 16;
-    if (f_q16 != 0u && hi > UINT64_MAX / f_q16) {
-        return UINT64_MAX;
-    }
-    return hi * f_q16 + (((v & 0xFFFFu) * f_q16) >> 16);
-}
 
 static int32_t clip32(int32_t v, int32_t lim)
 {
@@ -1342,7 +1449,8 @@ static int reading_test(magcal_q31_filter_t *f, const int32_t y[3], const int32_
     }
     const uint64_t m = sq3_q48(dev);
     const uint64_t ms = (uint64_t)a->d3_ms_q48;
-    const uint64_t thr = scale_u64_q16((ms > f->k.d3_floor_q48) ? ms : f->k.d3_floor_q48, f->k.spike_c2_q16);
+    const uint64_t floor_ms = scale_u64_q16(f->k.d3_floor_q48, noise_f2_q16(f)); /* 20 sum sigma^2 f^2 */
+    const uint64_t thr = scale_u64_q16((ms > floor_ms) ? ms : floor_ms, f->k.spike_c2_q16);
     const int after_spike = a->spike_run != 0u;
     a->spike_run = 0u;
     if (!after_spike) {
@@ -1432,12 +1540,19 @@ static int jump_test(const struct magcal_q31_adapt *a, uint32_t thr_q16, int64_t
     return 1;
 }
 
-/* The drift test: T = w g'^T A'^-1 g' > DRIFT_MISFIT_T for the means A',
- * g' of the sums over w = 2^DRIFT_WINDOW_SHIFT innovations (the sums are
- * w times the means), as w g'^T adj(A') g' > T det(A'). Q24 entries below
- * 1 (A') and 4 (g'): cofactors and det below 2^24, adj(A') g' below 2^28,
- * the quadratic form below 2^31 (Q24). */
-static int drift_test(const struct magcal_q31_adapt *a)
+/* The drift test: T = w g'^T A'^-1 g' for the means A', g' of the sums
+ * over w = drift_window innovations (the sums are w times the means),
+ * compared as w g'^T adj(A') g' against T det(A'). Q24 entries below 1
+ * (A') and 4 (g'): cofactors and det below 2^24, adj(A') g' below 2^28,
+ * the quadratic form below 2^31 (Q24), times w <= 2^16 below 2^47.
+ * Returns how T compares: 0 below DRIFT_DOWN_T (also when A' is too close
+ * to singular: no offset can be seen), 1 up to DRIFT_UP_T, 2 above it, 3
+ * above DRIFT_MISFIT_T. */
+#define DRIFT_LOW 0
+#define DRIFT_MID 1
+#define DRIFT_HIGH 2
+#define DRIFT_MISFIT 3
+static int drift_test(const struct magcal_q31_adapt *a, uint32_t w)
 {
     const int64_t A0 = a->drift_A_q24[0], A1 = a->drift_A_q24[1], A2 = a->drift_A_q24[2];
     const int64_t A3 = a->drift_A_q24[3], A4 = a->drift_A_q24[4], A5 = a->drift_A_q24[5];
@@ -1449,30 +1564,155 @@ static int drift_test(const struct magcal_q31_adapt *a)
     const int64_t c23 = magcal_q31_rshift64(A4 * A3 - A0 * A5, NU_Q);
     const int64_t det = magcal_q31_rshift64(A0 * c11 + A3 * c12 + A4 * c13, NU_Q);
     if (A0 <= 0 || c11 <= 0 || det < DRIFT_DET_MIN_Q24) {
-        return 0;
+        return DRIFT_LOW;
     }
     const int64_t g0 = a->drift_g_q24[0], g1 = a->drift_g_q24[1], g2 = a->drift_g_q24[2];
     const int64_t ag0 = magcal_q31_rshift64(c11 * g0 + c12 * g1 + c13 * g2, NU_Q);
     const int64_t ag1 = magcal_q31_rshift64(c12 * g0 + c22 * g1 + c23 * g2, NU_Q);
     const int64_t ag2 = magcal_q31_rshift64(c13 * g0 + c23 * g1 + c33 * g2, NU_Q);
-    const int64_t q = magcal_q31_rshift64(ag0 * g0 + ag1 * g1 + ag2 * g2, NU_Q);
-    return q * ((int64_t)1 << DRIFT_WINDOW_SHIFT) > (int64_t)DRIFT_MISFIT_T * det;
+    const int64_t qw = magcal_q31_rshift64(ag0 * g0 + ag1 * g1 + ag2 * g2, NU_Q) * (int64_t)w;
+    if (qw > (int64_t)DRIFT_MISFIT_T * det) {
+        return DRIFT_MISFIT;
+    }
+    if (qw > (int64_t)DRIFT_UP_T * det) {
+        return DRIFT_HIGH;
+    }
+    return (qw < (int64_t)DRIFT_DOWN_T * det) ? DRIFT_LOW : DRIFT_MID;
 }
 
-/* After an innovation (used or gated): the jump sums, the fit statistics
- * and, once converged, the jump test; a jump opens the bias variance by
- * 2 |d|^2 + tr(A^-1) (in innovation variances) on every axis, as the float
- * filter (the direction is left to the filter). */
-static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int settled, int64_t t_us,
+/* Bias random walk (the float filter's adapt_drift): its variance factor
+ * q *= 1 + 1/600 while the drift test sees an offset (T > 10), /= about
+ * 1 + 1/6000 while it sees none (T < 3), within [1, drift_rw_max^2]. The
+ * process noise added next uses it. */
+static void adapt_bias_rw(magcal_q31_filter_t *f, int level)
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    int64_t q = a->bias_q_scale_q24;
+    if (level >= DRIFT_HIGH) {
+        q += q / DRIFT_GROW_SAMPLES;
+    } else if (level == DRIFT_LOW && q > (int64_t)Q24_ONE) {
+        q -= q / DRIFT_DECAY_SAMPLES;
+    } else {
+        /* between the two, or at the floor: keep it */
+    }
+    a->bias_q_scale_q24 = (q > f->k.bias_q_max_q24) ? f->k.bias_q_max_q24 : ((q < (int64_t)Q24_ONE) ? Q24_ONE : q);
+}
+
+/* Running rate of the bias estimate (the float filter's track_drift_rate),
+ * averaged over T = two drift windows: r += dt / (dt + T) ((b - b_prev) /
+ * dt - r), written r += (b - b_prev) / (dt + T) - r dt / (dt + T), per
+ * hour (Q28). dt + T < 2^41 us: both ratios in one division each. */
+static void track_drift_rate(magcal_q31_filter_t *f, int64_t dt_us)
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    const int32_t *b = &f->x_q28[IDX_B];
+    if ((a->flags & HAVE_BIAS_PREV) != 0u && f->cfg.drift_window != 0u && dt_us > 0) {
+        const int64_t den = dt_us + (int64_t)f->k.drift_rate_den_s * US_PER_S;
+        const int sh = magcal_q31_bitlen((uint32_t)(den >> Q31_SHIFT));
+        const int64_t alpha_q31 = ((dt_us >> sh) << Q31_SHIFT) / (den >> sh); /* dt / (dt + T) */
+        const int64_t g_q16 = (US_PER_H << 16) / den;                         /* 1 h / (dt + T) */
+        for (int i = 0; i < N_BIAS; ++i) {
+            const int64_t db = clamp64((int64_t)b[i] - a->bias_prev_q28[i], DEV_CLAMP_Q28);
+            const int64_t r = a->drift_rate_q28[i];
+            a->drift_rate_q28[i] = magcal_q31_sat32(r + magcal_q31_rshift64(db * g_q16, 16) -
+                                                    magcal_q31_rshift64(r * alpha_q31, Q31_SHIFT));
+        }
+    }
+    memcpy(a->bias_prev_q28, b, sizeof(a->bias_prev_q28));
+    a->flags |= HAVE_BIAS_PREV;
+}
+
+/* Covariance scaled by (fn / fp)^2, its factor by fn / fp (Q24 scales),
+ * unless a scaled variance would exceed the initial one (the factor must
+ * stay in Q31): then it stays, as the float filter leaves P when a
+ * variance would leave its range. */
+static void scale_covariance(magcal_q31_filter_t *f, int64_t fn, int64_t fp)
+{
+    const int n = (int)f->k.n;
+    const uint64_t one_q58 = (uint64_t)1 << 58;
+    const int64_t c = (fn << Q30_SHIFT) / fp; /* fn / fp, Q30 */
+    /* One step moves f by at most 14 % (w >= 20): a ratio beyond [1/2, 2]
+     * is not one of the filter's own (an upset with the checks off). */
+    if (c > ((int64_t)2 << Q30_SHIFT) || c < ((int64_t)1 << (Q30_SHIFT - 1))) {
+        return;
+    }
+    const uint32_t c2_q16 = (uint32_t)((uint64_t)(c * c) >> 44);
+    for (int i = 0; i < n; ++i) {
+        if (scale_u64_q16(f->var_q58[i], c2_q16) > one_q58) {
+            return;
+        }
+    }
+    for (int i = 0; i < n; ++i) {
+        for (int k = 0; k <= i; ++k) {
+            f->L_q31[i * n + k] = magcal_q31_sat32(magcal_q31_rshift64((int64_t)f->L_q31[i * n + k] * c, Q30_SHIFT));
+        }
+    }
+    resync_var(f);
+}
+
+/* Noise scale f (the float filter's adapt_noise), a stochastic
+ * approximation of E min(|nu| / sigma_z, 3) = 0.7971:
+ *   f *= 1 + (R / Pzz) (min(|nu~|, 3) / 0.7971 - 1) / w,
+ * w growing from 20 to noise_window, f within its limits, R / Pzz the
+ * part of the innovation's variance that the noise explains. When f^2 has
+ * moved by more than 2 % from the f the covariance was made for, the
+ * covariance follows (a covariance built from measurements with a
+ * variance wrong by a factor is wrong by the same factor). */
+static void adapt_noise(magcal_q31_filter_t *f, const innov_t *in)
+{
+    struct magcal_q31_adapt *a = &f->ad;
+    const uint32_t win = f->cfg.noise_window;
+    if (win == 0u) {
+        return;
+    }
+    const uint32_t w = (a->noise_n + NOISE_FIRST_WINDOW < win) ? a->noise_n + NOISE_FIRST_WINDOW : win;
+    if (a->noise_n < UINT32_MAX) {
+        a->noise_n++;
+    }
+    /* R / Pzz in Q16: Pzz (Q48, below 2^54) brought below 2^31 first */
+    const int sh = magcal_q31_bitlen((uint32_t)(in->pzz_q48 >> Q31_SHIFT));
+    magcal_q31_recip_t rp;
+    if (magcal_q31_recip((uint32_t)(in->pzz_q48 >> sh), &rp) != 0) {
+        return;
+    }
+    const int64_t weight_q16 = magcal_q31_div64(in->r_q48 >> sh, &rp, 16);
+    const int32_t xc = clip32(in->nut_q24, NOISE_CLIP_Q24);
+    const int64_t x = (xc < 0) ? -(int64_t)xc : (int64_t)xc;
+    const int64_t dev = magcal_q31_rshift64(x * NOISE_INV_MEAN_Q30, Q30_SHIFT) - Q24_ONE; /* |.| < 2^26, Q24 */
+    const int64_t fo = a->noise_scale_q24;
+    const int64_t stp = magcal_q31_rshift64(dev * weight_q16, 16);
+    int64_t fn = fo + magcal_q31_rshift64(fo * stp, NU_Q) / (int64_t)w;
+    const int64_t lo = (int64_t)f->cfg.noise_scale_min_q16 << 8, hi = (int64_t)f->cfg.noise_scale_max_q16 << 8;
+    fn = (fn > hi) ? hi : ((fn < lo) ? lo : fn);
+    a->noise_scale_q24 = (int32_t)fn;
+    /* (fn / fp)^2 outside 1 +/- 2 % (the band 1/64 + 1/256 + 1/2048 = 2.0 %) */
+    const int64_t fp = a->noise_scale_p_q24;
+    const int64_t f2 = fn * fn, p2 = fp * fp;
+    const int64_t band = (p2 >> 6) + (p2 >> 8) + (p2 >> 11);
+    if (f2 > p2 + band || f2 < p2 - band) {
+        a->noise_scale_p_q24 = (int32_t)fn;
+        scale_covariance(f, fn, fp);
+    }
+}
+
+/* After an innovation (used or gated): the jump and drift sums, the noise
+ * scale and the drift rate; once the state is known, the fit statistics;
+ * once converged, the drift adaptation, the lag choice (MAGCAL_Q31_LAG_AUTO)
+ * and the jump test. A jump opens the bias variance by 2 |d|^2 + tr(A^-1)
+ * (in innovation variances) on every axis, as the float filter (the
+ * direction is left to the filter); a lag switch widens the covariance as
+ * after a run of outliers (every parameter was fitted with the other
+ * duty). */
+static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int settled, int64_t t_us, int64_t dt_us,
                              magcal_q31_result_t *r)
 {
     struct magcal_q31_adapt *a = &f->ad;
+    static const uint8_t pair[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+    const int32_t *e = in->e_q30;
+    const int32_t x = clip32(in->nut_q24, JUMP_CLIP_Q24);
     if (f->cfg.jump_window != 0u) {
         /* A = lam A + e e^T (Q60 -> Q16), g = lam g - e x (Q54 -> Q16) */
         const int32_t lam = f->k.jump_lambda_q31;
-        const int32_t *e = in->e_q30;
-        const int32_t x = clip32(in->nut_q24, JUMP_CLIP_Q24);
-        static const uint8_t pair[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
         for (int i = 0; i < 6; ++i) {
             const int64_t ee = magcal_q31_rshift64(magcal_q31_lmul(e[pair[i][0]], e[pair[i][1]]), 44);
             a->jump_A_q16[i] = magcal_q31_sat32((int64_t)magcal_q31_mul(a->jump_A_q16[i], lam, Q31_SHIFT) + ee);
@@ -1481,17 +1721,22 @@ static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int sett
             const int64_t ex = magcal_q31_rshift64(magcal_q31_lmul(e[i], x), 38);
             a->jump_g_q16[i] = magcal_q31_sat32((int64_t)magcal_q31_mul(a->jump_g_q16[i], lam, Q31_SHIFT) - ex);
         }
+    }
+    if (f->cfg.drift_window != 0u && a->drift_holdoff == 0u) {
         /* the same as means over the drift window (Q60 -> Q24, Q54 -> Q24):
-         * m += (v - m) / 2048 */
-        for (int i = 0; a->drift_holdoff == 0u && i < 6; ++i) {
+         * m += (v - m) / w */
+        const int64_t iw = f->k.drift_inv_w_q31;
+        for (int i = 0; i < 6; ++i) {
             const int64_t ee = magcal_q31_rshift64(magcal_q31_lmul(e[pair[i][0]], e[pair[i][1]]), 36);
-            a->drift_A_q24[i] += (int32_t)((ee - a->drift_A_q24[i]) >> DRIFT_WINDOW_SHIFT);
+            a->drift_A_q24[i] += (int32_t)magcal_q31_rshift64((ee - a->drift_A_q24[i]) * iw, Q31_SHIFT);
         }
-        for (int i = 0; a->drift_holdoff == 0u && i < 3; ++i) {
+        for (int i = 0; i < 3; ++i) {
             const int64_t ex = -magcal_q31_rshift64(magcal_q31_lmul(e[i], x), 30);
-            a->drift_g_q24[i] += (int32_t)((ex - a->drift_g_q24[i]) >> DRIFT_WINDOW_SHIFT);
+            a->drift_g_q24[i] += (int32_t)magcal_q31_rshift64((ex - a->drift_g_q24[i]) * iw, Q31_SHIFT);
         }
     }
+    track_drift_rate(f, dt_us);
+    adapt_noise(f, in);
     /* The fit statistics mean something once the state is known better
      * than one measurement tells it (Pzz - R < R). */
     if (!settled && !(2 * in->hph_q48 < in->pzz_q48)) {
@@ -1504,15 +1749,15 @@ static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int sett
         /* lag-one correlation sum x_k x_k-1 / sum x_k^2 and the mean x^2,
          * x clipped at 3, forgetting 1 - 1/fit_window */
         const int32_t lam = f->k.fit_lambda_q31;
-        const int32_t x = clip32(in->nut_q24, FIT_CLIP_Q24);
+        const int32_t xf = clip32(in->nut_q24, FIT_CLIP_Q24);
         if ((a->flags & HAVE_FIT_PREV) != 0u) {
             a->fit_ac_q24 = magcal_q31_mul64(a->fit_ac_q24, lam, Q31_SHIFT) +
-                            magcal_q31_rshift64(magcal_q31_lmul(x, a->fit_prev_q24), NU_Q);
+                            magcal_q31_rshift64(magcal_q31_lmul(xf, a->fit_prev_q24), NU_Q);
         }
         a->fit_var_q24 =
-            magcal_q31_mul64(a->fit_var_q24, lam, Q31_SHIFT) + magcal_q31_rshift64(magcal_q31_lmul(x, x), NU_Q);
+            magcal_q31_mul64(a->fit_var_q24, lam, Q31_SHIFT) + magcal_q31_rshift64(magcal_q31_lmul(xf, xf), NU_Q);
         a->fit_w_q24 = magcal_q31_mul64(a->fit_w_q24, lam, Q31_SHIFT) + ((int64_t)1 << NU_Q);
-        a->fit_prev_q24 = x;
+        a->fit_prev_q24 = xf;
         a->flags |= HAVE_FIT_PREV;
         if (in->have_alt) {
             /* sum (nu^2 - nu_alt^2) / s, each term clipped at 16 */
@@ -1521,13 +1766,29 @@ static void after_innovation(magcal_q31_filter_t *f, const innov_t *in, int sett
             a->lag_llr_q24 = magcal_q31_mul64(a->lag_llr_q24, lam, Q31_SHIFT) + clamp64(term, LLR_CLIP_Q24);
         }
     }
-    if (!settled || f->cfg.jump_window == 0u) {
+    if (!settled) {
         return;
     }
-    if (a->drift_holdoff > 0u) {
-        a->drift_holdoff--;
+    if (f->cfg.drift_window != 0u) {
+        if (a->drift_holdoff > 0u) {
+            a->drift_holdoff--;
+        }
+        const int level = drift_test(a, f->cfg.drift_window);
+        adapt_bias_rw(f, level);
+        a->flags = (level == DRIFT_MISFIT) ? (a->flags | DRIFT_SEEN) : (a->flags & ~DRIFT_SEEN);
     }
-    a->flags = drift_test(a) ? (a->flags | DRIFT_SEEN) : (a->flags & ~DRIFT_SEEN);
+    if (f->cfg.duty_lag == MAGCAL_Q31_LAG_AUTO && a->lag_llr_q24 > ((int64_t)f->cfg.fit_lag_llr_q16 << (NU_Q - 16))) {
+        a->lag ^= 1u;
+        a->lag_llr_q24 = 0;
+        if (a->lag_switches < UINT32_MAX) {
+            a->lag_switches++;
+        }
+        inflate_covariance(f);
+        r->flags |= MAGCAL_FLAG_LAG_SWITCHED;
+    }
+    if (f->cfg.jump_window == 0u) {
+        return;
+    }
     if (a->holdoff > 0u) {
         a->holdoff--;
         return;
@@ -1557,16 +1818,21 @@ static uint32_t misfit(const magcal_q31_filter_t *f)
     if (a->armed < FIT_MIN_SAMPLES) {
         return 0u;
     }
-    if (a->lag_llr_q24 > ((int64_t)f->cfg.fit_lag_llr_q16 << (NU_Q - 16))) {
+    if (f->cfg.duty_lag != MAGCAL_Q31_LAG_AUTO && a->lag_llr_q24 > ((int64_t)f->cfg.fit_lag_llr_q16 << (NU_Q - 16))) {
         m |= MAGCAL_Q31_MISFIT_LAG;
     }
     if (a->fit_var_q24 > 0 && a->fit_ac_q24 > magcal_q31_mul64(a->fit_var_q24, (int32_t)f->cfg.fit_autocorr_q16, 16)) {
         m |= MAGCAL_Q31_MISFIT_CORRELATED;
     }
-    if ((a->flags & DRIFT_SEEN) != 0u) {
+    if ((a->flags & DRIFT_SEEN) != 0u && a->bias_q_scale_q24 >= f->k.bias_q_max_q24) {
         m |= MAGCAL_Q31_MISFIT_DRIFT;
     }
     if (f->cfg.fit_nis_q16 != 0u && a->fit_var_q24 > magcal_q31_mul64(a->fit_w_q24, (int32_t)f->cfg.fit_nis_q16, 16)) {
+        m |= MAGCAL_Q31_MISFIT_NOISE;
+    }
+    /* the noise scale at its upper limit (within 1/1024 of it) */
+    const int64_t fmax = (int64_t)f->cfg.noise_scale_max_q16 << 8;
+    if (f->cfg.noise_window != 0u && (int64_t)a->noise_scale_q24 >= fmax - (fmax >> NOISE_AT_LIMIT_SHIFT)) {
         m |= MAGCAL_Q31_MISFIT_NOISE;
     }
     return m;
@@ -1602,9 +1868,10 @@ static magcal_status_t checked_update(magcal_q31_filter_t *f, const magcal_q31_s
      * torquer field changed, whether or not the model has terms for it. */
     const int32_t zero3[3] = {0, 0, 0};
     const int32_t *commanded = zero3;
-    if (f->cfg.duty_lag == 0u && duty_valid(s->duty_q15)) {
+    const uint8_t lag = lag_in_use(f);
+    if (lag == 0u && duty_valid(s->duty_q15)) {
         commanded = s->duty_q15;
-    } else if (f->cfg.duty_lag != 0u && f->track.prev_duty_valid != 0u) {
+    } else if (lag != 0u && f->track.prev_duty_valid != 0u) {
         commanded = f->prev_duty_q15;
     } else {
         /* no duty known: the torquer field is taken as constant */
@@ -1623,9 +1890,9 @@ static magcal_status_t checked_update(magcal_q31_filter_t *f, const magcal_q31_s
     }
     /* The duty the other lag would use (Q28), when it is valid. */
     int32_t ua[3] = {0, 0, 0};
-    const int32_t *d = (f->cfg.duty_lag == 0u) ? f->prev_duty_q15 : s->duty_q15;
-    const int have_other = (n != (int)MAGCAL_MODEL_9) &&
-                           ((f->cfg.duty_lag == 0u) ? (f->track.prev_duty_valid != 0u) : duty_valid(s->duty_q15));
+    const int32_t *d = (lag == 0u) ? f->prev_duty_q15 : s->duty_q15;
+    const int have_other =
+        (n != (int)MAGCAL_MODEL_9) && ((lag == 0u) ? (f->track.prev_duty_valid != 0u) : duty_valid(s->duty_q15));
     for (int i = 0; have_other && i < 3; ++i) {
         ua[i] = d[i] * (1 << DUTY_Q15_TO_Q28);
     }
@@ -1633,7 +1900,7 @@ static magcal_status_t checked_update(magcal_q31_filter_t *f, const magcal_q31_s
     memset(&ai, 0, sizeof(ai));
     const magcal_status_t st = update(f, b, u, have_other ? ua : NULL, href_to_q28(f, s->href_nT_q8), &ai, r);
     if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.valid) {
-        after_innovation(f, &ai, settled, s->t_us, r);
+        after_innovation(f, &ai, settled, s->t_us, dt_us, r);
     }
     return st;
 }
@@ -1695,7 +1962,8 @@ static void recover_estimate(magcal_q31_filter_t *f)
     }
     memset(f->prev_duty_q15, 0, sizeof(f->prev_duty_q15));
     f->track.prev_duty_valid = 0u;
-    memset(&f->ad, 0, sizeof(f->ad)); /* the self-checks start again, as the float filter's */
+    f->pn_acc_us = 0;
+    adapt_reset(f); /* the self-checks start again, as the float filter's */
     seal_state(f);
 }
 
@@ -1772,7 +2040,7 @@ magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magca
 /* The duty that acted on this sample, Q28 (zero for model 9). */
 static void acting_duty(const magcal_q31_filter_t *f, const magcal_q31_sample_t *s, int32_t u[3])
 {
-    const magcal_duty_source_t src = magcal_model_duty_source((int)f->k.n, f->cfg.duty_lag);
+    const magcal_duty_source_t src = magcal_model_duty_source((int)f->k.n, lag_in_use(f));
     const int32_t *d = (src == MAGCAL_DUTY_PREVIOUS) ? f->prev_duty_q15 : s->duty_q15;
     for (int i = 0; i < 3; ++i) {
         u[i] = (src != MAGCAL_DUTY_NONE && d[i] >= -MAGCAL_Q31_DUTY_ONE && d[i] <= MAGCAL_Q31_DUTY_ONE)
@@ -1968,6 +2236,21 @@ magcal_status_t magcal_q31_get_adapt(const magcal_q31_filter_t *filt, magcal_q31
     info->lag_evidence_q16 = magcal_q31_sat32(magcal_q31_rshift64(a->lag_llr_q24, NU_Q - 16));
     info->fit_samples = a->armed;
     info->mismatch = a->mismatch;
+    info->noise_scale_q16 = (uint32_t)a->noise_scale_q24 >> 8;
+    for (int i = 0; i < 3; ++i) {
+        /* sigma_i f: nT times Q24 -> nT Q8 (below 10,000 x 100 x 2^8) */
+        info->noise_nT_q8[i] =
+            (uint32_t)(((uint64_t)filt->cfg.sensor_noise_nT[i] * (uint32_t)a->noise_scale_q24) >> 16);
+        info->bias_drift_nT_h_q8[i] = q28_to_nt_q8(a->drift_rate_q28[i], filt->cfg.field_norm_nT);
+    }
+    {
+        /* rw sqrt(q): the root of a Q24 factor is Q12 */
+        const uint64_t rw =
+            ((uint64_t)filt->cfg.bias_rw_unT_sqrt_s * magcal_q31_isqrt64((uint64_t)a->bias_q_scale_q24)) >> (NU_Q / 2);
+        info->bias_rw_unT_sqrt_s = (rw > UINT32_MAX) ? UINT32_MAX : (uint32_t)rw;
+    }
+    info->lag_switches = a->lag_switches;
+    info->lag = lag_in_use(filt);
     return MAGCAL_OK;
 }
 

@@ -22,8 +22,11 @@
  * the normalised innovations finds bias jumps and opens the bias
  * covariance (MAGCAL_FLAG_BIAS_JUMP); the fit statistics (other duty lag,
  * correlation, mean NIS, persistent drift) raise MAGCAL_FLAG_MODEL_MISMATCH
- * and convergence is then not claimed. magcal_q31_get_adapt reports them.
- * The noise, drift and lag adaptation of the float filter are not here.
+ * and convergence is then not claimed. The filter adapts, as the float
+ * filter does: it learns the measurement-noise scale (noise_window), raises
+ * the bias random walk while a bias offset persists (drift_window,
+ * drift_rw_max) and, with duty_lag MAGCAL_Q31_LAG_AUTO, chooses the duty lag
+ * from the two innovation streams. magcal_q31_get_adapt reports all of it.
  *
  * What differs is the arithmetic: int32 values, int64 intermediates, no
  * floating point anywhere (no float or double type, no soft-float helper
@@ -93,6 +96,11 @@ extern "C" {
 /** Full duty (+1) in Q15. */
 #define MAGCAL_Q31_DUTY_ONE 32768
 
+/** duty_lag value: the filter finds the lag itself (0 or 1) from the
+ *  log-likelihood ratio of the two innovation streams (the value of
+ *  magcal_adapt.h's MAGCAL_LAG_AUTO). It starts with lag 0. */
+#define MAGCAL_Q31_LAG_AUTO 2u
+
 /**
  * Configuration: integers only. Units and Q formats are in the names
  * (_q16: value * 2^16, _q30: value * 2^30; _u: micro-units, _p: pico-units).
@@ -101,7 +109,7 @@ extern "C" {
  */
 typedef struct magcal_q31_config {
     magcal_model_t model; /**< 9, 12 or 18. */
-    uint8_t duty_lag;     /**< 0 or 1, as in magcal_config_t. */
+    uint8_t duty_lag;     /**< 0, 1 or MAGCAL_Q31_LAG_AUTO, as in magcal_config_t. Default 0. */
     uint32_t
         lsb_nT_q16; /**< nT per count, Q16 [1 (1.5e-5 nT) .. 1000 nT]. Default 1 nT (with the default range: +/-100,000 nT). */
     uint32_t field_norm_nT;      /**< normalising field [1000, 200000]. Default 50,000. */
@@ -137,8 +145,8 @@ typedef struct magcal_q31_config {
     uint32_t conv_min_used;
     uint32_t divergence_rejects;   /**< > 0. Default 30. */
     uint32_t divergence_inflation; /**< integer factor [1, 10000]. Default 100. */
-    /* Self-checks (docs/adaptive.md, "Fixed point"). Errors: MAGCAL_ERR_CFG_ADAPT_SPIKE,
-     * _JUMP, _FIT. */
+    /* Self-checks and adaptation (docs/adaptive.md, "Fixed point"). Errors:
+     * MAGCAL_ERR_CFG_ADAPT_SPIKE, _JUMP, _NOISE, _DRIFT, _FIT. */
     uint32_t
         spike_threshold_q16; /**< reading (spike) test: c of |d3|^2 > c^2 max(mean d3^2, 20 sigma^2), Q16, 0 = off, else [2, 16]. Default 5. */
     uint32_t
@@ -152,7 +160,26 @@ typedef struct magcal_q31_config {
     uint32_t
         fit_nis_q16; /**< mean normalised innovation squared (each clipped at 9) above this: MAGCAL_Q31_MISFIT_NOISE, Q16; 0 = off, else (1, 9). Default 3. */
     uint32_t
-        fit_lag_llr_q16; /**< log-likelihood ratio of the other duty lag above this: MAGCAL_Q31_MISFIT_LAG, Q16 [1, 10000]. Default 25. */
+        fit_lag_llr_q16; /**< log-likelihood ratio of the other duty lag above this: MAGCAL_Q31_MISFIT_LAG (with MAGCAL_Q31_LAG_AUTO: the lag switches, MAGCAL_FLAG_LAG_SWITCHED), Q16 [1, 10000]. Default 25. */
+    /** Noise scale f: averaging window in innovations, 0 = off (f stays 1),
+     *  else [1, 100000]. Default 300. f multiplies the predicted measurement
+     *  sigma (R and the spike test's noise floor by f^2); it follows
+     *  E min(|nu| / sigma_z, 3) = 0.7971, each step weighted by R / Pzz, and
+     *  the covariance is scaled by the change of f^2 when it exceeds 2 %. */
+    uint32_t noise_window;
+    uint32_t noise_scale_min_q16; /**< lower limit of f, Q16 (0, 1] (1 .. 65536). Default 0.5 (32768). */
+    uint32_t
+        noise_scale_max_q16; /**< upper limit of f, Q16 [1, 100] (65536 .. 6553600); f at this limit is MAGCAL_Q31_MISFIT_NOISE. Default 10 (655360). */
+    /** Drift: window of the drift test (forgetting 1 - 1/w; the jump test's
+     *  likelihood ratio T of a bias offset over the longer window),
+     *  innovations; 0 = off (no drift test, no MAGCAL_Q31_MISFIT_DRIFT), else
+     *  [16, 65536] (the float filter allows 1e6: longer means lose their Q24
+     *  resolution). Default 1800. Once converged: T > 10 multiplies the bias
+     *  random-walk variance by 1 + 1/600 per innovation, T < 3 divides it by
+     *  1 + 1/6000, within [1, drift_rw_max^2]. */
+    uint32_t drift_window;
+    uint32_t
+        drift_rw_max; /**< largest factor on bias_rw_unT_sqrt_s, integer [1, 10000]; 1 = report only (MAGCAL_Q31_MISFIT_DRIFT, no adaptation). Default 100. */
     /** 1: check the filter's memory for upsets before every step (as
      *  magcal_config_t.integrity_check; see magcal_q31_check); 0: only when
      *  magcal_q31_check is called. Default 1. */
@@ -220,6 +247,9 @@ typedef struct magcal_q31_filter {
         int32_t jump_lambda_q31; /* 1 - 1 / jump_window */
         int32_t fit_lambda_q31;  /* 1 - 1 / fit_window */
         uint32_t jump_threshold_q16;
+        int32_t drift_inv_w_q31;   /* 1 / drift_window */
+        uint32_t drift_rate_den_s; /* averaging time of the reported drift rate: two drift windows (s) */
+        int64_t bias_q_max_q24;    /* drift_rw_max^2, Q24 */
     } k;
     int32_t x_q28[MAGCAL_Q31_MAX_STATES];                         /* normalised state, Q28 */
     int32_t L_q31[MAGCAL_Q31_MAX_STATES * MAGCAL_Q31_MAX_STATES]; /* scaled Cholesky factor, lower, row-major */
@@ -239,6 +269,7 @@ typedef struct magcal_q31_filter {
         int64_t fit_var_q24;      /* running sum of x_k^2 */
         int64_t fit_w_q24;        /* running sum of the weights */
         int64_t lag_llr_q24;      /* running log-likelihood ratio, the other duty lag against this one */
+        int64_t bias_q_scale_q24; /* factor on the bias random-walk variance, Q24 [1, drift_rw_max^2] */
         int32_t hist_q28[3][3];   /* raw readings (normalised), newest first */
         int32_t hist_u_q15[3][3]; /* the duties that acted on them */
         int32_t spike_dev_q28[3]; /* deviation of the last rejected reading */
@@ -249,16 +280,22 @@ typedef struct magcal_q31_filter {
         int32_t fit_prev_q24;     /* previous x */
         int32_t drift_A_q24[6];   /* drift test: the jump test's sums as means over a long window */
         int32_t drift_g_q24[3];
-        uint32_t n_hist;        /* readings in hist (0..3) */
-        uint32_t spike_run;     /* 1 after a rejected reading */
-        uint32_t stuck_n;       /* length of the run of identical readings */
-        uint32_t holdoff;       /* samples before the jump test may fire again */
-        uint32_t drift_holdoff; /* innovations before the drift test starts its window again */
-        uint32_t spare;         /* zero: the size stays a multiple of 8 */
-        uint32_t armed;         /* innovations with the state known (converged, or better than the noise) */
-        uint32_t jumps;         /* bias jumps detected */
-        uint32_t mismatch;      /* MAGCAL_Q31_MISFIT_* after the last step */
-        uint32_t flags;         /* bit 0: fit_prev valid, bit 1: drift test above its limit */
+        int32_t noise_scale_q24;   /* f, Q24 [noise_scale_min, noise_scale_max] */
+        int32_t noise_scale_p_q24; /* the f the covariance was last scaled for */
+        int32_t drift_rate_q28[3]; /* running rate of the bias estimate, normalised per hour, Q28 */
+        int32_t bias_prev_q28[3];  /* the bias estimate after the previous innovation */
+        uint32_t noise_n;          /* innovations the noise scale has seen (saturates) */
+        uint32_t lag;              /* duty lag in use (0 or 1) */
+        uint32_t lag_switches;     /* times MAGCAL_Q31_LAG_AUTO changed it */
+        uint32_t n_hist;           /* readings in hist (0..3) */
+        uint32_t spike_run;        /* 1 after a rejected reading */
+        uint32_t stuck_n;          /* length of the run of identical readings */
+        uint32_t holdoff;          /* samples before the jump test may fire again */
+        uint32_t drift_holdoff;    /* innovations before the drift test starts its window again */
+        uint32_t armed;            /* innovations with the state known (converged, or better than the noise) */
+        uint32_t jumps;            /* bias jumps detected */
+        uint32_t mismatch;         /* MAGCAL_Q31_MISFIT_* after the last step */
+        uint32_t flags; /* bit 0: fit_prev valid, bit 1: drift test above its limit, bit 2: bias_prev valid */
     } ad;
     magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step */
@@ -277,9 +314,9 @@ typedef struct magcal_q31_filter {
 #define MAGCAL_Q31_MISFIT_CORRELATED                                                                                   \
     0x02u /**< lag-one correlation of the normalised innovations above fit_autocorr: an unmodelled variation or a wrong duty lag. */
 #define MAGCAL_Q31_MISFIT_NOISE                                                                                        \
-    0x04u /**< mean normalised innovation squared above fit_nis: the residual is far above the predicted noise (the fixed-point filter does not learn the noise). */
+    0x04u /**< the noise scale is at noise_scale_max, or the mean normalised innovation squared is above fit_nis: the residual is far above the predicted noise. */
 #define MAGCAL_Q31_MISFIT_DRIFT                                                                                        \
-    0x08u /**< a persistent bias offset over the last ~2,000 innovations: the bias moves faster than bias_rw_unT_sqrt_s allows (the fixed-point filter does not raise it itself). */
+    0x08u /**< a persistent bias offset over the drift window (T > 25) with the bias random walk at drift_rw_max: the bias moves faster than the adaptation may follow. */
 
 /** What the self-checks found (magcal_q31_get_adapt). */
 typedef struct magcal_q31_adapt_info {
@@ -293,6 +330,15 @@ typedef struct magcal_q31_adapt_info {
         lag_evidence_q16; /**< running log-likelihood ratio of the other duty lag against the one configured, Q16 (> fit_lag_llr: the other explains the data better). */
     uint32_t fit_samples; /**< innovations the fit statistics have seen (they say nothing before 300). */
     uint32_t mismatch;    /**< MAGCAL_Q31_MISFIT_* bits (0: no sign of a misfit). */
+    uint32_t noise_scale_q16; /**< learnt factor f on the predicted measurement sigma, Q16 (65536 = as configured). */
+    uint32_t
+        noise_nT_q8[3]; /**< sensor_noise_nT times f: the noise the data show, nT Q8 (at most 10,000 x 100 nT: fits). */
+    uint32_t
+        bias_rw_unT_sqrt_s; /**< bias random walk in use: bias_rw_unT_sqrt_s times sqrt of the drift factor (saturated at UINT32_MAX). */
+    int32_t bias_drift_nT_h_q8
+        [3]; /**< rate of change of the bias estimate averaged over about two drift windows, nT per hour Q8 (saturated). */
+    uint32_t lag_switches; /**< times MAGCAL_Q31_LAG_AUTO changed the lag. */
+    uint8_t lag;           /**< duty lag in use (0 or 1; with MAGCAL_Q31_LAG_AUTO, the one chosen). */
 } magcal_q31_adapt_info_t;
 
 /** Defaults documented in magcal_q31_config_t. @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_CFG_MODEL (cfg still filled). */
@@ -326,7 +372,8 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
  *  +/-8.4e6 nT and +/-2). @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT. */
 magcal_status_t magcal_q31_get_estimate(const magcal_q31_filter_t *filt, magcal_q31_estimate_t *est);
 
-/** What the self-checks found (bias jumps, model fit). @return MAGCAL_OK,
+/** What the self-checks found and the adaptation learnt (bias jumps, model
+ *  fit, noise scale, bias random walk and drift rate, lag). @return MAGCAL_OK,
  *  MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_CORRUPT_* (as
  *  magcal_q31_get_estimate). */
 magcal_status_t magcal_q31_get_adapt(const magcal_q31_filter_t *filt, magcal_q31_adapt_info_t *info);
@@ -348,7 +395,8 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
  * the float filter (magcal_q31_step does it first when cfg.integrity_check
  * is 1). Checked: Fletcher checksums over the configuration copy, the
  * derived constants and the estimate (state, Cholesky factor, variances,
- * previous duty), and the invariants (plausible state, positive diagonal of
+ * previous duty, the self-check and adaptation state, the time whose
+ * process noise is pending), and the invariants (plausible state, positive diagonal of
  * the factor). Recovery: derived constants are recomputed; a corrupted
  * estimate is replaced by the last checkpoint (every
  * MAGCAL_CHECKPOINT_INTERVAL used samples) with its variances inflated 4

@@ -1,10 +1,12 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* q31_long_run SCENARIO.scn [key=value ...]: runs the fixed-point filter
- * with its default self-checks over a generator scenario (the --set
- * overrides of host_sim generate apply) and prints what the checks raised:
- * the bias jumps detected (with their times), the samples flagged
- * MAGCAL_FLAG_MODEL_MISMATCH, the spike rejections, and the false-alarm
- * rate of the jump test when the scenario has no jump. A measuring
+ * with its default self-checks and adaptation over a generator scenario
+ * (the --set overrides of host_sim generate apply) and prints what the
+ * checks raised: the bias jumps detected (with their times), the samples
+ * flagged MAGCAL_FLAG_MODEL_MISMATCH, the spike rejections, the false-alarm
+ * rate of the jump test when the scenario has no jump, and what the
+ * adaptation learnt (noise scale, bias random walk, drift rate, lag). A
+ * measuring
  * program, not a test (the clean 10-day log takes minutes):
  *   q31_long_run host_sim/scenarios/drift_10d.scn bias_drift=0,0,0,0
  * docs/adaptive.md gives the figures. */
@@ -113,5 +115,10 @@ int main(int argc, char **argv)
            (double)info.jumps / (double)(r.samples ? r.samples : 1u), r.mismatch, r.spikes,
            r.last_converged ? "yes" : "no", info.lag_evidence_q16 / 65536.0, info.autocorr_q16 / 65536.0,
            info.mean_nis_q16 / 65536.0);
+    printf("adaptation: noise scale %.3f, bias random walk %.4f nT/sqrt(s) (configured %.4f), bias drift (%.2f, %.2f,"
+           " %.2f) nT/h, lag %u after %u switch(es)\n",
+           info.noise_scale_q16 / 65536.0, info.bias_rw_unT_sqrt_s * 1e-6, qc.bias_rw_unT_sqrt_s * 1e-6,
+           info.bias_drift_nT_h_q8[0] / Q8, info.bias_drift_nT_h_q8[1] / Q8, info.bias_drift_nT_h_q8[2] / Q8,
+           (unsigned)info.lag, (unsigned)info.lag_switches);
     return 0;
 }

@@ -9,7 +9,14 @@
  *   pwm_lag1   run with the wrong lag (0): MAGCAL_FLAG_MODEL_MISMATCH and
  *              no convergence claimed; with the right lag (and on bdot):
  *              no mismatch and no jump detected, ever;
- *   drift_10d  shortened, 20 nT/h: the drift misfit, no convergence claimed;
+ *   drift_10d  shortened, 20 nT/h: the bias random walk raised, the bias
+ *              within 3 sigma, the drift rate reported; with the adaptation
+ *              off (drift_rw_max 1) the drift misfit, no convergence claimed;
+ *   noise_x2.5 the filter told 100 nT, the data 250 nT: the noise scale
+ *              learnt to 10 %, at most one parameter beyond 3 sigma, fewer
+ *              than 0.5 % of the good samples rejected;
+ *   pwm_lag1   with MAGCAL_Q31_LAG_AUTO: lag 1 chosen, converged, no
+ *              mismatch (and on the lag-0 logs lag 0 kept);
  * and on the synthetic generator (test/support/synth.h): readings of
  * near-zero magnitude and runs of identical readings rejected with their
  * own status, the estimate unmoved; the new settings validated.
@@ -52,6 +59,7 @@ typedef struct {
     /* flags seen */
     uint32_t flags_or;
     unsigned jump_flags;
+    unsigned good, good_rejected; /* samples without a spike, and those refused */
     double last_t;
     double bias_true[3];
 } run_t;
@@ -103,8 +111,10 @@ static int on_sample(const hs_sample_t *s, void *ctx)
         r->spikes++;
         r->spikes_rejected += (st != MAGCAL_OK);
         r->spike_status += (st == MAGCAL_REJ_SPIKE);
-    } else if (st == MAGCAL_REJ_SPIKE) {
-        r->other_spike_status++;
+    } else {
+        r->good++;
+        r->good_rejected += (st != MAGCAL_OK);
+        r->other_spike_status += (st == MAGCAL_REJ_SPIKE);
     }
     magcal_q31_estimate_t e;
     assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
@@ -287,10 +297,27 @@ static void test_wrong_lag_is_a_misfit(void **state)
     free(r);
 }
 
-/* A bias drift far beyond the random walk (20 nT/h on each axis; the
- * fixed-point filter does not raise the random walk itself): the drift
- * test says so and convergence is not claimed. */
-static void test_fast_drift_is_a_misfit(void **state)
+/* Largest |bias error| / sigma at the end. */
+static double bias_z_of(const run_t *r)
+{
+    magcal_q31_estimate_t e;
+    assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
+    double z = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        const double zi = fabs(e.bias_nT_q8[i] / Q8 - r->bias_true[i]) / (e.bias_sigma_nT_q8[i] / Q8);
+        z = (zi > z) ? zi : z;
+    }
+    return z;
+}
+
+#define DRIFT_NT_H 20.0
+#define DRIFT_RATE_TOL_NT_H 7.0 /* the float filter's test: 40 nT/h reported within 15 */
+
+/* A bias drift far beyond the default random walk (20 nT/h on each axis):
+ * the drift adaptation raises the random walk and the bias stays within 3
+ * sigma, the drift rate is reported; with the adaptation off (drift_rw_max
+ * 1) the drift test says so and convergence is not claimed. */
+static void test_fast_drift_adapted(void **state)
 {
     (void)state;
     char err[256];
@@ -306,15 +333,117 @@ static void test_fast_drift_is_a_misfit(void **state)
     assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
     magcal_q31_estimate_t e;
     assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
-    double bias_z = 0.0;
+    double z = bias_z_of(r);
+    print_message(
+        "drift 20 nT/h, 20,000 s: bias random walk %u (configured %u) 1e-6 nT/sqrt(s), drift rate (%.1f, %.1f,"
+        " %.1f) nT/h, final bias z %.2f, mismatch 0x%x, %u jumps, converged %u\n",
+        (unsigned)info.bias_rw_unT_sqrt_s, (unsigned)qc.bias_rw_unT_sqrt_s, info.bias_drift_nT_h_q8[0] / Q8,
+        info.bias_drift_nT_h_q8[1] / Q8, info.bias_drift_nT_h_q8[2] / Q8, z, (unsigned)info.mismatch,
+        (unsigned)info.jumps, (unsigned)e.converged);
+    assert_true(info.bias_rw_unT_sqrt_s > 2u * qc.bias_rw_unT_sqrt_s);
+    assert_true(z < SIGMA_LIMIT);
+    const double sign[3] = {1.0, -1.0, 1.0};
     for (int i = 0; i < 3; ++i) {
-        const double z = fabs(e.bias_nT_q8[i] / Q8 - r->bias_true[i]) / (e.bias_sigma_nT_q8[i] / Q8);
-        bias_z = (z > bias_z) ? z : bias_z;
+        assert_true(fabs(info.bias_drift_nT_h_q8[i] / Q8 - sign[i] * DRIFT_NT_H) < DRIFT_RATE_TOL_NT_H);
     }
-    print_message("drift 20 nT/h, 20,000 s: mismatch 0x%x, final bias z %.1f, %u jumps, converged %u\n",
-                  (unsigned)info.mismatch, bias_z, (unsigned)info.jumps, (unsigned)e.converged);
+    assert_int_equal(info.mismatch & MAGCAL_Q31_MISFIT_DRIFT, 0u);
+    assert_int_equal(e.converged, 1);
+    free(r);
+
+    /* the adaptation off: reported, not followed */
+    qc.drift_rw_max = 1u;
+    r = run_scenario(&sc, &qc, &truth);
+    assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
+    assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
+    z = bias_z_of(r);
+    print_message("the same with drift_rw_max 1: bias random walk %u, final bias z %.1f, mismatch 0x%x, converged %u\n",
+                  (unsigned)info.bias_rw_unT_sqrt_s, z, (unsigned)info.mismatch, (unsigned)e.converged);
+    assert_int_equal(info.bias_rw_unT_sqrt_s, qc.bias_rw_unT_sqrt_s);
     assert_true((info.mismatch & MAGCAL_Q31_MISFIT_DRIFT) != 0u);
     assert_int_equal(e.converged, 0);
+    free(r);
+}
+
+#define NOISE_SCALE_TOL 0.10 /* learnt to 10 % (the float filter's test) */
+#define GOOD_REJECTED_MAX 0.005
+
+/* The true noise 2.5 times the configured one (noise_x2.5, told 100 nT):
+ * the scale is learnt, the covariance follows, good samples pass. */
+static void test_noise_learnt(void **state)
+{
+    (void)state;
+    hs_scenario_t sc;
+    load("noise_x2.5", &sc);
+    assert_true(sc.noise_nominal_nT[0] > 0.0);
+    const double truth_scale = sc.noise_nT[0] / sc.noise_nominal_nT[0];
+    magcal_q31_config_t qc;
+    config(&sc, &qc, (uint8_t)sc.lag);
+    for (int i = 0; i < 3; ++i) {
+        qc.sensor_noise_nT[i] = (uint32_t)lround(sc.noise_nominal_nT[i]);
+    }
+    qc.ref_sigma_nT = 0u; /* the generator's |H| is exact: the scale of R is that of the sensor noise */
+    hs_truth_t truth;
+    run_t *r = run_scenario(&sc, &qc, &truth);
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
+    magcal_q31_estimate_t e;
+    assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
+    double worst = 0.0;
+    const int out = beyond_3_sigma(r, &sc, &worst);
+    const double scale = info.noise_scale_q16 / Q16;
+    print_message(
+        "noise_x2.5 (seed %llu, told %.0f nT, truth x%.2f): noise scale learnt %.3f (noise %.1f %.1f %.1f nT),"
+        " %d of 18 beyond 3 sigma (worst %.2f), %u of %u good samples rejected, mean NIS %.2f, mismatch 0x%x,"
+        " converged %u\n",
+        (unsigned long long)sc.seed, sc.noise_nominal_nT[0], truth_scale, scale, info.noise_nT_q8[0] / Q8,
+        info.noise_nT_q8[1] / Q8, info.noise_nT_q8[2] / Q8, out, worst, r->good_rejected, r->good,
+        info.mean_nis_q16 / Q16, (unsigned)info.mismatch, (unsigned)e.converged);
+    assert_true(fabs(scale / truth_scale - 1.0) < NOISE_SCALE_TOL);
+    assert_true(out <= 1);
+    assert_true((double)r->good_rejected < GOOD_REJECTED_MAX * (double)r->good);
+    assert_int_equal(info.mismatch, 0u);
+    assert_int_equal(e.converged, 1);
+    free(r);
+
+    /* without the learning the filter is overconfident and says so */
+    qc.noise_window = 0u;
+    r = run_scenario(&sc, &qc, &truth);
+    assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
+    print_message("the same with noise_window 0: scale %.3f, mean NIS %.2f, mismatch 0x%x, %u good samples rejected\n",
+                  info.noise_scale_q16 / Q16, info.mean_nis_q16 / Q16, (unsigned)info.mismatch, r->good_rejected);
+    assert_int_equal(info.noise_scale_q16, 65536u);
+    assert_true((info.mismatch & MAGCAL_Q31_MISFIT_NOISE) != 0u);
+    free(r);
+}
+
+/* pwm_lag1 (lag 1) with MAGCAL_Q31_LAG_AUTO: the lag found, the flag
+ * raised once, and then the estimate as with the right lag. */
+static void test_lag_auto(void **state)
+{
+    (void)state;
+    hs_scenario_t sc;
+    load("pwm_lag1", &sc);
+    assert_int_equal(sc.lag, 1);
+    magcal_q31_config_t qc;
+    config(&sc, &qc, (uint8_t)MAGCAL_Q31_LAG_AUTO);
+    hs_truth_t truth;
+    run_t *r = run_scenario(&sc, &qc, &truth);
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
+    magcal_q31_estimate_t e;
+    assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
+    double worst = 0.0;
+    const int out = beyond_3_sigma(r, &sc, &worst);
+    print_message("pwm_lag1 with MAGCAL_Q31_LAG_AUTO: lag %u chosen after %u switch(es), evidence %.1f, mismatch 0x%x,"
+                  " %d of 18 beyond 3 sigma (worst %.2f), converged %u\n",
+                  (unsigned)info.lag, (unsigned)info.lag_switches, info.lag_evidence_q16 / Q16, (unsigned)info.mismatch,
+                  out, worst, (unsigned)e.converged);
+    assert_int_equal(info.lag, 1u);
+    assert_int_equal(info.lag_switches, 1u);
+    assert_true((r->flags_or & MAGCAL_FLAG_LAG_SWITCHED) != 0u);
+    assert_int_equal(info.mismatch, 0u);
+    assert_int_equal(e.converged, 1);
+    assert_true(out <= 1);
     free(r);
 }
 
@@ -346,6 +475,20 @@ static void clean(const char *name)
     assert_int_equal(e.converged, 1);
     assert_true(info.fit_samples > 300u);
     assert_true(out <= 1);
+    assert_int_equal(info.lag, (uint8_t)sc.lag);
+    assert_int_equal(info.lag_switches, 0u);
+    free(r);
+
+    /* MAGCAL_Q31_LAG_AUTO keeps (or finds) the log's lag, without a misfit at the end */
+    config(&sc, &qc, (uint8_t)MAGCAL_Q31_LAG_AUTO);
+    r = run_scenario(&sc, &qc, &truth);
+    assert_int_equal(magcal_q31_get_adapt(&r->q, &info), MAGCAL_OK);
+    assert_int_equal(magcal_q31_get_estimate(&r->q, &e), MAGCAL_OK);
+    print_message("%s with MAGCAL_Q31_LAG_AUTO: lag %u after %u switch(es), mismatch 0x%x, converged %u\n", name,
+                  (unsigned)info.lag, (unsigned)info.lag_switches, (unsigned)info.mismatch, (unsigned)e.converged);
+    assert_int_equal(info.lag, (uint8_t)sc.lag);
+    assert_int_equal(info.mismatch, 0u);
+    assert_int_equal(e.converged, 1);
     free(r);
 }
 
@@ -505,6 +648,11 @@ static void test_settings_validated(void **state)
     assert_int_equal(c.fit_autocorr_q16, 32768u);
     assert_int_equal(c.fit_nis_q16, 3u << 16);
     assert_int_equal(c.fit_lag_llr_q16, 25u << 16);
+    assert_int_equal(c.noise_window, 300u);
+    assert_int_equal(c.noise_scale_min_q16, 32768u);
+    assert_int_equal(c.noise_scale_max_q16, 10u << 16);
+    assert_int_equal(c.drift_window, 1800u);
+    assert_int_equal(c.drift_rw_max, 100u);
     struct {
         uint32_t *field;
         uint32_t value;
@@ -530,6 +678,20 @@ static void test_settings_validated(void **state)
         {&c.fit_nis_q16, 0u, MAGCAL_OK},
         {&c.fit_lag_llr_q16, 65535u, MAGCAL_ERR_CFG_ADAPT_FIT},
         {&c.fit_lag_llr_q16, (10000u << 16) + 1u, MAGCAL_ERR_CFG_ADAPT_FIT},
+        {&c.noise_window, 100001u, MAGCAL_ERR_CFG_ADAPT_NOISE},
+        {&c.noise_window, 0u, MAGCAL_OK},
+        {&c.noise_scale_min_q16, 0u, MAGCAL_ERR_CFG_ADAPT_NOISE},
+        {&c.noise_scale_min_q16, 65537u, MAGCAL_ERR_CFG_ADAPT_NOISE},
+        {&c.noise_scale_min_q16, 65536u, MAGCAL_OK},
+        {&c.noise_scale_max_q16, 65535u, MAGCAL_ERR_CFG_ADAPT_NOISE},
+        {&c.noise_scale_max_q16, (100u << 16) + 1u, MAGCAL_ERR_CFG_ADAPT_NOISE},
+        {&c.noise_scale_max_q16, 65536u, MAGCAL_OK},
+        {&c.drift_window, 15u, MAGCAL_ERR_CFG_ADAPT_DRIFT},
+        {&c.drift_window, 65537u, MAGCAL_ERR_CFG_ADAPT_DRIFT},
+        {&c.drift_window, 0u, MAGCAL_OK},
+        {&c.drift_rw_max, 0u, MAGCAL_ERR_CFG_ADAPT_DRIFT},
+        {&c.drift_rw_max, 10001u, MAGCAL_ERR_CFG_ADAPT_DRIFT},
+        {&c.drift_rw_max, 1u, MAGCAL_OK},
     };
     for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); ++i) {
         const uint32_t keep = *cases[i].field;
@@ -544,15 +706,24 @@ static void test_settings_validated(void **state)
     assert_int_equal(magcal_q31_get_adapt(&g_filt, &info), MAGCAL_OK);
     assert_int_equal(info.jumps, 0u);
     assert_int_equal(info.mismatch, 0u);
+    assert_int_equal(info.noise_scale_q16, 65536u);
+    assert_int_equal(info.bias_rw_unT_sqrt_s, c.bias_rw_unT_sqrt_s);
+    assert_int_equal(info.lag, 0u);
+    /* the lag: 0, 1 or MAGCAL_Q31_LAG_AUTO */
+    c.duty_lag = (uint8_t)MAGCAL_Q31_LAG_AUTO;
+    assert_int_equal(magcal_q31_init(&g_filt, &c), MAGCAL_OK);
+    c.duty_lag = 3u;
+    assert_int_equal(magcal_q31_init(&g_filt, &c), MAGCAL_ERR_CFG_LAG);
 }
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_settings_validated),     cmocka_unit_test(test_near_zero_rejected),
-        cmocka_unit_test(test_stuck_rejected),         cmocka_unit_test(test_bias_jumps_followed),
-        cmocka_unit_test(test_spikes_rejected),        cmocka_unit_test(test_wrong_lag_is_a_misfit),
-        cmocka_unit_test(test_fast_drift_is_a_misfit), cmocka_unit_test(test_clean_logs_raise_nothing),
+        cmocka_unit_test(test_settings_validated), cmocka_unit_test(test_near_zero_rejected),
+        cmocka_unit_test(test_stuck_rejected),     cmocka_unit_test(test_bias_jumps_followed),
+        cmocka_unit_test(test_spikes_rejected),    cmocka_unit_test(test_wrong_lag_is_a_misfit),
+        cmocka_unit_test(test_fast_drift_adapted), cmocka_unit_test(test_clean_logs_raise_nothing),
+        cmocka_unit_test(test_noise_learnt),       cmocka_unit_test(test_lag_auto),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

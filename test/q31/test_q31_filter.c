@@ -60,7 +60,7 @@ static void test_config_defaults_and_null(void **state)
 
 typedef void (*cfg_edit_t)(magcal_q31_config_t *c);
 static void e_model(magcal_q31_config_t *c) { c->model = (magcal_model_t)11; }
-static void e_lag(magcal_q31_config_t *c) { c->duty_lag = 2u; }
+static void e_lag(magcal_q31_config_t *c) { c->duty_lag = MAGCAL_Q31_LAG_AUTO + 1u; }
 static void e_norm(magcal_q31_config_t *c) { c->field_norm_nT = 999u; }
 static void e_noise(magcal_q31_config_t *c) { c->sensor_noise_nT[1] = 0u; }
 static void e_noise_big(magcal_q31_config_t *c) { c->sensor_noise_nT[2] = 10001u; }
@@ -377,8 +377,10 @@ static void test_divergence_and_reset(void **state)
     magcal_q31_config_t c;
     default_cfg(&c, MAGCAL_MODEL_9);
     /* the run of outliers would also be a bias jump for the jump test,
-     * which opens the bias covariance: this test is about the inflation */
+     * which opens the bias covariance, and would raise the learnt noise
+     * scale, which scales it: this test is about the inflation */
     c.jump_window = 0u;
+    c.noise_window = 0u;
     assert_int_equal(magcal_q31_init(&g_filt, &c), MAGCAL_OK);
     synth_sample_t in;
     magcal_q31_sample_t s;

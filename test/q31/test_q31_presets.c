@@ -179,15 +179,16 @@ static void run_preset(const char *name)
     fc.duty_lag = (uint8_t)sc.lag;
     qc.duty_lag = (uint8_t)sc.lag;
     /* Like against like: the arithmetic of the estimator is compared, so
-     * both run without the self-checks that change the estimate (the
-     * fixed-point filter has no noise or drift adaptation; its own checks
-     * are tested in test_q31_adapt.c). */
+     * both run without the self-checks and the adaptation that change the
+     * estimate (tested in test_q31_adapt.c). */
     fc.jump_window = 0u;
     fc.spike_threshold = 0;
     fc.noise_window = 0u;
     fc.drift_window = 0u;
     qc.jump_window = 0u;
     qc.spike_threshold_q16 = 0u;
+    qc.noise_window = 0u;
+    qc.drift_window = 0u;
     for (int i = 0; i < 3; ++i) {
         fc.sensor_noise_nT[i] = (magcal_real_t)sc.noise_nT[i];
         qc.sensor_noise_nT[i] = (uint32_t)lround(sc.noise_nT[i]);
