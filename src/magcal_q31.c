@@ -160,15 +160,15 @@ static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {2147483647, 1859
 #define HAVE_BIAS_PREV 0x4u
 /* Drift test: the jump test's statistic over drift_window innovations,
  * its sums kept as means in Q24. The bias random walk grows by
- * 1/DRIFT_GROW_SAMPLES per innovation above DRIFT_UP_T and decays ten
+ * 1/600 per innovation above DRIFT_UP_T and decays ten
  * times slower below DRIFT_DOWN_T (the float filter's rule); at its limit,
  * above DRIFT_MISFIT_T (chi-square, 3 dof: clean logs stay near 3), the
  * drift is a misfit. */
 #define DRIFT_UP_T 10
 #define DRIFT_DOWN_T 3
 #define DRIFT_MISFIT_T 25
-#define DRIFT_GROW_SAMPLES 600
-#define DRIFT_DECAY_SAMPLES 6000
+#define DRIFT_GROW_Q31 3579139 /* 1/600, Q31 */
+#define DRIFT_DECAY_Q31 357914 /* 1/6000, Q31 */
 /* The reported drift rate is averaged over this many drift windows. */
 #define DRIFT_RATE_WINDOWS 2u
 #define US_PER_H 3600000000LL
@@ -602,6 +602,12 @@ static int derive(magcal_q31_filter_t *f)
     f->k.drift_inv_w_q31 = (c->drift_window == 0u) ? 0 : (int32_t)(((uint64_t)1 << Q31_SHIFT) / c->drift_window);
     f->k.drift_rate_den_s = DRIFT_RATE_WINDOWS * c->drift_window;
     f->k.bias_q_max_q24 = ((int64_t)c->drift_rw_max * c->drift_rw_max) << NU_Q;
+    if (c->noise_window != 0u) {
+        magcal_q31_recip_t rw;
+        (void)magcal_q31_recip(c->noise_window, &rw);
+        f->k.noise_inv_w_m = rw.m;
+        f->k.noise_inv_w_e = rw.e;
+    }
     return bad ? -1 : 0;
 }
 
@@ -1115,13 +1121,14 @@ static uint32_t noise_f2_q16(const magcal_q31_filter_t *f)
 
 /* One computed innovation, as the self-checks see it. */
 typedef struct {
-    int32_t e_q30[3];    /* unit direction of the corrected field */
-    int32_t nut_q24;     /* nu / sigma_z */
-    int32_t sz_q28;      /* sigma_z */
-    int64_t pzz_q48;     /* sigma_z^2 */
-    int64_t hph_q48;     /* the part of it from the state's uncertainty */
-    int64_t r_q48;       /* the part from the measurement noise (R times f^2) */
-    int32_t nut_alt_q24; /* nu / sigma_z with the other lag's duty (if have_alt) */
+    int32_t e_q30[3];       /* unit direction of the corrected field */
+    int32_t nut_q24;        /* nu / sigma_z */
+    int32_t sz_q28;         /* sigma_z */
+    int64_t pzz_q48;        /* sigma_z^2 */
+    int64_t hph_q48;        /* the part of it from the state's uncertainty */
+    int64_t r_q48;          /* the part from the measurement noise (R times f^2) */
+    int32_t nut_alt_q24;    /* nu / sigma_z with the other lag's duty (if have_alt) */
+    magcal_q31_recip_t rsz; /* 1 / sigma_z */
     int have_alt;
     int valid;
 } innov_t;
@@ -1224,6 +1231,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     r->nis_q16 = (nis_q48 >> 32) > UINT32_MAX ? UINT32_MAX : (uint32_t)(nis_q48 >> 32);
     ai->nut_q24 = nut;
     ai->sz_q28 = sz;
+    ai->rsz = rsz;
     ai->pzz_q48 = pzz;
     ai->valid = 1;
     if (u_alt != NULL) {
@@ -1589,9 +1597,9 @@ static void adapt_bias_rw(magcal_q31_filter_t *f, int level)
     struct magcal_q31_adapt *a = &f->ad;
     int64_t q = a->bias_q_scale_q24;
     if (level >= DRIFT_HIGH) {
-        q += q / DRIFT_GROW_SAMPLES;
+        q += magcal_q31_mul64(q, DRIFT_GROW_Q31, Q31_SHIFT);
     } else if (level == DRIFT_LOW && q > (int64_t)Q24_ONE) {
-        q -= q / DRIFT_DECAY_SAMPLES;
+        q -= magcal_q31_mul64(q, DRIFT_DECAY_Q31, Q31_SHIFT);
     } else {
         /* between the two, or at the floor: keep it */
     }
@@ -1601,7 +1609,7 @@ static void adapt_bias_rw(magcal_q31_filter_t *f, int level)
 /* Running rate of the bias estimate (the float filter's track_drift_rate),
  * averaged over T = two drift windows: r += dt / (dt + T) ((b - b_prev) /
  * dt - r), written r += (b - b_prev) / (dt + T) - r dt / (dt + T), per
- * hour (Q28). dt + T < 2^41 us: both ratios in one division each. */
+ * hour (Q28). dt + T < 2^41 us: both ratios from one reciprocal. */
 static void track_drift_rate(magcal_q31_filter_t *f, int64_t dt_us)
 {
     struct magcal_q31_adapt *a = &f->ad;
@@ -1609,8 +1617,12 @@ static void track_drift_rate(magcal_q31_filter_t *f, int64_t dt_us)
     if ((a->flags & HAVE_BIAS_PREV) != 0u && f->cfg.drift_window != 0u && dt_us > 0) {
         const int64_t den = dt_us + (int64_t)f->k.drift_rate_den_s * US_PER_S;
         const int sh = magcal_q31_bitlen((uint32_t)(den >> Q31_SHIFT));
-        const int64_t alpha_q31 = ((dt_us >> sh) << Q31_SHIFT) / (den >> sh); /* dt / (dt + T) */
-        const int64_t g_q16 = (US_PER_H << 16) / den;                         /* 1 h / (dt + T) */
+        magcal_q31_recip_t rd; /* 1 / (den / 2^sh) */
+        if (magcal_q31_recip((uint32_t)(den >> sh), &rd) != 0) {
+            return;
+        }
+        const int64_t alpha_q31 = magcal_q31_div((int32_t)(dt_us >> sh), &rd, Q31_SHIFT); /* dt / (dt + T) */
+        const int64_t g_q16 = magcal_q31_div64(US_PER_H, &rd, 16 - sh);                   /* 1 h / (dt + T) */
         for (int i = 0; i < N_BIAS; ++i) {
             const int64_t db = clamp64((int64_t)b[i] - a->bias_prev_q28[i], DEV_CLAMP_Q28);
             const int64_t r = a->drift_rate_q28[i];
@@ -1669,19 +1681,19 @@ static void adapt_noise(magcal_q31_filter_t *f, const innov_t *in)
     if (a->noise_n < UINT32_MAX) {
         a->noise_n++;
     }
-    /* R / Pzz in Q16: Pzz (Q48, below 2^54) brought below 2^31 first */
-    const int sh = magcal_q31_bitlen((uint32_t)(in->pzz_q48 >> Q31_SHIFT));
-    magcal_q31_recip_t rp;
-    if (magcal_q31_recip((uint32_t)(in->pzz_q48 >> sh), &rp) != 0) {
-        return;
-    }
-    const int64_t weight_q16 = magcal_q31_div64(in->r_q48 >> sh, &rp, 16);
+    /* R / Pzz = (R / sigma_z) / sigma_z: Q48 -> Q28 -> Q16 (R / sigma_z <= sigma_z < 8) */
+    const int64_t weight_q16 = magcal_q31_div(magcal_q31_div64(in->r_q48, &in->rsz, 8), &in->rsz, 16);
     const int32_t xc = clip32(in->nut_q24, NOISE_CLIP_Q24);
     const int64_t x = (xc < 0) ? -(int64_t)xc : (int64_t)xc;
     const int64_t dev = magcal_q31_rshift64(x * NOISE_INV_MEAN_Q30, Q30_SHIFT) - Q24_ONE; /* |.| < 2^26, Q24 */
     const int64_t fo = a->noise_scale_q24;
     const int64_t stp = magcal_q31_rshift64(dev * weight_q16, 16);
-    int64_t fn = fo + magcal_q31_rshift64(fo * stp, NU_Q) / (int64_t)w;
+    /* / w: by the reciprocal of noise_window once the window is full */
+    magcal_q31_recip_t rw = {f->k.noise_inv_w_m, f->k.noise_inv_w_e};
+    if (w != win && magcal_q31_recip(w, &rw) != 0) {
+        return;
+    }
+    int64_t fn = fo + magcal_q31_div64(magcal_q31_rshift64(fo * stp, NU_Q), &rw, 0);
     const int64_t lo = (int64_t)f->cfg.noise_scale_min_q16 << 8, hi = (int64_t)f->cfg.noise_scale_max_q16 << 8;
     fn = (fn > hi) ? hi : ((fn < lo) ? lo : fn);
     a->noise_scale_q24 = (int32_t)fn;
@@ -2297,9 +2309,80 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
  * Persistence (the framing is src/magcal_persist.c, as for the float filter)
  * ------------------------------------------------------------------------ */
 
+/* The adaptation block at the start of the payload (7 u32): its version,
+ * the noise scale f and the f the factor was made for (Q24), the
+ * innovations the scale has seen, the duty lag in use, the bias
+ * random-walk factor (Q24, low and high words). A buffer without it (the
+ * payload before this block existed) still restores; the adaptation then
+ * starts again as configured. */
+#define SAVE_ADAPT_VERSION 1u
+#define SAVE_ADAPT_WORDS 7u
+#define SAVE_ADAPT_BYTES (SAVE_ADAPT_WORDS * 4u)
+#define LIM_SAVED_SCALE_Q24 ((uint32_t)LIM_NOISE_SCALE_MAX_Q16 << 8)
+#define LIM_SAVED_Q_Q24 (((uint64_t)LIM_DRIFT_RW_MAX * LIM_DRIFT_RW_MAX) << NU_Q)
+/* The header's payload size (src/magcal_persist.h: the header's last u32). */
+#define SAVE_PAYLOAD_SIZE_AT (MAGCAL_PERSIST_HEADER_BYTES - 4u)
+
 static uint32_t payload_bytes(uint32_t n)
 {
+    return SAVE_ADAPT_BYTES + magcal_persist_estimate_bytes(n, (uint32_t)sizeof(int32_t));
+}
+
+/* The payload without the adaptation block. */
+static uint32_t payload_bytes_plain(uint32_t n)
+{
     return magcal_persist_estimate_bytes(n, (uint32_t)sizeof(int32_t));
+}
+
+static void put_adapt(uint8_t *p, const struct magcal_q31_adapt *a)
+{
+    const uint64_t q = (uint64_t)a->bias_q_scale_q24;
+    const uint32_t w[SAVE_ADAPT_WORDS] = {
+        SAVE_ADAPT_VERSION,          (uint32_t)a->noise_scale_q24, (uint32_t)a->noise_scale_p_q24, a->noise_n, a->lag,
+        (uint32_t)(q & 0xFFFFFFFFu), (uint32_t)(q >> 32)};
+    for (uint32_t i = 0; i < SAVE_ADAPT_WORDS; ++i) {
+        magcal_persist_put_u32(p + 4u * i, w[i]);
+    }
+}
+
+/* What a saved adaptation block holds, checked. */
+typedef struct {
+    int32_t f_q24, fp_q24;
+    uint32_t noise_n, lag;
+    int64_t q_q24;
+} saved_adapt_t;
+
+/* MAGCAL_OK, MAGCAL_ERR_PERSIST_VERSION (another block version) or
+ * MAGCAL_ERR_PERSIST_VALUE (a value no filter writes); the scales are then
+ * held within this filter's limits. */
+static magcal_status_t get_adapt(const magcal_q31_filter_t *f, const uint8_t *p, saved_adapt_t *out)
+{
+    uint32_t w[SAVE_ADAPT_WORDS];
+    for (uint32_t i = 0; i < SAVE_ADAPT_WORDS; ++i) {
+        w[i] = magcal_persist_get_u32(p + 4u * i);
+    }
+    if (w[0] != SAVE_ADAPT_VERSION) {
+        return MAGCAL_ERR_PERSIST_VERSION;
+    }
+    const uint64_t q = ((uint64_t)w[6] << 32) | w[5];
+    if (w[1] == 0u || w[1] > LIM_SAVED_SCALE_Q24 || w[2] == 0u || w[2] > LIM_SAVED_SCALE_Q24 || w[4] > 1u ||
+        (f->cfg.duty_lag != MAGCAL_Q31_LAG_AUTO && w[4] != (uint32_t)f->cfg.duty_lag) || q < (uint64_t)Q24_ONE ||
+        q > LIM_SAVED_Q_Q24) {
+        return MAGCAL_ERR_PERSIST_VALUE;
+    }
+    const int32_t lo = (int32_t)(f->cfg.noise_scale_min_q16 << 8), hi = (int32_t)(f->cfg.noise_scale_max_q16 << 8);
+    const int32_t fs = (int32_t)w[1];
+    out->lag = w[4];
+    /* a filter that does not learn the noise or the drift keeps 1 */
+    if (f->cfg.noise_window != 0u) {
+        out->f_q24 = (fs > hi) ? hi : ((fs < lo) ? lo : fs);
+        out->fp_q24 = (int32_t)w[2];
+        out->noise_n = w[3];
+    }
+    if (f->cfg.drift_window != 0u) {
+        out->q_q24 = ((int64_t)q > f->k.bias_q_max_q24) ? f->k.bias_q_max_q24 : (int64_t)q;
+    }
+    return MAGCAL_OK;
 }
 
 /* What the saved numbers mean: the state is divided by field_norm_nT, K is
@@ -2345,7 +2428,9 @@ magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, u
     }
     magcal_persist_meaning_t meaning;
     meaning_of(filt, &meaning);
-    p = magcal_persist_put_estimate(p, filt->x_q28, filt->L_q31, n, (uint32_t)sizeof(int32_t), &meaning);
+    put_adapt(p, &filt->ad);
+    p = magcal_persist_put_estimate(p + SAVE_ADAPT_BYTES, filt->x_q28, filt->L_q31, n, (uint32_t)sizeof(int32_t),
+                                    &meaning);
     magcal_persist_put_u32(p, filt->track.counters.used);
     magcal_persist_end(buf, payload);
     if (written != NULL) {
@@ -2377,10 +2462,21 @@ magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf
     const uint8_t *p = NULL;
     magcal_persist_meaning_t meaning;
     meaning_of(filt, &meaning);
-    const magcal_status_t st =
-        magcal_persist_open(buf, len, (uint8_t)n, (uint8_t)MAGCAL_PERSIST_SCALAR_Q31, &meaning, payload_bytes(n), &p);
+    /* the payload with the adaptation block, or without it (an older save) */
+    const int plain = len >= MAGCAL_PERSIST_HEADER_BYTES &&
+                      magcal_persist_get_u32(buf + SAVE_PAYLOAD_SIZE_AT) == payload_bytes_plain(n);
+    magcal_status_t st = magcal_persist_open(buf, len, (uint8_t)n, (uint8_t)MAGCAL_PERSIST_SCALAR_Q31, &meaning,
+                                             plain ? payload_bytes_plain(n) : payload_bytes(n), &p);
     if (st != MAGCAL_OK) {
         return st;
+    }
+    saved_adapt_t sa = {Q24_ONE, Q24_ONE, 0u, (filt->cfg.duty_lag == 1u) ? 1u : 0u, (int64_t)Q24_ONE};
+    if (!plain) {
+        st = get_adapt(filt, p, &sa);
+        if (st != MAGCAL_OK) {
+            return st;
+        }
+        p += SAVE_ADAPT_BYTES;
     }
     /* Into the workspace first (the candidate state and the rows of L are
      * checked before anything of the filter changes). */
@@ -2411,6 +2507,11 @@ magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf
     filt->track.reject_run = 0u;
     filt->pn_acc_us = 0;
     filt->track.converged = (uint8_t)is_converged(filt);
+    filt->ad.noise_scale_q24 = sa.f_q24;
+    filt->ad.noise_scale_p_q24 = sa.fp_q24;
+    filt->ad.noise_n = sa.noise_n;
+    filt->ad.lag = sa.lag;
+    filt->ad.bias_q_scale_q24 = sa.q_q24;
     reading_restart(filt);
     take_checkpoint(filt);
     seal_state(filt);

@@ -250,6 +250,8 @@ typedef struct magcal_q31_filter {
         int32_t drift_inv_w_q31;   /* 1 / drift_window */
         uint32_t drift_rate_den_s; /* averaging time of the reported drift rate: two drift windows (s) */
         int64_t bias_q_max_q24;    /* drift_rw_max^2, Q24 */
+        uint32_t noise_inv_w_m;    /* 1 / noise_window as mantissa and shift (src/magcal_q31_math.h) */
+        int32_t noise_inv_w_e;
     } k;
     int32_t x_q28[MAGCAL_Q31_MAX_STATES];                         /* normalised state, Q28 */
     int32_t L_q31[MAGCAL_Q31_MAX_STATES * MAGCAL_Q31_MAX_STATES]; /* scaled Cholesky factor, lower, row-major */
@@ -422,10 +424,15 @@ magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magca
  * Bytes magcal_q31_save writes for this filter's model: the buffer format of
  * magcal_save_size (16-byte header, payload, CRC-32) with scalar code 0x31
  * (a float filter refuses it, MAGCAL_ERR_PERSIST_FORMAT) and the payload
- * {x_q28[n], the lower triangle of the scaled Cholesky factor row by row
- * (int32, n (n + 1) / 2), the meaning block (field_norm_nT in 1e-3 nT,
- * duty_lag, a hash of model, lag, field_norm_nT and the three initial
- * sigmas, which scale the factor), u32 used-sample count}.
+ * {the adaptation block (7 u32: block version 1, the learnt noise scale
+ * and the one the factor was made for (Q24), the innovations the scale has
+ * seen, the duty lag in use, the bias random-walk factor (Q24, low and
+ * high word)), x_q28[n], the lower triangle of the scaled Cholesky factor
+ * row by row (int32, n (n + 1) / 2), the meaning block (field_norm_nT in
+ * 1e-3 nT, duty_lag, a hash of model, lag, field_norm_nT and the three
+ * initial sigmas, which scale the factor), u32 used-sample count}. The
+ * payload without the adaptation block (saved before it existed) is still
+ * read by magcal_q31_restore.
  * @return the size, or 0 if filt is NULL or not initialised.
  */
 uint32_t magcal_q31_save_size(const magcal_q31_filter_t *filt);
@@ -439,14 +446,21 @@ magcal_status_t magcal_q31_save(const magcal_q31_filter_t *filt, uint8_t *buf, u
 
 /**
  * Restore an estimate saved by magcal_q31_save into an initialised filter of
- * the same model. Time history is not restored: the next sample starts the
+ * the same model, with what the adaptation learnt: the noise scale (held
+ * within this filter's noise_scale_min/max; 1 if its noise_window is 0),
+ * the bias random-walk factor (within drift_rw_max^2; 1 if drift_window is
+ * 0) and the duty lag in use. A buffer without the adaptation block (saved
+ * before it existed) restores the estimate and the adaptation starts again
+ * as configured. Time history is not restored: the next sample starts the
  * clock.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a
  *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged):
  *         _TRUNCATED, _FORMAT (also a float filter's buffer), _VERSION,
  *         _MODEL, _CRC, _CONFIG (saved by a filter with another
  *         field_norm_nT, duty_lag or initial sigma), _VALUE (implausible
- *         state or a factor whose diagonal is not positive).
+ *         state, a factor whose diagonal is not positive, or an adaptation
+ *         block value no filter writes), _VERSION also for an adaptation
+ *         block of another version.
  */
 magcal_status_t magcal_q31_restore(magcal_q31_filter_t *filt, const uint8_t *buf, uint32_t len);
 

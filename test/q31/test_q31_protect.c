@@ -29,6 +29,8 @@
 #define NOISE_FLOOR_NT 100.0
 #define BUF_MAX 4096
 #define HEADER 16u
+#define ADAPT_BLOCK 28u /* the adaptation block at the start of the payload (magcal_q31_save_size) */
+#define X_AT (HEADER + ADAPT_BLOCK)
 #define Q8 256.0
 #define LSB_NT 0.5
 #define LSB_Q16 32768u
@@ -339,8 +341,8 @@ static void test_save_restore_round_trip(void **state)
 {
     (void)state;
     const uint32_t size = magcal_q31_save_size(&base);
-    /* header, x, factor, meaning block (12), used count, CRC */
-    assert_int_equal(size, HEADER + (18u + 18u * 19u / 2u) * 4u + 12u + 4u + 4u);
+    /* header, adaptation block, x, factor, meaning block (12), used count, CRC */
+    assert_int_equal(size, HEADER + ADAPT_BLOCK + (18u + 18u * 19u / 2u) * 4u + 12u + 4u + 4u);
     uint32_t written = 1u;
     assert_int_equal(magcal_q31_save(&base, buf, size - 1u, &written), MAGCAL_ERR_PERSIST_SPACE);
     assert_int_equal(written, 0u);
@@ -358,6 +360,17 @@ static void test_save_restore_round_trip(void **state)
     assert_int_equal(ca.used, cb.used);
     assert_int_equal(memcmp(faulty.x_q28, base.x_q28, sizeof(base.x_q28)), 0);
     assert_int_equal(memcmp(faulty.L_q31, base.L_q31, sizeof(base.L_q31)), 0);
+    /* what the adaptation learnt comes back with it */
+    magcal_q31_adapt_info_t ia, ib;
+    assert_int_equal(magcal_q31_get_adapt(&base, &ia), MAGCAL_OK);
+    assert_int_equal(magcal_q31_get_adapt(&faulty, &ib), MAGCAL_OK);
+    print_message("saved adaptation: noise scale %.4f, bias random walk %u, lag %u\n", ia.noise_scale_q16 / 65536.0,
+                  (unsigned)ia.bias_rw_unT_sqrt_s, (unsigned)ia.lag);
+    assert_true(ia.noise_scale_q16 != 65536u);
+    assert_int_equal(ib.noise_scale_q16, ia.noise_scale_q16);
+    assert_int_equal(ib.bias_rw_unT_sqrt_s, ia.bias_rw_unT_sqrt_s);
+    assert_int_equal(ib.lag, ia.lag);
+    assert_int_equal(faulty.ad.noise_scale_p_q24, base.ad.noise_scale_p_q24);
     /* the restored filter passes its own check and goes on tracking */
     uint8_t rec = 1u;
     assert_int_equal(magcal_q31_check(&faulty, &rec), MAGCAL_OK);
@@ -440,14 +453,14 @@ static void test_restore_refused(void **state)
     /* intact CRC, implausible state: a bias beyond max_bias_nT */
     memcpy(forged, buf, size);
     const int32_t big = INT32_MAX / 2; /* 4 field norms */
-    memcpy(forged + HEADER, &big, sizeof(big));
+    memcpy(forged + X_AT, &big, sizeof(big));
     fix_crc(forged, size);
     assert_int_equal(magcal_q31_restore(&faulty, forged, size), MAGCAL_ERR_PERSIST_VALUE);
     assert_unchanged(&faulty);
     /* intact CRC, a factor with a non-positive diagonal entry (row 5) */
     memcpy(forged, buf, size);
     const int32_t zero = 0;
-    memcpy(forged + HEADER + (18u + 5u * 6u / 2u + 5u) * 4u, &zero, sizeof(zero));
+    memcpy(forged + X_AT + (18u + 5u * 6u / 2u + 5u) * 4u, &zero, sizeof(zero));
     fix_crc(forged, size);
     assert_int_equal(magcal_q31_restore(&faulty, forged, size), MAGCAL_ERR_PERSIST_VALUE);
     assert_unchanged(&faulty);
@@ -458,6 +471,47 @@ static void test_restore_refused(void **state)
     assert_int_equal(magcal_q31_save_size(&clean), 0u);
     /* and the original is still accepted */
     assert_int_equal(magcal_q31_restore(&faulty, buf, size), MAGCAL_OK);
+}
+
+/* A buffer of the payload before the adaptation block (header, x, factor,
+ * meaning, used count, CRC) still restores, the adaptation starting again;
+ * an adaptation block of another version or with a value no filter writes
+ * is refused. */
+static void test_restore_older_payload(void **state)
+{
+    (void)state;
+    uint32_t size = 0u;
+    assert_int_equal(magcal_q31_save(&base, buf, BUF_MAX, &size), MAGCAL_OK);
+    const uint32_t old_size = size - ADAPT_BLOCK;
+    memcpy(forged, buf, HEADER);
+    memcpy(forged + HEADER, buf + X_AT, size - X_AT - 4u);
+    const uint32_t payload = old_size - HEADER - 4u;
+    memcpy(forged + HEADER - 4u, &payload, sizeof(payload));
+    fix_crc(forged, old_size);
+    fresh_target(&faulty);
+    assert_int_equal(magcal_q31_restore(&faulty, forged, old_size), MAGCAL_OK);
+    assert_int_equal(memcmp(faulty.x_q28, base.x_q28, sizeof(base.x_q28)), 0);
+    assert_int_equal(memcmp(faulty.L_q31, base.L_q31, sizeof(base.L_q31)), 0);
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&faulty, &info), MAGCAL_OK);
+    assert_int_equal(info.noise_scale_q16, 65536u);
+    assert_int_equal(info.bias_rw_unT_sqrt_s, g_cfg.bias_rw_unT_sqrt_s);
+    /* every truncation of the older buffer */
+    for (uint32_t len = 0u; len < old_size; ++len) {
+        assert_int_equal(magcal_q31_restore(&faulty, forged, len), MAGCAL_ERR_PERSIST_TRUNCATED);
+    }
+    /* another block version, a lag of 2, a zero noise scale (CRC intact) */
+    const uint32_t words[3] = {0u, 4u, 1u};
+    const uint32_t values[3] = {2u, 2u, 0u};
+    const magcal_status_t want[3] = {MAGCAL_ERR_PERSIST_VERSION, MAGCAL_ERR_PERSIST_VALUE, MAGCAL_ERR_PERSIST_VALUE};
+    for (int i = 0; i < 3; ++i) {
+        memcpy(forged, buf, size);
+        memcpy(forged + HEADER + 4u * words[i], &values[i], sizeof(values[i]));
+        fix_crc(forged, size);
+        fresh_target(&faulty);
+        assert_int_equal(magcal_q31_restore(&faulty, forged, size), want[i]);
+        assert_unchanged(&faulty);
+    }
 }
 
 /* Findings Q1 and Q2 of docs/reliability.md. Q1: a count far beyond the
@@ -492,6 +546,7 @@ int main(void)
         cmocka_unit_test(test_check_and_recover_config),
         cmocka_unit_test(test_save_restore_round_trip),
         cmocka_unit_test(test_restore_refused),
+        cmocka_unit_test(test_restore_older_payload),
         cmocka_unit_test(test_fault_findings),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
