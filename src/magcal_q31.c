@@ -1615,14 +1615,20 @@ static void track_drift_rate(magcal_q31_filter_t *f, int64_t dt_us)
     struct magcal_q31_adapt *a = &f->ad;
     const int32_t *b = &f->x_q28[IDX_B];
     if ((a->flags & HAVE_BIAS_PREV) != 0u && f->cfg.drift_window != 0u && dt_us > 0) {
-        const int64_t den = dt_us + (int64_t)f->k.drift_rate_den_s * US_PER_S;
-        const int sh = magcal_q31_bitlen((uint32_t)(den >> Q31_SHIFT));
-        magcal_q31_recip_t rd; /* 1 / (den / 2^sh) */
-        if (magcal_q31_recip((uint32_t)(den >> sh), &rd) != 0) {
-            return;
+        if (dt_us != a->rate_dt_us) {
+            /* the two ratios of this spacing (kept: the spacing rarely changes) */
+            const int64_t den = dt_us + (int64_t)f->k.drift_rate_den_s * US_PER_S;
+            const int sh = magcal_q31_bitlen((uint32_t)(den >> Q31_SHIFT));
+            magcal_q31_recip_t rd; /* 1 / (den / 2^sh) */
+            if (magcal_q31_recip((uint32_t)(den >> sh), &rd) != 0) {
+                return;
+            }
+            a->rate_alpha_q31 = magcal_q31_div((int32_t)(dt_us >> sh), &rd, Q31_SHIFT); /* dt / (dt + T) */
+            a->rate_g_q16 = magcal_q31_div64(US_PER_H, &rd, 16 - sh);                   /* 1 h / (dt + T) */
+            a->rate_dt_us = dt_us;
         }
-        const int64_t alpha_q31 = magcal_q31_div((int32_t)(dt_us >> sh), &rd, Q31_SHIFT); /* dt / (dt + T) */
-        const int64_t g_q16 = magcal_q31_div64(US_PER_H, &rd, 16 - sh);                   /* 1 h / (dt + T) */
+        const int64_t alpha_q31 = a->rate_alpha_q31;
+        const int64_t g_q16 = a->rate_g_q16;
         for (int i = 0; i < N_BIAS; ++i) {
             const int64_t db = clamp64((int64_t)b[i] - a->bias_prev_q28[i], DEV_CLAMP_Q28);
             const int64_t r = a->drift_rate_q28[i];

@@ -272,6 +272,7 @@ typedef struct magcal_q31_filter {
         int64_t fit_w_q24;        /* running sum of the weights */
         int64_t lag_llr_q24;      /* running log-likelihood ratio, the other duty lag against this one */
         int64_t bias_q_scale_q24; /* factor on the bias random-walk variance, Q24 [1, drift_rw_max^2] */
+        int64_t rate_dt_us;       /* the spacing the two drift-rate ratios below are for */
         int32_t hist_q28[3][3];   /* raw readings (normalised), newest first */
         int32_t hist_u_q15[3][3]; /* the duties that acted on them */
         int32_t spike_dev_q28[3]; /* deviation of the last rejected reading */
@@ -286,6 +287,8 @@ typedef struct magcal_q31_filter {
         int32_t noise_scale_p_q24; /* the f the covariance was last scaled for */
         int32_t drift_rate_q28[3]; /* running rate of the bias estimate, normalised per hour, Q28 */
         int32_t bias_prev_q28[3];  /* the bias estimate after the previous innovation */
+        int32_t rate_alpha_q31;    /* dt / (dt + T) of the drift rate, Q31 */
+        int32_t rate_g_q16;        /* 1 h / (dt + T), Q16 */
         uint32_t noise_n;          /* innovations the noise scale has seen (saturates) */
         uint32_t lag;              /* duty lag in use (0 or 1) */
         uint32_t lag_switches;     /* times MAGCAL_Q31_LAG_AUTO changed it */
