@@ -2323,7 +2323,7 @@ magcal_status_t magcal_q31_apply(const magcal_q31_filter_t *filt, const int32_t 
  * starts again as configured. */
 #define SAVE_ADAPT_VERSION 1u
 #define SAVE_ADAPT_WORDS 7u
-#define SAVE_ADAPT_BYTES (SAVE_ADAPT_WORDS * 4u)
+#define SAVE_ADAPT_BYTES 28u /* SAVE_ADAPT_WORDS u32 */
 #define LIM_SAVED_SCALE_Q24 ((uint32_t)LIM_NOISE_SCALE_MAX_Q16 << 8)
 #define LIM_SAVED_Q_Q24 (((uint64_t)LIM_DRIFT_RW_MAX * LIM_DRIFT_RW_MAX) << NU_Q)
 /* The header's payload size (src/magcal_persist.h: the header's last u32). */
@@ -2347,7 +2347,7 @@ static void put_adapt(uint8_t *p, const struct magcal_q31_adapt *a)
         SAVE_ADAPT_VERSION,          (uint32_t)a->noise_scale_q24, (uint32_t)a->noise_scale_p_q24, a->noise_n, a->lag,
         (uint32_t)(q & 0xFFFFFFFFu), (uint32_t)(q >> 32)};
     for (uint32_t i = 0; i < SAVE_ADAPT_WORDS; ++i) {
-        magcal_persist_put_u32(p + 4u * i, w[i]);
+        magcal_persist_put_u32(p + (size_t)4u * i, w[i]);
     }
 }
 
@@ -2365,7 +2365,7 @@ static magcal_status_t get_adapt(const magcal_q31_filter_t *f, const uint8_t *p,
 {
     uint32_t w[SAVE_ADAPT_WORDS];
     for (uint32_t i = 0; i < SAVE_ADAPT_WORDS; ++i) {
-        w[i] = magcal_persist_get_u32(p + 4u * i);
+        w[i] = magcal_persist_get_u32(p + (size_t)4u * i);
     }
     if (w[0] != SAVE_ADAPT_VERSION) {
         return MAGCAL_ERR_PERSIST_VERSION;
