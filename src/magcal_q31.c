@@ -717,7 +717,7 @@ static void adapt_reset(magcal_q31_filter_t *f)
     f->ad.noise_scale_q24 = Q24_ONE;
     f->ad.noise_scale_p_q24 = Q24_ONE;
     f->ad.bias_q_scale_q24 = (int64_t)Q24_ONE;
-    f->ad.lag = (f->cfg.duty_lag == 1u) ? 1u : 0u;
+    f->ad.lag = (f->cfg.duty_lag == 1u) ? (uint32_t)1u : (uint32_t)0u;
 }
 
 /* The duty lag in use: the configured one, or the one MAGCAL_Q31_LAG_AUTO chose. */
