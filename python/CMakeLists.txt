@@ -11,6 +11,8 @@ project(pymagcal LANGUAGES C)
 set(MAGCAL_SCALAR "double" CACHE STRING "" FORCE)
 set(MAGCAL_BUILD_TESTS OFF CACHE BOOL "" FORCE)
 set(MAGCAL_BUILD_HOST_SIM ON CACHE BOOL "" FORCE)
+# every temperature/auxiliary term, as in host_sim (a subproject defaults to 0)
+set(MAGCAL_MAX_TERMS 12 CACHE STRING "" FORCE)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 add_subdirectory(${CMAKE_CURRENT_SOURCE_DIR}/.. magcal EXCLUDE_FROM_ALL)
 

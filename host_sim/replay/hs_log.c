@@ -33,6 +33,8 @@
 #define HS_DEFAULT_MAX_MESSAGES 20
 #define HS_ROWS_INITIAL 1024
 #define HS_ABSURD_POS_KM 1.0e6
+/* a temperature (C) or an auxiliary channel beyond this is no measurement */
+#define HS_ABSURD_AUX 1.0e6
 #define HS_KM_PER_M 1.0e-3
 /* Characters of the header a missing-column message lists */
 #define HS_FOUND_SIZE 400
@@ -41,7 +43,7 @@
 static const char *const col_names[HS_COL_COUNT] = {
     "t",    "utc",    "bx",     "by",     "bz",     "ux",    "uy",    "uz",   "href",
     "href_sigma_nT",  "lat",    "lon",    "alt",    "unix",  "gps",   "ecef_x", "ecef_y",
-    "ecef_z", "eci_x", "eci_y", "eci_z"};
+    "ecef_z", "eci_x", "eci_y", "eci_z", "temp", "aux1", "aux2"};
 
 static const char *const bad_str[HS_BAD_COUNT] = {
     "wrong number of fields", "text in a numeric field", "missing or NaN value",
@@ -74,6 +76,9 @@ void hs_log_options_default(hs_log_options_t *opt)
     opt->from_unix = NAN;
     opt->to_unix = NAN;
     opt->decimate = 1;
+    opt->temp_scale = 1.0;
+    opt->aux_scale[0] = 1.0;
+    opt->aux_scale[1] = 1.0;
 }
 
 const char *hs_log_column_name(hs_col_t col)
@@ -529,6 +534,17 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
     }
     log->have_duty = (nduty == 3) || opt->duty_path != NULL;
     log->have_href_sigma = (h->idx[HS_COL_HREF_SIGMA] >= 0);
+    for (int c = HS_COL_TEMP; c <= HS_COL_AUX2; ++c) {
+        /* optional, but a column asked for by --map must be there */
+        if (h->idx[c] < 0 && opt->names[c] != NULL && strcmp(opt->names[c], col_names[c]) != 0) {
+            missing_column(d, opt, (hs_col_t)c, " (asked for by --map)");
+            header_found(d, h);
+            return HS_LOG_ERR_COLUMN;
+        }
+    }
+    log->have_temp = (h->idx[HS_COL_TEMP] >= 0);
+    log->have_aux[0] = (h->idx[HS_COL_AUX1] >= 0);
+    log->have_aux[1] = (h->idx[HS_COL_AUX2] >= 0);
     log->time_from_utc = (h->idx[HS_COL_T] < 0);
     log->pos_source = pos_source(h);
     log->pos_unit_km = pos_unit(h, opt, log->pos_source);
@@ -822,6 +838,25 @@ static int row_sigma(const line_t *l, hs_log_row_t *row)
     return 1;
 }
 
+/* An optional auxiliary input (temp, aux1, aux2): count * scale + offset;
+ * NAN without the column or for an empty/nan cell. */
+static int row_aux(const line_t *l, hs_col_t c, double scale, double offset, double *out)
+{
+    *out = NAN;
+    if (l->h->idx[c] < 0) {
+        return 1;
+    }
+    double v;
+    if (line_number(l, c, &v, 1) != 0) {
+        return 0;
+    }
+    if (isnan(v)) {
+        return 1;
+    }
+    *out = v * scale + offset;
+    return fabs(*out) < HS_ABSURD_AUX ? 1 : line_absurd(l, c);
+}
+
 /* Convert one data line into a row. Returns 1 if the row is kept, 0 if skipped. */
 static int parse_row(char **fields, const header_t *h, const hs_log_options_t *opt,
                      hs_log_t *log, diag_t *d, long lineno, sequence_t *seq, hs_log_row_t *row)
@@ -837,6 +872,11 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
         !row_reference(&l, year, row) || (log->have_href_sigma && !row_sigma(&l, row))) {
         return 0;
     }
+    if (!row_aux(&l, HS_COL_TEMP, opt->temp_scale, opt->temp_offset, &row->temp_C) ||
+        !row_aux(&l, HS_COL_AUX1, opt->aux_scale[0], 0.0, &row->aux[0]) ||
+        !row_aux(&l, HS_COL_AUX2, opt->aux_scale[1], 0.0, &row->aux[1])) {
+        return 0;
+    }
     if (seq->have_prev && !(row->t_s > seq->prev_t)) {
         char now[32], before[32];
         snprintf(now, sizeof now, "%.6f", row->t_s);
@@ -849,6 +889,9 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
     if (isnan(row->b_nT[0]) || isnan(row->b_nT[1]) || isnan(row->b_nT[2])) {
         log->missing++;
     }
+    log->temp_missing += log->have_temp && isnan(row->temp_C);
+    log->aux_missing[0] += log->have_aux[0] && isnan(row->aux[0]);
+    log->aux_missing[1] += log->have_aux[1] && isnan(row->aux[1]);
     seq->prev_t = row->t_s;
     seq->have_prev = 1;
     return 1;

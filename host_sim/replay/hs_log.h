@@ -20,6 +20,9 @@
  *     km), else `ecef_x/y/z`, else `eci_x/y/z` (km, or m), with the absolute
  *     time; optional `href_sigma_nT`.
  *   - row filters --from/--to/--where (hs_filter.h)/--decimate, counted.
+ *   - optional auxiliary inputs (issue 14): `temp` (C), `aux1`, `aux2`;
+ *     an empty or `nan` cell is NaN (the filter holds the last valid value
+ *     or rejects the sample), text is a bad line.
  *
  * Lines that cannot be used are reported on the diagnostic stream as
  * "FILE:LINE: problem", skipped and counted by kind; the rest of the log is
@@ -57,6 +60,9 @@ typedef enum {
     HS_COL_ECI_X,  /* position, inertial J2000-like frame (ECEF rotated by GMST, docs/replay.md) */
     HS_COL_ECI_Y,
     HS_COL_ECI_Z,
+    HS_COL_TEMP,   /* sensor temperature (C after --temp-scale, --temp-offset), optional (issue 14) */
+    HS_COL_AUX1,   /* auxiliary channels (e.g. A, after --aux-scale), optional */
+    HS_COL_AUX2,
     HS_COL_COUNT
 } hs_col_t;
 
@@ -127,6 +133,10 @@ typedef struct {
     double from_unix, to_unix;       /* --from/--to as UTC (NAN: none) */
     const char *where;               /* --where EXPR, or NULL */
     long decimate;                   /* --decimate N: keep one row in N (1: all) */
+    /* auxiliary inputs (issue 14): value = count * scale (+ offset) */
+    double temp_scale;               /* --temp-scale: C per count of temp (default 1) */
+    double temp_offset;              /* --temp-offset: C added after the scale (default 0) */
+    double aux_scale[2];             /* --aux-scale: unit per count of aux1, aux2 (default 1) */
 } hs_log_options_t;
 
 /* One usable line of the log, after mapping, scaling and axis permutation. */
@@ -139,6 +149,8 @@ typedef struct {
     double href_nT;
     double href_sigma_nT; /* 0: none given */
     double unix_s;        /* absolute time (Unix seconds), NAN if the log has none */
+    double temp_C;        /* sensor temperature, NAN: none (no column, or an empty/nan cell) */
+    double aux[2];        /* auxiliary channels, NAN: none */
 } hs_log_row_t;
 
 typedef struct {
@@ -147,6 +159,10 @@ typedef struct {
     size_t cap;
     int have_duty;        /* ux,uy,uz present */
     int have_href_sigma;  /* a reference-sigma column present */
+    int have_temp;        /* a temp column present (issue 14) */
+    int have_aux[2];      /* aux1, aux2 columns present */
+    size_t temp_missing;  /* kept rows whose temp cell is empty or nan (with a temp column) */
+    size_t aux_missing[2];
     int ref_from_igrf;    /* href computed from the position */
     int time_from_utc;    /* t derived from utc */
     long lines;           /* lines in the file */

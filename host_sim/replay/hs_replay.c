@@ -110,6 +110,10 @@ static int read_log(replay_cmd_t *c)
         fprintf(stderr, "replay: %s: no usable sample in the log; nothing was written\n", o->log_path);
         return HS_EXIT_INPUT;
     }
+    if (hs_replay_check_terms(o, &c->log, stderr) != 0) {
+        fprintf(stderr, "replay: %s cannot be used; nothing was written\n", o->log_path);
+        return HS_EXIT_INPUT;
+    }
     if (!c->log.have_duty && (o->model == MAGCAL_MODEL_12 || o->model == MAGCAL_MODEL_18)) {
         fprintf(stderr, "replay: warning: --model %d but the log has no duty columns (ux,uy,uz): "
                         "the duty is taken as 0 and K stays at its prior\n",
@@ -137,7 +141,7 @@ static int run(replay_cmd_t *c)
         }
         return HS_EXIT_OUTPUT;
     }
-    hs_replay_write_estimates_header(est);
+    hs_replay_write_estimates_header(est, hs_replay_resolve_terms(o, &c->log));
     int rc = hs_replay_run_store(o, &c->log, &c->rows, &c->pts, est, &c->res, stderr);
     if (fclose(est) != 0 && rc == HS_EXIT_OK) {
         fprintf(stderr, "replay: error writing %s\n", c->p_est);

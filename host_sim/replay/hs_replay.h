@@ -65,7 +65,16 @@ typedef struct {
     size_t n_owned;
     long every;             /* --every N: one row in N of estimates.csv and residuals.csv, and the
                                last (0 or 1: all; statistics and plots use every sample) */
+    /* temperature and auxiliary terms (issue 14, docs/replay.md) */
+    int terms;              /* --terms: MAGCAL_TERM_* bits, or HS_TERMS_AUTO (from the log's columns) */
+    double temp_ref_C;      /* --temp-ref: T0; NAN: the median of the log's temperature rounded to 1 C */
+    double term_sigma[3];   /* --term-sigma CB,CD,G: initial sigmas of c_b (nT/C), c_D (1/C), G (nT/unit); NAN: the filter's */
+    double aux_hold_s;      /* --aux-hold: a NaN input holds the last valid one this long (s); NAN: the filter's */
 } hs_replay_opts_t;
+
+/* --terms not given (or auto): temp_bias + temp_scale with a temp column,
+ * aux1 / aux2 with those columns. */
+#define HS_TERMS_AUTO (-1)
 
 /* Exit statuses of hs_cmd_replay. */
 #define HS_EXIT_OK 0
@@ -100,6 +109,8 @@ typedef struct {
     double norm_innov;     /* innovation / its predicted sigma (signed), NAN if not computed */
     double bcal_norm_nT;   /* |B_cal| with the estimate after this sample */
     int flagged;           /* valid, but beyond the gate with the final estimate */
+    double base_nT;        /* with terms: |B_cal| - href with the final estimate at T = T0, a = 0 (the
+                              calibration without its terms); NAN without terms */
 } hs_replay_point_t;
 
 /* Determination of a parameter: posterior sigma against its prior. */
@@ -116,6 +127,16 @@ typedef struct {
     int model;
     int lag;
     int model_auto;             /* the model was chosen automatically */
+    /* temperature and auxiliary terms (issue 14): their states follow the
+     * model's in the state order (b, D, K, then 3 per enabled term) */
+    unsigned terms;             /* MAGCAL_TERM_* bits in the filter */
+    int terms_auto;             /* chosen from the log's columns (--terms auto) */
+    int n_states;               /* model + 3 per term: the length of every per-state array */
+    double temp_ref_C;          /* T0 in use (NAN without temperature terms) */
+    int temp_ref_from_log;      /* T0 is the median of the log's temperature */
+    double temp_min_C, temp_max_C, temp_sd_C; /* over the rows with a temperature (NAN: none) */
+    double aux_min[2], aux_max[2];             /* of aux1, aux2 (NAN: none) */
+    int term_det[4];            /* per term bit (index = bit position): HS_DET_* of its worst state */
     magcal_config_t cfg;
     size_t samples;             /* rows given to the filter */
     magcal_counters_t counters;
@@ -155,6 +176,9 @@ typedef struct {
     int inconsistent[MAGCAL_MAX_STATES];     /* fwd_bwd_z above HS_DET_FWD_BWD_Z, or the
                                                 backward run left the sigma near the prior */
     int implausible[MAGCAL_MAX_STATES];      /* prior_z above HS_DET_PRIOR_Z */
+    int flat_input[MAGCAL_MAX_STATES];       /* a term state whose input hardly varied (the
+                                                temperature's sd below HS_DET_TEMP_SD_C): its
+                                                sigma may shrink on telemetry noise alone */
     /* --truth: the true parameters in state order and the error in sigmas */
     int have_truth;
     double truth[MAGCAL_MAX_STATES];
@@ -242,6 +266,11 @@ typedef struct {
 /* An estimate further than this many prior sigmas from its initial value
  * lies outside what the prior calls plausible. */
 #define HS_DET_PRIOR_Z 3.0
+/* A temperature term is not determined when the log's temperature has a
+ * smaller standard deviation than this (C): c_b and c_D would be fitted to
+ * the telemetry noise (temp_const.scn: 0.06 C of noise leaves the sigma of
+ * c_b at 0.27 of its prior). */
+#define HS_DET_TEMP_SD_C 0.5
 /* --truth: an estimate further than this many of its sigmas from the truth is marked. */
 #define HS_TRUTH_Z 3.0
 
@@ -271,15 +300,31 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
 
 /* State names ("b_x", "D11", "K12") for a model. */
 const char *hs_replay_state_name(int model, int i);
-/* Value and sigma of state i of an estimate. */
+/* States of a model with terms: model + 3 per MAGCAL_TERM_* bit. */
+int hs_replay_n_states(int model, unsigned terms);
+/* Name of state i of a run, the terms' too ("cb_x", "cD11", "G1_x", "G2_z"). */
+const char *hs_replay_param_name(const hs_replay_result_t *res, int i);
+/* Term bit (MAGCAL_TERM_*) and sensor axis of state i >= model; 0 for a model state. */
+unsigned hs_replay_state_term(int model, unsigned terms, int i, int *axis);
+/* Name of a term bit ("temp_bias", "temp_scale", "aux1", "aux2"). */
+const char *hs_replay_term_name(unsigned bit);
+/* The terms of a run from the options and the log's columns (--terms auto:
+ * temp_bias + temp_scale with a temp column, aux1 / aux2 with theirs). */
+unsigned hs_replay_resolve_terms(const hs_replay_opts_t *o, const hs_log_t *log);
+/* The terms a log cannot feed (an explicit --terms without the column):
+ * 0, or -1 after a message naming the column. */
+int hs_replay_check_terms(const hs_replay_opts_t *o, const hs_log_t *log, FILE *err);
+/* Value and sigma of state i of an estimate (i >= model: the terms of e->terms). */
 double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, double *sigma);
-/* Initial value and prior sigma of state i of a configuration. */
+/* Initial value and prior sigma of state i of a configuration (i >= model: cfg->aux.terms). */
 double hs_replay_state_prior(const magcal_config_t *cfg, int model, int i, double *sigma);
 /* sqrt(sum_sq / n), NAN for n = 0. */
 double hs_replay_rms(double sum_sq, size_t n);
 
 /* Outputs. Each returns 0 or -1. */
-void hs_replay_write_estimates_header(FILE *f);
+/* The header of estimates.csv; the term columns (values, then sigmas,
+ * after href_nT) for the terms given. */
+void hs_replay_write_estimates_header(FILE *f, unsigned terms);
 /* One row of estimates.csv: the row, the step's status and result, the
  * estimate after it. */
 void hs_replay_write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_status_t st,
@@ -314,7 +359,7 @@ void hs_replay_tlm_summary(FILE *f, const hs_replay_opts_t *o, const hs_log_t *l
 /* The figures (hs_replay_plot.c, gnuplot) in o->out_dir, from the row and
  * point stores of the run and estimates.csv there. Returns the number of
  * PNGs written, -1 if gnuplot failed. */
-#define HS_REPLAY_N_FIGURES 9
+#define HS_REPLAY_N_FIGURES 11
 int hs_replay_plot(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
                    const hs_replay_result_t *res, FILE *err);
 /* File name and caption of figure k (0..HS_REPLAY_N_FIGURES-1), or NULL. */

@@ -121,12 +121,12 @@ static void table_parameters(FILE *f, const hs_replay_result_t *res)
           "<th>sigma / prior</th><th>fwd-bwd (sigmas)</th><th>verdict</th>",
           f);
     fputs(res->have_truth ? "<th>truth</th><th>error (sigmas)</th></tr>\n" : "</tr>\n", f);
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         double s;
         const double v = hs_replay_state_value(&res->est, res->model, i, &s);
         const int d = res->counters.used == 0 ? HS_DET_NONE : (int)res->det[i];
         fprintf(f, "<tr class=\"%s\"><td>%s</td><td>%.6g</td><td>%.3g</td><td>%.2f</td><td>%.1f</td><td>%s</td>",
-                cls[d], hs_replay_state_name(res->model, i), v, s, res->sigma_ratio[i], res->fwd_bwd_z[i], word[d]);
+                cls[d], hs_replay_param_name(res, i), v, s, res->sigma_ratio[i], res->fwd_bwd_z[i], word[d]);
         if (res->have_truth) {
             fprintf(f, "<td>%.6g</td><td>%+.1f</td>", res->truth[i], res->truth_z[i]);
         }

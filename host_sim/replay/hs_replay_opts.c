@@ -45,6 +45,12 @@ void hs_replay_opts_default(hs_replay_opts_t *o)
     o->plots = 1;
     o->warm_start = HS_WARM_START_AUTO;
     o->progress = -1;
+    o->terms = HS_TERMS_AUTO;
+    o->temp_ref_C = NAN;
+    for (int i = 0; i < 3; ++i) {
+        o->term_sigma[i] = NAN;
+    }
+    o->aux_hold_s = NAN;
 }
 
 void hs_replay_opts_free(hs_replay_opts_t *o)
@@ -87,6 +93,11 @@ magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_co
     cfg->init_k_sigma_nT = pick(o->init_k_sigma_nT, cfg->init_k_sigma_nT);
     cfg->sensor_range_nT = pick(o->sensor_range_nT, cfg->sensor_range_nT);
     cfg->max_gap_s = pick(o->max_gap_s, cfg->max_gap_s);
+    /* the terms themselves (bits, T0) are resolved against the log by the run */
+    cfg->aux.init_temp_bias_sigma_nT_C = pick(o->term_sigma[0], cfg->aux.init_temp_bias_sigma_nT_C);
+    cfg->aux.init_temp_D_sigma_C = pick(o->term_sigma[1], cfg->aux.init_temp_D_sigma_C);
+    cfg->aux.init_aux_G_sigma_nT = pick(o->term_sigma[2], cfg->aux.init_aux_G_sigma_nT);
+    cfg->aux.hold_s = pick(o->aux_hold_s, cfg->aux.hold_s);
     return MAGCAL_OK;
 }
 
@@ -106,6 +117,9 @@ const char *hs_replay_config_option(magcal_status_t st)
     case MAGCAL_ERR_CFG_BOUNDS: return "--max-bias, --max-k: positive (nT); --eig-range MIN,MAX: MIN in (0, 1), MAX > 1";
     case MAGCAL_ERR_CFG_SENSOR_RANGE: return "--sensor-range: a finite positive number (nT)";
     case MAGCAL_ERR_CFG_TIME: return "--max-gap: positive, at most 1e9 s";
+    case MAGCAL_ERR_CFG_TERMS:
+        return "--terms, --temp-ref, --term-sigma, --aux-hold: the terms must fit the compiled states "
+               "(MAGCAL_MAX_TERMS) and the values the ranges of magcal_terms_config_t (magcal.h)";
     default: return "a setting without an option (a default of the filter)";
     }
 }
@@ -210,6 +224,29 @@ void hs_replay_print_help(FILE *out)
             (double)c.max_bias_nT, (double)c.max_k_nT, (double)c.eig_min, (double)c.eig_max,
             HS_BIAS_PRIOR_CAP_NT, (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START,
             HS_WARM_START_MIN);
+    fprintf(out,
+            "\n"
+            "Temperature and auxiliary inputs (issue 14; see docs/replay.md):\n"
+            "  columns temp (C), aux1, aux2 (e.g. solar-array or battery current, A), found\n"
+            "  by name or by --map temp=COL,aux1=COL,aux2=COL; an empty or nan cell is a\n"
+            "  missing value (the filter holds the last valid one up to --aux-hold)\n"
+            "  --terms auto|none|LIST\n"
+            "                       the model terms: LIST of temp_bias (c_b, b += c_b (T - T0)),\n"
+            "                       temp_scale (c_D, diag D += c_D (T - T0)), aux1, aux2\n"
+            "                       (G_j, b += G_j a_j); 3 states each (default auto:\n"
+            "                       temp_bias,temp_scale with a temp column, aux1/aux2 with\n"
+            "                       those columns; none: the model without them)\n"
+            "  --temp-ref C         T0 of the coefficients (default: the median of the log's\n"
+            "                       temperature rounded to 1 C)\n"
+            "  --temp-scale S       C per count of temp (default 1)\n"
+            "  --temp-offset C      C added after --temp-scale (default 0)\n"
+            "  --aux-scale S|S1,S2  unit per count of aux1, aux2 (default 1)\n"
+            "  --term-sigma CB,CD,G initial 1-sigma of c_b (nT/C), c_D (1/C) and G (nT per\n"
+            "                       unit) (default %g,%g,%g); also the prior of the verdicts\n"
+            "  --aux-hold S         a missing input holds the last valid one up to S seconds,\n"
+            "                       else the sample is rejected (default %g)\n",
+            (double)c.aux.init_temp_bias_sigma_nT_C, (double)c.aux.init_temp_D_sigma_C,
+            (double)c.aux.init_aux_G_sigma_nT, (double)c.aux.hold_s);
     hs_replay_tlm_help(out);
     hs_uplink_help(out);
 }
@@ -290,7 +327,7 @@ static int parse_map(hs_replay_opts_t *o, const char *arg, FILE *err)
         if (c < 0) {
             fprintf(err,
                     "replay: --map: unknown column '%s' (one of t utc bx by bz ux uy uz href "
-                    "href_sigma_nT lat lon alt)\n",
+                    "href_sigma_nT lat lon alt temp aux1 aux2)\n",
                     item);
             return -1;
         }
@@ -431,6 +468,88 @@ static int opt_axes(hs_replay_opts_t *o, const char *name, const char *v, FILE *
     return 0;
 }
 
+/* The term names of --terms, in the order of their bits. */
+static const struct {
+    const char *name;
+    unsigned bit;
+} term_names[] = {{"temp_bias", MAGCAL_TERM_TEMP_BIAS},
+                  {"temp_scale", MAGCAL_TERM_TEMP_SCALE},
+                  {"aux1", MAGCAL_TERM_AUX1},
+                  {"aux2", MAGCAL_TERM_AUX2}};
+
+static int opt_terms(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "auto") == 0) {
+        o->terms = HS_TERMS_AUTO;
+        return 0;
+    }
+    if (strcmp(v, "none") == 0) {
+        o->terms = 0;
+        return 0;
+    }
+    unsigned bits = 0;
+    const char *p = v;
+    while (*p != '\0') {
+        const char *comma = strchr(p, ',');
+        const size_t len = comma ? (size_t)(comma - p) : strlen(p);
+        unsigned bit = 0;
+        for (size_t k = 0; k < sizeof term_names / sizeof term_names[0]; ++k) {
+            if (strlen(term_names[k].name) == len && strncmp(p, term_names[k].name, len) == 0) {
+                bit = term_names[k].bit;
+            }
+        }
+        if (bit == 0 || (bits & bit) != 0) {
+            return bad_value(err, name, v,
+                             "must be auto, none or a comma-separated list of temp_bias, temp_scale, aux1, aux2 "
+                             "(each once)");
+        }
+        bits |= bit;
+        p += len;
+        if (*p == ',') {
+            if (p[1] == '\0') {
+                return bad_value(err, name, v, "ends with a comma");
+            }
+            ++p;
+        }
+    }
+    if (bits == 0) {
+        return bad_value(err, name, v, "must be auto, none or a list of terms");
+    }
+    o->terms = (int)bits;
+    return 0;
+}
+
+const char *hs_replay_term_name(unsigned bit)
+{
+    for (size_t k = 0; k < sizeof term_names / sizeof term_names[0]; ++k) {
+        if (term_names[k].bit == bit) {
+            return term_names[k].name;
+        }
+    }
+    return "?";
+}
+
+static int opt_aux_scale(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double l2[2];
+    if (parse_list(v, l2, 2, 1) != 0 || l2[0] == 0.0 || l2[1] == 0.0) {
+        return bad_value(err, name, v, "must be one or two non-zero numbers S or S1,S2 (unit per count)");
+    }
+    o->log.aux_scale[0] = l2[0];
+    o->log.aux_scale[1] = l2[1];
+    return 0;
+}
+
+static int opt_term_sigma(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    double l3[3];
+    if (parse_list(v, l3, 3, 0) != 0 || !(l3[0] > 0 && l3[1] > 0 && l3[2] > 0)) {
+        return bad_value(err, name, v, "must be three positive numbers CB,CD,G (nT/C, 1/C, nT per unit)");
+    }
+    memcpy(o->term_sigma, l3, sizeof l3);
+    return 0;
+}
+
 /* The telemetry options: hs_replay_tlm.c. */
 static int opt_telemetry(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
@@ -462,7 +581,7 @@ static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *e
 typedef enum { OPT_HELP, OPT_OPTIONS, OPT_FLAG, OPT_PATH, OPT_NUMBER, OPT_FN } opt_kind_t;
 
 /* The range a number option accepts (OPT_NUMBER). */
-typedef enum { NUM_NON_NEGATIVE, NUM_POSITIVE, NUM_AT_LEAST_ONE, NUM_NON_ZERO } num_rule_t;
+typedef enum { NUM_NON_NEGATIVE, NUM_POSITIVE, NUM_AT_LEAST_ONE, NUM_NON_ZERO, NUM_FINITE } num_rule_t;
 
 typedef struct {
     const char *name;
@@ -514,6 +633,13 @@ static const opt_t options[] = {
     HANDLER("--axes", opt_axes),
     HANDLER("--duty-axes", opt_axes),
     HANDLER("--ref", opt_ref),
+    HANDLER("--terms", opt_terms),
+    NUMBER("--temp-ref", temp_ref_C, NUM_FINITE, "must be a number (C)"),
+    NUMBER("--temp-scale", log.temp_scale, NUM_NON_ZERO, "must be a non-zero number (C per count)"),
+    NUMBER("--temp-offset", log.temp_offset, NUM_FINITE, "must be a number (C)"),
+    HANDLER("--aux-scale", opt_aux_scale),
+    HANDLER("--term-sigma", opt_term_sigma),
+    NUMBER("--aux-hold", aux_hold_s, NUM_NON_NEGATIVE, "must be a non-negative number (s)"),
     HANDLER("--duty-log", opt_telemetry),
     HANDLER("--duty-max-age", opt_telemetry),
     HANDLER("--epoch", opt_telemetry),
@@ -538,6 +664,7 @@ static int set_number(unsigned char *field, const opt_t *opt, const char *v, FIL
     case NUM_NON_NEGATIVE: ok = ok && x >= 0; break;
     case NUM_POSITIVE: ok = ok && x > 0; break;
     case NUM_AT_LEAST_ONE: ok = ok && x >= 1; break;
+    case NUM_FINITE: break;
     default: ok = ok && x != 0.0; break;
     }
     if (!ok) {

@@ -25,6 +25,16 @@ static void json_arr(FILE *f, const magcal_real_t *v, int n)
     fputc(']', f);
 }
 
+/* A 2x3 matrix (the couplings G of aux1, aux2) as an array of rows. */
+static void json_mat2x3(FILE *f, const magcal_real_t m[2][3])
+{
+    fputc('[', f);
+    json_arr(f, m[0], 3);
+    fputs(", ", f);
+    json_arr(f, m[1], 3);
+    fputc(']', f);
+}
+
 /* A 3x3 matrix as an array of rows. */
 static void json_mat3(FILE *f, const magcal_real_t m[3][3])
 {
@@ -41,10 +51,10 @@ static void json_state_list(FILE *f, const hs_replay_result_t *res, const int *f
 {
     fputc('[', f);
     int first = 1;
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         if (flag[i]) {
             fputs(first ? "" : ", ", f);
-            hs_json_str(f, hs_replay_state_name(res->model, i));
+            hs_json_str(f, hs_replay_param_name(res, i));
             first = 0;
         }
     }
@@ -55,8 +65,8 @@ static void json_state_list(FILE *f, const hs_replay_result_t *res, const int *f
 static void json_state_map(FILE *f, const hs_replay_result_t *res, const double *v)
 {
     fputc('{', f);
-    for (int i = 0; i < res->model; ++i) {
-        fprintf(f, "%s\"%s\": ", i ? ", " : "", hs_replay_state_name(res->model, i));
+    for (int i = 0; i < res->n_states; ++i) {
+        fprintf(f, "%s\"%s\": ", i ? ", " : "", hs_replay_param_name(res, i));
         hs_json_num(f, v[i]);
     }
     fputc('}', f);
@@ -65,7 +75,7 @@ static void json_state_map(FILE *f, const hs_replay_result_t *res, const double 
 /* Which states have a given verdict. */
 static void det_flags(const hs_replay_result_t *res, hs_det_t which, int *flag)
 {
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         flag[i] = res->det[i] == which;
     }
 }
@@ -264,6 +274,8 @@ static void json_determination(FILE *f, const hs_replay_result_t *res)
     json_state_list(f, res, res->inconsistent);
     fprintf(f, ",\n  \"outside_prior\": ");
     json_state_list(f, res, res->implausible);
+    fprintf(f, ",\n  \"input_hardly_varied\": ");
+    json_state_list(f, res, res->flat_input);
     fprintf(f, ",\n  \"backward\": {\"bias_nT\": ");
     json_arr(f, res->bwd_est.bias_nT, 3);
     fprintf(f, ", \"D\": ");
@@ -310,7 +322,7 @@ static void json_truth(FILE *f, const hs_replay_opts_t *o, const hs_replay_resul
     json_state_map(f, res, res->truth_z);
     if (res->have_crb) {
         double over[MAGCAL_MAX_STATES];
-        for (int i = 0; i < res->model; ++i) {
+        for (int i = 0; i < res->n_states; ++i) {
             double s;
             over[i] = (hs_replay_state_value(&res->est, res->model, i, &s) - res->truth[i]) / res->crb_sigma[i];
         }
@@ -374,6 +386,127 @@ static void json_batch(FILE *f, const hs_replay_result_t *res)
     fprintf(f, "}");
 }
 
+/* Three values of a term state group (values or sigmas). */
+static void json_num3(FILE *f, const magcal_real_t v[3])
+{
+    json_arr(f, v, 3);
+}
+
+/* The names of the term bits set in bits, as a JSON array. */
+static void json_term_list(FILE *f, unsigned bits)
+{
+    const char *sep = "";
+    fputc('[', f);
+    for (unsigned bit = 1u; bit <= MAGCAL_TERMS_ALL; bit <<= 1) {
+        if (bits & bit) {
+            fprintf(f, "%s\"%s\"", sep, hs_replay_term_name(bit));
+            sep = ", ";
+        }
+    }
+    fputc(']', f);
+}
+
+/* The states of one term (value, sigma, truth, error in sigmas, bound) by name. */
+static void json_term_states(FILE *f, const hs_replay_result_t *res, unsigned bit)
+{
+    const char *sep = "";
+    fputc('{', f);
+    for (int i = res->model; i < res->n_states; ++i) {
+        int axis;
+        if (hs_replay_state_term(res->model, res->terms, i, &axis) != bit) {
+            continue;
+        }
+        double sg;
+        const double v = hs_replay_state_value(&res->est, res->model, i, &sg);
+        fprintf(f, "%s\"%s\": {\"value\": ", sep, hs_replay_param_name(res, i));
+        hs_json_num(f, v);
+        fprintf(f, ", \"sigma\": ");
+        hs_json_num(f, sg);
+        fprintf(f, ", \"sigma_over_prior\": ");
+        hs_json_num(f, res->sigma_ratio[i]);
+        fprintf(f, ", \"verdict\": \"%s\"", res->det[i] == HS_DET_NONE ? "not determined"
+                                             : res->det[i] == HS_DET_WEAK ? "weakly determined"
+                                                                          : "determined");
+        if (res->have_truth) {
+            fprintf(f, ", \"truth\": ");
+            hs_json_num(f, res->truth[i]);
+            fprintf(f, ", \"error_sigmas\": ");
+            hs_json_num(f, res->truth_z[i]);
+            fprintf(f, ", \"crb_sigma\": ");
+            hs_json_num(f, res->have_crb ? res->crb_sigma[i] : (double)NAN);
+            fprintf(f, ", \"error_over_crb\": ");
+            hs_json_num(f, res->have_crb ? (v - res->truth[i]) / res->crb_sigma[i] : (double)NAN);
+        }
+        fputc('}', f);
+        sep = ", ";
+    }
+    fputc('}', f);
+}
+
+/* The temperature and auxiliary terms (issue 14): which, T0, the inputs'
+ * ranges, the coefficients with their sigmas, the verdicts. */
+static void json_terms(FILE *f, const hs_log_t *log, const hs_replay_result_t *res)
+{
+    const magcal_estimate_t *e = &res->est;
+    fprintf(f, ",\n  \"terms\": {\"enabled\": ");
+    json_term_list(f, res->terms);
+    fprintf(f, ", \"auto\": %s, \"columns\": {\"temp\": %s, \"aux1\": %s, \"aux2\": %s}",
+            res->terms_auto ? "true" : "false", log->have_temp ? "true" : "false", log->have_aux[0] ? "true" : "false",
+            log->have_aux[1] ? "true" : "false");
+    fprintf(f, ", \"temp_ref_C\": ");
+    hs_json_num(f, res->temp_ref_C);
+    fprintf(f, ", \"temp_ref_from_log\": %s, \"temp_range_C\": [", res->temp_ref_from_log ? "true" : "false");
+    hs_json_num(f, res->temp_min_C);
+    fputs(", ", f);
+    hs_json_num(f, res->temp_max_C);
+    fprintf(f, "], \"temp_sd_C\": ");
+    hs_json_num(f, res->temp_sd_C);
+    fprintf(f, ", \"aux_range\": [");
+    for (int j = 0; j < 2; ++j) {
+        fprintf(f, "%s[", j ? ", " : "");
+        hs_json_num(f, res->aux_min[j]);
+        fputs(", ", f);
+        hs_json_num(f, res->aux_max[j]);
+        fputc(']', f);
+    }
+    fprintf(f, "], \"missing\": {\"temp\": %zu, \"aux1\": %zu, \"aux2\": %zu}", log->temp_missing,
+            log->aux_missing[0], log->aux_missing[1]);
+    fprintf(f, ",\n    \"temp_bias_nT_C\": ");
+    json_num3(f, e->temp_bias_nT_C);
+    fprintf(f, ", \"temp_bias_sigma_nT_C\": ");
+    json_num3(f, e->temp_bias_sigma_nT_C);
+    fprintf(f, ",\n    \"temp_D_C\": ");
+    json_num3(f, e->temp_D_C);
+    fprintf(f, ", \"temp_D_sigma_C\": ");
+    json_num3(f, e->temp_D_sigma_C);
+    fprintf(f, ",\n    \"aux_G_nT\": ");
+    json_mat2x3(f, e->aux_G_nT);
+    fprintf(f, ", \"aux_G_sigma_nT\": ");
+    json_mat2x3(f, e->aux_G_sigma_nT);
+    /* determined: the replay's verdict (every state of the term passes the
+     * checks of section 4); filter_determined: the filter's own bits */
+    unsigned det = 0;
+    for (unsigned k = 0; k < 4; ++k) {
+        det |= ((res->terms & (1u << k)) && res->term_det[k] != HS_DET_NONE) ? (1u << k) : 0u;
+    }
+    fprintf(f, ",\n    \"determined\": ");
+    json_term_list(f, det);
+    fprintf(f, ", \"not_determined\": ");
+    json_term_list(f, res->terms & ~det);
+    fprintf(f, ", \"filter_determined\": ");
+    json_term_list(f, (unsigned)e->determined & res->terms);
+    fprintf(f, ",\n    \"states\": {");
+    const char *sep = "";
+    for (unsigned bit = 1u; bit <= MAGCAL_TERMS_ALL; bit <<= 1) {
+        if (res->terms & bit) {
+            fprintf(f, "%s\"%s\": ", sep, hs_replay_term_name(bit));
+            json_term_states(f, res, bit);
+            sep = ",\n      ";
+        }
+    }
+    fprintf(f, "}}");
+}
+
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
                                  const hs_replay_result_t *res)
 {
@@ -399,6 +532,7 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     json_along_field(f, res);
     json_determination(f, res);
     json_config(f, o, log, &res->cfg);
+    json_terms(f, log, res);
     if (res->have_truth) {
         json_truth(f, o, res);
     }
@@ -410,7 +544,7 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     return fclose(f) == 0 ? 0 : -1;
 }
 
-void hs_replay_write_estimates_header(FILE *f)
+void hs_replay_write_estimates_header(FILE *f, unsigned terms)
 {
     fprintf(f, "t_s,line,status,used");
     for (int i = 0; i < MAGCAL_MODEL_18; ++i) {
@@ -419,12 +553,44 @@ void hs_replay_write_estimates_header(FILE *f)
     for (int i = 0; i < MAGCAL_MODEL_18; ++i) {
         fprintf(f, ",sigma_%s", hs_replay_state_name(MAGCAL_MODEL_18, i));
     }
-    fprintf(f, ",norm_innovation,nis,innovation_nT,bcal_norm_nT,href_nT\n");
+    fprintf(f, ",norm_innovation,nis,innovation_nT,bcal_norm_nT,href_nT");
+    /* the terms' columns after the existing ones, so those keep their places */
+    hs_replay_result_t names;
+    names.model = MAGCAL_MODEL_18;
+    names.terms = terms;
+    names.n_states = hs_replay_n_states(MAGCAL_MODEL_18, terms);
+    for (int pass = 0; pass < 2; ++pass) {
+        for (int i = MAGCAL_MODEL_18; i < names.n_states; ++i) {
+            fprintf(f, ",%s%s", pass ? "sigma_" : "", hs_replay_param_name(&names, i));
+        }
+    }
+    fputc('\n', f);
+}
+
+/* The terms' values, then their sigmas, in state order (after href_nT). */
+static void term_fields(hs_out_t *w, const magcal_estimate_t *e)
+{
+    const unsigned t = e->terms;
+    for (int pass = 0; pass < 2; ++pass) {
+        for (unsigned bit = 1u; bit <= MAGCAL_TERMS_ALL; bit <<= 1) {
+            if ((t & bit) == 0u) {
+                continue;
+            }
+            const magcal_real_t *v = bit == MAGCAL_TERM_TEMP_BIAS ? (pass ? e->temp_bias_sigma_nT_C : e->temp_bias_nT_C)
+                                     : bit == MAGCAL_TERM_TEMP_SCALE ? (pass ? e->temp_D_sigma_C : e->temp_D_C)
+                                     : bit == MAGCAL_TERM_AUX1       ? (pass ? e->aux_G_sigma_nT[0] : e->aux_G_nT[0])
+                                                                     : (pass ? e->aux_G_sigma_nT[1] : e->aux_G_nT[1]);
+            for (int i = 0; i < 3; ++i) {
+                hs_out_char(w, ',');
+                hs_out_g(w, (double)v[i], HS_CSV_EST_DIGITS);
+            }
+        }
+    }
 }
 
 /* Text of a row of estimates.csv or residuals.csv: room for every field at
  * its longest (HS_FMT_MAX each), so a row is one fwrite. */
-#define HS_ROW_BUF (48 * HS_FMT_MAX)
+#define HS_ROW_BUF (72 * HS_FMT_MAX)
 /* residuals.csv is collected this many bytes at a time. */
 #define HS_RES_BUF (1 << 16)
 
@@ -479,6 +645,9 @@ void hs_replay_write_estimate_row(FILE *f, const hs_log_row_t *row, magcal_statu
     }
     hs_out_char(&w, ',');
     hs_out_f(&w, row->href_nT, HS_CSV_FIELD_DECIMALS);
+    if (e->terms != 0u) {
+        term_fields(&w, e);
+    }
     hs_out_char(&w, '\n');
     (void)hs_out_flush(&w); /* a failed write shows in ferror(f), which the caller checks at fclose */
 }

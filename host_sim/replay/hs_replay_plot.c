@@ -58,11 +58,13 @@
 #define HS_PLOT_SIGMA_MARGIN 15.0
 #define HS_PLOT_PRIOR_SPAN 3.5
 #define HS_PLOT_PATH_MARGIN 0.15
+/* b(T), D(T): points over the temperature range */
+#define HS_PLOT_TERM_STEPS 50
 
 /* The figures, in the order of the report. */
 static const char *const figure_file[HS_REPLAY_N_FIGURES] = {
     "residual.png", "innovation.png", "coverage.png", "histogram.png", "duty.png",
-    "bias.png",     "D.png",          "K.png",        "correlation.png"};
+    "bias.png",     "D.png",          "K.png",        "correlation.png", "temperature.png", "terms.png"};
 static const char *const figure_caption[HS_REPLAY_N_FIGURES] = {
     "Residual |B| - |H| before and after calibration",
     "Normalised innovation and online residual",
@@ -72,7 +74,9 @@ static const char *const figure_caption[HS_REPLAY_N_FIGURES] = {
     "Bias estimate with its 3-sigma band",
     "Scale and non-orthogonality D",
     "Torquer coupling K",
-    "Parameter correlation matrix of the final estimate"};
+    "Parameter correlation matrix of the final estimate",
+    "Residual against the temperature, before and after the temperature terms",
+    "Bias b(T) and scale D(T) over the log's temperature range with their 1-sigma bands"};
 
 const char *hs_replay_figure_file(int k)
 {
@@ -451,7 +455,7 @@ static int write_histogram_data(const fig_t *f, double *sample_sigma, size_t *ou
 static int write_correlation_data(const fig_t *f)
 {
     const hs_replay_result_t *res = f->res;
-    const int m = res->model;
+    const int m = res->n_states;
     FILE *d = open_in(f, "plot_corr.dat");
     if (d == NULL) {
         return -1;
@@ -465,6 +469,149 @@ static int write_correlation_data(const fig_t *f)
         fputc('\n', d);
     }
     return fclose(d) == 0 ? 0 : -1;
+}
+
+/* plot_temp.dat: the temperature and the residuals of the measured samples
+ * (every k-th): before = with the final estimate without its terms (T = T0,
+ * a = 0), or the raw reading when the run has no term; after = with the
+ * final estimate. */
+static int write_temperature_data(const fig_t *f)
+{
+    FILE *d = open_in(f, "plot_temp.dat");
+    if (d == NULL) {
+        return -1;
+    }
+    const size_t n = f->rows->n;
+    const size_t stride = n / HS_PLOT_SCATTER_MAX + 1;
+    fprintf(d, "# temp_C before_nT final_nT used (measured samples, every %zu-th)\n", stride);
+    int rc = 0;
+    size_t written = 0;
+    for (size_t k = 0; k < n; k += stride) {
+        const hs_log_row_t *r = hs_store_get(f->rows, k);
+        const double temp = r != NULL ? r->temp_C : (double)NAN;
+        const hs_replay_point_t *p = hs_store_get(f->pts, k);
+        if (r == NULL || p == NULL) {
+            rc = -1;
+            break;
+        }
+        if (!p->measured || !isfinite(temp)) {
+            continue;
+        }
+        const double before = f->res->terms != 0u ? p->base_nT : p->raw_nT;
+        fprintf(d, "%.4f %.5g %.5g %d\n", temp, isfinite(before) ? before : (double)NAN,
+                isfinite(p->final_nT) ? p->final_nT : (double)NAN, p->status == MAGCAL_OK);
+        ++written;
+    }
+    if (written == 0) {
+        fprintf(d, "NaN NaN NaN 0\n");
+    }
+    return (fclose(d) == 0 && rc == 0) ? 0 : -1;
+}
+
+/* State index of the term state (bit, axis), -1 if the run lacks it. */
+static int term_state(const hs_replay_result_t *res, unsigned bit, int axis)
+{
+    for (int i = res->model; i < res->n_states; ++i) {
+        int a;
+        if (hs_replay_state_term(res->model, res->terms, i, &a) == bit && a == axis) {
+            return i;
+        }
+    }
+    return -1;
+}
+
+/* One line x(T) = x0 + c (T - T0) of states i0 (value) and ic (its
+ * coefficient, -1: none) at dT, with its sigma:
+ *   var = P00 + 2 dT P0c + dT^2 Pcc; the truth line likewise (NAN without). */
+static void line_at(const hs_replay_result_t *res, int i0, int ic, double dt, double *v, double *sd, double *truth)
+{
+    const int n = res->n_states;
+    const double *P = res->cov;
+    double s0, sc = 0.0;
+    const double x0 = hs_replay_state_value(&res->est, res->model, i0, &s0);
+    const double c = ic >= 0 ? hs_replay_state_value(&res->est, res->model, ic, &sc) : 0.0;
+    *v = x0 + c * dt;
+    double var = P[i0 * n + i0];
+    if (ic >= 0) {
+        var += 2.0 * dt * P[i0 * n + ic] + dt * dt * P[ic * n + ic];
+    }
+    *sd = var > 0 ? sqrt(var) : 0.0;
+    *truth = res->have_truth ? res->truth[i0] + (ic >= 0 ? res->truth[ic] * dt : 0.0) : (double)NAN;
+}
+
+/* plot_terms.dat: b(T) and the diagonal of D(T) over the log's
+ * temperature range: T, then per line value, sigma, truth (b_x b_y b_z
+ * D11 D22 D33). */
+static int write_terms_data(const fig_t *f)
+{
+    const hs_replay_result_t *res = f->res;
+    FILE *d = open_in(f, "plot_terms.dat");
+    if (d == NULL) {
+        return -1;
+    }
+    fprintf(d, "# temp_C then value sigma truth of b_x b_y b_z (nT) D11 D22 D33 (10^-3); T0 = %g C\n",
+            res->temp_ref_C);
+    const double lo = res->temp_min_C, hi = res->temp_max_C;
+    for (int k = 0; k <= HS_PLOT_TERM_STEPS; ++k) {
+        const double t = lo + (hi - lo) * (double)k / HS_PLOT_TERM_STEPS, dt = t - res->temp_ref_C;
+        fprintf(d, "%.4f", t);
+        for (int i = 0; i < 6; ++i) {
+            const int bias = i < 3;
+            const int i0 = i; /* b_x b_y b_z D11 D22 D33 are states 0..5 */
+            const int ic = term_state(res, bias ? MAGCAL_TERM_TEMP_BIAS : MAGCAL_TERM_TEMP_SCALE, i % 3);
+            const double scale = bias ? 1.0 : 1000.0;
+            double v, sd, tr;
+            line_at(res, i0, ic, dt, &v, &sd, &tr);
+            fprintf(d, " %.9g %.6g %.9g", v * scale, sd * scale, tr * scale);
+        }
+        fputc('\n', d);
+        if (!(hi > lo)) {
+            break; /* a constant temperature: one point */
+        }
+    }
+    return fclose(d) == 0 ? 0 : -1;
+}
+
+/* temperature.png: the residual against the temperature, before and after. */
+static void plot_temperature(FILE *g, const fig_t *f)
+{
+    const hs_replay_result_t *res = f->res;
+    fprintf(g, "set terminal pngcairo size 1300,900 font ',11'\nset output 'temperature.png'\n");
+    fprintf(g, "set multiplot layout 2,1 title 'Residual |B_{cal}| - href against the sensor temperature'\n");
+    fprintf(g, "set xlabel 'temperature (C)'\nset key outside bottom center horizontal\n");
+    fprintf(g, "set title '%s'\nset ylabel 'residual (nT)'\n",
+            res->terms != 0u ? "before: the final estimate without its terms (T = T0, a = 0)" : "before: raw reading");
+    fprintf(g, "plot 'plot_temp.dat' using 1:($4==1?$2:NaN) with points pt 7 ps 0.3 lc rgb '#969696' title 'used', "
+               "'' using 1:($4==0?$2:NaN) with points pt 6 ps 0.5 lc rgb '#cb181d' title 'rejected'\n");
+    fprintf(g, "set title 'after: the final estimate%s'\n",
+            res->terms != 0u ? " with its terms" : " (no temperature term: --terms none, or no temp column)");
+    fprintf(g, "plot 'plot_temp.dat' using 1:($4==1?$3:NaN) with points pt 7 ps 0.3 lc rgb '#08519c' title 'used', "
+               "'' using 1:($4==0?$3:NaN) with points pt 6 ps 0.5 lc rgb '#cb181d' title 'rejected'\n");
+    fprintf(g, "unset multiplot\n");
+}
+
+/* terms.png: b(T) and D(T) with their 1-sigma bands, and the truth. */
+static void plot_terms(FILE *g, const fig_t *f)
+{
+    const hs_replay_result_t *res = f->res;
+    static const char *const name[6] = {"b_x", "b_y", "b_z", "D11", "D22", "D33"};
+    fprintf(g, "set terminal pngcairo size 1600,950 font ',10'\nset output 'terms.png'\n");
+    fprintf(g, "set multiplot layout 2,3 title 'b(T) = b_0 + c_b (T - T_0) and D(T) = D_0 + c_D (T - T_0), "
+               "T_0 = %g C, over the log''s temperatures, with the 1-sigma band'\n",
+            res->temp_ref_C);
+    fprintf(g, "set xlabel 'temperature (C)'\nset key outside bottom center horizontal\n");
+    for (int i = 0; i < 6; ++i) {
+        const int col = 2 + 3 * i;
+        fprintf(g, "set title '%s(T)'\nset ylabel '%s'\n", name[i], i < 3 ? "nT" : "10^{-3}");
+        fprintf(g, "plot 'plot_terms.dat' using 1:($%d-$%d):($%d+$%d) with filledcurves lc rgb '#c6dbef' "
+                   "title '+/- 1 sigma', '' using 1:%d with lines lw 2 lc rgb '#08519c' title 'estimate'",
+                col, col + 1, col, col + 1, col);
+        if (res->have_truth) {
+            fprintf(g, ", '' using 1:%d with lines dt 2 lw 2 lc rgb 'black' title 'truth'", col + 2);
+        }
+        fputc('\n', g);
+    }
+    fprintf(g, "unset multiplot\n");
 }
 
 /* ---- the script -------------------------------------------------------- */
@@ -697,7 +844,7 @@ static void plot_duty(FILE *g)
 /* correlation.png: the correlation matrix of the final estimate. */
 static void plot_correlation(FILE *g, const fig_t *f)
 {
-    const int m = f->res->model;
+    const int m = f->res->n_states;
     fprintf(g, "set terminal pngcairo size 1000,900 font ',10'\nset output 'correlation.png'\n");
     fprintf(g, "set title 'Correlation of the parameters in the final covariance (|rho| near 1: only a "
                "combination is determined)'\n");
@@ -705,11 +852,11 @@ static void plot_correlation(FILE *g, const fig_t *f)
     fprintf(g, "set cbrange [-1:1]\nset palette defined (-1 '#2166ac', 0 'white', 1 '#b2182b')\n");
     fprintf(g, "set xtics (");
     for (int i = 0; i < m; ++i) {
-        fprintf(g, "%s'%s' %d", i ? ", " : "", hs_replay_state_name(m, i), i);
+        fprintf(g, "%s'%s' %d", i ? ", " : "", hs_replay_param_name(f->res, i), i);
     }
     fprintf(g, ") rotate by 90 right\nset ytics (");
     for (int i = 0; i < m; ++i) {
-        fprintf(g, "%s'%s' %d", i ? ", " : "", hs_replay_state_name(m, i), i);
+        fprintf(g, "%s'%s' %d", i ? ", " : "", hs_replay_param_name(f->res, i), i);
     }
     fprintf(g, ")\nset cblabel 'correlation'\nunset key\nset grid front noxtics noytics\n");
     fprintf(g, "plot 'plot_corr.dat' matrix with image, \\\n"
@@ -752,7 +899,9 @@ static int write_script(fig_t *f, FILE *g)
     size_t outside = 0;
     if (write_residual_data(f, &envelope) != 0 || write_estimate_data(f) != 0 ||
         write_scatter_data(f, &coverage) != 0 || write_histogram_data(f, &sample_sigma, &outside) != 0 ||
-        write_correlation_data(f) != 0) {
+        write_correlation_data(f) != 0 || (f->log->have_temp && write_temperature_data(f) != 0) ||
+        ((f->res->terms & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) != 0u && isfinite(f->res->temp_min_C) &&
+         write_terms_data(f) != 0)) {
         return -1;
     }
     fprintf(g, "# gnuplot script written by host_sim replay; run it in this folder (gnuplot plots.gp)\n");
@@ -769,6 +918,18 @@ static int write_script(fig_t *f, FILE *g)
         plot_duty(g);
     }
     plot_correlation(g, f);
+    const int temp_terms = (f->res->terms & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) != 0u &&
+                           isfinite(f->res->temp_min_C);
+    if (f->log->have_temp || temp_terms) {
+        fprintf(g, "set autoscale x\nset autoscale y\nset xtics autofreq norotate\nset ytics autofreq\nset key\n"
+                   "set grid\nunset xdata\nset format x '%% h'\n");
+    }
+    if (f->log->have_temp) {
+        plot_temperature(g, f);
+    }
+    if (temp_terms) {
+        plot_terms(g, f);
+    }
     fprintf(g, "unset output\n");
     return 0;
 }

@@ -14,6 +14,7 @@
 #define HS_LOCKED_SPREAD_DEG 15.0
 /* Below this spread the summary also shows bias and scale along the field. */
 #define HS_ALONG_SHOWN_DEG 30.0
+#define HS_PPM 1.0e6
 
 /* Plain-language meaning of each rejection, for the human summary. */
 static const char *reject_reason(magcal_status_t st)
@@ -36,6 +37,8 @@ static const char *reject_reason(magcal_status_t st)
     case MAGCAL_REJ_BOUNDS: return "update would leave the plausibility bounds";
     case MAGCAL_REJ_COVARIANCE: return "covariance repaired, sample skipped";
     case MAGCAL_REJ_NUMERIC: return "numerical problem, sample skipped";
+    case MAGCAL_REJ_AUX_MISSING: return "temperature/aux input missing, none valid within --aux-hold";
+    case MAGCAL_REJ_AUX_RANGE: return "temperature/aux input infinite or out of range";
     default: return "other";
     }
 }
@@ -83,8 +86,12 @@ static void report_input(FILE *out, const hs_replay_opts_t *o, const hs_log_t *l
     static const char *const pos[] = {"the position", "lat/lon/alt", "the ECEF position", "the ECI position"};
     fprintf(out, "  reference: %s%s%s\n", log->ref_from_igrf ? "IGRF-14 at " : "href column",
             log->ref_from_igrf ? pos[log->pos_source] : "", log->have_href_sigma ? ", with a per-sample sigma" : "");
-    fprintf(out, "  filter: %d states%s, lag %d, noise %g/%g/%g nT, reference sigma %g nT, gate %g\n", res->model,
-            res->model_auto ? " (chosen automatically)" : "", res->lag, (double)res->cfg.sensor_noise_nT[0],
+    char plus[48] = "";
+    if (res->n_states > res->model) {
+        snprintf(plus, sizeof plus, " + %d term states = %d", res->n_states - res->model, res->n_states);
+    }
+    fprintf(out, "  filter: %d states%s%s, lag %d, noise %g/%g/%g nT, reference sigma %g nT, gate %g\n", res->model,
+            res->model_auto ? " (chosen automatically)" : "", plus, res->lag, (double)res->cfg.sensor_noise_nT[0],
             (double)res->cfg.sensor_noise_nT[1], (double)res->cfg.sensor_noise_nT[2], (double)res->cfg.ref_sigma_nT,
             (double)res->cfg.gate_nis);
     if (res->model_auto && res->model == MAGCAL_MODEL_9 && log->have_duty) {
@@ -125,6 +132,10 @@ static void why_not(const hs_replay_result_t *res, int i, char *why, size_t size
         n += (size_t)snprintf(why + n, size - n, "%sbackward run learns nothing", sep);
         sep = ", ";
     }
+    if (res->flat_input[i]) {
+        n += (size_t)snprintf(why + n, size - n, "%stemperature hardly varied", sep);
+        sep = ", ";
+    }
     if (res->implausible[i]) {
         n += (size_t)snprintf(why + n, size - n, "%s%.0f prior sigmas off", sep, res->prior_z[i]);
     }
@@ -137,14 +148,23 @@ static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
     double s;
     double v = hs_replay_state_value(&res->est, res->model, i, &s);
     char val[64];
-    if (i < HS_N_BIAS) {
+    int axis;
+    const unsigned term = hs_replay_state_term(res->model, res->terms, i, &axis);
+    if (term == MAGCAL_TERM_TEMP_BIAS) {
+        snprintf(val, sizeof val, "%+9.2f +/- %7.2f nT/C", v, s);
+    } else if (term == MAGCAL_TERM_TEMP_SCALE) {
+        /* in parts per million per C: c_D is of order 1e-4 */
+        snprintf(val, sizeof val, "%+9.1f +/- %7.1f ppm/C", v * HS_PPM, s * HS_PPM);
+    } else if (term != 0u) {
+        snprintf(val, sizeof val, "%+9.1f +/- %7.1f nT/unit", v, s);
+    } else if (i < HS_N_BIAS) {
         snprintf(val, sizeof val, "%+9.1f +/- %7.1f nT", v, s);
     } else if (i < HS_N_BIAS + HS_N_D) {
         snprintf(val, sizeof val, "%+9.5f +/- %7.5f   ", v, s);
     } else {
         snprintf(val, sizeof val, "%+9.1f +/- %7.1f nT/duty", v, s);
     }
-    char why[96] = "";
+    char why[128] = "";
     if (res->det[i] == HS_DET_NONE) {
         why_not(res, i, why, sizeof why);
     }
@@ -158,8 +178,51 @@ static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
                      (v - res->truth[i]) / res->crb_sigma[i]);
         }
     }
-    fprintf(out, "    %-4s %-30s %5.2f  %6.1f    %s%s%s\n", hs_replay_state_name(res->model, i), val,
+    fprintf(out, "    %-4s %-30s %5.2f  %6.1f    %s%s%s\n", hs_replay_param_name(res, i), val,
             res->sigma_ratio[i], res->fwd_bwd_z[i], det_word(res->det[i]), why, truth);
+}
+
+/* The terms: T0, the inputs' ranges and each term's verdict. */
+static void report_terms(FILE *out, const hs_log_t *log, const hs_replay_result_t *res)
+{
+    if (res->terms == 0u && !log->have_temp && !log->have_aux[0] && !log->have_aux[1]) {
+        return;
+    }
+    fputc('\n', out);
+    if (log->have_temp) {
+        fprintf(out, "  temperature: %.1f .. %.1f C (sd %.2f C), %zu rows without a value", res->temp_min_C,
+                res->temp_max_C, res->temp_sd_C, log->temp_missing);
+        if (isfinite(res->temp_ref_C)) {
+            fprintf(out, "; T0 = %g C (%s)", res->temp_ref_C,
+                    res->temp_ref_from_log ? "median of the log, --temp-ref sets it" : "--temp-ref");
+        }
+        fputc('\n', out);
+    }
+    for (int j = 0; j < 2; ++j) {
+        if (log->have_aux[j]) {
+            fprintf(out, "  aux%d: %.4g .. %.4g, %zu rows without a value\n", j + 1, res->aux_min[j], res->aux_max[j],
+                    log->aux_missing[j]);
+        }
+    }
+    if (res->terms == 0u) {
+        fprintf(out, "  terms: none (%s); the model has no temperature or auxiliary term\n",
+                res->terms_auto ? "no temp/aux column" : "--terms none");
+        return;
+    }
+    fprintf(out, "  terms%s:", res->terms_auto ? " (auto, from the columns)" : "");
+    for (unsigned k = 0; k < 4; ++k) {
+        if (res->terms & (1u << k)) {
+            fprintf(out, " %s %s;", hs_replay_term_name(1u << k),
+                    res->term_det[k] == HS_DET_NONE ? "NOT DETERMINED" : det_word((hs_det_t)res->term_det[k]));
+        }
+    }
+    fputc('\n', out);
+    const unsigned temp = MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE;
+    if ((res->terms & temp) && !(res->temp_sd_C > HS_DET_TEMP_SD_C)) {
+        fprintf(out, "    the temperature hardly varied (sd %.2f C, below %.1f C): its coefficients are not "
+                     "observable (NOT DETERMINED whatever their sigmas); --terms none gives the model without them\n",
+                res->temp_sd_C, HS_DET_TEMP_SD_C);
+    }
 }
 
 /* The field direction and, when it hardly moved, what is seen along it. */
@@ -201,7 +264,7 @@ static void report_residuals(FILE *out, const hs_replay_result_t *res)
     if (res->have_truth) {
         fprintf(out, "    truth file: %d of %d parameters beyond %.0f sigma; noise floor %.1f nT "
                      "(final / floor = %.3f)\n",
-                res->truth_beyond, res->model, HS_TRUTH_Z, res->truth_floor_nT, res->rms_final / res->truth_floor_nT);
+                res->truth_beyond, res->n_states, HS_TRUTH_Z, res->truth_floor_nT, res->rms_final / res->truth_floor_nT);
     }
 }
 
@@ -296,9 +359,9 @@ static void report_start_and_convergence(FILE *out, const hs_replay_result_t *re
 /* The names of the parameters with a verdict, space-separated. */
 static void report_names(FILE *out, const hs_replay_result_t *res, hs_det_t which)
 {
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         if (res->det[i] == which) {
-            fprintf(out, "%s ", hs_replay_state_name(res->model, i));
+            fprintf(out, "%s ", hs_replay_param_name(res, i));
         }
     }
 }
@@ -312,7 +375,7 @@ static void report_conclusion(FILE *out, const hs_replay_result_t *res)
         return;
     }
     int n_none = 0, n_weak = 0;
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         n_none += res->det[i] == HS_DET_NONE;
         n_weak += res->det[i] == HS_DET_WEAK;
     }
@@ -354,9 +417,10 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
     report_input(out, o, log, res);
     fprintf(out, "\n  estimate (1 sigma)                sigma/  fwd-bwd\n"
                  "                                    prior   (sigmas)  verdict\n");
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         report_parameter(out, res, i);
     }
+    report_terms(out, log, res);
     report_direction(out, res);
     report_residuals(out, res);
     report_start_and_convergence(out, res);

@@ -25,6 +25,13 @@
 #define HS_PROGRESS_MIN_ROWS 20000
 #define HS_PROGRESS_STEPS 100
 #define HS_RAD_TO_DEG 57.29577951308232
+/* the inputs of the terms: temperature, aux1, aux2 */
+#define HS_N_INPUTS 3
+/* The median temperature (the default T0) from a histogram of the
+ * temperatures rounded to 1 C over this range (memory bounded whatever
+ * the log); temperatures outside it count at its ends. */
+#define HS_TEMP_HIST_MIN_C (-200)
+#define HS_TEMP_HIST_MAX_C 300
 
 void hs_replay_result_free(hs_replay_result_t *res)
 {
@@ -53,16 +60,47 @@ static int status_is_input_invalid(magcal_status_t st)
     }
 }
 
-/* |apply(filter, b, u)| - href, or NAN when apply refuses. */
+/* The inputs of the terms (temperature, aux1, aux2) at a sample for the
+ * residuals: the row's value, or the last valid one up to the filter's
+ * hold time (magcal_terms_config_t.hold_s), else NAN, as the filter does. */
+typedef struct {
+    double value[HS_N_INPUTS];
+    double t_s[HS_N_INPUTS];
+    int have[HS_N_INPUTS];
+} input_hold_t;
+
+static void held_inputs(input_hold_t *h, const hs_log_row_t *row, double hold_s, double in[HS_N_INPUTS])
+{
+    const double now[HS_N_INPUTS] = {row->temp_C, row->aux[0], row->aux[1]};
+    for (int k = 0; k < HS_N_INPUTS; ++k) {
+        if (isfinite(now[k])) {
+            h->value[k] = now[k];
+            h->t_s[k] = row->t_s;
+            h->have[k] = 1;
+        }
+        in[k] = (h->have[k] && row->t_s - h->t_s[k] <= hold_s) ? h->value[k] : (double)NAN;
+    }
+}
+
+/* |apply(filter, b, u)| - href, or NAN when apply refuses. With terms
+ * (in != NULL: temperature, aux1, aux2) magcal_apply_aux applies them;
+ * without, magcal_apply (T = T0, a = 0). */
 static double cal_residual(const magcal_filter_t *f, const double b[3], const double *u,
-                           double href)
+                           double href, const double *in)
 {
     magcal_real_t br[3], ur[3], out[3];
     for (int i = 0; i < 3; ++i) {
         br[i] = (magcal_real_t)b[i];
         ur[i] = (u != NULL) ? (magcal_real_t)u[i] : (magcal_real_t)0;
     }
-    if (magcal_apply(f, br, u ? ur : NULL, out) != MAGCAL_OK) {
+    magcal_status_t st;
+    if (in != NULL) {
+        const magcal_real_t aux[2] = {(magcal_real_t)in[1], (magcal_real_t)in[2]};
+        st = magcal_apply_aux(f, br, u ? ur : NULL, (magcal_real_t)in[0], aux, out);
+    } else {
+        st = magcal_apply(f, br, u ? ur : NULL, out);
+    }
+    if (st != MAGCAL_OK) {
         return NAN;
     }
     double o[3] = {(double)out[0], (double)out[1], (double)out[2]};
@@ -79,6 +117,9 @@ static void row_to_sample(const hs_log_row_t *row, magcal_sample_t *s)
     }
     s->href_nT = (magcal_real_t)row->href_nT;
     s->href_sigma_nT = (magcal_real_t)row->href_sigma_nT;
+    s->temp_C = (magcal_real_t)row->temp_C;
+    s->aux[0] = (magcal_real_t)row->aux[0];
+    s->aux[1] = (magcal_real_t)row->aux[1];
 }
 
 /* Row k of the store, copied (a store pointer lasts until the next call). */
@@ -149,8 +190,8 @@ static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sam
     return w->on ? magcal_batch_step(&w->batch, f, s, r) : magcal_step(f, s, r);
 }
 
-/* Estimate and covariance of a filter into doubles. */
-static void read_filter(const magcal_filter_t *f, int model, magcal_estimate_t *est,
+/* Estimate and covariance (n x n, the terms' states too) of a filter into doubles. */
+static void read_filter(const magcal_filter_t *f, int n, magcal_estimate_t *est,
                         magcal_counters_t *counters, double *cov_out)
 {
     magcal_get_estimate(f, est);
@@ -158,7 +199,7 @@ static void read_filter(const magcal_filter_t *f, int model, magcal_estimate_t *
     magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
     if (magcal_get_covariance(f, cov, (uint32_t)(MAGCAL_MAX_STATES * MAGCAL_MAX_STATES)) ==
         MAGCAL_OK) {
-        for (int i = 0; i < model * model; ++i) {
+        for (int i = 0; i < n * n; ++i) {
             cov_out[i] = (double)cov[i];
         }
     }
@@ -177,6 +218,7 @@ typedef struct {
     double sum_dir[3]; /* sum of the unit field over the used samples */
     size_t n_dir;
     double nll;        /* -2 log L of the forward pass (up to a constant) */
+    input_hold_t hold; /* the terms' inputs of the pass in progress */
 } run_t;
 
 /* Store point k: in place (memory, or a record already written) or at the end. */
@@ -242,6 +284,94 @@ static void bias_prior_from_log(const hs_replay_opts_t *o, hs_store_t *rows, hs_
     }
 }
 
+/* The temperature and auxiliary inputs of the log: range, spread and the
+ * median temperature rounded to 1 C (from a histogram: bounded memory). */
+static int input_stats(hs_store_t *rows, hs_replay_result_t *res, double *median_C)
+{
+    static size_t hist[HS_TEMP_HIST_MAX_C - HS_TEMP_HIST_MIN_C + 1];
+    memset(hist, 0, sizeof hist);
+    double s1 = 0, s2 = 0;
+    size_t n = 0;
+    res->temp_min_C = res->temp_max_C = res->temp_sd_C = NAN;
+    for (int j = 0; j < 2; ++j) {
+        res->aux_min[j] = res->aux_max[j] = NAN;
+    }
+    for (size_t k = 0; k < rows->n; ++k) {
+        const hs_log_row_t *row = hs_store_get(rows, k);
+        if (row == NULL) {
+            return -1;
+        }
+        for (int j = 0; j < 2; ++j) {
+            const double a = row->aux[j];
+            if (isfinite(a)) {
+                res->aux_min[j] = !(a >= res->aux_min[j]) ? a : res->aux_min[j];
+                res->aux_max[j] = !(a <= res->aux_max[j]) ? a : res->aux_max[j];
+            }
+        }
+        const double t = row->temp_C;
+        if (!isfinite(t)) {
+            continue;
+        }
+        res->temp_min_C = !(t >= res->temp_min_C) ? t : res->temp_min_C;
+        res->temp_max_C = !(t <= res->temp_max_C) ? t : res->temp_max_C;
+        s1 += t;
+        s2 += t * t;
+        n++;
+        long b = lround(t);
+        b = b < HS_TEMP_HIST_MIN_C ? HS_TEMP_HIST_MIN_C : (b > HS_TEMP_HIST_MAX_C ? HS_TEMP_HIST_MAX_C : b);
+        hist[b - HS_TEMP_HIST_MIN_C]++;
+    }
+    *median_C = NAN;
+    if (n == 0) {
+        return 0;
+    }
+    const double mean = s1 / (double)n, var = s2 / (double)n - mean * mean;
+    res->temp_sd_C = var > 0 ? sqrt(var) : 0.0;
+    size_t cum = 0;
+    for (int b = 0; b <= HS_TEMP_HIST_MAX_C - HS_TEMP_HIST_MIN_C; ++b) {
+        cum += hist[b];
+        if (2 * cum >= n) {
+            *median_C = (double)(b + HS_TEMP_HIST_MIN_C);
+            break;
+        }
+    }
+    return 0;
+}
+
+/* The terms of the run, T0 and the state count. 0, or -1 (a term whose
+ * column the log lacks, or a store that cannot be read). */
+static int setup_terms(run_t *r, const hs_log_t *log)
+{
+    hs_replay_result_t *res = r->res;
+    if (hs_replay_check_terms(r->o, log, r->err) != 0) {
+        return -1;
+    }
+    res->terms = hs_replay_resolve_terms(r->o, log);
+    res->terms_auto = r->o->terms == HS_TERMS_AUTO;
+    res->n_states = hs_replay_n_states(res->model, res->terms);
+    res->temp_ref_C = NAN;
+    double median = NAN;
+    if ((log->have_temp || log->have_aux[0] || log->have_aux[1]) && input_stats(r->rows, res, &median) != 0) {
+        fprintf(r->err, "replay: reading back the rows of the log failed (temporary file)\n");
+        return -1;
+    }
+    if (!log->have_temp && !log->have_aux[0] && !log->have_aux[1]) {
+        res->temp_min_C = res->temp_max_C = res->temp_sd_C = NAN;
+        for (int j = 0; j < 2; ++j) {
+            res->aux_min[j] = res->aux_max[j] = NAN;
+        }
+    }
+    magcal_terms_config_t *a = &res->cfg.aux;
+    a->terms = (uint8_t)res->terms;
+    if (res->terms & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) {
+        res->temp_ref_from_log = isnan(r->o->temp_ref_C) && isfinite(median);
+        res->temp_ref_C = isnan(r->o->temp_ref_C) ? (isfinite(median) ? median : (double)a->temp_ref_C)
+                                                  : r->o->temp_ref_C;
+        a->temp_ref_C = (magcal_real_t)res->temp_ref_C;
+    }
+    return 0;
+}
+
 /* Model, configuration, filter and warm start. 0, or HS_EXIT_FILTER. */
 static int setup(run_t *r, const hs_log_t *log)
 {
@@ -258,6 +388,9 @@ static int setup(run_t *r, const hs_log_t *log)
     magcal_status_t st = hs_replay_config(r->o, model, &res->cfg);
     if (st == MAGCAL_OK) {
         bias_prior_from_log(r->o, r->rows, res);
+        if (setup_terms(r, log) != 0) {
+            return HS_EXIT_INPUT;
+        }
         st = magcal_init(&filt, &res->cfg);
     }
     if (st != MAGCAL_OK) {
@@ -349,6 +482,18 @@ typedef struct {
     int was_converged;
 } forward_sums_t;
 
+/* The terms' inputs of a row for the residuals (held as the filter holds
+ * them), or NULL without terms. The pointer lasts until the next call. */
+static const double *row_inputs(run_t *r, const hs_log_row_t *row)
+{
+    static double in[HS_N_INPUTS];
+    if (r->res->terms == 0u) {
+        return NULL;
+    }
+    held_inputs(&r->hold, row, (double)r->res->cfg.aux.hold_s, in);
+    return in;
+}
+
 /* One sample of the forward pass: the online residual with the estimate
  * of the moment, the step, and its record p. Returns the step's status. */
 static magcal_status_t forward_sample(run_t *r, const hs_log_row_t *row, const double *u_eff,
@@ -362,8 +507,10 @@ static magcal_status_t forward_sample(run_t *r, const hs_log_row_t *row, const d
     p->bcal_norm_nT = NAN;
     p->final_nT = NAN;
     /* online residual: the calibration available before this sample */
+    const double *in = row_inputs(r, row);
+    p->base_nT = NAN;
     p->online_nT = (r->uses_duty && u_eff == NULL) ? (double)NAN
-                                                    : cal_residual(r->filt, row->b_nT, u_eff, row->href_nT);
+                                                    : cal_residual(r->filt, row->b_nT, u_eff, row->href_nT, in);
     magcal_sample_t s;
     row_to_sample(row, &s);
     memset(out, 0, sizeof(*out));
@@ -431,6 +578,7 @@ static int forward_pass(run_t *r, FILE *est_csv)
     const size_t progress_every = n / HS_PROGRESS_STEPS + 1;
     forward_sums_t f;
     memset(&f, 0, sizeof f);
+    memset(&r->hold, 0, sizeof r->hold);
     hs_log_row_t row, prev;
     memset(&prev, 0, sizeof prev);
     for (size_t k = 0; k < n; ++k) {
@@ -533,11 +681,15 @@ static int batch_pass(run_t *r)
     memcpy(cal.bias_nT, br.est.bias_nT, sizeof cal.bias_nT);
     memcpy(cal.D, br.est.D, sizeof cal.D);
     memcpy(cal.K_nT, br.est.K_nT, sizeof cal.K_nT);
+    memcpy(cal.temp_bias_nT_C, br.est.temp_bias_nT_C, sizeof cal.temp_bias_nT_C);
+    memcpy(cal.temp_D_C, br.est.temp_D_C, sizeof cal.temp_D_C);
+    memcpy(cal.aux_G_nT, br.est.aux_G_nT, sizeof cal.aux_G_nT);
     magcal_real_t bc[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-    for (int i = 0; i < res->model * res->model; ++i) {
+    const int n = res->n_states;
+    for (int i = 0; i < n * n; ++i) {
         bc[i] = (magcal_real_t)br.cov[i];
     }
-    const magcal_status_t ls = magcal_load_covariance(r->filt, &cal, bc, (uint32_t)(res->model * res->model));
+    const magcal_status_t ls = magcal_load_covariance(r->filt, &cal, bc, (uint32_t)(n * n));
     if (ls != MAGCAL_OK) {
         fprintf(r->err, "replay: --batch: the filter refused the batch solution: %s\n", magcal_status_str(ls));
         return HS_EXIT_FILTER;
@@ -557,6 +709,7 @@ static void final_point(run_t *r, const hs_log_row_t *row, const double *prev_du
                         final_sums_t *f)
 {
     const hs_replay_result_t *res = r->res;
+    const double *in = row_inputs(r, row); /* every row updates the held inputs */
     if (isfinite(res->mean_dir[0]) && has_direction((magcal_status_t)p->status, row->b_nT)) {
         const double *b = row->b_nT;
         double c = hs_dot3(b, res->mean_dir) / hs_norm3(b);
@@ -571,7 +724,10 @@ static void final_point(run_t *r, const hs_log_row_t *row, const double *prev_du
     if (r->uses_duty) {
         u_eff = (r->o->lag == 1) ? prev_duty : row->duty;
     }
-    p->final_nT = cal_residual(r->filt, row->b_nT, u_eff, row->href_nT);
+    p->final_nT = cal_residual(r->filt, row->b_nT, u_eff, row->href_nT, in);
+    if (res->terms != 0u) {
+        p->base_nT = cal_residual(r->filt, row->b_nT, u_eff, row->href_nT, NULL);
+    }
     if (!isfinite(p->final_nT)) {
         return;
     }
@@ -611,6 +767,7 @@ static int final_pass(run_t *r)
     res->dir_spread_deg = NAN;
     final_sums_t f;
     memset(&f, 0, sizeof f);
+    memset(&r->hold, 0, sizeof r->hold);
     hs_log_row_t row, prev;
     memset(&prev, 0, sizeof prev);
     for (size_t k = 0; k < r->rows->n; ++k) {
@@ -667,7 +824,7 @@ static int backward_pass(run_t *r)
         (void)warm_step(&bw, &bf, &s, NULL);
         row = before;
     }
-    read_filter(&bf, res->model, &res->bwd_est, &res->bwd_counters, res->bwd_cov);
+    read_filter(&bf, res->n_states, &res->bwd_est, &res->bwd_counters, res->bwd_cov);
     return 0;
 }
 
@@ -785,7 +942,7 @@ static int run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t 
     }
     res->samples = rows->n;
     res->lag_nll[res->lag] = r.nll;
-    read_filter(r.filt, res->model, &res->est, &res->counters, res->cov);
+    read_filter(r.filt, res->n_states, &res->est, &res->counters, res->cov);
     res->converged = res->est.converged;
     res->have_adapt = magcal_get_adapt(r.filt, &res->adapt) == MAGCAL_OK;
     model_fit_check(res);

@@ -185,16 +185,17 @@ static void json_filters(FILE *f, const hs_log_t *log)
 static void json_covariance(FILE *f, const hs_replay_result_t *res)
 {
     fprintf(f, ",\n  \"covariance\": {\"order\": [");
-    for (int i = 0; i < res->model; ++i) {
+    const int n = res->n_states;
+    for (int i = 0; i < n; ++i) {
         fprintf(f, "%s", i ? ", " : "");
-        hs_json_str(f, hs_replay_state_name(res->model, i));
+        hs_json_str(f, hs_replay_param_name(res, i));
     }
     fprintf(f, "], \"matrix\": [");
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < n; ++i) {
         fprintf(f, "%s\n    [", i ? "," : "");
-        for (int j = 0; j < res->model; ++j) {
+        for (int j = 0; j < n; ++j) {
             fprintf(f, "%s", j ? ", " : "");
-            hs_json_num(f, res->cov[i * res->model + j]);
+            hs_json_num(f, res->cov[i * n + j]);
         }
         fputc(']', f);
     }
@@ -239,6 +240,19 @@ static void json_options(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log
     json_opt_str(f, "duty_axes", u_axes);
     json_opt_num(f, "scale", lo->b_scale);
     json_opt_num(f, "duty_scale", lo->duty_scale);
+    json_opt_num(f, "temp_scale", lo->temp_scale);
+    json_opt_num(f, "temp_offset", lo->temp_offset);
+    fprintf(f, ", \"aux_scale\": [");
+    hs_json_num(f, lo->aux_scale[0]);
+    fputs(", ", f);
+    hs_json_num(f, lo->aux_scale[1]);
+    fputc(']', f);
+    if (o->terms == HS_TERMS_AUTO) {
+        json_opt_str(f, "terms", "auto");
+    } else {
+        fprintf(f, ", \"terms\": %d", o->terms);
+    }
+    json_opt_num(f, "temp_ref_C", o->temp_ref_C);
     char sep[8];
     snprintf(sep, sizeof sep, "%s", log->sep == '\t' ? "tab" : log->sep == ';' ? ";" : ",");
     json_opt_str(f, "sep", sep);

@@ -13,6 +13,7 @@
 
 #define HS_N_BIAS 3
 #define HS_N_D 6
+#define HS_N_TERM_BITS 4
 
 static const char *const state_names[MAGCAL_MODEL_18] = {
     "b_x", "b_y", "b_z", "D11", "D22", "D33", "D12", "D13", "D23",
@@ -30,6 +31,90 @@ const char *hs_replay_state_name(int model, int i)
     return state_names[i];
 }
 
+/* The term states, 3 per bit in the order of the bits (magcal.h). */
+static const unsigned term_bits[HS_N_TERM_BITS] = {MAGCAL_TERM_TEMP_BIAS, MAGCAL_TERM_TEMP_SCALE, MAGCAL_TERM_AUX1,
+                                                   MAGCAL_TERM_AUX2};
+static const char *const term_state_names[HS_N_TERM_BITS][3] = {
+    {"cb_x", "cb_y", "cb_z"}, {"cD11", "cD22", "cD33"}, {"G1_x", "G1_y", "G1_z"}, {"G2_x", "G2_y", "G2_z"}};
+
+int hs_replay_n_states(int model, unsigned terms)
+{
+    int n = model;
+    for (int k = 0; k < HS_N_TERM_BITS; ++k) {
+        n += (terms & term_bits[k]) ? 3 : 0;
+    }
+    return n;
+}
+
+/* Index (0..3) of the term of state i >= model, -1 for a model state. */
+static int term_index(int model, unsigned terms, int i, int *axis)
+{
+    int j = i - model;
+    *axis = 0;
+    for (int k = 0; j >= 0 && k < HS_N_TERM_BITS; ++k) {
+        if (terms & term_bits[k]) {
+            if (j < 3) {
+                *axis = j;
+                return k;
+            }
+            j -= 3;
+        }
+    }
+    return -1;
+}
+
+unsigned hs_replay_state_term(int model, unsigned terms, int i, int *axis)
+{
+    const int k = term_index(model, terms, i, axis);
+    return k < 0 ? 0u : term_bits[k];
+}
+
+const char *hs_replay_param_name(const hs_replay_result_t *res, int i)
+{
+    if (i < res->model) {
+        return hs_replay_state_name(res->model, i);
+    }
+    int axis;
+    const int k = term_index(res->model, res->terms, i, &axis);
+    return k < 0 ? "?" : term_state_names[k][axis];
+}
+
+unsigned hs_replay_resolve_terms(const hs_replay_opts_t *o, const hs_log_t *log)
+{
+    if (o->terms != HS_TERMS_AUTO) {
+        return (unsigned)o->terms;
+    }
+    /* a constant temperature still turns them on: the verdicts then say
+     * that the log does not determine them */
+    unsigned t = log->have_temp ? (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE) : 0u;
+    t |= log->have_aux[0] ? MAGCAL_TERM_AUX1 : 0u;
+    t |= log->have_aux[1] ? MAGCAL_TERM_AUX2 : 0u;
+    return t;
+}
+
+int hs_replay_check_terms(const hs_replay_opts_t *o, const hs_log_t *log, FILE *err)
+{
+    const unsigned t = hs_replay_resolve_terms(o, log);
+    const struct {
+        unsigned bits;
+        int have;
+        hs_col_t col;
+    } need[3] = {{MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE, log->have_temp, HS_COL_TEMP},
+                 {MAGCAL_TERM_AUX1, log->have_aux[0], HS_COL_AUX1},
+                 {MAGCAL_TERM_AUX2, log->have_aux[1], HS_COL_AUX2}};
+    for (int k = 0; k < 3; ++k) {
+        if ((t & need[k].bits) != 0 && !need[k].have) {
+            const char *name = o->log.names[need[k].col];
+            fprintf(err, "replay: %s: --terms asks for a column '%s' that the log does not have (--map %s=COL, "
+                         "or --terms without it)\n",
+                    o->log_path, name != NULL ? name : hs_log_column_name(need[k].col),
+                    hs_log_column_name(need[k].col));
+            return -1;
+        }
+    }
+    return 0;
+}
+
 double hs_replay_rms(double sum_sq, size_t n)
 {
     return n > 0 ? sqrt(sum_sq / (double)n) : (double)NAN;
@@ -42,8 +127,30 @@ static void k_index(int model, int k, int *r, int *c)
     *c = (model == MAGCAL_MODEL_12) ? k : k % 3;
 }
 
+/* Value and sigma of term state (k, axis) of an estimate. */
+static double term_value(const magcal_estimate_t *e, int k, int axis, double *sigma)
+{
+    switch (k) {
+    case 0:
+        *sigma = (double)e->temp_bias_sigma_nT_C[axis];
+        return (double)e->temp_bias_nT_C[axis];
+    case 1:
+        *sigma = (double)e->temp_D_sigma_C[axis];
+        return (double)e->temp_D_C[axis];
+    default:
+        *sigma = (double)e->aux_G_sigma_nT[k - 2][axis];
+        return (double)e->aux_G_nT[k - 2][axis];
+    }
+}
+
 double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, double *sigma)
 {
+    if (i >= model) {
+        int axis;
+        const int k = term_index(model, e->terms, i, &axis);
+        *sigma = NAN;
+        return k < 0 ? (double)NAN : term_value(e, k, axis, sigma);
+    }
     if (i < HS_N_BIAS) {
         *sigma = (double)e->bias_sigma_nT[i];
         return (double)e->bias_nT[i];
@@ -60,6 +167,21 @@ double hs_replay_state_value(const magcal_estimate_t *e, int model, int i, doubl
 
 double hs_replay_state_prior(const magcal_config_t *cfg, int model, int i, double *sigma)
 {
+    if (i >= model) {
+        int axis;
+        const magcal_terms_config_t *a = &cfg->aux;
+        const int k = term_index(model, a->terms, i, &axis);
+        if (k == 0) {
+            *sigma = (double)a->init_temp_bias_sigma_nT_C;
+            return (double)a->init_temp_bias_nT_C[axis];
+        }
+        if (k == 1) {
+            *sigma = (double)a->init_temp_D_sigma_C;
+            return (double)a->init_temp_D_C[axis];
+        }
+        *sigma = k < 0 ? (double)NAN : (double)a->init_aux_G_sigma_nT;
+        return k < 0 ? (double)NAN : (double)a->init_aux_G_nT[k - 2][axis];
+    }
     if (i < HS_N_BIAS) {
         *sigma = (double)cfg->init_bias_sigma_nT;
         return (double)cfg->init_bias_nT[i];
@@ -146,7 +268,7 @@ static void along_field_verdict(hs_replay_result_t *res)
  * beyond their combined sigma, or when it left the plausible range. */
 static void parameter_verdicts(hs_replay_result_t *res)
 {
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         double prior_sigma, sf, sb;
         double x0 = hs_replay_state_prior(&res->cfg, res->model, i, &prior_sigma);
         double xf = hs_replay_state_value(&res->est, res->model, i, &sf);
@@ -163,7 +285,12 @@ static void parameter_verdicts(hs_replay_result_t *res)
             res->inconsistent[i] = 0; /* the bias before the jumps: see along_field_verdict */
         }
         res->implausible[i] = res->prior_z[i] > HS_DET_PRIOR_Z;
-        res->det[i] = (r > HS_DET_NONE_RATIO || res->inconsistent[i] || res->implausible[i]) ? HS_DET_NONE
+        int axis;
+        const unsigned term = hs_replay_state_term(res->model, res->terms, i, &axis);
+        res->flat_input[i] = (term & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) != 0u &&
+                             !(res->temp_sd_C > HS_DET_TEMP_SD_C);
+        res->det[i] = (r > HS_DET_NONE_RATIO || res->inconsistent[i] || res->implausible[i] || res->flat_input[i])
+                          ? HS_DET_NONE
                       : (r > HS_DET_WEAK_RATIO)                                                ? HS_DET_WEAK
                                                                                                : HS_DET_GOOD;
     }
@@ -179,9 +306,51 @@ void hs_replay_verdicts(hs_replay_result_t *res)
          * the filter nothing */
         res->along_bias_determined = 0;
         res->along_scale_determined = 0;
-        for (int i = 0; i < res->model; ++i) {
+        for (int i = 0; i < res->n_states; ++i) {
             res->det[i] = HS_DET_NONE;
         }
+    }
+    /* a term is as determined as the worst of its three states */
+    for (int k = 0; k < HS_N_TERM_BITS; ++k) {
+        res->term_det[k] = HS_DET_GOOD;
+    }
+    for (int i = res->model; i < res->n_states; ++i) {
+        int axis;
+        const int k = term_index(res->model, res->terms, i, &axis);
+        if (k >= 0 && (int)res->det[i] > res->term_det[k]) {
+            res->term_det[k] = (int)res->det[i];
+        }
+    }
+}
+
+/* The truth of the terms: the temperature coefficients and the couplings
+ * of the auxiliary channels (zero where the truth has none). */
+typedef struct {
+    double ref_C;                    /* T0 of the truth, NAN without a temperature */
+    double coef[HS_N_TERM_BITS][3];  /* c_b, c_D, G1, G2 */
+} truth_terms_t;
+
+/* Numbers of key inside the object that starts at the first '{' after from. */
+static void object_numbers(const char *from, const char *key, double *out, int n)
+{
+    const char *brace = from != NULL ? strchr(from, '{') : NULL;
+    if (brace == NULL || hs_json_numbers(brace, key, out, n) != n) {
+        memset(out, 0, (size_t)n * sizeof(*out));
+    }
+}
+
+static void truth_terms(const char *text, truth_terms_t *tt)
+{
+    memset(tt, 0, sizeof(*tt));
+    tt->ref_C = hs_json_sub(text, "temperature", "ref_C");
+    const char *temp = strstr(text, "\"temperature\":");
+    if (temp != NULL) {
+        object_numbers(temp, "bias_coef_nT_per_C", tt->coef[0], 3);
+        object_numbers(temp, "D_coef_per_C", tt->coef[1], 3);
+    }
+    static const char *const column[2] = {"{\"column\": \"aux1\"", "{\"column\": \"aux2\""};
+    for (int j = 0; j < 2; ++j) {
+        object_numbers(strstr(text, column[j]), "G_nT_per_A", tt->coef[2 + j], 3);
     }
 }
 
@@ -216,8 +385,21 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
     }
     text[n] = '\0';
     double b[3], D[6], K[9];
-    int ok = (hs_json_numbers(text, "bias_final_nT", b, 3) == 3 || hs_json_numbers(text, "bias_nT", b, 3) == 3) &&
+    truth_terms_t tt;
+    truth_terms(text, &tt);
+    /* with temperature terms the bias is b0 at T0 (bias_final_nT holds the
+     * terms of the last sample), moved to the T0 of the run */
+    const int temp_on = (res->terms & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) != 0;
+    int ok = ((!temp_on && hs_json_numbers(text, "bias_final_nT", b, 3) == 3) ||
+              hs_json_numbers(text, "bias_nT", b, 3) == 3) &&
              hs_json_numbers(text, "D", D, 6) == 6;
+    if (ok && temp_on && isfinite(tt.ref_C)) {
+        const double dt = res->temp_ref_C - tt.ref_C;
+        for (int i = 0; i < 3; ++i) {
+            b[i] += tt.coef[0][i] * dt;
+            D[i] += tt.coef[1][i] * dt;
+        }
+    }
     if (hs_json_numbers(text, "K_nT", K, 9) != 9) {
         memset(K, 0, sizeof K);
     }
@@ -232,9 +414,13 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
     }
     res->have_truth = 1;
     res->truth_beyond = 0;
-    for (int i = 0; i < res->model; ++i) {
+    for (int i = 0; i < res->n_states; ++i) {
         double t;
-        if (i < HS_N_BIAS) {
+        int axis;
+        const int k_term = term_index(res->model, res->terms, i, &axis);
+        if (k_term >= 0) {
+            t = tt.coef[k_term][axis];
+        } else if (i < HS_N_BIAS) {
             t = b[i];
         } else if (i < HS_N_BIAS + HS_N_D) {
             t = D[i - HS_N_BIAS];
@@ -256,17 +442,20 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
     /* the bound of this log at the truth, with the filter's noise model
      * and the lag the run used (res->lag: --lag, or the one chosen) */
     (void)o;
-    const int n = res->model;
-    const hs_crb_model_t m = {n,
-                              {(double)res->cfg.sensor_noise_nT[0], (double)res->cfg.sensor_noise_nT[1],
-                               (double)res->cfg.sensor_noise_nT[2]},
-                              (double)res->cfg.ref_sigma_nT,
-                              (double)res->cfg.ref_sigma_rel,
-                              0u,
-                              0.0};
+    const int n = res->n_states;
+    hs_crb_model_t m;
+    memset(&m, 0, sizeof m);
+    m.model = res->model;
+    for (int i = 0; i < 3; ++i) {
+        m.noise_nT[i] = (double)res->cfg.sensor_noise_nT[i];
+    }
+    m.ref_sigma_nT = (double)res->cfg.ref_sigma_nT;
+    m.ref_sigma_rel = (double)res->cfg.ref_sigma_rel;
+    m.terms = res->terms;
+    m.temp_ref_C = isfinite(res->temp_ref_C) ? res->temp_ref_C : 0.0; /* NAN without temperature terms */
     double j[HS_CRB_MAX_N * HS_CRB_MAX_N];
     res->have_crb = 0;
-    if (!res->have_truth || n < MAGCAL_MODEL_9 || n > HS_CRB_MAX_N) {
+    if (!res->have_truth || res->model < MAGCAL_MODEL_9 || n > HS_CRB_MAX_N) {
         return;
     }
     memset(j, 0, sizeof j);
@@ -282,13 +471,19 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
         memcpy(c.b_nT, row->b_nT, sizeof c.b_nT);
         c.href_nT = row->href_nT;
         c.href_sigma_nT = row->href_sigma_nT;
-        if (n == MAGCAL_MODEL_9) {
+        c.temp_C = row->temp_C;
+        c.aux[0] = row->aux[0];
+        c.aux[1] = row->aux[1];
+        const int input_missing = ((res->terms & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) && isnan(c.temp_C)) ||
+                                  ((res->terms & MAGCAL_TERM_AUX1) && isnan(c.aux[0])) ||
+                                  ((res->terms & MAGCAL_TERM_AUX2) && isnan(c.aux[1]));
+        if (res->model == MAGCAL_MODEL_9) {
             memset(c.u_eff, 0, sizeof c.u_eff);
         } else {
             memcpy(c.u_eff, res->lag == 1 ? prev_duty : row->duty, sizeof c.u_eff);
         }
         memcpy(prev_duty, row->duty, sizeof prev_duty);
-        if (n == MAGCAL_MODEL_9 || res->lag != 1 || k > 0) {
+        if (!input_missing && (res->model == MAGCAL_MODEL_9 || res->lag != 1 || k > 0)) {
             (void)hs_crb_fisher_add(&m, res->truth, &c, j);
         }
     }

@@ -247,7 +247,7 @@ static int write_c_init(const char *path, const hs_replay_opts_t *o, const hs_re
     for (int i = 0; i < n; ++i) {
         fputs("    ", f);
         for (int j = 0; j < n; ++j) {
-            put_real(f, res->cov[i * n + j]);
+            put_real(f, res->cov[i * res->n_states + j]); /* the model block; terms are not uplinked */
             fputs(",", f);
             fputs(j + 1 < n ? " " : "\n", f);
         }
@@ -262,7 +262,22 @@ int hs_uplink_write(const hs_replay_opts_t *o, const hs_replay_result_t *res, FI
         const hs_uplink_target_t t = {uo.scalar, res->model, (uint32_t)res->lag,
                                       uo.norm_nT > 0.0 ? uo.norm_nT : (double)res->cfg.field_norm_nT};
         uint8_t buf[HS_UPLINK_CAP];
-        const size_t len = hs_uplink_buffer(&t, &res->cfg, &res->est, res->cov, buf, sizeof buf, err);
+        /* the model's block of the covariance: the terms (issue 14) are not
+         * in the uplink buffer yet (a warning says so) */
+        static double cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+        const int n = res->n_states, m = res->model;
+        for (int i = 0; i < m; ++i) {
+            for (int j = 0; j < m; ++j) {
+                cov[i * m + j] = res->cov[i * n + j];
+            }
+        }
+        magcal_config_t base = res->cfg;
+        base.aux.terms = 0;
+        if (n > m) {
+            fprintf(err, "replay: warning: --uplink: the temperature/aux terms are left out of the buffer "
+                         "(the model's %d states only)\n", m);
+        }
+        const size_t len = hs_uplink_buffer(&t, &base, &res->est, cov, buf, sizeof buf, err);
         if (len == 0) {
             return HS_EXIT_FILTER;
         }

@@ -4,6 +4,7 @@ with numpy in and out, and the status codes as an enum."""
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,6 +84,16 @@ class Estimate:
     K_nT: np.ndarray
     K_sigma_nT: np.ndarray
     converged: bool
+    #: the temperature and auxiliary terms (issue 14): MAGCAL_TERM_* bits enabled and
+    #: determined, c_b (nT/C), c_D (1/C), G (2 x 3, nT per unit) with their sigmas
+    terms: int = 0
+    determined: int = 0
+    temp_bias_nT_C: np.ndarray = None  # type: ignore[assignment]
+    temp_bias_sigma_nT_C: np.ndarray = None  # type: ignore[assignment]
+    temp_D_C: np.ndarray = None  # type: ignore[assignment]
+    temp_D_sigma_C: np.ndarray = None  # type: ignore[assignment]
+    aux_G_nT: np.ndarray = None  # type: ignore[assignment]
+    aux_G_sigma_nT: np.ndarray = None  # type: ignore[assignment]
 
     @property
     def D_matrix(self) -> np.ndarray:
@@ -132,14 +143,23 @@ class Filter:
     """
 
     def __init__(self, model: int = 18, **config: Any):
+        # the terms' settings (magcal_config_t.aux) as aux={"terms": 3, "temp_ref_C": 20, ...}
+        # or by their field names "aux.terms", ... (as config_default() lists them)
+        aux = config.pop("aux", None)
+        if aux is not None:
+            if not isinstance(aux, Mapping):
+                raise TypeError("aux must be a mapping of magcal_terms_config_t fields")
+            config.update({f"aux.{k}": v for k, v in aux.items()})
         self._f = _magcal.Filter(int(model), {k: _plain(v) for k, v in config.items()})
 
     def step(self, t_us: Any, b_nT: Any, href_nT: Any, duty: Any = None,
-             href_sigma_nT: Any = 0.0) -> StepResult:
+             href_sigma_nT: Any = 0.0, temp_C: Any = np.nan, aux: Any = None) -> StepResult:
         """``magcal_step`` for each sample: ``t_us`` integer microseconds (n,),
         ``b_nT`` raw field (3,) or (n, 3), ``href_nT`` |H| (n,), ``duty`` (n, 3)
         or None (zeros), ``href_sigma_nT`` per-sample reference sigma (0: the
-        configured one)."""
+        configured one), ``temp_C`` sensor temperature (n,) and ``aux`` (n, 2)
+        auxiliary channels for the terms (``aux={"terms": ...}``; NaN / None:
+        not available)."""
         single = np.ndim(b_nT) == 1
         b = _rows3(b_nT, "b_nT")
         n = b.shape[0]
@@ -147,13 +167,18 @@ class Filter:
         u = np.zeros((n, 3)) if duty is None else _rows3(duty, "duty", n)
         h = _col(href_nT, "href_nT", n)
         hs = _col(href_sigma_nT, "href_sigma_nT", n)
+        tc = _col(temp_C, "temp_C", n)
+        if aux is None:
+            ax = np.full((n, 2), np.nan)
+        else:
+            ax = np.ascontiguousarray(np.broadcast_to(np.asarray(aux, dtype=np.float64), (n, 2)))
         st = np.empty(n, np.int32)
         fl = np.empty(n, np.uint32)
         bc = np.empty((n, 3))
         res = np.empty(n)
         inn = np.empty(n)
         nis = np.empty(n)
-        self._f.step_many(t, b, u, h, hs, st, fl, bc, res, inn, nis)
+        self._f.step_many(t, b, u, h, hs, st, fl, bc, res, inn, nis, tc, ax)
         if single and n == 1:
             return StepResult(Status(int(st[0])), int(fl[0]), bc[0], float(res[0]), float(inn[0]), float(nis[0]))
         return StepResult(st, fl, bc, res, inn, nis)
@@ -174,7 +199,10 @@ class Filter:
         e = self._f.estimate()
         return Estimate(e["model"], np.array(e["bias_nT"]), np.array(e["bias_sigma_nT"]), np.array(e["D"]),
                         np.array(e["D_sigma"]), np.array(e["K_nT"]).reshape(3, 3),
-                        np.array(e["K_sigma_nT"]).reshape(3, 3), bool(e["converged"]))
+                        np.array(e["K_sigma_nT"]).reshape(3, 3), bool(e["converged"]), int(e["terms"]),
+                        int(e["determined"]), np.array(e["temp_bias_nT_C"]), np.array(e["temp_bias_sigma_nT_C"]),
+                        np.array(e["temp_D_C"]), np.array(e["temp_D_sigma_C"]),
+                        np.array(e["aux_G_nT"]).reshape(2, 3), np.array(e["aux_G_sigma_nT"]).reshape(2, 3))
 
     @property
     def covariance(self) -> np.ndarray:

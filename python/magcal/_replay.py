@@ -104,9 +104,15 @@ class Result:
         Full covariance of the final estimate, model x model, state order.
     bias_nT, bias_sigma_nT, D, D_sigma, K_nT, K_sigma_nT : numpy.ndarray
         The estimate by group (D as D11 D22 D33 D12 D13 D23; K 3 x 3, row = sensor axis).
+    terms, temp_bias_nT_C, temp_D_C, aux_G_nT
+        The temperature and auxiliary terms (``terms`` is ``summary["terms"]``); their
+        states (``cb_x ... cD11 ... G1_x ... G2_z``) follow K in ``state_names``,
+        ``estimate``, ``covariance`` and :meth:`parameters`.
     residuals : pandas.DataFrame
         One row per sample given to the filter (residuals.csv and more: status, flags,
-        raw/online/final residuals, the normalised innovation, the mapped field and duty).
+        raw/online/final residuals, the normalised innovation, the mapped field and duty,
+        ``temp_C``, ``aux1``, ``aux2`` (NaN without the column) and ``base_nT`` (with terms:
+        the final estimate without them, T = T0, a = 0; else NaN)).
     estimates : pandas.DataFrame or None
         Per-sample estimates and sigmas (estimates.csv), when ``per_sample=True``.
     text : str
@@ -163,6 +169,29 @@ class Result:
         return np.array(self.summary["K_sigma_nT"], dtype=float)
 
     @property
+    def terms(self) -> dict:
+        """The temperature and auxiliary terms (``summary.json`` ``terms``): ``enabled``,
+        ``determined``, ``not_determined``, ``temp_ref_C``, the coefficients with their
+        sigmas (``temp_bias_nT_C``, ``temp_D_C``, ``aux_G_nT``, ...) and, per state,
+        value, sigma, verdict (and with ``truth=`` the truth, error in sigmas, bound)."""
+        return self.summary["terms"]
+
+    @property
+    def temp_bias_nT_C(self) -> np.ndarray:
+        """c_b (nT/C), zeros when the term is off."""
+        return np.array(self.summary["terms"]["temp_bias_nT_C"], dtype=float)
+
+    @property
+    def temp_D_C(self) -> np.ndarray:
+        """c_D, the temperature coefficients of D11, D22, D33 (1/C), zeros when off."""
+        return np.array(self.summary["terms"]["temp_D_C"], dtype=float)
+
+    @property
+    def aux_G_nT(self) -> np.ndarray:
+        """G (2 x 3, row = channel aux1, aux2; nT per unit), zeros when off."""
+        return np.array(self.summary["terms"]["aux_G_nT"], dtype=float)
+
+    @property
     def estimate(self) -> np.ndarray:
         return self._est.copy()
 
@@ -211,6 +240,8 @@ class Result:
                 reasons.append("the backward run left its sigma near the prior")
         if name in s["outside_prior"]:
             reasons.append(f"more than {_CONST['DET_PRIOR_Z']:g} prior sigmas from the initial value")
+        if name in s.get("input_hardly_varied", ()):
+            reasons.append("its input (the temperature) hardly varied: fitted to telemetry noise at best")
         if name in s["not_determined"]:
             return "not determined", reasons
         if name in s["weakly_determined"]:
@@ -279,7 +310,7 @@ def _result(raw: dict, source: str, first_line: int | None = None) -> Result:
     n = len(pts["t_s"]) // 8
     frame = {}
     for key in ("t_s", "href_nT", "raw_nT", "online_nT", "final_nT", "norm_innovation", "bcal_norm_nT",
-                "href_sigma_nT"):
+                "href_sigma_nT", "temp_C", "aux1", "aux2", "base_nT"):
         frame[key] = np.frombuffer(pts[key], dtype=np.float64)
     for key in ("status", "measured", "valid", "flagged", "line"):
         frame[key] = np.frombuffer(pts[key], dtype=np.int32)
@@ -324,7 +355,15 @@ def _result(raw: dict, source: str, first_line: int | None = None) -> Result:
 _D_ORDER = ["D11", "D22", "D33", "D12", "D13", "D23"]
 
 
+# The term states (issue 14): name -> (term, key of summary["terms"]["states"][term]).
+_TERM_OF = {**{f"cb_{a}": "temp_bias" for a in "xyz"}, **{f"cD{i}{i}": "temp_scale" for i in "123"},
+            **{f"G1_{a}": "aux1" for a in "xyz"}, **{f"G2_{a}": "aux2" for a in "xyz"}}
+
+
 def _state(summary: dict, name: str) -> tuple[float, float]:
+    if name in _TERM_OF:
+        st = summary["terms"]["states"][_TERM_OF[name]][name]
+        return _num(st["value"]), _num(st["sigma"])
     if name.startswith("b_"):
         i = "xyz".index(name[2])
         return _num(summary["bias_nT"][i]), _num(summary["bias_sigma_nT"][i])
@@ -375,8 +414,13 @@ def calibrate(data: Any, model: int | str | None = None, lag: int | None = None,
         ``bias_rw``, ``d_rw``, ``k_rw``, ``gate``, ``init_sigma``,
         ``sensor_range``, ``max_gap``, ``warm_start``, ``batch``, ``truth``,
         ``options``, ``map``, ``scale``, ``duty_scale``, ``axes``,
-        ``duty_axes``, ``ref``. Names, defaults and checks are those of the
-        C option parser (``magcal.replay_help()`` prints its table).
+        ``duty_axes``, ``ref``; the temperature and auxiliary terms
+        ``terms`` (``"auto"``, ``"none"`` or a list such as
+        ``["temp_bias", "aux1"]``), ``temp_ref``, ``temp_scale``,
+        ``temp_offset``, ``aux_scale``, ``term_sigma``, ``aux_hold`` (columns
+        ``temp``, ``aux1``, ``aux2``, or ``map={"temp": "T_board"}``). Names,
+        defaults and checks are those of the C option parser
+        (``magcal.replay_help()`` prints its table).
 
     Returns
     -------

@@ -378,6 +378,10 @@ static PyObject *points_dict(const hs_replay_result_t *res, const hs_log_t *log)
     DCOL("norm_innovation", p->norm_innov);
     DCOL("bcal_norm_nT", p->bcal_norm_nT);
     DCOL("href_sigma_nT", log->rows[k].href_sigma_nT);
+    DCOL("temp_C", log->rows[k].temp_C);
+    DCOL("aux1", log->rows[k].aux[0]);
+    DCOL("aux2", log->rows[k].aux[1]);
+    DCOL("base_nT", p->base_nT);
     ICOL("line", log->rows[k].line);
 #undef DCOL
 #undef ICOL
@@ -468,7 +472,7 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
     o.plots = 0; /* nothing is drawn or printed: the options in effect say so */
     o.quiet = 1;
     if (est.f != NULL) {
-        hs_replay_write_estimates_header(est.f);
+        hs_replay_write_estimates_header(est.f, hs_replay_resolve_terms(&o, &log));
     }
     if (hs_replay_run(&o, &log, est.f, &res, err.f) != 0) {
         raise_mem(PyExc_ValueError, &err, "replay: the filter refused the configuration");
@@ -495,7 +499,8 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
     }
     hs_replay_print_summary(human.f, &o, &log, &res);
     PyObject *cov = PyList_New(0), *bcov = PyList_New(0), *crb = PyList_New(0);
-    for (int i = 0; cov && bcov && crb && i < res.model * res.model; ++i) {
+    const int n_st = res.n_states;
+    for (int i = 0; cov && bcov && crb && i < n_st * n_st; ++i) {
         PyObject *x = PyFloat_FromDouble(res.cov[i]);
         PyObject *y = PyFloat_FromDouble(res.bwd_cov[i]);
         if (x == NULL || y == NULL || PyList_Append(cov, x) != 0 || PyList_Append(bcov, y) != 0) {
@@ -507,7 +512,7 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
         Py_DECREF(x);
         Py_DECREF(y);
     }
-    for (int i = 0; crb && res.have_crb && i < res.model; ++i) {
+    for (int i = 0; crb && res.have_crb && i < n_st; ++i) {
         PyObject *x = PyFloat_FromDouble(res.crb_sigma[i]);
         if (x == NULL || PyList_Append(crb, x) != 0) {
             Py_XDECREF(x);
@@ -517,8 +522,8 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
         Py_DECREF(x);
     }
     PyObject *names = PyList_New(0);
-    for (int i = 0; names && i < res.model; ++i) {
-        PyObject *s = PyUnicode_FromString(hs_replay_state_name(res.model, i));
+    for (int i = 0; names && i < n_st; ++i) {
+        PyObject *s = PyUnicode_FromString(hs_replay_param_name(&res, i));
         if (s == NULL || PyList_Append(names, s) != 0) {
             Py_XDECREF(s);
             Py_CLEAR(names);
@@ -637,6 +642,27 @@ static const field_t cfg_fields[] = {
     FLD(magcal_config_t, fit_lag_llr, F_REAL, 1),
     FLD(magcal_config_t, fit_autocorr, F_REAL, 1),
     FLD(magcal_config_t, integrity_check, F_U8, 1),
+    /* the temperature and auxiliary terms (issue 14): cfg.aux.* as "aux.*" */
+    FLD(magcal_config_t, aux.terms, F_U8, 1),
+    FLD(magcal_config_t, aux.temp_ref_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.temp_scale_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.temp_min_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.temp_max_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.aux_scale, F_REAL, 2),
+    FLD(magcal_config_t, aux.aux_max, F_REAL, 2),
+    FLD(magcal_config_t, aux.hold_s, F_REAL, 1),
+    FLD(magcal_config_t, aux.init_temp_bias_nT_C, F_REAL, 3),
+    FLD(magcal_config_t, aux.init_temp_D_C, F_REAL, 3),
+    FLD(magcal_config_t, aux.init_aux_G_nT, F_REAL, 6),
+    FLD(magcal_config_t, aux.init_temp_bias_sigma_nT_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.init_temp_D_sigma_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.init_aux_G_sigma_nT, F_REAL, 1),
+    FLD(magcal_config_t, aux.temp_bias_rw, F_REAL, 1),
+    FLD(magcal_config_t, aux.temp_D_rw, F_REAL, 1),
+    FLD(magcal_config_t, aux.aux_G_rw, F_REAL, 1),
+    FLD(magcal_config_t, aux.max_temp_bias_nT_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.max_temp_D_C, F_REAL, 1),
+    FLD(magcal_config_t, aux.max_aux_G_nT, F_REAL, 1),
     {NULL, 0, F_REAL, 0}};
 
 static const field_t q31_fields[] = {
@@ -895,17 +921,20 @@ static int Filter_init(FilterObject *self, PyObject *args, PyObject *kw)
     return 0;
 }
 
-/* step_many(t_us, b, duty, href, href_sigma, status, flags, b_cal, residual, innovation, nis) */
+/* step_many(t_us, b, duty, href, href_sigma, status, flags, b_cal, residual, innovation, nis,
+ *           temp_C, aux) */
+#define STEP_BUFS 13
 static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
 {
-    PyObject *o[11];
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7],
-                          &o[8], &o[9], &o[10])) {
+    PyObject *o[STEP_BUFS];
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7],
+                          &o[8], &o[9], &o[10], &o[11], &o[12])) {
         return NULL;
     }
-    Py_buffer v[11];
-    const char fmt[11] = {'q', 'd', 'd', 'd', 'd', 'i', 'I', 'd', 'd', 'd', 'd'};
-    const int mult[11] = {1, 3, 3, 1, 1, 1, 1, 3, 1, 1, 1};
+    Py_buffer v[STEP_BUFS];
+    /* the outputs (status .. nis) are the writable ones, 5..10 */
+    const char fmt[STEP_BUFS] = {'q', 'd', 'd', 'd', 'd', 'i', 'I', 'd', 'd', 'd', 'd', 'd', 'd'};
+    const int mult[STEP_BUFS] = {1, 3, 3, 1, 1, 1, 1, 3, 1, 1, 1, 1, 2};
     Py_buffer tb;
     if (get_buf(o[0], &tb, 'q', -1, 0, "t_us") != 0) {
         return NULL;
@@ -913,14 +942,15 @@ static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
     Py_ssize_t n = tb.len / 8;
     PyBuffer_Release(&tb);
     int got = 0;
-    for (; got < 11; ++got) {
-        if (get_buf(o[got], &v[got], fmt[got], mult[got] * n, got >= 5, "Filter.step") != 0) {
+    for (; got < STEP_BUFS; ++got) {
+        if (get_buf(o[got], &v[got], fmt[got], mult[got] * n, got >= 5 && got <= 10, "Filter.step") != 0) {
             break;
         }
     }
-    if (got == 11) {
+    if (got == STEP_BUFS) {
         const int64_t *t = v[0].buf;
         const double *b = v[1].buf, *u = v[2].buf, *h = v[3].buf, *hs = v[4].buf;
+        const double *tc = v[11].buf, *ax = v[12].buf;
         int32_t *st = v[5].buf;
         uint32_t *fl = v[6].buf;
         double *bc = v[7].buf, *res = v[8].buf, *inn = v[9].buf, *nis = v[10].buf;
@@ -936,6 +966,9 @@ static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
             }
             s.href_nT = (magcal_real_t)h[k];
             s.href_sigma_nT = (magcal_real_t)hs[k];
+            s.temp_C = (magcal_real_t)tc[k];
+            s.aux[0] = (magcal_real_t)ax[2 * k];
+            s.aux[1] = (magcal_real_t)ax[2 * k + 1];
             st[k] = (int32_t)magcal_step(self->f, &s, &r);
             fl[k] = r.flags;
             const int cal_ok = (r.flags & MAGCAL_FLAG_CAL_VALID) != 0;
@@ -950,11 +983,12 @@ static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
     for (int i = 0; i < got; ++i) {
         PyBuffer_Release(&v[i]);
     }
-    if (got != 11) {
+    if (got != STEP_BUFS) {
         return NULL;
     }
     Py_RETURN_NONE;
 }
+#undef STEP_BUFS
 
 static PyObject *real_list(const magcal_real_t *p, int n)
 {
@@ -978,11 +1012,15 @@ static PyObject *Filter_estimate(FilterObject *self, PyObject *noargs)
     if (st != MAGCAL_OK) {
         return status_error(st, "magcal_get_estimate");
     }
-    return Py_BuildValue("{s:i,s:N,s:N,s:N,s:N,s:N,s:N,s:O}", "model", (int)e.model, "bias_nT",
-                         real_list(e.bias_nT, 3), "bias_sigma_nT", real_list(e.bias_sigma_nT, 3), "D",
-                         real_list(e.D, 6), "D_sigma", real_list(e.D_sigma, 6), "K_nT",
-                         real_list(&e.K_nT[0][0], 9), "K_sigma_nT", real_list(&e.K_sigma_nT[0][0], 9),
-                         "converged", e.converged ? Py_True : Py_False);
+    return Py_BuildValue("{s:i,s:N,s:N,s:N,s:N,s:N,s:N,s:O,s:i,s:i,s:N,s:N,s:N,s:N,s:N,s:N}", "model",
+                         (int)e.model, "bias_nT", real_list(e.bias_nT, 3), "bias_sigma_nT",
+                         real_list(e.bias_sigma_nT, 3), "D", real_list(e.D, 6), "D_sigma", real_list(e.D_sigma, 6),
+                         "K_nT", real_list(&e.K_nT[0][0], 9), "K_sigma_nT", real_list(&e.K_sigma_nT[0][0], 9),
+                         "converged", e.converged ? Py_True : Py_False, "terms", (int)e.terms, "determined",
+                         (int)e.determined, "temp_bias_nT_C", real_list(e.temp_bias_nT_C, 3),
+                         "temp_bias_sigma_nT_C", real_list(e.temp_bias_sigma_nT_C, 3), "temp_D_C",
+                         real_list(e.temp_D_C, 3), "temp_D_sigma_C", real_list(e.temp_D_sigma_C, 3), "aux_G_nT",
+                         real_list(&e.aux_G_nT[0][0], 6), "aux_G_sigma_nT", real_list(&e.aux_G_sigma_nT[0][0], 6));
 }
 
 static PyObject *Filter_covariance(FilterObject *self, PyObject *noargs)
@@ -995,7 +1033,8 @@ static PyObject *Filter_covariance(FilterObject *self, PyObject *noargs)
     if (st != MAGCAL_OK) {
         return status_error(st, "magcal_get_covariance");
     }
-    return real_list(cov, (int)e.model * (int)e.model);
+    const int n = hs_replay_n_states((int)e.model, e.terms); /* the terms' states too */
+    return real_list(cov, n * n);
 }
 
 static PyObject *counters_dict(const magcal_counters_t *c)
@@ -1482,11 +1521,14 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:i,s:i,s:d,s:d,s:d,s:d,s:d,s:i,s:i}", "MAX_STATES", MAGCAL_MAX_STATES,
-                         "IGRF_MAX_DEGREE", MAGCAL_IGRF_MAX_DEGREE, "DET_NONE_RATIO", HS_DET_NONE_RATIO,
-                         "DET_WEAK_RATIO", HS_DET_WEAK_RATIO, "DET_FWD_BWD_Z", HS_DET_FWD_BWD_Z,
+    return Py_BuildValue("{s:i,s:i,s:d,s:d,s:d,s:d,s:d,s:i,s:i,s:d,s:i,s:i,s:i,s:i}", "MAX_STATES",
+                         MAGCAL_MAX_STATES, "IGRF_MAX_DEGREE", MAGCAL_IGRF_MAX_DEGREE, "DET_NONE_RATIO",
+                         HS_DET_NONE_RATIO, "DET_WEAK_RATIO", HS_DET_WEAK_RATIO, "DET_FWD_BWD_Z", HS_DET_FWD_BWD_Z,
                          "DET_PRIOR_Z", HS_DET_PRIOR_Z, "TRUTH_Z", HS_TRUTH_Z, "DEFAULT_WARM_START",
-                         HS_DEFAULT_WARM_START, "Q31_DUTY_ONE", MAGCAL_Q31_DUTY_ONE);
+                         HS_DEFAULT_WARM_START, "Q31_DUTY_ONE", MAGCAL_Q31_DUTY_ONE, "DET_TEMP_SD_C",
+                         HS_DET_TEMP_SD_C, "TERM_TEMP_BIAS", (int)MAGCAL_TERM_TEMP_BIAS, "TERM_TEMP_SCALE",
+                         (int)MAGCAL_TERM_TEMP_SCALE, "TERM_AUX1", (int)MAGCAL_TERM_AUX1, "TERM_AUX2",
+                         (int)MAGCAL_TERM_AUX2);
 }
 
 static PyObject *py_version(PyObject *self, PyObject *noargs)

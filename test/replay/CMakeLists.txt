@@ -74,6 +74,14 @@ if(TARGET hostsim_scenario)
   if(TARGET replay_shapes_f64)
     target_include_directories(replay_shapes_f64 PRIVATE ${_rt_inc})
   endif()
+  # The temperature and auxiliary terms (issue 14): options, columns, exit
+  # codes; temp_orbit at the floor and within 1.5 x the Cramer-Rao bound,
+  # temp_const not determined.
+  magcal_add_test(NAME replay_terms SOURCES test_terms.c rt_util.c rt_generate.c
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 300)
+  if(TARGET replay_terms_f64)
+    target_include_directories(replay_terms_f64 PRIVATE ${_rt_inc})
+  endif()
   # report.html: self-contained, the table, every figure embedded byte for byte.
   magcal_add_test(NAME replay_html SOURCES test_html.c rt_util.c rt_generate.c
     FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 120)

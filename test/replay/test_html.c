@@ -81,7 +81,9 @@ static void test_report_embeds_every_figure(void **state)
     char scn[1024];
     snprintf(scn, sizeof scn, "%s/host_sim/scenarios/coils_idle.scn", rt_source_dir());
     const char *log = rt_path(dir, "log.csv");
-    const char *gen[] = {"generate", scn, "--log", log, "--set", "duration=900", "--set", "duty_mask=1 1 1", NULL};
+    /* with a temperature column: the temperature terms and their two figures too */
+    const char *gen[] = {"generate", scn, "--log", log, "--set", "duration=900", "--set", "duty_mask=1 1 1",
+                         "--set", "temp_profile=orbit", NULL};
     assert_int_equal(rt_run_generate(gen), 0);
     char out[1024];
     snprintf(out, sizeof out, "%s", rt_path(dir, "out"));
@@ -102,6 +104,8 @@ static void test_report_embeds_every_figure(void **state)
         snprintf(cell, sizeof cell, "<td>%s</td>", hs_replay_state_name(MAGCAL_MODEL_18, i));
         assert_non_null(strstr(html, cell));
     }
+    assert_non_null(strstr(html, "<td>cb_x</td>"));
+    assert_non_null(strstr(html, "<td>cD33</td>"));
     assert_non_null(strstr(html, "determined</td>"));
     /* every figure written is embedded, byte for byte */
     int embedded = 0;
@@ -125,7 +129,7 @@ static void test_report_embeds_every_figure(void **state)
         ++embedded;
     }
     printf("  report.html embeds %d figures\n", embedded);
-    assert_int_equal(embedded, HS_REPLAY_N_FIGURES); /* 18 states with duties: every figure */
+    assert_int_equal(embedded, HS_REPLAY_N_FIGURES); /* 18 states with duties and a temperature: every figure */
     free(html);
 }
 

@@ -140,7 +140,7 @@ static void test_disk_run_equals_memory_run(void **state)
     static hs_replay_result_t res;
     FILE *est = fopen(mem_est, "w");
     assert_non_null(est);
-    hs_replay_write_estimates_header(est);
+    hs_replay_write_estimates_header(est, hs_replay_resolve_terms(&o, &log));
     assert_int_equal(hs_replay_run(&o, &log, est, &res, stderr), 0);
     fclose(est);
     assert_int_equal(res.model, 18);
