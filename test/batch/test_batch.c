@@ -638,6 +638,9 @@ static void test_warm_start_retry(void **state)
 #define TERMS_N 30
 #define TERMS_SAMPLES 4000
 #define TERMS_T0 20.0
+#define TERMS_A2_CONST 0.5 /* a2 of the idle-channel case */
+#define TERMS_FLAG_A2_CONST 1u /* terms_sample: a2 held at TERMS_A2_CONST */
+#define TERMS_FLAG_NO_TEMP 2u  /* terms_sample: c_b and c_D do not act */
 static const double terms_cb[3] = {20.0, -15.0, 25.0};    /* nT/C */
 static const double terms_cd[3] = {2e-4, -1.5e-4, 2.5e-4}; /* 1/C */
 static const double terms_g[2][3] = {{250.0, -180.0, 120.0}, {-150.0, 90.0, 200.0}};
@@ -652,7 +655,7 @@ static double terms_uniform(uint64_t *rng)
 }
 
 static void terms_sample(synth_t *gen, const synth_truth_t *t, int k, uint64_t *rng, double *a1, double noise_nT,
-                         magcal_sample_t *m)
+                         unsigned flags, magcal_sample_t *m)
 {
     synth_sample_t s;
     synth_next(gen, &s);
@@ -661,20 +664,22 @@ static void terms_sample(synth_t *gen, const synth_truth_t *t, int k, uint64_t *
     if (k % 37 == 0) {
         *a1 = 2.0 * terms_uniform(rng);
     }
-    const double a2 = 0.3 + 0.8 * cos(2.0 * 3.14159265358979 * k / 2300.0);
+    const double a2 = (flags & TERMS_FLAG_A2_CONST) != 0u ? TERMS_A2_CONST
+                                                          : 0.3 + 0.8 * cos(2.0 * 3.14159265358979 * k / 2300.0);
+    const double tf = (flags & TERMS_FLAG_NO_TEMP) != 0u ? 0.0 : 1.0;
     double v[3];
     for (int i = 0; i < 3; ++i) {
         /* Box-Muller noise */
         const double eps = noise_nT * sqrt(-2.0 * log(terms_uniform(rng))) * cos(6.283185307179586 * terms_uniform(rng));
-        v[i] = s.h_sensor[i] + t->bias_nT[i] + terms_cb[i] * dt + terms_g[0][i] * *a1 + terms_g[1][i] * a2 + eps;
+        v[i] = s.h_sensor[i] + t->bias_nT[i] + tf * terms_cb[i] * dt + terms_g[0][i] * *a1 + terms_g[1][i] * a2 + eps;
         for (int j = 0; j < 3; ++j) {
             v[i] += t->K_nT[i][j] * s.duty[j];
         }
     }
     /* solve (I + D(T)) B = v by Cramer's rule */
-    const double a[3][3] = {{1.0 + t->D[0] + terms_cd[0] * dt, t->D[3], t->D[4]},
-                            {t->D[3], 1.0 + t->D[1] + terms_cd[1] * dt, t->D[5]},
-                            {t->D[4], t->D[5], 1.0 + t->D[2] + terms_cd[2] * dt}};
+    const double a[3][3] = {{1.0 + t->D[0] + tf * terms_cd[0] * dt, t->D[3], t->D[4]},
+                            {t->D[3], 1.0 + t->D[1] + tf * terms_cd[1] * dt, t->D[5]},
+                            {t->D[4], t->D[5], 1.0 + t->D[2] + tf * terms_cd[2] * dt}};
     const double det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
                        a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
                        a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
@@ -700,19 +705,19 @@ static void terms_sample(synth_t *gen, const synth_truth_t *t, int k, uint64_t *
 
 /* Noise-free data with every term: the batch recovers every state (c_b and
  * G through the linear step, c_D through the refinement). */
-static void test_terms_exact(void **state)
+static void check_terms_exact(int model)
 {
-    (void)state;
     if (MAGCAL_MAX_STATES < TERMS_N) {
         skip();
     }
+    const int n = model + 12;
     synth_config_t sc;
-    synth_for_model(18, 5u, &sc);
+    synth_for_model(model, 5u, &sc);
     for (int i = 0; i < 3; ++i) {
         sc.noise_nT[i] = 0.0;
     }
     magcal_config_t cfg;
-    batch_config(18, 0.5, 0.0, &cfg);
+    batch_config(model, 0.5, 0.0, &cfg);
     cfg.aux.terms = MAGCAL_TERMS_ALL;
     cfg.aux.temp_ref_C = (magcal_real_t)TERMS_T0;
     assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
@@ -722,21 +727,21 @@ static void test_terms_exact(void **state)
     double a1 = 0.0;
     for (int k = 0; k < TERMS_SAMPLES; ++k) {
         magcal_sample_t m;
-        terms_sample(&gen, &sc.truth, k, &rng, &a1, 0.0, &m);
+        terms_sample(&gen, &sc.truth, k, &rng, &a1, 0.0, 0u, &m);
         assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
     }
     magcal_calibration_t cal;
     static magcal_real_t tcov[TERMS_N * TERMS_N];
-    assert_int_equal(magcal_batch_solve(&batch, &cal, tcov, TERMS_N * TERMS_N), MAGCAL_OK);
+    assert_int_equal(magcal_batch_solve(&batch, &cal, tcov, (uint32_t)(n * n)), MAGCAL_OK);
     magcal_batch_info_t info;
     assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
     assert_int_equal(info.terms_dropped, 0);
     double x[MAX_N], t[MAX_N];
-    pack_cal(18, &cal, x);
-    pack_truth(18, &sc.truth, t);
+    pack_cal(model, &cal, x);
+    pack_truth(model, &sc.truth, t);
     const double tol_rel = MAGCAL_REAL_IS_DOUBLE ? 1e-6 : 3e-3;
     double worst = 0.0;
-    for (int i = 0; i < 18; ++i) {
+    for (int i = 0; i < model; ++i) {
         const double rel = fabs(x[i] - t[i]) / ((i >= 3 && i < 9) ? 1.0 : 50000.0);
         worst = fmax(worst, rel);
         if (!(rel <= tol_rel)) {
@@ -756,7 +761,7 @@ static void test_terms_exact(void **state)
             }
         }
     }
-    print_message("every term, noise-free: worst relative error %.3g\n", worst);
+    print_message("model %d with every term, noise-free: worst relative error %.3g\n", model, worst);
     /* the estimate reports them determined, and the filter takes the solution */
     magcal_estimate_t est;
     assert_int_equal(magcal_batch_get_estimate(&batch, &est), MAGCAL_OK);
@@ -770,6 +775,24 @@ static void test_terms_exact(void **state)
         ASSERT_NEAR(fe.temp_D_C[i], est.temp_D_C[i], 1e-6 * fabs((double)est.temp_D_C[i]) + 1e-12);
         ASSERT_NEAR(fe.aux_G_sigma_nT[1][i], est.aux_G_sigma_nT[1][i], 1e-3 * (double)est.aux_G_sigma_nT[1][i]);
     }
+}
+
+static void test_terms_exact_9(void **state)
+{
+    (void)state;
+    check_terms_exact(9);
+}
+
+static void test_terms_exact_12(void **state)
+{
+    (void)state;
+    check_terms_exact(12);
+}
+
+static void test_terms_exact(void **state)
+{
+    (void)state;
+    check_terms_exact(18);
 }
 
 /* With 100 nT noise, the 30 states against the truth in both flavours
@@ -799,7 +822,7 @@ static void test_terms_noisy(void **state)
     double a1 = 0.0;
     for (int k = 0; k < 6000; ++k) {
         magcal_sample_t m;
-        terms_sample(&gen, &sc.truth, k, &rng, &a1, 100.0, &m);
+        terms_sample(&gen, &sc.truth, k, &rng, &a1, 100.0, 0u, &m);
         assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
     }
     magcal_calibration_t cal;
@@ -829,6 +852,61 @@ static void test_terms_noisy(void **state)
     }
     print_message("every term, 100 nT noise: sum of z^2 %.1f over the 30 states, worst |z| %.2f\n", chi2, worst);
     assert_true(chi2 < TERMS_CHI2_999);
+}
+
+/* aux2 held constant: G2 cannot be told from the bias, so it is dropped
+ * (idle), held at its prior with the prior sigma and not determined; G1
+ * is still recovered and the bias takes b + G2 a2 (noise-free, exact). */
+static void test_terms_idle_aux(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < 24) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_for_model(18, 6u, &sc);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 0.0;
+    }
+    magcal_config_t cfg;
+    batch_config(18, 0.5, 0.0, &cfg);
+    cfg.aux.terms = MAGCAL_TERM_AUX1 | MAGCAL_TERM_AUX2;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    synth_t gen;
+    synth_init(&gen, &sc);
+    uint64_t rng = 7u;
+    double a1 = 0.0;
+    for (int k = 0; k < TERMS_SAMPLES; ++k) {
+        magcal_sample_t m;
+        terms_sample(&gen, &sc.truth, k, &rng, &a1, 0.0, TERMS_FLAG_A2_CONST | TERMS_FLAG_NO_TEMP, &m);
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    magcal_calibration_t cal;
+    static magcal_real_t tcov[24 * 24];
+    assert_int_equal(magcal_batch_solve(&batch, &cal, tcov, 24 * 24), MAGCAL_OK);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.terms_dropped, MAGCAL_TERM_AUX2);
+    assert_int_equal(info.terms_idle, MAGCAL_TERM_AUX2);
+    assert_true((double)info.aux_sd[1] < 1e-6);
+    /* the bias holds b + G2 a2 */
+    for (int i = 0; i < 3; ++i) {
+        ASSERT_NEAR(cal.bias_nT[i], sc.truth.bias_nT[i] + terms_g[1][i] * TERMS_A2_CONST,
+                    MAGCAL_REAL_IS_DOUBLE ? 1e-3 : 50.0);
+        ASSERT_NEAR(cal.aux_G_nT[0][i], terms_g[0][i], MAGCAL_REAL_IS_DOUBLE ? 1e-3 : 50.0);
+    }
+    magcal_estimate_t est;
+    assert_int_equal(magcal_batch_get_estimate(&batch, &est), MAGCAL_OK);
+    assert_int_equal(est.determined, MAGCAL_TERM_AUX1);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(est.aux_G_nT[1][i] == cfg.aux.init_aux_G_nT[1][i]);
+        ASSERT_NEAR(est.aux_G_sigma_nT[1][i], cfg.aux.init_aux_G_sigma_nT, 1e-6 * (double)cfg.aux.init_aux_G_sigma_nT);
+        for (int j = 0; j < 21; ++j) {
+            assert_true((double)tcov[(21 + i) * 24 + j] == 0.0);
+        }
+    }
+    print_message("aux2 constant: G2 dropped; G1 %.3f %.3f %.3f (truth %.0f %.0f %.0f)\n", (double)est.aux_G_nT[0][0],
+                  (double)est.aux_G_nT[0][1], (double)est.aux_G_nT[0][2], terms_g[0][0], terms_g[0][1], terms_g[0][2]);
 }
 
 /* The term inputs are checked like the filter's, without its hold: a NaN
@@ -880,6 +958,9 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_terms_exact),
+        cmocka_unit_test(test_terms_exact_9),
+        cmocka_unit_test(test_terms_exact_12),
+        cmocka_unit_test(test_terms_idle_aux),
         cmocka_unit_test(test_terms_noisy),
         cmocka_unit_test(test_terms_rejects),
         cmocka_unit_test(test_within_sigma_9),      cmocka_unit_test(test_within_sigma_12),
