@@ -8,6 +8,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "magcal_model.h"
 #include "magcal_real.h"
 
 /* The reading test compares the reading with its extrapolation from the
@@ -15,14 +16,25 @@
  * zero for any field that turns with a constant angular acceleration and
  * 20 sigma^2 per axis for white noise. */
 #define D3_NOISE_GAIN MAGCAL_R(20.0)
+/* The second difference, y_k - (2 y_k-1 - y_k-2): 6 sigma^2 per axis. */
+#define D2_NOISE_GAIN MAGCAL_R(6.0)
 /* Window of the running mean square of the third difference (samples). */
 #define D3_WINDOW MAGCAL_R(100.0)
 /* Spacing changes above this fraction restart the reading history. */
 #define DT_TOLERANCE MAGCAL_R(0.01)
-/* A step opens the bias variance by this fraction of its squared size:
- * the size of a step seen through extrapolated readings is known to a
- * factor of about two only. */
-#define STEP_OPEN_FRACTION MAGCAL_R(0.25)
+/* After a step the bias sigma opens by this fraction of the step's size
+ * (besides the noise of its estimate): what the readings show as a step
+ * is the bias's only as far as the field and the torquers did not move. */
+#define STEP_SHIFT_SIGMA MAGCAL_R(0.25)
+/* spike_run after a flag raised before the history was ever found
+ * consistent: the next reading cannot make it a step. */
+#define SPIKE_UNVERIFIED 2u
+/* The sample after a spike is extrapolated from the extrapolation that
+ * stood in for it: 6 h0 - 8 h1 + 3 h2, noise gain 110 against 20 (third
+ * difference); 3 h0 - 2 h1, 14 against 6 (second). The consistency of
+ * its deviation with the flagged one is judged against that much more. */
+#define AFTER_SPIKE_GAIN3 MAGCAL_R(5.5)
+#define AFTER_SPIKE_GAIN2 MAGCAL_R(2.33)
 /* Two deviations belong to one step if they differ by less than this
  * fraction of the first (squared) and by less than the test threshold. */
 #define STEP_CONSISTENCY MAGCAL_R(0.25)
@@ -66,6 +78,13 @@
 
 #define HAVE_FIT_PREV 0x2u
 #define HAVE_BIAS_PREV 0x4u
+/* The reading test: a step waits for the next reading; a reading of the
+ * history passed an armed test. */
+#define STEP_PENDING 0x8u
+#define TREND_VERIFIED 0x10u
+/* The last reading entered the history without a test (magcal_adapt_innovation
+ * drops it if the gate rejects it). */
+#define READING_UNJUDGED 0x20u
 
 /* Defaults of the settings (magcal_config_t documents them). */
 #define DEF_JUMP_WINDOW 30u
@@ -167,6 +186,7 @@ void magcal_adapt_restart(magcal_adapt_state_t *a)
 {
     a->n_hist = 0u;
     a->spike_run = 0u;
+    a->flags &= ~(STEP_PENDING | TREND_VERIFIED);
 }
 
 int magcal_adapt_stuck(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t b_nT[3])
@@ -214,97 +234,211 @@ static magcal_real_t sq3(const magcal_real_t v[3])
     return v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
 }
 
+/* The duties of the last `depth` readings in the history equal u. */
+static int same_duty(const magcal_adapt_state_t *a, const magcal_real_t u[3], uint32_t depth)
+{
+    int same = 1;
+    for (uint32_t j = 0u; j < depth; ++j) {
+        for (int i = 0; i < 3; ++i) {
+            if (a->hist_u[j][i] != u[i]) {
+                same = 0;
+            }
+        }
+    }
+    return same;
+}
+
+/* The extrapolation of the reading and of the duty from the history, of
+ * the given order: 3: 3 h0 - 3 h1 + h2; 2: 2 h0 - h1. */
+static void extrapolate(const magcal_real_t h[3][3], int order, magcal_real_t out[3])
+{
+    for (int i = 0; i < 3; ++i) {
+        out[i] = (order == 3) ? MAGCAL_R(3.0) * h[0][i] - MAGCAL_R(3.0) * h[1][i] + h[2][i]
+                              : MAGCAL_R(2.0) * h[0][i] - h[1][i];
+    }
+}
+
+/* The order of the difference the reading test uses for this sample (0:
+ * the test cannot judge it). The third difference when the history has
+ * three readings and the torquer field cancels (duties unchanged over the
+ * four samples, or the filter removes it: k known); else the second over
+ * three samples on the same condition (the first readings, and the third
+ * sample after a duty change without a known K). */
+static int reading_order(const magcal_adapt_state_t *a, const magcal_real_t u[3], int k_known)
+{
+    if (a->n_hist >= 3u && (k_known || same_duty(a, u, 3u))) {
+        return 3;
+    }
+    if (a->n_hist >= 2u && (k_known || same_duty(a, u, 2u))) {
+        return 2;
+    }
+    return 0;
+}
+
+/* The running mean square of the difference of an order and its floor:
+ * white noise, 20 sigma^2 (third) or 6 sigma^2 (second difference) per
+ * axis, scaled by the learnt noise; the second difference also sees the
+ * field turning, |B| w^2 dt^2 ~ |h0 - h1|^2 / |h0|, known from the last
+ * two readings before the test has learnt its own scale. */
+static magcal_real_t reading_ref(const magcal_adapt_state_t *a, int order, magcal_real_t noise_var)
+{
+    const magcal_real_t s2 = noise_var * a->noise_scale * a->noise_scale;
+    if (order == 3) {
+        const magcal_real_t floor3 = D3_NOISE_GAIN * s2;
+        return (a->d3_ms > floor3) ? a->d3_ms : floor3;
+    }
+    magcal_real_t d1[3];
+    for (int i = 0; i < 3; ++i) {
+        d1[i] = a->hist[0][i] - a->hist[1][i];
+    }
+    const magcal_real_t h0 = sq3(a->hist[0]);
+    const magcal_real_t turn = (h0 > MAGCAL_R(0.0)) ? sq3(d1) * sq3(d1) / h0 : MAGCAL_R(0.0);
+    const magcal_real_t floor2 = D2_NOISE_GAIN * s2 + turn;
+    return (a->d2_ms > floor2) ? a->d2_ms : floor2;
+}
+
+/* A confirmed step (last_jump holds it): the filter moves the bias by it
+ * (magcal_adapt_step_shift) and opens the bias variance by the
+ * uncertainty of that estimate, the test's reference per axis (ref_axis)
+ * plus STEP_SHIFT_SIGMA of the step's size squared, at most max_open; the
+ * jump test starts anew. */
+static int reading_step(magcal_adapt_state_t *a, const magcal_config_t *cfg, magcal_real_t ref_axis,
+                        magcal_real_t max_open, magcal_real_t *open_var)
+{
+    magcal_real_t v = ref_axis + STEP_SHIFT_SIGMA * STEP_SHIFT_SIGMA * sq3(a->last_jump);
+    if (v > max_open) {
+        v = max_open;
+    }
+    *open_var = v;
+    a->jumps++;
+    a->holdoff = cfg->jump_window;
+    memset(a->jump_A, 0, sizeof(a->jump_A));
+    memset(a->jump_g, 0, sizeof(a->jump_g));
+    return MAGCAL_READING_STEP;
+}
+
 int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t y[3],
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
                          magcal_real_t max_open, magcal_real_t *open_var)
 {
+    a->flags &= ~READING_UNJUDGED;
+    /* The spacing of the history is known from its second reading on. */
+    if (a->n_hist == 1u) {
+        a->hist_dt = dt;
+    }
     if (a->n_hist == 0u || magcal_fabs(dt - a->hist_dt) > DT_TOLERANCE * a->hist_dt) {
         magcal_adapt_restart(a);
-        a->hist_dt = dt;
         push_reading(a, y, u);
         return MAGCAL_READING_OK;
     }
-    if (a->n_hist < 3u || !(cfg->spike_threshold > MAGCAL_R(0.0))) {
+    if (a->n_hist < 2u || !(cfg->spike_threshold > MAGCAL_R(0.0))) {
         push_reading(a, y, u);
         return MAGCAL_READING_OK;
     }
-    /* The torquer field cancels in the difference when the commanded
-     * duties did not change over the four samples; otherwise the test is
-     * armed only if the filter removes it (full K, converged). */
-    int same_duty = 1;
-    for (int j = 0; j < 3; ++j) {
-        for (int i = 0; i < 3; ++i) {
-            if (a->hist_u[j][i] != u[i]) {
-                same_duty = 0;
-            }
-        }
-    }
-    const int armed = (k != NULL) || same_duty;
+    const int order = reading_order(a, u, k != NULL);
+    /* The second difference keeps its scale learnt wherever its window
+     * is clean, also where the third difference judges. */
+    const int order2_clean = a->n_hist >= 2u && same_duty(a, u, 2u);
 
-    /* d3 = y - (3 h0 - 3 h1 + h2) - K (u - (3 u0 - 3 u1 + u2));
-     * threshold c^2 max(mean d3^2, 20 sigma^2 scale^2) */
-    magcal_real_t du[3], dev[3];
+    /* d = y - extrapolation - K (u - extrapolated duty);
+     * threshold c^2 max(mean d^2, floor of the order) */
+    magcal_real_t du[3], dev[3], pred2[3], dev2[3];
+    extrapolate(a->hist, (order == 0) ? 2 : order, a->pred);
+    extrapolate(a->hist_u, (order == 0) ? 2 : order, du);
+    extrapolate(a->hist, 2, pred2);
     for (int i = 0; i < 3; ++i) {
-        a->pred[i] = MAGCAL_R(3.0) * a->hist[0][i] - MAGCAL_R(3.0) * a->hist[1][i] + a->hist[2][i];
-        du[i] = u[i] - (MAGCAL_R(3.0) * a->hist_u[0][i] - MAGCAL_R(3.0) * a->hist_u[1][i] + a->hist_u[2][i]);
+        du[i] = u[i] - du[i];
     }
     for (int i = 0; i < 3; ++i) {
         const magcal_real_t *row = (k != NULL) ? &k[(size_t)3 * (size_t)i] : NULL;
         const magcal_real_t kdu = (row != NULL) ? row[0] * du[0] + row[1] * du[1] + row[2] * du[2] : MAGCAL_R(0.0);
-        dev[i] = y[i] - a->pred[i] - kdu;
+        /* the reading expected with this sample's duty */
+        a->pred[i] += kdu;
+        dev[i] = y[i] - a->pred[i];
+        dev2[i] = y[i] - pred2[i];
     }
+    const int armed = order != 0;
     const magcal_real_t m = sq3(dev);
-    const magcal_real_t floor_ms = D3_NOISE_GAIN * noise_var * a->noise_scale * a->noise_scale;
-    const magcal_real_t ref = (a->d3_ms > floor_ms) ? a->d3_ms : floor_ms;
-    const magcal_real_t thr = cfg->spike_threshold * cfg->spike_threshold * ref;
-    const int after_spike = a->spike_run != 0u;
+    const magcal_real_t c2 = cfg->spike_threshold * cfg->spike_threshold;
+    const magcal_real_t thr = c2 * reading_ref(a, (order == 0) ? 2 : order, noise_var);
+    const uint32_t after_spike = a->spike_run;
     a->spike_run = 0u;
-    if (!after_spike) {
+    if ((a->flags & STEP_PENDING) != 0u) {
+        a->flags &= ~STEP_PENDING;
+        /* The two readings after the move continued by this one in family:
+         * the reading moved and stayed, a step of the bias. Anything else
+         * (or a window the test cannot judge): two spikes in a row, or
+         * nothing known; the history restarts. */
+        if (armed && !(m > thr)) {
+            push_reading(a, y, u);
+            a->flags |= TREND_VERIFIED;
+            return reading_step(a, cfg, thr / (c2 * MAGCAL_R(3.0)), max_open, open_var);
+        }
+        magcal_adapt_restart(a);
+        push_reading(a, y, u);
+        return MAGCAL_READING_OK;
+    }
+    if (after_spike == 0u) {
         if (!(armed && m > thr)) {
-            if (armed) {
+            if (order == 3) {
                 a->d3_ms += (m - a->d3_ms) / D3_WINDOW;
             }
+            if (order2_clean) {
+                const magcal_real_t m2 = sq3(dev2);
+                if (m2 <= c2 * reading_ref(a, 2, noise_var)) {
+                    a->d2_ms += (m2 - a->d2_ms) / D3_WINDOW;
+                }
+            }
+            a->flags |= armed ? TREND_VERIFIED : READING_UNJUDGED;
             push_reading(a, y, u);
             return MAGCAL_READING_OK;
         }
         /* Out of family: reject it; the history keeps the extrapolation. */
         memcpy(a->spike_dev, dev, sizeof(dev));
-        a->spike_run = 1u;
+        a->spike_run = ((a->flags & TREND_VERIFIED) != 0u) ? 1u : SPIKE_UNVERIFIED;
         push_reading(a, a->pred, u);
         return MAGCAL_READING_SPIKE;
     }
     /* The sample after a rejected one, judged against the extrapolation
-     * that stood in for it: the same deviation again means the reading
-     * moved and stayed (a step of the bias); anything else means the
-     * rejected one was a spike. Either way the history restarts from this
-     * reading (extrapolating further from an extrapolation would only add
-     * noise). */
+     * that stood in for it. The same deviation again: the reading moved
+     * and stayed, or the history the test judged from was wrong; a step
+     * is called only if the following reading continues the two in
+     * family (a pair of equal spikes would otherwise move the bias).
+     * Before the history was ever found consistent, the history is
+     * dropped instead. */
     magcal_real_t diff[3];
     for (int i = 0; i < 3; ++i) {
         diff[i] = dev[i] - a->spike_dev[i];
     }
     const magcal_real_t dd = sq3(diff);
     const magcal_real_t m_first = sq3(a->spike_dev);
-    const int step = armed && m > thr && dd < thr && dd < STEP_CONSISTENCY * m_first;
+    const magcal_real_t gain = (order == 3) ? AFTER_SPIKE_GAIN3 : AFTER_SPIKE_GAIN2;
+    const int same = armed && m > thr && dd < gain * thr && dd < STEP_CONSISTENCY * m_first;
+    if (same && after_spike == 1u) {
+        /* history: the flagged reading (the stand-in plus its deviation), then this one */
+        for (int i = 0; i < 3; ++i) {
+            a->hist[0][i] += a->spike_dev[i];
+            a->last_jump[i] = MAGCAL_R(0.5) * (dev[i] + a->spike_dev[i]);
+        }
+        a->n_hist = 1u;
+        push_reading(a, y, u);
+        a->flags |= STEP_PENDING;
+        return MAGCAL_READING_SPIKE;
+    }
     magcal_adapt_restart(a);
-    a->hist_dt = dt;
     push_reading(a, y, u);
-    if (!step) {
-        return MAGCAL_READING_OK;
-    }
-    magcal_real_t v = STEP_OPEN_FRACTION * ((m < m_first) ? m : m_first);
-    if (v > max_open) {
-        v = max_open;
-    }
-    *open_var = v;
-    for (int i = 0; i < 3; ++i) {
-        a->last_jump[i] = MAGCAL_R(0.5) * (dev[i] + a->spike_dev[i]);
-    }
-    a->jumps++;
-    a->holdoff = cfg->jump_window;
-    memset(a->jump_A, 0, sizeof(a->jump_A));
-    memset(a->jump_g, 0, sizeof(a->jump_g));
-    return MAGCAL_READING_STEP;
+    return MAGCAL_READING_OK;
+}
+
+void magcal_adapt_step_shift(const magcal_adapt_state_t *a, magcal_real_t *x)
+{
+    /* The raw reading B moved by s with the field unchanged, so
+     * y = (I + D) B - b - K u stays put when b moves by (I + D) s. */
+    const magcal_real_t *d = &x[MAGCAL_IDX_D];
+    const magcal_real_t *s = a->last_jump;
+    x[MAGCAL_IDX_B + 0] += s[0] + d[0] * s[0] + d[3] * s[1] + d[4] * s[2];
+    x[MAGCAL_IDX_B + 1] += s[1] + d[3] * s[0] + d[1] * s[1] + d[5] * s[2];
+    x[MAGCAL_IDX_B + 2] += s[2] + d[4] * s[0] + d[5] * s[1] + d[2] * s[2];
 }
 
 /* Accumulate one innovation for a bias offset delta: nu = h^T delta + w,
@@ -487,6 +621,11 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
     act->jump = 0;
     if (!(in->s > MAGCAL_R(0.0)) || !magcal_finite(in->nu)) {
         return;
+    }
+    /* A reading the reading test could not judge and the gate rejected
+     * is out of family: the test must not extrapolate from it. */
+    if ((a->flags & READING_UNJUDGED) != 0u && !(in->nu * in->nu <= cfg->gate_nis * in->s)) {
+        magcal_adapt_restart(a);
     }
     const magcal_real_t nu = clip(in->nu, JUMP_CLIP * magcal_sqrt(in->s));
     if (cfg->jump_window != 0u) {

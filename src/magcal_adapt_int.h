@@ -58,6 +58,11 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
                          magcal_real_t max_open, magcal_real_t *open_var);
 
+/* After MAGCAL_READING_STEP: move the bias of the state x (the filter's
+ * layout) by the step the readings showed, (I + D) s. The filter keeps
+ * the result only if it is plausible. */
+void magcal_adapt_step_shift(const magcal_adapt_state_t *a, magcal_real_t *x);
+
 /* The stuck-sensor test, before the reading test: 1 when b_nT (the raw
  * reading, nT) completes or continues a run of cfg->stuck_run readings
  * exactly equal (reject it with MAGCAL_REJ_STUCK; the reading history

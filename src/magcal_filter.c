@@ -142,7 +142,14 @@ static void repair_covariance(magcal_filter_t *f)
  * computed without the cancellation of subtracting two magnitudes near 1.
  *   zhat = z_0 + Wi sum(dz),  Pzz = Wc0 (zhat - z0)^2 + Wi sum (dz - (zhat - z0))^2 + R,
  *   Pxz = Wi gamma sum_j L_j (dz_j+ - dz_j-),  G = Pxz / Pzz,
- *   x += G nu,  P -= G G^T Pzz,  nu = |H| - zhat.
+ *   x += G nu,  P -= G G^T Pzz,  nu = |H| - z_0.
+ * The innovation is taken about z_0 = |y(x)|, the magnitude at the
+ * estimate, not about zhat: while the state is far less known than the
+ * field is large, zhat - z_0 ~ tr(P_perp) / 2 |y0| (the convexity of the
+ * magnitude; ~1,000 nT with the default prior) and an update about zhat
+ * pulls the estimate inside the sphere, so the calibrated field of the
+ * first minutes reads that much low. Converged, the two agree to far
+ * below the noise.
  * R = y0^T Sigma y0 / |y0|^2 + sigma_ref^2: the sensor noise projected on
  * the field direction plus the reference-field error. On MAGCAL_OK,
  * p_block holds the checksum of the new lower triangle of P on its own,
@@ -209,7 +216,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     const magcal_real_t hph = pzz;
     pzz += rscaled;
 
-    const magcal_real_t nu = s->href_nT * inv - (z0 + dzhat);
+    const magcal_real_t nu = s->href_nT * inv - z0;
     if (!magcal_finite(pzz) || !(pzz > MAGCAL_R(0.0)) || !magcal_finite(nu)) {
         return MAGCAL_REJ_NUMERIC;
     }
@@ -456,6 +463,18 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
         return MAGCAL_REJ_SPIKE;
     }
     if (reading == MAGCAL_READING_STEP) {
+        /* The bias moves by the step the readings showed, if plausible
+         * (the candidate in the workspace, as in update). */
+        const size_t n = (size_t)f->k.n;
+        memcpy(f->dz_plus, f->e.x, n * sizeof(f->e.x[0]));
+        magcal_adapt_step_shift(&f->ad, f->dz_plus);
+        if (magcal_state_plausible(&f->cfg, &f->k.lay, inv, f->dz_plus)) {
+            memcpy(f->e.x, f->dz_plus, n * sizeof(f->e.x[0]));
+            magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u, y0);
+            if (magcal_has_terms(&f->k.lay)) {
+                magcal_term_field(f->e.x, &f->k.lay, tin, b, y0);
+            }
+        }
         open_bias(f, open_var);
         f->ad.last_jump_t_us = s->t_us;
         r->flags |= MAGCAL_FLAG_BIAS_JUMP;

@@ -49,6 +49,7 @@ typedef struct magcal_adapt_state {
     magcal_real_t pred[3];       /* this sample's extrapolated reading */
     magcal_real_t spike_dev[3];  /* deviation of the last flagged reading */
     magcal_real_t d3_ms;         /* running mean square of the third difference */
+    magcal_real_t d2_ms;         /* running mean square of the second difference */
     magcal_real_t lag_llr;       /* running log-likelihood ratio, other lag against this one */
     magcal_real_t fit_ac;        /* running sum of nu_k nu_k-1 (normalised, clipped) */
     magcal_real_t fit_var;       /* running sum of nu_k^2 */

@@ -149,8 +149,9 @@ StepResult Filter::step(const Sample &s) {
     // 9. Pxz = Wi gamma sum_j S[:,j] (zj+ - zj-).
     const Eigen::VectorXd pxz = wi_ * gamma_ * (S * (zp - zm));
 
-    // 10. nu = href/N - zhat, NIS = nu^2 / Pzz; gate.
-    const double nu = s.href_nT / N - zhat;
+    // 10. nu = href/N - z0 (about the magnitude at the estimate, not the
+    // sigma-point mean zhat: src/magcal_filter.c, update), NIS = nu^2 / Pzz; gate.
+    const double nu = s.href_nT / N - z0;
     r.innovation_nT = nu * N;
     r.nis = nu * nu / pzz;
     r.pzz = pzz;

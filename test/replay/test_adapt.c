@@ -12,7 +12,11 @@
  *   - bias_jump: the jumps found are printed and in summary.json adapt;
  *   - coils_idle (coil 3 never driven): the warm start drops its K column
  *     (summary.json warm_start.k_dropped) instead of refusing, and the
- *     final residual and parameters meet the clean-data aims. */
+ *     final residual and parameters meet the clean-data aims;
+ *   - spikes seeds 3 and 4 (a spike in the cold start): rejected, final
+ *     residual within 1.05 x the floor;
+ *   - bias_jump seed 4: online residual, cold start included, within
+ *     1.10 x the floor. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -39,6 +43,22 @@ static const char *generate(const char *name)
     snprintf(log, sizeof log, "%s", rt_path(g_dir, logname));
     snprintf(truth, sizeof truth, "%s", rt_path(g_dir, truthname));
     const char *argv[] = {"generate", scn, "--log", log, "--truth", truth, NULL};
+    assert_int_equal(rt_run_generate(argv), 0);
+    return log;
+}
+
+/* The same with another seed (into NAME_SEED.csv and NAME_SEED_truth.json). */
+static const char *generate_seed(const char *name, int seed)
+{
+    static char log[1024];
+    char scn[1024], truth[1024], logname[128], truthname[128], seed_s[16];
+    snprintf(scn, sizeof scn, "%s/host_sim/scenarios/%s.scn", rt_source_dir(), name);
+    snprintf(logname, sizeof logname, "%s_%d.csv", name, seed);
+    snprintf(truthname, sizeof truthname, "%s_%d_truth.json", name, seed);
+    snprintf(seed_s, sizeof seed_s, "%d", seed);
+    snprintf(log, sizeof log, "%s", rt_path(g_dir, logname));
+    snprintf(truth, sizeof truth, "%s", rt_path(g_dir, truthname));
+    const char *argv[] = {"generate", scn, "--seed", seed_s, "--log", log, "--truth", truth, NULL};
     assert_int_equal(rt_run_generate(argv), 0);
     return log;
 }
@@ -181,6 +201,58 @@ static void test_idle_coil_dropped_by_warm_start(void **state)
     free(text);
 }
 
+/* Residual (final or online) of a summary over the truth's noise floor. */
+static double over_floor(const char *json, const char *which)
+{
+    const double v = rt_json_sub(json, "residual_rms_nT", which);
+    const double floor_nT = rt_json_sub(json, "truth", "noise_floor_nT");
+    assert_true(isfinite(v) && isfinite(floor_nT) && floor_nT > 0.0);
+    return v / floor_nT;
+}
+
+/* spikes seed 3 has a spike in its third sample, seed 4 one right after a
+ * duty change in the cold start: both rejected now (before: accepted, the
+ * final residual 1.30 and 1.17 x the floor); the issue 12 aims hold. */
+static void test_spikes_in_the_cold_start(void **state)
+{
+    (void)state;
+    static const int seeds[2] = {3, 4};
+    for (int k = 0; k < 2; ++k) {
+        const char *log = generate_seed("spikes", seeds[k]);
+        char truthname[64], out[32];
+        snprintf(truthname, sizeof truthname, "spikes_%d_truth.json", seeds[k]);
+        snprintf(out, sizeof out, "spikes%d", seeds[k]);
+        const char *truth[] = {"--truth", rt_path(g_dir, truthname), NULL};
+        char *text;
+        char *json = replay(log, out, truth, &text);
+        const double fin = over_floor(json, "final");
+        print_message("spikes seed %d: final / floor %.3f, beyond 3 sigma %.0f\n", seeds[k], fin,
+                      rt_json_sub(json, "truth", "beyond_3_sigma"));
+        assert_true(fin <= 1.05);
+        assert_true(rt_json_sub(json, "truth", "beyond_3_sigma") <= 1.0);
+        free(json);
+        free(text);
+    }
+}
+
+/* bias_jump seed 4: the online residual over the whole log, cold start
+ * included, within the issue 12 aim of 1.10 x the floor (before: 1.124),
+ * with every parameter within 3 sigma at the end. */
+static void test_bias_jump_online_residual(void **state)
+{
+    (void)state;
+    const char *log = generate_seed("bias_jump", 4);
+    const char *truth[] = {"--truth", rt_path(g_dir, "bias_jump_4_truth.json"), NULL};
+    char *text;
+    char *json = replay(log, "jump4", truth, &text);
+    const double online = over_floor(json, "online");
+    print_message("bias_jump seed 4: online / floor %.3f\n", online);
+    assert_true(online <= 1.10);
+    assert_true(rt_json_sub(json, "truth", "beyond_3_sigma") <= 1.0);
+    free(json);
+    free(text);
+}
+
 int main(void)
 {
     g_dir = rt_tmpdir();
@@ -190,6 +262,8 @@ int main(void)
         cmocka_unit_test(test_big_bias_prior_from_log),
         cmocka_unit_test(test_bias_jumps_are_reported),
         cmocka_unit_test(test_idle_coil_dropped_by_warm_start),
+        cmocka_unit_test(test_spikes_in_the_cold_start),
+        cmocka_unit_test(test_bias_jump_online_residual),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

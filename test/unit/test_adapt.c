@@ -262,12 +262,87 @@ static void test_drift_followed(void **state)
     assert_true(o.worst_bias_z < 3.0);
 }
 
+/* A 5,000 nT bias jump (a random direction) after convergence: the
+ * reading test sees the readings move and stay, and the bias moves by the
+ * step at once (90 % followed within 5 s); without the move (the jump
+ * test only) it takes far longer. */
+static void test_large_jump_moves_the_bias(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 17u, 1);
+    sc.step_period_s = 4000.0;
+    sc.step_nT = 5000.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    outcome_t o;
+    run(&gen, &cfg, 6000, 4000.0, &o);
+    print_message("jump 5000 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f\n", (unsigned)o.info.jumps,
+                  o.t90_s, o.worst_bias_z, o.worst_z);
+    assert_true(o.info.jumps >= 1u);
+    assert_true(o.t90_s >= 0.0 && o.t90_s <= 5.0);
+    assert_true(o.worst_bias_z < 3.0);
+
+    /* spike_threshold 0: no reading test, so no move */
+    synth_init(&gen, &sc);
+    cfg.spike_threshold = (magcal_real_t)0.0;
+    outcome_t off;
+    run(&gen, &cfg, 6000, 4000.0, &off);
+    print_message("reading test off: 90 %% after %.0f s\n", off.t90_s);
+    assert_true(off.t90_s < 0.0 || off.t90_s > 4.0 * o.t90_s + 5.0);
+}
+
+/* A spike in the third sample, before the third difference has its three
+ * readings (and with the filter cold): rejected by the second difference
+ * from the first two readings. The same spike later in a clean stretch is
+ * rejected as before. */
+static void test_cold_start_spike_rejected(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 18u, 1);
+    sc.duty_hold_s = 100.0; /* the first duties hold over the first samples */
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    static magcal_filter_t f;
+    assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
+    const int spiked[2] = {2, 50};
+    int rejected = 0;
+    for (int k = 0; k < 60; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        const int spike = k == spiked[0] || k == spiked[1];
+        if (spike) {
+            m.b_nT[1] += (magcal_real_t)8000.0;
+        }
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step(&f, &m, &r);
+        if (spike) {
+            print_message("spike at sample %d: %s\n", k, magcal_status_str(st));
+            rejected += st == MAGCAL_REJ_SPIKE;
+        } else {
+            assert_int_not_equal(st, MAGCAL_REJ_SPIKE);
+        }
+    }
+    assert_int_equal(rejected, 2);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_clean_log_raises_nothing), cmocka_unit_test(test_bias_jump_is_followed),
         cmocka_unit_test(test_spikes_rejected),          cmocka_unit_test(test_noise_scale_learnt),
         cmocka_unit_test(test_wrong_lag_reported_and_found), cmocka_unit_test(test_drift_followed),
+        cmocka_unit_test(test_large_jump_moves_the_bias),   cmocka_unit_test(test_cold_start_spike_rejected),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
