@@ -395,7 +395,7 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         }
         /* Out of family: reject it; the history keeps the extrapolation. */
         memcpy(a->spike_dev, dev, sizeof(dev));
-        a->spike_run = ((a->flags & TREND_VERIFIED) != 0u) ? 1u : SPIKE_UNVERIFIED;
+        a->spike_run = ((a->flags & TREND_VERIFIED) != 0u) ? (uint32_t)1u : (uint32_t)SPIKE_UNVERIFIED;
         push_reading(a, a->pred, u);
         return MAGCAL_READING_SPIKE;
     }
