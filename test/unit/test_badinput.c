@@ -1598,7 +1598,9 @@ static void test_config_terms(void **state)
     cfg.aux.init_temp_bias_sigma_nT_C = (magcal_real_t)NAN;
     check_init("aux.init_temp_bias_sigma_nT_C NaN", &cfg, MAGCAL_ERR_CFG_TERMS);
     if (MAGCAL_MAX_TERM_STATES_COMPILED < 3) {
-        EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+        /* the largest model compiled: its state count plus 3 exceeds the
+         * states compiled in (a smaller model may still fit the terms) */
+        EXPECT_ST(magcal_config_default(&cfg, (magcal_model_t)MAGCAL_MAX_MODEL), MAGCAL_OK);
         cfg.aux.terms = (uint8_t)MAGCAL_TERM_TEMP_BIAS;
         check_init("aux.terms without term states", &cfg, MAGCAL_ERR_CFG_TERMS);
         skip();
