@@ -134,36 +134,53 @@ static void clear(magcal_batch_t *bt)
     memset(bt->cov, 0, sizeof(bt->cov));
 }
 
-/* The inputs of the linear step and the layout of [l; z]. The inputs v
+/* The inputs of the linear step and the layout of [l; z] (0 if this
+ * build's arrays cannot hold them). The inputs v
  * are the duty channels (models 12, 18), then T (c_b), a1, a2 as
  * enabled: the columns of [K c_b G1 G2], each a bias with an input. The
  * noisy entries (kinds for the errors-in-variables correction) are E, c,
  * M, the c_D block and z, in this order. */
-static void layout(magcal_batch_t *bt)
+static int layout(magcal_batch_t *bt)
 {
     const int model = (int)bt->cfg.model;
     const uint8_t terms = HAVE_TERMS ? bt->cfg.aux.terms : 0u;
-    int nv = 0;
+    /* the sizes first: a configuration the filter takes may need more than
+     * the arrays of this build hold (a smaller model with more terms) */
+    const int n_duty = (HAVE_K && model != (int)MAGCAL_MODEL_9) ? N_DUTY : 0;
+    int nv = n_duty, n = model;
+    for (int t = 0; t < N_TERMS; ++t) {
+        if ((terms & term_bit[t]) != 0u) {
+            n += TERM_STATES;
+            nv += (t != T_D) ? 1 : 0;
+        }
+    }
+    const int lin_cd = MAGCAL_BATCH_LIN_OF(nv);
+    const int has_cd = (terms & MAGCAL_TERM_TEMP_SCALE) != 0u;
+    const int p = lin_cd + (has_cd ? MAGCAL_BATCH_CD_OF(nv) : 0);
+    const int nz = LIN_M + 3 * nv + (has_cd ? MAGCAL_BATCH_CD_OF(nv) : 0) + 1;
+    if (p > MAGCAL_BATCH_MAX_LIN || nz > MAGCAL_BATCH_MAX_NOISY || nv > MAGCAL_BATCH_MAX_INPUTS ||
+        lin_cd > MAGCAL_BATCH_MAX_SOLVE || n > MAGCAL_MAX_STATES) {
+        return 0;
+    }
     for (int c = 0; c < N_CH; ++c) {
         bt->vpos[c] = -1;
     }
-    if (HAVE_K && model != (int)MAGCAL_MODEL_9) {
-        for (int c = 0; c < N_DUTY; ++c) {
-            bt->vpos[c] = (int8_t)nv;
-            bt->vch[nv] = (uint8_t)c;
-            nv++;
-        }
+    int k = 0;
+    for (int c = 0; c < n_duty; ++c) {
+        bt->vpos[c] = (int8_t)k;
+        bt->vch[k] = (uint8_t)c;
+        k++;
     }
-    int n = model;
+    int next = model;
     for (int t = 0; t < N_TERMS; ++t) {
         bt->tidx[t] = -1;
         if ((terms & term_bit[t]) != 0u) {
-            bt->tidx[t] = (int8_t)n;
-            n += TERM_STATES;
+            bt->tidx[t] = (int8_t)next;
+            next += TERM_STATES;
             if (t != T_D) {
-                bt->vpos[term_chan[t]] = (int8_t)nv;
-                bt->vch[nv] = (uint8_t)term_chan[t];
-                nv++;
+                bt->vpos[term_chan[t]] = (int8_t)k;
+                bt->vch[k] = (uint8_t)term_chan[t];
+                k++;
             }
         }
     }
@@ -176,19 +193,18 @@ static void layout(magcal_batch_t *bt)
     bt->lin_m = (uint8_t)LIN_M;
     bt->lin_g = (uint8_t)(LIN_M + 3 * nv);
     bt->lin_q = (uint8_t)(bt->lin_g + nv);
-    bt->lin_cd = (uint8_t)(bt->lin_q + nv + nv * (nv - 1) / 2);
-    const int p = bt->lin_cd + (((terms & MAGCAL_TERM_TEMP_SCALE) != 0u) ? CD_CP + 3 * (1 + nv) : 0);
+    bt->lin_cd = (uint8_t)lin_cd;
     bt->p = (uint8_t)p;
     /* noisy entries */
-    int k = 0;
+    k = 0;
     for (int i = 0; i < LIN_M + 3 * nv; ++i) {
         bt->nz_idx[k] = (uint8_t)i;
         bt->nz_kind[k] = (uint8_t)((i < LIN_C) ? i : NZ_LIN);
         bt->nz_pow[k] = 0u;
         k++;
     }
-    for (int i = bt->lin_cd; i < bt->p; ++i) {
-        const int r = i - bt->lin_cd;
+    for (int i = lin_cd; i < p; ++i) {
+        const int r = i - lin_cd;
         bt->nz_idx[k] = (uint8_t)i;
         bt->nz_kind[k] = (uint8_t)((r < CD_F2) ? r : ((r < CD_CP) ? r - CD_F2 : NZ_LIN));
         bt->nz_pow[k] = (uint8_t)((r < CD_F2) ? 1 : ((r < CD_CP) ? 2 : 1));
@@ -198,6 +214,7 @@ static void layout(magcal_batch_t *bt)
     bt->nz_kind[k] = (uint8_t)NZ_Z;
     bt->nz_pow[k] = 0u;
     bt->nz = (uint8_t)(k + 1);
+    return 1;
 }
 
 magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *cfg, const magcal_batch_options_t *opts)
@@ -222,10 +239,18 @@ magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *
         !(magcal_finite(o.min_aux_sd) && o.min_aux_sd >= MAGCAL_R(0.0))) {
         return MAGCAL_ERR_ARG;
     }
+    /* The arrays hold the terms of the compiled term states; a build
+     * without them (MAGCAL_MAX_TERMS 0) may still accept terms on a
+     * smaller model in the filter, but not in the batch. */
+    if (!HAVE_TERMS && cfg->aux.terms != 0u) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
     memset(batch, 0, sizeof(*batch));
     batch->cfg = *cfg;
     batch->opt = o;
-    layout(batch);
+    if (!layout(batch)) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
     batch->inv_norm = MAGCAL_R(1.0) / cfg->field_norm_nT;
     magcal_real_t tr = MAGCAL_R(0.0), tr2 = MAGCAL_R(0.0);
     for (int i = 0; i < 3; ++i) {

@@ -463,7 +463,7 @@ static int final_residual(const magcal_config_t *cfg, hs_sample_source_t *src, c
 int hs_batch_run_source(const magcal_config_t *cfg, const magcal_batch_options_t *opts, hs_sample_source_t *src,
                         hs_batch_result_t *res)
 {
-    static magcal_batch_t bt; /* 30 kB, 200 kB with the terms compiled in: off the stack */
+    static magcal_batch_t bt; /* 34 kB, 186 kB with the term states compiled in: off the stack */
     const hs_crb_model_t shape = {(int)cfg->model, {0, 0, 0}, 0.0, 0.0, (unsigned)cfg->aux.terms, 0.0};
     const int n = hs_crb_states(&shape);
     magcal_calibration_t cal;

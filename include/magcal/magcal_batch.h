@@ -66,8 +66,8 @@
  * would need the same statistics and would still not give the covariance.
  * Cost with every term and model 18: 84 linear parameters instead of 27
  * (magcal_batch_t 186 kB in float64, 93 kB in float32; a build with
- * MAGCAL_MAX_TERMS = 0, the firmware default, keeps the 27 and today's
- * size). The telemetry noise of the inputs is not corrected (errors in
+ * MAGCAL_MAX_TERMS = 0, the firmware default, keeps the 27 and 34 / 17 kB,
+ * 256 / 184 bytes more than before the terms). The telemetry noise of the inputs is not corrected (errors in
  * variables of T and a_j): at 0.1 C on a +/-15 C swing it attenuates the
  * coefficients by about 1e-5.
  *
@@ -394,7 +394,9 @@ magcal_status_t magcal_batch_options_default(magcal_batch_options_t *opts);
  * and input ranges) and the options, and start empty. opts may be NULL for
  * the defaults.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, a MAGCAL_ERR_CFG_* code (as
- *         magcal_init), or MAGCAL_ERR_ARG for invalid options
+ *         magcal_init; MAGCAL_ERR_CFG_TERMS also for terms in a build
+ *         without term states, MAGCAL_MAX_TERMS 0, whose batch arrays
+ *         cannot hold them), or MAGCAL_ERR_ARG for invalid options
  *         (min_info_ratio not in (0, 1), min_samples or n_collect of 0).
  */
 magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *cfg,

@@ -909,6 +909,27 @@ static void test_terms_idle_aux(void **state)
                   (double)est.aux_G_nT[0][1], (double)est.aux_G_nT[0][2], terms_g[0][0], terms_g[0][1], terms_g[0][2]);
 }
 
+/* A build without term states (MAGCAL_MAX_TERMS 0, the firmware default)
+ * may accept terms on a smaller model in the filter (9 + 3 states fit an
+ * 18-state build), but the batch's arrays are sized for the compiled term
+ * states: it refuses them rather than ignoring them. With term states
+ * compiled in it takes them. */
+static void test_terms_not_compiled(void **state)
+{
+    (void)state;
+    magcal_config_t cfg;
+    batch_config(9, 100.0, 100.0, &cfg);
+    cfg.aux.terms = MAGCAL_TERM_TEMP_BIAS;
+    const magcal_status_t st = magcal_init(&filt_cold, &cfg);
+    if (st != MAGCAL_OK) {
+        assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), st);
+    } else if (MAGCAL_MAX_TERM_STATES_COMPILED == 0) {
+        assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_ERR_CFG_TERMS);
+    } else {
+        assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    }
+}
+
 /* The term inputs are checked like the filter's, without its hold: a NaN
  * input of an enabled term drops the sample (MAGCAL_REJ_AUX_MISSING), an
  * infinite or out-of-range one is refused (MAGCAL_REJ_AUX_RANGE); the
@@ -961,6 +982,7 @@ int main(void)
         cmocka_unit_test(test_terms_exact_9),
         cmocka_unit_test(test_terms_exact_12),
         cmocka_unit_test(test_terms_idle_aux),
+        cmocka_unit_test(test_terms_not_compiled),
         cmocka_unit_test(test_terms_noisy),
         cmocka_unit_test(test_terms_rejects),
         cmocka_unit_test(test_within_sigma_9),      cmocka_unit_test(test_within_sigma_12),
