@@ -121,6 +121,8 @@ typedef struct {
     unsigned dropped;   /* k_dropped: held at the prior with the prior variance */
     unsigned idle;      /* k_idle: of which the duty never moved (the others moved only with other coils) */
     double duty_sd[3];  /* standard deviation of each duty over the collected samples */
+    unsigned terms_dropped; /* MAGCAL_TERM_* bits held at their prior (terms_dropped) */
+    unsigned terms_idle;    /* of which the input did not vary */
 } hs_k_drop_t;
 
 typedef struct {

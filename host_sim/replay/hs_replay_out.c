@@ -334,6 +334,8 @@ static void json_truth(FILE *f, const hs_replay_opts_t *o, const hs_replay_resul
     fprintf(f, "}");
 }
 
+static void json_term_list(FILE *f, unsigned bits);
+
 /* The coils (1-3) of a mask as a JSON list. */
 static void json_coils(FILE *f, unsigned mask)
 {
@@ -362,6 +364,11 @@ static void json_k_drop(FILE *f, const hs_k_drop_t *k)
         hs_json_num(f, k->duty_sd[j]);
     }
     fprintf(f, "]}");
+    /* the terms the batch held at their prior (issue 14) */
+    fprintf(f, ", \"terms_dropped\": ");
+    json_term_list(f, k->terms_dropped);
+    fprintf(f, ", \"terms_idle\": ");
+    json_term_list(f, k->terms_idle);
 }
 
 /* --batch and the warm start. */

@@ -432,6 +432,8 @@ static void note_k_drop(const magcal_batch_info_t *bi, hs_k_drop_t *k)
     for (int j = 0; j < 3; ++j) {
         k->duty_sd[j] = (double)bi->duty_sd[j];
     }
+    k->terms_dropped = bi->terms_dropped;
+    k->terms_idle = bi->terms_idle;
 }
 
 /* Whether the warm start has loaded its batch solution. */
@@ -461,6 +463,13 @@ static void print_k_drop(FILE *err, const char *what, const hs_k_drop_t *k)
                     (k->idle & (1u << j)) ? "its duty never moved"
                                           : "its duty did not move independently of the other coils",
                     k->duty_sd[j]);
+        }
+    }
+    for (unsigned bit = 1u; bit <= MAGCAL_TERMS_ALL; bit <<= 1) {
+        if (k->terms_dropped & bit) {
+            fprintf(err, "replay: %s: term %s dropped: %s; held at the prior with its prior sigma\n", what,
+                    hs_replay_term_name(bit),
+                    (k->terms_idle & bit) ? "its input did not vary" : "its input moved only with another one");
         }
     }
 }

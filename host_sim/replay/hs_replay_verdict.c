@@ -393,8 +393,14 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
     int ok = ((!temp_on && hs_json_numbers(text, "bias_final_nT", b, 3) == 3) ||
               hs_json_numbers(text, "bias_nT", b, 3) == 3) &&
              hs_json_numbers(text, "D", D, 6) == 6;
-    if (ok && temp_on && isfinite(tt.ref_C)) {
-        const double dt = res->temp_ref_C - tt.ref_C;
+    /* without them, a constant calibration of a temperature log is compared
+     * with b0 and D0 at the log's mean true temperature */
+    const double t_mean = hs_json_sub(text, "temperature", "true_mean_C");
+    if (ok && !temp_on && isfinite(tt.ref_C) && isfinite(t_mean)) {
+        ok = hs_json_numbers(text, "bias_nT", b, 3) == 3;
+    }
+    if (ok && isfinite(tt.ref_C) && (temp_on || isfinite(t_mean))) {
+        const double dt = (temp_on ? res->temp_ref_C : t_mean) - tt.ref_C;
         for (int i = 0; i < 3; ++i) {
             b[i] += tt.coef[0][i] * dt;
             D[i] += tt.coef[1][i] * dt;

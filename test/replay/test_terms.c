@@ -340,6 +340,10 @@ static void test_temp_const(void **state)
         assert_true(rt_json_array_has(json, "not_determined", coef_names[i]));
     }
     assert_true(ratio <= AIM_FLOOR_RATIO);
+    /* the warm start held them at the prior too (the batch's own screen) */
+    const char *ws = strstr(json, "\"warm_start\"");
+    assert_non_null(ws);
+    assert_non_null(strstr(ws, "\"terms_idle\": [\"temp_bias\", \"temp_scale\"]"));
     /* the other parameters as good as without the terms */
     const char *none[] = {"--truth", truth_of("temp_const"), "--terms", "none", NULL};
     char *json0, *text0;
