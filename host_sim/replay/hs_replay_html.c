@@ -97,6 +97,27 @@ static void table_log(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log, c
              res->model_auto ? " (chosen automatically)" : "", res->lag, res->samples,
              (unsigned long)res->counters.used);
     row2(f, "filter", v);
+    if (res->terms != 0u || log->have_temp) {
+        /* the temperature and auxiliary terms: which, T0, the range, the verdicts */
+        size_t used = 0;
+        v[0] = '\0';
+        for (unsigned bit = 1u, k = 0; bit <= MAGCAL_TERMS_ALL && used < sizeof v; bit <<= 1, ++k) {
+            if (res->terms & bit) {
+                used += (size_t)snprintf(v + used, sizeof v - used, "%s%s %s", used ? ", " : "",
+                                         hs_replay_term_name(bit),
+                                         res->term_det[k] == HS_DET_NONE ? "NOT DETERMINED" : "determined");
+            }
+        }
+        if (used < sizeof v) {
+            used += (size_t)snprintf(v + used, sizeof v - used, "%s%s", used ? "" : "none",
+                                     res->terms_auto ? " (auto)" : "");
+        }
+        if (used < sizeof v && isfinite(res->temp_ref_C)) {
+            snprintf(v + used, sizeof v - used, "; T0 = %g C; temperature %.1f to %.1f C (sd %.2f C)", res->temp_ref_C,
+                     res->temp_min_C, res->temp_max_C, res->temp_sd_C);
+        }
+        row2(f, "temperature and auxiliary terms", v);
+    }
     snprintf(v, sizeof v, "raw %.1f nT, final %.1f nT, online %.1f nT (RMS over %zu valid samples)", res->rms_raw,
              res->rms_final, res->rms_online, res->n_valid);
     row2(f, "residual |B| - |H|", v);

@@ -106,6 +106,7 @@ static void test_report_embeds_every_figure(void **state)
     }
     assert_non_null(strstr(html, "<td>cb_x</td>"));
     assert_non_null(strstr(html, "<td>cD33</td>"));
+    assert_non_null(strstr(html, "<th>temperature and auxiliary terms</th><td>temp_bias "));
     assert_non_null(strstr(html, "determined</td>"));
     /* every figure written is embedded, byte for byte */
     int embedded = 0;
