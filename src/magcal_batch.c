@@ -146,7 +146,10 @@ static int layout(magcal_batch_t *bt)
     const uint8_t terms = HAVE_TERMS ? bt->cfg.aux.terms : 0u;
     /* the sizes first: a configuration the filter takes may need more than
      * the arrays of this build hold (a smaller model with more terms) */
-    const int n_duty = (HAVE_K && model != (int)MAGCAL_MODEL_9) ? N_DUTY : 0;
+    int n_duty = 0;
+    if (HAVE_K && model != (int)MAGCAL_MODEL_9) {
+        n_duty = N_DUTY;
+    }
     int nv = n_duty, n = model;
     for (int t = 0; t < N_TERMS; ++t) {
         if ((terms & term_bit[t]) != 0u) {
