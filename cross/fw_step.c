@@ -24,11 +24,16 @@
 /* Accept the run if the residual RMS is within this factor of the floor. */
 #define FW_FLOOR_FACTOR 1.5
 #define FW_MILLI 1000.0
+/* Term inputs: +/-15 C over a 600 s period, the channels over 600 and 780 s
+ * (rates in radians per microsecond). */
+#define FW_TEMP_SWING_C 15.0
+#define FW_TEMP_RATE (6.283185307179586 / 600e6)
+#define FW_AUX2_RATE (6.283185307179586 / 780e6)
 
 /* Measured stack depth: the free stack below main's frame is painted before
  * the measured steps and scanned afterwards for the lowest word written. */
 #define FW_STACK_PATTERN 0xA5C3A5C3u
-#define FW_STACK_GUARD_WORDS 32u /* left alone: the runtime's own guard */
+#define FW_STACK_GUARD_WORDS 32u  /* left alone: the runtime's own guard */
 #define FW_STACK_MARGIN_WORDS 32u /* below the painting function's frame */
 #if defined(__arm__)
 extern uint32_t __stack_limit__[];
@@ -68,6 +73,11 @@ __attribute__((noinline)) static magcal_status_t fw_step_once(const synth_sample
     }
     s.href_nT = (magcal_real_t)in->href_nT;
     s.href_sigma_nT = (magcal_real_t)0.0f;
+    /* term inputs (read only when their term is on): a slow swing, true
+     * coefficients zero */
+    s.temp_C = (magcal_real_t)(20.0 + FW_TEMP_SWING_C * sin((double)in->t_us * FW_TEMP_RATE));
+    s.aux[0] = (magcal_real_t)(1.0 + cos((double)in->t_us * FW_TEMP_RATE));
+    s.aux[1] = (magcal_real_t)sin((double)in->t_us * FW_AUX2_RATE);
     if (measured) {
         g_sp_at_call = fw_sp();
         cross_mark_begin();
@@ -114,7 +124,7 @@ int main(void)
     magcal_config_t cfg;
     magcal_result_t r;
     magcal_estimate_t est;
-    const magcal_model_t model = (magcal_model_t)MAGCAL_MAX_STATES;
+    const magcal_model_t model = (magcal_model_t)MAGCAL_MAX_MODEL;
     double ss_res = 0.0, ss_floor = 0.0;
     uintptr_t low;
     int k, i, bad = 0, used = 0;
@@ -137,6 +147,8 @@ int main(void)
         cfg.sensor_noise_nT[i] = (magcal_real_t)sc.noise_nT[i];
     }
     cfg.ref_sigma_nT = (magcal_real_t)0.0f;
+    /* the term states compiled in, enabled in their order (issue 14) */
+    cfg.aux.terms = (uint8_t)((1u << (MAGCAL_MAX_TERM_STATES_COMPILED / 3)) - 1u);
     if (magcal_init(&g_filter, &cfg) != MAGCAL_OK) {
         return 2;
     }

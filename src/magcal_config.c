@@ -50,6 +50,8 @@
 #define DEF_AUX_SCALE MAGCAL_R(1.0)
 #define DEF_AUX_MAX MAGCAL_R(1000.0)
 #define DEF_HOLD_S MAGCAL_R(60.0)
+#define DEF_TEMP_DEADBAND_C MAGCAL_R(0.25)
+#define LIM_TEMP_DEADBAND_C MAGCAL_R(10.0)
 #define DEF_TEMP_BIAS_SIGMA_NT_C MAGCAL_R(50.0)
 #define DEF_TEMP_D_SIGMA_C MAGCAL_R(5e-4)
 #define DEF_AUX_G_SIGMA_NT MAGCAL_R(1000.0)
@@ -107,6 +109,7 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
         cfg->aux.aux_max[j] = DEF_AUX_MAX;
     }
     cfg->aux.hold_s = DEF_HOLD_S;
+    cfg->aux.temp_deadband_C = DEF_TEMP_DEADBAND_C;
     cfg->aux.init_temp_bias_sigma_nT_C = DEF_TEMP_BIAS_SIGMA_NT_C;
     cfg->aux.init_temp_D_sigma_C = DEF_TEMP_D_SIGMA_C;
     cfg->aux.init_aux_G_sigma_nT = DEF_AUX_G_SIGMA_NT;
@@ -181,7 +184,8 @@ static magcal_status_t terms_check(const magcal_config_t *c)
         !magcal_in_range(a->temp_scale_C, LIM_TEMP_SCALE_MIN_C, LIM_TEMP_SCALE_MAX_C) ||
         !magcal_in_range(a->temp_min_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) ||
         !magcal_in_range(a->temp_max_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) || !(a->temp_min_C < a->temp_max_C) ||
-        !magcal_in_range(a->hold_s, MAGCAL_R(0.0), LIM_MAX_GAP_S)) {
+        !magcal_in_range(a->hold_s, MAGCAL_R(0.0), LIM_MAX_GAP_S) ||
+        !magcal_in_range(a->temp_deadband_C, MAGCAL_R(0.0), LIM_TEMP_DEADBAND_C)) {
         return MAGCAL_ERR_CFG_TERMS;
     }
     for (int j = 0; j < 2; ++j) {
@@ -470,6 +474,7 @@ void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src)
         c.aux.temp_min_C = a->temp_min_C;
         c.aux.temp_max_C = a->temp_max_C;
         c.aux.hold_s = a->hold_s;
+        c.aux.temp_deadband_C = a->temp_deadband_C;
         for (int j = 0; j < 2; ++j) {
             c.aux.aux_scale[j] = a->aux_scale[j];
             c.aux.aux_max[j] = a->aux_max[j];

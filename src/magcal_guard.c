@@ -94,10 +94,10 @@ int magcal_config_intact(const magcal_filter_t *f)
 static int count_intact(const magcal_filter_t *f)
 {
     const magcal_layout_t *l = &f->k.lay;
-    const int fits = l->model == (uint8_t)f->cfg.model && l->terms == f->cfg.aux.terms && f->k.n == (uint32_t)l->n &&
-                     (int)l->n == (int)l->model + magcal_terms_states(l->terms);
-    /* with terms, their indices too (the step indexes with them) */
-    return fits && (l->terms == 0u || magcal_layout_valid(l, MAGCAL_MAX_STATES));
+    const int fits = l->model == (uint8_t)f->cfg.model && l->terms == f->cfg.aux.terms && f->k.n == (uint32_t)l->n;
+    /* with terms, their indices too (the step indexes with them); without,
+     * n is the model (checked every step: kept cheap) */
+    return fits && ((l->terms == 0u) ? l->n == l->model : magcal_layout_valid(l, MAGCAL_MAX_STATES));
 }
 
 /* The state count and layout are within the compiled arrays (checked
@@ -220,15 +220,71 @@ static int estimate_sane(const magcal_filter_t *f, const magcal_real_t *x, const
     return 1;
 }
 
+/* P_ij from the lower triangle. */
+static magcal_real_t p_at(const magcal_filter_t *f, int i, int j)
+{
+    const int n = (int)f->k.n;
+    return (i >= j) ? f->e.P[i * n + j] : f->e.P[j * n + i];
+}
+
+/* The held normalised input a'_j, 0 if none. */
+static magcal_real_t held_aux(const magcal_filter_t *f, int j)
+{
+    return (f->e.in_valid[1 + j] != 0u) ? f->e.in_last[1 + j] * f->k.inv_aux_scale[j] : MAGCAL_R(0.0);
+}
+
+/* With terms, the variance of what the calibration applies at the inputs
+ * in use (the held ones): for b_i, b_i + c_b,i tau + G1_i a'_1 + G2_i a'_2;
+ * for D_ii, D_ii + c_D,i tau; var = v^T P v over those states. A term whose
+ * input did not vary is confounded with b or D (c_b (T - T0) adds to b at
+ * a constant T): its prior must not keep b from converging. */
+static magcal_real_t applied_var(const magcal_filter_t *f, int i)
+{
+    const magcal_layout_t *l = &f->k.lay;
+    int idx[1 + MAGCAL_TERM_KINDS];
+    magcal_real_t c[1 + MAGCAL_TERM_KINDS];
+    int m = 0;
+    idx[m] = i;
+    c[m++] = MAGCAL_R(1.0);
+    const magcal_real_t tau =
+        (f->e.in_valid[0] != 0u) ? (f->e.in_last[0] - f->k.temp_ref) * f->k.inv_temp_scale : MAGCAL_R(0.0);
+    if (i < MAGCAL_IDX_B + MAGCAL_N_BIAS) {
+        static const int kinds[3] = {MAGCAL_TERMK_TEMP_BIAS, MAGCAL_TERMK_AUX1, MAGCAL_TERMK_AUX2};
+        for (int q = 0; q < 3; ++q) {
+            const int k = kinds[q];
+            if ((l->terms & (1u << k)) != 0u) {
+                /* input slot q: the temperature, then the channels */
+                idx[m] = (int)l->first[k] + i;
+                c[m++] = (q == 0) ? tau : held_aux(f, q - 1);
+            }
+        }
+    } else if (i < MAGCAL_IDX_D + 3 && (l->terms & MAGCAL_TERM_TEMP_SCALE) != 0u) {
+        idx[m] = (int)l->first[MAGCAL_TERMK_TEMP_SCALE] + (i - MAGCAL_IDX_D);
+        c[m++] = tau;
+    } else {
+        /* off-diagonal D and K: no term acts on them */
+    }
+    magcal_real_t v = MAGCAL_R(0.0);
+    for (int a = 0; a < m; ++a) {
+        for (int b = 0; b < m; ++b) {
+            v += c[a] * c[b] * p_at(f, idx[a], idx[b]);
+        }
+    }
+    return v;
+}
+
 /* The base states only: the terms are not part of converged (a constant
- * temperature must not block the convergence of b, D and K). */
+ * temperature must not block the convergence of b, D and K); with terms,
+ * b and the diagonal of D as applied at the inputs in use (applied_var). */
 int magcal_estimate_converged(const magcal_filter_t *f)
 {
     if (!magcal_track_enough_used(&f->track, f->cfg.conv_min_used)) {
         return 0;
     }
+    const int terms = magcal_has_terms(&f->k.lay);
     for (int i = 0; i < (int)f->k.lay.model; ++i) {
-        if (!(f->e.P[i * (int)f->k.n + i] <= f->k.conv_var[i])) {
+        const magcal_real_t v = terms ? applied_var(f, i) : f->e.P[i * (int)f->k.n + i];
+        if (!(v <= f->k.conv_var[i])) {
             return 0;
         }
     }

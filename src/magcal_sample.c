@@ -135,9 +135,14 @@ magcal_status_t magcal_term_inputs(magcal_filter_t *f, const magcal_sample_t *s,
             v[k] = raw[k];
         }
     }
+    /* The temperature in use moves only beyond the deadband (hysteresis). */
+    if (need[0] && !isnan(raw[0]) && f->e.in_valid[0] != 0u &&
+        magcal_fabs(raw[0] - f->e.in_last[0]) <= a->temp_deadband_C) {
+        v[0] = f->e.in_last[0];
+    }
     for (int k = 0; k < 3; ++k) {
         if (need[k] && !isnan(raw[k])) {
-            f->e.in_last[k] = raw[k];
+            f->e.in_last[k] = v[k];
             f->e.in_t_us[k] = s->t_us;
             f->e.in_valid[k] = 1u;
         }

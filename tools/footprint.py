@@ -2,8 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Footprint and instruction-count report of the flight library.
 
-For each target (toolchains/*.cmake, plus the host), scalar type and model
-size (MAGCAL_MAX_MODEL 9, 12, 18) this builds the flight libraries and the
+For each target (toolchains/*.cmake, plus the host), scalar type, model
+size (MAGCAL_MAX_MODEL 9, 12, 18) and term states (MAGCAL_MAX_TERMS 0, 3, 6,
+9, 12: the temperature and auxiliary-input terms of issue 14, enabled in
+their order by the step driver; rows "18 + 6") this builds the flight libraries and the
 firmware images of cross/ (through the wrapper project cross/footprint) and
 measures:
 
@@ -30,8 +32,8 @@ measures:
            single-precision FPU targets)
 
 Usage:
-  tools/footprint.py [--out DIR] [--models 9 12 18] [--targets NAME...]
-                     [--jobs N] [--markdown FILE] [--csv FILE]
+  tools/footprint.py [--out DIR] [--models 9 12 18] [--terms 0 6 12]
+                     [--targets NAME...] [--jobs N] [--markdown FILE] [--csv FILE]
 Targets: cortex-m4f cortex-m7 cortex-m7-double cortex-m0plus rv32imac
 rv32imafc host host-double. The build trees, the plugin and the Debian
 source downloads it needs are cached under --out (default
@@ -176,17 +178,19 @@ def qemu_run(cmd, timeout=600):
     return p.returncode, p.stdout
 
 
-def measure(name, model, args, plugin):
+def measure(name, model, args, plugin, terms=0):
     tc, scalar, qemu, fpu, arch = TARGETS[name]
     tool = TOOLS[arch]
     flavour = "f64" if scalar == "double" else "f32"
-    build = os.path.join(args.out, "%s-m%d%s" % (name, model, args.opt.replace("-", "_") if args.opt else ""))
+    build = os.path.join(args.out, "%s-m%d%s%s" % (name, model, "-t%d" % terms if terms else "",
+                                                   args.opt.replace("-", "_") if args.opt else ""))
     env = dict(os.environ)
     # Extra flags through CFLAGS: -DCMAKE_C_FLAGS would replace the
     # toolchain's CPU flags.
     env["CFLAGS"] = "-fcallgraph-info=su"
     cfg = ["cmake", "-S", os.path.join(ROOT, "cross", "footprint"), "-B", build,
-           "-DMAGCAL_SCALAR=" + scalar, "-DMAGCAL_MAX_MODEL=%d" % model, "-DCMAKE_BUILD_TYPE=Release"]
+           "-DMAGCAL_SCALAR=" + scalar, "-DMAGCAL_MAX_MODEL=%d" % model, "-DMAGCAL_MAX_TERMS=%d" % terms,
+           "-DCMAKE_BUILD_TYPE=Release"]
     if args.opt:
         cfg.append("-DCMAKE_C_FLAGS_RELEASE=%s -DNDEBUG" % args.opt)
     if tc:
@@ -195,7 +199,7 @@ def measure(name, model, args, plugin):
         run(cfg, env=env)
     run(["cmake", "--build", build, "-j", str(args.jobs)], env=env)
 
-    row = {"target": name, "scalar": scalar, "model": model}
+    row = {"target": name, "scalar": scalar, "model": model, "terms": terms}
     lib = os.path.join(build, "magcal", "libmagcal.a")
     igrf = os.path.join(build, "magcal", "libmagcal_igrf.a")
     t, d, b = size_of(tool, [lib])
@@ -347,6 +351,11 @@ def fmt(v):
     return str(v)
 
 
+def model_label(r):
+    """The model column: "18", or "18 + 6" with term states compiled in and enabled."""
+    return str(r["model"]) + (" + %d" % r["terms"] if r.get("terms") else "")
+
+
 def markdown(rows):
     head = ["target", "scalar", "model", "code filter", "code IGRF", "code batch", "linked init+step", "linked filter",
             "linked filter+IGRF", "static RAM", "sizeof(magcal_filter_t)", "stack (static)",
@@ -356,7 +365,7 @@ def markdown(rows):
         static = r.get("static_filter_igrf", r.get("static_filter"))
         stack = fmt(r.get("stack")) + (" (dyn)" if r.get("stack_dynamic") else "")
         lines.append("| " + " | ".join([
-            r["target"], r["scalar"], str(r["model"]), fmt(r.get("code_filter")),
+            r["target"], r["scalar"], model_label(r), fmt(r.get("code_filter")),
             fmt(r.get("code_igrf")), fmt(r.get("code_batch")), fmt(r.get("linked_init_step")),
             fmt(r.get("linked_filter")),
             fmt(r.get("linked_filter_igrf")),
@@ -370,6 +379,9 @@ def main():
     ap.add_argument("--out", default="/tmp/build-footprint")
     ap.add_argument("--models", type=int, nargs="+", default=[9, 12, 18])
     ap.add_argument("--targets", nargs="+", default=DEFAULT_TARGETS, choices=list(TARGETS))
+    ap.add_argument("--terms", type=int, nargs="+", default=[0], choices=[0, 3, 6, 9, 12],
+                    help="term states compiled in and enabled by the step driver (MAGCAL_MAX_TERMS, issue 14; "
+                         "float filter only, the q31 rows are measured with 0)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--opt", help="optimisation flag instead of the toolchain's Release default, e.g. -Os")
     ap.add_argument("--repeat", action="store_true", help="run each count twice and compare")
@@ -386,20 +398,21 @@ def main():
     rows, failed = [], []
     for t in args.targets:
         for m in args.models:
-            sys.stderr.write("footprint: %s model %d\n" % (t, m))
-            try:
-                rows.append(measure(t, m, args, plugin))
-                q = measure_q31(t, m, args, plugin)
-                if q is not None:
-                    rows.append(q)
-            except (RuntimeError, subprocess.TimeoutExpired, OSError, AttributeError) as e:
-                failed.append("%s model %d: %s" % (t, m, e))
+            for nt in args.terms:
+                sys.stderr.write("footprint: %s model %d terms %d\n" % (t, m, nt))
+                try:
+                    rows.append(measure(t, m, args, plugin, nt))
+                    q = measure_q31(t, m, args, plugin) if nt == 0 else None
+                    if q is not None:
+                        rows.append(q)
+                except (RuntimeError, subprocess.TimeoutExpired, OSError, AttributeError) as e:
+                    failed.append("%s model %d terms %d: %s" % (t, m, nt, e))
     table = markdown(rows)
     print(table)
     print()
     for r in rows:
-        print("%s %s model %d: worst stack path %s; external calls (frames not counted): %s%s" % (
-            r["target"], r["scalar"], r["model"], r.get("stack_path"), r.get("stack_external") or "none",
+        print("%s %s model %s: worst stack path %s; external calls (frames not counted): %s%s" % (
+            r["target"], r["scalar"], model_label(r), r.get("stack_path"), r.get("stack_external") or "none",
             "" if r.get("fw_step_status", 0) == 0 else "; fw_step exit status %s" % r.get("fw_step_status")))
     if args.markdown:
         with open(args.markdown, "w") as f:

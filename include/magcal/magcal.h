@@ -119,6 +119,13 @@ typedef struct magcal_terms_config {
      *  hold_s old, else the sample is rejected (MAGCAL_REJ_AUX_MISSING).
      *  Default 60 s; in [0, 1e9]. */
     magcal_real_t hold_s;
+    /** A temperature reading within temp_deadband_C of the one in use
+     *  leaves it in use (hysteresis): the telemetry's noise and resolution
+     *  are not temperature changes, and a filter fed with them would draw
+     *  information on c_b and c_D from noise (a constant temperature must
+     *  leave them not determined). A few times the telemetry noise plus its
+     *  resolution; 0 uses every reading. Default 0.25 C; in [0, 10]. */
+    magcal_real_t temp_deadband_C;
     magcal_real_t init_temp_bias_nT_C[3]; /**< initial c_b (nT/C). Default 0. */
     magcal_real_t init_temp_D_C[3];       /**< initial c_D (1/C). Default 0. */
     magcal_real_t init_aux_G_nT[2][3];    /**< initial G_j, row = channel (nT per unit). Default 0. */

@@ -41,7 +41,7 @@ static const field_t k_fields[] = {
     FIELD(fit_autocorr),   FIELD(integrity_check),
     /* issue 14: the terms (a nested struct with padding of its own) */
     FIELD(aux.terms), FIELD(aux.temp_ref_C), FIELD(aux.temp_scale_C), FIELD(aux.temp_min_C), FIELD(aux.temp_max_C),
-    FIELD(aux.aux_scale), FIELD(aux.aux_max), FIELD(aux.hold_s), FIELD(aux.init_temp_bias_nT_C),
+    FIELD(aux.aux_scale), FIELD(aux.aux_max), FIELD(aux.hold_s), FIELD(aux.temp_deadband_C), FIELD(aux.init_temp_bias_nT_C),
     FIELD(aux.init_temp_D_C), FIELD(aux.init_aux_G_nT), FIELD(aux.init_temp_bias_sigma_nT_C),
     FIELD(aux.init_temp_D_sigma_C), FIELD(aux.init_aux_G_sigma_nT), FIELD(aux.temp_bias_rw), FIELD(aux.temp_D_rw),
     FIELD(aux.aux_G_rw), FIELD(aux.max_temp_bias_nT_C), FIELD(aux.max_temp_D_C), FIELD(aux.max_aux_G_nT),

@@ -10,6 +10,7 @@ set(_unit_tests
   test_upsets        # bit flips across the filter object: detection and recovery
   test_divergence    # a bias step beyond the gate is tracked, not rejected forever
   test_adapt         # self-checks and adaptation: jumps, spikes, noise, drift, lag
+  test_terms         # issue 14 terms: input checks and hold, layout, load, persistence, upsets
 )
 # The status vocabulary (names, ranges, flags) of every component.
 magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)
