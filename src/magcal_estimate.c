@@ -16,7 +16,7 @@ static uint8_t terms_determined(const magcal_filter_t *f, const magcal_real_t *s
     const magcal_real_t frac = (magcal_real_t)MAGCAL_TERM_DETERMINED;
     unsigned bits = 0u;
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
-        if ((l->terms & (1u << k)) == 0u) {
+        if ((l->terms & MAGCAL_TERM_BIT(k)) == 0u) {
             continue;
         }
         const magcal_real_t lim = frac * magcal_term_sigma(&f->cfg, k);
@@ -25,7 +25,7 @@ static uint8_t terms_determined(const magcal_filter_t *f, const magcal_real_t *s
             all = all && sig[(int)l->first[k] + i] < lim;
         }
         if (all) {
-            bits |= 1u << k;
+            bits |= MAGCAL_TERM_BIT(k);
         }
     }
     return (uint8_t)bits;

@@ -243,24 +243,26 @@ static magcal_real_t applied_var(const magcal_filter_t *f, int i)
     const magcal_layout_t *l = &f->k.lay;
     int idx[1 + MAGCAL_TERM_KINDS];
     magcal_real_t c[1 + MAGCAL_TERM_KINDS];
-    int m = 0;
-    idx[m] = i;
-    c[m++] = MAGCAL_R(1.0);
+    idx[0] = i;
+    c[0] = MAGCAL_R(1.0);
+    int m = 1;
     const magcal_real_t tau =
         (f->e.in_valid[0] != 0u) ? (f->e.in_last[0] - f->k.temp_ref) * f->k.inv_temp_scale : MAGCAL_R(0.0);
     if (i < MAGCAL_IDX_B + MAGCAL_N_BIAS) {
         static const int kinds[3] = {MAGCAL_TERMK_TEMP_BIAS, MAGCAL_TERMK_AUX1, MAGCAL_TERMK_AUX2};
         for (int q = 0; q < 3; ++q) {
             const int k = kinds[q];
-            if ((l->terms & (1u << k)) != 0u) {
+            if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
                 /* input slot q: the temperature, then the channels */
                 idx[m] = (int)l->first[k] + i;
-                c[m++] = (q == 0) ? tau : held_aux(f, q - 1);
+                c[m] = (q == 0) ? tau : held_aux(f, q - 1);
+                ++m;
             }
         }
     } else if (i < MAGCAL_IDX_D + 3 && (l->terms & MAGCAL_TERM_TEMP_SCALE) != 0u) {
         idx[m] = (int)l->first[MAGCAL_TERMK_TEMP_SCALE] + (i - MAGCAL_IDX_D);
-        c[m++] = tau;
+        c[m] = tau;
+        ++m;
     } else {
         /* off-diagonal D and K: no term acts on them */
     }

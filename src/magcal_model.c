@@ -43,15 +43,11 @@ magcal_duty_source_t magcal_model_duty_source(int model, uint8_t duty_lag)
     return (duty_lag != 0u) ? MAGCAL_DUTY_PREVIOUS : MAGCAL_DUTY_SAMPLE;
 }
 
-/* The group of each term kind's states. */
-static const uint8_t term_group[MAGCAL_TERM_KINDS] = {MAGCAL_GROUP_TEMP_BIAS, MAGCAL_GROUP_TEMP_D, MAGCAL_GROUP_AUX,
-                                                      MAGCAL_GROUP_AUX};
-
 int magcal_terms_states(unsigned terms)
 {
     int count = 0;
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
-        if ((terms & (1u << k)) != 0u) {
+        if ((terms & MAGCAL_TERM_BIT(k)) != 0u) {
             count += MAGCAL_TERM_N;
         }
     }
@@ -71,7 +67,7 @@ int magcal_layout_make(magcal_layout_t *l, magcal_model_t model, unsigned terms,
     }
     int next = (int)model;
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
-        if ((terms & (1u << k)) != 0u) {
+        if ((terms & MAGCAL_TERM_BIT(k)) != 0u) {
             l->first[k] = (uint8_t)next;
             next += MAGCAL_TERM_N;
         }
@@ -87,7 +83,11 @@ int magcal_layout_valid(const magcal_layout_t *l, int max_states)
     if (!magcal_layout_make(&want, (magcal_model_t)l->model, l->terms, max_states)) {
         return 0;
     }
-    return memcmp(&want, l, sizeof(want)) == 0;
+    int same = want.n == l->n && want.reserved == l->reserved;
+    for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
+        same = same && want.first[k] == l->first[k];
+    }
+    return same;
 }
 
 int magcal_term_kind(const magcal_layout_t *l, int i)
@@ -95,7 +95,7 @@ int magcal_term_kind(const magcal_layout_t *l, int i)
     int kind = -1;
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
         const int f = (int)l->first[k];
-        if ((l->terms & (1u << k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
+        if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
             kind = k;
         }
     }
@@ -107,6 +107,9 @@ int magcal_layout_group(const magcal_layout_t *l, int i)
     if (i < (int)l->model) {
         return magcal_model_group(i);
     }
+    /* the group of each term kind's states */
+    static const uint8_t term_group[MAGCAL_TERM_KINDS] = {MAGCAL_GROUP_TEMP_BIAS, MAGCAL_GROUP_TEMP_D, MAGCAL_GROUP_AUX,
+                                                          MAGCAL_GROUP_AUX};
     const int kind = magcal_term_kind(l, i);
     return (kind >= 0) ? (int)term_group[kind] : MAGCAL_GROUP_AUX;
 }

@@ -43,6 +43,7 @@
 #define MAGCAL_TERMK_AUX2 3
 #define MAGCAL_TERM_N 3
 #define MAGCAL_TERM_BITS_ALL ((1u << MAGCAL_TERM_KINDS) - 1u)
+#define MAGCAL_TERM_BIT(k) (1u << (unsigned)(k))
 
 /* The layout of a base model with the term bits terms: 1 and *l filled if
  * the model is valid, terms has no unknown bit and n fits max_states; else

@@ -8,14 +8,12 @@
 #include "magcal_linalg.h"
 
 /* The public term bits are the model's term kinds (bit 1 << kind). */
-typedef char
-    magcal_term_bits_agree[(MAGCAL_TERM_TEMP_BIAS == (1u << MAGCAL_TERMK_TEMP_BIAS) &&
-                            MAGCAL_TERM_TEMP_SCALE == (1u << MAGCAL_TERMK_TEMP_SCALE) &&
-                            MAGCAL_TERM_AUX1 == (1u << MAGCAL_TERMK_AUX1) &&
-                            MAGCAL_TERM_AUX2 == (1u << MAGCAL_TERMK_AUX2) && MAGCAL_TERMS_ALL == MAGCAL_TERM_BITS_ALL &&
-                            MAGCAL_MAX_TERM_STATES == MAGCAL_TERM_KINDS * MAGCAL_TERM_N)
-                               ? 1
-                               : -1];
+#if (MAGCAL_TERM_TEMP_BIAS != 0x01u) || (MAGCAL_TERM_TEMP_SCALE != 0x02u) || (MAGCAL_TERM_AUX1 != 0x04u) ||            \
+    (MAGCAL_TERM_AUX2 != 0x08u) || (MAGCAL_TERMK_TEMP_BIAS != 0) || (MAGCAL_TERMK_TEMP_SCALE != 1) ||                  \
+    (MAGCAL_TERMK_AUX1 != 2) || (MAGCAL_TERMK_AUX2 != 3) ||                                                            \
+    (MAGCAL_MAX_TERM_STATES != MAGCAL_TERM_KINDS * MAGCAL_TERM_N)
+#error "the term bits of magcal.h and the term kinds of magcal_model.h disagree"
+#endif
 
 void magcal_initial_calibration(const magcal_config_t *c, magcal_calibration_t *cal)
 {
@@ -75,7 +73,7 @@ void magcal_state_from_calibration(magcal_real_t *x, const magcal_layout_t *l, c
     magcal_calibration_t c;
     memcpy(&c, cal, sizeof(c));
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
-        if ((l->terms & (1u << k)) != 0u) {
+        if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
             const magcal_real_t *v = term_values(&c, k);
             const magcal_real_t f = term_factor(aux, k, inv_norm);
             for (int i = 0; i < MAGCAL_TERM_N; ++i) {
@@ -105,7 +103,7 @@ void magcal_state_to_calibration(const magcal_real_t *x, const magcal_layout_t *
         }
     }
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
-        if ((l->terms & (1u << k)) != 0u) {
+        if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
             magcal_real_t *v = term_values(cal, k);
             /* divided by the normalisation factor (norm in place of 1 / norm) */
             const magcal_real_t f = term_factor(aux, k, MAGCAL_R(1.0) / norm);
@@ -123,7 +121,7 @@ magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_co
     }
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
         const int f = (int)l->first[k];
-        if ((l->terms & (1u << k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
+        if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
             return MAGCAL_R(1.0) / term_factor(aux, k, MAGCAL_R(1.0) / norm);
         }
     }
@@ -134,7 +132,7 @@ magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_co
 static int term_in_bounds(const magcal_config_t *cfg, const magcal_layout_t *l, magcal_real_t inv_norm,
                           const magcal_real_t *x, int k)
 {
-    if ((l->terms & (1u << k)) == 0u) {
+    if ((l->terms & MAGCAL_TERM_BIT(k)) == 0u) {
         return 1;
     }
     const magcal_real_t lim = (k == MAGCAL_TERMK_TEMP_BIAS)    ? cfg->aux.max_temp_bias_nT_C
