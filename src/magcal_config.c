@@ -180,6 +180,11 @@ static magcal_status_t terms_check(const magcal_config_t *c)
     if (!magcal_layout_make(&l, c->model, a->terms, MAGCAL_MAX_STATES)) {
         return MAGCAL_ERR_CFG_TERMS;
     }
+    /* A build without term states has the term code compiled out
+     * (magcal_has_terms): a smaller model's spare states cannot hold them. */
+    if (a->terms != 0u && MAGCAL_MAX_TERM_STATES_COMPILED == 0) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
     if (!magcal_in_range(a->temp_ref_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) ||
         !magcal_in_range(a->temp_scale_C, LIM_TEMP_SCALE_MIN_C, LIM_TEMP_SCALE_MAX_C) ||
         !magcal_in_range(a->temp_min_C, -LIM_TEMP_ABS_C, LIM_TEMP_ABS_C) ||
@@ -359,7 +364,7 @@ void magcal_derive(magcal_filter_t *f)
     for (int i = 0; i < n; ++i) {
         magcal_real_t rw, s0, sc;
         const int g = magcal_layout_group(&f->k.lay, i);
-        if (g >= MAGCAL_GROUP_TEMP_BIAS) {
+        if (magcal_has_terms(&f->k.lay) && g >= MAGCAL_GROUP_TEMP_BIAS) {
             /* a term: its random walk and prior; no convergence threshold
              * (the terms are not part of converged) */
             const int kind = magcal_term_kind(&f->k.lay, i);

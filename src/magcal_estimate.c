@@ -60,7 +60,7 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
     memcpy(est->K_sigma_nT, sd.K_nT, sizeof(est->K_sigma_nT));
     est->converged = (magcal_estimate_converged(filt) != 0 && filt->ad.mismatch == 0u) ? 1u : 0u;
     est->terms = l->terms;
-    if (l->terms != 0u) {
+    if (magcal_has_terms(l)) {
         memcpy(est->temp_bias_nT_C, val.temp_bias_nT_C, sizeof(est->temp_bias_nT_C));
         memcpy(est->temp_bias_sigma_nT_C, sd.temp_bias_nT_C, sizeof(est->temp_bias_sigma_nT_C));
         memcpy(est->temp_D_C, val.temp_D_C, sizeof(est->temp_D_C));
@@ -162,6 +162,9 @@ magcal_status_t magcal_apply_aux(const magcal_filter_t *filt, const magcal_real_
     if (vst != MAGCAL_OK) {
         return vst;
     }
+    if (!magcal_has_terms(&filt->k.lay)) {
+        return apply_with(filt, b_raw_nT, duty, NULL, b_cal_nT);
+    }
     const unsigned t = filt->k.lay.terms;
     const magcal_real_t a0 = (aux != NULL) ? aux[0] : MAGCAL_R(0.0);
     const magcal_real_t a1 = (aux != NULL) ? aux[1] : MAGCAL_R(0.0);
@@ -214,7 +217,7 @@ magcal_status_t magcal_load(magcal_filter_t *filt, const magcal_calibration_t *c
     for (int i = 0; i < n; ++i) {
         magcal_real_t s;
         const int g = magcal_layout_group(&filt->k.lay, i);
-        if (g >= MAGCAL_GROUP_TEMP_BIAS) {
+        if (magcal_has_terms(&filt->k.lay) && g >= MAGCAL_GROUP_TEMP_BIAS) {
             s = magcal_term_sigma(&filt->cfg, magcal_term_kind(&filt->k.lay, i)); /* the configured prior */
         } else if (g == MAGCAL_GROUP_BIAS) {
             s = bias_sigma_nT * filt->k.inv_norm;

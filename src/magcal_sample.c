@@ -117,6 +117,12 @@ magcal_status_t magcal_term_inputs(magcal_filter_t *f, const magcal_sample_t *s,
     const magcal_real_t lo[3] = {a->temp_min_C, -a->aux_max[0], -a->aux_max[1]};
     const magcal_real_t hi[3] = {a->temp_max_C, a->aux_max[0], a->aux_max[1]};
     magcal_real_t v[3] = {f->k.temp_ref, MAGCAL_R(0.0), MAGCAL_R(0.0)};
+    if (!magcal_has_terms(&f->k.lay)) {
+        in->tau = MAGCAL_R(0.0);
+        in->a[0] = MAGCAL_R(0.0);
+        in->a[1] = MAGCAL_R(0.0);
+        return MAGCAL_OK; /* a build without term states: nothing to read */
+    }
     /* Every input checked before any is held: a refused sample leaves the
      * hold as it was. NaN is "not available"; an infinite or
      * out-of-range value is refused. */

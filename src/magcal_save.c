@@ -25,7 +25,7 @@ static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
     h = magcal_persist_hash(h, &lag, (uint32_t)sizeof(lag));
     h = magcal_persist_hash(h, &scalar, (uint32_t)sizeof(scalar));
     h = magcal_persist_hash(h, &f->cfg.field_norm_nT, (uint32_t)sizeof(f->cfg.field_norm_nT));
-    if (f->cfg.aux.terms != 0u) {
+    if (magcal_has_terms(&f->k.lay)) {
         /* with terms the state also means per unit of tau and a'_j: the
          * hash covers the terms and their normalisation (with none, the
          * bytes are those of a filter without terms) */

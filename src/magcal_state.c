@@ -39,6 +39,16 @@ static magcal_real_t *term_values(magcal_calibration_t *cal, int k)
     }
 }
 
+static const magcal_real_t *term_values_of(const magcal_calibration_t *cal, int k)
+{
+    switch (k) {
+    case MAGCAL_TERMK_TEMP_BIAS: return cal->temp_bias_nT_C;
+    case MAGCAL_TERMK_TEMP_SCALE: return cal->temp_D_C;
+    case MAGCAL_TERMK_AUX1: return cal->aux_G_nT[0];
+    default: return cal->aux_G_nT[1];
+    }
+}
+
 static magcal_real_t term_factor(const magcal_terms_config_t *aux, int k, magcal_real_t inv_norm)
 {
     switch (k) {
@@ -67,14 +77,12 @@ void magcal_state_from_calibration(magcal_real_t *x, const magcal_layout_t *l, c
             }
         }
     }
-    if (l->terms == 0u) {
+    if (!magcal_has_terms(l)) {
         return;
     }
-    magcal_calibration_t c;
-    memcpy(&c, cal, sizeof(c));
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
         if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
-            const magcal_real_t *v = term_values(&c, k);
+            const magcal_real_t *v = term_values_of(cal, k);
             const magcal_real_t f = term_factor(aux, k, inv_norm);
             for (int i = 0; i < MAGCAL_TERM_N; ++i) {
                 x[(int)l->first[k] + i] = v[i] * f;
@@ -102,6 +110,9 @@ void magcal_state_to_calibration(const magcal_real_t *x, const magcal_layout_t *
             }
         }
     }
+    if (!magcal_has_terms(l)) {
+        return;
+    }
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
         if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
             magcal_real_t *v = term_values(cal, k);
@@ -116,7 +127,7 @@ void magcal_state_to_calibration(const magcal_real_t *x, const magcal_layout_t *
 
 magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_config_t *aux, int i, magcal_real_t norm)
 {
-    if (i < (int)l->model) {
+    if (i < (int)l->model || !magcal_has_terms(l)) {
         return (magcal_model_group(i) == MAGCAL_GROUP_D) ? MAGCAL_R(1.0) : norm;
     }
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {

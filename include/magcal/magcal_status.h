@@ -68,7 +68,7 @@ extern "C" {
     X(MAGCAL_ERR_CFG_ADAPT_NOISE, -28)     /* noise_window above 100000, or noise_scale_min/max not finite or not 0 < min <= 1 <= max <= 100. */ \
     X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000, or drift_rw_max not finite or outside [1, 1e4]. */ \
     X(MAGCAL_ERR_CFG_ADAPT_FIT, -30)       /* fit_window 0 or above 1000000, fit_lag_llr not finite or below 1, or fit_autocorr outside (0, 1]. */ \
-    X(MAGCAL_ERR_CFG_TERMS, -31)           /* a field of aux (magcal_terms_config_t) is bad: unknown term bits, more term states than compiled in (model + 3 per term > MAGCAL_MAX_STATES), or a value not finite or outside its documented range. */ \
+    X(MAGCAL_ERR_CFG_TERMS, -31)           /* a field of aux (magcal_terms_config_t) is bad: unknown term bits, more term states than compiled in (model + 3 per term > MAGCAL_MAX_STATES, or any term in a build with MAGCAL_MAX_TERM_STATES_COMPILED 0), or a value not finite or outside its documented range. */ \
     /* Sample rejections (step). The estimate x is unchanged. */ \
     X(MAGCAL_REJ_B_NONFINITE, -40)         /* a raw field component is NaN or infinite. */ \
     X(MAGCAL_REJ_B_RANGE, -41)             /* a raw field component beyond +/- sensor_range_nT (saturated). */ \
