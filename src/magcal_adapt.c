@@ -58,9 +58,9 @@
 /* The covariance follows the scale when it has moved by 2 %. */
 #define P_RESCALE_BAND MAGCAL_R(0.02)
 
-/* Drift: the bias random walk grows by 1/DRIFT_GROW_SAMPLES per sample
- * while the drift test sees an offset (statistic above DRIFT_UP) and
- * decays ten times slower while it sees none (below DRIFT_DOWN). */
+/* Drift: the bias (and D) random walk grows by 1/DRIFT_GROW_SAMPLES per
+ * sample while the drift test sees an offset (statistic above DRIFT_UP)
+ * and decays ten times slower while it sees none (below DRIFT_DOWN). */
 #define DRIFT_UP MAGCAL_R(10.0)
 #define DRIFT_DOWN MAGCAL_R(3.0)
 #define DRIFT_GROW_SAMPLES MAGCAL_R(600.0)
@@ -94,7 +94,7 @@
 #define DEF_NOISE_SCALE_MIN MAGCAL_R(0.5)
 #define DEF_NOISE_SCALE_MAX MAGCAL_R(10.0)
 #define DEF_DRIFT_WINDOW 1800u
-#define DEF_DRIFT_RW_MAX MAGCAL_R(100.0)
+#define DEF_DRIFT_RW_MAX MAGCAL_R(300.0)
 #define DEF_FIT_WINDOW 500u
 #define DEF_FIT_LAG_LLR MAGCAL_R(25.0)
 #define DEF_FIT_AUTOCORR MAGCAL_R(0.5)
@@ -525,7 +525,7 @@ static void adapt_noise(magcal_adapt_state_t *a, const magcal_config_t *cfg, con
     }
 }
 
-/* Bias random walk: q_b *= 1 + 1/600 while the drift test sees an offset
+/* Bias and D random walk: q *= 1 + 1/600 while the drift test sees an offset
  * (T > 10), /= (1 + 1/6000) while it sees none (T < 3), within
  * [1, drift_rw_max^2]. */
 static void adapt_drift(magcal_adapt_state_t *a, const magcal_config_t *cfg)

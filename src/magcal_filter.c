@@ -81,7 +81,8 @@ magcal_status_t magcal_reset(magcal_filter_t *filt)
  * ------------------------------------------------------------------------ */
 
 /* P_ii += q_i dt (random walk; the prediction of the mean is the identity);
- * the bias q_i times the drift adaptation's factor. */
+ * the bias and D q_i times the drift adaptation's factor (what drifts with
+ * temperature or age moves both the offset and the scale). */
 static void predict(magcal_filter_t *f, magcal_real_t dt)
 {
     const int n = (int)f->k.n;
@@ -90,7 +91,7 @@ static void predict(magcal_filter_t *f, magcal_real_t dt)
          * growth is skipped, so P stays positive definite). */
         magcal_real_t lo, hi;
         magcal_variance_range(f, i, &lo, &hi);
-        const magcal_real_t q = (i < MAGCAL_IDX_B + MAGCAL_N_BIAS) ? f->k.q[i] * f->ad.bias_q_scale : f->k.q[i];
+        const magcal_real_t q = (i < MAGCAL_IDX_D + MAGCAL_N_D) ? f->k.q[i] * f->ad.bias_q_scale : f->k.q[i];
         const magcal_real_t v = f->e.P[i * n + i] + q * dt;
         if (v <= hi) {
             f->e.P[i * n + i] = v;

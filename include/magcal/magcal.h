@@ -253,8 +253,9 @@ typedef struct magcal_config {
     magcal_real_t noise_scale_min;
     magcal_real_t noise_scale_max;
     /** Drift: while a bias offset persists over drift_window samples, the
-     *  bias random walk grows, up to drift_rw_max times bias_rw_nT_sqrt_s.
-     *  Defaults 1800 samples and 100; drift_window 0 turns it off. */
+     *  bias and D random walks grow, up to drift_rw_max times bias_rw_nT_sqrt_s
+     *  and d_rw_sqrt_s. Defaults 1800 samples and 300; drift_window 0 turns
+     *  it off. */
     uint32_t drift_window;
     magcal_real_t drift_rw_max;
     /** Model fit over fit_window samples: MAGCAL_FLAG_MODEL_MISMATCH when

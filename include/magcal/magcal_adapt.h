@@ -42,7 +42,7 @@ typedef struct magcal_adapt_state {
     magcal_real_t drift_g[3];
     magcal_real_t noise_scale;   /* sigma factor on the predicted measurement noise */
     magcal_real_t noise_scale_p; /* the factor the covariance was last scaled for */
-    magcal_real_t bias_q_scale;  /* factor on the bias random-walk variance */
+    magcal_real_t bias_q_scale;  /* factor on the bias and D random-walk variances */
     magcal_real_t hist[3][3];    /* torquer-corrected readings, newest first */
     magcal_real_t hist_u[3][3];  /* the duties that acted on them */
     magcal_real_t hist_dt;       /* their spacing (s) */

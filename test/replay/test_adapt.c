@@ -16,7 +16,9 @@
  *   - spikes seeds 3 and 4 (a spike in the cold start): rejected, final
  *     residual within 1.05 x the floor;
  *   - bias_jump seed 4: online residual, cold start included, within
- *     1.10 x the floor. */
+ *     1.10 x the floor;
+ *   - temp_orbit with --terms none: the swing followed online within
+ *     1.2 x the floor. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -253,6 +255,27 @@ static void test_bias_jump_online_residual(void **state)
     free(text);
 }
 
+/* temp_orbit replayed without its temperature (--terms none: the model
+ * has no temperature terms, the issue 14 case for the adaptive filter):
+ * the drift adaptation raises the bias and D random walks and follows the
+ * orbital swing of +-300 nT and +-0.3 % online within 1.2 x the floor
+ * (before: 1.27 to 1.35 x on seeds 1-4). */
+static void test_temperature_swing_followed_online(void **state)
+{
+    (void)state;
+    const char *log = generate("temp_orbit");
+    const char *opts[] = {"--truth", rt_path(g_dir, "temp_orbit_truth.json"), "--terms", "none", NULL};
+    char *text;
+    char *json = replay(log, "tempnone", opts, &text);
+    const double online = over_floor(json, "online");
+    print_message("temp_orbit without the temperature: online / floor %.3f, bias random walk %.2f nT/sqrt(s)\n",
+                  online, rt_json_sub(json, "adapt", "bias_rw_nT_sqrt_s"));
+    assert_true(online <= 1.20);
+    assert_true(rt_json_sub(json, "adapt", "bias_rw_nT_sqrt_s") > 10.0 * 0.01); /* raised from the default */
+    free(json);
+    free(text);
+}
+
 int main(void)
 {
     g_dir = rt_tmpdir();
@@ -264,6 +287,7 @@ int main(void)
         cmocka_unit_test(test_idle_coil_dropped_by_warm_start),
         cmocka_unit_test(test_spikes_in_the_cold_start),
         cmocka_unit_test(test_bias_jump_online_residual),
+        cmocka_unit_test(test_temperature_swing_followed_online),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
