@@ -14,3 +14,5 @@ if(TARGET hostsim_batch AND TARGET hostsim_scenario AND MAGCAL_MAX_TERMS GREATER
   magcal_add_test(NAME test_batch_terms SOURCES test_batch_terms.c FLAVOURS f64 IGRF HOST_ONLY
                   LIBS hostsim_batch hostsim_scenario magcal_test_support LABELS batch TIMEOUT 120)
 endif()
+# Every documented error status of the entry points (branch coverage, tools/coverage.sh).
+magcal_add_test(NAME test_batch_branches SOURCES test_batch_branches.c LIBS magcal_test_support LABELS batch TIMEOUT 60)
