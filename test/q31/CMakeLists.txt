@@ -56,3 +56,9 @@ if(CMAKE_CROSSCOMPILING AND TARGET magcal_fw_q31_min)
     set_tests_properties(q31_fw_q31_step_v6m PROPERTIES LABELS "q31;cross;${MAGCAL_CROSS_TARGET}" TIMEOUT 300)
   endif()
 endif()
+
+# Every documented error status of the entry points, each configuration
+# limit (branch coverage, tools/coverage.sh).
+magcal_add_test(NAME test_q31_branches SOURCES test_q31_branches.c FLAVOURS ${MAGCAL_SELECTED}
+  LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
+target_include_directories(test_q31_branches_${MAGCAL_SELECTED} PRIVATE ${PROJECT_SOURCE_DIR}/src)

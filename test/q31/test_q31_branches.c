@@ -1,0 +1,353 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Every documented error status of the fixed-point filter's entry points
+ * (include/magcal/magcal_q31.h) that the other tests do not produce, each
+ * with what the call must leave alone: every limit of each configuration
+ * field (magcal_q31_init refuses with the field's MAGCAL_ERR_CFG_* code,
+ * and so does magcal_q31_recover_config, the filter unchanged), NULL
+ * arguments, a filter never initialised, and the saved-buffer paths with
+ * the integrity check off. Branch coverage of src/magcal_q31.c
+ * (tools/coverage.sh); synthetic data of test/support/synth.h, fixed seed. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "magcal/magcal.h"
+#include "magcal/magcal_q31.h"
+#include "magcal_model.h" /* the documented limits (MAGCAL_LIM_*) */
+#include "magcal_q31_math.h"
+#include "synth.h"
+
+#define N_STEPS 300
+#define BUF_MAX 4096
+#define Q8 256.0
+#define Q16 65536
+#define Q30 (1u << 30)
+#define Q31_REL_MAX 214748365u /* 0.1 in Q31, rounded up: the largest valid is 0.1 */
+#define SENTINEL 0x5A
+#define SEED_BRANCHES 41u
+
+static magcal_q31_filter_t filt, copy;
+static uint8_t buf[BUF_MAX];
+
+typedef void (*mutate_fn)(magcal_q31_config_t *c);
+
+typedef struct {
+    const char *what;
+    mutate_fn mutate;
+    magcal_status_t expect;
+} cfg_case_t;
+
+/* One function per refused configuration; the name says which limit. */
+#define CASE(name, body)                                                                                               \
+    static void name(magcal_q31_config_t *c)                                                                           \
+    {                                                                                                                  \
+        body;                                                                                                          \
+    }
+CASE(norm_low, c->field_norm_nT = (uint32_t)MAGCAL_LIM_FIELD_NORM_MIN_NT - 1u)
+CASE(norm_high, c->field_norm_nT = (uint32_t)MAGCAL_LIM_FIELD_NORM_MAX_NT + 1u)
+CASE(noise_zero, c->sensor_noise_nT[1] = 0u)
+CASE(noise_high, c->sensor_noise_nT[2] = (uint32_t)MAGCAL_LIM_NOISE_MAX_NT + 1u)
+CASE(ref_high, c->ref_sigma_nT = (uint32_t)MAGCAL_LIM_NOISE_MAX_NT + 1u)
+CASE(ref_rel_high, c->ref_sigma_rel_q31 = Q31_REL_MAX + 1u)
+CASE(gate_low, c->gate_nis_q16 = (uint32_t)Q16 - 1u)
+CASE(gate_high, c->gate_nis_q16 = 10000u * (uint32_t)Q16 + 1u)
+CASE(alpha_zero, c->ukf_alpha_q16 = 0)
+CASE(alpha_high, c->ukf_alpha_q16 = (int32_t)MAGCAL_LIM_UKF_ALPHA_MAX * Q16 + 1)
+CASE(beta_negative, c->ukf_beta_q16 = -1)
+CASE(beta_high, c->ukf_beta_q16 = 16 * Q16 + 1)
+CASE(kappa_high, c->ukf_kappa_q16 = 64 * Q16 + 1)
+CASE(kappa_low, c->ukf_kappa_q16 = -(int32_t)c->model * Q16)
+/* alpha 0.5, kappa 0: lambda = alpha^2 (n + kappa) - n < 0 */
+CASE(lambda_negative, c->ukf_alpha_q16 = Q16 / 2)
+/* alpha 2, beta 0: Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta < 0 */
+CASE(wc0_negative, c->ukf_alpha_q16 = 2 * Q16; c->ukf_beta_q16 = 0)
+CASE(bias_sigma_zero, c->init_bias_sigma_nT = 0u)
+CASE(bias_sigma_norm, c->init_bias_sigma_nT = c->field_norm_nT)
+CASE(d_sigma_zero, c->init_d_sigma_q30 = 0u)
+CASE(d_sigma_one, c->init_d_sigma_q30 = Q30)
+CASE(k_sigma_zero, c->init_k_sigma_nT = 0u)
+CASE(k_sigma_norm, c->init_k_sigma_nT = c->field_norm_nT)
+CASE(max_bias_zero, c->max_bias_nT = 0u)
+CASE(max_bias_high, c->max_bias_nT = 4u * c->field_norm_nT + 1u)
+CASE(max_k_zero, c->max_k_nT = 0u)
+CASE(max_k_high, c->max_k_nT = 4u * c->field_norm_nT + 1u)
+CASE(eig_min_zero, c->eig_min_q30 = 0u)
+CASE(eig_min_one, c->eig_min_q30 = Q30)
+CASE(eig_max_one, c->eig_max_q30 = Q30)
+CASE(lsb_zero, c->lsb_nT_q16 = 0u)
+CASE(lsb_high, c->lsb_nT_q16 = 1000u * (uint32_t)Q16 + 1u)
+CASE(range_zero, c->sensor_range_counts = 0u)
+CASE(range_wide, c->sensor_range_counts = 2u * c->field_norm_nT * ((uint32_t)Q16 / c->lsb_nT_q16) + 1u)
+CASE(href_min_zero, c->href_min_nT = 0u)
+CASE(href_min_max, c->href_min_nT = c->href_max_nT)
+CASE(href_max_high, c->href_max_nT = 4u * c->field_norm_nT + 1u)
+CASE(gap_zero, c->max_gap_s = 0u)
+CASE(gap_high, c->max_gap_s = 1000000u + 1u)
+CASE(conv_bias_zero, c->conv_bias_sigma_nT = 0u)
+CASE(conv_d_zero, c->conv_d_sigma_q30 = 0u)
+CASE(conv_k_zero, c->conv_k_sigma_nT = 0u)
+CASE(rejects_zero, c->divergence_rejects = 0u)
+CASE(inflation_zero, c->divergence_inflation = 0u)
+CASE(inflation_high, c->divergence_inflation = 10000u + 1u)
+
+static const cfg_case_t cfg_cases[] = {
+    {"field_norm below", norm_low, MAGCAL_ERR_CFG_FIELD_NORM},
+    {"field_norm above", norm_high, MAGCAL_ERR_CFG_FIELD_NORM},
+    {"sensor_noise 0", noise_zero, MAGCAL_ERR_CFG_SENSOR_NOISE},
+    {"sensor_noise above", noise_high, MAGCAL_ERR_CFG_SENSOR_NOISE},
+    {"ref_sigma above", ref_high, MAGCAL_ERR_CFG_REF_SIGMA},
+    {"ref_sigma_rel above", ref_rel_high, MAGCAL_ERR_CFG_REF_SIGMA},
+    {"gate below 1", gate_low, MAGCAL_ERR_CFG_GATE},
+    {"gate above", gate_high, MAGCAL_ERR_CFG_GATE},
+    {"alpha 0", alpha_zero, MAGCAL_ERR_CFG_UKF},
+    {"alpha above", alpha_high, MAGCAL_ERR_CFG_UKF},
+    {"beta negative", beta_negative, MAGCAL_ERR_CFG_UKF},
+    {"beta above", beta_high, MAGCAL_ERR_CFG_UKF},
+    {"kappa above", kappa_high, MAGCAL_ERR_CFG_UKF},
+    {"kappa = -n", kappa_low, MAGCAL_ERR_CFG_UKF},
+    {"lambda negative", lambda_negative, MAGCAL_ERR_CFG_UKF},
+    {"Wc0 negative", wc0_negative, MAGCAL_ERR_CFG_UKF},
+    {"init_bias_sigma 0", bias_sigma_zero, MAGCAL_ERR_CFG_INITIAL_SIGMA},
+    {"init_bias_sigma = norm", bias_sigma_norm, MAGCAL_ERR_CFG_INITIAL_SIGMA},
+    {"init_d_sigma 0", d_sigma_zero, MAGCAL_ERR_CFG_INITIAL_SIGMA},
+    {"init_d_sigma 1", d_sigma_one, MAGCAL_ERR_CFG_INITIAL_SIGMA},
+    {"init_k_sigma 0", k_sigma_zero, MAGCAL_ERR_CFG_INITIAL_SIGMA},
+    {"init_k_sigma = norm", k_sigma_norm, MAGCAL_ERR_CFG_INITIAL_SIGMA},
+    {"max_bias 0", max_bias_zero, MAGCAL_ERR_CFG_BOUNDS},
+    {"max_bias above", max_bias_high, MAGCAL_ERR_CFG_BOUNDS},
+    {"max_k 0", max_k_zero, MAGCAL_ERR_CFG_BOUNDS},
+    {"max_k above", max_k_high, MAGCAL_ERR_CFG_BOUNDS},
+    {"eig_min 0", eig_min_zero, MAGCAL_ERR_CFG_BOUNDS},
+    {"eig_min 1", eig_min_one, MAGCAL_ERR_CFG_BOUNDS},
+    {"eig_max 1", eig_max_one, MAGCAL_ERR_CFG_BOUNDS},
+    {"lsb 0", lsb_zero, MAGCAL_ERR_CFG_SENSOR_RANGE},
+    {"lsb above", lsb_high, MAGCAL_ERR_CFG_SENSOR_RANGE},
+    {"sensor_range 0", range_zero, MAGCAL_ERR_CFG_SENSOR_RANGE},
+    {"range x lsb above 2 norm", range_wide, MAGCAL_ERR_CFG_SENSOR_RANGE},
+    {"href_min 0", href_min_zero, MAGCAL_ERR_CFG_HREF_RANGE},
+    {"href_min = href_max", href_min_max, MAGCAL_ERR_CFG_HREF_RANGE},
+    {"href_max above", href_max_high, MAGCAL_ERR_CFG_HREF_RANGE},
+    {"max_gap 0", gap_zero, MAGCAL_ERR_CFG_TIME},
+    {"max_gap above", gap_high, MAGCAL_ERR_CFG_TIME},
+    {"conv_bias_sigma 0", conv_bias_zero, MAGCAL_ERR_CFG_CONVERGENCE},
+    {"conv_d_sigma 0", conv_d_zero, MAGCAL_ERR_CFG_CONVERGENCE},
+    {"conv_k_sigma 0", conv_k_zero, MAGCAL_ERR_CFG_CONVERGENCE},
+    {"divergence_rejects 0", rejects_zero, MAGCAL_ERR_CFG_DIVERGENCE},
+    {"divergence_inflation 0", inflation_zero, MAGCAL_ERR_CFG_DIVERGENCE},
+    {"divergence_inflation above", inflation_high, MAGCAL_ERR_CFG_DIVERGENCE},
+};
+
+static void to_q31(const synth_sample_t *in, magcal_q31_sample_t *out)
+{
+    out->t_us = in->t_us;
+    for (int i = 0; i < 3; ++i) {
+        out->b_counts[i] = (int32_t)lround(in->b_nT[i]);
+        out->duty_q15[i] = (int32_t)lround(in->duty[i] * MAGCAL_Q31_DUTY_ONE);
+    }
+    out->href_nT_q8 = (uint32_t)lround(in->href_nT * Q8);
+}
+
+/* filt: model 12 after N_STEPS samples of the fixed-seed scenario. */
+static void run_filter(uint8_t integrity)
+{
+    magcal_q31_config_t c;
+    assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    c.integrity_check = integrity;
+    assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, SEED_BRANCHES, 1);
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            if (i != j) {
+                sc.truth.K_nT[i][j] = 0.0;
+            }
+        }
+    }
+    synth_init(&gen, &sc);
+    for (int k = 0; k < N_STEPS; ++k) {
+        synth_sample_t s;
+        magcal_q31_sample_t m;
+        synth_next(&gen, &s);
+        to_q31(&s, &m);
+        (void)magcal_q31_step(&filt, &m, NULL);
+    }
+}
+
+static int all_bytes(const void *p, size_t n, unsigned char v)
+{
+    const unsigned char *b = (const unsigned char *)p;
+    for (size_t i = 0; i < n; ++i) {
+        if (b[i] != v) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void assert_same_estimate(const magcal_q31_filter_t *a, const magcal_q31_filter_t *b)
+{
+    magcal_q31_estimate_t ea, eb;
+    assert_int_equal(magcal_q31_get_estimate(a, &ea), MAGCAL_OK);
+    assert_int_equal(magcal_q31_get_estimate(b, &eb), MAGCAL_OK);
+    assert_memory_equal(&ea, &eb, sizeof(ea));
+}
+
+/* Each limit refused by init with its code (and the object left
+ * uninitialised), by recover_config with the same code and the filter
+ * unchanged; the defaults of every model are accepted. */
+static void test_config_limits(void **state)
+{
+    (void)state;
+    run_filter(1u);
+    memcpy(&copy, &filt, sizeof(copy));
+    for (size_t k = 0; k < sizeof(cfg_cases) / sizeof(cfg_cases[0]); ++k) {
+        for (int m = 0; m < 3; ++m) {
+            const magcal_model_t model = (m == 0) ? MAGCAL_MODEL_9 : (m == 1) ? MAGCAL_MODEL_12 : MAGCAL_MODEL_18;
+            magcal_q31_config_t c;
+            magcal_q31_filter_t *f = &copy;
+            assert_int_equal(magcal_q31_config_default(&c, model), MAGCAL_OK);
+            cfg_cases[k].mutate(&c);
+            magcal_q31_filter_t fresh;
+            const magcal_status_t st = magcal_q31_init(&fresh, &c);
+            if (st != cfg_cases[k].expect) {
+                print_error("%s (model %d): %d, expected %d\n", cfg_cases[k].what, (int)model, (int)st,
+                            (int)cfg_cases[k].expect);
+            }
+            assert_int_equal(st, cfg_cases[k].expect);
+            magcal_q31_estimate_t e;
+            assert_int_equal(magcal_q31_get_estimate(&fresh, &e), MAGCAL_ERR_NOT_INIT);
+            if (model == MAGCAL_MODEL_12) {
+                assert_int_equal(magcal_q31_recover_config(f, &c), cfg_cases[k].expect);
+                assert_same_estimate(f, &filt);
+                assert_memory_equal(&f->cfg, &filt.cfg, sizeof(filt.cfg));
+            }
+        }
+    }
+}
+
+/* MAGCAL_ERR_NULL for each pointer argument, MAGCAL_ERR_NOT_INIT from a
+ * zeroed object; nothing written. */
+static void test_null_and_not_initialised(void **state)
+{
+    (void)state;
+    run_filter(1u);
+    const int32_t b[3] = {30000, 0, 0};
+    int32_t out[3];
+    magcal_q31_estimate_t est;
+    magcal_counters_t cnt;
+    magcal_q31_config_t c;
+    assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    assert_int_equal(magcal_q31_apply(NULL, b, NULL, out), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_apply(&filt, NULL, NULL, out), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_apply(&filt, b, NULL, NULL), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_get_estimate(NULL, &est), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_get_estimate(&filt, NULL), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_get_counters(NULL, &cnt), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_get_counters(&filt, NULL), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_recover_config(NULL, &c), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_q31_recover_config(&filt, NULL), MAGCAL_ERR_NULL);
+    uint32_t written = 1u;
+    assert_int_equal(magcal_q31_save(&filt, NULL, BUF_MAX, &written), MAGCAL_ERR_NULL);
+    assert_int_equal(written, 0u);
+    assert_int_equal(magcal_q31_save(NULL, buf, BUF_MAX, NULL), MAGCAL_ERR_NULL);
+
+    memset(&copy, 0, sizeof(copy));
+    memset(out, SENTINEL, sizeof(out));
+    memset(&cnt, SENTINEL, sizeof(cnt));
+    assert_int_equal(magcal_q31_get_counters(&copy, &cnt), MAGCAL_ERR_NOT_INIT);
+    assert_true(all_bytes(&cnt, sizeof(cnt), SENTINEL));
+    assert_int_equal(magcal_q31_apply(&copy, b, NULL, out), MAGCAL_ERR_NOT_INIT);
+    assert_true(all_bytes(out, sizeof(out), SENTINEL));
+    assert_int_equal(magcal_q31_recover_config(&copy, &c), MAGCAL_ERR_NOT_INIT);
+    assert_int_equal(magcal_q31_save_size(&copy), 0u);
+}
+
+/* save without the written pointer, then restore with the integrity
+ * check off: the same estimate; with the check off a flipped state count
+ * is still refused (MAGCAL_ERR_CORRUPT_STATE), the buffer not read. */
+static void test_restore_integrity_off(void **state)
+{
+    (void)state;
+    run_filter(0u);
+    assert_int_equal(filt.cfg.integrity_check, 0u);
+    memset(buf, 0, sizeof(buf));
+    const uint32_t size = magcal_q31_save_size(&filt);
+    assert_true(size > 0u && size <= BUF_MAX);
+    assert_int_equal(magcal_q31_save(&filt, buf, BUF_MAX, NULL), MAGCAL_OK);
+    memcpy(&copy, &filt, sizeof(copy));
+    assert_int_equal(magcal_q31_reset(&copy), MAGCAL_OK);
+    assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
+    magcal_q31_estimate_t a, b;
+    assert_int_equal(magcal_q31_get_estimate(&filt, &a), MAGCAL_OK);
+    assert_int_equal(magcal_q31_get_estimate(&copy, &b), MAGCAL_OK);
+    assert_memory_equal(a.bias_nT_q8, b.bias_nT_q8, sizeof(a.bias_nT_q8));
+    assert_memory_equal(a.D_q30, b.D_q30, sizeof(a.D_q30));
+    assert_memory_equal(a.K_nT_q8, b.K_nT_q8, sizeof(a.K_nT_q8));
+
+    memcpy(&copy, &filt, sizeof(copy));
+    copy.k.n = 50u;
+    assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_ERR_CORRUPT_STATE);
+    assert_int_equal(copy.k.n, 50u);
+    assert_memory_equal(copy.x_q28, filt.x_q28, sizeof(filt.x_q28));
+
+    /* recover_config with the check off keeps it off and the estimate */
+    magcal_q31_config_t c;
+    memcpy(&c, &filt.cfg, sizeof(c));
+    memcpy(&copy, &filt, sizeof(copy));
+    assert_int_equal(magcal_q31_recover_config(&copy, &c), MAGCAL_OK);
+    assert_int_equal(copy.cfg.integrity_check, 0u);
+    assert_memory_equal(copy.x_q28, filt.x_q28, sizeof(filt.x_q28));
+}
+
+/* The quotient t 2^k / r of magcal_q31_div and magcal_q31_div64 against
+ * double over shifts k far beyond the Q formats the filter uses (the
+ * result rounds to 0, or saturates with the sign of t), both signs. */
+static void check_quotient(double ref, int32_t got, double rel_tol)
+{
+    /* beyond the int32 range by more than the rounding: saturated */
+    if (ref > (double)INT32_MAX + 1.0) {
+        assert_int_equal(got, INT32_MAX);
+    } else if (ref < (double)INT32_MIN - 1.0) {
+        assert_int_equal(got, INT32_MIN);
+    } else {
+        const double c = (ref > (double)INT32_MAX) ? (double)INT32_MAX : (ref < (double)INT32_MIN) ? (double)INT32_MIN : ref;
+        assert_true(fabs((double)got - c) <= 1.0 + fabs(c) * rel_tol);
+    }
+}
+
+static void test_div_extreme_shifts(void **state)
+{
+    (void)state;
+    const uint32_t r[] = {1u, 3u, 1u << 30, 0xFFFFFFFFu};
+    const int32_t t32[] = {0, 1, -1, 3, -3, INT32_MAX, INT32_MIN};
+    const int64_t t64[] = {0, 5, -5, (int64_t)1 << 40, -((int64_t)1 << 40), (int64_t)1 << 61, -((int64_t)1 << 61)};
+    for (size_t i = 0; i < sizeof(r) / sizeof(r[0]); ++i) {
+        magcal_q31_recip_t rc;
+        assert_int_equal(magcal_q31_recip(r[i], &rc), 0);
+        for (int k = -70; k <= 100; ++k) {
+            for (size_t j = 0; j < sizeof(t32) / sizeof(t32[0]); ++j) {
+                check_quotient(ldexp((double)t32[j], k) / (double)r[i], magcal_q31_div(t32[j], &rc, k), 1e-9);
+            }
+            for (size_t j = 0; j < sizeof(t64) / sizeof(t64[0]); ++j) {
+                check_quotient(ldexp((double)t64[j], k) / (double)r[i], magcal_q31_div64(t64[j], &rc, k), 1e-8);
+            }
+        }
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_config_limits),
+        cmocka_unit_test(test_null_and_not_initialised),
+        cmocka_unit_test(test_restore_integrity_off),
+        cmocka_unit_test(test_div_extreme_shifts),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
