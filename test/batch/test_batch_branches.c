@@ -28,6 +28,9 @@
 #define N_WARM 600       /* warm start: samples in all */
 #define N_STUCK 30       /* repeats of one reading */
 #define SEED_BRANCHES 77 /* synthetic run of this file */
+/* finite, but its normalised square overflows: the weight is 0 */
+#define HUGE_SIGMA_F32 1e30
+#define HUGE_SIGMA_F64 1e200
 
 static magcal_batch_t batch;
 static magcal_filter_t filt;
@@ -347,6 +350,28 @@ static void test_warm_start_skips_repeats(void **state)
     assert_int_equal(info.accepted, accepted);
 }
 
+/* A reference sigma so large that the sample's weight underflows to 0:
+ * MAGCAL_REJ_NUMERIC (finding B1), counted as rejected, statistics kept. */
+static void test_weight_underflow(void **state)
+{
+    (void)state;
+    init_batch(MAGCAL_MODEL_9, NULL);
+    synth_t gen;
+    start_synth(&gen);
+    magcal_sample_t m;
+    for (int k = 0; k < N_FEW; ++k) {
+        next_sample(&gen, &m);
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    next_sample(&gen, &m);
+    m.href_sigma_nT = (sizeof(magcal_real_t) == sizeof(float)) ? (magcal_real_t)HUGE_SIGMA_F32 : (magcal_real_t)HUGE_SIGMA_F64;
+    assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_REJ_NUMERIC);
+    magcal_batch_info_t info;
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.accepted, (uint32_t)N_FEW);
+    assert_int_equal(info.rejected, 1u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -357,6 +382,7 @@ int main(void)
         cmocka_unit_test(test_load_into_uninitialised_filter),
         cmocka_unit_test(test_warm_start_load_refused),
         cmocka_unit_test(test_warm_start_skips_repeats),
+        cmocka_unit_test(test_weight_underflow),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -16,6 +16,11 @@ set(_unit_tests
 magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)
 # Documented error statuses the other unit tests do not produce (branch coverage, tools/coverage.sh).
 magcal_add_test(NAME test_branches_float SOURCES test_branches_float.c IGRF LABELS unit)
+foreach(fl ${MAGCAL_FLAVOURS})
+  if(TARGET test_branches_float_${fl})
+    target_include_directories(test_branches_float_${fl} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  endif()
+endforeach()
 foreach(t ${_unit_tests})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
     magcal_add_test(NAME ${t} SOURCES ${t}.c LIBS magcal_test_support LABELS unit TIMEOUT 600)

@@ -2,8 +2,9 @@
 /* Documented error statuses of the float filter that the other unit tests
  * do not produce (branch coverage of the flight sources, tools/coverage.sh): the
  * eigenvalue bounds and the time gap limit of the configuration,
- * magcal_get_adapt's NULL and upset arguments (nothing written), and the
- * IGRF entry points with a NULL output. */
+ * magcal_get_adapt's NULL and upset arguments (nothing written), the
+ * IGRF entry points with a NULL output, upsets under a recomputed
+ * checksum, and the state-count bound with the integrity check off. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -15,9 +16,13 @@
 
 #include "magcal/magcal.h"
 #include "magcal/magcal_igrf.h"
+#include "magcal_float.h" /* magcal_seal_*: an upset with a recomputed checksum */
 
 #define SENTINEL 0x3C
 #define GAP_TOO_LONG_S 2e9 /* beyond the documented 1e9 s */
+#define IMPLAUSIBLE_NORMALISED 100.0 /* a bias of 100 field norms */
+#define BAD_STATE_COUNT 50u
+#define FIT_WINDOW_TOO_LONG 100000000u /* beyond the documented limit */
 
 static magcal_filter_t filt;
 
@@ -48,6 +53,25 @@ static void test_config_bounds_and_gap(void **state)
     /* refused: the filter answers nothing */
     magcal_estimate_t e;
     assert_int_equal(magcal_get_estimate(&filt, &e), MAGCAL_ERR_NOT_INIT);
+}
+
+/* The model-fit settings: each limit MAGCAL_ERR_CFG_ADAPT_FIT. */
+static void test_config_fit_limits(void **state)
+{
+    (void)state;
+    for (int k = 0; k < 6; ++k) {
+        magcal_config_t c;
+        assert_int_equal(magcal_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+        switch (k) {
+        case 0: c.fit_window = 0u; break;
+        case 1: c.fit_window = FIT_WINDOW_TOO_LONG; break;
+        case 2: c.fit_lag_llr = (magcal_real_t)NAN; break;
+        case 3: c.fit_lag_llr = (magcal_real_t)0.5; break;
+        case 4: c.fit_autocorr = (magcal_real_t)0.0; break;
+        default: c.fit_autocorr = (magcal_real_t)1.5; break;
+        }
+        assert_int_equal(magcal_init(&filt, &c), MAGCAL_ERR_CFG_ADAPT_FIT);
+    }
 }
 
 static void test_get_adapt_errors(void **state)
@@ -87,12 +111,93 @@ static void test_igrf_null_output(void **state)
     assert_true(all_bytes(&out, sizeof(out), 0u));
 }
 
+/* Upsets that keep their block's checksum (a state count changed with the
+ * derived constants resealed, an implausible estimate resealed: two
+ * coordinated upsets, or a fault before the seal): the second checks,
+ * the state count against the model and the estimate's invariants, find
+ * them; magcal_check recovers, the accessors refuse. */
+static void test_resealed_upsets(void **state)
+{
+    (void)state;
+    static magcal_filter_t copy;
+    magcal_config_t c;
+    magcal_estimate_t e0, e;
+    uint8_t rec = 0u;
+    assert_int_equal(magcal_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    assert_int_equal(magcal_init(&filt, &c), MAGCAL_OK);
+    assert_int_equal(magcal_get_estimate(&filt, &e0), MAGCAL_OK);
+
+    memcpy(&copy, &filt, sizeof(copy));
+    copy.k.n = (uint32_t)MAGCAL_MODEL_9;
+    magcal_seal_derived(&copy);
+    assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_ERR_CORRUPT_STATE);
+    assert_int_equal(magcal_check(&copy, &rec), MAGCAL_OK);
+    assert_int_equal(rec, 1u);
+    assert_int_equal(copy.k.n, (uint32_t)MAGCAL_MODEL_12);
+    assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_OK);
+    assert_memory_equal(e.bias_nT, e0.bias_nT, sizeof(e.bias_nT));
+
+    for (int k = 0; k < 2; ++k) {
+        memcpy(&copy, &filt, sizeof(copy));
+        if (k == 0) {
+            copy.e.x[0] = (magcal_real_t)IMPLAUSIBLE_NORMALISED;
+        } else {
+            copy.e.P[0] = (magcal_real_t)-1.0;
+        }
+        magcal_seal_state(&copy);
+        rec = 0u;
+        assert_int_equal(magcal_check(&copy, &rec), MAGCAL_OK);
+        assert_int_equal(rec, 1u);
+        assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_OK);
+        assert_memory_equal(e.bias_nT, e0.bias_nT, sizeof(e.bias_nT));
+        assert_true(e.bias_sigma_nT[0] > (magcal_real_t)0.0);
+    }
+}
+
+/* With the integrity check off the accessors still bound the state
+ * count: a count beyond the models is MAGCAL_ERR_CORRUPT_STATE from
+ * get_estimate and from the functions that replace the estimate (load),
+ * never an out-of-bounds access. (The step does not bound it with the
+ * check off: finding H5-1, /work/progress/h5-findings.md.) */
+static void test_integrity_off_count_bounded(void **state)
+{
+    (void)state;
+    static magcal_filter_t copy;
+    magcal_config_t c;
+    magcal_estimate_t e;
+    assert_int_equal(magcal_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    c.integrity_check = 0u;
+    assert_int_equal(magcal_init(&filt, &c), MAGCAL_OK);
+    magcal_sample_t m;
+    memset(&m, 0, sizeof(m));
+    m.t_us = 1000000;
+    m.b_nT[0] = (magcal_real_t)30000.0;
+    m.b_nT[1] = (magcal_real_t)20000.0;
+    m.b_nT[2] = (magcal_real_t)-30000.0;
+    m.href_nT = (magcal_real_t)47000.0;
+    magcal_result_t r;
+    const magcal_status_t st = magcal_step(&filt, &m, &r);
+    assert_true(st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER);
+    memcpy(&copy, &filt, sizeof(copy));
+    copy.k.n = BAD_STATE_COUNT;
+    assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_ERR_CORRUPT_STATE);
+    magcal_calibration_t cal;
+    memset(&cal, 0, sizeof(cal));
+    assert_int_equal(magcal_load(&copy, &cal, (magcal_real_t)100.0, (magcal_real_t)0.01, (magcal_real_t)100.0),
+                     MAGCAL_ERR_CORRUPT_STATE);
+    assert_int_equal(copy.k.n, BAD_STATE_COUNT);
+    assert_memory_equal(copy.e.x, filt.e.x, sizeof(filt.e.x));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_config_bounds_and_gap),
+        cmocka_unit_test(test_config_fit_limits),
         cmocka_unit_test(test_get_adapt_errors),
         cmocka_unit_test(test_igrf_null_output),
+        cmocka_unit_test(test_resealed_upsets),
+        cmocka_unit_test(test_integrity_off_count_bounded),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
