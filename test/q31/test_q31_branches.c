@@ -30,6 +30,8 @@
 #define Q31_REL_MAX 214748365u /* 0.1 in Q31, rounded up: the largest valid is 0.1 */
 #define SENTINEL 0x5A
 #define SEED_BRANCHES 41u
+#define BIAS_AS_READING_NT 2000 /* initial bias and the reading that equals it */
+#define REF_REL_Q31 107374182u   /* 0.05 */
 
 static magcal_q31_filter_t filt, copy;
 static uint8_t buf[BUF_MAX];
@@ -341,6 +343,42 @@ static void test_div_extreme_shifts(void **state)
     }
 }
 
+/* A reading equal to the estimated bias: the corrected field is zero
+ * (MAGCAL_REJ_NUMERIC), the estimate kept; a relative reference sigma
+ * adds to the innovation's variance: the same sample gives a smaller NIS. */
+static void test_zero_field_and_relative_reference(void **state)
+{
+    (void)state;
+    magcal_q31_config_t c;
+    assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_9), MAGCAL_OK);
+    c.init_bias_nT[0] = BIAS_AS_READING_NT;
+    assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+    magcal_q31_estimate_t before, after;
+    assert_int_equal(magcal_q31_get_estimate(&filt, &before), MAGCAL_OK);
+    magcal_q31_sample_t m;
+    memset(&m, 0, sizeof(m));
+    m.t_us = 1000000;
+    m.b_counts[0] = BIAS_AS_READING_NT; /* 1 nT per count */
+    m.href_nT_q8 = 47000u << 8;
+    magcal_q31_result_t r;
+    assert_int_equal(magcal_q31_step(&filt, &m, &r), MAGCAL_REJ_NUMERIC);
+    assert_int_equal(magcal_q31_get_estimate(&filt, &after), MAGCAL_OK);
+    assert_memory_equal(&before, &after, sizeof(before));
+
+    uint32_t nis[2];
+    for (int k = 0; k < 2; ++k) {
+        assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_9), MAGCAL_OK);
+        c.ref_sigma_rel_q31 = (k == 0) ? 0u : REF_REL_Q31;
+        assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+        m.b_counts[0] = 30000;
+        m.b_counts[1] = 20000;
+        m.b_counts[2] = -30000;
+        assert_int_equal(magcal_q31_step(&filt, &m, &r), MAGCAL_OK);
+        nis[k] = r.nis_q16;
+    }
+    assert_true(nis[1] < nis[0]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -348,6 +386,7 @@ int main(void)
         cmocka_unit_test(test_null_and_not_initialised),
         cmocka_unit_test(test_restore_integrity_off),
         cmocka_unit_test(test_div_extreme_shifts),
+        cmocka_unit_test(test_zero_field_and_relative_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -22,6 +22,7 @@
 #define GAP_TOO_LONG_S 2e9 /* beyond the documented 1e9 s */
 #define IMPLAUSIBLE_NORMALISED 100.0 /* a bias of 100 field norms */
 #define BAD_STATE_COUNT 50u
+#define BIAS_AS_READING_NT 2000.0 /* initial bias and the reading that equals it */
 #define FIT_WINDOW_TOO_LONG 100000000u /* beyond the documented limit */
 
 static magcal_filter_t filt;
@@ -189,6 +190,34 @@ static void test_integrity_off_count_bounded(void **state)
     assert_memory_equal(copy.e.x, filt.e.x, sizeof(filt.e.x));
 }
 
+/* A reading equal to the estimated bias: the corrected field is zero, so
+ * the measurement has no direction (MAGCAL_REJ_NUMERIC), the estimate is
+ * kept bit for bit; the sample checks pass it (|B| is far above the
+ * near-zero limit). */
+static void test_zero_corrected_field(void **state)
+{
+    (void)state;
+    magcal_config_t c;
+    assert_int_equal(magcal_config_default(&c, MAGCAL_MODEL_9), MAGCAL_OK);
+    c.init_bias_nT[0] = (magcal_real_t)BIAS_AS_READING_NT;
+    assert_int_equal(magcal_init(&filt, &c), MAGCAL_OK);
+    magcal_estimate_t before, after;
+    assert_int_equal(magcal_get_estimate(&filt, &before), MAGCAL_OK);
+    magcal_sample_t m;
+    memset(&m, 0, sizeof(m));
+    m.t_us = 1000000;
+    m.b_nT[0] = (magcal_real_t)BIAS_AS_READING_NT;
+    m.href_nT = (magcal_real_t)47000.0;
+    magcal_result_t r;
+    assert_int_equal(magcal_step(&filt, &m, &r), MAGCAL_REJ_NUMERIC);
+    assert_int_equal(r.status, MAGCAL_REJ_NUMERIC);
+    assert_int_equal(magcal_get_estimate(&filt, &after), MAGCAL_OK);
+    assert_memory_equal(&before, &after, sizeof(before));
+    magcal_counters_t cnt;
+    assert_int_equal(magcal_get_counters(&filt, &cnt), MAGCAL_OK);
+    assert_int_equal(cnt.used, 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -198,6 +227,7 @@ int main(void)
         cmocka_unit_test(test_igrf_null_output),
         cmocka_unit_test(test_resealed_upsets),
         cmocka_unit_test(test_integrity_off_count_bounded),
+        cmocka_unit_test(test_zero_corrected_field),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
