@@ -32,6 +32,9 @@
 #define SEED_BRANCHES 41u
 #define BIAS_AS_READING_NT 2000 /* initial bias and the reading that equals it */
 #define REF_REL_Q31 107374182u   /* 0.05 */
+#define NOISY_CFG_NT 20u          /* configured noise; the data have 100 nT */
+#define WIDE_GATE_Q16 (1000u << 16)
+#define N_MISFIT 1500
 
 static magcal_q31_filter_t filt, copy;
 static uint8_t buf[BUF_MAX];
@@ -294,6 +297,10 @@ static void test_restore_integrity_off(void **state)
 
     memcpy(&copy, &filt, sizeof(copy));
     copy.k.n = 50u;
+    magcal_q31_estimate_t e;
+    memset(&e, SENTINEL, sizeof(e));
+    assert_int_equal(magcal_q31_get_estimate(&copy, &e), MAGCAL_ERR_CORRUPT_STATE);
+    assert_true(all_bytes(&e, sizeof(e), SENTINEL));
     assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_ERR_CORRUPT_STATE);
     assert_int_equal(copy.k.n, 50u);
     assert_memory_equal(copy.x_q28, filt.x_q28, sizeof(filt.x_q28));
@@ -379,6 +386,46 @@ static void test_zero_field_and_relative_reference(void **state)
     assert_true(nis[1] < nis[0]);
 }
 
+/* The noise misfit test of the model-fit statistics: a sensor noisier than
+ * configured (100 nT against NOISY_CFG_NT, no reference error, a wide
+ * gate) raises the mean NIS above
+ * fit_nis (MAGCAL_Q31_MISFIT_NOISE); with fit_nis_q16 = 0 (off) the same
+ * run never sets it. */
+static void test_misfit_noise_off(void **state)
+{
+    (void)state;
+    uint32_t mismatch[2];
+    for (int k = 0; k < 2; ++k) {
+        magcal_q31_config_t c;
+        assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_9), MAGCAL_OK);
+        for (int i = 0; i < 3; ++i) {
+            c.sensor_noise_nT[i] = NOISY_CFG_NT;
+        }
+        c.ref_sigma_nT = 0u;
+        c.gate_nis_q16 = WIDE_GATE_Q16; /* the misfit, not the gate, must see the noise */
+        c.fit_nis_q16 = (k == 0) ? c.fit_nis_q16 : 0u;
+        assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+        synth_config_t sc;
+        synth_t gen;
+        synth_default_config(&sc, SEED_BRANCHES, 0);
+        sc.duty_hold_s = 0.0;
+        synth_init(&gen, &sc);
+        for (int j = 0; j < N_MISFIT; ++j) {
+            synth_sample_t s;
+            magcal_q31_sample_t m;
+            synth_next(&gen, &s);
+            to_q31(&s, &m);
+            (void)magcal_q31_step(&filt, &m, NULL);
+        }
+        magcal_q31_adapt_info_t info;
+        assert_int_equal(magcal_q31_get_adapt(&filt, &info), MAGCAL_OK);
+        assert_true(info.fit_samples >= 300u);
+        mismatch[k] = info.mismatch;
+    }
+    assert_true((mismatch[0] & MAGCAL_Q31_MISFIT_NOISE) != 0u);
+    assert_true((mismatch[1] & MAGCAL_Q31_MISFIT_NOISE) == 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -387,6 +434,7 @@ int main(void)
         cmocka_unit_test(test_restore_integrity_off),
         cmocka_unit_test(test_div_extreme_shifts),
         cmocka_unit_test(test_zero_field_and_relative_reference),
+        cmocka_unit_test(test_misfit_noise_off),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

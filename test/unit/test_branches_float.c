@@ -22,6 +22,7 @@
 #define GAP_TOO_LONG_S 2e9 /* beyond the documented 1e9 s */
 #define IMPLAUSIBLE_NORMALISED 100.0 /* a bias of 100 field norms */
 #define BAD_STATE_COUNT 50u
+#define LOADED_BIAS_NT 321.0
 #define BIAS_AS_READING_NT 2000.0 /* initial bias and the reading that equals it */
 #define FIT_WINDOW_TOO_LONG 100000000u /* beyond the documented limit */
 
@@ -188,6 +189,12 @@ static void test_integrity_off_count_bounded(void **state)
                      MAGCAL_ERR_CORRUPT_STATE);
     assert_int_equal(copy.k.n, BAD_STATE_COUNT);
     assert_memory_equal(copy.e.x, filt.e.x, sizeof(filt.e.x));
+    /* the intact filter with the check off loads */
+    cal.bias_nT[1] = (magcal_real_t)LOADED_BIAS_NT;
+    assert_int_equal(magcal_load(&filt, &cal, (magcal_real_t)100.0, (magcal_real_t)0.01, (magcal_real_t)100.0),
+                     MAGCAL_OK);
+    assert_int_equal(magcal_get_estimate(&filt, &e), MAGCAL_OK);
+    assert_true(fabs((double)e.bias_nT[1] - LOADED_BIAS_NT) < 1e-3);
 }
 
 /* A reading equal to the estimated bias: the corrected field is zero, so
