@@ -2,15 +2,20 @@
 # SPDX-License-Identifier: Apache-2.0
 # Line and branch coverage of the flight sources (src/*.c) by the host test
 # suite: builds the tests with gcov instrumentation, runs ctest, prints the
-# per-file and total figures and the lines of src/magcal_filter.c with a branch
-# never taken. Uses gcovr if installed, else lcov, else plain gcov.
+# line and branch figures per file and per group, and every branch outcome
+# never taken that tools/coverage_exceptions.txt does not justify. Uses
+# gcovr if installed (floors and exceptions checked), else lcov, else plain
+# gcov (report only).
 #   tools/coverage.sh [build-dir]      (default build/coverage)
 #   COVERAGE_TOOL=gcovr|lcov|gcov      force one report tool (default: the first found)
-# Exits non-zero if the build or a test fails, or (gcovr) if the branch
-# coverage of a group of flight sources falls below its floor in
-# BRANCH_FLOORS (the figures reached, a little under them so that small
-# changes of the sources do not fail it; docs/reliability.md).
-#   COVERAGE_FLOORS=0                  report only, no floor checked
+# Exits non-zero if the build or a test fails, or (gcovr) if the line or
+# branch coverage of a group of flight sources falls below its floor in
+# FLOORS (the figures reached, a little under them so that small changes
+# of the sources do not fail it; docs/reliability.md), if a never-taken
+# branch outcome is not justified in tools/coverage_exceptions.txt (more
+# than MAX_UNLISTED of them), or if an entry there is stale.
+#   COVERAGE_FLOORS=0                  report only, nothing checked
+#   COVERAGE_MAX_UNLISTED=N            allow N unjustified outcomes
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -44,79 +49,30 @@ if [ -z "$TOOL" ]; then
   fi
 fi
 if [ "$TOOL" = gcovr ]; then
-  GCOVR=(gcovr -r "$ROOT" --object-directory "$BUILD" --filter "$ROOT/src/.*\.c$"
-         --exclude-directories '.*/CMakeFiles/[0-9.]+/.*'
-         --exclude-unreachable-branches --exclude-throw-branches)
-  "${GCOVR[@]}" --txt
-  "${GCOVR[@]}" --txt --branches
-  "${GCOVR[@]}" --json -o "$BUILD/coverage.json"
-  python3 - "$BUILD/coverage.json" "$ROOT/src/magcal_filter.c" <<'PY' || true
-import json, sys
-data = json.load(open(sys.argv[1]))
-src = open(sys.argv[2]).read().split("\n")
-for f in data["files"]:
-    if not f["file"].endswith("src/magcal_filter.c"):
-        continue
-    print("\nUncovered branches of src/magcal_filter.c (line: taken/total | source):")
-    count = 0
-    for ln in f["lines"]:
-        br = ln.get("branches", [])
-        if not br or ln.get("gcovr/noncode"):
-            continue
-        taken = sum(1 for b in br if b["count"] > 0)
-        if taken < len(br):
-            count += len(br) - taken
-            n = ln["line_number"]
-            print(f"  {n:4d}: {taken}/{len(br)} | {src[n - 1].strip()}")
-    print(f"  ({count} branch outcomes never taken)")
-PY
-  # Branch coverage per group of flight sources against its floor (percent).
-  # Measured 17 December 2026; each floor about 1 point under the figure
-  # reached (the sources were still changing that day).
-  BRANCH_FLOORS="float:95.0 batch:84.5 q31:84.0 q31_math:69.5 igrf:97.5 total:89.0"
+  # One gcovr pass (JSON); tools/coverage_branches.py prints the line and
+  # branch coverage per file and per group, checks the floors below, and
+  # checks every branch outcome never taken against the justified list
+  # tools/coverage_exceptions.txt (keyed by file, function and the source
+  # text of the line, not by line number): an unlisted one beyond
+  # MAX_UNLISTED, or a listed one that no longer exists (stale), fails.
+  gcovr -r "$ROOT" --object-directory "$BUILD" --filter "$ROOT/src/.*\.c$" \
+    --exclude-directories '.*/CMakeFiles/[0-9.]+/.*' \
+    --exclude-unreachable-branches --exclude-throw-branches \
+    --json -o "$BUILD/coverage.json"
+  # Floors (percent) per group of flight sources: GROUP:B for branches,
+  # GROUP:lines:L for lines. Measured 17 December 2026 (docs/reliability.md),
+  # each about 1 point under the figure reached: the sources were still
+  # changing that day. MAX_UNLISTED: never-taken outcomes allowed without a
+  # justification (code that lands after the list was made; keep it 0 once
+  # the sources settle).
+  FLOORS="float:96.0 batch:91.0 q31:90.0 q31_math:93.5 igrf:94.5 total:93.0
+          float:lines:98.5 batch:lines:96.5 q31:lines:96.0 q31_math:lines:97.5 igrf:lines:97.5 total:lines:97.0"
+  MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-0}
   floor_rc=0
-  python3 - "$BUILD/coverage.json" "${COVERAGE_FLOORS:-1}" $BRANCH_FLOORS <<'PY' || floor_rc=$?
-import json, os, sys
-data = json.load(open(sys.argv[1]))
-check = sys.argv[2] != "0"
-floors = dict(a.split(":") for a in sys.argv[3:])
-def group(name):
-    base = os.path.basename(name)
-    if base == "magcal_batch.c":
-        return "batch"
-    if base == "magcal_q31.c":
-        return "q31"
-    if base == "magcal_q31_math.c":
-        return "q31_math"
-    if base.startswith("magcal_igrf"):
-        return "igrf"
-    return "float"  # the float filter and the integer core it shares
-tot = {}
-for f in data["files"]:
-    g = group(f["file"])
-    for ln in f["lines"]:
-        if ln.get("gcovr/noncode"):
-            continue
-        for b in ln.get("branches", []):
-            for k in (g, "total"):
-                c = tot.setdefault(k, [0, 0])
-                c[1] += 1
-                c[0] += b["count"] > 0
-print("\nBranch coverage per group (floor: tools/coverage.sh BRANCH_FLOORS):")
-bad = 0
-for g in ("float", "batch", "q31", "q31_math", "igrf", "total"):
-    if g not in tot:
-        continue
-    cov, n = tot[g]
-    pct = 100.0 * cov / n if n else 100.0
-    fl = float(floors.get(g, 0))
-    low = check and pct < fl
-    bad |= low
-    print(f"  {g:9s} {cov:5d} / {n:5d}  {pct:5.1f} %  floor {fl:4.1f} %{'  BELOW THE FLOOR' if low else ''}")
-sys.exit(3 if bad else 0)
-PY
+  python3 "$ROOT/tools/coverage_branches.py" "$BUILD/coverage.json" "$ROOT" \
+    "$ROOT/tools/coverage_exceptions.txt" $FLOORS "unlisted:$MAX_UNLISTED" || floor_rc=$?
   if [ "$floor_rc" -ne 0 ]; then
-    echo "coverage: branch coverage below its floor (tools/coverage.sh BRANCH_FLOORS)" >&2
+    echo "coverage: below a floor, an unjustified never-taken branch, or a stale entry of tools/coverage_exceptions.txt (see above)" >&2
     [ "$test_rc" -ne 0 ] || test_rc=$floor_rc
   fi
 elif [ "$TOOL" = lcov ]; then

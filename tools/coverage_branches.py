@@ -27,7 +27,7 @@ import os
 import sys
 
 GROUPS = ("float", "batch", "q31", "q31_math", "igrf", "total")
-CATEGORIES = ("defensive", "guarantee", "compiler", "target", "numeric", "new")
+CATEGORIES = ("guarantee", "defensive", "numeric", "compiler", "target", "untested", "new")
 
 
 def group(name):
@@ -66,7 +66,11 @@ def load_exceptions(path):
             line = raw.rstrip("\n")
             if not line.strip() or line.lstrip().startswith("#"):
                 continue
-            parts = [p.strip() for p in line.split(" | ")]
+            raw_parts = line.split(" | ")
+            # the source text may itself contain " | ": it is everything
+            # between the function and the last three fields
+            parts = [p.strip() for p in raw_parts[:2]] + [" | ".join(raw_parts[2:-3])] + \
+                [p.strip() for p in raw_parts[-3:]] if len(raw_parts) >= 6 else []
             if len(parts) != 6 or not parts[3].isdigit() or parts[4] not in CATEGORIES or not parts[5]:
                 errors.append(f"{path}:{num}: malformed entry (file | function | source | outcomes | category | why)")
                 continue
@@ -134,6 +138,7 @@ def main():
         print(f"  {rel:26s} {fl[0]:5d}/{fl[1]:5d} {pct(fl[0], fl[1]):5.1f} % {fl[2]:5d}/{fl[3]:5d} {pct(fl[2], fl[3]):5.1f} %")
 
     exc, errors = load_exceptions(exc_path)
+    exc_name = os.path.relpath(exc_path, root) if os.path.isabs(exc_path) else exc_path
     unlisted = []
     over = []
     used = set()
@@ -166,19 +171,19 @@ def main():
 
     n_missing = sum(missing.values())
     n_unlisted = sum(n for _, n in unlisted) + sum(n - m for _, n, m in over)
-    print(f"\nBranch outcomes never taken: {n_missing}; justified in {exc_path}: "
+    print(f"\nBranch outcomes never taken: {n_missing}; justified in {exc_name}: "
           f"{n_missing - n_unlisted} ({', '.join(f'{c} {justified[c]}' for c in CATEGORIES if c in justified) or 'none'}); "
           f"not justified: {n_unlisted} (allowed {max_unlisted})")
     if unlisted or over:
-        print("Not justified (file | function | source | outcomes):")
+        print("Not justified (as entries of the list; fill in category and why):")
         for (rel, fn, text), n in unlisted:
-            print(f"  {rel} | {fn} | {text} | {n}")
+            print(f"  {rel} | {fn} | {text} | {n} | ? | ?")
         for (rel, fn, text), n, m in over:
-            print(f"  {rel} | {fn} | {text} | {n} (listed {m})")
+            print(f"  {rel} | {fn} | {text} | {n} | ? | ? (listed with {m})")
     if stale:
         print("Stale exceptions (no such uncovered branch any more: covered, or the source changed):")
         for (rel, fn, text), e in stale:
-            print(f"  {exc_path}:{e[2]}: {rel} | {fn} | {text}")
+            print(f"  {exc_name}:{e[2]}: {rel} | {fn} | {text}")
     for e in errors:
         print(e)
     if check and (n_unlisted > max_unlisted or stale or errors):
