@@ -55,10 +55,25 @@ if [ "$TOOL" = gcovr ]; then
   # tools/coverage_exceptions.txt (keyed by file, function and the source
   # text of the line, not by line number): an unlisted one beyond
   # MAX_UNLISTED, or a listed one that no longer exists (stale), fails.
-  gcovr -r "$ROOT" --object-directory "$BUILD" --filter "$ROOT/src/.*\.c$" \
-    --exclude-directories '.*/CMakeFiles/[0-9.]+/.*' \
-    --exclude-unreachable-branches --exclude-throw-branches \
-    --json -o "$BUILD/coverage.json"
+  # One gcovr pass per scalar flavour, over the object directories of the
+  # flight sources only: gcovr 5.2 stops (AssertionError in merge_function)
+  # on a file whose functions lie at other lines in the two flavours (one
+  # definition per flavour under #if, src/magcal_vbatch.c); the script
+  # merges the two reports.
+  mapfile -t OBJDIRS < <(find "$BUILD" -name '*.gcno' -path '*/src/*' -printf '%h\n' | sort -u)
+  F64_DIRS=() OTHER_DIRS=()
+  for d in "${OBJDIRS[@]}"; do
+    case "$d" in *_f64.dir/*) F64_DIRS+=("$d") ;; *) OTHER_DIRS+=("$d") ;; esac
+  done
+  REPORTS=""
+  for part in other f64; do
+    if [ "$part" = f64 ]; then dirs=("${F64_DIRS[@]}"); else dirs=("${OTHER_DIRS[@]}"); fi
+    [ "${#dirs[@]}" -gt 0 ] || continue
+    gcovr -r "$ROOT" --filter "$ROOT/src/.*\.c$" \
+      --exclude-unreachable-branches --exclude-throw-branches \
+      --json -o "$BUILD/coverage_$part.json" "${dirs[@]}"
+    REPORTS="${REPORTS:+$REPORTS,}$BUILD/coverage_$part.json"
+  done
   # Floors (percent) per group of flight sources: GROUP:B for branches,
   # GROUP:lines:L for lines. Measured 17 December 2026 (docs/reliability.md),
   # each about 1 point under the figure reached: the sources were still
@@ -69,7 +84,7 @@ if [ "$TOOL" = gcovr ]; then
           float:lines:98.5 batch:lines:96.5 q31:lines:96.0 q31_math:lines:97.5 igrf:lines:97.5 total:lines:97.0"
   MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-0}
   floor_rc=0
-  python3 "$ROOT/tools/coverage_branches.py" "$BUILD/coverage.json" "$ROOT" \
+  python3 "$ROOT/tools/coverage_branches.py" "$REPORTS" "$ROOT" \
     "$ROOT/tools/coverage_exceptions.txt" $FLOORS "unlisted:$MAX_UNLISTED" || floor_rc=$?
   if [ "$floor_rc" -ne 0 ]; then
     echo "coverage: below a floor, an unjustified never-taken branch, or a stale entry of tools/coverage_exceptions.txt (see above)" >&2

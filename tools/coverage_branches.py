@@ -7,7 +7,9 @@ branch outcome never taken keyed by file, function and the source text of
 its line (not the line number: the sources move), and checks them against
 the justified exceptions (tools/coverage_exceptions.txt):
 
-  tools/coverage_branches.py coverage.json ROOT EXCEPTIONS [floor ...]
+  tools/coverage_branches.py REPORT[,REPORT...] ROOT EXCEPTIONS [floor ...]
+
+(REPORT: gcovr JSON; several, comma-separated, are merged.)
 
 A floor is GROUP:PERCENT (branches) or GROUP:lines:PERCENT. Exit 3 when a
 group is below a floor, when an uncovered branch is not listed (beyond
@@ -82,8 +84,42 @@ def load_exceptions(path):
     return entries, errors
 
 
+def merge(reports):
+    """Several gcovr JSON reports (one per scalar flavour: gcovr 5.2 cannot
+    merge a file whose functions sit at other lines in each flavour, e.g.
+    one definition per flavour under #if) as one: counts add up per line
+    and per branch outcome."""
+    files = {}
+    for rep in reports:
+        for f in rep["files"]:
+            t = files.setdefault(f["file"], {"file": f["file"], "functions": [], "lines": {}})
+            t["functions"].extend(f.get("functions", []))
+            for ln in f["lines"]:
+                n = ln["line_number"]
+                cur = t["lines"].get(n)
+                if cur is None:
+                    t["lines"][n] = {"line_number": n, "count": ln["count"],
+                                     "gcovr/noncode": ln.get("gcovr/noncode", False),
+                                     "gcovr/excluded": ln.get("gcovr/excluded", False),
+                                     "branches": [dict(b) for b in ln.get("branches", [])]}
+                    continue
+                cur["count"] += ln["count"]
+                cur["gcovr/noncode"] = cur["gcovr/noncode"] and ln.get("gcovr/noncode", False)
+                br = ln.get("branches", [])
+                for i, b in enumerate(br):
+                    if i < len(cur["branches"]):
+                        cur["branches"][i]["count"] += b["count"]
+                    else:
+                        cur["branches"].append(dict(b))
+    out = []
+    for f in files.values():
+        f["lines"] = [f["lines"][k] for k in sorted(f["lines"])]
+        out.append(f)
+    return {"files": out}
+
+
 def main():
-    report, root, exc_path = sys.argv[1:4]
+    reports, root, exc_path = sys.argv[1].split(","), sys.argv[2], sys.argv[3]
     floors = {}
     max_unlisted = 0
     for a in sys.argv[4:]:
@@ -95,7 +131,7 @@ def main():
         else:
             floors[(f[0], "branches")] = float(f[1])
     check = os.environ.get("COVERAGE_FLOORS", "1") != "0"
-    data = json.load(open(report))
+    data = merge([json.load(open(r)) for r in reports])
     tot = {}
     per_file = []
     missing = {}  # (file, function, text) -> outcomes never taken

@@ -5,7 +5,7 @@
  * initialised, invalid options, too few samples, a filter not
  * initialised, a warm start whose load is refused (phase FAILED) and the
  * samples the warm start must not fold in (repeated times, a stuck
- * sensor). Branch coverage of src/magcal_batch.c (tools/coverage.sh);
+ * sensor, a gated outlier unless skip_filter_outliers is 0). Branch coverage of src/magcal_batch.c (tools/coverage.sh);
  * synthetic data of test/support/synth.h with fixed seeds. */
 #include <math.h>
 #include <setjmp.h>
@@ -30,6 +30,9 @@
 #define SEED_BRANCHES 77 /* synthetic run of this file */
 /* finite, but its normalised square overflows: the weight is 0 */
 #define HUGE_SIGMA_F32 1e30
+#define NEVER_SOLVE 1000000u /* n_collect: the warm start only collects */
+#define N_CONVERGE 2000       /* samples to a converged filter */
+#define OUTLIER_NT 1200.0     /* added to one axis: beyond the gate, below the spike test */
 #define HUGE_SIGMA_F64 1e200
 
 static magcal_batch_t batch;
@@ -372,6 +375,41 @@ static void test_weight_underflow(void **state)
     assert_int_equal(info.rejected, 1u);
 }
 
+/* A gated outlier of a converged filter during the warm start: left out
+ * of the batch with skip_filter_outliers 1 (the default), folded in with
+ * 0. */
+static void test_warm_start_outlier_option(void **state)
+{
+    (void)state;
+    uint32_t added[2];
+    for (int skip = 0; skip < 2; ++skip) {
+        magcal_batch_options_t o;
+        assert_int_equal(magcal_batch_options_default(&o), MAGCAL_OK);
+        o.n_collect = NEVER_SOLVE;
+        o.skip_filter_outliers = (uint8_t)skip;
+        init_batch(MAGCAL_MODEL_9, &o);
+        init_filter(MAGCAL_MODEL_9);
+        synth_t gen;
+        start_synth(&gen);
+        magcal_sample_t m;
+        magcal_result_t res;
+        for (int k = 0; k < N_CONVERGE; ++k) {
+            next_sample(&gen, &m);
+            (void)magcal_batch_step(&batch, &filt, &m, &res);
+        }
+        magcal_batch_info_t before, after;
+        assert_int_equal(magcal_batch_get_info(&batch, &before), MAGCAL_OK);
+        next_sample(&gen, &m);
+        m.b_nT[0] += (magcal_real_t)OUTLIER_NT;
+        assert_int_equal(magcal_batch_step(&batch, &filt, &m, &res), MAGCAL_REJ_OUTLIER);
+        assert_true((res.flags & MAGCAL_FLAG_CONVERGED) != 0u);
+        assert_int_equal(magcal_batch_get_info(&batch, &after), MAGCAL_OK);
+        added[skip] = after.accepted - before.accepted;
+    }
+    assert_int_equal(added[0], 1u);
+    assert_int_equal(added[1], 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -383,6 +421,7 @@ int main(void)
         cmocka_unit_test(test_warm_start_load_refused),
         cmocka_unit_test(test_warm_start_skips_repeats),
         cmocka_unit_test(test_weight_underflow),
+        cmocka_unit_test(test_warm_start_outlier_option),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

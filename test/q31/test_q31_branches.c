@@ -4,9 +4,10 @@
  * with what the call must leave alone: every limit of each configuration
  * field (magcal_q31_init refuses with the field's MAGCAL_ERR_CFG_* code,
  * and so does magcal_q31_recover_config, the filter unchanged), NULL
- * arguments, a filter never initialised, and the saved-buffer paths with
- * the integrity check off. Branch coverage of src/magcal_q31.c
- * (tools/coverage.sh); synthetic data of test/support/synth.h, fixed seed. */
+ * arguments, a filter never initialised, the saved-buffer paths with the
+ * integrity check off, forged buffers with an implausible state. Branch
+ * coverage of src/magcal_q31.c (tools/coverage.sh); synthetic data of
+ * test/support/synth.h, fixed seed. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -35,6 +36,8 @@
 #define NOISY_CFG_NT 20u          /* configured noise; the data have 100 nT */
 #define WIDE_GATE_Q16 (1000u << 16)
 #define N_MISFIT 1500
+#define PERSIST_HEADER 16u /* bytes before the state in a saved buffer */
+#define CRC32_POLY 0xEDB88320u
 
 static magcal_q31_filter_t filt, copy;
 static uint8_t buf[BUF_MAX];
@@ -426,6 +429,53 @@ static void test_misfit_noise_off(void **state)
     assert_true((mismatch[1] & MAGCAL_Q31_MISFIT_NOISE) == 0u);
 }
 
+static uint32_t crc32_ref(const uint8_t *p, uint32_t len)
+{
+    uint32_t crc = 0xFFFFFFFFu;
+    for (uint32_t i = 0; i < len; ++i) {
+        crc ^= p[i];
+        for (int b = 0; b < 8; ++b) {
+            crc = (crc & 1u) ? (crc >> 1) ^ CRC32_POLY : crc >> 1;
+        }
+    }
+    return ~crc;
+}
+
+/* A saved buffer whose state value x[i] is replaced (the CRC recomputed). */
+static uint32_t forge_state(int i, int32_t v)
+{
+    const uint32_t size = magcal_q31_save_size(&filt);
+    assert_true(size > PERSIST_HEADER && size <= BUF_MAX);
+    assert_int_equal(magcal_q31_save(&filt, buf, BUF_MAX, NULL), MAGCAL_OK);
+    memcpy(buf + PERSIST_HEADER + (size_t)i * sizeof(int32_t), &v, sizeof(v));
+    const uint32_t crc = crc32_ref(buf, size - 4u);
+    memcpy(buf + size - 4u, &crc, sizeof(crc));
+    return size;
+}
+
+/* A forged buffer (valid CRC) with K beyond +/- max_k_nT, or with an
+ * eigenvalue of I + D above eig_max: MAGCAL_ERR_PERSIST_VALUE, the filter
+ * unchanged. */
+static void test_restore_implausible_state(void **state)
+{
+    (void)state;
+    run_filter(1u);
+    const int32_t one_q28 = (int32_t)1 << 28;
+    /* model 12: x = b (3), D (6), K diagonal (3); K of one field norm, D11 of 1.5 */
+    const int idx[3] = {9, 9, 3};
+    const int32_t val[3] = {one_q28, -one_q28, one_q28 + one_q28 / 2};
+    for (int k = 0; k < 3; ++k) {
+        const uint32_t size = forge_state(idx[k], val[k]);
+        memcpy(&copy, &filt, sizeof(copy));
+        assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_ERR_PERSIST_VALUE);
+        assert_same_estimate(&copy, &filt);
+    }
+    /* the same buffer unforged is restored */
+    const uint32_t size = forge_state(0, filt.x_q28[0]);
+    memcpy(&copy, &filt, sizeof(copy));
+    assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -435,6 +485,7 @@ int main(void)
         cmocka_unit_test(test_div_extreme_shifts),
         cmocka_unit_test(test_zero_field_and_relative_reference),
         cmocka_unit_test(test_misfit_noise_off),
+        cmocka_unit_test(test_restore_implausible_state),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
