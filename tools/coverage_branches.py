@@ -28,7 +28,7 @@ import json
 import os
 import sys
 
-GROUPS = ("float", "batch", "q31", "q31_math", "igrf", "total")
+GROUPS = ("float", "batch", "vbatch", "q31", "q31_math", "igrf", "total")
 CATEGORIES = ("guarantee", "defensive", "numeric", "compiler", "target", "untested", "new")
 
 
@@ -36,6 +36,8 @@ def group(name):
     base = os.path.basename(name)
     if base == "magcal_batch.c":
         return "batch"
+    if base == "magcal_vbatch.c":
+        return "vbatch"
     if base == "magcal_q31.c":
         return "q31"
     if base == "magcal_q31_math.c":

@@ -3,7 +3,7 @@
  * do not produce (branch coverage of the flight sources, tools/coverage.sh): the
  * eigenvalue bounds and the time gap limit of the configuration,
  * magcal_get_adapt's NULL and upset arguments (nothing written), the
- * IGRF entry points with a NULL output, upsets under a recomputed
+ * IGRF entry points with a NULL output and each calendar field out of range, upsets under a recomputed
  * checksum, and the state-count bound with the integrity check off. */
 #include <math.h>
 #include <setjmp.h>
@@ -111,6 +111,18 @@ static void test_igrf_null_output(void **state)
     assert_int_equal(magcal_igrf_ecef(year, NULL, MAGCAL_IGRF_MAX_DEGREE, &out), MAGCAL_IGRF_ERR_NULL);
     /* on error *out is all zeros (documented) */
     assert_true(all_bytes(&out, sizeof(out), 0u));
+    /* a calendar field out of range: MAGCAL_IGRF_ERR_TIME, each of them */
+    magcal_real_t y = (magcal_real_t)0.0;
+    const int bad[6][5] = {{2025, 1, 0, 0, 0}, {2025, 1, 32, 0, 0}, {2025, 1, 1, -1, 0},
+                           {2025, 1, 1, 24, 0}, {2025, 1, 1, 0, -1}, {2025, 1, 1, 0, 60}};
+    for (int k = 0; k < 6; ++k) {
+        assert_int_equal(magcal_igrf_decimal_year(bad[k][0], bad[k][1], bad[k][2], bad[k][3], bad[k][4],
+                                                  (magcal_real_t)0.0, &y),
+                         MAGCAL_IGRF_ERR_TIME);
+    }
+    assert_int_equal(magcal_igrf_decimal_year(2025, 1, 1, 0, 0, (magcal_real_t)-1.0, &y), MAGCAL_IGRF_ERR_TIME);
+    assert_int_equal(magcal_igrf_decimal_year(2025, 7, 2, 12, 0, (magcal_real_t)0.0, &y), MAGCAL_IGRF_OK);
+    assert_true(y > (magcal_real_t)2025.49 && y < (magcal_real_t)2025.51);
 }
 
 /* Upsets that keep their block's checksum (a state count changed with the
