@@ -391,7 +391,7 @@ static void test_zero_field_and_relative_reference(void **state)
 
 /* The noise misfit test of the model-fit statistics: a sensor noisier than
  * configured (100 nT against NOISY_CFG_NT, no reference error, a wide
- * gate) raises the mean NIS above
+ * gate, the noise adaptation off) raises the mean NIS above
  * fit_nis (MAGCAL_Q31_MISFIT_NOISE); with fit_nis_q16 = 0 (off) the same
  * run never sets it. */
 static void test_misfit_noise_off(void **state)
@@ -406,6 +406,7 @@ static void test_misfit_noise_off(void **state)
         }
         c.ref_sigma_nT = 0u;
         c.gate_nis_q16 = WIDE_GATE_Q16; /* the misfit, not the gate, must see the noise */
+        c.noise_window = 0u;            /* nor the noise adaptation learn it */
         c.fit_nis_q16 = (k == 0) ? c.fit_nis_q16 : 0u;
         assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
         synth_config_t sc;
@@ -447,7 +448,15 @@ static uint32_t forge_state(int i, int32_t v)
     const uint32_t size = magcal_q31_save_size(&filt);
     assert_true(size > PERSIST_HEADER && size <= BUF_MAX);
     assert_int_equal(magcal_q31_save(&filt, buf, BUF_MAX, NULL), MAGCAL_OK);
-    memcpy(buf + PERSIST_HEADER + (size_t)i * sizeof(int32_t), &v, sizeof(v));
+    /* the state is stored as it is in the filter: find it (the payload's
+     * layout before it, e.g. the adaptation block, is not this test's) */
+    const size_t xbytes = (size_t)filt.k.n * sizeof(int32_t);
+    size_t at = PERSIST_HEADER;
+    while (at + xbytes <= size && memcmp(buf + at, filt.x_q28, xbytes) != 0) {
+        at += sizeof(int32_t);
+    }
+    assert_true(at + xbytes <= size);
+    memcpy(buf + at + (size_t)i * sizeof(int32_t), &v, sizeof(v));
     const uint32_t crc = crc32_ref(buf, size - 4u);
     memcpy(buf + size - 4u, &crc, sizeof(crc));
     return size;
