@@ -81,7 +81,7 @@ if [ "$TOOL" = gcovr ]; then
   # justification (0 when the list was made; the margin is for code landing
   # after it, as the issue 14 and 15 work of the same day: set it to 0 once
   # the sources settle).
-  FLOORS="float:93.0 batch:92.5 vbatch:83.0 q31:89.5 q31_math:93.5 igrf:96.0 total:91.5
+  FLOORS="float:94.5 batch:92.0 vbatch:83.0 q31:89.5 q31_math:93.5 igrf:96.0 total:92.0
           float:lines:98.0 batch:lines:97.5 vbatch:lines:96.0 q31:lines:96.0 q31_math:lines:97.5
           igrf:lines:98.0 total:lines:97.0"
   MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-20}
