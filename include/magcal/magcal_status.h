@@ -48,7 +48,7 @@ extern "C" {
     X(MAGCAL_ERR_CORRUPT_STATE, -5)        /* A read-only accessor (get_estimate, get_covariance, apply, save) found the estimate or the derived constants failing their checksum (a memory upset): nothing was returned or written. The step, check, or reset function recovers the estimate. */ \
     /* Configuration errors (init). Each names the field that is wrong. */ \
     X(MAGCAL_ERR_CFG_MODEL, -10)           /* model is not 9, 12 or 18, or larger than the states compiled in. */ \
-    X(MAGCAL_ERR_CFG_LAG, -11)             /* duty_lag is not 0, 1 or MAGCAL_LAG_AUTO (2; float filter only). */ \
+    X(MAGCAL_ERR_CFG_LAG, -11)             /* duty_lag is not 0, 1 or MAGCAL_LAG_AUTO (2; MAGCAL_Q31_LAG_AUTO in the fixed-point filter). */ \
     X(MAGCAL_ERR_CFG_FIELD_NORM, -12)      /* field_norm_nT not finite or outside [1000, 200000]. */ \
     X(MAGCAL_ERR_CFG_SENSOR_NOISE, -13)    /* a sensor_noise_nT entry not finite or outside (0, 10000], or in float32 below 4e-6 field_norm_nT (0.2 nT at 50,000 nT: below it the covariance loses positive definiteness). */ \
     X(MAGCAL_ERR_CFG_REF_SIGMA, -14)       /* ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */ \
@@ -66,7 +66,7 @@ extern "C" {
     X(MAGCAL_ERR_CFG_ADAPT_JUMP, -26)      /* jump_threshold not finite or below 1, or jump_window above 100000. */ \
     X(MAGCAL_ERR_CFG_ADAPT_SPIKE, -27)     /* spike_threshold not finite, negative, or in (0, 2); or stuck_run 1 or above 100000. */ \
     X(MAGCAL_ERR_CFG_ADAPT_NOISE, -28)     /* noise_window above 100000, or noise_scale_min/max not finite or not 0 < min <= 1 <= max <= 100. */ \
-    X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000, or drift_rw_max not finite or outside [1, 1e4]. */ \
+    X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000 (fixed point: not 0 and outside [16, 65536]), or drift_rw_max not finite or outside [1, 1e4]. */ \
     X(MAGCAL_ERR_CFG_ADAPT_FIT, -30)       /* fit_window 0 or above 1000000, fit_lag_llr not finite or below 1, or fit_autocorr outside (0, 1]. */ \
     X(MAGCAL_ERR_CFG_TERMS, -31)           /* a field of aux (magcal_terms_config_t) is bad: unknown term bits, more term states than compiled in (model + 3 per term > MAGCAL_MAX_STATES, or any term in a build with MAGCAL_MAX_TERM_STATES_COMPILED 0), or a value not finite or outside its documented range. */ \
     /* Sample rejections (step). The estimate x is unchanged. */ \

@@ -651,6 +651,7 @@ static const field_t cfg_fields[] = {
     FLD(magcal_config_t, aux.aux_scale, F_REAL, 2),
     FLD(magcal_config_t, aux.aux_max, F_REAL, 2),
     FLD(magcal_config_t, aux.hold_s, F_REAL, 1),
+    FLD(magcal_config_t, aux.temp_deadband_C, F_REAL, 1),
     FLD(magcal_config_t, aux.init_temp_bias_nT_C, F_REAL, 3),
     FLD(magcal_config_t, aux.init_temp_D_C, F_REAL, 3),
     FLD(magcal_config_t, aux.init_aux_G_nT, F_REAL, 6),
@@ -708,6 +709,11 @@ static const field_t q31_fields[] = {
     FLD(magcal_q31_config_t, fit_autocorr_q16, F_U32, 1),
     FLD(magcal_q31_config_t, fit_nis_q16, F_U32, 1),
     FLD(magcal_q31_config_t, fit_lag_llr_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, noise_window, F_U32, 1),
+    FLD(magcal_q31_config_t, noise_scale_min_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, noise_scale_max_q16, F_U32, 1),
+    FLD(magcal_q31_config_t, drift_window, F_U32, 1),
+    FLD(magcal_q31_config_t, drift_rw_max, F_U32, 1),
     FLD(magcal_q31_config_t, integrity_check, F_U8, 1),
     {NULL, 0, F_REAL, 0}};
 #undef FLD

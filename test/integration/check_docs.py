@@ -36,10 +36,7 @@ print("ok   docs/integration.md example == test/integration/firmware/app.c")
 readme = section_code(os.path.join(SRC, "README.md"), "## The API in a short example")
 src = os.path.join(WORK, "readme_example.c")
 open(src, "w").write(readme)
-# -Wno-missing-field-initializers: the README example's sample initialiser
-# predates the term inputs of issue 14 (temp_C, aux; zero there is fine with
-# no term enabled); the lead completes it and this flag goes.
-p = subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wno-missing-field-initializers",
+p = subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror",
                     "-I" + os.path.join(SRC, "include"), "-I" + GEN,
                     "-c", src, "-o", os.path.join(WORK, "readme_example.o")],
                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
