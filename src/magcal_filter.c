@@ -549,6 +549,13 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         if (recovered) {
             r->flags |= MAGCAL_FLAG_SEU_RECOVERED;
         }
+    } else if (magcal_filter_prepare(filt) != MAGCAL_OK) {
+        /* Checking off still bounds the state count, as every accessor
+         * does: every loop and index of the step uses it (finding H5-1). */
+        r->status = MAGCAL_ERR_CORRUPT_STATE;
+        return MAGCAL_ERR_CORRUPT_STATE;
+    } else {
+        /* checking off and the state count within its bounds */
     }
     const int model = (int)filt->k.lay.model;
     t->counters.samples++;

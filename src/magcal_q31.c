@@ -2107,6 +2107,13 @@ magcal_status_t magcal_q31_step(magcal_q31_filter_t *filt, const magcal_q31_samp
         if (recovered) {
             r->flags |= MAGCAL_FLAG_SEU_RECOVERED;
         }
+    } else if (!magcal_model_valid((magcal_model_t)filt->k.n, NMAX)) {
+        /* Checking off still bounds the state count, as every accessor
+         * does: every loop and index of the step uses it (finding H5-1). */
+        r->status = MAGCAL_ERR_CORRUPT_STATE;
+        return MAGCAL_ERR_CORRUPT_STATE;
+    } else {
+        /* checking off and the state count within its bounds */
     }
     magcal_track_t *t = &filt->track;
     t->counters.samples++;

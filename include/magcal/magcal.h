@@ -269,7 +269,7 @@ typedef struct magcal_config {
     /** Non-zero: check the filter's memory for upsets before every step and
      *  accessor (checksums and invariants, see magcal_check; stored as 0xFF so
      *  that no single flipped bit turns it off); 0: only when magcal_check is
-     *  called (the accessors still check the state count). Default 1. */
+     *  called (the accessors and the step still check the state count). Default 1. */
     uint8_t integrity_check;
 
     /** Temperature and auxiliary-input terms (default: none). */
@@ -421,8 +421,10 @@ magcal_status_t magcal_reset(magcal_filter_t *filt);
  * (the covariance may have grown by the process noise of the elapsed time),
  * and the reason was counted. result may be NULL.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
- *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_check; nothing was done), or a
- *         MAGCAL_REJ_* code.
+ *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_check; nothing was done),
+ *         MAGCAL_ERR_CORRUPT_STATE (integrity_check 0 and the state count
+ *         outside its bounds: a memory upset the step cannot recover without
+ *         the checks; nothing was done), or a MAGCAL_REJ_* code.
  */
 magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample, magcal_result_t *result);
 

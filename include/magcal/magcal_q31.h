@@ -366,6 +366,8 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt);
  * unchanged; result fields saturate at their Q range.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
  *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_q31_check; nothing was done),
+ *         MAGCAL_ERR_CORRUPT_STATE (integrity_check 0 and the state count
+ *         outside its bounds; nothing was done),
  *         or a MAGCAL_REJ_* code: B_RANGE, B_NEAR_ZERO, STUCK, DUTY_RANGE, HREF_RANGE,
  *         TIME_NOT_INCREASING, TIME_JUMP, NO_DUTY_HISTORY, SPIKE, OUTLIER, BOUNDS, COVARIANCE, NUMERIC
  *         (integers have no NaN: the *_NONFINITE codes do not occur).

@@ -307,6 +307,20 @@ static void test_restore_integrity_off(void **state)
     assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_ERR_CORRUPT_STATE);
     assert_int_equal(copy.k.n, 50u);
     assert_memory_equal(copy.x_q28, filt.x_q28, sizeof(filt.x_q28));
+    /* and the step refuses it before any loop uses it (finding H5-1) */
+    {
+        magcal_q31_sample_t m;
+        memset(&m, 0, sizeof(m));
+        m.t_us = copy.track.t_prev_us + 1000000;
+        m.b_counts[0] = 30000;
+        m.b_counts[1] = 20000;
+        m.b_counts[2] = -30000;
+        m.href_nT_q8 = 47000u << 8;
+        magcal_q31_result_t rr;
+        assert_int_equal(magcal_q31_step(&copy, &m, &rr), MAGCAL_ERR_CORRUPT_STATE);
+        assert_int_equal(rr.status, MAGCAL_ERR_CORRUPT_STATE);
+        assert_memory_equal(copy.x_q28, filt.x_q28, sizeof(filt.x_q28));
+    }
 
     /* recover_config with the check off keeps it off and the estimate */
     magcal_q31_config_t c;

@@ -201,6 +201,12 @@ static void test_integrity_off_count_bounded(void **state)
                      MAGCAL_ERR_CORRUPT_STATE);
     assert_int_equal(copy.k.n, BAD_STATE_COUNT);
     assert_memory_equal(copy.e.x, filt.e.x, sizeof(filt.e.x));
+    /* and the step refuses it before any loop uses it (finding H5-1) */
+    m.t_us += 1000000;
+    assert_int_equal(magcal_step(&copy, &m, &r), MAGCAL_ERR_CORRUPT_STATE);
+    assert_int_equal(r.status, MAGCAL_ERR_CORRUPT_STATE);
+    assert_int_equal(copy.k.n, BAD_STATE_COUNT);
+    assert_memory_equal(copy.e.x, filt.e.x, sizeof(filt.e.x));
     /* the intact filter with the check off loads */
     cal.bias_nT[1] = (magcal_real_t)LOADED_BIAS_NT;
     assert_int_equal(magcal_load(&filt, &cal, (magcal_real_t)100.0, (magcal_real_t)0.01, (magcal_real_t)100.0),
