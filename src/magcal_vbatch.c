@@ -51,7 +51,7 @@ static magcal_real_t vb_asin(magcal_real_t v)
  * not explained by the regressors before it (the squared Cholesky pivot
  * over its variance). */
 #define MIN_PIVOT_FRACTION MAGCAL_R(1e-4)
-/* Eigenvalues of I + D accepted (the default plausibility bounds of
+/* The accepted eigenvalues of I + D (the default plausibility bounds of
  * magcal_config_t). */
 #define EIG_MIN MAGCAL_R(0.5)
 #define EIG_MAX MAGCAL_R(2.0)
