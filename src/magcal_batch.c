@@ -820,15 +820,15 @@ static void state_prior(const magcal_batch_t *bt, int i, magcal_real_t *val, mag
         return;
     }
     const int ax = i - bt->tidx[t];
-    const magcal_real_t ts = c->aux.temp_scale_C;
+    const magcal_real_t *init;
     if (t == T_BIAS) {
-        *val = c->aux.init_temp_bias_nT_C[ax] * ts * bt->inv_norm;
+        init = c->aux.init_temp_bias_nT_C;
     } else if (t == T_D) {
-        *val = c->aux.init_temp_D_C[ax] * ts;
+        init = c->aux.init_temp_D_C;
     } else {
-        const int j = t - T_AUX1;
-        *val = c->aux.init_aux_G_nT[j][ax] * c->aux.aux_scale[j] * bt->inv_norm;
+        init = c->aux.init_aux_G_nT[t - T_AUX1];
     }
+    *val = init[ax] * magcal_term_factor(&c->aux, t, bt->inv_norm);
     *sd = magcal_term_sigma(c, t); /* as the filter starts it */
 }
 

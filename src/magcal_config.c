@@ -146,26 +146,20 @@ int magcal_sigmas_in_range(magcal_real_t bias_nT, magcal_real_t d, magcal_real_t
 magcal_real_t magcal_term_sigma(const magcal_config_t *c, int k)
 {
     const magcal_terms_config_t *a = &c->aux;
-    const magcal_real_t inv = MAGCAL_R(1.0) / c->field_norm_nT;
-    switch (k) {
-    case MAGCAL_TERMK_TEMP_BIAS: return a->init_temp_bias_sigma_nT_C * a->temp_scale_C * inv;
-    case MAGCAL_TERMK_TEMP_SCALE: return a->init_temp_D_sigma_C * a->temp_scale_C;
-    case MAGCAL_TERMK_AUX1: return a->init_aux_G_sigma_nT * a->aux_scale[0] * inv;
-    default: return a->init_aux_G_sigma_nT * a->aux_scale[1] * inv;
-    }
+    const magcal_real_t s = (k == MAGCAL_TERMK_TEMP_BIAS)    ? a->init_temp_bias_sigma_nT_C
+                            : (k == MAGCAL_TERMK_TEMP_SCALE) ? a->init_temp_D_sigma_C
+                                                             : a->init_aux_G_sigma_nT;
+    return s * magcal_term_factor(a, k, MAGCAL_R(1.0) / c->field_norm_nT);
 }
 
 /* The normalised random walk (per sqrt(s)) of each term kind. */
 static magcal_real_t term_rw(const magcal_config_t *c, int k)
 {
     const magcal_terms_config_t *a = &c->aux;
-    const magcal_real_t inv = MAGCAL_R(1.0) / c->field_norm_nT;
-    switch (k) {
-    case MAGCAL_TERMK_TEMP_BIAS: return a->temp_bias_rw * a->temp_scale_C * inv;
-    case MAGCAL_TERMK_TEMP_SCALE: return a->temp_D_rw * a->temp_scale_C;
-    case MAGCAL_TERMK_AUX1: return a->aux_G_rw * a->aux_scale[0] * inv;
-    default: return a->aux_G_rw * a->aux_scale[1] * inv;
-    }
+    const magcal_real_t rw = (k == MAGCAL_TERMK_TEMP_BIAS)    ? a->temp_bias_rw
+                             : (k == MAGCAL_TERMK_TEMP_SCALE) ? a->temp_D_rw
+                                                              : a->aux_G_rw;
+    return rw * magcal_term_factor(a, k, MAGCAL_R(1.0) / c->field_norm_nT);
 }
 
 /* The checks of cfg.aux (MAGCAL_ERR_CFG_TERMS): the settings are checked

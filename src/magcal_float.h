@@ -122,6 +122,10 @@ static inline int magcal_has_terms(const magcal_layout_t *l)
 magcal_status_t magcal_config_check(const magcal_config_t *c);
 /* The normalised initial one-sigma of term kind k (MAGCAL_TERMK_*). */
 magcal_real_t magcal_term_sigma(const magcal_config_t *c, int k);
+/* The factor that makes the physical values of term kind k normalised
+ * states: c_b temp_scale_C / norm, c_D temp_scale_C, G_j aux_scale[j] / norm
+ * (src/magcal_state.c); inv_norm = 1 / field_norm_nT. */
+magcal_real_t magcal_term_factor(const magcal_terms_config_t *aux, int k, magcal_real_t inv_norm);
 /* src field by field into a cleared *dst (padding zero; dst may overlap src). */
 void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src);
 /* v finite and in [lo, hi]. */

@@ -49,7 +49,7 @@ static const magcal_real_t *term_values_of(const magcal_calibration_t *cal, int 
     }
 }
 
-static magcal_real_t term_factor(const magcal_terms_config_t *aux, int k, magcal_real_t inv_norm)
+magcal_real_t magcal_term_factor(const magcal_terms_config_t *aux, int k, magcal_real_t inv_norm)
 {
     switch (k) {
     case MAGCAL_TERMK_TEMP_BIAS: return aux->temp_scale_C * inv_norm;
@@ -83,7 +83,7 @@ void magcal_state_from_calibration(magcal_real_t *x, const magcal_layout_t *l, c
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
         if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
             const magcal_real_t *v = term_values_of(cal, k);
-            const magcal_real_t f = term_factor(aux, k, inv_norm);
+            const magcal_real_t f = magcal_term_factor(aux, k, inv_norm);
             for (int i = 0; i < MAGCAL_TERM_N; ++i) {
                 x[(int)l->first[k] + i] = v[i] * f;
             }
@@ -117,7 +117,7 @@ void magcal_state_to_calibration(const magcal_real_t *x, const magcal_layout_t *
         if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u) {
             magcal_real_t *v = term_values(cal, k);
             /* divided by the normalisation factor (norm in place of 1 / norm) */
-            const magcal_real_t f = term_factor(aux, k, MAGCAL_R(1.0) / norm);
+            const magcal_real_t f = magcal_term_factor(aux, k, MAGCAL_R(1.0) / norm);
             for (int i = 0; i < MAGCAL_TERM_N; ++i) {
                 v[i] = x[(int)l->first[k] + i] / f;
             }
@@ -133,7 +133,7 @@ magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_co
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
         const int f = (int)l->first[k];
         if ((l->terms & MAGCAL_TERM_BIT(k)) != 0u && i >= f && i < f + MAGCAL_TERM_N) {
-            return MAGCAL_R(1.0) / term_factor(aux, k, MAGCAL_R(1.0) / norm);
+            return MAGCAL_R(1.0) / magcal_term_factor(aux, k, MAGCAL_R(1.0) / norm);
         }
     }
     return norm;
@@ -149,7 +149,7 @@ static int term_in_bounds(const magcal_config_t *cfg, const magcal_layout_t *l, 
     const magcal_real_t lim = (k == MAGCAL_TERMK_TEMP_BIAS)    ? cfg->aux.max_temp_bias_nT_C
                               : (k == MAGCAL_TERMK_TEMP_SCALE) ? cfg->aux.max_temp_D_C
                                                                : cfg->aux.max_aux_G_nT;
-    const magcal_real_t max = lim * term_factor(&cfg->aux, k, inv_norm);
+    const magcal_real_t max = lim * magcal_term_factor(&cfg->aux, k, inv_norm);
     for (int i = 0; i < MAGCAL_TERM_N; ++i) {
         if (magcal_fabs(x[(int)l->first[k] + i]) > max) {
             return 0;
