@@ -206,6 +206,63 @@ static int sample_finite(const hs_crb_model_t *m, const hs_crb_sample_t *s)
     return isfinite(s->href_nT) && isfinite(s->href_sigma_nT);
 }
 
+int hs_crb_corrected(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double y[3], double *dy,
+                     int stride)
+{
+    const int n = hs_crb_states(m);
+    if (n < 0 || stride < n) {
+        return -1;
+    }
+    corrected(m, x, s, y);
+    if (dy == NULL) {
+        return 0;
+    }
+    const double *b = s->b_nT, *u = s->u_eff;
+    for (int i = 0; i < 3; ++i) {
+        memset(&dy[i * stride], 0, (size_t)n * sizeof(double));
+    }
+    /* dy/db_i = -e_i; dy/dD_ii = B_i e_i; dy/dD_pq = B_q e_p + B_p e_q */
+    static const int pq[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+    for (int i = 0; i < 3; ++i) {
+        dy[i * stride + i] = -1.0;
+        dy[i * stride + HS_IDX_D + i] = b[i];
+    }
+    for (int k = 0; k < 3; ++k) {
+        const int p = pq[k][0], q = pq[k][1];
+        dy[p * stride + HS_IDX_D + 3 + k] = b[q];
+        dy[q * stride + HS_IDX_D + 3 + k] = b[p];
+    }
+    /* dy/dK_ij = -u_j e_i (model 12: the diagonal only) */
+    for (int i = 0; i < 3; ++i) {
+        if (m->model == 12) {
+            dy[i * stride + HS_IDX_K + i] = -u[i];
+        } else if (m->model == 18) {
+            for (int j = 0; j < 3; ++j) {
+                dy[i * stride + HS_IDX_K + 3 * i + j] = -u[j];
+            }
+        }
+    }
+    /* dy/dc_b_i = -(T - T0) e_i, dy/dc_D_i = (T - T0) B_i e_i, dy/dG_ji = -a_j e_i */
+    if (m->terms != 0u) {
+        hs_term_inputs_t ti;
+        term_inputs(m, s, &ti);
+        for (int t = 0; t < HS_N_TERMS; ++t) {
+            if (ti.idx[t] < 0) {
+                continue;
+            }
+            for (int i = 0; i < 3; ++i) {
+                dy[i * stride + ti.idx[t] + i] = (t == 1) ? b[i] * ti.in[t] : -ti.in[t];
+            }
+        }
+    }
+    return 0;
+}
+
+int hs_crb_sample_finite(const hs_crb_model_t *m, const hs_crb_sample_t *s)
+{
+    return sample_finite(m, s);
+}
+
 int hs_crb_fisher_add(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *j)
 {
     const int n = hs_crb_states(m);

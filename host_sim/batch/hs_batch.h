@@ -37,8 +37,9 @@
 extern "C" {
 #endif
 
-/* 18 model states and 12 term states. */
-#define HS_CRB_MAX_N 30
+/* 18 model states, 12 term states and the 3 misalignment angles of the
+ * vector bound (hs_vcrb.h). */
+#define HS_CRB_MAX_N 33
 
 /* One sample for the bound: the raw reading, the duty that acted on it
  * (lag already applied), the reference magnitude (and its sigma, 0 = use
@@ -84,6 +85,16 @@ void hs_crb_pack_state(int model, const double bias_nT[3], const double d[6], co
 /* Jacobian row dh/dx (n values) and R of one sample at x. -1 if |y| = 0. */
 int hs_crb_row(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double *grad,
                double *r_var);
+
+/* The corrected field y of the model (above) at x and, if dy is not NULL,
+ * its Jacobian dy/dx: 3 rows of n = hs_crb_states(m) values, row i at
+ * dy + i * stride (stride >= n; the rest of a row is left alone). -1 if
+ * the model is invalid. The vector bound (hs_vcrb.h) builds on it. */
+int hs_crb_corrected(const hs_crb_model_t *m, const double *x, const hs_crb_sample_t *s, double y[3], double *dy,
+                     int stride);
+/* Whether every value the bound reads of s is finite (the inputs of the
+ * enabled terms only). */
+int hs_crb_sample_finite(const hs_crb_model_t *m, const hs_crb_sample_t *s);
 
 /* Add one sample to the Fisher information j (n x n row-major, zeroed by
  * the caller) at x. Returns 1 if it counted, 0 if skipped (a non-finite

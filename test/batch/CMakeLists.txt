@@ -8,6 +8,10 @@ magcal_add_test(NAME test_batch_idle SOURCES test_batch_idle.c LIBS magcal_test_
 if(TARGET hostsim_batch)
   magcal_add_test(NAME test_batch_crb SOURCES test_batch_crb.c FLAVOURS f64 LIBS hostsim_batch magcal_test_support
                   HOST_ONLY LABELS batch TIMEOUT 60)
+  # The bound of the attitude-aided (vector) model (issue 15): Jacobian
+  # against differences, the bound against a Monte-Carlo of the ML estimate.
+  magcal_add_test(NAME test_vcrb SOURCES test_vcrb.c FLAVOURS f64 LIBS hostsim_batch magcal_test_support
+                  HOST_ONLY LABELS batch attitude TIMEOUT 120)
 endif()
 # The temperature and auxiliary terms on the generator's presets (issue 14).
 if(TARGET hostsim_batch AND TARGET hostsim_scenario AND MAGCAL_MAX_TERMS GREATER_EQUAL 12)
