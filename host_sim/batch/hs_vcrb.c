@@ -159,7 +159,9 @@ int hs_vcrb_rows(const hs_vcrb_model_t *m, const double *x, const hs_vcrb_sample
         const double vx[3][3] = {{0.0, -v[2], v[1]}, {v[2], 0.0, -v[0]}, {-v[1], v[0], 0.0}};
         double w[3][3];
         mat_mul(mm, vx, w);
-        const double sv2 = m->vec_ref_sigma_nT * m->vec_ref_sigma_nT;
+        const double sref = s->mag.href_sigma_nT > 0.0 ? s->mag.href_sigma_nT : m->mag.ref_sigma_nT;
+        const double srel = m->mag.ref_sigma_rel * s->mag.href_nT;
+        const double sv2 = m->vec_ref ? sref * sref + srel * srel : 0.0;
         for (int i = 0; i < 3; ++i) {
             for (int j = 0; j < 3; ++j) {
                 double c = (i == j) ? m->mag.noise_nT[i] * m->mag.noise_nT[i] + sv2 : 0.0;

@@ -13,7 +13,9 @@
  *   r_k(x) = (I + D) B_k - b - K u_k - [terms] - M v_k
  * is zero-mean with the covariance
  *   R_k = diag(s^2) + M [v x] diag(sigma_att^2) [v x]^T M^T + s_vref^2 I
- * (s_vref: an optional error of the reference vector, per component).
+ * (s_vref: with vec_ref, the reference error of the magnitude bound on each
+ * component, s_ref,k^2 + (ref_sigma_rel |H_k|)^2, as the filter's vector
+ * update has it; src/magcal_vector.c).
  * r_k is linear in (b, D, K, terms) and, to first order, in the angles:
  *   dr/db_i = -e_i, dr/dD_ii = B_i e_i, dr/dD_pq = B_q e_p + B_p e_q,
  *   dr/dK_ij = -u_j e_i, the terms as in hs_batch.h, and
@@ -44,7 +46,7 @@ extern "C" {
 typedef struct {
     hs_crb_model_t mag;
     int misalign;            /* 1: the three angle states after the others; 0: none (M held at the truth) */
-    double vec_ref_sigma_nT; /* error of each reference-vector component, one sigma (nT); 0: none */
+    int vec_ref;             /* 1: each reference-vector component has the magnitude's reference error; 0: none */
 } hs_vcrb_model_t;
 
 /* One sample: the magnitude bound's sample and the attitude. A sample

@@ -35,6 +35,12 @@
 #define HS_ABSURD_POS_KM 1.0e6
 /* a temperature (C) or an auxiliary channel beyond this is no measurement */
 #define HS_ABSURD_AUX 1.0e6
+/* a quaternion component beyond this, an attitude sigma beyond this (deg)
+ * or a negative one, a reference-vector component beyond this (nT) */
+#define HS_ABSURD_QUAT 10.0
+#define HS_ABSURD_ATT_SIGMA_DEG 180.0
+#define HS_ABSURD_HVEC_NT 1.0e6
+#define HS_RAD_PER_DEG (3.14159265358979323846 / 180.0)
 #define HS_KM_PER_M 1.0e-3
 /* Characters of the header a missing-column message lists */
 #define HS_FOUND_SIZE 400
@@ -43,7 +49,9 @@
 static const char *const col_names[HS_COL_COUNT] = {
     "t",    "utc",    "bx",     "by",     "bz",     "ux",    "uy",    "uz",   "href",
     "href_sigma_nT",  "lat",    "lon",    "alt",    "unix",  "gps",   "ecef_x", "ecef_y",
-    "ecef_z", "eci_x", "eci_y", "eci_z", "temp", "aux1", "aux2"};
+    "ecef_z", "eci_x", "eci_y", "eci_z", "temp", "aux1", "aux2",
+    "qw", "qx", "qy", "qz", "att_sigma_deg", "att_sigma_x_deg", "att_sigma_y_deg", "att_sigma_z_deg",
+    "hx", "hy", "hz"};
 
 static const char *const bad_str[HS_BAD_COUNT] = {
     "wrong number of fields", "text in a numeric field", "missing or NaN value",
@@ -79,6 +87,7 @@ void hs_log_options_default(hs_log_options_t *opt)
     opt->temp_scale = 1.0;
     opt->aux_scale[0] = 1.0;
     opt->aux_scale[1] = 1.0;
+    opt->attitude = 1;
 }
 
 const char *hs_log_column_name(hs_col_t col)
@@ -498,6 +507,54 @@ static double pos_unit(const header_t *h, const hs_log_options_t *opt, int src)
     return strcmp(u, "m") == 0 ? HS_KM_PER_M : 1.0;
 }
 
+/* The attitude columns (issue 15): none, or qw..qz with a sigma (all three
+ * per-axis columns or att_sigma_deg) and hx,hy,hz; a column asked for by
+ * --map must be there. */
+static hs_log_status_t check_attitude(const header_t *h, const hs_log_options_t *opt, hs_log_t *log, diag_t *d)
+{
+    for (int c = HS_COL_QW; c <= HS_COL_HZ; ++c) {
+        if (h->idx[c] < 0 && opt->names[c] != NULL && strcmp(opt->names[c], col_names[c]) != 0) {
+            missing_column(d, opt, (hs_col_t)c, " (asked for by --map)");
+            header_found(d, h);
+            return HS_LOG_ERR_COLUMN;
+        }
+    }
+    int nq = 0;
+    for (int c = HS_COL_QW; c <= HS_COL_QZ; ++c) {
+        nq += (h->idx[c] >= 0);
+    }
+    log->att_columns = (nq == 4);
+    if (nq == 0 || !opt->attitude) {
+        return HS_LOG_OK;
+    }
+    const char *why = NULL;
+    hs_col_t miss = HS_COL_QW;
+    for (int c = HS_COL_QW; c <= HS_COL_QZ && why == NULL; ++c) {
+        if (h->idx[c] < 0) {
+            why = " (the attitude quaternion comes in fours: qw,qx,qy,qz)";
+            miss = (hs_col_t)c;
+        }
+    }
+    log->att_per_axis = have3(h, HS_COL_ATT_SIGMA_X);
+    if (why == NULL && !log->att_per_axis && h->idx[HS_COL_ATT_SIGMA] < 0) {
+        why = " (an attitude needs its one sigma: att_sigma_deg, or att_sigma_x/y/z_deg; or --attitude off)";
+        miss = HS_COL_ATT_SIGMA;
+    }
+    for (int c = HS_COL_HX; c <= HS_COL_HZ && why == NULL; ++c) {
+        if (h->idx[c] < 0) {
+            why = " (an attitude needs the reference field vector hx,hy,hz in its frame; or --attitude off)";
+            miss = (hs_col_t)c;
+        }
+    }
+    if (why != NULL) {
+        missing_column(d, opt, miss, why);
+        header_found(d, h);
+        return HS_LOG_ERR_COLUMN;
+    }
+    log->have_att = 1;
+    return HS_LOG_OK;
+}
+
 static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *opt,
                                      hs_log_t *log, diag_t *d)
 {
@@ -541,6 +598,9 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
             header_found(d, h);
             return HS_LOG_ERR_COLUMN;
         }
+    }
+    if (check_attitude(h, opt, log, d) != HS_LOG_OK) {
+        return HS_LOG_ERR_COLUMN;
     }
     log->have_temp = (h->idx[HS_COL_TEMP] >= 0);
     log->have_aux[0] = (h->idx[HS_COL_AUX1] >= 0);
@@ -857,6 +917,51 @@ static int row_aux(const line_t *l, hs_col_t c, double scale, double offset, dou
     return fabs(*out) < HS_ABSURD_AUX ? 1 : line_absurd(l, c);
 }
 
+/* One optional number of the attitude: NAN for an empty or nan cell, else
+ * below limit in magnitude (and not negative with non_negative). */
+static int row_att_number(const line_t *l, hs_col_t c, double limit, int non_negative, double *out)
+{
+    if (line_number(l, c, out, 1) != 0) {
+        return 0;
+    }
+    if (isnan(*out)) {
+        return 1;
+    }
+    return (fabs(*out) < limit && !(non_negative && *out < 0.0)) ? 1 : line_absurd(l, c);
+}
+
+/* The attitude of a row (issue 15): q, sigma (deg -> rad) and H, all NAN
+ * unless every cell is a number. 1, or 0 for a bad line. */
+static int row_attitude(const line_t *l, hs_log_row_t *row)
+{
+    double q[4], sg[3], hv[3];
+    int ok = 1;
+    for (int i = 0; i < 4; ++i) {
+        ok = ok && row_att_number(l, (hs_col_t)(HS_COL_QW + i), HS_ABSURD_QUAT, 0, &q[i]);
+    }
+    for (int i = 0; i < 3; ++i) {
+        const hs_col_t c = l->log->att_per_axis ? (hs_col_t)(HS_COL_ATT_SIGMA_X + i) : HS_COL_ATT_SIGMA;
+        ok = ok && row_att_number(l, c, HS_ABSURD_ATT_SIGMA_DEG, 1, &sg[i]);
+        ok = ok && row_att_number(l, (hs_col_t)(HS_COL_HX + i), HS_ABSURD_HVEC_NT, 0, &hv[i]);
+    }
+    if (!ok) {
+        return 0;
+    }
+    int all = !isnan(q[3]);
+    for (int i = 0; i < 3; ++i) {
+        all = all && !isnan(q[i]) && !isnan(sg[i]) && !isnan(hv[i]);
+    }
+    if (!all) {
+        return 1; /* no attitude for this sample */
+    }
+    memcpy(row->q_att, q, sizeof q);
+    for (int i = 0; i < 3; ++i) {
+        row->att_sigma_rad[i] = sg[i] * HS_RAD_PER_DEG;
+    }
+    memcpy(row->h_vec_nT, hv, sizeof hv);
+    return 1;
+}
+
 /* Convert one data line into a row. Returns 1 if the row is kept, 0 if skipped. */
 static int parse_row(char **fields, const header_t *h, const hs_log_options_t *opt,
                      hs_log_t *log, diag_t *d, long lineno, sequence_t *seq, hs_log_row_t *row)
@@ -865,6 +970,13 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
     double year = NAN;
     memset(row, 0, sizeof(*row));
     row->line = lineno;
+    for (int i = 0; i < 4; ++i) {
+        row->q_att[i] = NAN;
+    }
+    for (int i = 0; i < 3; ++i) {
+        row->att_sigma_rad[i] = NAN;
+        row->h_vec_nT[i] = NAN;
+    }
     if (!row_time(&l, seq, row, &year) ||
         !row_vector(&l, HS_COL_BX, opt->b_scale, opt->b_axis, opt->b_sign, HS_ABSURD_FIELD_NT, row->b_nT) ||
         (log->have_duty && opt->duty_path == NULL &&
@@ -874,7 +986,8 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
     }
     if (!row_aux(&l, HS_COL_TEMP, opt->temp_scale, opt->temp_offset, &row->temp_C) ||
         !row_aux(&l, HS_COL_AUX1, opt->aux_scale[0], 0.0, &row->aux[0]) ||
-        !row_aux(&l, HS_COL_AUX2, opt->aux_scale[1], 0.0, &row->aux[1])) {
+        !row_aux(&l, HS_COL_AUX2, opt->aux_scale[1], 0.0, &row->aux[1]) ||
+        (log->have_att && !row_attitude(&l, row))) {
         return 0;
     }
     if (seq->have_prev && !(row->t_s > seq->prev_t)) {
@@ -892,6 +1005,7 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
     log->temp_missing += log->have_temp && isnan(row->temp_C);
     log->aux_missing[0] += log->have_aux[0] && isnan(row->aux[0]);
     log->aux_missing[1] += log->have_aux[1] && isnan(row->aux[1]);
+    log->att_rows += isnan(row->q_att[0]) ? 0u : 1u;
     seq->prev_t = row->t_s;
     seq->have_prev = 1;
     return 1;

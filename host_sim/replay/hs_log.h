@@ -23,6 +23,13 @@
  *   - optional auxiliary inputs (issue 14): `temp` (C), `aux1`, `aux2`;
  *     an empty or `nan` cell is NaN (the filter holds the last valid value
  *     or rejects the sample), text is a bad line.
+ *   - optional attitude (issue 15; read unless opt->attitude is 0):
+ *     `qw,qx,qy,qz` (body from the frame of H, scalar first), its one sigma
+ *     `att_sigma_x_deg,att_sigma_y_deg,att_sigma_z_deg` (per body axis) or
+ *     `att_sigma_deg` (isotropic), and the reference field vector
+ *     `hx,hy,hz` (nT, the frame of the attitude); all four of q with a
+ *     sigma and hx,hy,hz, or none. A row with any of them empty or nan has
+ *     no attitude (its sample is a magnitude one).
  *
  * Lines that cannot be used are reported on the diagnostic stream as
  * "FILE:LINE: problem", skipped and counted by kind; the rest of the log is
@@ -63,6 +70,17 @@ typedef enum {
     HS_COL_TEMP,   /* sensor temperature (C after --temp-scale, --temp-offset), optional (issue 14) */
     HS_COL_AUX1,   /* auxiliary channels (e.g. A, after --aux-scale), optional */
     HS_COL_AUX2,
+    HS_COL_QW,     /* attitude quaternion, body from the frame of hx,hy,hz (issue 15), optional */
+    HS_COL_QX,
+    HS_COL_QY,
+    HS_COL_QZ,
+    HS_COL_ATT_SIGMA,   /* one-sigma attitude error, isotropic (deg) */
+    HS_COL_ATT_SIGMA_X, /* the same per body axis (deg); preferred when all three exist */
+    HS_COL_ATT_SIGMA_Y,
+    HS_COL_ATT_SIGMA_Z,
+    HS_COL_HX,     /* reference field vector in the attitude's frame (nT) */
+    HS_COL_HY,
+    HS_COL_HZ,
     HS_COL_COUNT
 } hs_col_t;
 
@@ -137,6 +155,7 @@ typedef struct {
     double temp_scale;               /* --temp-scale: C per count of temp (default 1) */
     double temp_offset;              /* --temp-offset: C added after the scale (default 0) */
     double aux_scale[2];             /* --aux-scale: unit per count of aux1, aux2 (default 1) */
+    int attitude;                    /* --attitude: 1 read the attitude columns when present (default), 0 ignore them */
 } hs_log_options_t;
 
 /* One usable line of the log, after mapping, scaling and axis permutation. */
@@ -151,6 +170,10 @@ typedef struct {
     double unix_s;        /* absolute time (Unix seconds), NAN if the log has none */
     double temp_C;        /* sensor temperature, NAN: none (no column, or an empty/nan cell) */
     double aux[2];        /* auxiliary channels, NAN: none */
+    /* attitude (issue 15): q_att[0] NAN = none for this row (no columns, --attitude off, or a cell empty) */
+    double q_att[4];         /* body from the frame of h_vec_nT, w x y z, as logged */
+    double att_sigma_rad[3]; /* one sigma per body axis (rad) */
+    double h_vec_nT[3];      /* reference field vector in that frame (nT) */
 } hs_log_row_t;
 
 typedef struct {
@@ -163,6 +186,11 @@ typedef struct {
     int have_aux[2];      /* aux1, aux2 columns present */
     size_t temp_missing;  /* kept rows whose temp cell is empty or nan (with a temp column) */
     size_t aux_missing[2];
+    /* attitude (issue 15) */
+    int have_att;         /* the attitude columns are read (present, and not --attitude off) */
+    int att_columns;      /* qw..qz present in the header (whether read or not) */
+    int att_per_axis;     /* the sigma comes from att_sigma_x/y/z_deg */
+    size_t att_rows;      /* kept rows with an attitude */
     int ref_from_igrf;    /* href computed from the position */
     int time_from_utc;    /* t derived from utc */
     long lines;           /* lines in the file */

@@ -201,8 +201,9 @@ void hs_replay_print_help(FILE *out)
             "Reading foreign logs:\n"
             "  --map NAME=COL[,NAME=COL...]\n"
             "                       take logical column NAME (t utc bx by bz ux uy uz href\n"
-            "                       href_sigma_nT lat lon alt temp aux1 aux2) from the file's\n"
-            "                       column COL\n"
+            "                       href_sigma_nT lat lon alt temp aux1 aux2 qw qx qy qz\n"
+            "                       att_sigma_deg att_sigma_x_deg att_sigma_y_deg\n"
+            "                       att_sigma_z_deg hx hy hz) from the file's column COL\n"
             "  --scale S            nT per count of bx,by,bz (default 1)\n"
             "  --duty-scale S       duty per count of ux,uy,uz, e.g. 1/full-scale PWM\n"
             "                       (default 1)\n"
@@ -248,6 +249,16 @@ void hs_replay_print_help(FILE *out)
             "                       else the sample is rejected (default %g)\n",
             (double)c.aux.init_temp_bias_sigma_nT_C, (double)c.aux.init_temp_D_sigma_C,
             (double)c.aux.init_aux_G_sigma_nT, (double)c.aux.hold_s);
+    fprintf(out, "\n"
+                 "Attitude-aided calibration (issue 15; see docs/replay.md):\n"
+                 "  columns qw,qx,qy,qz (attitude, body from the frame of H, scalar first),\n"
+                 "  att_sigma_deg (one sigma, deg; or att_sigma_x_deg,att_sigma_y_deg,\n"
+                 "  att_sigma_z_deg per body axis) and hx,hy,hz (reference field vector in\n"
+                 "  that frame, nT), found by name or by --map; a row with any of them empty\n"
+                 "  or nan has no attitude (a magnitude sample)\n"
+                 "  --attitude auto|off  auto: the columns are read when the log has them;\n"
+                 "                       off: they are ignored (the magnitude-only run)\n"
+                 "                       (default auto)\n");
     hs_replay_tlm_help(out);
     hs_uplink_help(out);
 }
@@ -564,6 +575,20 @@ static int opt_uplink(hs_replay_opts_t *o, const char *name, const char *v, FILE
     return hs_uplink_option(name, v, err);
 }
 
+/* --attitude auto|off (issue 15): auto uses the attitude columns when the
+ * log has them; off reads none of them (the magnitude-only run). */
+static int opt_attitude(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "auto") == 0) {
+        o->log.attitude = 1;
+    } else if (strcmp(v, "off") == 0) {
+        o->log.attitude = 0;
+    } else {
+        return bad_value(err, name, v, "must be auto or off");
+    }
+    return 0;
+}
+
 static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
     if (strcmp(v, "auto") == 0) {
@@ -641,6 +666,7 @@ static const opt_t options[] = {
     HANDLER("--aux-scale", opt_aux_scale),
     HANDLER("--term-sigma", opt_term_sigma),
     NUMBER("--aux-hold", aux_hold_s, NUM_NON_NEGATIVE, "must be a non-negative number (s)"),
+    HANDLER("--attitude", opt_attitude),
     HANDLER("--duty-log", opt_telemetry),
     HANDLER("--duty-max-age", opt_telemetry),
     HANDLER("--epoch", opt_telemetry),

@@ -225,7 +225,10 @@ static void json_options(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log
     fprintf(f, ",\n  \"options\": {\"out\": ");
     hs_json_str(f, o->out_dir);
     fprintf(f, ", \"columns\": {");
-    for (int c = 0; c < HS_COL_COUNT; ++c) {
+    /* the attitude columns (issue 15) only for a log that has them: the
+     * summary of a magnitude-only log keeps its bytes */
+    const int ncol = (log != NULL && log->att_columns) ? HS_COL_COUNT : HS_COL_QW;
+    for (int c = 0; c < ncol; ++c) {
         fprintf(f, "%s\"%s\": ", c ? ", " : "", hs_log_column_name((hs_col_t)c));
         hs_json_str(f, lo->names[c] ? lo->names[c] : hs_log_column_name((hs_col_t)c));
     }

@@ -204,6 +204,21 @@ static void test_jacobian(void **state)
                 ASSERT_NEAR(jac[i * n + c], fd, 1e-6 * fabs(fd) + 1e-4);
             }
         }
+        /* the reference error on each component with vec_ref */
+        double rc2[9];
+        m.vec_ref = 1;
+        m.mag.ref_sigma_nT = 30.0;
+        m.mag.ref_sigma_rel = 1e-3;
+        assert_int_equal(hs_vcrb_rows(&m, x, &s, NULL, NULL, rc2), 0);
+        for (int i = 0; i < 9; ++i) {
+            ASSERT_NEAR(rc2[i] - rc[i], (i % 4 == 0) ? 30.0 * 30.0 + 45.0 * 45.0 : 0.0, 1e-6);
+        }
+        s.mag.href_sigma_nT = 10.0; /* the sample's own reference sigma */
+        assert_int_equal(hs_vcrb_rows(&m, x, &s, NULL, NULL, rc2), 0);
+        ASSERT_NEAR(rc2[4] - rc[4], 10.0 * 10.0 + 45.0 * 45.0, 1e-6);
+        m.vec_ref = 0;
+        m.mag.ref_sigma_nT = 0.0;
+        m.mag.ref_sigma_rel = 0.0;
         /* R symmetric positive definite, at least the sensor noise */
         for (int i = 0; i < 3; ++i) {
             assert_true(rc[i * 3 + i] >= 1e4);

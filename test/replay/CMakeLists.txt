@@ -82,6 +82,13 @@ if(TARGET hostsim_scenario)
   if(TARGET replay_terms_f64)
     target_include_directories(replay_terms_f64 PRIVATE ${_rt_inc})
   endif()
+  # The attitude-aided mode (issue 15): --attitude, the attitude columns,
+  # the generator's attitude presets.
+  magcal_add_test(NAME replay_attitude SOURCES test_attitude.c rt_util.c rt_generate.c
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay attitude TIMEOUT 300)
+  if(TARGET replay_attitude_f64)
+    target_include_directories(replay_attitude_f64 PRIVATE ${_rt_inc})
+  endif()
   # report.html: self-contained, the table, every figure embedded byte for byte.
   magcal_add_test(NAME replay_html SOURCES test_html.c rt_util.c rt_generate.c
     FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 120)

@@ -1,0 +1,309 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+#define _POSIX_C_SOURCE 200809L
+/* The replay's attitude columns (issue 15), on hand-written logs and on the
+ * generator's attitude presets (fixed seeds):
+ *   - the option --attitude auto|off and its errors (exit 2);
+ *   - the reader: qw,qx,qy,qz, att_sigma_deg or att_sigma_x/y/z_deg (deg ->
+ *     rad), hx,hy,hz found by name or --map; a row with an empty or nan cell
+ *     has no attitude; text is a bad line, a negative sigma or a component
+ *     beyond its limit absurd; an incomplete set of columns (three of q, no
+ *     sigma, no hx,hy,hz) or a --map to a missing column is exit 3, unless
+ *     --attitude off, which reads none of them;
+ *   - attitude.scn: every row carries the generator's attitude (unit q, the
+ *     sigma of the log in rad, |h| = href); attitude_outage.scn: the rows
+ *     of the outages carry none;
+ *   - a magnitude log's summary.json names no attitude column. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "replay/hs_replay.h"
+#include "rt_util.h"
+
+#define RAD_PER_DEG (3.14159265358979323846 / 180.0)
+
+static const char *g_dir;
+
+/* Generate a shipped scenario (extra --set NULL-terminated) as name.csv and name_truth.json. */
+static const char *generate(const char *scn_name, const char *name, const char *const *set)
+{
+    static char log[1024];
+    char scn[1024], truth[1024], logname[128], truthname[128];
+    snprintf(scn, sizeof scn, "%s/host_sim/scenarios/%s.scn", rt_source_dir(), scn_name);
+    snprintf(logname, sizeof logname, "%s.csv", name);
+    snprintf(truthname, sizeof truthname, "%s_truth.json", name);
+    snprintf(log, sizeof log, "%s", rt_path(g_dir, logname));
+    snprintf(truth, sizeof truth, "%s", rt_path(g_dir, truthname));
+    const char *argv[16] = {"generate", scn, "--log", log, "--truth", truth};
+    int argc = 6;
+    for (int i = 0; set != NULL && set[i] != NULL; ++i) {
+        argv[argc++] = "--set";
+        argv[argc++] = set[i];
+    }
+    argv[argc] = NULL;
+    assert_int_equal(rt_run_generate(argv), 0);
+    return log;
+}
+
+static int parse(const char *const *args, hs_replay_opts_t *o, char *err, size_t size)
+{
+    const char *argv[40] = {"replay", "log.csv"};
+    int argc = 2;
+    for (int i = 0; args[i] != NULL; ++i) {
+        argv[argc++] = args[i];
+    }
+    FILE *e = fmemopen(err, size, "w");
+    assert_non_null(e);
+    hs_replay_opts_default(o);
+    const int rc = hs_replay_parse_args(argc, (char **)(void *)argv, o, e);
+    fclose(e);
+    return rc;
+}
+
+/* Read path with the options; the diagnostics into diag. */
+static hs_log_status_t read_log(const char *path, const hs_log_options_t *opt, hs_log_t *log, char *diag, size_t size)
+{
+    diag[0] = '\0';
+    FILE *d = fmemopen(diag, size, "w");
+    assert_non_null(d);
+    const hs_log_status_t st = hs_log_read(path, opt, log, d);
+    fclose(d);
+    return st;
+}
+
+static int row_has_attitude(const hs_log_row_t *r)
+{
+    return !isnan(r->q_att[0]);
+}
+
+static void test_option(void **state)
+{
+    (void)state;
+    hs_replay_opts_t o;
+    char err[512];
+    const char *none[] = {NULL};
+    assert_int_equal(parse(none, &o, err, sizeof err), 0);
+    assert_int_equal(o.log.attitude, 1);
+    hs_replay_opts_free(&o);
+    const char *off[] = {"--attitude", "off", "--map", "qw=Q0,att_sigma_deg=S,hx=H1", NULL};
+    assert_int_equal(parse(off, &o, err, sizeof err), 0);
+    assert_int_equal(o.log.attitude, 0);
+    assert_string_equal(o.log.names[HS_COL_QW], "Q0");
+    assert_string_equal(o.log.names[HS_COL_ATT_SIGMA], "S");
+    assert_string_equal(o.log.names[HS_COL_HX], "H1");
+    hs_replay_opts_free(&o);
+    const char *on[] = {"--attitude", "off", "--attitude", "auto", NULL};
+    assert_int_equal(parse(on, &o, err, sizeof err), 0);
+    assert_int_equal(o.log.attitude, 1);
+    hs_replay_opts_free(&o);
+    const char *const bad[][3] = {{"--attitude", "on", NULL}, {"--attitude", "", NULL}, {"--attitude", NULL, NULL}};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+        assert_int_equal(parse(bad[k], &o, err, sizeof err), HS_EXIT_USAGE);
+        assert_non_null(strstr(err, "--attitude"));
+        hs_replay_opts_free(&o);
+    }
+    /* --help names the option (the Python package finds its options there) */
+    char help[32768];
+    FILE *h = fmemopen(help, sizeof help, "w");
+    assert_non_null(h);
+    hs_replay_print_help(h);
+    fclose(h);
+    assert_non_null(strstr(help, "--attitude auto|off"));
+}
+
+static void test_reader_columns(void **state)
+{
+    (void)state;
+    const char *path = rt_path(g_dir, "att.csv");
+    /* per-axis sigma preferred over att_sigma_deg; q as logged (not normalised) */
+    assert_int_equal(rt_write_file(path, "t,bx,by,bz,href,Q0,qx,qy,qz,att_sigma_deg,att_sigma_x_deg,"
+                                         "att_sigma_y_deg,att_sigma_z_deg,hx,hy,hz\n"
+                                         "0,20000,0,0,20000,1,0,0,0,0.5,0.01,0.02,0.03,20000,0,0\n"
+                                         "1,20000,0,0,20000,,,,,,,,,20000,0,0\n"
+                                         "2,20000,0,0,20000,0.6,0.8,0,0,0.5,0.01,0.02,nan,0,20000,0\n"
+                                         "3,20000,0,0,20000,0.6,0.8,0,0,0.5,0.01,-0.02,0.03,0,20000,0\n"
+                                         "4,20000,0,0,20000,0.6,0.8,0,0,0.5,0.01,0.02,0.03,0,north,0\n"
+                                         "5,20000,0,0,20000,20,0,0,0,0.5,0.01,0.02,0.03,0,20000,0\n"
+                                         "6,20000,0,0,20000,0.6,0,0.8,0,0.5,0.04,0.05,0.06,0,0,-20000\n"),
+                     0);
+    hs_log_options_t opt;
+    hs_log_options_default(&opt);
+    opt.names[HS_COL_QW] = "Q0";
+    hs_log_t log;
+    char diag[4096];
+    assert_int_equal(read_log(path, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+    assert_int_equal(log.n, 4); /* text in hy, a negative sigma, |qw| = 20: skipped */
+    assert_int_equal(log.bad[HS_BAD_NUMBER], 1);
+    assert_int_equal(log.bad[HS_BAD_ABSURD], 2);
+    assert_non_null(strstr(diag, "'hy': 'north' is not a number"));
+    assert_non_null(strstr(diag, "'att_sigma_y_deg': absurd value -0.02"));
+    assert_true(log.have_att && log.att_columns && log.att_per_axis);
+    assert_int_equal(log.att_rows, 2);
+    const hs_log_row_t *r = &log.rows[0];
+    assert_true(row_has_attitude(r) && r->q_att[0] == 1.0 && r->q_att[1] == 0.0);
+    assert_true(fabs(r->att_sigma_rad[0] - 0.01 * RAD_PER_DEG) < 1e-15);
+    assert_true(fabs(r->att_sigma_rad[2] - 0.03 * RAD_PER_DEG) < 1e-15);
+    assert_true(r->h_vec_nT[0] == 20000.0);
+    assert_false(row_has_attitude(&log.rows[1])); /* empty cells: a magnitude sample */
+    assert_true(isnan(log.rows[1].h_vec_nT[0]) && isnan(log.rows[1].att_sigma_rad[0]));
+    assert_false(row_has_attitude(&log.rows[2])); /* one nan sigma */
+    r = &log.rows[3];
+    assert_true(row_has_attitude(r) && r->q_att[2] == 0.8 && r->h_vec_nT[2] == -20000.0);
+    assert_true(fabs(r->att_sigma_rad[1] - 0.05 * RAD_PER_DEG) < 1e-15);
+    hs_log_free(&log);
+    /* --attitude off: nothing read, no row has an attitude */
+    opt.attitude = 0;
+    assert_int_equal(read_log(path, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+    assert_int_equal(log.n, 7);
+    assert_true(!log.have_att && log.att_columns);
+    assert_int_equal(log.att_rows, 0);
+    for (size_t k = 0; k < log.n; ++k) {
+        assert_false(row_has_attitude(&log.rows[k]));
+    }
+    hs_log_free(&log);
+    /* without the per-axis columns the isotropic one serves all three axes */
+    const char *iso = rt_path(g_dir, "att_iso.csv");
+    assert_int_equal(rt_write_file(iso, "t,bx,by,bz,href,qw,qx,qy,qz,att_sigma_deg,hx,hy,hz\n"
+                                        "0,20000,0,0,20000,1,0,0,0,0.02,20000,0,0\n"),
+                     0);
+    hs_log_options_default(&opt);
+    assert_int_equal(read_log(iso, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+    assert_true(log.have_att && !log.att_per_axis);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs(log.rows[0].att_sigma_rad[i] - 0.02 * RAD_PER_DEG) < 1e-15);
+    }
+    hs_log_free(&log);
+}
+
+/* An incomplete set of attitude columns is exit 3 before any work, unless --attitude off. */
+static void test_column_errors(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *header;
+        const char *message;
+    } cases[] = {
+        {"t,bx,by,bz,href,qw,qx,qy,att_sigma_deg,hx,hy,hz", "'qz' not in the header (the attitude quaternion"},
+        {"t,bx,by,bz,href,qw,qx,qy,qz,hx,hy,hz", "'att_sigma_deg' not in the header (an attitude needs its one sigma"},
+        {"t,bx,by,bz,href,qw,qx,qy,qz,att_sigma_x_deg,att_sigma_y_deg,hx,hy,hz", "'att_sigma_deg' not in the header"},
+        {"t,bx,by,bz,href,qw,qx,qy,qz,att_sigma_deg,hx,hy", "'hz' not in the header (an attitude needs the reference"},
+    };
+    hs_log_options_t opt;
+    hs_log_t log;
+    char diag[4096], text[1024];
+    for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k) {
+        const char *path = rt_path(g_dir, "bad_att.csv");
+        snprintf(text, sizeof text, "%s\n", cases[k].header);
+        assert_int_equal(rt_write_file(path, text), 0);
+        hs_log_options_default(&opt);
+        assert_int_equal(read_log(path, &opt, &log, diag, sizeof diag), HS_LOG_ERR_COLUMN);
+        assert_non_null(strstr(diag, cases[k].message));
+        hs_log_free(&log);
+        opt.attitude = 0; /* the columns are not looked at */
+        assert_int_equal(read_log(path, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+        assert_false(log.have_att);
+        hs_log_free(&log);
+    }
+    /* a --map to a missing attitude column */
+    const char *path = rt_path(g_dir, "plain.csv");
+    assert_int_equal(rt_write_file(path, "t,bx,by,bz,href\n0,20000,0,0,20000\n"), 0);
+    hs_log_options_default(&opt);
+    opt.names[HS_COL_HY] = "H_north";
+    assert_int_equal(read_log(path, &opt, &log, diag, sizeof diag), HS_LOG_ERR_COLUMN);
+    assert_non_null(strstr(diag, "'H_north' (mapped from hy)"));
+    hs_log_free(&log);
+    /* the command: exit 3, nothing written; --attitude off runs */
+    const char *bad = rt_path(g_dir, "bad_att_run.csv");
+    FILE *f = fopen(bad, "w");
+    assert_non_null(f);
+    fprintf(f, "t,bx,by,bz,href,qw,qx,qy,qz,hx,hy,hz\n");
+    for (int k = 0; k < 50; ++k) {
+        fprintf(f, "%d,%d,%d,0,20000,1,0,0,0,20000,0,0\n", k, 20000 - k, k);
+    }
+    fclose(f);
+    const char *dir = rt_path(g_dir, "bad_att_out");
+    const char *argv[] = {"replay", bad, "--out", dir, "--no-plots", "--quiet", NULL};
+    assert_int_equal(rt_run_replay_io(NULL, rt_path(g_dir, "bad_att_out.err"), argv), HS_EXIT_INPUT);
+    assert_false(rt_file_exists(rt_path(dir, "summary.json")));
+    const char *argv_off[] = {"replay", bad, "--out", dir, "--no-plots", "--quiet", "--attitude", "off", NULL};
+    assert_int_equal(rt_run_replay_io(NULL, NULL, argv_off), HS_EXIT_OK);
+    assert_true(rt_file_exists(rt_path(dir, "summary.json")));
+}
+
+/* The generator's attitude presets, as the reader sees them. */
+static void test_presets(void **state)
+{
+    (void)state;
+    const char *short_log[] = {"duration=3600", NULL};
+    const char *log_path = generate("attitude", "att_short", short_log);
+    hs_log_options_t opt;
+    hs_log_options_default(&opt);
+    hs_log_t log;
+    char diag[4096];
+    assert_int_equal(read_log(log_path, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+    assert_true(log.have_att && !log.att_per_axis);
+    assert_int_equal(log.att_rows, log.n);
+    assert_int_equal(log.n, 3600);
+    double smin = 1.0, smax = 0.0;
+    for (size_t k = 0; k < log.n; ++k) {
+        const hs_log_row_t *r = &log.rows[k];
+        const double qq = r->q_att[0] * r->q_att[0] + r->q_att[1] * r->q_att[1] + r->q_att[2] * r->q_att[2] +
+                          r->q_att[3] * r->q_att[3];
+        assert_true(fabs(qq - 1.0) < 1e-8);
+        const double hn =
+            sqrt(r->h_vec_nT[0] * r->h_vec_nT[0] + r->h_vec_nT[1] * r->h_vec_nT[1] + r->h_vec_nT[2] * r->h_vec_nT[2]);
+        assert_true(fabs(hn - r->href_nT) < 0.01);
+        smin = fmin(smin, r->att_sigma_rad[0]);
+        smax = fmax(smax, r->att_sigma_rad[0]);
+    }
+    /* the preset's sigma swings between 0.01 and 0.05 deg once per orbit */
+    assert_true(smin >= 0.0099 * RAD_PER_DEG && smax <= 0.0501 * RAD_PER_DEG && smax > 2.0 * smin);
+    hs_log_free(&log);
+    /* outages: 20 min without attitude every 40 min from 1,200 s */
+    log_path = generate("attitude_outage", "att_outage_short", short_log);
+    assert_int_equal(read_log(log_path, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+    assert_true(log.have_att);
+    assert_int_equal(log.n, 3600);
+    assert_int_equal(log.att_rows, 2400);
+    for (size_t k = 0; k < log.n; ++k) {
+        const double t = log.rows[k].t_s;
+        const int outage = t >= 1200.0 && t < 2400.0;
+        assert_int_equal(row_has_attitude(&log.rows[k]), !outage);
+    }
+    hs_log_free(&log);
+}
+
+/* A magnitude log's summary.json names none of the attitude columns (its
+ * bytes are those of a replay without issue 15). */
+static void test_magnitude_summary(void **state)
+{
+    (void)state;
+    const char *short_log[] = {"duration=600", NULL};
+    const char *log_path = generate("tumble", "tumble_short", short_log);
+    const char *dir = rt_path(g_dir, "tumble_out");
+    const char *argv[] = {"replay", log_path, "--out", dir, "--no-plots", "--quiet", NULL};
+    assert_int_equal(rt_run_replay_io(NULL, NULL, argv), HS_EXIT_OK);
+    char *json = rt_read_file(rt_path(dir, "summary.json"));
+    assert_non_null(json);
+    assert_null(strstr(json, "\"qw\""));
+    assert_null(strstr(json, "att_sigma"));
+    assert_null(strstr(json, "misalignment"));
+    free(json);
+}
+
+int main(void)
+{
+    g_dir = rt_tmpdir();
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_option),  cmocka_unit_test(test_reader_columns),    cmocka_unit_test(test_column_errors),
+        cmocka_unit_test(test_presets), cmocka_unit_test(test_magnitude_summary),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
