@@ -262,12 +262,151 @@ static void test_statuses(void **state)
     assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_TORQUER);
 }
 
+/* The limits of each configuration field on both sides, every input
+ * refusal of magcal_vbatch_add (the sums unchanged, counted in rejected),
+ * the duty not read without with_k, the weight sum below the regressors
+ * (large attitude sigmas) and each refusal of magcal_vbatch_solve with
+ * the case that decides it: a calibration matrix far from a rotation
+ * (gain 3 or 1/3: NONPHYSICAL), a singular one (one axis reading no
+ * field), a duty channel that the field explains (TORQUER) and readings
+ * that lie in a plane (ROTATION), both when the factorisation still
+ * succeeds and, without K, when it fails. */
+#define FAR_GAIN_HIGH 3.0
+#define FAR_GAIN_LOW 0.3
+#define COLLINEAR_NOISE 1e-3 /* duty or reading off the line, relative */
+#define BIG_ATT_SIGMA_RAD 1.0
+static void fill(magcal_vbatch_t *vb, int with_k, int n, int kind)
+{
+    magcal_vbatch_config_t cfg;
+    assert_int_equal(magcal_vbatch_config_default(&cfg), MAGCAL_OK);
+    cfg.with_k = (uint8_t)with_k;
+    cfg.sensor_range_nT = R(1e6); /* the gain-3 readings */
+    assert_int_equal(magcal_vbatch_init(vb, &cfg), MAGCAL_OK);
+    uint32_t seed = 99u;
+    for (int k = 0; k < n; ++k) {
+        magcal_real_t b[3], u[3], q[4], h[3];
+        make_sample(&TRUTH, &seed, with_k, b, u, q, h);
+        magcal_real_t att = R(0);
+        switch (kind) {
+        case 1: /* gain 3 */
+            for (int i = 0; i < 3; ++i) {
+                b[i] = (magcal_real_t)((double)b[i] * FAR_GAIN_HIGH);
+            }
+            break;
+        case 2: /* gain 0.3 */
+            for (int i = 0; i < 3; ++i) {
+                b[i] = (magcal_real_t)((double)b[i] * FAR_GAIN_LOW);
+            }
+            break;
+        case 3: /* the z axis reads anything but the field, which lies in x-y */
+            q[0] = R(1);
+            q[1] = q[2] = q[3] = R(0);
+            h[2] = R(0);
+            b[0] = h[0];
+            b[1] = h[1];
+            b[2] = (magcal_real_t)(30000.0 * uni(&seed));
+            break;
+        case 4: /* duty x follows the reading x */
+            u[0] = (magcal_real_t)(0.5 * (double)b[0] / 50000.0 + COLLINEAR_NOISE * uni(&seed));
+            break;
+        case 5: /* readings in a plane: z = x / 2 */
+            b[2] = (magcal_real_t)(0.5 * (double)b[0] + COLLINEAR_NOISE * 50000.0 * uni(&seed));
+            break;
+        case 6: /* large attitude errors: every weight tiny */
+            att = R(BIG_ATT_SIGMA_RAD);
+            break;
+        default:
+            break;
+        }
+        assert_int_equal(magcal_vbatch_add(vb, b, with_k ? u : NULL, q, att, h), MAGCAL_OK);
+    }
+}
+
+static void test_statuses_limits(void **state)
+{
+    (void)state;
+    magcal_vbatch_config_t cfg;
+    magcal_vbatch_t vb;
+    magcal_vbatch_result_t r;
+    const struct {
+        magcal_real_t *field;
+        double value;
+        magcal_status_t expect;
+    } bad[] = {
+        {&cfg.field_norm_nT, NAN, MAGCAL_ERR_CFG_FIELD_NORM},
+        {&cfg.field_norm_nT, 200001.0, MAGCAL_ERR_CFG_FIELD_NORM},
+        {&cfg.sensor_noise_nT, INFINITY, MAGCAL_ERR_CFG_SENSOR_NOISE},
+        {&cfg.sensor_noise_nT, 10001.0, MAGCAL_ERR_CFG_SENSOR_NOISE},
+        {&cfg.sensor_range_nT, 0.0, MAGCAL_ERR_CFG_SENSOR_RANGE},
+    };
+    for (size_t k = 0; k < sizeof(bad) / sizeof(bad[0]); ++k) {
+        assert_int_equal(magcal_vbatch_config_default(&cfg), MAGCAL_OK);
+        *bad[k].field = (magcal_real_t)bad[k].value;
+        assert_int_equal(magcal_vbatch_init(&vb, &cfg), bad[k].expect);
+        assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_ERR_NOT_INIT);
+    }
+    assert_int_equal(magcal_vbatch_solve(NULL, &r), MAGCAL_ERR_NULL);
+
+    assert_int_equal(magcal_vbatch_config_default(&cfg), MAGCAL_OK);
+    assert_int_equal(magcal_vbatch_init(&vb, &cfg), MAGCAL_OK);
+    const magcal_real_t b[3] = {R(20000), R(-10000), R(30000)};
+    const magcal_real_t u[3] = {R(0.5), R(-0.5), R(0.1)};
+    const magcal_real_t q[4] = {R(1), R(0), R(0), R(0)};
+    const magcal_real_t h[3] = {R(20000), R(-10000), R(30000)};
+    const magcal_real_t u_low[3] = {R(-1.5), R(0), R(0)};
+    const magcal_real_t q_nan[4] = {R(1), (magcal_real_t)NAN, R(0), R(0)};
+    const magcal_real_t h_inf[3] = {R(0), (magcal_real_t)INFINITY, R(0)};
+    assert_int_equal(magcal_vbatch_add(&vb, b, u_low, q, R(0), h), MAGCAL_REJ_DUTY_RANGE);
+    assert_int_equal(magcal_vbatch_add(&vb, b, u, q_nan, R(0), h), MAGCAL_ERR_ARG);
+    assert_int_equal(magcal_vbatch_add(&vb, b, u, q, R(0), h_inf), MAGCAL_ERR_ARG);
+    assert_int_equal(magcal_vbatch_add(&vb, b, u, q, (magcal_real_t)NAN, h), MAGCAL_ERR_ARG);
+    assert_int_equal(vb.rejected, 4u);
+    assert_int_equal(vb.used, 0u);
+    assert_true(vb.wsum == R(0));
+
+    /* without K the duty is not read: a NaN duty gives the sums of none */
+    cfg.with_k = 0u;
+    magcal_vbatch_t vb2;
+    assert_int_equal(magcal_vbatch_init(&vb, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_vbatch_init(&vb2, &cfg), MAGCAL_OK);
+    const magcal_real_t u_nan[3] = {(magcal_real_t)NAN, R(0), R(0)};
+    assert_int_equal(magcal_vbatch_add(&vb, b, u_nan, q, R(0), h), MAGCAL_OK);
+    assert_int_equal(magcal_vbatch_add(&vb2, b, NULL, q, R(0), h), MAGCAL_OK);
+    assert_memory_equal(vb.mean, vb2.mean, sizeof(vb.mean));
+    assert_memory_equal(vb.com, vb2.com, sizeof(vb.com));
+
+    /* enough samples, too little weight */
+    fill(&vb, 1, 200, 6);
+    assert_true(vb.used == 200u);
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_TOO_FEW);
+    /* far from a rotation, either way, and singular */
+    for (int kind = 1; kind <= 3; ++kind) {
+        fill(&vb, kind == 3 ? 0 : 1, N_SAMPLES, kind);
+        assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_NONPHYSICAL);
+        assert_true(r.used == 0u);
+    }
+    /* a duty explained by the field; readings in a plane (with and without K) */
+    fill(&vb, 1, N_SAMPLES, 4);
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_TORQUER);
+    fill(&vb, 1, N_SAMPLES, 5);
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
+    fill(&vb, 0, N_SAMPLES, 5);
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
+    /* one reading repeated, without K: the factorisation fails */
+    assert_int_equal(magcal_vbatch_init(&vb, &cfg), MAGCAL_OK);
+    for (int k = 0; k < 100; ++k) {
+        assert_int_equal(magcal_vbatch_add(&vb, b, NULL, q, R(0), h), MAGCAL_OK);
+    }
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_exact_with_k),
         cmocka_unit_test(test_exact_without_k),
         cmocka_unit_test(test_statuses),
+        cmocka_unit_test(test_statuses_limits),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -174,7 +174,8 @@ static void test_not_initialised(void **state)
 }
 
 /* MAGCAL_ERR_ARG for each invalid option (min_info_ratio outside (0, 1)
- * or not finite, min_samples 0, n_collect 0); the object stays
+ * or not finite, min_samples 0, n_collect 0, min_temp_sd_C or min_aux_sd
+ * negative or not finite); the object stays
  * uninitialised. */
 static void test_invalid_options(void **state)
 {
@@ -198,6 +199,20 @@ static void test_invalid_options(void **state)
     o.n_collect = 0u;
     assert_int_equal(magcal_batch_init(&batch, &cfg, &o), MAGCAL_ERR_ARG);
     assert_int_equal(magcal_batch_reset(&batch), MAGCAL_ERR_NOT_INIT);
+    /* the input-spread floors of the terms: finite and not negative */
+    const double bad_sd[] = {-1.0, NAN, INFINITY};
+    for (size_t k = 0; k < sizeof(bad_sd) / sizeof(bad_sd[0]); ++k) {
+        for (int which = 0; which < 2; ++which) {
+            assert_int_equal(magcal_batch_options_default(&o), MAGCAL_OK);
+            if (which == 0) {
+                o.min_temp_sd_C = (magcal_real_t)bad_sd[k];
+            } else {
+                o.min_aux_sd = (magcal_real_t)bad_sd[k];
+            }
+            assert_int_equal(magcal_batch_init(&batch, &cfg, &o), MAGCAL_ERR_ARG);
+            assert_int_equal(magcal_batch_reset(&batch), MAGCAL_ERR_NOT_INIT);
+        }
+    }
     /* The defaults given explicitly are accepted. */
     assert_int_equal(magcal_batch_options_default(&o), MAGCAL_OK);
     assert_int_equal(magcal_batch_init(&batch, &cfg, &o), MAGCAL_OK);

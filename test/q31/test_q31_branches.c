@@ -499,6 +499,144 @@ static void test_restore_implausible_state(void **state)
     assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
 }
 
+/* A step of the bias seen in the raw readings (the reading test of
+ * magcal_q31_step, constant duties: torquers off): the reading where the
+ * step happens is out of family and rejected (MAGCAL_REJ_SPIKE); the next
+ * one has the same deviation again, so it is a step of the bias:
+ * MAGCAL_FLAG_BIAS_JUMP on that sample, counted in get_adapt's jumps with
+ * its time and about its size. The innovation jump test is off
+ * (jump_window 0) so that only the reading test can raise the flag. */
+#define STEP_SEED 43u
+#define STEP_NOISE_NT 10.0
+#define STEP_SIZE_NT 3000.0
+#define STEP_AT_S 200.0
+#define STEP_SAMPLES 260
+#define STEP_SIZE_TOL 0.25 /* relative: the size is estimated from two readings */
+static void test_reading_step_detected(void **state)
+{
+    (void)state;
+    magcal_q31_config_t c;
+    assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_9), MAGCAL_OK);
+    c.jump_window = 0u;
+    for (int i = 0; i < 3; ++i) {
+        c.sensor_noise_nT[i] = (uint32_t)STEP_NOISE_NT;
+    }
+    assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, STEP_SEED, 0);
+    sc.duty_hold_s = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = STEP_NOISE_NT;
+    }
+    sc.step_period_s = STEP_AT_S;
+    sc.step_nT = STEP_SIZE_NT;
+    synth_init(&gen, &sc);
+    int64_t t_step = -1, t_flag = -1, t_spike = -1;
+    unsigned flags = 0u;
+    double size = 0.0;
+    for (int k = 0; k < STEP_SAMPLES; ++k) {
+        synth_sample_t s;
+        magcal_q31_sample_t m;
+        synth_next(&gen, &s);
+        if (t_step < 0 && fabs(s.bias_nT[0] - sc.truth.bias_nT[0]) + fabs(s.bias_nT[1] - sc.truth.bias_nT[1]) +
+                                  fabs(s.bias_nT[2] - sc.truth.bias_nT[2]) >
+                              1.0) {
+            t_step = s.t_us;
+            size = sqrt(gen.step_offset_nT[0] * gen.step_offset_nT[0] + gen.step_offset_nT[1] * gen.step_offset_nT[1] +
+                        gen.step_offset_nT[2] * gen.step_offset_nT[2]);
+        }
+        to_q31(&s, &m);
+        magcal_q31_result_t r;
+        const magcal_status_t st = magcal_q31_step(&filt, &m, &r);
+        if ((r.flags & MAGCAL_FLAG_BIAS_JUMP) != 0u) {
+            flags++;
+            t_flag = (t_flag < 0) ? s.t_us : t_flag;
+        }
+        if (st == MAGCAL_REJ_SPIKE && t_spike < 0) {
+            t_spike = s.t_us;
+        }
+    }
+    assert_true(t_step > 0);
+    /* rejected where it happens, a step on the next reading (1 s later) */
+    assert_int_equal(t_spike, t_step);
+    assert_int_equal(t_flag, t_step + (int64_t)(sc.dt_s * 1e6));
+    assert_int_equal(flags, 1u);
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&filt, &info), MAGCAL_OK);
+    assert_int_equal(info.jumps, 1u);
+    assert_int_equal(info.last_jump_t_us, t_flag);
+    double est = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        est += (info.last_jump_nT_q8[i] / Q8) * (info.last_jump_nT_q8[i] / Q8);
+    }
+    assert_true(fabs(sqrt(est) - size) <= STEP_SIZE_TOL * size);
+
+    /* the same data with the reading test off: no step seen, no spike */
+    c.spike_threshold_q16 = 0u;
+    assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+    synth_init(&gen, &sc);
+    flags = 0u;
+    unsigned spikes = 0u;
+    for (int k = 0; k < STEP_SAMPLES; ++k) {
+        synth_sample_t s;
+        magcal_q31_sample_t m;
+        synth_next(&gen, &s);
+        to_q31(&s, &m);
+        magcal_q31_result_t r;
+        spikes += (magcal_q31_step(&filt, &m, &r) == MAGCAL_REJ_SPIKE);
+        flags += (r.flags & MAGCAL_FLAG_BIAS_JUMP) != 0u;
+    }
+    assert_int_equal(flags, 0u);
+    assert_int_equal(spikes, 0u);
+}
+
+/* The duty-lag evidence (get_adapt lag_evidence_q16) when the duties
+ * change in the third channel only: data made with lag 0, the filter
+ * configured with lag 0, so the other lag (the previous duty) explains
+ * the data worse and the evidence for it goes negative; with the duties
+ * never changing the two lags are the same and the evidence stays 0. */
+#define LAG_SEED 44u
+#define LAG_SAMPLES 600
+#define LAG_KZZ_NT 1500.0
+static int32_t lag_evidence_z_only(double hold_s)
+{
+    magcal_q31_config_t c;
+    assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    c.duty_lag = 0u;
+    assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, LAG_SEED, 1);
+    memset(sc.truth.K_nT, 0, sizeof(sc.truth.K_nT));
+    sc.truth.K_nT[2][2] = LAG_KZZ_NT; /* only the z coil acts, on z */
+    sc.duty_hold_s = hold_s;
+    synth_init(&gen, &sc);
+    for (int k = 0; k < LAG_SAMPLES; ++k) {
+        synth_sample_t s;
+        magcal_q31_sample_t m;
+        synth_next(&gen, &s);
+        s.duty[0] = 0.0; /* the x and y duties never change (no field: K columns 0) */
+        s.duty[1] = 0.0;
+        to_q31(&s, &m);
+        (void)magcal_q31_step(&filt, &m, NULL);
+    }
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&filt, &info), MAGCAL_OK);
+    assert_true(info.fit_samples > 0u);
+    return info.lag_evidence_q16;
+}
+
+static void test_lag_third_channel(void **state)
+{
+    (void)state;
+    const int32_t moving = lag_evidence_z_only(1.0); /* a new z duty every second */
+    const int32_t still = lag_evidence_z_only(0.0);  /* torquers off: duties 0 throughout */
+    print_message("lag evidence, z duty changing %d, duties constant %d (Q16)\n", (int)moving, (int)still);
+    assert_true(moving < 0);
+    assert_int_equal(still, 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -509,6 +647,8 @@ int main(void)
         cmocka_unit_test(test_zero_field_and_relative_reference),
         cmocka_unit_test(test_misfit_noise_off),
         cmocka_unit_test(test_restore_implausible_state),
+        cmocka_unit_test(test_reading_step_detected),
+        cmocka_unit_test(test_lag_third_channel),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

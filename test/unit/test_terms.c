@@ -203,6 +203,11 @@ static void test_config(void **state)
         {"max_temp_D NaN", &c.aux.max_temp_D_C, (magcal_real_t)NAN},
         {"max_aux_G -5", &c.aux.max_aux_G_nT, (magcal_real_t)-5.0},
         {"init_aux_G beyond max", &c.aux.init_aux_G_nT[1][0], (magcal_real_t)1e6},
+        {"temp_scale_C above 1000", &c.aux.temp_scale_C, (magcal_real_t)1001.0},
+        {"aux_max above 1e9", &c.aux.aux_max[1], (magcal_real_t)2e9},
+        {"init_temp_D NaN", &c.aux.init_temp_D_C[1], (magcal_real_t)NAN},
+        {"init_aux_G channel 1 NaN", &c.aux.init_aux_G_nT[0][2], (magcal_real_t)NAN},
+        {"init_aux_G channel 2 inf", &c.aux.init_aux_G_nT[1][0], (magcal_real_t)INFINITY},
     };
     for (size_t i = 0; i < sizeof(bad) / sizeof(bad[0]); ++i) {
         c = good;
@@ -303,6 +308,52 @@ static void test_estimate_and_apply(void **state)
         assert_true(fabs(R2D(y[i]) - want) <= APPLY_TOL_NT * 10.0);
     }
     assert_int_equal(magcal_apply_aux(&g_f, b, u, (magcal_real_t)NAN, a, y), MAGCAL_ERR_ARG);
+    /* each enabled channel's input must be finite; nothing written otherwise */
+    const magcal_real_t a_nan1[2] = {(magcal_real_t)NAN, (magcal_real_t)0.0};
+    const magcal_real_t a_inf2[2] = {(magcal_real_t)0.0, (magcal_real_t)INFINITY};
+    magcal_real_t untouched[3] = {(magcal_real_t)7.0, (magcal_real_t)7.0, (magcal_real_t)7.0};
+    assert_int_equal(magcal_apply_aux(&g_f, b, u, (magcal_real_t)T, a_nan1, untouched), MAGCAL_ERR_ARG);
+    assert_int_equal(magcal_apply_aux(&g_f, b, u, (magcal_real_t)T, a_inf2, untouched), MAGCAL_ERR_ARG);
+    assert_int_equal(magcal_apply_aux(NULL, b, u, (magcal_real_t)T, a, untouched), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_apply_aux(&g_f, NULL, u, (magcal_real_t)T, a, untouched), MAGCAL_ERR_NULL);
+    assert_int_equal(magcal_apply_aux(&g_f, b, u, (magcal_real_t)T, a, NULL), MAGCAL_ERR_NULL);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(untouched[i] == (magcal_real_t)7.0);
+    }
+    /* an upset configuration is refused first (the integrity check) */
+    g_g = g_f;
+    g_g.cfg.aux.temp_ref_C += (magcal_real_t)1.0;
+    assert_int_equal(magcal_apply_aux(&g_g, b, u, (magcal_real_t)T, a, untouched), MAGCAL_ERR_CORRUPT_CONFIG);
+    assert_true(untouched[0] == (magcal_real_t)7.0);
+}
+
+/* A filter with the first auxiliary channel only: apply_aux reads neither
+ * the temperature nor the second channel (NaN accepted there) and gives
+ * magcal_apply's field minus G1 a1; a NaN in the first channel is refused. */
+static void test_apply_aux_one_channel(void **state)
+{
+    (void)state;
+    if (!have_terms(3)) {
+        skip();
+    }
+    synth_t gen;
+    start(&g_f, MAGCAL_TERM_AUX1, &gen);
+    run(&g_f, &gen, 300);
+    magcal_estimate_t e;
+    assert_int_equal(magcal_get_estimate(&g_f, &e), MAGCAL_OK);
+    assert_int_equal(e.terms, MAGCAL_TERM_AUX1);
+    const magcal_real_t b[3] = {(magcal_real_t)21000.0, (magcal_real_t)-14000.0, (magcal_real_t)30500.0};
+    const magcal_real_t u[3] = {(magcal_real_t)0.3, (magcal_real_t)-0.8, (magcal_real_t)0.1};
+    const magcal_real_t a[2] = {(magcal_real_t)2.5, (magcal_real_t)NAN};
+    magcal_real_t y[3], y0[3];
+    assert_int_equal(magcal_apply_aux(&g_f, b, u, (magcal_real_t)NAN, a, y), MAGCAL_OK);
+    assert_int_equal(magcal_apply(&g_f, b, u, y0), MAGCAL_OK);
+    for (int i = 0; i < 3; ++i) {
+        const double want = R2D(y0[i]) - R2D(e.aux_G_nT[0][i]) * R2D(a[0]);
+        assert_true(fabs(R2D(y[i]) - want) <= APPLY_TOL_NT * 10.0);
+    }
+    const magcal_real_t a_bad[2] = {(magcal_real_t)NAN, (magcal_real_t)0.0};
+    assert_int_equal(magcal_apply_aux(&g_f, b, u, (magcal_real_t)20.0, a_bad, y), MAGCAL_ERR_ARG);
 }
 
 /* load, get_covariance and load_covariance in physical units with the
@@ -469,6 +520,7 @@ int main(void)
         cmocka_unit_test(test_config),
         cmocka_unit_test(test_no_nan),
         cmocka_unit_test(test_estimate_and_apply),
+        cmocka_unit_test(test_apply_aux_one_channel),
         cmocka_unit_test(test_load),
         cmocka_unit_test(test_persistence),
         cmocka_unit_test(test_upsets),
