@@ -425,6 +425,77 @@ static void test_warm_start_outlier_option(void **state)
     assert_int_equal(added[1], 0u);
 }
 
+/* The terms in the batch: c_D alone on model 9 (no input column, only
+ * the c_D block: solved, kept), a temperature that never changes
+ * (screened as idle: c_b held at its prior, reported in terms_idle and
+ * terms_dropped) next to an auxiliary channel that moves (kept), and a
+ * load into a filter of the same model configured with other terms
+ * (MAGCAL_ERR_ARG, the filter unchanged). Synthetic data, the true terms 0. */
+#define TERMS_SAMPLES 1500
+#define TERMS_TEMP_SPAN_C 30.0
+#define TERMS_CONST_C 21.5
+static void terms_run(magcal_model_t model, unsigned terms, int temp_moves)
+{
+    magcal_config_t cfg;
+    assert_int_equal(magcal_config_default(&cfg, model), MAGCAL_OK);
+    cfg.aux.terms = (uint8_t)terms;
+    assert_int_equal(magcal_batch_init(&batch, &cfg, NULL), MAGCAL_OK);
+    synth_t gen;
+    start_synth(&gen);
+    for (int k = 0; k < TERMS_SAMPLES; ++k) {
+        magcal_sample_t m;
+        next_sample(&gen, &m);
+        /* a slow triangle of temperature; the channel a sine */
+        const double ph = (double)(k % 600) / 600.0;
+        m.temp_C = (magcal_real_t)(temp_moves ? 5.0 + TERMS_TEMP_SPAN_C * (ph < 0.5 ? 2.0 * ph : 2.0 - 2.0 * ph)
+                                              : TERMS_CONST_C);
+        m.aux[0] = (magcal_real_t)sin(0.05 * (double)k);
+        m.aux[1] = (magcal_real_t)cos(0.031 * (double)k);
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+}
+
+static void test_terms_paths(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_18 + 6) {
+        skip();
+    }
+    magcal_calibration_t cal;
+    magcal_batch_info_t info;
+    terms_run(MAGCAL_MODEL_9, MAGCAL_TERM_TEMP_SCALE, 1);
+    assert_int_equal(magcal_batch_solve(&batch, &cal, NULL, 0u), MAGCAL_OK);
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.terms_dropped, 0u);
+    assert_true(info.temp_sd_C > (magcal_real_t)1.0);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(isfinite((double)cal.temp_D_C[i]));
+    }
+
+    const unsigned both = MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_AUX1;
+    terms_run(MAGCAL_MODEL_12, both, 0);
+    assert_int_equal(magcal_batch_solve(&batch, &cal, NULL, 0u), MAGCAL_OK);
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.terms_idle, MAGCAL_TERM_TEMP_BIAS);
+    assert_int_equal(info.terms_dropped, MAGCAL_TERM_TEMP_BIAS);
+    assert_true(info.temp_sd_C == (magcal_real_t)0.0);
+    assert_true(info.aux_sd[0] > (magcal_real_t)0.5);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(cal.temp_bias_nT_C[i] == (magcal_real_t)0.0); /* held at its prior, the default 0 */
+    }
+
+    /* the same model with other terms: not this batch's state */
+    magcal_config_t fc;
+    assert_int_equal(magcal_config_default(&fc, MAGCAL_MODEL_12), MAGCAL_OK);
+    fc.aux.terms = (uint8_t)MAGCAL_TERM_TEMP_BIAS;
+    assert_int_equal(magcal_init(&filt, &fc), MAGCAL_OK);
+    magcal_estimate_t e0, e1;
+    assert_int_equal(magcal_get_estimate(&filt, &e0), MAGCAL_OK);
+    assert_int_equal(magcal_batch_load(&batch, &filt), MAGCAL_ERR_ARG);
+    assert_int_equal(magcal_get_estimate(&filt, &e1), MAGCAL_OK);
+    assert_memory_equal(&e0, &e1, sizeof(e0));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -437,6 +508,7 @@ int main(void)
         cmocka_unit_test(test_warm_start_skips_repeats),
         cmocka_unit_test(test_weight_underflow),
         cmocka_unit_test(test_warm_start_outlier_option),
+        cmocka_unit_test(test_terms_paths),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

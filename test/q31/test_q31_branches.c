@@ -637,6 +637,226 @@ static void test_lag_third_channel(void **state)
     assert_int_equal(still, 0);
 }
 
+/* A reading that is out of family once is a spike, not a step, when the
+ * next reading cannot be judged (its duty changed: no K known) or when it
+ * deviates from the extrapolation but not by the same amount (here a
+ * deviation differing from the first by more than half its size): no
+ * jump, the reading after it used as usual. The deviation repeated
+ * exactly is a step (the control). Samples 0.5 s apart (the process noise
+ * of a step shorter than a second). */
+#define NS_DT_S 0.5
+#define NS_AT 300
+#define NS_SAMPLES 320
+#define NS_FIRST_NT 600 /* above the threshold (about 390 nT at 10 nT noise) */
+#define NS_SECOND_NT 320 /* the second's extra deviation, on another axis */
+static uint32_t not_a_step(int variant, magcal_status_t *first, uint32_t *flagged)
+{
+    magcal_q31_config_t c;
+    assert_int_equal(magcal_q31_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    c.jump_window = 0u;
+    for (int i = 0; i < 3; ++i) {
+        c.sensor_noise_nT[i] = (uint32_t)STEP_NOISE_NT;
+    }
+    assert_int_equal(magcal_q31_init(&filt, &c), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, STEP_SEED, 0);
+    sc.duty_hold_s = 0.0;
+    sc.dt_s = NS_DT_S;
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = STEP_NOISE_NT;
+    }
+    synth_init(&gen, &sc);
+    *flagged = 0u;
+    for (int k = 0; k < NS_SAMPLES; ++k) {
+        synth_sample_t s;
+        magcal_q31_sample_t m;
+        synth_next(&gen, &s);
+        to_q31(&s, &m);
+        if (k == NS_AT || (k == NS_AT + 1 && variant != 1)) {
+            m.b_counts[0] += NS_FIRST_NT; /* 1 nT per count */
+        }
+        if (k == NS_AT + 1 && variant == 1) {
+            m.duty_q15[0] = MAGCAL_Q31_DUTY_ONE / 2;
+        }
+        if (k == NS_AT + 1 && variant == 2) {
+            m.b_counts[1] += NS_SECOND_NT;
+        }
+        magcal_q31_result_t r;
+        const magcal_status_t st = magcal_q31_step(&filt, &m, &r);
+        if (k == NS_AT) {
+            *first = st;
+        }
+        *flagged += (r.flags & MAGCAL_FLAG_BIAS_JUMP) != 0u;
+    }
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&filt, &info), MAGCAL_OK);
+    return info.jumps;
+}
+
+static void test_reading_not_a_step(void **state)
+{
+    (void)state;
+    magcal_status_t first = MAGCAL_OK;
+    uint32_t flagged = 0u;
+    assert_int_equal(not_a_step(0, &first, &flagged), 1u); /* the same deviation twice: a step */
+    assert_int_equal(first, MAGCAL_REJ_SPIKE);
+    assert_int_equal(flagged, 1u);
+    for (int v = 1; v <= 2; ++v) {
+        assert_int_equal(not_a_step(v, &first, &flagged), 0u);
+        assert_int_equal(first, MAGCAL_REJ_SPIKE);
+        assert_int_equal(flagged, 0u);
+    }
+}
+
+/* The adaptation block of a saved buffer (noise scale, its last value,
+ * count, lag, drift factor), forged under a valid CRC: a value no filter
+ * writes is MAGCAL_ERR_PERSIST_VALUE with the filter unchanged; a lag
+ * other than the configured one too (a MAGCAL_Q31_LAG_AUTO filter's
+ * buffer holds the lag it chose). Restored into a filter that does not learn the noise or the
+ * drift (windows 0), the scales stay 1; into one with narrower noise
+ * limits, the scale is held within them. A lag-1 filter's own buffer
+ * restores. */
+#define ADAPT_WORDS 7
+#define LEARN_STEPS 1500
+#define OVERSTATED_NOISE_NT 5000u
+static uint32_t adapt_at; /* offset of the block in buf */
+
+static uint32_t save_and_find_adapt(void)
+{
+    const uint32_t size = magcal_q31_save_size(&filt);
+    assert_true(size > PERSIST_HEADER && size <= BUF_MAX);
+    assert_int_equal(magcal_q31_save(&filt, buf, BUF_MAX, NULL), MAGCAL_OK);
+    const uint32_t w[ADAPT_WORDS] = {1u,
+                                     (uint32_t)filt.ad.noise_scale_q24,
+                                     (uint32_t)filt.ad.noise_scale_p_q24,
+                                     filt.ad.noise_n,
+                                     filt.ad.lag,
+                                     (uint32_t)((uint64_t)filt.ad.bias_q_scale_q24 & 0xFFFFFFFFu),
+                                     (uint32_t)((uint64_t)filt.ad.bias_q_scale_q24 >> 32)};
+    uint8_t pat[4 * ADAPT_WORDS];
+    for (int i = 0; i < ADAPT_WORDS; ++i) {
+        for (int b = 0; b < 4; ++b) {
+            pat[4 * i + b] = (uint8_t)(w[i] >> (8 * b));
+        }
+    }
+    adapt_at = PERSIST_HEADER;
+    while (adapt_at + sizeof(pat) <= size && memcmp(buf + adapt_at, pat, sizeof(pat)) != 0) {
+        adapt_at++;
+    }
+    assert_true(adapt_at + sizeof(pat) <= size);
+    return size;
+}
+
+static void forge_word(uint32_t size, int i, uint32_t v)
+{
+    for (int b = 0; b < 4; ++b) {
+        buf[adapt_at + 4u * (uint32_t)i + (uint32_t)b] = (uint8_t)(v >> (8 * b));
+    }
+    const uint32_t crc = crc32_ref(buf, size - 4u);
+    memcpy(buf + size - 4u, &crc, sizeof(crc));
+}
+
+static void learn(magcal_q31_config_t *c, uint8_t lag, uint32_t noise_nT)
+{
+    assert_int_equal(magcal_q31_config_default(c, MAGCAL_MODEL_12), MAGCAL_OK);
+    c->duty_lag = lag;
+    for (int i = 0; i < 3; ++i) {
+        c->sensor_noise_nT[i] = noise_nT; /* the data have 100 nT */
+    }
+    c->gate_nis_q16 = WIDE_GATE_Q16;
+    assert_int_equal(magcal_q31_init(&filt, c), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, SEED_BRANCHES, 1);
+    sc.lag = (lag == 1u) ? 1 : 0;
+    synth_init(&gen, &sc);
+    for (int k = 0; k < LEARN_STEPS; ++k) {
+        synth_sample_t s;
+        magcal_q31_sample_t m;
+        synth_next(&gen, &s);
+        to_q31(&s, &m);
+        (void)magcal_q31_step(&filt, &m, NULL);
+    }
+}
+
+static void test_restore_adapt_block(void **state)
+{
+    (void)state;
+    magcal_q31_config_t c;
+    learn(&c, 0u, NOISY_CFG_NT); /* f learnt near 5 */
+    magcal_q31_adapt_info_t learnt;
+    assert_int_equal(magcal_q31_get_adapt(&filt, &learnt), MAGCAL_OK);
+    assert_true(learnt.noise_scale_q16 > 2u * (uint32_t)Q16);
+    const struct {
+        int word;
+        uint32_t value;
+    } bad[] = {
+        {1, 0xFFFFFFFFu}, /* noise scale beyond any limit */
+        {2, 0u},          /* its last value 0 */
+        {2, 0xFFFFFFFFu}, /* or beyond any limit */
+        {4, 1u},          /* lag 1 into a lag-0 filter */
+        {5, 0u},          /* drift factor 0 (below 1) */
+        {6, 0xFFFFFFFFu}, /* drift factor beyond drift_rw_max^2 */
+    };
+    for (size_t k = 0; k < sizeof(bad) / sizeof(bad[0]); ++k) {
+        const uint32_t size = save_and_find_adapt();
+        if (bad[k].word == 5) {
+            forge_word(size, 6, 0u);
+        }
+        forge_word(size, bad[k].word, bad[k].value);
+        memcpy(&copy, &filt, sizeof(copy));
+        assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_ERR_PERSIST_VALUE);
+        assert_same_estimate(&copy, &filt);
+    }
+
+    /* into filters that do not learn: the scales stay 1 */
+    uint32_t size = save_and_find_adapt();
+    magcal_q31_config_t c2 = c;
+    c2.noise_window = 0u;
+    c2.drift_window = 0u;
+    assert_int_equal(magcal_q31_init(&copy, &c2), MAGCAL_OK);
+    assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
+    magcal_q31_adapt_info_t info;
+    assert_int_equal(magcal_q31_get_adapt(&copy, &info), MAGCAL_OK);
+    assert_int_equal(info.noise_scale_q16, (uint32_t)Q16);
+    /* narrower noise-scale limits: held within them, either side (below:
+     * a scale learnt at its lower limit 0.5 from a noise set far too
+     * high, restored into a filter whose lower limit is 1) */
+    for (int side = 0; side < 2; ++side) {
+        if (side == 1) {
+            learn(&c, 0u, OVERSTATED_NOISE_NT);
+            size = save_and_find_adapt();
+        }
+        c2 = c;
+        if (side == 0) {
+            c2.noise_scale_max_q16 = 2u * (uint32_t)Q16;
+        } else {
+            c2.noise_scale_min_q16 = (uint32_t)Q16;
+        }
+        assert_int_equal(magcal_q31_init(&copy, &c2), MAGCAL_OK);
+        assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
+        assert_int_equal(magcal_q31_get_adapt(&copy, &info), MAGCAL_OK);
+        assert_int_equal(info.noise_scale_q16, side == 0 ? c2.noise_scale_max_q16 : c2.noise_scale_min_q16);
+    }
+    /* a MAGCAL_Q31_LAG_AUTO filter's own buffer: the lag it chose */
+    learn(&c, MAGCAL_Q31_LAG_AUTO, NOISY_CFG_NT);
+    assert_int_equal(magcal_q31_get_adapt(&filt, &learnt), MAGCAL_OK);
+    size = save_and_find_adapt();
+    assert_int_equal(magcal_q31_init(&copy, &c), MAGCAL_OK);
+    assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
+    assert_int_equal(magcal_q31_get_adapt(&copy, &info), MAGCAL_OK);
+    assert_int_equal(info.lag, learnt.lag);
+    /* a lag-1 filter's own buffer */
+    learn(&c, 1u, NOISY_CFG_NT);
+    size = save_and_find_adapt();
+    assert_int_equal(magcal_q31_init(&copy, &c), MAGCAL_OK);
+    assert_int_equal(magcal_q31_restore(&copy, buf, size), MAGCAL_OK);
+    assert_same_estimate(&copy, &filt);
+    assert_int_equal(magcal_q31_get_adapt(&copy, &info), MAGCAL_OK);
+    assert_int_equal(info.lag, 1u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -649,6 +869,8 @@ int main(void)
         cmocka_unit_test(test_restore_implausible_state),
         cmocka_unit_test(test_reading_step_detected),
         cmocka_unit_test(test_lag_third_channel),
+        cmocka_unit_test(test_reading_not_a_step),
+        cmocka_unit_test(test_restore_adapt_block),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

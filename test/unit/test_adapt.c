@@ -336,6 +336,83 @@ static void test_cold_start_spike_rejected(void **state)
     assert_int_equal(rejected, 2);
 }
 
+/* The reading test's step: the reading that moves is rejected (a spike),
+ * the next with the same deviation is held back (a step pending) and the
+ * third, continuing the two in family, confirms it (a jump counted,
+ * MAGCAL_FLAG_BIAS_JUMP). If the third is out of family too (a spike on
+ * top of the step) or cannot be judged (its duty changed, no K known),
+ * nothing is confirmed: two spikes in a row, or nothing known. Constant
+ * duties, no torquer field; the innovation jump test off (jump_window 0)
+ * so that only the reading test counts jumps. */
+#define PENDING_STEP_NT 3000.0
+#define PENDING_STEP_AT_S 200.0
+#define PENDING_SPIKE_NT 8000.0
+#define PENDING_SAMPLES 240
+#define PENDING_NOISE_NT 10.0
+static uint32_t pending_jumps(int third, uint32_t *flagged)
+{
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 19u, 0);
+    sc.duty_hold_s = 0.0;
+    sc.step_period_s = PENDING_STEP_AT_S;
+    sc.step_nT = PENDING_STEP_NT;
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = PENDING_NOISE_NT;
+    }
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_12);
+    cfg.jump_window = 0u;
+    for (int i = 0; i < 3; ++i) {
+        cfg.sensor_noise_nT[i] = (magcal_real_t)PENDING_NOISE_NT;
+    }
+    static magcal_filter_t f;
+    assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
+    int k0 = -1;
+    *flagged = 0u;
+    for (int k = 0; k < PENDING_SAMPLES; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        if (k0 < 0 && fabs(s.bias_nT[0] - sc.truth.bias_nT[0]) > 1.0) {
+            k0 = k;
+        }
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+        }
+        if (k0 >= 0 && k == k0 + 2) {
+            if (third == 1) {
+                m.b_nT[1] += (magcal_real_t)PENDING_SPIKE_NT;
+            } else if (third == 2) {
+                m.duty[0] = (magcal_real_t)0.5;
+            }
+        }
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step(&f, &m, &r);
+        if (k0 >= 0 && (k == k0 || k == k0 + 1)) {
+            assert_int_equal(st, MAGCAL_REJ_SPIKE); /* the move, then the step pending */
+        }
+        *flagged += (r.flags & MAGCAL_FLAG_BIAS_JUMP) != 0u;
+    }
+    assert_true(k0 > 0);
+    magcal_adapt_info_t info;
+    assert_int_equal(magcal_get_adapt(&f, &info), MAGCAL_OK);
+    return info.jumps;
+}
+
+static void test_step_pending_confirmed_or_dropped(void **state)
+{
+    (void)state;
+    uint32_t flagged = 0u;
+    assert_int_equal(pending_jumps(0, &flagged), 1u);
+    assert_int_equal(flagged, 1u);
+    assert_int_equal(pending_jumps(1, &flagged), 0u); /* a spike on the third reading */
+    assert_int_equal(flagged, 0u);
+    assert_int_equal(pending_jumps(2, &flagged), 0u); /* the duty changed on the third */
+    assert_int_equal(flagged, 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -343,6 +420,7 @@ int main(void)
         cmocka_unit_test(test_spikes_rejected),          cmocka_unit_test(test_noise_scale_learnt),
         cmocka_unit_test(test_wrong_lag_reported_and_found), cmocka_unit_test(test_drift_followed),
         cmocka_unit_test(test_large_jump_moves_the_bias),   cmocka_unit_test(test_cold_start_spike_rejected),
+        cmocka_unit_test(test_step_pending_confirmed_or_dropped),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -243,6 +243,69 @@ static void test_zero_corrected_field(void **state)
     assert_int_equal(cnt.used, 0u);
 }
 
+/* Upsets of the state layout (k.lay, which the step indexes with): with
+ * the integrity check on and the derived constants resealed (two
+ * coordinated upsets, or one before the seal), the layout is checked
+ * against the one the configuration makes (a first index moved, the
+ * padding byte set, the count and k.n moved together): the accessors
+ * refuse with MAGCAL_ERR_CORRUPT_STATE and magcal_check recovers the
+ * estimate; with the check off the layout itself must still be one the
+ * library makes (a model that is none, a term bit that is none, a first
+ * index moved): refused, the estimate not read. */
+static void layout_filter(uint8_t integrity)
+{
+    magcal_config_t c;
+    assert_int_equal(magcal_config_default(&c, MAGCAL_MODEL_12), MAGCAL_OK);
+    c.aux.terms = (uint8_t)(MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_AUX1);
+    c.integrity_check = integrity;
+    assert_int_equal(magcal_init(&filt, &c), MAGCAL_OK);
+}
+
+static void test_layout_upsets(void **state)
+{
+    (void)state;
+    static magcal_filter_t copy;
+    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_12 + 6) {
+        skip();
+    }
+    magcal_estimate_t e0, e;
+    layout_filter(1u);
+    assert_int_equal(magcal_get_estimate(&filt, &e0), MAGCAL_OK);
+    for (int k = 0; k < 3; ++k) {
+        memcpy(&copy, &filt, sizeof(copy));
+        switch (k) {
+        case 0: copy.k.lay.first[2]++; break;
+        case 1: copy.k.lay.reserved = 1u; break;
+        default:
+            copy.k.lay.n++;
+            copy.k.n++;
+            break;
+        }
+        magcal_seal_derived(&copy);
+        assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_ERR_CORRUPT_STATE);
+        uint8_t rec = 0u;
+        assert_int_equal(magcal_check(&copy, &rec), MAGCAL_OK);
+        assert_int_equal(rec, 1u);
+        assert_memory_equal(&copy.k.lay, &filt.k.lay, sizeof(filt.k.lay));
+        assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_OK);
+        assert_memory_equal(e.bias_nT, e0.bias_nT, sizeof(e.bias_nT));
+    }
+
+    layout_filter(0u);
+    for (int k = 0; k < 3; ++k) {
+        memcpy(&copy, &filt, sizeof(copy));
+        switch (k) {
+        case 0: copy.k.lay.model = 10u; break;
+        case 1: copy.k.lay.terms |= 0x10u; break;
+        default: copy.k.lay.first[0]++; break;
+        }
+        memset(&e, SENTINEL, sizeof(e));
+        assert_int_equal(magcal_get_estimate(&copy, &e), MAGCAL_ERR_CORRUPT_STATE);
+        assert_true(all_bytes(&e, sizeof(e), SENTINEL));
+    }
+    assert_int_equal(magcal_get_estimate(&filt, &e), MAGCAL_OK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -253,6 +316,7 @@ int main(void)
         cmocka_unit_test(test_resealed_upsets),
         cmocka_unit_test(test_integrity_off_count_bounded),
         cmocka_unit_test(test_zero_corrected_field),
+        cmocka_unit_test(test_layout_upsets),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
