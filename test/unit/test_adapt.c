@@ -349,7 +349,7 @@ static void test_cold_start_spike_rejected(void **state)
 #define PENDING_SPIKE_NT 8000.0
 #define PENDING_SAMPLES 240
 #define PENDING_NOISE_NT 10.0
-static uint32_t pending_jumps(int third, uint32_t *flagged)
+static uint32_t pending_jumps(int third, unsigned terms, uint32_t *flagged)
 {
     synth_config_t sc;
     synth_t gen;
@@ -364,6 +364,7 @@ static uint32_t pending_jumps(int third, uint32_t *flagged)
     magcal_config_t cfg;
     config(&cfg, MAGCAL_MODEL_12);
     cfg.jump_window = 0u;
+    cfg.aux.terms = (uint8_t)terms;
     for (int i = 0; i < 3; ++i) {
         cfg.sensor_noise_nT[i] = (magcal_real_t)PENDING_NOISE_NT;
     }
@@ -381,6 +382,7 @@ static uint32_t pending_jumps(int third, uint32_t *flagged)
         for (int i = 0; i < 3; ++i) {
             m.b_nT[i] = (magcal_real_t)s.b_nT[i];
         }
+        m.temp_C = (magcal_real_t)(20.0 + 0.01 * (double)k); /* read only with a temperature term */
         if (k0 >= 0 && k == k0 + 2) {
             if (third == 1) {
                 m.b_nT[1] += (magcal_real_t)PENDING_SPIKE_NT;
@@ -405,12 +407,17 @@ static void test_step_pending_confirmed_or_dropped(void **state)
 {
     (void)state;
     uint32_t flagged = 0u;
-    assert_int_equal(pending_jumps(0, &flagged), 1u);
+    assert_int_equal(pending_jumps(0, 0u, &flagged), 1u);
     assert_int_equal(flagged, 1u);
-    assert_int_equal(pending_jumps(1, &flagged), 0u); /* a spike on the third reading */
+    assert_int_equal(pending_jumps(1, 0u, &flagged), 0u); /* a spike on the third reading */
     assert_int_equal(flagged, 0u);
-    assert_int_equal(pending_jumps(2, &flagged), 0u); /* the duty changed on the third */
+    assert_int_equal(pending_jumps(2, 0u, &flagged), 0u); /* the duty changed on the third */
     assert_int_equal(flagged, 0u);
+    if (MAGCAL_MAX_STATES >= (int)MAGCAL_MODEL_12 + 3) {
+        /* with a temperature term the step is confirmed as without */
+        assert_int_equal(pending_jumps(0, MAGCAL_TERM_TEMP_BIAS, &flagged), 1u);
+        assert_int_equal(flagged, 1u);
+    }
 }
 
 int main(void)

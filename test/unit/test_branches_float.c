@@ -306,6 +306,31 @@ static void test_layout_upsets(void **state)
     assert_int_equal(magcal_get_estimate(&filt, &e), MAGCAL_OK);
 }
 
+/* The frame functions' time and input checks: a POSIX time before year 1
+ * (days before 0000-03-01: the calendar's negative era) and one inside
+ * the calendar but before the first IGRF epoch are MAGCAL_IGRF_ERR_TIME;
+ * a non-finite last position component MAGCAL_IGRF_ERR_NONFINITE; the
+ * outputs all zeros on error. */
+#define US_BEFORE_YEAR_1 (-INT64_C(100000000000) * INT64_C(1000000)) /* about 1200 BC */
+#define US_1850 (-INT64_C(3786825600) * INT64_C(1000000))           /* 1850-01-01 */
+static void test_igrf_frames_checks(void **state)
+{
+    (void)state;
+    magcal_real_t y = (magcal_real_t)1.0;
+    assert_int_equal(magcal_igrf_unix_year(US_BEFORE_YEAR_1, &y), MAGCAL_IGRF_ERR_TIME);
+    assert_int_equal(magcal_igrf_unix_year(US_1850, &y), MAGCAL_IGRF_OK);
+    assert_true(y > (magcal_real_t)1849.99 && y < (magcal_real_t)1850.01);
+    const magcal_real_t pos[3] = {(magcal_real_t)7000.0, (magcal_real_t)0.0, (magcal_real_t)0.0};
+    magcal_igrf_eci_field_t out;
+    memset(&out, SENTINEL, sizeof(out));
+    assert_int_equal(magcal_igrf_eci(US_1850, pos, MAGCAL_IGRF_MAX_DEGREE, &out), MAGCAL_IGRF_ERR_TIME);
+    assert_true(all_bytes(&out, sizeof(out), 0u));
+    const magcal_real_t pos_nan[3] = {(magcal_real_t)7000.0, (magcal_real_t)0.0, (magcal_real_t)NAN};
+    memset(&out, SENTINEL, sizeof(out));
+    assert_int_equal(magcal_igrf_eci(0, pos_nan, MAGCAL_IGRF_MAX_DEGREE, &out), MAGCAL_IGRF_ERR_NONFINITE);
+    assert_true(all_bytes(&out, sizeof(out), 0u));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -317,6 +342,7 @@ int main(void)
         cmocka_unit_test(test_integrity_off_count_bounded),
         cmocka_unit_test(test_zero_corrected_field),
         cmocka_unit_test(test_layout_upsets),
+        cmocka_unit_test(test_igrf_frames_checks),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

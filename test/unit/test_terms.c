@@ -512,6 +512,23 @@ static void test_terms_off(void **state)
                                                  171u * (uint32_t)sizeof(magcal_real_t) + 12u + 4u + 4u);
 }
 
+/* With the temperature terms the convergence test takes b and the
+ * diagonal of D as applied at the temperature in use (c_b and c_D
+ * included): a long run with a varying temperature converges. */
+static void test_converged_with_temp_terms(void **state)
+{
+    (void)state;
+    if (!have_terms(6)) {
+        skip();
+    }
+    synth_t gen;
+    start(&g_f, MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE, &gen);
+    run(&g_f, &gen, 3000);
+    magcal_estimate_t e;
+    assert_int_equal(magcal_get_estimate(&g_f, &e), MAGCAL_OK);
+    assert_int_equal(e.converged, 1u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -521,6 +538,7 @@ int main(void)
         cmocka_unit_test(test_no_nan),
         cmocka_unit_test(test_estimate_and_apply),
         cmocka_unit_test(test_apply_aux_one_channel),
+        cmocka_unit_test(test_converged_with_temp_terms),
         cmocka_unit_test(test_load),
         cmocka_unit_test(test_persistence),
         cmocka_unit_test(test_upsets),
