@@ -22,7 +22,11 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
 endif()
 
-# The flight libraries of the project, both flavours, with their own flags.
+# The flight libraries of the project, both flavours, with their own flags,
+# and every term state compiled in (a project pulled in by add_subdirectory
+# defaults to MAGCAL_MAX_TERMS 0, the firmware default, which would compile
+# the term code out: fuzz_terms.h drives cfg.aux.terms and the term inputs).
+set(MAGCAL_MAX_TERMS 12 CACHE STRING "" FORCE)
 set(MAGCAL_BUILD_TESTS OFF CACHE BOOL "" FORCE)
 set(MAGCAL_BUILD_HOST_SIM OFF CACHE BOOL "" FORCE)
 get_filename_component(MAGCAL_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)

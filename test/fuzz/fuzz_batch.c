@@ -15,6 +15,7 @@
 
 #include "magcal/magcal_batch.h"
 #include "fuzz_real.h"
+#include "fuzz_terms.h"
 
 #define FZ_MAX_OPS 400
 #define FZ_MAX_SAMPLES 4000
@@ -70,12 +71,13 @@ static int is_rejection(magcal_status_t st)
     return (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_LAST;
 }
 
-/* The input checks magcal_batch_add documents, and MAGCAL_REJ_NUMERIC: a
- * sample whose weight is not finite and positive (e.g. href_sigma_nT
- * 1e300), which magcal_batch.h does not list (finding B1, documentation). */
-static int add_rejection(magcal_status_t st)
+/* The input checks magcal_batch_add documents, MAGCAL_REJ_NUMERIC (a
+ * sample whose weight is not finite and positive, e.g. href_sigma_nT
+ * 1e300: finding B1), and with terms enabled the term-input checks. */
+static int add_rejection(magcal_status_t st, unsigned terms)
 {
-    return st == MAGCAL_REJ_NUMERIC || st == MAGCAL_REJ_B_NONFINITE || st == MAGCAL_REJ_B_RANGE ||
+    return ((terms != 0u) && (st == MAGCAL_REJ_AUX_MISSING || st == MAGCAL_REJ_AUX_RANGE)) ||
+           st == MAGCAL_REJ_NUMERIC || st == MAGCAL_REJ_B_NONFINITE || st == MAGCAL_REJ_B_RANGE ||
            st == MAGCAL_REJ_B_NEAR_ZERO || st == MAGCAL_REJ_DUTY_NONFINITE || st == MAGCAL_REJ_DUTY_RANGE ||
            st == MAGCAL_REJ_HREF_NONFINITE || st == MAGCAL_REJ_HREF_RANGE || st == MAGCAL_REJ_HREF_SIGMA ||
            st == MAGCAL_REJ_NO_DUTY_HISTORY;
@@ -94,6 +96,7 @@ typedef struct {
     magcal_filter_t other;
     magcal_config_t cfg;
     magcal_batch_options_t opt;
+    fz_terms_t terms; /* the terms and their truth (fuzz_terms.h) */
     int filt_ok;
     double bias[3], K[3][3], D[3][3];
     int64_t t_us;
@@ -152,6 +155,17 @@ static void build_config(fz_reader_t *r, fz_batch_t *x)
     }
     x->opt.skip_filter_outliers = (uint8_t)((o & 8u) ? 0u : 1u);
     x->opt.drop_idle_k = (uint8_t)((o & 16u) ? 0u : 1u);
+    /* last, so that an input without terms keeps its meaning (fuzz_terms.h) */
+    (void)fz_terms_config(r, c, &x->terms, mutate_value);
+    if (x->terms.on) {
+        const uint8_t t = fz_u8(r);
+        if (t & 1u) {
+            x->opt.min_temp_sd_C = real_of(mutate_value(r, d_of(x->opt.min_temp_sd_C)));
+        }
+        if (t & 2u) {
+            x->opt.min_aux_sd = real_of(mutate_value(r, d_of(x->opt.min_aux_sd)));
+        }
+    }
 }
 
 /* A sample of the truth: B = (I + D)^-1 (H + b + K u) + noise (nT). */
@@ -166,10 +180,13 @@ static void plausible(fz_reader_t *r, fz_batch_t *x, magcal_sample_t *s)
     for (int i = 0; i < 3; ++i) {
         duty[i] = (magcal_real_t)((double)(int8_t)fz_u8(r) / 127.0);
     }
+    magcal_sample_t in; /* the term inputs (NaN without terms) and their field */
+    double tf[3];
+    fz_terms_inputs(r, &x->terms, &in, tf);
     const magcal_real_t *acting = (x->cfg.duty_lag == 1u) ? x->prev_duty : duty;
     double v[3];
     for (int i = 0; i < 3; ++i) {
-        v[i] = h[i] + x->bias[i];
+        v[i] = h[i] + x->bias[i] + tf[i];
         for (int j = 0; j < 3; ++j) {
             v[i] += x->K[i][j] * d_of(acting[j]);
         }
@@ -201,6 +218,9 @@ static void plausible(fz_reader_t *r, fz_batch_t *x, magcal_sample_t *s)
     x->t_us += US_PER_S;
     s->t_us = x->t_us;
     s->href_nT = (magcal_real_t)m;
+    s->temp_C = in.temp_C;
+    s->aux[0] = in.aux[0];
+    s->aux[1] = in.aux[1];
     memcpy(x->prev_duty, duty, sizeof duty);
 }
 
@@ -209,6 +229,12 @@ static void corrupt_sample(fz_reader_t *r, fz_batch_t *x, magcal_sample_t *s)
     plausible(r, x, s);
     const uint8_t k = fz_u8(r);
     const int ax = (int)(fz_u8(r) % 3u);
+    if (x->terms.on && k >= 250u) {
+        /* a term input */
+        magcal_real_t *slot = (ax == 0) ? &s->temp_C : &s->aux[ax - 1];
+        *slot = real_of(mutate_value(r, d_of(*slot)));
+        return;
+    }
     switch (k % 10u) {
     case 0: s->b_nT[ax] = (magcal_real_t)NAN; break;
     case 1: s->b_nT[ax] = (magcal_real_t)INFINITY; break;
@@ -275,6 +301,22 @@ static int calibration_ok(const magcal_config_t *c, const magcal_real_t b[3], co
     return 0;
 }
 
+/* The solved terms: finite where enabled. */
+static int terms_ok(const magcal_config_t *c, const magcal_calibration_t *cal, fz_fail_t *fail)
+{
+    const unsigned t = c->aux.terms;
+    for (int i = 0; i < 3; ++i) {
+        const int bad = ((t & MAGCAL_TERM_TEMP_BIAS) != 0u && !isfinite(d_of(cal->temp_bias_nT_C[i]))) ||
+                        ((t & MAGCAL_TERM_TEMP_SCALE) != 0u && !isfinite(d_of(cal->temp_D_C[i]))) ||
+                        ((t & MAGCAL_TERM_AUX1) != 0u && !isfinite(d_of(cal->aux_G_nT[0][i]))) ||
+                        ((t & MAGCAL_TERM_AUX2) != 0u && !isfinite(d_of(cal->aux_G_nT[1][i])));
+        if (bad) {
+            return fz_fail(fail, "solve: a term of axis %d not finite (terms 0x%x)", i, t);
+        }
+    }
+    return 0;
+}
+
 static int op_add(fz_batch_t *x, const magcal_sample_t *s, fz_fail_t *fail)
 {
     magcal_batch_info_t i0, i1;
@@ -283,7 +325,7 @@ static int op_add(fz_batch_t *x, const magcal_sample_t *s, fz_fail_t *fail)
     }
     const magcal_status_t st = magcal_batch_add(&x->batch, s);
     x->samples++;
-    if (!(st == MAGCAL_OK || add_rejection(st)) || !named(st)) {
+    if (!(st == MAGCAL_OK || add_rejection(st, x->cfg.aux.terms)) || !named(st)) {
         return fz_fail(fail, "add: %d (%s) not documented", (int)st, magcal_status_str(st));
     }
     if (info_ok(x, &i1, fail)) {
@@ -299,7 +341,7 @@ static int op_add(fz_batch_t *x, const magcal_sample_t *s, fz_fail_t *fail)
 
 static int op_solve(fz_reader_t *r, fz_batch_t *x, fz_fail_t *fail)
 {
-    const int n = (int)x->cfg.model;
+    const int n = (int)x->cfg.model + fz_terms_states(x->cfg.aux.terms);
     const uint8_t mode = fz_u8(r) % 4u;
     const uint32_t full = (uint32_t)(n * n);
     const uint32_t len = (mode == 1u) ? full - 1u - (uint32_t)(fz_u8(r) % full) : full;
@@ -342,7 +384,7 @@ static int op_solve(fz_reader_t *r, fz_batch_t *x, fz_fail_t *fail)
         }
         return 0;
     }
-    if (calibration_ok(&x->cfg, cal.bias_nT, cal.D, cal.K_nT, "solve", fail)) {
+    if (calibration_ok(&x->cfg, cal.bias_nT, cal.D, cal.K_nT, "solve", fail) || terms_ok(&x->cfg, &cal, fail)) {
         return 1;
     }
     if (cov != NULL) {
@@ -522,7 +564,9 @@ int fz_batch_run(const uint8_t *data, size_t size, fz_fail_t *fail)
     x.filt_ok = fst == MAGCAL_OK;
     const int opt_bad =
         !(isfinite(d_of(x.opt.min_info_ratio)) && x.opt.min_info_ratio > 0 && x.opt.min_info_ratio < 1) ||
-        x.opt.min_samples == 0u || x.opt.n_collect == 0u;
+        x.opt.min_samples == 0u || x.opt.n_collect == 0u ||
+        !(isfinite(d_of(x.opt.min_temp_sd_C)) && x.opt.min_temp_sd_C >= 0) ||
+        !(isfinite(d_of(x.opt.min_aux_sd)) && x.opt.min_aux_sd >= 0);
     const magcal_status_t want = (fst != MAGCAL_OK) ? fst : (opt_bad ? MAGCAL_ERR_ARG : MAGCAL_OK);
     const magcal_status_t st = magcal_batch_init(&x.batch, &x.cfg, &x.opt);
     if (st != want) {

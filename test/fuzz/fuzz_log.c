@@ -25,6 +25,7 @@
 #define FZ_ABSURD_DUTY 100.0
 #define FZ_ABSURD_HREF_NT 1.0e6
 #define FZ_ABSURD_SIGMA_NT 1.0e6
+#define FZ_ABSURD_AUX 1.0e6 /* temp (C) and aux cells, as hs_log.c */
 #define FZ_US_PER_S 1.0e6
 /* Rows fed to the filter per input (bounds the time per input). */
 #define FZ_MAX_FILTER_ROWS 2000
@@ -107,19 +108,57 @@ static int check_rows(const hs_log_t *log, const hs_log_options_t *opt, fz_fail_
     if (missing != log->missing) {
         return fz_fail(fail, "missing %zu but %zu rows have a NaN field component", log->missing, missing);
     }
+    /* the term inputs (temp, aux1, aux2 columns): NaN without the column
+     * or for an empty cell, else finite below the absurdity limit; the
+     * missing counts match */
+    size_t term_missing[3] = {0, 0, 0};
+    for (size_t i = 0; i < log->n; ++i) {
+        const hs_log_row_t *row = &log->rows[i];
+        const double v[3] = {row->temp_C, row->aux[0], row->aux[1]};
+        const int have[3] = {log->have_temp, log->have_aux[0], log->have_aux[1]};
+        for (int k = 0; k < 3; ++k) {
+            if (!have[k] && !isnan(v[k])) {
+                return fz_fail(fail, "row %zu: term input %d = %g without its column", i, k, v[k]);
+            }
+            if (!isnan(v[k]) && !(fabs(v[k]) < FZ_ABSURD_AUX)) {
+                return fz_fail(fail, "row %zu: term input %d = %g", i, k, v[k]);
+            }
+            term_missing[k] += (size_t)(have[k] && isnan(v[k]));
+        }
+    }
+    if (term_missing[0] != log->temp_missing || term_missing[1] != log->aux_missing[0] ||
+        term_missing[2] != log->aux_missing[1]) {
+        return fz_fail(fail, "term inputs missing %zu %zu %zu, counted %zu %zu %zu", term_missing[0],
+                       term_missing[1], term_missing[2], log->temp_missing, log->aux_missing[0],
+                       log->aux_missing[1]);
+    }
     (void)opt;
     return 0;
 }
 
 /* The rows through the filter, as replay does: every status must be a
- * documented one and the estimate must stay finite. */
+ * documented one and the estimate must stay finite. The log's term
+ * columns enable their terms (temp: c_b and c_D, aux1, aux2: G1, G2), so
+ * the input file drives cfg.aux.terms and the term inputs; in a build
+ * without term states the terms stay off. */
 static int run_filter(const hs_log_t *log, fz_fail_t *fail)
 {
     static magcal_filter_t filt;
     magcal_config_t cfg;
-    (void)magcal_config_default(&cfg, log->have_duty ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9);
+    const magcal_model_t model = log->have_duty ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9;
+    (void)magcal_config_default(&cfg, model);
+    unsigned terms = (log->have_temp ? (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE) : 0u) |
+                     (log->have_aux[0] ? MAGCAL_TERM_AUX1 : 0u) | (log->have_aux[1] ? MAGCAL_TERM_AUX2 : 0u);
+    int states = 0;
+    for (unsigned t = terms; t != 0u; t &= t - 1u) {
+        states += 3;
+    }
+    if (MAGCAL_MAX_TERM_STATES_COMPILED == 0 || (int)model + states > MAGCAL_MAX_STATES) {
+        terms = 0u;
+    }
+    cfg.aux.terms = (uint8_t)terms;
     if (magcal_init(&filt, &cfg) != MAGCAL_OK) {
-        return fz_fail(fail, "default configuration refused");
+        return fz_fail(fail, "default configuration (terms 0x%x) refused", terms);
     }
     const size_t n = log->n < FZ_MAX_FILTER_ROWS ? log->n : FZ_MAX_FILTER_ROWS;
     for (size_t i = 0; i < n; ++i) {
@@ -130,6 +169,9 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
         memcpy(s.duty, row->duty, sizeof s.duty);
         s.href_nT = row->href_nT;
         s.href_sigma_nT = row->href_sigma_nT;
+        s.temp_C = row->temp_C;
+        s.aux[0] = row->aux[0];
+        s.aux[1] = row->aux[1];
         magcal_result_t r;
         const magcal_status_t st = magcal_step(&filt, &s, &r);
         const int rej = (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_LAST;
@@ -143,6 +185,17 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
         if (!isfinite(e.bias_nT[a]) || !isfinite(e.bias_sigma_nT[a])) {
             return fz_fail(fail, "after %zu rows: bias[%d] = %g +/- %g", n, a, e.bias_nT[a], e.bias_sigma_nT[a]);
         }
+        const double tv[4] = {e.temp_bias_nT_C[a], e.temp_D_C[a], e.aux_G_nT[0][a], e.aux_G_nT[1][a]};
+        const double ts[4] = {e.temp_bias_sigma_nT_C[a], e.temp_D_sigma_C[a], e.aux_G_sigma_nT[0][a],
+                              e.aux_G_sigma_nT[1][a]};
+        for (int k = 0; k < 4; ++k) {
+            if (!isfinite(tv[k]) || !isfinite(ts[k]) || ts[k] < 0.0) {
+                return fz_fail(fail, "after %zu rows: term %d [%d] = %g +/- %g", n, k, a, tv[k], ts[k]);
+            }
+        }
+    }
+    if (e.terms != terms) {
+        return fz_fail(fail, "estimate terms 0x%x, configured 0x%x", (unsigned)e.terms, terms);
     }
     return 0;
 }

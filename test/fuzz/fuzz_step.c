@@ -12,6 +12,7 @@
 
 #include "magcal/magcal.h"
 #include "fuzz_real.h"
+#include "fuzz_terms.h"
 
 /* Longest call sequence of one input (operations, and filter steps within
  * them): bounds the time per input. */
@@ -66,6 +67,7 @@ typedef struct {
     magcal_config_t cfg;
     int mutated;        /* fields changed from the defaults, that matter */
     int mutated_ignored; /* K entries changed that the model lacks */
+    fz_terms_t terms;   /* the terms, their truth (fuzz_terms.h) */
 } fz_cfg_t;
 
 /* Whether K entry (i, j) is part of the state of the model. */
@@ -154,6 +156,11 @@ static void build_config(fz_reader_t *r, fz_cfg_t *fc)
         /* the stuck-sensor run: off, 1 (invalid) or short runs the repeated samples reach */
         c->stuck_run = (uint32_t)(ic - 100u);
         fc->mutated += (c->stuck_run == 1u);
+    }
+    /* last, so that an input without terms keeps its meaning (fuzz_terms.h) */
+    fc->mutated += fz_terms_config(r, c, &fc->terms, mutate_value);
+    if (verbose && fc->terms.on) {
+        fprintf(stderr, "config: terms 0x%x\n", (unsigned)c->aux.terms);
     }
 }
 
@@ -251,6 +258,9 @@ static int documented_invalid(const magcal_config_t *c)
     if (c->stuck_run == 1u || c->stuck_run > 100000u) {
         return 1;
     }
+    if ((c->aux.terms & ~MAGCAL_TERMS_ALL) != 0u || m + fz_terms_states(c->aux.terms) > MAGCAL_MAX_STATES) {
+        return 1;
+    }
     return 0;
 }
 
@@ -310,6 +320,7 @@ typedef struct {
     magcal_real_t b[3];
     magcal_real_t d[6];
     magcal_real_t k[3][3];
+    magcal_real_t cb[3], cd[3], g[2][3];
 } fz_values_t;
 
 static void values_of(const magcal_estimate_t *e, fz_values_t *v)
@@ -317,16 +328,54 @@ static void values_of(const magcal_estimate_t *e, fz_values_t *v)
     memcpy(v->b, e->bias_nT, sizeof v->b);
     memcpy(v->d, e->D, sizeof v->d);
     memcpy(v->k, e->K_nT, sizeof v->k);
+    memcpy(v->cb, e->temp_bias_nT_C, sizeof v->cb);
+    memcpy(v->cd, e->temp_D_C, sizeof v->cd);
+    memcpy(v->g, e->aux_G_nT, sizeof v->g);
 }
 
 typedef struct {
     magcal_filter_t filt;
     magcal_config_t cfg;
+    fz_terms_t terms;
     int n;
     magcal_real_t cov[FZ_N_MAX * FZ_N_MAX];
     double covd[FZ_N_MAX * FZ_N_MAX];
     double work[FZ_N_MAX * FZ_N_MAX];
 } fz_ctx_t;
+
+/* One term value and its sigma: finite, the sigma not negative, within
+ * the bound when the term is enabled, both zero when it is not. */
+static int check_term(magcal_real_t v, magcal_real_t sg, int on, magcal_real_t bound, const char *what, int i,
+                      const char *after, fz_fail_t *fail)
+{
+    if (!isfinite(d_of(v)) || !isfinite(d_of(sg)) || sg < 0) {
+        return fz_fail(fail, "%s: %s[%d] = %g +/- %g", after, what, i, d_of(v), d_of(sg));
+    }
+    if (on ? fabs(d_of(v)) > d_of(bound) * (1.0 + FZ_BOUND_SLACK) : (v != 0 || sg != 0)) {
+        return fz_fail(fail, "%s: %s[%d] = %g +/- %g (%s, bound %g)", after, what, i, d_of(v), d_of(sg),
+                       on ? "enabled" : "not enabled", d_of(bound));
+    }
+    return 0;
+}
+
+static int check_terms(const magcal_estimate_t *e, const magcal_config_t *c, const char *after, fz_fail_t *fail)
+{
+    const unsigned t = c->aux.terms;
+    const magcal_terms_config_t *a = &c->aux;
+    for (int i = 0; i < 3; ++i) {
+        if (check_term(e->temp_bias_nT_C[i], e->temp_bias_sigma_nT_C[i], (t & MAGCAL_TERM_TEMP_BIAS) != 0u,
+                       a->max_temp_bias_nT_C, "temp_bias", i, after, fail) ||
+            check_term(e->temp_D_C[i], e->temp_D_sigma_C[i], (t & MAGCAL_TERM_TEMP_SCALE) != 0u, a->max_temp_D_C,
+                       "temp_D", i, after, fail) ||
+            check_term(e->aux_G_nT[0][i], e->aux_G_sigma_nT[0][i], (t & MAGCAL_TERM_AUX1) != 0u, a->max_aux_G_nT,
+                       "aux_G1", i, after, fail) ||
+            check_term(e->aux_G_nT[1][i], e->aux_G_sigma_nT[1][i], (t & MAGCAL_TERM_AUX2) != 0u, a->max_aux_G_nT,
+                       "aux_G2", i, after, fail)) {
+            return 1;
+        }
+    }
+    return 0;
+}
 
 /* Invariants that hold after every call on an initialised filter. */
 static int check_state(fz_ctx_t *x, const char *after, fz_fail_t *fail)
@@ -336,8 +385,13 @@ static int check_state(fz_ctx_t *x, const char *after, fz_fail_t *fail)
     if (st != MAGCAL_OK) {
         return fz_fail(fail, "%s: get_estimate returned %d", after, (int)st);
     }
-    if (e.model != x->cfg.model || e.converged > 1u) {
-        return fz_fail(fail, "%s: estimate model %d converged %u", after, (int)e.model, (unsigned)e.converged);
+    if (e.model != x->cfg.model || e.converged > 1u || e.terms != x->cfg.aux.terms ||
+        (e.determined & ~e.terms) != 0u) {
+        return fz_fail(fail, "%s: estimate model %d converged %u terms 0x%x determined 0x%x", after, (int)e.model,
+                       (unsigned)e.converged, (unsigned)e.terms, (unsigned)e.determined);
+    }
+    if (check_terms(&e, &x->cfg, after, fail)) {
+        return 1;
     }
     const magcal_real_t *vals = &e.bias_nT[0];
     for (int i = 0; i < 3; ++i) {
@@ -415,7 +469,7 @@ typedef struct {
     int64_t t_us;
 } fz_truth_t;
 
-static void plausible_sample(fz_reader_t *r, const fz_truth_t *tr, magcal_sample_t *s)
+static void plausible_sample(fz_reader_t *r, const fz_truth_t *tr, const fz_terms_t *terms, magcal_sample_t *s)
 {
     const double lon = fz_unit(r, -FZ_PI, FZ_PI);
     const double z = fz_unit(r, -1.0, 1.0);
@@ -433,6 +487,11 @@ static void plausible_sample(fz_reader_t *r, const fz_truth_t *tr, magcal_sample
     for (int i = 0; i < 3; ++i) {
         y[i] = hv[i] + tr->b[i] + tr->k[i][0] * u[0] + tr->k[i][1] * u[1] + tr->k[i][2] * u[2] +
                (double)(int8_t)fz_u8(r);
+    }
+    double tf[3];
+    fz_terms_inputs(r, terms, s, tf);
+    for (int i = 0; i < 3; ++i) {
+        y[i] += tf[i];
     }
     const double *d = tr->d;
     const double raw[3] = {y[0] - (d[0] * y[0] + d[3] * y[1] + d[4] * y[2]),
@@ -484,16 +543,19 @@ static int64_t next_time(fz_reader_t *r, int64_t t)
     return v;
 }
 
-static void corrupt_sample(fz_reader_t *r, magcal_sample_t *s)
+static void corrupt_sample(fz_reader_t *r, const fz_terms_t *terms, magcal_sample_t *s)
 {
     const uint8_t what = fz_u8(r);
     magcal_real_t *slot;
-    switch (what % 8u) {
+    /* with terms, one corruption in eight is a term input's */
+    const unsigned kind = (terms->on && what % 8u == 7u) ? 8u : what % 8u;
+    switch (kind) {
     case 0: slot = &s->b_nT[what / 8u % 3u]; break;
     case 1: slot = &s->duty[what / 8u % 3u]; break;
     case 2: slot = &s->href_nT; break;
     case 3: slot = &s->href_sigma_nT; break;
     case 4: slot = &s->b_nT[0]; s->b_nT[1] = 0; s->b_nT[2] = 0; break;
+    case 8: slot = (what / 8u % 3u == 0u) ? &s->temp_C : &s->aux[what / 8u % 3u - 1u]; break;
     default: slot = &s->b_nT[what % 3u]; break;
     }
     *slot = real_of(mutate_value(r, d_of(*slot)));
@@ -590,6 +652,17 @@ static void calibration_from(fz_reader_t *r, const fz_ctx_t *x, magcal_calibrati
     memcpy(cal->bias_nT, e.bias_nT, sizeof cal->bias_nT);
     memcpy(cal->D, e.D, sizeof cal->D);
     memcpy(cal->K_nT, e.K_nT, sizeof cal->K_nT);
+    memcpy(cal->temp_bias_nT_C, e.temp_bias_nT_C, sizeof cal->temp_bias_nT_C);
+    memcpy(cal->temp_D_C, e.temp_D_C, sizeof cal->temp_D_C);
+    memcpy(cal->aux_G_nT, e.aux_G_nT, sizeof cal->aux_G_nT);
+    if (x->terms.on && fz_u8(r) >= 128u) {
+        /* one term value of the 12 replaced */
+        const uint8_t at = (uint8_t)(fz_u8(r) % 12u);
+        magcal_real_t *slot = (at < 3u)   ? &cal->temp_bias_nT_C[at]
+                              : (at < 6u) ? &cal->temp_D_C[at - 3u]
+                                          : &cal->aux_G_nT[(at - 6u) / 3u][(at - 6u) % 3u];
+        *slot = real_of(mutate_value(r, d_of(*slot)));
+    }
     for (int i = 0; i < 3; ++i) {
         cal->bias_nT[i] = real_of((double)(int8_t)fz_u8(r) * 100.0);
     }
@@ -636,6 +709,18 @@ static int do_load(fz_ctx_t *x, fz_reader_t *r, fz_fail_t *fail)
     return check_state(x, "load", fail);
 }
 
+/* A typical sigma of state i in physical units: nT (bias, K), 1e-3 (D),
+ * then the terms: nT/C (c_b), 1e-4 / C (c_D), nT per unit (G). */
+static double cov_scale(const fz_ctx_t *x, int i)
+{
+    if (i < (int)x->cfg.model) {
+        return (i >= 3 && i < 9) ? 1e-3 : 100.0;
+    }
+    static const double term_scale[FZ_TERMS_KINDS] = {10.0, 1e-4, 100.0, 100.0};
+    const int k = fz_terms_kind_of(x->cfg.aux.terms, (int)x->cfg.model, i);
+    return (k >= 0) ? term_scale[k] : 100.0;
+}
+
 static int do_load_covariance(fz_ctx_t *x, fz_reader_t *r, fz_fail_t *fail)
 {
     magcal_calibration_t cal;
@@ -644,13 +729,13 @@ static int do_load_covariance(fz_ctx_t *x, fz_reader_t *r, fz_fail_t *fail)
     magcal_real_t cov[FZ_N_MAX * FZ_N_MAX];
     /* Diagonally dominant (so positive definite) unless mutated below. */
     for (int i = 0; i < n; ++i) {
-        const double scale = (i >= 3 && i < 9) ? 1e-3 : 100.0;
+        const double scale = cov_scale(x, i);
         for (int j = 0; j <= i; ++j) {
             double v;
             if (i == j) {
                 v = scale * scale * (1.0 + (double)fz_u8(r));
             } else {
-                const double sj = (j >= 3 && j < 9) ? 1e-3 : 100.0;
+                const double sj = cov_scale(x, j);
                 v = scale * sj * (double)(int8_t)fz_u8(r) / (128.0 * (double)n);
             }
             cov[i * n + j] = real_of(v);
@@ -707,8 +792,28 @@ static int do_apply(fz_ctx_t *x, fz_reader_t *r, fz_fail_t *fail)
     for (int i = 0; i < 3; ++i) {
         huge_in |= fabs(d_of(b[i])) > FZ_HUGE || fabs(d_of(u[i])) > FZ_HUGE;
     }
-    const magcal_status_t st = magcal_apply(&x->filt, b, null_duty ? NULL : u, out);
-    const int finite_used = null_duty ? (isfinite(d_of(b[0])) && isfinite(d_of(b[1])) && isfinite(d_of(b[2]))) : finite;
+    /* with terms, apply_aux with term inputs from the bytes (NaN possible);
+     * only the enabled terms' inputs are read */
+    const int with_aux = x->terms.on && (fz_u8(r) & 1u) != 0u;
+    magcal_real_t temp = (magcal_real_t)NAN, aux[2] = {(magcal_real_t)NAN, (magcal_real_t)NAN};
+    int aux_used_finite = 1;
+    const int null_aux = with_aux && (fz_u8(r) % 8u) == 0u;
+    if (with_aux) {
+        temp = real_of(fz_terms_input_of(fz_u8(r), 20.0, FZ_TERMS_TEMP_STEP_C));
+        for (int j = 0; j < 2; ++j) {
+            aux[j] = real_of(fz_terms_input_of(fz_u8(r), 0.0, FZ_TERMS_AUX_STEP));
+        }
+        const unsigned t = x->cfg.aux.terms;
+        aux_used_finite = (!(t & (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE)) || isfinite(d_of(temp))) &&
+                          (null_aux || ((!(t & MAGCAL_TERM_AUX1) || isfinite(d_of(aux[0]))) &&
+                                        (!(t & MAGCAL_TERM_AUX2) || isfinite(d_of(aux[1])))));
+    }
+    const magcal_status_t st = with_aux ? magcal_apply_aux(&x->filt, b, null_duty ? NULL : u, temp,
+                                                           null_aux ? NULL : aux, out)
+                                        : magcal_apply(&x->filt, b, null_duty ? NULL : u, out);
+    const int finite_used =
+        (null_duty ? (isfinite(d_of(b[0])) && isfinite(d_of(b[1])) && isfinite(d_of(b[2]))) : finite) &&
+        aux_used_finite;
     /* Documented: MAGCAL_ERR_ARG if an input or the result is not finite. A
      * result can only overflow for inputs far beyond any field (FZ_HUGE). */
     const int arg_ok = !finite_used || huge_in;
@@ -865,6 +970,7 @@ int fz_step_run(const uint8_t *data, size_t size, fz_fail_t *fail)
     fz_cfg_t fc;
     build_config(r, &fc);
     x->cfg = fc.cfg;
+    x->terms = fc.terms;
     const int doc_bad = documented_invalid(&fc.cfg);
     magcal_status_t st = magcal_init(&x->filt, &fc.cfg);
     if (st != MAGCAL_OK && !is_cfg_error(st)) {
@@ -890,7 +996,7 @@ int fz_step_run(const uint8_t *data, size_t size, fz_fail_t *fail)
         }
         return 0;
     }
-    x->n = (int)fc.cfg.model;
+    x->n = (int)fc.cfg.model + fz_terms_states(fc.cfg.aux.terms);
     if (tolerate("F1") && extreme_config(&fc.cfg)) {
         return 0;
     }
@@ -920,9 +1026,9 @@ int fz_step_run(const uint8_t *data, size_t size, fz_fail_t *fail)
             magcal_sample_t s;
             tr.t_us = next_time(r, tr.t_us);
             s.t_us = tr.t_us;
-            plausible_sample(r, &tr, &s);
+            plausible_sample(r, &tr, &x->terms, &s);
             if (code >= 180u) {
-                corrupt_sample(r, &s);
+                corrupt_sample(r, &x->terms, &s);
             }
             bad = do_step(x, &s, fail);
         } else if (code < 205u) {
@@ -947,6 +1053,10 @@ int fz_step_run(const uint8_t *data, size_t size, fz_fail_t *fail)
             }
             s.href_nT = real_of(fz_raw_double(r));
             s.href_sigma_nT = real_of(fz_raw_double(r));
+            s.temp_C = x->terms.on ? real_of(fz_raw_double(r)) : (magcal_real_t)NAN;
+            for (int i = 0; i < 2; ++i) {
+                s.aux[i] = x->terms.on ? real_of(fz_raw_double(r)) : (magcal_real_t)NAN;
+            }
             bad = do_step(x, &s, fail);
         } else {
             /* a burst of identical plausible samples at a fast rate: drives
@@ -960,7 +1070,7 @@ int fz_step_run(const uint8_t *data, size_t size, fz_fail_t *fail)
                 *r = again;
                 tr.t_us = add_time(tr.t_us, dt);
                 s.t_us = tr.t_us;
-                plausible_sample(r, &tr, &s);
+                plausible_sample(r, &tr, &x->terms, &s);
                 bad = do_step(x, &s, fail);
             }
         }

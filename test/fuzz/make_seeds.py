@@ -22,11 +22,31 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 N_CFG_FIELDS = 37 + 9  # real fields (fuzz_step.c build_config), then the nine init_K entries
 
 
-def step_seed(model_byte, lag_byte, n_samples, rng, extra=b""):
+def terms_config(terms, rng):
+    """The terms selector of fuzz_terms.h: 0 (no terms, nothing more read) or
+    0x80 | bits, the defaults kept, then the truth (c_b, G1, G2 per axis of
+    the enabled terms)."""
+    if terms is None:
+        return bytes([0])
+    out = bytearray([0x80 | terms, 0])
+    for _ in range(3):
+        for bit in (1, 4, 8):
+            if terms & bit:
+                out += bytes([rng.randrange(-40, 41) & 0xFF])
+    return bytes(out)
+
+
+def term_inputs(k, rng):
+    """temperature (a slow ramp, 0-40 C), then the two channels"""
+    return bytes([(k % 160 - 80) & 0xFF, rng.randrange(-64, 65) & 0xFF, rng.randrange(-64, 65) & 0xFF])
+
+
+def step_seed(model_byte, lag_byte, n_samples, rng, extra=b"", terms=None):
     out = bytearray([model_byte, lag_byte])
     out += bytes(N_CFG_FIELDS)       # keep every default
     out += bytes(3)                  # keep conv_min_used, divergence_rejects, integrity_check
     out += extra                     # further config bytes are consumed first if present
+    out += terms_config(terms, rng)
     # truth: bias, K rows, D, start time
     for _ in range(3):
         out += bytes([rng.randrange(256)])   # bias
@@ -39,6 +59,8 @@ def step_seed(model_byte, lag_byte, n_samples, rng, extra=b""):
         out += bytes([rng.randrange(256) for _ in range(5)])  # direction, magnitude
         out += bytes([rng.randrange(256) for _ in range(3)])  # duty
         out += bytes([rng.randrange(256) for _ in range(3)])  # noise
+        if terms is not None:
+            out += term_inputs(_, rng)
     return bytes(out)
 
 
@@ -74,18 +96,23 @@ def q31_seed(model_byte, lag_byte, rng, mutations=b""):
     return bytes(out)
 
 
-def batch_seed(model_byte, lag_byte, rng, opt=0, fields=None):
+def batch_seed(model_byte, lag_byte, rng, opt=0, fields=None, terms=None):
     out = bytearray([model_byte, lag_byte]) + (fields if fields is not None else bytes(17)) + bytes([opt])
+    if opt & 2:
+        out += bytes([0x2C, 0x01])                                     # min_samples 300
+    out += terms_config(terms, rng)
+    if terms is not None:
+        out += bytes([0])                                              # the spread options kept
     out += truth(rng)
     out += bytes([180, 255, rng.randrange(256), rng.randrange(256)])   # 256 generated samples
     out += bytes([190, 0])                                             # solve, full covariance
     out += bytes([205, 215, 0, 215, 1])                                # estimate, load, load into another model
     for _ in range(10):
-        out += bytes([3]) + bytes(rng.randrange(256) for _ in range(11))
+        out += bytes([3]) + bytes(rng.randrange(256) for _ in range(11 if terms is None else 14))
     out += bytes([171, 9]) + bytes(rng.randrange(256) for _ in range(12))  # corrupted sample
     out += bytes([191, 1, 5, 192, 2])                                  # solve: short cov, NULL cov
     for _ in range(30):                                                # the warm start
-        out += bytes([230, 0]) + bytes(rng.randrange(256) for _ in range(11))
+        out += bytes([230, 0]) + bytes(rng.randrange(256) for _ in range(11 if terms is None else 14))
     out += bytes([246, 252, 205, 190, 0])                              # info, reset, estimate, solve (too few)
     return bytes(out)
 
@@ -151,6 +178,18 @@ def main():
     # an invalid configuration each: q31 lsb 0 (word 0, mutation 0); batch gate_nis 0
     write("q31", "m9_bad_lsb", q31_seed(0, 0, rng, mutations=bytes([0, 0])))
     write("batch", "m9_bad_gate", batch_seed(0, 0, rng, fields=bytes(16) + bytes([200, 0])))
+
+    # the temperature and auxiliary-input terms (fuzz_terms.h; their own
+    # generator: the seeds above stay as they were)
+    rng = random.Random(20261218)
+    for mname, mb, terms in (("m9", 0, 0x0F), ("m12", 100, 0x05), ("m18", 200, 0x0F), ("m18", 200, 0x03)):
+        write("step", f"{mname}_terms{terms:x}", step_seed(mb, 0, 120, rng, terms=terms))
+        write("batch", f"{mname}_terms{terms:x}", batch_seed(mb, 0, rng, terms=terms))
+    hdr_a = "t,bx,by,bz,ux,uy,uz,href,temp,aux1,aux2\n"
+    arows = "".join(f"{i},{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f},"
+                    f"{rng.uniform(-1, 1):.3f},0,0.5,{rng.uniform(2e4, 5e4):.1f},{10 + 0.2 * i:.2f},"
+                    f"{'' if i % 7 == 3 else f'{rng.uniform(0, 2):.3f}'},{rng.uniform(-1, 1):.3f}\n" for i in range(60))
+    write("log", "terms_temp_aux", b"\x00" + (hdr_a + arows).encode())
 
 
 if __name__ == "__main__":
