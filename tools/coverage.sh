@@ -75,16 +75,15 @@ if [ "$TOOL" = gcovr ]; then
     REPORTS="${REPORTS:+$REPORTS,}$BUILD/coverage_$part.json"
   done
   # Floors (percent) per group of flight sources: GROUP:B for branches,
-  # GROUP:lines:L for lines. Measured 17 December 2026 (docs/reliability.md),
-  # each about 1 point under the figure reached: the sources were still
-  # changing that day. MAX_UNLISTED: never-taken outcomes allowed without a
-  # justification (0 when the list was made; the margin is for code landing
-  # after it, as the issue 14 and 15 work of the same day: set it to 0 once
-  # the sources settle).
+  # GROUP:lines:L for lines, just under the figures measured (docs/
+  # reliability.md). MAX_UNLISTED: never-taken outcomes allowed without a
+  # justification: 0, every one is listed (code that lands brings its tests
+  # or its entries; tools/coverage_branches.py refuses the placeholder
+  # category "new").
   FLOORS="float:94.5 batch:92.0 vbatch:83.0 q31:89.5 q31_math:93.5 igrf:96.0 total:92.0
           float:lines:98.0 batch:lines:97.5 vbatch:lines:96.0 q31:lines:96.0 q31_math:lines:97.5
           igrf:lines:98.0 total:lines:97.0"
-  MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-20}
+  MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-0}
   floor_rc=0
   python3 "$ROOT/tools/coverage_branches.py" "$REPORTS" "$ROOT" \
     "$ROOT/tools/coverage_exceptions.txt" $FLOORS "unlisted:$MAX_UNLISTED" || floor_rc=$?

@@ -29,7 +29,11 @@ import os
 import sys
 
 GROUPS = ("float", "batch", "vbatch", "q31", "q31_math", "igrf", "total")
-CATEGORIES = ("guarantee", "defensive", "numeric", "compiler", "target", "untested", "new")
+CATEGORIES = ("guarantee", "defensive", "numeric", "compiler", "target", "untested")
+# Refused: a never-taken outcome of new code gets a test or its honest
+# category when the code lands, not a placeholder.
+REFUSED = {"new": "category 'new' is not accepted: add a test that takes the outcome, or give it its honest "
+                  "category (guarantee, defensive, numeric, compiler, target; untested for reachable work left)"}
 
 
 def group(name):
@@ -75,6 +79,9 @@ def load_exceptions(path):
             # between the function and the last three fields
             parts = [p.strip() for p in raw_parts[:2]] + [" | ".join(raw_parts[2:-3])] + \
                 [p.strip() for p in raw_parts[-3:]] if len(raw_parts) >= 6 else []
+            if len(parts) == 6 and parts[4] in REFUSED:
+                errors.append(f"{path}:{num}: {REFUSED[parts[4]]}")
+                continue
             if len(parts) != 6 or not parts[3].isdigit() or parts[4] not in CATEGORIES or not parts[5]:
                 errors.append(f"{path}:{num}: malformed entry (file | function | source | outcomes | category | why)")
                 continue

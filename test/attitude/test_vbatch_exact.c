@@ -374,6 +374,15 @@ static void test_statuses_limits(void **state)
     assert_int_equal(magcal_vbatch_add(&vb2, b, NULL, q, R(0), h), MAGCAL_OK);
     assert_memory_equal(vb.mean, vb2.mean, sizeof(vb.mean));
     assert_memory_equal(vb.com, vb2.com, sizeof(vb.com));
+    /* with K, no duty (NULL) is a zero duty */
+    cfg.with_k = 1u;
+    const magcal_real_t u_zero[3] = {R(0), R(0), R(0)};
+    assert_int_equal(magcal_vbatch_init(&vb, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_vbatch_init(&vb2, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_vbatch_add(&vb, b, NULL, q, R(0), h), MAGCAL_OK);
+    assert_int_equal(magcal_vbatch_add(&vb2, b, u_zero, q, R(0), h), MAGCAL_OK);
+    assert_memory_equal(vb.mean, vb2.mean, sizeof(vb.mean));
+    assert_memory_equal(vb.com, vb2.com, sizeof(vb.com));
 
     /* enough samples, too little weight */
     fill(&vb, 1, 200, 6);

@@ -434,7 +434,8 @@ static void test_warm_start_outlier_option(void **state)
 #define TERMS_SAMPLES 1500
 #define TERMS_TEMP_SPAN_C 30.0
 #define TERMS_CONST_C 21.5
-static void terms_run(magcal_model_t model, unsigned terms, int temp_moves)
+#define TERMS_G_TOL_NT 50.0 /* the true G is 0; 100 nT noise over 1500 samples */
+static void terms_run(magcal_model_t model, unsigned terms, int temp_moves, int aux_two_valued)
 {
     magcal_config_t cfg;
     assert_int_equal(magcal_config_default(&cfg, model), MAGCAL_OK);
@@ -449,7 +450,7 @@ static void terms_run(magcal_model_t model, unsigned terms, int temp_moves)
         const double ph = (double)(k % 600) / 600.0;
         m.temp_C = (magcal_real_t)(temp_moves ? 5.0 + TERMS_TEMP_SPAN_C * (ph < 0.5 ? 2.0 * ph : 2.0 - 2.0 * ph)
                                               : TERMS_CONST_C);
-        m.aux[0] = (magcal_real_t)sin(0.05 * (double)k);
+        m.aux[0] = aux_two_valued ? (magcal_real_t)((k % 2 == 0) ? 1.0 : -1.0) : (magcal_real_t)sin(0.05 * (double)k);
         m.aux[1] = (magcal_real_t)cos(0.031 * (double)k);
         assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
     }
@@ -463,7 +464,7 @@ static void test_terms_paths(void **state)
     }
     magcal_calibration_t cal;
     magcal_batch_info_t info;
-    terms_run(MAGCAL_MODEL_9, MAGCAL_TERM_TEMP_SCALE, 1);
+    terms_run(MAGCAL_MODEL_9, MAGCAL_TERM_TEMP_SCALE, 1, 0);
     assert_int_equal(magcal_batch_solve(&batch, &cal, NULL, 0u), MAGCAL_OK);
     assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
     assert_int_equal(info.terms_dropped, 0u);
@@ -473,7 +474,7 @@ static void test_terms_paths(void **state)
     }
 
     const unsigned both = MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_AUX1;
-    terms_run(MAGCAL_MODEL_12, both, 0);
+    terms_run(MAGCAL_MODEL_12, both, 0, 0);
     assert_int_equal(magcal_batch_solve(&batch, &cal, NULL, 0u), MAGCAL_OK);
     assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
     assert_int_equal(info.terms_idle, MAGCAL_TERM_TEMP_BIAS);
@@ -482,6 +483,17 @@ static void test_terms_paths(void **state)
     assert_true(info.aux_sd[0] > (magcal_real_t)0.5);
     for (int i = 0; i < 3; ++i) {
         assert_true(cal.temp_bias_nT_C[i] == (magcal_real_t)0.0); /* held at its prior, the default 0 */
+    }
+
+    /* a channel of two values (+1, -1): its square never changes, so the
+     * quadratic entry of the linear step is not determined and is left
+     * out; G1 itself is (the channel moves) */
+    terms_run(MAGCAL_MODEL_12, MAGCAL_TERM_AUX1, 1, 1);
+    assert_int_equal(magcal_batch_solve(&batch, &cal, NULL, 0u), MAGCAL_OK);
+    assert_int_equal(magcal_batch_get_info(&batch, &info), MAGCAL_OK);
+    assert_int_equal(info.terms_dropped, 0u);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs((double)cal.aux_G_nT[0][i]) < TERMS_G_TOL_NT);
     }
 
     /* the same model with other terms: not this batch's state */

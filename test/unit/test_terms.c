@@ -512,21 +512,25 @@ static void test_terms_off(void **state)
                                                  171u * (uint32_t)sizeof(magcal_real_t) + 12u + 4u + 4u);
 }
 
-/* With the temperature terms the convergence test takes b and the
- * diagonal of D as applied at the temperature in use (c_b and c_D
- * included): a long run with a varying temperature converges. */
+/* With terms the convergence test takes b and the diagonal of D as
+ * applied at the inputs in use (c_b, c_D, G included): a long run with
+ * varying inputs converges. */
 static void test_converged_with_temp_terms(void **state)
 {
     (void)state;
     if (!have_terms(6)) {
         skip();
     }
-    synth_t gen;
-    start(&g_f, MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE, &gen);
-    run(&g_f, &gen, 3000);
-    magcal_estimate_t e;
-    assert_int_equal(magcal_get_estimate(&g_f, &e), MAGCAL_OK);
-    assert_int_equal(e.converged, 1u);
+    /* with c_D, and with a channel only (no term on D) */
+    const unsigned sets[2] = {MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE, MAGCAL_TERM_AUX1};
+    for (int k = 0; k < 2; ++k) {
+        synth_t gen;
+        start(&g_f, sets[k], &gen);
+        run(&g_f, &gen, 3000);
+        magcal_estimate_t e;
+        assert_int_equal(magcal_get_estimate(&g_f, &e), MAGCAL_OK);
+        assert_int_equal(e.converged, 1u);
+    }
 }
 
 int main(void)
