@@ -80,9 +80,9 @@ if [ "$TOOL" = gcovr ]; then
   # justification: 0, every one is listed (code that lands brings its tests
   # or its entries; tools/coverage_branches.py refuses the placeholder
   # category "new").
-  FLOORS="float:94.5 batch:92.0 vbatch:83.0 q31:89.5 q31_math:93.5 igrf:96.0 total:92.0
-          float:lines:98.0 batch:lines:97.5 vbatch:lines:96.0 q31:lines:96.0 q31_math:lines:97.5
-          igrf:lines:98.0 total:lines:97.0"
+  FLOORS="float:97.0 batch:93.5 vbatch:94.0 q31:92.0 q31_math:94.5 igrf:98.0 total:95.0
+          float:lines:99.0 batch:lines:98.0 vbatch:lines:98.0 q31:lines:97.0 q31_math:lines:98.5
+          igrf:lines:99.0 total:lines:98.5"
   MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-0}
   floor_rc=0
   python3 "$ROOT/tools/coverage_branches.py" "$REPORTS" "$ROOT" \

@@ -312,6 +312,9 @@ static void fill(magcal_vbatch_t *vb, int with_k, int n, int kind)
         case 5: /* readings in a plane: z = x / 2 */
             b[2] = (magcal_real_t)(0.5 * (double)b[0] + COLLINEAR_NOISE * 50000.0 * uni(&seed));
             break;
+        case 7: /* readings exactly in a plane through the origin: z = x / 2 */
+            b[2] = (magcal_real_t)(0.5 * (double)b[0]);
+            break;
         case 6: /* large attitude errors: every weight tiny */
             att = R(BIG_ATT_SIGMA_RAD);
             break;
@@ -400,6 +403,10 @@ static void test_statuses_limits(void **state)
     fill(&vb, 1, N_SAMPLES, 5);
     assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
     fill(&vb, 0, N_SAMPLES, 5);
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
+    fill(&vb, 0, N_SAMPLES, 7);
+    assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
+    fill(&vb, 1, N_SAMPLES, 7);
     assert_int_equal(magcal_vbatch_solve(&vb, &r), MAGCAL_BATCH_ERR_ROTATION);
     /* one reading repeated, without K: the factorisation fails */
     assert_int_equal(magcal_vbatch_init(&vb, &cfg), MAGCAL_OK);
