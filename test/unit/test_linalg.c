@@ -168,11 +168,8 @@ static void test_chol_solve(void **state)
 /* Jacobi eigen-decomposition of a symmetric 3x3 and its inverse
  * magcal_la_sym_from_eig give back the matrix; U is orthonormal; the
  * documented sweep count is the batch header's. */
-static void test_jacobi3(void **state)
+static void check_jacobi3(const magcal_real_t d[6])
 {
-    (void)state;
-    assert_int_equal(MAGCAL_LA_JACOBI_SWEEPS, MAGCAL_BATCH_JACOBI_SWEEPS);
-    const magcal_real_t d[6] = {0.3f, -0.2f, 0.1f, 0.05f, -0.04f, 0.02f};
     magcal_real_t m[3][3], u[3][3], back[3][3], e[3];
     magcal_la_sym_unpack(d, (magcal_real_t)1.0, m);
     assert_true(m[0][1] == d[3] && m[1][0] == d[3] && m[2][2] == (magcal_real_t)1.0 + d[2]);
@@ -188,6 +185,18 @@ static void test_jacobi3(void **state)
             ASSERT_NEAR(dot, i == j ? 1.0 : 0.0, 1e-5);
         }
     }
+}
+
+/* Also with an off-diagonal element exactly zero (the rotation of that
+ * pair is skipped in the first sweep). */
+static void test_jacobi3(void **state)
+{
+    (void)state;
+    assert_int_equal(MAGCAL_LA_JACOBI_SWEEPS, MAGCAL_BATCH_JACOBI_SWEEPS);
+    const magcal_real_t d[6] = {0.3f, -0.2f, 0.1f, 0.05f, -0.04f, 0.02f};
+    check_jacobi3(d);
+    const magcal_real_t d0[6] = {0.3f, -0.2f, 0.1f, 0.0f, -0.04f, 0.02f};
+    check_jacobi3(d0);
 }
 
 int main(void)
