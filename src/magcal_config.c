@@ -99,6 +99,7 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
     cfg->divergence_inflation = (magcal_real_t)MAGCAL_DEF_DIVERGENCE_INFLATION;
     magcal_adapt_defaults(cfg); /* adaptive: the self-check settings */
     cfg->integrity_check = 1u;
+    cfg->ukf_transform = MAGCAL_UKF_MEASUREMENT;
     cfg->aux.terms = 0u;
     cfg->aux.temp_ref_C = DEF_TEMP_REF_C;
     cfg->aux.temp_scale_C = DEF_TEMP_SCALE_C;
@@ -261,7 +262,10 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         /* Scaled unscented transform: lambda = alpha^2 (n + kappa) - n.
          * Non-negative weights need lambda >= 0 (central mean weight
          * lambda / (n + lambda)) and 1 - alpha^2 + beta + lambda/(n+lambda) >= 0. */
-        const magcal_real_t n = (magcal_real_t)c->model;
+        if (c->ukf_transform != MAGCAL_UKF_MEASUREMENT && c->ukf_transform != MAGCAL_UKF_STATE) {
+            return MAGCAL_ERR_CFG_UKF;
+        }
+        const magcal_real_t n = (magcal_real_t)magcal_ukf_dims(c->ukf_transform, (int)c->model);
         if (!(magcal_finite(c->ukf_alpha) && c->ukf_alpha > MAGCAL_R(0.0) && c->ukf_alpha <= LIM_ALPHA_MAX) ||
             !non_negative(c->ukf_beta) || !magcal_finite(c->ukf_kappa)) {
             return MAGCAL_ERR_CFG_UKF;
@@ -382,10 +386,11 @@ void magcal_derive(magcal_filter_t *f)
         f->k.p0[i] = s0 * s0;
         f->k.conv_var[i] = sc * sc;
     }
-    /* Scaled unscented weights: lambda = alpha^2 (n + kappa) - n,
+    /* Scaled unscented weights in the transform's dimensions n (3 or the
+     * state count): lambda = alpha^2 (n + kappa) - n,
      * gamma = sqrt(n + lambda), Wi = 1 / (2 (n + lambda)),
      * Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta. */
-    const magcal_real_t nr = (magcal_real_t)n;
+    const magcal_real_t nr = (magcal_real_t)magcal_ukf_dims(cfg->ukf_transform, (int)n);
     const magcal_real_t a2 = cfg->ukf_alpha * cfg->ukf_alpha;
     const magcal_real_t lambda = a2 * (nr + cfg->ukf_kappa) - nr;
     f->k.gamma = magcal_sqrt(nr + lambda);
@@ -465,6 +470,7 @@ void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src)
     c.fit_lag_llr = src->fit_lag_llr;
     c.fit_autocorr = src->fit_autocorr;
     c.integrity_check = src->integrity_check;
+    c.ukf_transform = src->ukf_transform;
     {
         const magcal_terms_config_t *a = &src->aux;
         c.aux.terms = a->terms;

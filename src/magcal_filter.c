@@ -86,11 +86,14 @@ magcal_status_t magcal_reset(magcal_filter_t *filt)
 static void predict(magcal_filter_t *f, magcal_real_t dt)
 {
     const int n = (int)f->k.n;
+    /* The tops of the two variance ranges (magcal_variance_range), once. */
+    magcal_real_t lo, hi_nt, hi_d;
+    magcal_variance_range(f, MAGCAL_IDX_B, &lo, &hi_nt);
+    magcal_variance_range(f, MAGCAL_IDX_D, &lo, &hi_d);
     for (int i = 0; i < n; ++i) {
         /* A variance grows up to the top of its range and no further (only
          * growth is skipped, so P stays positive definite). */
-        magcal_real_t lo, hi;
-        magcal_variance_range(f, i, &lo, &hi);
+        const magcal_real_t hi = magcal_d_like(&f->k.lay, i) ? hi_d : hi_nt;
         const magcal_real_t q = (i < MAGCAL_IDX_D + MAGCAL_N_D) ? f->k.q[i] * f->ad.bias_q_scale : f->k.q[i];
         const magcal_real_t v = f->e.P[i * n + i] + q * dt;
         if (v <= hi) {
@@ -134,16 +137,225 @@ static void repair_covariance(magcal_filter_t *f)
     }
 }
 
+/* The measurement transform's 3x3 quantities in the workspace S: P_y, its
+ * factor L (row-major 3x3 each), the magnitude changes of the 3 pairs and
+ * v = L^-T w (n >= 9, so S has room). */
+#define WS_PY 0
+#define WS_L 9
+#define WS_DZP 18
+#define WS_DZM 21
+#define WS_V 24
+
+/* The magnitude changes of the sigma-point pairs y0 +/- gamma d_j about
+ * z0 = |y0| (d_j = M L_j, or L_j itself with M = I: the 3x3 factor), in
+ * dzp[j], dzm[j]:
+ *   z+/- - z0 = (+/-2 y0.dy + |dy|^2) / (|y0 +/- dy| + |y0|),  dy = gamma d_j,
+ * without the cancellation of subtracting two magnitudes near 1. Returns
+ *   HPH = Wc0 (zhat - z0)^2 + Wi sum (dz - (zhat - z0))^2,  zhat - z0 = Wi sum(dz). */
+static magcal_real_t sigma_pair(const magcal_filter_t *f, const magcal_real_t y0[3], magcal_real_t z0,
+                                const magcal_real_t d[3], magcal_real_t *dzp, magcal_real_t *dzm)
+{
+    magcal_real_t a = MAGCAL_R(0.0), c = MAGCAL_R(0.0), zp = MAGCAL_R(0.0), zm = MAGCAL_R(0.0);
+    for (int i = 0; i < 3; ++i) {
+        const magcal_real_t dy = f->k.gamma * d[i];
+        a += y0[i] * dy;
+        c += dy * dy;
+        zp += (y0[i] + dy) * (y0[i] + dy);
+        zm += (y0[i] - dy) * (y0[i] - dy);
+    }
+    *dzp = (MAGCAL_R(2.0) * a + c) / (magcal_sqrt(zp) + z0);
+    *dzm = (c - MAGCAL_R(2.0) * a) / (magcal_sqrt(zm) + z0);
+    return *dzp + *dzm;
+}
+
+/* HPH from the m pairs' magnitude changes and their sum (sigma_pair). */
+static magcal_real_t spread(const magcal_filter_t *f, const magcal_real_t *dzp, const magcal_real_t *dzm, int m,
+                            magcal_real_t sum_dz)
+{
+    const magcal_real_t dzhat = f->k.wi * sum_dz;
+    magcal_real_t hph = f->k.wc0 * dzhat * dzhat;
+    for (int j = 0; j < m; ++j) {
+        const magcal_real_t ep = dzp[j] - dzhat;
+        const magcal_real_t em = dzm[j] - dzhat;
+        hph += f->k.wi * (ep * ep + em * em);
+    }
+    return hph;
+}
+
+/* dy = M v: the change of the corrected field for a state offset v (the
+ * model is linear in the state, terms included). */
+static void field_change(const magcal_filter_t *f, const magcal_real_t *v, const magcal_real_t b[3],
+                         const magcal_real_t u[3], const magcal_term_in_t *tin, magcal_real_t dy[3])
+{
+    magcal_corrected_field(v, (int)f->k.lay.model, MAGCAL_R(0.0), b, u, dy);
+    if (magcal_has_terms(&f->k.lay)) {
+        magcal_term_field(v, &f->k.lay, tin, b, dy);
+    }
+}
+
+/* The state transform (MAGCAL_UKF_STATE): sigma points x +/- gamma L_j,
+ * L_j column j (row j of S) of the Cholesky factor of P, d_j = M L_j.
+ * HPH in *hph; the pairs' magnitude changes stay in dz_plus, dz_minus for
+ * the gain. MAGCAL_REJ_COVARIANCE if P does not factorise. */
+static magcal_status_t sigma_state(magcal_filter_t *f, const magcal_real_t b[3], const magcal_real_t u[3],
+                                   const magcal_term_in_t *tin, const magcal_real_t y0[3], magcal_real_t z0,
+                                   magcal_real_t *hph)
+{
+    const int n = (int)f->k.n;
+    if (magcal_la_cholesky(f->e.P, f->S, n) != 0) {
+        return MAGCAL_REJ_COVARIANCE;
+    }
+    magcal_real_t sum_dz = MAGCAL_R(0.0);
+    for (int j = 0; j < n; ++j) {
+        magcal_real_t d[3];
+        field_change(f, &f->S[(size_t)j * (size_t)n], b, u, tin, d);
+        sum_dz += sigma_pair(f, y0, z0, d, &f->dz_plus[j], &f->dz_minus[j]);
+    }
+    *hph = spread(f, f->dz_plus, f->dz_minus, n, sum_dz);
+    return MAGCAL_OK;
+}
+
+/* G = Pxz / Pzz with Pxz_i = Wi gamma sum_{j<=i} L_ij (dz_j+ - dz_j-)
+ * (gscale = Wi gamma / Pzz); row j of S is column j of L. */
+static void gain_state(magcal_filter_t *f, magcal_real_t gscale)
+{
+    const int n = (int)f->k.n;
+    for (int i = 0; i < n; ++i) {
+        f->gain[i] = MAGCAL_R(0.0);
+    }
+    for (int j = 0; j < n; ++j) {
+        const magcal_real_t w = f->dz_plus[j] - f->dz_minus[j];
+        const magcal_real_t *row = &f->S[(size_t)j * (size_t)n];
+        for (int i = j; i < n; ++i) {
+            f->gain[i] += row[i] * w;
+        }
+    }
+    for (int i = 0; i < n; ++i) {
+        f->gain[i] *= gscale;
+    }
+}
+
+/* The test of positive definiteness that the state transform's Cholesky
+ * factor makes every step: every variance positive and finite (every
+ * step; a failed update shows there first), and the whole factorisation
+ * every MAGCAL_PD_CHECK_INTERVAL samples. */
+static int covariance_pd(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    int ok = 1;
+    for (int i = 0; i < n; ++i) {
+        const magcal_real_t v = f->e.P[i * n + i];
+        if (!(v > MAGCAL_R(0.0)) || !magcal_finite(v)) {
+            ok = 0;
+        }
+    }
+    if (ok && (f->track.counters.samples % MAGCAL_PD_CHECK_INTERVAL) == 0u) {
+        ok = magcal_la_cholesky(f->e.P, f->S, n) == 0;
+    }
+    return ok;
+}
+
+/* The measurement transform (MAGCAL_UKF_MEASUREMENT). The measurement
+ * depends on x only through y = M x + c, so the transform runs in the 3
+ * dimensions of y:
+ *   P_M = P M^T (n x 3),  P_y = M P_M = L L^T (3 x 3 Cholesky),
+ *   sigma points y0 +/- gamma L_k (the weights of 3 dimensions),
+ *   P_yz = Wi gamma L w,  w_k = dz_k+ - dz_k-,
+ *   Pxz = P_M P_y^-1 P_yz = Wi gamma P_M L^-T w  (v = L^-T w, in S).
+ * Exact for the linear part; the two transforms differ beyond second
+ * order. Row i of P M^T is M applied to row i of P, so P is written out
+ * in full first (magcal_mirror_covariance: mirrored 1 if the step's check
+ * did it on the way, as the time update and the bias opening change only
+ * the diagonal); P M^T goes by columns into dz_plus, dz_minus and gain.
+ * HPH in *hph. MAGCAL_REJ_COVARIANCE if P fails covariance_pd or P_y does
+ * not factorise. */
+static magcal_status_t sigma_measurement(magcal_filter_t *f, const magcal_real_t b[3], const magcal_real_t u[3],
+                                         const magcal_term_in_t *tin, const magcal_real_t y0[3], magcal_real_t z0,
+                                         int mirrored, magcal_real_t *hph)
+{
+    const int n = (int)f->k.n;
+    if (!covariance_pd(f)) {
+        return MAGCAL_REJ_COVARIANCE;
+    }
+    if (!mirrored) {
+        uint32_t unused[2];
+        magcal_mirror_covariance(f, unused);
+    }
+    magcal_real_t *const pm[3] = {f->dz_plus, f->dz_minus, f->gain};
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t dy[3];
+        field_change(f, &f->e.P[(size_t)i * (size_t)n], b, u, tin, dy);
+        pm[0][i] = dy[0];
+        pm[1][i] = dy[1];
+        pm[2][i] = dy[2];
+    }
+    /* P_y = M P_M, row r = M applied to column r of P_M (the lower
+     * triangle is used). */
+    magcal_real_t *const py = &f->S[WS_PY];
+    magcal_real_t *const l = &f->S[WS_L];
+    for (int r = 0; r < 3; ++r) {
+        field_change(f, pm[r], b, u, tin, &py[(size_t)3 * (size_t)r]);
+    }
+    /* L L^T = P_y: L_jj = sqrt(p_jj - sum_{k<j} L_jk^2),
+     * L_ij = (p_ij - sum_{k<j} L_ik L_jk) / L_jj, i > j. */
+    for (int j = 0; j < 3; ++j) {
+        for (int i = j; i < 3; ++i) {
+            magcal_real_t c = py[3 * i + j];
+            for (int k = 0; k < j; ++k) {
+                c -= l[3 * i + k] * l[3 * j + k];
+            }
+            if (i == j) {
+                if (!(c > MAGCAL_R(0.0)) || !magcal_finite(c)) {
+                    return MAGCAL_REJ_COVARIANCE;
+                }
+                c = magcal_sqrt(c);
+            } else {
+                c /= l[3 * j + j];
+            }
+            l[3 * i + j] = c;
+            l[3 * j + i] = (i == j) ? c : MAGCAL_R(0.0);
+        }
+    }
+    magcal_real_t *const dzp = &f->S[WS_DZP];
+    magcal_real_t *const dzm = &f->S[WS_DZM];
+    magcal_real_t *const v = &f->S[WS_V];
+    magcal_real_t sum_dz = MAGCAL_R(0.0);
+    for (int k = 0; k < 3; ++k) {
+        /* column k of L is row k of L^T; the upper triangle of l is zero */
+        const magcal_real_t d[3] = {l[k], l[3 + k], l[6 + k]};
+        sum_dz += sigma_pair(f, y0, z0, d, &dzp[k], &dzm[k]);
+    }
+    *hph = spread(f, dzp, dzm, 3, sum_dz);
+    /* L^T v = w by back substitution: v_k = (w_k - sum_{i>k} L_ik v_i) / L_kk. */
+    for (int k = 2; k >= 0; --k) {
+        magcal_real_t c = dzp[k] - dzm[k];
+        for (int i = k + 1; i < 3; ++i) {
+            c -= l[3 * i + k] * v[i];
+        }
+        v[k] = c / l[3 * k + k];
+    }
+    return MAGCAL_OK;
+}
+
+/* G = Wi gamma P_M v / Pzz (gscale = Wi gamma / Pzz), in place over the
+ * third column of P_M. */
+static void gain_measurement(magcal_filter_t *f, magcal_real_t gscale)
+{
+    const int n = (int)f->k.n;
+    const magcal_real_t *v = &f->S[WS_V];
+    const magcal_real_t v0 = v[0] * gscale, v1 = v[1] * gscale, v2 = v[2] * gscale;
+    for (int i = 0; i < n; ++i) {
+        f->gain[i] = f->dz_plus[i] * v0 + f->dz_minus[i] * v1 + f->gain[i] * v2;
+    }
+}
+
 /* One unscented measurement update with the scalar measurement |H|.
  *
  * Measurement model (normalised units): h(x) = |y(x)|,
- *   y(x) = (I + D) B - b - K u,  linear in x: y(x + d) = y(x) + dy(d).
- * Sigma points x +/- gamma L_j (L_j column j of the Cholesky factor), so
- *   z_j+/- - z_0 = (+/-2 y0.dy_j + |dy_j|^2) / (|y0 +/- dy_j| + |y0|),
- * computed without the cancellation of subtracting two magnitudes near 1.
- *   zhat = z_0 + Wi sum(dz),  Pzz = Wc0 (zhat - z0)^2 + Wi sum (dz - (zhat - z0))^2 + R,
- *   Pxz = Wi gamma sum_j L_j (dz_j+ - dz_j-),  G = Pxz / Pzz,
- *   x += G nu,  P -= G G^T Pzz,  nu = |H| - z_0.
+ *   y(x) = (I + D) B - b - K u (+ the terms),  linear in x: y(x + d) = y(x) + M d.
+ * The sigma points (sigma_measurement by default, sigma_state with
+ * cfg.ukf_transform MAGCAL_UKF_STATE) give HPH and Pxz; then
+ *   Pzz = HPH + R,  G = Pxz / Pzz,  x += G nu,  P -= G G^T Pzz,  nu = |H| - z_0.
  * The innovation is taken about z_0 = |y(x)|, the magnitude at the
  * estimate, not about zhat: while the state is far less known than the
  * field is large, zhat - z_0 ~ tr(P_perp) / 2 |y0| (the convexity of the
@@ -158,12 +370,13 @@ static void repair_covariance(magcal_filter_t *f)
  * reading, y0 = y(x) (checked_update computed both). */
 static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t b[3],
                               const magcal_real_t u[3], const magcal_term_in_t *tin, const magcal_real_t y0[3],
-                              const magcal_real_t *u_alt, magcal_adapt_in_t *ai, magcal_result_t *r,
+                              const magcal_real_t *u_alt, int mirrored, magcal_adapt_in_t *ai, magcal_result_t *r,
                               uint32_t p_block[2])
 {
     const int n = (int)f->k.n;
     const int model = (int)f->k.lay.model;
     const int terms = magcal_has_terms(&f->k.lay);
+    const int state_ut = f->cfg.ukf_transform == MAGCAL_UKF_STATE;
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t z0sq = y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2];
     const magcal_real_t z0 = magcal_sqrt(z0sq);
@@ -171,38 +384,13 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         return MAGCAL_REJ_NUMERIC;
     }
 
-    if (magcal_la_cholesky(f->e.P, f->S, n) != 0) {
+    magcal_real_t pzz = MAGCAL_R(0.0);
+    const magcal_status_t sst =
+        state_ut ? sigma_state(f, b, u, tin, y0, z0, &pzz) : sigma_measurement(f, b, u, tin, y0, z0, mirrored, &pzz);
+    if (sst != MAGCAL_OK) {
         repair_covariance(f);
         r->flags |= MAGCAL_FLAG_COV_REPAIRED;
-        return MAGCAL_REJ_COVARIANCE;
-    }
-
-    magcal_real_t sum_dz = MAGCAL_R(0.0);
-    for (int j = 0; j < n; ++j) {
-        magcal_real_t dy[3];
-        const magcal_real_t *col = &f->S[(size_t)j * (size_t)n];
-        magcal_corrected_field(col, model, MAGCAL_R(0.0), b, u, dy);
-        if (terms) {
-            magcal_term_field(col, &f->k.lay, tin, b, dy);
-        }
-        magcal_real_t a = MAGCAL_R(0.0), c = MAGCAL_R(0.0), zp = MAGCAL_R(0.0), zm = MAGCAL_R(0.0);
-        for (int i = 0; i < 3; ++i) {
-            dy[i] *= f->k.gamma;
-            a += y0[i] * dy[i];
-            c += dy[i] * dy[i];
-            zp += (y0[i] + dy[i]) * (y0[i] + dy[i]);
-            zm += (y0[i] - dy[i]) * (y0[i] - dy[i]);
-        }
-        f->dz_plus[j] = (MAGCAL_R(2.0) * a + c) / (magcal_sqrt(zp) + z0);
-        f->dz_minus[j] = (c - MAGCAL_R(2.0) * a) / (magcal_sqrt(zm) + z0);
-        sum_dz += f->dz_plus[j] + f->dz_minus[j];
-    }
-    const magcal_real_t dzhat = f->k.wi * sum_dz;
-    magcal_real_t pzz = f->k.wc0 * dzhat * dzhat;
-    for (int j = 0; j < n; ++j) {
-        const magcal_real_t ep = f->dz_plus[j] - dzhat;
-        const magcal_real_t em = f->dz_minus[j] - dzhat;
-        pzz += f->k.wi * (ep * ep + em * em);
+        return sst;
     }
 
     /* R = (sum_i y0_i^2 sigma_i^2) / |y0|^2 + (s_ref^2 + (rel |H|)^2) / N^2 */
@@ -248,33 +436,13 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         return MAGCAL_REJ_OUTLIER;
     }
 
-    /* G = Pxz / Pzz with Pxz_i = Wi gamma sum_{j<=i} L_ij (dz_j+ - dz_j-).
-     * Row j of S is column j of L, so the sums run along rows of S, two
-     * at a time; each G_i still adds its terms in increasing j. */
     const magcal_real_t gscale = f->k.wi * f->k.gamma / pzz;
-    for (int i = 0; i < n; ++i) {
-        f->gain[i] = MAGCAL_R(0.0);
-    }
-    int jj = 0;
-    for (; jj + 1 < n; jj += 2) {
-        const magcal_real_t w0 = f->dz_plus[jj] - f->dz_minus[jj];
-        const magcal_real_t w1 = f->dz_plus[jj + 1] - f->dz_minus[jj + 1];
-        const magcal_real_t *r0 = &f->S[(size_t)jj * (size_t)n];
-        const magcal_real_t *r1 = &f->S[(size_t)(jj + 1) * (size_t)n];
-        f->gain[jj] += r0[jj] * w0;
-        for (int i = jj + 1; i < n; ++i) {
-            magcal_real_t g = f->gain[i];
-            g += r0[i] * w0;
-            g += r1[i] * w1;
-            f->gain[i] = g;
-        }
-    }
-    if (jj < n) {
-        const magcal_real_t w = f->dz_plus[jj] - f->dz_minus[jj];
-        f->gain[jj] += f->S[jj * n + jj] * w;
+    if (state_ut) {
+        gain_state(f, gscale);
+    } else {
+        gain_measurement(f, gscale);
     }
     for (int i = 0; i < n; ++i) {
-        f->gain[i] *= gscale;
         if (!magcal_finite(f->gain[i])) {
             return MAGCAL_REJ_NUMERIC;
         }
@@ -306,16 +474,18 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     /* Covariance with the gain s G (Joseph form for a scalar measurement):
      * P -= (2 s - s^2) G G^T Pzz; s = 1 is the optimal update. */
     const magcal_real_t pscale = (MAGCAL_R(2.0) * step - step * step) * pzz;
-    p_block[0] = 0u;
-    p_block[1] = 0u;
+    uint32_t blk[2] = {0u, 0u}; /* local: the sums stay in registers */
     for (int i = 0; i < n; ++i) {
         const magcal_real_t gi = f->gain[i] * pscale;
         magcal_real_t *row = &f->e.P[(size_t)i * (size_t)n];
         for (int j = 0; j <= i; ++j) {
-            row[j] -= gi * f->gain[j];
-            magcal_sum_value(p_block, row[j]);
+            const magcal_real_t v = row[j] - gi * f->gain[j];
+            row[j] = v;
+            magcal_sum_value(blk, v);
         }
     }
+    p_block[0] = blk[0];
+    p_block[1] = blk[1];
     return MAGCAL_OK;
 }
 
@@ -421,8 +591,8 @@ static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal
  * and what its innovation tells the self-checks. *p_fresh is 1 if p_block
  * is the checksum of P as the step leaves it (update's, P unchanged since). */
 static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_real_t u[3],
-                                      const magcal_term_in_t *tin, uint8_t lag, magcal_real_t dt, magcal_result_t *r,
-                                      uint32_t p_block[2], int *p_fresh)
+                                      const magcal_term_in_t *tin, uint8_t lag, magcal_real_t dt, int mirrored,
+                                      magcal_result_t *r, uint32_t p_block[2], int *p_fresh)
 {
     const int model = (int)f->k.lay.model;
     const int settled = f->track.converged != 0u;
@@ -448,7 +618,7 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     /* The duty that acted (the lag applied) tells the test when the
      * torquer field changed, whether or not the model has terms for it. */
     magcal_status_t why = MAGCAL_OK;
-    const magcal_real_t no_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
+    static const magcal_real_t no_duty[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
     const magcal_real_t *commanded = no_duty;
     if (lag == 0u && magcal_duty_check(s->duty, &why)) {
         commanded = s->duty;
@@ -482,7 +652,7 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     }
     magcal_adapt_in_t ai;
     memset(&ai, 0, sizeof(ai));
-    const magcal_status_t st = update(f, s, b, u, tin, y0, other_duty(f, lag, s), &ai, r, p_block);
+    const magcal_status_t st = update(f, s, b, u, tin, y0, other_duty(f, lag, s), mirrored, &ai, r, p_block);
     *p_fresh = st == MAGCAL_OK;
     if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.s > MAGCAL_R(0.0)) {
         ai.converged = settled;
@@ -530,6 +700,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
     }
     memset(r, 0, sizeof(*r));
     magcal_track_t *t = &filt->track;
+    int mirrored = 0;
     if (filt->cfg.integrity_check != 0u) {
         /* The estimate every step; the configuration and the constants
          * derived from it, which never change, every
@@ -538,7 +709,11 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         uint8_t recovered = 0u;
         const int full =
             (t->counters.samples % MAGCAL_CONFIG_CHECK_INTERVAL) == 0u || !magcal_filter_count_intact(filt);
-        magcal_status_t chk = full ? MAGCAL_ERR_CORRUPT_STATE : magcal_check_estimate(filt);
+        /* The measurement transform needs P in full: written out while
+         * the check reads it. */
+        const int mirror = filt->cfg.ukf_transform != MAGCAL_UKF_STATE;
+        magcal_status_t chk = full ? MAGCAL_ERR_CORRUPT_STATE : magcal_check_estimate(filt, mirror);
+        mirrored = mirror && chk == MAGCAL_OK;
         if (chk == MAGCAL_ERR_CORRUPT_STATE) {
             chk = magcal_check(filt, &recovered);
         }
@@ -584,7 +759,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
         if (sample_st == MAGCAL_OK) {
             const magcal_real_t dt = seconds(dt_us);
             predict(filt, dt);
-            st = checked_update(filt, sample, u, &tin, lag, dt, r, p_block, &p_fresh);
+            st = checked_update(filt, sample, u, &tin, lag, dt, mirrored, r, p_block, &p_fresh);
         }
     }
     if (sample_st != MAGCAL_OK) {

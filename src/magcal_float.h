@@ -166,6 +166,13 @@ static inline void magcal_variance_range(const magcal_filter_t *f, int i, magcal
     }
 }
 
+/* Dimensions of the unscented transform: 3 (the corrected field) for
+ * MAGCAL_UKF_MEASUREMENT, the state count n for MAGCAL_UKF_STATE. */
+static inline int magcal_ukf_dims(uint8_t transform, int n)
+{
+    return (transform == MAGCAL_UKF_STATE) ? n : 3;
+}
+
 /* The constants derived from f->cfg (f->k); the caller seals them. */
 void magcal_derive(magcal_filter_t *f);
 /* The configured initial estimate and covariance P = diag(p0). */
@@ -227,15 +234,20 @@ magcal_status_t magcal_filter_verify(const magcal_filter_t *f);
  * configuration must be intact; derived constants and estimate recovered),
  * or with cfg.integrity_check 0 the magic word and the state count bounds. */
 magcal_status_t magcal_filter_prepare(magcal_filter_t *f);
-/* The checks at the start of magcal_step: magcal_check (in full) every
- * MAGCAL_CONFIG_CHECK_INTERVAL samples, when the state count disagrees with
- * the configured model (magcal_filter_count_intact 0: every loop and index
- * uses it), and when magcal_check_estimate fails; otherwise only that:
- * MAGCAL_OK if the estimate matches its checksum and invariants, else
- * MAGCAL_ERR_CORRUPT_STATE (nothing recovered: the invariants depend on the
- * configuration too, so the full check decides). */
+/* The checks at the start of magcal_step: magcal_check (in full: the
+ * checksums and the estimate's invariants) every MAGCAL_CONFIG_CHECK_INTERVAL
+ * samples, when the state count disagrees with the configured model
+ * (magcal_filter_count_intact 0: every loop and index uses it), and when
+ * magcal_check_estimate fails; otherwise only that: MAGCAL_OK if the
+ * estimate matches its checksum, else MAGCAL_ERR_CORRUPT_STATE (nothing
+ * recovered: the full check decides). */
 int magcal_filter_count_intact(const magcal_filter_t *f);
-magcal_status_t magcal_check_estimate(const magcal_filter_t *filt);
+magcal_status_t magcal_check_estimate(magcal_filter_t *filt, int mirror);
+/* P written out in full: its upper triangle (never read as such, not
+ * sealed) from the lower one; p_block the sum of the lower triangle made on
+ * the way (as for magcal_seal_state_p). magcal_check_estimate with mirror 1
+ * does this as it verifies the estimate. */
+void magcal_mirror_covariance(magcal_filter_t *f, uint32_t p_block[2]);
 /* The stored form of cfg.integrity_check: MAGCAL_INTEGRITY_ON (all bits
  * set) if requested, so that no single flipped bit turns checking off. */
 uint8_t magcal_integrity_flag(uint8_t requested);

@@ -392,15 +392,39 @@ int magcal_filter_count_intact(const magcal_filter_t *f)
     return count_intact(f);
 }
 
-magcal_status_t magcal_check_estimate(const magcal_filter_t *filt)
+void magcal_mirror_covariance(magcal_filter_t *f, uint32_t p_block[2])
+{
+    const size_t n = (size_t)f->k.n;
+    uint32_t blk[2] = {0u, 0u};
+    for (size_t i = 0u; i < n; ++i) {
+        const magcal_real_t *row = &f->e.P[i * n];
+        for (size_t j = 0u; j < i; ++j) {
+            const magcal_real_t v = row[j];
+            f->e.P[j * n + i] = v;
+            magcal_sum_value(blk, v);
+        }
+        magcal_sum_value(blk, row[i]);
+    }
+    p_block[0] = blk[0];
+    p_block[1] = blk[1];
+}
+
+/* The checksum alone: the invariants (estimate_sane) of an estimate that
+ * matches its seal are what the step made them (its update keeps the state
+ * plausible and tests the variances before it uses them), so only a fault
+ * before the seal breaks them; magcal_check tests them on the schedule of
+ * the configuration. */
+magcal_status_t magcal_check_estimate(magcal_filter_t *filt, int mirror)
 {
     uint32_t sum[2];
-    const int n = (int)filt->k.n;
-    sum_state(filt, sum);
-    if (!magcal_sum_equal(sum, filt->sum_state) || !estimate_sane(filt, filt->e.x, filt->e.P, n + 1)) {
-        return MAGCAL_ERR_CORRUPT_STATE;
+    if (mirror) {
+        uint32_t p_block[2];
+        magcal_mirror_covariance(filt, p_block);
+        sum_state_with(filt, p_block, sum);
+    } else {
+        sum_state(filt, sum);
     }
-    return MAGCAL_OK;
+    return magcal_sum_equal(sum, filt->sum_state) ? MAGCAL_OK : MAGCAL_ERR_CORRUPT_STATE;
 }
 
 magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config_t *cfg)

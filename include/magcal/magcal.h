@@ -98,6 +98,14 @@ extern "C" {
  *  sigmas is below this fraction of its initial sigma. */
 #define MAGCAL_TERM_DETERMINED 0.5
 
+/** Unscented transforms of magcal_config_t.ukf_transform. */
+#define MAGCAL_UKF_MEASUREMENT 0u /**< 7 sigma points in the 3 dimensions of y = M x + c (the default) */
+#define MAGCAL_UKF_STATE 1u       /**< 2 n + 1 sigma points in the n dimensions of the state */
+/** With MAGCAL_UKF_MEASUREMENT, the step factorises the whole covariance
+ *  (the test of positive definiteness the state transform makes every step)
+ *  at every sample whose counter is a multiple of this (a power of two). */
+#define MAGCAL_PD_CHECK_INTERVAL 64u
+
 /**
  * Temperature and auxiliary-input terms (magcal_config_t.aux;
  * docs/temperature.md). Inside the filter the inputs are normalised:
@@ -271,6 +279,17 @@ typedef struct magcal_config {
      *  that no single flipped bit turns it off); 0: only when magcal_check is
      *  called (the accessors and the step still check the state count). Default 1. */
     uint8_t integrity_check;
+    /** Where the unscented transform draws its sigma points (ukf_alpha,
+     *  ukf_beta, ukf_kappa with 3 or n dimensions): MAGCAL_UKF_MEASUREMENT
+     *  (0, default): the measurement depends on the state only through the
+     *  corrected field y = M x + c, affine in x, so 7 points y +/- gamma S_k
+     *  of the 3x3 factor of M P M^T give the same update as the state
+     *  transform to second order at a fraction of its cost; positive
+     *  definiteness of P is then tested on its diagonal every step and by a
+     *  full factorisation every MAGCAL_PD_CHECK_INTERVAL samples.
+     *  MAGCAL_UKF_STATE (1): 2 n + 1 points from the n x n Cholesky factor
+     *  of P, every step. Other values: MAGCAL_ERR_CFG_UKF. */
+    uint8_t ukf_transform;
 
     /** Temperature and auxiliary-input terms (default: none). */
     magcal_terms_config_t aux;

@@ -54,7 +54,7 @@ extern "C" {
     X(MAGCAL_ERR_CFG_REF_SIGMA, -14)       /* ref_sigma_nT not finite or outside [0, 10000], or ref_sigma_rel outside [0, 0.1]. */ \
     X(MAGCAL_ERR_CFG_PROCESS_NOISE, -15)   /* a random walk not finite or outside [0, 1e4] nT/sqrt(s) (bias, K) or [0, 1] 1/sqrt(s) (D). */ \
     X(MAGCAL_ERR_CFG_GATE, -16)            /* gate_nis not finite or below 1. */ \
-    X(MAGCAL_ERR_CFG_UKF, -17)             /* ukf_alpha, ukf_beta, ukf_kappa give a negative weight or are not finite. */ \
+    X(MAGCAL_ERR_CFG_UKF, -17)             /* ukf_alpha, ukf_beta, ukf_kappa give a negative weight (with 3 dimensions, or n for MAGCAL_UKF_STATE) or are not finite, or ukf_transform is not 0 or 1. */ \
     X(MAGCAL_ERR_CFG_INITIAL_SIGMA, -18)   /* an initial sigma not finite or outside [1e-3, 1e7] nT (bias, K) or [1e-9, 10] (D). */ \
     X(MAGCAL_ERR_CFG_INITIAL_STATE, -19)   /* the initial estimate (the entries the model uses) is not finite or outside the plausibility bounds. */ \
     X(MAGCAL_ERR_CFG_BOUNDS, -20)          /* plausibility bounds not finite or inconsistent: need max_bias_nT > 0, max_k_nT > 0, 0 < eig_min < 1 < eig_max. */ \

@@ -642,6 +642,7 @@ static const field_t cfg_fields[] = {
     FLD(magcal_config_t, fit_lag_llr, F_REAL, 1),
     FLD(magcal_config_t, fit_autocorr, F_REAL, 1),
     FLD(magcal_config_t, integrity_check, F_U8, 1),
+    FLD(magcal_config_t, ukf_transform, F_U8, 1),
     /* the temperature and auxiliary terms (issue 14): cfg.aux.* as "aux.*" */
     FLD(magcal_config_t, aux.terms, F_U8, 1),
     FLD(magcal_config_t, aux.temp_ref_C, F_REAL, 1),

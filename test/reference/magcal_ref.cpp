@@ -45,10 +45,11 @@ Filter::Filter(const Params &p) : p_(p) {
     }
     P_ = P0diag_.asDiagonal();
 
+    // In the transform's dimensions n (3 or the state count):
     // lambda = alpha^2 (n + kappa) - n, gamma = sqrt(n + lambda),
     // Wm0 = lambda / (n + lambda), Wc0 = Wm0 + 1 - alpha^2 + beta,
     // Wi = 1 / (2 (n + lambda)).
-    const double nd = static_cast<double>(n);
+    const double nd = p.measurement_transform ? 3.0 : static_cast<double>(n);
     const double lambda = p.alpha * p.alpha * (nd + p.kappa) - nd;
     gamma_ = std::sqrt(nd + lambda);
     wm0_ = lambda / (nd + lambda);
@@ -106,25 +107,42 @@ StepResult Filter::step(const Sample &s) {
         r.u_eff[i] = u(i);
     }
 
-    // 2. S = lower Cholesky factor of P, P = S S^T.
-    const Eigen::LLT<Eigen::MatrixXd> llt(P_);
-    if (llt.info() != Eigen::Success) {
-        r.status = Status::cov_not_pd;
-        return r;
-    }
-    const Eigen::MatrixXd S = llt.matrixL();
-
-    // 4.-5. Sigma points X0 = x, Xj+- = x +- gamma S[:,j]; z = h(X) = |y(X)|.
     const double N = p_.norm_nT;
     const Eigen::Vector3d B(s.b_nT[0] / N, s.b_nT[1] / N, s.b_nT[2] / N);
     const Eigen::Index n = x_.size();
     const Eigen::Vector3d y0 = corrected(x_, B, u);
     const double z0 = y0.norm();
-    Eigen::VectorXd zp(n), zm(n);
+
+    // 2. S = lower Cholesky factor of the covariance the transform draws
+    // from: P (state transform), or P_y = M P M^T (measurement transform,
+    // M = dy/dx, column j = y(x + e_j) - y(x): the model is affine in x).
+    Eigen::MatrixXd M(3, n);
     for (Eigen::Index j = 0; j < n; ++j) {
-        const Eigen::VectorXd d = gamma_ * S.col(j);
-        zp(j) = corrected(x_ + d, B, u).norm();
-        zm(j) = corrected(x_ - d, B, u).norm();
+        M.col(j) = corrected(Eigen::VectorXd::Unit(n, j), B, u) - corrected(Eigen::VectorXd::Zero(n), B, u);
+    }
+    const Eigen::MatrixXd PM = P_ * M.transpose();
+    const Eigen::MatrixXd Py = M * PM;
+    const Eigen::LLT<Eigen::MatrixXd> llt(p_.measurement_transform ? Py : P_);
+    if (llt.info() != Eigen::Success) {
+        r.status = Status::cov_not_pd;
+        return r;
+    }
+    const Eigen::MatrixXd S = llt.matrixL();
+    const Eigen::Index L = S.cols();
+
+    // 4.-5. Sigma points X0 = x, Xj+- = x +- gamma S[:,j], z = h(X) = |y(X)|;
+    // in the measurement transform Yj+- = y0 +- gamma S[:,j], z = |Y|.
+    Eigen::VectorXd zp(L), zm(L);
+    for (Eigen::Index j = 0; j < L; ++j) {
+        if (p_.measurement_transform) {
+            const Eigen::Vector3d d = gamma_ * S.col(j);
+            zp(j) = (y0 + d).norm();
+            zm(j) = (y0 - d).norm();
+        } else {
+            const Eigen::VectorXd d = gamma_ * S.col(j);
+            zp(j) = corrected(x_ + d, B, u).norm();
+            zm(j) = corrected(x_ - d, B, u).norm();
+        }
     }
 
     // 6. zhat = Wm0 z0 + Wi sum_j (zj+ + zj-).
@@ -146,8 +164,11 @@ StepResult Filter::step(const Sample &s) {
                               (zm.array() - zhat).square().sum()) +
                        R;
 
-    // 9. Pxz = Wi gamma sum_j S[:,j] (zj+ - zj-).
-    const Eigen::VectorXd pxz = wi_ * gamma_ * (S * (zp - zm));
+    // 9. Pxz = Wi gamma sum_j S[:,j] (zj+ - zj-) (state transform);
+    // Pxz = P M^T P_y^-1 P_yz with P_yz = Wi gamma sum_j S[:,j] (zj+ - zj-)
+    // (measurement transform: x and y are jointly Gaussian, y affine in x).
+    const Eigen::VectorXd pxz_s = wi_ * gamma_ * (S * (zp - zm));
+    const Eigen::VectorXd pxz = p_.measurement_transform ? Eigen::VectorXd(PM * Py.ldlt().solve(pxz_s)) : pxz_s;
 
     // 10. nu = href/N - z0 (about the magnitude at the estimate, not the
     // sigma-point mean zhat: src/magcal_filter.c, update), NIS = nu^2 / Pzz; gate.

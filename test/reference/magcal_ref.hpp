@@ -50,6 +50,9 @@ struct Params {
     double k_rw_nT_sqrt_s = 0.01;
     double gate_nis = 25;
     double alpha = 1, beta = 2, kappa = 0;
+    /// true: the unscented transform in the 3 dimensions of y = M x + c
+    /// (MAGCAL_UKF_MEASUREMENT); false: in the n dimensions of the state.
+    bool measurement_transform = true;
     double init_bias_nT[3] = {0, 0, 0};
     double init_D[6] = {0, 0, 0, 0, 0, 0};
     double init_K_nT[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};

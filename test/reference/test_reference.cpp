@@ -4,6 +4,8 @@
 //
 // Both filters are fed the same synthetic samples (test/support/synth.h)
 // for 10,000 steps per run, for each model (9, 12, 18) and both duty lags,
+// each with both unscented transforms (cfg.ukf_transform: the 3 dimensions
+// of the corrected field, the default, and the n dimensions of the state),
 // plus one run with injected outliers, a time gap, per-sample reference
 // sigmas, a relative reference error, non-default UKF weights and large
 // random walks. Defaults otherwise, sensor noise as generated; inputs for
@@ -90,6 +92,7 @@ struct RunSpec {
     int lag;
     std::uint64_t seed;
     bool special; // outliers, gap, per-sample sigmas, ref_sigma_rel, kappa = 1, large random walks
+    std::uint8_t transform = MAGCAL_UKF_MEASUREMENT; // cfg.ukf_transform
 };
 
 struct Worst {
@@ -152,6 +155,7 @@ magcal_ref::Params params_from(const magcal_config_t &c) {
     p.alpha = c.ukf_alpha;
     p.beta = c.ukf_beta;
     p.kappa = c.ukf_kappa;
+    p.measurement_transform = c.ukf_transform == MAGCAL_UKF_MEASUREMENT;
     p.init_bias_sigma_nT = c.init_bias_sigma_nT;
     p.init_d_sigma = c.init_d_sigma;
     p.init_k_sigma_nT = c.init_k_sigma_nT;
@@ -210,6 +214,7 @@ void make_inputs(const RunSpec &spec, synth_config_t &scfg, magcal_config_t &cfg
 
     magcal_config_default(&cfg, spec.model);
     cfg.duty_lag = static_cast<std::uint8_t>(spec.lag);
+    cfg.ukf_transform = spec.transform;
     for (int i = 0; i < 3; ++i) {
         cfg.sensor_noise_nT[i] = kSynthNoiseNT[i];
     }
@@ -456,8 +461,8 @@ void print_summary(const char *name, const RunSummary &s) {
 
 void run_and_assert(const RunSpec &spec) {
     char name[64];
-    std::snprintf(name, sizeof name, "model %d lag %d%s", static_cast<int>(spec.model), spec.lag,
-                  spec.special ? " (outliers)" : "");
+    std::snprintf(name, sizeof name, "model %d lag %d%s%s", static_cast<int>(spec.model), spec.lag,
+                  spec.special ? " (outliers)" : "", spec.transform == MAGCAL_UKF_STATE ? " (state UT)" : "");
     const RunSummary s = run(spec, name);
     print_summary(name, s);
 
@@ -484,11 +489,16 @@ void run_and_assert(const RunSpec &spec) {
     }
 }
 
+// Each run with the measurement transform (the default) and the state transform.
 const RunSpec kRuns[] = {
     {MAGCAL_MODEL_9, 0, 11, false},  {MAGCAL_MODEL_9, 1, 12, false},
     {MAGCAL_MODEL_12, 0, 13, false}, {MAGCAL_MODEL_12, 1, 14, false},
     {MAGCAL_MODEL_18, 0, 15, false}, {MAGCAL_MODEL_18, 1, 16, false},
     {MAGCAL_MODEL_18, 1, 17, true},
+    {MAGCAL_MODEL_9, 0, 11, false, MAGCAL_UKF_STATE},  {MAGCAL_MODEL_9, 1, 12, false, MAGCAL_UKF_STATE},
+    {MAGCAL_MODEL_12, 0, 13, false, MAGCAL_UKF_STATE}, {MAGCAL_MODEL_12, 1, 14, false, MAGCAL_UKF_STATE},
+    {MAGCAL_MODEL_18, 0, 15, false, MAGCAL_UKF_STATE}, {MAGCAL_MODEL_18, 1, 16, false, MAGCAL_UKF_STATE},
+    {MAGCAL_MODEL_18, 1, 17, true, MAGCAL_UKF_STATE},
 };
 
 void test_run(void **state) { run_and_assert(*static_cast<const RunSpec *>(*state)); }
@@ -501,8 +511,9 @@ int main(void) {
     struct CMUnitTest tests[std::size(kRuns)];
     for (std::size_t i = 0; i < std::size(kRuns); ++i) {
         const RunSpec &r = kRuns[i];
-        std::snprintf(names[i], sizeof names[i], "reference_model%d_lag%d%s",
-                      static_cast<int>(r.model), r.lag, r.special ? "_outliers" : "");
+        std::snprintf(names[i], sizeof names[i], "reference_model%d_lag%d%s%s",
+                      static_cast<int>(r.model), r.lag, r.special ? "_outliers" : "",
+                      r.transform == MAGCAL_UKF_STATE ? "_state_ut" : "");
         tests[i] = CMUnitTest{names[i], test_run, nullptr, nullptr,
                               const_cast<RunSpec *>(&r)};
     }

@@ -38,7 +38,7 @@ static const field_t k_fields[] = {
     FIELD(divergence_inflation), FIELD(jump_window),  FIELD(jump_threshold),     FIELD(spike_threshold),
     FIELD(stuck_run),      FIELD(noise_window),       FIELD(noise_scale_min),    FIELD(noise_scale_max),
     FIELD(drift_window),   FIELD(drift_rw_max),       FIELD(fit_window),         FIELD(fit_lag_llr),
-    FIELD(fit_autocorr),   FIELD(integrity_check),
+    FIELD(fit_autocorr),   FIELD(integrity_check),    FIELD(ukf_transform),
     /* issue 14: the terms (a nested struct with padding of its own) */
     FIELD(aux.terms), FIELD(aux.temp_ref_C), FIELD(aux.temp_scale_C), FIELD(aux.temp_min_C), FIELD(aux.temp_max_C),
     FIELD(aux.aux_scale), FIELD(aux.aux_max), FIELD(aux.hold_s), FIELD(aux.temp_deadband_C), FIELD(aux.init_temp_bias_nT_C),
@@ -140,6 +140,7 @@ static void test_every_field_copied(void **state)
     c.duty_lag = 1u;
     c.ref_sigma_rel = (magcal_real_t)1e-3;
     c.ukf_kappa = (magcal_real_t)0.5;
+    c.ukf_transform = MAGCAL_UKF_STATE;
     for (int i = 0; i < 3; ++i) {
         c.init_bias_nT[i] = (magcal_real_t)(10.0 * (i + 1));
         for (int j = 0; j < 3; ++j) {

@@ -354,6 +354,17 @@ static void rig_init(rig_t *rg, magcal_model_t model, int lag, uint64_t seed)
  * that corrupt the covariance through the struct to reach the numerical
  * safeguards of the update (with the check on, the checksum catches the
  * corruption first and the estimate is recovered instead). */
+static void rig_init_unchecked_ut(rig_t *rg, magcal_model_t model, int lag, uint64_t seed, uint8_t transform)
+{
+    magcal_config_t cfg;
+    synth_config_t sc;
+    test_config(&cfg, model, lag);
+    cfg.integrity_check = 0u;
+    cfg.ukf_transform = transform;
+    rig_synth_config(&sc, model, lag, seed);
+    rig_start(rg, &cfg, &sc);
+}
+
 static void rig_init_unchecked(rig_t *rg, magcal_model_t model, int lag, uint64_t seed)
 {
     magcal_config_t cfg;
@@ -1039,11 +1050,21 @@ static void test_divergence_inflation(void **state)
 /* Corrupt the covariance through the struct: the step reports
  * MAGCAL_REJ_COVARIANCE with MAGCAL_FLAG_COV_REPAIRED, the estimate stays,
  * and the filter carries on with a finite, positive definite covariance. */
-static void test_covariance_repair(void **state)
+static void covariance_repair(uint8_t transform)
 {
-    (void)state;
-    rig_init_unchecked(&g_master, MAGCAL_MODEL_18, 0, SEED + 10u);
+    rig_init_unchecked_ut(&g_master, MAGCAL_MODEL_18, 0, SEED + 10u, transform);
     rig_warm(&g_master, WARM_SAMPLES);
+    /* The measurement transform tests the diagonal every step and the whole
+     * factorisation every MAGCAL_PD_CHECK_INTERVAL samples (an indefinite
+     * P with a positive diagonal, case 4, shows there): the corrupted step
+     * is one of those. */
+    while (transform == MAGCAL_UKF_MEASUREMENT &&
+           (g_master.f.track.counters.samples + 1u) % MAGCAL_PD_CHECK_INTERVAL != 0u) {
+        magcal_sample_t s;
+        magcal_result_t r;
+        rig_next(&g_master, &s);
+        (void)rig_step(&g_master, &s, &r);
+    }
     const int n = (int)MAGCAL_MODEL_18;
     for (int c = 0; c < 5; ++c) {
         magcal_sample_t s;
@@ -1109,6 +1130,13 @@ static void test_covariance_repair(void **state)
         }
         assert_true(used >= 57);
     }
+}
+
+static void test_covariance_repair(void **state)
+{
+    (void)state;
+    covariance_repair(MAGCAL_UKF_MEASUREMENT);
+    covariance_repair(MAGCAL_UKF_STATE);
 }
 
 /* Check the estimate against the plausibility bounds of the configuration. */
@@ -1281,7 +1309,9 @@ static void test_numeric_huge_covariance(void **state)
     magcal_sample_t s;
     magcal_result_t r;
     fresh_case(&s);
-    g_work.f.e.P[0] = (magcal_real_t)(T_REAL_MAX / 8.0);
+    /* the 3 sigma directions of the measurement transform (gamma^2 = 3)
+     * overflow from half the largest number on */
+    g_work.f.e.P[0] = (magcal_real_t)(T_REAL_MAX / 2.0);
     magcal_estimate_t e0, e1;
     EXPECT_ST(magcal_get_estimate(&g_work.f, &e0), MAGCAL_OK);
     const magcal_status_t st = rig_step(&g_work, &s, &r);
@@ -1703,6 +1733,22 @@ static void test_config_ukf_weights(void **state)
         feclearexcept(FE_ALL_EXCEPT);
         check_init("kappa -n", &cfg, MAGCAL_ERR_CFG_UKF);
         assert_int_equal(fetestexcept(FP_TRAPS_CHECKED), 0);
+        /* The transform: 3 dimensions (default) or n; nothing else. With
+         * alpha 0.5, lambda = 0.25 (d + kappa) - d is negative for d = 3
+         * and kappa = 8, non-negative for d = n (kappa 8 >= 3 d). */
+        cfg.ukf_kappa = (magcal_real_t)0.0;
+        cfg.ukf_transform = 2u;
+        check_init("ukf_transform 2", &cfg, MAGCAL_ERR_CFG_UKF);
+        cfg.ukf_transform = 0xFFu;
+        check_init("ukf_transform 0xFF", &cfg, MAGCAL_ERR_CFG_UKF);
+        cfg.ukf_transform = MAGCAL_UKF_STATE;
+        check_init("ukf_transform state", &cfg, MAGCAL_OK);
+        cfg.ukf_alpha = (magcal_real_t)0.5;
+        cfg.ukf_kappa = (magcal_real_t)(3.0 * (double)models[k]);
+        check_init("alpha 0.5, kappa 3 n, state transform", &cfg, MAGCAL_OK);
+        cfg.ukf_transform = MAGCAL_UKF_MEASUREMENT;
+        cfg.ukf_kappa = (magcal_real_t)8.0;
+        check_init("alpha 0.5, kappa 8, measurement transform", &cfg, MAGCAL_ERR_CFG_UKF);
     }
 }
 

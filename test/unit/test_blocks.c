@@ -24,14 +24,17 @@ static void test_weights(void **state)
 {
     (void)state;
     static const double kappas[] = {0.0, 1.0, 3.0};
-    for (size_t m = 0; m < N_MODELS; ++m) {
+    for (size_t m = 0; m < 2u * N_MODELS; ++m) {
         for (size_t k = 0; k < sizeof(kappas) / sizeof(kappas[0]); ++k) {
             magcal_config_t cfg;
             magcal_filter_t f;
-            assert_int_equal(magcal_config_default(&cfg, models[m]), MAGCAL_OK);
+            /* the measurement transform has 3 dimensions, the state transform n */
+            const int state_ut = m >= N_MODELS;
+            assert_int_equal(magcal_config_default(&cfg, models[m % N_MODELS]), MAGCAL_OK);
             cfg.ukf_kappa = (magcal_real_t)kappas[k];
+            cfg.ukf_transform = state_ut ? MAGCAL_UKF_STATE : MAGCAL_UKF_MEASUREMENT;
             assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
-            const double n = (double)models[m];
+            const double n = state_ut ? (double)models[m % N_MODELS] : 3.0;
             const double lambda = n * 0.0 + kappas[k]; /* alpha = 1: lambda = kappa */
             const double wm0 = 1.0 - 2.0 * n * (double)f.k.wi;
             assert_true(f.k.wi > 0);
