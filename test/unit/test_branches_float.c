@@ -265,8 +265,8 @@ static void test_layout_upsets(void **state)
 {
     (void)state;
     static magcal_filter_t copy;
-    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_12 + 6) {
-        skip();
+    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_12 + 6 || MAGCAL_MAX_TERM_STATES_COMPILED < 6) {
+        skip(); /* two terms on the 12-state model */
     }
     magcal_estimate_t e0, e;
     layout_filter(1u);
