@@ -342,11 +342,11 @@ static int corrected_field(const int32_t *v, int n, int base, const int32_t b[3]
  * rounded to Q28 first (|cofactor| < 32: each product stays below 2^62). */
 static int sym3_pd_q28(const int32_t m[6])
 {
-    const int64_t a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5];
-    const int64_t m2 = a * b - d * d;
-    const int64_t c1 = magcal_q31_rshift64(b * c - f * f, Q28_SHIFT);
-    const int64_t c2 = magcal_q31_rshift64(d * c - f * e, Q28_SHIFT);
-    const int64_t c3 = magcal_q31_rshift64(d * f - b * e, Q28_SHIFT);
+    const int64_t a = m[0], d = m[3], e = m[4];
+    const int64_t m2 = magcal_q31_lmul(m[0], m[1]) - magcal_q31_lmul(m[3], m[3]);
+    const int64_t c1 = magcal_q31_rshift64(magcal_q31_lmul(m[1], m[2]) - magcal_q31_lmul(m[5], m[5]), Q28_SHIFT);
+    const int64_t c2 = magcal_q31_rshift64(magcal_q31_lmul(m[3], m[2]) - magcal_q31_lmul(m[5], m[4]), Q28_SHIFT);
+    const int64_t c3 = magcal_q31_rshift64(magcal_q31_lmul(m[3], m[5]) - magcal_q31_lmul(m[1], m[4]), Q28_SHIFT);
     const int64_t m3 = a * c1 - d * c2 + e * c3;
     return a > 0 && m2 > 0 && m3 > 0;
 }
@@ -814,8 +814,8 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
     for (int k = first; k < n; ++k) {
         const int64_t lkk = L[k * n + k];
         const int64_t vk = v[k];
-        const int64_t r2 =
-            magcal_q31_lmul((int32_t)lkk, (int32_t)lkk) + (int64_t)sign * magcal_q31_lmul((int32_t)vk, (int32_t)vk);
+        const int64_t vk2 = magcal_q31_lmul((int32_t)vk, (int32_t)vk);
+        const int64_t r2 = magcal_q31_lmul((int32_t)lkk, (int32_t)lkk) + ((sign > 0) ? vk2 : -vk2);
         if (r2 <= 0) {
             return -1;
         }
@@ -839,8 +839,8 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
             const int32_t lik = L[i * n + k];
             const int32_t vi = v[i];
             /* L'_ik = (L_kk L_ik + sign v_k v_i) / r,  v'_i = (L_kk v_i - v_k L_ik) / r */
-            const int64_t a =
-                magcal_q31_rshift64(magcal_q31_lmul(cm, lik) + (int64_t)sign * magcal_q31_lmul(sm, vi), e);
+            const int64_t svi = magcal_q31_lmul(sm, vi);
+            const int64_t a = magcal_q31_rshift64(magcal_q31_lmul(cm, lik) + ((sign > 0) ? svi : -svi), e);
             const int64_t b = magcal_q31_rshift64(magcal_q31_lmul(cm, vi) - magcal_q31_lmul(sm, lik), e);
             const int32_t ln = magcal_q31_sat32(a);
             L[i * n + k] = ln;
@@ -1193,7 +1193,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         se += (em * em) >> 8;
     }
     int64_t pzz = magcal_q31_mul64(se, f->k.wi_q31, Q31_SHIFT);
-    pzz += (((int64_t)dzhat * dzhat) >> 24) * f->k.wc0_q16; /* Q32 x Q16 */
+    pzz += (magcal_q31_lmul(dzhat, dzhat) >> 24) * f->k.wc0_q16; /* Q32 x Q16 */
     ai->hph_q48 = pzz;
     {
         /* R: unit vector e = y0 / |y0| (Q30), sum e_i^2 sigma_i^2 */
@@ -1226,7 +1226,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     }
     const int32_t nu = magcal_q31_sat32((int64_t)href_q28 - z0 - dzhat);
     const int32_t nut = magcal_q31_div(nu, &rsz, NU_Q);
-    const uint64_t nis_q48 = (uint64_t)((int64_t)nut * nut);
+    const uint64_t nis_q48 = (uint64_t)magcal_q31_lmul(nut, nut);
     r->innovation_nT_q8 = q28_to_nt_q8(nu, f->cfg.field_norm_nT);
     r->nis_q16 = (nis_q48 >> 32) > UINT32_MAX ? UINT32_MAX : (uint32_t)(nis_q48 >> 32);
     ai->nut_q24 = nut;
@@ -1268,7 +1268,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     for (h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
         for (int i = 0; i < n; ++i) {
             /* dx = s0 w nu~ / 2^h: Q31 Q31 Q24 -> Q28 in one rounding */
-            const int64_t t = (int64_t)f->k.s0_q31[i] * f->w_q31[i]; /* Q62 */
+            const int64_t t = magcal_q31_lmul(f->k.s0_q31[i], f->w_q31[i]); /* Q62 */
             const int64_t dx = magcal_q31_mul64(t, nut, Q31_SHIFT + Q31_SHIFT + NU_Q - Q28_SHIFT + h);
             f->cand_q28[i] = magcal_q31_sat32((int64_t)f->x_q28[i] + dx);
         }

@@ -165,13 +165,44 @@ static void test_mul64(void **state)
     }
 }
 
+/* The products from 16-bit halves (the ARMv6-M path of magcal_q31_lmul and
+ * magcal_q31_umul) equal the exact 64-bit products: the extremes, the
+ * carries between the halves, and a fixed pseudo-random sweep. */
+#define HALVES_SWEEP 200000u
+#define LCG_MUL 6364136223846793005ull
+#define LCG_ADD 1442695040888963407ull
+static void test_mul_halves(void **state)
+{
+    (void)state;
+    const int32_t edge[] = {INT32_MIN, INT32_MIN + 1, -65537, -65536, -65535, -32768, -1, 0, 1,
+                            32767, 65535, 65536, 65537, INT32_MAX - 1, INT32_MAX};
+    const size_t ne = sizeof(edge) / sizeof(edge[0]);
+    for (size_t i = 0; i < ne; ++i) {
+        for (size_t j = 0; j < ne; ++j) {
+            assert_true(magcal_q31_lmul_halves(edge[i], edge[j]) == (int64_t)edge[i] * (int64_t)edge[j]);
+            const uint32_t ua = (uint32_t)edge[i], ub = (uint32_t)edge[j];
+            assert_true(magcal_q31_umul_halves(ua, ub) == (uint64_t)ua * (uint64_t)ub);
+        }
+    }
+    uint64_t r = 1u;
+    for (uint32_t k = 0; k < HALVES_SWEEP; ++k) {
+        r = r * LCG_MUL + LCG_ADD;
+        const uint32_t ua = (uint32_t)(r >> 32), ub = (uint32_t)r;
+        assert_true(magcal_q31_umul_halves(ua, ub) == (uint64_t)ua * (uint64_t)ub);
+        const int32_t a = (int32_t)ua, b = (int32_t)ub;
+        assert_true(magcal_q31_lmul_halves(a, b) == (int64_t)a * (int64_t)b);
+        assert_true(magcal_q31_lmul(a, b) == (int64_t)a * (int64_t)b);
+        assert_true(magcal_q31_umul(ua, ub) == (uint64_t)ua * (uint64_t)ub);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_sat32), cmocka_unit_test(test_rshift_rounds_to_nearest),
         cmocka_unit_test(test_mul),   cmocka_unit_test(test_isqrt),
         cmocka_unit_test(test_recip_div), cmocka_unit_test(test_recip_exact),
-        cmocka_unit_test(test_mul64),
+        cmocka_unit_test(test_mul64), cmocka_unit_test(test_mul_halves),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
