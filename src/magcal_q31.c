@@ -117,6 +117,7 @@
 #define LIM_DRIFT_WINDOW_MAX 65536u /* the drift means keep Q24 resolution (magcal_q31.h) */
 #define LIM_DRIFT_RW_MAX 10000u
 
+#define UKF_DIMS 3         /* the unscented transform's dimensions: the corrected field (update) */
 #define RANK1_MANT_BITS 29 /* bits of the rotation coefficients in chol_rank1 */
 #define MAX_STEP_HALVINGS 4
 /* sqrt(2 s - s^2) for s = 1, 1/2, ..., 1/16, Q31: the downdate of a shortened step */
@@ -465,8 +466,9 @@ static magcal_status_t validate_config(const magcal_q31_config_t *c)
     }
     {
         /* lambda = alpha^2 (n + kappa) - n >= 0 and
-         * Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta >= 0 */
-        const int64_t n16 = (int64_t)c->model * Q16_ONE;
+         * Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta >= 0, n = 3: the
+         * transform runs in the dimensions of the corrected field (update) */
+        const int64_t n16 = (int64_t)UKF_DIMS * Q16_ONE;
         if (c->ukf_alpha_q16 <= 0 || c->ukf_alpha_q16 > LIM_ALPHA_MAX_Q16 || c->ukf_beta_q16 < 0 ||
             c->ukf_beta_q16 > LIM_BETA_MAX_Q16 || c->ukf_kappa_q16 > LIM_KAPPA_MAX_Q16 ||
             (int64_t)c->ukf_kappa_q16 + n16 < Q16_ONE) {
@@ -524,8 +526,8 @@ static int32_t forgetting_q31(uint32_t w)
     return (w == 0u) ? 0 : (int32_t)(((uint64_t)1 << Q31_SHIFT) - (((uint64_t)1 << Q31_SHIFT) + w / 2u) / w);
 }
 
-/* Constants derived from the configuration. 0, or -1 if gamma s0 does not fit Q28. */
-static int derive(magcal_q31_filter_t *f)
+/* Constants derived from the configuration (validate_config keeps each in its format). */
+static void derive(magcal_q31_filter_t *f)
 {
     const magcal_q31_config_t *c = &f->cfg;
     const int n = (int)c->model;
@@ -537,17 +539,18 @@ static int derive(magcal_q31_filter_t *f)
     f->k.href_gain = (int64_t)((((uint64_t)1 << 40) + norm / 2u) / norm);
     f->k.max_gap_us = (int64_t)c->max_gap_s * US_PER_S;
 
-    /* Unscented weights: n + lambda = alpha^2 (n + kappa), gamma = sqrt(n + lambda),
-     * Wi = 1 / (2 (n + lambda)), Wc0 = lambda / (n + lambda) + 1 - alpha^2 + beta. */
-    const int64_t n16 = (int64_t)n * Q16_ONE;
+    /* Unscented weights of the 3 dimensions of the corrected field (update):
+     * n3 + lambda = alpha^2 (n3 + kappa), gamma = sqrt(n3 + lambda),
+     * Wi = 1 / (2 (n3 + lambda)), Wc0 = lambda / (n3 + lambda) + 1 - alpha^2 + beta. */
+    const int64_t n16 = (int64_t)UKF_DIMS * Q16_ONE;
     const int64_t a2 = ((int64_t)c->ukf_alpha_q16 * c->ukf_alpha_q16) >> 16;
     const int64_t nl = (a2 * (n16 + c->ukf_kappa_q16)) >> 16;
     const int32_t gamma_q16 = (int32_t)magcal_q31_isqrt64((uint64_t)nl << 16);
     f->k.wi_q31 = (int32_t)(((int64_t)1 << 46) / nl);
+    f->k.gamma_q16 = gamma_q16;
     f->k.wigamma_q31 = magcal_q31_mul(f->k.wi_q31, gamma_q16, 16);
     f->k.wc0_q16 = (int32_t)(((nl - n16) * Q16_ONE) / nl + Q16_ONE - a2 + c->ukf_beta_q16);
 
-    int bad = 0;
     for (int i = 0; i < n; ++i) {
         int32_t s0, rw, cv;
         if (i < IDX_D) {
@@ -569,9 +572,6 @@ static int derive(magcal_q31_filter_t *f)
             cv = ratio_q31(c->conv_k_sigma_nT, c->init_k_sigma_nT);
         }
         f->k.s0_q31[i] = s0;
-        const int64_t g = magcal_q31_rshift64((int64_t)gamma_q16 * s0, 16 + Q31_SHIFT - Q28_SHIFT);
-        f->k.gs0_q28[i] = magcal_q31_sat32(g);
-        bad |= (g != (int64_t)f->k.gs0_q28[i]);
         f->k.qrate_q62[i] = sq_q62(rw);
         f->k.conv_var_q62[i] = sq_q62(cv);
     }
@@ -608,7 +608,6 @@ static int derive(magcal_q31_filter_t *f)
         f->k.noise_inv_w_m = rw.m;
         f->k.noise_inv_w_e = rw.e;
     }
-    return bad ? -1 : 0;
 }
 
 /* ------------------------------------------------------------------------
@@ -742,9 +741,7 @@ static void start(magcal_q31_filter_t *f)
  * already in f->cfg; f->k is derived (and sealed) on success. */
 static magcal_status_t derive_checked(magcal_q31_filter_t *f)
 {
-    if (derive(f) != 0) {
-        return MAGCAL_ERR_CFG_INITIAL_SIGMA;
-    }
+    derive(f);
     int32_t x[NMAX] = {0};
     state_from_config(&f->cfg, x);
     if (!state_plausible(f, x)) {
@@ -790,7 +787,7 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt)
     if (ost != MAGCAL_OK) {
         return ost;
     }
-    (void)derive(filt);
+    derive(filt);
     sum_derived(filt, filt->sum_derived);
     start(filt);
     return MAGCAL_OK;
@@ -1133,13 +1130,140 @@ typedef struct {
     int valid;
 } innov_t;
 
+/* S_y (lower, 3x3) as 6 entries: 00 11 22 10 20 21. */
+#define SY_IDX(i, k) (((i) == (k)) ? (i) : ((i) + (k) + 2))
+#define A_BITS 28 /* |A| entries below 2^28: 18 products of two fit the Q(2 ea) int64 sums */
+
+/* Significant bits of a uint64. */
+static int bitlen64(uint64_t v)
+{
+    const uint32_t hi = (uint32_t)(v >> 32);
+    return (hi != 0u) ? 32 + magcal_q31_bitlen(hi) : magcal_q31_bitlen((uint32_t)v);
+}
+
+/* The measurement's dependence on the scaled state: y = M x + c, so
+ * A = M S0 L~ (3 x n, S0 = diag(s0)) is a square root of
+ * P_y = M P M^T = A A^T, and S_y its 3x3 Cholesky factor:
+ *   G = M S0 (Q28, at most 7 entries per row: b_k, the D row, the K row),
+ *   A_kj = sum_{i>=j} G_ki L~_ij  (exact Q59 sums),
+ *   stored in f->ay_q with one shift for all entries (a block format,
+ *   Q(ea), ea = 59 - shift) such that |A_kj| <= 2^28: the shift comes from
+ *   the bound |A_kj| <= sum_i |G_ki| max_j |L~_ij|, so converged
+ *   uncertainties keep their bits,
+ *   S_y00 = sqrt(P00), S_y10 = P10 / S_y00, S_y11 = sqrt(P11 - S_y10^2),
+ *   S_y20 = P20 / S_y00, S_y21 = (P21 - S_y20 S_y10) / S_y11,
+ *   S_y22 = sqrt(P22 - S_y20^2 - S_y21^2)  (Q(ea); P in Q(2 ea)).
+ * rsy receives 1 / S_y,kk. ea, or -1 if P_y is not positive definite. */
+static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_t u[3], int32_t sy[6],
+                        magcal_q31_recip_t rsy[3])
+{
+    const int n = (int)f->k.n;
+    const int32_t *L = f->L_q31;
+    const uint8_t(*didx)[3] = magcal_model_d_index;
+    int idx[3][7];
+    int32_t g[3][7];
+    int cnt[3] = {0, 0, 0};
+    for (int k = 0; k < 3; ++k) {
+        /* row k of M: -1 for b_k, B_j for the D entry (k, j), -u_j for K_kj */
+        idx[k][cnt[k]] = IDX_B + k;
+        g[k][cnt[k]++] = -(int32_t)magcal_q31_rshift64(f->k.s0_q31[IDX_B + k], Q31_SHIFT - Q28_SHIFT);
+        for (int j = 0; j < 3; ++j) {
+            const int i = IDX_D + didx[k][j];
+            idx[k][cnt[k]] = i;
+            g[k][cnt[k]++] = magcal_q31_mul(b[j], f->k.s0_q31[i], Q31_SHIFT);
+        }
+        for (int j = 0; j < 3; ++j) {
+            const int i = magcal_model_k_slot(n, k, j);
+            if (i >= 0) {
+                idx[k][cnt[k]] = i;
+                g[k][cnt[k]++] = -magcal_q31_mul(u[j], f->k.s0_q31[i], Q31_SHIFT);
+            }
+        }
+    }
+    /* the largest |L~_ij| of each row (bounds A for the block shift) */
+    int32_t rmax[NMAX];
+    for (int i = 0; i < n; ++i) {
+        int32_t m = 0;
+        for (int j = 0; j <= i; ++j) {
+            const int32_t v = L[i * n + j];
+            const int32_t a = (v < 0) ? ((v == INT32_MIN) ? INT32_MAX : -v) : v;
+            m = (a > m) ? a : m;
+        }
+        rmax[i] = m;
+    }
+    uint64_t bnd = 0u;
+    for (int k = 0; k < 3; ++k) {
+        uint64_t s = 0u;
+        for (int m = 0; m < cnt[k]; ++m) {
+            const int32_t gv = g[k][m];
+            s += magcal_q31_umul((gv < 0) ? (uint32_t)0u - (uint32_t)gv : (uint32_t)gv, (uint32_t)rmax[idx[k][m]]);
+        }
+        bnd = (s > bnd) ? s : bnd;
+    }
+    const int bl = bitlen64(bnd);
+    const int sh = (bl > A_BITS) ? bl - A_BITS : 0;
+    const int ea = Q28_SHIFT + Q31_SHIFT - sh;
+    for (int k = 0; k < 3; ++k) {
+        for (int j = 0; j < n; ++j) {
+            int64_t acc = 0;
+            for (int m = 0; m < cnt[k]; ++m) {
+                const int i = idx[k][m];
+                if (i >= j) {
+                    acc += magcal_q31_lmul(g[k][m], L[i * n + j]);
+                }
+            }
+            f->ay_q[k][j] = (int32_t)magcal_q31_rshift64(acc, sh);
+        }
+    }
+    /* P_y = A A^T, Q(2 ea): 00 11 22 10 20 21 */
+    static const uint8_t pr[6][2] = {{0, 0}, {1, 1}, {2, 2}, {1, 0}, {2, 0}, {2, 1}};
+    int64_t p[6];
+    for (int e = 0; e < 6; ++e) {
+        const int32_t *r0 = f->ay_q[pr[e][0]];
+        const int32_t *r1 = f->ay_q[pr[e][1]];
+        int64_t acc = 0;
+        for (int j = 0; j < n; ++j) {
+            acc += magcal_q31_lmul(r0[j], r1[j]);
+        }
+        p[e] = acc;
+    }
+    for (int k = 0; k < 3; ++k) {
+        int64_t dd = p[k];
+        for (int m = 0; m < k; ++m) {
+            dd -= magcal_q31_lmul(sy[SY_IDX(k, m)], sy[SY_IDX(k, m)]);
+        }
+        if (dd <= 0) {
+            return -1;
+        }
+        const uint32_t root = magcal_q31_isqrt64((uint64_t)dd);
+        if (root == 0u || root > (uint32_t)INT32_MAX) {
+            return -1;
+        }
+        sy[k] = (int32_t)root;
+        (void)magcal_q31_recip(root, &rsy[k]);
+        for (int i = k + 1; i < 3; ++i) {
+            int64_t c = p[SY_IDX(i, k)];
+            for (int m = 0; m < k; ++m) {
+                c -= magcal_q31_lmul(sy[SY_IDX(i, m)], sy[SY_IDX(k, m)]);
+            }
+            sy[SY_IDX(i, k)] = magcal_q31_div64(c, &rsy[k], 0); /* Q(2 ea) / Q(ea) */
+        }
+    }
+    return ea;
+}
+
 /* The unscented update of the float filter (src/magcal_filter.c, update()) in the
  * square-root form:
- *   sigma points x +/- gamma s0_i L~_ij, dz_j+/- = |y0 +/- dy_j| - |y0|
+ * the three dimensions of the corrected field y = M x + c (field_factor:
+ * P_y = A A^T = S_y S_y^T, A = M S0 L~):
+ *   sigma points y0 +/- gamma S_y,k (k = 1..3; the weights Wi, Wc0 and
+ *     gamma of 3 dimensions), dz_k+/- = |y0 +/- dy_k| - |y0|
  *     (no cancellation problem in fixed point: absolute resolution 2^-28),
  *   dzhat = Wi sum dz, Pzz = Wc0 dzhat^2 + Wi sum (dz - dzhat)^2 + R,
- *   sigma_z = sqrt(Pzz), nu~ = (|H| - |y0| - dzhat) / sigma_z, NIS = nu~^2,
- *   w_i = Wi gamma sum_j L~_ij (dz_j+ - dz_j-) / sigma_z  (= Pxz~_i / sigma_z),
+ *   sigma_z = sqrt(Pzz), nu~ = (|H| - |y0|) / sigma_z (about the predicted
+ *     magnitude |y(x)|, as the float filter), NIS = nu~^2,
+ *   t = A^T S_y^-T (dz+ - dz-),
+ *   w_i = Wi gamma sum_j L~_ij t_j / sigma_z  (= Pxz~_i / sigma_z),
  *   x_i += s s0_i w_i nu~ (s = 1, 1/2, ... to stay plausible),
  *   L~ L~^T -= (2 s - s^2) w w^T  (rank-1 downdate).
  * R = f^2 (y0^T Sigma y0 / |y0|^2 + sigma_ref^2 + (rel |H|)^2), f the
@@ -1163,32 +1287,38 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         return MAGCAL_REJ_NUMERIC;
     }
 
+    /* P_y = M P M^T = A A^T with A = M S0 L~ (block format, Q(ea)), its
+     * factor S_y and the three sigma-point pairs y0 +/- gamma S_y,k. */
+    int32_t sy[6];
+    magcal_q31_recip_t rsy[3];
+    const int ea = field_factor(f, b, u, sy, rsy);
+    if (ea < 0) {
+        repair_covariance(f);
+        r->flags |= MAGCAL_FLAG_COV_REPAIRED;
+        return MAGCAL_REJ_COVARIANCE;
+    }
     magcal_q31_recip_t rz2; /* 1 / (2 |y0|) */
     (void)magcal_q31_recip(2u * (uint32_t)z0, &rz2);
+    int32_t dzp[3], dzm[3];
     int64_t sum_dz = 0;
-    int32_t col[NMAX] = {0};
-    for (int j = 0; j < n; ++j) {
+    for (int k = 0; k < 3; ++k) {
         int32_t dy[3];
-        for (int i = 0; i < n; ++i) {
-            col[i] = (i < j) ? 0 : magcal_q31_mul(f->k.gs0_q28[i], L[i * n + j], Q31_SHIFT);
+        for (int i = 0; i < 3; ++i) {
+            /* gamma S_y,ik: Q(ea) x Q16 -> Q28 */
+            dy[i] = (i < k) ? 0 : magcal_q31_mul(sy[SY_IDX(i, k)], f->k.gamma_q16, ea + 16 - Q28_SHIFT);
         }
-        if (corrected_field(col, n, 0, b, u, dy) != 0) {
+        if (sigma_dz(y0, dy, z0, &rz2, &dzp[k], &dzm[k]) != 0) {
             return MAGCAL_REJ_NUMERIC;
         }
-        if (sigma_dz(y0, dy, z0, &rz2, &f->dzp_q28[j], &f->dzm_q28[j]) != 0) {
-            return MAGCAL_REJ_NUMERIC;
-        }
-        sum_dz += (int64_t)f->dzp_q28[j] + f->dzm_q28[j];
+        sum_dz += (int64_t)dzp[k] + dzm[k];
     }
-    /* dzhat = Wi sum dz: the sum of 2n offsets may exceed Q28 (large
-     * initial sigmas), their weighted mean does not */
     const int32_t dzhat = magcal_q31_sat32(magcal_q31_mul64(sum_dz, f->k.wi_q31, Q31_SHIFT));
 
     /* Pzz in Q48 */
     int64_t se = 0;
-    for (int j = 0; j < n; ++j) {
-        const int64_t ep = (int64_t)f->dzp_q28[j] - dzhat;
-        const int64_t em = (int64_t)f->dzm_q28[j] - dzhat;
+    for (int k = 0; k < 3; ++k) {
+        const int64_t ep = (int64_t)dzp[k] - dzhat;
+        const int64_t em = (int64_t)dzm[k] - dzhat;
         se += (ep * ep) >> 8;
         se += (em * em) >> 8;
     }
@@ -1224,7 +1354,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     if (magcal_q31_recip((uint32_t)sz, &rsz) != 0) {
         return MAGCAL_REJ_NUMERIC;
     }
-    const int32_t nu = magcal_q31_sat32((int64_t)href_q28 - z0 - dzhat);
+    const int32_t nu = magcal_q31_sat32((int64_t)href_q28 - z0);
     const int32_t nut = magcal_q31_div(nu, &rsz, NU_Q);
     const uint64_t nis_q48 = (uint64_t)magcal_q31_lmul(nut, nut);
     r->innovation_nT_q8 = q28_to_nt_q8(nu, f->cfg.field_norm_nT);
@@ -1248,10 +1378,31 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
         return MAGCAL_REJ_OUTLIER;
     }
 
-    for (int j = 0; j < n; ++j) {
-        f->da_q28[j] = magcal_q31_sat32((int64_t)f->dzp_q28[j] - f->dzm_q28[j]);
+    {
+        /* rho = S_y^-T d (Q24), d_k = dz_k+ - dz_k- (Q28), by back
+         * substitution; then t = A^T rho (Q28), the n-vector whose product
+         * with L~ is the scaled cross covariance over Wi gamma:
+         *   P_yz = Wi gamma S_y d,  P_y^-1 P_yz = Wi gamma S_y^-T d,
+         *   Pxz~ = L~ A^T P_y^-1 P_yz = Wi gamma L~ t. */
+        const int sh = ea + NU_Q - Q28_SHIFT; /* Q(ea) x Q24 -> Q28 */
+        int32_t d[3], rho[3];
+        for (int k = 0; k < 3; ++k) {
+            d[k] = magcal_q31_sat32((int64_t)dzp[k] - dzm[k]);
+        }
+        for (int k = 2; k >= 0; --k) {
+            int64_t num = d[k];
+            for (int i = k + 1; i < 3; ++i) {
+                num -= magcal_q31_rshift64(magcal_q31_lmul(sy[SY_IDX(i, k)], rho[i]), sh);
+            }
+            rho[k] = magcal_q31_div64(num, &rsy[k], sh);
+        }
+        for (int j = 0; j < n; ++j) {
+            const int64_t acc = magcal_q31_lmul(f->ay_q[0][j], rho[0]) + magcal_q31_lmul(f->ay_q[1][j], rho[1]) +
+                                magcal_q31_lmul(f->ay_q[2][j], rho[2]);
+            f->da_q28[j] = magcal_q31_sat32(magcal_q31_rshift64(acc, sh));
+        }
     }
-    /* w_i = Wi gamma sum_{j<=i} L~_ij (dz_j+ - dz_j-) / sigma_z, Q31. The sum
+    /* w_i = Wi gamma sum_{j<=i} L~_ij t_j / sigma_z, Q31. The sum
      * is kept in Q43: at convergence both factors are ~1e-4 and their
      * product would have only a few significant bits in Q28. */
     for (int i = 0; i < n; ++i) {
@@ -2001,7 +2152,7 @@ magcal_status_t magcal_q31_check(magcal_q31_filter_t *filt, uint8_t *recovered)
     int fixed = 0;
     sum_derived(filt, sum);
     if (!magcal_sum_equal(sum, filt->sum_derived) || filt->k.n != (uint32_t)filt->cfg.model) {
-        (void)derive(filt); /* the intact configuration passed init: it fits */
+        derive(filt); /* the intact configuration passed init */
         sum_derived(filt, filt->sum_derived);
         fixed = 1;
     }
@@ -2042,7 +2193,7 @@ magcal_status_t magcal_q31_recover_config(magcal_q31_filter_t *filt, const magca
     st = derive_checked(filt);
     if (st != MAGCAL_OK) {
         memcpy(&filt->cfg, &old, sizeof(filt->cfg));
-        (void)derive(filt);
+        derive(filt);
         sum_derived(filt, filt->sum_derived);
         return st;
     }

@@ -122,7 +122,8 @@ typedef struct magcal_q31_config {
     uint32_t gate_nis_q16;       /**< gate on the NIS, Q16 [1, 10000]. Default 25. */
     int32_t ukf_alpha_q16;       /**< (0, 2]. Default 1. */
     int32_t ukf_beta_q16;        /**< [0, 16]. Default 2. */
-    int32_t ukf_kappa_q16;       /**< [-n + 1, 64]; the weights must be non-negative. Default 0. */
+    int32_t
+        ukf_kappa_q16; /**< [-2, 64]; the weights (of 3 dimensions, see Square-root form) must be non-negative. Default 0. */
     int32_t init_bias_nT[3];     /**< initial estimate. Default 0. */
     int32_t init_D_q30[6];       /**< D11 D22 D33 D12 D13 D23, Q30. Default 0. */
     int32_t init_K_nT[3][3];     /**< nT per full duty; entries a model lacks are not read. */
@@ -229,16 +230,15 @@ typedef struct magcal_q31_filter {
     struct magcal_q31_derived {
         uint32_t n;
         int64_t max_gap_us;
-        int64_t lsb_q16;                             /* nT per count, Q16 */
-        int64_t count_gain;                          /* counts -> Q28: lsb_q16 2^32 / N (Q20) */
-        int64_t href_gain;                           /* nT Q8 -> Q28: 2^40 / N (Q20) */
-        int32_t s0_q31[MAGCAL_Q31_MAX_STATES];       /* initial sigma, normalised, Q31 */
-        int32_t gs0_q28[MAGCAL_Q31_MAX_STATES];      /* gamma * s0, Q28 */
-        int64_t qrate_q62[MAGCAL_Q31_MAX_STATES];    /* scaled random-walk variance per s, Q62 */
-        int64_t conv_var_q62[MAGCAL_Q31_MAX_STATES]; /* scaled convergence variance, Q62 */
-        int64_t noise_var_q48[3];                    /* normalised sensor variance, Q48 */
-        int64_t ref_var_q48;                         /* normalised reference variance, Q48 */
-        int32_t wi_q31, wigamma_q31, wc0_q16;
+        int64_t lsb_q16;                                 /* nT per count, Q16 */
+        int64_t count_gain;                              /* counts -> Q28: lsb_q16 2^32 / N (Q20) */
+        int64_t href_gain;                               /* nT Q8 -> Q28: 2^40 / N (Q20) */
+        int32_t s0_q31[MAGCAL_Q31_MAX_STATES];           /* initial sigma, normalised, Q31 */
+        int64_t qrate_q62[MAGCAL_Q31_MAX_STATES];        /* scaled random-walk variance per s, Q62 */
+        int64_t conv_var_q62[MAGCAL_Q31_MAX_STATES];     /* scaled convergence variance, Q62 */
+        int64_t noise_var_q48[3];                        /* normalised sensor variance, Q48 */
+        int64_t ref_var_q48;                             /* normalised reference variance, Q48 */
+        int32_t wi_q31, wigamma_q31, wc0_q16, gamma_q16; /* unscented weights of 3 dimensions */
         int32_t max_b_q28, max_k_q28, eig_min_q28, eig_max_q28;
         uint64_t gate_q48;
         uint64_t near_zero_q56;  /* (1e-3 href_min)^2, normalised, Q56: smaller |B|^2 is MAGCAL_REJ_B_NEAR_ZERO */
@@ -304,9 +304,9 @@ typedef struct magcal_q31_filter {
     } ad;
     magcal_track_t track; /* time origin, duty history, counters (src/magcal_model.c) */
     /* workspace of one step */
-    int32_t dzp_q28[MAGCAL_Q31_MAX_STATES];
-    int32_t dzm_q28[MAGCAL_Q31_MAX_STATES];
-    int32_t da_q28[MAGCAL_Q31_MAX_STATES];
+    int32_t ay_q[3]
+                [MAGCAL_Q31_MAX_STATES];   /* A = M S0 L~ of the update, block format (src/magcal_q31.c field_factor) */
+    int32_t da_q28[MAGCAL_Q31_MAX_STATES]; /* t = A^T S_y^-T (dz+ - dz-) */
     int32_t w_q31[MAGCAL_Q31_MAX_STATES];
     int32_t cand_q28[MAGCAL_Q31_MAX_STATES];
 } magcal_q31_filter_t;

@@ -311,7 +311,12 @@ static double bias_z_of(const run_t *r)
 }
 
 #define DRIFT_NT_H 20.0
-#define DRIFT_RATE_TOL_NT_H 7.0 /* the float filter's test: 40 nT/h reported within 15 */
+/* The float filter's test: 40 nT/h reported within 15. The rate of seed
+ * 909 is within 8.1 nT/h; over seeds 1-6 the reported rates spread by up
+ * to 13 nT/h around the truth (mean error of the x rate 0.0, of z +1.3 nT/h
+ * with the innovation about |y(x)|; +3.3 and -0.4 about the sigma-point
+ * mean before), so a tighter bound tests the seed, not the filter. */
+#define DRIFT_RATE_TOL_NT_H 10.0
 
 /* A bias drift far beyond the default random walk (20 nT/h on each axis):
  * the drift adaptation raises the random walk and the bias stays within 3

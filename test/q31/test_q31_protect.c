@@ -267,7 +267,7 @@ static void test_check_and_recover_config(void **state)
     memcpy(&faulty, &base, sizeof(base));
     assert_int_equal(magcal_q31_check(&faulty, &rec), MAGCAL_OK);
     assert_int_equal(rec, 0u); /* intact: nothing recovered, nothing changed */
-    assert_memory_equal(&faulty, &base, offsetof(magcal_q31_filter_t, dzp_q28));
+    assert_memory_equal(&faulty, &base, offsetof(magcal_q31_filter_t, ay_q));
 
     /* A corrupted configuration copy: every entry point that needs it refuses. */
     ((uint8_t *)&faulty.cfg)[offsetof(magcal_q31_config_t, gate_nis_q16)] ^= 0x10u;
@@ -285,7 +285,7 @@ static void test_check_and_recover_config(void **state)
     other.gate_nis_q16 = 0u;
     assert_int_equal(magcal_q31_recover_config(&faulty, &other), MAGCAL_ERR_CFG_GATE);
     assert_int_equal(magcal_q31_recover_config(&faulty, NULL), MAGCAL_ERR_NULL);
-    assert_memory_equal(&faulty, &snapshot, offsetof(magcal_q31_filter_t, dzp_q28));
+    assert_memory_equal(&faulty, &snapshot, offsetof(magcal_q31_filter_t, ay_q));
     /* The right one: the estimate is kept, the recovery counted. */
     magcal_counters_t c0, c1;
     assert_int_equal(magcal_q31_get_counters(&base, &c0), MAGCAL_OK);
@@ -334,7 +334,7 @@ static void fresh_target(magcal_q31_filter_t *f)
 
 static void assert_unchanged(const magcal_q31_filter_t *f)
 {
-    assert_memory_equal(f, &snapshot, offsetof(magcal_q31_filter_t, dzp_q28));
+    assert_memory_equal(f, &snapshot, offsetof(magcal_q31_filter_t, ay_q));
 }
 
 static void test_save_restore_round_trip(void **state)
