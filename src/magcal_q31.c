@@ -627,16 +627,46 @@ static void sum_derived(const magcal_q31_filter_t *f, uint32_t out[2])
 /* The estimate: x[0..n), the lower triangle of L, the variances, the
  * previous duty, the self-check and adaptation state, and the time whose
  * process noise is pending (an upset there would inflate the covariance). */
+/* The Fletcher sums of src/magcal_integrity.c (s1 += w, s2 += s1) over
+ * int32 and uint64 arrays read by value (a uint64 as its low, then its
+ * high word: the words magcal_sum_add reads on a little-endian core).
+ * magcal_sum_add reads every word with memcpy, a call per word on cores
+ * without unaligned loads (ARMv6-M); these arrays are aligned by type.
+ * The estimate is verified and sealed every step. */
+static void sum_i32(uint32_t sum[2], const int32_t *v, uint32_t count)
+{
+    uint32_t a = sum[0], b = sum[1];
+    for (uint32_t i = 0; i < count; ++i) {
+        a += (uint32_t)v[i];
+        b += a;
+    }
+    sum[0] = a;
+    sum[1] = b;
+}
+
+static void sum_u64(uint32_t sum[2], const uint64_t *v, uint32_t count)
+{
+    uint32_t a = sum[0], b = sum[1];
+    for (uint32_t i = 0; i < count; ++i) {
+        a += (uint32_t)v[i];
+        b += a;
+        a += (uint32_t)(v[i] >> 32);
+        b += a;
+    }
+    sum[0] = a;
+    sum[1] = b;
+}
+
 static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
 {
     const uint32_t n = f->k.n;
     magcal_sum_start(out);
-    magcal_sum_add(out, f->x_q28, (size_t)n * sizeof(f->x_q28[0]));
+    sum_i32(out, f->x_q28, n);
     for (uint32_t i = 0; i < n; ++i) {
-        magcal_sum_add(out, &f->L_q31[(size_t)i * n], (size_t)(i + 1u) * sizeof(f->L_q31[0]));
+        sum_i32(out, &f->L_q31[(size_t)i * n], i + 1u);
     }
-    magcal_sum_add(out, f->var_q58, (size_t)n * sizeof(f->var_q58[0]));
-    magcal_sum_add(out, f->prev_duty_q15, sizeof(f->prev_duty_q15));
+    sum_u64(out, f->var_q58, n);
+    sum_i32(out, f->prev_duty_q15, 3u);
     magcal_sum_add(out, &f->ad, sizeof(f->ad));
     magcal_sum_add(out, &f->pn_acc_us, sizeof(f->pn_acc_us));
 }
@@ -831,17 +861,20 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
             return -1;
         }
         const int32_t cm = magcal_q31_div((int32_t)lkk, &rc, e);
-        const int32_t sm = magcal_q31_div((int32_t)vk, &rc, e);
+        const int32_t sm0 = magcal_q31_div((int32_t)vk, &rc, e);
+        /* L'_ik = (L_kk L_ik + sign v_k v_i) / r = (c_m L_ik + sign s_m v_i) / 2^e,
+         * v'_i = (L_kk v_i - v_k L_ik) / r = (c_m v_i - s_m L_ik) / 2^e, rounded;
+         * the sign folded into s_m for the first */
+        const int32_t sms = (sign > 0) ? sm0 : -sm0;
+        const int64_t half = (e > 0) ? ((int64_t)1 << (e - 1)) : 0;
         for (int i = k + 1; i < n; ++i) {
             const int32_t lik = L[i * n + k];
             const int32_t vi = v[i];
-            /* L'_ik = (L_kk L_ik + sign v_k v_i) / r,  v'_i = (L_kk v_i - v_k L_ik) / r */
-            const int64_t svi = magcal_q31_lmul(sm, vi);
-            const int64_t a = magcal_q31_rshift64(magcal_q31_lmul(cm, lik) + ((sign > 0) ? svi : -svi), e);
-            const int64_t b = magcal_q31_rshift64(magcal_q31_lmul(cm, vi) - magcal_q31_lmul(sm, lik), e);
+            const int64_t a = (magcal_q31_lmul(cm, lik) + magcal_q31_lmul(sms, vi) + half) >> e;
+            const int64_t bb = (magcal_q31_lmul(cm, vi) - magcal_q31_lmul(sm0, lik) + half) >> e;
             const int32_t ln = magcal_q31_sat32(a);
             L[i * n + k] = ln;
-            v[i] = magcal_q31_sat32(b);
+            v[i] = magcal_q31_sat32(bb);
             if ((int64_t)ln != a) {
                 return -1;
             }
@@ -1132,7 +1165,8 @@ typedef struct {
 
 /* S_y (lower, 3x3) as 6 entries: 00 11 22 10 20 21. */
 #define SY_IDX(i, k) (((i) == (k)) ? (i) : ((i) + (k) + 2))
-#define A_BITS 28 /* |A| entries below 2^28: 18 products of two fit the Q(2 ea) int64 sums */
+#define A_BITS 28   /* |A| entries below 2^28: 18 products of two fit the Q(2 ea) int64 sums */
+#define M_ROW_MAX 7 /* entries of a row of M: b_k, three of D, three of K */
 
 /* Significant bits of a uint64. */
 static int bitlen64(uint64_t v)
@@ -1160,28 +1194,29 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
     const int n = (int)f->k.n;
     const int32_t *L = f->L_q31;
     const uint8_t(*didx)[3] = magcal_model_d_index;
-    int idx[3][7];
-    int32_t g[3][7];
+    uint8_t idx[3][M_ROW_MAX];
+    int32_t g[3][M_ROW_MAX];
     int cnt[3] = {0, 0, 0};
     for (int k = 0; k < 3; ++k) {
         /* row k of M: -1 for b_k, B_j for the D entry (k, j), -u_j for K_kj */
-        idx[k][cnt[k]] = IDX_B + k;
+        idx[k][cnt[k]] = (uint8_t)(IDX_B + k);
         g[k][cnt[k]++] = -(int32_t)magcal_q31_rshift64(f->k.s0_q31[IDX_B + k], Q31_SHIFT - Q28_SHIFT);
         for (int j = 0; j < 3; ++j) {
             const int i = IDX_D + didx[k][j];
-            idx[k][cnt[k]] = i;
+            idx[k][cnt[k]] = (uint8_t)i;
             g[k][cnt[k]++] = magcal_q31_mul(b[j], f->k.s0_q31[i], Q31_SHIFT);
         }
         for (int j = 0; j < 3; ++j) {
             const int i = magcal_model_k_slot(n, k, j);
             if (i >= 0) {
-                idx[k][cnt[k]] = i;
+                idx[k][cnt[k]] = (uint8_t)i;
                 g[k][cnt[k]++] = -magcal_q31_mul(u[j], f->k.s0_q31[i], Q31_SHIFT);
             }
         }
     }
-    /* the largest |L~_ij| of each row (bounds A for the block shift) */
-    int32_t rmax[NMAX];
+    /* the largest |L~_ij| of each row (bounds A for the block shift; in the
+     * workspace w, free until the gain) */
+    int32_t *rmax = f->w_q31;
     for (int i = 0; i < n; ++i) {
         int32_t m = 0;
         for (int j = 0; j <= i; ++j) {
@@ -1204,15 +1239,19 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
     const int sh = (bl > A_BITS) ? bl - A_BITS : 0;
     const int ea = Q28_SHIFT + Q31_SHIFT - sh;
     for (int k = 0; k < 3; ++k) {
-        for (int j = 0; j < n; ++j) {
-            int64_t acc = 0;
-            for (int m = 0; m < cnt[k]; ++m) {
-                const int i = idx[k][m];
-                if (i >= j) {
-                    acc += magcal_q31_lmul(g[k][m], L[i * n + j]);
-                }
+        /* row k of A: the rows i of L~ that row k of M touches, each
+         * along its contiguous entries j <= i */
+        int64_t acc[NMAX] = {0};
+        for (int m = 0; m < cnt[k]; ++m) {
+            const int i = idx[k][m];
+            const int32_t gv = g[k][m];
+            const int32_t *row = &L[i * n];
+            for (int j = 0; j <= i; ++j) {
+                acc[j] += magcal_q31_lmul(gv, row[j]);
             }
-            f->ay_q[k][j] = (int32_t)magcal_q31_rshift64(acc, sh);
+        }
+        for (int j = 0; j < n; ++j) {
+            f->ay_q[k][j] = (int32_t)magcal_q31_rshift64(acc[j], sh);
         }
     }
     /* P_y = A A^T, Q(2 ea): 00 11 22 10 20 21 */

@@ -6,29 +6,54 @@
 #define RECIP_NUM_SHIFT 61 /* 2^61 / r with r normalised to [2^30, 2^31): m in (2^30, 2^31] */
 #define RECIP_NORM_BIT 30
 
+#define ISQRT_TOP_BIT (1u << 30) /* the highest bit pair of a 32-bit radicand */
+#define ISQRT_FIX_MAX 8          /* unit corrections of the estimate (a few: test_q31_math test_isqrt_exact) */
+#define WORD_BITS 32
+
+static int bitlen_u64(uint64_t v)
+{
+    const uint32_t hi = (uint32_t)(v >> WORD_BITS);
+    return (hi != 0u) ? WORD_BITS + magcal_q31_bitlen(hi) : magcal_q31_bitlen((uint32_t)v);
+}
+
 uint32_t magcal_q31_isqrt64(uint64_t v)
 {
-    /* Digit-by-digit (binary restoring) square root: 32 iterations, one
-     * result bit each; res^2 <= v < (res + 1)^2 at the end. */
-    uint64_t rem = v, res = 0u;
-    uint64_t bit = (uint64_t)1 << 62;
-    while (bit > rem) {
-        bit >>= 2;
+    if (v == 0u) {
+        return 0u;
     }
-    while (bit != 0u) {
+    /* vn = v 4^k in [2^62, 2^64), t its high word: the 16-bit root of t
+     * digit by digit (32-bit operations), then one Newton step by a 32-bit
+     * division, sqrt(A^2 + E) ~ A + E / (2 A) with A = res 2^16 and
+     * E = rem 2^32 + low (vn = A^2 + E): within a few units of sqrt(vn). */
+    const int k = (2 * WORD_BITS - bitlen_u64(v)) / 2;
+    const uint64_t vn = v << (2 * k);
+    uint32_t rem = (uint32_t)(vn >> WORD_BITS), res = 0u;
+    for (uint32_t bit = ISQRT_TOP_BIT; bit != 0u; bit >>= 2) {
         if (rem >= res + bit) {
             rem -= res + bit;
             res = (res >> 1) + bit;
         } else {
             res >>= 1;
         }
-        bit >>= 2;
     }
-    /* nearest: v >= (res + 1/2)^2 = res^2 + res + 1/4 iff rem > res */
-    if (rem > res && res < (uint64_t)UINT32_MAX) {
-        ++res;
+    /* rem <= 2 res < 2^17: E / (2 A) = (rem 2^15 + low / 2^17) / res in 32 bits */
+    const uint32_t delta = ((rem << 15) + ((uint32_t)vn >> 17)) / res;
+    uint64_t est = (((uint64_t)res << 16) + delta) >> k;
+    if (est > (uint64_t)UINT32_MAX) {
+        est = UINT32_MAX;
     }
-    return (uint32_t)res;
+    /* floor(sqrt(v)) exactly, then to nearest: v >= (c + 1/2)^2 = c^2 + c + 1/4 iff v - c^2 > c */
+    uint32_t c = (uint32_t)est;
+    for (int i = 0; i < ISQRT_FIX_MAX && magcal_q31_umul(c, c) > v; ++i) {
+        --c;
+    }
+    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && magcal_q31_umul(c + 1u, c + 1u) <= v; ++i) {
+        ++c;
+    }
+    if (v - magcal_q31_umul(c, c) > (uint64_t)c && c < UINT32_MAX) {
+        ++c;
+    }
+    return c;
 }
 
 /* Newton-Raphson for y = 1 / x, x = rn / 2^31 in [1/2, 1), y in Q30:

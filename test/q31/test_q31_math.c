@@ -13,6 +13,8 @@
 #include "magcal_q31_math.h"
 
 #define TWO31 2147483648.0
+#define LCG_MUL 6364136223846793005ull /* a fixed 64-bit linear congruential sweep */
+#define LCG_ADD 1442695040888963407ull
 #define TWO62 4611686018427387904.0
 
 static double ldexp_i(double v, int e)
@@ -82,6 +84,59 @@ static void test_isqrt(void **state)
     /* The smallest covariance the factor holds: a scaled sigma of 1 LSB
      * (variance 1 in Q62) has root 1, not 0. */
     assert_int_equal(magcal_q31_isqrt64(1u), 1u);
+}
+
+/* The digit-by-digit root over all 64 bits (the reference for the faster
+ * magcal_q31_isqrt64): round(sqrt(v)). */
+static uint32_t isqrt_ref(uint64_t v)
+{
+    uint64_t rem = v, res = 0u, bit = (uint64_t)1 << 62;
+    while (bit > rem) {
+        bit >>= 2;
+    }
+    while (bit != 0u) {
+        if (rem >= res + bit) {
+            rem -= res + bit;
+            res = (res >> 1) + bit;
+        } else {
+            res >>= 1;
+        }
+        bit >>= 2;
+    }
+    if (rem > res && res < (uint64_t)UINT32_MAX) {
+        ++res;
+    }
+    return (uint32_t)res;
+}
+
+/* The root against the reference: squares and their neighbours at every
+ * bit length, the halfway points, and a pseudo-random sweep of every
+ * magnitude. */
+#define ISQRT_SWEEP 300000u
+static void test_isqrt_exact(void **state)
+{
+    (void)state;
+    for (int b = 0; b < 32; ++b) {
+        const uint64_t r[] = {(uint64_t)1 << b, ((uint64_t)1 << b) + 1u, ((uint64_t)2 << b) - 1u, 46341u, 3037000499u};
+        for (size_t i = 0; i < sizeof(r) / sizeof(r[0]); ++i) {
+            const uint64_t sq = r[i] * r[i];
+            const uint64_t probe[] = {sq - 1u, sq, sq + 1u, sq + r[i], sq + r[i] + 1u, sq - r[i], sq - r[i] + 1u};
+            for (size_t j = 0; j < sizeof(probe) / sizeof(probe[0]); ++j) {
+                assert_int_equal(magcal_q31_isqrt64(probe[j]), isqrt_ref(probe[j]));
+            }
+        }
+    }
+    const uint64_t top[] = {UINT64_MAX, UINT64_MAX - 1u, 0xFFFFFFFE00000001ull, 0xFFFFFFFE00000000ull,
+                            0xFFFFFFFF00000000ull, 0x3FFFFFFFFFFFFFFFull, 0x4000000000000000ull};
+    for (size_t i = 0; i < sizeof(top) / sizeof(top[0]); ++i) {
+        assert_int_equal(magcal_q31_isqrt64(top[i]), isqrt_ref(top[i]));
+    }
+    uint64_t x = 7u;
+    for (uint32_t k = 0; k < ISQRT_SWEEP; ++k) {
+        x = x * LCG_MUL + LCG_ADD;
+        const uint64_t v = x >> (k % 64u);
+        assert_int_equal(magcal_q31_isqrt64(v), isqrt_ref(v));
+    }
 }
 
 static void test_recip_div(void **state)
@@ -169,8 +224,6 @@ static void test_mul64(void **state)
  * magcal_q31_umul) equal the exact 64-bit products: the extremes, the
  * carries between the halves, and a fixed pseudo-random sweep. */
 #define HALVES_SWEEP 200000u
-#define LCG_MUL 6364136223846793005ull
-#define LCG_ADD 1442695040888963407ull
 static void test_mul_halves(void **state)
 {
     (void)state;
@@ -200,7 +253,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_sat32), cmocka_unit_test(test_rshift_rounds_to_nearest),
-        cmocka_unit_test(test_mul),   cmocka_unit_test(test_isqrt),
+        cmocka_unit_test(test_mul),   cmocka_unit_test(test_isqrt), cmocka_unit_test(test_isqrt_exact),
         cmocka_unit_test(test_recip_div), cmocka_unit_test(test_recip_exact),
         cmocka_unit_test(test_mul64), cmocka_unit_test(test_mul_halves),
     };
