@@ -1200,17 +1200,20 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
     for (int k = 0; k < 3; ++k) {
         /* row k of M: -1 for b_k, B_j for the D entry (k, j), -u_j for K_kj */
         idx[k][cnt[k]] = (uint8_t)(IDX_B + k);
-        g[k][cnt[k]++] = -(int32_t)magcal_q31_rshift64(f->k.s0_q31[IDX_B + k], Q31_SHIFT - Q28_SHIFT);
+        g[k][cnt[k]] = -(int32_t)magcal_q31_rshift64(f->k.s0_q31[IDX_B + k], Q31_SHIFT - Q28_SHIFT);
+        ++cnt[k];
         for (int j = 0; j < 3; ++j) {
             const int i = IDX_D + didx[k][j];
             idx[k][cnt[k]] = (uint8_t)i;
-            g[k][cnt[k]++] = magcal_q31_mul(b[j], f->k.s0_q31[i], Q31_SHIFT);
+            g[k][cnt[k]] = magcal_q31_mul(b[j], f->k.s0_q31[i], Q31_SHIFT);
+            ++cnt[k];
         }
         for (int j = 0; j < 3; ++j) {
             const int i = magcal_model_k_slot(n, k, j);
             if (i >= 0) {
                 idx[k][cnt[k]] = (uint8_t)i;
-                g[k][cnt[k]++] = -magcal_q31_mul(u[j], f->k.s0_q31[i], Q31_SHIFT);
+                g[k][cnt[k]] = -magcal_q31_mul(u[j], f->k.s0_q31[i], Q31_SHIFT);
+                ++cnt[k];
             }
         }
     }
@@ -1245,7 +1248,7 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
         for (int m = 0; m < cnt[k]; ++m) {
             const int i = idx[k][m];
             const int32_t gv = g[k][m];
-            const int32_t *row = &L[i * n];
+            const int32_t *row = &L[(size_t)i * (size_t)n];
             for (int j = 0; j <= i; ++j) {
                 acc[j] += magcal_q31_lmul(gv, row[j]);
             }

@@ -11,32 +11,16 @@
 /* The small primitives are inline: they sit in every inner loop, and a call
  * costs as much as the operation on cores without a 64-bit multiplier. */
 
-/** The exact product of two int32 as int64. On cores whose only multiply
- *  is 32 x 32 -> 32 (ARMv6-M: Cortex-M0/M0+) the product is assembled from
- *  16-bit halves (a = ah 2^16 + al, al in [0, 2^16)):
- *  the low word is a b mod 2^32 (one multiply), the high word as in
- *  Hacker's Delight (mulhs): t = (al bl >> 16) + ah bl and
- *  w = (t mod 2^16) + al bh stay inside int32 (|ah bl|, |al bh| <=
- *  2^31 - 98,303), hi = ah bh + (t >> 16) + (w >> 16). About 20 inline
- *  instructions instead of the 45 of a call to the compiler's 64 x 64
- *  routine (__aeabi_lmul). Exact for every pair (test_q31_math). */
+/** The exact product of two uint32 as uint64 from 16-bit halves, for
+ *  cores whose only multiply is 32 x 32 -> 32 (ARMv6-M: Cortex-M0/M0+):
+ *  a = ah 2^16 + al, the low word is a b mod 2^32 (one multiply), the high
+ *  word ah bh + (t >> 16) + (w >> 16) with t = (al bl >> 16) + ah bl and
+ *  w = (t mod 2^16) + al bh (Hacker's Delight; every partial sum below
+ *  2^32: (2^16 - 1)^2 + 2 (2^16 - 1) < 2^32). About 20 inline instructions
+ *  instead of the 45 of a call to the compiler's 64 x 64 routine
+ *  (__aeabi_lmul). Exact for every pair (test_q31_math). */
 #define MAGCAL_Q31_HALF_MASK 0xFFFFu
 #define MAGCAL_Q31_HALF_BITS 16
-static inline int64_t magcal_q31_lmul_halves(int32_t a, int32_t b)
-{
-    const uint32_t al = (uint32_t)a & MAGCAL_Q31_HALF_MASK;
-    const uint32_t bl = (uint32_t)b & MAGCAL_Q31_HALF_MASK;
-    const int32_t ah = a >> MAGCAL_Q31_HALF_BITS;
-    const int32_t bh = b >> MAGCAL_Q31_HALF_BITS;
-    const int32_t t = (int32_t)((al * bl) >> MAGCAL_Q31_HALF_BITS) + ah * (int32_t)bl;
-    const int32_t w = (int32_t)((uint32_t)t & MAGCAL_Q31_HALF_MASK) + (int32_t)al * bh;
-    const int32_t hi = ah * bh + (t >> MAGCAL_Q31_HALF_BITS) + (w >> MAGCAL_Q31_HALF_BITS);
-    const uint32_t lo = (uint32_t)a * (uint32_t)b;
-    return (int64_t)(((uint64_t)(uint32_t)hi << 32) | (uint64_t)lo);
-}
-
-/** The exact product of two uint32 as uint64, from halves as above (all
- *  partial sums below 2^32: (2^16 - 1)^2 + 2 (2^16 - 1) < 2^32). */
 static inline uint64_t magcal_q31_umul_halves(uint32_t a, uint32_t b)
 {
     const uint32_t al = a & MAGCAL_Q31_HALF_MASK;
@@ -47,6 +31,24 @@ static inline uint64_t magcal_q31_umul_halves(uint32_t a, uint32_t b)
     const uint32_t w = (t & MAGCAL_Q31_HALF_MASK) + al * bh;
     const uint32_t hi = ah * bh + (t >> MAGCAL_Q31_HALF_BITS) + (w >> MAGCAL_Q31_HALF_BITS);
     return ((uint64_t)hi << 32) | (uint64_t)(a * b);
+}
+
+/** The exact product of two int32 from halves as above, ah and bh signed
+ *  (taken from the unsigned high half: (h ^ 2^15) - 2^15 sign-extends it);
+ *  |ah bl|, |al bh| <= 2^31 - 98,303, so t and w stay inside int32. */
+#define MAGCAL_Q31_HALF_SIGN 0x8000
+static inline int64_t magcal_q31_lmul_halves(int32_t a, int32_t b)
+{
+    const uint32_t al = (uint32_t)a & MAGCAL_Q31_HALF_MASK;
+    const uint32_t bl = (uint32_t)b & MAGCAL_Q31_HALF_MASK;
+    const int32_t ah =
+        (int32_t)(((uint32_t)a >> MAGCAL_Q31_HALF_BITS) ^ (uint32_t)MAGCAL_Q31_HALF_SIGN) - MAGCAL_Q31_HALF_SIGN;
+    const int32_t bh =
+        (int32_t)(((uint32_t)b >> MAGCAL_Q31_HALF_BITS) ^ (uint32_t)MAGCAL_Q31_HALF_SIGN) - MAGCAL_Q31_HALF_SIGN;
+    const int32_t t = (int32_t)((al * bl) >> MAGCAL_Q31_HALF_BITS) + ah * (int32_t)bl;
+    const int32_t w = (int32_t)((uint32_t)t & MAGCAL_Q31_HALF_MASK) + (int32_t)al * bh;
+    const int32_t hi = ah * bh + (t >> MAGCAL_Q31_HALF_BITS) + (w >> MAGCAL_Q31_HALF_BITS);
+    return (int64_t)(((uint64_t)(uint32_t)hi << 32) | (uint64_t)((uint32_t)a * (uint32_t)b));
 }
 
 /* Thumb-1 (ARMv6-M) has no widening multiply: the halves. Elsewhere the
