@@ -614,14 +614,38 @@ static void derive(magcal_q31_filter_t *f)
  * Integrity: what each checksum covers (src/magcal_integrity.c sums them)
  * ------------------------------------------------------------------------ */
 
+/* The Fletcher sums of src/magcal_integrity.c (s1 += w, s2 += s1) over the
+ * 32-bit words of a block, each assembled from its bytes little-endian (the
+ * word magcal_sum_add reads on a little-endian core): magcal_sum_add reads
+ * every word with memcpy, a call per word on cores without unaligned loads
+ * (ARMv6-M), and the configuration, the derived constants and the
+ * self-check state are verified every step. A trailing partial word is not
+ * summed (as magcal_sum_add; these blocks are whole words). */
+#define BYTE_BITS 8
+static void sum_bytes(uint32_t sum[2], const void *data, size_t bytes)
+{
+    const unsigned char *p = (const unsigned char *)data;
+    uint32_t a = sum[0], b = sum[1];
+    for (size_t i = 0u; i + sizeof(uint32_t) <= bytes; i += sizeof(uint32_t)) {
+        const uint32_t w = (uint32_t)p[i] | ((uint32_t)p[i + 1u] << BYTE_BITS) |
+                           ((uint32_t)p[i + 2u] << (2 * BYTE_BITS)) | ((uint32_t)p[i + 3u] << (3 * BYTE_BITS));
+        a += w;
+        b += a;
+    }
+    sum[0] = a;
+    sum[1] = b;
+}
+
 static void sum_cfg(const magcal_q31_filter_t *f, uint32_t out[2])
 {
-    magcal_sum_block(out, &f->cfg, sizeof(f->cfg));
+    magcal_sum_start(out);
+    sum_bytes(out, &f->cfg, sizeof(f->cfg));
 }
 
 static void sum_derived(const magcal_q31_filter_t *f, uint32_t out[2])
 {
-    magcal_sum_block(out, &f->k, sizeof(f->k));
+    magcal_sum_start(out);
+    sum_bytes(out, &f->k, sizeof(f->k));
 }
 
 /* The estimate: x[0..n), the lower triangle of L, the variances, the
@@ -667,8 +691,8 @@ static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
     }
     sum_u64(out, f->var_q58, n);
     sum_i32(out, f->prev_duty_q15, 3u);
-    magcal_sum_add(out, &f->ad, sizeof(f->ad));
-    magcal_sum_add(out, &f->pn_acc_us, sizeof(f->pn_acc_us));
+    sum_bytes(out, &f->ad, sizeof(f->ad));
+    sum_bytes(out, &f->pn_acc_us, sizeof(f->pn_acc_us));
 }
 
 static void sum_checkpoint(const magcal_q31_filter_t *f, uint32_t out[2])
@@ -870,8 +894,8 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
         for (int i = k + 1; i < n; ++i) {
             const int32_t lik = L[i * n + k];
             const int32_t vi = v[i];
-            const int64_t a = (magcal_q31_lmul(cm, lik) + magcal_q31_lmul(sms, vi) + half) >> e;
-            const int64_t bb = (magcal_q31_lmul(cm, vi) - magcal_q31_lmul(sm0, lik) + half) >> e;
+            const int64_t a = (magcal_q31_lmul_fast(cm, lik) + magcal_q31_lmul_fast(sms, vi) + half) >> e;
+            const int64_t bb = (magcal_q31_lmul_fast(cm, vi) - magcal_q31_lmul_fast(sm0, lik) + half) >> e;
             const int32_t ln = magcal_q31_sat32(a);
             L[i * n + k] = ln;
             v[i] = magcal_q31_sat32(bb);
@@ -1250,7 +1274,7 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
             const int32_t gv = g[k][m];
             const int32_t *row = &L[(size_t)i * (size_t)n];
             for (int j = 0; j <= i; ++j) {
-                acc[j] += magcal_q31_lmul(gv, row[j]);
+                acc[j] += magcal_q31_lmul_fast(gv, row[j]);
             }
         }
         for (int j = 0; j < n; ++j) {
@@ -1265,7 +1289,7 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
         const int32_t *r1 = f->ay_q[pr[e][1]];
         int64_t acc = 0;
         for (int j = 0; j < n; ++j) {
-            acc += magcal_q31_lmul(r0[j], r1[j]);
+            acc += magcal_q31_lmul_fast(r0[j], r1[j]);
         }
         p[e] = acc;
     }
@@ -1439,8 +1463,9 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
             rho[k] = magcal_q31_div64(num, &rsy[k], sh);
         }
         for (int j = 0; j < n; ++j) {
-            const int64_t acc = magcal_q31_lmul(f->ay_q[0][j], rho[0]) + magcal_q31_lmul(f->ay_q[1][j], rho[1]) +
-                                magcal_q31_lmul(f->ay_q[2][j], rho[2]);
+            const int64_t acc = magcal_q31_lmul_fast(f->ay_q[0][j], rho[0]) +
+                                magcal_q31_lmul_fast(f->ay_q[1][j], rho[1]) +
+                                magcal_q31_lmul_fast(f->ay_q[2][j], rho[2]);
             f->da_q28[j] = magcal_q31_sat32(magcal_q31_rshift64(acc, sh));
         }
     }
@@ -1450,7 +1475,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
     for (int i = 0; i < n; ++i) {
         int64_t acc = 0;
         for (int j = 0; j <= i; ++j) {
-            acc += magcal_q31_rshift64(magcal_q31_lmul(f->da_q28[j], L[i * n + j]), Q28_SHIFT + Q31_SHIFT - PXZ_Q);
+            acc += magcal_q31_rshift64(magcal_q31_lmul_fast(f->da_q28[j], L[i * n + j]), Q28_SHIFT + Q31_SHIFT - PXZ_Q);
         }
         const int64_t c = magcal_q31_mul64(acc, f->k.wigamma_q31, Q31_SHIFT); /* Q43 */
         f->w_q31[i] = magcal_q31_div64(c, &rsz, Q31_SHIFT + Q28_SHIFT - PXZ_Q);

@@ -3,6 +3,18 @@
 #include "magcal_q31_math.h"
 
 #define SAT_MAX ((int64_t)INT32_MAX)
+
+#if defined(MAGCAL_Q31_HALVES)
+int64_t magcal_q31_lmul_call(int32_t a, int32_t b)
+{
+    return magcal_q31_lmul_halves(a, b);
+}
+
+uint64_t magcal_q31_umul_call(uint32_t a, uint32_t b)
+{
+    return magcal_q31_umul_halves(a, b);
+}
+#endif
 #define RECIP_NUM_SHIFT 61 /* 2^61 / r with r normalised to [2^30, 2^31): m in (2^30, 2^31] */
 #define RECIP_NORM_BIT 30
 
@@ -44,13 +56,13 @@ uint32_t magcal_q31_isqrt64(uint64_t v)
     }
     /* floor(sqrt(v)) exactly, then to nearest: v >= (c + 1/2)^2 = c^2 + c + 1/4 iff v - c^2 > c */
     uint32_t c = (uint32_t)est;
-    for (int i = 0; i < ISQRT_FIX_MAX && magcal_q31_umul(c, c) > v; ++i) {
+    for (int i = 0; i < ISQRT_FIX_MAX && magcal_q31_umul_fast(c, c) > v; ++i) {
         --c;
     }
-    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && magcal_q31_umul(c + 1u, c + 1u) <= v; ++i) {
+    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && magcal_q31_umul_fast(c + 1u, c + 1u) <= v; ++i) {
         ++c;
     }
-    if (v - magcal_q31_umul(c, c) > (uint64_t)c && c < UINT32_MAX) {
+    if (v - magcal_q31_umul_fast(c, c) > (uint64_t)c && c < UINT32_MAX) {
         ++c;
     }
     return c;
@@ -83,20 +95,20 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
         ++e;
     }
     /* 1 / r = 2^e / rn = (2^61 / rn) / 2^(61 - e); 2^61 / rn = y / 2^30 * 2^30 ... = y (Q30) */
-    uint64_t y = NR_C1_Q30 - (magcal_q31_umul(NR_C2_Q30, rn) >> 31);
+    uint64_t y = NR_C1_Q30 - (magcal_q31_umul_fast(NR_C2_Q30, rn) >> 31);
     for (int i = 0; i < NR_STEPS; ++i) {
         /* y < 2^32 and 2 - x y in (0, 2^31]: 32-bit factors */
-        const uint64_t xy = magcal_q31_umul((uint32_t)y, rn) >> 31; /* Q30, < 2^31 */
-        y = magcal_q31_umul((uint32_t)y, (uint32_t)(NR_TWO_Q30 - xy)) >> 30;
+        const uint64_t xy = magcal_q31_umul_fast((uint32_t)y, rn) >> 31; /* Q30, < 2^31 */
+        y = magcal_q31_umul_fast((uint32_t)y, (uint32_t)(NR_TWO_Q30 - xy)) >> 30;
     }
     /* round: m rn closest to 2^61 */
     /* After three steps |y - 2^61 / rn| < 2: at most NR_FIX_MAX unit moves. */
     uint64_t m = y;
     const uint64_t target = (uint64_t)1 << RECIP_NUM_SHIFT;
-    for (int i = 0; i < NR_FIX_MAX && magcal_q31_umul((uint32_t)m, rn) > target + rn / 2u; ++i) {
+    for (int i = 0; i < NR_FIX_MAX && magcal_q31_umul_fast((uint32_t)m, rn) > target + rn / 2u; ++i) {
         --m;
     }
-    for (int i = 0; i < NR_FIX_MAX && magcal_q31_umul((uint32_t)m, rn) + rn / 2u < target; ++i) {
+    for (int i = 0; i < NR_FIX_MAX && magcal_q31_umul_fast((uint32_t)m, rn) + rn / 2u < target; ++i) {
         ++m;
     }
     out->m = (uint32_t)m;
@@ -108,7 +120,7 @@ int32_t magcal_q31_div(int32_t t, const magcal_q31_recip_t *rc, int k)
 {
     /* t 2^k / r = t m / 2^(61 - e - k) */
     /* |t| <= 2^31 and m <= 2^31: an unsigned 32-bit product and the sign */
-    const uint64_t pm = magcal_q31_umul((t < 0) ? (uint32_t)0u - (uint32_t)t : (uint32_t)t, rc->m);
+    const uint64_t pm = magcal_q31_umul_fast((t < 0) ? (uint32_t)0u - (uint32_t)t : (uint32_t)t, rc->m);
     const int64_t p = (t < 0) ? -(int64_t)pm : (int64_t)pm;
     const int s = RECIP_NUM_SHIFT - (int)rc->e - k;
     if (s < 0) {
@@ -165,9 +177,9 @@ int64_t magcal_q31_mul64(int64_t a, int32_t b, int s)
     /* a = ah 2^32 + al, al in [0, 2^32): a b / 2^s = ah b / 2^(s-32) + al b / 2^s */
     const int64_t ah = a >> HALF_BITS;
     const uint64_t al = (uint64_t)a & 0xFFFFFFFFu;
-    const int64_t hi = magcal_q31_lmul((int32_t)ah, b); /* |ah| < 2^30 */
+    const int64_t hi = magcal_q31_lmul_fast((int32_t)ah, b); /* |ah| < 2^30 */
     const int64_t lo_abs =
-        (int64_t)magcal_q31_umul((uint32_t)(al >> 1), (b < 0) ? (uint32_t)0u - (uint32_t)b : (uint32_t)b);
+        (int64_t)magcal_q31_umul_fast((uint32_t)(al >> 1), (b < 0) ? (uint32_t)0u - (uint32_t)b : (uint32_t)b);
     const int64_t lo = (b < 0) ? -lo_abs : lo_abs; /* al b / 2, |.| < 2^62 */
     const int64_t h = (s >= HALF_BITS) ? magcal_q31_rshift64(hi, s - HALF_BITS) : hi * ((int64_t)1 << (HALF_BITS - s));
     return h + magcal_q31_rshift64(lo, s - 1);

@@ -51,19 +51,44 @@ static inline int64_t magcal_q31_lmul_halves(int32_t a, int32_t b)
     return (int64_t)(((uint64_t)(uint32_t)hi << 32) | (uint64_t)((uint32_t)a * (uint32_t)b));
 }
 
-/* Thumb-1 (ARMv6-M) has no widening multiply: the halves. Elsewhere the
- * compiler's widening multiply (one instruction on most cores). */
+/* Thumb-1 (ARMv6-M) has no widening multiply: the halves, inline in the
+ * loops of the step (magcal_q31_lmul_fast) and called elsewhere (one copy
+ * of the code; still cheaper than __aeabi_lmul). Elsewhere the compiler's
+ * widening multiply (one instruction on most cores). */
 #if defined(__ARM_ARCH_ISA_THUMB) && (__ARM_ARCH_ISA_THUMB == 1)
-static inline int64_t magcal_q31_lmul(int32_t a, int32_t b)
+#define MAGCAL_Q31_HALVES 1
+int64_t magcal_q31_lmul_call(int32_t a, int32_t b);
+uint64_t magcal_q31_umul_call(uint32_t a, uint32_t b);
+static inline int64_t magcal_q31_lmul_fast(int32_t a, int32_t b)
 {
     return magcal_q31_lmul_halves(a, b);
 }
 
-static inline uint64_t magcal_q31_umul(uint32_t a, uint32_t b)
+static inline uint64_t magcal_q31_umul_fast(uint32_t a, uint32_t b)
 {
     return magcal_q31_umul_halves(a, b);
 }
+
+static inline int64_t magcal_q31_lmul(int32_t a, int32_t b)
+{
+    return magcal_q31_lmul_call(a, b);
+}
+
+static inline uint64_t magcal_q31_umul(uint32_t a, uint32_t b)
+{
+    return magcal_q31_umul_call(a, b);
+}
 #else
+static inline int64_t magcal_q31_lmul_fast(int32_t a, int32_t b)
+{
+    return (int64_t)a * (int64_t)b;
+}
+
+static inline uint64_t magcal_q31_umul_fast(uint32_t a, uint32_t b)
+{
+    return (uint64_t)a * (uint64_t)b;
+}
+
 static inline int64_t magcal_q31_lmul(int32_t a, int32_t b)
 {
     return (int64_t)a * (int64_t)b;
