@@ -622,9 +622,8 @@ static void derive(magcal_q31_filter_t *f)
  * self-check state are verified every step. A trailing partial word is not
  * summed (as magcal_sum_add; these blocks are whole words). */
 #define BYTE_BITS 8
-static void sum_bytes(uint32_t sum[2], const void *data, size_t bytes)
+static void sum_bytes(uint32_t sum[2], const unsigned char *p, size_t bytes)
 {
-    const unsigned char *p = (const unsigned char *)data;
     uint32_t a = sum[0], b = sum[1];
     for (size_t i = 0u; i + sizeof(uint32_t) <= bytes; i += sizeof(uint32_t)) {
         const uint32_t w = (uint32_t)p[i] | ((uint32_t)p[i + 1u] << BYTE_BITS) |
@@ -639,13 +638,13 @@ static void sum_bytes(uint32_t sum[2], const void *data, size_t bytes)
 static void sum_cfg(const magcal_q31_filter_t *f, uint32_t out[2])
 {
     magcal_sum_start(out);
-    sum_bytes(out, &f->cfg, sizeof(f->cfg));
+    sum_bytes(out, (const unsigned char *)&f->cfg, sizeof(f->cfg));
 }
 
 static void sum_derived(const magcal_q31_filter_t *f, uint32_t out[2])
 {
     magcal_sum_start(out);
-    sum_bytes(out, &f->k, sizeof(f->k));
+    sum_bytes(out, (const unsigned char *)&f->k, sizeof(f->k));
 }
 
 /* The estimate: x[0..n), the lower triangle of L, the variances, the
@@ -691,8 +690,8 @@ static void sum_state(const magcal_q31_filter_t *f, uint32_t out[2])
     }
     sum_u64(out, f->var_q58, n);
     sum_i32(out, f->prev_duty_q15, 3u);
-    sum_bytes(out, &f->ad, sizeof(f->ad));
-    sum_bytes(out, &f->pn_acc_us, sizeof(f->pn_acc_us));
+    sum_bytes(out, (const unsigned char *)&f->ad, sizeof(f->ad));
+    sum_bytes(out, (const unsigned char *)&f->pn_acc_us, sizeof(f->pn_acc_us));
 }
 
 static void sum_checkpoint(const magcal_q31_filter_t *f, uint32_t out[2])

@@ -4,7 +4,7 @@
 
 #define SAT_MAX ((int64_t)INT32_MAX)
 
-#if defined(MAGCAL_Q31_HALVES)
+/* The called copies of the halves (ARMv6-M, outside the step's loops). */
 int64_t magcal_q31_lmul_call(int32_t a, int32_t b)
 {
     return magcal_q31_lmul_halves(a, b);
@@ -14,7 +14,6 @@ uint64_t magcal_q31_umul_call(uint32_t a, uint32_t b)
 {
     return magcal_q31_umul_halves(a, b);
 }
-#endif
 #define RECIP_NUM_SHIFT 61 /* 2^61 / r with r normalised to [2^30, 2^31): m in (2^30, 2^31] */
 #define RECIP_NORM_BIT 30
 

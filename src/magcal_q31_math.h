@@ -55,10 +55,9 @@ static inline int64_t magcal_q31_lmul_halves(int32_t a, int32_t b)
  * loops of the step (magcal_q31_lmul_fast) and called elsewhere (one copy
  * of the code; still cheaper than __aeabi_lmul). Elsewhere the compiler's
  * widening multiply (one instruction on most cores). */
-#if defined(__ARM_ARCH_ISA_THUMB) && (__ARM_ARCH_ISA_THUMB == 1)
-#define MAGCAL_Q31_HALVES 1
 int64_t magcal_q31_lmul_call(int32_t a, int32_t b);
 uint64_t magcal_q31_umul_call(uint32_t a, uint32_t b);
+#if defined(__ARM_ARCH_ISA_THUMB) && (__ARM_ARCH_ISA_THUMB == 1)
 static inline int64_t magcal_q31_lmul_fast(int32_t a, int32_t b)
 {
     return magcal_q31_lmul_halves(a, b);

@@ -40,8 +40,14 @@
  * The covariance is never formed. The filter keeps the lower-triangular
  * Cholesky factor of the covariance of the *scaled* state x_i / s0_i (s0_i
  * the initial one-sigma of state i), so every entry of the factor lies in
- * [-1, 1] (Q31) while no variance exceeds its initial value. The sigma
- * points use its columns directly; the measurement update is a rank-1
+ * [-1, 1] (Q31) while no variance exceeds its initial value. The
+ * measurement depends on the state only through the corrected field
+ * y = M x + c (affine in x), so the unscented transform runs in those three
+ * dimensions: A = M S0 L~ (S0 the initial sigmas) is a square root of
+ * P_y = M P M^T, its 3x3 Cholesky factor gives 7 sigma points (the weights
+ * of ukf_alpha, ukf_beta, ukf_kappa with 3 dimensions) and the cross
+ * covariance is P M^T P_y^-1 P_yz; the innovation is taken about |y(x)|,
+ * as in the float filter. The measurement update is a rank-1
  * Cholesky downdate; process noise is added exactly, by rank-1 updates, but
  * only once MAGCAL_Q31_PROCESS_PERIOD_US of elapsed time has accumulated
  * (and on a time jump): it costs as much as four steps, and with the

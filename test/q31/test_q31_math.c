@@ -246,6 +246,10 @@ static void test_mul_halves(void **state)
         assert_true(magcal_q31_lmul_halves(a, b) == (int64_t)a * (int64_t)b);
         assert_true(magcal_q31_lmul(a, b) == (int64_t)a * (int64_t)b);
         assert_true(magcal_q31_umul(ua, ub) == (uint64_t)ua * (uint64_t)ub);
+        assert_true(magcal_q31_lmul_call(a, b) == (int64_t)a * (int64_t)b);
+        assert_true(magcal_q31_umul_call(ua, ub) == (uint64_t)ua * (uint64_t)ub);
+        assert_true(magcal_q31_lmul_fast(a, b) == (int64_t)a * (int64_t)b);
+        assert_true(magcal_q31_umul_fast(ua, ub) == (uint64_t)ua * (uint64_t)ub);
     }
 }
 
