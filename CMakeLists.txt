@@ -90,7 +90,7 @@ target_include_directories(magcal_core PRIVATE ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(magcal_core PRIVATE magcal_flight_flags)
 # The float filter, one file per concern (README, Layout), and the batch.
 set(MAGCAL_FILTER_SOURCES src/magcal_state.c src/magcal_config.c src/magcal_sample.c src/magcal_guard.c
-  src/magcal_filter.c src/magcal_adapt.c src/magcal_estimate.c src/magcal_save.c src/magcal_linalg.c src/magcal_batch.c src/magcal_vbatch.c
+  src/magcal_filter.c src/magcal_adapt.c src/magcal_estimate.c src/magcal_save.c src/magcal_linalg.c src/magcal_batch.c src/magcal_vbatch.c src/magcal_vector.c
   $<TARGET_OBJECTS:magcal_core>)
 set(MAGCAL_IGRF_SOURCES src/magcal_igrf.c src/magcal_igrf_frames.c src/magcal_igrf_coeffs.c $<TARGET_OBJECTS:magcal_core>)
 

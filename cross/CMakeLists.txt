@@ -73,6 +73,10 @@ if(EXISTS ${_cross_synth})
   cross_add_firmware(magcal_fw_step LDSCRIPT ${MAGCAL_CROSS_BOARD_LDSCRIPT}
     SOURCES fw_step.c fw_markers.c ${_cross_synth} LIBS magcal_${_cross_fl})
   target_include_directories(magcal_fw_step PRIVATE ${MAGCAL_ROOT}/test/support)
+  # tools/footprint.py --vector (issue 15): vector or magnitude steps with the misalignment states
+  if(MAGCAL_FW_VECTOR)
+    target_compile_definitions(magcal_fw_step PRIVATE FW_VECTOR=${MAGCAL_FW_VECTOR})
+  endif()
   if(DEFINED MAGCAL_CROSS_V6M_MACHINE)
     cross_add_firmware(magcal_fw_step_v6m LDSCRIPT ${MAGCAL_CROSS_V6M_LDSCRIPT}
       SOURCES fw_step.c fw_markers.c ${_cross_synth} LIBS magcal_${_cross_fl})

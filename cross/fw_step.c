@@ -29,6 +29,15 @@
 #define FW_TEMP_SWING_C 15.0
 #define FW_TEMP_RATE (6.283185307179586 / 600e6)
 #define FW_AUX2_RATE (6.283185307179586 / 780e6)
+/* Issue 15 (tools/footprint.py --vector): 0 the terms of the build; 1
+ * MAGCAL_TERM_MISALIGN on (MAGCAL_MAX_TERMS 3) and every step a vector
+ * update (identity attitude, the true field as the reference vector, the
+ * truth has no misalignment); 2 MAGCAL_TERM_MISALIGN on, magnitude updates
+ * (the enlarged state without attitude). */
+#ifndef FW_VECTOR
+#define FW_VECTOR 0
+#endif
+#define FW_ATT_SIGMA_RAD 1e-5
 
 /* Measured stack depth: the free stack below main's frame is painted before
  * the measured steps and scanned afterwards for the lowest word written. */
@@ -64,6 +73,7 @@ __attribute__((noinline)) static magcal_status_t fw_step_once(const synth_sample
                                                               int measured)
 {
     magcal_sample_t s;
+    magcal_attitude_t att;
     magcal_status_t st;
     int i;
     s.t_us = in->t_us;
@@ -78,13 +88,19 @@ __attribute__((noinline)) static magcal_status_t fw_step_once(const synth_sample
     s.temp_C = (magcal_real_t)(20.0 + FW_TEMP_SWING_C * sin((double)in->t_us * FW_TEMP_RATE));
     s.aux[0] = (magcal_real_t)(1.0 + cos((double)in->t_us * FW_TEMP_RATE));
     s.aux[1] = (magcal_real_t)sin((double)in->t_us * FW_AUX2_RATE);
+    att.q[0] = (magcal_real_t)1.0;
+    for (i = 0; i < 3; ++i) {
+        att.q[1 + i] = (magcal_real_t)0.0;
+        att.att_sigma_rad[i] = (magcal_real_t)FW_ATT_SIGMA_RAD;
+        att.href_vec_nT[i] = (magcal_real_t)in->h_sensor[i];
+    }
     if (measured) {
         g_sp_at_call = fw_sp();
         cross_mark_begin();
-        st = magcal_step(&g_filter, &s, r);
+        st = magcal_step_att(&g_filter, &s, (FW_VECTOR == 1) ? &att : 0, r);
         cross_mark_end();
     } else {
-        st = magcal_step(&g_filter, &s, r);
+        st = magcal_step_att(&g_filter, &s, (FW_VECTOR == 1) ? &att : 0, r);
     }
     return st;
 }
@@ -148,7 +164,8 @@ int main(void)
     }
     cfg.ref_sigma_nT = (magcal_real_t)0.0f;
     /* the term states compiled in, enabled in their order (issue 14) */
-    cfg.aux.terms = (uint8_t)((1u << (MAGCAL_MAX_TERM_STATES_COMPILED / 3)) - 1u);
+    cfg.aux.terms = (uint8_t)((FW_VECTOR != 0) ? MAGCAL_TERM_MISALIGN
+                                                 : ((1u << (MAGCAL_MAX_TERM_STATES_COMPILED / 3)) - 1u));
     if (magcal_init(&g_filter, &cfg) != MAGCAL_OK) {
         return 2;
     }

@@ -673,6 +673,10 @@ uint32_t magcal_adapt_mismatch(const magcal_adapt_state_t *a, const magcal_confi
     if (cfg->noise_window != 0u && a->noise_scale >= NOISE_AT_LIMIT * cfg->noise_scale_max) {
         m |= MAGCAL_MISFIT_NOISE;
     }
+    /* vector updates (src/magcal_vector.c keeps att_fit) */
+    if (a->att_n >= FIT_MIN_SAMPLES && a->att_fit > MAGCAL_ATT_FIT_LIMIT) {
+        m |= MAGCAL_MISFIT_ATTITUDE;
+    }
     return m;
 }
 
@@ -693,5 +697,6 @@ void magcal_adapt_report(const magcal_adapt_state_t *a, const magcal_config_t *c
     info->lag_switches = a->lag_switches;
     info->lag_evidence = a->lag_llr;
     info->autocorr = (a->fit_var > MAGCAL_R(0.0)) ? a->fit_ac / a->fit_var : MAGCAL_R(0.0);
+    info->attitude_fit = a->att_fit;
     info->mismatch = magcal_adapt_mismatch(a, cfg);
 }

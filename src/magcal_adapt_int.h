@@ -38,6 +38,12 @@ typedef struct magcal_adapt_act {
     int jump;                    /* a bias jump was detected */
 } magcal_adapt_act_t;
 
+/* Vector updates (src/magcal_vector.c): MAGCAL_MISFIT_ATTITUDE when the
+ * running mean of the across-field NIS per dof (1 when the attitude sigma
+ * is right; its standard deviation about 1 / sqrt(2 fit_window), 0.03 with
+ * the default window) exceeds this. */
+#define MAGCAL_ATT_FIT_LIMIT MAGCAL_R(1.5)
+
 /* The defaults of the self-check settings of magcal_config_t, and their
  * checks (MAGCAL_OK or a MAGCAL_ERR_CFG_ADAPT_* code). */
 void magcal_adapt_defaults(magcal_config_t *cfg);

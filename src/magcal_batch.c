@@ -248,6 +248,10 @@ magcal_status_t magcal_batch_init(magcal_batch_t *batch, const magcal_config_t *
     if (!HAVE_TERMS && cfg->aux.terms != 0u) {
         return MAGCAL_ERR_CFG_TERMS;
     }
+    /* The misalignment needs vector measurements (magcal_vbatch.h). */
+    if ((cfg->aux.terms & MAGCAL_TERM_MISALIGN) != 0u) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
     memset(batch, 0, sizeof(*batch));
     batch->cfg = *cfg;
     batch->opt = o;

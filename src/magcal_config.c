@@ -58,6 +58,12 @@
 #define DEF_MAX_TEMP_BIAS_NT_C MAGCAL_R(2000.0)
 #define DEF_MAX_TEMP_D_C MAGCAL_R(0.01)
 #define DEF_MAX_AUX_G_NT MAGCAL_R(20000.0)
+/* Misalignment (rad): prior, bound; the small-angle range of the vector
+ * update's linearisation (docs/attitude.md). */
+#define DEF_MISALIGN_SIGMA_RAD MAGCAL_R(0.05)
+#define DEF_MAX_MISALIGN_RAD MAGCAL_R(0.2)
+#define LIM_MISALIGN_RAD MAGCAL_R(0.5)
+#define LIM_MISALIGN_RW MAGCAL_R(1e-3)
 
 magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model)
 {
@@ -117,6 +123,9 @@ magcal_status_t magcal_config_default(magcal_config_t *cfg, magcal_model_t model
     cfg->aux.max_temp_bias_nT_C = DEF_MAX_TEMP_BIAS_NT_C;
     cfg->aux.max_temp_D_C = DEF_MAX_TEMP_D_C;
     cfg->aux.max_aux_G_nT = DEF_MAX_AUX_G_NT;
+    cfg->aux.init_misalign_sigma_rad = DEF_MISALIGN_SIGMA_RAD;
+    cfg->aux.misalign_rw = MAGCAL_R(0.0);
+    cfg->aux.max_misalign_rad = DEF_MAX_MISALIGN_RAD;
     return magcal_model_valid(model, MAGCAL_MAX_MODEL) ? MAGCAL_OK : MAGCAL_ERR_CFG_MODEL;
 }
 
@@ -149,6 +158,7 @@ magcal_real_t magcal_term_sigma(const magcal_config_t *c, int k)
     const magcal_terms_config_t *a = &c->aux;
     const magcal_real_t s = (k == MAGCAL_TERMK_TEMP_BIAS)    ? a->init_temp_bias_sigma_nT_C
                             : (k == MAGCAL_TERMK_TEMP_SCALE) ? a->init_temp_D_sigma_C
+                            : (k == MAGCAL_TERMK_MISALIGN)   ? a->init_misalign_sigma_rad
                                                              : a->init_aux_G_sigma_nT;
     return s * magcal_term_factor(a, k, MAGCAL_R(1.0) / c->field_norm_nT);
 }
@@ -159,6 +169,7 @@ static magcal_real_t term_rw(const magcal_config_t *c, int k)
     const magcal_terms_config_t *a = &c->aux;
     const magcal_real_t rw = (k == MAGCAL_TERMK_TEMP_BIAS)    ? a->temp_bias_rw
                              : (k == MAGCAL_TERMK_TEMP_SCALE) ? a->temp_D_rw
+                             : (k == MAGCAL_TERMK_MISALIGN)   ? a->misalign_rw
                                                               : a->aux_G_rw;
     return rw * magcal_term_factor(a, k, MAGCAL_R(1.0) / c->field_norm_nT);
 }
@@ -197,9 +208,14 @@ static magcal_status_t terms_check(const magcal_config_t *c)
     if (!positive(a->max_temp_bias_nT_C) || !positive(a->max_temp_D_C) || !positive(a->max_aux_G_nT)) {
         return MAGCAL_ERR_CFG_TERMS;
     }
+    if (!magcal_in_range(a->init_misalign_sigma_rad, LIM_D_SIGMA_MIN, LIM_MISALIGN_RAD) ||
+        !magcal_in_range(a->misalign_rw, MAGCAL_R(0.0), LIM_MISALIGN_RW) || !positive(a->max_misalign_rad) ||
+        a->max_misalign_rad > LIM_MISALIGN_RAD) {
+        return MAGCAL_ERR_CFG_TERMS;
+    }
     const magcal_real_t inv = MAGCAL_R(1.0) / c->field_norm_nT;
     for (int k = 0; k < MAGCAL_TERM_KINDS; ++k) {
-        const int d_like = k == MAGCAL_TERMK_TEMP_SCALE;
+        const int d_like = k == MAGCAL_TERMK_TEMP_SCALE || k == MAGCAL_TERMK_MISALIGN;
         const magcal_real_t lo = d_like ? LIM_D_SIGMA_MIN : LIM_SIGMA_NT_MIN * inv;
         const magcal_real_t hi = d_like ? LIM_D_SIGMA_MAX : LIM_SIGMA_NT_MAX * inv;
         const magcal_real_t rw_hi = d_like ? LIM_D_RW_MAX : LIM_RW_NT_MAX * inv;
@@ -210,7 +226,8 @@ static magcal_status_t terms_check(const magcal_config_t *c)
     }
     for (int i = 0; i < 3; ++i) {
         if (!magcal_finite(a->init_temp_bias_nT_C[i]) || !magcal_finite(a->init_temp_D_C[i]) ||
-            !magcal_finite(a->init_aux_G_nT[0][i]) || !magcal_finite(a->init_aux_G_nT[1][i])) {
+            !magcal_finite(a->init_aux_G_nT[0][i]) || !magcal_finite(a->init_aux_G_nT[1][i]) ||
+            !magcal_finite(a->init_misalign_rad[i])) {
             return MAGCAL_ERR_CFG_TERMS;
         }
     }
@@ -489,6 +506,7 @@ void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src)
             c.aux.init_temp_D_C[i] = a->init_temp_D_C[i];
             c.aux.init_aux_G_nT[0][i] = a->init_aux_G_nT[0][i];
             c.aux.init_aux_G_nT[1][i] = a->init_aux_G_nT[1][i];
+            c.aux.init_misalign_rad[i] = a->init_misalign_rad[i];
         }
         c.aux.init_temp_bias_sigma_nT_C = a->init_temp_bias_sigma_nT_C;
         c.aux.init_temp_D_sigma_C = a->init_temp_D_sigma_C;
@@ -499,6 +517,9 @@ void magcal_config_copy(magcal_config_t *dst, const magcal_config_t *src)
         c.aux.max_temp_bias_nT_C = a->max_temp_bias_nT_C;
         c.aux.max_temp_D_C = a->max_temp_D_C;
         c.aux.max_aux_G_nT = a->max_aux_G_nT;
+        c.aux.init_misalign_sigma_rad = a->init_misalign_sigma_rad;
+        c.aux.misalign_rw = a->misalign_rw;
+        c.aux.max_misalign_rad = a->max_misalign_rad;
     }
     memcpy(dst, &c, sizeof(*dst));
 }

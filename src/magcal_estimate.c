@@ -67,6 +67,8 @@ magcal_status_t magcal_get_estimate(const magcal_filter_t *filt, magcal_estimate
         memcpy(est->temp_D_sigma_C, sd.temp_D_C, sizeof(est->temp_D_sigma_C));
         memcpy(est->aux_G_nT, val.aux_G_nT, sizeof(est->aux_G_nT));
         memcpy(est->aux_G_sigma_nT, sd.aux_G_nT, sizeof(est->aux_G_sigma_nT));
+        memcpy(est->misalign_rad, val.misalign_rad, sizeof(est->misalign_rad));
+        memcpy(est->misalign_sigma_rad, sd.misalign_rad, sizeof(est->misalign_sigma_rad));
         est->determined = terms_determined(filt, sig);
     }
     return MAGCAL_OK;

@@ -150,9 +150,12 @@ static inline int magcal_d_like(const magcal_layout_t *l, int i)
     if (i >= MAGCAL_IDX_D && i < MAGCAL_IDX_D + MAGCAL_N_D) {
         return 1;
     }
-    /* c_D (group MAGCAL_GROUP_TEMP_D) is dimensionless like D */
-    return magcal_has_terms(l) && (l->terms & MAGCAL_TERM_TEMP_SCALE) != 0u &&
-           i >= (int)l->first[MAGCAL_TERMK_TEMP_SCALE] && i < (int)l->first[MAGCAL_TERMK_TEMP_SCALE] + MAGCAL_TERM_N;
+    /* c_D (group MAGCAL_GROUP_TEMP_D) is dimensionless like D, and so is
+     * the misalignment (rad) */
+    return magcal_has_terms(l) &&
+           (((l->terms & MAGCAL_TERM_TEMP_SCALE) != 0u && i >= (int)l->first[MAGCAL_TERMK_TEMP_SCALE] &&
+             i < (int)l->first[MAGCAL_TERMK_TEMP_SCALE] + MAGCAL_TERM_N) ||
+            ((l->terms & MAGCAL_TERM_MISALIGN) != 0u && i >= (int)l->first[MAGCAL_TERMK_MISALIGN]));
 }
 static inline void magcal_variance_range(const magcal_filter_t *f, int i, magcal_real_t *lo, magcal_real_t *hi)
 {

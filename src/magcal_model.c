@@ -109,7 +109,7 @@ int magcal_layout_group(const magcal_layout_t *l, int i)
     }
     /* the group of each term kind's states */
     static const uint8_t term_group[MAGCAL_TERM_KINDS] = {MAGCAL_GROUP_TEMP_BIAS, MAGCAL_GROUP_TEMP_D, MAGCAL_GROUP_AUX,
-                                                          MAGCAL_GROUP_AUX};
+                                                          MAGCAL_GROUP_AUX, MAGCAL_GROUP_MISALIGN};
     const int kind = magcal_term_kind(l, i);
     return (kind >= 0) ? (int)term_group[kind] : MAGCAL_GROUP_AUX;
 }

@@ -34,6 +34,7 @@
 #define MAGCAL_GROUP_TEMP_BIAS 3 /* c_b: variance ranges, bounds like the bias (nT) */
 #define MAGCAL_GROUP_TEMP_D 4    /* c_D: like D */
 #define MAGCAL_GROUP_AUX 5       /* G_j: like the bias (nT) */
+#define MAGCAL_GROUP_MISALIGN 6  /* m: rad, not normalised; variance ranges like D */
 
 /* Term kinds (the bit of kind k is 1 << k; magcal.h names the bits
  * MAGCAL_TERM_*) and the states of one term. */
@@ -41,6 +42,7 @@
 #define MAGCAL_TERMK_TEMP_SCALE 1
 #define MAGCAL_TERMK_AUX1 2
 #define MAGCAL_TERMK_AUX2 3
+#define MAGCAL_TERMK_MISALIGN 4 /* acts only in vector updates (src/magcal_vector.c) */
 #define MAGCAL_TERM_N 3
 #define MAGCAL_TERM_BITS_ALL ((1u << MAGCAL_TERM_KINDS) - 1u)
 #define MAGCAL_TERM_BIT(k) (1u << (unsigned)(k))

@@ -10,8 +10,8 @@
 /* The public term bits are the model's term kinds (bit 1 << kind). */
 #if (MAGCAL_TERM_TEMP_BIAS != 0x01u) || (MAGCAL_TERM_TEMP_SCALE != 0x02u) || (MAGCAL_TERM_AUX1 != 0x04u) ||            \
     (MAGCAL_TERM_AUX2 != 0x08u) || (MAGCAL_TERMK_TEMP_BIAS != 0) || (MAGCAL_TERMK_TEMP_SCALE != 1) ||                  \
-    (MAGCAL_TERMK_AUX1 != 2) || (MAGCAL_TERMK_AUX2 != 3) ||                                                            \
-    (MAGCAL_MAX_TERM_STATES != MAGCAL_TERM_KINDS * MAGCAL_TERM_N)
+    (MAGCAL_TERMK_AUX1 != 2) || (MAGCAL_TERMK_AUX2 != 3) || (MAGCAL_TERM_MISALIGN != 0x10u) ||                         \
+    (MAGCAL_TERMK_MISALIGN != 4) || (MAGCAL_MAX_TERM_STATES != (MAGCAL_TERM_KINDS - 1) * MAGCAL_TERM_N)
 #error "the term bits of magcal.h and the term kinds of magcal_model.h disagree"
 #endif
 
@@ -24,6 +24,7 @@ void magcal_initial_calibration(const magcal_config_t *c, magcal_calibration_t *
     memcpy(cal->temp_bias_nT_C, c->aux.init_temp_bias_nT_C, sizeof(cal->temp_bias_nT_C));
     memcpy(cal->temp_D_C, c->aux.init_temp_D_C, sizeof(cal->temp_D_C));
     memcpy(cal->aux_G_nT, c->aux.init_aux_G_nT, sizeof(cal->aux_G_nT));
+    memcpy(cal->misalign_rad, c->aux.init_misalign_rad, sizeof(cal->misalign_rad));
 }
 
 /* The physical values of term kind k in a calibration (3 entries), and the
@@ -35,7 +36,8 @@ static magcal_real_t *term_values(magcal_calibration_t *cal, int k)
     case MAGCAL_TERMK_TEMP_BIAS: return cal->temp_bias_nT_C;
     case MAGCAL_TERMK_TEMP_SCALE: return cal->temp_D_C;
     case MAGCAL_TERMK_AUX1: return cal->aux_G_nT[0];
-    default: return cal->aux_G_nT[1];
+    case MAGCAL_TERMK_AUX2: return cal->aux_G_nT[1];
+    default: return cal->misalign_rad;
     }
 }
 
@@ -45,7 +47,8 @@ static const magcal_real_t *term_values_of(const magcal_calibration_t *cal, int 
     case MAGCAL_TERMK_TEMP_BIAS: return cal->temp_bias_nT_C;
     case MAGCAL_TERMK_TEMP_SCALE: return cal->temp_D_C;
     case MAGCAL_TERMK_AUX1: return cal->aux_G_nT[0];
-    default: return cal->aux_G_nT[1];
+    case MAGCAL_TERMK_AUX2: return cal->aux_G_nT[1];
+    default: return cal->misalign_rad;
     }
 }
 
@@ -55,7 +58,8 @@ magcal_real_t magcal_term_factor(const magcal_terms_config_t *aux, int k, magcal
     case MAGCAL_TERMK_TEMP_BIAS: return aux->temp_scale_C * inv_norm;
     case MAGCAL_TERMK_TEMP_SCALE: return aux->temp_scale_C;
     case MAGCAL_TERMK_AUX1: return aux->aux_scale[0] * inv_norm;
-    default: return aux->aux_scale[1] * inv_norm;
+    case MAGCAL_TERMK_AUX2: return aux->aux_scale[1] * inv_norm;
+    default: return MAGCAL_R(1.0); /* the misalignment: rad as it is */
     }
 }
 
@@ -148,6 +152,7 @@ static int term_in_bounds(const magcal_config_t *cfg, const magcal_layout_t *l, 
     }
     const magcal_real_t lim = (k == MAGCAL_TERMK_TEMP_BIAS)    ? cfg->aux.max_temp_bias_nT_C
                               : (k == MAGCAL_TERMK_TEMP_SCALE) ? cfg->aux.max_temp_D_C
+                              : (k == MAGCAL_TERMK_MISALIGN)   ? cfg->aux.max_misalign_rad
                                                                : cfg->aux.max_aux_G_nT;
     const magcal_real_t max = lim * magcal_term_factor(&cfg->aux, k, inv_norm);
     for (int i = 0; i < MAGCAL_TERM_N; ++i) {

@@ -182,15 +182,17 @@ def measure(name, model, args, plugin, terms=0):
     tc, scalar, qemu, fpu, arch = TARGETS[name]
     tool = TOOLS[arch]
     flavour = "f64" if scalar == "double" else "f32"
-    build = os.path.join(args.out, "%s-m%d%s%s" % (name, model, "-t%d" % terms if terms else "",
-                                                   args.opt.replace("-", "_") if args.opt else ""))
+    vec = args.vector if terms else 0
+    build = os.path.join(args.out, "%s-m%d%s%s%s" % (name, model, "-t%d" % terms if terms else "",
+                                                     "-v%d" % vec if vec else "",
+                                                     args.opt.replace("-", "_") if args.opt else ""))
     env = dict(os.environ)
     # Extra flags through CFLAGS: -DCMAKE_C_FLAGS would replace the
     # toolchain's CPU flags.
     env["CFLAGS"] = "-fcallgraph-info=su"
     cfg = ["cmake", "-S", os.path.join(ROOT, "cross", "footprint"), "-B", build,
            "-DMAGCAL_SCALAR=" + scalar, "-DMAGCAL_MAX_MODEL=%d" % model, "-DMAGCAL_MAX_TERMS=%d" % terms,
-           "-DCMAKE_BUILD_TYPE=Release"]
+           "-DCMAKE_BUILD_TYPE=Release", "-DMAGCAL_FW_VECTOR=%d" % vec]
     if args.opt:
         cfg.append("-DCMAKE_C_FLAGS_RELEASE=%s -DNDEBUG" % args.opt)
     if tc:
@@ -199,7 +201,7 @@ def measure(name, model, args, plugin, terms=0):
         run(cfg, env=env)
     run(["cmake", "--build", build, "-j", str(args.jobs)], env=env)
 
-    row = {"target": name, "scalar": scalar, "model": model, "terms": terms}
+    row = {"target": name, "scalar": scalar, "model": model, "terms": terms, "vector": vec}
     lib = os.path.join(build, "magcal", "libmagcal.a")
     igrf = os.path.join(build, "magcal", "libmagcal_igrf.a")
     t, d, b = size_of(tool, [lib])
@@ -353,7 +355,8 @@ def fmt(v):
 
 def model_label(r):
     """The model column: "18", or "18 + 6" with term states compiled in and enabled."""
-    return str(r["model"]) + (" + %d" % r["terms"] if r.get("terms") else "")
+    label = str(r["model"]) + (" + %d" % r["terms"] if r.get("terms") else "")
+    return label + {1: " misalign, vector steps", 2: " misalign, magnitude steps"}.get(r.get("vector", 0), "")
 
 
 def markdown(rows):
@@ -382,6 +385,9 @@ def main():
     ap.add_argument("--terms", type=int, nargs="+", default=[0], choices=[0, 3, 6, 9, 12],
                     help="term states compiled in and enabled by the step driver (MAGCAL_MAX_TERMS, issue 14; "
                          "float filter only, the q31 rows are measured with 0)")
+    ap.add_argument("--vector", type=int, default=0, choices=[0, 1, 2],
+                    help="issue 15, with --terms 3: 1 the step driver enables MAGCAL_TERM_MISALIGN and makes every "
+                         "step a vector update (magcal_step_att), 2 the same states with magnitude steps")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--opt", help="optimisation flag instead of the toolchain's Release default, e.g. -Os")
     ap.add_argument("--repeat", action="store_true", help="run each count twice and compare")

@@ -91,8 +91,15 @@ extern "C" {
 #define MAGCAL_TERM_TEMP_SCALE 0x02u /**< c_D: coefficients of the diagonal of D, 1/C */
 #define MAGCAL_TERM_AUX1 0x04u       /**< G1: field per unit of auxiliary channel 1, nT per unit */
 #define MAGCAL_TERM_AUX2 0x08u       /**< G2: field per unit of auxiliary channel 2, nT per unit */
-#define MAGCAL_TERMS_ALL 0x0Fu
-/** Term states when every term is enabled. */
+#define MAGCAL_TERMS_ALL 0x0Fu       /**< the input terms above (not the misalignment) */
+/** m: three small angles of the sensor axes against the body (rad; M =
+ *  Rz(m_z) Ry(m_y) Rx(m_x), body -> sensor, the convention of
+ *  magcal_vbatch.h), after the input terms. Observable only through vector
+ *  updates (magcal_step_att); magnitude updates leave them at their prior
+ *  (reported not determined). Its 3 states count against
+ *  MAGCAL_MAX_TERM_STATES_COMPILED like any term. */
+#define MAGCAL_TERM_MISALIGN 0x10u
+/** Term states when every input term (MAGCAL_TERMS_ALL) is enabled. */
 #define MAGCAL_MAX_TERM_STATES 12
 /** A term is determined (magcal_estimate_t.determined) when each of its
  *  sigmas is below this fraction of its initial sigma. */
@@ -154,6 +161,11 @@ typedef struct magcal_terms_config {
     magcal_real_t max_temp_bias_nT_C;
     magcal_real_t max_temp_D_C;
     magcal_real_t max_aux_G_nT;
+    /* Misalignment (MAGCAL_TERM_MISALIGN; docs/attitude.md), in rad. */
+    magcal_real_t init_misalign_rad[3];    /**< initial m (x, y, z). Default 0. */
+    magcal_real_t init_misalign_sigma_rad; /**< its one-sigma. Default 0.05 (2.9 deg); in [1e-9, 0.5]. */
+    magcal_real_t misalign_rw;             /**< random walk per sqrt(s). Default 0; in [0, 1e-3]. */
+    magcal_real_t max_misalign_rad;        /**< bound |m_i| <= this. Default 0.2 (11 deg); in (0, 0.5]. */
 } magcal_terms_config_t;
 
 /**
@@ -316,6 +328,20 @@ typedef struct magcal_sample {
     magcal_real_t aux[2];
 } magcal_sample_t;
 
+/**
+ * An attitude for magcal_step_att (docs/attitude.md). Convention of
+ * magcal_vbatch.h: q = (w, x, y, z), scalar first, unit, Hamilton, body
+ * from the frame of href_vec_nT: v_body = R(q) v_ref with R(q) = (w^2 -
+ * |v|^2) I + 2 v v^T + 2 w [v x]. The attitude error is a small rotation
+ * theta of the body axes, R(q) = R(theta) R(q_true), theta ~ N(0,
+ * diag(att_sigma_rad^2)) in body axes.
+ */
+typedef struct magcal_attitude {
+    magcal_real_t q[4];             /**< attitude, body from the reference frame (norm within 1e-3 of 1) */
+    magcal_real_t att_sigma_rad[3]; /**< one-sigma attitude error about each body axis (rad, in [0, 0.1]) */
+    magcal_real_t href_vec_nT[3];   /**< reference field H in that frame (nT); |H| in [href_min_nT, href_max_nT] */
+} magcal_attitude_t;
+
 /** What magcal_step did with a sample. */
 typedef struct magcal_result {
     magcal_status_t status; /**< same as the return value of magcal_step. */
@@ -326,7 +352,12 @@ typedef struct magcal_result {
     magcal_real_t b_cal_nT[3];
     magcal_real_t residual_nT;   /**< |b_cal| - href after this step (valid if MAGCAL_FLAG_CAL_VALID). */
     magcal_real_t innovation_nT; /**< href - predicted magnitude before the update (0 if not computed). */
-    magcal_real_t nis;           /**< innovation^2 / its predicted variance (0 if not computed). */
+    magcal_real_t
+        nis; /**< innovation^2 / its predicted variance (0 if not computed); vector steps: nu^T S^-1 nu / 3. */
+    /** Vector steps (MAGCAL_FLAG_VECTOR): b_cal - M A H after this step,
+     *  sensor frame (nT), valid with MAGCAL_FLAG_CAL_VALID; else 0. For a
+     *  vector step innovation_nT is the innovation along the field. */
+    magcal_real_t residual_vec_nT[3];
 } magcal_result_t;
 
 /** The current estimate with one-sigma uncertainties (square roots of the covariance diagonal). */
@@ -348,6 +379,10 @@ typedef struct magcal_estimate {
     magcal_real_t temp_bias_nT_C[3], temp_bias_sigma_nT_C[3];
     magcal_real_t temp_D_C[3], temp_D_sigma_C[3];
     magcal_real_t aux_G_nT[2][3], aux_G_sigma_nT[2][3]; /**< row = channel */
+    /** Misalignment angles (x, y, z) of M = Rz Ry Rx, rad (MAGCAL_TERM_MISALIGN;
+     *  zero where not enabled). determined has MAGCAL_TERM_MISALIGN only once
+     *  vector updates brought each sigma below half its prior. */
+    magcal_real_t misalign_rad[3], misalign_sigma_rad[3];
 } magcal_estimate_t;
 
 /** A calibration to load (from ground or non-volatile memory). */
@@ -359,6 +394,9 @@ typedef struct magcal_calibration {
     magcal_real_t temp_bias_nT_C[3];
     magcal_real_t temp_D_C[3];
     magcal_real_t aux_G_nT[2][3];
+    /** Misalignment angles (rad; read only with MAGCAL_TERM_MISALIGN), e.g.
+     *  magcal_vbatch_result_t.misalign_rad. */
+    magcal_real_t misalign_rad[3];
 } magcal_calibration_t;
 
 /**
@@ -446,6 +484,22 @@ magcal_status_t magcal_reset(magcal_filter_t *filt);
  *         the checks; nothing was done), or a MAGCAL_REJ_* code.
  */
 magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample, magcal_result_t *result);
+
+/**
+ * magcal_step with an attitude (docs/attitude.md). With att not NULL and
+ * MAGCAL_TERM_MISALIGN enabled the step makes a vector update: the
+ * corrected field y = (I + D(T)) B - b(T) - K u - G a against M A H, a
+ * linear Kalman update with the 3x3 innovation covariance (sensor noise,
+ * the attitude error across the field, the reference error), gated on the
+ * 3-dof NIS, with the bounds, checks and self-checks of the magnitude
+ * update; the result has MAGCAL_FLAG_VECTOR. With att NULL, or without
+ * MAGCAL_TERM_MISALIGN, exactly magcal_step (att is not read). Samples
+ * with and without attitude may alternate.
+ * @return as magcal_step; also MAGCAL_REJ_ATTITUDE (the attitude is
+ *         unusable; the sample is not used).
+ */
+magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sample, const magcal_attitude_t *att,
+                                magcal_result_t *result);
 
 /**
  * The current estimate with one-sigma uncertainties and the converged flag.

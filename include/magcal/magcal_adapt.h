@@ -29,6 +29,8 @@ extern "C" {
     0x02u /**< the innovations are strongly correlated in time: an unmodelled variation (temperature, drift beyond its limit, model too small). */
 #define MAGCAL_MISFIT_NOISE                                                                                            \
     0x04u /**< the measurement-noise scale is at its upper limit: the residual is far above the predicted noise. */
+#define MAGCAL_MISFIT_ATTITUDE                                                                                         \
+    0x08u /**< vector updates: the innovation across the field (which the attitude error moves, the sensor noise being learnt along it) is far above its predicted covariance: the attitude sigma is understated. */
 
 /**
  * The self-check and adaptation state inside magcal_filter_t (private:
@@ -70,6 +72,8 @@ typedef struct magcal_adapt_state {
     uint32_t lag_switches;
     uint32_t mismatch; /* MAGCAL_MISFIT_* bits after the last step */
     uint32_t flags;    /* bit 1 have fit_prev, bit 2 have bias_prev */
+    magcal_real_t att_fit; /* vector updates: running mean of the NIS across the field per dof (src/magcal_vector.c) */
+    uint32_t att_n;        /* vector innovations att_fit has seen */
 } magcal_adapt_state_t;
 
 /** What the filter has learnt about its assumptions (magcal_get_adapt). */
@@ -88,6 +92,8 @@ typedef struct magcal_adapt_info {
     magcal_real_t
         lag_evidence; /**< running log-likelihood ratio of the other lag against the one in use (> fit_lag_llr: the other explains the data better). */
     magcal_real_t autocorr; /**< lag-one correlation of the normalised innovations (near 0 when the model fits). */
+    magcal_real_t
+        attitude_fit; /**< vector updates: running mean NIS per dof across the field (about 1 when the attitude sigma is right; 0 before any). */
     uint32_t mismatch;      /**< MAGCAL_MISFIT_* bits (0: no sign of a misfit). */
 } magcal_adapt_info_t;
 

@@ -89,6 +89,7 @@ extern "C" {
     X(MAGCAL_REJ_STUCK, -56)               /* a run of identical raw readings: the sensor is stuck (stuck_run readings in a row exactly equal, this one included; the run's first stuck_run - 1 readings were used); the estimate is unchanged. */ \
     X(MAGCAL_REJ_AUX_MISSING, -57)         /* an enabled term's input (temp_C, aux[j]) is NaN and no valid value of it is at most aux.hold_s old. */ \
     X(MAGCAL_REJ_AUX_RANGE, -58)           /* an enabled term's input is infinite or outside its range (aux.temp_min_C..temp_max_C, |aux[j]| <= aux.aux_max[j]). */ \
+    X(MAGCAL_REJ_ATTITUDE, -59)            /* an attitude given to magcal_step_att is unusable: quaternion not finite or its norm not within 1e-3 of 1, a per-axis sigma negative, NaN or above 0.1 rad, or the reference vector not finite or its magnitude outside [href_min_nT, href_max_nT]. */ \
     /* magcal_load errors. */ \
     X(MAGCAL_ERR_LOAD_VALUE, -60)          /* a calibration value the model uses is not finite or outside the plausibility bounds. */ \
     X(MAGCAL_ERR_LOAD_SIGMA, -61)          /* a sigma (or the square root of a covariance diagonal entry) outside the initial-sigma ranges, or a covariance not positive definite. */ \
@@ -129,7 +130,7 @@ typedef enum magcal_status {
 
 /** The last sample-rejection code: rejections are MAGCAL_REJ_B_NONFINITE
  *  down to this one, contiguous (add a new one after it and move this). */
-#define MAGCAL_REJ_LAST MAGCAL_REJ_AUX_RANGE
+#define MAGCAL_REJ_LAST MAGCAL_REJ_ATTITUDE
 /** Number of sample-rejection reasons (size of magcal_counters_t.rejected). */
 #define MAGCAL_REJECT_COUNT 20
 
@@ -147,6 +148,8 @@ typedef enum magcal_status {
     0x80u /**< the innovations show that the model does not fit (magcal_adapt_info_t.mismatch says why); convergence is not claimed. */
 #define MAGCAL_FLAG_LAG_SWITCHED                                                                                       \
     0x100u /**< duty_lag MAGCAL_LAG_AUTO: the other lag explains the data better and is now used. */
+#define MAGCAL_FLAG_VECTOR                                                                                             \
+    0x200u /**< the step made a vector update (an attitude was given and MAGCAL_TERM_MISALIGN is on); residual_vec_nT holds its residual. */
 
 /** Every flag, for magcal_flag_str() and its test; add a flag here too. */
 #define MAGCAL_FLAG_LIST(X)                                                                                            \
@@ -158,7 +161,8 @@ typedef enum magcal_status {
     X(MAGCAL_FLAG_COV_INFLATED)                                                                                        \
     X(MAGCAL_FLAG_BIAS_JUMP)                                                                                           \
     X(MAGCAL_FLAG_MODEL_MISMATCH)                                                                                      \
-    X(MAGCAL_FLAG_LAG_SWITCHED)
+    X(MAGCAL_FLAG_LAG_SWITCHED)                                                                                        \
+    X(MAGCAL_FLAG_VECTOR)
 
 /** Measurement model: the number of states. */
 typedef enum magcal_model {
@@ -201,8 +205,9 @@ typedef struct magcal_track {
 } magcal_track_t;
 
 /** Kinds of model term (temperature bias, temperature scale, auxiliary
- *  channels 1 and 2); magcal.h names their bits (MAGCAL_TERM_*). */
-#define MAGCAL_TERM_KINDS 4
+ *  channels 1 and 2, sensor misalignment); magcal.h names their bits
+ *  (MAGCAL_TERM_*). */
+#define MAGCAL_TERM_KINDS 5
 
 /**
  * The state layout of a filter (private; src/magcal_model.h keeps it): the

@@ -7,3 +7,8 @@ if(TARGET hostsim_scenario)
   magcal_add_test(NAME test_vbatch_scenario SOURCES test_vbatch_scenario.c HOST_ONLY
                   LIBS hostsim_scenario LABELS attitude scenario TIMEOUT 120)
 endif()
+# The filter's vector measurement path (magcal_step_att) on the same scenarios.
+if(TARGET hostsim_scenario AND MAGCAL_MAX_TERMS GREATER_EQUAL 3)
+  magcal_add_test(NAME test_filter_attitude SOURCES test_filter_attitude.c HOST_ONLY
+                  LIBS hostsim_scenario LABELS attitude scenario TIMEOUT 300)
+endif()

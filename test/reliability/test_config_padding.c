@@ -45,6 +45,7 @@ static const field_t k_fields[] = {
     FIELD(aux.init_temp_D_C), FIELD(aux.init_aux_G_nT), FIELD(aux.init_temp_bias_sigma_nT_C),
     FIELD(aux.init_temp_D_sigma_C), FIELD(aux.init_aux_G_sigma_nT), FIELD(aux.temp_bias_rw), FIELD(aux.temp_D_rw),
     FIELD(aux.aux_G_rw), FIELD(aux.max_temp_bias_nT_C), FIELD(aux.max_temp_D_C), FIELD(aux.max_aux_G_nT),
+    FIELD(aux.init_misalign_rad), FIELD(aux.init_misalign_sigma_rad), FIELD(aux.misalign_rw), FIELD(aux.max_misalign_rad),
 };
 #define N_FIELDS (sizeof(k_fields) / sizeof(k_fields[0]))
 #define GARBAGE 0xA5u
@@ -165,6 +166,10 @@ static void test_every_field_copied(void **state)
     c.aux.temp_bias_rw = (magcal_real_t)1e-3;
     c.aux.temp_D_rw = (magcal_real_t)1e-9;
     c.aux.aux_G_rw = (magcal_real_t)1e-2;
+    c.aux.misalign_rw = (magcal_real_t)1e-6;
+    for (int i = 0; i < 3; ++i) {
+        c.aux.init_misalign_rad[i] = (magcal_real_t)(1e-2 * (i + 1));
+    }
     const unsigned char *q = (const unsigned char *)&c;
     for (size_t i = 0; i < N_FIELDS; ++i) {
         int nonzero = 0;

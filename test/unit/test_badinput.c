@@ -147,6 +147,7 @@ static const status_name_t k_status[] = {
     SN(MAGCAL_REJ_STUCK),
     SN(MAGCAL_REJ_AUX_MISSING),
     SN(MAGCAL_REJ_AUX_RANGE),
+    SN(MAGCAL_REJ_ATTITUDE),
     SN(MAGCAL_ERR_LOAD_VALUE),
     SN(MAGCAL_ERR_LOAD_SIGMA),
     SN(MAGCAL_ERR_PERSIST_SPACE),
@@ -1619,8 +1620,8 @@ static void test_config_terms(void **state)
     (void)state;
     magcal_config_t cfg;
     EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
-    cfg.aux.terms = 0x10u; /* no such term */
-    check_init("aux.terms 0x10", &cfg, MAGCAL_ERR_CFG_TERMS);
+    cfg.aux.terms = 0x20u; /* no such term */
+    check_init("aux.terms 0x20", &cfg, MAGCAL_ERR_CFG_TERMS);
     EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
     cfg.aux.temp_scale_C = (magcal_real_t)0.0;
     check_init("aux.temp_scale_C 0", &cfg, MAGCAL_ERR_CFG_TERMS);
@@ -1663,6 +1664,13 @@ static void test_config_terms(void **state)
     s.t_us += US_PER_S;
     s.temp_C = (magcal_real_t)25.0;
     EXPECT_ST(magcal_step(&g_fz, &s, &r), MAGCAL_OK);
+    /* an unusable attitude (test/attitude/test_filter_attitude.c tests each case) */
+    cfg.aux.terms = (uint8_t)(MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_MISALIGN);
+    EXPECT_ST(magcal_init(&g_fz, &cfg), MAGCAL_OK);
+    const magcal_attitude_t att = {{(magcal_real_t)NAN, (magcal_real_t)0.0, (magcal_real_t)0.0, (magcal_real_t)0.0},
+                                   {(magcal_real_t)0.0, (magcal_real_t)0.0, (magcal_real_t)0.0},
+                                   {(magcal_real_t)20000.0, (magcal_real_t)0.0, (magcal_real_t)0.0}};
+    EXPECT_ST(magcal_step_att(&g_fz, &s, &att, &r), MAGCAL_REJ_ATTITUDE);
 }
 
 static void test_config_model_lag(void **state)
@@ -2870,7 +2878,8 @@ static void test_every_status_produced(void **state)
     for (size_t i = 0; i < N_STATUS; ++i) {
         const int s = (int)k_status[i].code;
         /* a build without term states cannot reach the term inputs */
-        const int needs_terms = k_status[i].code == MAGCAL_REJ_AUX_MISSING || k_status[i].code == MAGCAL_REJ_AUX_RANGE;
+        const int needs_terms = k_status[i].code == MAGCAL_REJ_AUX_MISSING || k_status[i].code == MAGCAL_REJ_AUX_RANGE ||
+                                k_status[i].code == MAGCAL_REJ_ATTITUDE;
         if (needs_terms && MAGCAL_MAX_TERM_STATES_COMPILED == 0) {
             continue;
         }
