@@ -15,7 +15,7 @@
  * field_norm_nT; K is per unit of the duty that acted (lag); the term
  * states per unit of the normalised inputs; the hash covers those fields,
  * the model and the scalar type bit for bit. */
-static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
+static void meaning_terms(const magcal_filter_t *f, unsigned terms_in, magcal_persist_meaning_t *m)
 {
     const uint32_t model = (uint32_t)f->cfg.model;
     const uint32_t lag = f->cfg.duty_lag;
@@ -25,11 +25,11 @@ static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
     h = magcal_persist_hash(h, &lag, (uint32_t)sizeof(lag));
     h = magcal_persist_hash(h, &scalar, (uint32_t)sizeof(scalar));
     h = magcal_persist_hash(h, &f->cfg.field_norm_nT, (uint32_t)sizeof(f->cfg.field_norm_nT));
-    if (magcal_has_terms(&f->k.lay)) {
+    if (MAGCAL_MAX_TERM_STATES_COMPILED > 0 && terms_in != 0u) {
         /* with terms the state also means per unit of tau and a'_j: the
          * hash covers the terms and their normalisation (with none, the
          * bytes are those of a filter without terms) */
-        const uint32_t terms = f->cfg.aux.terms;
+        const uint32_t terms = terms_in;
         h = magcal_persist_hash(h, &terms, (uint32_t)sizeof(terms));
         h = magcal_persist_hash(h, &f->cfg.aux.temp_ref_C, (uint32_t)sizeof(f->cfg.aux.temp_ref_C));
         h = magcal_persist_hash(h, &f->cfg.aux.temp_scale_C, (uint32_t)sizeof(f->cfg.aux.temp_scale_C));
@@ -38,6 +38,11 @@ static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
     m->field_norm_mnT = (uint32_t)(f->cfg.field_norm_nT * MAGCAL_R(1000.0) + MAGCAL_R(0.5));
     m->duty_lag = lag;
     m->config_hash = h;
+}
+
+static void meaning_of(const magcal_filter_t *f, magcal_persist_meaning_t *m)
+{
+    meaning_terms(f, f->cfg.aux.terms, m);
 }
 
 static uint32_t payload_bytes(uint32_t n)
@@ -96,13 +101,29 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
     const uint8_t *p = NULL;
     magcal_persist_meaning_t meaning;
     meaning_of(filt, &meaning);
-    const magcal_status_t st = magcal_persist_open(buf, len, (uint8_t)n, SCALAR_CODE, &meaning, payload_bytes(n), &p);
+    magcal_status_t st = magcal_persist_open(buf, len, (uint8_t)n, SCALAR_CODE, &meaning, payload_bytes(n), &p);
+    /* A buffer saved before the misalignment was enabled (issue 15): its
+     * states are the first n - 3 (the misalignment is last), which
+     * restore; the misalignment starts from its configured prior. */
+    uint32_t ns = n;
+    const unsigned mis = MAGCAL_TERM_MISALIGN;
+    if (st == MAGCAL_ERR_PERSIST_MODEL && magcal_has_terms(&filt->k.lay) && (filt->cfg.aux.terms & mis) != 0u) {
+        ns = n - (uint32_t)MAGCAL_TERM_N;
+        meaning_terms(filt, filt->cfg.aux.terms & ~mis, &meaning);
+        st = magcal_persist_open(buf, len, (uint8_t)ns, SCALAR_CODE, &meaning, payload_bytes(ns), &p);
+    }
     if (st != MAGCAL_OK) {
         return st;
     }
     magcal_real_t x[MAGCAL_MAX_STATES];
-    memcpy(x, p, (size_t)n * sizeof(magcal_real_t));
-    p += n * sizeof(magcal_real_t);
+    memcpy(x, filt->e.x, sizeof(x));
+    if (ns < n) {
+        magcal_calibration_t cal;
+        magcal_initial_calibration(&filt->cfg, &cal);
+        magcal_state_from_calibration(x, &filt->k.lay, &filt->cfg.aux, filt->k.inv_norm, &cal);
+    }
+    memcpy(x, p, (size_t)ns * sizeof(magcal_real_t));
+    p += ns * sizeof(magcal_real_t);
     if (!magcal_state_plausible(&filt->cfg, &filt->k.lay, filt->k.inv_norm, x)) {
         return MAGCAL_ERR_PERSIST_VALUE;
     }
@@ -113,9 +134,12 @@ magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32
         p = cov;
         for (uint32_t i = 0; i < n; ++i) {
             for (uint32_t j = 0; j <= i; ++j) {
-                magcal_real_t v;
-                memcpy(&v, p, sizeof(v));
-                p += sizeof(v);
+                /* beyond the saved states: the prior, uncorrelated */
+                magcal_real_t v = (i == j) ? filt->k.p0[i] : MAGCAL_R(0.0);
+                if (i < ns) {
+                    memcpy(&v, p, sizeof(v));
+                    p += sizeof(v);
+                }
                 dst[i * n + j] = v;
                 dst[j * n + i] = v;
             }

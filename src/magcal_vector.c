@@ -191,7 +191,9 @@ static void noise_of(const magcal_filter_t *f, const magcal_sample_t *s, const m
     for (int i = 0; i < V3; ++i) {
         rm[i] = f2 * (f->k.noise_var[i] + ref);
     }
-    rm[3] = rm[4] = rm[5] = MAGCAL_R(0.0);
+    rm[3] = MAGCAL_R(0.0);
+    rm[4] = MAGCAL_R(0.0);
+    rm[5] = MAGCAL_R(0.0);
     for (int k = 0; k < V3; ++k) {
         /* h x e_k */
         magcal_real_t c[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};

@@ -19,8 +19,10 @@
  * Because |A_k H_k| = |H_k|, the filter compares the magnitude of the
  * corrected field with the reference magnitude and never needs the attitude.
  * A consequence: the antisymmetric part of the calibration matrix (a small
- * rotation, i.e. a misalignment of the sensor) cannot be estimated and is
- * not part of the state.
+ * rotation, i.e. a misalignment of the sensor) cannot be estimated from
+ * magnitudes. When an attitude is known, magcal_step_att compares the field
+ * vector instead, and the misalignment states (MAGCAL_TERM_MISALIGN) are
+ * estimated too (docs/attitude.md).
  *
  * State vector, in this order:
  *   - b (3): bias, nT
@@ -39,7 +41,9 @@
  *     b(T) = b + c_b (T - T0),   D(T) = D + diag(c_D) (T - T0),
  *
  * each enabled term adding 3 states after K, in the order c_b (nT/C), c_D
- * (1/C), G1, G2 (nT per unit of the channel), x, y, z sensor axis each.
+ * (1/C), G1, G2 (nT per unit of the channel), x, y, z sensor axis each,
+ * then the misalignment m (rad, MAGCAL_TERM_MISALIGN), used only by vector
+ * updates.
  * With no term enabled the state, every result and every saved byte are
  * those of the 9/12/18 models. MAGCAL_MAX_TERM_STATES_COMPILED (the CMake
  * option MAGCAL_MAX_TERMS) says how many term states the build holds.

@@ -907,6 +907,30 @@ static void test_save_restore(void **state)
     config(&c0, &sc, 0u);
     assert_int_equal(magcal_init(&other, &c0), MAGCAL_OK);
     assert_true(magcal_restore(&other, buf, len) != MAGCAL_OK);
+    /* an old buffer (no misalignment) restores into a filter with it: the
+     * saved states as they were, the misalignment at its prior */
+    g_log.use_att = 0;
+    generate("attitude", 4u, &sc, NULL, NULL);
+    g_log.n = 3000;
+    run_filter(&c0, &run);
+    assert_int_equal(magcal_save(&g_f, buf, sizeof buf, &len), MAGCAL_OK);
+    assert_int_equal(magcal_init(&other, &c), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&other, buf, len), MAGCAL_OK);
+    assert_int_equal(magcal_get_estimate(&g_f, &e1), MAGCAL_OK);
+    assert_int_equal(magcal_get_estimate(&other, &e2), MAGCAL_OK);
+    assert_memory_equal(e1.bias_nT, e2.bias_nT, sizeof e1.bias_nT);
+    assert_memory_equal(e1.bias_sigma_nT, e2.bias_sigma_nT, sizeof e1.bias_sigma_nT);
+    assert_memory_equal(e1.K_nT, e2.K_nT, sizeof e1.K_nT);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(e2.misalign_rad[i] == c.aux.init_misalign_rad[i]);
+        assert_true(fabs((double)e2.misalign_sigma_rad[i] - (double)c.aux.init_misalign_sigma_rad) <
+                    1e-6 * (double)c.aux.init_misalign_sigma_rad);
+    }
+    /* and with another term set besides, the model byte decides first */
+    magcal_config_t c1 = c;
+    c1.aux.terms = (uint8_t)(MAGCAL_TERM_MISALIGN | MAGCAL_TERM_AUX1);
+    assert_int_equal(magcal_init(&other, &c1), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&other, buf, len), MAGCAL_ERR_PERSIST_MODEL);
 }
 
 int main(void)
