@@ -933,13 +933,67 @@ static void test_save_restore(void **state)
     assert_int_equal(magcal_restore(&other, buf, len), MAGCAL_ERR_PERSIST_MODEL);
 }
 
+/* A bound tighter than the truth (|m_x| <= 0.02 rad against 0.026): the
+ * vector updates are shortened or refused at the bound and the estimate
+ * stays inside it; an attitude 20 deg off is an outlier. */
+static void test_bounds_and_gate(void **state)
+{
+    (void)state;
+    static hs_scenario_t sc;
+    g_log.sig_factor = 1.0;
+    g_log.use_att = 1;
+    generate("attitude", 5u, &sc, NULL, NULL);
+    g_log.n = 2000;
+    magcal_config_t c;
+    config(&c, &sc, MAGCAL_TERM_MISALIGN);
+    c.aux.max_misalign_rad = (magcal_real_t)0.02;
+    assert_int_equal(magcal_init(&g_f, &c), MAGCAL_OK);
+    long shortened = 0, bounds = 0;
+    for (long k = 0; k < g_log.n; ++k) {
+        magcal_sample_t s;
+        magcal_attitude_t a;
+        to_sample(&g_log.rows[k], &s, &a);
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step_att(&g_f, &s, &a, &r);
+        shortened += (r.flags & MAGCAL_FLAG_STEP_SHORTENED) != 0u;
+        bounds += st == MAGCAL_REJ_BOUNDS;
+    }
+    magcal_estimate_t est;
+    assert_int_equal(magcal_get_estimate(&g_f, &est), MAGCAL_OK);
+    printf("bound 0.02 rad: %ld steps shortened, %ld refused at the bound; m_x %.5f\n", shortened, bounds,
+           (double)est.misalign_rad[0]);
+    assert_true(shortened > 0 && bounds > 0);
+    assert_true(fabs((double)est.misalign_rad[0]) <= 0.02);
+    /* a 20 deg attitude error: gated */
+    magcal_sample_t s;
+    magcal_attitude_t a;
+    to_sample(&g_log.rows[g_log.n - 1], &s, &a);
+    s.t_us += 1000000;
+    const double h = 0.5 * 20.0 * DEG_TO_RAD;
+    const double q[4] = {(double)a.q[0], (double)a.q[1], (double)a.q[2], (double)a.q[3]};
+    const double e[4] = {cos(h), sin(h), 0.0, 0.0};
+    /* q' = e * q (Hamilton) */
+    a.q[0] = (magcal_real_t)(e[0] * q[0] - e[1] * q[1]);
+    a.q[1] = (magcal_real_t)(e[0] * q[1] + e[1] * q[0]);
+    a.q[2] = (magcal_real_t)(e[0] * q[2] - e[1] * q[3]);
+    a.q[3] = (magcal_real_t)(e[0] * q[3] + e[1] * q[2]);
+    magcal_result_t r;
+    assert_int_equal(magcal_step_att(&g_f, &s, &a, &r), MAGCAL_REJ_OUTLIER);
+    assert_true((r.flags & MAGCAL_FLAG_VECTOR) != 0u);
+    assert_true(r.nis > (magcal_real_t)10.0);
+    /* the bound itself must be positive */
+    magcal_config_t bad = c;
+    bad.aux.max_misalign_rad = (magcal_real_t)0.0;
+    assert_int_equal(magcal_init(&g_f, &bad), MAGCAL_ERR_CFG_TERMS);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_reference_update), cmocka_unit_test(test_bad_attitude),
         cmocka_unit_test(test_magnitude_unchanged), cmocka_unit_test(test_save_restore),
         cmocka_unit_test(test_attitude_preset), cmocka_unit_test(test_understated),
-        cmocka_unit_test(test_outage_preset),
+        cmocka_unit_test(test_outage_preset),     cmocka_unit_test(test_bounds_and_gate),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
