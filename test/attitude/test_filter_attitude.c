@@ -33,6 +33,7 @@
 
 #include "../scenario/scn_test_util.h"
 #include "magcal/magcal.h"
+#include "magcal/magcal_batch.h"
 
 #define DEG_TO_RAD (3.14159265358979323846 / 180.0)
 #define NP 21 /* b 3, D 6, K 9, m 3: model 18 with MAGCAL_TERM_MISALIGN */
@@ -474,8 +475,8 @@ static int ipd_within(const magcal_estimate_t *e, double lo, double hi)
             dd[i] = (double)e->D[i];
         }
         d = dd;
-        double m[9] = {off + sg * d[0], sg * d[3], sg * d[4], sg * d[3], off + sg * d[1], sg * d[5],
-                       sg * d[4], sg * d[5], off + sg * d[2]};
+        double m[9] = {off + sg * d[0], sg * d[3], sg * d[4], sg * d[3],      off + sg * d[1],
+                       sg * d[5],       sg * d[4], sg * d[5], off + sg * d[2]};
         if (!chol(m, 3)) {
             return 0;
         }
@@ -820,7 +821,7 @@ static void test_bad_attitude(void **state)
     magcal_config_t c;
     config(&c, &sc, MAGCAL_TERM_MISALIGN);
     assert_int_equal(magcal_init(&g_f, &c), MAGCAL_OK);
-    for (int kind = 0; kind < 7; ++kind) {
+    for (int kind = 0; kind < 9; ++kind) {
         magcal_sample_t s;
         magcal_attitude_t a;
         to_sample(&g_log.rows[kind], &s, &a);
@@ -835,6 +836,16 @@ static void test_bad_attitude(void **state)
                 a.href_vec_nT[i] *= (magcal_real_t)0.01;
             }
             break;
+        case 7:
+            a.q[0] *= (magcal_real_t)0.99, a.q[1] *= (magcal_real_t)0.99, a.q[2] *= (magcal_real_t)0.99,
+                a.q[3] *= (magcal_real_t)0.99;
+            break;
+        case 8:
+            /* each component within href_max_nT, the magnitude beyond it */
+            a.href_vec_nT[0] = (magcal_real_t)90000.0;
+            a.href_vec_nT[1] = (magcal_real_t)-90000.0;
+            a.href_vec_nT[2] = (magcal_real_t)0.0;
+            break;
         default:
             for (int i = 0; i < 3; ++i) {
                 a.href_vec_nT[i] *= (magcal_real_t)100.0;
@@ -847,7 +858,7 @@ static void test_bad_attitude(void **state)
     }
     magcal_counters_t cnt;
     assert_int_equal(magcal_get_counters(&g_f, &cnt), MAGCAL_OK);
-    assert_int_equal(cnt.rejected[magcal_reject_index(MAGCAL_REJ_ATTITUDE)], 7);
+    assert_int_equal(cnt.rejected[magcal_reject_index(MAGCAL_REJ_ATTITUDE)], 9);
     assert_int_equal(cnt.used, 0);
     assert_string_equal(magcal_status_str(MAGCAL_REJ_ATTITUDE), "MAGCAL_REJ_ATTITUDE");
     assert_string_equal(magcal_flag_str(MAGCAL_FLAG_VECTOR), "MAGCAL_FLAG_VECTOR");
@@ -872,6 +883,21 @@ static void test_bad_attitude(void **state)
     bad = c;
     bad.aux.init_misalign_rad[0] = (magcal_real_t)0.25;
     assert_int_equal(magcal_init(&g_f, &bad), MAGCAL_ERR_CFG_TERMS);
+    /* the magnitude batch cannot estimate the misalignment */
+    static magcal_batch_t batch;
+    assert_int_equal(magcal_batch_init(&batch, &c, NULL), MAGCAL_ERR_CFG_TERMS);
+    /* input terms without the misalignment: the attitude is not read */
+    magcal_config_t c1 = c;
+    c1.aux.terms = (uint8_t)MAGCAL_TERM_AUX1;
+    assert_int_equal(magcal_init(&g_f, &c1), MAGCAL_OK);
+    magcal_sample_t s;
+    magcal_attitude_t a;
+    to_sample(&g_log.rows[0], &s, &a);
+    s.aux[0] = (magcal_real_t)0.5;
+    a.q[0] = (magcal_real_t)NAN;
+    magcal_result_t r;
+    assert_int_equal(magcal_step_att(&g_f, &s, &a, &r), MAGCAL_OK);
+    assert_true((r.flags & MAGCAL_FLAG_VECTOR) == 0u);
 }
 
 /* Save after vector steps, restore into a new filter: the same estimate
@@ -969,6 +995,7 @@ static void test_bounds_and_gate(void **state)
     magcal_attitude_t a;
     to_sample(&g_log.rows[g_log.n - 1], &s, &a);
     s.t_us += 1000000;
+    s.href_sigma_nT = (magcal_real_t)100.0; /* the per-sample reference sigma */
     const double h = 0.5 * 20.0 * DEG_TO_RAD;
     const double q[4] = {(double)a.q[0], (double)a.q[1], (double)a.q[2], (double)a.q[3]};
     const double e[4] = {cos(h), sin(h), 0.0, 0.0};
@@ -990,10 +1017,10 @@ static void test_bounds_and_gate(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_reference_update), cmocka_unit_test(test_bad_attitude),
+        cmocka_unit_test(test_reference_update),    cmocka_unit_test(test_bad_attitude),
         cmocka_unit_test(test_magnitude_unchanged), cmocka_unit_test(test_save_restore),
-        cmocka_unit_test(test_attitude_preset), cmocka_unit_test(test_understated),
-        cmocka_unit_test(test_outage_preset),     cmocka_unit_test(test_bounds_and_gate),
+        cmocka_unit_test(test_attitude_preset),     cmocka_unit_test(test_understated),
+        cmocka_unit_test(test_outage_preset),       cmocka_unit_test(test_bounds_and_gate),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
