@@ -23,9 +23,6 @@
 /* Attitude input limits (MAGCAL_REJ_ATTITUDE). */
 #define MAGCAL_VEC_Q_NORM_TOL MAGCAL_R(1e-3)
 #define MAGCAL_VEC_MAX_ATT_SIGMA_RAD MAGCAL_R(0.1)
-/* Smallest corrected-field length (normalised) with a meaningful direction,
- * as in the magnitude update. */
-#define MIN_FIELD_NORMALISED MAGCAL_R(1e-3)
 /* The update is shortened by halving at most this many times to stay
  * inside the plausibility bounds (as the magnitude update). */
 #define MAX_STEP_HALVINGS 4
@@ -213,23 +210,25 @@ static void noise_of(const magcal_filter_t *f, const magcal_sample_t *s, const m
 }
 
 /* Cholesky factor of the symmetric 3x3 S (00 11 22 10 20 21) into the same
- * packing: S = L L^T. 0 if S is not positive definite or not finite. */
+ * packing: S = L L^T. 0 if a pivot is not positive (NaN included); an
+ * infinite entry leaves a non-finite factor, which the gain check of the
+ * update refuses. */
 static int chol3(const magcal_real_t sm[SYM3], magcal_real_t l[SYM3])
 {
-    if (!(sm[0] > MAGCAL_R(0.0)) || !magcal_finite(sm[0])) {
+    if (!(sm[0] > MAGCAL_R(0.0))) {
         return 0;
     }
     l[0] = magcal_sqrt(sm[0]);
     l[3] = sm[3] / l[0];
     l[4] = sm[4] / l[0];
     const magcal_real_t d1 = sm[1] - l[3] * l[3];
-    if (!(d1 > MAGCAL_R(0.0)) || !magcal_finite(d1)) {
+    if (!(d1 > MAGCAL_R(0.0))) {
         return 0;
     }
     l[1] = magcal_sqrt(d1);
     l[5] = (sm[5] - l[4] * l[3]) / l[1];
     const magcal_real_t d2 = sm[2] - l[4] * l[4] - l[5] * l[5];
-    if (!(d2 > MAGCAL_R(0.0)) || !magcal_finite(d2)) {
+    if (!(d2 > MAGCAL_R(0.0))) {
         return 0;
     }
     l[2] = magcal_sqrt(d2);
@@ -383,10 +382,9 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
 {
     const int n = (int)f->k.n;
     const magcal_real_t inv = f->k.inv_norm;
+    /* |y0| above the magnitude update's MIN_FIELD_NORMALISED and finite:
+     * checked_update refused the sample otherwise before calling this */
     const magcal_real_t z0 = magcal_sqrt(y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2]);
-    if (!(z0 > MIN_FIELD_NORMALISED) || !magcal_finite(z0)) {
-        return MAGCAL_REJ_NUMERIC;
-    }
     magcal_real_t h[3], w[3], dw[3][3];
     rot3_t rot;
     rot_of(&f->e.x[f->k.lay.first[MAGCAL_TERMK_MISALIGN]], &rot);
@@ -400,18 +398,19 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
     for (int i = 0; i < SYM3; ++i) {
         sm[i] = hph[i] + rm[i];
     }
-    if (!chol3(sm, l) || !magcal_finite(nu[0]) || !magcal_finite(nu[1]) || !magcal_finite(nu[2])) {
+    if (!chol3(sm, l)) {
         return MAGCAL_REJ_NUMERIC;
     }
     magcal_real_t z[3];
     lsolve3(l, nu, z);
     const magcal_real_t nis3 = z[0] * z[0] + z[1] * z[1] + z[2] * z[2];
-    along_field(f, b, tin, y0, z0, nu, hph, rm, u_alt, ai);
-    r->innovation_nT = ai->nu * f->cfg.field_norm_nT;
-    r->nis = nis3 / (magcal_real_t)V3;
+    /* a non-finite nu (or factor) shows in its NIS */
     if (!magcal_finite(nis3)) {
         return MAGCAL_REJ_NUMERIC;
     }
+    along_field(f, b, tin, y0, z0, nu, hph, rm, u_alt, ai);
+    r->innovation_nT = ai->nu * f->cfg.field_norm_nT;
+    r->nis = nis3 / (magcal_real_t)V3;
     if (f->track.converged != 0u || ai->hph < ai->r) {
         const magcal_real_t perp = nis3 - ai->nu * ai->nu / ai->s;
         track_attitude_fit(&f->ad, &f->cfg, (perp > MAGCAL_R(0.0)) ? perp : MAGCAL_R(0.0));
@@ -428,7 +427,8 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
         magcal_real_t t[3];
         lsolve3(l, &wk[(size_t)V3 * (size_t)i], t);
         memcpy(&wk[(size_t)V3 * (size_t)i], t, sizeof(t));
-        if (!magcal_finite(t[0]) || !magcal_finite(t[1]) || !magcal_finite(t[2])) {
+        /* one test for the three (a sum of finite values overflowing is refused too) */
+        if (!magcal_finite(t[0] + t[1] + t[2])) {
             return MAGCAL_REJ_NUMERIC;
         }
     }
