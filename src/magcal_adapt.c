@@ -658,6 +658,56 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
     }
 }
 
+/* A saved drift rate beyond this (normalised per s: 5e10 nT/s) is no
+ * filter's: the report would no longer be finite in float32. */
+#define LIM_SAVED_RATE MAGCAL_R(1e6)
+
+void magcal_adapt_export(const magcal_adapt_state_t *a, magcal_adapt_saved_t *s)
+{
+    memset(s, 0, sizeof(*s));
+    s->noise_scale = a->noise_scale;
+    s->noise_scale_p = a->noise_scale_p;
+    s->bias_q_scale = a->bias_q_scale;
+    memcpy(s->drift_rate, a->drift_rate, sizeof(s->drift_rate));
+    s->noise_n = a->noise_n;
+    s->lag = a->lag;
+}
+
+int magcal_adapt_saved_valid(const magcal_config_t *cfg, const magcal_adapt_saved_t *s)
+{
+    int ok = finite_in(s->noise_scale, MAGCAL_R(0.0), LIM_NOISE_SCALE_MAX) && s->noise_scale > MAGCAL_R(0.0) &&
+             finite_in(s->noise_scale_p, MAGCAL_R(0.0), LIM_NOISE_SCALE_MAX) && s->noise_scale_p > MAGCAL_R(0.0) &&
+             finite_in(s->bias_q_scale, MAGCAL_R(1.0), LIM_DRIFT_RW_MAX * LIM_DRIFT_RW_MAX) && s->lag <= 1u &&
+             (cfg->duty_lag == MAGCAL_LAG_AUTO || s->lag == (uint32_t)cfg->duty_lag);
+    for (int i = 0; i < 3; ++i) {
+        ok = ok && finite_in(s->drift_rate[i], -LIM_SAVED_RATE, LIM_SAVED_RATE);
+    }
+    return ok;
+}
+
+void magcal_adapt_resume(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_saved_t *s)
+{
+    magcal_adapt_reset(a, cfg->duty_lag);
+    if (s == NULL) {
+        return;
+    }
+    a->lag = s->lag;
+    if (cfg->noise_window != 0u) {
+        const magcal_real_t f = s->noise_scale;
+        a->noise_scale =
+            (f > cfg->noise_scale_max) ? cfg->noise_scale_max : ((f < cfg->noise_scale_min) ? cfg->noise_scale_min : f);
+        /* the restored covariance is the saved one: made for the saved
+         * scale; the next step rescales it if the limits moved f */
+        a->noise_scale_p = s->noise_scale_p;
+        a->noise_n = s->noise_n;
+    }
+    if (cfg->drift_window != 0u) {
+        const magcal_real_t qmax = cfg->drift_rw_max * cfg->drift_rw_max;
+        a->bias_q_scale = (s->bias_q_scale > qmax) ? qmax : s->bias_q_scale;
+        memcpy(a->drift_rate, s->drift_rate, sizeof(a->drift_rate));
+    }
+}
+
 uint32_t magcal_adapt_mismatch(const magcal_adapt_state_t *a, const magcal_config_t *cfg)
 {
     uint32_t m = 0u;

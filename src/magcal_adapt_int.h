@@ -88,6 +88,35 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
  * step scales it to the present noise scale. */
 void magcal_adapt_loaded(magcal_adapt_state_t *a);
 
+/* What a saved buffer carries of the adaptation (src/magcal_save.c packs
+ * it): the noise scale, the scale the covariance was made for, the
+ * innovations the scale has seen, the bias random-walk factor, the drift
+ * rate of the bias (normalised, per s) and the lag in use. */
+typedef struct magcal_adapt_saved {
+    magcal_real_t noise_scale;
+    magcal_real_t noise_scale_p;
+    magcal_real_t bias_q_scale;
+    magcal_real_t drift_rate[3];
+    uint32_t noise_n;
+    uint32_t lag;
+} magcal_adapt_saved_t;
+
+/* The learnt part of the adaptation, for magcal_save. */
+void magcal_adapt_export(const magcal_adapt_state_t *a, magcal_adapt_saved_t *s);
+
+/* 1 if a filter with this configuration could have written s (finite
+ * scales within the limits of any configuration, a lag of 0 or 1 and the
+ * configured one unless MAGCAL_LAG_AUTO), else 0. */
+int magcal_adapt_saved_valid(const magcal_config_t *cfg, const magcal_adapt_saved_t *s);
+
+/* After a restore: the self-checks start afresh (magcal_adapt_reset) with
+ * what s says was learnt, held within this configuration's limits (a
+ * filter that does not learn the noise or the drift keeps 1); s NULL: a
+ * buffer without the block, everything as configured. Call after the
+ * covariance is committed (magcal_commit_loaded): the covariance is the
+ * one saved, made for s->noise_scale_p. */
+void magcal_adapt_resume(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_saved_t *s);
+
 /* MAGCAL_MISFIT_* bits for the present statistics (0: none). */
 uint32_t magcal_adapt_mismatch(const magcal_adapt_state_t *a, const magcal_config_t *cfg);
 

@@ -6,7 +6,9 @@
  *
  * Layout (native byte order, version MAGCAL_PERSIST_VERSION): a 16-byte
  * header {"MCAL", u16 version, u8 model, u8 scalar code, u16 byte-order
- * mark 0x0102, u16 reserved, u32 payload bytes}, the payload {x[n], lower
+ * mark 0x0102, u16 reserved, u32 payload bytes}, the payload {the
+ * filter's adaptation block (src/magcal_save.c, src/magcal_q31.c; absent
+ * in buffers saved before it, which still restore), x[n], lower
  * triangle of the n x n matrix row by row, the 12-byte meaning block
  * {u32 field normalisation in 1e-3 nT, u32 duty lag, u32 configuration
  * hash}, u32 used-sample count}, the CRC-32 (IEEE 802.3, reflected) of
@@ -22,6 +24,10 @@
 #define MAGCAL_PERSIST_MEANING_BYTES 12u
 #define MAGCAL_PERSIST_HEADER_BYTES 16u
 #define MAGCAL_PERSIST_CRC_BYTES 4u
+/* The float filters' adaptation block (src/magcal_save.c): this many u32,
+ * then this many scalars of the buffer's scalar type. */
+#define MAGCAL_PERSIST_ADAPT_WORDS 4u
+#define MAGCAL_PERSIST_ADAPT_REALS 6u
 /* Scalar codes: the float filters write sizeof(magcal_real_t) (4, 8), as
  * format version 1 always did; the fixed-point filter its own code. */
 #define MAGCAL_PERSIST_SCALAR_Q31 0x31u

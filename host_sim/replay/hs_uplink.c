@@ -87,12 +87,27 @@ static void meaning_f32(uint32_t model, uint32_t lag, float norm, magcal_persist
     m->config_hash = h;
 }
 
-/* The float64 buffer b64 of n states as a float32 buffer into buf. */
+/* Bytes of the float filters' adaptation block with this scalar size
+ * (src/magcal_persist.h). */
+static uint32_t adapt_block_bytes(uint32_t scalar)
+{
+    return MAGCAL_PERSIST_ADAPT_WORDS * 4u + MAGCAL_PERSIST_ADAPT_REALS * scalar;
+}
+
+/* The float64 buffer b64 of n states as a float32 buffer into buf (the
+ * adaptation block too: its words as they are, its scalars as float). */
 static size_t reframe_f32(const uint8_t *b64, uint32_t n, uint32_t lag, double norm, uint8_t *buf, size_t cap)
 {
     float x[MAGCAL_MAX_STATES];
     float m[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-    const uint8_t *p = b64 + MAGCAL_PERSIST_HEADER_BYTES;
+    float ad[MAGCAL_PERSIST_ADAPT_REALS];
+    const uint8_t *blk = b64 + MAGCAL_PERSIST_HEADER_BYTES;
+    for (uint32_t i = 0; i < MAGCAL_PERSIST_ADAPT_REALS; ++i) {
+        double v;
+        memcpy(&v, blk + MAGCAL_PERSIST_ADAPT_WORDS * 4u + i * sizeof v, sizeof v);
+        ad[i] = (float)v;
+    }
+    const uint8_t *p = blk + adapt_block_bytes((uint32_t)sizeof(double));
     for (uint32_t i = 0; i < n; ++i) {
         double v;
         memcpy(&v, p, sizeof v);
@@ -109,11 +124,15 @@ static size_t reframe_f32(const uint8_t *b64, uint32_t n, uint32_t lag, double n
         }
     }
     const uint32_t used = magcal_persist_get_u32(p + MAGCAL_PERSIST_MEANING_BYTES);
-    const uint32_t payload = magcal_persist_estimate_bytes(n, (uint32_t)sizeof(float));
+    const uint32_t payload =
+        adapt_block_bytes((uint32_t)sizeof(float)) + magcal_persist_estimate_bytes(n, (uint32_t)sizeof(float));
     uint8_t *q = NULL;
     if (magcal_persist_begin(buf, (uint32_t)cap, (uint8_t)n, HS_UPLINK_F32, payload, &q) != MAGCAL_OK) {
         return 0;
     }
+    memcpy(q, blk, MAGCAL_PERSIST_ADAPT_WORDS * 4u);
+    memcpy(q + MAGCAL_PERSIST_ADAPT_WORDS * 4u, ad, sizeof ad);
+    q += adapt_block_bytes((uint32_t)sizeof(float));
     magcal_persist_meaning_t meaning;
     meaning_f32(n, lag, (float)norm, &meaning);
     q = magcal_persist_put_estimate(q, x, m, n, (uint32_t)sizeof(float), &meaning);

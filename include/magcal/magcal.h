@@ -624,19 +624,26 @@ magcal_status_t magcal_recover_config(magcal_filter_t *filt, const magcal_config
  * Buffer format (version MAGCAL_PERSIST_VERSION = 2, native byte order and
  * float format): a 16-byte header {"MCAL" magic, u16 version, u8 model,
  * u8 sizeof(magcal_real_t), u16 byte-order mark 0x0102, u16 reserved, u32
- * payload bytes}, the payload {state x[n], covariance lower triangle row by
+ * payload bytes}, the payload {what the adaptation learnt: u32 block
+ * version 1, u32 duty lag in use, u32 innovations the noise scale has
+ * seen, u32 0, then as magcal_real_t the noise scale, the scale the
+ * covariance was made for, the bias random-walk factor and the bias drift
+ * rate (3, normalised per s); state x[n], covariance lower triangle row by
  * row (n (n + 1) / 2), in the filter's normalised units; what they mean:
  * u32 field_norm_nT in 1e-3 nT, u32 duty_lag, u32 FNV-1a hash of the
  * model, lag, scalar size and field_norm_nT; u32 used-sample count}, then
- * the CRC-32 (IEEE 802.3, reflected, of header and payload). Version 1 (no
- * meaning block) is refused.
+ * the CRC-32 (IEEE 802.3, reflected, of header and payload). A version 2
+ * buffer without the adaptation block (saved before it existed; told
+ * apart by its payload size) still restores; version 1 (no meaning block)
+ * is refused.
  * @return the size, or 0 if filt is NULL or not initialised.
  */
 uint32_t magcal_save_size(const magcal_filter_t *filt);
 
 /**
- * Save what is needed to resume (estimate, covariance) into buf, for
- * non-volatile memory. *written (may be NULL) receives the bytes written.
+ * Save what is needed to resume (estimate, covariance, the learnt noise
+ * scale, random walk, drift rate and lag) into buf, for non-volatile
+ * memory. *written (may be NULL) receives the bytes written.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, MAGCAL_ERR_PERSIST_SPACE.
  */
 magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t len, uint32_t *written);
@@ -644,11 +651,20 @@ magcal_status_t magcal_save(const magcal_filter_t *filt, uint8_t *buf, uint32_t 
 /**
  * Restore an estimate saved by magcal_save into an initialised filter of the
  * same model (e.g. after a reboot: magcal_init, then magcal_restore). Time
- * history is not restored: the next sample starts the clock.
+ * history is not restored: the next sample starts the clock. The learnt
+ * adaptation is held within this configuration's limits (a filter with
+ * noise_window 0 or drift_window 0 keeps the configured noise or random
+ * walk); the self-check statistics and the reading history start afresh.
+ * From a buffer without the adaptation block the adaptation starts as
+ * configured.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT, or a
  *         MAGCAL_ERR_PERSIST_* code (the filter is then unchanged), among
  *         them MAGCAL_ERR_PERSIST_CONFIG for a buffer saved by a filter with
- *         another field_norm_nT or duty_lag.
+ *         another field_norm_nT or duty_lag, MAGCAL_ERR_PERSIST_VERSION for
+ *         an adaptation block of another version, MAGCAL_ERR_PERSIST_VALUE
+ *         for one with values no filter of this configuration writes (a
+ *         lag other than the configured one, a scale not finite or out of
+ *         the limits of any configuration).
  */
 magcal_status_t magcal_restore(magcal_filter_t *filt, const uint8_t *buf, uint32_t len);
 

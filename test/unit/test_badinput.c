@@ -2621,9 +2621,10 @@ static void test_persist(void **state)
 {
     (void)state;
     const uint32_t n = 18u, sz = (uint32_t)sizeof(magcal_real_t);
-    const uint32_t payload = (n + n * (n + 1u) / 2u) * sz + 12u + 4u; /* x, P, meaning block, used */
+    const uint32_t block = 16u + 6u * sz; /* the adaptation block (src/magcal_save.c) */
+    const uint32_t payload = block + (n + n * (n + 1u) / 2u) * sz + 12u + 4u; /* block, x, P, meaning block, used */
     const uint32_t size = 16u + payload + 4u;
-    const uint32_t x_off = 16u, p_off = 16u + n * sz;
+    const uint32_t x_off = 16u + block, p_off = x_off + n * sz;
     uint32_t written = 99u;
     master_converged();
     assert_int_equal(magcal_save_size(&g_master.f), size);

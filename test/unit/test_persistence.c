@@ -1,7 +1,9 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* Persistence: magcal_save / magcal_restore round trip, and every refused
- * buffer (truncated, corrupted, wrong version, wrong model, wrong format,
- * implausible content) with the filter left unchanged. */
+/* Persistence: magcal_save / magcal_restore round trip (the estimate and
+ * what the adaptation learnt), a buffer of the format before the
+ * adaptation block, and every refused buffer (truncated, corrupted, wrong
+ * version, wrong model, wrong format, implausible content, a forged
+ * adaptation block) with the filter left unchanged. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -17,6 +19,13 @@
 #define BUF_MAX 4096
 #define WARMUP 1500
 #define HEADER 16u
+/* The adaptation block at the start of the payload (src/magcal_save.c):
+ * 4 u32 (version, lag, noise count, 0), 6 scalars (noise scale, the scale
+ * of the covariance, random-walk factor, drift rate x3). */
+#define BLOCK_WORDS 4u
+#define BLOCK_REALS 6u
+#define BLOCK ((uint32_t)(BLOCK_WORDS * 4u + BLOCK_REALS * sizeof(magcal_real_t)))
+#define X_AT (HEADER + BLOCK)
 
 static magcal_filter_t saved_from, target, snapshot;
 
@@ -40,24 +49,31 @@ static magcal_model_t model_under_test(void)
     return (MAGCAL_MAX_STATES >= 18) ? MAGCAL_MODEL_18 : MAGCAL_MODEL_12;
 }
 
-static uint32_t save_warm(uint8_t *buf, magcal_config_t *cfg)
+/* A filter of the default configuration (cfg, lag as given) warmed up on
+ * synth data of that noise and lag, saved into buf. */
+static uint32_t save_warm_with(uint8_t *buf, magcal_config_t *cfg, double noise_nT, int lag, uint8_t cfg_lag)
 {
     synth_config_t sc;
     synth_t gen;
     synth_default_config(&sc, 77u, 1);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = noise_nT;
+    }
+    sc.lag = lag;
     synth_init(&gen, &sc);
     magcal_config_default(cfg, model_under_test());
-    /* A restored filter learns its noise scale and random walk afresh (they
-     * are not in the buffer): without that adaptation both filters below
-     * must continue identically. */
-    cfg->noise_window = 0u;
-    cfg->drift_window = 0u;
+    cfg->duty_lag = cfg_lag;
     assert_int_equal(magcal_init(&saved_from, cfg), MAGCAL_OK);
     feed(&saved_from, &gen, WARMUP);
     uint32_t written = 0;
     assert_int_equal(magcal_save(&saved_from, buf, BUF_MAX, &written), MAGCAL_OK);
     assert_int_equal(written, magcal_save_size(&saved_from));
     return written;
+}
+
+static uint32_t save_warm(uint8_t *buf, magcal_config_t *cfg)
+{
+    return save_warm_with(buf, cfg, 100.0, 0, 0u);
 }
 
 /* The test's own CRC-32 (IEEE, reflected), to forge buffers with a valid CRC. */
@@ -99,8 +115,8 @@ static void test_round_trip(void **state)
     magcal_config_t cfg;
     const uint32_t len = save_warm(buf, &cfg);
     const int n = (int)cfg.model;
-    /* header, x, lower triangle of P, meaning block (12), used count, CRC */
-    assert_int_equal(len, HEADER + (uint32_t)(n + n * (n + 1) / 2) * sizeof(magcal_real_t) + 12u + 4u + 4u);
+    /* header, adaptation block, x, lower triangle of P, meaning block (12), used count, CRC */
+    assert_int_equal(len, X_AT + (uint32_t)(n + n * (n + 1) / 2) * sizeof(magcal_real_t) + 12u + 4u + 4u);
 
     /* A reboot: a fresh filter, then restore. */
     assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
@@ -192,7 +208,7 @@ static void test_refused_buffers(void **state)
     memcpy(bad, good, len);
     {
         const magcal_real_t big = (magcal_real_t)(1e6 / 50000.0);
-        memcpy(bad + HEADER, &big, sizeof(big));
+        memcpy(bad + X_AT, &big, sizeof(big));
         fix_crc(bad, len);
         expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VALUE);
     }
@@ -201,7 +217,7 @@ static void test_refused_buffers(void **state)
     {
         const int n = (int)cfg.model;
         const magcal_real_t neg = (magcal_real_t)-1e-6;
-        memcpy(bad + HEADER + (uint32_t)n * sizeof(magcal_real_t), &neg, sizeof(neg));
+        memcpy(bad + X_AT + (uint32_t)n * sizeof(magcal_real_t), &neg, sizeof(neg));
         fix_crc(bad, len);
         expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VALUE);
     }
@@ -209,7 +225,7 @@ static void test_refused_buffers(void **state)
     memcpy(bad, good, len);
     {
         const magcal_real_t nan = (magcal_real_t)NAN;
-        memcpy(bad + HEADER + 4u * sizeof(magcal_real_t), &nan, sizeof(nan));
+        memcpy(bad + X_AT + 4u * sizeof(magcal_real_t), &nan, sizeof(nan));
         fix_crc(bad, len);
         expect_refused(&cfg, bad, len, MAGCAL_ERR_PERSIST_VALUE);
     }
@@ -248,6 +264,161 @@ static void test_refused_other_configuration(void **state)
     assert_same_estimate(&target, &saved_from);
 }
 
+static void assert_same_adapt(const magcal_filter_t *a, const magcal_filter_t *b)
+{
+    magcal_adapt_info_t ia, ib;
+    assert_int_equal(magcal_get_adapt(a, &ia), MAGCAL_OK);
+    assert_int_equal(magcal_get_adapt(b, &ib), MAGCAL_OK);
+    assert_true(ia.noise_scale == ib.noise_scale);
+    assert_true(ia.bias_rw_nT_sqrt_s == ib.bias_rw_nT_sqrt_s);
+    assert_int_equal(ia.lag, ib.lag);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(ia.bias_drift_nT_h[i] == ib.bias_drift_nT_h[i]);
+    }
+}
+
+/* What the adaptation learnt survives the reboot: a noise 2.5 x the
+ * configured one and lag-1 data found by MAGCAL_LAG_AUTO. The restored
+ * filter then goes on as the one that saved (no new learning from 1). */
+static void test_adaptation_restored(void **state)
+{
+    (void)state;
+    static uint8_t buf[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm_with(buf, &cfg, 250.0, 1, MAGCAL_LAG_AUTO);
+    magcal_adapt_info_t learnt;
+    assert_int_equal(magcal_get_adapt(&saved_from, &learnt), MAGCAL_OK);
+    print_message("learnt: noise scale %.3f, lag %u\n", (double)learnt.noise_scale, (unsigned)learnt.lag);
+    assert_true(learnt.noise_scale > (magcal_real_t)1.5);
+    assert_int_equal(learnt.lag, 1);
+
+    assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, buf, len), MAGCAL_OK);
+    assert_same_estimate(&saved_from, &target);
+    assert_same_adapt(&saved_from, &target);
+
+    /* Both continue on the same data and stay together. */
+    synth_config_t sc;
+    synth_t g1, g2;
+    synth_default_config(&sc, 78u, 1);
+    for (int i = 0; i < 3; ++i) {
+        sc.noise_nT[i] = 250.0;
+    }
+    sc.lag = 1;
+    synth_init(&g1, &sc);
+    synth_init(&g2, &sc);
+    feed(&saved_from, &g1, 500);
+    feed(&target, &g2, 500);
+    magcal_estimate_t e1, e2;
+    magcal_adapt_info_t a1, a2;
+    magcal_get_estimate(&saved_from, &e1);
+    magcal_get_estimate(&target, &e2);
+    magcal_get_adapt(&saved_from, &a1);
+    magcal_get_adapt(&target, &a2);
+    assert_int_equal(a2.lag, 1);
+    assert_true(fabs((double)a1.noise_scale - (double)a2.noise_scale) < 0.01 * (double)a1.noise_scale);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs((double)e1.bias_nT[i] - (double)e2.bias_nT[i]) < 0.1 * (double)e1.bias_sigma_nT[i]);
+    }
+
+    /* A filter that does not learn the noise keeps the configured one. */
+    magcal_config_t fixed = cfg;
+    fixed.noise_window = 0u;
+    fixed.drift_window = 0u;
+    assert_int_equal(magcal_init(&target, &fixed), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, buf, len), MAGCAL_OK);
+    magcal_adapt_info_t kept;
+    assert_int_equal(magcal_get_adapt(&target, &kept), MAGCAL_OK);
+    assert_true(kept.noise_scale == (magcal_real_t)1.0);
+    assert_true(kept.bias_rw_nT_sqrt_s == fixed.bias_rw_nT_sqrt_s);
+    assert_int_equal(kept.lag, 1);
+}
+
+/* The buffer the format before the adaptation block wrote: header, x,
+ * lower triangle of P, meaning block, used count, CRC (the block cut out
+ * of a new buffer, the payload size and the CRC as that format had them). */
+static uint32_t previous_format(const uint8_t *cur, uint32_t len, uint8_t *old)
+{
+    const uint32_t payload = len - HEADER - 4u - BLOCK;
+    memcpy(old, cur, HEADER);
+    memcpy(old + 12, &payload, sizeof(payload));
+    memcpy(old + HEADER, cur + X_AT, payload);
+    fix_crc(old, HEADER + payload + 4u);
+    return HEADER + payload + 4u;
+}
+
+static void test_previous_format_restores(void **state)
+{
+    (void)state;
+    static uint8_t buf[BUF_MAX], old[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm_with(buf, &cfg, 250.0, 1, MAGCAL_LAG_AUTO);
+    const uint32_t old_len = previous_format(buf, len, old);
+    assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, old, old_len), MAGCAL_OK);
+    assert_same_estimate(&saved_from, &target);
+    /* nothing learnt is known: the adaptation starts as configured */
+    magcal_adapt_info_t a;
+    assert_int_equal(magcal_get_adapt(&target, &a), MAGCAL_OK);
+    assert_true(a.noise_scale == (magcal_real_t)1.0);
+    assert_true(a.bias_rw_nT_sqrt_s == cfg.bias_rw_nT_sqrt_s);
+    assert_int_equal(a.lag, 0);
+    /* still checked as before: one byte short, a flipped bit, another lag */
+    assert_int_equal(magcal_restore(&target, old, old_len - 1u), MAGCAL_ERR_PERSIST_TRUNCATED);
+    old[HEADER + 3u] ^= 0x04u;
+    assert_int_equal(magcal_restore(&target, old, old_len), MAGCAL_ERR_PERSIST_CRC);
+    old[HEADER + 3u] ^= 0x04u;
+    magcal_config_t other = cfg;
+    other.duty_lag = 1u;
+    assert_int_equal(magcal_init(&target, &other), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, old, old_len), MAGCAL_ERR_PERSIST_CONFIG);
+}
+
+/* An intact (valid CRC) buffer whose adaptation block no filter writes is
+ * refused and changes nothing: another block version, a lag other than
+ * the configured one or beyond 1, a noise scale not finite or not
+ * positive, a random-walk factor below 1, a drift rate not finite, the
+ * reserved word set. */
+static void test_refused_adaptation_block(void **state)
+{
+    (void)state;
+    static uint8_t good[BUF_MAX], bad[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm(good, &cfg);
+    assert_int_equal(magcal_init(&snapshot, &cfg), MAGCAL_OK);
+    const uint32_t reals = HEADER + BLOCK_WORDS * 4u;
+    for (int c = 0; c < 9; ++c) {
+        memcpy(bad, good, len);
+        magcal_status_t want = MAGCAL_ERR_PERSIST_VALUE;
+        uint32_t word_at = 0u, word = 0u;
+        uint32_t real_at = 0u;
+        magcal_real_t real = (magcal_real_t)0.0;
+        switch (c) {
+        case 0: word_at = HEADER; word = 2u; want = MAGCAL_ERR_PERSIST_VERSION; break;
+        case 1: word_at = HEADER + 4u; word = 1u; break; /* lag 1 in a lag-0 filter */
+        case 2: word_at = HEADER + 4u; word = 2u; break;
+        case 3: word_at = HEADER + 12u; word = 1u; break;
+        case 4: real_at = reals; real = (magcal_real_t)NAN; break;
+        case 5: real_at = reals; real = (magcal_real_t)0.0; break;
+        case 6: real_at = reals + (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)-1.0; break;
+        case 7: real_at = reals + 2u * (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)0.5; break;
+        default: real_at = reals + 4u * (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)INFINITY; break;
+        }
+        if (word_at != 0u) {
+            memcpy(bad + word_at, &word, sizeof(word));
+        } else {
+            memcpy(bad + real_at, &real, sizeof(real));
+        }
+        fix_crc(bad, len);
+        expect_refused(&cfg, bad, len, want);
+    }
+    /* the same lag 1 block is taken by a MAGCAL_LAG_AUTO filter of a lag-1 save */
+    magcal_config_t cfg_auto;
+    const uint32_t len_auto = save_warm_with(good, &cfg_auto, 100.0, 1, MAGCAL_LAG_AUTO);
+    assert_int_equal(magcal_init(&target, &cfg_auto), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, good, len_auto), MAGCAL_OK);
+}
+
 static void test_save_errors(void **state)
 {
     (void)state;
@@ -276,6 +447,9 @@ int main(void)
         cmocka_unit_test(test_round_trip),
         cmocka_unit_test(test_refused_buffers),
         cmocka_unit_test(test_refused_other_configuration),
+        cmocka_unit_test(test_adaptation_restored),
+        cmocka_unit_test(test_previous_format_restores),
+        cmocka_unit_test(test_refused_adaptation_block),
         cmocka_unit_test(test_save_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

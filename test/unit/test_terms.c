@@ -508,7 +508,8 @@ static void test_terms_off(void **state)
         assert_true(e.temp_bias_nT_C[i] == 0 && e.temp_D_sigma_C[i] == 0 && e.aux_G_nT[1][i] == 0);
     }
     assert_int_equal(g_f.k.n, 18u);
-    assert_int_equal(magcal_save_size(&g_f), 16u + 18u * (uint32_t)sizeof(magcal_real_t) +
+    /* header, adaptation block (16 bytes and 6 scalars), x, P, meaning, used, CRC */
+    assert_int_equal(magcal_save_size(&g_f), 16u + 16u + 24u * (uint32_t)sizeof(magcal_real_t) +
                                                  171u * (uint32_t)sizeof(magcal_real_t) + 12u + 4u + 4u);
 }
 
