@@ -85,6 +85,9 @@
 /* The last reading entered the history without a test (magcal_adapt_innovation
  * drops it if the gate rejects it). */
 #define READING_UNJUDGED 0x20u
+/* The last reading was found consistent with the ones before it
+ * (magcal_adapt_judged). */
+#define READING_JUDGED 0x40u
 
 /* Defaults of the settings (magcal_config_t documents them). */
 #define DEF_JUMP_WINDOW 30u
@@ -297,23 +300,31 @@ static magcal_real_t reading_ref(const magcal_adapt_state_t *a, int order, magca
     return (a->d2_ms > floor2) ? a->d2_ms : floor2;
 }
 
-/* A confirmed step (last_jump holds it): the filter moves the bias by it
- * (magcal_adapt_step_shift) and opens the bias variance by the
- * uncertainty of that estimate, the test's reference per axis (ref_axis)
- * plus STEP_SHIFT_SIGMA of the step's size squared, at most max_open; the
- * jump test starts anew. */
-static int reading_step(magcal_adapt_state_t *a, const magcal_config_t *cfg, magcal_real_t ref_axis,
-                        magcal_real_t max_open, magcal_real_t *open_var)
+/* Two readings moved alike (last_jump holds the step): the filter moves
+ * the bias by it at once (magcal_adapt_step_shift) and opens the bias
+ * variance by the uncertainty of that estimate, the test's reference per
+ * axis (ref_axis) plus STEP_SHIFT_SIGMA of the step's size squared, at
+ * most max_open; the next reading confirms the move or undoes it. */
+static int reading_step_tentative(magcal_adapt_state_t *a, magcal_real_t ref_axis, magcal_real_t max_open,
+                                  magcal_real_t *open_var)
 {
     magcal_real_t v = ref_axis + STEP_SHIFT_SIGMA * STEP_SHIFT_SIGMA * sq3(a->last_jump);
     if (v > max_open) {
         v = max_open;
     }
     *open_var = v;
+    a->flags |= STEP_PENDING;
+    return MAGCAL_READING_STEP_TENTATIVE;
+}
+
+/* A confirmed step: counted, the jump test starts anew. */
+static int reading_step(magcal_adapt_state_t *a, const magcal_config_t *cfg)
+{
     a->jumps++;
     a->holdoff = cfg->jump_window;
     memset(a->jump_A, 0, sizeof(a->jump_A));
     memset(a->jump_g, 0, sizeof(a->jump_g));
+    memset(a->jump_graw, 0, sizeof(a->jump_graw));
     return MAGCAL_READING_STEP;
 }
 
@@ -321,7 +332,7 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
                          magcal_real_t max_open, magcal_real_t *open_var)
 {
-    a->flags &= ~READING_UNJUDGED;
+    a->flags &= ~(READING_UNJUDGED | READING_JUDGED);
     /* The spacing of the history is known from its second reading on. */
     if (a->n_hist == 1u) {
         a->hist_dt = dt;
@@ -368,15 +379,15 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         /* The two readings after the move continued by this one in family:
          * the reading moved and stayed, a step of the bias. Anything else
          * (or a window the test cannot judge): two spikes in a row, or
-         * nothing known; the history restarts. */
+         * nothing known; the move is undone, the history restarts. */
         if (armed && !(m > thr)) {
             push_reading(a, y, u);
-            a->flags |= TREND_VERIFIED;
-            return reading_step(a, cfg, thr / (c2 * MAGCAL_R(3.0)), max_open, open_var);
+            a->flags |= TREND_VERIFIED | READING_JUDGED;
+            return reading_step(a, cfg);
         }
         magcal_adapt_restart(a);
         push_reading(a, y, u);
-        return MAGCAL_READING_OK;
+        return MAGCAL_READING_STEP_UNDONE;
     }
     if (after_spike == 0u) {
         if (!(armed && m > thr)) {
@@ -389,7 +400,7 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
                     a->d2_ms += (m2 - a->d2_ms) / D3_WINDOW;
                 }
             }
-            a->flags |= armed ? TREND_VERIFIED : READING_UNJUDGED;
+            a->flags |= armed ? (TREND_VERIFIED | READING_JUDGED) : READING_UNJUDGED;
             push_reading(a, y, u);
             return MAGCAL_READING_OK;
         }
@@ -422,20 +433,27 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         }
         a->n_hist = 1u;
         push_reading(a, y, u);
-        a->flags |= STEP_PENDING;
-        return MAGCAL_READING_SPIKE;
+        return reading_step_tentative(a, thr / (c2 * MAGCAL_R(3.0)), max_open, open_var);
     }
     magcal_adapt_restart(a);
     push_reading(a, y, u);
     return MAGCAL_READING_OK;
 }
 
-void magcal_adapt_step_shift(const magcal_adapt_state_t *a, magcal_real_t *x)
+int magcal_adapt_judged(const magcal_adapt_state_t *a)
+{
+    return (a->flags & READING_JUDGED) != 0u;
+}
+
+void magcal_adapt_step_shift(const magcal_adapt_state_t *a, magcal_real_t *x, magcal_real_t sign)
 {
     /* The raw reading B moved by s with the field unchanged, so
      * y = (I + D) B - b - K u stays put when b moves by (I + D) s. */
     const magcal_real_t *d = &x[MAGCAL_IDX_D];
-    const magcal_real_t *s = a->last_jump;
+    magcal_real_t s[3];
+    for (int i = 0; i < 3; ++i) {
+        s[i] = sign * a->last_jump[i];
+    }
     x[MAGCAL_IDX_B + 0] += s[0] + d[0] * s[0] + d[3] * s[1] + d[4] * s[2];
     x[MAGCAL_IDX_B + 1] += s[1] + d[3] * s[0] + d[1] * s[1] + d[5] * s[2];
     x[MAGCAL_IDX_B + 2] += s[2] + d[4] * s[0] + d[5] * s[1] + d[2] * s[2];
@@ -463,24 +481,44 @@ static void offset_accumulate(magcal_real_t A[6], magcal_real_t g[3], magcal_rea
  * estimate, covariance A^-1), T = g^T A^-1 g (chi-square, 3 dof, when
  * there is none). 0 with d = 0 when A is not positive definite. A is
  * inverted by its adjugate (symmetric 3x3). */
-static magcal_real_t offset_test(const magcal_real_t A[6], const magcal_real_t g[3], magcal_real_t d[3],
-                                 magcal_real_t *trace_inv)
+/* inv = A^-1 by the adjugate (symmetric 3x3, layout 11 22 33 12 13 23);
+ * 0 when A is not positive definite. */
+static int sym3_inverse(const magcal_real_t A[6], magcal_real_t inv[6])
 {
     const magcal_real_t c11 = A[1] * A[2] - A[5] * A[5];
     const magcal_real_t c12 = A[4] * A[5] - A[3] * A[2];
     const magcal_real_t c13 = A[3] * A[5] - A[4] * A[1];
     const magcal_real_t det = A[0] * c11 + A[3] * c12 + A[4] * c13;
+    if (!(A[0] > MAGCAL_R(0.0)) || !(c11 > MAGCAL_R(0.0)) || !(det > MAGCAL_R(0.0)) || !magcal_finite(det)) {
+        return 0;
+    }
+    inv[0] = c11 / det;
+    inv[1] = (A[0] * A[2] - A[4] * A[4]) / det;
+    inv[2] = (A[0] * A[1] - A[3] * A[3]) / det;
+    inv[3] = c12 / det;
+    inv[4] = c13 / det;
+    inv[5] = (A[4] * A[3] - A[0] * A[5]) / det;
+    return 1;
+}
+
+/* d = M g for a symmetric M (layout of sym3_inverse). */
+static void sym3_apply(const magcal_real_t m[6], const magcal_real_t g[3], magcal_real_t d[3])
+{
+    d[0] = m[0] * g[0] + m[3] * g[1] + m[4] * g[2];
+    d[1] = m[3] * g[0] + m[1] * g[1] + m[5] * g[2];
+    d[2] = m[4] * g[0] + m[5] * g[1] + m[2] * g[2];
+}
+
+static magcal_real_t offset_test(const magcal_real_t A[6], const magcal_real_t g[3], magcal_real_t d[3],
+                                 magcal_real_t *trace_inv)
+{
+    magcal_real_t inv[6];
     memset(d, 0, 3u * sizeof(d[0]));
     *trace_inv = MAGCAL_R(0.0);
-    if (!(A[0] > MAGCAL_R(0.0)) || !(c11 > MAGCAL_R(0.0)) || !(det > MAGCAL_R(0.0)) || !magcal_finite(det)) {
+    if (!sym3_inverse(A, inv)) {
         return MAGCAL_R(0.0);
     }
-    const magcal_real_t inv[6] = {
-        c11 / det, (A[0] * A[2] - A[4] * A[4]) / det, (A[0] * A[1] - A[3] * A[3]) / det, c12 / det,
-        c13 / det, (A[4] * A[3] - A[0] * A[5]) / det};
-    d[0] = inv[0] * g[0] + inv[3] * g[1] + inv[4] * g[2];
-    d[1] = inv[3] * g[0] + inv[1] * g[1] + inv[5] * g[2];
-    d[2] = inv[4] * g[0] + inv[5] * g[1] + inv[2] * g[2];
+    sym3_apply(inv, g, d);
     *trace_inv = inv[0] + inv[1] + inv[2];
     const magcal_real_t t = g[0] * d[0] + g[1] * d[1] + g[2] * d[2];
     return magcal_finite(t) ? t : MAGCAL_R(0.0);
@@ -586,7 +624,11 @@ static void track_fit(magcal_adapt_state_t *a, const magcal_config_t *cfg, const
 }
 
 /* Jump test: when T = g^T A^-1 g exceeds jump_threshold, open the bias
- * variance by 2 |d|^2 + tr(A^-1) on every axis and start the window anew. */
+ * variance by v = 2 |d|^2 + tr(A^-1) on every axis, move the bias by the
+ * posterior mean of the offset under that prior, (A + I / v)^-1 g (the
+ * window's innovations, most of them gated while the estimate stood
+ * still, tell the offset along the directions the field took; the prior
+ * holds the rest at 0), and start the window anew. */
 static void test_jump(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_adapt_in_t *in,
                       magcal_adapt_act_t *act)
 {
@@ -599,14 +641,32 @@ static void test_jump(magcal_adapt_state_t *a, const magcal_config_t *cfg, const
     if (!(t > cfg->jump_threshold)) {
         return;
     }
-    act->open_bias_var += JUMP_OPEN_FACTOR * sq3(d) + tr;
+    /* Its size from the unclipped innovations: the clip that keeps one
+     * wild sample from making a jump would make a large jump look small
+     * (innovations of 20 sigma counted as 4), and the opening too small
+     * to let the next samples through the gate. */
+    magcal_real_t inv[6];
+    if (sym3_inverse(a->jump_A, inv)) {
+        sym3_apply(inv, a->jump_graw, d);
+    }
+    const magcal_real_t v = JUMP_OPEN_FACTOR * sq3(d) + tr;
+    act->open_bias_var += v;
     act->jump = 1;
+    magcal_real_t post[6];
+    memcpy(post, a->jump_A, sizeof(post));
+    for (int i = 0; i < 3; ++i) {
+        post[i] += MAGCAL_R(1.0) / v;
+    }
+    if (sym3_inverse(post, inv)) {
+        sym3_apply(inv, a->jump_graw, act->bias_shift);
+    }
     memcpy(a->last_jump, d, sizeof(a->last_jump));
     a->last_jump_t_us = in->t_us;
     a->jumps++;
     a->holdoff = cfg->jump_window;
     memset(a->jump_A, 0, sizeof(a->jump_A));
     memset(a->jump_g, 0, sizeof(a->jump_g));
+    memset(a->jump_graw, 0, sizeof(a->jump_graw));
     memset(a->drift_A, 0, sizeof(a->drift_A));
     memset(a->drift_g, 0, sizeof(a->drift_g));
     memset(a->drift_rate, 0, sizeof(a->drift_rate));
@@ -616,6 +676,7 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
                              magcal_adapt_act_t *act)
 {
     act->open_bias_var = MAGCAL_R(0.0);
+    memset(act->bias_shift, 0, sizeof(act->bias_shift));
     act->p_scale = MAGCAL_R(1.0);
     act->lag_switched = 0;
     act->jump = 0;
@@ -629,7 +690,12 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
     }
     const magcal_real_t nu = clip(in->nu, JUMP_CLIP * magcal_sqrt(in->s));
     if (cfg->jump_window != 0u) {
-        offset_accumulate(a->jump_A, a->jump_g, forget(cfg->jump_window), in->e, nu, in->s);
+        const magcal_real_t lam = forget(cfg->jump_window);
+        offset_accumulate(a->jump_A, a->jump_g, lam, in->e, nu, in->s);
+        /* the same sum unclipped, for the size of a detected jump */
+        for (int i = 0; i < 3; ++i) {
+            a->jump_graw[i] = lam * a->jump_graw[i] - in->e[i] * in->nu / in->s;
+        }
     }
     if (cfg->drift_window != 0u) {
         offset_accumulate(a->drift_A, a->drift_g, forget(cfg->drift_window), in->e, nu, in->s);

@@ -13,7 +13,12 @@
 /* Outcome of the reading test (magcal_adapt_reading). */
 #define MAGCAL_READING_OK 0    /* consistent with the previous readings */
 #define MAGCAL_READING_SPIKE 1 /* out of family: reject it */
-#define MAGCAL_READING_STEP 2  /* moved and stayed: a bias jump, open the bias covariance */
+#define MAGCAL_READING_STEP 2  /* moved and stayed: a bias jump (the move of ..._TENTATIVE confirmed) */
+/* Moved alike twice in a row: reject the reading, move the bias by the
+ * step and open the bias covariance now; the next reading confirms
+ * (MAGCAL_READING_STEP) or undoes it (MAGCAL_READING_STEP_UNDONE). */
+#define MAGCAL_READING_STEP_TENTATIVE 3
+#define MAGCAL_READING_STEP_UNDONE 4 /* not continued: two spikes; undo the move, judge nothing */
 
 /* One computed innovation, as the update saw it (normalised units). */
 typedef struct magcal_adapt_in {
@@ -33,6 +38,7 @@ typedef struct magcal_adapt_in {
 /* What the filter does to its covariance after an innovation. */
 typedef struct magcal_adapt_act {
     magcal_real_t open_bias_var; /* add to each bias variance (0: nothing) */
+    magcal_real_t bias_shift[3]; /* add to the bias estimate if plausible (a jump; else 0) */
     magcal_real_t p_scale;       /* multiply the whole covariance (1: nothing) */
     int lag_switched;            /* MAGCAL_LAG_AUTO changed the lag: widen the covariance */
     int jump;                    /* a bias jump was detected */
@@ -59,15 +65,21 @@ void magcal_adapt_reset(magcal_adapt_state_t *a, uint8_t duty_lag);
  * then looks only where the duties did not change. dt: s since the
  * previous sample, noise_var: the sum of the three configured noise
  * variances (normalised), max_open: the largest bias variance a step may
- * open. A STEP sets *open_var. */
+ * open. A STEP_TENTATIVE sets *open_var. */
 int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t y[3],
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
                          magcal_real_t max_open, magcal_real_t *open_var);
 
-/* After MAGCAL_READING_STEP: move the bias of the state x (the filter's
- * layout) by the step the readings showed, (I + D) s. The filter keeps
- * the result only if it is plausible. */
-void magcal_adapt_step_shift(const magcal_adapt_state_t *a, magcal_real_t *x);
+/* 1 if the last reading test found the reading consistent with the
+ * readings before it (0: a spike, or a window the test could not judge:
+ * the first readings of a history, a duty change without a known K). */
+int magcal_adapt_judged(const magcal_adapt_state_t *a);
+
+/* After MAGCAL_READING_STEP_TENTATIVE (sign 1): move the bias of the
+ * state x (the filter's layout) by the step the readings showed,
+ * (I + D) s; the filter keeps the result only if it is plausible. After
+ * MAGCAL_READING_STEP_UNDONE (sign -1, D unchanged since): move it back. */
+void magcal_adapt_step_shift(const magcal_adapt_state_t *a, magcal_real_t *x, magcal_real_t sign);
 
 /* The stuck-sensor test, before the reading test: 1 when b_nT (the raw
  * reading, nT) completes or continues a run of cfg->stuck_run readings

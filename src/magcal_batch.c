@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "magcal_adapt_int.h"
 #include "magcal_float.h"
 #include "magcal_linalg.h"
 
@@ -1521,17 +1522,20 @@ magcal_status_t magcal_batch_step(magcal_batch_t *batch, magcal_filter_t *filt, 
         return st;
     }
     /* Duplicated or reversed times are not new measurements. Gated
-     * outliers are skipped only once the running filter is converged: the
-     * gate of a filter that has not converged (or has gone astray on
-     * degenerate data) would select the samples that agree with a wrong
-     * estimate. The duty history is kept either way. Readings the
+     * outliers are skipped once the running filter is converged, and
+     * before only if the reading test could not vouch for them (a spike
+     * right after a duty change, which the test cannot judge, would pull
+     * the whole warm start): the gate of a filter that has not converged
+     * (or has gone astray on degenerate data) would select the samples
+     * that agree with a wrong estimate. The duty history is kept either
+     * way. Readings the
      * filter's reading test called spikes are not measurements of the
      * calibration either (the test is local: it needs no converged
      * estimate while the duties stay constant). With MAGCAL_LAG_AUTO the
      * batch takes the lag the filter uses. A stuck sensor's repeats are
      * not measurements either. */
-    const int gated =
-        st == MAGCAL_REJ_OUTLIER && batch->opt.skip_filter_outliers != 0u && (r->flags & MAGCAL_FLAG_CONVERGED) != 0u;
+    const int vouched = (r->flags & MAGCAL_FLAG_CONVERGED) == 0u && magcal_adapt_judged(&filt->ad);
+    const int gated = st == MAGCAL_REJ_OUTLIER && batch->opt.skip_filter_outliers != 0u && !vouched;
     const int use =
         !(st == MAGCAL_REJ_TIME_NOT_INCREASING || st == MAGCAL_REJ_SPIKE || st == MAGCAL_REJ_STUCK || gated);
     const magcal_status_t added = add_sample(batch, sample, magcal_lag_in_use(filt), use);

@@ -536,16 +536,58 @@ static const magcal_real_t *other_duty(const magcal_filter_t *f, uint8_t lag, co
 }
 
 /* P_bb += v I, each variance capped at the top of its range: adding a
- * non-negative diagonal keeps P positive definite. */
-static void open_bias(magcal_filter_t *f, magcal_real_t v)
+ * non-negative diagonal keeps P positive definite. added (or NULL)
+ * receives what each variance grew by. */
+static void open_bias(magcal_filter_t *f, magcal_real_t v, magcal_real_t *added)
 {
     const int n = (int)f->k.n;
     for (int i = MAGCAL_IDX_B; i < MAGCAL_IDX_B + MAGCAL_N_BIAS; ++i) {
         magcal_real_t lo, hi;
         magcal_variance_range(f, i, &lo, &hi);
-        const magcal_real_t p = f->e.P[i * n + i] + v;
-        f->e.P[i * n + i] = (p < hi) ? p : ((f->e.P[i * n + i] < hi) ? hi : f->e.P[i * n + i]);
+        const magcal_real_t before = f->e.P[i * n + i];
+        const magcal_real_t p = before + v;
+        f->e.P[i * n + i] = (p < hi) ? p : ((before < hi) ? hi : before);
+        if (added != NULL) {
+            added[i - MAGCAL_IDX_B] = f->e.P[i * n + i] - before;
+        }
     }
+}
+
+/* Move the bias by the step of the reading test (sign 1), or back (-1),
+ * if the result is plausible (the candidate in the workspace, as in
+ * update). 1 if moved. */
+static int shift_bias(magcal_filter_t *f, magcal_real_t sign)
+{
+    const size_t n = (size_t)f->k.n;
+    memcpy(f->dz_plus, f->e.x, n * sizeof(f->e.x[0]));
+    magcal_adapt_step_shift(&f->ad, f->dz_plus, sign);
+    if (!magcal_state_plausible(&f->cfg, &f->k.lay, f->k.inv_norm, f->dz_plus)) {
+        return 0;
+    }
+    memcpy(f->e.x, f->dz_plus, n * sizeof(f->e.x[0]));
+    return 1;
+}
+
+/* A tentative step the next reading did not continue (two spikes alike):
+ * the bias moves back and the variances it opened close again, P_bb -=
+ * what was added (P is then what it was plus the random walk since, or an
+ * inflation of that: positive definite). */
+static void undo_step(magcal_filter_t *f)
+{
+    const int n = (int)f->k.n;
+    if (f->ad.step_moved != 0u) {
+        (void)shift_bias(f, MAGCAL_R(-1.0));
+    }
+    for (int i = MAGCAL_IDX_B; i < MAGCAL_IDX_B + MAGCAL_N_BIAS; ++i) {
+        magcal_real_t lo, hi;
+        magcal_variance_range(f, i, &lo, &hi);
+        const magcal_real_t p = f->e.P[i * n + i] - f->ad.step_open[i - MAGCAL_IDX_B];
+        if (p >= lo) {
+            f->e.P[i * n + i] = p;
+        }
+    }
+    memset(f->ad.step_open, 0, sizeof(f->ad.step_open));
+    f->ad.step_moved = 0u;
 }
 
 /* What the self-checks decided for the covariance: open the bias, scale P
@@ -556,11 +598,20 @@ static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal
     const int n = (int)f->k.n;
     int changed = 0;
     if (act->open_bias_var > MAGCAL_R(0.0)) {
-        open_bias(f, act->open_bias_var);
+        open_bias(f, act->open_bias_var, NULL);
         changed = 1;
     }
     if (act->jump) {
         r->flags |= MAGCAL_FLAG_BIAS_JUMP;
+        /* the jump's estimate, kept if plausible (the candidate in the workspace) */
+        const size_t nb = (size_t)f->k.n;
+        memcpy(f->dz_plus, f->e.x, nb * sizeof(f->e.x[0]));
+        for (int i = 0; i < MAGCAL_N_BIAS; ++i) {
+            f->dz_plus[MAGCAL_IDX_B + i] += act->bias_shift[i];
+        }
+        if (magcal_state_plausible(&f->cfg, &f->k.lay, f->k.inv_norm, f->dz_plus)) {
+            memcpy(f->e.x, f->dz_plus, nb * sizeof(f->e.x[0]));
+        }
     }
     if (act->p_scale != MAGCAL_R(1.0)) {
         int fits = 1;
@@ -635,20 +686,25 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     if (reading == MAGCAL_READING_SPIKE) {
         return MAGCAL_REJ_SPIKE;
     }
-    if (reading == MAGCAL_READING_STEP) {
-        /* The bias moves by the step the readings showed, if plausible
-         * (the candidate in the workspace, as in update). */
-        const size_t n = (size_t)f->k.n;
-        memcpy(f->dz_plus, f->e.x, n * sizeof(f->e.x[0]));
-        magcal_adapt_step_shift(&f->ad, f->dz_plus);
-        if (magcal_state_plausible(&f->cfg, &f->k.lay, inv, f->dz_plus)) {
-            memcpy(f->e.x, f->dz_plus, n * sizeof(f->e.x[0]));
-            magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u, y0);
-            if (magcal_has_terms(&f->k.lay)) {
-                magcal_term_field(f->e.x, &f->k.lay, tin, b, y0);
-            }
+    if (reading == MAGCAL_READING_STEP_TENTATIVE) {
+        /* Two readings moved alike: the bias moves by the step they show
+         * now, so the next reading is already calibrated with it; that
+         * reading confirms the move or undoes it. */
+        f->ad.step_moved = (uint32_t)shift_bias(f, MAGCAL_R(1.0));
+        open_bias(f, open_var, f->ad.step_open);
+        return MAGCAL_REJ_SPIKE;
+    }
+    if (reading == MAGCAL_READING_STEP_UNDONE) {
+        /* the update sees the estimate before the tentative step */
+        undo_step(f);
+        magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u, y0);
+        if (magcal_has_terms(&f->k.lay)) {
+            magcal_term_field(f->e.x, &f->k.lay, tin, b, y0);
         }
-        open_bias(f, open_var);
+    }
+    if (reading == MAGCAL_READING_STEP) {
+        memset(f->ad.step_open, 0, sizeof(f->ad.step_open));
+        f->ad.step_moved = 0u;
         f->ad.last_jump_t_us = s->t_us;
         r->flags |= MAGCAL_FLAG_BIAS_JUMP;
     }

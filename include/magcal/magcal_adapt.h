@@ -38,9 +38,10 @@ extern "C" {
  * field_norm_nT) like the rest of the filter.
  */
 typedef struct magcal_adapt_state {
-    magcal_real_t jump_A[6];  /* bias-jump test: sum of w h h^T / S (symmetric: 11 22 33 12 13 23) */
-    magcal_real_t jump_g[3];  /*                 sum of w h nu / S */
-    magcal_real_t drift_A[6]; /* the same over the drift window */
+    magcal_real_t jump_A[6];    /* bias-jump test: sum of w h h^T / S (symmetric: 11 22 33 12 13 23) */
+    magcal_real_t jump_g[3];    /*                 sum of w h nu / S */
+    magcal_real_t jump_graw[3]; /*               the same with nu unclipped (size of a detected jump) */
+    magcal_real_t drift_A[6];   /* the same over the drift window */
     magcal_real_t drift_g[3];
     magcal_real_t noise_scale;   /* sigma factor on the predicted measurement noise */
     magcal_real_t noise_scale_p; /* the factor the covariance was last scaled for */
@@ -60,6 +61,7 @@ typedef struct magcal_adapt_state {
     magcal_real_t bias_prev[3];
     magcal_real_t last_jump[3]; /* size of the last detected jump (normalised) */
     magcal_real_t stuck_ref[3]; /* stuck-sensor test: the last raw reading (nT, not normalised: compared bit for bit) */
+    magcal_real_t step_open[3]; /* bias variance a tentative step opened per axis (undone if not confirmed) */
     int64_t last_jump_t_us;
     uint32_t n_hist;    /* readings in hist (0..3) */
     uint32_t spike_run; /* consecutive flagged readings */
@@ -70,8 +72,9 @@ typedef struct magcal_adapt_state {
     uint32_t jumps;     /* bias jumps detected */
     uint32_t lag;       /* lag in use (0 or 1) */
     uint32_t lag_switches;
-    uint32_t mismatch; /* MAGCAL_MISFIT_* bits after the last step */
-    uint32_t flags;    /* bit 1 have fit_prev, bit 2 have bias_prev */
+    uint32_t mismatch;     /* MAGCAL_MISFIT_* bits after the last step */
+    uint32_t step_moved;   /* 1: the tentative step moved the bias (it was plausible) */
+    uint32_t flags;        /* bit 1 have fit_prev, bit 2 have bias_prev */
     magcal_real_t att_fit; /* vector updates: running mean of the NIS across the field per dof (src/magcal_vector.c) */
     uint32_t att_n;        /* vector innovations att_fit has seen */
 } magcal_adapt_state_t;
@@ -94,7 +97,7 @@ typedef struct magcal_adapt_info {
     magcal_real_t autocorr; /**< lag-one correlation of the normalised innovations (near 0 when the model fits). */
     magcal_real_t
         attitude_fit; /**< vector updates: running mean NIS per dof across the field (about 1 when the attitude sigma is right; 0 before any). */
-    uint32_t mismatch;      /**< MAGCAL_MISFIT_* bits (0: no sign of a misfit). */
+    uint32_t mismatch; /**< MAGCAL_MISFIT_* bits (0: no sign of a misfit). */
 } magcal_adapt_info_t;
 
 #ifdef __cplusplus

@@ -13,7 +13,7 @@
  *   - coils_idle (coil 3 never driven): the warm start drops its K column
  *     (summary.json warm_start.k_dropped) instead of refusing, and the
  *     final residual and parameters meet the clean-data aims;
- *   - spikes seeds 3 and 4 (a spike in the cold start): rejected, final
+ *   - spikes seeds 3, 4 and 5 (a spike in the cold start): rejected, final
  *     residual within 1.05 x the floor;
  *   - bias_jump seed 4: online residual, cold start included, within
  *     1.10 x the floor;
@@ -214,12 +214,16 @@ static double over_floor(const char *json, const char *which)
 
 /* spikes seed 3 has a spike in its third sample, seed 4 one right after a
  * duty change in the cold start: both rejected now (before: accepted, the
- * final residual 1.30 and 1.17 x the floor); the issue 12 aims hold. */
+ * final residual 1.30 and 1.17 x the floor); seed 5 one right after a
+ * duty change at 209 s, gated by the filter but taken by the batch warm
+ * start, which now skips a gated reading the reading test could not
+ * judge (before: 4 parameters beyond 3 sigma, D22 -4.8, D12 4.5); the
+ * issue 12 aims hold. */
 static void test_spikes_in_the_cold_start(void **state)
 {
     (void)state;
-    static const int seeds[2] = {3, 4};
-    for (int k = 0; k < 2; ++k) {
+    static const int seeds[3] = {3, 4, 5};
+    for (int k = 0; k < 3; ++k) {
         const char *log = generate_seed("spikes", seeds[k]);
         char truthname[64], out[32];
         snprintf(truthname, sizeof truthname, "spikes_%d_truth.json", seeds[k]);

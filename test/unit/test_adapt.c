@@ -264,8 +264,9 @@ static void test_drift_followed(void **state)
 
 /* A 5,000 nT bias jump (a random direction) after convergence: the
  * reading test sees the readings move and stay, and the bias moves by the
- * step at once (90 % followed within 5 s); without the move (the jump
- * test only) it takes far longer. */
+ * step at once (90 % followed within 5 s); without the reading test the
+ * jump test alone moves the bias by its estimate of the jump once it
+ * fires, later (within 60 s). */
 static void test_large_jump_moves_the_bias(void **state)
 {
     (void)state;
@@ -291,7 +292,7 @@ static void test_large_jump_moves_the_bias(void **state)
     outcome_t off;
     run(&gen, &cfg, 6000, 4000.0, &off);
     print_message("reading test off: 90 %% after %.0f s\n", off.t90_s);
-    assert_true(off.t90_s < 0.0 || off.t90_s > 4.0 * o.t90_s + 5.0);
+    assert_true(off.t90_s >= o.t90_s && off.t90_s <= 60.0);
 }
 
 /* A spike in the third sample, before the third difference has its three
@@ -420,6 +421,78 @@ static void test_step_pending_confirmed_or_dropped(void **state)
     }
 }
 
+/* A reading step is moved by at the second reading that shows it (the
+ * third only confirms): two equal 8,000 nT offsets on y then a third
+ * (a step) leave the bias moved by about the step, and the second
+ * reading's estimate already has it. Two equal offsets then a clean
+ * reading (two spikes alike) undo the move: the bias and its sigma are
+ * back where they were, no jump is counted. */
+static void test_step_moves_at_second_reading_and_undoes(void **state)
+{
+    (void)state;
+    for (int pass = 0; pass < 2; ++pass) {
+        synth_config_t sc;
+        synth_t gen;
+        synth_default_config(&sc, 19u, 1);
+        synth_init(&gen, &sc);
+        magcal_config_t cfg;
+        config(&cfg, MAGCAL_MODEL_18);
+        static magcal_filter_t f;
+        assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
+        const int at = 3000;
+        const int last = (pass == 0) ? at + 10 : at + 1; /* step: offset from `at` on; spikes: at, at + 1 */
+        magcal_estimate_t before, mid, after;
+        magcal_status_t st[3] = {MAGCAL_OK, MAGCAL_OK, MAGCAL_OK};
+        uint32_t flags = 0u;
+        for (int k = 0; k < at + 10; ++k) {
+            synth_sample_t s;
+            synth_next(&gen, &s);
+            magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+            for (int i = 0; i < 3; ++i) {
+                m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+                m.duty[i] = (magcal_real_t)s.duty[i];
+            }
+            if (k >= at && k <= last) {
+                m.b_nT[1] += (magcal_real_t)8000.0;
+            }
+            if (k == at) {
+                assert_int_equal(magcal_get_estimate(&f, &before), MAGCAL_OK);
+            }
+            magcal_result_t r;
+            const magcal_status_t sk = magcal_step(&f, &m, &r);
+            if (k >= at && k < at + 3) {
+                st[k - at] = sk;
+                flags |= r.flags;
+            }
+            if (k == at + 1) {
+                assert_int_equal(magcal_get_estimate(&f, &mid), MAGCAL_OK);
+            }
+            if (k == at + 2) {
+                assert_int_equal(magcal_get_estimate(&f, &after), MAGCAL_OK);
+            }
+        }
+        const double moved_mid = (double)mid.bias_nT[1] - (double)before.bias_nT[1];
+        const double moved = (double)after.bias_nT[1] - (double)before.bias_nT[1];
+        print_message("%s: %s %s %s, bias y moved %.0f nT at the second reading, %.0f after the third\n",
+                      pass == 0 ? "step" : "two spikes", magcal_status_str(st[0]), magcal_status_str(st[1]),
+                      magcal_status_str(st[2]), moved_mid, moved);
+        assert_int_equal(st[0], MAGCAL_REJ_SPIKE);
+        assert_int_equal(st[1], MAGCAL_REJ_SPIKE);
+        /* the step as two noisy deviations tell it: ~600 nT per axis */
+        assert_true(fabs(moved_mid - 8000.0) < 1500.0);
+        if (pass == 0) {
+            assert_int_not_equal(st[2], MAGCAL_REJ_SPIKE);
+            assert_true((flags & MAGCAL_FLAG_BIAS_JUMP) != 0u);
+            assert_true(fabs(moved - 8000.0) < 1500.0);
+        } else {
+            assert_int_equal(st[2], MAGCAL_OK);
+            assert_int_equal(flags & MAGCAL_FLAG_BIAS_JUMP, 0u);
+            assert_true(fabs(moved) < 3.0 * (double)before.bias_sigma_nT[1]);
+            assert_true((double)after.bias_sigma_nT[1] < 1.5 * (double)before.bias_sigma_nT[1]);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -428,6 +501,7 @@ int main(void)
         cmocka_unit_test(test_wrong_lag_reported_and_found), cmocka_unit_test(test_drift_followed),
         cmocka_unit_test(test_large_jump_moves_the_bias),   cmocka_unit_test(test_cold_start_spike_rejected),
         cmocka_unit_test(test_step_pending_confirmed_or_dropped),
+        cmocka_unit_test(test_step_moves_at_second_reading_and_undoes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
