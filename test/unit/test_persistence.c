@@ -334,6 +334,42 @@ static void test_adaptation_restored(void **state)
     assert_int_equal(kept.lag, 1);
 }
 
+/* A saved scale beyond the restoring filter's limits is held at them: a
+ * noise scale of 0.3 (a filter with noise_scale_min 0.3 wrote it) into the
+ * default minimum 0.5, the learnt one (1.8) into noise_scale_max 1.2, a
+ * random-walk factor of 4 into drift_rw_max 1. */
+static void test_adaptation_held_within_limits(void **state)
+{
+    (void)state;
+    static uint8_t buf[BUF_MAX];
+    magcal_config_t cfg;
+    const uint32_t len = save_warm_with(buf, &cfg, 250.0, 0, 0u);
+    const uint32_t reals = HEADER + BLOCK_WORDS * 4u;
+    magcal_adapt_info_t a;
+
+    magcal_config_t narrow = cfg;
+    narrow.noise_scale_max = (magcal_real_t)1.2;
+    narrow.drift_rw_max = (magcal_real_t)1.0;
+    assert_int_equal(magcal_init(&target, &narrow), MAGCAL_OK);
+    const magcal_real_t q4 = (magcal_real_t)4.0;
+    memcpy(buf + reals + 2u * (uint32_t)sizeof(magcal_real_t), &q4, sizeof(q4));
+    fix_crc(buf, len);
+    assert_int_equal(magcal_restore(&target, buf, len), MAGCAL_OK);
+    assert_int_equal(magcal_get_adapt(&target, &a), MAGCAL_OK);
+    assert_true(a.noise_scale == narrow.noise_scale_max);
+    assert_true(a.bias_rw_nT_sqrt_s == narrow.bias_rw_nT_sqrt_s);
+
+    const magcal_real_t small = (magcal_real_t)0.3;
+    memcpy(buf + reals, &small, sizeof(small));
+    fix_crc(buf, len);
+    assert_int_equal(magcal_init(&target, &cfg), MAGCAL_OK);
+    assert_int_equal(magcal_restore(&target, buf, len), MAGCAL_OK);
+    assert_int_equal(magcal_get_adapt(&target, &a), MAGCAL_OK);
+    assert_true(a.noise_scale == cfg.noise_scale_min);
+    assert_true(fabs((double)a.bias_rw_nT_sqrt_s - 2.0 * (double)cfg.bias_rw_nT_sqrt_s) <
+                1e-6 * (double)cfg.bias_rw_nT_sqrt_s);
+}
+
 /* The buffer the format before the adaptation block wrote: header, x,
  * lower triangle of P, meaning block, used count, CRC (the block cut out
  * of a new buffer, the payload size and the CRC as that format had them). */
@@ -377,8 +413,8 @@ static void test_previous_format_restores(void **state)
 /* An intact (valid CRC) buffer whose adaptation block no filter writes is
  * refused and changes nothing: another block version, a lag other than
  * the configured one or beyond 1, a noise scale not finite or not
- * positive, a random-walk factor below 1, a drift rate not finite, the
- * reserved word set. */
+ * positive or beyond any limit, a random-walk factor below 1 or beyond
+ * any limit, a drift rate not finite, the reserved word set. */
 static void test_refused_adaptation_block(void **state)
 {
     (void)state;
@@ -387,7 +423,7 @@ static void test_refused_adaptation_block(void **state)
     const uint32_t len = save_warm(good, &cfg);
     assert_int_equal(magcal_init(&snapshot, &cfg), MAGCAL_OK);
     const uint32_t reals = HEADER + BLOCK_WORDS * 4u;
-    for (int c = 0; c < 9; ++c) {
+    for (int c = 0; c < 12; ++c) {
         memcpy(bad, good, len);
         magcal_status_t want = MAGCAL_ERR_PERSIST_VALUE;
         uint32_t word_at = 0u, word = 0u;
@@ -402,6 +438,9 @@ static void test_refused_adaptation_block(void **state)
         case 5: real_at = reals; real = (magcal_real_t)0.0; break;
         case 6: real_at = reals + (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)-1.0; break;
         case 7: real_at = reals + 2u * (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)0.5; break;
+        case 8: real_at = reals; real = (magcal_real_t)200.0; break; /* beyond any noise_scale_max */
+        case 9: real_at = reals + (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)NAN; break;
+        case 10: real_at = reals + 2u * (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)1e9; break;
         default: real_at = reals + 4u * (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)INFINITY; break;
         }
         if (word_at != 0u) {
@@ -448,6 +487,7 @@ int main(void)
         cmocka_unit_test(test_refused_buffers),
         cmocka_unit_test(test_refused_other_configuration),
         cmocka_unit_test(test_adaptation_restored),
+        cmocka_unit_test(test_adaptation_held_within_limits),
         cmocka_unit_test(test_previous_format_restores),
         cmocka_unit_test(test_refused_adaptation_block),
         cmocka_unit_test(test_save_errors),
