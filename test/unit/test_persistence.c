@@ -332,6 +332,11 @@ static void test_adaptation_restored(void **state)
     assert_true(kept.noise_scale == (magcal_real_t)1.0);
     assert_true(kept.bias_rw_nT_sqrt_s == fixed.bias_rw_nT_sqrt_s);
     assert_int_equal(kept.lag, 1);
+    /* and goes on so: no drift rate without the drift adaptation */
+    feed(&target, &g2, 50);
+    assert_int_equal(magcal_get_adapt(&target, &kept), MAGCAL_OK);
+    assert_true(kept.noise_scale == (magcal_real_t)1.0);
+    assert_true(kept.bias_drift_nT_h[0] == (magcal_real_t)0.0);
 }
 
 /* A saved scale beyond the restoring filter's limits is held at them: a
@@ -436,7 +441,7 @@ static void test_refused_adaptation_block(void **state)
         case 3: word_at = HEADER + 12u; word = 1u; break;
         case 4: real_at = reals; real = (magcal_real_t)NAN; break;
         case 5: real_at = reals; real = (magcal_real_t)0.0; break;
-        case 6: real_at = reals + (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)-1.0; break;
+        case 6: real_at = reals + (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)0.0; break;
         case 7: real_at = reals + 2u * (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)0.5; break;
         case 8: real_at = reals; real = (magcal_real_t)200.0; break; /* beyond any noise_scale_max */
         case 9: real_at = reals + (uint32_t)sizeof(magcal_real_t); real = (magcal_real_t)NAN; break;
