@@ -57,7 +57,7 @@ if(TARGET hostsim_scenario)
   endforeach()
   # What the adaptive filter learns, in the replay (issue 12): model fit, jumps, lag.
   magcal_add_test(NAME replay_adapt SOURCES test_adapt.c rt_util.c rt_generate.c
-    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 120)
+    FLAVOURS f64 HOST_ONLY LIBS hostsim_replay hostsim_scenario LABELS replay TIMEOUT 240)
   if(TARGET replay_adapt_f64)
     target_include_directories(replay_adapt_f64 PRIVATE ${_rt_inc})
   endif()

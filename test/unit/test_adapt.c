@@ -415,9 +415,12 @@ static void test_step_pending_confirmed_or_dropped(void **state)
     assert_int_equal(pending_jumps(2, 0u, &flagged), 0u); /* the duty changed on the third */
     assert_int_equal(flagged, 0u);
     if (MAGCAL_MAX_STATES >= (int)MAGCAL_MODEL_12 + 3 && MAGCAL_MAX_TERM_STATES_COMPILED >= 3) {
-        /* with a temperature term the step is confirmed as without */
+        /* with a temperature term the step is confirmed as without, and
+         * a spike on the third reading undoes its move as without */
         assert_int_equal(pending_jumps(0, MAGCAL_TERM_TEMP_BIAS, &flagged), 1u);
         assert_int_equal(flagged, 1u);
+        assert_int_equal(pending_jumps(1, MAGCAL_TERM_TEMP_BIAS, &flagged), 0u);
+        assert_int_equal(flagged, 0u);
     }
 }
 
