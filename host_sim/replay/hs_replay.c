@@ -141,7 +141,7 @@ static int run(replay_cmd_t *c)
         }
         return HS_EXIT_OUTPUT;
     }
-    hs_replay_write_estimates_header(est, hs_replay_resolve_terms(o, &c->log));
+    hs_replay_write_estimates_header(est, hs_replay_resolve_all_terms(o, &c->log));
     int rc = hs_replay_run_store(o, &c->log, &c->rows, &c->pts, est, &c->res, stderr);
     if (fclose(est) != 0 && rc == HS_EXIT_OK) {
         fprintf(stderr, "replay: error writing %s\n", c->p_est);

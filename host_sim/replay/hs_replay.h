@@ -75,6 +75,9 @@ typedef struct {
 /* --terms not given (or auto): temp_bias + temp_scale with a temp column,
  * aux1 / aux2 with those columns. */
 #define HS_TERMS_AUTO (-1)
+/* Kinds of term states in the replay: the four input terms and the
+ * misalignment (MAGCAL_TERM_MISALIGN, issue 15), 3 states each. */
+#define HS_REPLAY_TERM_KINDS 5
 
 /* Exit statuses of hs_cmd_replay. */
 #define HS_EXIT_OK 0
@@ -138,7 +141,7 @@ typedef struct {
     int temp_ref_from_log;      /* T0 is the median of the log's temperature */
     double temp_min_C, temp_max_C, temp_sd_C; /* over the rows with a temperature (NAN: none) */
     double aux_min[2], aux_max[2];             /* of aux1, aux2 (NAN: none) */
-    int term_det[4];            /* per term bit (index = bit position): HS_DET_* of its worst state */
+    int term_det[HS_REPLAY_TERM_KINDS]; /* per term bit (index = bit position): HS_DET_* of its worst state */
     magcal_config_t cfg;
     size_t samples;             /* rows given to the filter */
     magcal_counters_t counters;
@@ -231,6 +234,16 @@ typedef struct {
     double raw_rms_prior_nT;
     int bias_prior_from_log;
     int bias_bound_from_log;
+    /* attitude-aided mode (issue 15; res->terms has MAGCAL_TERM_MISALIGN) */
+    size_t n_vector;            /* forward steps that made a vector update (MAGCAL_FLAG_VECTOR) */
+    size_t n_vec_final;         /* valid samples with an attitude in the final residual */
+    double vec_rms_final[3];    /* RMS per sensor axis of (I + D) B - b - K u - M A H, final estimate */
+    double vec_floor[3];        /* what the noise leaves on each axis: sqrt(s_i^2 + mean attitude part of R_ii) */
+    double vec_att_var[3];      /* the mean attitude part of R_ii (hs_vcrb.h), nT^2 */
+    int warm_vector;            /* the warm start is the vector batch (magcal_vbatch.h) */
+    double truth_noise_nT[3];   /* --truth: the sensor noise of the truth file (NAN: none) */
+    int have_crb_true;          /* the bound with the truth's noise and an exact reference (vector runs) */
+    double crb_true_sigma[MAGCAL_MAX_STATES];
     double run_time_s;
     /* time of the first and of the last sample (NAN without samples) */
     double t_first_s, t_last_s;
@@ -313,6 +326,9 @@ const char *hs_replay_term_name(unsigned bit);
 /* The terms of a run from the options and the log's columns (--terms auto:
  * temp_bias + temp_scale with a temp column, aux1 / aux2 with theirs). */
 unsigned hs_replay_resolve_terms(const hs_replay_opts_t *o, const hs_log_t *log);
+/* The same with MAGCAL_TERM_MISALIGN when the log's attitude is read
+ * (issue 15): the terms of the filter. */
+unsigned hs_replay_resolve_all_terms(const hs_replay_opts_t *o, const hs_log_t *log);
 /* The terms a log cannot feed (an explicit --terms without the column):
  * 0, or -1 after a message naming the column. */
 int hs_replay_check_terms(const hs_replay_opts_t *o, const hs_log_t *log, FILE *err);

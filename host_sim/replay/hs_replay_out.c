@@ -12,6 +12,7 @@
 #include "magcal/magcal_batch.h"
 
 #define HS_N_D 6
+#define HS_DEG_PER_RAD 57.29577951308232
 
 static void json_arr(FILE *f, const magcal_real_t *v, int n)
 {
@@ -100,7 +101,10 @@ static void json_counts(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log,
     for (int i = 0; i < MAGCAL_REJECT_COUNT; ++i) {
         magcal_status_t st = (magcal_status_t)(MAGCAL_REJ_B_NONFINITE - i);
         const char *name = magcal_status_str(st);
-        if (strcmp(name, "MAGCAL_UNKNOWN") == 0) {
+        /* the attitude's refusal only for a log with one (issue 15): a
+         * magnitude log's summary keeps its bytes */
+        if (strcmp(name, "MAGCAL_UNKNOWN") == 0 || strncmp(name, "MAGCAL_REJ_", strlen("MAGCAL_REJ_")) != 0 ||
+            (st == MAGCAL_REJ_ATTITUDE && !log->have_att)) {
             continue;
         }
         fprintf(f, "%s\n    \"%s\": %lu", first ? "" : ",", name, (unsigned long)res->counters.rejected[i]);
@@ -514,6 +518,90 @@ static void json_terms(FILE *f, const hs_log_t *log, const hs_replay_result_t *r
     fprintf(f, "}}");
 }
 
+/* Three doubles as a JSON array. */
+static void json_d3(FILE *f, const double v[3])
+{
+    fputc('[', f);
+    for (int i = 0; i < 3; ++i) {
+        fputs(i ? ", " : "", f);
+        hs_json_num(f, v[i]);
+    }
+    fputc(']', f);
+}
+
+/* The misalignment (issue 15; a log with attitude columns only): the angles
+ * in degrees with their sigmas, the verdict, the vector residual per axis
+ * against its floor, and with --truth the errors and the Cramer-Rao bound. */
+static void json_misalignment(FILE *f, const hs_log_t *log, const hs_replay_result_t *res)
+{
+    const int on = (res->terms & MAGCAL_TERM_MISALIGN) != 0u;
+    double ang[3] = {NAN, NAN, NAN}, sig[3] = {NAN, NAN, NAN}, tru[3] = {NAN, NAN, NAN}, z[3] = {NAN, NAN, NAN},
+           crb[3] = {NAN, NAN, NAN}, eoc[3] = {NAN, NAN, NAN}, crt[3] = {NAN, NAN, NAN}, eot[3] = {NAN, NAN, NAN};
+    const char *verdict[3] = {"off", "off", "off"};
+    int det = on;
+    for (int i = res->model; on && i < res->n_states; ++i) {
+        int axis;
+        if (hs_replay_state_term(res->model, res->terms, i, &axis) != MAGCAL_TERM_MISALIGN) {
+            continue;
+        }
+        ang[axis] = hs_replay_state_value(&res->est, res->model, i, &sig[axis]) * HS_DEG_PER_RAD;
+        sig[axis] *= HS_DEG_PER_RAD;
+        verdict[axis] = res->det[i] == HS_DET_NONE   ? "not determined"
+                        : res->det[i] == HS_DET_WEAK ? "weakly determined"
+                                                     : "determined";
+        det = det && res->det[i] != HS_DET_NONE;
+        if (res->have_truth) {
+            tru[axis] = res->truth[i] * HS_DEG_PER_RAD;
+            z[axis] = res->truth_z[i];
+            crb[axis] = res->have_crb ? res->crb_sigma[i] * HS_DEG_PER_RAD : (double)NAN;
+            eoc[axis] = res->have_crb ? (ang[axis] - tru[axis]) / crb[axis] : (double)NAN;
+            crt[axis] = res->have_crb_true ? res->crb_true_sigma[i] * HS_DEG_PER_RAD : (double)NAN;
+            eot[axis] = res->have_crb_true ? (ang[axis] - tru[axis]) / crt[axis] : (double)NAN;
+        }
+    }
+    fprintf(f, ",\n  \"misalignment\": {\"enabled\": %s, \"attitude_rows\": %zu, \"vector_updates\": %zu",
+            on ? "true" : "false", log->att_rows, res->n_vector);
+    fprintf(f, ", \"sigma_from\": \"%s\",\n    \"angles_deg\": ", log->att_per_axis ? "per axis" : "isotropic");
+    json_d3(f, ang);
+    fprintf(f, ", \"sigma_deg\": ");
+    json_d3(f, sig);
+    fprintf(f, ", \"verdict\": [\"%s\", \"%s\", \"%s\"], \"determined\": %s, \"filter_determined\": %s", verdict[0],
+            verdict[1], verdict[2], det ? "true" : "false",
+            (on && ((unsigned)res->est.determined & MAGCAL_TERM_MISALIGN) != 0u) ? "true" : "false");
+    fprintf(f, ",\n    \"truth_deg\": ");
+    json_d3(f, tru);
+    fprintf(f, ", \"error_sigmas\": ");
+    json_d3(f, z);
+    fprintf(f, ", \"crb_sigma_deg\": ");
+    json_d3(f, crb);
+    fprintf(f, ", \"error_over_crb\": ");
+    json_d3(f, eoc);
+    fprintf(f, ",\n    \"crb_truth_noise_sigma_deg\": ");
+    json_d3(f, crt);
+    fprintf(f, ", \"error_over_crb_truth_noise\": ");
+    json_d3(f, eot);
+    fprintf(f, ",\n    \"vector_residual\": {\"samples\": %zu, \"final_rms_nT\": ", res->n_vec_final);
+    json_d3(f, res->vec_rms_final);
+    fprintf(f, ", \"floor_nT\": ");
+    json_d3(f, res->vec_floor);
+    double ratio[3];
+    for (int i = 0; i < 3; ++i) {
+        ratio[i] = res->vec_rms_final[i] / res->vec_floor[i];
+    }
+    fprintf(f, ", \"final_over_floor\": ");
+    json_d3(f, ratio);
+    fprintf(f, "}, \"warm_start_vector\": %s", res->warm_vector ? "true" : "false");
+    fprintf(f, ", \"attitude_fit\": ");
+    hs_json_num(f, res->have_adapt ? (double)res->adapt.attitude_fit : (double)NAN);
+    fprintf(f, ",\n    \"states\": ");
+    if (on) {
+        json_term_states(f, res, MAGCAL_TERM_MISALIGN);
+    } else {
+        fputs("{}", f);
+    }
+    fputc('}', f);
+}
+
 int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, const hs_log_t *log,
                                  const hs_replay_result_t *res)
 {
@@ -540,6 +628,9 @@ int hs_replay_write_summary_json(const char *path, const hs_replay_opts_t *o, co
     json_determination(f, res);
     json_config(f, o, log, &res->cfg);
     json_terms(f, log, res);
+    if (log->att_columns) {
+        json_misalignment(f, log, res);
+    }
     if (res->have_truth) {
         json_truth(f, o, res);
     }
@@ -579,14 +670,16 @@ static void term_fields(hs_out_t *w, const magcal_estimate_t *e)
 {
     const unsigned t = e->terms;
     for (int pass = 0; pass < 2; ++pass) {
-        for (unsigned bit = 1u; bit <= MAGCAL_TERMS_ALL; bit <<= 1) {
+        /* the input terms, then the misalignment (issue 15: rad) */
+        for (unsigned bit = 1u; bit <= MAGCAL_TERM_MISALIGN; bit <<= 1) {
             if ((t & bit) == 0u) {
                 continue;
             }
             const magcal_real_t *v = bit == MAGCAL_TERM_TEMP_BIAS ? (pass ? e->temp_bias_sigma_nT_C : e->temp_bias_nT_C)
                                      : bit == MAGCAL_TERM_TEMP_SCALE ? (pass ? e->temp_D_sigma_C : e->temp_D_C)
                                      : bit == MAGCAL_TERM_AUX1       ? (pass ? e->aux_G_sigma_nT[0] : e->aux_G_nT[0])
-                                                                     : (pass ? e->aux_G_sigma_nT[1] : e->aux_G_nT[1]);
+                                     : bit == MAGCAL_TERM_AUX2       ? (pass ? e->aux_G_sigma_nT[1] : e->aux_G_nT[1])
+                                                                     : (pass ? e->misalign_sigma_rad : e->misalign_rad);
             for (int i = 0; i < 3; ++i) {
                 hs_out_char(w, ',');
                 hs_out_g(w, (double)v[i], HS_CSV_EST_DIGITS);

@@ -15,6 +15,7 @@
 /* Below this spread the summary also shows bias and scale along the field. */
 #define HS_ALONG_SHOWN_DEG 30.0
 #define HS_PPM 1.0e6
+#define HS_DEG_PER_RAD 57.29577951308232
 
 /* Plain-language meaning of each rejection, for the human summary. */
 static const char *reject_reason(magcal_status_t st)
@@ -88,7 +89,16 @@ static void report_input(FILE *out, const hs_replay_opts_t *o, const hs_log_t *l
             log->ref_from_igrf ? pos[log->pos_source] : "", log->have_href_sigma ? ", with a per-sample sigma" : "");
     char plus[48] = "";
     if (res->n_states > res->model) {
-        snprintf(plus, sizeof plus, " + %d term states = %d", res->n_states - res->model, res->n_states);
+        const int mis = (res->terms & MAGCAL_TERM_MISALIGN) != 0u ? 3 : 0;
+        if (res->n_states - res->model - mis > 0) {
+            snprintf(plus, sizeof plus, " + %d term states", res->n_states - res->model - mis);
+        }
+        if (mis > 0) {
+            const size_t used = strlen(plus);
+            snprintf(plus + used, sizeof plus - used, " + %d misalignment", mis);
+        }
+        const size_t used = strlen(plus);
+        snprintf(plus + used, sizeof plus - used, " = %d", res->n_states);
     }
     fprintf(out, "  filter: %d states%s%s, lag %d, noise %g/%g/%g nT, reference sigma %g nT, gate %g\n", res->model,
             res->model_auto ? " (chosen automatically)" : "", plus, res->lag, (double)res->cfg.sensor_noise_nT[0],
@@ -155,6 +165,8 @@ static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
     } else if (term == MAGCAL_TERM_TEMP_SCALE) {
         /* in parts per million per C: c_D is of order 1e-4 */
         snprintf(val, sizeof val, "%+9.1f +/- %7.1f ppm/C", v * HS_PPM, s * HS_PPM);
+    } else if (term == MAGCAL_TERM_MISALIGN) {
+        snprintf(val, sizeof val, "%+9.4f +/- %7.4f deg", v * HS_DEG_PER_RAD, s * HS_DEG_PER_RAD);
     } else if (term != 0u) {
         snprintf(val, sizeof val, "%+9.1f +/- %7.1f nT/unit", v, s);
     } else if (i < HS_N_BIAS) {
@@ -170,11 +182,13 @@ static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
     }
     char truth[96] = "";
     if (res->have_truth) {
-        snprintf(truth, sizeof truth, "   truth %+.6g (%+.1f sigma%s)", res->truth[i], res->truth_z[i],
+        /* the misalignment in degrees, as its value */
+        const double u = term == MAGCAL_TERM_MISALIGN ? HS_DEG_PER_RAD : 1.0;
+        snprintf(truth, sizeof truth, "   truth %+.6g (%+.1f sigma%s)", res->truth[i] * u, res->truth_z[i],
                  fabs(res->truth_z[i]) > HS_TRUTH_Z ? " !" : "");
         if (res->have_crb && isfinite(res->crb_sigma[i])) {
             const size_t used = strlen(truth);
-            snprintf(truth + used, sizeof truth - used, " CRB %.3g, error/CRB %+.2f", res->crb_sigma[i],
+            snprintf(truth + used, sizeof truth - used, " CRB %.3g, error/CRB %+.2f", res->crb_sigma[i] * u,
                      (v - res->truth[i]) / res->crb_sigma[i]);
         }
     }
@@ -185,7 +199,7 @@ static void report_parameter(FILE *out, const hs_replay_result_t *res, int i)
 /* The terms: T0, the inputs' ranges and each term's verdict. */
 static void report_terms(FILE *out, const hs_log_t *log, const hs_replay_result_t *res)
 {
-    if (res->terms == 0u && !log->have_temp && !log->have_aux[0] && !log->have_aux[1]) {
+    if ((res->terms & MAGCAL_TERMS_ALL) == 0u && !log->have_temp && !log->have_aux[0] && !log->have_aux[1]) {
         return;
     }
     fputc('\n', out);
@@ -204,7 +218,7 @@ static void report_terms(FILE *out, const hs_log_t *log, const hs_replay_result_
                     log->aux_missing[j]);
         }
     }
-    if (res->terms == 0u) {
+    if ((res->terms & MAGCAL_TERMS_ALL) == 0u) {
         fprintf(out, "  terms: none (%s); the model has no temperature or auxiliary term\n",
                 res->terms_auto ? "no temp/aux column" : "--terms none");
         return;
@@ -222,6 +236,44 @@ static void report_terms(FILE *out, const hs_log_t *log, const hs_replay_result_
         fprintf(out, "    the temperature hardly varied (sd %.2f C, below %.1f C): its coefficients are not "
                      "observable (NOT DETERMINED whatever their sigmas); --terms none gives the model without them\n",
                 res->temp_sd_C, HS_DET_TEMP_SD_C);
+    }
+}
+
+/* The misalignment (issue 15): the angles, the verdict, the vector
+ * residual against its floor. */
+static void report_misalignment(FILE *out, const hs_log_t *log, const hs_replay_result_t *res)
+{
+    if (!log->att_columns) {
+        return;
+    }
+    if ((res->terms & MAGCAL_TERM_MISALIGN) == 0u) {
+        fprintf(out, "\n  misalignment: not estimated (--attitude off: the attitude columns are ignored)\n");
+        return;
+    }
+    double m[3], sg[3];
+    hs_det_t worst = HS_DET_GOOD;
+    for (int i = res->model, k = 0; i < res->n_states; ++i) {
+        int axis;
+        if (hs_replay_state_term(res->model, res->terms, i, &axis) == MAGCAL_TERM_MISALIGN && k < 3) {
+            m[k] = hs_replay_state_value(&res->est, res->model, i, &sg[k]) * HS_DEG_PER_RAD;
+            sg[k++] *= HS_DEG_PER_RAD;
+            worst = res->det[i] > worst ? res->det[i] : worst;
+        }
+    }
+    fprintf(out, "\n  misalignment: (%+.4f, %+.4f, %+.4f) +/- (%.4f, %.4f, %.4f) deg, %.3f deg in all: %s\n", m[0],
+            m[1], m[2], sg[0], sg[1], sg[2], sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]),
+            worst == HS_DET_NONE ? "NOT DETERMINED" : det_word(worst));
+    fprintf(out, "    attitude on %zu of %zu rows, %zu vector updates\n", log->att_rows, log->n, res->n_vector);
+    if (res->n_vec_final > 0) {
+        fprintf(out, "    vector residual, final estimate: (%.1f, %.1f, %.1f) nT RMS per axis, floor (%.1f, %.1f, %.1f) nT "
+                     "(final / floor %.3f, %.3f, %.3f)\n",
+                res->vec_rms_final[0], res->vec_rms_final[1], res->vec_rms_final[2], res->vec_floor[0],
+                res->vec_floor[1], res->vec_floor[2], res->vec_rms_final[0] / res->vec_floor[0],
+                res->vec_rms_final[1] / res->vec_floor[1], res->vec_rms_final[2] / res->vec_floor[2]);
+    }
+    if (res->have_adapt && (res->adapt.mismatch & MAGCAL_MISFIT_ATTITUDE) != 0u) {
+        fprintf(out, "    the attitude error looks understated (across-field NIS %.2f per dof): check att_sigma\n",
+                (double)res->adapt.attitude_fit);
     }
 }
 
@@ -336,8 +388,9 @@ static void report_misfit(FILE *out, const hs_replay_result_t *res)
 static void report_start_and_convergence(FILE *out, const hs_replay_result_t *res)
 {
     if (res->warm_start > 0 && res->warm_loaded) {
-        fprintf(out, "\n  warm start: batch TWOSTEP solution of the first %ld samples loaded at t = %.1f s\n",
-                res->warm_start, res->warm_loaded_at_s);
+        fprintf(out, "\n  warm start: %s solution of the first %ld samples%s loaded at t = %.1f s\n",
+                res->warm_vector ? "vector batch (magcal_vbatch)" : "batch TWOSTEP", res->warm_start,
+                res->warm_vector ? " with an attitude" : "", res->warm_loaded_at_s);
     } else if (res->warm_start > 0 && res->warm_status == (int)MAGCAL_BATCH_ERR_NOT_SOLVED) {
         fprintf(out, "\n  warm start: none (fewer than %ld usable samples); the filter started from the prior\n",
                 res->warm_start);
@@ -421,6 +474,7 @@ void hs_replay_print_summary(FILE *out, const hs_replay_opts_t *o, const hs_log_
         report_parameter(out, res, i);
     }
     report_terms(out, log, res);
+    report_misalignment(out, log, res);
     report_direction(out, res);
     report_residuals(out, res);
     report_start_and_convergence(out, res);

@@ -19,8 +19,10 @@
 #include "hs_batch.h"
 #include "hs_json.h"
 #include "hs_replay.h"
+#include "hs_vcrb.h"
 #include "hs_vec.h"
 #include "magcal/magcal_batch.h"
+#include "magcal/magcal_vbatch.h"
 
 #define HS_PROGRESS_MIN_ROWS 20000
 #define HS_PROGRESS_STEPS 100
@@ -107,6 +109,27 @@ static double cal_residual(const magcal_filter_t *f, const double b[3], const do
     return hs_norm3(o) - href;
 }
 
+/* apply(filter, b, u) as a vector (the terms' inputs in, or NULL). 0 or -1. */
+static int cal_vector(const magcal_filter_t *f, const double b[3], const double *u, const double *in, double out[3])
+{
+    magcal_real_t br[3], ur[3], o[3];
+    for (int i = 0; i < 3; ++i) {
+        br[i] = (magcal_real_t)b[i];
+        ur[i] = (u != NULL) ? (magcal_real_t)u[i] : (magcal_real_t)0;
+    }
+    magcal_status_t st;
+    if (in != NULL) {
+        const magcal_real_t aux[2] = {(magcal_real_t)in[1], (magcal_real_t)in[2]};
+        st = magcal_apply_aux(f, br, u ? ur : NULL, (magcal_real_t)in[0], aux, o);
+    } else {
+        st = magcal_apply(f, br, u ? ur : NULL, o);
+    }
+    for (int i = 0; i < 3; ++i) {
+        out[i] = (double)o[i];
+    }
+    return st == MAGCAL_OK ? 0 : -1;
+}
+
 static void row_to_sample(const hs_log_row_t *row, magcal_sample_t *s)
 {
     memset(s, 0, sizeof(*s));
@@ -120,6 +143,23 @@ static void row_to_sample(const hs_log_row_t *row, magcal_sample_t *s)
     s->temp_C = (magcal_real_t)row->temp_C;
     s->aux[0] = (magcal_real_t)row->aux[0];
     s->aux[1] = (magcal_real_t)row->aux[1];
+}
+
+/* The row's attitude for magcal_step_att (issue 15), or NULL: none in the
+ * row, or the misalignment not in the filter. */
+static const magcal_attitude_t *row_attitude(unsigned terms, const hs_log_row_t *row, magcal_attitude_t *att)
+{
+    if ((terms & MAGCAL_TERM_MISALIGN) == 0u || isnan(row->q_att[0])) {
+        return NULL;
+    }
+    for (int i = 0; i < 4; ++i) {
+        att->q[i] = (magcal_real_t)row->q_att[i];
+    }
+    for (int i = 0; i < 3; ++i) {
+        att->att_sigma_rad[i] = (magcal_real_t)row->att_sigma_rad[i];
+        att->href_vec_nT[i] = (magcal_real_t)row->h_vec_nT[i];
+    }
+    return att;
 }
 
 /* Row k of the store, copied (a store pointer lasts until the next call). */
@@ -166,12 +206,47 @@ static int duties_vary(const hs_log_t *log, hs_store_t *rows)
 typedef struct {
     magcal_batch_t batch;
     int on;
+    /* With the misalignment (issue 15) the warm start is the vector batch:
+     * each sample goes to magcal_step_att, and those with an attitude that
+     * the filter found usable also to magcal_vbatch_add; at every further
+     * n_collect of them it is solved until the solution is loaded. */
+    int vec;
+    magcal_vbatch_t vb;
+    uint32_t n_collect, next_solve;
+    int phase; /* magcal_batch_phase_t: collecting, loaded, failed */
+    magcal_status_t last;
+    int model;
+    unsigned terms;
 } warm_t;
 
 static int warm_init(warm_t *w, const magcal_config_t *cfg, long n_collect)
 {
     w->on = 0;
+    w->vec = 0;
     if (n_collect <= 0) {
+        return 0;
+    }
+    if ((cfg->aux.terms & MAGCAL_TERM_MISALIGN) != 0u) {
+        magcal_vbatch_config_t vc;
+        (void)magcal_vbatch_config_default(&vc);
+        vc.with_k = cfg->model != MAGCAL_MODEL_9;
+        vc.field_norm_nT = cfg->field_norm_nT;
+        vc.sensor_noise_nT = (magcal_real_t)sqrt(
+            (double)(cfg->sensor_noise_nT[0] * cfg->sensor_noise_nT[0] + cfg->sensor_noise_nT[1] * cfg->sensor_noise_nT[1] +
+                     cfg->sensor_noise_nT[2] * cfg->sensor_noise_nT[2]) /
+            3.0);
+        vc.sensor_range_nT = cfg->sensor_range_nT;
+        if (magcal_vbatch_init(&w->vb, &vc) != MAGCAL_OK) {
+            return -1;
+        }
+        w->vec = 1;
+        w->model = (int)cfg->model;
+        w->terms = (unsigned)cfg->aux.terms;
+        w->n_collect = (uint32_t)n_collect;
+        w->next_solve = w->n_collect;
+        w->phase = MAGCAL_BATCH_COLLECTING;
+        w->last = MAGCAL_BATCH_ERR_NOT_SOLVED;
+        w->on = 1;
         return 0;
     }
     magcal_batch_options_t bo;
@@ -184,10 +259,75 @@ static int warm_init(warm_t *w, const magcal_config_t *cfg, long n_collect)
     return 0;
 }
 
-static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sample_t *s,
-                                 magcal_result_t *r)
+/* The vector solution into the filter: b, D, K and the angles from the
+ * batch with their sigmas, the input terms as the filter has them; the
+ * covariance diagonal. */
+static magcal_status_t vbatch_load(const warm_t *w, magcal_filter_t *f, const magcal_vbatch_result_t *v)
 {
-    return w->on ? magcal_batch_step(&w->batch, f, s, r) : magcal_step(f, s, r);
+    magcal_estimate_t e;
+    magcal_calibration_t cal;
+    if (magcal_get_estimate(f, &e) != MAGCAL_OK) {
+        return MAGCAL_ERR_NOT_INIT;
+    }
+    memset(&cal, 0, sizeof cal);
+    memcpy(cal.bias_nT, v->bias_nT, sizeof cal.bias_nT);
+    memcpy(cal.D, v->D, sizeof cal.D);
+    memcpy(cal.K_nT, v->K_nT, sizeof cal.K_nT);
+    memcpy(cal.temp_bias_nT_C, e.temp_bias_nT_C, sizeof cal.temp_bias_nT_C);
+    memcpy(cal.temp_D_C, e.temp_D_C, sizeof cal.temp_D_C);
+    memcpy(cal.aux_G_nT, e.aux_G_nT, sizeof cal.aux_G_nT);
+    memcpy(cal.misalign_rad, v->misalign_rad, sizeof cal.misalign_rad);
+    const int model = w->model;
+    const int n = hs_replay_n_states(model, w->terms);
+    static magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    memset(cov, 0, sizeof cov);
+    magcal_estimate_t sv = e; /* the batch's sigmas in an estimate, for the state order */
+    memcpy(sv.bias_sigma_nT, v->bias_sigma_nT, sizeof sv.bias_sigma_nT);
+    memcpy(sv.D_sigma, v->D_sigma, sizeof sv.D_sigma);
+    memcpy(sv.K_sigma_nT, v->K_sigma_nT, sizeof sv.K_sigma_nT);
+    memcpy(sv.misalign_sigma_rad, v->misalign_sigma_rad, sizeof sv.misalign_sigma_rad);
+    for (int i = 0; i < n; ++i) {
+        double sg;
+        (void)hs_replay_state_value(&sv, model, i, &sg);
+        cov[i * n + i] = (magcal_real_t)(sg * sg);
+    }
+    return magcal_load_covariance(f, &cal, cov, (uint32_t)(n * n));
+}
+
+/* One sample through the warm start (or straight to the filter). att: the
+ * attitude or NULL; u_eff: the duty that acted (lag applied) or NULL. */
+static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sample_t *s,
+                                 const magcal_attitude_t *att, const double *u_eff, magcal_result_t *r)
+{
+    if (!w->on) {
+        return magcal_step_att(f, s, att, r);
+    }
+    if (!w->vec) {
+        return magcal_batch_step(&w->batch, f, s, r);
+    }
+    const magcal_status_t st = magcal_step_att(f, s, att, r);
+    if (w->phase != MAGCAL_BATCH_COLLECTING || att == NULL || (st != MAGCAL_OK && st != MAGCAL_REJ_OUTLIER)) {
+        return st;
+    }
+    /* the isotropic sigma of the batch: the RMS of the three */
+    const magcal_real_t *sa = att->att_sigma_rad;
+    const magcal_real_t s_iso = (magcal_real_t)sqrt((double)(sa[0] * sa[0] + sa[1] * sa[1] + sa[2] * sa[2]) / 3.0);
+    magcal_real_t u[3] = {0, 0, 0};
+    for (int i = 0; u_eff != NULL && i < 3; ++i) {
+        u[i] = (magcal_real_t)u_eff[i];
+    }
+    if (magcal_vbatch_add(&w->vb, s->b_nT, u, att->q, s_iso, att->href_vec_nT) != MAGCAL_OK ||
+        w->vb.used < w->next_solve) {
+        return st;
+    }
+    static magcal_vbatch_result_t vr;
+    w->last = magcal_vbatch_solve(&w->vb, &vr);
+    if (w->last != MAGCAL_OK) {
+        w->next_solve += w->n_collect; /* degenerate so far: more data, then again */
+        return st;
+    }
+    w->phase = vbatch_load(w, f, &vr) == MAGCAL_OK ? MAGCAL_BATCH_LOADED : MAGCAL_BATCH_FAILED;
+    return st;
 }
 
 /* Estimate and covariance (n x n, the terms' states too) of a filter into doubles. */
@@ -346,7 +486,7 @@ static int setup_terms(run_t *r, const hs_log_t *log)
     if (hs_replay_check_terms(r->o, log, r->err) != 0) {
         return -1;
     }
-    res->terms = hs_replay_resolve_terms(r->o, log);
+    res->terms = hs_replay_resolve_all_terms(r->o, log);
     res->terms_auto = r->o->terms == HS_TERMS_AUTO;
     res->n_states = hs_replay_n_states(res->model, res->terms);
     res->temp_ref_C = NAN;
@@ -440,6 +580,15 @@ static void note_k_drop(const magcal_batch_info_t *bi, hs_k_drop_t *k)
 static void note_warm_start(run_t *r, double t_s)
 {
     magcal_batch_info_t bi;
+    if (r->warm->vec) {
+        r->res->warm_vector = 1;
+        r->res->warm_status = (int)r->warm->last;
+        if (!r->res->warm_loaded && r->warm->phase == MAGCAL_BATCH_LOADED) {
+            r->res->warm_loaded = 1;
+            r->res->warm_loaded_at_s = t_s;
+        }
+        return;
+    }
     if (!r->warm->on || r->res->warm_loaded || magcal_batch_get_info(&r->warm->batch, &bi) != MAGCAL_OK) {
         return;
     }
@@ -523,8 +672,11 @@ static magcal_status_t forward_sample(run_t *r, const hs_log_row_t *row, const d
     magcal_sample_t s;
     row_to_sample(row, &s);
     memset(out, 0, sizeof(*out));
-    const magcal_status_t st = warm_step(r->warm, r->filt, &s, out);
+    magcal_attitude_t att;
+    const magcal_attitude_t *a = row_attitude(r->res->terms, row, &att);
+    const magcal_status_t st = warm_step(r->warm, r->filt, &s, a, r->uses_duty ? u_eff : NULL, out);
     note_warm_start(r, row->t_s);
+    r->res->n_vector += (out->flags & MAGCAL_FLAG_VECTOR) != 0u ? 1u : 0u;
     p->status = (int)st;
     p->measured = !status_is_input_invalid(st) && isfinite(p->raw_nT) && (!r->uses_duty || u_eff != NULL);
     /* Outliers of either test (the innovation gate, the reading test) are
@@ -710,7 +862,46 @@ static int batch_pass(run_t *r)
 typedef struct {
     double ss_final, ss_final_used, ss_raw_used, ss_final_all, ss_ang;
     size_t n_final, n_used, n_final_all;
+    double ss_vec[3], sum_att_var[3]; /* vector residual, the attitude part of R_ii (issue 15) */
+    size_t n_vec;
 } final_sums_t;
+
+/* The vector residual of a valid sample with an attitude (issue 15) with
+ * the final estimate: r = (I + D) B - b - K u - M A H per sensor axis, and
+ * the attitude error's share of its variance (hs_vcrb.h, R_k without the
+ * sensor noise), for the floor. */
+static void final_vector(run_t *r, const hs_log_row_t *row, const double *u_eff, const double *in, final_sums_t *f)
+{
+    const hs_replay_result_t *res = r->res;
+    double y[3];
+    if ((res->terms & MAGCAL_TERM_MISALIGN) == 0u || isnan(row->q_att[0]) ||
+        cal_vector(r->filt, row->b_nT, u_eff, in, y) != 0) {
+        return;
+    }
+    hs_vcrb_model_t m;
+    memset(&m, 0, sizeof m);
+    m.mag.model = res->model;
+    hs_vcrb_sample_t vs;
+    memset(&vs, 0, sizeof vs);
+    memcpy(vs.q, row->q_att, sizeof vs.q);
+    memcpy(vs.att_sigma_rad, row->att_sigma_rad, sizeof vs.att_sigma_rad);
+    memcpy(vs.h_ref_nT, row->h_vec_nT, sizeof vs.h_ref_nT);
+    memcpy(vs.mag.b_nT, y, sizeof vs.mag.b_nT); /* x = 0 below: the corrected field is the reading */
+    double x[HS_CRB_MAX_N] = {0}, res3[3], rc[9];
+    m.misalign = 1;
+    const int n0 = res->model;
+    for (int i = 0; i < 3; ++i) {
+        x[n0 + i] = (double)res->est.misalign_rad[i];
+    }
+    if (hs_vcrb_rows(&m, x, &vs, res3, NULL, rc) != 0) {
+        return;
+    }
+    for (int i = 0; i < 3; ++i) {
+        f->ss_vec[i] += res3[i] * res3[i];
+        f->sum_att_var[i] += rc[4 * i];
+    }
+    f->n_vec++;
+}
 
 /* One point of the final pass: the residual with the final estimate, the
  * gate flag and the angle of the field from its mean direction. */
@@ -745,6 +936,7 @@ static void final_point(run_t *r, const hs_log_row_t *row, const double *prev_du
     if (p->valid) {
         f->ss_final += p->final_nT * p->final_nT;
         f->n_final++;
+        final_vector(r, row, u_eff, in, f);
     }
     const double noise2 = (double)(res->cfg.sensor_noise_nT[0] * res->cfg.sensor_noise_nT[0]);
     const double s_k = row->href_sigma_nT > 0
@@ -795,6 +987,16 @@ static int final_pass(run_t *r)
     if (have_dir) {
         res->dir_spread_deg = sqrt(f.ss_ang / (double)r->n_dir);
     }
+    /* the floor of the vector residual: the sensor noise and the attitude
+     * error across the field (the truth's noise replaces the configured
+     * one in hs_replay_compare_truth) */
+    res->n_vec_final = f.n_vec;
+    for (int i = 0; i < 3; ++i) {
+        res->vec_rms_final[i] = hs_replay_rms(f.ss_vec[i], f.n_vec);
+        res->vec_att_var[i] = f.n_vec > 0 ? f.sum_att_var[i] / (double)f.n_vec : (double)NAN;
+        const double s = (double)res->cfg.sensor_noise_nT[i];
+        res->vec_floor[i] = sqrt(s * s + res->vec_att_var[i]);
+    }
     return hs_store_flush(r->pts);
 }
 
@@ -830,7 +1032,9 @@ static int backward_pass(run_t *r)
                 s.duty[i] = (j > 0) ? (magcal_real_t)before.duty[i] : (magcal_real_t)NAN;
             }
         }
-        (void)warm_step(&bw, &bf, &s, NULL);
+        magcal_attitude_t att;
+        const double u_eff[3] = {(double)s.duty[0], (double)s.duty[1], (double)s.duty[2]};
+        (void)warm_step(&bw, &bf, &s, row_attitude(res->terms, &row, &att), r->uses_duty ? u_eff : NULL, NULL);
         row = before;
     }
     read_filter(&bf, res->n_states, &res->bwd_est, &res->bwd_counters, res->bwd_cov);

@@ -10,10 +10,14 @@
 #include "hs_batch.h"
 #include "hs_json.h"
 #include "hs_replay.h"
+#include "hs_vcrb.h"
 
 #define HS_N_BIAS 3
 #define HS_N_D 6
-#define HS_N_TERM_BITS 4
+/* the input terms and the misalignment (issue 15), in state order */
+#define HS_N_TERM_BITS HS_REPLAY_TERM_KINDS
+#define HS_TERM_MISALIGN_INDEX 4
+#define HS_DEG_TO_RAD (3.14159265358979323846 / 180.0)
 
 static const char *const state_names[MAGCAL_MODEL_18] = {
     "b_x", "b_y", "b_z", "D11", "D22", "D33", "D12", "D13", "D23",
@@ -33,9 +37,12 @@ const char *hs_replay_state_name(int model, int i)
 
 /* The term states, 3 per bit in the order of the bits (magcal.h). */
 static const unsigned term_bits[HS_N_TERM_BITS] = {MAGCAL_TERM_TEMP_BIAS, MAGCAL_TERM_TEMP_SCALE, MAGCAL_TERM_AUX1,
-                                                   MAGCAL_TERM_AUX2};
-static const char *const term_state_names[HS_N_TERM_BITS][3] = {
-    {"cb_x", "cb_y", "cb_z"}, {"cD11", "cD22", "cD33"}, {"G1_x", "G1_y", "G1_z"}, {"G2_x", "G2_y", "G2_z"}};
+                                                   MAGCAL_TERM_AUX2, MAGCAL_TERM_MISALIGN};
+static const char *const term_state_names[HS_N_TERM_BITS][3] = {{"cb_x", "cb_y", "cb_z"},
+                                                                {"cD11", "cD22", "cD33"},
+                                                                {"G1_x", "G1_y", "G1_z"},
+                                                                {"G2_x", "G2_y", "G2_z"},
+                                                                {"m_x", "m_y", "m_z"}};
 
 int hs_replay_n_states(int model, unsigned terms)
 {
@@ -92,6 +99,12 @@ unsigned hs_replay_resolve_terms(const hs_replay_opts_t *o, const hs_log_t *log)
     return t;
 }
 
+unsigned hs_replay_resolve_all_terms(const hs_replay_opts_t *o, const hs_log_t *log)
+{
+    /* the misalignment with the attitude columns, whatever --terms says */
+    return hs_replay_resolve_terms(o, log) | (log->have_att ? MAGCAL_TERM_MISALIGN : 0u);
+}
+
 int hs_replay_check_terms(const hs_replay_opts_t *o, const hs_log_t *log, FILE *err)
 {
     const unsigned t = hs_replay_resolve_terms(o, log);
@@ -137,6 +150,9 @@ static double term_value(const magcal_estimate_t *e, int k, int axis, double *si
     case 1:
         *sigma = (double)e->temp_D_sigma_C[axis];
         return (double)e->temp_D_C[axis];
+    case HS_TERM_MISALIGN_INDEX:
+        *sigma = (double)e->misalign_sigma_rad[axis];
+        return (double)e->misalign_rad[axis];
     default:
         *sigma = (double)e->aux_G_sigma_nT[k - 2][axis];
         return (double)e->aux_G_nT[k - 2][axis];
@@ -178,6 +194,10 @@ double hs_replay_state_prior(const magcal_config_t *cfg, int model, int i, doubl
         if (k == 1) {
             *sigma = (double)a->init_temp_D_sigma_C;
             return (double)a->init_temp_D_C[axis];
+        }
+        if (k == HS_TERM_MISALIGN_INDEX) {
+            *sigma = (double)a->init_misalign_sigma_rad;
+            return (double)a->init_misalign_rad[axis];
         }
         *sigma = k < 0 ? (double)NAN : (double)a->init_aux_G_sigma_nT;
         return k < 0 ? (double)NAN : (double)a->init_aux_G_nT[k - 2][axis];
@@ -327,7 +347,7 @@ void hs_replay_verdicts(hs_replay_result_t *res)
  * of the auxiliary channels (zero where the truth has none). */
 typedef struct {
     double ref_C;                    /* T0 of the truth, NAN without a temperature */
-    double coef[HS_N_TERM_BITS][3];  /* c_b, c_D, G1, G2 */
+    double coef[HS_N_TERM_BITS][3];  /* c_b, c_D, G1, G2, the misalignment (rad) */
 } truth_terms_t;
 
 /* Numbers of key inside the object that starts at the first '{' after from. */
@@ -351,6 +371,12 @@ static void truth_terms(const char *text, truth_terms_t *tt)
     static const char *const column[2] = {"{\"column\": \"aux1\"", "{\"column\": \"aux2\""};
     for (int j = 0; j < 2; ++j) {
         object_numbers(strstr(text, column[j]), "G_nT_per_A", tt->coef[2 + j], 3);
+    }
+    double deg[3];
+    if (hs_json_numbers(text, "misalignment_deg", deg, 3) == 3) {
+        for (int i = 0; i < 3; ++i) {
+            tt->coef[HS_TERM_MISALIGN_INDEX][i] = deg[i] * HS_DEG_TO_RAD;
+        }
     }
 }
 
@@ -413,6 +439,15 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
     if (hs_json_numbers(text, "noise_floor_nT", &res->truth_floor_nT, 1) != 1) {
         res->truth_floor_nT = NAN;
     }
+    /* the vector residual's floor with the true sensor noise (issue 15) */
+    double noise[3];
+    res->truth_noise_nT[0] = res->truth_noise_nT[1] = res->truth_noise_nT[2] = NAN;
+    if ((res->terms & MAGCAL_TERM_MISALIGN) != 0u && hs_json_numbers(text, "noise_nT", noise, 3) == 3) {
+        for (int i = 0; i < 3; ++i) {
+            res->vec_floor[i] = sqrt(noise[i] * noise[i] + res->vec_att_var[i]);
+            res->truth_noise_nT[i] = noise[i];
+        }
+    }
     free(text);
     if (!ok) {
         fprintf(err, "replay: --truth %s: no bias_nT and D arrays (not a truth file?)\n", path);
@@ -443,6 +478,8 @@ int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err
     return 0;
 }
 
+static void bound_vector(hs_store_t *rows, hs_replay_result_t *res, const double *noise, double *sigma_out);
+
 void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res)
 {
     /* the bound of this log at the truth, with the filter's noise model
@@ -462,6 +499,18 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
     double j[HS_CRB_MAX_N * HS_CRB_MAX_N];
     res->have_crb = 0;
     if (!res->have_truth || res->model < MAGCAL_MODEL_9 || n > HS_CRB_MAX_N) {
+        return;
+    }
+    if ((res->terms & MAGCAL_TERM_MISALIGN) != 0u) {
+        bound_vector(rows, res, NULL, res->crb_sigma);
+        res->have_crb_true = 0;
+        if (isfinite(res->truth_noise_nT[0])) {
+            /* the bound of the data as generated: the truth's sensor noise, an exact reference */
+            const int saved = res->have_crb;
+            bound_vector(rows, res, res->truth_noise_nT, res->crb_true_sigma);
+            res->have_crb_true = res->have_crb;
+            res->have_crb = saved;
+        }
         return;
     }
     memset(j, 0, sizeof j);
@@ -494,4 +543,57 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
         }
     }
     res->have_crb = hs_crb_bound_observable(j, n, res->crb_sigma, NULL) == 0;
+}
+
+/* The bound with the misalignment (issue 15): the vector information of
+ * the rows with an attitude, the magnitude information of the others
+ * (hs_vcrb.h), with the filter's noise model (the reference error on each
+ * component too, as its vector update has it). */
+static void bound_vector(hs_store_t *rows, hs_replay_result_t *res, const double *noise, double *sigma_out)
+{
+    const int n = res->n_states;
+    hs_vcrb_model_t m;
+    memset(&m, 0, sizeof m);
+    m.mag.model = res->model;
+    for (int i = 0; i < 3; ++i) {
+        m.mag.noise_nT[i] = noise != NULL ? noise[i] : (double)res->cfg.sensor_noise_nT[i];
+    }
+    /* with the truth's noise the reference is exact (href_sigma_nT of the rows then counts) */
+    m.mag.ref_sigma_nT = noise != NULL ? 0.0 : (double)res->cfg.ref_sigma_nT;
+    m.mag.ref_sigma_rel = noise != NULL ? 0.0 : (double)res->cfg.ref_sigma_rel;
+    m.mag.terms = res->terms & MAGCAL_TERMS_ALL;
+    m.mag.temp_ref_C = isfinite(res->temp_ref_C) ? res->temp_ref_C : 0.0;
+    m.misalign = 1;
+    m.vec_ref = 1;
+    static double j[HS_CRB_MAX_N * HS_CRB_MAX_N];
+    if (hs_vcrb_states(&m) != n) {
+        return;
+    }
+    memset(j, 0, sizeof j);
+    double prev_duty[3] = {0, 0, 0};
+    for (size_t k = 0; k < rows->n; ++k) {
+        const hs_log_row_t *row = hs_store_get(rows, k);
+        if (row == NULL) {
+            return;
+        }
+        hs_vcrb_sample_t c;
+        memset(&c, 0, sizeof c);
+        memcpy(c.mag.b_nT, row->b_nT, sizeof c.mag.b_nT);
+        c.mag.href_nT = row->href_nT;
+        c.mag.href_sigma_nT = row->href_sigma_nT;
+        c.mag.temp_C = row->temp_C;
+        c.mag.aux[0] = row->aux[0];
+        c.mag.aux[1] = row->aux[1];
+        memcpy(c.q, row->q_att, sizeof c.q);
+        memcpy(c.att_sigma_rad, row->att_sigma_rad, sizeof c.att_sigma_rad);
+        memcpy(c.h_ref_nT, row->h_vec_nT, sizeof c.h_ref_nT);
+        if (res->model != MAGCAL_MODEL_9) {
+            memcpy(c.mag.u_eff, res->lag == 1 ? prev_duty : row->duty, sizeof c.mag.u_eff);
+        }
+        memcpy(prev_duty, row->duty, sizeof prev_duty);
+        if (res->model == MAGCAL_MODEL_9 || res->lag != 1 || k > 0) {
+            (void)hs_vcrb_fisher_add(&m, res->truth, &c, j);
+        }
+    }
+    res->have_crb = hs_crb_bound_observable(j, n, sigma_out, NULL) == 0;
 }

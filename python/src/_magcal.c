@@ -472,7 +472,7 @@ static PyObject *py_replay(PyObject *self, PyObject *pargs)
     o.plots = 0; /* nothing is drawn or printed: the options in effect say so */
     o.quiet = 1;
     if (est.f != NULL) {
-        hs_replay_write_estimates_header(est.f, hs_replay_resolve_terms(&o, &log));
+        hs_replay_write_estimates_header(est.f, hs_replay_resolve_all_terms(&o, &log));
     }
     if (hs_replay_run(&o, &log, est.f, &res, err.f) != 0) {
         raise_mem(PyExc_ValueError, &err, "replay: the filter refused the configuration");
