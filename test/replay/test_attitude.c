@@ -298,12 +298,202 @@ static void test_magnitude_summary(void **state)
     free(json);
 }
 
+/* ---- the attitude-aided replay (issue 15) --------------------------------- */
+
+/* The aims (issue 15): the vector residual at the floor, the misalignment
+ * within 3 of its sigmas and of its bound, the filter's sigma near the
+ * bound of the data as generated (the truth's noise, an exact reference). */
+#define AIM_VEC_FLOOR 1.05
+#define AIM_Z 3.0
+#define AIM_SIGMA_CRB_LO 0.7
+#define AIM_SIGMA_CRB_HI 1.2
+
+/* Replay log with --truth, --lag 0 and the extra options (NULL-terminated);
+ * summary.json (to free) and the printed summary into *text (to free). */
+static char *replay_truth(const char *log, const char *truth, const char *out, const char *const *extra, char **text)
+{
+    const char *argv[24] = {"replay", log, "--out", rt_path(g_dir, out), "--no-plots", "--lag", "0", "--truth", truth};
+    int argc = 9;
+    for (int i = 0; extra != NULL && extra[i] != NULL; ++i) {
+        argv[argc++] = extra[i];
+    }
+    argv[argc] = NULL;
+    char so[1024];
+    snprintf(so, sizeof so, "%s.txt", rt_path(g_dir, out));
+    assert_int_equal(rt_run_replay_io(so, NULL, argv), HS_EXIT_OK);
+    if (text != NULL) {
+        *text = rt_read_file(so);
+    }
+    char *json = rt_read_file(rt_path(rt_path(g_dir, out), "summary.json"));
+    assert_non_null(json);
+    return json;
+}
+
+/* Three numbers of key inside the "misalignment" object (sub-object sub
+ * when not NULL). */
+static void mis3(const char *json, const char *sub, const char *key, double out[3])
+{
+    const char *p = strstr(json, "\"misalignment\": {");
+    assert_non_null(p);
+    if (sub != NULL) {
+        char at[64];
+        snprintf(at, sizeof at, "\"%s\": {", sub);
+        p = strstr(p, at);
+        assert_non_null(p);
+    }
+    assert_int_equal(rt_json_numbers(strchr(p, '{'), key, out, 3), 3);
+}
+
+static const char *truth_path(const char *name)
+{
+    static char path[1024];
+    char t[128];
+    snprintf(t, sizeof t, "%s_truth.json", name);
+    snprintf(path, sizeof path, "%s", rt_path(g_dir, t));
+    return path;
+}
+
+/* The checks of one attitude-aided run against its truth. */
+static void check_vector_run(const char *json, const char *label)
+{
+    double z[3], ang[3], sig[3], crbt[3], eot[3], vf[3];
+    mis3(json, NULL, "error_sigmas", z);
+    mis3(json, NULL, "angles_deg", ang);
+    mis3(json, NULL, "sigma_deg", sig);
+    mis3(json, NULL, "crb_truth_noise_sigma_deg", crbt);
+    mis3(json, NULL, "error_over_crb_truth_noise", eot);
+    mis3(json, "vector_residual", "final_over_floor", vf);
+    printf("%s: misalignment (%.4f, %.4f, %.4f) deg, error/sigma (%+.2f, %+.2f, %+.2f), error/CRB (%+.2f, %+.2f, "
+           "%+.2f), sigma/CRB (%.2f, %.2f, %.2f), vector residual / floor (%.3f, %.3f, %.3f)\n",
+           label, ang[0], ang[1], ang[2], z[0], z[1], z[2], eot[0], eot[1], eot[2], sig[0] / crbt[0], sig[1] / crbt[1],
+           sig[2] / crbt[2], vf[0], vf[1], vf[2]);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(fabs(z[i]) < AIM_Z);
+        assert_true(fabs(eot[i]) < AIM_Z);
+        assert_true(sig[i] / crbt[i] > AIM_SIGMA_CRB_LO && sig[i] / crbt[i] < AIM_SIGMA_CRB_HI);
+        assert_true(vf[i] < AIM_VEC_FLOOR && vf[i] > 1.0 / AIM_VEC_FLOOR);
+    }
+    assert_non_null(strstr(json, "\"determined\": true, \"filter_determined\": true"));
+    /* every parameter within 3 sigma, the magnitude residual at its floor too */
+    assert_true(rt_json_sub(json, "truth", "beyond_3_sigma") == 0.0);
+    const double floor = rt_json_sub(json, "truth", "noise_floor_nT");
+    assert_true(rt_json_sub(json, "residual_rms_nT", "final") < AIM_VEC_FLOOR * floor);
+}
+
+/* attitude.scn with three seeds (the preset's and two more). */
+static void test_attitude_preset(void **state)
+{
+    (void)state;
+    static const char *const seeds[] = {NULL, "1", "2"};
+    for (size_t k = 0; k < sizeof seeds / sizeof seeds[0]; ++k) {
+        char name[64], seed_set[32];
+        snprintf(name, sizeof name, "att_seed%zu", k);
+        const char *set[] = {NULL, NULL};
+        const char *argv_seed = seeds[k];
+        if (argv_seed != NULL) {
+            snprintf(seed_set, sizeof seed_set, "seed=%s", argv_seed);
+            set[0] = seed_set;
+        }
+        const char *log_path = generate("attitude", name, set);
+        char *text = NULL;
+        char *json = replay_truth(log_path, truth_path(name), name, NULL, &text);
+        check_vector_run(json, name);
+        double rows = rt_json_sub(json, "misalignment", "attitude_rows");
+        assert_true(rows == 11400.0 && rt_json_sub(json, "misalignment", "vector_updates") == rows);
+        assert_non_null(strstr(json, "\"warm_start_vector\": true"));
+        /* the printed summary names the verdict; estimates.csv has the angles */
+        assert_non_null(strstr(text, "misalignment: ("));
+        assert_non_null(strstr(text, "deg in all: determined"));
+        char *est = rt_read_file(rt_path(rt_path(g_dir, name), "estimates.csv"));
+        assert_non_null(est);
+        assert_non_null(strstr(est, ",m_x,m_y,m_z,sigma_m_x,sigma_m_y,sigma_m_z\n"));
+        free(est);
+        free(text);
+        free(json);
+    }
+}
+
+/* Print the numbers of key (a top-level array) of two summaries: equal. */
+static void same_numbers(const char *a, const char *b, const char *key, int n)
+{
+    double x[32], y[32];
+    assert_int_equal(rt_json_numbers(a, key, x, n), n);
+    assert_int_equal(rt_json_numbers(b, key, y, n), n);
+    for (int i = 0; i < n; ++i) {
+        assert_true(x[i] == y[i]);
+    }
+}
+
+/* --attitude off: the magnitude-only run, the same numbers as the log
+ * without its attitude columns; its misalignment is not estimated. */
+static void test_attitude_off(void **state)
+{
+    (void)state;
+    const char *log_path = generate("attitude", "att_off", NULL);
+    const char *off[] = {"--attitude", "off", NULL};
+    char *text = NULL;
+    char *json = replay_truth(log_path, truth_path("att_off"), "att_off_out", off, &text);
+    assert_non_null(strstr(json, "\"misalignment\": {\"enabled\": false"));
+    assert_non_null(strstr(text, "misalignment: not estimated (--attitude off"));
+    /* the log without the attitude columns (the first 12 of the generator's) */
+    char *csv = rt_read_file(log_path);
+    assert_non_null(csv);
+    const char *stripped = rt_path(g_dir, "att_stripped.csv");
+    FILE *f = fopen(stripped, "w");
+    assert_non_null(f);
+    for (char *line = strtok(csv, "\n"); line != NULL; line = strtok(NULL, "\n")) {
+        if (line[0] == '#') {
+            continue;
+        }
+        int commas = 0;
+        char *p = line;
+        while (*p != '\0' && !(*p == ',' && ++commas == 12)) {
+            ++p;
+        }
+        *p = '\0';
+        fprintf(f, "%s\n", line);
+    }
+    fclose(f);
+    free(csv);
+    char *plain = replay_truth(stripped, truth_path("att_off"), "att_stripped_out", NULL, NULL);
+    assert_null(strstr(plain, "\"misalignment\""));
+    same_numbers(json, plain, "bias_nT", 3);
+    same_numbers(json, plain, "D", 6);
+    same_numbers(json, plain, "K_nT", 9);
+    same_numbers(json, plain, "K_sigma_nT", 9);
+    assert_true(rt_json_sub(json, "residual_rms_nT", "final") == rt_json_sub(plain, "residual_rms_nT", "final"));
+    assert_true(rt_json_sub(json, "residual_rms_nT", "online") == rt_json_sub(plain, "residual_rms_nT", "online"));
+    free(plain);
+    free(json);
+    free(text);
+}
+
+/* attitude_outage.scn: 20-min outages every 40 min, half the log without
+ * attitude: magnitude and vector updates alternate. */
+static void test_outage(void **state)
+{
+    (void)state;
+    const char *log_path = generate("attitude_outage", "att_outage", NULL);
+    char *json = replay_truth(log_path, truth_path("att_outage"), "att_outage_out", NULL, NULL);
+    check_vector_run(json, "attitude_outage");
+    assert_true(rt_json_sub(json, "misalignment", "attitude_rows") == 6000.0);
+    const double nv = rt_json_sub(json, "misalignment", "vector_updates");
+    assert_true(nv > 5900.0 && nv <= 6000.0);
+    free(json);
+}
+
 int main(void)
 {
     g_dir = rt_tmpdir();
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_option),  cmocka_unit_test(test_reader_columns),    cmocka_unit_test(test_column_errors),
-        cmocka_unit_test(test_presets), cmocka_unit_test(test_magnitude_summary),
+        cmocka_unit_test(test_option),
+        cmocka_unit_test(test_reader_columns),
+        cmocka_unit_test(test_column_errors),
+        cmocka_unit_test(test_presets),
+        cmocka_unit_test(test_magnitude_summary),
+        cmocka_unit_test(test_attitude_preset),
+        cmocka_unit_test(test_attitude_off),
+        cmocka_unit_test(test_outage),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
