@@ -377,7 +377,7 @@ void hs_replay_tlm_summary(FILE *f, const hs_replay_opts_t *o, const hs_log_t *l
 /* The figures (hs_replay_plot.c, gnuplot) in o->out_dir, from the row and
  * point stores of the run and estimates.csv there. Returns the number of
  * PNGs written, -1 if gnuplot failed. */
-#define HS_REPLAY_N_FIGURES 11
+#define HS_REPLAY_N_FIGURES 12
 int hs_replay_plot(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
                    const hs_replay_result_t *res, FILE *err);
 /* File name and caption of figure k (0..HS_REPLAY_N_FIGURES-1), or NULL. */

@@ -34,6 +34,9 @@
 /* Columns of estimates.csv (1-based, as gnuplot counts) */
 #define EST_COL_STATE0 5
 #define EST_COL_SIGMA0 23
+/* the first term column of estimates.csv (after the 18 sigmas and 5 more) */
+#define EST_COL_TERM0 46
+#define HS_PLOT_DEG_PER_RAD 57.29577951308232
 
 #define HS_PLOT_BINS 2000            /* time bins of an envelope */
 #define HS_PLOT_FULL_POINTS 20000    /* up to this many samples, every one is drawn */
@@ -64,7 +67,8 @@
 /* The figures, in the order of the report. */
 static const char *const figure_file[HS_REPLAY_N_FIGURES] = {
     "residual.png", "innovation.png", "coverage.png", "histogram.png", "duty.png",
-    "bias.png",     "D.png",          "K.png",        "correlation.png", "temperature.png", "terms.png"};
+    "bias.png",     "D.png",          "K.png",        "correlation.png", "temperature.png", "terms.png",
+    "misalignment.png"};
 static const char *const figure_caption[HS_REPLAY_N_FIGURES] = {
     "Residual |B| - |H| before and after calibration",
     "Normalised innovation and online residual",
@@ -76,7 +80,8 @@ static const char *const figure_caption[HS_REPLAY_N_FIGURES] = {
     "Torquer coupling K",
     "Parameter correlation matrix of the final estimate",
     "Residual against the temperature, before and after the temperature terms",
-    "Bias b(T) and scale D(T) over the log's temperature range with their 1-sigma bands"};
+    "Bias b(T) and scale D(T) over the log's temperature range with their 1-sigma bands",
+    "Misalignment of the sensor axes (deg) with its 3-sigma band"};
 
 const char *hs_replay_figure_file(int k)
 {
@@ -783,6 +788,32 @@ static void plot_states(FILE *g, const fig_t *f)
     }
 }
 
+/* misalignment.png (issue 15): the three angles of M = Rz Ry Rx in degrees
+ * with their 3-sigma band and the truth. */
+static void plot_misalignment(FILE *g, const fig_t *f)
+{
+    const hs_replay_result_t *res = f->res;
+    const int nts = res->n_states - res->model;
+    fprintf(g, "set terminal pngcairo size 1300,950 font ',11'\nset output 'misalignment.png'\n");
+    fprintf(g, "set multiplot layout 3,1 title 'Misalignment of the sensor axes, M = Rz Ry Rx (deg), with its "
+               "3-sigma band'\n");
+    for (int i = res->model; i < res->n_states; ++i) {
+        int axis;
+        if (hs_replay_state_term(res->model, res->terms, i, &axis) != MAGCAL_TERM_MISALIGN) {
+            continue;
+        }
+        const int j = i - res->model;
+        double sf, prior;
+        const double xf = hs_replay_state_value(&res->est, res->model, i, &sf);
+        const double x0 = hs_replay_state_prior(&res->cfg, res->model, i, &prior);
+        verdict_title(g, res, i, hs_replay_param_name(res, i));
+        fprintf(g, "set ylabel 'deg'\n");
+        panel(g, f, EST_COL_TERM0 + j, EST_COL_TERM0 + nts + j, HS_PLOT_DEG_PER_RAD, x0, xf, sf, prior,
+              res->have_truth ? res->truth[i] : (double)NAN);
+    }
+    fprintf(g, "unset multiplot\n");
+}
+
 /* coverage.png: where the field pointed in the sensor frame. */
 static void plot_coverage(FILE *g, const fig_t *f, double coverage)
 {
@@ -911,6 +942,9 @@ static int write_script(fig_t *f, FILE *g)
     plot_innovation(g, f, envelope);
     fprintf(g, "set datafile separator ','\nset datafile columnheaders\n");
     plot_states(g, f);
+    if ((f->res->terms & MAGCAL_TERM_MISALIGN) != 0u) {
+        plot_misalignment(g, f);
+    }
     fprintf(g, "set title tc default\nset datafile separator whitespace\nset datafile nocolumnheaders\n");
     plot_coverage(g, f, coverage);
     plot_histogram(g, f, sample_sigma, outside);

@@ -108,6 +108,11 @@ class Result:
         The temperature and auxiliary terms (``terms`` is ``summary["terms"]``); their
         states (``cb_x ... cD11 ... G1_x ... G2_z``) follow K in ``state_names``,
         ``estimate``, ``covariance`` and :meth:`parameters`.
+    misalignment, misalign_deg, misalign_sigma_deg
+        The attitude-aided mode (issue 15; a log with ``qw,qx,qy,qz``, a sigma and
+        ``hx,hy,hz``): ``misalignment`` is ``summary["misalignment"]`` (None for a log
+        without attitude columns); its states ``m_x, m_y, m_z`` (rad) come last in
+        ``state_names``, ``estimate``, ``covariance`` and :meth:`parameters`.
     residuals : pandas.DataFrame
         One row per sample given to the filter (residuals.csv and more: status, flags,
         raw/online/final residuals, the normalised innovation, the mapped field and duty,
@@ -190,6 +195,28 @@ class Result:
     def aux_G_nT(self) -> np.ndarray:
         """G (2 x 3, row = channel aux1, aux2; nT per unit), zeros when off."""
         return np.array(self.summary["terms"]["aux_G_nT"], dtype=float)
+
+    @property
+    def misalignment(self) -> dict | None:
+        """The misalignment (``summary.json`` ``misalignment``, issue 15): ``enabled``,
+        ``attitude_rows``, ``vector_updates``, ``angles_deg``, ``sigma_deg``, ``verdict``,
+        ``determined``, the ``vector_residual`` per axis against its floor and, with
+        ``truth=``, ``truth_deg``, ``error_sigmas``, the bounds (``crb_sigma_deg`` with the
+        filter's noise model, ``crb_truth_noise_sigma_deg`` with the truth's). None when the
+        log has no attitude columns."""
+        return self.summary.get("misalignment")
+
+    @property
+    def misalign_deg(self) -> np.ndarray:
+        """The angles (x, y, z) of M = Rz Ry Rx in degrees (NaN when not estimated)."""
+        m = self.misalignment
+        return np.array([_num(v) for v in m["angles_deg"]] if m else [np.nan] * 3, dtype=float)
+
+    @property
+    def misalign_sigma_deg(self) -> np.ndarray:
+        """Their one-sigma in degrees (NaN when not estimated)."""
+        m = self.misalignment
+        return np.array([_num(v) for v in m["sigma_deg"]] if m else [np.nan] * 3, dtype=float)
 
     @property
     def estimate(self) -> np.ndarray:
@@ -360,7 +387,14 @@ _TERM_OF = {**{f"cb_{a}": "temp_bias" for a in "xyz"}, **{f"cD{i}{i}": "temp_sca
             **{f"G1_{a}": "aux1" for a in "xyz"}, **{f"G2_{a}": "aux2" for a in "xyz"}}
 
 
+# The misalignment states (issue 15), rad, in summary["misalignment"]["states"].
+_MISALIGN_STATES = ("m_x", "m_y", "m_z")
+
+
 def _state(summary: dict, name: str) -> tuple[float, float]:
+    if name in _MISALIGN_STATES:
+        st = summary["misalignment"]["states"][name]
+        return _num(st["value"]), _num(st["sigma"])
     if name in _TERM_OF:
         st = summary["terms"]["states"][_TERM_OF[name]][name]
         return _num(st["value"]), _num(st["sigma"])
@@ -418,7 +452,10 @@ def calibrate(data: Any, model: int | str | None = None, lag: int | None = None,
         ``terms`` (``"auto"``, ``"none"`` or a list such as
         ``["temp_bias", "aux1"]``), ``temp_ref``, ``temp_scale``,
         ``temp_offset``, ``aux_scale``, ``term_sigma``, ``aux_hold`` (columns
-        ``temp``, ``aux1``, ``aux2``, or ``map={"temp": "T_board"}``). Names,
+        ``temp``, ``aux1``, ``aux2``, or ``map={"temp": "T_board"}``); the
+        attitude-aided mode ``attitude`` (``"auto"`` or ``"off"``; columns
+        ``qw, qx, qy, qz``, ``att_sigma_deg`` or ``att_sigma_x_deg ...``,
+        ``hx, hy, hz``, or ``map={"qw": "q0"}``). Names,
         defaults and checks are those of the C option parser
         (``magcal.replay_help()`` prints its table).
 

@@ -83,7 +83,7 @@ static void test_report_embeds_every_figure(void **state)
     const char *log = rt_path(dir, "log.csv");
     /* with a temperature column: the temperature terms and their two figures too */
     const char *gen[] = {"generate", scn, "--log", log, "--set", "duration=900", "--set", "duty_mask=1 1 1",
-                         "--set", "temp_profile=orbit", NULL};
+                         "--set", "temp_profile=orbit", "--set", "att_frame=eci", "--set", "att_error=0.02", NULL};
     assert_int_equal(rt_run_generate(gen), 0);
     char out[1024];
     snprintf(out, sizeof out, "%s", rt_path(dir, "out"));
@@ -130,7 +130,8 @@ static void test_report_embeds_every_figure(void **state)
         ++embedded;
     }
     printf("  report.html embeds %d figures\n", embedded);
-    assert_int_equal(embedded, HS_REPLAY_N_FIGURES); /* 18 states with duties and a temperature: every figure */
+    /* 18 states with duties, a temperature and an attitude: every figure */
+    assert_int_equal(embedded, HS_REPLAY_N_FIGURES);
     free(html);
 }
 
