@@ -222,10 +222,10 @@ static void json_lag_choice(FILE *f, const hs_replay_result_t *res)
 static void json_model_fit(FILE *f, const hs_replay_result_t *res)
 {
     fprintf(f, "  \"model_fit\": {\"fits\": %s, \"causes\": [", res->model_misfit ? "false" : "true");
-    const unsigned bits[3] = {MAGCAL_MISFIT_LAG, MAGCAL_MISFIT_CORRELATED, MAGCAL_MISFIT_NOISE};
-    const char *names[3] = {"lag", "correlated", "noise"};
+    const unsigned bits[4] = {MAGCAL_MISFIT_LAG, MAGCAL_MISFIT_CORRELATED, MAGCAL_MISFIT_NOISE, MAGCAL_MISFIT_ATTITUDE};
+    const char *names[4] = {"lag", "correlated", "noise", "attitude"};
     int first = 1;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < 4; ++i) {
         if (res->misfit_bits & bits[i]) {
             fprintf(f, "%s\"%s\"", first ? "" : ", ", names[i]);
             first = 0;

@@ -382,6 +382,10 @@ static void report_misfit(FILE *out, const hs_replay_result_t *res)
         fprintf(out, "    likely cause: the residual is far above the noise (check --noise, the reference "
                      "field, the time base)\n");
     }
+    if (res->misfit_bits & MAGCAL_MISFIT_ATTITUDE) {
+        fprintf(out, "    likely cause: the attitude error is understated (the vector residual across the "
+                     "field is beyond att_sigma_deg)\n");
+    }
 }
 
 /* The warm start and the convergence. */
