@@ -482,6 +482,26 @@ static void test_outage(void **state)
     free(json);
 }
 
+/* An attitude error understated 5 x (0.3 deg logged as 0.06 deg): the
+ * model-fit check names the attitude, and the estimate stays physical. */
+static void test_understated(void **state)
+{
+    (void)state;
+    const char *set[] = {"att_error=0.3", "att_error_max=0", "att_sigma_factor=0.2", NULL};
+    const char *log_path = generate("attitude", "att_under", set);
+    char *text = NULL;
+    char *json = replay_truth(log_path, truth_path("att_under"), "att_under_out", NULL, &text);
+    assert_non_null(strstr(json, "\"model_fit\": {\"fits\": false, \"causes\": [\"attitude\"]"));
+    assert_true(rt_json_sub(json, "misalignment", "attitude_fit") > 1.5);
+    assert_non_null(strstr(text, "converged: NO -- the model does not fit"));
+    assert_non_null(strstr(text, "the attitude error looks understated"));
+    double ang[3];
+    mis3(json, NULL, "angles_deg", ang);
+    assert_true(fabs(ang[0] - 1.5) < 0.05 && fabs(ang[1] + 1.0) < 0.05 && fabs(ang[2] - 0.8) < 0.05);
+    free(text);
+    free(json);
+}
+
 int main(void)
 {
     g_dir = rt_tmpdir();
@@ -494,6 +514,7 @@ int main(void)
         cmocka_unit_test(test_attitude_preset),
         cmocka_unit_test(test_attitude_off),
         cmocka_unit_test(test_outage),
+        cmocka_unit_test(test_understated),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
