@@ -825,7 +825,11 @@ static int batch_pass(run_t *r)
     row_source_t rs = {r->rows, 0};
     hs_sample_source_t src = {&rs, row_source_rewind, row_source_next};
     res->batch = 1;
-    const int ok = hs_batch_run_source(&res->cfg, NULL, &src, &br) == 0;
+    /* the magnitude batch knows no misalignment (issue 15): it solves the
+     * other states, the angles stay the filter's */
+    magcal_config_t bcfg = res->cfg;
+    bcfg.aux.terms = (uint8_t)(bcfg.aux.terms & ~MAGCAL_TERM_MISALIGN);
+    const int ok = hs_batch_run_source(&bcfg, NULL, &src, &br) == 0;
     res->batch_status = (int)br.status;
     res->batch_accepted = br.info.accepted;
     res->batch_gated = br.n_gated;
@@ -845,10 +849,23 @@ static int batch_pass(run_t *r)
     memcpy(cal.temp_bias_nT_C, br.est.temp_bias_nT_C, sizeof cal.temp_bias_nT_C);
     memcpy(cal.temp_D_C, br.est.temp_D_C, sizeof cal.temp_D_C);
     memcpy(cal.aux_G_nT, br.est.aux_G_nT, sizeof cal.aux_G_nT);
-    magcal_real_t bc[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
-    const int n = res->n_states;
-    for (int i = 0; i < n * n; ++i) {
-        bc[i] = (magcal_real_t)br.cov[i];
+    static magcal_real_t bc[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    const int n = res->n_states, nb = br.n;
+    memset(bc, 0, sizeof bc);
+    for (int i = 0; i < nb; ++i) {
+        for (int j = 0; j < nb; ++j) {
+            bc[i * n + j] = (magcal_real_t)br.cov[i * nb + j];
+        }
+    }
+    if (nb < n) {
+        /* the misalignment (last) as the forward filter ended, its variances */
+        magcal_estimate_t fe;
+        (void)magcal_get_estimate(r->filt, &fe);
+        memcpy(cal.misalign_rad, fe.misalign_rad, sizeof cal.misalign_rad);
+        for (int k = 0; k < n - nb; ++k) {
+            const double sg = (double)fe.misalign_sigma_rad[k];
+            bc[(nb + k) * n + nb + k] = (magcal_real_t)(sg * sg);
+        }
     }
     const magcal_status_t ls = magcal_load_covariance(r->filt, &cal, bc, (uint32_t)(n * n));
     if (ls != MAGCAL_OK) {

@@ -502,6 +502,19 @@ static void test_understated(void **state)
     free(json);
 }
 
+/* --batch with an attitude: the magnitude batch solves b, D, K, the
+ * misalignment stays the filter's (the batch refuses MAGCAL_TERM_MISALIGN). */
+static void test_batch_option(void **state)
+{
+    (void)state;
+    const char *log_path = generate("attitude", "att_batch", NULL);
+    const char *batch[] = {"--batch", NULL};
+    char *json = replay_truth(log_path, truth_path("att_batch"), "att_batch_out", batch, NULL);
+    check_vector_run(json, "attitude --batch");
+    assert_non_null(strstr(json, "\"batch\": {"));
+    free(json);
+}
+
 int main(void)
 {
     g_dir = rt_tmpdir();
@@ -515,6 +528,7 @@ int main(void)
         cmocka_unit_test(test_attitude_off),
         cmocka_unit_test(test_outage),
         cmocka_unit_test(test_understated),
+        cmocka_unit_test(test_batch_option),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
