@@ -14,6 +14,8 @@
 
 #include "hs_replay.h"
 
+#define HS_HTML_DEG_PER_RAD 57.29577951308232
+
 #define HS_B64_LINE 76
 
 /* Text with the HTML specials escaped (a file name, a column name). */
@@ -97,7 +99,7 @@ static void table_log(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log, c
              res->model_auto ? " (chosen automatically)" : "", res->lag, res->samples,
              (unsigned long)res->counters.used);
     row2(f, "filter", v);
-    if (res->terms != 0u || log->have_temp) {
+    if ((res->terms & MAGCAL_TERMS_ALL) != 0u || log->have_temp) {
         /* the temperature and auxiliary terms: which, T0, the range, the verdicts */
         size_t used = 0;
         v[0] = '\0';
@@ -117,6 +119,27 @@ static void table_log(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log, c
                      res->temp_min_C, res->temp_max_C, res->temp_sd_C);
         }
         row2(f, "temperature and auxiliary terms", v);
+    }
+    if ((res->terms & MAGCAL_TERM_MISALIGN) != 0u) {
+        /* issue 15: the angles in degrees with their sigmas and the verdict */
+        size_t used = 0;
+        v[0] = '\0';
+        for (int i = res->model; i < res->n_states && used < sizeof v; ++i) {
+            int axis;
+            if (hs_replay_state_term(res->model, res->terms, i, &axis) != MAGCAL_TERM_MISALIGN) {
+                continue;
+            }
+            double sg;
+            const double x = hs_replay_state_value(&res->est, res->model, i, &sg);
+            used += (size_t)snprintf(v + used, sizeof v - used, "%s%s %+.4f +/- %.4f deg", used ? ", " : "",
+                                     hs_replay_param_name(res, i), x * HS_HTML_DEG_PER_RAD, sg * HS_HTML_DEG_PER_RAD);
+        }
+        if (used < sizeof v) {
+            snprintf(v + used, sizeof v - used, "; %s; %zu vector updates",
+                     res->term_det[HS_REPLAY_TERM_KINDS - 1] == HS_DET_NONE ? "NOT DETERMINED" : "determined",
+                     res->n_vector);
+        }
+        row2(f, "misalignment", v);
     }
     snprintf(v, sizeof v, "raw %.1f nT, final %.1f nT, online %.1f nT (RMS over %zu valid samples)", res->rms_raw,
              res->rms_final, res->rms_online, res->n_valid);

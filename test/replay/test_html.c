@@ -108,6 +108,8 @@ static void test_report_embeds_every_figure(void **state)
     assert_non_null(strstr(html, "<td>cD33</td>"));
     assert_non_null(strstr(html, "<th>temperature and auxiliary terms</th><td>temp_bias "));
     assert_non_null(strstr(html, "determined</td>"));
+    assert_non_null(strstr(html, "<th>misalignment</th><td>m_x "));
+    assert_non_null(strstr(html, "<td>m_z</td>"));
     /* every figure written is embedded, byte for byte */
     int embedded = 0;
     for (int k = 0; k < HS_REPLAY_N_FIGURES; ++k) {
