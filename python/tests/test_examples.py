@@ -17,7 +17,7 @@ def test_example_script(tmp_path):
     out = subprocess.run([sys.executable, str(ROOT / "examples/python/replay_skcube.py"), str(tmp_path)],
                          cwd=ROOT, capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
     assert out.returncode == 0, out.stderr
-    assert "NOT DETERMINED by this log: b_z D11 D22 D33 D12 D13 D23" in out.stdout
+    assert "NOT DETERMINED by this log: b_x b_z D11 D22 D33 D12 D13 D23" in out.stdout
     assert "bdot: 18 of 18 parameters determined" in out.stdout
     assert len(list(tmp_path.glob("*.png"))) == 12
 
