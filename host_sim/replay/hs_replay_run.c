@@ -84,31 +84,6 @@ static void held_inputs(input_hold_t *h, const hs_log_row_t *row, double hold_s,
     }
 }
 
-/* |apply(filter, b, u)| - href, or NAN when apply refuses. With terms
- * (in != NULL: temperature, aux1, aux2) magcal_apply_aux applies them;
- * without, magcal_apply (T = T0, a = 0). */
-static double cal_residual(const magcal_filter_t *f, const double b[3], const double *u,
-                           double href, const double *in)
-{
-    magcal_real_t br[3], ur[3], out[3];
-    for (int i = 0; i < 3; ++i) {
-        br[i] = (magcal_real_t)b[i];
-        ur[i] = (u != NULL) ? (magcal_real_t)u[i] : (magcal_real_t)0;
-    }
-    magcal_status_t st;
-    if (in != NULL) {
-        const magcal_real_t aux[2] = {(magcal_real_t)in[1], (magcal_real_t)in[2]};
-        st = magcal_apply_aux(f, br, u ? ur : NULL, (magcal_real_t)in[0], aux, out);
-    } else {
-        st = magcal_apply(f, br, u ? ur : NULL, out);
-    }
-    if (st != MAGCAL_OK) {
-        return NAN;
-    }
-    double o[3] = {(double)out[0], (double)out[1], (double)out[2]};
-    return hs_norm3(o) - href;
-}
-
 /* apply(filter, b, u) as a vector (the terms' inputs in, or NULL). 0 or -1. */
 static int cal_vector(const magcal_filter_t *f, const double b[3], const double *u, const double *in, double out[3])
 {
@@ -124,10 +99,26 @@ static int cal_vector(const magcal_filter_t *f, const double b[3], const double 
     } else {
         st = magcal_apply(f, br, u ? ur : NULL, o);
     }
+    if (st != MAGCAL_OK) {
+        return -1;
+    }
     for (int i = 0; i < 3; ++i) {
         out[i] = (double)o[i];
     }
-    return st == MAGCAL_OK ? 0 : -1;
+    return 0;
+}
+
+/* |apply(filter, b, u)| - href, or NAN when apply refuses. With terms
+ * (in != NULL: temperature, aux1, aux2) magcal_apply_aux applies them;
+ * without, magcal_apply (T = T0, a = 0). */
+static double cal_residual(const magcal_filter_t *f, const double b[3], const double *u,
+                           double href, const double *in)
+{
+    double o[3];
+    if (cal_vector(f, b, u, in, o) != 0) {
+        return NAN;
+    }
+    return hs_norm3(o) - href;
 }
 
 static void row_to_sample(const hs_log_row_t *row, magcal_sample_t *s)
