@@ -430,6 +430,47 @@ static void test_divergence_and_reset(void **state)
     }
 }
 
+/* A bias bound far inside the truth (max_bias_nT 100 nT against a truth
+ * of 1200, -800, 2500 nT): updates that would cross it are shortened
+ * (MAGCAL_FLAG_STEP_SHORTENED) or, when the last halving still crosses
+ * it, refused (MAGCAL_REJ_BOUNDS); the estimate never leaves the bound on
+ * either side. */
+#define BOUNDS_MAX_BIAS_NT 100u
+#define BOUNDS_SAMPLES 300
+static void test_bias_bound_held(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, SEED + 11u, 0);
+    sc.duty_hold_s = 0.0;
+    synth_init(&gen, &sc);
+    magcal_q31_config_t c;
+    default_cfg(&c, MAGCAL_MODEL_9);
+    c.max_bias_nT = BOUNDS_MAX_BIAS_NT;
+    assert_int_equal(magcal_q31_init(&g_filt, &c), MAGCAL_OK);
+    int shortened = 0;
+    int refused = 0;
+    for (int k = 0; k < BOUNDS_SAMPLES; ++k) {
+        synth_sample_t in;
+        magcal_q31_sample_t s;
+        magcal_q31_result_t r;
+        synth_next(&gen, &in);
+        to_q31(&in, &s);
+        const magcal_status_t st = magcal_q31_step(&g_filt, &s, &r);
+        refused += st == MAGCAL_REJ_BOUNDS;
+        shortened += st == MAGCAL_OK && (r.flags & MAGCAL_FLAG_STEP_SHORTENED) != 0u;
+        magcal_q31_estimate_t e;
+        assert_int_equal(magcal_q31_get_estimate(&g_filt, &e), MAGCAL_OK);
+        for (int i = 0; i < 3; ++i) {
+            assert_true(fabs(e.bias_nT_q8[i] / Q8) <= (double)BOUNDS_MAX_BIAS_NT + 1.0);
+        }
+    }
+    print_message("bias bound 100 nT: %d updates shortened, %d refused of %d\n", shortened, refused, BOUNDS_SAMPLES);
+    assert_true(shortened > 0);
+    assert_true(refused > 0);
+}
+
 static void test_converge_9(void **state)
 {
     (void)state;
@@ -456,6 +497,7 @@ int main(void)
         cmocka_unit_test(test_covariance_largest),       cmocka_unit_test(test_covariance_smallest),
         cmocka_unit_test(test_divergence_and_reset),     cmocka_unit_test(test_converge_9),
         cmocka_unit_test(test_converge_12),              cmocka_unit_test(test_converge_18_lag1),
+        cmocka_unit_test(test_bias_bound_held),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
