@@ -567,7 +567,12 @@ int fz_batch_run(const uint8_t *data, size_t size, fz_fail_t *fail)
         x.opt.min_samples == 0u || x.opt.n_collect == 0u ||
         !(isfinite(d_of(x.opt.min_temp_sd_C)) && x.opt.min_temp_sd_C >= 0) ||
         !(isfinite(d_of(x.opt.min_aux_sd)) && x.opt.min_aux_sd >= 0);
-    const magcal_status_t want = (fst != MAGCAL_OK) ? fst : (opt_bad ? MAGCAL_ERR_ARG : MAGCAL_OK);
+    /* the batch refuses the misalignment (it needs vectors: magcal_vbatch.h) after the options */
+    const int misalign = (x.cfg.aux.terms & MAGCAL_TERM_MISALIGN) != 0u;
+    const magcal_status_t want = (fst != MAGCAL_OK) ? fst
+                                 : opt_bad          ? MAGCAL_ERR_ARG
+                                 : misalign         ? MAGCAL_ERR_CFG_TERMS
+                                                    : MAGCAL_OK;
     const magcal_status_t st = magcal_batch_init(&x.batch, &x.cfg, &x.opt);
     if (st != want) {
         return fz_fail(fail, "batch_init: %s, expected %s (magcal_init %s, options %s)", magcal_status_str(st),
