@@ -11,6 +11,7 @@ add_library(hostsim_replay STATIC
   hs_store.c
   hs_replay_opts.c
   hs_replay_run.c
+  hs_replay_vbatch.c
   hs_replay_verdict.c
   hs_replay_out.c
   hs_replay_tlm.c

@@ -88,6 +88,7 @@ void hs_log_options_default(hs_log_options_t *opt)
     opt->aux_scale[0] = 1.0;
     opt->aux_scale[1] = 1.0;
     opt->attitude = 1;
+    opt->att_frame = HS_ATT_FRAME_J2000;
 }
 
 const char *hs_log_column_name(hs_col_t col)
@@ -540,13 +541,25 @@ static hs_log_status_t check_attitude(const header_t *h, const hs_log_options_t 
         why = " (an attitude needs its one sigma: att_sigma_deg, or att_sigma_x/y/z_deg; or --attitude off)";
         miss = HS_COL_ATT_SIGMA;
     }
-    for (int c = HS_COL_HX; c <= HS_COL_HZ && why == NULL; ++c) {
+    const int nh = (h->idx[HS_COL_HX] >= 0) + (h->idx[HS_COL_HY] >= 0) + (h->idx[HS_COL_HZ] >= 0);
+    if (why == NULL && nh == 0) {
+        /* no H in the log: IGRF-14 at the position and time (--attitude-frame) */
+        if (log->pos_source == HS_POS_NONE || log->time_source == HS_TIME_NONE) {
+            why = " (an attitude needs the reference field vector hx,hy,hz in its frame, or a position with a time "
+                  "to compute it from; or --attitude off)";
+            miss = HS_COL_HX;
+        }
+        log->att_h_from_igrf = (why == NULL);
+        log->att_h_frame = opt->att_frame;
+    }
+    for (int c = HS_COL_HX; c <= HS_COL_HZ && why == NULL && nh > 0; ++c) {
         if (h->idx[c] < 0) {
             why = " (an attitude needs the reference field vector hx,hy,hz in its frame; or --attitude off)";
             miss = (hs_col_t)c;
         }
     }
     if (why != NULL) {
+        log->att_h_from_igrf = 0;
         missing_column(d, opt, miss, why);
         header_found(d, h);
         return HS_LOG_ERR_COLUMN;
@@ -599,6 +612,8 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
             return HS_LOG_ERR_COLUMN;
         }
     }
+    log->pos_source = pos_source(h);
+    log->pos_unit_km = pos_unit(h, opt, log->pos_source);
     if (check_attitude(h, opt, log, d) != HS_LOG_OK) {
         return HS_LOG_ERR_COLUMN;
     }
@@ -606,8 +621,6 @@ static hs_log_status_t check_columns(const header_t *h, const hs_log_options_t *
     log->have_aux[0] = (h->idx[HS_COL_AUX1] >= 0);
     log->have_aux[1] = (h->idx[HS_COL_AUX2] >= 0);
     log->time_from_utc = (h->idx[HS_COL_T] < 0);
-    log->pos_source = pos_source(h);
-    log->pos_unit_km = pos_unit(h, opt, log->pos_source);
 
     int have_href = (h->idx[HS_COL_HREF] >= 0);
     hs_ref_mode_t ref = opt->ref;
@@ -821,34 +834,47 @@ static int row_vector(const line_t *l, hs_col_t first, double scale, const int a
     return 1;
 }
 
-/* IGRF-14 at an ECEF or ECI position (km after the unit). */
-static int row_cartesian(const line_t *l, double year, hs_log_row_t *row)
+/* The position of the line for IGRF-14: geodetic lat, lon (deg), alt (km),
+ * or ECEF / ECI (km after the unit). 1, or 0 for a bad line; with nan_ok an
+ * empty or nan cell gives 1 with pos[0] NAN (no position on this line). */
+static int row_position(const line_t *l, int nan_ok, double pos[3])
 {
-    const int eci = l->log->pos_source == HS_POS_ECI;
-    const hs_col_t first = eci ? HS_COL_ECI_X : HS_COL_ECEF_X;
-    double pos[3];
+    const int src = l->log->pos_source;
+    const hs_col_t first = src == HS_POS_GEODETIC ? HS_COL_LAT : src == HS_POS_ECI ? HS_COL_ECI_X : HS_COL_ECEF_X;
+    int missing = 0;
     for (int i = 0; i < 3; ++i) {
         const hs_col_t c = (hs_col_t)((int)first + i);
-        if (line_number(l, c, &pos[i], 0) != 0) {
+        if (line_number(l, c, &pos[i], nan_ok) != 0) {
             return 0;
         }
-        pos[i] *= l->log->pos_unit_km;
-        if (!(fabs(pos[i]) < HS_ABSURD_POS_KM)) {
-            return line_absurd(l, c);
+        missing = missing || isnan(pos[i]);
+        if (src != HS_POS_GEODETIC && !isnan(pos[i])) {
+            pos[i] *= l->log->pos_unit_km;
+            if (!(fabs(pos[i]) < HS_ABSURD_POS_KM)) {
+                return line_absurd(l, c);
+            }
         }
     }
-    const int ref = eci ? hs_ref_igrf_eci(year, row->unix_s, pos, &row->href_nT)
-                        : hs_ref_igrf_ecef(year, pos, &row->href_nT);
-    if (ref != 0) {
-        count_bad(l->log, HS_BAD_REF, l->lineno);
-        report_igrf(l->d, l->lineno, l->h, l->fields, ref);
-        return 0;
+    if (missing) {
+        pos[0] = NAN;
+        return 1;
     }
-    return 1;
+    if (src != HS_POS_GEODETIC) {
+        return 1;
+    }
+    if (!(fabs(pos[0]) <= 90.0)) {
+        return line_absurd(l, HS_COL_LAT);
+    }
+    if (!(fabs(pos[1]) <= 360.0)) {
+        return line_absurd(l, HS_COL_LON);
+    }
+    return (pos[2] > HS_MIN_ALT_KM && pos[2] < HS_ABSURD_ALT_KM) ? 1 : line_absurd(l, HS_COL_ALT);
 }
 
-/* The reference magnitude: the href column, or IGRF-14 at the position. */
-static int row_reference(const line_t *l, double year, hs_log_row_t *row)
+/* The reference magnitude: the href column, or IGRF-14 at the position;
+ * then (h_vec not NULL, the log's H from IGRF-14) also the field vector in
+ * the attitude's frame. */
+static int row_reference(const line_t *l, double year, hs_log_row_t *row, double h_vec[3])
 {
     if (!l->log->ref_from_igrf) {
         if (line_number(l, HS_COL_HREF, &row->href_nT, 0) != 0) {
@@ -856,28 +882,19 @@ static int row_reference(const line_t *l, double year, hs_log_row_t *row)
         }
         return (row->href_nT > 0.0 && row->href_nT < HS_ABSURD_HREF_NT) ? 1 : line_absurd(l, HS_COL_HREF);
     }
-    if (l->log->pos_source != HS_POS_GEODETIC) {
-        return row_cartesian(l, year, row);
-    }
-    double lat, lon, alt;
-    if (line_number(l, HS_COL_LAT, &lat, 0) != 0 || line_number(l, HS_COL_LON, &lon, 0) != 0 ||
-        line_number(l, HS_COL_ALT, &alt, 0) != 0) {
+    double pos[3], h[3];
+    if (!row_position(l, 0, pos)) {
         return 0;
     }
-    if (!(fabs(lat) <= 90.0)) {
-        return line_absurd(l, HS_COL_LAT);
-    }
-    if (!(fabs(lon) <= 360.0)) {
-        return line_absurd(l, HS_COL_LON);
-    }
-    if (!(alt > HS_MIN_ALT_KM && alt < HS_ABSURD_ALT_KM)) {
-        return line_absurd(l, HS_COL_ALT);
-    }
-    const int ref = hs_ref_igrf(year, lat, lon, alt, &row->href_nT);
+    const int frame = h_vec != NULL ? l->log->att_h_frame : HS_ATT_FRAME_ECEF; /* ECEF: no rotation to make */
+    const int ref = hs_ref_igrf_vector(year, row->unix_s, l->log->pos_source, pos, frame, h, &row->href_nT);
     if (ref != 0) {
         count_bad(l->log, HS_BAD_REF, l->lineno);
         report_igrf(l->d, l->lineno, l->h, l->fields, ref);
         return 0;
+    }
+    if (h_vec != NULL) {
+        memcpy(h_vec, h, sizeof h);
     }
     return 1;
 }
@@ -930,11 +947,28 @@ static int row_att_number(const line_t *l, hs_col_t c, double limit, int non_neg
     return (fabs(*out) < limit && !(non_negative && *out < 0.0)) ? 1 : line_absurd(l, c);
 }
 
+/* H of a row from IGRF-14 (a log without hx,hy,hz) when the reference
+ * did not give it: at the row's position and time, NAN without them. */
+static void row_igrf_vector(const line_t *l, double year, const hs_log_row_t *row, double hv[3])
+{
+    double pos[3], f;
+    if (!isnan(hv[0])) {
+        return;
+    }
+    if (isfinite(year) && row_position(l, 1, pos) && !isnan(pos[0]) &&
+        hs_ref_igrf_vector(year, row->unix_s, l->log->pos_source, pos, l->log->att_h_frame, hv, &f) == 0) {
+        return;
+    }
+    hv[0] = NAN;
+}
+
 /* The attitude of a row (issue 15): q, sigma (deg -> rad) and H, all NAN
- * unless every cell is a number. 1, or 0 for a bad line. */
-static int row_attitude(const line_t *l, hs_log_row_t *row)
+ * unless every cell is a number. h_igrf: H from the reference (NAN if not
+ * computed there) for a log without hx,hy,hz. 1, or 0 for a bad line. */
+static int row_attitude(const line_t *l, double year, const double h_igrf[3], hs_log_row_t *row)
 {
     double q[4], sg[3], hv[3];
+    const int from_igrf = l->log->att_h_from_igrf;
     int ok = 1;
     for (int i = 0; i < 4; ++i) {
         ok = ok && row_att_number(l, (hs_col_t)(HS_COL_QW + i), HS_ABSURD_QUAT, 0, &q[i]);
@@ -942,15 +976,24 @@ static int row_attitude(const line_t *l, hs_log_row_t *row)
     for (int i = 0; i < 3; ++i) {
         const hs_col_t c = l->log->att_per_axis ? (hs_col_t)(HS_COL_ATT_SIGMA_X + i) : HS_COL_ATT_SIGMA;
         ok = ok && row_att_number(l, c, HS_ABSURD_ATT_SIGMA_DEG, 1, &sg[i]);
-        ok = ok && row_att_number(l, (hs_col_t)(HS_COL_HX + i), HS_ABSURD_HVEC_NT, 0, &hv[i]);
+        if (from_igrf) {
+            hv[i] = h_igrf[i];
+        } else {
+            ok = ok && row_att_number(l, (hs_col_t)(HS_COL_HX + i), HS_ABSURD_HVEC_NT, 0, &hv[i]);
+        }
     }
     if (!ok) {
         return 0;
     }
     int all = !isnan(q[3]);
     for (int i = 0; i < 3; ++i) {
-        all = all && !isnan(q[i]) && !isnan(sg[i]) && !isnan(hv[i]);
+        all = all && !isnan(q[i]) && !isnan(sg[i]);
     }
+    if (all && from_igrf) {
+        row_igrf_vector(l, year, row, hv);
+        l->log->att_no_ref += isnan(hv[0]) ? 1u : 0u;
+    }
+    all = all && !isnan(hv[0]) && !isnan(hv[1]) && !isnan(hv[2]);
     if (!all) {
         return 1; /* no attitude for this sample */
     }
@@ -968,6 +1011,7 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
 {
     const line_t l = {fields, h, log, d, lineno};
     double year = NAN;
+    double h_igrf[3] = {NAN, NAN, NAN};
     memset(row, 0, sizeof(*row));
     row->line = lineno;
     for (int i = 0; i < 4; ++i) {
@@ -981,13 +1025,14 @@ static int parse_row(char **fields, const header_t *h, const hs_log_options_t *o
         !row_vector(&l, HS_COL_BX, opt->b_scale, opt->b_axis, opt->b_sign, HS_ABSURD_FIELD_NT, row->b_nT) ||
         (log->have_duty && opt->duty_path == NULL &&
          !row_vector(&l, HS_COL_UX, opt->duty_scale, opt->u_axis, opt->u_sign, HS_ABSURD_DUTY, row->duty)) ||
-        !row_reference(&l, year, row) || (log->have_href_sigma && !row_sigma(&l, row))) {
+        !row_reference(&l, year, row, log->att_h_from_igrf ? h_igrf : NULL) ||
+        (log->have_href_sigma && !row_sigma(&l, row))) {
         return 0;
     }
     if (!row_aux(&l, HS_COL_TEMP, opt->temp_scale, opt->temp_offset, &row->temp_C) ||
         !row_aux(&l, HS_COL_AUX1, opt->aux_scale[0], 0.0, &row->aux[0]) ||
         !row_aux(&l, HS_COL_AUX2, opt->aux_scale[1], 0.0, &row->aux[1]) ||
-        (log->have_att && !row_attitude(&l, row))) {
+        (log->have_att && !row_attitude(&l, year, h_igrf, row))) {
         return 0;
     }
     if (seq->have_prev && !(row->t_s > seq->prev_t)) {

@@ -29,7 +29,9 @@
  *     `att_sigma_deg` (isotropic), and the reference field vector
  *     `hx,hy,hz` (nT, the frame of the attitude); all four of q with a
  *     sigma and hx,hy,hz, or none. A row with any of them empty or nan has
- *     no attitude (its sample is a magnitude one).
+ *     no attitude (its sample is a magnitude one). Without hx,hy,hz, H is
+ *     IGRF-14 at the row's position and time in opt->att_frame (J2000 or
+ *     ECEF); a row without a usable position or time then has no attitude.
  *
  * Lines that cannot be used are reported on the diagnostic stream as
  * "FILE:LINE: problem", skipped and counted by kind; the rest of the log is
@@ -104,6 +106,14 @@ typedef enum {
 /* Where the position for IGRF-14 comes from, in this order of preference. */
 typedef enum { HS_POS_NONE = 0, HS_POS_GEODETIC, HS_POS_ECEF, HS_POS_ECI } hs_pos_src_t;
 
+/* Frame of the reference field vector that the reader computes from the
+ * position (a log with an attitude but no hx,hy,hz; --attitude-frame): the
+ * frame the attitude is body from. */
+typedef enum {
+    HS_ATT_FRAME_J2000 = 0, /* J2000 (magcal_igrf_eci: IAU 1976 precession + GMST), a star tracker's */
+    HS_ATT_FRAME_ECEF       /* Earth-fixed */
+} hs_att_frame_opt_t;
+
 /* Default of --duty-max-age (s): a held torquer duty older than this is unknown. */
 #define HS_DEFAULT_DUTY_MAX_AGE_S 60.0
 
@@ -156,6 +166,7 @@ typedef struct {
     double temp_offset;              /* --temp-offset: C added after the scale (default 0) */
     double aux_scale[2];             /* --aux-scale: unit per count of aux1, aux2 (default 1) */
     int attitude;                    /* --attitude: 1 read the attitude columns when present (default), 0 ignore them */
+    int att_frame;                   /* --attitude-frame: hs_att_frame_opt_t of H computed from the position */
 } hs_log_options_t;
 
 /* One usable line of the log, after mapping, scaling and axis permutation. */
@@ -191,6 +202,9 @@ typedef struct {
     int att_columns;      /* qw..qz present in the header (whether read or not) */
     int att_per_axis;     /* the sigma comes from att_sigma_x/y/z_deg */
     size_t att_rows;      /* kept rows with an attitude */
+    int att_h_from_igrf;  /* no hx,hy,hz: H is IGRF-14 at the row's position and time, in att_h_frame */
+    int att_h_frame;      /* hs_att_frame_opt_t of that H */
+    size_t att_no_ref;    /* rows whose attitude was dropped: no usable position or time for H */
     int ref_from_igrf;    /* href computed from the position */
     int time_from_utc;    /* t derived from utc */
     long lines;           /* lines in the file */
@@ -247,6 +261,15 @@ int hs_ref_igrf_ecef(double year, const double pos_km[3], double *href_nT);
 /* The same at an inertial position (km) at Unix time unix_s: ECEF =
  * Rz(-GMST) ECI, GMST of IAU 1982 with UT1 = UTC (the generator's). */
 int hs_ref_igrf_eci(double year, double unix_s, const double pos_km[3], double *href_nT);
+
+/* The IGRF-14 field vector at a position of the log (pos_source: geodetic
+ * lat, lon (deg), alt (km); ECEF or ECI (hs_ref_igrf_eci's frame) km) at
+ * Unix time unix_s (decimal year year), in frame (hs_att_frame_opt_t; J2000
+ * by magcal_igrf_eci_to_ecef), and its magnitude *f_nT: the same number as
+ * hs_ref_igrf, hs_ref_igrf_ecef or hs_ref_igrf_eci give. 0, or the
+ * (negative) magcal status of the refusal. */
+int hs_ref_igrf_vector(double year, double unix_s, int pos_source, const double pos[3], int frame, double h_nT[3],
+                       double *f_nT);
 
 /* Unix seconds of GPS seconds (since 1980-01-06T00:00:00Z, leap seconds
  * counted: GPS - UTC is 18 s since 2017). 0, or -1 if not finite. */

@@ -8,6 +8,7 @@
  *   hs_replay_tlm.c      the telemetry options and their summary.json part
  *   hs_store.c           rows and per-sample records, in memory or on disk
  *   hs_replay_run.c      the passes of the filter over the log
+ *   hs_replay_vbatch.c   --batch with an attitude: the vector batch
  *   hs_replay_verdict.c  determination, truth, Cramer-Rao bound
  *   hs_replay_out.c      summary.json, estimates.csv, residuals.csv
  *   hs_replay_report.c   the human summary
@@ -24,6 +25,7 @@
 #include "hs_log.h"
 #include "hs_store.h"
 #include "magcal/magcal.h"
+#include "magcal/magcal_vbatch.h"
 
 #define HS_REPLAY_MAX_OPTION_FILES 4
 #define HS_REPLAY_DEFAULT_OUT "replay_out"
@@ -195,7 +197,8 @@ typedef struct {
     double crb_sigma[MAGCAL_MAX_STATES];
     /* --batch: the final estimate is the batch solution (host_sim/batch) */
     int batch;
-    int batch_status;           /* magcal_status_t of magcal_batch_solve */
+    int batch_vector;           /* the batch is the vector batch (an attitude, no input terms: hs_replay_vbatch) */
+    int batch_status;           /* magcal_status_t of magcal_batch_solve (or magcal_vbatch_solve) */
     size_t batch_accepted;      /* samples in the final solve */
     size_t batch_gated;         /* samples left out by the residual gate */
     double batch_rho[3];        /* determination of b, D, K (magcal_batch_info_t) */
@@ -304,6 +307,16 @@ int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store
 void hs_replay_result_free(hs_replay_result_t *res);
 /* The verdicts of a run from its estimates (called by the runs). */
 void hs_replay_verdicts(hs_replay_result_t *res);
+/* --batch with an attitude (issue 15): the vector batch (magcal_vbatch.h)
+ * over the rows of the store that carry one (the duty that acted by
+ * cfg->duty_lag; K with models 12 and 18), then up to HS_BATCH_GATE_PASSES
+ * re-solves without the samples whose residual has a component beyond
+ * cfg->gate_nis (sensor noise and the attitude error across the field).
+ * 0 with *out, *gated the samples the last solve left out; -1 with *status
+ * the refusal (magcal_vbatch_solve's, MAGCAL_ERR_NOT_INIT for a store that
+ * cannot be read). */
+int hs_replay_vbatch(const magcal_config_t *cfg, hs_store_t *rows, magcal_vbatch_result_t *out, size_t *gated,
+                     magcal_status_t *status);
 /* After hs_replay_compare_truth: the Cramer-Rao bound of the rows at the
  * truth with the filter's noise model (res->have_crb, res->crb_sigma). */
 void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res);

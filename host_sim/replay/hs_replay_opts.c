@@ -156,7 +156,9 @@ void hs_replay_print_help(FILE *out)
             "  --batch              report the batch TWOSTEP solution (magcal_batch.h, then\n"
             "                       re-solved without the samples beyond the gate) and its\n"
             "                       covariance instead of the filter's final estimate; the\n"
-            "                       per-sample outputs still come from the filter pass\n"
+            "                       per-sample outputs still come from the filter pass;\n"
+            "                       with an attitude (and no input term) the vector batch\n"
+            "                       (magcal_vbatch.h) over the rows that carry one\n"
             "  --quiet              no human summary on stdout, no progress, only errors\n"
             "  --progress, --no-progress\n"
             "                       progress on stderr (default: when stderr is a terminal\n"
@@ -254,11 +256,16 @@ void hs_replay_print_help(FILE *out)
                  "  columns qw,qx,qy,qz (attitude, body from the frame of H, scalar first),\n"
                  "  att_sigma_deg (one sigma, deg; or att_sigma_x_deg,att_sigma_y_deg,\n"
                  "  att_sigma_z_deg per body axis) and hx,hy,hz (reference field vector in\n"
-                 "  that frame, nT), found by name or by --map; a row with any of them empty\n"
-                 "  or nan has no attitude (a magnitude sample)\n"
+                 "  that frame, nT; optional with a position and a time: --attitude-frame),\n"
+                 "  found by name or by --map; a row with any of them empty or nan has no\n"
+                 "  attitude (a magnitude sample)\n"
                  "  --attitude auto|off  auto: the columns are read when the log has them;\n"
                  "                       off: they are ignored (the magnitude-only run)\n"
-                 "                       (default auto)\n");
+                 "                       (default auto)\n"
+                 "  --attitude-frame j2000|ecef\n"
+                 "                       a log without hx,hy,hz: H is IGRF-14 at the row's position\n"
+                 "                       and time in this frame, the one the attitude is body from\n"
+                 "                       (j2000: a star tracker's, magcal_igrf_eci; default j2000)\n");
     hs_replay_tlm_help(out);
     hs_uplink_help(out);
 }
@@ -589,6 +596,21 @@ static int opt_attitude(hs_replay_opts_t *o, const char *name, const char *v, FI
     return 0;
 }
 
+/* --attitude-frame j2000|ecef (issue 15): the frame the attitude is body
+ * from, in which the reader computes H from the position (a log without
+ * hx,hy,hz). */
+static int opt_attitude_frame(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "j2000") == 0) {
+        o->log.att_frame = HS_ATT_FRAME_J2000;
+    } else if (strcmp(v, "ecef") == 0) {
+        o->log.att_frame = HS_ATT_FRAME_ECEF;
+    } else {
+        return bad_value(err, name, v, "must be j2000 or ecef");
+    }
+    return 0;
+}
+
 static int opt_ref(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
 {
     if (strcmp(v, "auto") == 0) {
@@ -667,6 +689,7 @@ static const opt_t options[] = {
     HANDLER("--term-sigma", opt_term_sigma),
     NUMBER("--aux-hold", aux_hold_s, NUM_NON_NEGATIVE, "must be a non-negative number (s)"),
     HANDLER("--attitude", opt_attitude),
+    HANDLER("--attitude-frame", opt_attitude_frame),
     HANDLER("--duty-log", opt_telemetry),
     HANDLER("--duty-max-age", opt_telemetry),
     HANDLER("--epoch", opt_telemetry),

@@ -387,6 +387,9 @@ static void json_batch(FILE *f, const hs_replay_result_t *res)
         }
         fprintf(f, "]");
         json_k_drop(f, &res->batch_k_drop);
+        if (res->batch_vector) {
+            fprintf(f, ", \"vector\": true"); /* magcal_vbatch over the rows with an attitude (issue 15) */
+        }
         fprintf(f, "}");
     }
     fprintf(f, ",\n  \"warm_start\": {\"samples\": %ld, \"loaded\": %s, \"loaded_at_s\": ", res->warm_start,
@@ -561,7 +564,13 @@ static void json_misalignment(FILE *f, const hs_log_t *log, const hs_replay_resu
     }
     fprintf(f, ",\n  \"misalignment\": {\"enabled\": %s, \"attitude_rows\": %zu, \"vector_updates\": %zu",
             on ? "true" : "false", log->att_rows, res->n_vector);
-    fprintf(f, ", \"sigma_from\": \"%s\",\n    \"angles_deg\": ", log->att_per_axis ? "per axis" : "isotropic");
+    fprintf(f, ", \"sigma_from\": \"%s\"", log->att_per_axis ? "per axis" : "isotropic");
+    /* H: the log's hx,hy,hz, or IGRF-14 at the position (--attitude-frame) */
+    fprintf(f, ", \"reference_vector\": \"%s\", \"rows_without_reference\": %zu,\n    \"angles_deg\": ",
+            !log->att_h_from_igrf                        ? "log"
+            : log->att_h_frame == HS_ATT_FRAME_ECEF ? "igrf_ecef"
+                                                    : "igrf_j2000",
+            log->att_no_ref);
     json_d3(f, ang);
     fprintf(f, ", \"sigma_deg\": ");
     json_d3(f, sig);

@@ -264,6 +264,12 @@ static void report_misalignment(FILE *out, const hs_log_t *log, const hs_replay_
             m[1], m[2], sg[0], sg[1], sg[2], sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]),
             worst == HS_DET_NONE ? "NOT DETERMINED" : det_word(worst));
     fprintf(out, "    attitude on %zu of %zu rows, %zu vector updates\n", log->att_rows, log->n, res->n_vector);
+    if (log->att_h_from_igrf) {
+        fprintf(out, "    reference vector: IGRF-14 at the log's position in %s (--attitude-frame; the log has no "
+                     "hx,hy,hz)%s\n",
+                log->att_h_frame == HS_ATT_FRAME_ECEF ? "ECEF" : "J2000",
+                log->att_no_ref > 0 ? ", rows without a position or time have no attitude" : "");
+    }
     if (res->n_vec_final > 0) {
         fprintf(out, "    vector residual, final estimate: (%.1f, %.1f, %.1f) nT RMS per axis, floor (%.1f, %.1f, %.1f) nT "
                      "(final / floor %.3f, %.3f, %.3f)\n",

@@ -253,7 +253,7 @@ static int warm_init(warm_t *w, const magcal_config_t *cfg, long n_collect)
 /* The vector solution into the filter: b, D, K and the angles from the
  * batch with their sigmas, the input terms as the filter has them; the
  * covariance diagonal. */
-static magcal_status_t vbatch_load(const warm_t *w, magcal_filter_t *f, const magcal_vbatch_result_t *v)
+static magcal_status_t vbatch_load(int model, unsigned terms, magcal_filter_t *f, const magcal_vbatch_result_t *v)
 {
     magcal_estimate_t e;
     magcal_calibration_t cal;
@@ -268,8 +268,7 @@ static magcal_status_t vbatch_load(const warm_t *w, magcal_filter_t *f, const ma
     memcpy(cal.temp_D_C, e.temp_D_C, sizeof cal.temp_D_C);
     memcpy(cal.aux_G_nT, e.aux_G_nT, sizeof cal.aux_G_nT);
     memcpy(cal.misalign_rad, v->misalign_rad, sizeof cal.misalign_rad);
-    const int model = w->model;
-    const int n = hs_replay_n_states(model, w->terms);
+    const int n = hs_replay_n_states(model, terms);
     static magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
     memset(cov, 0, sizeof cov);
     magcal_estimate_t sv = e; /* the batch's sigmas in an estimate, for the state order */
@@ -317,7 +316,7 @@ static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sam
         w->next_solve += w->n_collect; /* degenerate so far: more data, then again */
         return st;
     }
-    w->phase = vbatch_load(w, f, &vr) == MAGCAL_OK ? MAGCAL_BATCH_LOADED : MAGCAL_BATCH_FAILED;
+    w->phase = vbatch_load(w->model, w->terms, f, &vr) == MAGCAL_OK ? MAGCAL_BATCH_LOADED : MAGCAL_BATCH_FAILED;
     return st;
 }
 
@@ -807,6 +806,33 @@ static int row_source_next(void *ctx, magcal_sample_t *s)
     return 1;
 }
 
+/* Pass 2 (--batch) with an attitude and no input terms: the vector batch
+ * over the rows with an attitude (b, D, K and the angles, diagonal
+ * covariance) replaces the filter's final estimate. */
+static int vbatch_pass(run_t *r)
+{
+    static magcal_vbatch_result_t vr;
+    hs_replay_result_t *res = r->res;
+    magcal_status_t st;
+    res->batch_vector = 1;
+    const int ok = hs_replay_vbatch(&res->cfg, r->rows, &vr, &res->batch_gated, &st) == 0;
+    res->batch_status = (int)st;
+    res->batch_accepted = vr.used;
+    for (int i = 0; i < 3; ++i) {
+        res->batch_rho[i] = NAN; /* the vector batch refuses a degenerate log rather than grading it */
+    }
+    if (!ok) {
+        fprintf(r->err, "replay: --batch: the vector batch: %s\n", magcal_batch_status_str(st));
+        return HS_EXIT_FILTER;
+    }
+    const magcal_status_t ls = vbatch_load(res->model, res->terms, r->filt, &vr);
+    if (ls != MAGCAL_OK) {
+        fprintf(r->err, "replay: --batch: the filter refused the vector batch solution: %s\n", magcal_status_str(ls));
+        return HS_EXIT_FILTER;
+    }
+    return 0;
+}
+
 /* Pass 2 (--batch): the batch solution of the whole log replaces the
  * filter's final estimate and covariance; everything after uses it. */
 static int batch_pass(run_t *r)
@@ -816,8 +842,12 @@ static int batch_pass(run_t *r)
     row_source_t rs = {r->rows, 0};
     hs_sample_source_t src = {&rs, row_source_rewind, row_source_next};
     res->batch = 1;
+    if ((res->terms & MAGCAL_TERM_MISALIGN) != 0u && (res->terms & ~MAGCAL_TERM_MISALIGN) == 0u) {
+        return vbatch_pass(r);
+    }
     /* the magnitude batch knows no misalignment (issue 15): it solves the
-     * other states, the angles stay the filter's */
+     * other states, the angles stay the filter's (the vector batch knows
+     * no input terms: with them, this batch) */
     magcal_config_t bcfg = res->cfg;
     bcfg.aux.terms = (uint8_t)(bcfg.aux.terms & ~MAGCAL_TERM_MISALIGN);
     const int ok = hs_batch_run_source(&bcfg, NULL, &src, &br) == 0;

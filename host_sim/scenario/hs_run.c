@@ -21,6 +21,7 @@
 
 #define HS_NT_TO_T 1e-9
 #define HS_S_PER_H 3600.0
+#define HS_US_PER_S 1.0e6
 /* Duties are rounded to the resolution they are printed with, so the log
  * holds exactly the duty the simulation used. */
 #define HS_DUTY_RESOLUTION 1e-6
@@ -40,6 +41,7 @@
 typedef struct {
     double r_i[3], r_e[3], h_e[3], h_i[3];
     double lat, lon, alt, gmst;
+    double unix_s;
 } hs_point_t;
 
 /* Everything that persists from one sample to the next. */
@@ -94,6 +96,7 @@ static int field_at(const hs_scenario_t *sc, const hs_orbit_t *orb, double t_s, 
     double v[3];
     const double unix_s = sc->epoch_unix_s + t_s;
     hs_orbit_state(orb, t_s, p->r_i, v);
+    p->unix_s = unix_s;
     p->gmst = hs_gmst_rad(unix_s);
     hs_inertial_to_ecef(p->gmst, p->r_i, p->r_e);
     hs_ecef_to_geodetic(p->r_e, &p->lat, &p->lon, &p->alt);
@@ -519,19 +522,34 @@ static void rotvec_quat(const double th[3], double q[4])
 static void attitude_ref(const hs_run_t *run, const hs_step_t *st, double q_ref_body[4], double h_ref[3])
 {
     double a_ref[3][3];
-    if (run->sc->att_frame == HS_ATT_ECEF) {
-        /* v_body = A v_I = A R_ie v_E: columns of R_ie from the ECEF axes */
-        double r_ie[3][3];
+    if (run->sc->att_frame == HS_ATT_ECEF || run->sc->att_frame == HS_ATT_J2000) {
+        /* v_body = A v_I = A R_ix v_X, X the output frame: the columns of
+         * R_ix are its axes in the inertial frame. ECEF: v_I = Rz(GMST) v_E;
+         * J2000: v_E = R_ej v_J (magcal_igrf_eci_to_ecef, the flight model),
+         * so R_ij = Rz(GMST) R_ej and H_J = R_ej^T H_E. */
+        const int j2000 = run->sc->att_frame == HS_ATT_J2000;
+        magcal_real_t r_ej[3][3] = {{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}};
+        if (j2000) {
+            (void)magcal_igrf_eci_to_ecef((int64_t)llround(run->cur.unix_s * HS_US_PER_S), r_ej);
+        }
+        double r_ix[3][3];
         for (int j = 0; j < 3; ++j) {
-            double e[3] = {0.0, 0.0, 0.0}, c[3];
-            e[j] = 1.0;
+            double e[3], c[3];
+            for (int i = 0; i < 3; ++i) {
+                e[i] = (double)r_ej[i][j];
+            }
             hs_ecef_to_inertial(run->cur.gmst, e, c);
             for (int i = 0; i < 3; ++i) {
-                r_ie[i][j] = c[i];
+                r_ix[i][j] = c[i];
             }
         }
-        hs_mat3_mul(st->a, r_ie, a_ref);
-        memcpy(h_ref, run->cur.h_e, 3 * sizeof(double));
+        hs_mat3_mul(st->a, r_ix, a_ref);
+        for (int i = 0; i < 3; ++i) {
+            h_ref[i] = 0.0;
+            for (int k = 0; k < 3; ++k) {
+                h_ref[i] += (double)r_ej[k][i] * run->cur.h_e[k];
+            }
+        }
     } else {
         memcpy(a_ref, st->a, sizeof a_ref);
         memcpy(h_ref, run->cur.h_i, 3 * sizeof(double));

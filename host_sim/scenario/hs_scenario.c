@@ -117,7 +117,7 @@ static const hs_key_t keys[] = {
     {"aux2_noise", K_NUM, 1, OFF(aux[1].noise_A), 0.0, 1e3, "A", "aux2 white fluctuation, one sigma"},
     {"aux2_lsb", K_NUM, 1, OFF(aux[1].lsb_A), 0.0, 1e3, "A", "aux2 telemetry resolution (0 = off)"},
     {"aux2_G", K_NUM, 3, OFF(aux[1].G_nT_A), -1e6, 1e6, "nT/A", "aux2 coupling: b += G a"},
-    {"att_frame", K_ATT_FRAME, 1, OFF(att_frame), 0, 0, "-", "none | eci | ecef: write the attitude (qw,qx,qy,qz body from this frame, att_sigma_deg) and the field hx,hy,hz in it"},
+    {"att_frame", K_ATT_FRAME, 1, OFF(att_frame), 0, 0, "-", "none | j2000 | eci | ecef: write the attitude (qw,qx,qy,qz body from this frame, att_sigma_deg) and the field hx,hy,hz in it (j2000: magcal_igrf_eci's frame; eci: the equator of date)"},
     {"att_error", K_NUM13, 3, OFF(att_sigma_deg), 0.0, 30.0, "deg", "true one-sigma attitude error, isotropic (1 number) or per body axis (3)"},
     {"att_error_max", K_NUM, 1, OFF(att_sigma_max_deg), 0.0, 30.0, "deg", "> 0: the isotropic sigma swings between att_error and this once per orbit"},
     {"att_sigma_factor", K_NUM, 1, OFF(att_sigma_factor), 1e-6, 1e6, "-", "the logged att_sigma_deg is this times the true sigma (< 1: understated)"},
@@ -139,7 +139,7 @@ const char *hs_mode_name(hs_mode_t mode)
 
 static const char *const spike_axis_names[] = {"x", "y", "z", "random", "perp"};
 static const char *const temp_profile_names[] = {"none", "orbit"};
-static const char *const att_frame_names[] = {"none", "eci", "ecef"};
+static const char *const att_frame_names[] = {"none", "eci", "ecef", "j2000"};
 
 #define N_NAMES(a) ((int)(sizeof(a) / sizeof((a)[0])))
 
@@ -673,7 +673,7 @@ static int validate_extensions(const hs_scenario_t *sc, char *err, size_t errlen
     if (sc->att_frame == HS_ATT_NONE
         && (hs_scn_any_nonzero(sc->att_sigma_deg, 3) || sc->att_sigma_max_deg != 0.0 || sc->att_sigma_factor != 1.0
             || sc->att_outage_s[0] != 0.0)) {
-        hs_set_err(err, errlen, "att_error, att_error_max, att_sigma_factor and att_outage need att_frame = eci or ecef");
+        hs_set_err(err, errlen, "att_error, att_error_max, att_sigma_factor and att_outage need att_frame = j2000, eci or ecef");
         return -1;
     }
     if (sc->att_sigma_max_deg > 0.0 && hs_scn_att_aniso(sc)) {

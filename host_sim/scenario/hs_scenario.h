@@ -87,8 +87,9 @@ typedef enum hs_temp_profile {
 /** Frame of the logged attitude and reference field vector. */
 typedef enum hs_att_frame {
     HS_ATT_NONE = 0, /**< no attitude output */
-    HS_ATT_ECI = 1,  /**< the generator's inertial frame (ECEF rotated by GMST about the pole) */
-    HS_ATT_ECEF = 2  /**< Earth-fixed */
+    HS_ATT_ECI = 1,  /**< the generator's inertial frame: equator and equinox of date (ECEF rotated by GMST about the pole) */
+    HS_ATT_ECEF = 2, /**< Earth-fixed */
+    HS_ATT_J2000 = 3 /**< J2000, the frame of magcal_igrf_eci (IAU 1976 precession + GMST; a star tracker's) */
 } hs_att_frame_t;
 
 /** One auxiliary channel (a current, A): a_true = (sunlit ? sun_A * f : eclipse_A) + noise,

@@ -12,7 +12,10 @@
  *   - attitude.scn: every row carries the generator's attitude (unit q, the
  *     sigma of the log in rad, |h| = href); attitude_outage.scn: the rows
  *     of the outages carry none;
- *   - a magnitude log's summary.json names no attitude column. */
+ *   - a magnitude log's summary.json names no attitude column;
+ *   - a log without hx,hy,hz: H is IGRF-14 at the row's position and time
+ *     in the --attitude-frame (j2000, ecef); the generator's log with its
+ *     hx,hy,hz deleted replays to the result of the log with them. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -24,6 +27,7 @@
 
 #include <cmocka.h>
 
+#include "magcal/magcal_igrf.h"
 #include "replay/hs_replay.h"
 #include "rt_util.h"
 
@@ -194,6 +198,11 @@ static void test_column_errors(void **state)
         {"t,bx,by,bz,href,qw,qx,qy,qz,hx,hy,hz", "'att_sigma_deg' not in the header (an attitude needs its one sigma"},
         {"t,bx,by,bz,href,qw,qx,qy,qz,att_sigma_x_deg,att_sigma_y_deg,hx,hy,hz", "'att_sigma_deg' not in the header"},
         {"t,bx,by,bz,href,qw,qx,qy,qz,att_sigma_deg,hx,hy", "'hz' not in the header (an attitude needs the reference"},
+        /* no hx,hy,hz and no position (or no time) to compute H from */
+        {"t,bx,by,bz,href,qw,qx,qy,qz,att_sigma_deg",
+         "'hx' not in the header (an attitude needs the reference field vector hx,hy,hz in its frame, or a position "
+         "with a time"},
+        {"t,bx,by,bz,href,lat,lon,alt,qw,qx,qy,qz,att_sigma_deg", "or a position with a time to compute it from"},
     };
     hs_log_options_t opt;
     hs_log_t log;
@@ -235,6 +244,108 @@ static void test_column_errors(void **state)
     const char *argv_off[] = {"replay", bad, "--out", dir, "--no-plots", "--quiet", "--attitude", "off", NULL};
     assert_int_equal(rt_run_replay_io(NULL, NULL, argv_off), HS_EXIT_OK);
     assert_true(rt_file_exists(rt_path(dir, "summary.json")));
+}
+
+/* A log without hx,hy,hz: H is IGRF-14 at the row's position and time, in
+ * ECEF or J2000 (--attitude-frame); a row without a position has no
+ * attitude (counted) when the reference is href, is a bad line when the
+ * reference is IGRF-14 too. */
+static void test_reader_igrf_vector(void **state)
+{
+    (void)state;
+    const char *path = rt_path(g_dir, "att_noh.csv");
+    assert_int_equal(rt_write_file(path, "utc,bx,by,bz,href,lat,lon,alt,qw,qx,qy,qz,att_sigma_deg\n"
+                                         "2025-06-21T00:00:00Z,20000,0,0,40000,51.5,-1.25,500,1,0,0,0,0.02\n"
+                                         "2025-06-21T00:00:01Z,20000,0,0,40000,,-1.3,500,1,0,0,0,0.02\n"
+                                         "2025-06-21T00:00:02Z,20000,0,0,40000,-30,170,600,,,,,\n"
+                                         "2025-06-21T06:00:03Z,20000,0,0,40000,-30,170,600,0.6,0.8,0,0,0.02\n"),
+                     0);
+    hs_log_options_t opt;
+    hs_log_t log;
+    char diag[4096];
+    double h_ecef[2][3];
+    static const struct {
+        long row;
+        double lat, lon, alt;
+        const char *utc;
+    } pos[] = {{0, 51.5, -1.25, 500.0, "2025-06-21T00:00:00Z"}, {3, -30.0, 170.0, 600.0, "2025-06-21T06:00:03Z"}};
+    for (int frame = 0; frame < 2; ++frame) {
+        hs_log_options_default(&opt);
+        opt.att_frame = frame == 0 ? HS_ATT_FRAME_ECEF : HS_ATT_FRAME_J2000;
+        assert_int_equal(read_log(path, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+        assert_true(log.have_att && log.att_h_from_igrf && log.att_h_frame == opt.att_frame);
+        assert_int_equal(log.n, 4);
+        assert_int_equal(log.att_rows, 2);
+        assert_int_equal(log.att_no_ref, 1); /* row 1: no latitude; row 2 has no attitude anyway */
+        assert_false(row_has_attitude(&log.rows[1]) || row_has_attitude(&log.rows[2]));
+        for (int k = 0; k < 2; ++k) {
+            const hs_log_row_t *r = &log.rows[pos[k].row];
+            assert_true(row_has_attitude(r));
+            double unix_s, year;
+            assert_int_equal(hs_log_parse_utc(pos[k].utc, &unix_s, &year), 0);
+            magcal_igrf_field_t f;
+            assert_int_equal(magcal_igrf_geodetic(year, pos[k].lat, pos[k].lon, pos[k].alt, MAGCAL_IGRF_MAX_DEGREE, &f),
+                             MAGCAL_IGRF_OK);
+            double h[3];
+            if (frame == 0) {
+                memcpy(h, r->h_vec_nT, sizeof h); /* ECEF as it is */
+                memcpy(h_ecef[k], h, sizeof h);
+            } else {
+                /* J2000: rotated back to ECEF by the flight's model, the same vector */
+                magcal_real_t rot[3][3];
+                assert_int_equal(magcal_igrf_eci_to_ecef((int64_t)llround(unix_s * 1e6), rot), MAGCAL_IGRF_OK);
+                for (int i = 0; i < 3; ++i) {
+                    h[i] = rot[i][0] * r->h_vec_nT[0] + rot[i][1] * r->h_vec_nT[1] + rot[i][2] * r->h_vec_nT[2];
+                }
+                /* a rotation of ECEF: not the ECEF vector itself */
+                assert_true(fabs(r->h_vec_nT[0] - h_ecef[k][0]) > 100.0 || fabs(r->h_vec_nT[1] - h_ecef[k][1]) > 100.0);
+            }
+            for (int i = 0; i < 3; ++i) {
+                assert_true(fabs(h[i] - f.ecef_nT[i]) < 1e-6);
+            }
+        }
+        hs_log_free(&log);
+    }
+    /* with the reference from IGRF-14 too (no href): the row without a
+     * latitude is a bad line, the others keep their H */
+    const char *igrf = rt_path(g_dir, "att_noh_igrf.csv");
+    assert_int_equal(rt_write_file(igrf, "utc,bx,by,bz,lat,lon,alt,qw,qx,qy,qz,att_sigma_deg\n"
+                                         "2025-06-21T00:00:00Z,20000,0,0,51.5,-1.25,500,1,0,0,0,0.02\n"
+                                         "2025-06-21T00:00:01Z,20000,0,0,,-1.3,500,1,0,0,0,0.02\n"
+                                         "2025-06-21T06:00:03Z,20000,0,0,-30,170,600,0.6,0.8,0,0,0.02\n"),
+                     0);
+    hs_log_options_default(&opt);
+    opt.att_frame = HS_ATT_FRAME_ECEF;
+    assert_int_equal(read_log(igrf, &opt, &log, diag, sizeof diag), HS_LOG_OK);
+    assert_int_equal(log.n, 2);
+    assert_int_equal(log.bad[HS_BAD_NAN], 1);
+    assert_int_equal(log.att_rows, 2);
+    for (int k = 0; k < 2; ++k) {
+        const hs_log_row_t *r = &log.rows[k];
+        const double hn =
+            sqrt(r->h_vec_nT[0] * r->h_vec_nT[0] + r->h_vec_nT[1] * r->h_vec_nT[1] + r->h_vec_nT[2] * r->h_vec_nT[2]);
+        assert_true(fabs(hn - r->href_nT) < 1e-6);
+        for (int i = 0; i < 3; ++i) {
+            assert_true(fabs(r->h_vec_nT[i] - h_ecef[k][i]) < 1e-9);
+        }
+    }
+    hs_log_free(&log);
+    /* the option */
+    hs_replay_opts_t o;
+    char err[512];
+    const char *ecef[] = {"--attitude-frame", "ecef", NULL};
+    assert_int_equal(parse(ecef, &o, err, sizeof err), 0);
+    assert_int_equal(o.log.att_frame, HS_ATT_FRAME_ECEF);
+    hs_replay_opts_free(&o);
+    const char *none[] = {NULL};
+    assert_int_equal(parse(none, &o, err, sizeof err), 0);
+    assert_int_equal(o.log.att_frame, HS_ATT_FRAME_J2000);
+    hs_replay_opts_free(&o);
+    const char *bad[] = {"--attitude-frame", "eci", NULL};
+    assert_int_equal(parse(bad, &o, err, sizeof err), HS_EXIT_USAGE);
+    assert_non_null(strstr(err, "--attitude-frame"));
+    assert_non_null(strstr(err, "j2000 or ecef"));
+    hs_replay_opts_free(&o);
 }
 
 /* The generator's attitude presets, as the reader sees them. */
@@ -502,17 +613,163 @@ static void test_understated(void **state)
     free(json);
 }
 
-/* --batch with an attitude: the magnitude batch solves b, D, K, the
- * misalignment stays the filter's (the batch refuses MAGCAL_TERM_MISALIGN). */
+/* --batch with an attitude: the vector batch (magcal_vbatch) over the rows
+ * with an attitude solves b, D, K and the misalignment (not the filter's
+ * angles), within the aims against the truth; with an input term (the
+ * vector batch has none) the magnitude batch, the angles the filter's. */
 static void test_batch_option(void **state)
 {
     (void)state;
     const char *log_path = generate("attitude", "att_batch", NULL);
     const char *batch[] = {"--batch", NULL};
     char *json = replay_truth(log_path, truth_path("att_batch"), "att_batch_out", batch, NULL);
+    char *filter = replay_truth(log_path, truth_path("att_batch"), "att_batch_filter", NULL, NULL);
     check_vector_run(json, "attitude --batch");
-    assert_non_null(strstr(json, "\"batch\": {"));
+    assert_non_null(strstr(json, "\"batch\": {\"status\": \"MAGCAL_OK\""));
+    assert_non_null(strstr(json, "\"vector\": true}"));
+    assert_true(rt_json_sub(json, "batch", "accepted") == 11400.0);
+    double ab[3], af[3], sb[3];
+    mis3(json, NULL, "angles_deg", ab);
+    mis3(filter, NULL, "angles_deg", af);
+    mis3(json, NULL, "sigma_deg", sb);
+    double apart = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        apart = fmax(apart, fabs(ab[i] - af[i]) / sb[i]);
+    }
+    printf("attitude --batch: the vector batch's angles %.2f of its sigmas from the filter's\n", apart);
+    assert_true(apart > 0.01 && apart < AIM_Z);
+    free(filter);
     free(json);
+    /* an input term (a constant aux1 column): the magnitude batch, no "vector" */
+    char *csv = rt_read_file(log_path);
+    assert_non_null(csv);
+    const char *aux = rt_path(g_dir, "att_batch_aux.csv");
+    FILE *f = fopen(aux, "w");
+    assert_non_null(f);
+    int header = 1, rows = 0;
+    for (char *line = strtok(csv, "\n"); line != NULL && rows < 2000; line = strtok(NULL, "\n")) {
+        if (line[0] == '#') {
+            continue;
+        }
+        fprintf(f, "%s,%s\n", line, header ? "aux1" : (rows % 2 ? "0.5" : "0.4"));
+        rows += header ? 0 : 1;
+        header = 0;
+    }
+    fclose(f);
+    free(csv);
+    const char *argv[] = {"replay", aux, "--out", rt_path(g_dir, "att_batch_aux"), "--no-plots", "--quiet",
+                          "--lag", "0", "--batch", NULL};
+    assert_int_equal(rt_run_replay_io(NULL, NULL, argv), HS_EXIT_OK);
+    char *mag = rt_read_file(rt_path(rt_path(g_dir, "att_batch_aux"), "summary.json"));
+    assert_non_null(mag);
+    assert_non_null(strstr(mag, "\"batch\": {"));
+    assert_null(strstr(mag, "\"vector\": true"));
+    assert_non_null(strstr(mag, "\"enabled\": true")); /* the misalignment still estimated, by the filter */
+    free(mag);
+}
+
+/* A copy of the generator's log at path with its columns from n on dropped
+ * (the first 17 of an attitude log end with att_sigma_deg: no hx,hy,hz). */
+static const char *strip_columns(const char *path, const char *name, int n)
+{
+    char *csv = rt_read_file(path);
+    assert_non_null(csv);
+    const char *out = rt_path(g_dir, name);
+    static char kept[1024];
+    snprintf(kept, sizeof kept, "%s", out);
+    FILE *f = fopen(kept, "w");
+    assert_non_null(f);
+    for (char *line = strtok(csv, "\n"); line != NULL; line = strtok(NULL, "\n")) {
+        if (line[0] == '#') {
+            continue;
+        }
+        int commas = 0;
+        char *p = line;
+        while (*p != '\0' && !(*p == ',' && ++commas == n)) {
+            ++p;
+        }
+        *p = '\0';
+        fprintf(f, "%s\n", line);
+    }
+    fclose(f);
+    free(csv);
+    return kept;
+}
+
+/* The agreement of a replay with the log's hx,hy,hz and one with H from
+ * IGRF-14 at the log's position (rounding of the logged H and position
+ * only): misalignment, its sigma, the vector and magnitude residuals. */
+#define IGRF_H_ANGLE_TOL_DEG 1e-6
+#define IGRF_H_SIGMA_REL_TOL 1e-6
+#define IGRF_H_RESIDUAL_TOL_NT 1e-3
+
+static void same_run(const char *with_h, const char *igrf, const char *label)
+{
+    double a1[3], a2[3], s1[3], s2[3], v1[3], v2[3];
+    mis3(with_h, NULL, "angles_deg", a1);
+    mis3(igrf, NULL, "angles_deg", a2);
+    mis3(with_h, NULL, "sigma_deg", s1);
+    mis3(igrf, NULL, "sigma_deg", s2);
+    mis3(with_h, "vector_residual", "final_rms_nT", v1);
+    mis3(igrf, "vector_residual", "final_rms_nT", v2);
+    double da = 0.0, ds = 0.0, dv = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        da = fmax(da, fabs(a1[i] - a2[i]));
+        ds = fmax(ds, fabs(s1[i] / s2[i] - 1.0));
+        dv = fmax(dv, fabs(v1[i] - v2[i]));
+    }
+    const double r1 = rt_json_sub(with_h, "residual_rms_nT", "final");
+    const double r2 = rt_json_sub(igrf, "residual_rms_nT", "final");
+    printf("%s: H from IGRF-14 against the log's: misalignment %.2e deg, sigma %.2e relative, vector residual %.2e nT, "
+           "magnitude residual %.2e nT apart\n",
+           label, da, ds, dv, fabs(r1 - r2));
+    assert_true(da < IGRF_H_ANGLE_TOL_DEG);
+    assert_true(ds < IGRF_H_SIGMA_REL_TOL);
+    assert_true(dv < IGRF_H_RESIDUAL_TOL_NT);
+    assert_true(fabs(r1 - r2) < IGRF_H_RESIDUAL_TOL_NT);
+    assert_true(rt_json_sub(with_h, "misalignment", "vector_updates") == rt_json_sub(igrf, "misalignment", "vector_updates"));
+}
+
+/* attitude.scn (J2000, seed 1414) and its ECEF variant with hx,hy,hz
+ * deleted: H from IGRF-14 at lat,lon,alt,utc replays to the same result;
+ * the wrong frame is caught by the model-fit check. */
+static void test_igrf_reference(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *name, *set, *frame;
+    } runs[] = {{"att_j2000", NULL, "j2000"}, {"att_ecef", "att_frame=ecef", "ecef"}};
+    for (size_t k = 0; k < sizeof runs / sizeof runs[0]; ++k) {
+        const char *set[] = {runs[k].set, NULL};
+        const char *log_path = generate("attitude", runs[k].name, set);
+        char *with_h = replay_truth(log_path, truth_path(runs[k].name), runs[k].name, NULL, NULL);
+        char stripped_name[128], out[128];
+        snprintf(stripped_name, sizeof stripped_name, "%s_noh.csv", runs[k].name);
+        snprintf(out, sizeof out, "%s_noh", runs[k].name);
+        const char *stripped = strip_columns(log_path, stripped_name, 17);
+        const char *frame[] = {"--attitude-frame", runs[k].frame, NULL};
+        char *text = NULL;
+        char *igrf = replay_truth(stripped, truth_path(runs[k].name), out, frame, &text);
+        check_vector_run(igrf, out);
+        same_run(with_h, igrf, out);
+        char want[64];
+        snprintf(want, sizeof want, "\"reference_vector\": \"igrf_%s\"", runs[k].frame);
+        assert_non_null(strstr(igrf, want));
+        assert_non_null(strstr(with_h, "\"reference_vector\": \"log\""));
+        assert_true(rt_json_sub(igrf, "misalignment", "rows_without_reference") == 0.0);
+        assert_non_null(strstr(text, "reference vector: IGRF-14 at the log's position in"));
+        free(text);
+        free(igrf);
+        free(with_h);
+    }
+    /* the J2000 log replayed as if its attitude were body from ECEF: the
+     * model does not fit, and the attitude is among the causes */
+    const char *wrong_log = rt_path(g_dir, "att_j2000_noh.csv");
+    const char *ecef[] = {"--attitude-frame", "ecef", NULL};
+    char *wrong = replay_truth(wrong_log, truth_path("att_j2000"), "att_wrong_frame", ecef, NULL);
+    assert_non_null(strstr(wrong, "\"model_fit\": {\"fits\": false"));
+    assert_true(rt_json_array_has(strstr(wrong, "\"model_fit\""), "causes", "attitude"));
+    free(wrong);
 }
 
 int main(void)
@@ -522,6 +779,7 @@ int main(void)
         cmocka_unit_test(test_option),
         cmocka_unit_test(test_reader_columns),
         cmocka_unit_test(test_column_errors),
+        cmocka_unit_test(test_reader_igrf_vector),
         cmocka_unit_test(test_presets),
         cmocka_unit_test(test_magnitude_summary),
         cmocka_unit_test(test_attitude_preset),
@@ -529,6 +787,7 @@ int main(void)
         cmocka_unit_test(test_outage),
         cmocka_unit_test(test_understated),
         cmocka_unit_test(test_batch_option),
+        cmocka_unit_test(test_igrf_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,7 +1,8 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* The attitude output (issue 15) against its truth: the quaternion
  * convention, the attitude error and its logged sigma, star-tracker
- * outages, the ECEF frame, and the misalignment in the sensor model. */
+ * outages, the ECEF frame, the J2000 frame of the presets (that of the
+ * flight's magcal_igrf_eci), and the misalignment in the sensor model. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -14,6 +15,7 @@
 #include "hs_scenario.h"
 #include "hs_vec.h"
 #include "scn_test_util.h"
+#include "magcal/magcal_igrf.h"
 
 /* The true attitude of each sample, kept while the log is written. */
 typedef struct {
@@ -22,6 +24,7 @@ typedef struct {
     double (*h_body)[3];
     double (*h_sensor)[3];
     double max_conv, max_mis, max_model;
+    double max_j2000; /* |magcal_igrf_eci at the J2000 position - hx,hy,hz| (att_frame = j2000) */
     const hs_scenario_t *sc;
     double mis[3][3];
 } att_ctx_t;
@@ -56,6 +59,21 @@ static int att_cb(const hs_sample_t *s, void *vctx)
     hs_mat3_mul_vec(c->sc->K_nT, s->u_eff, ku);
     for (int i = 0; i < 3; ++i) {
         c->max_model = fmax(c->max_model, fabs(cal[i] - s->bias_nT[i] - ku[i] - hs[i]));
+    }
+    /* J2000 (att_frame = j2000): hx,hy,hz is what the flight's
+     * magcal_igrf_eci gives at the J2000 position of the sample */
+    if (c->sc->att_frame == HS_ATT_J2000 && k % 97 == 0) {
+        const int64_t us = (int64_t)llround((c->sc->epoch_unix_s + s->t_s) * 1e6);
+        magcal_real_t rot[3][3], pos_j[3];
+        assert_int_equal(magcal_igrf_eci_to_ecef(us, rot), MAGCAL_IGRF_OK);
+        for (int i = 0; i < 3; ++i) {
+            pos_j[i] = rot[0][i] * s->r_ecef_km[0] + rot[1][i] * s->r_ecef_km[1] + rot[2][i] * s->r_ecef_km[2];
+        }
+        magcal_igrf_eci_field_t f;
+        assert_int_equal(magcal_igrf_eci(us, pos_j, c->sc->igrf_degree, &f), MAGCAL_IGRF_OK);
+        for (int i = 0; i < 3; ++i) {
+            c->max_j2000 = fmax(c->max_j2000, fabs((double)f.eci_nT[i] - s->h_ref_nT[i]));
+        }
     }
     c->n++;
     return 0;
@@ -152,6 +170,10 @@ static void test_attitude_preset(void **state)
                   "checked below without)\n", c.max_conv, c.max_mis, c.max_model);
     assert_true(c.max_conv < 1e-6);
     assert_true(c.max_mis < 1e-9);
+    print_message("attitude: frame %s, hx,hy,hz against magcal_igrf_eci %.1e nT\n", hs_att_frame_name(sc.att_frame),
+                  c.max_j2000);
+    assert_int_equal(sc.att_frame, HS_ATT_J2000);
+    assert_true(c.max_j2000 < 1e-6);
     assert_true(fabs(hs_norm3(sc.misalign_deg) - 2.0) < 0.05);
     static const char *const cols[] = {"t",  "bx", "by", "bz", "ux", "uy", "uz", "href", "lat", "lon", "alt", "utc",
                                        "qw", "qx", "qy", "qz", "att_sigma_deg", "hx", "hy", "hz"};
@@ -189,7 +211,7 @@ static void test_attitude_preset(void **state)
     /* truth: frame, sigma and the misalignment */
     char *json = scn_slurp("scn_att.json", NULL);
     assert_non_null(json);
-    const char *a = strstr(json, "\"attitude_output\": {\"frame\": \"eci\"");
+    const char *a = strstr(json, "\"attitude_output\": {\"frame\": \"j2000\"");
     assert_non_null(a);
     double v[3] = {0.0, 0.0, 0.0};
     assert_int_equal(scn_json_numbers(a, "sigma_max_deg", v, 1), 1);
@@ -320,7 +342,7 @@ static void test_errors(void **state)
     assert_int_equal(hs_scenario_set(&sc, "att_outage", "100 200", err, sizeof err), -1);
     assert_int_equal(hs_scenario_set(&sc, "att_outage", "100", err, sizeof err), -1);
     assert_int_equal(hs_scenario_set(&sc, "att_frame", "lvlh", err, sizeof err), -1);
-    assert_non_null(strstr(err, "none, eci, ecef"));
+    assert_non_null(strstr(err, "none, eci, ecef, j2000"));
 }
 
 int main(void)
