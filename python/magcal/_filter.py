@@ -94,6 +94,10 @@ class Estimate:
     temp_D_sigma_C: np.ndarray = None  # type: ignore[assignment]
     aux_G_nT: np.ndarray = None  # type: ignore[assignment]
     aux_G_sigma_nT: np.ndarray = None  # type: ignore[assignment]
+    #: the misalignment (issue 15; ``terms`` has ``TERM_MISALIGN``): the angles x, y, z of
+    #: M = Rz(z) Ry(y) Rx(x) (body -> sensor, rad) and their sigmas
+    misalign_rad: np.ndarray = None  # type: ignore[assignment]
+    misalign_sigma_rad: np.ndarray = None  # type: ignore[assignment]
 
     @property
     def D_matrix(self) -> np.ndarray:
@@ -139,8 +143,16 @@ class Filter:
     them (ValueError with the MAGCAL_ERR_CFG_* name).
 
     :meth:`step` feeds one sample or arrays of samples through ``magcal_step``
-    in order; the state is kept between calls, as on board.
+    in order; the state is kept between calls, as on board. With an attitude
+    (``q``, ``att_sigma_rad``, ``href_vec_nT``) and the misalignment states
+    (``aux={"terms": Filter.TERM_MISALIGN}``) a sample makes the vector update
+    of ``magcal_step_att`` (docs/attitude.md).
     """
+
+    #: MAGCAL_TERM_MISALIGN: the bit of ``aux["terms"]`` that adds the three misalignment states
+    TERM_MISALIGN = _magcal.constants()["TERM_MISALIGN"]
+    #: MAGCAL_FLAG_VECTOR: the flag of a step that made a vector update (``StepResult.flags``)
+    FLAG_VECTOR = _magcal.constants()["FLAG_VECTOR"]
 
     def __init__(self, model: int = 18, **config: Any):
         # the terms' settings (magcal_config_t.aux) as aux={"terms": 3, "temp_ref_C": 20, ...}
@@ -153,13 +165,22 @@ class Filter:
         self._f = _magcal.Filter(int(model), {k: _plain(v) for k, v in config.items()})
 
     def step(self, t_us: Any, b_nT: Any, href_nT: Any, duty: Any = None,
-             href_sigma_nT: Any = 0.0, temp_C: Any = np.nan, aux: Any = None) -> StepResult:
+             href_sigma_nT: Any = 0.0, temp_C: Any = np.nan, aux: Any = None, *,
+             q: Any = None, att_sigma_rad: Any = None, href_vec_nT: Any = None) -> StepResult:
         """``magcal_step`` for each sample: ``t_us`` integer microseconds (n,),
         ``b_nT`` raw field (3,) or (n, 3), ``href_nT`` |H| (n,), ``duty`` (n, 3)
         or None (zeros), ``href_sigma_nT`` per-sample reference sigma (0: the
         configured one), ``temp_C`` sensor temperature (n,) and ``aux`` (n, 2)
         auxiliary channels for the terms (``aux={"terms": ...}``; NaN / None:
-        not available)."""
+        not available).
+
+        With an attitude (issue 15), ``magcal_step_att``: ``q`` (4,) or (n, 4)
+        body from the frame of H, scalar first, Hamilton (``v_body = R(q) v_ref``),
+        ``att_sigma_rad`` its one sigma (a scalar or (n,) isotropic, (n, 3) per
+        body axis; (3,) per axis for one sample), ``href_vec_nT`` H in that
+        frame (3,) or (n, 3): all three or none. A sample with a NaN in any of
+        them has no attitude (the magnitude update, as a star-tracker outage).
+        Without ``TERM_MISALIGN`` in the filter's terms the attitude is ignored."""
         single = np.ndim(b_nT) == 1
         b = _rows3(b_nT, "b_nT")
         n = b.shape[0]
@@ -178,7 +199,8 @@ class Filter:
         res = np.empty(n)
         inn = np.empty(n)
         nis = np.empty(n)
-        self._f.step_many(t, b, u, h, hs, st, fl, bc, res, inn, nis, tc, ax)
+        att = _attitude(q, att_sigma_rad, href_vec_nT, n, single)
+        self._f.step_many(t, b, u, h, hs, st, fl, bc, res, inn, nis, tc, ax, *att)
         if single and n == 1:
             return StepResult(Status(int(st[0])), int(fl[0]), bc[0], float(res[0]), float(inn[0]), float(nis[0]))
         return StepResult(st, fl, bc, res, inn, nis)
@@ -202,7 +224,8 @@ class Filter:
                         np.array(e["K_sigma_nT"]).reshape(3, 3), bool(e["converged"]), int(e["terms"]),
                         int(e["determined"]), np.array(e["temp_bias_nT_C"]), np.array(e["temp_bias_sigma_nT_C"]),
                         np.array(e["temp_D_C"]), np.array(e["temp_D_sigma_C"]),
-                        np.array(e["aux_G_nT"]).reshape(2, 3), np.array(e["aux_G_sigma_nT"]).reshape(2, 3))
+                        np.array(e["aux_G_nT"]).reshape(2, 3), np.array(e["aux_G_sigma_nT"]).reshape(2, 3),
+                        np.array(e["misalign_rad"]), np.array(e["misalign_sigma_rad"]))
 
     @property
     def covariance(self) -> np.ndarray:
@@ -251,6 +274,33 @@ class Filter:
         st = self._f.restore(bytes(buf))
         if st != Status.OK:
             raise ValueError(f"magcal_restore: MAGCAL_{_name_of(st)}")
+
+
+def _attitude(q: Any, sigma: Any, h: Any, n: int, single: bool) -> tuple:
+    """The attitude arrays of Filter.step: () without one, else (q (n, 4),
+    sigma (n, 3), H (n, 3)) as contiguous float64."""
+    given = [x is not None for x in (q, sigma, h)]
+    if not any(given):
+        return ()
+    if not all(given):
+        raise TypeError("an attitude needs q, att_sigma_rad and href_vec_nT (all three, or none)")
+    qa = np.asarray(q)
+    if qa.dtype.kind not in "fiub":
+        raise TypeError(f"q: dtype {qa.dtype}; expected numbers")
+    qa = np.atleast_2d(qa.astype(np.float64))
+    if qa.shape != (n, 4):
+        raise ValueError(f"q: shape {np.shape(q)}; expected (4,) or ({n}, 4)")
+    sa = np.asarray(sigma)
+    if sa.dtype.kind not in "fiub":
+        raise TypeError(f"att_sigma_rad: dtype {sa.dtype}; expected numbers")
+    sa = sa.astype(np.float64)
+    if sa.ndim == 0 or (sa.ndim == 1 and sa.shape[0] == n):
+        sa = np.repeat(np.broadcast_to(sa, (n,))[:, None], 3, axis=1)  # isotropic
+    elif sa.ndim == 1 and sa.shape[0] == 3 and single:
+        sa = sa[None, :]
+    if sa.shape != (n, 3):
+        raise ValueError(f"att_sigma_rad: shape {np.shape(sigma)}; expected a scalar, ({n},) or ({n}, 3)")
+    return np.ascontiguousarray(qa), np.ascontiguousarray(sa), _rows3(h, "href_vec_nT", n)
 
 
 def _plain(v: Any) -> Any:

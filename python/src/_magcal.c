@@ -928,20 +928,53 @@ static int Filter_init(FilterObject *self, PyObject *args, PyObject *kw)
     return 0;
 }
 
-/* step_many(t_us, b, duty, href, href_sigma, status, flags, b_cal, residual, innovation, nis,
- *           temp_C, aux) */
-#define STEP_BUFS 13
-static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
+/* The attitude of sample k for magcal_step_att (issue 15), or NULL: no
+ * attitude arrays, or a NaN in the sample's q, sigma or H (a magnitude
+ * sample, as a row of the replay with an empty cell). */
+static const magcal_attitude_t *step_attitude(const double *q, const double *sg, const double *hv, Py_ssize_t k,
+                                              magcal_attitude_t *att)
 {
-    PyObject *o[STEP_BUFS];
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7],
-                          &o[8], &o[9], &o[10], &o[11], &o[12])) {
+    if (q == NULL) {
         return NULL;
     }
+    for (int i = 0; i < 4; ++i) {
+        if (isnan(q[4 * k + i])) {
+            return NULL;
+        }
+        att->q[i] = (magcal_real_t)q[4 * k + i];
+    }
+    for (int i = 0; i < 3; ++i) {
+        if (isnan(sg[3 * k + i]) || isnan(hv[3 * k + i])) {
+            return NULL;
+        }
+        att->att_sigma_rad[i] = (magcal_real_t)sg[3 * k + i];
+        att->href_vec_nT[i] = (magcal_real_t)hv[3 * k + i];
+    }
+    return att;
+}
+
+/* step_many(t_us, b, duty, href, href_sigma, status, flags, b_cal, residual, innovation, nis,
+ *           temp_C, aux[, q, att_sigma_rad, href_vec_nT]): the last three (n x 4, n x 3, n x 3)
+ * or None: each sample with them goes through magcal_step_att */
+#define STEP_BUFS 16
+#define STEP_BUFS_PLAIN 13
+static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
+{
+    PyObject *o[STEP_BUFS] = {NULL};
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOO|OOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7],
+                          &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14], &o[15])) {
+        return NULL;
+    }
+    const int with_att = o[13] != NULL && o[13] != Py_None;
+    if (with_att && (o[14] == NULL || o[14] == Py_None || o[15] == NULL || o[15] == Py_None)) {
+        PyErr_SetString(PyExc_TypeError, "Filter.step: an attitude needs q, att_sigma_rad and href_vec_nT");
+        return NULL;
+    }
+    const int nbufs = with_att ? STEP_BUFS : STEP_BUFS_PLAIN;
     Py_buffer v[STEP_BUFS];
     /* the outputs (status .. nis) are the writable ones, 5..10 */
-    const char fmt[STEP_BUFS] = {'q', 'd', 'd', 'd', 'd', 'i', 'I', 'd', 'd', 'd', 'd', 'd', 'd'};
-    const int mult[STEP_BUFS] = {1, 3, 3, 1, 1, 1, 1, 3, 1, 1, 1, 1, 2};
+    const char fmt[STEP_BUFS] = {'q', 'd', 'd', 'd', 'd', 'i', 'I', 'd', 'd', 'd', 'd', 'd', 'd', 'd', 'd', 'd'};
+    const int mult[STEP_BUFS] = {1, 3, 3, 1, 1, 1, 1, 3, 1, 1, 1, 1, 2, 4, 3, 3};
     Py_buffer tb;
     if (get_buf(o[0], &tb, 'q', -1, 0, "t_us") != 0) {
         return NULL;
@@ -949,12 +982,14 @@ static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
     Py_ssize_t n = tb.len / 8;
     PyBuffer_Release(&tb);
     int got = 0;
-    for (; got < STEP_BUFS; ++got) {
+    for (; got < nbufs; ++got) {
         if (get_buf(o[got], &v[got], fmt[got], mult[got] * n, got >= 5 && got <= 10, "Filter.step") != 0) {
             break;
         }
     }
-    if (got == STEP_BUFS) {
+    if (got == nbufs) {
+        const double *aq = with_att ? v[13].buf : NULL, *asg = with_att ? v[14].buf : NULL;
+        const double *ah = with_att ? v[15].buf : NULL;
         const int64_t *t = v[0].buf;
         const double *b = v[1].buf, *u = v[2].buf, *h = v[3].buf, *hs = v[4].buf;
         const double *tc = v[11].buf, *ax = v[12].buf;
@@ -976,7 +1011,8 @@ static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
             s.temp_C = (magcal_real_t)tc[k];
             s.aux[0] = (magcal_real_t)ax[2 * k];
             s.aux[1] = (magcal_real_t)ax[2 * k + 1];
-            st[k] = (int32_t)magcal_step(self->f, &s, &r);
+            magcal_attitude_t att;
+            st[k] = (int32_t)magcal_step_att(self->f, &s, step_attitude(aq, asg, ah, k, &att), &r);
             fl[k] = r.flags;
             const int cal_ok = (r.flags & MAGCAL_FLAG_CAL_VALID) != 0;
             for (int i = 0; i < 3; ++i) {
@@ -990,12 +1026,13 @@ static PyObject *Filter_step_many(FilterObject *self, PyObject *args)
     for (int i = 0; i < got; ++i) {
         PyBuffer_Release(&v[i]);
     }
-    if (got != STEP_BUFS) {
+    if (got != nbufs) {
         return NULL;
     }
     Py_RETURN_NONE;
 }
 #undef STEP_BUFS
+#undef STEP_BUFS_PLAIN
 
 static PyObject *real_list(const magcal_real_t *p, int n)
 {
@@ -1019,7 +1056,7 @@ static PyObject *Filter_estimate(FilterObject *self, PyObject *noargs)
     if (st != MAGCAL_OK) {
         return status_error(st, "magcal_get_estimate");
     }
-    return Py_BuildValue("{s:i,s:N,s:N,s:N,s:N,s:N,s:N,s:O,s:i,s:i,s:N,s:N,s:N,s:N,s:N,s:N}", "model",
+    return Py_BuildValue("{s:i,s:N,s:N,s:N,s:N,s:N,s:N,s:O,s:i,s:i,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N}", "model",
                          (int)e.model, "bias_nT", real_list(e.bias_nT, 3), "bias_sigma_nT",
                          real_list(e.bias_sigma_nT, 3), "D", real_list(e.D, 6), "D_sigma", real_list(e.D_sigma, 6),
                          "K_nT", real_list(&e.K_nT[0][0], 9), "K_sigma_nT", real_list(&e.K_sigma_nT[0][0], 9),
@@ -1027,7 +1064,9 @@ static PyObject *Filter_estimate(FilterObject *self, PyObject *noargs)
                          (int)e.determined, "temp_bias_nT_C", real_list(e.temp_bias_nT_C, 3),
                          "temp_bias_sigma_nT_C", real_list(e.temp_bias_sigma_nT_C, 3), "temp_D_C",
                          real_list(e.temp_D_C, 3), "temp_D_sigma_C", real_list(e.temp_D_sigma_C, 3), "aux_G_nT",
-                         real_list(&e.aux_G_nT[0][0], 6), "aux_G_sigma_nT", real_list(&e.aux_G_sigma_nT[0][0], 6));
+                         real_list(&e.aux_G_nT[0][0], 6), "aux_G_sigma_nT", real_list(&e.aux_G_sigma_nT[0][0], 6),
+                         "misalign_rad", real_list(e.misalign_rad, 3), "misalign_sigma_rad",
+                         real_list(e.misalign_sigma_rad, 3));
 }
 
 static PyObject *Filter_covariance(FilterObject *self, PyObject *noargs)
@@ -1528,14 +1567,15 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:i,s:i,s:d,s:d,s:d,s:d,s:d,s:i,s:i,s:d,s:i,s:i,s:i,s:i}", "MAX_STATES",
+    return Py_BuildValue("{s:i,s:i,s:d,s:d,s:d,s:d,s:d,s:i,s:i,s:d,s:i,s:i,s:i,s:i,s:i,s:i}", "MAX_STATES",
                          MAGCAL_MAX_STATES, "IGRF_MAX_DEGREE", MAGCAL_IGRF_MAX_DEGREE, "DET_NONE_RATIO",
                          HS_DET_NONE_RATIO, "DET_WEAK_RATIO", HS_DET_WEAK_RATIO, "DET_FWD_BWD_Z", HS_DET_FWD_BWD_Z,
                          "DET_PRIOR_Z", HS_DET_PRIOR_Z, "TRUTH_Z", HS_TRUTH_Z, "DEFAULT_WARM_START",
                          HS_DEFAULT_WARM_START, "Q31_DUTY_ONE", MAGCAL_Q31_DUTY_ONE, "DET_TEMP_SD_C",
                          HS_DET_TEMP_SD_C, "TERM_TEMP_BIAS", (int)MAGCAL_TERM_TEMP_BIAS, "TERM_TEMP_SCALE",
                          (int)MAGCAL_TERM_TEMP_SCALE, "TERM_AUX1", (int)MAGCAL_TERM_AUX1, "TERM_AUX2",
-                         (int)MAGCAL_TERM_AUX2);
+                         (int)MAGCAL_TERM_AUX2, "TERM_MISALIGN", (int)MAGCAL_TERM_MISALIGN, "FLAG_VECTOR",
+                         (int)MAGCAL_FLAG_VECTOR);
 }
 
 static PyObject *py_version(PyObject *self, PyObject *noargs)
