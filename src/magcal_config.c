@@ -282,7 +282,13 @@ magcal_status_t magcal_config_check(const magcal_config_t *c)
         if (c->ukf_transform != MAGCAL_UKF_MEASUREMENT && c->ukf_transform != MAGCAL_UKF_STATE) {
             return MAGCAL_ERR_CFG_UKF;
         }
-        const magcal_real_t n = (magcal_real_t)magcal_ukf_dims(c->ukf_transform, (int)c->model);
+        /* The state transform runs in the dimensions of the whole state,
+         * the terms' states included (magcal_derive takes the weights
+         * there); a layout the terms check refuses below counts the base
+         * model alone (magcal_layout_make). */
+        magcal_layout_t lay;
+        (void)magcal_layout_make(&lay, c->model, c->aux.terms, MAGCAL_MAX_STATES);
+        const magcal_real_t n = (magcal_real_t)magcal_ukf_dims(c->ukf_transform, (int)lay.n);
         if (!(magcal_finite(c->ukf_alpha) && c->ukf_alpha > MAGCAL_R(0.0) && c->ukf_alpha <= LIM_ALPHA_MAX) ||
             !non_negative(c->ukf_beta) || !magcal_finite(c->ukf_kappa)) {
             return MAGCAL_ERR_CFG_UKF;

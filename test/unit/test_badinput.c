@@ -1760,6 +1760,33 @@ static void test_config_ukf_weights(void **state)
     }
 }
 
+/* The state transform with term states runs in n = model + terms
+ * dimensions, and the weight check takes that n (it took the base model's
+ * and let negative weights through): alpha 0.9, kappa 2.5 give lambda =
+ * 0.81 (9 + 2.5) - 9 >= 0 for the 9 base states but 0.81 (12 + 2.5) - 12
+ * < 0 with the 3 temperature-bias states; the measurement transform (3
+ * dimensions) takes them. */
+static void test_config_ukf_weights_terms(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_TERM_STATES_COMPILED < 3) {
+        skip();
+    }
+    magcal_config_t cfg;
+    EXPECT_ST(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+    cfg.ukf_alpha = (magcal_real_t)0.9;
+    cfg.ukf_kappa = (magcal_real_t)2.5;
+    cfg.ukf_transform = MAGCAL_UKF_STATE;
+    check_init("alpha 0.9, kappa 2.5, state transform, 9 states", &cfg, MAGCAL_OK);
+    cfg.aux.terms = (uint8_t)MAGCAL_TERM_TEMP_BIAS;
+    check_init("alpha 0.9, kappa 2.5, state transform, 12 states with terms", &cfg, MAGCAL_ERR_CFG_UKF);
+    cfg.ukf_kappa = (magcal_real_t)3.0; /* lambda = 0.81 * 15 - 12 >= 0 */
+    check_init("alpha 0.9, kappa 3, state transform, 12 states with terms", &cfg, MAGCAL_OK);
+    cfg.ukf_kappa = (magcal_real_t)2.5;
+    cfg.ukf_transform = MAGCAL_UKF_MEASUREMENT;
+    check_init("alpha 0.9, kappa 2.5, measurement transform with terms", &cfg, MAGCAL_OK);
+}
+
 /* Issue 13 item 9: float32 accepted a sensor noise of 1e-6 nT with
  * ref_sigma 0, and on noise-free data the covariance then stopped being
  * positive definite without any status (2163 of 5000 steps). Now float32
@@ -2916,6 +2943,7 @@ int main(void)
         cmocka_unit_test(test_config_model_lag),
         cmocka_unit_test(test_config_terms),
         cmocka_unit_test(test_config_ukf_weights),
+        cmocka_unit_test(test_config_ukf_weights_terms),
         cmocka_unit_test(test_stuck_zero),
         cmocka_unit_test(test_stuck_run),
         cmocka_unit_test(test_float32_noise_floor),
