@@ -91,14 +91,17 @@ static void predict(magcal_filter_t *f, magcal_real_t dt)
     magcal_real_t lo, hi_nt, hi_d;
     magcal_variance_range(f, MAGCAL_IDX_B, &lo, &hi_nt);
     magcal_variance_range(f, MAGCAL_IDX_D, &lo, &hi_d);
-    for (int i = 0; i < n; ++i) {
+    const magcal_real_t qscale = f->ad.bias_q_scale;
+    magcal_real_t *pii = f->e.P;
+    for (int i = 0; i < n; ++i, pii += n + 1) {
         /* A variance grows up to the top of its range and no further (only
          * growth is skipped, so P stays positive definite). */
-        const magcal_real_t hi = magcal_d_like(&f->k.lay, i) ? hi_d : hi_nt;
-        const magcal_real_t q = (i < MAGCAL_IDX_D + MAGCAL_N_D) ? f->k.q[i] * f->ad.bias_q_scale : f->k.q[i];
-        const magcal_real_t v = f->e.P[i * n + i] + q * dt;
+        const int b_or_d = i < MAGCAL_IDX_D + MAGCAL_N_D;
+        const magcal_real_t hi = (b_or_d ? i >= MAGCAL_IDX_D : magcal_d_like(&f->k.lay, i)) ? hi_d : hi_nt;
+        const magcal_real_t q = b_or_d ? f->k.q[i] * qscale : f->k.q[i];
+        const magcal_real_t v = *pii + q * dt;
         if (v <= hi) {
-            f->e.P[i * n + i] = v;
+            *pii = v;
         }
     }
 }
@@ -183,15 +186,57 @@ static magcal_real_t spread(const magcal_filter_t *f, const magcal_real_t *dzp, 
     return hph;
 }
 
-/* dy = M v: the change of the corrected field for a state offset v (the
- * model is linear in the state, terms included). */
-static void field_change(const magcal_filter_t *f, const magcal_real_t *v, const magcal_real_t b[3],
-                         const magcal_real_t u[3], const magcal_term_in_t *tin, magcal_real_t dy[3])
+/* Rows of the corrected field: row i for the vector p at v + i stride,
+ *   y_k = base B_k + sum_l D(p)_kl B_l - p_b,k - (K(p) u)_k  (+ the terms),
+ * the corrected field of a state (base 1) or, the model being linear in
+ * the state, its change M p for an offset p (base 0: the rows of P M^T).
+ * M is sparse: only its structural non-zeros are taken, with b, u and
+ * base B held for every row (the order of the sums is that of
+ * magcal_corrected_field). out[k][i] receives component k of row i.
+ * Both transforms and every corrected field of the step use it. */
+static void field_rows(const magcal_filter_t *f, const magcal_real_t *v, int rows, size_t stride, magcal_real_t base,
+                       const magcal_real_t b[3], const magcal_real_t u[3], const magcal_term_in_t *tin,
+                       magcal_real_t *const out[3])
 {
-    magcal_corrected_field(v, (int)f->k.lay.model, MAGCAL_R(0.0), b, u, dy);
-    if (magcal_has_terms(&f->k.lay)) {
-        magcal_term_field(v, &f->k.lay, tin, b, dy);
+    const int model = (int)f->k.lay.model;
+    const magcal_real_t b0 = b[0], b1 = b[1], b2 = b[2];
+    const magcal_real_t u0 = u[0], u1 = u[1], u2 = u[2];
+    const magcal_real_t c0 = base * b0, c1 = base * b1, c2 = base * b2;
+    for (int i = 0; i < rows; ++i) {
+        const magcal_real_t *p = &v[(size_t)i * stride];
+        const magcal_real_t *d = &p[MAGCAL_IDX_D];
+        const magcal_real_t *k = &p[MAGCAL_IDX_K];
+        /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
+        magcal_real_t y[3] = {c0 + d[0] * b0 + d[3] * b1 + d[4] * b2 - p[MAGCAL_IDX_B],
+                              c1 + d[3] * b0 + d[1] * b1 + d[5] * b2 - p[MAGCAL_IDX_B + 1],
+                              c2 + d[4] * b0 + d[5] * b1 + d[2] * b2 - p[MAGCAL_IDX_B + 2]};
+        if (model == (int)MAGCAL_MODEL_12) {
+            y[0] -= k[0] * u0;
+            y[1] -= k[1] * u1;
+            y[2] -= k[2] * u2;
+        } else if (model == (int)MAGCAL_MODEL_18) {
+            y[0] -= k[0] * u0 + k[1] * u1 + k[2] * u2;
+            y[1] -= k[3] * u0 + k[4] * u1 + k[5] * u2;
+            y[2] -= k[6] * u0 + k[7] * u1 + k[8] * u2;
+        } else {
+            /* model 9: no torquer terms */
+        }
+        if (magcal_has_terms(&f->k.lay)) {
+            magcal_term_field(p, &f->k.lay, tin, b, y);
+        }
+        out[0][i] = y[0];
+        out[1][i] = y[1];
+        out[2][i] = y[2];
     }
+}
+
+/* One row of field_rows into y[3]: the corrected field of the state v
+ * (base 1) or the change M v for an offset (base 0). */
+static void field_at(const magcal_filter_t *f, const magcal_real_t *v, magcal_real_t base, const magcal_real_t b[3],
+                     const magcal_real_t u[3], const magcal_term_in_t *tin, magcal_real_t y[3])
+{
+    magcal_real_t *const out[3] = {&y[0], &y[1], &y[2]};
+    field_rows(f, v, 1, 0u, base, b, u, tin, out);
 }
 
 /* The state transform (MAGCAL_UKF_STATE): sigma points x +/- gamma L_j,
@@ -209,7 +254,7 @@ static magcal_status_t sigma_state(magcal_filter_t *f, const magcal_real_t b[3],
     magcal_real_t sum_dz = MAGCAL_R(0.0);
     for (int j = 0; j < n; ++j) {
         magcal_real_t d[3];
-        field_change(f, &f->S[(size_t)j * (size_t)n], b, u, tin, d);
+        field_at(f, &f->S[(size_t)j * (size_t)n], MAGCAL_R(0.0), b, u, tin, d);
         sum_dz += sigma_pair(f, y0, z0, d, &f->dz_plus[j], &f->dz_minus[j]);
     }
     *hph = spread(f, f->dz_plus, f->dz_minus, n, sum_dz);
@@ -283,19 +328,13 @@ static magcal_status_t sigma_measurement(magcal_filter_t *f, const magcal_real_t
         magcal_mirror_covariance(f, unused);
     }
     magcal_real_t *const pm[3] = {f->dz_plus, f->dz_minus, f->gain};
-    for (int i = 0; i < n; ++i) {
-        magcal_real_t dy[3];
-        field_change(f, &f->e.P[(size_t)i * (size_t)n], b, u, tin, dy);
-        pm[0][i] = dy[0];
-        pm[1][i] = dy[1];
-        pm[2][i] = dy[2];
-    }
+    field_rows(f, f->e.P, n, (size_t)n, MAGCAL_R(0.0), b, u, tin, pm);
     /* P_y = M P_M, row r = M applied to column r of P_M (the lower
      * triangle is used). */
     magcal_real_t *const py = &f->S[WS_PY];
     magcal_real_t *const l = &f->S[WS_L];
     for (int r = 0; r < 3; ++r) {
-        field_change(f, pm[r], b, u, tin, &py[(size_t)3 * (size_t)r]);
+        field_at(f, pm[r], MAGCAL_R(0.0), b, u, tin, &py[(size_t)3 * (size_t)r]);
     }
     /* L L^T = P_y: L_jj = sqrt(p_jj - sum_{k<j} L_jk^2),
      * L_ij = (p_ij - sum_{k<j} L_ik L_jk) / L_jj, i > j. */
@@ -375,8 +414,6 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
                               uint32_t p_block[2])
 {
     const int n = (int)f->k.n;
-    const int model = (int)f->k.lay.model;
-    const int terms = magcal_has_terms(&f->k.lay);
     const int state_ut = f->cfg.ukf_transform == MAGCAL_UKF_STATE;
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t z0sq = y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2];
@@ -423,10 +460,7 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
     ai->have_alt = 0;
     if (u_alt != NULL) {
         magcal_real_t ya[3];
-        magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u_alt, ya);
-        if (terms) {
-            magcal_term_field(f->e.x, &f->k.lay, tin, b, ya);
-        }
+        field_at(f, f->e.x, MAGCAL_R(1.0), b, u_alt, tin, ya);
         ai->nu_alt = nu + z0 - magcal_sqrt(ya[0] * ya[0] + ya[1] * ya[1] + ya[2] * ya[2]);
         ai->have_alt = magcal_finite(ai->nu_alt);
     }
@@ -658,10 +692,7 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
      * range of the arithmetic, is refused as the update would refuse it,
      * and does not enter the reading history. */
     magcal_real_t y0[3];
-    magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u, y0);
-    if (magcal_has_terms(&f->k.lay)) {
-        magcal_term_field(f->e.x, &f->k.lay, tin, b, y0);
-    }
+    field_at(f, f->e.x, MAGCAL_R(1.0), b, u, tin, y0);
     const magcal_real_t z0 = magcal_sqrt(y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2]);
     if (!(z0 > MIN_FIELD_NORMALISED) || !magcal_finite(z0)) {
         return MAGCAL_REJ_NUMERIC;
@@ -697,10 +728,7 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     if (reading == MAGCAL_READING_STEP_UNDONE) {
         /* the update sees the estimate before the tentative step */
         undo_step(f);
-        magcal_corrected_field(f->e.x, model, MAGCAL_R(1.0), b, u, y0);
-        if (magcal_has_terms(&f->k.lay)) {
-            magcal_term_field(f->e.x, &f->k.lay, tin, b, y0);
-        }
+        field_at(f, f->e.x, MAGCAL_R(1.0), b, u, tin, y0);
     }
     if (reading == MAGCAL_READING_STEP) {
         memset(f->ad.step_open, 0, sizeof(f->ad.step_open));
@@ -738,10 +766,7 @@ static void report_calibrated(const magcal_filter_t *f, const magcal_sample_t *s
     const magcal_real_t norm = f->cfg.field_norm_nT;
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t b[3] = {s->b_nT[0] * inv, s->b_nT[1] * inv, s->b_nT[2] * inv};
-    magcal_corrected_field(f->e.x, (int)f->k.lay.model, MAGCAL_R(1.0), b, u, y);
-    if (magcal_has_terms(&f->k.lay)) {
-        magcal_term_field(f->e.x, &f->k.lay, tin, b, y);
-    }
+    field_at(f, f->e.x, MAGCAL_R(1.0), b, u, tin, y);
     for (int i = 0; i < 3; ++i) {
         r->b_cal_nT[i] = y[i] * norm;
     }
@@ -757,8 +782,7 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
 magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sample, const magcal_attitude_t *att_in,
                                 magcal_result_t *result)
 {
-    magcal_result_t local;
-    memset(&local, 0, sizeof(local));
+    magcal_result_t local; /* cleared with *r below, before any use */
     magcal_result_t *r = (result != NULL) ? result : &local;
     if (filt == NULL || sample == NULL) {
         return MAGCAL_ERR_NULL;
