@@ -301,6 +301,12 @@ static int covariance_pd(magcal_filter_t *f)
     return ok;
 }
 
+/* A pivot of the 3x3 factor of P_y: positive and finite. */
+static int pivot_ok(magcal_real_t c)
+{
+    return (c > MAGCAL_R(0.0)) && magcal_finite(c);
+}
+
 /* The measurement transform (MAGCAL_UKF_MEASUREMENT). The measurement
  * depends on x only through y = M x + c, so the transform runs in the 3
  * dimensions of y:
@@ -337,25 +343,30 @@ static magcal_status_t sigma_measurement(magcal_filter_t *f, const magcal_real_t
         field_at(f, pm[r], MAGCAL_R(0.0), b, u, tin, &py[(size_t)3 * (size_t)r]);
     }
     /* L L^T = P_y: L_jj = sqrt(p_jj - sum_{k<j} L_jk^2),
-     * L_ij = (p_ij - sum_{k<j} L_ik L_jk) / L_jj, i > j. */
-    for (int j = 0; j < 3; ++j) {
-        for (int i = j; i < 3; ++i) {
-            magcal_real_t c = py[3 * i + j];
-            for (int k = 0; k < j; ++k) {
-                c -= l[3 * i + k] * l[3 * j + k];
-            }
-            if (i == j) {
-                if (!(c > MAGCAL_R(0.0)) || !magcal_finite(c)) {
-                    return MAGCAL_REJ_COVARIANCE;
-                }
-                c = magcal_sqrt(c);
-            } else {
-                c /= l[3 * j + j];
-            }
-            l[3 * i + j] = c;
-            l[3 * j + i] = (i == j) ? c : MAGCAL_R(0.0);
-        }
+     * L_ij = (p_ij - sum_{k<j} L_ik L_jk) / L_jj, i > j, written out for
+     * 3 x 3 (the loops cost more than the arithmetic); the upper triangle
+     * of l is zero. */
+    magcal_real_t piv = py[0];
+    if (!pivot_ok(piv)) {
+        return MAGCAL_REJ_COVARIANCE;
     }
+    l[0] = magcal_sqrt(piv);
+    l[3] = py[3] / l[0];
+    l[6] = py[6] / l[0];
+    piv = py[4] - l[3] * l[3];
+    if (!pivot_ok(piv)) {
+        return MAGCAL_REJ_COVARIANCE;
+    }
+    l[4] = magcal_sqrt(piv);
+    l[7] = (py[7] - l[6] * l[3]) / l[4];
+    piv = py[8] - l[6] * l[6] - l[7] * l[7];
+    if (!pivot_ok(piv)) {
+        return MAGCAL_REJ_COVARIANCE;
+    }
+    l[8] = magcal_sqrt(piv);
+    l[1] = MAGCAL_R(0.0);
+    l[2] = MAGCAL_R(0.0);
+    l[5] = MAGCAL_R(0.0);
     magcal_real_t *const dzp = &f->S[WS_DZP];
     magcal_real_t *const dzm = &f->S[WS_DZM];
     magcal_real_t *const v = &f->S[WS_V];
