@@ -72,6 +72,7 @@ typedef struct {
     double temp_ref_C;      /* --temp-ref: T0; NAN: the median of the log's temperature rounded to 1 C */
     double term_sigma[3];   /* --term-sigma CB,CD,G: initial sigmas of c_b (nT/C), c_D (1/C), G (nT/unit); NAN: the filter's */
     double aux_hold_s;      /* --aux-hold: a NaN input holds the last valid one this long (s); NAN: the filter's */
+    int ukf_transform;      /* --ukf-transform: MAGCAL_UKF_MEASUREMENT or MAGCAL_UKF_STATE; -1: the filter's */
 } hs_replay_opts_t;
 
 /* --terms not given (or auto): temp_bias + temp_scale with a temp column,

@@ -51,6 +51,7 @@ void hs_replay_opts_default(hs_replay_opts_t *o)
         o->term_sigma[i] = NAN;
     }
     o->aux_hold_s = NAN;
+    o->ukf_transform = -1;
 }
 
 void hs_replay_opts_free(hs_replay_opts_t *o)
@@ -98,6 +99,9 @@ magcal_status_t hs_replay_config(const hs_replay_opts_t *o, int model, magcal_co
     cfg->aux.init_temp_D_sigma_C = pick(o->term_sigma[1], cfg->aux.init_temp_D_sigma_C);
     cfg->aux.init_aux_G_sigma_nT = pick(o->term_sigma[2], cfg->aux.init_aux_G_sigma_nT);
     cfg->aux.hold_s = pick(o->aux_hold_s, cfg->aux.hold_s);
+    if (o->ukf_transform >= 0) {
+        cfg->ukf_transform = (uint8_t)o->ukf_transform;
+    }
     return MAGCAL_OK;
 }
 
@@ -117,6 +121,9 @@ const char *hs_replay_config_option(magcal_status_t st)
     case MAGCAL_ERR_CFG_BOUNDS: return "--max-bias, --max-k: positive (nT); --eig-range MIN,MAX: MIN in (0, 1), MAX > 1";
     case MAGCAL_ERR_CFG_SENSOR_RANGE: return "--sensor-range: a finite positive number (nT)";
     case MAGCAL_ERR_CFG_TIME: return "--max-gap: positive, at most 1e9 s";
+    case MAGCAL_ERR_CFG_UKF:
+        return "--ukf-transform: measurement or state (with the filter's sigma-point weights, which must stay "
+               "non-negative in 3 or n dimensions)";
     case MAGCAL_ERR_CFG_TERMS:
         return "--terms, --temp-ref, --term-sigma, --aux-hold: the terms must fit the compiled states "
                "(MAGCAL_MAX_TERMS) and the values the ranges of magcal_terms_config_t (magcal.h)";
@@ -193,6 +200,11 @@ void hs_replay_print_help(FILE *out)
             "  --sensor-range R     |component| beyond R nT is saturated (default %g)\n"
             "  --max-gap S          a gap longer than S seconds restarts the time base\n"
             "                       (default %g)\n"
+            "  --ukf-transform measurement|state\n"
+            "                       the unscented transform of the magnitude update: 7 sigma\n"
+            "                       points in the 3 dimensions of the corrected field, or\n"
+            "                       2n+1 in the n of the state (costlier; on a poorly\n"
+            "                       observed cold start it determines more; default %s)\n"
             "  --warm-start N       collect N samples, solve the batch TWOSTEP problem on them\n"
             "                       and start the filter from that estimate and covariance\n"
             "                       (magcal_batch_step; retried every N samples while the\n"
@@ -226,7 +238,8 @@ void hs_replay_print_help(FILE *out)
             (double)c.k_rw_nT_sqrt_s, (double)c.gate_nis, sqrt((double)c.gate_nis),
             (double)c.init_bias_sigma_nT, (double)c.init_d_sigma, (double)c.init_k_sigma_nT,
             (double)c.max_bias_nT, (double)c.max_k_nT, (double)c.eig_min, (double)c.eig_max,
-            HS_BIAS_PRIOR_CAP_NT, (double)c.sensor_range_nT, (double)c.max_gap_s, HS_DEFAULT_WARM_START,
+            HS_BIAS_PRIOR_CAP_NT, (double)c.sensor_range_nT, (double)c.max_gap_s,
+            c.ukf_transform == MAGCAL_UKF_STATE ? "state" : "measurement", HS_DEFAULT_WARM_START,
             HS_WARM_START_MIN);
     fprintf(out,
             "\n"
@@ -596,6 +609,20 @@ static int opt_attitude(hs_replay_opts_t *o, const char *name, const char *v, FI
     return 0;
 }
 
+/* --ukf-transform measurement|state: the unscented transform of the
+ * magnitude update (magcal_config_t.ukf_transform). */
+static int opt_ukf_transform(hs_replay_opts_t *o, const char *name, const char *v, FILE *err)
+{
+    if (strcmp(v, "measurement") == 0) {
+        o->ukf_transform = (int)MAGCAL_UKF_MEASUREMENT;
+    } else if (strcmp(v, "state") == 0) {
+        o->ukf_transform = (int)MAGCAL_UKF_STATE;
+    } else {
+        return bad_value(err, name, v, "must be measurement or state");
+    }
+    return 0;
+}
+
 /* --attitude-frame j2000|ecef (issue 15): the frame the attitude is body
  * from, in which the reader computes H from the position (a log without
  * hx,hy,hz). */
@@ -673,6 +700,7 @@ static const opt_t options[] = {
     NUMBER("--max-bias", max_bias_nT, NUM_POSITIVE, "must be a positive number (nT)"),
     NUMBER("--max-k", max_k_nT, NUM_POSITIVE, "must be a positive number (nT)"),
     HANDLER("--eig-range", opt_eig_range),
+    HANDLER("--ukf-transform", opt_ukf_transform),
     NUMBER("--sensor-range", sensor_range_nT, NUM_POSITIVE, "must be a positive number (nT)"),
     NUMBER("--max-gap", max_gap_s, NUM_POSITIVE, "must be a positive number (s)"),
     HANDLER("--map", opt_map),

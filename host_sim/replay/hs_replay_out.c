@@ -309,8 +309,9 @@ static void json_config(FILE *f, const hs_replay_opts_t *o, const hs_log_t *log,
             (double)c->sensor_range_nT);
     fprintf(f, ", \"max_bias_nT\": %g, \"max_k_nT\": %g, \"eig_range\": [%g, %g]", (double)c->max_bias_nT,
             (double)c->max_k_nT, (double)c->eig_min, (double)c->eig_max);
-    fprintf(f, ", \"b_scale\": %g, \"duty_scale\": %g, \"reference\": \"%s\"}", o->log.b_scale, o->log.duty_scale,
-            log->ref_from_igrf ? "igrf" : "href");
+    fprintf(f, ", \"b_scale\": %g, \"duty_scale\": %g, \"reference\": \"%s\", \"ukf_transform\": \"%s\"}",
+            o->log.b_scale, o->log.duty_scale, log->ref_from_igrf ? "igrf" : "href",
+            c->ukf_transform == MAGCAL_UKF_STATE ? "state" : "measurement");
 }
 
 /* --truth: the true values, the errors in sigmas and the bound. */

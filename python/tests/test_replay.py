@@ -169,6 +169,23 @@ def test_result_views():
     assert any("prior" in w for w in why)
 
 
+def test_ukf_transform_option():
+    """ukf_transform= is the replay's --ukf-transform (the one C option table):
+    on the skCube cold start the state transform determines the bias and
+    scale along the field, the default (measurement) does not."""
+    assert "ukf_transform" in magcal.option_names()
+    assert magcal.to_args({"ukf_transform": "state"}) == ["--ukf-transform", "state"]
+    with pytest.raises(ValueError, match="--ukf-transform"):
+        magcal.calibrate(SKCUBE, args=["--options", str(SKCUBE_OPTS)], ukf_transform="n")
+    dflt = magcal.calibrate(SKCUBE, args=["--options", str(SKCUBE_OPTS)], per_sample=False)
+    state = magcal.calibrate(SKCUBE, args=["--options", str(SKCUBE_OPTS)], ukf_transform="state", per_sample=False)
+    assert dflt.summary["config"]["ukf_transform"] == "measurement"
+    assert state.summary["config"]["ukf_transform"] == "state"
+    assert state.summary["used"] > dflt.summary["used"]
+    assert state.summary["along_field"]["bias_determined"] and state.summary["along_field"]["scale_determined"]
+    assert not dflt.summary["along_field"]["bias_determined"]
+
+
 def test_timedelta_time_column():
     df = pd.read_csv(BDOT, comment="#").drop(columns=["utc"])
     ref = magcal.calibrate(df)

@@ -134,6 +134,51 @@ static const char *field(const char *line, int idx)
     return line;
 }
 
+/* --ukf-transform state (MAGCAL_UKF_STATE, the n-dimensional transform) on
+ * this cold start: the bias and scale along the field become determined
+ * (forward and backward runs agree), D stays not determined; the default
+ * run says which transform it used. A bad value is exit 2 naming the option. */
+static void test_state_transform(void **state)
+{
+    (void)state;
+    const char *dir = rt_tmpdir();
+    char log[1024], opts[1024];
+    snprintf(log, sizeof log, "%s/examples/skcube/skcube_adcs_2017.csv", rt_source_dir());
+    snprintf(opts, sizeof opts, "%s/examples/skcube/replay.opts", rt_source_dir());
+    const char *out = rt_path(dir, "skcube_state");
+    const char *argv[] = {"replay", log, "--options", opts, "--out", out, "--no-plots", "--quiet",
+                          "--ukf-transform", "state", NULL};
+    assert_int_equal(rt_run_replay(NULL, argv), 0);
+    char *json = rt_read_file(rt_path(out, "summary.json"));
+    assert_non_null(json);
+    assert_non_null(strstr(json, "\"ukf_transform\": \"state\""));
+    assert_non_null(strstr(g_json, "\"ukf_transform\": \"measurement\""));
+    double used = 0.0, used_default = 0.0;
+    rt_json_numbers(json, "used", &used, 1);
+    rt_json_numbers(g_json, "used", &used_default, 1);
+    printf("  skCube, state transform: used %.0f (default %.0f), bias along the field %.0f +/- %.0f nT, backward %.0f "
+           "+/- %.0f nT\n",
+           used, used_default, rt_json_sub(json, "along_field", "bias_nT"),
+           rt_json_sub(json, "along_field", "bias_sigma_nT"), rt_json_sub(json, "along_field", "backward_bias_nT"),
+           rt_json_sub(json, "along_field", "backward_bias_sigma_nT"));
+    assert_true(rt_json_sub(json, "along_field", "bias_determined") == 1);
+    assert_true(rt_json_sub(json, "along_field", "scale_determined") == 1);
+    assert_true(rt_json_sub(g_json, "along_field", "bias_determined") == 0);
+    const char *dn[6] = {"D11", "D22", "D33", "D12", "D13", "D23"};
+    for (int i = 0; i < 6; ++i) {
+        assert_true(rt_json_array_has(json, "not_determined", dn[i]));
+    }
+    free(json);
+    const char *err = rt_path(dir, "skcube_ukf_err.txt");
+    const char *bad[] = {"replay", log, "--out", out, "--ukf-transform", "sigma", NULL};
+    assert_int_equal(rt_run_replay_io(NULL, err, bad), 2);
+    char *msg = rt_read_file(err);
+    assert_non_null(msg);
+    assert_non_null(strstr(msg, "--ukf-transform"));
+    assert_non_null(strstr(msg, "measurement or state"));
+    free(msg);
+}
+
 static void test_eclipse_exit_jumps_caught(void **state)
 {
     (void)state;
@@ -199,6 +244,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_not_a_confident_answer),
         cmocka_unit_test(test_eclipse_exit_jumps_caught),
+        cmocka_unit_test(test_state_transform),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
