@@ -11,7 +11,11 @@
  *    not grow with the length of the log (docs/replay.md, "Memory").
  * A pointer returned by hs_store_get or hs_store_at stays valid until the
  * next call on the same store; changes through hs_store_at are kept
- * (written back in file mode). */
+ * (written back in file mode).
+ *
+ * A view (hs_store_view) reads the records of a store through a window of
+ * its own, so that passes on other threads can read the same rows at once
+ * (file stores read with pread; nothing is shared but the file). */
 #ifndef HS_STORE_H
 #define HS_STORE_H
 
@@ -25,7 +29,9 @@ typedef struct {
     size_t rec;            /* bytes per record */
     size_t n;              /* records */
     unsigned char *base;   /* memory: the records; file: the window */
-    FILE *file;            /* NULL for a memory store */
+    int file;              /* 0: a memory store (also a store set to zeros), 1: a file store */
+    int fd;                /* file: the temporary file */
+    int view;              /* file: a view (hs_store_view): the file is not its own */
     size_t win_first;      /* file: index of the first record in the window */
     size_t win_n;          /* file: records in the window */
     int win_dirty;         /* file: the window was changed since it was read */
@@ -44,7 +50,11 @@ const void *hs_store_get(hs_store_t *s, size_t k);
 void *hs_store_at(hs_store_t *s, size_t k);
 /* Write back what is pending. 0, or -1 if any read or write failed. */
 int hs_store_flush(hs_store_t *s);
-/* Release a file store (a memory store: nothing to do). */
+/* A view of src for reading (src flushed first; src must not change while
+ * the view is in use). 0, or -1 (no memory, or the flush failed). Release
+ * it with hs_store_close (the file stays src's). */
+int hs_store_view(hs_store_t *src, hs_store_t *view);
+/* Release a file store or a view (a memory store: nothing to do). */
 void hs_store_close(hs_store_t *s);
 
 #endif /* HS_STORE_H */

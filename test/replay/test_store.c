@@ -84,6 +84,42 @@ static void test_file_store(void **state)
     hs_store_close(&s);
 }
 
+/* A view reads what the store holds (the last window written back first),
+ * backwards while the store reads forwards; closing it leaves the store. */
+static void test_view(void **state)
+{
+    (void)state;
+    hs_store_t s, v;
+    assert_int_equal(hs_store_file(&s, sizeof(rec_t)), 0);
+    for (size_t k = 0; k < N_RECORDS; ++k) {
+        rec_t r;
+        fill(&r, k, 3.0);
+        assert_int_equal(hs_store_append(&s, &r), 0);
+    }
+    assert_int_equal(hs_store_view(&s, &v), 0);
+    assert_int_equal(v.n, N_RECORDS);
+    assert_true(v.base != s.base);
+    for (size_t k = 0; k < N_RECORDS; ++k) {
+        check(hs_store_get(&s, k), k, 3.0);
+        check(hs_store_get(&v, N_RECORDS - 1 - k), N_RECORDS - 1 - k, 3.0);
+    }
+    assert_int_equal(hs_store_append(&v, &(rec_t){0}), -1); /* a view only reads */
+    hs_store_close(&v);
+    check(hs_store_get(&s, 0), 0, 3.0);
+    check(hs_store_get(&s, N_RECORDS - 1), N_RECORDS - 1, 3.0);
+    hs_store_close(&s);
+    /* a view of a memory store reads the same array */
+    rec_t mem[3];
+    for (size_t k = 0; k < 3; ++k) {
+        fill(&mem[k], k, 5.0);
+    }
+    hs_store_memory(&s, mem, 3, sizeof(rec_t));
+    assert_int_equal(hs_store_view(&s, &v), 0);
+    check(hs_store_get(&v, 2), 2, 5.0);
+    hs_store_close(&v);
+    hs_store_close(&s);
+}
+
 /* A log with varying duties, so the 18-state model, the lag and the warm
  * start all take part. */
 static void write_log(const char *path)
@@ -166,6 +202,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_file_store),
+        cmocka_unit_test(test_view),
         cmocka_unit_test(test_disk_run_equals_memory_run),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
