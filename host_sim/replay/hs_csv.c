@@ -6,6 +6,7 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -301,4 +302,91 @@ size_t hs_csv_split(char *rec, char sep, char **fields, size_t max)
         p++;
     }
     return n;
+}
+
+/* ---- numbers -------------------------------------------------------- */
+
+/* 10^k is exact in binary64 up to k = 22; integers are exact below 2^53. */
+#define HS_CSV_POW10_EXACT 22
+#define HS_CSV_MANT_LIMIT 9007199254740992ULL
+/* Digits kept in the 64-bit mantissa (10^19 < 2^64). */
+#define HS_CSV_MAX_DIGITS 19
+/* A written exponent beyond this is left to strtod (and keeps the sum small). */
+#define HS_CSV_MAX_EXP_TEXT 400
+
+static const double csv_pow10[HS_CSV_POW10_EXACT + 1] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                                         1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                                         1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+int hs_csv_fast_double(const char *s, double *v)
+{
+    const char *p = s;
+    int neg = 0;
+    if (*p == '-' || *p == '+') {
+        neg = (*p == '-');
+        ++p;
+    }
+    uint64_t m = 0;
+    int nd = 0;    /* significant digits in m (leading zeros not counted) */
+    int scale = 0; /* decimal places taken into m */
+    int any = 0;
+    for (; *p >= '0' && *p <= '9'; ++p) {
+        any = 1;
+        if (m == 0 && *p == '0') {
+            continue;
+        }
+        if (++nd > HS_CSV_MAX_DIGITS) {
+            return 0;
+        }
+        m = m * 10u + (uint64_t)(*p - '0');
+    }
+    if (*p == '.') {
+        for (++p; *p >= '0' && *p <= '9'; ++p) {
+            any = 1;
+            ++scale;
+            if (m == 0 && *p == '0') {
+                continue;
+            }
+            if (++nd > HS_CSV_MAX_DIGITS) {
+                return 0;
+            }
+            m = m * 10u + (uint64_t)(*p - '0');
+        }
+    }
+    if (!any) {
+        return 0;
+    }
+    int q = -scale;
+    if (*p == 'e' || *p == 'E') {
+        ++p;
+        int eneg = 0;
+        if (*p == '-' || *p == '+') {
+            eneg = (*p == '-');
+            ++p;
+        }
+        if (!(*p >= '0' && *p <= '9')) {
+            return 0;
+        }
+        int ex = 0;
+        for (; *p >= '0' && *p <= '9'; ++p) {
+            ex = ex * 10 + (*p - '0');
+            if (ex > HS_CSV_MAX_EXP_TEXT) {
+                return 0;
+            }
+        }
+        q += eneg ? -ex : ex;
+    }
+    if (*p != '\0' || m >= HS_CSV_MANT_LIMIT) {
+        return 0;
+    }
+    double x = (double)m;
+    if (m != 0) {
+        if (q < -HS_CSV_POW10_EXACT || q > HS_CSV_POW10_EXACT) {
+            return 0;
+        }
+        /* m and 10^|q| exact: one correctly rounded operation */
+        x = q < 0 ? x / csv_pow10[-q] : x * csv_pow10[q];
+    }
+    *v = neg ? -x : x;
+    return 1;
 }

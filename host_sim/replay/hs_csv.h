@@ -49,4 +49,13 @@ size_t hs_csv_split(char *rec, char sep, char **fields, size_t max);
  * out of memory: the split then stores the first field only). */
 size_t hs_csv_count(const char *rec, char sep);
 
+/* The double strtod would give for a whole field of the usual shapes:
+ * [sign] digits [. digits] [e|E [sign] digits], at most 19 significant
+ * digits, a value m * 10^q with m below 2^53 and |q| at most 22 (then one
+ * IEEE multiplication or division of two exact numbers is the correctly
+ * rounded result, as strtod's is). Returns 1 with *v set, or 0 for
+ * anything else (the caller asks strtod: more digits, a larger exponent,
+ * hexadecimal, inf, nan, blanks, trailing text). */
+int hs_csv_fast_double(const char *s, double *v);
+
 #endif /* HS_CSV_H */

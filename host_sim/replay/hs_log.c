@@ -174,6 +174,9 @@ typedef enum { NUM_OK = 0, NUM_EMPTY_OR_NAN, NUM_TEXT } num_status_t;
 
 static num_status_t parse_number(const char *s, double *v)
 {
+    if (hs_csv_fast_double(s, v)) {
+        return NUM_OK; /* strtod's value, without asking it (hs_csv.h) */
+    }
     if (*s == '\0' || strcasecmp(s, "nan") == 0 || strcasecmp(s, "-nan") == 0) {
         *v = NAN;
         return NUM_EMPTY_OR_NAN;

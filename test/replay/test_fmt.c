@@ -10,7 +10,11 @@
  *     random ones; so the text also parses back to the same double;
  *   - a row of estimates.csv and of residuals.csv against the fprintf
  *     formats they had (copied here), on random estimates;
- *   - --every in residuals.csv: rows 0, N, 2N, ... and the last. */
+ *   - --every in residuals.csv: rows 0, N, 2N, ... and the last;
+ *   - the reader's number parser (hs_csv_fast_double) gives strtod's double,
+ *     to the bit, whenever it answers, on the text of random values in the
+ *     formats logs use and on random digit strings, and answers for the
+ *     fields of a generated log. */
 #include <float.h>
 #include <math.h>
 #include <setjmp.h>
@@ -23,6 +27,7 @@
 
 #include <cmocka.h>
 
+#include "hs_csv.h"
 #include "hs_fmt.h"
 #include "hs_replay.h"
 #include "hs_vec.h"
@@ -397,6 +402,94 @@ static void test_residual_rows_and_every(void **state)
     free(pts);
 }
 
+/* strtod's double, to the bit, when the fast parser answers; 1 if it did. */
+static int check_parse(const char *text)
+{
+    double fast = 0.0;
+    if (!hs_csv_fast_double(text, &fast)) {
+        return 0;
+    }
+    char *end = NULL;
+    const double ref = strtod(text, &end);
+    assert_true(*end == '\0');
+    uint64_t a, b;
+    memcpy(&a, &fast, sizeof a);
+    memcpy(&b, &ref, sizeof b);
+    if (a != b) {
+        fail_msg("'%s': fast %.17g, strtod %.17g", text, fast, ref);
+    }
+    return 1;
+}
+
+static void test_parse_numbers(void **state)
+{
+    (void)state;
+    /* the fields of a generated log: the fast path takes every one */
+    static const char *const usual[] = {"0.000000",    "20970.0000", "-6190.0000", "21388.9174",  "-34.69863107",
+                                        "500.000000",  "-0.0000",    "1e-5",       "+3.5E+2",     "0",
+                                        "12345678901", ".5",         "5.",         "-0.000000001"};
+    for (size_t i = 0; i < sizeof usual / sizeof usual[0]; ++i) {
+        assert_true(check_parse(usual[i]));
+    }
+    /* left to strtod: more digits or a larger exponent than the exact
+     * path holds, or text that is not a plain decimal */
+    static const char *const other[] = {"",
+                                        "-",
+                                        ".",
+                                        "e5",
+                                        "1e",
+                                        "1e+",
+                                        " 1",
+                                        "1 ",
+                                        "nan",
+                                        "inf",
+                                        "0x1p3",
+                                        "1.2.3",
+                                        "12345678901234567890",
+                                        "9007199254740993",
+                                        "1e23",
+                                        "1e-23",
+                                        "1.5e400",
+                                        "--1",
+                                        "1,5"};
+    for (size_t i = 0; i < sizeof other / sizeof other[0]; ++i) {
+        double v;
+        assert_false(hs_csv_fast_double(other[i], &v));
+    }
+    uint64_t s = SEED;
+    static const char *const formats[] = {"%.4f", "%.6f", "%.8f", "%.3f", "%.10g", "%.15g", "%.17g", "%.6e", "%g"};
+    char text[64];
+    int fast = 0, tried = 0;
+    for (int k = 0; k < N_RANDOM; ++k) {
+        const double m = 1.0 + 9.0 * uniform(&s);
+        double x = m * pow(10.0, (double)((int)(next_u64(&s) % 41u) - 20));
+        x = (next_u64(&s) & 1u) ? -x : x;
+        for (size_t f = 0; f < sizeof formats / sizeof formats[0]; ++f) {
+            snprintf(text, sizeof text, formats[f], x);
+            fast += check_parse(text);
+            tried++;
+        }
+        /* random digit strings: up to 22 digits, a point anywhere, an exponent */
+        const int nd = 1 + (int)(next_u64(&s) % 22u);
+        const int point = (int)(next_u64(&s) % (uint64_t)(nd + 1));
+        int n = 0;
+        for (int i = 0; i < nd; ++i) {
+            if (i == point) {
+                text[n++] = '.';
+            }
+            text[n++] = (char)('0' + (int)(next_u64(&s) % 10u));
+        }
+        if (next_u64(&s) & 1u) {
+            n += snprintf(text + n, sizeof text - (size_t)n, "e%d", (int)(next_u64(&s) % 61u) - 30);
+        }
+        text[n] = '\0';
+        fast += check_parse(text);
+        tried++;
+    }
+    /* most of them take the fast path (the test would be empty otherwise) */
+    assert_true(fast > tried / 2);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -405,6 +498,7 @@ int main(void)
         cmocka_unit_test(test_long),
         cmocka_unit_test(test_estimate_rows),
         cmocka_unit_test(test_residual_rows_and_every),
+        cmocka_unit_test(test_parse_numbers),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
