@@ -7,10 +7,23 @@
  *   3. final: the residual of every sample with the final estimate and the
  *      spread of the field direction;
  *   4. backward: the same filter over the log in reverse time order;
- * then the verdicts (hs_replay_verdict.c). */
+ * then the verdicts (hs_replay_verdict.c).
+ *
+ * Threads (host code only; the results are those of the passes one after
+ * the other, to the bit: each thread has its own filter and its own view
+ * of the rows, and nothing is combined before they are joined):
+ *  - the backward pass depends only on the setup, so it runs on a thread of
+ *    its own while the forward and final passes run;
+ *  - estimates.csv is formatted and written by a writer thread from rows
+ *    the forward pass hands over in batches (est_pipe_t), in order;
+ *  - without --lag (models 12/18), the forward passes of the two lag trials
+ *    run at the same time; a trial is the forward pass only (all the lag
+ *    choice uses), then the chosen lag is run in full.
+ * Should a thread not start, the same work is done on the calling thread. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -34,6 +47,10 @@
  * the log); temperatures outside it count at its ends. */
 #define HS_TEMP_HIST_MIN_C (-200)
 #define HS_TEMP_HIST_MAX_C 300
+/* estimates.csv rows handed to the writer thread at a time, and the batches
+ * in flight: bounded memory (about 0.9 MB) whatever the log */
+#define HS_EST_BATCH 256
+#define HS_EST_BUFS 4
 
 void hs_replay_result_free(hs_replay_result_t *res)
 {
@@ -164,33 +181,6 @@ static int get_row(hs_store_t *rows, size_t k, hs_log_row_t *out)
     return 0;
 }
 
-/* Whether the duty columns change at all (automatic model choice). */
-static int duties_vary(const hs_log_t *log, hs_store_t *rows)
-{
-    if (!log->have_duty || rows->n < 2) {
-        return 0;
-    }
-    double u0[3];
-    int have_u0 = 0;
-    for (size_t k = 0; k < rows->n; ++k) {
-        hs_log_row_t row;
-        if (get_row(rows, k, &row) != 0) {
-            return 0;
-        }
-        const double *u = row.duty;
-        if (isnan(u[0]) || isnan(u[1]) || isnan(u[2])) {
-            continue;
-        }
-        if (!have_u0) {
-            memcpy(u0, u, sizeof u0);
-            have_u0 = 1;
-        } else if (u[0] != u0[0] || u[1] != u0[1] || u[2] != u0[2]) {
-            return 1;
-        }
-    }
-    return 0;
-}
-
 /* The warm start (--warm-start N): samples go through magcal_batch_step,
  * which collects N of them, solves the batch problem and loads its estimate
  * and covariance into the filter; with N = 0 they go to magcal_step. */
@@ -208,6 +198,7 @@ typedef struct {
     magcal_status_t last;
     int model;
     unsigned terms;
+    magcal_vbatch_result_t vr; /* the last solve */
 } warm_t;
 
 static int warm_init(warm_t *w, const magcal_config_t *cfg, long n_collect)
@@ -269,7 +260,7 @@ static magcal_status_t vbatch_load(int model, unsigned terms, magcal_filter_t *f
     memcpy(cal.aux_G_nT, e.aux_G_nT, sizeof cal.aux_G_nT);
     memcpy(cal.misalign_rad, v->misalign_rad, sizeof cal.misalign_rad);
     const int n = hs_replay_n_states(model, terms);
-    static magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES];
+    magcal_real_t cov[MAGCAL_MAX_STATES * MAGCAL_MAX_STATES]; /* 7 kB of stack: the passes on threads each load */
     memset(cov, 0, sizeof cov);
     magcal_estimate_t sv = e; /* the batch's sigmas in an estimate, for the state order */
     memcpy(sv.bias_sigma_nT, v->bias_sigma_nT, sizeof sv.bias_sigma_nT);
@@ -310,13 +301,12 @@ static magcal_status_t warm_step(warm_t *w, magcal_filter_t *f, const magcal_sam
         w->vb.used < w->next_solve) {
         return st;
     }
-    static magcal_vbatch_result_t vr;
-    w->last = magcal_vbatch_solve(&w->vb, &vr);
+    w->last = magcal_vbatch_solve(&w->vb, &w->vr);
     if (w->last != MAGCAL_OK) {
         w->next_solve += w->n_collect; /* degenerate so far: more data, then again */
         return st;
     }
-    w->phase = vbatch_load(w->model, w->terms, f, &vr) == MAGCAL_OK ? MAGCAL_BATCH_LOADED : MAGCAL_BATCH_FAILED;
+    w->phase = vbatch_load(w->model, w->terms, f, &w->vr) == MAGCAL_OK ? MAGCAL_BATCH_LOADED : MAGCAL_BATCH_FAILED;
     return st;
 }
 
@@ -335,20 +325,41 @@ static void read_filter(const magcal_filter_t *f, int n, magcal_estimate_t *est,
     }
 }
 
+/* What the setup takes from the whole log, read once for every run of a
+ * replay (the lag trials and the chosen run share it). */
+typedef struct {
+    int duties_vary; /* the duty columns change at all (automatic model choice) */
+    double raw_ss;   /* sum of (|B| - |H|)^2 over the finite rows */
+    size_t raw_n;
+    int inputs_failed; /* the rows could not be read back */
+    /* the temperature and auxiliary inputs: range, spread, median (input_stats) */
+    double temp_min_C, temp_max_C, temp_sd_C, aux_min[2], aux_max[2], median_C;
+} log_stats_t;
+
+/* A filter and its warm start: one per pass that runs the filter (on the
+ * heap, about 200 kB with the batch; a thread each). */
+typedef struct {
+    magcal_filter_t filt;
+    warm_t warm;
+} filter_mem_t;
+
 /* A replay in progress: what the passes share. */
 typedef struct {
     const hs_replay_opts_t *o;
+    const log_stats_t *ls;
     hs_store_t *rows; /* hs_log_row_t */
-    hs_store_t *pts;  /* hs_replay_point_t */
+    hs_store_t *pts;  /* hs_replay_point_t, or NULL (a lag trial keeps none) */
     hs_replay_result_t *res;
     FILE *err;
     int uses_duty;
+    filter_mem_t *mem;
     magcal_filter_t *filt;
     warm_t *warm;
     double sum_dir[3]; /* sum of the unit field over the used samples */
     size_t n_dir;
     double nll;        /* -2 log L of the forward pass (up to a constant) */
     input_hold_t hold; /* the terms' inputs of the pass in progress */
+    double in[HS_N_INPUTS];
 } run_t;
 
 /* Store point k: in place (memory, or a record already written) or at the end. */
@@ -368,22 +379,9 @@ static int put_point(hs_store_t *pts, size_t k, const hs_replay_point_t *p)
 /* Without --init-sigma / --max-bias: the bias prior at least twice the raw
  * RMS of |B| - |H| of the log, the bound three times the prior, both capped
  * (HS_BIAS_PRIOR_CAP_NT), neither below the filter's default. */
-static void bias_prior_from_log(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_result_t *res)
+static void bias_prior_from_log(const hs_replay_opts_t *o, const log_stats_t *ls, hs_replay_result_t *res)
 {
-    double ss = 0;
-    size_t n = 0;
-    for (size_t k = 0; k < rows->n; ++k) {
-        const hs_log_row_t *row = hs_store_get(rows, k);
-        if (row == NULL) {
-            return;
-        }
-        const double d = hs_norm3(row->b_nT) - row->href_nT;
-        if (isfinite(d)) {
-            ss += d * d;
-            n++;
-        }
-    }
-    res->raw_rms_prior_nT = hs_replay_rms(ss, n);
+    res->raw_rms_prior_nT = hs_replay_rms(ls->raw_ss, ls->raw_n);
     if (!isfinite(res->raw_rms_prior_nT)) {
         return;
     }
@@ -414,36 +412,61 @@ static void bias_prior_from_log(const hs_replay_opts_t *o, hs_store_t *rows, hs_
     }
 }
 
-/* The temperature and auxiliary inputs of the log: range, spread and the
- * median temperature rounded to 1 C (from a histogram: bounded memory). */
-static int input_stats(hs_store_t *rows, hs_replay_result_t *res, double *median_C)
+/* One read of the rows for the setup: whether the duties vary, the raw
+ * residual of the bias prior, and (with inputs) the temperature and
+ * auxiliary inputs' range, spread and the median temperature rounded to
+ * 1 C (from a histogram: bounded memory). */
+static void scan_log(const hs_log_t *log, hs_store_t *rows, log_stats_t *ls)
 {
-    static size_t hist[HS_TEMP_HIST_MAX_C - HS_TEMP_HIST_MIN_C + 1];
+    size_t hist[HS_TEMP_HIST_MAX_C - HS_TEMP_HIST_MIN_C + 1];
     memset(hist, 0, sizeof hist);
+    memset(ls, 0, sizeof(*ls));
+    const int duties = log->have_duty && rows->n >= 2;
+    const int inputs = log->have_temp || log->have_aux[0] || log->have_aux[1];
+    double u0[3];
+    int have_u0 = 0;
     double s1 = 0, s2 = 0;
     size_t n = 0;
-    res->temp_min_C = res->temp_max_C = res->temp_sd_C = NAN;
+    ls->temp_min_C = ls->temp_max_C = ls->temp_sd_C = ls->median_C = NAN;
     for (int j = 0; j < 2; ++j) {
-        res->aux_min[j] = res->aux_max[j] = NAN;
+        ls->aux_min[j] = ls->aux_max[j] = NAN;
     }
     for (size_t k = 0; k < rows->n; ++k) {
         const hs_log_row_t *row = hs_store_get(rows, k);
         if (row == NULL) {
-            return -1;
+            ls->inputs_failed = 1;
+            return;
+        }
+        const double *u = row->duty;
+        if (duties && !ls->duties_vary && !(isnan(u[0]) || isnan(u[1]) || isnan(u[2]))) {
+            if (!have_u0) {
+                memcpy(u0, u, sizeof u0);
+                have_u0 = 1;
+            } else if (u[0] != u0[0] || u[1] != u0[1] || u[2] != u0[2]) {
+                ls->duties_vary = 1;
+            }
+        }
+        const double d = hs_norm3(row->b_nT) - row->href_nT;
+        if (isfinite(d)) {
+            ls->raw_ss += d * d;
+            ls->raw_n++;
+        }
+        if (!inputs) {
+            continue;
         }
         for (int j = 0; j < 2; ++j) {
             const double a = row->aux[j];
             if (isfinite(a)) {
-                res->aux_min[j] = !(a >= res->aux_min[j]) ? a : res->aux_min[j];
-                res->aux_max[j] = !(a <= res->aux_max[j]) ? a : res->aux_max[j];
+                ls->aux_min[j] = !(a >= ls->aux_min[j]) ? a : ls->aux_min[j];
+                ls->aux_max[j] = !(a <= ls->aux_max[j]) ? a : ls->aux_max[j];
             }
         }
         const double t = row->temp_C;
         if (!isfinite(t)) {
             continue;
         }
-        res->temp_min_C = !(t >= res->temp_min_C) ? t : res->temp_min_C;
-        res->temp_max_C = !(t <= res->temp_max_C) ? t : res->temp_max_C;
+        ls->temp_min_C = !(t >= ls->temp_min_C) ? t : ls->temp_min_C;
+        ls->temp_max_C = !(t <= ls->temp_max_C) ? t : ls->temp_max_C;
         s1 += t;
         s2 += t * t;
         n++;
@@ -451,21 +474,19 @@ static int input_stats(hs_store_t *rows, hs_replay_result_t *res, double *median
         b = b < HS_TEMP_HIST_MIN_C ? HS_TEMP_HIST_MIN_C : (b > HS_TEMP_HIST_MAX_C ? HS_TEMP_HIST_MAX_C : b);
         hist[b - HS_TEMP_HIST_MIN_C]++;
     }
-    *median_C = NAN;
     if (n == 0) {
-        return 0;
+        return;
     }
     const double mean = s1 / (double)n, var = s2 / (double)n - mean * mean;
-    res->temp_sd_C = var > 0 ? sqrt(var) : 0.0;
+    ls->temp_sd_C = var > 0 ? sqrt(var) : 0.0;
     size_t cum = 0;
     for (int b = 0; b <= HS_TEMP_HIST_MAX_C - HS_TEMP_HIST_MIN_C; ++b) {
         cum += hist[b];
         if (2 * cum >= n) {
-            *median_C = (double)(b + HS_TEMP_HIST_MIN_C);
+            ls->median_C = (double)(b + HS_TEMP_HIST_MIN_C);
             break;
         }
     }
-    return 0;
 }
 
 /* The terms of the run, T0 and the state count. 0, or -1 (a term whose
@@ -480,16 +501,18 @@ static int setup_terms(run_t *r, const hs_log_t *log)
     res->terms_auto = r->o->terms == HS_TERMS_AUTO;
     res->n_states = hs_replay_n_states(res->model, res->terms);
     res->temp_ref_C = NAN;
-    double median = NAN;
-    if ((log->have_temp || log->have_aux[0] || log->have_aux[1]) && input_stats(r->rows, res, &median) != 0) {
+    const log_stats_t *ls = r->ls;
+    if ((log->have_temp || log->have_aux[0] || log->have_aux[1]) && ls->inputs_failed) {
         fprintf(r->err, "replay: reading back the rows of the log failed (temporary file)\n");
         return -1;
     }
-    if (!log->have_temp && !log->have_aux[0] && !log->have_aux[1]) {
-        res->temp_min_C = res->temp_max_C = res->temp_sd_C = NAN;
-        for (int j = 0; j < 2; ++j) {
-            res->aux_min[j] = res->aux_max[j] = NAN;
-        }
+    const double median = ls->median_C;
+    res->temp_min_C = ls->temp_min_C;
+    res->temp_max_C = ls->temp_max_C;
+    res->temp_sd_C = ls->temp_sd_C;
+    for (int j = 0; j < 2; ++j) {
+        res->aux_min[j] = ls->aux_min[j];
+        res->aux_max[j] = ls->aux_max[j];
     }
     magcal_terms_config_t *a = &res->cfg.aux;
     a->terms = (uint8_t)res->terms;
@@ -505,23 +528,28 @@ static int setup_terms(run_t *r, const hs_log_t *log)
 /* Model, configuration, filter and warm start. 0, or HS_EXIT_FILTER. */
 static int setup(run_t *r, const hs_log_t *log)
 {
-    static magcal_filter_t filt; /* about 3 kB; kept off the stack */
-    static warm_t warm;
     hs_replay_result_t *res = r->res;
+    if (r->mem == NULL && (r->mem = malloc(sizeof(*r->mem))) == NULL) {
+        fprintf(r->err, "replay: out of memory\n");
+        return HS_EXIT_FILTER;
+    }
+    memset(r->mem, 0, sizeof(*r->mem));
+    magcal_filter_t *const filt = &r->mem->filt;
+    warm_t *const warm = &r->mem->warm;
     int model = r->o->model;
     if (model == 0) {
         res->model_auto = 1;
-        model = duties_vary(log, r->rows) ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9;
+        model = r->ls->duties_vary ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9;
     }
     res->model = model;
     res->lag = r->o->lag;
     magcal_status_t st = hs_replay_config(r->o, model, &res->cfg);
     if (st == MAGCAL_OK) {
-        bias_prior_from_log(r->o, r->rows, res);
+        bias_prior_from_log(r->o, r->ls, res);
         if (setup_terms(r, log) != 0) {
             return HS_EXIT_INPUT;
         }
-        st = magcal_init(&filt, &res->cfg);
+        st = magcal_init(filt, &res->cfg);
     }
     if (st != MAGCAL_OK) {
         fprintf(r->err, "replay: the filter refused the configuration (%s): check %s\n", magcal_status_str(st),
@@ -533,16 +561,16 @@ static int setup(run_t *r, const hs_log_t *log)
         const long half = (long)(r->rows->n / 2);
         n_warm = half < HS_WARM_START_MIN ? HS_WARM_START_MIN : (half > HS_DEFAULT_WARM_START ? HS_DEFAULT_WARM_START : half);
     }
-    if (warm_init(&warm, &res->cfg, n_warm) != 0) {
+    if (warm_init(warm, &res->cfg, n_warm) != 0) {
         fprintf(r->err, "replay: --warm-start %ld: the batch initialiser refused it\n", n_warm);
         return HS_EXIT_FILTER;
     }
-    res->warm_start = warm.on ? n_warm : 0;
+    res->warm_start = warm->on ? n_warm : 0;
     res->warm_loaded_at_s = NAN;
     res->warm_status = (int)MAGCAL_BATCH_ERR_NOT_SOLVED;
     r->uses_duty = (model != MAGCAL_MODEL_9);
-    r->filt = &filt;
-    r->warm = &warm;
+    r->filt = filt;
+    r->warm = warm;
     return 0;
 }
 
@@ -634,12 +662,11 @@ typedef struct {
  * them), or NULL without terms. The pointer lasts until the next call. */
 static const double *row_inputs(run_t *r, const hs_log_row_t *row)
 {
-    static double in[HS_N_INPUTS];
     if (r->res->terms == 0u) {
         return NULL;
     }
-    held_inputs(&r->hold, row, (double)r->res->cfg.aux.hold_s, in);
-    return in;
+    held_inputs(&r->hold, row, (double)r->res->cfg.aux.hold_s, r->in);
+    return r->in;
 }
 
 /* One sample of the forward pass: the online residual with the estimate
@@ -717,9 +744,158 @@ static void forward_account(run_t *r, const hs_log_row_t *row, const hs_replay_p
     res->t_last_s = row->t_s;
 }
 
+/* estimates.csv through a writer thread: the forward pass fills a batch
+ * of rows, hands it over and goes on with the next free one; the writer
+ * formats them in order (hs_replay_write_estimate_row). Without the thread
+ * every row is written at once, the same text. */
+typedef struct {
+    hs_log_row_t row;
+    magcal_status_t st;
+    magcal_estimate_t e;
+    magcal_result_t out;
+    double norm_innov;
+} est_entry_t;
+
+typedef struct {
+    FILE *f;
+    est_entry_t *buf; /* HS_EST_BUFS batches of HS_EST_BATCH entries */
+    size_t fill[HS_EST_BUFS];
+    int full[HS_EST_BUFS]; /* handed to the writer, not yet written */
+    int head, tail;        /* the batch being filled; the writer's next */
+    int done;
+    int threaded;
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    pthread_t th;
+} est_pipe_t;
+
+static void *est_writer(void *arg)
+{
+    est_pipe_t *q = arg;
+    pthread_mutex_lock(&q->mu);
+    for (;;) {
+        while (!q->full[q->tail] && !q->done) {
+            pthread_cond_wait(&q->cv, &q->mu);
+        }
+        if (!q->full[q->tail]) {
+            break;
+        }
+        const int b = q->tail;
+        const size_t n = q->fill[b];
+        pthread_mutex_unlock(&q->mu);
+        const est_entry_t *e = q->buf + (size_t)b * HS_EST_BATCH;
+        for (size_t i = 0; i < n; ++i) {
+            hs_replay_write_estimate_row(q->f, &e[i].row, e[i].st, &e[i].e, &e[i].out, e[i].norm_innov);
+        }
+        pthread_mutex_lock(&q->mu);
+        q->full[b] = 0;
+        q->tail = (b + 1) % HS_EST_BUFS;
+        pthread_cond_broadcast(&q->cv);
+    }
+    pthread_mutex_unlock(&q->mu);
+    return NULL;
+}
+
+static void est_pipe_open(est_pipe_t *q, FILE *f)
+{
+    memset(q, 0, sizeof(*q));
+    q->f = f;
+    if (f == NULL) {
+        return;
+    }
+    q->buf = malloc(sizeof(est_entry_t) * HS_EST_BATCH * HS_EST_BUFS);
+    if (q->buf == NULL) {
+        return;
+    }
+    if (pthread_mutex_init(&q->mu, NULL) != 0) {
+        free(q->buf);
+        q->buf = NULL;
+        return;
+    }
+    if (pthread_cond_init(&q->cv, NULL) != 0) {
+        pthread_mutex_destroy(&q->mu);
+        free(q->buf);
+        q->buf = NULL;
+        return;
+    }
+    if (pthread_create(&q->th, NULL, est_writer, q) != 0) {
+        pthread_cond_destroy(&q->cv);
+        pthread_mutex_destroy(&q->mu);
+        free(q->buf);
+        q->buf = NULL;
+        return;
+    }
+    q->threaded = 1;
+}
+
+/* Hand the batch being filled to the writer; wait for the next to be free. */
+static void est_pipe_submit(est_pipe_t *q)
+{
+    pthread_mutex_lock(&q->mu);
+    q->full[q->head] = 1;
+    pthread_cond_broadcast(&q->cv);
+    q->head = (q->head + 1) % HS_EST_BUFS;
+    while (q->full[q->head]) {
+        pthread_cond_wait(&q->cv, &q->mu);
+    }
+    pthread_mutex_unlock(&q->mu);
+    q->fill[q->head] = 0;
+}
+
+static void est_pipe_put(est_pipe_t *q, const hs_log_row_t *row, magcal_status_t st, const magcal_estimate_t *e,
+                         const magcal_result_t *out, double norm_innov)
+{
+    if (!q->threaded) {
+        hs_replay_write_estimate_row(q->f, row, st, e, out, norm_innov);
+        return;
+    }
+    est_entry_t *x = q->buf + (size_t)q->head * HS_EST_BATCH + q->fill[q->head];
+    x->row = *row;
+    x->st = st;
+    x->e = *e;
+    x->out = *out;
+    x->norm_innov = norm_innov;
+    if (++q->fill[q->head] == HS_EST_BATCH) {
+        est_pipe_submit(q);
+    }
+}
+
+/* Everything handed over is written when this returns. */
+static void est_pipe_close(est_pipe_t *q)
+{
+    if (!q->threaded) {
+        return;
+    }
+    if (q->fill[q->head] > 0) {
+        est_pipe_submit(q);
+    }
+    pthread_mutex_lock(&q->mu);
+    q->done = 1;
+    pthread_cond_broadcast(&q->cv);
+    pthread_mutex_unlock(&q->mu);
+    pthread_join(q->th, NULL);
+    pthread_cond_destroy(&q->cv);
+    pthread_mutex_destroy(&q->mu);
+    free(q->buf);
+    q->buf = NULL;
+    q->threaded = 0;
+}
+
 /* Pass 1: the filter forward over the rows. */
+static int forward_rows(run_t *r, est_pipe_t *est);
+
 static int forward_pass(run_t *r, FILE *est_csv)
 {
+    est_pipe_t est;
+    est_pipe_open(&est, est_csv);
+    const int rc = forward_rows(r, &est);
+    est_pipe_close(&est);
+    return rc;
+}
+
+static int forward_rows(run_t *r, est_pipe_t *est)
+{
+    FILE *const est_csv = est->f;
     hs_replay_result_t *res = r->res;
     const size_t n = r->rows->n;
     int progress = r->o->progress;
@@ -763,9 +939,9 @@ static int forward_pass(run_t *r, FILE *est_csv)
             }
         }
         if (est_csv != NULL && (r->o->every <= 1 || k % (size_t)r->o->every == 0 || k + 1 == n)) {
-            hs_replay_write_estimate_row(est_csv, &row, st, &e, &out, p.norm_innov);
+            est_pipe_put(est, &row, st, &e, &out, p.norm_innov);
         }
-        if (put_point(r->pts, k, &p) != 0) {
+        if (r->pts != NULL && put_point(r->pts, k, &p) != 0) {
             return -1;
         }
         if (progress && (k % progress_every == 0 || k + 1 == n)) {
@@ -1038,28 +1214,39 @@ static int final_pass(run_t *r)
     return hs_store_flush(r->pts);
 }
 
+/* Pass 4 on a thread of its own: its view of the rows, its filter. */
+typedef struct {
+    run_t *r;
+    hs_store_t rows;
+    filter_mem_t *mem;
+    int rc;
+    int threaded;
+    pthread_t th;
+} bwd_t;
+
 /* Pass 4: the filter over the log in reverse order (time mirrored; the
  * duty that acted on each reading is given directly, so the lag is 0). */
-static int backward_pass(run_t *r)
+static int backward_pass(bwd_t *b)
 {
-    static magcal_filter_t bf; /* kept off the stack */
-    static warm_t bw;
+    run_t *r = b->r;
+    magcal_filter_t *const bf = &b->mem->filt;
+    warm_t *const bw = &b->mem->warm;
     hs_replay_result_t *res = r->res;
-    const size_t n = r->rows->n;
+    const size_t n = b->rows.n;
     magcal_config_t cfg = res->cfg;
     cfg.duty_lag = 0;
     memset(&res->bwd_est, 0, sizeof res->bwd_est);
-    if (magcal_init(&bf, &cfg) != MAGCAL_OK || n == 0 || warm_init(&bw, &cfg, res->warm_start) != 0) {
+    if (magcal_init(bf, &cfg) != MAGCAL_OK || n == 0 || warm_init(bw, &cfg, res->warm_start) != 0) {
         return 0;
     }
     hs_log_row_t row, before;
     memset(&before, 0, sizeof before);
-    if (get_row(r->rows, n - 1, &row) != 0) {
+    if (get_row(&b->rows, n - 1, &row) != 0) {
         return -1;
     }
     const int64_t t_end = row.t_us;
     for (size_t j = n; j-- > 0;) {
-        if (j > 0 && get_row(r->rows, j - 1, &before) != 0) {
+        if (j > 0 && get_row(&b->rows, j - 1, &before) != 0) {
             return -1;
         }
         magcal_sample_t s;
@@ -1072,11 +1259,51 @@ static int backward_pass(run_t *r)
         }
         magcal_attitude_t att;
         const double u_eff[3] = {(double)s.duty[0], (double)s.duty[1], (double)s.duty[2]};
-        (void)warm_step(&bw, &bf, &s, row_attitude(res->terms, &row, &att), r->uses_duty ? u_eff : NULL, NULL);
+        (void)warm_step(bw, bf, &s, row_attitude(res->terms, &row, &att), r->uses_duty ? u_eff : NULL, NULL);
         row = before;
     }
-    read_filter(&bf, res->n_states, &res->bwd_est, &res->bwd_counters, res->bwd_cov);
+    read_filter(bf, res->n_states, &res->bwd_est, &res->bwd_counters, res->bwd_cov);
     return 0;
+}
+
+static void *backward_thread(void *arg)
+{
+    bwd_t *b = arg;
+    b->rc = backward_pass(b);
+    return NULL;
+}
+
+/* Start pass 4 once the setup is done (it needs nothing else). */
+static void backward_start(bwd_t *b, run_t *r)
+{
+    memset(b, 0, sizeof(*b));
+    b->r = r;
+    b->rc = -1;
+    b->mem = malloc(sizeof(*b->mem));
+    if (b->mem == NULL || hs_store_view(r->rows, &b->rows) != 0) {
+        free(b->mem);
+        b->mem = NULL;
+        return;
+    }
+    memset(b->mem, 0, sizeof(*b->mem));
+    b->threaded = pthread_create(&b->th, NULL, backward_thread, b) == 0;
+}
+
+/* Pass 4 done (on this thread if it did not start on its own). 0 or -1. */
+static int backward_finish(bwd_t *b)
+{
+    if (b->mem == NULL) {
+        return -1;
+    }
+    if (b->threaded) {
+        pthread_join(b->th, NULL);
+    } else {
+        b->rc = backward_pass(b);
+    }
+    free(b->mem);
+    b->mem = NULL;
+    hs_store_close(&b->rows);
+    return b->rc;
 }
 
 /* The model-fit check: the filter's mismatch bits at the end, or the flag
@@ -1096,42 +1323,183 @@ static void model_fit_check(hs_replay_result_t *res)
     }
 }
 
-static int run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
-                     FILE *est_csv, hs_replay_result_t *res, FILE *err);
-
-/* No --lag and a model with duties: the whole run with each lag, the one
- * of the higher likelihood kept (its outputs are written last). */
-static int run_lag_auto(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
-                        FILE *est_csv, hs_replay_result_t *res, FILE *err)
+/* A run's result and state before its setup (res->pts kept). */
+static void run_init(run_t *r, const hs_replay_opts_t *o, const log_stats_t *ls, hs_store_t *rows, hs_store_t *pts,
+                     hs_replay_result_t *res, FILE *err)
 {
-    static hs_replay_result_t trial; /* large (covariances); off the stack */
-    hs_replay_opts_t oc = *o;
+    hs_replay_point_t *keep = res->pts;
+    memset(res, 0, sizeof(*res));
+    res->pts = keep;
+    res->converged_at_s = NAN;
+    res->first_converged_s = NAN;
+    res->t_first_s = NAN;
+    res->t_last_s = NAN;
+    memset(r, 0, sizeof(*r));
+    r->o = o;
+    r->ls = ls;
+    r->rows = rows;
+    r->pts = pts;
+    r->res = res;
+    r->err = err;
+}
+
+/* After the forward pass (and --batch): the estimate, its convergence and
+ * the model-fit check. */
+static void forward_summary(run_t *r)
+{
+    hs_replay_result_t *res = r->res;
+    res->samples = r->rows->n;
+    res->lag_nll[res->lag] = r->nll;
+    read_filter(r->filt, res->n_states, &res->est, &res->counters, res->cov);
+    res->converged = res->est.converged;
+    res->have_adapt = magcal_get_adapt(r->filt, &res->adapt) == MAGCAL_OK;
+    model_fit_check(res);
+    if (!res->converged) {
+        res->converged_at_s = NAN;
+    }
+}
+
+static int run_store(const hs_replay_opts_t *o, const log_stats_t *ls, const hs_log_t *log, hs_store_t *rows,
+                     hs_store_t *pts, FILE *est_csv, hs_replay_result_t *res, FILE *err)
+{
+    struct timespec t_start, t_end;
+    clock_gettime(CLOCK_MONOTONIC, &t_start);
+    run_t r;
+    run_init(&r, o, ls, rows, pts, res, err);
+    int rc = setup(&r, log);
+    bwd_t bwd;
+    const int have_bwd = rc == 0;
+    if (have_bwd) {
+        backward_start(&bwd, &r);
+    }
+    if (rc == 0 && forward_pass(&r, est_csv) != 0) {
+        rc = HS_EXIT_INPUT;
+    }
+    if (rc == 0 && o->batch) {
+        rc = batch_pass(&r);
+    }
+    if (rc != 0) {
+        if (have_bwd) {
+            (void)backward_finish(&bwd);
+        }
+        free(r.mem);
+        return rc;
+    }
+    forward_summary(&r);
+    const int fin = final_pass(&r);
+    const int back = backward_finish(&bwd);
+    free(r.mem);
+    if (fin != 0 || back != 0) {
+        fprintf(err, "replay: reading back the rows of the log failed (temporary file)\n");
+        return HS_EXIT_INPUT;
+    }
+    hs_replay_verdicts(res);
+    clock_gettime(CLOCK_MONOTONIC, &t_end);
+    res->run_time_s = (double)(t_end.tv_sec - t_start.tv_sec) + 1e-9 * (double)(t_end.tv_nsec - t_start.tv_nsec);
+    return 0;
+}
+
+/* A lag trial: the forward pass (and --batch) of one lag over its own view
+ * of the rows; all the choice needs. */
+typedef struct {
+    hs_replay_opts_t o;
+    run_t r;
+    hs_store_t rows;
+    hs_replay_result_t *res;
+    int rc;
+    int threaded;
+    pthread_t th;
+} trial_t;
+
+static void *trial_thread(void *arg)
+{
+    trial_t *t = arg;
+    t->rc = forward_pass(&t->r, NULL) != 0 ? HS_EXIT_INPUT : 0;
+    return NULL;
+}
+
+static void trial_free(trial_t *t)
+{
+    free(t->r.mem);
+    t->r.mem = NULL;
+    hs_store_close(&t->rows);
+}
+
+/* No --lag and a model with duties: the forward pass with each lag (at the
+ * same time, unless --batch, whose solve then follows each), and the whole
+ * run with the one of the higher likelihood (its outputs written). */
+static int run_lag_auto(const hs_replay_opts_t *o, const log_stats_t *ls, const hs_log_t *log, hs_store_t *rows,
+                        hs_store_t *pts, FILE *est_csv, hs_replay_result_t *res, FILE *err)
+{
+    trial_t *t = calloc(2, sizeof(*t));
+    hs_replay_result_t *tres = calloc(2, sizeof(*tres)); /* large (covariances): on the heap */
+    if (t == NULL || tres == NULL) {
+        free(t);
+        free(tres);
+        fprintf(err, "replay: out of memory\n");
+        return HS_EXIT_FILTER;
+    }
     double nll[2], llr[2], rms[2];
     unsigned long used[2];
     int misfit[2], conv[2];
-    for (int lag = 0; lag < 2; ++lag) {
-        oc.lag = lag;
-        oc.progress = 0;
-        trial.pts = res->pts;
-        const int rc = run_store(&oc, log, rows, pts, NULL, &trial, err);
-        if (rc != 0) {
-            return rc;
+    int rc = 0;
+    for (int lag = 0; lag < 2 && rc == 0; ++lag) {
+        t[lag].o = *o;
+        t[lag].o.lag = lag;
+        t[lag].o.progress = 0;
+        t[lag].res = &tres[lag];
+        if (hs_store_view(rows, &t[lag].rows) != 0) {
+            fprintf(err, "replay: reading back the rows of the log failed (temporary file)\n");
+            rc = HS_EXIT_INPUT;
+            break;
         }
-        nll[lag] = trial.lag_nll[lag];
-        llr[lag] = trial.have_adapt ? (double)trial.adapt.lag_evidence : (double)NAN;
-        rms[lag] = trial.rms_online;
-        used[lag] = (unsigned long)trial.counters.used;
-        misfit[lag] = trial.model_misfit;
-        conv[lag] = trial.converged;
-        if (trial.model == MAGCAL_MODEL_9) {
-            /* no duties: the lag means nothing, one run is the answer */
-            oc.lag = 0;
-            return run_store(&oc, log, rows, pts, est_csv, res, err);
+        run_init(&t[lag].r, &t[lag].o, ls, &t[lag].rows, NULL, &tres[lag], err);
+        rc = setup(&t[lag].r, log);
+    }
+    const int model9 = rc == 0 && tres[0].model == MAGCAL_MODEL_9;
+    if (rc == 0 && !model9) {
+        const int together = !o->batch && pthread_create(&t[1].th, NULL, trial_thread, &t[1]) == 0;
+        for (int lag = 0; lag < 2; ++lag) {
+            if (lag == 1 && together) {
+                pthread_join(t[1].th, NULL);
+            } else {
+                trial_thread(&t[lag]);
+            }
+            if (t[lag].rc == 0 && o->batch) {
+                t[lag].rc = batch_pass(&t[lag].r);
+            }
+            if (t[lag].rc != 0) {
+                if (lag == 0 && together) {
+                    pthread_join(t[1].th, NULL);
+                }
+                rc = t[lag].rc;
+                break;
+            }
+            forward_summary(&t[lag].r);
+            const hs_replay_result_t *tr = &tres[lag];
+            nll[lag] = tr->lag_nll[lag];
+            llr[lag] = tr->have_adapt ? (double)tr->adapt.lag_evidence : (double)NAN;
+            rms[lag] = tr->rms_online;
+            used[lag] = (unsigned long)tr->counters.used;
+            misfit[lag] = tr->model_misfit;
+            conv[lag] = tr->converged;
         }
     }
+    trial_free(&t[0]);
+    trial_free(&t[1]);
+    free(t);
+    free(tres);
+    if (rc != 0) {
+        return rc;
+    }
+    hs_replay_opts_t oc = *o;
+    if (model9) {
+        /* no duties: the lag means nothing, one run is the answer */
+        oc.lag = 0;
+        return run_store(&oc, ls, log, rows, pts, est_csv, res, err);
+    }
     oc.lag = nll[1] < nll[0] ? 1 : 0;
-    oc.progress = o->progress;
-    const int rc = run_store(&oc, log, rows, pts, est_csv, res, err);
+    rc = run_store(&oc, ls, log, rows, pts, est_csv, res, err);
     res->lag_auto = 1;
     memcpy(res->lag_nll, nll, sizeof nll);
     memcpy(res->lag_filter_llr, llr, sizeof llr);
@@ -1145,69 +1513,25 @@ static int run_lag_auto(const hs_replay_opts_t *o, const hs_log_t *log, hs_store
 int hs_replay_run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
                         FILE *est_csv, hs_replay_result_t *res, FILE *err)
 {
+    log_stats_t ls;
+    scan_log(log, rows, &ls);
     int rc;
-    if (o->lag == HS_LAG_AUTO && o->model != MAGCAL_MODEL_9) {
-        rc = run_lag_auto(o, log, rows, pts, est_csv, res, err);
+    /* the automatic model without varying duties is the 9-state one: no lag to choose */
+    const int lag_matters = o->model != MAGCAL_MODEL_9 && (o->model != 0 || ls.duties_vary);
+    if (o->lag == HS_LAG_AUTO && lag_matters) {
+        rc = run_lag_auto(o, &ls, log, rows, pts, est_csv, res, err);
     } else {
         hs_replay_opts_t oc = *o;
         if (oc.lag == HS_LAG_AUTO) {
             oc.lag = 0;
         }
-        rc = run_store(&oc, log, rows, pts, est_csv, res, err);
+        rc = run_store(&oc, &ls, log, rows, pts, est_csv, res, err);
     }
     if (rc == 0) {
         print_k_drop(err, "warm start", &res->warm_k_drop);
         print_k_drop(err, "--batch", &res->batch_k_drop);
     }
     return rc;
-}
-
-static int run_store(const hs_replay_opts_t *o, const hs_log_t *log, hs_store_t *rows, hs_store_t *pts,
-                     FILE *est_csv, hs_replay_result_t *res, FILE *err)
-{
-    struct timespec t_start, t_end;
-    clock_gettime(CLOCK_MONOTONIC, &t_start);
-    hs_replay_point_t *keep = res->pts;
-    memset(res, 0, sizeof(*res));
-    res->pts = keep;
-    res->converged_at_s = NAN;
-    res->first_converged_s = NAN;
-    res->t_first_s = NAN;
-    res->t_last_s = NAN;
-    run_t r;
-    memset(&r, 0, sizeof r);
-    r.o = o;
-    r.rows = rows;
-    r.pts = pts;
-    r.res = res;
-    r.err = err;
-    int rc = setup(&r, log);
-    if (rc == 0 && forward_pass(&r, est_csv) != 0) {
-        rc = HS_EXIT_INPUT;
-    }
-    if (rc == 0 && o->batch) {
-        rc = batch_pass(&r);
-    }
-    if (rc != 0) {
-        return rc;
-    }
-    res->samples = rows->n;
-    res->lag_nll[res->lag] = r.nll;
-    read_filter(r.filt, res->n_states, &res->est, &res->counters, res->cov);
-    res->converged = res->est.converged;
-    res->have_adapt = magcal_get_adapt(r.filt, &res->adapt) == MAGCAL_OK;
-    model_fit_check(res);
-    if (!res->converged) {
-        res->converged_at_s = NAN;
-    }
-    if (final_pass(&r) != 0 || backward_pass(&r) != 0) {
-        fprintf(err, "replay: reading back the rows of the log failed (temporary file)\n");
-        return HS_EXIT_INPUT;
-    }
-    hs_replay_verdicts(res);
-    clock_gettime(CLOCK_MONOTONIC, &t_end);
-    res->run_time_s = (double)(t_end.tv_sec - t_start.tv_sec) + 1e-9 * (double)(t_end.tv_nsec - t_start.tv_nsec);
-    return 0;
 }
 
 int hs_replay_run(const hs_replay_opts_t *o, const hs_log_t *log, FILE *est_csv, hs_replay_result_t *res,
