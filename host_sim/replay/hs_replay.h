@@ -228,6 +228,7 @@ typedef struct {
     unsigned long lag_used[2];
     int lag_misfit[2];
     int lag_converged[2];
+    size_t lag_trial_rows;      /* rows the trials ran over: all, or a long log's first ones */
     size_t tail_samples;        /* samples in the last tenth of the log */
     size_t tail_mismatch;       /* of them, steps with MAGCAL_FLAG_MODEL_MISMATCH */
     unsigned tail_misfit_bits;  /* MAGCAL_MISFIT_* bits seen over them */

@@ -215,6 +215,10 @@ static void json_lag_choice(FILE *f, const hs_replay_result_t *res)
         fprintf(f, ", \"used\": %lu, \"converged\": %s, \"model_fits\": %s}", res->lag_used[l],
                 res->lag_converged[l] ? "true" : "false", res->lag_misfit[l] ? "false" : "true");
     }
+    if (res->lag_trial_rows < res->samples) {
+        /* a long log decided over its first rows (hs_replay_run.c) */
+        fprintf(f, ", \"trial_rows\": %zu", res->lag_trial_rows);
+    }
     fprintf(f, "},\n");
 }
 

@@ -18,7 +18,9 @@
  *    the forward pass hands over in batches (est_pipe_t), in order;
  *  - without --lag (models 12/18), the forward passes of the two lag trials
  *    run at the same time; a trial is the forward pass only (all the lag
- *    choice uses), then the chosen lag is run in full.
+ *    choice uses), then the chosen lag is run in full. A long log is tried
+ *    over its first rows when that decides (HS_LAG_TRIAL_LONG): the one
+ *    place where the results are not those of the passes over every row.
  * Should a thread not start, the same work is done on the calling thread. */
 #define _POSIX_C_SOURCE 200809L
 
@@ -51,6 +53,14 @@
  * in flight: bounded memory (about 0.9 MB) whatever the log */
 #define HS_EST_BATCH 256
 #define HS_EST_BUFS 4
+/* The lag trials of a long log (more than HS_LAG_TRIAL_LONG rows) run over
+ * its first HS_LAG_TRIAL_ROWS rows; their choice stands when it is decisive
+ * there (-2 log L apart by at least HS_LAG_DECISIVE: a likelihood ratio of
+ * e^50), else they run again over the whole log. summary.json lag_choice
+ * trial_rows says so. */
+#define HS_LAG_TRIAL_LONG 400000
+#define HS_LAG_TRIAL_ROWS 100000
+#define HS_LAG_DECISIVE 100.0
 
 void hs_replay_result_free(hs_replay_result_t *res)
 {
@@ -1425,11 +1435,18 @@ static void trial_free(trial_t *t)
     hs_store_close(&t->rows);
 }
 
-/* No --lag and a model with duties: the forward pass with each lag (at the
- * same time, unless --batch, whose solve then follows each), and the whole
- * run with the one of the higher likelihood (its outputs written). */
-static int run_lag_auto(const hs_replay_opts_t *o, const log_stats_t *ls, const hs_log_t *log, hs_store_t *rows,
-                        hs_store_t *pts, FILE *est_csv, hs_replay_result_t *res, FILE *err)
+/* What the lag choice keeps of each trial. */
+typedef struct {
+    double nll[2], llr[2], rms[2];
+    unsigned long used[2];
+    int misfit[2], conv[2];
+    int model9; /* the setup chose the 9-state model: no lag to choose */
+} trials_t;
+
+/* The forward pass with each lag over the first n_rows rows (at the same
+ * time, unless --batch, whose solve then follows each). 0 or an exit status. */
+static int run_trials(const hs_replay_opts_t *o, const log_stats_t *ls, const hs_log_t *log, hs_store_t *rows,
+                      size_t n_rows, FILE *err, trials_t *out)
 {
     trial_t *t = calloc(2, sizeof(*t));
     hs_replay_result_t *tres = calloc(2, sizeof(*tres)); /* large (covariances): on the heap */
@@ -1439,9 +1456,7 @@ static int run_lag_auto(const hs_replay_opts_t *o, const log_stats_t *ls, const 
         fprintf(err, "replay: out of memory\n");
         return HS_EXIT_FILTER;
     }
-    double nll[2], llr[2], rms[2];
-    unsigned long used[2];
-    int misfit[2], conv[2];
+    memset(out, 0, sizeof(*out));
     int rc = 0;
     for (int lag = 0; lag < 2 && rc == 0; ++lag) {
         t[lag].o = *o;
@@ -1453,11 +1468,12 @@ static int run_lag_auto(const hs_replay_opts_t *o, const log_stats_t *ls, const 
             rc = HS_EXIT_INPUT;
             break;
         }
+        t[lag].rows.n = n_rows < rows->n ? n_rows : rows->n;
         run_init(&t[lag].r, &t[lag].o, ls, &t[lag].rows, NULL, &tres[lag], err);
         rc = setup(&t[lag].r, log);
     }
-    const int model9 = rc == 0 && tres[0].model == MAGCAL_MODEL_9;
-    if (rc == 0 && !model9) {
+    out->model9 = rc == 0 && tres[0].model == MAGCAL_MODEL_9;
+    if (rc == 0 && !out->model9) {
         const int together = !o->batch && pthread_create(&t[1].th, NULL, trial_thread, &t[1]) == 0;
         for (int lag = 0; lag < 2; ++lag) {
             if (lag == 1 && together) {
@@ -1477,36 +1493,53 @@ static int run_lag_auto(const hs_replay_opts_t *o, const log_stats_t *ls, const 
             }
             forward_summary(&t[lag].r);
             const hs_replay_result_t *tr = &tres[lag];
-            nll[lag] = tr->lag_nll[lag];
-            llr[lag] = tr->have_adapt ? (double)tr->adapt.lag_evidence : (double)NAN;
-            rms[lag] = tr->rms_online;
-            used[lag] = (unsigned long)tr->counters.used;
-            misfit[lag] = tr->model_misfit;
-            conv[lag] = tr->converged;
+            out->nll[lag] = tr->lag_nll[lag];
+            out->llr[lag] = tr->have_adapt ? (double)tr->adapt.lag_evidence : (double)NAN;
+            out->rms[lag] = tr->rms_online;
+            out->used[lag] = (unsigned long)tr->counters.used;
+            out->misfit[lag] = tr->model_misfit;
+            out->conv[lag] = tr->converged;
         }
     }
     trial_free(&t[0]);
     trial_free(&t[1]);
     free(t);
     free(tres);
+    return rc;
+}
+
+/* No --lag and a model with duties: the lag trials (over a prefix of a long
+ * log when that decides), and the whole run with the lag of the higher
+ * likelihood (its outputs written). */
+static int run_lag_auto(const hs_replay_opts_t *o, const log_stats_t *ls, const hs_log_t *log, hs_store_t *rows,
+                        hs_store_t *pts, FILE *est_csv, hs_replay_result_t *res, FILE *err)
+{
+    trials_t tv;
+    size_t n_trial = rows->n > HS_LAG_TRIAL_LONG ? HS_LAG_TRIAL_ROWS : rows->n;
+    int rc = run_trials(o, ls, log, rows, n_trial, err, &tv);
+    if (rc == 0 && !tv.model9 && n_trial < rows->n && !(fabs(tv.nll[1] - tv.nll[0]) >= HS_LAG_DECISIVE)) {
+        n_trial = rows->n; /* not decisive over the prefix: the whole log */
+        rc = run_trials(o, ls, log, rows, n_trial, err, &tv);
+    }
     if (rc != 0) {
         return rc;
     }
     hs_replay_opts_t oc = *o;
-    if (model9) {
+    if (tv.model9) {
         /* no duties: the lag means nothing, one run is the answer */
         oc.lag = 0;
         return run_store(&oc, ls, log, rows, pts, est_csv, res, err);
     }
-    oc.lag = nll[1] < nll[0] ? 1 : 0;
+    oc.lag = tv.nll[1] < tv.nll[0] ? 1 : 0;
     rc = run_store(&oc, ls, log, rows, pts, est_csv, res, err);
     res->lag_auto = 1;
-    memcpy(res->lag_nll, nll, sizeof nll);
-    memcpy(res->lag_filter_llr, llr, sizeof llr);
-    memcpy(res->lag_rms_online, rms, sizeof rms);
-    memcpy(res->lag_used, used, sizeof used);
-    memcpy(res->lag_misfit, misfit, sizeof misfit);
-    memcpy(res->lag_converged, conv, sizeof conv);
+    res->lag_trial_rows = n_trial;
+    memcpy(res->lag_nll, tv.nll, sizeof tv.nll);
+    memcpy(res->lag_filter_llr, tv.llr, sizeof tv.llr);
+    memcpy(res->lag_rms_online, tv.rms, sizeof tv.rms);
+    memcpy(res->lag_used, tv.used, sizeof tv.used);
+    memcpy(res->lag_misfit, tv.misfit, sizeof tv.misfit);
+    memcpy(res->lag_converged, tv.conv, sizeof tv.conv);
     return rc;
 }
 
