@@ -11,6 +11,8 @@ set(_unit_tests
   test_divergence    # a bias step beyond the gate is tracked, not rejected forever
   test_adapt         # self-checks and adaptation: jumps, spikes, noise, drift, lag
   test_terms         # issue 14 terms: input checks and hold, layout, load, persistence, upsets
+  test_jump_at_bound # a bias jump whose move would cross max_bias_nT: flagged, opened, not moved
+  test_restore_oldest # a buffer of the oldest format (no adaptation block, no misalignment) into a filter with it
 )
 # The status vocabulary (names, ranges, flags) of every component.
 magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)

@@ -1,0 +1,135 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* The batch initialiser's screen of c_D (the temperature coefficients of
+ * the diagonal of D, MAGCAL_TERM_TEMP_SCALE; src/magcal_batch.c
+ * screen_inputs): a temperature that varies beyond opts.min_temp_sd_C
+ * but whose information on c_D cannot beat the prior
+ * (4 W |B|^4 s_tau^2 sigma_cD^2 below 5 var_nominal: a small swing and a
+ * tight prior, or a short log) is screened as idle: the term is dropped
+ * and reported (terms_idle, terms_dropped), c_D held at its configured
+ * initial value, the rest solved. The whole log with the default prior
+ * keeps the term. Synthetic data of known truth (test/support/synth.h,
+ * fixed seed; the true c_D is 0). */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "magcal/magcal.h"
+#include "magcal/magcal_batch.h"
+#include "synth.h"
+
+#define SEED 83u
+#define SAMPLES 1500
+#define SHORT_SAMPLES 250 /* about 0.72 C of temperature sd: beyond min_temp_sd_C, too little to beat the prior */
+#define RATE_DEG_S 10.0   /* tumbling fast enough for the short log's rotation test */
+#define TEMP_BASE_C 20.0
+#define TEMP_PERIOD 600 /* samples of one triangle of temperature */
+#define TEMP_SPAN_C 3.0 /* standard deviation of the triangle: span / sqrt(12), about 0.87 C */
+/* priors of c_D (1/C): tight (the swing cannot beat it) and the default */
+#define CD_SIGMA_TIGHT 1e-6
+#define CD_PRIOR_C 2e-5   /* initial c_D: held there when dropped */
+#define BIAS_TOL_NT 100.0 /* the bias solved anyway (truth of synth_default_truth) */
+
+static magcal_batch_t batch;
+
+static void run(magcal_real_t cd_sigma, int samples, magcal_batch_info_t *info, magcal_calibration_t *cal,
+                magcal_config_t *cfg)
+{
+    assert_int_equal(magcal_config_default(cfg, MAGCAL_MODEL_9), MAGCAL_OK);
+    cfg->aux.terms = (uint8_t)MAGCAL_TERM_TEMP_SCALE;
+    cfg->aux.temp_ref_C = (magcal_real_t)TEMP_BASE_C;
+    cfg->aux.init_temp_D_sigma_C = cd_sigma;
+    for (int i = 0; i < 3; ++i) {
+        cfg->aux.init_temp_D_C[i] = (magcal_real_t)CD_PRIOR_C;
+    }
+    assert_int_equal(magcal_batch_init(&batch, cfg, NULL), MAGCAL_OK);
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, SEED, 0);
+    sc.duty_hold_s = 0.0;
+    sc.rate_deg_s = RATE_DEG_S;
+    synth_init(&gen, &sc);
+    for (int k = 0; k < samples; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        magcal_sample_t m;
+        memset(&m, 0, sizeof(m));
+        m.t_us = s.t_us;
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+        }
+        m.href_nT = (magcal_real_t)s.href_nT;
+        const double ph = (double)(k % TEMP_PERIOD) / (double)TEMP_PERIOD;
+        m.temp_C = (magcal_real_t)(TEMP_BASE_C + TEMP_SPAN_C * (ph < 0.5 ? 2.0 * ph : 2.0 - 2.0 * ph));
+        assert_int_equal(magcal_batch_add(&batch, &m), MAGCAL_OK);
+    }
+    assert_int_equal(magcal_batch_solve(&batch, cal, NULL, 0u), MAGCAL_OK);
+    assert_int_equal(magcal_batch_get_info(&batch, info), MAGCAL_OK);
+}
+
+/* c_D screened as idle though the temperature varies: info, the solve OK,
+ * c_D at its prior, the bias solved. */
+static void expect_cd_dropped(const magcal_batch_info_t *info, const magcal_calibration_t *cal,
+                              const magcal_config_t *cfg)
+{
+    magcal_batch_options_t o;
+    assert_int_equal(magcal_batch_options_default(&o), MAGCAL_OK);
+    synth_truth_t truth;
+    synth_default_truth(&truth, 0);
+    /* the spread is there: it is the information that fails */
+    assert_true(info->temp_sd_C >= o.min_temp_sd_C);
+    assert_int_equal(info->terms_idle, MAGCAL_TERM_TEMP_SCALE);
+    assert_int_equal(info->terms_dropped, MAGCAL_TERM_TEMP_SCALE);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(cal->temp_D_C[i] == cfg->aux.init_temp_D_C[i]); /* held at its prior */
+        assert_true(fabs((double)cal->bias_nT[i] - truth.bias_nT[i]) < BIAS_TOL_NT);
+    }
+}
+
+/* A short log (the swing of temperature below half a period) with the
+ * default prior, and the whole log with a tight prior: both dropped; the
+ * whole log with the default prior: kept. */
+static void test_cd_without_information_dropped(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_9 + 3) {
+        skip();
+    }
+    magcal_batch_info_t info;
+    magcal_calibration_t cal;
+    magcal_config_t cfg, def;
+    assert_int_equal(magcal_config_default(&def, MAGCAL_MODEL_9), MAGCAL_OK);
+
+    run(def.aux.init_temp_D_sigma_C, SHORT_SAMPLES, &info, &cal, &cfg);
+    print_message("%d samples, c_D prior %.0e: temperature sd %.2f C, terms idle 0x%x, dropped 0x%x\n", SHORT_SAMPLES,
+                  (double)def.aux.init_temp_D_sigma_C, (double)info.temp_sd_C, (unsigned)info.terms_idle,
+                  (unsigned)info.terms_dropped);
+    expect_cd_dropped(&info, &cal, &cfg);
+
+    run((magcal_real_t)CD_SIGMA_TIGHT, SAMPLES, &info, &cal, &cfg);
+    print_message("%d samples, c_D prior %.0e: temperature sd %.2f C, terms idle 0x%x, dropped 0x%x\n", SAMPLES,
+                  CD_SIGMA_TIGHT, (double)info.temp_sd_C, (unsigned)info.terms_idle, (unsigned)info.terms_dropped);
+    expect_cd_dropped(&info, &cal, &cfg);
+
+    run(def.aux.init_temp_D_sigma_C, SAMPLES, &info, &cal, &cfg);
+    print_message("%d samples, c_D prior %.0e: terms idle 0x%x, dropped 0x%x\n", SAMPLES,
+                  (double)def.aux.init_temp_D_sigma_C, (unsigned)info.terms_idle, (unsigned)info.terms_dropped);
+    assert_int_equal(info.terms_idle, 0u);
+    assert_int_equal(info.terms_dropped, 0u);
+    for (int i = 0; i < 3; ++i) {
+        assert_true(isfinite((double)cal.temp_D_C[i]));
+        assert_true(cal.temp_D_C[i] != cfg.aux.init_temp_D_C[i]);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_cd_without_information_dropped),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

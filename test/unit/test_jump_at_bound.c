@@ -1,0 +1,140 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* The float filter's bias-jump test when the jump's move would carry the
+ * bias beyond max_bias_nT (src/magcal_filter.c apply_adapt): the jump is
+ * detected and flagged, the bias variance opened, but the move itself is
+ * not made (the estimate would be implausible); the opening stays, so the
+ * next updates follow the jump up to the bound. Synthetic data of known
+ * truth (test/support/synth.h, fixed seed), the reading test off so that
+ * the innovation jump test alone sees the jump (as test_adapt's
+ * test_large_jump_moves_the_bias); the same data with the default bound
+ * is the reference in which the move is made. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "magcal/magcal.h"
+#include "synth.h"
+
+#define SEED 19u
+#define SAMPLES 5200
+#define JUMP_S 4000.0
+/* the jump added to every raw reading from JUMP_S on (nT, sensor z) */
+#define JUMP_Z_NT 3000.0
+/* the bound: the truth before the jump (b_z 2500 nT) inside, and the
+ * jump's move from it (the reference moves b_z by about 370 nT) beyond;
+ * the truth after the jump (b_z about 5,600 nT) far beyond */
+#define BOUND_NT 2700.0
+#define BOUND_TOL_NT 1.0
+#define TRUTH_BZ_NT 2500.0 /* synth_default_truth b_z before the jump */
+/* the move not made: b_z changes by less than this in the jump's step */
+#define NO_MOVE_NT 10.0
+/* the opening at the jump: the bias sigma grows by at least this factor,
+ * and as much as in the reference (to this share) */
+#define OPEN_FACTOR 10.0
+#define OPEN_SAME_SHARE 0.05
+/* the updates after the jump carry the estimate up to the bound */
+#define END_TOL_NT 50.0
+
+typedef struct {
+    int jump_k;          /* sample at which the first jump after JUMP_S was flagged (-1: none) */
+    double move_nT;      /* change of b_z in that step */
+    double sigma_before; /* b_z sigma before that step */
+    double sigma_after;  /* and after it */
+    double worst_abs_nT; /* largest |b_i| estimate over the run */
+    double end_bz_nT;    /* b_z estimate at the end */
+    uint32_t jumps;      /* jumps counted (magcal_get_adapt) */
+} outcome_t;
+
+static magcal_filter_t g_f;
+
+static void run(magcal_real_t max_bias_nT, outcome_t *o)
+{
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, SEED, 1);
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    assert_int_equal(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.ref_sigma_nT = (magcal_real_t)1.0;    /* synth's |H| is exact */
+    cfg.spike_threshold = (magcal_real_t)0.0; /* no reading test: the innovation jump test alone */
+    cfg.max_bias_nT = max_bias_nT;
+    assert_int_equal(magcal_init(&g_f, &cfg), MAGCAL_OK);
+    memset(o, 0, sizeof(*o));
+    o->jump_k = -1;
+    for (int k = 0; k < SAMPLES; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        const int after = (double)s.t_us * 1e-6 >= JUMP_S;
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        if (after) {
+            m.b_nT[2] += (magcal_real_t)JUMP_Z_NT;
+        }
+        magcal_estimate_t e0, e1;
+        assert_int_equal(magcal_get_estimate(&g_f, &e0), MAGCAL_OK);
+        magcal_result_t r;
+        (void)magcal_step(&g_f, &m, &r);
+        assert_int_equal(magcal_get_estimate(&g_f, &e1), MAGCAL_OK);
+        if (after && o->jump_k < 0 && (r.flags & MAGCAL_FLAG_BIAS_JUMP) != 0u) {
+            o->jump_k = k;
+            o->move_nT = (double)(e1.bias_nT[2] - e0.bias_nT[2]);
+            o->sigma_before = (double)e0.bias_sigma_nT[2];
+            o->sigma_after = (double)e1.bias_sigma_nT[2];
+        }
+        for (int i = 0; i < 3; ++i) {
+            assert_true(isfinite((double)e1.bias_nT[i]));
+            o->worst_abs_nT = fmax(o->worst_abs_nT, fabs((double)e1.bias_nT[i]));
+        }
+        o->end_bz_nT = (double)e1.bias_nT[2];
+    }
+    magcal_adapt_info_t info;
+    assert_int_equal(magcal_get_adapt(&g_f, &info), MAGCAL_OK);
+    o->jumps = info.jumps;
+}
+
+static void test_jump_move_refused_at_bound(void **state)
+{
+    (void)state;
+    outcome_t ref, bnd;
+    magcal_config_t def;
+    assert_int_equal(magcal_config_default(&def, MAGCAL_MODEL_18), MAGCAL_OK);
+    run(def.max_bias_nT, &ref);
+    run((magcal_real_t)BOUND_NT, &bnd);
+    print_message("default bound: jump at sample %d, b_z moved %.0f nT, sigma %.1f -> %.1f nT; end b_z %.0f\n",
+                  ref.jump_k, ref.move_nT, ref.sigma_before, ref.sigma_after, ref.end_bz_nT);
+    print_message("bound %.0f nT: jump at sample %d, b_z moved %.0f nT, sigma %.1f -> %.1f nT; end b_z %.0f, "
+                  "largest |b| %.1f\n",
+                  BOUND_NT, bnd.jump_k, bnd.move_nT, bnd.sigma_before, bnd.sigma_after, bnd.end_bz_nT,
+                  bnd.worst_abs_nT);
+    /* the reference: the jump test moves the bias by more than the room
+     * the bound leaves */
+    assert_true(ref.jump_k >= 0);
+    assert_true(ref.move_nT > BOUND_NT - TRUTH_BZ_NT);
+    /* at the bound: the same jump detected and flagged at the same sample,
+     * the move not made */
+    assert_int_equal(bnd.jump_k, ref.jump_k);
+    assert_true(bnd.jumps >= 1u);
+    assert_true(fabs(bnd.move_nT) < NO_MOVE_NT);
+    /* the opening stays, as large as the reference's */
+    assert_true(bnd.sigma_after > OPEN_FACTOR * bnd.sigma_before);
+    assert_true(fabs(bnd.sigma_after - ref.sigma_after) < OPEN_SAME_SHARE * ref.sigma_after);
+    /* the estimate never leaves the bound; the updates carry it up to it */
+    assert_true(bnd.worst_abs_nT <= BOUND_NT + BOUND_TOL_NT);
+    assert_true(bnd.end_bz_nT > BOUND_NT - END_TOL_NT);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_jump_move_refused_at_bound),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
