@@ -20,5 +20,5 @@ if(TARGET hostsim_batch AND TARGET hostsim_scenario AND MAGCAL_MAX_TERMS GREATER
 endif()
 # Every documented error status of the entry points (branch coverage, tools/coverage.sh).
 magcal_add_test(NAME test_batch_branches SOURCES test_batch_branches.c LIBS magcal_test_support LABELS batch TIMEOUT 60)
-# c_D screened as idle when the temperature varies but cannot beat its prior (branch coverage).
-magcal_add_test(NAME test_batch_cd_screen SOURCES test_batch_cd_screen.c LIBS magcal_test_support LABELS batch TIMEOUT 60)
+# The term-input screen: c_D idle by information, a channel dropped for moving with another (branch coverage).
+magcal_add_test(NAME test_batch_screen SOURCES test_batch_screen.c LIBS magcal_test_support LABELS batch TIMEOUT 60)

@@ -5,6 +5,7 @@
 #                     runs on the emulated no-FPU targets too
 #   test_q31_eig_bounds  the bound on the eigenvalues of I + D, second and
 #                     third leading minors (synthetic data)
+#   test_q31_inflation  the divergence inflation capped at the prior
 #   test_q31_presets  every host_sim/scenarios/*.scn, fixed point vs float32 (host only)
 #   test_q31_adapt    the self-checks (spike, bias jump, model fit, near-zero and
 #                     stuck readings) on scenarios of the generator (host only)
@@ -20,6 +21,9 @@ magcal_add_test(NAME test_q31_filter SOURCES test_q31_filter.c FLAVOURS ${MAGCAL
 # The eigenvalue bound of I + D against a truth beyond it: the second and
 # third leading minors (branch coverage, tools/coverage.sh).
 magcal_add_test(NAME test_q31_eig_bounds SOURCES test_q31_eig_bounds.c FLAVOURS ${MAGCAL_SELECTED}
+  LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
+# The divergence inflation with variances near or at their prior (capped there).
+magcal_add_test(NAME test_q31_inflation SOURCES test_q31_inflation.c FLAVOURS ${MAGCAL_SELECTED}
   LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
 
 if(TARGET hostsim_scenario)

@@ -13,6 +13,7 @@ set(_unit_tests
   test_terms         # issue 14 terms: input checks and hold, layout, load, persistence, upsets
   test_jump_at_bound # a bias jump whose move would cross max_bias_nT: flagged, opened, not moved
   test_restore_oldest # a buffer of the oldest format (no adaptation block, no misalignment) into a filter with it
+  test_noise_scale_range # the noise adaptation's scaling of P refused where a variance would leave its range
 )
 # The status vocabulary (names, ranges, flags) of every component.
 magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)
