@@ -4,18 +4,61 @@
  * steps and magcal_get_estimate. Before the fix MSan reported a
  * use-of-uninitialized-value in magcal_sum_equal (the configuration
  * checksum of magcal_check, origin magcal_init's memcpy of the caller's
- * struct); now it is clean. Not part of the CMake build (it needs the
- * library built with -fsanitize=memory); from the repository root, with the
- * generated configuration header of a build directory:
+ * struct); now it is clean. Every field is filled, the terms block
+ * (cfg.aux) included, once without terms and once with the temperature
+ * and auxiliary terms (their code paths). Not part of the CMake build (it
+ * needs the library built with -fsanitize=memory); from the repository
+ * root, with the generated configuration header of a build directory:
  *   clang -std=c99 -g -O1 -fsanitize=memory -fsanitize-memory-track-origins \
  *     -I include -I build/<dir>/generated/f64 src/magcal_state.c src/magcal_config.c \
  *     src/magcal_sample.c src/magcal_guard.c src/magcal_filter.c src/magcal_adapt.c \
  *     src/magcal_estimate.c src/magcal_save.c src/magcal_linalg.c src/magcal_status.c \
- *     src/magcal_model.c src/magcal_integrity.c src/magcal_persist.c \
- *     test/reliability/msan_config_padding.c -lm -o msan_config && ./msan_config */
+ *     src/magcal_model.c src/magcal_integrity.c src/magcal_persist.c src/magcal_vector.c \
+ *     test/reliability/msan_config_padding.c -lm -o msan_config && ./msan_config
+ */
 #include <stdio.h>
 #include <string.h>
 #include "magcal/magcal.h"
+
+/* The terms block filled field by field (its padding never written). */
+static void fill_terms(magcal_terms_config_t *a, const magcal_terms_config_t *d)
+{
+    for (int i = 0; i < 2; ++i) {
+        a->aux_scale[i] = d->aux_scale[i];
+        a->aux_max[i] = d->aux_max[i];
+        for (int j = 0; j < 3; ++j) {
+            a->init_aux_G_nT[i][j] = d->init_aux_G_nT[i][j];
+        }
+    }
+    for (int i = 0; i < 3; ++i) {
+        a->init_temp_bias_nT_C[i] = d->init_temp_bias_nT_C[i];
+        a->init_temp_D_C[i] = d->init_temp_D_C[i];
+        a->init_misalign_rad[i] = d->init_misalign_rad[i];
+    }
+#define A(m) a->m = d->m;
+    /* clang-format off */
+    A(terms)
+    A(temp_ref_C)
+    A(temp_scale_C)
+    A(temp_min_C)
+    A(temp_max_C)
+    A(hold_s)
+    A(temp_deadband_C)
+    A(init_temp_bias_sigma_nT_C)
+    A(init_temp_D_sigma_C)
+    A(init_aux_G_sigma_nT)
+    A(temp_bias_rw)
+    A(temp_D_rw)
+    A(aux_G_rw)
+    A(max_temp_bias_nT_C)
+    A(max_temp_D_C)
+    A(max_aux_G_nT)
+    A(init_misalign_sigma_rad)
+    A(misalign_rw)
+    A(max_misalign_rad)
+    /* clang-format on */
+#undef A
+}
 
 /* A configuration filled field by field, its padding never written. */
 static void fill(magcal_config_t *c, const magcal_config_t *d)
@@ -74,15 +117,20 @@ static void fill(magcal_config_t *c, const magcal_config_t *d)
     C(fit_lag_llr)
     C(fit_autocorr)
     C(integrity_check)
+    C(ukf_transform)
     /* clang-format on */
 #undef C
+    fill_terms(&c->aux, &d->aux);
 }
 
-int main(void)
+/* 50 steps of a filter configured by fill from the default of model 18
+ * with these terms; 0 if every step's status and the estimate are OK. */
+static int run(unsigned terms)
 {
     static magcal_filter_t f;
     magcal_config_t d, c; /* c: not initialised */
     magcal_config_default(&d, MAGCAL_MODEL_18);
+    d.aux.terms = (uint8_t)terms;
     fill(&c, &d);
     if (magcal_init(&f, &c) != MAGCAL_OK) {
         return 2;
@@ -96,11 +144,21 @@ int main(void)
         s.b_nT[1] = -20000.0 + 37.0 * k;
         s.b_nT[2] = 25000.0 - 11.0 * k;
         s.href_nT = 43874.8;
+        s.temp_C = 20.0 + 0.1 * k;
+        s.aux[0] = 0.5;
+        s.aux[1] = -0.5;
         used += magcal_step(&f, &s, NULL) == MAGCAL_OK;
     }
     magcal_estimate_t e;
     const magcal_status_t st = magcal_get_estimate(&f, &e);
-    printf("msan_config: %d of 50 used, get_estimate %s, bias %.3f\n", used, magcal_status_str(st),
-           (double)e.bias_nT[0]);
+    printf("msan_config (terms 0x%02x): %d of 50 used, get_estimate %s, bias %.3f\n", terms, used,
+           magcal_status_str(st), (double)e.bias_nT[0]);
     return st == MAGCAL_OK ? 0 : 1;
+}
+
+int main(void)
+{
+    const int a = run(0u);
+    const int b = run(MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_AUX1);
+    return a != 0 ? a : b;
 }
