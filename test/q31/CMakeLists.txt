@@ -6,6 +6,7 @@
 #   test_q31_eig_bounds  the bound on the eigenvalues of I + D, second and
 #                     third leading minors (synthetic data)
 #   test_q31_inflation  the divergence inflation capped at the prior
+#   test_q31_walk_limits  a D random walk saturated (ratio and step variance)
 #   test_q31_presets  every host_sim/scenarios/*.scn, fixed point vs float32 (host only)
 #   test_q31_adapt    the self-checks (spike, bias jump, model fit, near-zero and
 #                     stuck readings) on scenarios of the generator (host only)
@@ -24,6 +25,9 @@ magcal_add_test(NAME test_q31_eig_bounds SOURCES test_q31_eig_bounds.c FLAVOURS 
   LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
 # The divergence inflation with variances near or at their prior (capped there).
 magcal_add_test(NAME test_q31_inflation SOURCES test_q31_inflation.c FLAVOURS ${MAGCAL_SELECTED}
+  LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
+# A D random walk far beyond its prior: the walk ratio and its variance over a step saturated.
+magcal_add_test(NAME test_q31_walk_limits SOURCES test_q31_walk_limits.c FLAVOURS ${MAGCAL_SELECTED}
   LIBS ${_q31_lib} magcal_test_support LABELS q31 TIMEOUT 60)
 
 if(TARGET hostsim_scenario)
