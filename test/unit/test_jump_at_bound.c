@@ -7,7 +7,8 @@
  * truth (test/support/synth.h, fixed seed), the reading test off so that
  * the innovation jump test alone sees the jump (as test_adapt's
  * test_large_jump_moves_the_bias); the same data with the default bound
- * is the reference in which the move is made. */
+ * is the reference in which the move is made. The opening capped at the
+ * top of the variance range (src/magcal_filter.c open_bias). */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -39,6 +40,15 @@
 #define OPEN_SAME_SHARE 0.05
 /* the updates after the jump carry the estimate up to the bound */
 #define END_TOL_NT 50.0
+/* steps beyond the top of the variance range (1e7 nT), with a sensor
+ * range for them, at these samples */
+#define HUGE_JUMP_NT 3e7
+#define HUGE_RANGE_NT 1e9
+#define SIGMA_TOP_NT 1e7
+#define SIGMA_REL_TOL 1e-6
+#define CAP_SAMPLES 240
+#define CAP_STEP1 200
+#define CAP_STEP2 220
 
 typedef struct {
     int jump_k;          /* sample at which the first jump after JUMP_S was flagged (-1: none) */
@@ -131,10 +141,60 @@ static void test_jump_move_refused_at_bound(void **state)
     assert_true(bnd.end_bz_nT > BOUND_NT - END_TOL_NT);
 }
 
+/* The opening capped at the top of the variance range, (1e7 nT)^2
+ * (magcal_float.h MAGCAL_SIGMA_NT_MAX; src/magcal_filter.c open_bias): the
+ * reading test opens the bias variance up to its prior when it sees a
+ * step, and a prior at the top (init_bias_sigma_nT 1e7, valid) puts that
+ * at the cap; a second step while the variance is still there (the
+ * updates refused at the bias bound) finds it at the cap already. Steps of
+ * 3e7 nT, with a sensor range of 1e9 nT (valid: no upper limit). The
+ * variance never leaves its range. */
+static void test_opening_capped_at_the_top(void **state)
+{
+    (void)state;
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, SEED, 1);
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    assert_int_equal(magcal_config_default(&cfg, MAGCAL_MODEL_18), MAGCAL_OK);
+    cfg.ref_sigma_nT = (magcal_real_t)1.0;
+    cfg.init_bias_sigma_nT = (magcal_real_t)SIGMA_TOP_NT;
+    cfg.sensor_range_nT = (magcal_real_t)HUGE_RANGE_NT;
+    assert_int_equal(magcal_init(&g_f, &cfg), MAGCAL_OK);
+    int at_top = 0;
+    double before_first = 0.0;
+    for (int k = 0; k < CAP_SAMPLES; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        m.b_nT[2] += (magcal_real_t)(HUGE_JUMP_NT * ((k >= CAP_STEP1) + (k >= CAP_STEP2)));
+        magcal_estimate_t e;
+        (void)magcal_step(&g_f, &m, NULL);
+        assert_int_equal(magcal_get_estimate(&g_f, &e), MAGCAL_OK);
+        if (k == CAP_STEP1 - 1) {
+            before_first = (double)e.bias_sigma_nT[2];
+        }
+        for (int i = 0; i < 3; ++i) {
+            assert_true((double)e.bias_sigma_nT[i] <= SIGMA_TOP_NT * (1.0 + SIGMA_REL_TOL));
+        }
+        at_top += k >= CAP_STEP1 && fabs((double)e.bias_sigma_nT[2] - SIGMA_TOP_NT) <= SIGMA_REL_TOL * SIGMA_TOP_NT;
+    }
+    print_message("prior %.0e nT: b_z sigma %.7g nT before the first step, at the top on %d of %d samples\n",
+                  SIGMA_TOP_NT, before_first, at_top, CAP_SAMPLES - CAP_STEP1);
+    assert_true(before_first < SIGMA_TOP_NT * (1.0 - SIGMA_REL_TOL));
+    assert_true(at_top > CAP_STEP2 - CAP_STEP1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_jump_move_refused_at_bound),
+        cmocka_unit_test(test_opening_capped_at_the_top),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
