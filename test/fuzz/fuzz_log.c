@@ -1,8 +1,9 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* Fuzz harness of the host_sim replay log reader (host_sim/replay/hs_log.h):
  * the first byte chooses reader options, the rest is the file. The rows
- * read are checked against the documented format and then fed to the f64
- * filter; short logs then go through the whole replay, and its
+ * read are checked against the documented format (the attitude columns
+ * too) and then fed to the f64 filter (rows with an attitude through
+ * magcal_step_att); short logs then go through the whole replay, and its
  * summary.json is checked: valid JSON and UTF-8, counts that add up, no
  * "determined" without a used sample. See docs/reliability.md. */
 #define _GNU_SOURCE /* memfd_create */
@@ -27,6 +28,10 @@
 #define FZ_ABSURD_SIGMA_NT 1.0e6
 #define FZ_ABSURD_AUX 1.0e6 /* temp (C) and aux cells, as hs_log.c */
 #define FZ_US_PER_S 1.0e6
+/* the attitude columns (hs_log.c): |q_i|, sigma (deg, not negative), |h_i| (nT) */
+#define FZ_ABSURD_QUAT 10.0
+#define FZ_ABSURD_ATT_SIGMA_RAD (180.0 * 3.14159265358979323846 / 180.0)
+#define FZ_ABSURD_HVEC_NT 1.0e6
 /* Rows fed to the filter per input (bounds the time per input). */
 #define FZ_MAX_FILTER_ROWS 2000
 /* Logs up to this many rows also go through the whole replay. */
@@ -41,6 +46,53 @@ static FILE *devnull(void)
         f = fopen("/dev/null", "w");
     }
     return f;
+}
+
+/* The attitude of each row (qw..qz, its sigma, hx..hz): all NaN (no
+ * attitude columns read, or a cell empty) or all finite within the
+ * reader's limits; att_rows counts the rows that have one, and without
+ * read columns (none, or --attitude off) no row has one. */
+static int check_attitude_rows(const hs_log_t *log, const hs_log_options_t *opt, fz_fail_t *fail)
+{
+    if (log->have_att && (!opt->attitude || !log->att_columns)) {
+        return fz_fail(fail, "attitude read (columns %d) with --attitude %d", log->att_columns, opt->attitude);
+    }
+    if (log->att_h_from_igrf && (!log->have_att || log->att_h_frame != opt->att_frame)) {
+        return fz_fail(fail, "H from IGRF (frame %d) with attitude %d, --attitude-frame %d", log->att_h_frame,
+                       log->have_att, opt->att_frame);
+    }
+    size_t with = 0;
+    for (size_t i = 0; i < log->n; ++i) {
+        const hs_log_row_t *row = &log->rows[i];
+        int nan = 0, fin = 0;
+        for (int k = 0; k < 4; ++k) {
+            nan += isnan(row->q_att[k]);
+            fin += isfinite(row->q_att[k]) && fabs(row->q_att[k]) < FZ_ABSURD_QUAT;
+        }
+        for (int k = 0; k < 3; ++k) {
+            nan += isnan(row->att_sigma_rad[k]) + isnan(row->h_vec_nT[k]);
+            fin += isfinite(row->att_sigma_rad[k]) && row->att_sigma_rad[k] >= 0.0 &&
+                   row->att_sigma_rad[k] < FZ_ABSURD_ATT_SIGMA_RAD;
+            fin += isfinite(row->h_vec_nT[k]) && fabs(row->h_vec_nT[k]) < FZ_ABSURD_HVEC_NT;
+        }
+        if (nan != 10 && fin != 10) {
+            return fz_fail(fail, "row %zu (line %ld): attitude partly given (%d of 10 NaN, %d valid)", i, row->line,
+                           nan, fin);
+        }
+        if (fin == 10 && !log->have_att) {
+            return fz_fail(fail, "row %zu (line %ld): an attitude without attitude columns", i, row->line);
+        }
+        if (fin == 10 && !log->att_per_axis &&
+            !(row->att_sigma_rad[0] == row->att_sigma_rad[1] && row->att_sigma_rad[1] == row->att_sigma_rad[2])) {
+            return fz_fail(fail, "row %zu: isotropic sigma %g %g %g", i, row->att_sigma_rad[0], row->att_sigma_rad[1],
+                           row->att_sigma_rad[2]);
+        }
+        with += (size_t)(fin == 10);
+    }
+    if (with != log->att_rows) {
+        return fz_fail(fail, "att_rows %zu but %zu rows have an attitude", log->att_rows, with);
+    }
+    return 0;
 }
 
 static int check_rows(const hs_log_t *log, const hs_log_options_t *opt, fz_fail_t *fail)
@@ -128,19 +180,19 @@ static int check_rows(const hs_log_t *log, const hs_log_options_t *opt, fz_fail_
     }
     if (term_missing[0] != log->temp_missing || term_missing[1] != log->aux_missing[0] ||
         term_missing[2] != log->aux_missing[1]) {
-        return fz_fail(fail, "term inputs missing %zu %zu %zu, counted %zu %zu %zu", term_missing[0],
-                       term_missing[1], term_missing[2], log->temp_missing, log->aux_missing[0],
-                       log->aux_missing[1]);
+        return fz_fail(fail, "term inputs missing %zu %zu %zu, counted %zu %zu %zu", term_missing[0], term_missing[1],
+                       term_missing[2], log->temp_missing, log->aux_missing[0], log->aux_missing[1]);
     }
-    (void)opt;
-    return 0;
+    return check_attitude_rows(log, opt, fail);
 }
 
 /* The rows through the filter, as replay does: every status must be a
  * documented one and the estimate must stay finite. The log's term
  * columns enable their terms (temp: c_b and c_D, aux1, aux2: G1, G2), so
- * the input file drives cfg.aux.terms and the term inputs; in a build
- * without term states the terms stay off. */
+ * the input file drives cfg.aux.terms and the term inputs, and its
+ * attitude columns the misalignment (the rows with an attitude go through
+ * magcal_step_att: vector updates); in a build without term states the
+ * terms stay off. */
 static int run_filter(const hs_log_t *log, fz_fail_t *fail)
 {
     static magcal_filter_t filt;
@@ -148,7 +200,8 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
     const magcal_model_t model = log->have_duty ? MAGCAL_MODEL_18 : MAGCAL_MODEL_9;
     (void)magcal_config_default(&cfg, model);
     unsigned terms = (log->have_temp ? (MAGCAL_TERM_TEMP_BIAS | MAGCAL_TERM_TEMP_SCALE) : 0u) |
-                     (log->have_aux[0] ? MAGCAL_TERM_AUX1 : 0u) | (log->have_aux[1] ? MAGCAL_TERM_AUX2 : 0u);
+                     (log->have_aux[0] ? MAGCAL_TERM_AUX1 : 0u) | (log->have_aux[1] ? MAGCAL_TERM_AUX2 : 0u) |
+                     (log->have_att ? MAGCAL_TERM_MISALIGN : 0u);
     int states = 0;
     for (unsigned t = terms; t != 0u; t &= t - 1u) {
         states += 3;
@@ -161,6 +214,7 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
         return fz_fail(fail, "default configuration (terms 0x%x) refused", terms);
     }
     const size_t n = log->n < FZ_MAX_FILTER_ROWS ? log->n : FZ_MAX_FILTER_ROWS;
+    size_t vector = 0, used = 0;
     for (size_t i = 0; i < n; ++i) {
         const hs_log_row_t *row = &log->rows[i];
         magcal_sample_t s;
@@ -172,12 +226,28 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
         s.temp_C = row->temp_C;
         s.aux[0] = row->aux[0];
         s.aux[1] = row->aux[1];
+        magcal_attitude_t att;
+        const int with_att = !isnan(row->q_att[0]);
+        if (with_att) {
+            memcpy(att.q, row->q_att, sizeof att.q);
+            memcpy(att.att_sigma_rad, row->att_sigma_rad, sizeof att.att_sigma_rad);
+            memcpy(att.href_vec_nT, row->h_vec_nT, sizeof att.href_vec_nT);
+        }
         magcal_result_t r;
-        const magcal_status_t st = magcal_step(&filt, &s, &r);
+        const magcal_status_t st = magcal_step_att(&filt, &s, with_att ? &att : NULL, &r);
         const int rej = (int)st <= (int)MAGCAL_REJ_B_NONFINITE && (int)st >= (int)MAGCAL_REJ_LAST;
         if ((st != MAGCAL_OK && !rej) || strcmp(magcal_status_str(st), "MAGCAL_UNKNOWN") == 0) {
             return fz_fail(fail, "row %zu: step returned %d", i, (int)st);
         }
+        /* a vector update only from a row with an attitude into a filter with the misalignment */
+        if ((r.flags & MAGCAL_FLAG_VECTOR) != 0u && (!with_att || (terms & MAGCAL_TERM_MISALIGN) == 0u)) {
+            return fz_fail(fail, "row %zu: a vector update (attitude %d, terms 0x%x)", i, with_att, terms);
+        }
+        vector += (r.flags & MAGCAL_FLAG_VECTOR) != 0u;
+        used += st == MAGCAL_OK;
+    }
+    if (getenv("FZ_VERBOSE") != NULL) {
+        fprintf(stderr, "filter: terms 0x%x, %zu of %zu rows used, %zu vector steps\n", terms, used, n, vector);
     }
     magcal_estimate_t e;
     (void)magcal_get_estimate(&filt, &e);
@@ -185,10 +255,11 @@ static int run_filter(const hs_log_t *log, fz_fail_t *fail)
         if (!isfinite(e.bias_nT[a]) || !isfinite(e.bias_sigma_nT[a])) {
             return fz_fail(fail, "after %zu rows: bias[%d] = %g +/- %g", n, a, e.bias_nT[a], e.bias_sigma_nT[a]);
         }
-        const double tv[4] = {e.temp_bias_nT_C[a], e.temp_D_C[a], e.aux_G_nT[0][a], e.aux_G_nT[1][a]};
-        const double ts[4] = {e.temp_bias_sigma_nT_C[a], e.temp_D_sigma_C[a], e.aux_G_sigma_nT[0][a],
-                              e.aux_G_sigma_nT[1][a]};
-        for (int k = 0; k < 4; ++k) {
+        const double tv[5] = {e.temp_bias_nT_C[a], e.temp_D_C[a], e.aux_G_nT[0][a], e.aux_G_nT[1][a],
+                              e.misalign_rad[a]};
+        const double ts[5] = {e.temp_bias_sigma_nT_C[a], e.temp_D_sigma_C[a], e.aux_G_sigma_nT[0][a],
+                              e.aux_G_sigma_nT[1][a], e.misalign_sigma_rad[a]};
+        for (int k = 0; k < 5; ++k) {
             if (!isfinite(tv[k]) || !isfinite(ts[k]) || ts[k] < 0.0) {
                 return fz_fail(fail, "after %zu rows: term %d [%d] = %g +/- %g", n, k, a, tv[k], ts[k]);
             }
@@ -396,6 +467,13 @@ static int check_summary(const hs_log_t *log, fz_fail_t *fail)
     if (!bad && !(used <= valid && valid <= samples && measured <= samples)) {
         bad = fz_fail(fail, "used %g, valid %g, measured %g of %g samples", used, valid, measured, samples);
     }
+    /* the attitude: the rows the reader gave one; a vector update only
+     * from such a row */
+    const double att_rows = hs_json_sub(js, "misalignment", "attitude_rows");
+    const double vec = hs_json_sub(js, "misalignment", "vector_updates");
+    if (!bad && !isnan(att_rows) && (att_rows != (double)log->att_rows || !(vec >= 0.0 && vec <= att_rows))) {
+        bad = fz_fail(fail, "attitude rows %g (log %zu), vector updates %g", att_rows, log->att_rows, vec);
+    }
     if (!bad && used == 0 &&
         (strstr(js, "_determined\": true") != NULL || hs_json_array_has(js, "weakly_determined", "b_x") ||
          !hs_json_array_has(js, "not_determined", "b_x"))) {
@@ -432,6 +510,15 @@ int fz_log_run(const uint8_t *data, size_t size, fz_fail_t *fail)
     }
     FILE *diag = ((sel & 64u) != 0u) ? devnull() : NULL;
     opt.max_messages = (sel & 128u) ? 2 : 20;
+    /* both of the last two bits: --attitude off (the columns ignored);
+     * the permuted field axes with the duty scale: --attitude-frame ecef (H
+     * from the position without hx,hy,hz) */
+    if ((sel & 192u) == 192u) {
+        opt.attitude = 0;
+    }
+    if ((sel & 20u) == 20u) {
+        opt.att_frame = HS_ATT_FRAME_ECEF;
+    }
 
     /* The reader takes a path: the bytes go to an anonymous memory file. */
     const int fd = memfd_create("fuzz_log", 0);
@@ -456,8 +543,11 @@ int fz_log_run(const uint8_t *data, size_t size, fz_fail_t *fail)
     const hs_log_status_t st = hs_log_read(path, &opt, &log, diag);
     close(fd);
     if (getenv("FZ_VERBOSE") != NULL) {
-        fprintf(stderr, "log: status %d, %zu rows, %zu bad lines, %ld lines, %zu missing, igrf %d, utc %d\n", (int)st,
-                log.n, log.bad_total, log.lines, log.missing, log.ref_from_igrf, log.time_from_utc);
+        fprintf(stderr,
+                "log: status %d, %zu rows, %zu bad lines, %ld lines, %zu missing, igrf %d, utc %d, attitude %d (%zu "
+                "rows)\n",
+                (int)st, log.n, log.bad_total, log.lines, log.missing, log.ref_from_igrf, log.time_from_utc,
+                log.have_att, log.att_rows);
     }
     int bad = 0;
     switch (st) {

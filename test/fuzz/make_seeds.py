@@ -6,8 +6,9 @@ step/: configurations near the defaults (every field byte 0 = keep the
 default) and plausible sample sequences, for each model and duty lag; the
 input format is that of fz_step_run (fuzz_step.c).
 log/: small CSV logs of each documented layout (t or utc time, href or
-position reference, with and without duty and sigma columns), prefixed by
-the option byte of fz_log_run (fuzz_log.c).
+position reference, with and without duty and sigma columns, the term
+inputs, the attitude columns qw..qz with a per-axis or isotropic sigma and
+hx..hz), prefixed by the option byte of fz_log_run (fuzz_log.c).
 q31/: the fixed-point filter (fz_q31_run, fuzz_q31.c): each model and lag
 with the default configuration, generated runs of samples (to convergence),
 then every kind of call.
@@ -15,6 +16,7 @@ batch/: the batch initialiser (fz_batch_run, fuzz_batch.c): each model and
 lag, generated samples, solves with each covariance buffer, get_estimate,
 load, the warm start, reset.
 """
+import math
 import os
 import random
 
@@ -190,6 +192,92 @@ def main():
                     f"{rng.uniform(-1, 1):.3f},0,0.5,{rng.uniform(2e4, 5e4):.1f},{10 + 0.2 * i:.2f},"
                     f"{'' if i % 7 == 3 else f'{rng.uniform(0, 2):.3f}'},{rng.uniform(-1, 1):.3f}\n" for i in range(60))
     write("log", "terms_temp_aux", b"\x00" + (hdr_a + arows).encode())
+
+    # the attitude columns (issue 15; their own generator: the seeds above
+    # stay as they were)
+    attitude_seeds(random.Random(20261219))
+
+
+def quat_rotate(q, h):
+    """R(q) h = (w^2 - |v|^2) h + 2 (v.h) v + 2 w v x h (src/magcal_vector.c body_field)"""
+    w, x, y, z = q
+    vv = x * x + y * y + z * z
+    vh = x * h[0] + y * h[1] + z * h[2]
+    c = (y * h[2] - z * h[1], z * h[0] - x * h[2], x * h[1] - y * h[0])
+    v = (x, y, z)
+    return [(w * w - vv) * h[i] + 2 * vh * v[i] + 2 * w * c[i] for i in range(3)]
+
+
+def attitude_rows(rng, n, sigma_cols, duty):
+    """Rows of a tumbling body in a slowly turning field: the reading is
+    R(q) H + bias (+ K u) + noise, as the vector model has it; a few rows
+    without an attitude (an empty cell, a nan) and a few bad lines (an
+    absurd sigma, text in q, a quaternion component beyond 10)."""
+    bias = (1200.0, -800.0, 2500.0)
+    h0 = [rng.uniform(-1, 1) for _ in range(3)]
+    rows = []
+    for i in range(n):
+        a = 0.05 * i
+        axis = (0.6, -0.48, 0.64)
+        s_, c_ = math.sin(a / 2), math.cos(a / 2)
+        q = (c_, s_ * axis[0], s_ * axis[1], s_ * axis[2])
+        mag = 30000.0 + 15000.0 * math.sin(0.01 * i)
+        hd = [h0[0] + 0.002 * i, h0[1], h0[2] - 0.001 * i]
+        hn = math.sqrt(sum(v * v for v in hd))
+        h = [mag * v / hn for v in hd]
+        u = [rng.uniform(-1, 1) if duty else 0.0 for _ in range(3)]
+        b = [v + bias[k] + 900.0 * u[k] + rng.gauss(0.0, 100.0) for k, v in enumerate(quat_rotate(q, h))]
+        sig = [f"{rng.uniform(0.01, 0.2):.3f}" for _ in range(sigma_cols)]
+        qs = [f"{v:.6f}" for v in q]
+        hs = [f"{v:.1f}" for v in h]
+        if i % 9 == 4:
+            qs[0] = ""            # no attitude for this sample
+        if i % 13 == 6:
+            hs[2] = "nan"
+        if i == 17:
+            sig[0] = "200"        # absurd sigma: a bad line
+        if i == 23:
+            qs[1] = "q"           # text: a bad line
+        if i == 29:
+            qs[3] = "12.5"        # a component beyond 10: a bad line
+        cells = [f"{i}", *(f"{v:.1f}" for v in b)]
+        if duty:
+            cells += [f"{v:.3f}" for v in u]
+        cells += [f"{mag:.1f}", *qs, *sig, *hs]
+        rows.append(",".join(cells) + "\n")
+    return rows
+
+
+def attitude_seeds(rng):
+    per_axis = "att_sigma_x_deg,att_sigma_y_deg,att_sigma_z_deg"
+    hdr = "t,bx,by,bz,href,qw,qx,qy,qz," + per_axis + ",hx,hy,hz\n"
+    body = hdr + "".join(attitude_rows(rng, 120, 3, False))
+    write("log", "attitude_per_axis", b"\x00" + body.encode())
+    # the same columns ignored (--attitude off: option bits 64 and 128)
+    write("log", "attitude_off", bytes([192]) + body.encode())
+    hdr_i = "t,bx,by,bz,ux,uy,uz,href,qw,qx,qy,qz,att_sigma_deg,hx,hy,hz\n"
+    write("log", "attitude_isotropic_duty",
+          b"\x00" + (hdr_i + "".join(attitude_rows(rng, 150, 1, True))).encode())
+    # incomplete attitude columns: refused before any row (HS_LOG_ERR_COLUMN)
+    rows = attitude_rows(rng, 10, 3, False)
+    write("log", "attitude_no_hz", b"\x00" + (hdr.replace(",hz", "") +
+                                              "".join(r.rsplit(",", 1)[0] + "\n" for r in rows)).encode())
+    write("log", "attitude_no_sigma", b"\x00" + ("t,bx,by,bz,href,qw,qx,qy,qz,hx,hy,hz\n" + "".join(
+        ",".join(r.split(",")[:9] + r.split(",")[12:]) for r in rows)).encode())
+    # no hx,hy,hz: H is IGRF-14 at the row's position and time (J2000, and
+    # ECEF with option bits 4 and 16); a row without a position is a bad line
+    hdr_g = "utc,lat,lon,alt,bx,by,bz,qw,qx,qy,qz,att_sigma_deg\n"
+    grows = []
+    for i in range(40):
+        a = 0.03 * i
+        q = (math.cos(a), 0.0, math.sin(a), 0.0)
+        pos = "" if i % 11 == 5 else f"{-60 + 3 * i:.2f}"
+        grows.append(f"2026-12-17T21:{i // 60:02d}:{i % 60:02d}Z,{pos},{10 + 4.5 * i:.2f},{500 + i:.1f},"
+                     f"{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f},{rng.uniform(-4e4, 4e4):.1f},"
+                     f"{q[0]:.6f},{q[1]:.6f},{q[2]:.6f},{q[3]:.6f},0.05\n")
+    body = hdr_g + "".join(grows)
+    write("log", "attitude_igrf_j2000", b"\x00" + body.encode())
+    write("log", "attitude_igrf_ecef", bytes([4 | 16]) + body.encode())
 
 
 if __name__ == "__main__":
