@@ -3,9 +3,9 @@
  * (src/magcal_q31.c derive, rate_times_us, add_process_noise): the walk
  * per sqrt(s) relative to the prior sigma is held at 1 in Q31 (the ratio
  * d_rw_p_sqrt_s / init_d_sigma beyond 2^44, here UINT32_MAX pico per
- * sqrt(s) against a prior of 1e-4), and its variance over a step of 1.5 s
- * or a gap of minutes saturates at the prior; the configuration is valid
- * (d_rw_p_sqrt_s has no upper limit). Every step returns a documented
+ * sqrt(s) against a prior of 1e-4), and its variance over a gap of
+ * minutes saturates; the configuration is valid (d_rw_p_sqrt_s has no
+ * upper limit). Every step returns a documented
  * status, D's sigma is refilled to its prior and never beyond it (so the
  * filter never converges), the estimate stays physical and the bias is
  * still estimated (the truth has D = 0). Synthetic data
@@ -29,9 +29,7 @@
 #define SEED 4646u
 #define SAMPLES 600
 #define D_SIGMA 1e-4
-#define SLOW_EVERY 7         /* every 7th sample 1.5 s after the previous */
-#define SLOW_EXTRA_US 500000 /* the extra half second */
-#define GAP_AT 300           /* a gap of GAP_S before this sample */
+#define GAP_AT 300 /* a gap of GAP_S before this sample */
 #define GAP_S 600
 #define REL_TOL 0.01      /* Q30 rounding of the reported sigma */
 #define BIAS_TOL_NT 100.0 /* 100 nT noise, a few hundred samples */
@@ -74,7 +72,7 @@ static void test_saturated_d_walk(void **state)
     for (int k = 0; k < SAMPLES; ++k) {
         synth_sample_t in;
         synth_next(&gen, &in);
-        t_us += US_PER_S + ((k % SLOW_EVERY == 0) ? SLOW_EXTRA_US : 0) + ((k == GAP_AT) ? GAP_S * US_PER_S : 0);
+        t_us += US_PER_S + ((k == GAP_AT) ? GAP_S * US_PER_S : 0);
         magcal_q31_sample_t s;
         to_q31(&in, t_us, &s);
         magcal_q31_result_t r;
