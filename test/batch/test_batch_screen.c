@@ -106,8 +106,8 @@ static void expect_cd_dropped(const magcal_batch_info_t *info, const magcal_cali
 static void test_cd_without_information_dropped(void **state)
 {
     (void)state;
-    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_9 + 3) {
-        skip();
+    if (MAGCAL_MAX_TERM_STATES_COMPILED < 3 || MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_9 + 3) {
+        skip(); /* a build without (enough) term states */
     }
     magcal_batch_info_t info;
     magcal_calibration_t cal;
@@ -144,8 +144,8 @@ static void test_cd_without_information_dropped(void **state)
 static void test_copied_channel_dropped_not_idle(void **state)
 {
     (void)state;
-    if (MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_9 + 6) {
-        skip();
+    if (MAGCAL_MAX_TERM_STATES_COMPILED < 6 || MAGCAL_MAX_STATES < (int)MAGCAL_MODEL_9 + 6) {
+        skip(); /* a build without (enough) term states */
     }
     magcal_config_t cfg;
     assert_int_equal(magcal_config_default(&cfg, MAGCAL_MODEL_9), MAGCAL_OK);

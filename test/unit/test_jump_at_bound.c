@@ -113,6 +113,9 @@ static void run(magcal_real_t max_bias_nT, outcome_t *o)
 static void test_jump_move_refused_at_bound(void **state)
 {
     (void)state;
+    if (MAGCAL_MAX_MODEL < (int)MAGCAL_MODEL_18) {
+        skip(); /* this build was configured with a smaller MAGCAL_MAX_MODEL */
+    }
     outcome_t ref, bnd;
     magcal_config_t def;
     assert_int_equal(magcal_config_default(&def, MAGCAL_MODEL_18), MAGCAL_OK);
@@ -152,6 +155,9 @@ static void test_jump_move_refused_at_bound(void **state)
 static void test_opening_capped_at_the_top(void **state)
 {
     (void)state;
+    if (MAGCAL_MAX_MODEL < (int)MAGCAL_MODEL_18) {
+        skip(); /* this build was configured with a smaller MAGCAL_MAX_MODEL */
+    }
     synth_config_t sc;
     synth_t gen;
     synth_default_config(&sc, SEED, 1);

@@ -96,6 +96,9 @@ static void run(double noise_nT, double k_sigma_nT, outcome_t *o)
 static void test_scaling_refused_at_the_top(void **state)
 {
     (void)state;
+    if (MAGCAL_MAX_MODEL < (int)MAGCAL_MODEL_12) {
+        skip(); /* this build was configured with a smaller MAGCAL_MAX_MODEL */
+    }
     outcome_t top, inside;
     run(LOUD_NOISE_NT, SIGMA_TOP_NT, &top);
     run(LOUD_NOISE_NT, SIGMA_INSIDE_HIGH_NT, &inside);
@@ -115,6 +118,9 @@ static void test_scaling_refused_at_the_top(void **state)
 static void test_scaling_refused_at_the_bottom(void **state)
 {
     (void)state;
+    if (MAGCAL_MAX_MODEL < (int)MAGCAL_MODEL_12) {
+        skip(); /* this build was configured with a smaller MAGCAL_MAX_MODEL */
+    }
     outcome_t bottom, inside;
     run(QUIET_NOISE_NT, SIGMA_BOTTOM_NT, &bottom);
     run(QUIET_NOISE_NT, SIGMA_INSIDE_LOW_NT, &inside);

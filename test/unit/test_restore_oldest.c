@@ -88,8 +88,8 @@ static uint32_t previous_format(const uint8_t *cur, uint32_t len, uint8_t *old)
 static void test_oldest_buffer_into_misalignment(void **state)
 {
     (void)state;
-    if (MAGCAL_MAX_STATES < N_ALL || MAGCAL_MAX_TERM_STATES_COMPILED == 0) {
-        skip();
+    if (MAGCAL_MAX_MODEL < N_SAVED || MAGCAL_MAX_STATES < N_ALL || MAGCAL_MAX_TERM_STATES_COMPILED < N_MIS) {
+        skip(); /* a build without the 18-state model or the misalignment states */
     }
     static uint8_t buf[BUF_MAX], old[BUF_MAX];
     synth_config_t sc;
