@@ -793,8 +793,13 @@ magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample
 magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sample, const magcal_attitude_t *att_in,
                                 magcal_result_t *result)
 {
-    magcal_result_t local; /* cleared with *r below, before any use */
-    magcal_result_t *r = (result != NULL) ? result : &local;
+    magcal_result_t local;
+    magcal_result_t *r = result;
+    if (r == NULL) {
+        /* cleared only when used (it is cleared again below with *r) */
+        memset(&local, 0, sizeof(local));
+        r = &local;
+    }
     if (filt == NULL || sample == NULL) {
         return MAGCAL_ERR_NULL;
     }
