@@ -92,8 +92,8 @@ static void predict(magcal_filter_t *f, magcal_real_t dt)
     magcal_variance_range(f, MAGCAL_IDX_B, &lo, &hi_nt);
     magcal_variance_range(f, MAGCAL_IDX_D, &lo, &hi_d);
     const magcal_real_t qscale = f->ad.bias_q_scale;
-    magcal_real_t *pii = f->e.P;
-    for (int i = 0; i < n; ++i, pii += n + 1) {
+    for (int i = 0; i < n; ++i) {
+        magcal_real_t *pii = &f->e.P[i * n + i];
         /* A variance grows up to the top of its range and no further (only
          * growth is skipped, so P stays positive definite). */
         const int b_or_d = i < MAGCAL_IDX_D + MAGCAL_N_D;
