@@ -1,6 +1,6 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* Helpers of the replay tests (see rt_util.h). */
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700 /* nftw */
 
 #include "rt_util.h"
 
@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 #include <fcntl.h>
+#include <ftw.h>
 
 #include "commands.h"
 #include "hs_json.h"
@@ -80,16 +81,38 @@ int rt_json_array_has(const char *json, const char *key, const char *name)
     return hs_json_array_has(json, key, name);
 }
 
+static char g_tmpdir[64];
+static pid_t g_tmpdir_owner;
+
+static int remove_entry(const char *path, const struct stat *st, int type, struct FTW *ftw)
+{
+    (void)st;
+    (void)type;
+    (void)ftw;
+    return remove(path) == 0 ? 0 : -1;
+}
+
+/* Removes the folder when the test process ends (not in a forked child, and
+ * kept with MAGCAL_KEEP_TEST_DIR set, to look at the files of a failure). */
+static void remove_tmpdir(void)
+{
+    if (getpid() == g_tmpdir_owner && getenv("MAGCAL_KEEP_TEST_DIR") == NULL) {
+        (void)nftw(g_tmpdir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+    }
+}
+
 const char *rt_tmpdir(void)
 {
-    static char dir[64];
-    if (dir[0] == '\0') {
-        strcpy(dir, "/tmp/magcal_replay_test_XXXXXX");
-        if (mkdtemp(dir) == NULL) {
-            strcpy(dir, "/tmp");
+    if (g_tmpdir[0] == '\0') {
+        strcpy(g_tmpdir, "/tmp/magcal_replay_test_XXXXXX");
+        if (mkdtemp(g_tmpdir) == NULL) {
+            strcpy(g_tmpdir, "/tmp");
+        } else {
+            g_tmpdir_owner = getpid();
+            (void)atexit(remove_tmpdir);
         }
     }
-    return dir;
+    return g_tmpdir;
 }
 
 const char *rt_source_dir(void)

@@ -20,7 +20,8 @@ double rt_json_sub(const char *json, const char *key, const char *sub);
 /* Whether the top-level string array key contains name. */
 int rt_json_array_has(const char *json, const char *key, const char *name);
 
-/* A temporary folder of this test process (created on the first call). */
+/* A temporary folder of this test process (created on the first call, removed
+ * at exit unless MAGCAL_KEEP_TEST_DIR is set). */
 const char *rt_tmpdir(void);
 /* The source tree (MAGCAL_SOURCE_DIR, set by ctest). */
 const char *rt_source_dir(void);
