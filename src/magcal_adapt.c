@@ -789,8 +789,9 @@ uint32_t magcal_adapt_mismatch(const magcal_adapt_state_t *a, const magcal_confi
     if (cfg->noise_window != 0u && a->noise_scale >= NOISE_AT_LIMIT * cfg->noise_scale_max) {
         m |= MAGCAL_MISFIT_NOISE;
     }
-    /* vector updates (src/magcal_vector.c keeps att_fit) */
-    if (a->att_n >= FIT_MIN_SAMPLES && a->att_fit > MAGCAL_ATT_FIT_LIMIT) {
+    /* vector updates (src/magcal_vector.c keeps att_fit and the variance test) */
+    if ((a->att_n >= FIT_MIN_SAMPLES && a->att_fit > MAGCAL_ATT_FIT_LIMIT) ||
+        (a->att_seq_n >= MAGCAL_ATT_VAR_ARM && a->att_z > MAGCAL_ATT_VAR_Z && a->att_ratio > MAGCAL_ATT_VAR_MIN)) {
         m |= MAGCAL_MISFIT_ATTITUDE;
     }
     return m;
@@ -814,5 +815,7 @@ void magcal_adapt_report(const magcal_adapt_state_t *a, const magcal_config_t *c
     info->lag_evidence = a->lag_llr;
     info->autocorr = (a->fit_var > MAGCAL_R(0.0)) ? a->fit_ac / a->fit_var : MAGCAL_R(0.0);
     info->attitude_fit = a->att_fit;
+    info->attitude_var_ratio = a->att_ratio;
+    info->attitude_var_z = a->att_z;
     info->mismatch = magcal_adapt_mismatch(a, cfg);
 }

@@ -49,6 +49,17 @@ typedef struct magcal_adapt_act {
  * is right; its standard deviation about 1 / sqrt(2 fit_window), 0.03 with
  * the default window) exceeds this. */
 #define MAGCAL_ATT_FIT_LIMIT MAGCAL_R(1.5)
+/* And when the attitude variance test (src/magcal_vector.c: c, the
+ * attitude-error variance the data show over the stated one, fitted over
+ * the vector updates since convergence) has seen MAGCAL_ATT_VAR_ARM
+ * updates and finds c - 1 above MAGCAL_ATT_VAR_Z standard errors
+ * (one-sided) with c above MAGCAL_ATT_VAR_MIN (the sigma understated by
+ * 2x or more). Measured in docs/attitude.md: on the attitude preset,
+ * stated 5x too small, 86 % of 50 seeds flagged; stated right, none of
+ * 100 (the arming count keeps the first, short averages out). */
+#define MAGCAL_ATT_VAR_ARM 2000u
+#define MAGCAL_ATT_VAR_Z MAGCAL_R(2.0)
+#define MAGCAL_ATT_VAR_MIN MAGCAL_R(4.0)
 
 /* The defaults of the self-check settings of magcal_config_t, and their
  * checks (MAGCAL_OK or a MAGCAL_ERR_CFG_ADAPT_* code). */

@@ -29,9 +29,16 @@
 /* The across-field misfit statistic: each innovation's NIS per dof is
  * clipped here (an outlier must not decide it alone). */
 #define ATT_FIT_CLIP MAGCAL_R(10.0)
+/* The attitude variance test's weights: var y = 2 var x, so the along-field
+ * stream counts half (the normal equations of track_attitude_var, scaled). */
+#define ATT_VAR_W_X MAGCAL_R(1.5)
+#define ATT_VAR_W_Y MAGCAL_R(0.5)
 /* Components of a vector, and of the lower triangle of a symmetric 3x3. */
 #define V3 3
 #define SYM3 6
+/* A 3x3 matrix row by row; the scratch vectors of the update's helpers. */
+#define MAT3 9
+#define SCRATCH 12
 
 int magcal_vector_wanted(const magcal_filter_t *f, const magcal_attitude_t *att)
 {
@@ -84,44 +91,43 @@ static void sin_cos(magcal_real_t a, magcal_real_t *s, magcal_real_t *c)
 }
 
 /* The misalignment rotations: Rx, Ry, Rz (active, by the angle), as
- * host_sim generate and magcal_vbatch. */
-typedef struct rot3 {
-    magcal_real_t s[V3], c[V3];
-} rot3_t;
+ * host_sim generate and magcal_vbatch; r holds the sines of the three
+ * angles, then their cosines (ROT3 values). */
+#define ROT3 6
 
-static void rot_of(const magcal_real_t m[3], rot3_t *r)
+static void rot_of(const magcal_real_t m[3], magcal_real_t r[ROT3])
 {
     for (int i = 0; i < V3; ++i) {
-        sin_cos(m[i], &r->s[i], &r->c[i]);
+        sin_cos(m[i], &r[i], &r[V3 + i]);
     }
 }
 
-static void rot_x(const rot3_t *r, const magcal_real_t v[3], magcal_real_t o[3])
+static void rot_x(const magcal_real_t r[ROT3], const magcal_real_t v[3], magcal_real_t o[3])
 {
     const magcal_real_t a = v[1], b = v[2];
     o[0] = v[0];
-    o[1] = r->c[0] * a - r->s[0] * b;
-    o[2] = r->s[0] * a + r->c[0] * b;
+    o[1] = r[V3 + 0] * a - r[0] * b;
+    o[2] = r[0] * a + r[V3 + 0] * b;
 }
 
-static void rot_y(const rot3_t *r, const magcal_real_t v[3], magcal_real_t o[3])
+static void rot_y(const magcal_real_t r[ROT3], const magcal_real_t v[3], magcal_real_t o[3])
 {
     const magcal_real_t a = v[0], b = v[2];
-    o[0] = r->c[1] * a + r->s[1] * b;
+    o[0] = r[V3 + 1] * a + r[1] * b;
     o[1] = v[1];
-    o[2] = -r->s[1] * a + r->c[1] * b;
+    o[2] = -r[1] * a + r[V3 + 1] * b;
 }
 
-static void rot_z(const rot3_t *r, const magcal_real_t v[3], magcal_real_t o[3])
+static void rot_z(const magcal_real_t r[ROT3], const magcal_real_t v[3], magcal_real_t o[3])
 {
     const magcal_real_t a = v[0], b = v[1];
-    o[0] = r->c[2] * a - r->s[2] * b;
-    o[1] = r->s[2] * a + r->c[2] * b;
+    o[0] = r[V3 + 2] * a - r[2] * b;
+    o[1] = r[2] * a + r[V3 + 2] * b;
     o[2] = v[2];
 }
 
 /* M v = Rz Ry Rx v. */
-static void rot_m(const rot3_t *r, const magcal_real_t v[3], magcal_real_t o[3])
+static void rot_m(const magcal_real_t r[ROT3], const magcal_real_t v[3], magcal_real_t o[3])
 {
     magcal_real_t t1[3], t2[3];
     rot_x(r, v, t1);
@@ -148,22 +154,27 @@ static void body_field(const magcal_attitude_t *att, magcal_real_t inv_norm, mag
 
 /* The prediction w = M(m) h and its derivatives dw/dm_k (columns):
  *   p1 = Rx h, p2 = Ry p1, w = Rz p2, and since dRx/dx = [e1 x] Rx (and so
- *   on), dw/dm_x = Rz Ry (e1 x p1), dw/dm_y = Rz (e2 x p2), dw/dm_z = e3 x w. */
-static void predict_vector(const rot3_t *r, const magcal_real_t h[3], magcal_real_t w[3], magcal_real_t dw[3][3])
+ *   on), dw/dm_x = Rz Ry (e1 x p1), dw/dm_y = Rz (e2 x p2), dw/dm_z = e3 x w
+ *   (row k of dw); tmp is scratch. */
+static void predict_vector(const magcal_real_t r[ROT3], const magcal_real_t h[3], magcal_real_t w[3],
+                           magcal_real_t dw[MAT3], magcal_real_t tmp[SCRATCH])
 {
-    magcal_real_t p1[3], p2[3], t[3], t2[3];
+    magcal_real_t *p1 = &tmp[0], *p2 = &tmp[3], *t = &tmp[6], *e = &tmp[9];
     rot_x(r, h, p1);
     rot_y(r, p1, p2);
     rot_z(r, p2, w);
-    const magcal_real_t e1p1[3] = {MAGCAL_R(0.0), -p1[2], p1[1]};
-    rot_y(r, e1p1, t);
-    rot_z(r, t, dw[0]);
-    const magcal_real_t e2p2[3] = {p2[2], MAGCAL_R(0.0), -p2[0]};
-    rot_z(r, e2p2, t2);
-    memcpy(dw[1], t2, sizeof(t2));
-    dw[2][0] = -w[1];
-    dw[2][1] = w[0];
-    dw[2][2] = MAGCAL_R(0.0);
+    e[0] = MAGCAL_R(0.0);
+    e[1] = -p1[2];
+    e[2] = p1[1];
+    rot_y(r, e, t);
+    rot_z(r, t, &dw[0]);
+    e[0] = p2[2];
+    e[1] = MAGCAL_R(0.0);
+    e[2] = -p2[0];
+    rot_z(r, e, &dw[V3]);
+    dw[2 * V3 + 0] = -w[1];
+    dw[2 * V3 + 1] = w[0];
+    dw[2 * V3 + 2] = MAGCAL_R(0.0);
 }
 
 /* The measurement noise (normalised, lower triangle 00 11 22 10 20 21):
@@ -177,8 +188,9 @@ static void predict_vector(const rot3_t *r, const magcal_real_t h[3], magcal_rea
  * noise scale: the self-checks learn it along the field, where the
  * attitude error does not reach, so it does not absorb an understated
  * attitude sigma (that shows across the field: MAGCAL_MISFIT_ATTITUDE). */
-static void noise_of(const magcal_filter_t *f, const magcal_sample_t *s, const magcal_attitude_t *att, const rot3_t *r,
-                     const magcal_real_t h[3], magcal_real_t rm[SYM3])
+static void noise_of(const magcal_filter_t *f, const magcal_sample_t *s, const magcal_attitude_t *att,
+                     const magcal_real_t r[ROT3], const magcal_real_t h[3], magcal_real_t rm[SYM3],
+                     magcal_real_t tmp[SCRATCH])
 {
     const magcal_real_t inv = f->k.inv_norm;
     const magcal_real_t sref = (s->href_sigma_nT > MAGCAL_R(0.0) ? s->href_sigma_nT : f->cfg.ref_sigma_nT) * inv;
@@ -193,11 +205,13 @@ static void noise_of(const magcal_filter_t *f, const magcal_sample_t *s, const m
     rm[5] = MAGCAL_R(0.0);
     for (int k = 0; k < V3; ++k) {
         /* h x e_k */
-        magcal_real_t c[3] = {MAGCAL_R(0.0), MAGCAL_R(0.0), MAGCAL_R(0.0)};
+        magcal_real_t *c = &tmp[0], *mc = &tmp[V3];
+        c[0] = MAGCAL_R(0.0);
+        c[1] = MAGCAL_R(0.0);
+        c[2] = MAGCAL_R(0.0);
         const int k1 = (k + 1) % V3, k2 = (k + 2) % V3;
         c[k1] = h[k2];
         c[k2] = -h[k1];
-        magcal_real_t mc[3];
         rot_m(r, c, mc);
         const magcal_real_t v = att->att_sigma_rad[k] * att->att_sigma_rad[k];
         rm[0] += v * mc[0] * mc[0];
@@ -269,16 +283,96 @@ static void track_attitude_fit(magcal_adapt_state_t *a, const magcal_config_t *c
     a->att_fit += (x - a->att_fit) / (magcal_real_t)w;
 }
 
+/* The attitude variance test. Per vector update used after convergence,
+ * in units of the configured noise (the learnt noise scale f left out:
+ * it follows the along-field innovations over noise_window samples, and
+ * its swings would correlate the regressor with the statistic), per dof:
+ *   x = (|nu|^2 - nu_a^2 - (tr HPH - hph_a)) / 2 / n   across the field,
+ *   y = (nu_a^2 - hph_a) / n_a                           along it,
+ *   g = tr(R_att) / 2 / n                                the stated attitude,
+ * with n, n_a the configured sensor and reference noise across and along.
+ * When the sensor noise is rho times the configured variance and the
+ * attitude-error variance c times the stated one, E x = rho + c g and
+ * E y = rho (var x = rho^2, var y = 2 rho^2): the least-squares fit of
+ * (rho, c) over both streams, from running means (Welford) and the
+ * co-moment of g and x,
+ *   c = (3/2 C_gx + N/2 m_g (m_x - m_y)) / (3/2 M2_g + N/2 m_g^2),
+ *   var c = rho^2 (3/2) / (3/2 M2_g + N/2 m_g^2),
+ *   rho = (m_x + m_y / 2 - c m_g) / (3/2),
+ * and z = (c - 1) / sd(c). A wrong sensor noise moves rho, not c. */
+static void track_attitude_var(magcal_adapt_state_t *a, magcal_real_t x, magcal_real_t y, magcal_real_t g)
+{
+    if (a->att_seq_n == UINT32_MAX) {
+        return;
+    }
+    a->att_seq_n++;
+    const magcal_real_t n = (magcal_real_t)a->att_seq_n;
+    const magcal_real_t dg = g - a->att_mg;
+    a->att_mg += dg / n;
+    a->att_mx += (x - a->att_mx) / n;
+    a->att_my += (y - a->att_my) / n;
+    a->att_cgx += dg * (x - a->att_mx);
+    a->att_m2g += dg * (g - a->att_mg);
+    const magcal_real_t info = ATT_VAR_W_X * a->att_m2g + ATT_VAR_W_Y * n * a->att_mg * a->att_mg;
+    if (!(info > MAGCAL_R(0.0))) {
+        return;
+    }
+    const magcal_real_t c = (ATT_VAR_W_X * a->att_cgx + ATT_VAR_W_Y * n * a->att_mg * (a->att_mx - a->att_my)) / info;
+    const magcal_real_t rho = (a->att_mx + ATT_VAR_W_Y * a->att_my - c * a->att_mg) / ATT_VAR_W_X;
+    a->att_ratio = c;
+    a->att_z = (rho > MAGCAL_R(0.0)) ? (c - MAGCAL_R(1.0)) * magcal_sqrt(info / ATT_VAR_W_X) / rho : MAGCAL_R(0.0);
+}
+
+/* The inputs of track_attitude_var from one update (normalised units): nu
+ * the innovation, hph = J P J^T (packed), h the body-frame field. */
+static void attitude_var_inputs(const magcal_filter_t *f, const magcal_sample_t *s, const magcal_attitude_t *att,
+                                const magcal_real_t h[3], const magcal_real_t nu[3], const magcal_real_t hph[SYM3],
+                                const magcal_adapt_in_t *ai, magcal_real_t *x, magcal_real_t *y, magcal_real_t *g)
+{
+    const magcal_real_t inv = f->k.inv_norm;
+    const magcal_real_t sref = (s->href_sigma_nT > MAGCAL_R(0.0) ? s->href_sigma_nT : f->cfg.ref_sigma_nT) * inv;
+    const magcal_real_t srel = f->cfg.ref_sigma_rel * s->href_nT * inv;
+    const magcal_real_t ref = sref * sref + srel * srel;
+    const magcal_real_t hh = h[0] * h[0] + h[1] * h[1] + h[2] * h[2];
+    magcal_real_t tr_n = MAGCAL_R(0.0), n_a = ref, tr_att = MAGCAL_R(0.0);
+    for (int i = 0; i < V3; ++i) {
+        tr_n += f->k.noise_var[i] + ref;
+        n_a += ai->e[i] * ai->e[i] * f->k.noise_var[i];
+        tr_att += att->att_sigma_rad[i] * att->att_sigma_rad[i] * (hh - h[i] * h[i]);
+    }
+    const magcal_real_t n_p = MAGCAL_R(0.5) * (tr_n - n_a);
+    const magcal_real_t nn = nu[0] * nu[0] + nu[1] * nu[1] + nu[2] * nu[2];
+    const magcal_real_t hph_p = hph[0] + hph[1] + hph[2] - ai->hph;
+    *x = MAGCAL_R(0.5) * (nn - ai->nu * ai->nu - hph_p) / n_p;
+    *y = (ai->nu * ai->nu - ai->hph) / n_a;
+    *g = MAGCAL_R(0.5) * tr_att / n_p;
+}
+
 /* Workspace of one vector update, in f->S (free here: the vector update
  * factors no n x n matrix): J (3 x n, row c = dh_c/dx), then W (n x 3)
  * with W L^T = P J^T (S = J P J^T + R = L L^T). n x n >= 6 n for n >= 9. */
 #define WS_J(f, c) (&(f)->S[(size_t)(c) * (size_t)(f)->k.n])
 #define WS_W(f) (&(f)->S[(size_t)V3 * (size_t)(f)->k.n])
+/* After them the small vectors and 3x3 blocks of the update (kept off the
+ * stack, the deepest path of the step): VWS_ROT + ROT3 = 63 values at
+ * 6 n, within n x n since n >= 12 with the misalignment (6 n + 63 <= n^2). */
+#define WS_V(f) (&(f)->S[(size_t)2 * (size_t)V3 * (size_t)(f)->k.n])
+#define VWS_H 0
+#define VWS_W 3
+#define VWS_DW 6
+#define VWS_NU 15
+#define VWS_HPH 18
+#define VWS_RM 24
+#define VWS_SM 30
+#define VWS_L 36
+#define VWS_Z 42
+#define VWS_TMP 45
+#define VWS_ROT (VWS_TMP + SCRATCH)
 
 /* J = d(y - M A H)/dx: for the states of y, the change of the corrected
  * field for a unit offset (y is linear); for m, -dw/dm. */
 static void jacobian(magcal_filter_t *f, const magcal_real_t b[3], const magcal_real_t u[3],
-                     const magcal_term_in_t *tin, const magcal_real_t dw[3][3])
+                     const magcal_term_in_t *tin, const magcal_real_t dw[MAT3], magcal_real_t dy[3])
 {
     const int n = (int)f->k.n;
     const int model = (int)f->k.lay.model;
@@ -286,7 +380,6 @@ static void jacobian(magcal_filter_t *f, const magcal_real_t b[3], const magcal_
     magcal_real_t *unit = f->dz_minus; /* workspace: a unit offset */
     memset(unit, 0, (size_t)n * sizeof(unit[0]));
     for (int j = 0; j < fm; ++j) {
-        magcal_real_t dy[3];
         unit[j] = MAGCAL_R(1.0);
         magcal_corrected_field(unit, model, MAGCAL_R(0.0), b, u, dy);
         magcal_term_field(unit, &f->k.lay, tin, b, dy);
@@ -297,7 +390,7 @@ static void jacobian(magcal_filter_t *f, const magcal_real_t b[3], const magcal_
     }
     for (int k = 0; k < V3; ++k) {
         for (int c = 0; c < V3; ++c) {
-            WS_J(f, c)[fm + k] = -dw[k][c];
+            WS_J(f, c)[fm + k] = -dw[V3 * k + c];
         }
     }
 }
@@ -347,7 +440,7 @@ static void cross_covariance(magcal_filter_t *f, magcal_real_t hph[SYM3])
 static void along_field(magcal_filter_t *f, const magcal_real_t b[3], const magcal_term_in_t *tin,
                         const magcal_real_t y0[3], magcal_real_t z0, const magcal_real_t nu[3],
                         const magcal_real_t hph[SYM3], const magcal_real_t rm[SYM3], const magcal_real_t *u_alt,
-                        magcal_adapt_in_t *ai)
+                        magcal_adapt_in_t *ai, magcal_real_t ya[3])
 {
     for (int i = 0; i < V3; ++i) {
         ai->e[i] = y0[i] / z0;
@@ -358,7 +451,6 @@ static void along_field(magcal_filter_t *f, const magcal_real_t b[3], const magc
     ai->s = ai->hph + ai->r;
     ai->have_alt = 0;
     if (u_alt != NULL) {
-        magcal_real_t ya[3];
         magcal_corrected_field(f->e.x, (int)f->k.lay.model, MAGCAL_R(1.0), b, u_alt, ya);
         magcal_term_field(f->e.x, &f->k.lay, tin, b, ya);
         ai->nu_alt = ai->nu + ai->e[0] * (y0[0] - ya[0]) + ai->e[1] * (y0[1] - ya[1]) + ai->e[2] * (y0[2] - ya[2]);
@@ -385,30 +477,32 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
     /* |y0| above the magnitude update's MIN_FIELD_NORMALISED and finite:
      * checked_update refused the sample otherwise before calling this */
     const magcal_real_t z0 = magcal_sqrt(y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2]);
-    magcal_real_t h[3], w[3], dw[3][3];
-    rot3_t rot;
-    rot_of(&f->e.x[f->k.lay.first[MAGCAL_TERMK_MISALIGN]], &rot);
+    magcal_real_t *ws = WS_V(f);
+    magcal_real_t *h = &ws[VWS_H], *w = &ws[VWS_W], *dw = &ws[VWS_DW], *nu = &ws[VWS_NU];
+    magcal_real_t *hph = &ws[VWS_HPH], *rm = &ws[VWS_RM], *sm = &ws[VWS_SM], *l = &ws[VWS_L], *z = &ws[VWS_Z];
+    magcal_real_t *rot = &ws[VWS_ROT];
+    rot_of(&f->e.x[f->k.lay.first[MAGCAL_TERMK_MISALIGN]], rot);
     body_field(att, inv, h);
-    predict_vector(&rot, h, w, dw);
-    const magcal_real_t nu[3] = {w[0] - y0[0], w[1] - y0[1], w[2] - y0[2]};
-    jacobian(f, b, u, tin, dw);
-    magcal_real_t hph[SYM3], rm[SYM3], sm[SYM3], l[SYM3];
+    predict_vector(rot, h, w, dw, &ws[VWS_TMP]);
+    for (int i = 0; i < V3; ++i) {
+        nu[i] = w[i] - y0[i];
+    }
+    jacobian(f, b, u, tin, dw, &ws[VWS_TMP]);
     cross_covariance(f, hph);
-    noise_of(f, s, att, &rot, h, rm);
+    noise_of(f, s, att, rot, h, rm, &ws[VWS_TMP]);
     for (int i = 0; i < SYM3; ++i) {
         sm[i] = hph[i] + rm[i];
     }
     if (!chol3(sm, l)) {
         return MAGCAL_REJ_NUMERIC;
     }
-    magcal_real_t z[3];
     lsolve3(l, nu, z);
     const magcal_real_t nis3 = z[0] * z[0] + z[1] * z[1] + z[2] * z[2];
     /* a non-finite nu (or factor) shows in its NIS */
     if (!magcal_finite(nis3)) {
         return MAGCAL_REJ_NUMERIC;
     }
-    along_field(f, b, tin, y0, z0, nu, hph, rm, u_alt, ai);
+    along_field(f, b, tin, y0, z0, nu, hph, rm, u_alt, ai, &ws[VWS_TMP]);
     r->innovation_nT = ai->nu * f->cfg.field_norm_nT;
     r->nis = nis3 / (magcal_real_t)V3;
     if (f->track.converged != 0u || ai->hph < ai->r) {
@@ -420,13 +514,18 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
             return MAGCAL_REJ_OUTLIER;
         }
     }
+    if (f->track.converged != 0u) {
+        magcal_real_t vx, vy, vg;
+        attitude_var_inputs(f, s, att, h, nu, hph, ai, &vx, &vy, &vg);
+        track_attitude_var(&f->ad, vx, vy, vg);
+    }
 
     /* W rows: solve L W_i^T = (P J^T)_i^T in place */
     magcal_real_t *wk = WS_W(f);
     for (int i = 0; i < n; ++i) {
-        magcal_real_t t[3];
+        magcal_real_t *t = &ws[VWS_TMP];
         lsolve3(l, &wk[(size_t)V3 * (size_t)i], t);
-        memcpy(&wk[(size_t)V3 * (size_t)i], t, sizeof(t));
+        memcpy(&wk[(size_t)V3 * (size_t)i], t, (size_t)V3 * sizeof(t[0]));
         /* one test for the three (a sum of finite values overflowing is refused too) */
         if (!magcal_finite(t[0] + t[1] + t[2])) {
             return MAGCAL_REJ_NUMERIC;
@@ -473,10 +572,10 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
 void magcal_vector_report(const magcal_filter_t *f, const magcal_attitude_t *att, magcal_result_t *r)
 {
     magcal_real_t h[3], w[3];
-    rot3_t rot;
-    rot_of(&f->e.x[f->k.lay.first[MAGCAL_TERMK_MISALIGN]], &rot);
+    magcal_real_t rot[ROT3];
+    rot_of(&f->e.x[f->k.lay.first[MAGCAL_TERMK_MISALIGN]], rot);
     body_field(att, MAGCAL_R(1.0), h);
-    rot_m(&rot, h, w);
+    rot_m(rot, h, w);
     for (int i = 0; i < V3; ++i) {
         r->residual_vec_nT[i] = r->b_cal_nT[i] - w[i];
     }

@@ -77,6 +77,15 @@ typedef struct magcal_adapt_state {
     uint32_t flags;        /* bit 1 have fit_prev, bit 2 have bias_prev */
     magcal_real_t att_fit; /* vector updates: running mean of the NIS across the field per dof (src/magcal_vector.c) */
     uint32_t att_n;        /* vector innovations att_fit has seen */
+    /* The attitude variance test (src/magcal_vector.c), over the vector
+     * updates used since convergence: running means of the across-field
+     * excess x, the along-field excess y and the stated attitude share g
+     * (all per dof, in units of the configured noise), the co-moment of g
+     * and x, g's second moment; the variance factor c and its z score. */
+    magcal_real_t att_mx, att_my, att_mg, att_cgx, att_m2g;
+    magcal_real_t att_ratio;
+    magcal_real_t att_z;
+    uint32_t att_seq_n;
 } magcal_adapt_state_t;
 
 /** What the filter has learnt about its assumptions (magcal_get_adapt). */
@@ -97,6 +106,10 @@ typedef struct magcal_adapt_info {
     magcal_real_t autocorr; /**< lag-one correlation of the normalised innovations (near 0 when the model fits). */
     magcal_real_t
         attitude_fit; /**< vector updates: running mean NIS per dof across the field (about 1 when the attitude sigma is right; 0 before any). */
+    magcal_real_t
+        attitude_var_ratio; /**< vector updates since convergence: the attitude-error variance the data show over the stated one (about 1 when the attitude sigma is right, 25 when it is understated 5x; 0 before any; docs/attitude.md). */
+    magcal_real_t
+        attitude_var_z; /**< (attitude_var_ratio - 1) in units of its standard error (one-sided test against 1). */
     uint32_t mismatch; /**< MAGCAL_MISFIT_* bits (0: no sign of a misfit). */
 } magcal_adapt_info_t;
 

@@ -15,6 +15,12 @@
  *   with an attitude error the residual can see: MAGCAL_FLAG_MODEL_MISMATCH
  *   with MAGCAL_MISFIT_ATTITUDE, the estimate physical; the same log with
  *   the right sigma: no flag;
+ * - attitude_understated.scn (the attitude preset, its sigma stated 5x
+ *   too small): the attitude variance test flags MAGCAL_MISFIT_ATTITUDE
+ *   (not converged) on most seeds and the estimate stays physical; on
+ *   attitude.scn and attitude_outage.scn it does not (seeds 1-3 in CI,
+ *   MAGCAL_ATT_TEST_SEEDS=N for more: at least 3/4 detected, at most 1/10
+ *   false alarms at the end of the log, none for N <= 9);
  * - one vector update against a dense double-precision reference of the
  *   same equations (K = P J^T S^-1, P - K S K^T);
  * - without MAGCAL_TERM_MISALIGN an attitude changes nothing (byte for
@@ -279,6 +285,8 @@ static void generate(const char *preset, uint64_t seed, hs_scenario_t *sc, const
                      const char *att_error_max)
 {
     assert_int_equal(scn_load_preset(preset, sc), 0);
+    /* the sigma the log states (attitude_understated.scn: 0.2 of the drawn one) */
+    g_log.sig_factor *= sc->att_sigma_factor;
     char v[32];
     snprintf(v, sizeof v, "%llu", (unsigned long long)seed);
     scn_set_ok(sc, "seed", v);
@@ -627,6 +635,87 @@ static void test_understated(void **state)
             assert_int_equal(est.converged, 0);
         }
     }
+}
+
+/* What the attitude variance test says after a run. */
+typedef struct {
+    int flagged;     /* MAGCAL_MISFIT_ATTITUDE after the last sample */
+    int ever;        /* ... after any sample */
+    int physical;    /* eigenvalues of I + D within [0.5, 2] */
+    int converged;   /* magcal_get_estimate's claim */
+    double ratio, z; /* attitude_var_ratio, attitude_var_z */
+    double resid;    /* vector residual of the final estimate over the floor */
+} att_verdict_t;
+
+static void att_verdict(const char *preset, uint64_t seed, att_verdict_t *v)
+{
+    static hs_scenario_t sc;
+    g_log.sig_factor = 1.0;
+    g_log.use_att = 1;
+    generate(preset, seed, &sc, NULL, NULL);
+    magcal_config_t c;
+    config(&c, &sc, MAGCAL_TERM_MISALIGN);
+    assert_int_equal(magcal_init(&g_f, &c), MAGCAL_OK);
+    v->ever = 0;
+    for (long k = 0; k < g_log.n; ++k) {
+        const row_t *r = &g_log.rows[k];
+        magcal_sample_t s;
+        magcal_attitude_t a;
+        to_sample(r, &s, &a);
+        magcal_result_t res;
+        (void)magcal_step_att(&g_f, &s, r->att ? &a : NULL, &res);
+        v->ever = v->ever || (g_f.ad.mismatch & MAGCAL_MISFIT_ATTITUDE) != 0u;
+    }
+    magcal_adapt_info_t ai;
+    assert_int_equal(magcal_get_adapt(&g_f, &ai), MAGCAL_OK);
+    magcal_estimate_t est;
+    assert_int_equal(magcal_get_estimate(&g_f, &est), MAGCAL_OK);
+    par_t t, e, sd;
+    truth_par(&sc, &t);
+    est_par(&est, &e, &sd);
+    v->flagged = (ai.mismatch & MAGCAL_MISFIT_ATTITUDE) != 0u;
+    v->physical = ipd_within(&est, 0.5, 2.0);
+    v->converged = est.converged;
+    v->ratio = (double)ai.attitude_var_ratio;
+    v->z = (double)ai.attitude_var_z;
+    v->resid = vector_rms(&e) / vector_rms(&t);
+    printf("%s seed %llu: attitude variance %.2f x stated (z %.2f), attitude_fit %.3f; flagged %d (ever %d), "
+           "converged %d, physical %d, vector residual %.4f x floor\n",
+           preset, (unsigned long long)seed, v->ratio, v->z, (double)ai.attitude_fit, v->flagged, v->ever, v->converged,
+           v->physical, v->resid);
+    assert_true(v->physical);
+    assert_true(v->resid < FLOOR_RATIO_MAX);
+    assert_true(!v->flagged || !v->converged);
+}
+
+/* The attitude sigma understated 5x on the issue's log (attitude error
+ * 0.01-0.05 deg, 100 nT of noise: a 3-18 % excess of the across-field
+ * variance, which only the whole run resolves). */
+static void test_understated_preset(void **state)
+{
+    (void)state;
+    const char *env = getenv("MAGCAL_ATT_TEST_SEEDS");
+    int seeds = 3;
+    if (env != NULL && atoi(env) > 0) {
+        seeds = atoi(env);
+    }
+    int det = 0, fa = 0, fa_ever = 0, fa_out = 0, fa_out_ever = 0;
+    for (int s = 1; s <= seeds; ++s) {
+        att_verdict_t v;
+        att_verdict("attitude_understated", (uint64_t)s, &v);
+        det += v.flagged;
+        att_verdict("attitude", (uint64_t)s, &v);
+        fa += v.flagged;
+        fa_ever += v.ever;
+        att_verdict("attitude_outage", (uint64_t)s, &v);
+        fa_out += v.flagged;
+        fa_out_ever += v.ever;
+    }
+    printf("attitude variance test over %d seeds: understated 5x flagged %d; stated right: attitude %d (ever %d), "
+           "attitude_outage %d (ever %d)\n",
+           seeds, det, fa, fa_ever, fa_out, fa_out_ever);
+    assert_true(det >= seeds - seeds / 4);
+    assert_true(fa <= seeds / 10 && fa_out <= seeds / 10);
 }
 
 /* One vector update against the dense reference: from a loaded
@@ -1021,6 +1110,7 @@ int main(void)
         cmocka_unit_test(test_magnitude_unchanged), cmocka_unit_test(test_save_restore),
         cmocka_unit_test(test_attitude_preset),     cmocka_unit_test(test_understated),
         cmocka_unit_test(test_outage_preset),       cmocka_unit_test(test_bounds_and_gate),
+        cmocka_unit_test(test_understated_preset),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
