@@ -719,6 +719,38 @@ static void test_understated_preset(void **state)
     assert_true(fa <= seeds / 10 && fa_out <= seeds / 10);
 }
 
+/* A log that states a perfect attitude (sigma 0) and a per-sample
+ * reference sigma: the variance test has no information (g = 0) and says
+ * nothing, attitude_var_ratio and attitude_var_z stay 0. */
+static void test_attitude_var_no_information(void **state)
+{
+    (void)state;
+    static hs_scenario_t sc;
+    g_log.sig_factor = 0.0;
+    g_log.use_att = 1;
+    generate("attitude", 6u, &sc, NULL, NULL);
+    g_log.n = 3000;
+    magcal_config_t c;
+    config(&c, &sc, MAGCAL_TERM_MISALIGN);
+    assert_int_equal(magcal_init(&g_f, &c), MAGCAL_OK);
+    long vec = 0;
+    for (long k = 0; k < g_log.n; ++k) {
+        magcal_sample_t s;
+        magcal_attitude_t a;
+        to_sample(&g_log.rows[k], &s, &a);
+        s.href_sigma_nT = (magcal_real_t)1.0;
+        magcal_result_t r;
+        vec += magcal_step_att(&g_f, &s, &a, &r) == MAGCAL_OK && (r.flags & MAGCAL_FLAG_VECTOR) != 0u;
+    }
+    magcal_adapt_info_t ai;
+    assert_int_equal(magcal_get_adapt(&g_f, &ai), MAGCAL_OK);
+    printf("stated sigma 0: %ld vector steps, converged %u, attitude_var_ratio %g, z %g\n", vec,
+           (unsigned)g_f.track.converged, (double)ai.attitude_var_ratio, (double)ai.attitude_var_z);
+    assert_true(vec > 2000);
+    assert_true(g_f.track.converged != 0u);
+    assert_true(ai.attitude_var_ratio == (magcal_real_t)0.0 && ai.attitude_var_z == (magcal_real_t)0.0);
+}
+
 /* One vector update against the dense reference: from a loaded
  * calibration with a full covariance, the first sample (no process noise),
  * the adaptation off (noise_window 0). */
@@ -1111,7 +1143,7 @@ int main(void)
         cmocka_unit_test(test_magnitude_unchanged), cmocka_unit_test(test_save_restore),
         cmocka_unit_test(test_attitude_preset),     cmocka_unit_test(test_understated),
         cmocka_unit_test(test_outage_preset),       cmocka_unit_test(test_bounds_and_gate),
-        cmocka_unit_test(test_understated_preset),
+        cmocka_unit_test(test_understated_preset),  cmocka_unit_test(test_attitude_var_no_information),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
