@@ -879,7 +879,7 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
          * |c_m|, |s_m| < 2^30 (a downdate has c >= 1, unbounded): the
          * inner loop is then four products and a shift per entry. */
         const uint32_t mx = (uint32_t)((lkk > (vk < 0 ? -vk : vk)) ? lkk : (vk < 0 ? -vk : vk));
-        const int e = RANK1_MANT_BITS - (magcal_q31_bitlen(mx) - magcal_q31_bitlen(r) + 1);
+        const int e = RANK1_MANT_BITS - (magcal_q31_bitlen_inline(mx) - magcal_q31_bitlen_inline(r) + 1);
         if (e < 0) {
             return -1;
         }

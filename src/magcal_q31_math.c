@@ -24,7 +24,7 @@ uint64_t magcal_q31_umul_call(uint32_t a, uint32_t b)
 static int bitlen_u64(uint64_t v)
 {
     const uint32_t hi = (uint32_t)(v >> WORD_BITS);
-    return (hi != 0u) ? WORD_BITS + magcal_q31_bitlen(hi) : magcal_q31_bitlen((uint32_t)v);
+    return (hi != 0u) ? WORD_BITS + magcal_q31_bitlen_inline(hi) : magcal_q31_bitlen_inline((uint32_t)v);
 }
 
 uint32_t magcal_q31_isqrt64(uint64_t v)
@@ -53,15 +53,21 @@ uint32_t magcal_q31_isqrt64(uint64_t v)
     if (est > (uint64_t)UINT32_MAX) {
         est = UINT32_MAX;
     }
-    /* floor(sqrt(v)) exactly, then to nearest: v >= (c + 1/2)^2 = c^2 + c + 1/4 iff v - c^2 > c */
+    /* floor(sqrt(v)) exactly, then to nearest: v >= (c + 1/2)^2 = c^2 + c + 1/4
+     * iff v - c^2 > c. With d = v - c^2 (a few units of 2 c from 0: one
+     * product) each unit move is an addition: (c -/+ 1)^2 = c^2 -/+ (2 c -/+ 1). */
     uint32_t c = (uint32_t)est;
-    for (int i = 0; i < ISQRT_FIX_MAX && magcal_q31_umul_fast(c, c) > v; ++i) {
+    const uint64_t cc = magcal_q31_umul_fast(c, c);
+    int64_t d = (v >= cc) ? (int64_t)(v - cc) : -(int64_t)(cc - v);
+    for (int i = 0; i < ISQRT_FIX_MAX && d < 0; ++i) {
+        d += 2 * (int64_t)c - 1;
         --c;
     }
-    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && magcal_q31_umul_fast(c + 1u, c + 1u) <= v; ++i) {
+    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && d >= 2 * (int64_t)c + 1; ++i) {
+        d -= 2 * (int64_t)c + 1;
         ++c;
     }
-    if (v - magcal_q31_umul_fast(c, c) > (uint64_t)c && c < UINT32_MAX) {
+    if (d > (int64_t)c && c < UINT32_MAX) {
         ++c;
     }
     return c;
@@ -82,17 +88,9 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
     if (r == 0u) {
         return -1;
     }
-    /* r * 2^e in [2^30, 2^31) (e may be negative for r >= 2^31). */
-    int32_t e = 0;
-    uint32_t rn = r;
-    while (rn >= (1u << (RECIP_NORM_BIT + 1))) {
-        rn >>= 1;
-        --e;
-    }
-    while (rn < (1u << RECIP_NORM_BIT)) {
-        rn <<= 1;
-        ++e;
-    }
+    /* r * 2^e in [2^30, 2^31): e = 31 - bitlen(r) (-1 for r >= 2^31). */
+    const int32_t e = (int32_t)(RECIP_NORM_BIT + 1) - (int32_t)magcal_q31_bitlen_inline(r);
+    const uint32_t rn = (e >= 0) ? (r << e) : (r >> 1);
     /* 1 / r = 2^e / rn = (2^61 / rn) / 2^(61 - e); 2^61 / rn = y / 2^30 * 2^30 ... = y (Q30) */
     uint64_t y = NR_C1_Q30 - (magcal_q31_umul_fast(NR_C2_Q30, rn) >> 31);
     for (int i = 0; i < NR_STEPS; ++i) {
@@ -100,15 +98,19 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
         const uint64_t xy = magcal_q31_umul_fast((uint32_t)y, rn) >> 31; /* Q30, < 2^31 */
         y = magcal_q31_umul_fast((uint32_t)y, (uint32_t)(NR_TWO_Q30 - xy)) >> 30;
     }
-    /* round: m rn closest to 2^61 */
-    /* After three steps |y - 2^61 / rn| < 2: at most NR_FIX_MAX unit moves. */
+    /* round: m rn closest to 2^61, i.e. |d| <= rn / 2 for d = 2^61 - m rn.
+     * After three steps |y - 2^61 / rn| < 2: at most NR_FIX_MAX unit moves,
+     * each changing d by rn (one product, then additions). */
     uint64_t m = y;
-    const uint64_t target = (uint64_t)1 << RECIP_NUM_SHIFT;
-    for (int i = 0; i < NR_FIX_MAX && magcal_q31_umul_fast((uint32_t)m, rn) > target + rn / 2u; ++i) {
+    const int64_t half = (int64_t)(rn / 2u);
+    int64_t d = ((int64_t)1 << RECIP_NUM_SHIFT) - (int64_t)magcal_q31_umul_fast((uint32_t)m, rn);
+    for (int i = 0; i < NR_FIX_MAX && d < -half; ++i) {
         --m;
+        d += (int64_t)rn;
     }
-    for (int i = 0; i < NR_FIX_MAX && magcal_q31_umul_fast((uint32_t)m, rn) + rn / 2u < target; ++i) {
+    for (int i = 0; i < NR_FIX_MAX && d > half; ++i) {
         ++m;
+        d -= (int64_t)rn;
     }
     out->m = (uint32_t)m;
     out->e = e;
@@ -140,15 +142,7 @@ int32_t magcal_q31_div(int32_t t, const magcal_q31_recip_t *rc, int k)
 
 int magcal_q31_bitlen(uint32_t v)
 {
-    /* binary search: 5 steps instead of up to 32 */
-    int n = 0;
-    for (int w = 16; w > 0; w >>= 1) {
-        if (v >= (1u << w)) {
-            v >>= w;
-            n += w;
-        }
-    }
-    return n + (v != 0u);
+    return magcal_q31_bitlen_inline(v);
 }
 
 int32_t magcal_q31_div64(int64_t t, const magcal_q31_recip_t *rc, int k)

@@ -143,7 +143,35 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out);
  *  of t plus k minus that of r. */
 int32_t magcal_q31_div(int32_t t, const magcal_q31_recip_t *rc, int k);
 
-/** Number of significant bits of v (0 for 0, 32 for v >= 2^31). */
+/** Number of significant bits of v (0 for 0, 32 for v >= 2^31): a binary
+ *  search of five unrolled steps (ARMv6-M has no count-leading-zeros). */
+#define MAGCAL_Q31_BITLEN_16 16
+#define MAGCAL_Q31_BITLEN_8 8
+#define MAGCAL_Q31_BITLEN_4 4
+#define MAGCAL_Q31_BITLEN_2 2
+static inline int magcal_q31_bitlen_inline(uint32_t v)
+{
+    uint32_t x = v;
+    int n = 0;
+    if (x >= (1u << MAGCAL_Q31_BITLEN_16)) {
+        x >>= MAGCAL_Q31_BITLEN_16;
+        n += MAGCAL_Q31_BITLEN_16;
+    }
+    if (x >= (1u << MAGCAL_Q31_BITLEN_8)) {
+        x >>= MAGCAL_Q31_BITLEN_8;
+        n += MAGCAL_Q31_BITLEN_8;
+    }
+    if (x >= (1u << MAGCAL_Q31_BITLEN_4)) {
+        x >>= MAGCAL_Q31_BITLEN_4;
+        n += MAGCAL_Q31_BITLEN_4;
+    }
+    if (x >= (1u << MAGCAL_Q31_BITLEN_2)) {
+        x >>= MAGCAL_Q31_BITLEN_2;
+        n += MAGCAL_Q31_BITLEN_2;
+    }
+    /* x < 4: one more bit for 2 and 3, one for 1 */
+    return n + ((x >= 2u) ? 2 : (int)x);
+}
 int magcal_q31_bitlen(uint32_t v);
 
 /** As magcal_q31_div for an int64 t (any magnitude below 2^62). */
