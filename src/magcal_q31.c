@@ -850,6 +850,64 @@ magcal_status_t magcal_q31_reset(magcal_q31_filter_t *filt)
  * Square-root covariance
  * ------------------------------------------------------------------------ */
 
+/* Column k of a Givens rotation (the update of chol_rank1):
+ *   L'_ik = (c_m L_ik + s_m v_i) / 2^e,  v'_i = (c_m v_i - s_m L_ik) / 2^e,
+ * rounded (half = 2^(e-1), 0 for e = 0), four products per entry. 1 if an
+ * entry of L saturates. */
+static int rotate_up(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t sm, int64_t half, int e)
+{
+    for (int i = k + 1; i < n; ++i) {
+        const int32_t lik = L[i * n + k];
+        const int32_t vi = v[i];
+        const int64_t a = (magcal_q31_lmul_fast(cm, lik) + magcal_q31_lmul_fast(sm, vi) + half) >> e;
+        const int64_t bb = (magcal_q31_lmul_fast(cm, vi) - magcal_q31_lmul_fast(sm, lik) + half) >> e;
+        const int32_t ln = magcal_q31_sat32(a);
+        L[i * n + k] = ln;
+        v[i] = magcal_q31_sat32(bb);
+        if ((int64_t)ln != a) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Column k of a hyperbolic rotation (the downdate of chol_rank1), the same
+ * rounded values as
+ *   L'_ik = (c_m L_ik - s_m v_i) / 2^e,  v'_i = (c_m v_i - s_m L_ik) / 2^e
+ * with two products per entry instead of four: with x = L_ik, y = v_i,
+ *   x c - y s = ((x + y)(c - s) + (x - y)(c + s)) / 2,
+ *   y c - x s = ((x + y)(c - s) - (x - y)(c + s)) / 2,
+ * and x + y = 2 u + b, x - y = 2 w + b (u, w, b in int32, b = x xor y mod 2):
+ *   x c - y s = u (c - s) + w (c + s) + b c,
+ *   y c - x s = u (c - s) - w (c + s) - b s,
+ * exact: |c|, |s| <= 2^29 (chol_rank1), so |c -/+ s| <= 2^30 and the two
+ * products are below 2^61. 1 if an entry of L saturates. */
+static int rotate_down(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t sm, int64_t half, int e)
+{
+    const int32_t dm = cm - sm;
+    const int32_t dp = cm + sm;
+    for (int i = k + 1; i < n; ++i) {
+        const int32_t x = L[i * n + k];
+        const int32_t y = v[i];
+        const int32_t xb = (int32_t)((uint32_t)x & 1u);
+        const int32_t yb = (int32_t)((uint32_t)y & 1u);
+        const int32_t u = (x >> 1) + (y >> 1) + (xb & yb);
+        const int32_t w = (x >> 1) - (y >> 1) - (yb & (xb ^ 1));
+        const int64_t pu = magcal_q31_lmul_fast(u, dm);
+        const int64_t pw = magcal_q31_lmul_fast(w, dp);
+        const int b = (xb ^ yb) != 0;
+        const int64_t a = (pu + pw + (b ? (int64_t)cm : 0) + half) >> e;
+        const int64_t bb = (pu - pw - (b ? (int64_t)sm : 0) + half) >> e;
+        const int32_t ln = magcal_q31_sat32(a);
+        L[i * n + k] = ln;
+        v[i] = magcal_q31_sat32(bb);
+        if ((int64_t)ln != a) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* Rank-1 update (sign +1) or downdate (-1) of the scaled factor from row
  * `first` on: L' L'^T = L L^T + sign v v^T (v is destroyed). For each k,
  *   r = sqrt(L_kk^2 + sign v_k^2),
@@ -876,8 +934,8 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
         }
         L[k * n + k] = (int32_t)r;
         /* c = L_kk / r and s = v_k / r as c_m / 2^e, s_m / 2^e with
-         * |c_m|, |s_m| < 2^30 (a downdate has c >= 1, unbounded): the
-         * inner loop is then four products and a shift per entry. */
+         * |c_m|, |s_m| <= 2^29 (a downdate has c >= 1, unbounded): the
+         * inner loop is then a few products and a shift per entry. */
         const uint32_t mx = (uint32_t)((lkk > (vk < 0 ? -vk : vk)) ? lkk : (vk < 0 ? -vk : vk));
         const int e = RANK1_MANT_BITS - (magcal_q31_bitlen_inline(mx) - magcal_q31_bitlen_inline(r) + 1);
         if (e < 0) {
@@ -886,21 +944,12 @@ static int chol_rank1(magcal_q31_filter_t *f, int32_t *v, int first, int sign)
         const int32_t cm = magcal_q31_div((int32_t)lkk, &rc, e);
         const int32_t sm0 = magcal_q31_div((int32_t)vk, &rc, e);
         /* L'_ik = (L_kk L_ik + sign v_k v_i) / r = (c_m L_ik + sign s_m v_i) / 2^e,
-         * v'_i = (L_kk v_i - v_k L_ik) / r = (c_m v_i - s_m L_ik) / 2^e, rounded;
-         * the sign folded into s_m for the first */
-        const int32_t sms = (sign > 0) ? sm0 : -sm0;
+         * v'_i = (L_kk v_i - v_k L_ik) / r = (c_m v_i - s_m L_ik) / 2^e, rounded */
         const int64_t half = (e > 0) ? ((int64_t)1 << (e - 1)) : 0;
-        for (int i = k + 1; i < n; ++i) {
-            const int32_t lik = L[i * n + k];
-            const int32_t vi = v[i];
-            const int64_t a = (magcal_q31_lmul_fast(cm, lik) + magcal_q31_lmul_fast(sms, vi) + half) >> e;
-            const int64_t bb = (magcal_q31_lmul_fast(cm, vi) - magcal_q31_lmul_fast(sm0, lik) + half) >> e;
-            const int32_t ln = magcal_q31_sat32(a);
-            L[i * n + k] = ln;
-            v[i] = magcal_q31_sat32(bb);
-            if ((int64_t)ln != a) {
-                return -1;
-            }
+        const int bad =
+            (sign > 0) ? rotate_up(L, v, n, k, cm, sm0, half, e) : rotate_down(L, v, n, k, cm, sm0, half, e);
+        if (bad) {
+            return -1;
         }
     }
     return 0;
