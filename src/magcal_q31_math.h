@@ -34,17 +34,14 @@ static inline uint64_t magcal_q31_umul_halves(uint32_t a, uint32_t b)
 }
 
 /** The exact product of two int32 from halves as above, ah and bh signed
- *  (taken from the unsigned high half: (h ^ 2^15) - 2^15 sign-extends it);
+ *  (the arithmetic shift a >> 16 = floor(a / 2^16), one instruction);
  *  |ah bl|, |al bh| <= 2^31 - 98,303, so t and w stay inside int32. */
-#define MAGCAL_Q31_HALF_SIGN 0x8000
 static inline int64_t magcal_q31_lmul_halves(int32_t a, int32_t b)
 {
     const uint32_t al = (uint32_t)a & MAGCAL_Q31_HALF_MASK;
     const uint32_t bl = (uint32_t)b & MAGCAL_Q31_HALF_MASK;
-    const int32_t ah =
-        (int32_t)(((uint32_t)a >> MAGCAL_Q31_HALF_BITS) ^ (uint32_t)MAGCAL_Q31_HALF_SIGN) - MAGCAL_Q31_HALF_SIGN;
-    const int32_t bh =
-        (int32_t)(((uint32_t)b >> MAGCAL_Q31_HALF_BITS) ^ (uint32_t)MAGCAL_Q31_HALF_SIGN) - MAGCAL_Q31_HALF_SIGN;
+    const int32_t ah = a >> MAGCAL_Q31_HALF_BITS;
+    const int32_t bh = b >> MAGCAL_Q31_HALF_BITS;
     const int32_t t = (int32_t)((al * bl) >> MAGCAL_Q31_HALF_BITS) + ah * (int32_t)bl;
     const int32_t w = (int32_t)((uint32_t)t & MAGCAL_Q31_HALF_MASK) + (int32_t)al * bh;
     const int32_t hi = ah * bh + (t >> MAGCAL_Q31_HALF_BITS) + (w >> MAGCAL_Q31_HALF_BITS);
@@ -99,10 +96,14 @@ static inline uint64_t magcal_q31_umul(uint32_t a, uint32_t b)
 }
 #endif
 
-/** int64 -> int32, clamped to [INT32_MIN, INT32_MAX]. */
+/** int64 -> int32, clamped to [INT32_MIN, INT32_MAX]: v fits iff its high
+ *  word is the sign extension of its low word (one comparison of words
+ *  instead of two of 64-bit values on 32-bit cores). */
 static inline int32_t magcal_q31_sat32(int64_t v)
 {
-    return (v > (int64_t)INT32_MAX) ? INT32_MAX : ((v < (int64_t)INT32_MIN) ? INT32_MIN : (int32_t)v);
+    const int32_t lo = (int32_t)(uint32_t)((uint64_t)v & 0xFFFFFFFFu);
+    const int32_t hi = (int32_t)(v >> 32);
+    return (hi == (lo >> 31)) ? lo : ((hi < 0) ? INT32_MIN : INT32_MAX);
 }
 
 /** round(v / 2^s) for s in [0, 62] (halves towards plus infinity); the sum
