@@ -124,7 +124,10 @@
 static const int32_t k_short_sqrt_q31[MAX_STEP_HALVINGS + 1] = {2147483647, 1859775393, 1420470954, 1039636118,
                                                                 747266183};
 
-#define PXZ_Q 43             /* cross covariance sums */
+#define PXZ_Q 43 /* cross covariance sums */
+#if (Q28_SHIFT + Q31_SHIFT - PXZ_Q) != MAGCAL_Q31_HALF_BITS
+#error "the gain sums round each Q59 product by 16 bits (magcal_q31_acc_mac_r16)"
+#endif
 #define NU_Q 24              /* normalised innovation */
 #define MIN_FIELD_Q28 268435 /* 1e-3 normalised */
 #define MAX_FIELD_Q28 ((int32_t)MAGCAL_Q31_MAX_FIELD_NORMALISED << 28)
@@ -1316,17 +1319,18 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
     for (int k = 0; k < 3; ++k) {
         /* row k of A: the rows i of L~ that row k of M touches, each
          * along its contiguous entries j <= i */
-        int64_t acc[NMAX] = {0};
+        magcal_q31_acc_t acc[NMAX];
+        memset(acc, 0, sizeof(acc));
         for (int m = 0; m < cnt[k]; ++m) {
             const int i = idx[k][m];
             const int32_t gv = g[k][m];
             const int32_t *row = &L[(size_t)i * (size_t)n];
             for (int j = 0; j <= i; ++j) {
-                acc[j] += magcal_q31_lmul_fast(gv, row[j]);
+                magcal_q31_acc_mac(&acc[j], gv, row[j]);
             }
         }
         for (int j = 0; j < n; ++j) {
-            f->ay_q[k][j] = (int32_t)magcal_q31_rshift64(acc[j], sh);
+            f->ay_q[k][j] = (int32_t)magcal_q31_rshift64(magcal_q31_acc_value(&acc[j]), sh);
         }
     }
     /* P_y = A A^T, Q(2 ea): 00 11 22 10 20 21 */
@@ -1335,11 +1339,11 @@ static int field_factor(magcal_q31_filter_t *f, const int32_t b[3], const int32_
     for (int e = 0; e < 6; ++e) {
         const int32_t *r0 = f->ay_q[pr[e][0]];
         const int32_t *r1 = f->ay_q[pr[e][1]];
-        int64_t acc = 0;
+        magcal_q31_acc_t acc = {0u, 0u};
         for (int j = 0; j < n; ++j) {
-            acc += magcal_q31_lmul_fast(r0[j], r1[j]);
+            magcal_q31_acc_mac(&acc, r0[j], r1[j]);
         }
-        p[e] = acc;
+        p[e] = magcal_q31_acc_value(&acc);
     }
     for (int k = 0; k < 3; ++k) {
         int64_t dd = p[k];
@@ -1521,11 +1525,12 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
      * is kept in Q43: at convergence both factors are ~1e-4 and their
      * product would have only a few significant bits in Q28. */
     for (int i = 0; i < n; ++i) {
-        int64_t acc = 0;
+        /* each product rounded from Q59 to Q43 (PXZ_Q) before the sum */
+        magcal_q31_acc_t acc = {0u, 0u};
         for (int j = 0; j <= i; ++j) {
-            acc += magcal_q31_rshift64(magcal_q31_lmul_fast(f->da_q28[j], L[i * n + j]), Q28_SHIFT + Q31_SHIFT - PXZ_Q);
+            magcal_q31_acc_mac_r16(&acc, f->da_q28[j], L[i * n + j]);
         }
-        const int64_t c = magcal_q31_mul64(acc, f->k.wigamma_q31, Q31_SHIFT); /* Q43 */
+        const int64_t c = magcal_q31_mul64(magcal_q31_acc_value(&acc), f->k.wigamma_q31, Q31_SHIFT); /* Q43 */
         f->w_q31[i] = magcal_q31_div64(c, &rsz, Q31_SHIFT + Q28_SHIFT - PXZ_Q);
     }
 

@@ -96,6 +96,47 @@ static inline uint64_t magcal_q31_umul(uint32_t a, uint32_t b)
 }
 #endif
 
+/** A 64-bit sum kept as two words (hi, lo: the value hi 2^32 + lo, hi's
+ *  bits read as two's complement): on 32-bit cores the compiler keeps the
+ *  words of a running int64 sum in memory between products; as words they
+ *  stay in registers. */
+typedef struct {
+    uint32_t lo;
+    uint32_t hi;
+} magcal_q31_acc_t;
+
+/** acc += a b (exact). */
+static inline void magcal_q31_acc_mac(magcal_q31_acc_t *acc, int32_t a, int32_t b)
+{
+    const uint64_t p = (uint64_t)magcal_q31_lmul_fast(a, b);
+    const uint32_t pl = (uint32_t)(p & 0xFFFFFFFFu);
+    const uint32_t ph = (uint32_t)(p >> 32);
+    const uint32_t s = acc->lo + pl;
+    acc->hi += ph + (uint32_t)(s < pl);
+    acc->lo = s;
+}
+
+/** acc += round(a b / 2^16) (magcal_q31_rshift64 of the exact product). */
+#define MAGCAL_Q31_R16_HALF 0x8000u
+static inline void magcal_q31_acc_mac_r16(magcal_q31_acc_t *acc, int32_t a, int32_t b)
+{
+    const uint64_t p = (uint64_t)magcal_q31_lmul_fast(a, b);
+    const uint32_t pl = (uint32_t)(p & 0xFFFFFFFFu) + MAGCAL_Q31_R16_HALF;
+    const uint32_t ph = (uint32_t)(p >> 32) + (uint32_t)(pl < MAGCAL_Q31_R16_HALF);
+    /* the arithmetic shift of (ph, pl) by 16 */
+    const uint32_t rl = (pl >> MAGCAL_Q31_HALF_BITS) | (ph << MAGCAL_Q31_HALF_BITS);
+    const uint32_t rh = (uint32_t)((int32_t)ph >> MAGCAL_Q31_HALF_BITS);
+    const uint32_t s = acc->lo + rl;
+    acc->hi += rh + (uint32_t)(s < rl);
+    acc->lo = s;
+}
+
+/** The int64 value of acc. */
+static inline int64_t magcal_q31_acc_value(const magcal_q31_acc_t *acc)
+{
+    return (int64_t)(((uint64_t)acc->hi << 32) | (uint64_t)acc->lo);
+}
+
 /** int64 -> int32, clamped to [INT32_MIN, INT32_MAX]: v fits iff its high
  *  word is the sign extension of its low word (one comparison of words
  *  instead of two of 64-bit values on 32-bit cores). */
