@@ -117,7 +117,9 @@
 #define LIM_DRIFT_WINDOW_MAX 65536u /* the drift means keep Q24 resolution (magcal_q31.h) */
 #define LIM_DRIFT_RW_MAX 10000u
 
-#define UKF_DIMS 3         /* the unscented transform's dimensions: the corrected field (update) */
+#define UKF_DIMS 3 /* the unscented transform's dimensions: the corrected field (update) */
+#define WORD_BITS 32
+#define WORD_MASK 0xFFFFFFFFu
 #define RANK1_MANT_BITS 29 /* bits of the rotation coefficients in chol_rank1 */
 #define MAX_STEP_HALVINGS 4
 /* sqrt(2 s - s^2) for s = 1, 1/2, ..., 1/16, Q31: the downdate of a shortened step */
@@ -889,6 +891,14 @@ static int rotate_down(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t
 {
     const int32_t dm = cm - sm;
     const int32_t dp = cm + sm;
+    /* the constants added to the two sums, for b = 0 and b = 1, as words */
+    const uint64_t off0 = (uint64_t)half;
+    const uint64_t off_a = (uint64_t)(half + cm);
+    const uint64_t off_b = (uint64_t)(half - sm);
+    const uint32_t o0l = (uint32_t)(off0 & WORD_MASK), o0h = (uint32_t)(off0 >> WORD_BITS);
+    const uint32_t oal = (uint32_t)(off_a & WORD_MASK), oah = (uint32_t)(off_a >> WORD_BITS);
+    const uint32_t obl = (uint32_t)(off_b & WORD_MASK), obh = (uint32_t)(off_b >> WORD_BITS);
+    const int rs = (WORD_BITS - 1) - e; /* (hi << rs) << 1 = hi << (32 - e), also for e = 0 */
     for (int i = k + 1; i < n; ++i) {
         const int32_t x = L[i * n + k];
         const int32_t y = v[i];
@@ -896,15 +906,32 @@ static int rotate_down(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t
         const int32_t yb = (int32_t)((uint32_t)y & 1u);
         const int32_t u = (x >> 1) + (y >> 1) + (xb & yb);
         const int32_t w = (x >> 1) - (y >> 1) - (yb & (xb ^ 1));
-        const int64_t pu = magcal_q31_lmul_fast(u, dm);
-        const int64_t pw = magcal_q31_lmul_fast(w, dp);
+        const uint64_t pu = (uint64_t)magcal_q31_lmul_fast(u, dm);
+        const uint64_t pw = (uint64_t)magcal_q31_lmul_fast(w, dp);
+        const uint32_t pul = (uint32_t)(pu & WORD_MASK), puh = (uint32_t)(pu >> WORD_BITS);
+        const uint32_t pwl = (uint32_t)(pw & WORD_MASK), pwh = (uint32_t)(pw >> WORD_BITS);
         const int b = (xb ^ yb) != 0;
-        const int64_t a = (pu + pw + (b ? (int64_t)cm : 0) + half) >> e;
-        const int64_t bb = (pu - pw - (b ? (int64_t)sm : 0) + half) >> e;
-        const int32_t ln = magcal_q31_sat32(a);
-        L[i * n + k] = ln;
-        v[i] = magcal_q31_sat32(bb);
-        if ((int64_t)ln != a) {
+        /* A = pu + pw + off (the new L_ik before the shift), B = pu - pw + off (v_i), in words */
+        uint32_t al = pul + pwl;
+        uint32_t ah = puh + pwh + (uint32_t)(al < pul);
+        uint32_t bl = pul - pwl;
+        uint32_t bh = puh - pwh - (uint32_t)(pul < pwl);
+        const uint32_t oa_l = b ? oal : o0l, oa_h = b ? oah : o0h;
+        const uint32_t ob_l = b ? obl : o0l, ob_h = b ? obh : o0h;
+        al += oa_l;
+        ah += oa_h + (uint32_t)(al < oa_l);
+        bl += ob_l;
+        bh += ob_h + (uint32_t)(bl < ob_l);
+        /* arithmetic shift right by e of each (hi, lo); the result fits
+         * int32 iff its high word is the sign extension of its low word */
+        const int32_t ra = (int32_t)((al >> e) | ((ah << rs) << 1));
+        const int32_t rah = (int32_t)ah >> e;
+        const int32_t rb = (int32_t)((bl >> e) | ((bh << rs) << 1));
+        const int32_t rbh = (int32_t)bh >> e;
+        const int fits = rah == (ra >> (WORD_BITS - 1));
+        L[i * n + k] = fits ? ra : ((rah < 0) ? INT32_MIN : INT32_MAX);
+        v[i] = (rbh == (rb >> (WORD_BITS - 1))) ? rb : ((rbh < 0) ? INT32_MIN : INT32_MAX);
+        if (!fits) {
             return 1;
         }
     }
