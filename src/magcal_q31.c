@@ -1175,7 +1175,7 @@ static int32_t norm3_q28(const int32_t a[3], const int32_t b[3], int sign)
 {
     uint64_t s = 0u;
     for (int i = 0; i < 3; ++i) {
-        const int64_t c = (int64_t)a[i] + (int64_t)sign * b[i];
+        const int64_t c = (sign > 0) ? (int64_t)a[i] + b[i] : (int64_t)a[i] - b[i];
         if (c > (int64_t)MAX_FIELD_Q28 || c < -(int64_t)MAX_FIELD_Q28) {
             return -1;
         }

@@ -76,11 +76,16 @@ uint32_t magcal_q31_isqrt64(uint64_t v)
 /* Newton-Raphson for y = 1 / x, x = rn / 2^31 in [1/2, 1), y in Q30:
  * y0 = 48/17 - 32/17 x (|error| <= 1/17), y <- y (2 - x y); three steps
  * take the relative error below 2^-31, a final exact correction rounds.
+ * y0 and the first step need 16 bits only (relative error 2^-8 after it):
+ * products of 16-bit values, one 32-bit multiply each; the two others use
+ * the exact 64-bit products.
  * No 64-bit division (a long software routine on cores without a divider). */
-#define NR_C1_Q30 3031741621u /* 48/17 in Q30 */
-#define NR_C2_Q30 2021161081u /* 32/17 in Q30 */
+#define NR_C1_Q15 92521u /* 48/17 in Q15 */
+#define NR_C2_Q15 61681u /* 32/17 in Q15 */
 #define NR_TWO_Q30 ((uint64_t)2 << 30)
-#define NR_STEPS 3
+#define NR_X_Q15_SHIFT 16 /* rn (Q31) -> x in Q15, [2^14, 2^15) */
+#define NR_Q15_SHIFT 15
+#define NR_STEPS_FULL 2
 #define NR_FIX_MAX 4
 
 int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
@@ -92,14 +97,17 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
     const int32_t e = (int32_t)(RECIP_NORM_BIT + 1) - (int32_t)magcal_q31_bitlen_inline(r);
     const uint32_t rn = (e >= 0) ? (r << e) : (r >> 1);
     /* 1 / r = 2^e / rn = (2^61 / rn) / 2^(61 - e); 2^61 / rn = y / 2^30 * 2^30 ... = y (Q30) */
-    uint64_t y = NR_C1_Q30 - (magcal_q31_umul_fast(NR_C2_Q30, rn) >> 31);
-    for (int i = 0; i < NR_STEPS; ++i) {
+    const uint32_t x15 = rn >> NR_X_Q15_SHIFT;
+    const uint32_t y15 = NR_C1_Q15 - ((NR_C2_Q15 * x15) >> NR_Q15_SHIFT); /* Q15, below 2^16 */
+    const uint32_t t30 = (uint32_t)NR_TWO_Q30 - y15 * x15;                /* 2 - x y0 in Q30 */
+    uint64_t y = (uint64_t)(y15 * (t30 >> NR_Q15_SHIFT));                 /* Q30, below 2^32 */
+    for (int i = 0; i < NR_STEPS_FULL; ++i) {
         /* y < 2^32 and 2 - x y in (0, 2^31]: 32-bit factors */
         const uint64_t xy = magcal_q31_umul_fast((uint32_t)y, rn) >> 31; /* Q30, < 2^31 */
         y = magcal_q31_umul_fast((uint32_t)y, (uint32_t)(NR_TWO_Q30 - xy)) >> 30;
     }
     /* round: m rn closest to 2^61, i.e. |d| <= rn / 2 for d = 2^61 - m rn.
-     * After three steps |y - 2^61 / rn| < 2: at most NR_FIX_MAX unit moves,
+     * After the three steps |y - 2^61 / rn| < 2: at most NR_FIX_MAX unit moves,
      * each changing d by rn (one product, then additions). */
     uint64_t m = y;
     const int64_t half = (int64_t)(rn / 2u);
