@@ -1545,7 +1545,7 @@ static magcal_status_t update(magcal_q31_filter_t *f, const int32_t b[3], const 
             const int64_t acc = magcal_q31_lmul_fast(f->ay_q[0][j], rho[0]) +
                                 magcal_q31_lmul_fast(f->ay_q[1][j], rho[1]) +
                                 magcal_q31_lmul_fast(f->ay_q[2][j], rho[2]);
-            f->da_q28[j] = magcal_q31_sat32(magcal_q31_rshift64(acc, sh));
+            f->da_q28[j] = magcal_q31_rshift_sat32(acc, sh);
         }
     }
     /* w_i = Wi gamma sum_{j<=i} L~_ij t_j / sigma_z, Q31. The sum

@@ -145,7 +145,7 @@ int32_t magcal_q31_div(int32_t t, const magcal_q31_recip_t *rc, int k)
     if (s > 62) {
         return 0;
     }
-    return magcal_q31_sat32(magcal_q31_rshift64(p, s));
+    return magcal_q31_rshift_sat32(p, s);
 }
 
 int magcal_q31_bitlen(uint32_t v)

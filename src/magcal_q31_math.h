@@ -154,10 +154,39 @@ static inline int64_t magcal_q31_rshift64(int64_t v, int s)
     return (s <= 0) ? v : ((v + ((int64_t)1 << (s - 1))) >> s);
 }
 
+/** sat32(rshift64(v, s)) for s in [0, 62], |v| < 2^62, in 32-bit words:
+ *  the rounding constant 2^(s-1) added to the word it falls in, the shift
+ *  across the two words, the saturation test as in magcal_q31_sat32. */
+#define MAGCAL_Q31_WORD_BITS 32
+static inline int32_t magcal_q31_rshift_sat32(int64_t v, int s)
+{
+    uint32_t lo = (uint32_t)((uint64_t)v & 0xFFFFFFFFu);
+    uint32_t hi = (uint32_t)((uint64_t)v >> MAGCAL_Q31_WORD_BITS);
+    if (s > 0) {
+        if (s <= MAGCAL_Q31_WORD_BITS) {
+            const uint32_t h = 1u << (s - 1);
+            lo += h;
+            hi += (uint32_t)(lo < h);
+        } else {
+            hi += 1u << (s - MAGCAL_Q31_WORD_BITS - 1);
+        }
+        if (s < MAGCAL_Q31_WORD_BITS) {
+            lo = (lo >> s) | (hi << (MAGCAL_Q31_WORD_BITS - s));
+            hi = (uint32_t)((int32_t)hi >> s);
+        } else {
+            lo = (uint32_t)((int32_t)hi >> (s - MAGCAL_Q31_WORD_BITS));
+            hi = (uint32_t)((int32_t)hi >> (MAGCAL_Q31_WORD_BITS - 1));
+        }
+    }
+    const int32_t l = (int32_t)lo;
+    const int32_t h = (int32_t)hi;
+    return (h == (l >> (MAGCAL_Q31_WORD_BITS - 1))) ? l : ((h < 0) ? INT32_MIN : INT32_MAX);
+}
+
 /** sat32(round(a * b / 2^s)), s in [0, 62]: the product of a Qa and a Qb number in Q(a + b - s). */
 static inline int32_t magcal_q31_mul(int32_t a, int32_t b, int s)
 {
-    return magcal_q31_sat32(magcal_q31_rshift64(magcal_q31_lmul(a, b), s));
+    return magcal_q31_rshift_sat32(magcal_q31_lmul(a, b), s);
 }
 
 /** sat32(a + b). */
