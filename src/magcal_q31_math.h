@@ -151,7 +151,28 @@ static inline int32_t magcal_q31_sat32(int64_t v)
  *  v + 2^(s-1) cannot overflow for the |v| < 2^62 the callers pass. */
 static inline int64_t magcal_q31_rshift64(int64_t v, int s)
 {
-    return (s <= 0) ? v : ((v + ((int64_t)1 << (s - 1))) >> s);
+    if (s <= 0) {
+        return v;
+    }
+    /* in 32-bit words (the compiler's 64-bit shift by a variable count
+     * keeps its operands in memory on ARMv6-M) */
+    uint32_t lo = (uint32_t)((uint64_t)v & 0xFFFFFFFFu);
+    uint32_t hi = (uint32_t)((uint64_t)v >> 32);
+    if (s <= 32) {
+        const uint32_t h = 1u << (s - 1);
+        lo += h;
+        hi += (uint32_t)(lo < h);
+    } else {
+        hi += 1u << (s - 33);
+    }
+    if (s < 32) {
+        lo = (lo >> s) | (hi << (32 - s));
+        hi = (uint32_t)((int32_t)hi >> s);
+    } else {
+        lo = (uint32_t)((int32_t)hi >> (s - 32));
+        hi = (uint32_t)((int32_t)hi >> 31);
+    }
+    return (int64_t)(((uint64_t)hi << 32) | (uint64_t)lo);
 }
 
 /** sat32(rshift64(v, s)) for s in [0, 62], |v| < 2^62, in 32-bit words:
