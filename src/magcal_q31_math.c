@@ -182,6 +182,7 @@ int64_t magcal_q31_mul64(int64_t a, int32_t b, int s)
     const int64_t lo_abs =
         (int64_t)magcal_q31_umul_fast((uint32_t)(al >> 1), (b < 0) ? (uint32_t)0u - (uint32_t)b : (uint32_t)b);
     const int64_t lo = (b < 0) ? -lo_abs : lo_abs; /* al b / 2, |.| < 2^62 */
-    const int64_t h = (s >= HALF_BITS) ? magcal_q31_rshift64(hi, s - HALF_BITS) : hi * ((int64_t)1 << (HALF_BITS - s));
+    const int64_t h =
+        (s >= HALF_BITS) ? magcal_q31_rshift64(hi, s - HALF_BITS) : (int64_t)((uint64_t)hi << (HALF_BITS - s));
     return h + magcal_q31_rshift64(lo, s - 1);
 }
