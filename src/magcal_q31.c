@@ -1746,7 +1746,7 @@ static int reading_test(magcal_q31_filter_t *f, const int32_t y[3], const int32_
         /* K (Q28) du (Q15, |du| <= 8): Q43 -> Q28 */
         int64_t kdu = 0;
         for (int j = 0; j < 3; ++j) {
-            kdu += (int64_t)k[3 * i + j] * du[j];
+            kdu += magcal_q31_lmul(k[3 * i + j], (int32_t)du[j]); /* |du| <= 2^18 */
         }
         dev[i] -= magcal_q31_rshift64(kdu, DUTY_Q15_SHIFT);
     }
