@@ -928,8 +928,10 @@ static int rotate_down(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t
         const int32_t rah = (int32_t)ah >> e;
         const int32_t rb = (int32_t)((bl >> e) | ((bh << rs) << 1));
         const int32_t rbh = (int32_t)bh >> e;
+        /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (src/magcal_q31_math.h) */
         const int fits = rah == (ra >> (WORD_BITS - 1));
         L[i * n + k] = fits ? ra : ((rah < 0) ? INT32_MIN : INT32_MAX);
+        /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (src/magcal_q31_math.h) */
         v[i] = (rbh == (rb >> (WORD_BITS - 1))) ? rb : ((rbh < 0) ? INT32_MIN : INT32_MAX);
         if (!fits) {
             return 1;

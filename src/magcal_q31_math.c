@@ -100,7 +100,8 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
     const uint32_t x15 = rn >> NR_X_Q15_SHIFT;
     const uint32_t y15 = NR_C1_Q15 - ((NR_C2_Q15 * x15) >> NR_Q15_SHIFT); /* Q15, below 2^16 */
     const uint32_t t30 = (uint32_t)NR_TWO_Q30 - y15 * x15;                /* 2 - x y0 in Q30 */
-    uint64_t y = (uint64_t)(y15 * (t30 >> NR_Q15_SHIFT));                 /* Q30, below 2^32 */
+    const uint32_t y1 = y15 * (t30 >> NR_Q15_SHIFT);                      /* Q30, below 2^32 */
+    uint64_t y = y1;
     for (int i = 0; i < NR_STEPS_FULL; ++i) {
         /* y < 2^32 and 2 - x y in (0, 2^31]: 32-bit factors */
         const uint64_t xy = magcal_q31_umul_fast((uint32_t)y, rn) >> 31; /* Q30, < 2^31 */
@@ -112,13 +113,15 @@ int magcal_q31_recip(uint32_t r, magcal_q31_recip_t *out)
     uint64_t m = y;
     const int64_t half = (int64_t)(rn / 2u);
     int64_t d = ((int64_t)1 << RECIP_NUM_SHIFT) - (int64_t)magcal_q31_umul_fast((uint32_t)m, rn);
-    for (int i = 0; i < NR_FIX_MAX && d < -half; ++i) {
-        --m;
-        d += (int64_t)rn;
-    }
-    for (int i = 0; i < NR_FIX_MAX && d > half; ++i) {
-        ++m;
-        d -= (int64_t)rn;
+    /* a move towards [-rn / 2, rn / 2] never overshoots it (its width is rn) */
+    for (int i = 0; i < NR_FIX_MAX && (d < -half || d > half); ++i) {
+        if (d < 0) {
+            --m;
+            d += (int64_t)rn;
+        } else {
+            ++m;
+            d -= (int64_t)rn;
+        }
     }
     out->m = (uint32_t)m;
     out->e = e;

@@ -144,6 +144,7 @@ static inline int32_t magcal_q31_sat32(int64_t v)
 {
     const int32_t lo = (int32_t)(uint32_t)((uint64_t)v & 0xFFFFFFFFu);
     const int32_t hi = (int32_t)(v >> 32);
+    /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (see the top of this file) */
     return (hi == (lo >> 31)) ? lo : ((hi < 0) ? INT32_MIN : INT32_MAX);
 }
 
@@ -163,13 +164,15 @@ static inline int64_t magcal_q31_rshift64(int64_t v, int s)
         lo += h;
         hi += (uint32_t)(lo < h);
     } else {
-        hi += 1u << (s - 33);
+        hi += 1u << ((uint32_t)(s - 33) & 31u); /* s in [33, 62]: the mask changes nothing */
     }
     if (s < 32) {
         lo = (lo >> s) | (hi << (32 - s));
+        /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (see the top of this file) */
         hi = (uint32_t)((int32_t)hi >> s);
     } else {
-        lo = (uint32_t)((int32_t)hi >> (s - 32));
+        lo = (uint32_t)((int32_t)hi >> ((uint32_t)(s - 32) & 31u));
+        /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (see the top of this file) */
         hi = (uint32_t)((int32_t)hi >> 31);
     }
     return (int64_t)(((uint64_t)hi << 32) | (uint64_t)lo);
@@ -189,18 +192,21 @@ static inline int32_t magcal_q31_rshift_sat32(int64_t v, int s)
             lo += h;
             hi += (uint32_t)(lo < h);
         } else {
-            hi += 1u << (s - MAGCAL_Q31_WORD_BITS - 1);
+            hi += 1u << ((uint32_t)(s - MAGCAL_Q31_WORD_BITS - 1) & 31u);
         }
         if (s < MAGCAL_Q31_WORD_BITS) {
             lo = (lo >> s) | (hi << (MAGCAL_Q31_WORD_BITS - s));
+            /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (see the top of this file) */
             hi = (uint32_t)((int32_t)hi >> s);
         } else {
-            lo = (uint32_t)((int32_t)hi >> (s - MAGCAL_Q31_WORD_BITS));
+            lo = (uint32_t)((int32_t)hi >> ((uint32_t)(s - MAGCAL_Q31_WORD_BITS) & 31u));
+            /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (see the top of this file) */
             hi = (uint32_t)((int32_t)hi >> (MAGCAL_Q31_WORD_BITS - 1));
         }
     }
     const int32_t l = (int32_t)lo;
     const int32_t h = (int32_t)hi;
+    /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (see the top of this file) */
     return (h == (l >> (MAGCAL_Q31_WORD_BITS - 1))) ? l : ((h < 0) ? INT32_MIN : INT32_MAX);
 }
 
