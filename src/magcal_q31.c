@@ -924,15 +924,13 @@ static int rotate_down(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t
         bh += ob_h + (uint32_t)(bl < ob_l);
         /* arithmetic shift right by e of each (hi, lo); the result fits
          * int32 iff its high word is the sign extension of its low word */
-        const int32_t ra = (int32_t)((al >> e) | ((ah << rs) << 1));
-        const int32_t rah = (int32_t)ah >> e;
-        const int32_t rb = (int32_t)((bl >> e) | ((bh << rs) << 1));
-        const int32_t rbh = (int32_t)bh >> e;
-        /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (src/magcal_q31_math.h) */
-        const int fits = rah == (ra >> (WORD_BITS - 1));
-        L[i * n + k] = fits ? ra : ((rah < 0) ? INT32_MIN : INT32_MAX);
-        /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by up to 31 (src/magcal_q31_math.h) */
-        v[i] = (rbh == (rb >> (WORD_BITS - 1))) ? rb : ((rbh < 0) ? INT32_MIN : INT32_MAX);
+        const uint32_t ra = (al >> e) | ((ah << rs) << 1);
+        const uint32_t rah = (uint32_t)((int32_t)ah >> e);
+        const uint32_t rb = (bl >> e) | ((bh << rs) << 1);
+        const uint32_t rbh = (uint32_t)((int32_t)bh >> e);
+        const int fits = magcal_q31_words_fit(rah, ra);
+        L[i * n + k] = magcal_q31_sat_words(rah, ra);
+        v[i] = magcal_q31_sat_words(rbh, rb);
         if (!fits) {
             return 1;
         }

@@ -137,6 +137,19 @@ static inline int64_t magcal_q31_acc_value(const magcal_q31_acc_t *acc)
     return (int64_t)(((uint64_t)acc->hi << 32) | (uint64_t)acc->lo);
 }
 
+/** The int64 hi 2^32 + lo (hi read as two's complement) clamped to the
+ *  int32 range: it fits iff hi is the sign extension of lo. */
+static inline int magcal_q31_words_fit(uint32_t hi, uint32_t lo)
+{
+    /* cppcheck-suppress shiftTooManyBitsSigned ; arithmetic shift by 31 (see the top of this file) */
+    return (int32_t)hi == ((int32_t)lo >> 31);
+}
+
+static inline int32_t magcal_q31_sat_words(uint32_t hi, uint32_t lo)
+{
+    return magcal_q31_words_fit(hi, lo) ? (int32_t)lo : (((int32_t)hi < 0) ? INT32_MIN : INT32_MAX);
+}
+
 /** int64 -> int32, clamped to [INT32_MIN, INT32_MAX]: v fits iff its high
  *  word is the sign extension of its low word (one comparison of words
  *  instead of two of 64-bit values on 32-bit cores). */
