@@ -913,15 +913,15 @@ static int rotate_down(int32_t *L, int32_t *v, int n, int k, int32_t cm, int32_t
         const int b = (xb ^ yb) != 0;
         /* A = pu + pw + off (the new L_ik before the shift), B = pu - pw + off (v_i), in words */
         uint32_t al = pul + pwl;
-        uint32_t ah = puh + pwh + (uint32_t)(al < pul);
+        uint32_t ah = puh + pwh + ((al < pul) ? 1u : 0u);
         uint32_t bl = pul - pwl;
-        uint32_t bh = puh - pwh - (uint32_t)(pul < pwl);
+        uint32_t bh = puh - pwh - ((pul < pwl) ? 1u : 0u);
         const uint32_t oa_l = b ? oal : o0l, oa_h = b ? oah : o0h;
         const uint32_t ob_l = b ? obl : o0l, ob_h = b ? obh : o0h;
         al += oa_l;
-        ah += oa_h + (uint32_t)(al < oa_l);
+        ah += oa_h + ((al < oa_l) ? 1u : 0u);
         bl += ob_l;
-        bh += ob_h + (uint32_t)(bl < ob_l);
+        bh += ob_h + ((bl < ob_l) ? 1u : 0u);
         /* arithmetic shift right by e of each (hi, lo); the result fits
          * int32 iff its high word is the sign extension of its low word */
         const uint32_t ra = (al >> e) | ((ah << rs) << 1);

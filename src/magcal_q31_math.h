@@ -112,7 +112,7 @@ static inline void magcal_q31_acc_mac(magcal_q31_acc_t *acc, int32_t a, int32_t 
     const uint32_t pl = (uint32_t)(p & 0xFFFFFFFFu);
     const uint32_t ph = (uint32_t)(p >> 32);
     const uint32_t s = acc->lo + pl;
-    acc->hi += ph + (uint32_t)(s < pl);
+    acc->hi += ph + ((s < pl) ? 1u : 0u);
     acc->lo = s;
 }
 
@@ -122,12 +122,12 @@ static inline void magcal_q31_acc_mac_r16(magcal_q31_acc_t *acc, int32_t a, int3
 {
     const uint64_t p = (uint64_t)magcal_q31_lmul_fast(a, b);
     const uint32_t pl = (uint32_t)(p & 0xFFFFFFFFu) + MAGCAL_Q31_R16_HALF;
-    const uint32_t ph = (uint32_t)(p >> 32) + (uint32_t)(pl < MAGCAL_Q31_R16_HALF);
+    const uint32_t ph = (uint32_t)(p >> 32) + ((pl < MAGCAL_Q31_R16_HALF) ? 1u : 0u);
     /* the arithmetic shift of (ph, pl) by 16 */
     const uint32_t rl = (pl >> MAGCAL_Q31_HALF_BITS) | (ph << MAGCAL_Q31_HALF_BITS);
     const uint32_t rh = (uint32_t)((int32_t)ph >> MAGCAL_Q31_HALF_BITS);
     const uint32_t s = acc->lo + rl;
-    acc->hi += rh + (uint32_t)(s < rl);
+    acc->hi += rh + ((s < rl) ? 1u : 0u);
     acc->lo = s;
 }
 
@@ -175,7 +175,7 @@ static inline int64_t magcal_q31_rshift64(int64_t v, int s)
     if (s <= 32) {
         const uint32_t h = 1u << (s - 1);
         lo += h;
-        hi += (uint32_t)(lo < h);
+        hi += ((lo < h) ? 1u : 0u);
     } else {
         hi += 1u << ((uint32_t)(s - 33) & 31u); /* s in [33, 62]: the mask changes nothing */
     }
@@ -203,7 +203,7 @@ static inline int32_t magcal_q31_rshift_sat32(int64_t v, int s)
         if (s <= MAGCAL_Q31_WORD_BITS) {
             const uint32_t h = 1u << (s - 1);
             lo += h;
-            hi += (uint32_t)(lo < h);
+            hi += ((lo < h) ? 1u : 0u);
         } else {
             hi += 1u << ((uint32_t)(s - MAGCAL_Q31_WORD_BITS - 1) & 31u);
         }
