@@ -38,6 +38,9 @@
 /* Two deviations belong to one step if they differ by less than this
  * fraction of the first (squared) and by less than the test threshold. */
 #define STEP_CONSISTENCY MAGCAL_R(0.25)
+/* Readings before a flagged one that late_spike may find to be the
+ * spike instead (three in a third difference's window). */
+#define LATE_CANDIDATES 3
 
 /* Innovations fed to the jump and drift tests are clipped to this many
  * sigmas: a single wild sample cannot make a jump, a run of them can. */
@@ -88,6 +91,17 @@
 /* The last reading was found consistent with the ones before it
  * (magcal_adapt_judged). */
 #define READING_JUDGED 0x40u
+/* The flagged reading was judged by the third difference (its deviation
+ * is the third difference of the four readings ending with it). */
+#define SPIKE_ORDER3 0x80u
+#define SPIKE_ORDER2 0x100u
+/* late_spike found an older reading to be the spike: counted once this
+ * reading's innovation passes the gate (two spikes in a row, the second
+ * about 2-3 times the first, look the same to the readings alone). */
+#define LATE_PENDING 0x200u
+/* hist_real bits: the reading in that slot of the history is a reading
+ * the filter used (not the extrapolation that stood in for a spike). */
+#define HIST_REAL_MASK 0x7u
 
 /* Defaults of the settings (magcal_config_t documents them). */
 #define DEF_JUMP_WINDOW 30u
@@ -221,15 +235,24 @@ void magcal_adapt_loaded(magcal_adapt_state_t *a)
     a->noise_scale_p = MAGCAL_R(1.0);
 }
 
-static void push_reading(magcal_adapt_state_t *a, const magcal_real_t y[3], const magcal_real_t u[3])
+/* Push a reading (or the stand-in of a spike: real 0) taken at a->t_us. */
+static void push_entry(magcal_adapt_state_t *a, const magcal_real_t y[3], const magcal_real_t u[3], uint32_t real)
 {
     memmove(a->hist[1], a->hist[0], 2u * sizeof(a->hist[0]));
     memmove(a->hist_u[1], a->hist_u[0], 2u * sizeof(a->hist_u[0]));
+    memmove(&a->hist_t[1], &a->hist_t[0], 2u * sizeof(a->hist_t[0]));
     memcpy(a->hist[0], y, sizeof(a->hist[0]));
     memcpy(a->hist_u[0], u, sizeof(a->hist_u[0]));
+    a->hist_t[0] = a->t_us;
+    a->hist_real = ((a->hist_real << 1u) | real) & HIST_REAL_MASK;
     if (a->n_hist < 3u) {
         a->n_hist++;
     }
+}
+
+static void push_reading(magcal_adapt_state_t *a, const magcal_real_t y[3], const magcal_real_t u[3])
+{
+    push_entry(a, y, u, 1u);
 }
 
 static magcal_real_t sq3(const magcal_real_t v[3])
@@ -328,11 +351,75 @@ static int reading_step(magcal_adapt_state_t *a, const magcal_config_t *cfg)
     return MAGCAL_READING_STEP;
 }
 
+/* The reading after a flagged one, y_n, whose deviation D_a
+ * (spike_dev) is the difference of the flagged reading's window: third,
+ * c = (-1, 3, -3, 1) over y_n-4 .. y_n-1, or second, (1, -2, 1) over
+ * y_n-3 .. y_n-1. dev, this reading's deviation from the stand-in, gives
+ * the third difference D_b of y_n-3 .. y_n with the flagged reading as it
+ * was: D_b = dev - 3 D_a. A single outlier e shows in both as c_a e and
+ * c_b e; at the flagged reading D_b / D_a = -3, at an older reading of the
+ * window the ratio of that reading's coefficients (table below). If D_b
+ * = r D_a for an older reading (|D_b - r D_a|^2 within thr (1 + r^2), the
+ * noise of the combination), that reading was the spike, not the flagged
+ * one: it entered the history unjudged (the first readings, a duty change
+ * without a known K) or judged against a reference it inflated itself.
+ * It is counted as a late spike (its time kept for the report), the
+ * history keeps the readings after it with the flagged one as it was, and
+ * this reading is in family. */
+static int late_spike(magcal_adapt_state_t *a, const magcal_real_t y[3], const magcal_real_t u[3],
+                      const magcal_real_t dev[3], magcal_real_t thr)
+{
+    /* per order of the flag: D_b / D_a of an outlier at each older reading
+     * of the window, and its slot in the history now (slot 3: the reading
+     * has left it; slot 0 is the stand-in) */
+    static const magcal_real_t ratio3[LATE_CANDIDATES] = {MAGCAL_R(0.0), MAGCAL_R(-1.0) / MAGCAL_R(3.0),
+                                                          MAGCAL_R(-1.0)};
+    static const uint32_t slot3[LATE_CANDIDATES] = {3u, 2u, 1u};
+    static const magcal_real_t ratio2[LATE_CANDIDATES - 1] = {MAGCAL_R(-1.0), MAGCAL_R(-1.5)};
+    static const uint32_t slot2[LATE_CANDIDATES - 1] = {2u, 1u};
+    const int order3 = (a->flags & SPIKE_ORDER3) != 0u;
+    const magcal_real_t *ratio = order3 ? ratio3 : ratio2;
+    const uint32_t *slot = order3 ? slot3 : slot2;
+    const int nc = order3 ? LATE_CANDIDATES : LATE_CANDIDATES - 1;
+    /* (the caller judges this reading by the third difference: the
+     * history is full; a flagged reading was judged by one order) */
+    int best = -1;
+    magcal_real_t best_q = MAGCAL_R(0.0);
+    for (int j = 0; j < nc; ++j) {
+        magcal_real_t r[3];
+        for (int i = 0; i < 3; ++i) {
+            r[i] = dev[i] - MAGCAL_R(3.0) * a->spike_dev[i] - ratio[j] * a->spike_dev[i];
+        }
+        const magcal_real_t q = sq3(r) / (MAGCAL_R(1.0) + ratio[j] * ratio[j]);
+        const uint32_t bit = 1u << slot[j];
+        if ((a->late_real & bit) != 0u && !(q > thr) && (best < 0 || q < best_q)) {
+            best = j;
+            best_q = q;
+        }
+    }
+    if (best < 0) {
+        return 0;
+    }
+    /* the flagged reading as it was (the stand-in plus its deviation) */
+    for (int i = 0; i < 3; ++i) {
+        a->hist[0][i] += a->spike_dev[i];
+    }
+    a->late_cand_t_us = (slot[best] == 3u) ? a->late_oldest_t_us : a->hist_t[slot[best]];
+    /* an outlier right before the flagged reading leaves it alone */
+    a->n_hist = (slot[best] == 1u) ? 1u : 2u;
+    a->hist_real = (slot[best] == 1u) ? 1u : 3u;
+    push_reading(a, y, u);
+    /* unjudged until the gate has seen it (magcal_adapt_innovation) */
+    a->flags |= TREND_VERIFIED | READING_UNJUDGED | LATE_PENDING;
+    return 1;
+}
+
 int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t y[3],
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
-                         magcal_real_t max_open, magcal_real_t *open_var)
+                         magcal_real_t max_open, int64_t t_us, magcal_real_t *open_var)
 {
-    a->flags &= ~(READING_UNJUDGED | READING_JUDGED);
+    a->flags &= ~(READING_UNJUDGED | READING_JUDGED | LATE_PENDING);
+    a->t_us = t_us;
     /* The spacing of the history is known from its second reading on. */
     if (a->n_hist == 1u) {
         a->hist_dt = dt;
@@ -407,7 +494,12 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         /* Out of family: reject it; the history keeps the extrapolation. */
         memcpy(a->spike_dev, dev, sizeof(dev));
         a->spike_run = ((a->flags & TREND_VERIFIED) != 0u) ? (uint32_t)1u : (uint32_t)SPIKE_UNVERIFIED;
-        push_reading(a, a->pred, u);
+        a->flags &= ~(SPIKE_ORDER3 | SPIKE_ORDER2);
+        a->flags |= (order == 3) ? SPIKE_ORDER3 : ((order == 2) ? SPIKE_ORDER2 : 0u);
+        /* what late_spike needs of y_k, which leaves the history now */
+        a->late_real = a->hist_real << 1u;
+        a->late_oldest_t_us = a->hist_t[2];
+        push_entry(a, a->pred, u, 0u);
         return MAGCAL_READING_SPIKE;
     }
     /* The sample after a rejected one, judged against the extrapolation
@@ -434,6 +526,9 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         a->n_hist = 1u;
         push_reading(a, y, u);
         return reading_step_tentative(a, thr / (c2 * MAGCAL_R(3.0)), max_open, open_var);
+    }
+    if (order == 3 && late_spike(a, y, u, dev, thr)) {
+        return MAGCAL_READING_OK;
     }
     magcal_adapt_restart(a);
     push_reading(a, y, u);
@@ -685,9 +780,15 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
     }
     /* A reading the reading test could not judge and the gate rejected
      * is out of family: the test must not extrapolate from it. */
-    if ((a->flags & READING_UNJUDGED) != 0u && !(in->nu * in->nu <= cfg->gate_nis * in->s)) {
+    const int gated = !(in->nu * in->nu <= cfg->gate_nis * in->s);
+    if ((a->flags & READING_UNJUDGED) != 0u && gated) {
         magcal_adapt_restart(a);
     }
+    if ((a->flags & LATE_PENDING) != 0u && !gated) {
+        a->late_spikes++;
+        a->late_t_us = a->late_cand_t_us;
+    }
+    a->flags &= ~LATE_PENDING;
     const magcal_real_t nu = clip(in->nu, JUMP_CLIP * magcal_sqrt(in->s));
     if (cfg->jump_window != 0u) {
         const magcal_real_t lam = forget(cfg->jump_window);
@@ -802,6 +903,8 @@ void magcal_adapt_report(const magcal_adapt_state_t *a, const magcal_config_t *c
     const magcal_real_t norm = cfg->field_norm_nT;
     memset(info, 0, sizeof(*info));
     info->jumps = a->jumps;
+    info->late_spikes = a->late_spikes;
+    info->last_late_spike_t_us = a->late_t_us;
     info->last_jump_t_us = a->last_jump_t_us;
     for (int i = 0; i < 3; ++i) {
         info->last_jump_nT[i] = a->last_jump[i] * norm;

@@ -76,10 +76,13 @@ void magcal_adapt_reset(magcal_adapt_state_t *a, uint8_t duty_lag);
  * then looks only where the duties did not change. dt: s since the
  * previous sample, noise_var: the sum of the three configured noise
  * variances (normalised), max_open: the largest bias variance a step may
- * open. A STEP_TENTATIVE sets *open_var. */
+ * open, t_us: the sample's time. A STEP_TENTATIVE sets *open_var. A
+ * reading found to be a spike only at a later reading (late_spikes, its
+ * time in late_t_us) is found only at the reading right after a
+ * MAGCAL_READING_SPIKE, which is then MAGCAL_READING_OK. */
 int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, const magcal_real_t y[3],
                          const magcal_real_t u[3], const magcal_real_t *k, magcal_real_t dt, magcal_real_t noise_var,
-                         magcal_real_t max_open, magcal_real_t *open_var);
+                         magcal_real_t max_open, int64_t t_us, magcal_real_t *open_var);
 
 /* 1 if the last reading test found the reading consistent with the
  * readings before it (0: a spike, or a window the test could not judge:

@@ -723,8 +723,8 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
         /* no duty known: the torquer field is taken as constant */
     }
     const magcal_real_t *k = (settled && model == (int)MAGCAL_MODEL_18) ? &f->e.x[MAGCAL_IDX_K] : NULL;
-    const int reading =
-        magcal_adapt_reading(&f->ad, &f->cfg, b, commanded, k, dt, noise_var, f->k.p0[MAGCAL_IDX_B], &open_var);
+    const int reading = magcal_adapt_reading(&f->ad, &f->cfg, b, commanded, k, dt, noise_var, f->k.p0[MAGCAL_IDX_B],
+                                             s->t_us, &open_var);
     if (reading == MAGCAL_READING_SPIKE) {
         return MAGCAL_REJ_SPIKE;
     }

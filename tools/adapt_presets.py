@@ -12,6 +12,10 @@ default replay options and collects, from summary.json:
   nd        parameters not determined
   conv      converged at the end (1/0)
   rej       samples rejected, spikes among them (MAGCAL_REJ_SPIKE)
+  anees     mean squared z of the parameters the truth lists (NEES / n;
+            about 1 when the covariance is right; one run's figure spreads
+            as chi-square / n: for 18 parameters 5-95 % is 0.52-1.60)
+  late      readings the filter found to be spikes after it used them
 
 Usage:
   tools/adapt_presets.py [--host-sim PATH] [--seeds 1-4] [--jobs 2]
@@ -36,7 +40,7 @@ import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-FIELDS = ("final", "online", "beyond", "nd", "conv", "rej", "spikes")
+FIELDS = ("final", "online", "beyond", "nd", "conv", "rej", "spikes", "anees", "late")
 
 
 def parse_seeds(text):
@@ -74,10 +78,17 @@ def run_one(host_sim, scn, seed, work, extra):
         "conv": 1 if s["converged"] else 0,
         "rej": total_rej,
         "spikes": rej.get("MAGCAL_REJ_SPIKE", 0) if isinstance(rej, dict) else 0,
+        "anees": anees(s["truth"].get("z", {})),
+        "late": int(s.get("adapt", {}).get("late_spikes", 0) or 0),
     }
     for f in (log, truth):
         os.remove(f)
     return row
+
+
+def anees(z):
+    vals = [v for v in z.values() if isinstance(v, (int, float)) and v == v]
+    return sum(v * v for v in vals) / len(vals) if vals else float("nan")
 
 
 def worse(row, ref, tol):
@@ -126,8 +137,9 @@ def main():
             for r in json.load(fh):
                 ref[(r["preset"], r["seed"])] = r
     bad = 0
-    print("%-16s %4s %7s %7s %6s %3s %4s %5s %6s  %s" %
-          ("preset", "seed", "final", "online", "beyond", "nd", "conv", "rej", "spikes", "against base"))
+    print("%-16s %4s %7s %7s %6s %3s %4s %5s %6s %6s %4s  %s" %
+          ("preset", "seed", "final", "online", "beyond", "nd", "conv", "rej", "spikes", "anees", "late",
+           "against base"))
     for r in rows:
         note = ""
         b = ref.get((r["preset"], r["seed"]))
@@ -139,9 +151,9 @@ def main():
             if why:
                 bad += 1
                 note += "  WORSE: " + ",".join(why)
-        print("%-16s %4d %7.3f %7.3f %6d %3d %4d %5d %6d  %s" %
+        print("%-16s %4d %7.3f %7.3f %6d %3d %4d %5d %6d %6.2f %4d  %s" %
               (r["preset"], r["seed"], r["final"], r["online"], r["beyond"], r["nd"], r["conv"], r["rej"],
-               r["spikes"], note))
+               r["spikes"], r.get("anees", float("nan")), r.get("late", 0), note))
     if a.save:
         with open(a.save, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -165,6 +165,7 @@ static void json_adapt(FILE *f, const hs_replay_result_t *res)
     double v3[3];
     fprintf(f, "  \"adapt\": {\"bias_jumps\": %lu, \"last_jump_t_s\": ", (unsigned long)a->jumps);
     hs_json_num(f, a->jumps > 0 ? (double)a->last_jump_t_us * 1e-6 : (double)NAN);
+    fprintf(f, ", \"late_spikes\": %lu", (unsigned long)a->late_spikes);
     for (int i = 0; i < 3; ++i) {
         v3[i] = (double)a->last_jump_nT[i];
     }

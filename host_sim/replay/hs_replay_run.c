@@ -370,6 +370,7 @@ typedef struct {
     double nll;        /* -2 log L of the forward pass (up to a constant) */
     input_hold_t hold; /* the terms' inputs of the pass in progress */
     double in[HS_N_INPUTS];
+    uint32_t late_spikes; /* the filter's count of late spikes (magcal_adapt_info_t) */
 } run_t;
 
 /* Store point k: in place (memory, or a record already written) or at the end. */
@@ -891,6 +892,37 @@ static void est_pipe_close(est_pipe_t *q)
     q->threaded = 0;
 }
 
+/* After the step that follows a MAGCAL_REJ_SPIKE (the only step at which
+ * the filter finds a late spike): a reading up to 4 rows back that the
+ * filter used and now finds to have been a spike leaves the residual
+ * statistics, as a spike rejected at once does. */
+#define HS_LATE_SPIKE_BACK 4
+static void forward_late_spike(run_t *r, size_t k, forward_sums_t *f)
+{
+    magcal_adapt_info_t ai;
+    if (magcal_get_adapt(r->filt, &ai) != MAGCAL_OK || ai.late_spikes == r->late_spikes) {
+        return;
+    }
+    r->late_spikes = ai.late_spikes;
+    for (size_t back = 1; back <= HS_LATE_SPIKE_BACK && back <= k; ++back) {
+        hs_log_row_t row;
+        if (get_row(r->rows, k - back, &row) != 0 || row.t_us != ai.last_late_spike_t_us) {
+            continue;
+        }
+        hs_replay_point_t *q = hs_store_at(r->pts, k - back);
+        if (q != NULL && q->valid) {
+            q->valid = 0;
+            r->res->n_valid--;
+            f->ss_raw -= q->raw_nT * q->raw_nT;
+            if (isfinite(q->online_nT)) {
+                f->ss_online -= q->online_nT * q->online_nT;
+                f->n_online--;
+            }
+        }
+        return;
+    }
+}
+
 /* Pass 1: the filter forward over the rows. */
 static int forward_rows(run_t *r, est_pipe_t *est);
 
@@ -918,6 +950,8 @@ static int forward_rows(run_t *r, est_pipe_t *est)
     memset(&r->hold, 0, sizeof r->hold);
     hs_log_row_t row, prev;
     memset(&prev, 0, sizeof prev);
+    magcal_status_t prev_st = MAGCAL_OK;
+    r->late_spikes = 0u;
     for (size_t k = 0; k < n; ++k) {
         if (get_row(r->rows, k, &row) != 0) {
             return -1;
@@ -954,6 +988,10 @@ static int forward_rows(run_t *r, est_pipe_t *est)
         if (r->pts != NULL && put_point(r->pts, k, &p) != 0) {
             return -1;
         }
+        if (prev_st == MAGCAL_REJ_SPIKE && r->pts != NULL) {
+            forward_late_spike(r, k, &f);
+        }
+        prev_st = st;
         if (progress && (k % progress_every == 0 || k + 1 == n)) {
             show_progress(k, n);
         }

@@ -63,14 +63,22 @@ typedef struct magcal_adapt_state {
     magcal_real_t stuck_ref[3]; /* stuck-sensor test: the last raw reading (nT, not normalised: compared bit for bit) */
     magcal_real_t step_open[3]; /* bias variance a tentative step opened per axis (undone if not confirmed) */
     int64_t last_jump_t_us;
-    uint32_t n_hist;    /* readings in hist (0..3) */
-    uint32_t spike_run; /* consecutive flagged readings */
-    uint32_t stuck_n;   /* readings equal to stuck_ref in a row (saturates at stuck_run) */
-    uint32_t holdoff;   /* samples before the jump test may fire again */
-    uint32_t armed;     /* innovations seen with the state known (converged, or better than one measurement) */
-    uint32_t noise_n;   /* innovations the noise scale has seen */
-    uint32_t jumps;     /* bias jumps detected */
-    uint32_t lag;       /* lag in use (0 or 1) */
+    int64_t hist_t[3];        /* times of the readings in hist */
+    int64_t t_us;             /* time of the reading under test */
+    int64_t late_oldest_t_us; /* time of the oldest reading of a flagged reading's window */
+    int64_t late_t_us;        /* time of the last late spike */
+    int64_t late_cand_t_us;   /* time of a late spike waiting for the gate's verdict on the next reading */
+    uint32_t hist_real;       /* bit i: hist[i] is a reading, not the stand-in of a spike */
+    uint32_t late_real;       /* hist_real of a flagged reading's window (bit i + 1: hist[i] at the flag) */
+    uint32_t late_spikes;     /* readings found to be spikes at a later reading */
+    uint32_t n_hist;          /* readings in hist (0..3) */
+    uint32_t spike_run;       /* consecutive flagged readings */
+    uint32_t stuck_n;         /* readings equal to stuck_ref in a row (saturates at stuck_run) */
+    uint32_t holdoff;         /* samples before the jump test may fire again */
+    uint32_t armed;           /* innovations seen with the state known (converged, or better than one measurement) */
+    uint32_t noise_n;         /* innovations the noise scale has seen */
+    uint32_t jumps;           /* bias jumps detected */
+    uint32_t lag;             /* lag in use (0 or 1) */
     uint32_t lag_switches;
     uint32_t mismatch;     /* MAGCAL_MISFIT_* bits after the last step */
     uint32_t step_moved;   /* 1: the tentative step moved the bias (it was plausible) */
@@ -90,8 +98,11 @@ typedef struct magcal_adapt_state {
 
 /** What the filter has learnt about its assumptions (magcal_get_adapt). */
 typedef struct magcal_adapt_info {
-    uint32_t jumps;                /**< bias jumps detected (spike test steps and jump test). */
-    int64_t last_jump_t_us;        /**< time of the last one (0 if none). */
+    uint32_t jumps;         /**< bias jumps detected (spike test steps and jump test). */
+    int64_t last_jump_t_us; /**< time of the last one (0 if none). */
+    uint32_t
+        late_spikes; /**< readings found to be spikes only at a later reading (used when they came: the first readings of a history, or right after a duty change before K is known); found only at the step right after a MAGCAL_REJ_SPIKE (when that step passes the gate), up to 4 samples back. */
+    int64_t last_late_spike_t_us;  /**< time of the last one (0 if none). */
     magcal_real_t last_jump_nT[3]; /**< its estimated size (nT; from the jump test, or the reading step). */
     magcal_real_t noise_scale;     /**< factor on the predicted measurement sigma (1 = as configured). */
     magcal_real_t noise_nT[3];     /**< sensor_noise_nT times noise_scale: the noise the data show. */

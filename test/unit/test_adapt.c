@@ -17,13 +17,13 @@
 #include "synth.h"
 
 typedef struct {
-    uint32_t flags_or;         /* every result flag seen */
-    uint32_t spikes;           /* MAGCAL_REJ_SPIKE */
-    uint32_t outliers;         /* MAGCAL_REJ_OUTLIER */
+    uint32_t flags_or; /* every result flag seen */
+    uint32_t spikes;   /* MAGCAL_REJ_SPIKE */
+    uint32_t outliers; /* MAGCAL_REJ_OUTLIER */
     uint32_t used;
-    double t90_s;              /* first time after the jump at which 90 % of it is followed (-1: never) */
-    double worst_bias_z;       /* worst |b - b_true| / sigma at the end */
-    double worst_z;            /* worst over every parameter */
+    double t90_s;        /* first time after the jump at which 90 % of it is followed (-1: never) */
+    double worst_bias_z; /* worst |b - b_true| / sigma at the end */
+    double worst_z;      /* worst over every parameter */
     magcal_adapt_info_t info;
     magcal_estimate_t est;
 } outcome_t;
@@ -175,8 +175,8 @@ static void test_spikes_rejected(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 8000, -1.0, &o);
-    print_message("spikes: %u spike, %u outlier rejections, worst z %.2f, jumps %u\n", (unsigned)o.spikes, (unsigned)o.outliers,
-                  o.worst_z, (unsigned)o.info.jumps);
+    print_message("spikes: %u spike, %u outlier rejections, worst z %.2f, jumps %u\n", (unsigned)o.spikes,
+                  (unsigned)o.outliers, o.worst_z, (unsigned)o.info.jumps);
     assert_true(o.spikes >= 40u);
     assert_true(o.worst_z < 4.0);
     assert_int_equal(o.info.jumps, 0);
@@ -198,8 +198,8 @@ static void test_noise_scale_learnt(void **state)
     config(&cfg, MAGCAL_MODEL_18); /* told 100 nT */
     outcome_t o;
     run(&gen, &cfg, 8000, -1.0, &o);
-    print_message("noise x2.5: scale %.3f (noise %.0f nT), outliers %u, worst z %.2f\n",
-                  (double)o.info.noise_scale, (double)o.info.noise_nT[0], (unsigned)o.outliers, o.worst_z);
+    print_message("noise x2.5: scale %.3f (noise %.0f nT), outliers %u, worst z %.2f\n", (double)o.info.noise_scale,
+                  (double)o.info.noise_nT[0], (unsigned)o.outliers, o.worst_z);
     assert_true(fabs((double)o.info.noise_scale - 2.5) < 0.25);
     assert_true(o.outliers < 40u); /* < 0.5 % */
     /* Consistent to a factor of two in sigma (without the scale: 8.5; the
@@ -221,7 +221,8 @@ static void test_wrong_lag_reported_and_found(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 6000, -1.0, &o);
-    print_message("lag 1 run as lag 0: mismatch 0x%x, evidence %.0f\n", (unsigned)o.info.mismatch, (double)o.info.lag_evidence);
+    print_message("lag 1 run as lag 0: mismatch 0x%x, evidence %.0f\n", (unsigned)o.info.mismatch,
+                  (double)o.info.lag_evidence);
     assert_true((o.info.mismatch & MAGCAL_MISFIT_LAG) != 0u);
     assert_true((o.flags_or & MAGCAL_FLAG_MODEL_MISMATCH) != 0u);
     assert_int_equal(o.est.converged, 0);
@@ -404,6 +405,60 @@ static uint32_t pending_jumps(int third, unsigned terms, uint32_t *flagged)
     return info.jumps;
 }
 
+/* A spike in the first or the second reading of a cold start (nothing
+ * before it to judge by): the filter uses it, the third difference at the
+ * fourth reading flags that good reading instead, and the reading after
+ * it shows which one was out of family (the ratio of the two third
+ * differences): a late spike, counted with its time; every reading after
+ * it is used. Clean readings raise none. */
+static void late_spike_case(int spiked, uint32_t expect)
+{
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 18u, 3);
+    sc.duty_hold_s = 100.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    static magcal_filter_t f;
+    assert_int_equal(magcal_init(&f, &cfg), MAGCAL_OK);
+    int64_t t_spike = 0;
+    int after_used = 0;
+    for (int k = 0; k < 40; ++k) {
+        synth_sample_t s;
+        synth_next(&gen, &s);
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        if (k == spiked) {
+            m.b_nT[1] += (magcal_real_t)9000.0;
+            t_spike = s.t_us;
+        }
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step(&f, &m, &r);
+        after_used += (k > 4 && st == MAGCAL_OK);
+    }
+    magcal_adapt_info_t info;
+    assert_int_equal(magcal_get_adapt(&f, &info), MAGCAL_OK);
+    print_message("  spike at %d: late spikes %u at %lld us\n", spiked, (unsigned)info.late_spikes,
+                  (long long)info.last_late_spike_t_us);
+    assert_int_equal(info.late_spikes, expect);
+    if (expect > 0u) {
+        assert_true(info.last_late_spike_t_us == t_spike);
+    }
+    assert_int_equal(after_used, 35);
+}
+
+static void test_first_reading_spike_found_late(void **state)
+{
+    (void)state;
+    late_spike_case(0, 1u);
+    late_spike_case(1, 1u);
+    late_spike_case(-1, 0u);
+}
+
 static void test_step_pending_confirmed_or_dropped(void **state)
 {
     (void)state;
@@ -499,11 +554,16 @@ static void test_step_moves_at_second_reading_and_undoes(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_clean_log_raises_nothing), cmocka_unit_test(test_bias_jump_is_followed),
-        cmocka_unit_test(test_spikes_rejected),          cmocka_unit_test(test_noise_scale_learnt),
-        cmocka_unit_test(test_wrong_lag_reported_and_found), cmocka_unit_test(test_drift_followed),
-        cmocka_unit_test(test_large_jump_moves_the_bias),   cmocka_unit_test(test_cold_start_spike_rejected),
+        cmocka_unit_test(test_clean_log_raises_nothing),
+        cmocka_unit_test(test_bias_jump_is_followed),
+        cmocka_unit_test(test_spikes_rejected),
+        cmocka_unit_test(test_noise_scale_learnt),
+        cmocka_unit_test(test_wrong_lag_reported_and_found),
+        cmocka_unit_test(test_drift_followed),
+        cmocka_unit_test(test_large_jump_moves_the_bias),
+        cmocka_unit_test(test_cold_start_spike_rejected),
         cmocka_unit_test(test_step_pending_confirmed_or_dropped),
+        cmocka_unit_test(test_first_reading_spike_found_late),
         cmocka_unit_test(test_step_moves_at_second_reading_and_undoes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
