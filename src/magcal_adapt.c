@@ -495,7 +495,7 @@ int magcal_adapt_reading(magcal_adapt_state_t *a, const magcal_config_t *cfg, co
         memcpy(a->spike_dev, dev, sizeof(dev));
         a->spike_run = ((a->flags & TREND_VERIFIED) != 0u) ? (uint32_t)1u : (uint32_t)SPIKE_UNVERIFIED;
         a->flags &= ~(SPIKE_ORDER3 | SPIKE_ORDER2);
-        a->flags |= (order == 3) ? SPIKE_ORDER3 : ((order == 2) ? SPIKE_ORDER2 : 0u);
+        a->flags |= (order == 3) ? SPIKE_ORDER3 : SPIKE_ORDER2; /* armed: order 2 or 3 */
         /* what late_spike needs of y_k, which leaves the history now */
         a->late_real = a->hist_real << 1u;
         a->late_oldest_t_us = a->hist_t[2];
