@@ -406,8 +406,8 @@ static int late_spike(magcal_adapt_state_t *a, const magcal_real_t y[3], const m
     }
     a->late_cand_t_us = (slot[best] == 3u) ? a->late_oldest_t_us : a->hist_t[slot[best]];
     /* an outlier right before the flagged reading leaves it alone */
-    a->n_hist = (slot[best] == 1u) ? 1u : 2u;
-    a->hist_real = (slot[best] == 1u) ? 1u : 3u;
+    a->n_hist = (slot[best] == 1u) ? (uint32_t)1u : (uint32_t)2u;
+    a->hist_real = (slot[best] == 1u) ? (uint32_t)1u : (uint32_t)3u;
     push_reading(a, y, u);
     /* unjudged until the gate has seen it (magcal_adapt_innovation) */
     a->flags |= TREND_VERIFIED | READING_UNJUDGED | LATE_PENDING;
