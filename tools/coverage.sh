@@ -28,8 +28,10 @@ if [ -d "$BUILD" ]; then
 fi
 # The C++ is the Eigen reference of test_reference, not a measured source:
 # optimised, it runs in seconds (at -O0 it timed out at 120 s on 2 cores).
+# host_sim replay runs filter passes on two threads: atomic counter updates,
+# or the racing increments give gcov inconsistent (negative) branch counts.
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Debug \
-  -DCMAKE_C_FLAGS="--coverage -O0" -DCMAKE_CXX_FLAGS="-O2" \
+  -DCMAKE_C_FLAGS="--coverage -fprofile-update=atomic -O0" -DCMAKE_CXX_FLAGS="-O2" \
   -DCMAKE_EXE_LINKER_FLAGS="--coverage" >/dev/null
 cmake --build "$BUILD" -j "$JOBS"
 # Left out: the soak test (label soak, up to 30 min; it runs the scenario
