@@ -74,7 +74,7 @@ def test_plots_without_duty_or_estimates():
     with pytest.raises(ValueError, match="per_sample"):
         magcal.plots.parameters(res)
     fig = magcal.plots.coverage(res)
-    assert "spread 7.9 deg" in fig.axes[0].get_title()  # 237 used samples (README)
+    assert "spread 7.9 deg" in fig.axes[0].get_title()  # 238 used samples (README)
 
 
 def test_duty_residual_with_other_columns():

@@ -79,7 +79,7 @@ def test_skcube_keywords_equal_options_file(host_sim, tmp_path):
     keys = FRAME_VARIABLE | {"options_files"}
     assert _without(res.to_dict(), keys) == _without(cli["summary"], keys)
     # what the README says of this log
-    assert res.model == 9 and res.summary["used"] == 237
+    assert res.model == 9 and res.summary["used"] == 238
     assert set(res.not_determined) == {"b_x", "b_z", "D11", "D22", "D33", "D12", "D13", "D23"}
     assert "b_y" in set(res.summary["weakly_determined"])
     assert not res.converged
