@@ -14,6 +14,7 @@ set(_unit_tests
   test_jump_at_bound # a bias jump whose move would cross max_bias_nT: flagged, opened, not moved
   test_restore_oldest # a buffer of the oldest format (no adaptation block, no misalignment) into a filter with it
   test_noise_scale_range # the noise adaptation's scaling of P refused where a variance would leave its range
+  test_step_undo_at_bound # a tentative reading step whose move would cross max_bias_nT: refused, then undone (the opening removed)
 )
 # The status vocabulary (names, ranges, flags) of every component.
 magcal_add_test(NAME test_status SOURCES test_status.c IGRF LABELS unit)
