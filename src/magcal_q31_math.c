@@ -63,8 +63,9 @@ uint32_t magcal_q31_isqrt64(uint64_t v)
         d += 2 * (int64_t)c - 1;
         --c;
     }
-    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && d >= 2 * (int64_t)c + 1; ++i, ++c) {
+    for (int i = 0; i < ISQRT_FIX_MAX && c < UINT32_MAX && d >= 2 * (int64_t)c + 1; ++i) {
         d -= 2 * (int64_t)c + 1;
+        ++c;
     }
     if (d > (int64_t)c && c < UINT32_MAX) {
         ++c;

@@ -90,9 +90,11 @@ if [ "$TOOL" = gcovr ]; then
   # left a few outcomes of the others untaken (listed as untested or numeric).
   # Raised by h13 (issue 13: the untested outcomes and the reachable
   # numeric ones tested): float 97.3, batch 93.6, q31 91.9, total 95.0 %
-  # measured, each floor at least 0.3 pp under its figure.
+  # measured, each floor at least 0.3 pp under its figure. q31_math lines
+  # 96.5: the square root's fail-safe increment loop (never run) has its two
+  # updates as two statements (MISRA 14.2), one more line never run.
   FLOORS="float:97.0 batch:93.3 vbatch:94.0 q31:91.5 q31_math:92.0 igrf:98.0 total:94.7
-          float:lines:99.0 batch:lines:97.5 vbatch:lines:98.0 q31:lines:97.0 q31_math:lines:97.5
+          float:lines:99.0 batch:lines:97.5 vbatch:lines:98.0 q31:lines:97.0 q31_math:lines:96.5
           igrf:lines:99.0 total:lines:98.5"
   MAX_UNLISTED=${COVERAGE_MAX_UNLISTED:-0}
   floor_rc=0
