@@ -464,8 +464,12 @@ static int check_summary(const hs_log_t *log, fz_fail_t *fail)
     if (!bad && (samples != (double)log->n || used + rejected != samples)) {
         bad = fz_fail(fail, "samples %g (log %zu), used %g + rejected %g", samples, log->n, used, rejected);
     }
-    if (!bad && !(used <= valid && valid <= samples && measured <= samples)) {
-        bad = fz_fail(fail, "used %g, valid %g, measured %g of %g samples", used, valid, measured, samples);
+    /* a late spike was used by the filter, then left the valid samples */
+    const double late_raw = hs_json_sub(js, "adapt", "late_spikes");
+    const double late = isnan(late_raw) ? 0.0 : late_raw;
+    if (!bad && !(used <= valid + late && valid <= samples && measured <= samples)) {
+        bad = fz_fail(fail, "used %g, valid %g (late spikes %g), measured %g of %g samples", used, valid, late,
+                      measured, samples);
     }
     /* the attitude: the rows the reader gave one; a vector update only
      * from such a row */

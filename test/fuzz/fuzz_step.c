@@ -258,7 +258,10 @@ static int documented_invalid(const magcal_config_t *c)
     if (c->stuck_run == 1u || c->stuck_run > 100000u) {
         return 1;
     }
-    if ((c->aux.terms & ~MAGCAL_TERMS_ALL) != 0u || m + fz_terms_states(c->aux.terms) > MAGCAL_MAX_STATES) {
+    /* the misalignment (MAGCAL_TERM_MISALIGN) is a valid selector of the
+     * filter; its 3 states are not counted here (init may still refuse) */
+    if ((c->aux.terms & ~(MAGCAL_TERMS_ALL | MAGCAL_TERM_MISALIGN)) != 0u ||
+        m + fz_terms_states(c->aux.terms) > MAGCAL_MAX_STATES) {
         return 1;
     }
     return 0;

@@ -86,7 +86,9 @@ static inline int fz_terms_config(fz_reader_t *r, magcal_config_t *c, fz_terms_t
     if (sel < FZ_TERMS_BAD_BITS) {
         c->aux.terms = (uint8_t)(sel & MAGCAL_TERMS_ALL);
     } else {
-        c->aux.terms = (uint8_t)((0x10u << (sel & 3u)) | (sel & MAGCAL_TERMS_ALL));
+        /* bits no selector has (0x10 is MAGCAL_TERM_MISALIGN, which the
+         * harnesses' state counts do not follow: it is fuzzed by fuzz_log) */
+        c->aux.terms = (uint8_t)((0x20u << (sel % 3u)) | (sel & MAGCAL_TERMS_ALL));
         mutated++;
     }
     /* a build without term states refuses every term */
