@@ -616,13 +616,11 @@ static int shift_bias(magcal_filter_t *f, magcal_real_t sign)
 /* A tentative step the next reading did not continue (two spikes alike):
  * the bias moves back and the variances it opened close again, P_bb -=
  * what was added (P is then what it was plus the random walk since, or an
- * inflation of that: positive definite). */
-static void undo_step(magcal_filter_t *f)
+ * inflation of that: positive definite). 1 if the bias moved back. */
+static int undo_step(magcal_filter_t *f)
 {
     const int n = (int)f->k.n;
-    if (f->ad.step_moved != 0u) {
-        (void)shift_bias(f, MAGCAL_R(-1.0));
-    }
+    const int moved = (f->ad.step_moved != 0u) ? shift_bias(f, MAGCAL_R(-1.0)) : 0;
     for (int i = MAGCAL_IDX_B; i < MAGCAL_IDX_B + MAGCAL_N_BIAS; ++i) {
         magcal_real_t lo, hi;
         magcal_variance_range(f, i, &lo, &hi);
@@ -633,6 +631,7 @@ static void undo_step(magcal_filter_t *f)
     }
     memset(f->ad.step_open, 0, sizeof(f->ad.step_open));
     f->ad.step_moved = 0u;
+    return moved;
 }
 
 /* What the self-checks decided for the covariance: open the bias, scale P
@@ -656,6 +655,7 @@ static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal
         }
         if (magcal_state_plausible(&f->cfg, &f->k.lay, f->k.inv_norm, f->dz_plus)) {
             memcpy(f->e.x, f->dz_plus, nb * sizeof(f->e.x[0]));
+            r->flags |= MAGCAL_FLAG_BIAS_MOVED;
         }
     }
     if (act->p_scale != MAGCAL_R(1.0)) {
@@ -733,12 +733,13 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
          * now, so the next reading is already calibrated with it; that
          * reading confirms the move or undoes it. */
         f->ad.step_moved = (uint32_t)shift_bias(f, MAGCAL_R(1.0));
+        r->flags |= (f->ad.step_moved != 0u) ? MAGCAL_FLAG_BIAS_MOVED : 0u;
         open_bias(f, open_var, f->ad.step_open);
         return MAGCAL_REJ_SPIKE;
     }
     if (reading == MAGCAL_READING_STEP_UNDONE) {
         /* the update sees the estimate before the tentative step */
-        undo_step(f);
+        r->flags |= (undo_step(f) != 0) ? MAGCAL_FLAG_BIAS_MOVED : 0u;
         field_at(f, f->e.x, MAGCAL_R(1.0), b, u, tin, y0);
     }
     if (reading == MAGCAL_READING_STEP) {

@@ -479,8 +479,11 @@ magcal_status_t magcal_reset(magcal_filter_t *filt);
 /**
  * Process one sample. On MAGCAL_OK the estimate was updated. On a
  * MAGCAL_REJ_* code the sample was not used, the estimate is unchanged
- * (the covariance may have grown by the process noise of the elapsed time),
- * and the reason was counted. result may be NULL.
+ * (the covariance may have grown by the process noise of the elapsed time)
+ * except for the bias when the result has MAGCAL_FLAG_BIAS_MOVED (a bias
+ * jump found from this sample's innovation or reading, or a tentative
+ * reading step undone: the bias alone moved and its covariance opened or
+ * closed), and the reason was counted. result may be NULL.
  * @return MAGCAL_OK, MAGCAL_ERR_NULL, MAGCAL_ERR_NOT_INIT,
  *         MAGCAL_ERR_CORRUPT_CONFIG (see magcal_check; nothing was done),
  *         MAGCAL_ERR_CORRUPT_STATE (integrity_check 0 and the state count

@@ -13,7 +13,8 @@
  *
  *   -1 .. -9    call errors (nothing was changed; -4 asks for the configuration again),
  *   -10 .. -39  configuration refused by an init (the name gives the field),
- *   -40 .. -59  sample rejected by a step (the estimate is unchanged),
+ *   -40 .. -59  sample rejected by a step (the estimate is unchanged but for
+ *               a bias moved by the jump handling: MAGCAL_FLAG_BIAS_MOVED),
  *   -60 .. -69  refused calibration in magcal_load,
  *   -70 .. -79  refused buffer in save / restore,
  *   -80 .. -89  batch initialiser (magcal_batch.h),
@@ -69,7 +70,7 @@ extern "C" {
     X(MAGCAL_ERR_CFG_ADAPT_DRIFT, -29)     /* drift_window above 1000000 (fixed point: not 0 and outside [16, 65536]), or drift_rw_max not finite or outside [1, 1e4]. */ \
     X(MAGCAL_ERR_CFG_ADAPT_FIT, -30)       /* fit_window 0 or above 1000000, fit_lag_llr not finite or below 1, or fit_autocorr outside (0, 1]. */ \
     X(MAGCAL_ERR_CFG_TERMS, -31)           /* a field of aux (magcal_terms_config_t) is bad: unknown term bits, more term states than compiled in (model + 3 per term > MAGCAL_MAX_STATES, or any term in a build with MAGCAL_MAX_TERM_STATES_COMPILED 0), or a value not finite or outside its documented range. */ \
-    /* Sample rejections (step). The estimate x is unchanged. */ \
+    /* Sample rejections (step). The estimate x is unchanged, but for the bias when the result has MAGCAL_FLAG_BIAS_MOVED. */ \
     X(MAGCAL_REJ_B_NONFINITE, -40)         /* a raw field component is NaN or infinite. */ \
     X(MAGCAL_REJ_B_RANGE, -41)             /* a raw field component beyond +/- sensor_range_nT (saturated). */ \
     X(MAGCAL_REJ_DUTY_NONFINITE, -42)      /* a duty used by the model is NaN or infinite. */ \
@@ -150,6 +151,8 @@ typedef enum magcal_status {
     0x100u /**< duty_lag MAGCAL_LAG_AUTO: the other lag explains the data better and is now used. */
 #define MAGCAL_FLAG_VECTOR                                                                                             \
     0x200u /**< the step made a vector update (an attitude was given and MAGCAL_TERM_MISALIGN is on); residual_vec_nT holds its residual. */
+#define MAGCAL_FLAG_BIAS_MOVED                                                                                         \
+    0x400u /**< float filter: the bias estimate was moved by the jump handling (a jump test or a reading step moved it, or a tentative reading step was undone), whatever the status; on a rejection the bias is then the only part of the estimate that changed. The fixed-point filter never moves the bias this way (it opens the covariance only). */
 
 /** Every flag, for magcal_flag_str() and its test; add a flag here too. */
 #define MAGCAL_FLAG_LIST(X)                                                                                            \
@@ -162,7 +165,8 @@ typedef enum magcal_status {
     X(MAGCAL_FLAG_BIAS_JUMP)                                                                                           \
     X(MAGCAL_FLAG_MODEL_MISMATCH)                                                                                      \
     X(MAGCAL_FLAG_LAG_SWITCHED)                                                                                        \
-    X(MAGCAL_FLAG_VECTOR)
+    X(MAGCAL_FLAG_VECTOR)                                                                                              \
+    X(MAGCAL_FLAG_BIAS_MOVED)
 
 /** Measurement model: the number of states. */
 typedef enum magcal_model {

@@ -153,6 +153,11 @@ class Filter:
     TERM_MISALIGN = _magcal.constants()["TERM_MISALIGN"]
     #: MAGCAL_FLAG_VECTOR: the flag of a step that made a vector update (``StepResult.flags``)
     FLAG_VECTOR = _magcal.constants()["FLAG_VECTOR"]
+    #: MAGCAL_FLAG_BIAS_JUMP: a bias jump was detected at this step (its covariance opened)
+    FLAG_BIAS_JUMP = _magcal.constants()["FLAG_BIAS_JUMP"]
+    #: MAGCAL_FLAG_BIAS_MOVED: the jump handling moved the bias at this step, even when the
+    #: sample was rejected (the only change a rejection can make to the estimate)
+    FLAG_BIAS_MOVED = _magcal.constants()["FLAG_BIAS_MOVED"]
 
     def __init__(self, model: int = 18, **config: Any):
         # the terms' settings (magcal_config_t.aux) as aux={"terms": 3, "temp_ref_C": 20, ...}

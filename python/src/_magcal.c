@@ -1567,7 +1567,7 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:i,s:i,s:d,s:d,s:d,s:d,s:d,s:i,s:i,s:d,s:i,s:i,s:i,s:i,s:i,s:i}", "MAX_STATES",
+    return Py_BuildValue("{s:i,s:i,s:d,s:d,s:d,s:d,s:d,s:i,s:i,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "MAX_STATES",
                          MAGCAL_MAX_STATES, "IGRF_MAX_DEGREE", MAGCAL_IGRF_MAX_DEGREE, "DET_NONE_RATIO",
                          HS_DET_NONE_RATIO, "DET_WEAK_RATIO", HS_DET_WEAK_RATIO, "DET_FWD_BWD_Z", HS_DET_FWD_BWD_Z,
                          "DET_PRIOR_Z", HS_DET_PRIOR_Z, "TRUTH_Z", HS_TRUTH_Z, "DEFAULT_WARM_START",
@@ -1575,7 +1575,8 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
                          HS_DET_TEMP_SD_C, "TERM_TEMP_BIAS", (int)MAGCAL_TERM_TEMP_BIAS, "TERM_TEMP_SCALE",
                          (int)MAGCAL_TERM_TEMP_SCALE, "TERM_AUX1", (int)MAGCAL_TERM_AUX1, "TERM_AUX2",
                          (int)MAGCAL_TERM_AUX2, "TERM_MISALIGN", (int)MAGCAL_TERM_MISALIGN, "FLAG_VECTOR",
-                         (int)MAGCAL_FLAG_VECTOR);
+                         (int)MAGCAL_FLAG_VECTOR, "FLAG_BIAS_JUMP", (int)MAGCAL_FLAG_BIAS_JUMP, "FLAG_BIAS_MOVED",
+                         (int)MAGCAL_FLAG_BIAS_MOVED);
 }
 
 static PyObject *py_version(PyObject *self, PyObject *noargs)

@@ -65,6 +65,30 @@ def test_filter_single_sample_and_rejections(bdot):
     np.testing.assert_array_equal(f.estimate.bias_nT, before.bias_nT)
 
 
+def test_bias_moved_flag_on_rejections(bdot):
+    """Two like 8,000 nT readings then a clean one (two spikes alike): the
+    second moves the bias tentatively and the third undoes it, both with
+    FLAG_BIAS_MOVED; the rejections change nothing else."""
+    _, t, b, u, h = bdot
+    k = len(t) // 2
+    b = b.copy()
+    b[k:k + 2, 1] += 8000.0
+    f = magcal.Filter(18)
+    f.step(t[:k], b[:k], h[:k], duty=u[:k])
+    before = f.estimate
+    r = f.step(t[k:k + 3], b[k:k + 3], h[k:k + 3], duty=u[k:k + 3])
+    assert list(r.statuses) == [Status.REJ_SPIKE, Status.REJ_SPIKE, Status.OK]
+    moved = (r.flags & magcal.Filter.FLAG_BIAS_MOVED) != 0
+    assert list(moved) == [False, True, True]
+    assert magcal.Filter.FLAG_BIAS_MOVED == 0x400 and magcal.Filter.FLAG_BIAS_JUMP == 0x40
+    f2 = magcal.Filter(18)
+    f2.step(t[:k + 2], b[:k + 2], h[:k + 2], duty=u[:k + 2])
+    mid = f2.estimate
+    np.testing.assert_array_equal(mid.D, before.D)
+    np.testing.assert_array_equal(mid.K_nT, before.K_nT)
+    assert abs(mid.bias_nT[1] - before.bias_nT[1]) > 1000.0
+
+
 def test_filter_config_refused():
     with pytest.raises(ValueError, match="MAGCAL_ERR_CFG_GATE"):
         magcal.Filter(18, gate_nis=0.5)

@@ -359,6 +359,9 @@ static int step_checked(fz_q31_t *x, const magcal_q31_sample_t *s, fz_fail_t *fa
     if ((res.flags & ~FZ_KNOWN_FLAGS) != 0u) {
         return fz_fail(fail, "undocumented flags 0x%x", (unsigned)res.flags);
     }
+    if ((res.flags & MAGCAL_FLAG_BIAS_MOVED) != 0u) {
+        return fz_fail(fail, "BIAS_MOVED from the fixed-point filter (%s)", magcal_status_str(st));
+    }
     if ((res.flags & MAGCAL_FLAG_SEU_RECOVERED) != 0u) {
         return fz_fail(fail, "SEU_RECOVERED with no upset (%s)", magcal_status_str(st));
     }

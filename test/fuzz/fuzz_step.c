@@ -626,6 +626,13 @@ static int do_step(fz_ctx_t *x, const magcal_sample_t *s, fz_fail_t *fail)
     if (st == MAGCAL_OK && !(res.nis <= x->cfg.gate_nis)) {
         return fz_fail(fail, "sample used with nis %g above the gate %g", d_of(res.nis), d_of(x->cfg.gate_nis));
     }
+    if ((res.flags & MAGCAL_FLAG_BIAS_MOVED) != 0u) {
+        /* a rejection's documented exception: the jump handling moved the
+         * bias, and nothing else */
+        magcal_estimate_t e1;
+        (void)magcal_get_estimate(&x->filt, &e1);
+        memcpy(before.b, e1.bias_nT, sizeof before.b);
+    }
     if (st != MAGCAL_OK && unchanged(x, &before, NULL, "step", st, fail)) {
         return 1;
     }

@@ -21,6 +21,7 @@ typedef struct {
     uint32_t spikes;   /* MAGCAL_REJ_SPIKE */
     uint32_t outliers; /* MAGCAL_REJ_OUTLIER */
     uint32_t used;
+    uint32_t moved_rejected; /* rejections with MAGCAL_FLAG_BIAS_MOVED */
     double t90_s;        /* first time after the jump at which 90 % of it is followed (-1: never) */
     double worst_bias_z; /* worst |b - b_true| / sigma at the end */
     double worst_z;      /* worst over every parameter */
@@ -47,7 +48,22 @@ static void run(synth_t *gen, const magcal_config_t *cfg, int n, double jump_s, 
             m.duty[i] = (magcal_real_t)s.duty[i];
         }
         magcal_result_t r;
+        magcal_estimate_t e0, e1;
+        magcal_get_estimate(&f, &e0);
         const magcal_status_t st = magcal_step(&f, &m, &r);
+        magcal_get_estimate(&f, &e1);
+        if (st != MAGCAL_OK) {
+            /* a rejection leaves the estimate as it was, but for a bias the
+             * jump handling moved (and says so) */
+            const int moved = (r.flags & MAGCAL_FLAG_BIAS_MOVED) != 0u;
+            o->moved_rejected += (uint32_t)moved;
+            if (moved) {
+                memcpy(e0.bias_nT, e1.bias_nT, sizeof e0.bias_nT);
+            }
+            assert_memory_equal(e0.bias_nT, e1.bias_nT, sizeof e0.bias_nT);
+            assert_memory_equal(e0.D, e1.D, sizeof e0.D);
+            assert_memory_equal(e0.K_nT, e1.K_nT, sizeof e0.K_nT);
+        }
         o->spikes += (st == MAGCAL_REJ_SPIKE);
         o->outliers += (st == MAGCAL_REJ_OUTLIER);
         o->used += (st == MAGCAL_OK);
@@ -142,9 +158,10 @@ static void test_bias_jump_is_followed(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 7000, 4000.0, &o);
-    print_message("jump 800 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f\n", (unsigned)o.info.jumps,
-                  o.t90_s, o.worst_bias_z, o.worst_z);
+    print_message("jump 800 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f, %u rejections moved it\n",
+                  (unsigned)o.info.jumps, o.t90_s, o.worst_bias_z, o.worst_z, (unsigned)o.moved_rejected);
     assert_true(o.info.jumps >= 1u);
+    assert_true((o.flags_or & MAGCAL_FLAG_BIAS_MOVED) != 0u);
     assert_true((o.flags_or & MAGCAL_FLAG_BIAS_JUMP) != 0u);
     assert_true(o.info.last_jump_t_us >= (int64_t)4000000000LL);
     assert_true(o.t90_s >= 0.0 && o.t90_s <= 120.0);
@@ -281,9 +298,10 @@ static void test_large_jump_moves_the_bias(void **state)
     config(&cfg, MAGCAL_MODEL_18);
     outcome_t o;
     run(&gen, &cfg, 6000, 4000.0, &o);
-    print_message("jump 5000 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f\n", (unsigned)o.info.jumps,
-                  o.t90_s, o.worst_bias_z, o.worst_z);
+    print_message("jump 5000 nT: %u detected, 90 %% after %.0f s, bias z %.2f, worst z %.2f, %u rejections moved it\n",
+                  (unsigned)o.info.jumps, o.t90_s, o.worst_bias_z, o.worst_z, (unsigned)o.moved_rejected);
     assert_true(o.info.jumps >= 1u);
+    assert_true(o.moved_rejected >= 1u); /* the reading step's second reading */
     assert_true(o.t90_s >= 0.0 && o.t90_s <= 5.0);
     assert_true(o.worst_bias_z < 3.0);
 
@@ -502,6 +520,7 @@ static void test_step_moves_at_second_reading_and_undoes(void **state)
         magcal_estimate_t before, mid, after;
         magcal_status_t st[3] = {MAGCAL_OK, MAGCAL_OK, MAGCAL_OK};
         uint32_t flags = 0u;
+        int moved_flag[3] = {0, 0, 0};
         for (int k = 0; k < at + 10; ++k) {
             synth_sample_t s;
             synth_next(&gen, &s);
@@ -521,6 +540,7 @@ static void test_step_moves_at_second_reading_and_undoes(void **state)
             if (k >= at && k < at + 3) {
                 st[k - at] = sk;
                 flags |= r.flags;
+                moved_flag[k - at] = (r.flags & MAGCAL_FLAG_BIAS_MOVED) != 0u;
             }
             if (k == at + 1) {
                 assert_int_equal(magcal_get_estimate(&f, &mid), MAGCAL_OK);
@@ -536,6 +556,11 @@ static void test_step_moves_at_second_reading_and_undoes(void **state)
                       magcal_status_str(st[2]), moved_mid, moved);
         assert_int_equal(st[0], MAGCAL_REJ_SPIKE);
         assert_int_equal(st[1], MAGCAL_REJ_SPIKE);
+        /* the move at the second reading, and its undo at the third, are
+         * flagged; the first reading moves nothing */
+        assert_int_equal(moved_flag[0], 0);
+        assert_int_equal(moved_flag[1], 1);
+        assert_int_equal(moved_flag[2], pass == 1);
         /* the step as two noisy deviations tell it: ~600 nT per axis */
         assert_true(fabs(moved_mid - 8000.0) < 1500.0);
         if (pass == 0) {

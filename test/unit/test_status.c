@@ -130,7 +130,7 @@ static void test_every_flag_named_once(void **state)
 {
     (void)state;
     uint32_t all = 0u;
-    assert_int_equal(N_FLAGS, 10);
+    assert_int_equal(N_FLAGS, 11);
     for (size_t i = 0; i < N_FLAGS; ++i) {
         const uint32_t b = k_flags[i].bit;
         assert_true(b != 0u && (b & (b - 1u)) == 0u); /* one bit */
