@@ -126,10 +126,7 @@ static magcal_status_t apply_with(const magcal_filter_t *filt, const magcal_real
     const magcal_real_t inv = filt->k.inv_norm;
     const magcal_real_t b[3] = {b_raw_nT[0] * inv, b_raw_nT[1] * inv, b_raw_nT[2] * inv};
     magcal_real_t y[3];
-    magcal_corrected_field(filt->e.x, (int)filt->k.lay.model, MAGCAL_R(1.0), b, u, y);
-    if (tin != NULL && magcal_has_terms(&filt->k.lay)) {
-        magcal_term_field(filt->e.x, &filt->k.lay, tin, b, y);
-    }
+    magcal_corrected_field(&filt->k.lay, filt->e.x, MAGCAL_R(1.0), b, u, tin, y);
     for (int i = 0; i < 3; ++i) {
         y[i] *= filt->cfg.field_norm_nT;
         if (!magcal_finite(y[i])) {

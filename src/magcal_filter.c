@@ -186,48 +186,14 @@ static magcal_real_t spread(const magcal_filter_t *f, const magcal_real_t *dzp, 
     return hph;
 }
 
-/* Rows of the corrected field: row i for the vector p at v + i stride,
- *   y_k = base B_k + sum_l D(p)_kl B_l - p_b,k - (K(p) u)_k  (+ the terms),
- * the corrected field of a state (base 1) or, the model being linear in
- * the state, its change M p for an offset p (base 0: the rows of P M^T).
- * M is sparse: only its structural non-zeros are taken, with b, u and
- * base B held for every row (the order of the sums is that of
- * magcal_corrected_field). out[k][i] receives component k of row i.
- * Both transforms and every corrected field of the step use it. */
+/* The step's corrected fields and rows of P M^T: magcal_field_rows
+ * (src/magcal_float.h) for this filter's layout, in one out-of-line copy
+ * for the step's calls. */
 static void field_rows(const magcal_filter_t *f, const magcal_real_t *v, int rows, size_t stride, magcal_real_t base,
                        const magcal_real_t b[3], const magcal_real_t u[3], const magcal_term_in_t *tin,
                        magcal_real_t *const out[3])
 {
-    const int model = (int)f->k.lay.model;
-    const magcal_real_t b0 = b[0], b1 = b[1], b2 = b[2];
-    const magcal_real_t u0 = u[0], u1 = u[1], u2 = u[2];
-    const magcal_real_t c0 = base * b0, c1 = base * b1, c2 = base * b2;
-    for (int i = 0; i < rows; ++i) {
-        const magcal_real_t *p = &v[(size_t)i * stride];
-        const magcal_real_t *d = &p[MAGCAL_IDX_D];
-        const magcal_real_t *k = &p[MAGCAL_IDX_K];
-        /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
-        magcal_real_t y[3] = {c0 + d[0] * b0 + d[3] * b1 + d[4] * b2 - p[MAGCAL_IDX_B],
-                              c1 + d[3] * b0 + d[1] * b1 + d[5] * b2 - p[MAGCAL_IDX_B + 1],
-                              c2 + d[4] * b0 + d[5] * b1 + d[2] * b2 - p[MAGCAL_IDX_B + 2]};
-        if (model == (int)MAGCAL_MODEL_12) {
-            y[0] -= k[0] * u0;
-            y[1] -= k[1] * u1;
-            y[2] -= k[2] * u2;
-        } else if (model == (int)MAGCAL_MODEL_18) {
-            y[0] -= k[0] * u0 + k[1] * u1 + k[2] * u2;
-            y[1] -= k[3] * u0 + k[4] * u1 + k[5] * u2;
-            y[2] -= k[6] * u0 + k[7] * u1 + k[8] * u2;
-        } else {
-            /* model 9: no torquer terms */
-        }
-        if (magcal_has_terms(&f->k.lay)) {
-            magcal_term_field(p, &f->k.lay, tin, b, y);
-        }
-        out[0][i] = y[0];
-        out[1][i] = y[1];
-        out[2][i] = y[2];
-    }
+    magcal_field_rows(&f->k.lay, v, rows, stride, base, b, u, tin, out);
 }
 
 /* One row of field_rows into y[3]: the corrected field of the state v

@@ -36,35 +36,6 @@ magcal_real_t magcal_state_scale(const magcal_layout_t *l, const magcal_terms_co
 /* 1 if x (l->n entries) is finite and inside the plausibility bounds of cfg. */
 int magcal_state_plausible(const magcal_config_t *cfg, const magcal_layout_t *l, magcal_real_t inv_norm,
                            const magcal_real_t *x);
-/* out = base * B + D(v) B - b(v) - K(v) u (normalised) for a base model
- * (9, 12, 18): the corrected field for a state (base 1) or its change for
- * a state offset (base 0). The model is linear in the state, so base 0
- * gives the change for an offset. D is written out with the map
- * magcal_model_d_index. Inline: it runs for every sigma point (out of line
- * it cost 4-11 % of a step on the Cortex-M4F, docs/targets.md). The term
- * states add magcal_term_field. */
-static inline void magcal_corrected_field(const magcal_real_t *v, int model, magcal_real_t base,
-                                          const magcal_real_t b[3], const magcal_real_t u[3], magcal_real_t out[3])
-{
-    const magcal_real_t *d = &v[MAGCAL_IDX_D];
-    /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
-    out[0] = base * b[0] + d[0] * b[0] + d[3] * b[1] + d[4] * b[2] - v[MAGCAL_IDX_B + 0];
-    out[1] = base * b[1] + d[3] * b[0] + d[1] * b[1] + d[5] * b[2] - v[MAGCAL_IDX_B + 1];
-    out[2] = base * b[2] + d[4] * b[0] + d[5] * b[1] + d[2] * b[2] - v[MAGCAL_IDX_B + 2];
-    if (model == (int)MAGCAL_MODEL_12) {
-        for (int i = 0; i < 3; ++i) {
-            out[i] -= v[MAGCAL_IDX_K + i] * u[i];
-        }
-    } else if (model == (int)MAGCAL_MODEL_18) {
-        for (int i = 0; i < 3; ++i) {
-            const magcal_real_t *k = &v[MAGCAL_IDX_K + 3 * i];
-            out[i] -= k[0] * u[0] + k[1] * u[1] + k[2] * u[2];
-        }
-    } else {
-        /* model 9: no torquer terms */
-    }
-}
-
 /* The normalised inputs of the terms for one sample:
  * tau = (T - T0) / temp_scale_C, a'_j = a_j / aux_scale[j]. */
 typedef struct magcal_term_in {
@@ -111,6 +82,66 @@ static inline void magcal_term_field(const magcal_real_t *v, const magcal_layout
 static inline int magcal_has_terms(const magcal_layout_t *l)
 {
     return MAGCAL_MAX_TERM_STATES_COMPILED > 0 && l->terms != 0u;
+}
+
+/* The measurement model, described once for every variant of the float
+ * step: the corrected field of the vectors p = v + i stride, i < rows,
+ *   y_k = base B_k + sum_l D(p)_kl B_l - p_b,k - (K(p) u)_k  (+ the terms),
+ * normalised. With base 1 and p a state it is that state's corrected field;
+ * the model being linear in the state, base 0 gives the change M p for an
+ * offset p (p the rows of P: the rows of P M^T). D is symmetric, stored as
+ * magcal_model_d_index maps it; K is absent (9), diagonal (12) or full
+ * (18). Only the structural non-zeros of M are taken, with B, u and base B
+ * held across the rows. The terms (magcal_term_field) are added when tin is
+ * not NULL and the layout enables one. out[k][i] receives component k of
+ * row i. Inline: it runs for every sigma point and every row of P (out of
+ * line it cost 4-11 % of a step on the Cortex-M4F, docs/targets.md). */
+static inline void magcal_field_rows(const magcal_layout_t *l, const magcal_real_t *v, int rows, size_t stride,
+                                     magcal_real_t base, const magcal_real_t b[3], const magcal_real_t u[3],
+                                     const magcal_term_in_t *tin, magcal_real_t *const out[3])
+{
+    const int model = (int)l->model;
+    const int terms = (tin != NULL) && magcal_has_terms(l);
+    const magcal_real_t b0 = b[0], b1 = b[1], b2 = b[2];
+    const magcal_real_t u0 = u[0], u1 = u[1], u2 = u[2];
+    const magcal_real_t c0 = base * b0, c1 = base * b1, c2 = base * b2;
+    for (int i = 0; i < rows; ++i) {
+        const magcal_real_t *p = &v[(size_t)i * stride];
+        const magcal_real_t *d = &p[MAGCAL_IDX_D];
+        const magcal_real_t *k = &p[MAGCAL_IDX_K];
+        /* D = [[D11, D12, D13], [D12, D22, D23], [D13, D23, D33]] */
+        magcal_real_t y[3] = {c0 + d[0] * b0 + d[3] * b1 + d[4] * b2 - p[MAGCAL_IDX_B],
+                              c1 + d[3] * b0 + d[1] * b1 + d[5] * b2 - p[MAGCAL_IDX_B + 1],
+                              c2 + d[4] * b0 + d[5] * b1 + d[2] * b2 - p[MAGCAL_IDX_B + 2]};
+        if (model == (int)MAGCAL_MODEL_12) {
+            y[0] -= k[0] * u0;
+            y[1] -= k[1] * u1;
+            y[2] -= k[2] * u2;
+        } else if (model == (int)MAGCAL_MODEL_18) {
+            y[0] -= k[0] * u0 + k[1] * u1 + k[2] * u2;
+            y[1] -= k[3] * u0 + k[4] * u1 + k[5] * u2;
+            y[2] -= k[6] * u0 + k[7] * u1 + k[8] * u2;
+        } else {
+            /* model 9: no torquer terms */
+        }
+        if (terms) {
+            magcal_term_field(p, l, tin, b, y);
+        }
+        out[0][i] = y[0];
+        out[1][i] = y[1];
+        out[2][i] = y[2];
+    }
+}
+
+/* One row of magcal_field_rows into y[3]: the corrected field of the state
+ * v (base 1) or the change M v for an offset v (base 0); tin NULL: without
+ * the terms. */
+static inline void magcal_corrected_field(const magcal_layout_t *l, const magcal_real_t *v, magcal_real_t base,
+                                          const magcal_real_t b[3], const magcal_real_t u[3],
+                                          const magcal_term_in_t *tin, magcal_real_t y[3])
+{
+    magcal_real_t *const out[3] = {&y[0], &y[1], &y[2]};
+    magcal_field_rows(l, v, 1, 0u, base, b, u, tin, out);
 }
 
 /* ------------------------------------------------------------------------

@@ -375,14 +375,12 @@ static void jacobian(magcal_filter_t *f, const magcal_real_t b[3], const magcal_
                      const magcal_term_in_t *tin, const magcal_real_t dw[MAT3], magcal_real_t dy[3])
 {
     const int n = (int)f->k.n;
-    const int model = (int)f->k.lay.model;
     const int fm = (int)f->k.lay.first[MAGCAL_TERMK_MISALIGN];
     magcal_real_t *unit = f->dz_minus; /* workspace: a unit offset */
     memset(unit, 0, (size_t)n * sizeof(unit[0]));
     for (int j = 0; j < fm; ++j) {
         unit[j] = MAGCAL_R(1.0);
-        magcal_corrected_field(unit, model, MAGCAL_R(0.0), b, u, dy);
-        magcal_term_field(unit, &f->k.lay, tin, b, dy);
+        magcal_corrected_field(&f->k.lay, unit, MAGCAL_R(0.0), b, u, tin, dy);
         unit[j] = MAGCAL_R(0.0);
         for (int c = 0; c < V3; ++c) {
             WS_J(f, c)[j] = dy[c];
@@ -451,8 +449,7 @@ static void along_field(magcal_filter_t *f, const magcal_real_t b[3], const magc
     ai->s = ai->hph + ai->r;
     ai->have_alt = 0;
     if (u_alt != NULL) {
-        magcal_corrected_field(f->e.x, (int)f->k.lay.model, MAGCAL_R(1.0), b, u_alt, ya);
-        magcal_term_field(f->e.x, &f->k.lay, tin, b, ya);
+        magcal_corrected_field(&f->k.lay, f->e.x, MAGCAL_R(1.0), b, u_alt, tin, ya);
         ai->nu_alt = ai->nu + ai->e[0] * (y0[0] - ya[0]) + ai->e[1] * (y0[1] - ya[1]) + ai->e[2] * (y0[2] - ya[2]);
         ai->have_alt = magcal_finite(ai->nu_alt);
     }
