@@ -654,7 +654,7 @@ static void adapt_noise(magcal_adapt_state_t *a, const magcal_config_t *cfg, con
     const magcal_real_t ratio = (f * f) / (a->noise_scale_p * a->noise_scale_p);
     if (ratio > MAGCAL_R(1.0) + P_RESCALE_BAND || ratio < MAGCAL_R(1.0) - P_RESCALE_BAND) {
         act->p_scale = ratio;
-        a->noise_scale_p = f;
+        act->noise_scale_p = f;
     }
 }
 
@@ -773,6 +773,7 @@ void magcal_adapt_innovation(magcal_adapt_state_t *a, const magcal_config_t *cfg
     act->open_bias_var = MAGCAL_R(0.0);
     memset(act->bias_shift, 0, sizeof(act->bias_shift));
     act->p_scale = MAGCAL_R(1.0);
+    act->noise_scale_p = a->noise_scale_p;
     act->lag_switched = 0;
     act->jump = 0;
     if (!(in->s > MAGCAL_R(0.0)) || !magcal_finite(in->nu)) {

@@ -40,6 +40,7 @@ typedef struct magcal_adapt_act {
     magcal_real_t open_bias_var; /* add to each bias variance (0: nothing) */
     magcal_real_t bias_shift[3]; /* add to the bias estimate if plausible (a jump; else 0) */
     magcal_real_t p_scale;       /* multiply the whole covariance (1: nothing) */
+    magcal_real_t noise_scale_p; /* with p_scale: the noise scale P is then made for (the filter records it when it scales) */
     int lag_switched;            /* MAGCAL_LAG_AUTO changed the lag: widen the covariance */
     int jump;                    /* a bias jump was detected */
 } magcal_adapt_act_t;

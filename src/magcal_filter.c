@@ -637,6 +637,10 @@ static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal
                 f->e.P[i * n + j] *= act->p_scale;
             }
         }
+        if (fits) {
+            /* recorded only when made: a refused scaling is tried again */
+            f->ad.noise_scale_p = act->noise_scale_p;
+        }
         changed = changed || fits;
     }
     if (act->lag_switched) {

@@ -38,6 +38,7 @@
 #define LOUD_SCALE_MIN 2.0  /* f after the loud run at least this */
 #define QUIET_SCALE_MAX 0.6 /* after the quiet run at most this */
 #define NOT_FOLLOWED 0.5    /* a refused sigma ends below this share of prior times f */
+#define SCALE_TOL 1e-3      /* an unobserved sigma against its prior times the scale made (the K random walk is 0) */
 
 static magcal_filter_t g_f;
 
@@ -46,6 +47,7 @@ typedef struct {
     double k_sigma_min; /* smallest */
     double k_sigma_end;
     double noise_scale;
+    double scale_made; /* the noise scale P was last scaled for */
 } outcome_t;
 
 static void run(double noise_nT, double k_sigma_nT, outcome_t *o)
@@ -90,6 +92,7 @@ static void run(double noise_nT, double k_sigma_nT, outcome_t *o)
     magcal_adapt_info_t a;
     assert_int_equal(magcal_get_adapt(&g_f, &a), MAGCAL_OK);
     o->noise_scale = (double)a.noise_scale;
+    o->scale_made = (double)g_f.ad.noise_scale_p;
 }
 
 /* f grows: K at the top of the range is not scaled beyond it. */
@@ -112,6 +115,13 @@ static void test_scaling_refused_at_the_top(void **state)
      * while f falls early on, and back up to the top, not beyond) */
     assert_true(top.k_sigma_max <= SIGMA_TOP_NT * (1.0 + REL_TOL));
     assert_true(top.k_sigma_end < NOT_FOLLOWED * SIGMA_TOP_NT * top.noise_scale);
+    /* K, unobserved and without a random walk, has its prior times the
+     * scale P was last made for: a refused scaling is not recorded as
+     * made (it is tried again at the next innovation) */
+    print_message("P last scaled for f %.4f (top), %.4f (inside); K sigma at the end %.6g, %.6g\n", top.scale_made,
+                  inside.scale_made, top.k_sigma_end, inside.k_sigma_end);
+    assert_true(fabs(top.k_sigma_end - SIGMA_TOP_NT * top.scale_made) <= SCALE_TOL * SIGMA_TOP_NT);
+    assert_true(fabs(inside.k_sigma_end - SIGMA_INSIDE_HIGH_NT * inside.scale_made) <= SCALE_TOL * SIGMA_INSIDE_HIGH_NT);
 }
 
 /* f falls: K at the bottom of the range is not scaled below it. */
