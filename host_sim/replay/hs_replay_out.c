@@ -608,6 +608,10 @@ static void json_misalignment(FILE *f, const hs_log_t *log, const hs_replay_resu
     fprintf(f, "}, \"warm_start_vector\": %s", res->warm_vector ? "true" : "false");
     fprintf(f, ", \"attitude_fit\": ");
     hs_json_num(f, res->have_adapt ? (double)res->adapt.attitude_fit : (double)NAN);
+    fprintf(f, ", \"attitude_var_ratio\": ");
+    hs_json_num(f, res->have_adapt ? (double)res->adapt.attitude_var_ratio : (double)NAN);
+    fprintf(f, ", \"attitude_var_z\": ");
+    hs_json_num(f, res->have_adapt ? (double)res->adapt.attitude_var_z : (double)NAN);
     fprintf(f, ",\n    \"states\": ");
     if (on) {
         json_term_states(f, res, MAGCAL_TERM_MISALIGN);

@@ -277,6 +277,11 @@ static void report_misalignment(FILE *out, const hs_log_t *log, const hs_replay_
                 res->vec_floor[1], res->vec_floor[2], res->vec_rms_final[0] / res->vec_floor[0],
                 res->vec_rms_final[1] / res->vec_floor[1], res->vec_rms_final[2] / res->vec_floor[2]);
     }
+    if (res->have_adapt && (double)res->adapt.attitude_var_ratio > 0.0) {
+        fprintf(out, "    attitude error variance the data show: %.2f x the stated (z %.1f; about 1 when att_sigma is "
+                     "right)\n",
+                (double)res->adapt.attitude_var_ratio, (double)res->adapt.attitude_var_z);
+    }
     if (res->have_adapt && (res->adapt.mismatch & MAGCAL_MISFIT_ATTITUDE) != 0u) {
         fprintf(out, "    the attitude error looks understated (across-field NIS %.2f per dof): check att_sigma\n",
                 (double)res->adapt.attitude_fit);
@@ -354,10 +359,14 @@ static void report_adapt(FILE *out, const hs_replay_result_t *res)
             (double)a->bias_drift_nT_h[0], (double)a->bias_drift_nT_h[1], (double)a->bias_drift_nT_h[2],
             (double)a->bias_rw_nT_sqrt_s);
     if (res->lag_auto) {
+        char trial[64] = "";
+        if (res->lag_trial_rows < res->samples) {
+            (void)snprintf(trial, sizeof trial, "; over the first %zu rows", res->lag_trial_rows);
+        }
         fprintf(out, "  duty lag: %d chosen by likelihood (log-likelihood %.1f above lag %d; "
-                     "-2 log L lag 0 %.1f, lag 1 %.1f; online residual %.1f / %.1f nT); --lag forces one\n",
+                     "-2 log L lag 0 %.1f, lag 1 %.1f; online residual %.1f / %.1f nT%s); --lag forces one\n",
                 res->lag, 0.5 * fabs(res->lag_nll[0] - res->lag_nll[1]), 1 - res->lag, res->lag_nll[0],
-                res->lag_nll[1], res->lag_rms_online[0], res->lag_rms_online[1]);
+                res->lag_nll[1], res->lag_rms_online[0], res->lag_rms_online[1], trial);
     }
     if (res->model != MAGCAL_MODEL_9) {
         fprintf(out, "  duty lag in use: %u (log-likelihood of the other lag against it: %.1f)\n",
