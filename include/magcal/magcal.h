@@ -214,7 +214,12 @@ typedef struct magcal_config {
     magcal_real_t init_bias_nT[3];
     magcal_real_t init_D[6];
     magcal_real_t init_K_nT[3][3];
-    /** Initial one-sigma uncertainty per group. Defaults 5,000 nT, 0.05, 2,000 nT. */
+    /** Initial one-sigma uncertainty per group. Defaults 5,000 nT, 0.05, 2,000 nT. A bias sigma of
+     *  more than a few times the field is accepted, but from a cold start the magnitude alone may
+     *  then lock on a wrong solution (over the first samples many biases fit the magnitudes): on
+     *  the bdot scenario 300,000 nT converged, 500,000 nT did not converge in 11,400 samples and
+     *  1,000,000 nT ended 840 nT RMS off (no convergence claimed). Start such a sensor from a batch
+     *  solution (magcal_batch.h) or a ground calibration instead. */
     magcal_real_t init_bias_sigma_nT;
     magcal_real_t init_d_sigma;
     magcal_real_t init_k_sigma_nT;
