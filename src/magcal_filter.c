@@ -657,10 +657,10 @@ static int apply_adapt(magcal_filter_t *f, const magcal_adapt_act_t *act, magcal
  * MAGCAL_REJ_SPIKE, or a step that opens the bias covariance), the update,
  * and what its innovation tells the self-checks. *p_fresh is 1 if p_block
  * is the checksum of P as the step leaves it (update's, P unchanged since). */
-static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_attitude_t *att,
-                                      const magcal_real_t u[3], const magcal_term_in_t *tin, uint8_t lag,
-                                      magcal_real_t dt, int mirrored, magcal_result_t *r, uint32_t p_block[2],
-                                      int *p_fresh)
+static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t *s, const magcal_vector_ops_t *vec,
+                                      const magcal_attitude_t *att, const magcal_real_t u[3],
+                                      const magcal_term_in_t *tin, uint8_t lag, magcal_real_t dt, int mirrored,
+                                      magcal_result_t *r, uint32_t p_block[2], int *p_fresh)
 {
     const int model = (int)f->k.lay.model;
     const int settled = f->track.converged != 0u;
@@ -721,9 +721,9 @@ static magcal_status_t checked_update(magcal_filter_t *f, const magcal_sample_t 
     magcal_adapt_in_t ai;
     memset(&ai, 0, sizeof(ai));
     /* with an attitude the vector update (src/magcal_vector.c) */
-    const magcal_status_t st =
-        (att != NULL) ? magcal_vector_update(f, s, att, b, u, tin, y0, other_duty(f, lag, s), &ai, r, p_block)
-                      : update(f, s, b, u, tin, y0, other_duty(f, lag, s), mirrored, &ai, r, p_block);
+    const magcal_status_t st = (vec != NULL)
+                                   ? vec->update(f, s, att, b, u, tin, y0, other_duty(f, lag, s), &ai, r, p_block)
+                                   : update(f, s, b, u, tin, y0, other_duty(f, lag, s), mirrored, &ai, r, p_block);
     *p_fresh = st == MAGCAL_OK;
     if ((st == MAGCAL_OK || st == MAGCAL_REJ_OUTLIER) && ai.s > MAGCAL_R(0.0)) {
         ai.converged = settled;
@@ -756,13 +756,11 @@ static void report_calibrated(const magcal_filter_t *f, const magcal_sample_t *s
     r->flags |= MAGCAL_FLAG_CAL_VALID;
 }
 
-magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample, magcal_result_t *result)
-{
-    return magcal_step_att(filt, sample, NULL, result);
-}
-
-magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sample, const magcal_attitude_t *att_in,
-                                magcal_result_t *result)
+/* magcal_step and magcal_step_att: ops is the vector step's table for
+ * magcal_step_att, NULL for magcal_step (src/magcal_vector.h). */
+static magcal_status_t filter_step(magcal_filter_t *filt, const magcal_sample_t *sample,
+                                   const magcal_attitude_t *att_in, const magcal_vector_ops_t *ops,
+                                   magcal_result_t *result)
 {
     magcal_result_t local;
     magcal_result_t *r = result;
@@ -814,7 +812,8 @@ magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sa
     const int model = (int)filt->k.lay.model;
     t->counters.samples++;
     /* the attitude only where it makes a vector update */
-    const magcal_attitude_t *att = magcal_vector_wanted(filt, att_in) ? att_in : NULL;
+    const magcal_vector_ops_t *vec = (ops != NULL && ops->wanted(filt, att_in)) ? ops : NULL;
+    const magcal_attitude_t *att = (vec != NULL) ? att_in : NULL;
 
     const uint8_t lag = magcal_lag_in_use(filt);
     magcal_real_t u[3];
@@ -833,8 +832,8 @@ magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sa
     }
     if (time_st == MAGCAL_OK) {
         sample_st = magcal_sample_check(&filt->cfg, model, lag, t->prev_duty_valid, sample);
-        if (sample_st == MAGCAL_OK && att != NULL) {
-            sample_st = magcal_vector_check(&filt->cfg, att);
+        if (sample_st == MAGCAL_OK && vec != NULL) {
+            sample_st = vec->check(&filt->cfg, att);
         }
         if (sample_st == MAGCAL_OK && magcal_has_terms(&filt->k.lay)) {
             sample_st = magcal_term_inputs(filt, sample, &tin);
@@ -843,7 +842,7 @@ magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sa
         if (sample_st == MAGCAL_OK) {
             const magcal_real_t dt = seconds(dt_us);
             predict(filt, dt);
-            st = checked_update(filt, sample, att, u, &tin, lag, dt, mirrored, r, p_block, &p_fresh);
+            st = checked_update(filt, sample, vec, att, u, &tin, lag, dt, mirrored, r, p_block, &p_fresh);
         }
     }
     if (sample_st != MAGCAL_OK) {
@@ -875,10 +874,21 @@ magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sa
     }
     if (magcal_model_cal_valid(st)) {
         report_calibrated(filt, sample, u, &tin, r);
-        if (att != NULL) {
-            magcal_vector_report(filt, att, r);
+        if (vec != NULL) {
+            vec->report(filt, att, r);
         }
     }
     r->status = st;
     return st;
+}
+
+magcal_status_t magcal_step(magcal_filter_t *filt, const magcal_sample_t *sample, magcal_result_t *result)
+{
+    return filter_step(filt, sample, NULL, NULL, result);
+}
+
+magcal_status_t magcal_step_att(magcal_filter_t *filt, const magcal_sample_t *sample, const magcal_attitude_t *att,
+                                magcal_result_t *result)
+{
+    return filter_step(filt, sample, att, &magcal_vector_ops, result);
 }

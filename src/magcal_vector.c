@@ -578,3 +578,6 @@ void magcal_vector_report(const magcal_filter_t *f, const magcal_attitude_t *att
     }
     r->flags |= MAGCAL_FLAG_VECTOR;
 }
+
+const magcal_vector_ops_t magcal_vector_ops = {magcal_vector_wanted, magcal_vector_check, magcal_vector_update,
+                                               magcal_vector_report};

@@ -35,4 +35,20 @@ magcal_status_t magcal_vector_update(magcal_filter_t *f, const magcal_sample_t *
  * MAGCAL_FLAG_VECTOR. */
 void magcal_vector_report(const magcal_filter_t *f, const magcal_attitude_t *att, magcal_result_t *r);
 
+/* The vector step as the step reaches it: magcal_step_att passes this
+ * table, magcal_step none, so firmware that calls only magcal_step links
+ * none of src/magcal_vector.c (about 3.5 KB on the Cortex-M4F). */
+typedef struct magcal_vector_ops {
+    int (*wanted)(const magcal_filter_t *f, const magcal_attitude_t *att);
+    magcal_status_t (*check)(const magcal_config_t *c, const magcal_attitude_t *att);
+    magcal_status_t (*update)(magcal_filter_t *f, const magcal_sample_t *s, const magcal_attitude_t *att,
+                              const magcal_real_t b[3], const magcal_real_t u[3], const magcal_term_in_t *tin,
+                              const magcal_real_t y0[3], const magcal_real_t *u_alt, magcal_adapt_in_t *ai,
+                              magcal_result_t *r, uint32_t p_block[2]);
+    void (*report)(const magcal_filter_t *f, const magcal_attitude_t *att, magcal_result_t *r);
+} magcal_vector_ops_t;
+
+/* magcal_vector_wanted, _check, _update and _report. */
+extern const magcal_vector_ops_t magcal_vector_ops;
+
 #endif /* MAGCAL_VECTOR_H */
