@@ -3,7 +3,8 @@
 # cross-compiling with tests, or by cross/footprint/CMakeLists.txt):
 #   cross_runtime_*      the on-target test runtime checks itself under QEMU
 #   magcal_fw_empty      the minimal runtime alone (baseline of the linked sizes)
-#   magcal_fw_min        minimal firmware that only runs magcal_step: symbol checks
+#   magcal_fw_min        minimal firmware of a flight loop (init, magcal_step, magcal_step_att,
+#                        the accessors, apply, reset): symbol checks
 #   magcal_fw_init_step  only magcal_config_default, magcal_init, magcal_step
 #   magcal_fw_min_igrf   the same as magcal_fw_min plus one IGRF evaluation (size of filter + IGRF)
 #   magcal_fw_step       step driver for instruction counts (cross/plugin)

@@ -7,7 +7,8 @@
  * library. With CROSS_FW_IGRF the reference magnitude comes from the IGRF
  * component (image magcal_fw_min_igrf). With CROSS_FW_STEP_ONLY it calls
  * only magcal_config_default, magcal_init and magcal_step (image
- * magcal_fw_init_step: the smallest useful flight image).
+ * magcal_fw_init_step: the smallest useful flight image, without the
+ * attitude-aided step).
  *
  * Exit status: 0 if the filter used samples, else the failing step. */
 #include <stdint.h>
@@ -41,6 +42,7 @@ int main(void)
     magcal_estimate_t est;
     magcal_counters_t cnt;
     magcal_real_t cal[3];
+    magcal_attitude_t att = {{0}, {0}, {0}};
     magcal_real_t href = (magcal_real_t)FW_FIELD_NT;
     int k, i;
 
@@ -75,8 +77,17 @@ int main(void)
     (void)est;
     (void)cnt;
     (void)cal;
+    (void)att;
     return r.status == MAGCAL_OK ? 0 : 9;
 #else
+    /* the attitude-aided step as well, so that the image holds the whole
+     * API (without the misalignment states it is a magnitude step) */
+    att.q[0] = (magcal_real_t)1.0f;
+    att.href_vec_nT[0] = href;
+    s.t_us += FW_SAMPLE_PERIOD_US;
+    if (magcal_step_att(&g_filter, &s, &att, &r) == MAGCAL_ERR_NULL) {
+        return 10;
+    }
     if (magcal_get_estimate(&g_filter, &est) != MAGCAL_OK || magcal_get_counters(&g_filter, &cnt) != MAGCAL_OK) {
         return 4;
     }
