@@ -366,6 +366,46 @@ static void gain_measurement(magcal_filter_t *f, magcal_real_t gscale)
     }
 }
 
+/* A full step that takes a bias or K component beyond its bound is held
+ * there by the projection of the estimate with the posterior covariance
+ * P+ = P - G G^T Pzz: x_c = x - P+ e_i (x_i - c_i) / P+_ii, c_i just
+ * inside the bound, one component at a time (the other parameters take
+ * the step the data give them with that one known), instead of
+ * shortening the whole step: with a weakly observable direction the
+ * shortened steps refuse every update at the bound (the slow preset sat
+ * at the 20,000 nT bias bound for 3,600 s). x is the candidate, in place;
+ * 1 if a component was held. */
+#define BOUND_HOLD_MARGIN MAGCAL_R(0.999)
+static int hold_at_bounds(const magcal_filter_t *f, magcal_real_t *x, magcal_real_t pzz)
+{
+    const int n = (int)f->k.n;
+    const int last = (int)f->k.lay.model;
+    int held = 0;
+    for (int i = MAGCAL_IDX_B; i < last; ++i) {
+        if (i >= MAGCAL_IDX_D && i < MAGCAL_IDX_K) {
+            continue; /* D: its bounds are on the eigenvalues (the halving) */
+        }
+        const magcal_real_t bound =
+            ((i < MAGCAL_IDX_D) ? f->cfg.max_bias_nT : f->cfg.max_k_nT) * f->k.inv_norm * BOUND_HOLD_MARGIN;
+        if (!(magcal_fabs(x[i]) > bound)) {
+            continue;
+        }
+        const magcal_real_t c = (x[i] > MAGCAL_R(0.0)) ? bound : -bound;
+        const magcal_real_t pii = f->e.P[i * n + i] - f->gain[i] * f->gain[i] * pzz;
+        if (!(pii > MAGCAL_R(0.0))) {
+            continue; /* the halving decides */
+        }
+        const magcal_real_t over = (x[i] - c) / pii;
+        for (int j = 0; j < n; ++j) {
+            const magcal_real_t pji = ((j > i) ? f->e.P[j * n + i] : f->e.P[i * n + j]) - f->gain[j] * f->gain[i] * pzz;
+            x[j] -= pji * over;
+        }
+        x[i] = c;
+        held = 1;
+    }
+    return held;
+}
+
 /* One unscented measurement update with the scalar measurement |H|.
  *
  * Measurement model (normalised units): h(x) = |y(x)|,
@@ -460,25 +500,30 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         }
     }
 
-    /* Shorten the step x + s G nu (s = 1, 1/2, ...) until it is plausible. */
+    /* The step x + G nu, its bias and K components held at their bounds
+     * (hold_at_bounds), then shortened (s = 1, 1/2, ...) until it is
+     * plausible. The candidate state lives in the workspace (dz_plus is no
+     * longer needed), not on the stack. */
     magcal_real_t step = MAGCAL_R(1.0);
-    /* The candidate state lives in the workspace (dz_plus is no longer
-     * needed), not on the stack. */
     magcal_real_t *cand = f->dz_plus;
+    for (int i = 0; i < n; ++i) {
+        cand[i] = f->e.x[i] + f->gain[i] * nu;
+    }
+    const int held = hold_at_bounds(f, cand, pzz);
     int ok = 0;
     for (int h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
-        for (int i = 0; i < n; ++i) {
-            cand[i] = f->e.x[i] + step * f->gain[i] * nu;
-        }
         ok = magcal_state_plausible(&f->cfg, &f->k.lay, inv, cand);
         if (!ok) {
             step *= MAGCAL_R(0.5);
+            for (int i = 0; i < n; ++i) {
+                cand[i] = f->e.x[i] + MAGCAL_R(0.5) * (cand[i] - f->e.x[i]);
+            }
         }
     }
     if (!ok) {
         return MAGCAL_REJ_BOUNDS;
     }
-    if (step < MAGCAL_R(1.0)) {
+    if (step < MAGCAL_R(1.0) || held) {
         r->flags |= MAGCAL_FLAG_STEP_SHORTENED;
     }
     memcpy(f->e.x, cand, (size_t)n * sizeof(f->e.x[0]));
