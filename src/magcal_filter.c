@@ -366,44 +366,100 @@ static void gain_measurement(magcal_filter_t *f, magcal_real_t gscale)
     }
 }
 
-/* A full step that takes a bias or K component beyond its bound is held
- * there by the projection of the estimate with the posterior covariance
- * P+ = P - G G^T Pzz: x_c = x - P+ e_i (x_i - c_i) / P+_ii, c_i just
- * inside the bound, one component at a time (the other parameters take
- * the step the data give them with that one known), instead of
- * shortening the whole step: with a weakly observable direction the
- * shortened steps refuse every update at the bound (the slow preset sat
- * at the 20,000 nT bias bound for 3,600 s). x is the candidate, in place;
- * 1 if a component was held. */
+/* Components with a box bound the projection can hold a step at: the
+ * bias and K (3 + 9 in model 18); D's bounds are on its eigenvalues. */
+#define MAX_HELD 12
+/* A held component is placed this fraction of its bound inside it. */
 #define BOUND_HOLD_MARGIN MAGCAL_R(0.999)
-static int hold_at_bounds(const magcal_filter_t *f, magcal_real_t *x, magcal_real_t pzz)
+
+/* The bound of component i if the projection may hold it (bias, K), else 0. */
+static magcal_real_t hold_bound(const magcal_filter_t *f, int i)
+{
+    if (i < MAGCAL_IDX_D) {
+        return f->cfg.max_bias_nT * f->k.inv_norm * BOUND_HOLD_MARGIN;
+    }
+    return (i >= MAGCAL_IDX_K) ? f->cfg.max_k_nT * f->k.inv_norm * BOUND_HOLD_MARGIN : MAGCAL_R(0.0);
+}
+
+/* P+_ij = P_ij - G_i G_j Pzz: the posterior covariance of the full step
+ * (the lower triangle of P is read). */
+static magcal_real_t post_cov(const magcal_filter_t *f, int i, int j, magcal_real_t pzz)
+{
+    const int n = (int)f->k.n;
+    const magcal_real_t p = (i >= j) ? f->e.P[i * n + j] : f->e.P[j * n + i];
+    return p - f->gain[i] * f->gain[j] * pzz;
+}
+
+/* A full step x+ = x + G nu that leaves a bias or K bound is projected
+ * onto the bounds it crosses, with the posterior covariance as the metric
+ * (the estimate projection of a constrained Kalman filter):
+ *   x_c = x+ - P+ A^T (A P+ A^T)^-1 (A x+ - c),
+ * A the rows e_i^T of the active components S, c_i their bound (times
+ * BOUND_HOLD_MARGIN, with the sign of the side crossed). x_c_S = c
+ * exactly, and every other component takes its step conditional on those:
+ * the mean of x given x_S = c under N(x+, P+). The active set grows (a
+ * projection can push another component over its bound) until no
+ * component is beyond; it is never shrunk (a held component whose
+ * conditional mean would lie inside stays at the bound: still plausible).
+ * A P+ A^T = P+(S, S) is factored in the workspace S (free after the
+ * gain: m^2 + m <= n^2). The covariance stays P+: the bound is an
+ * inequality (the truth may lie inside it), and the conditional form
+ * P+ - P+ A^T (A P+ A^T)^-1 A P+ would give the held components zero
+ * variance (not positive definite; they could never leave the bound).
+ * x holds x+ on entry and x_c on return. Returns the number of components
+ * held (0: none beyond), or -1 if P+(S, S) is not positive definite or
+ * the result is not finite (x is then not usable). */
+static int hold_at_bounds(magcal_filter_t *f, magcal_real_t nu, magcal_real_t pzz, magcal_real_t *x)
 {
     const int n = (int)f->k.n;
     const int last = (int)f->k.lay.model;
-    int held = 0;
-    for (int i = MAGCAL_IDX_B; i < last; ++i) {
-        if (i >= MAGCAL_IDX_D && i < MAGCAL_IDX_K) {
-            continue; /* D: its bounds are on the eigenvalues (the halving) */
+    int act[MAX_HELD];
+    magcal_real_t c[MAX_HELD];
+    int m = 0;
+    int grown = 1;
+    for (int pass = 0; pass < MAX_HELD && grown; ++pass) {
+        const int before = m;
+        for (int i = MAGCAL_IDX_B; i < last && m < MAX_HELD; ++i) {
+            const magcal_real_t bound = hold_bound(f, i);
+            /* a held component sits at its bound exactly: not beyond */
+            if (bound > MAGCAL_R(0.0) && magcal_fabs(x[i]) > bound) {
+                act[m] = i;
+                c[m] = (x[i] > MAGCAL_R(0.0)) ? bound : -bound;
+                ++m;
+            }
         }
-        const magcal_real_t bound =
-            ((i < MAGCAL_IDX_D) ? f->cfg.max_bias_nT : f->cfg.max_k_nT) * f->k.inv_norm * BOUND_HOLD_MARGIN;
-        if (!(magcal_fabs(x[i]) > bound)) {
-            continue;
+        grown = m > before;
+        if (grown) {
+            /* M = P+(S, S) (full, m x m), lambda = M^-1 (x+_S - c) by Cholesky */
+            magcal_real_t *const mm = f->S;
+            magcal_real_t *const lam = &f->S[m * m];
+            for (int a = 0; a < m; ++a) {
+                for (int b = 0; b < m; ++b) {
+                    mm[a * m + b] = post_cov(f, act[a], act[b], pzz);
+                }
+                lam[a] = f->e.x[act[a]] + f->gain[act[a]] * nu - c[a];
+            }
+            if (magcal_la_cholesky(mm, mm, m) != 0) {
+                return -1;
+            }
+            magcal_la_chol_solve(mm, m, lam);
+            /* x_c_j = x+_j - sum_a P+_{j, S_a} lambda_a */
+            for (int j = 0; j < n; ++j) {
+                magcal_real_t v = f->e.x[j] + f->gain[j] * nu;
+                for (int a = 0; a < m; ++a) {
+                    v -= post_cov(f, j, act[a], pzz) * lam[a];
+                }
+                if (!magcal_finite(v)) {
+                    return -1;
+                }
+                x[j] = v;
+            }
+            for (int a = 0; a < m; ++a) {
+                x[act[a]] = c[a];
+            }
         }
-        const magcal_real_t c = (x[i] > MAGCAL_R(0.0)) ? bound : -bound;
-        const magcal_real_t pii = f->e.P[i * n + i] - f->gain[i] * f->gain[i] * pzz;
-        if (!(pii > MAGCAL_R(0.0))) {
-            continue; /* the halving decides */
-        }
-        const magcal_real_t over = (x[i] - c) / pii;
-        for (int j = 0; j < n; ++j) {
-            const magcal_real_t pji = ((j > i) ? f->e.P[j * n + i] : f->e.P[i * n + j]) - f->gain[j] * f->gain[i] * pzz;
-            x[j] -= pji * over;
-        }
-        x[i] = c;
-        held = 1;
     }
-    return held;
+    return m;
 }
 
 /* One unscented measurement update with the scalar measurement |H|.
@@ -500,36 +556,39 @@ static magcal_status_t update(magcal_filter_t *f, const magcal_sample_t *s, cons
         }
     }
 
-    /* The step x + G nu, its bias and K components held at their bounds
-     * (hold_at_bounds), then shortened (s = 1, 1/2, ...) until it is
-     * plausible. The candidate state lives in the workspace (dz_plus is no
-     * longer needed), not on the stack. */
+    /* The step x + G nu if it is plausible. If not, and it leaves a bias
+     * or K bound, its projection onto the bounds (hold_at_bounds) if that
+     * is plausible. Otherwise (the projection cannot be made, or D's
+     * eigenvalues or a term leave their bounds) the step shortened as
+     * without the projection, x + s G nu with s = 1/2, ..., 1/16, until it
+     * is plausible; then MAGCAL_REJ_BOUNDS. The candidate state lives in
+     * the workspace (dz_plus is no longer needed), not on the stack. */
     magcal_real_t step = MAGCAL_R(1.0);
     magcal_real_t *cand = f->dz_plus;
     for (int i = 0; i < n; ++i) {
         cand[i] = f->e.x[i] + f->gain[i] * nu;
     }
-    const int held = hold_at_bounds(f, cand, pzz);
-    int ok = 0;
-    for (int h = 0; h <= MAX_STEP_HALVINGS && !ok; ++h) {
-        ok = magcal_state_plausible(&f->cfg, &f->k.lay, inv, cand);
-        if (!ok) {
+    int ok = magcal_state_plausible(&f->cfg, &f->k.lay, inv, cand);
+    if (!ok) {
+        const int held = hold_at_bounds(f, nu, pzz, cand);
+        ok = (held > 0) && magcal_state_plausible(&f->cfg, &f->k.lay, inv, cand);
+        for (int h = 0; h < MAX_STEP_HALVINGS && !ok; ++h) {
             step *= MAGCAL_R(0.5);
             for (int i = 0; i < n; ++i) {
-                cand[i] = f->e.x[i] + MAGCAL_R(0.5) * (cand[i] - f->e.x[i]);
+                cand[i] = f->e.x[i] + step * f->gain[i] * nu;
             }
+            ok = magcal_state_plausible(&f->cfg, &f->k.lay, inv, cand);
         }
-    }
-    if (!ok) {
-        return MAGCAL_REJ_BOUNDS;
-    }
-    if (step < MAGCAL_R(1.0) || held) {
+        if (!ok) {
+            return MAGCAL_REJ_BOUNDS;
+        }
         r->flags |= MAGCAL_FLAG_STEP_SHORTENED;
     }
     memcpy(f->e.x, cand, (size_t)n * sizeof(f->e.x[0]));
 
     /* Covariance with the gain s G (Joseph form for a scalar measurement):
-     * P -= (2 s - s^2) G G^T Pzz; s = 1 is the optimal update. */
+     * P -= (2 s - s^2) G G^T Pzz; s = 1 is the optimal update (and the
+     * projected step's P+, see hold_at_bounds). */
     const magcal_real_t pscale = (MAGCAL_R(2.0) * step - step * step) * pzz;
     uint32_t blk[2] = {0u, 0u}; /* local: the sums stay in registers */
     for (int i = 0; i < n; ++i) {

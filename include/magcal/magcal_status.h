@@ -137,7 +137,7 @@ typedef enum magcal_status {
 
 /** Flags in the result of a step (informational, several may be set). */
 #define MAGCAL_FLAG_CONVERGED 0x01u      /**< the estimate meets the convergence thresholds after this step. */
-#define MAGCAL_FLAG_STEP_SHORTENED 0x02u /**< the update was shortened to stay inside the plausibility bounds. */
+#define MAGCAL_FLAG_STEP_SHORTENED 0x02u /**< the update was shortened or held at a bound to stay plausible. */
 #define MAGCAL_FLAG_COV_REPAIRED 0x04u   /**< the covariance was repaired (its factorisation failed). */
 #define MAGCAL_FLAG_CAL_VALID 0x08u      /**< the calibrated field and residual hold values for this sample. */
 #define MAGCAL_FLAG_SEU_RECOVERED                                                                                      \

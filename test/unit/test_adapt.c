@@ -22,9 +22,9 @@ typedef struct {
     uint32_t outliers; /* MAGCAL_REJ_OUTLIER */
     uint32_t used;
     uint32_t moved_rejected; /* rejections with MAGCAL_FLAG_BIAS_MOVED */
-    double t90_s;        /* first time after the jump at which 90 % of it is followed (-1: never) */
-    double worst_bias_z; /* worst |b - b_true| / sigma at the end */
-    double worst_z;      /* worst over every parameter */
+    double t90_s;            /* first time after the jump at which 90 % of it is followed (-1: never) */
+    double worst_bias_z;     /* worst |b - b_true| / sigma at the end */
+    double worst_z;          /* worst over every parameter */
     magcal_adapt_info_t info;
     magcal_estimate_t est;
 } outcome_t;
@@ -576,6 +576,351 @@ static void test_step_moves_at_second_reading_and_undoes(void **state)
     }
 }
 
+/* ------------------------------------------------------------------------
+ * The bound projection of the update (src/magcal_filter.c hold_at_bounds)
+ * ------------------------------------------------------------------------ */
+
+#define PROJ_N 18
+#define PROJ_HOLD 0.999 /* BOUND_HOLD_MARGIN */
+#define EIG_MAX_TIGHT 1.03
+
+/* The state of an estimate in the order of magcal_get_covariance
+ * (b, D11 D22 D33 D12 D13 D23, K row-major), physical units. */
+static void state_of(const magcal_estimate_t *e, double x[PROJ_N])
+{
+    for (int i = 0; i < 3; ++i) {
+        x[i] = (double)e->bias_nT[i];
+    }
+    for (int i = 0; i < 6; ++i) {
+        x[3 + i] = (double)e->D[i];
+    }
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            x[9 + 3 * i + j] = (double)e->K_nT[i][j];
+        }
+    }
+}
+
+/* In-place Cholesky of the m x m symmetric a (lower factor); 0 if not
+ * positive definite. */
+static int chol(double *a, int m)
+{
+    for (int j = 0; j < m; ++j) {
+        for (int i = j; i < m; ++i) {
+            double c = a[i * m + j];
+            for (int k = 0; k < j; ++k) {
+                c -= a[i * m + k] * a[j * m + k];
+            }
+            if (i == j) {
+                if (!(c > 0.0)) {
+                    return 0;
+                }
+                a[j * m + j] = sqrt(c);
+            } else {
+                a[i * m + j] = c / a[j * m + j];
+            }
+        }
+    }
+    return 1;
+}
+
+/* Solve L L^T x = r in place with the factor of chol. */
+static void chol_solve(const double *l, int m, double *r)
+{
+    for (int i = 0; i < m; ++i) {
+        for (int k = 0; k < i; ++k) {
+            r[i] -= l[i * m + k] * r[k];
+        }
+        r[i] /= l[i * m + i];
+    }
+    for (int i = m - 1; i >= 0; --i) {
+        for (int k = i + 1; k < m; ++k) {
+            r[i] -= l[k * m + i] * r[k];
+        }
+        r[i] /= l[i * m + i];
+    }
+}
+
+/* Worst |x_c - x1| / sigma of the projection recomputed from the filter's
+ * outputs of one step: P1 - P0 = Pzz G G^T gives g = G sqrt(Pzz) up to its
+ * sign, the full step is x+ = x0 +/- sqrt(nis) g, the active set S the
+ * bias and K components x1 holds at their bound, and
+ *   x_c = x+ - P1(:, S) P1(S, S)^-1 (x+_S - c_S)
+ * (either sign of g; the better one). *held receives |S|. */
+static double projection_error(const double x0[PROJ_N], const double *p0, const double x1[PROJ_N], const double *p1,
+                               double nis, double max_b, double max_k, int *held)
+{
+    int kmax = 0;
+    double best_ratio = 0.0;
+    for (int k = 0; k < PROJ_N; ++k) {
+        const double ratio = (p0[k * PROJ_N + k] - p1[k * PROJ_N + k]) / p0[k * PROJ_N + k];
+        if (ratio > best_ratio) {
+            best_ratio = ratio;
+            kmax = k;
+        }
+    }
+    const double dk = p0[kmax * PROJ_N + kmax] - p1[kmax * PROJ_N + kmax];
+    double g[PROJ_N];
+    for (int j = 0; j < PROJ_N; ++j) {
+        g[j] = (p0[j * PROJ_N + kmax] - p1[j * PROJ_N + kmax]) / sqrt(dk);
+    }
+    int act[PROJ_N];
+    int m = 0;
+    for (int j = 0; j < PROJ_N; ++j) {
+        const double c = PROJ_HOLD * ((j < 3) ? max_b : ((j >= 9) ? max_k : 0.0));
+        if (c > 0.0 && fabs(fabs(x1[j]) - c) <= 1e-5 * c) {
+            act[m++] = j;
+        }
+    }
+    *held = m;
+    double worst = INFINITY;
+    for (int sign = -1; sign <= 1 && m > 0; sign += 2) {
+        double xp[PROJ_N], mm[PROJ_N * PROJ_N], lam[PROJ_N];
+        for (int j = 0; j < PROJ_N; ++j) {
+            xp[j] = x0[j] + (double)sign * sqrt(nis) * g[j];
+        }
+        for (int a = 0; a < m; ++a) {
+            for (int b = 0; b < m; ++b) {
+                mm[a * m + b] = p1[act[a] * PROJ_N + act[b]];
+            }
+            lam[a] = xp[act[a]] - x1[act[a]];
+        }
+        assert_true(chol(mm, m));
+        chol_solve(mm, m, lam);
+        double err = 0.0;
+        for (int j = 0; j < PROJ_N; ++j) {
+            double xc = xp[j];
+            for (int a = 0; a < m; ++a) {
+                xc -= p1[j * PROJ_N + act[a]] * lam[a];
+            }
+            err = fmax(err, fabs(xc - x1[j]) / sqrt(p1[j * PROJ_N + j]));
+        }
+        worst = fmin(worst, err);
+    }
+    return worst;
+}
+
+/* Worst |x0 + s (x+ - x0) - x1| / sigma over the shortened steps s = 1/2,
+ * ..., 1/16 of the halving (the Joseph form with the gain s G makes
+ * P0 - P1 = (2 s - s^2) Pzz G G^T), the better sign and s. */
+static double halving_error(const double x0[PROJ_N], const double *p0, const double x1[PROJ_N], const double *p1,
+                            double nis)
+{
+    int kmax = 0;
+    double best_ratio = 0.0;
+    for (int k = 0; k < PROJ_N; ++k) {
+        const double ratio = (p0[k * PROJ_N + k] - p1[k * PROJ_N + k]) / p0[k * PROJ_N + k];
+        if (ratio > best_ratio) {
+            best_ratio = ratio;
+            kmax = k;
+        }
+    }
+    const double dk = p0[kmax * PROJ_N + kmax] - p1[kmax * PROJ_N + kmax];
+    double worst = INFINITY;
+    for (double st = 0.5; st > 0.05; st *= 0.5) {
+        const double a = st * sqrt(nis) / sqrt(2.0 * st - st * st);
+        for (int sign = -1; sign <= 1; sign += 2) {
+            double err = 0.0;
+            for (int j = 0; j < PROJ_N; ++j) {
+                const double g = (p0[j * PROJ_N + kmax] - p1[j * PROJ_N + kmax]) / sqrt(dk);
+                err = fmax(err, fabs(x0[j] + (double)sign * a * g - x1[j]) / sqrt(p1[j * PROJ_N + j]));
+            }
+            worst = fmin(worst, err);
+        }
+    }
+    return worst;
+}
+
+/* One run of gen through a filter of cfg (model 18) that checks every
+ * update the projection made: the held components at their bound exactly,
+ * every other component where the projection with the posterior
+ * covariance puts it (recomputed from the step's outputs), P positive
+ * definite. Returns the number of projected steps; *bounds the
+ * MAGCAL_REJ_BOUNDS rejections. */
+static int run_projected(synth_t *gen, const magcal_config_t *cfg, int n, uint32_t *bounds, int *halved, outcome_t *o)
+{
+    static magcal_filter_t f;
+    static double p0[PROJ_N * PROJ_N], p1[PROJ_N * PROJ_N];
+    magcal_real_t cov[PROJ_N * PROJ_N];
+    assert_int_equal(magcal_init(&f, cfg), MAGCAL_OK);
+    memset(o, 0, sizeof(*o));
+    *bounds = 0u;
+    *halved = 0;
+    int projected = 0;
+    double worst = 0.0, worst_halved = 0.0;
+    synth_sample_t s;
+    for (int k = 0; k < n; ++k) {
+        synth_next(gen, &s);
+        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
+        for (int i = 0; i < 3; ++i) {
+            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
+            m.duty[i] = (magcal_real_t)s.duty[i];
+        }
+        magcal_estimate_t e0, e1;
+        double x0[PROJ_N], x1[PROJ_N];
+        assert_int_equal(magcal_get_estimate(&f, &e0), MAGCAL_OK);
+        assert_int_equal(magcal_get_covariance(&f, cov, PROJ_N * PROJ_N), MAGCAL_OK);
+        for (int i = 0; i < PROJ_N * PROJ_N; ++i) {
+            p0[i] = (double)cov[i];
+        }
+        magcal_result_t r;
+        const magcal_status_t st = magcal_step(&f, &m, &r);
+        *bounds += (st == MAGCAL_REJ_BOUNDS);
+        o->used += (st == MAGCAL_OK);
+        o->flags_or |= r.flags;
+        assert_int_equal(magcal_get_estimate(&f, &e1), MAGCAL_OK);
+        assert_int_equal(magcal_get_covariance(&f, cov, PROJ_N * PROJ_N), MAGCAL_OK);
+        for (int i = 0; i < PROJ_N * PROJ_N; ++i) {
+            p1[i] = (double)cov[i];
+        }
+        state_of(&e0, x0);
+        state_of(&e1, x1);
+        for (int i = 0; i < 3; ++i) {
+            assert_true(fabs(x1[i]) <= (double)cfg->max_bias_nT);
+        }
+        if (st != MAGCAL_OK || (r.flags & MAGCAL_FLAG_STEP_SHORTENED) == 0u) {
+            continue;
+        }
+        int held = 0;
+        const double err =
+            projection_error(x0, p0, x1, p1, (double)r.nis, (double)cfg->max_bias_nT, (double)cfg->max_k_nT, &held);
+        if (held == 0) {
+            /* shortened by the halving, as without the projection */
+            ++*halved;
+            worst_halved = fmax(worst_halved, halving_error(x0, p0, x1, p1, (double)r.nis));
+        } else {
+            ++projected;
+            worst = fmax(worst, err);
+        }
+        assert_true(chol(p1, PROJ_N));
+    }
+    print_message("  %d steps projected, %d halved; worst departure from the recomputed step %.2g, %.2g sigma\n",
+                  projected, *halved, worst, worst_halved);
+    /* float32 P (and its difference over one step) limits the recomputation */
+    const double tol = (sizeof(magcal_real_t) == sizeof(double)) ? 1e-4 : 2e-2;
+    assert_true(worst < tol);
+    assert_true(worst_halved < tol);
+    magcal_get_estimate(&f, &o->est);
+    return projected;
+}
+
+/* Truth beyond the bias bound (b_x 9,000 nT, max_bias 6,000): every full
+ * step that leaves the bound is projected onto it with the posterior
+ * covariance (b_x held at 0.999 max_bias exactly, the other parameters at
+ * their conditional step, checked against a recomputation from the step's
+ * own outputs), P stays positive definite; the filter keeps using the
+ * samples instead of refusing them (MAGCAL_REJ_BOUNDS) and ends held at
+ * the bound on the side of the truth. */
+static void test_bound_projection_holds_the_bias(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < PROJ_N) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 23u, 1);
+    sc.truth.bias_nT[0] = 9000.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    cfg.max_bias_nT = (magcal_real_t)6000.0;
+    cfg.noise_window = 0u; /* P changes only by the update (and the tiny random walk) */
+    cfg.spike_threshold = (magcal_real_t)0.0;
+    cfg.jump_window = 0u;
+    cfg.drift_window = 0u;
+    outcome_t o;
+    uint32_t bounds = 0u;
+    const int n = 2000;
+    int halved = 0;
+    const int projected = run_projected(&gen, &cfg, n, &bounds, &halved, &o);
+    print_message("bias beyond the bound: %d projected, %u of %d refused by the bounds, final b_x %.1f nT\n", projected,
+                  (unsigned)bounds, n, (double)o.est.bias_nT[0]);
+    assert_true(projected >= 10);
+    assert_true(bounds < (uint32_t)(n / 20));
+    assert_true((double)o.est.bias_nT[0] > 0.98 * 6000.0 && (double)o.est.bias_nT[0] <= 6000.0);
+}
+
+/* Truth inside the bound but close to it (b_x 5,900 nT, max_bias 6,000)
+ * from a cold start at 0: the first steps overshoot beyond the bound and
+ * are projected onto it; the estimate then leaves the bound and ends at
+ * the truth, every parameter within 3 sigma. */
+static void test_bound_projection_then_truth(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < PROJ_N) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 29u, 1);
+    sc.truth.bias_nT[0] = 5900.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    cfg.max_bias_nT = (magcal_real_t)6000.0;
+    cfg.init_bias_sigma_nT = (magcal_real_t)15000.0;
+    cfg.noise_window = 0u;
+    cfg.spike_threshold = (magcal_real_t)0.0;
+    cfg.jump_window = 0u;
+    cfg.drift_window = 0u;
+    outcome_t o;
+    uint32_t bounds = 0u;
+    const int n = 3000;
+    int halved = 0;
+    const int projected = run_projected(&gen, &cfg, n, &bounds, &halved, &o);
+    double worst = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        worst = fmax(worst, fabs((double)o.est.bias_nT[i] - sc.truth.bias_nT[i]) / (double)o.est.bias_sigma_nT[i]);
+    }
+    for (int i = 0; i < 6; ++i) {
+        worst = fmax(worst, fabs((double)o.est.D[i] - sc.truth.D[i]) / (double)o.est.D_sigma[i]);
+    }
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            worst = fmax(worst, fabs((double)o.est.K_nT[i][j] - sc.truth.K_nT[i][j]) / (double)o.est.K_sigma_nT[i][j]);
+        }
+    }
+    print_message("bias near the bound: %d projected, %u refused by the bounds, final b_x %.1f nT, worst z %.2f\n",
+                  projected, (unsigned)bounds, (double)o.est.bias_nT[0], worst);
+    assert_true(projected >= 1);
+    assert_true(worst < 3.0);
+}
+
+/* The bias truth beyond its bound and the eigenvalue bound of I + D just
+ * above the truth's largest (1.03): projected steps whose D leaves the
+ * eigenvalue bounds fall back to the halving of the whole step (checked
+ * against the recomputed x0 + s G nu, s = 1/2 ... 1/16), or are refused
+ * (MAGCAL_REJ_BOUNDS); P stays positive definite. */
+static void test_bound_projection_falls_back_to_halving(void **state)
+{
+    (void)state;
+    if (MAGCAL_MAX_STATES < PROJ_N) {
+        skip();
+    }
+    synth_config_t sc;
+    synth_t gen;
+    synth_default_config(&sc, 23u, 1);
+    sc.truth.bias_nT[0] = 9000.0;
+    synth_init(&gen, &sc);
+    magcal_config_t cfg;
+    config(&cfg, MAGCAL_MODEL_18);
+    cfg.max_bias_nT = (magcal_real_t)6000.0;
+    cfg.eig_max = (magcal_real_t)EIG_MAX_TIGHT;
+    cfg.noise_window = 0u;
+    cfg.spike_threshold = (magcal_real_t)0.0;
+    cfg.jump_window = 0u;
+    cfg.drift_window = 0u;
+    outcome_t o;
+    uint32_t bounds = 0u;
+    int halved = 0;
+    const int projected = run_projected(&gen, &cfg, 2000, &bounds, &halved, &o);
+    print_message("tight eigenvalue bound: %d projected, %d halved, %u refused by the bounds\n", projected, halved,
+                  (unsigned)bounds);
+    assert_true(projected >= 1);
+    assert_true(halved >= 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -590,6 +935,9 @@ int main(void)
         cmocka_unit_test(test_step_pending_confirmed_or_dropped),
         cmocka_unit_test(test_first_reading_spike_found_late),
         cmocka_unit_test(test_step_moves_at_second_reading_and_undoes),
+        cmocka_unit_test(test_bound_projection_holds_the_bias),
+        cmocka_unit_test(test_bound_projection_then_truth),
+        cmocka_unit_test(test_bound_projection_falls_back_to_halving),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
