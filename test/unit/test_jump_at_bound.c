@@ -49,6 +49,8 @@
 #define CAP_SAMPLES 240
 #define CAP_STEP1 200
 #define CAP_STEP2 220
+#define EIG_MIN_NARROW 0.95
+#define EIG_MAX_NARROW 1.05
 
 typedef struct {
     int jump_k;          /* sample at which the first jump after JUMP_S was flagged (-1: none) */
@@ -167,6 +169,11 @@ static void test_opening_capped_at_the_top(void **state)
     cfg.ref_sigma_nT = (magcal_real_t)1.0;
     cfg.init_bias_sigma_nT = (magcal_real_t)SIGMA_TOP_NT;
     cfg.sensor_range_nT = (magcal_real_t)HUGE_RANGE_NT;
+    /* the updates after a step refused at the bounds: the projection of
+     * the bias onto max_bias_nT leaves I + D outside this narrow range, and
+     * every shortened step the bias bound */
+    cfg.eig_min = (magcal_real_t)EIG_MIN_NARROW;
+    cfg.eig_max = (magcal_real_t)EIG_MAX_NARROW;
     assert_int_equal(magcal_init(&g_f, &cfg), MAGCAL_OK);
     int at_top = 0;
     double before_first = 0.0;
