@@ -366,100 +366,32 @@ static void gain_measurement(magcal_filter_t *f, magcal_real_t gscale)
     }
 }
 
-/* Components with a box bound the projection can hold a step at: the
- * bias and K (3 + 9 in model 18); D's bounds are on its eigenvalues. */
-#define MAX_HELD 12
-/* A held component is placed this fraction of its bound inside it. */
+/* A component held at a bound by the projection of the update is placed
+ * this fraction of its bound inside it. */
 #define BOUND_HOLD_MARGIN MAGCAL_R(0.999)
 
-/* The bound of component i if the projection may hold it (bias, K), else 0. */
-static magcal_real_t hold_bound(const magcal_filter_t *f, int i)
-{
-    if (i < MAGCAL_IDX_D) {
-        return f->cfg.max_bias_nT * f->k.inv_norm * BOUND_HOLD_MARGIN;
-    }
-    return (i >= MAGCAL_IDX_K) ? f->cfg.max_k_nT * f->k.inv_norm * BOUND_HOLD_MARGIN : MAGCAL_R(0.0);
-}
-
-/* P+_ij = P_ij - G_i G_j Pzz: the posterior covariance of the full step
- * (the lower triangle of P is read). */
-static magcal_real_t post_cov(const magcal_filter_t *f, int i, int j, magcal_real_t pzz)
-{
-    const int n = (int)f->k.n;
-    const magcal_real_t p = (i >= j) ? f->e.P[i * n + j] : f->e.P[j * n + i];
-    return p - f->gain[i] * f->gain[j] * pzz;
-}
-
 /* A full step x+ = x + G nu that leaves a bias or K bound is projected
- * onto the bounds it crosses, with the posterior covariance as the metric
- * (the estimate projection of a constrained Kalman filter):
+ * onto the bounds it crosses with the posterior covariance
+ * P+ = P - G G^T Pzz as the metric (magcal_la_project_bounds, the estimate
+ * projection of a constrained Kalman filter):
  *   x_c = x+ - P+ A^T (A P+ A^T)^-1 (A x+ - c),
- * A the rows e_i^T of the active components S, c_i their bound (times
- * BOUND_HOLD_MARGIN, with the sign of the side crossed). x_c_S = c
- * exactly, and every other component takes its step conditional on those:
- * the mean of x given x_S = c under N(x+, P+). The active set grows (a
- * projection can push another component over its bound) until no
- * component is beyond; it is never shrunk (a held component whose
- * conditional mean would lie inside stays at the bound: still plausible).
- * A P+ A^T = P+(S, S) is factored in the workspace S (free after the
- * gain: m^2 + m <= n^2). The covariance stays P+: the bound is an
- * inequality (the truth may lie inside it), and the conditional form
- * P+ - P+ A^T (A P+ A^T)^-1 A P+ would give the held components zero
- * variance (not positive definite; they could never leave the bound).
- * x holds x+ on entry and x_c on return. Returns the number of components
- * held (0: none beyond), or -1 if P+(S, S) is not positive definite or
- * the result is not finite (x is then not usable). */
+ * A selecting the components beyond, c their bound times
+ * BOUND_HOLD_MARGIN. D's bounds are on its eigenvalues: not projected
+ * (bound 0). The covariance stays P+ (see magcal_linalg.h). The bounds go
+ * into dz_minus and the factor into S (both free after the gain); x holds
+ * x+ on entry and x_c on return. The number of components held, 0, or -1
+ * (x is then not usable). */
 static int hold_at_bounds(magcal_filter_t *f, magcal_real_t nu, magcal_real_t pzz, magcal_real_t *x)
 {
     const int n = (int)f->k.n;
     const int last = (int)f->k.lay.model;
-    int act[MAX_HELD];
-    magcal_real_t c[MAX_HELD];
-    int m = 0;
-    int grown = 1;
-    for (int pass = 0; pass < MAX_HELD && grown; ++pass) {
-        const int before = m;
-        for (int i = MAGCAL_IDX_B; i < last && m < MAX_HELD; ++i) {
-            const magcal_real_t bound = hold_bound(f, i);
-            /* a held component sits at its bound exactly: not beyond */
-            if (bound > MAGCAL_R(0.0) && magcal_fabs(x[i]) > bound) {
-                act[m] = i;
-                c[m] = (x[i] > MAGCAL_R(0.0)) ? bound : -bound;
-                ++m;
-            }
-        }
-        grown = m > before;
-        if (grown) {
-            /* M = P+(S, S) (full, m x m), lambda = M^-1 (x+_S - c) by Cholesky */
-            magcal_real_t *const mm = f->S;
-            magcal_real_t *const lam = &f->S[m * m];
-            for (int a = 0; a < m; ++a) {
-                for (int b = 0; b < m; ++b) {
-                    mm[a * m + b] = post_cov(f, act[a], act[b], pzz);
-                }
-                lam[a] = f->e.x[act[a]] + f->gain[act[a]] * nu - c[a];
-            }
-            if (magcal_la_cholesky(mm, mm, m) != 0) {
-                return -1;
-            }
-            magcal_la_chol_solve(mm, m, lam);
-            /* x_c_j = x+_j - sum_a P+_{j, S_a} lambda_a */
-            for (int j = 0; j < n; ++j) {
-                magcal_real_t v = f->e.x[j] + f->gain[j] * nu;
-                for (int a = 0; a < m; ++a) {
-                    v -= post_cov(f, j, act[a], pzz) * lam[a];
-                }
-                if (!magcal_finite(v)) {
-                    return -1;
-                }
-                x[j] = v;
-            }
-            for (int a = 0; a < m; ++a) {
-                x[act[a]] = c[a];
-            }
-        }
+    const magcal_real_t hb = f->cfg.max_bias_nT * f->k.inv_norm * BOUND_HOLD_MARGIN;
+    const magcal_real_t hk = f->cfg.max_k_nT * f->k.inv_norm * BOUND_HOLD_MARGIN;
+    magcal_real_t *const bound = f->dz_minus;
+    for (int i = 0; i < last; ++i) {
+        bound[i] = (i < MAGCAL_IDX_D) ? hb : ((i >= MAGCAL_IDX_K) ? hk : MAGCAL_R(0.0));
     }
-    return m;
+    return magcal_la_project_bounds(f->e.P, n, f->gain, pzz, f->e.x, nu, bound, last, f->S, x);
 }
 
 /* One unscented measurement update with the scalar measurement |H|.

@@ -1,10 +1,12 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* Small dense linear algebra of the float libraries (internal): Cholesky
  * factor and solve, the 3x3 definiteness test, the 3x3 symmetric
- * eigen-decomposition and its inverse. magcal_linalg.h documents each. */
+ * eigen-decomposition and its inverse, the projection of an update onto
+ * box bounds. magcal_linalg.h documents each. */
 #include "magcal_linalg.h"
 
 #include <stddef.h>
+#include <stdint.h>
 #include <string.h>
 
 /* Off-diagonal magnitude below which a Jacobi sweep stops, relative to the
@@ -174,4 +176,79 @@ void magcal_la_chol_solve(const magcal_real_t *lt, int n, magcal_real_t *x)
         }
         x[i] = s / lt[i * n + i];
     }
+}
+
+/* P+_ij = P_ij - g_i g_j pzz (the lower triangle of p is read). */
+static magcal_real_t post_cov(const magcal_real_t *p, int n, const magcal_real_t *g, magcal_real_t pzz, int i, int j)
+{
+    const magcal_real_t v = (i >= j) ? p[i * n + j] : p[j * n + i];
+    return v - g[i] * g[j] * pzz;
+}
+
+int magcal_la_project_bounds(const magcal_real_t *p, int n, const magcal_real_t *g, magcal_real_t pzz,
+                             const magcal_real_t *x0, magcal_real_t nu, const magcal_real_t *bound, int nb,
+                             magcal_real_t *ws, magcal_real_t *x)
+{
+    /* the active set and the side of each as bit masks over i < nb <= 32 */
+    uint32_t active = 0u, negative = 0u;
+    int m = 0;
+    int grown = 1;
+    for (int pass = 0; pass < nb && grown; ++pass) {
+        const int before = m;
+        for (int i = 0; i < nb; ++i) {
+            const uint32_t bit = 1u << (uint32_t)i;
+            /* a held component sits at its bound exactly: not beyond */
+            if ((active & bit) == 0u && bound[i] > MAGCAL_R(0.0) && magcal_fabs(x[i]) > bound[i]) {
+                active |= bit;
+                negative |= (x[i] < MAGCAL_R(0.0)) ? bit : 0u;
+                ++m;
+            }
+        }
+        grown = m > before;
+        if (grown) {
+            /* M = P+(S, S) (full, m x m) and lambda = M^-1 (x+_S - c) by Cholesky */
+            magcal_real_t *const mm = ws;
+            magcal_real_t *const lam = &ws[m * m];
+            int a = 0;
+            for (int i = 0; i < nb; ++i) {
+                const uint32_t bi = 1u << (uint32_t)i;
+                if ((active & bi) != 0u) {
+                    int b = 0;
+                    for (int j = 0; j < nb; ++j) {
+                        if ((active & (1u << (uint32_t)j)) != 0u) {
+                            mm[a * m + b] = post_cov(p, n, g, pzz, i, j);
+                            ++b;
+                        }
+                    }
+                    const magcal_real_t c = ((negative & bi) != 0u) ? -bound[i] : bound[i];
+                    lam[a] = x0[i] + g[i] * nu - c;
+                    ++a;
+                }
+            }
+            if (magcal_la_cholesky(mm, mm, m) != 0) {
+                return -1;
+            }
+            magcal_la_chol_solve(mm, m, lam);
+            /* x_c_j = x+_j - sum_a P+_{j, S_a} lambda_a; x_c_S = c */
+            for (int j = 0; j < n; ++j) {
+                magcal_real_t v = x0[j] + g[j] * nu;
+                a = 0;
+                for (int i = 0; i < nb; ++i) {
+                    if ((active & (1u << (uint32_t)i)) != 0u) {
+                        v -= post_cov(p, n, g, pzz, j, i) * lam[a];
+                        ++a;
+                    }
+                }
+                if (!magcal_finite(v)) {
+                    return -1;
+                }
+                const uint32_t bj = (j < nb) ? (1u << (uint32_t)j) : 0u;
+                if ((active & bj) != 0u) {
+                    v = ((negative & bj) != 0u) ? -bound[j] : bound[j];
+                }
+                x[j] = v;
+            }
+        }
+    }
+    return m;
 }

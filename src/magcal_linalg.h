@@ -34,6 +34,32 @@ int magcal_la_sym3_is_pd(const magcal_real_t m[6]);
  */
 void magcal_la_chol_solve(const magcal_real_t *lt, int n, magcal_real_t *x);
 
+/**
+ * Projection of a Kalman update onto the box bounds it crosses. With
+ * x+ = x0 + g nu the full step and P+ = P - g g^T pzz its posterior
+ * covariance (the lower triangle of the n x n p is read), the components
+ * i < nb with bound[i] > 0 and |x_i| > bound[i] form the active set S,
+ * c_i = +/-bound[i] on the side crossed, and
+ *   x_c = x+ - P+ A^T (A P+ A^T)^-1 (A x+ - c),  A = the rows e_i^T, i in S:
+ * the mean of x given x_S = c under N(x+, P+) (every other component takes
+ * its step conditional on the held ones). The set grows while a
+ * projection pushes another component beyond its bound (all projected
+ * together: a second projection with the unconditioned P+ would move the
+ * first off its bound), at most nb times; it never shrinks (a held
+ * component whose conditional mean lies inside stays at the bound). The
+ * covariance is not changed: the bound is an inequality (the truth may lie
+ * inside it), and the conditional P+ - P+ A^T (A P+ A^T)^-1 A P+ gives
+ * the held components zero variance (not positive definite).
+ * nb <= 32; ws holds at least m^2 + m values (m = |S| <= nb); x holds x+
+ * on entry and x_c on return (x_c_S = c exactly).
+ * @return |S| (0: no component beyond its bound, x unchanged), or -1 if
+ *         A P+ A^T is not positive definite or x_c is not finite (x is then
+ *         partly written).
+ */
+int magcal_la_project_bounds(const magcal_real_t *p, int n, const magcal_real_t *g, magcal_real_t pzz,
+                             const magcal_real_t *x0, magcal_real_t nu, const magcal_real_t *bound, int nb,
+                             magcal_real_t *ws, magcal_real_t *x);
+
 /** Symmetric 3x3 from the packed (11, 22, 33, 12, 13, 23) form d, plus s on the diagonal. */
 void magcal_la_sym_unpack(const magcal_real_t d[6], magcal_real_t s, magcal_real_t m[3][3]);
 
