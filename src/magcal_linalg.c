@@ -242,11 +242,13 @@ int magcal_la_project_bounds(const magcal_real_t *p, int n, const magcal_real_t 
                 if (!magcal_finite(v)) {
                     return -1;
                 }
-                const uint32_t bj = (j < nb) ? (1u << (uint32_t)j) : 0u;
-                if ((active & bj) != 0u) {
-                    v = ((negative & bj) != 0u) ? -bound[j] : bound[j];
-                }
                 x[j] = v;
+            }
+            for (int j = 0; j < nb; ++j) {
+                const uint32_t bj = 1u << (uint32_t)j;
+                if ((active & bj) != 0u) {
+                    x[j] = ((negative & bj) != 0u) ? -bound[j] : bound[j];
+                }
             }
         }
     }

@@ -887,8 +887,9 @@ static void test_bound_projection_then_truth(void **state)
     assert_true(worst < 3.0);
 }
 
-/* The bias truth beyond its bound and the eigenvalue bound of I + D just
- * above the truth's largest (1.03): projected steps whose D leaves the
+/* The bias truth beyond its bound on the negative side (b_x -9,000 nT)
+ * and the eigenvalue bound of I + D just above the truth's largest
+ * (1.03): projected steps whose D leaves the
  * eigenvalue bounds fall back to the halving of the whole step (checked
  * against the recomputed x0 + s G nu, s = 1/2 ... 1/16), or are refused
  * (MAGCAL_REJ_BOUNDS); P stays positive definite. */
@@ -901,7 +902,7 @@ static void test_bound_projection_falls_back_to_halving(void **state)
     synth_config_t sc;
     synth_t gen;
     synth_default_config(&sc, 23u, 1);
-    sc.truth.bias_nT[0] = 9000.0;
+    sc.truth.bias_nT[0] = -9000.0;
     synth_init(&gen, &sc);
     magcal_config_t cfg;
     config(&cfg, MAGCAL_MODEL_18);
