@@ -208,7 +208,7 @@ int magcal_la_project_bounds(const magcal_real_t *p, int n, const magcal_real_t 
         if (grown) {
             /* M = P+(S, S) (full, m x m) and lambda = M^-1 (x+_S - c) by Cholesky */
             magcal_real_t *const mm = ws;
-            magcal_real_t *const lam = &ws[m * m];
+            magcal_real_t *const lam = &ws[(size_t)m * (size_t)m];
             int a = 0;
             for (int i = 0; i < nb; ++i) {
                 const uint32_t bi = 1u << (uint32_t)i;
