@@ -234,6 +234,8 @@ typedef struct {
     unsigned tail_misfit_bits;  /* MAGCAL_MISFIT_* bits seen over them */
     int model_misfit;           /* the model does not fit these data */
     unsigned misfit_bits;       /* the causes (MAGCAL_MISFIT_*) */
+    unsigned at_bound;          /* bit i: bias or K state i of the final estimate held at its plausibility
+                                   bound (within a share HS_AT_BOUND_REL of max_bias_nT / max_k_nT) */
     /* Bias prior and bound from the log (no --init-sigma / --max-bias): the
      * raw RMS of |B| - |H| and what was derived from it. */
     double raw_rms_prior_nT;
@@ -327,6 +329,12 @@ void hs_replay_bound(const hs_replay_opts_t *o, hs_store_t *rows, hs_replay_resu
  * noise_floor_nT) and compare the estimate with it. 0, or -1 after a
  * message on err. */
 int hs_replay_compare_truth(const char *path, hs_replay_result_t *res, FILE *err);
+
+/* A bias or K component within this share of its plausibility bound is
+ * at the bound: the update holds a component there when the full step
+ * would cross it (src/magcal_filter.c), so a bound narrower than the data
+ * leaves it exactly at the bound. */
+#define HS_AT_BOUND_REL 0.01
 
 /* State names ("b_x", "D11", "K12") for a model. */
 const char *hs_replay_state_name(int model, int i);

@@ -244,7 +244,15 @@ static void json_model_fit(FILE *f, const hs_replay_result_t *res)
     hs_json_num(f, res->have_adapt ? (double)res->adapt.autocorr : (double)NAN);
     fprintf(f, ", \"noise_scale\": ");
     hs_json_num(f, res->have_adapt ? (double)res->adapt.noise_scale : (double)NAN);
-    fprintf(f, "},\n");
+    fprintf(f, ", \"at_bound\": [");
+    first = 1;
+    for (int i = 0; i < res->model; ++i) {
+        if ((res->at_bound >> i) & 1u) {
+            fprintf(f, "%s\"%s\"", first ? "" : ", ", hs_replay_state_name(res->model, i));
+            first = 0;
+        }
+    }
+    fprintf(f, "]},\n");
 }
 
 /* Bias and scale along the mean field direction. */

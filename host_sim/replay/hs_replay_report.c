@@ -374,6 +374,24 @@ static void report_adapt(FILE *out, const hs_replay_result_t *res)
     }
 }
 
+/* Components the final estimate holds at their plausibility bound: the
+ * bound is narrower than these data (the update does not cross it). */
+static void report_bounds(FILE *out, const hs_replay_result_t *res)
+{
+    if (res->at_bound == 0u) {
+        return;
+    }
+    fprintf(out, "\n  at the plausibility bound:");
+    for (int i = 0; i < res->model; ++i) {
+        if ((res->at_bound >> i) & 1u) {
+            fprintf(out, " %s", hs_replay_state_name(res->model, i));
+        }
+    }
+    fprintf(out, " (|b| <= %.0f nT, |K| <= %.0f nT): the data want more; widen --max-bias / --max-k, "
+                 "or check the log's units\n",
+            (double)res->cfg.max_bias_nT, (double)res->cfg.max_k_nT);
+}
+
 /* The model does not fit: the evidence and the likely cause. */
 static void report_misfit(FILE *out, const hs_replay_result_t *res)
 {
@@ -417,6 +435,7 @@ static void report_start_and_convergence(FILE *out, const hs_replay_result_t *re
         fprintf(out, "\n  warm start: not loaded (batch solve: %s); the filter started from the prior\n",
                 magcal_batch_status_str((magcal_status_t)res->warm_status));
     }
+    report_bounds(out, res);
     if (res->model_misfit) {
         report_misfit(out, res);
     } else if (res->converged) {

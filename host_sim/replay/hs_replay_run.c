@@ -1371,6 +1371,25 @@ static void model_fit_check(hs_replay_result_t *res)
     }
 }
 
+/* The bias and K components of the final estimate at their plausibility
+ * bound (states 0-2 the bias, 3-8 D, then K: hs_replay_state_name). */
+static void bound_check(hs_replay_result_t *res)
+{
+    enum { FIRST_D = 3, FIRST_K = 9, MAX_BITS = 32 };
+    res->at_bound = 0u;
+    for (int i = 0; i < res->model && i < MAX_BITS; ++i) {
+        if (i >= FIRST_D && i < FIRST_K) {
+            continue; /* D is bounded by the eigenvalues of I + D */
+        }
+        double sigma;
+        const double v = hs_replay_state_value(&res->est, res->model, i, &sigma);
+        const double bound = (i < FIRST_D) ? (double)res->cfg.max_bias_nT : (double)res->cfg.max_k_nT;
+        if (fabs(v) >= (1.0 - HS_AT_BOUND_REL) * bound) {
+            res->at_bound |= 1u << i;
+        }
+    }
+}
+
 /* A run's result and state before its setup (res->pts kept). */
 static void run_init(run_t *r, const hs_replay_opts_t *o, const log_stats_t *ls, hs_store_t *rows, hs_store_t *pts,
                      hs_replay_result_t *res, FILE *err)
@@ -1402,6 +1421,7 @@ static void forward_summary(run_t *r)
     res->converged = res->est.converged;
     res->have_adapt = magcal_get_adapt(r->filt, &res->adapt) == MAGCAL_OK;
     model_fit_check(res);
+    bound_check(res);
     if (!res->converged) {
         res->converged_at_s = NAN;
     }

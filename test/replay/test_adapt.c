@@ -9,6 +9,7 @@
  *     parameter beyond 3 sigma;
  *   - big_bias (30,000 nT): the prior and bound from the log, the final
  *     residual within 1.05 x the floor, at most 1 parameter beyond 3 sigma;
+ *     with --max-bias 20000 b_x is reported at the bound, no convergence;
  *   - bias_jump: the jumps found are printed and in summary.json adapt;
  *   - coils_idle (coil 3 never driven): the warm start drops its K column
  *     (summary.json warm_start.k_dropped) instead of refusing, and the
@@ -152,6 +153,24 @@ static void test_big_bias_prior_from_log(void **state)
     const double fin = rt_json_sub(json, "residual_rms_nT", "final");
     const double floor_nT = rt_json_sub(json, "truth", "noise_floor_nT");
     assert_true(isfinite(fin) && isfinite(floor_nT) && fin <= 1.05 * floor_nT);
+    assert_non_null(strstr(json, "\"at_bound\": []"));
+    assert_null(strstr(text, "at the plausibility bound"));
+    free(json);
+    free(text);
+}
+
+/* The same log with the bound forced below its bias: the update holds b_x
+ * at the bound, and the replay says so (and does not claim convergence). */
+static void test_big_bias_held_at_a_narrow_bound(void **state)
+{
+    (void)state;
+    const char *log = generate("big_bias");
+    const char *args[] = {"--truth", rt_path(g_dir, "big_bias_truth.json"), "--max-bias", "20000", NULL};
+    char *text;
+    char *json = replay(log, "bigbias_bound", args, &text);
+    assert_non_null(strstr(json, "\"at_bound\": [\"b_x\"]"));
+    assert_non_null(strstr(text, "at the plausibility bound: b_x (|b| <= 20000 nT"));
+    assert_null(strstr(text, "converged: yes"));
     free(json);
     free(text);
 }
@@ -287,6 +306,7 @@ int main(void)
         cmocka_unit_test(test_wrong_lag_is_a_misfit),
         cmocka_unit_test(test_lag_chosen_by_likelihood),
         cmocka_unit_test(test_big_bias_prior_from_log),
+        cmocka_unit_test(test_big_bias_held_at_a_narrow_bound),
         cmocka_unit_test(test_bias_jumps_are_reported),
         cmocka_unit_test(test_idle_coil_dropped_by_warm_start),
         cmocka_unit_test(test_spikes_in_the_cold_start),
