@@ -804,6 +804,20 @@ static int run_projected(synth_t *gen, const magcal_config_t *cfg, int n, uint32
     return projected;
 }
 
+/* The projection tests' filter: 18 states, |b_i| <= 6,000 nT, and the
+ * self-checks that change P or the bias off (noise scale, reading test,
+ * jump and drift tests): P changes only by the update (and the tiny
+ * random walk). */
+static void projection_config(magcal_config_t *cfg)
+{
+    config(cfg, MAGCAL_MODEL_18);
+    cfg->max_bias_nT = (magcal_real_t)6000.0;
+    cfg->noise_window = 0u;
+    cfg->spike_threshold = (magcal_real_t)0.0;
+    cfg->jump_window = 0u;
+    cfg->drift_window = 0u;
+}
+
 /* Truth beyond the bias bound (b_x 9,000 nT, max_bias 6,000): every full
  * step that leaves the bound is projected onto it with the posterior
  * covariance (b_x held at 0.999 max_bias exactly, the other parameters at
@@ -823,12 +837,7 @@ static void test_bound_projection_holds_the_bias(void **state)
     sc.truth.bias_nT[0] = 9000.0;
     synth_init(&gen, &sc);
     magcal_config_t cfg;
-    config(&cfg, MAGCAL_MODEL_18);
-    cfg.max_bias_nT = (magcal_real_t)6000.0;
-    cfg.noise_window = 0u; /* P changes only by the update (and the tiny random walk) */
-    cfg.spike_threshold = (magcal_real_t)0.0;
-    cfg.jump_window = 0u;
-    cfg.drift_window = 0u;
+    projection_config(&cfg);
     outcome_t o;
     uint32_t bounds = 0u;
     const int n = 2000;
@@ -857,13 +866,8 @@ static void test_bound_projection_then_truth(void **state)
     sc.truth.bias_nT[0] = 5900.0;
     synth_init(&gen, &sc);
     magcal_config_t cfg;
-    config(&cfg, MAGCAL_MODEL_18);
-    cfg.max_bias_nT = (magcal_real_t)6000.0;
+    projection_config(&cfg);
     cfg.init_bias_sigma_nT = (magcal_real_t)15000.0;
-    cfg.noise_window = 0u;
-    cfg.spike_threshold = (magcal_real_t)0.0;
-    cfg.jump_window = 0u;
-    cfg.drift_window = 0u;
     outcome_t o;
     uint32_t bounds = 0u;
     const int n = 3000;
@@ -905,13 +909,8 @@ static void test_bound_projection_falls_back_to_halving(void **state)
     sc.truth.bias_nT[0] = -9000.0;
     synth_init(&gen, &sc);
     magcal_config_t cfg;
-    config(&cfg, MAGCAL_MODEL_18);
-    cfg.max_bias_nT = (magcal_real_t)6000.0;
+    projection_config(&cfg);
     cfg.eig_max = (magcal_real_t)EIG_MAX_TIGHT;
-    cfg.noise_window = 0u;
-    cfg.spike_threshold = (magcal_real_t)0.0;
-    cfg.jump_window = 0u;
-    cfg.drift_window = 0u;
     outcome_t o;
     uint32_t bounds = 0u;
     int halved = 0;
