@@ -40,7 +40,9 @@ cmake --build "$BUILD" -j "$JOBS"
 # runtime). The figures are printed even if a test fails; the exit status
 # is then the test failure.
 test_rc=0
-(cd "$BUILD" && ctest -j "$JOBS" --output-on-failure -LE 'soak|integration' -E '^consumer_') || test_rc=$?
+ctest_rc=0
+(cd "$BUILD" && ctest -j "$JOBS" --output-on-failure -LE 'soak|integration' -E '^consumer_') || ctest_rc=$?
+test_rc=$ctest_rc
 echo
 echo "==== coverage of src/*.c (host tests, both scalar flavours merged) ===="
 TOOL=${COVERAGE_TOOL:-}
@@ -119,7 +121,7 @@ else
       grep -E "^(File '.*src/|Lines executed|Branches executed|Taken at least once)")
   done
 fi
-if [ "$test_rc" -ne 0 ]; then
-  echo "coverage: some tests failed (ctest exit $test_rc); the figures above are of the run" >&2
+if [ "$ctest_rc" -ne 0 ]; then
+  echo "coverage: some tests failed (ctest exit $ctest_rc); the figures above are of the run" >&2
 fi
 exit "$test_rc"
