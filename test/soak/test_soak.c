@@ -17,7 +17,7 @@
 #include <cmocka.h>
 
 #include "magcal/magcal.h"
-#include "synth.h"
+#include "synth_sample.h"
 
 #define DAY_S 86400L
 #define YEAR_STEPS (365L * DAY_S)
@@ -96,11 +96,8 @@ static void test_one_year(void **state)
     for (long k = 0; k < steps; ++k) {
         synth_sample_t s;
         synth_next(&gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         magcal_result_t r;
         const magcal_status_t st = magcal_step(&f, &m, &r);
         if (st == MAGCAL_REJ_NUMERIC || st == MAGCAL_REJ_COVARIANCE || (r.flags & MAGCAL_FLAG_COV_REPAIRED)) {

@@ -14,7 +14,7 @@
 #include <cmocka.h>
 
 #include "magcal/magcal.h"
-#include "synth.h"
+#include "synth_sample.h"
 
 typedef struct {
     uint32_t flags_or; /* every result flag seen */
@@ -42,11 +42,8 @@ static void run(synth_t *gen, const magcal_config_t *cfg, int n, double jump_s, 
     synth_sample_t s;
     for (int k = 0; k < n; ++k) {
         synth_next(gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         magcal_result_t r;
         magcal_estimate_t e0, e1;
         magcal_get_estimate(&f, &e0);
@@ -335,11 +332,8 @@ static void test_cold_start_spike_rejected(void **state)
     for (int k = 0; k < 60; ++k) {
         synth_sample_t s;
         synth_next(&gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         const int spike = k == spiked[0] || k == spiked[1];
         if (spike) {
             m.b_nT[1] += (magcal_real_t)8000.0;
@@ -445,11 +439,8 @@ static void late_spike_case(int spiked, uint32_t expect)
     for (int k = 0; k < 40; ++k) {
         synth_sample_t s;
         synth_next(&gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         if (k == spiked) {
             m.b_nT[1] += (magcal_real_t)9000.0;
             t_spike = s.t_us;
@@ -524,11 +515,8 @@ static void test_step_moves_at_second_reading_and_undoes(void **state)
         for (int k = 0; k < at + 10; ++k) {
             synth_sample_t s;
             synth_next(&gen, &s);
-            magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-            for (int i = 0; i < 3; ++i) {
-                m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-                m.duty[i] = (magcal_real_t)s.duty[i];
-            }
+            magcal_sample_t m;
+            synth_to_sample(&s, &m);
             if (k >= at && k <= last) {
                 m.b_nT[1] += (magcal_real_t)8000.0;
             }
@@ -751,11 +739,8 @@ static int run_projected(synth_t *gen, const magcal_config_t *cfg, int n, uint32
     synth_sample_t s;
     for (int k = 0; k < n; ++k) {
         synth_next(gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         magcal_estimate_t e0, e1;
         double x0[PROJ_N], x1[PROJ_N];
         assert_int_equal(magcal_get_estimate(&f, &e0), MAGCAL_OK);

@@ -19,7 +19,7 @@
 #include <cmocka.h>
 
 #include "magcal/magcal.h"
-#include "synth.h"
+#include "synth_sample.h"
 
 #define SEED 19u
 #define SAMPLES 5200
@@ -82,11 +82,8 @@ static void run(magcal_real_t max_bias_nT, outcome_t *o)
         synth_sample_t s;
         synth_next(&gen, &s);
         const int after = (double)s.t_us * 1e-6 >= JUMP_S;
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         if (after) {
             m.b_nT[2] += (magcal_real_t)JUMP_Z_NT;
         }
@@ -180,11 +177,8 @@ static void test_opening_capped_at_the_top(void **state)
     for (int k = 0; k < CAP_SAMPLES; ++k) {
         synth_sample_t s;
         synth_next(&gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         m.b_nT[2] += (magcal_real_t)(HUGE_JUMP_NT * ((k >= CAP_STEP1) + (k >= CAP_STEP2)));
         magcal_estimate_t e;
         (void)magcal_step(&g_f, &m, NULL);

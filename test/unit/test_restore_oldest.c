@@ -20,7 +20,7 @@
 #include <cmocka.h>
 
 #include "magcal/magcal.h"
-#include "synth.h"
+#include "synth_sample.h"
 
 #define BUF_MAX 4096
 #define WARMUP 1500
@@ -51,11 +51,8 @@ static void feed(magcal_filter_t *f, synth_t *gen, int count)
     for (int k = 0; k < count; ++k) {
         synth_sample_t s;
         synth_next(gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         (void)magcal_step(f, &m, NULL);
     }
 }

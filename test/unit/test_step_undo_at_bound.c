@@ -19,7 +19,7 @@
 #include <cmocka.h>
 
 #include "magcal/magcal.h"
-#include "synth.h"
+#include "synth_sample.h"
 
 #define SEED 19u
 #define AT 3000 /* the first of the two offset readings */
@@ -65,11 +65,8 @@ static void run(magcal_real_t max_bias_nT, outcome_t *o)
     for (int k = 0; k < SAMPLES; ++k) {
         synth_sample_t s;
         synth_next(&gen, &s);
-        magcal_sample_t m = {s.t_us, {0, 0, 0}, {0, 0, 0}, (magcal_real_t)s.href_nT, 0, NAN, {NAN, NAN}};
-        for (int i = 0; i < 3; ++i) {
-            m.b_nT[i] = (magcal_real_t)s.b_nT[i];
-            m.duty[i] = (magcal_real_t)s.duty[i];
-        }
+        magcal_sample_t m;
+        synth_to_sample(&s, &m);
         if (k == AT || k == AT + 1) {
             m.b_nT[1] += (magcal_real_t)OFFSET_NT;
         }
